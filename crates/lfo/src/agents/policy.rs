@@ -1,0 +1,178 @@
+//! Cloned behaviour: a [`Policy`] maps a context to a distribution over actions, and a
+//! [`PolicyAgent`] turns any policy into an agent that acts on a map (thesis Section 3.2.2, footnote 2:
+//! the policy picks the action, the map decides where it leads).
+
+use super::{ActionDist, Context, ContextWindow, MemoryModel, Strategy, argmax};
+use crate::world::{Action, Perception};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// A learned (or hand-written) mapping from contexts to action distributions.
+pub trait Policy: Send + Sync {
+    /// The behaviour's label (the strategy it was trained on, or a user's label).
+    fn label(&self) -> &str;
+    /// The memory model that builds its contexts.
+    fn memory(&self) -> MemoryModel;
+    /// The probability of each action in a context (the context may hold padding at a trace's start).
+    fn distribution(&self, ctx: Context) -> ActionDist;
+    /// Whether the policy acts by sampling its distribution (`true`) or by its argmax (`false`).
+    fn is_stochastic(&self) -> bool;
+}
+
+impl<P: Policy + ?Sized> Policy for Box<P> {
+    fn label(&self) -> &str {
+        (**self).label()
+    }
+    fn memory(&self) -> MemoryModel {
+        (**self).memory()
+    }
+    fn distribution(&self, ctx: Context) -> ActionDist {
+        (**self).distribution(ctx)
+    }
+    fn is_stochastic(&self) -> bool {
+        (**self).is_stochastic()
+    }
+}
+
+/// Draws an action from a distribution with one uniform number `u` in `[0, 1)` (inverse CDF, in
+/// action-code order; rounding leftovers go to the last action with positive probability).
+pub fn sample(dist: &ActionDist, u: f64) -> Action {
+    let total: f64 = dist.iter().sum();
+    let mut threshold = u * total;
+    let mut last = Action::Stand;
+    for a in Action::ALL {
+        let p = dist[a.code() as usize];
+        if p > 0.0 {
+            last = a;
+            if threshold < p {
+                return a;
+            }
+            threshold -= p;
+        }
+    }
+    last
+}
+
+/// A policy acting as an agent: it keeps the context window and its own random stream.
+#[derive(Debug, Clone)]
+pub struct PolicyAgent<P> {
+    policy: P,
+    window: ContextWindow,
+    rng: ChaCha8Rng,
+}
+
+impl<P: Policy> PolicyAgent<P> {
+    pub fn new(policy: P, seed: u64) -> Self {
+        PolicyAgent {
+            policy,
+            window: ContextWindow::new(),
+            rng: ChaCha8Rng::seed_from_u64(seed),
+        }
+    }
+
+    pub fn policy(&self) -> &P {
+        &self.policy
+    }
+
+    fn context_with(&self, x: Perception) -> Context {
+        let mut w = self.window;
+        w.push_perception(x);
+        self.policy.memory().context(&w)
+    }
+}
+
+impl<P: Policy> Strategy for PolicyAgent<P> {
+    fn name(&self) -> &str {
+        self.policy.label()
+    }
+
+    fn reset(&mut self, seed: u64) {
+        self.window = ContextWindow::new();
+        self.rng = ChaCha8Rng::seed_from_u64(seed);
+    }
+
+    fn step(&mut self, x: Perception) -> Action {
+        self.window.push_perception(x);
+        let dist = self
+            .policy
+            .distribution(self.policy.memory().context(&self.window));
+        let y = if self.policy.is_stochastic() {
+            sample(&dist, self.rng.random::<f64>())
+        } else {
+            argmax(&dist)
+        };
+        self.window.push_action(y);
+        y
+    }
+
+    fn action_probs(&self, x: Perception) -> ActionDist {
+        let dist = self.policy.distribution(self.context_with(x));
+        if self.policy.is_stochastic() {
+            dist
+        } else {
+            let mut d = [0.0; Action::COUNT];
+            d[argmax(&dist).code() as usize] = 1.0;
+            d
+        }
+    }
+
+    fn observe(&mut self, x: Perception, y: Action) {
+        self.window.push_perception(x);
+        self.window.push_action(y);
+    }
+
+    fn is_stochastic(&self) -> bool {
+        self.policy.is_stochastic()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sampling_follows_the_cdf() {
+        let d = [0.5, 0.0, 0.25, 0.25, 0.0];
+        assert_eq!(sample(&d, 0.0), Action::Up);
+        assert_eq!(sample(&d, 0.49), Action::Up);
+        assert_eq!(sample(&d, 0.5), Action::Left);
+        assert_eq!(sample(&d, 0.74), Action::Left);
+        assert_eq!(sample(&d, 0.75), Action::Right);
+        assert_eq!(sample(&d, 0.999_999), Action::Right);
+        // unnormalised weights work too
+        assert_eq!(sample(&[0.0, 2.0, 0.0, 0.0, 2.0], 0.6), Action::Stand);
+    }
+
+    struct Echo;
+    impl Policy for Echo {
+        fn label(&self) -> &str {
+            "echo"
+        }
+        fn memory(&self) -> MemoryModel {
+            MemoryModel::MODEL3
+        }
+        /// Repeats the previous action; `right` at the start.
+        fn distribution(&self, ctx: Context) -> ActionDist {
+            let mut d = [0.0; 5];
+            let a = self.memory().action(ctx, 0).unwrap_or(Action::Right);
+            d[a.code() as usize] = 1.0;
+            d
+        }
+        fn is_stochastic(&self) -> bool {
+            false
+        }
+    }
+
+    #[test]
+    fn policy_agent_feeds_its_own_actions_back() {
+        let mut agent = PolicyAgent::new(Echo, 0);
+        let x = Perception::default();
+        assert_eq!(agent.step(x), Action::Right);
+        assert_eq!(agent.step(x), Action::Right);
+        agent.observe(x, Action::Up);
+        assert_eq!(agent.action_probs(x), [1.0, 0.0, 0.0, 0.0, 0.0]);
+        assert_eq!(agent.step(x), Action::Up);
+        agent.reset(1);
+        assert_eq!(agent.step(x), Action::Right);
+    }
+}

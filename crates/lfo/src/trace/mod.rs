@@ -1,0 +1,177 @@
+//! Traces: the observations `(x_t, y_t)` of one run, with positions when they are known.
+//!
+//! [`record`] runs an agent on a map; [`csv`](self::csv) reads and writes the spec's trace files.
+
+pub mod csv;
+
+pub use self::csv::{TraceReader, read_traces, read_traces_str, write_traces, write_traces_to};
+
+use crate::agents::Strategy;
+use crate::error::{Error, Result};
+use crate::world::{Action, Map, Perception, Pos};
+
+/// One step of a trace: what the agent perceived and what it did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Observation {
+    pub perception: Perception,
+    pub action: Action,
+}
+
+impl Observation {
+    pub fn new(perception: Perception, action: Action) -> Self {
+        Observation { perception, action }
+    }
+
+    /// The pair as one code `x * 5 + y`, 0..80 (`|X x Y| = 80`).
+    pub fn code(self) -> usize {
+        usize::from(self.perception.code()) * Action::COUNT + usize::from(self.action.code())
+    }
+}
+
+/// Labels a trace file may carry in extra columns.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct TraceMeta {
+    /// The `episode` column's value, when the file has one.
+    pub episode: Option<String>,
+    /// The `strategy` column's value (the behaviour's label).
+    pub strategy: Option<String>,
+    /// The `map` column's value.
+    pub map: Option<String>,
+}
+
+/// A sequence of observations `o_1 .. o_m`, and the positions they were made at when known.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Trace {
+    pub observations: Vec<Observation>,
+    /// `positions[t]` is `p_t`, where `x_t` was perceived; as long as `observations` when present.
+    pub positions: Option<Vec<Pos>>,
+    pub meta: TraceMeta,
+}
+
+impl Trace {
+    pub fn len(&self) -> usize {
+        self.observations.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.observations.is_empty()
+    }
+
+    /// The same trace with these labels.
+    pub fn labelled(
+        mut self,
+        strategy: Option<&str>,
+        map: Option<&str>,
+        episode: Option<&str>,
+    ) -> Self {
+        self.meta = TraceMeta {
+            episode: episode.map(str::to_owned),
+            strategy: strategy.map(str::to_owned),
+            map: map.map(str::to_owned),
+        };
+        self
+    }
+
+    /// Checks the trace against a map: every position is a free cell, every perception is what the
+    /// map shows there, and every position follows from the one before and its action. `first_line`
+    /// is the file line of step 0, so errors name the line a user sees.
+    pub fn check_against(&self, map: &Map, file: &str, first_line: usize) -> Result<()> {
+        let Some(positions) = &self.positions else {
+            return Ok(());
+        };
+        for (t, (&p, o)) in positions.iter().zip(&self.observations).enumerate() {
+            let line = first_line + t;
+            if map.is_obstacle(p) {
+                let where_ = if map.contains(p) {
+                    "an obstacle"
+                } else {
+                    "outside the map"
+                };
+                return Err(Error::at(
+                    file,
+                    line,
+                    format!("position {p} is {where_} of map '{}'", map.name()),
+                ));
+            }
+            if t > 0 {
+                let expected = map.step(positions[t - 1], self.observations[t - 1].action);
+                if expected != p {
+                    return Err(Error::at(
+                        file,
+                        line,
+                        format!(
+                            "position {p} does not follow from the previous step: {} then '{}' \
+                             leads to {expected}",
+                            positions[t - 1],
+                            self.observations[t - 1].action
+                        ),
+                    ));
+                }
+            }
+            let seen = map.perceive(p);
+            if seen != o.perception {
+                let names = ["up", "down", "left", "right"];
+                let (bits_map, bits_trace) = (seen.bits(), o.perception.bits());
+                let which: Vec<&str> = (0..4)
+                    .filter(|&i| bits_map[i] != bits_trace[i])
+                    .map(|i| names[i])
+                    .collect();
+                return Err(Error::at(
+                    file,
+                    line,
+                    format!(
+                        "perception '{}' contradicts the map: at {p} the map gives {seen} \
+                         (up,down,left,right), the trace {}",
+                        which.join("', '"),
+                        o.perception
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Runs `agent` on `map` for `steps` steps from `start` (the map's start when `None`), after
+/// resetting it with `seed`, and records the trace with positions.
+pub fn record<S: Strategy + ?Sized>(
+    map: &Map,
+    agent: &mut S,
+    start: Option<Pos>,
+    steps: usize,
+    seed: u64,
+) -> Result<Trace> {
+    let start = match start {
+        Some(p) if map.is_obstacle(p) => {
+            return Err(Error::Invalid(format!(
+                "start {p} is not a free cell of map '{}'",
+                map.name()
+            )));
+        }
+        Some(p) => p,
+        None => map.start()?,
+    };
+    agent.reset(seed);
+    let mut observations = Vec::with_capacity(steps);
+    let mut cells = Vec::with_capacity(steps);
+    let mut cell = map.index(start);
+    for _ in 0..steps {
+        let x = map.perceive_index(cell);
+        let y = agent.step(x);
+        observations.push(Observation::new(x, y));
+        cells.push(cell);
+        cell = map.step_index(cell, y);
+    }
+    Ok(Trace {
+        observations,
+        positions: Some(cells.into_iter().map(|c| map.pos_of(c)).collect()),
+        meta: TraceMeta {
+            episode: None,
+            strategy: Some(agent.name().to_owned()),
+            map: Some(map.name().to_owned()),
+        },
+    })
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,518 @@
+//! The Roomba grid world of the spec (`docs/formats.md`): maps, perception, actions and the move rule.
+//!
+//! A map is data. The agent sees only its [`Perception`] (which of its four neighbours are obstacles)
+//! and chooses an [`Action`]; the map alone decides where that action takes it.
+
+mod builtin;
+mod map_io;
+mod random;
+
+pub use builtin::{TRAINING_MAPS, training_map, training_maps};
+pub use map_io::{MapFormat, read_map, read_map_str, write_map, write_map_string};
+pub use random::RandomMapParams;
+
+use crate::error::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// One of the five actions, coded 0..4 in the spec's order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Action {
+    Up = 0,
+    Down = 1,
+    Left = 2,
+    Right = 3,
+    Stand = 4,
+}
+
+impl Action {
+    /// All five actions, in code order.
+    pub const ALL: [Action; 5] = [
+        Action::Up,
+        Action::Down,
+        Action::Left,
+        Action::Right,
+        Action::Stand,
+    ];
+    /// The four moves, in the order of the perception bits.
+    pub const MOVES: [Action; 4] = [Action::Up, Action::Down, Action::Left, Action::Right];
+    /// Number of actions, `|Y|`.
+    pub const COUNT: usize = 5;
+
+    pub fn code(self) -> u8 {
+        self as u8
+    }
+
+    /// The action with this code, if it is one of 0..4.
+    pub fn from_code(code: u8) -> Option<Action> {
+        Action::ALL.get(usize::from(code)).copied()
+    }
+
+    /// The lower-case name used in trace files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Action::Up => "up",
+            Action::Down => "down",
+            Action::Left => "left",
+            Action::Right => "right",
+            Action::Stand => "stand",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Action> {
+        Action::ALL.into_iter().find(|a| a.name() == name)
+    }
+
+    /// The opposite move (`stand` is its own opposite).
+    pub fn opposite(self) -> Action {
+        match self {
+            Action::Up => Action::Down,
+            Action::Down => Action::Up,
+            Action::Left => Action::Right,
+            Action::Right => Action::Left,
+            Action::Stand => Action::Stand,
+        }
+    }
+
+    pub fn is_vertical(self) -> bool {
+        matches!(self, Action::Up | Action::Down)
+    }
+
+    /// Row and column offsets of the move.
+    pub fn delta(self) -> (isize, isize) {
+        match self {
+            Action::Up => (-1, 0),
+            Action::Down => (1, 0),
+            Action::Left => (0, -1),
+            Action::Right => (0, 1),
+            Action::Stand => (0, 0),
+        }
+    }
+}
+
+impl fmt::Display for Action {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// What the agent perceives: four bits `up, down, left, right`, a bit set when that neighbour is an
+/// obstacle. The code is `8*up + 4*down + 2*left + right`, 0..15.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Default, Serialize, Deserialize,
+)]
+#[serde(transparent)]
+pub struct Perception(u8);
+
+impl Perception {
+    /// Number of distinct perceptions, `|X|`.
+    pub const COUNT: usize = 16;
+
+    /// The perception with this code, if it is one of 0..15.
+    pub fn from_code(code: u8) -> Option<Perception> {
+        (code < 16).then_some(Perception(code))
+    }
+
+    pub fn from_bits(up: bool, down: bool, left: bool, right: bool) -> Perception {
+        Perception(u8::from(up) << 3 | u8::from(down) << 2 | u8::from(left) << 1 | u8::from(right))
+    }
+
+    pub fn code(self) -> u8 {
+        self.0
+    }
+
+    /// The four bits in spec order `up, down, left, right`.
+    pub fn bits(self) -> [bool; 4] {
+        [self.up(), self.down(), self.left(), self.right()]
+    }
+
+    pub fn up(self) -> bool {
+        self.0 & 8 != 0
+    }
+    pub fn down(self) -> bool {
+        self.0 & 4 != 0
+    }
+    pub fn left(self) -> bool {
+        self.0 & 2 != 0
+    }
+    pub fn right(self) -> bool {
+        self.0 & 1 != 0
+    }
+
+    /// Whether a move in direction `a` is blocked. `stand` is never blocked.
+    pub fn blocks(self, a: Action) -> bool {
+        match a {
+            Action::Up => self.up(),
+            Action::Down => self.down(),
+            Action::Left => self.left(),
+            Action::Right => self.right(),
+            Action::Stand => false,
+        }
+    }
+
+    /// The moves that are not blocked, in code order.
+    pub fn free_moves(self) -> impl Iterator<Item = Action> {
+        Action::MOVES.into_iter().filter(move |&a| !self.blocks(a))
+    }
+}
+
+impl fmt::Display for Perception {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let [u, d, l, r] = self.bits().map(u8::from);
+        write!(f, "{u}{d}{l}{r}")
+    }
+}
+
+/// A cell, `(row, col)`, zero-based from the top-left corner.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct Pos {
+    pub row: u32,
+    pub col: u32,
+}
+
+impl Pos {
+    pub fn new(row: u32, col: u32) -> Pos {
+        Pos { row, col }
+    }
+}
+
+impl fmt::Display for Pos {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "({}, {})", self.row, self.col)
+    }
+}
+
+/// A rectangular grid of free and obstacle cells, with an optional explicit start.
+///
+/// The perception of every cell is computed once, when the map is built: the simulator and the
+/// trace validator then read it from a table instead of looking at four neighbours each step.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Map {
+    name: String,
+    rows: usize,
+    cols: usize,
+    obstacle: Vec<bool>,
+    start: Option<Pos>,
+    perception: Vec<Perception>,
+}
+
+impl Map {
+    /// A map from its cells in row-major order (`true` = obstacle). Fails when the grid is empty,
+    /// the cell count does not match, or the start is outside the grid or on an obstacle.
+    pub fn new(
+        name: impl Into<String>,
+        rows: usize,
+        cols: usize,
+        obstacle: Vec<bool>,
+        start: Option<Pos>,
+    ) -> Result<Map> {
+        let name = name.into();
+        if rows == 0 || cols == 0 {
+            return Err(Error::Invalid(format!("map '{name}': the grid is empty")));
+        }
+        if rows > u32::MAX as usize || cols > u32::MAX as usize {
+            return Err(Error::Invalid(format!(
+                "map '{name}': the grid is too large"
+            )));
+        }
+        if obstacle.len() != rows * cols {
+            return Err(Error::Invalid(format!(
+                "map '{name}': {} cells given for a {rows} x {cols} grid",
+                obstacle.len()
+            )));
+        }
+        let mut map = Map {
+            name,
+            rows,
+            cols,
+            obstacle,
+            start: None,
+            perception: Vec::new(),
+        };
+        if let Some(s) = start {
+            if !map.contains(s) {
+                return Err(Error::Invalid(format!(
+                    "map '{}': start {s} is outside the {rows} x {cols} grid",
+                    map.name
+                )));
+            }
+            if map.is_obstacle(s) {
+                return Err(Error::Invalid(format!(
+                    "map '{}': start {s} is on an obstacle",
+                    map.name
+                )));
+            }
+            map.start = Some(s);
+        }
+        map.perception = (0..rows * cols)
+            .map(|i| map.compute_perception(map.pos_of(i)))
+            .collect();
+        Ok(map)
+    }
+
+    /// An empty room of `rows x cols` cells with border walls.
+    pub fn walled(name: impl Into<String>, rows: usize, cols: usize) -> Result<Map> {
+        let obstacle = (0..rows * cols)
+            .map(|i| {
+                let (r, c) = (i / cols.max(1), i % cols.max(1));
+                r == 0 || c == 0 || r + 1 == rows || c + 1 == cols
+            })
+            .collect();
+        Map::new(name, rows, cols, obstacle, None)
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The same map under another name.
+    pub fn with_name(mut self, name: impl Into<String>) -> Map {
+        self.name = name.into();
+        self
+    }
+
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
+    pub fn cols(&self) -> usize {
+        self.cols
+    }
+
+    pub fn contains(&self, p: Pos) -> bool {
+        (p.row as usize) < self.rows && (p.col as usize) < self.cols
+    }
+
+    /// Row-major index of a cell inside the grid.
+    pub fn index(&self, p: Pos) -> usize {
+        p.row as usize * self.cols + p.col as usize
+    }
+
+    pub fn pos_of(&self, index: usize) -> Pos {
+        Pos::new((index / self.cols) as u32, (index % self.cols) as u32)
+    }
+
+    /// Whether the cell is an obstacle; cells outside the grid are.
+    pub fn is_obstacle(&self, p: Pos) -> bool {
+        !self.contains(p) || self.obstacle[self.index(p)]
+    }
+
+    /// Whether the cell at `(row, col)` is an obstacle, for signed coordinates off the grid too.
+    pub fn is_obstacle_at(&self, row: isize, col: isize) -> bool {
+        if row < 0 || col < 0 {
+            return true;
+        }
+        self.is_obstacle(Pos::new(row as u32, col as u32))
+    }
+
+    /// The explicit start, if the map file gave one.
+    pub fn explicit_start(&self) -> Option<Pos> {
+        self.start
+    }
+
+    /// The same map with another explicit start (checked like [`Map::new`]).
+    pub fn with_start(self, start: Option<Pos>) -> Result<Map> {
+        Map::new(self.name, self.rows, self.cols, self.obstacle, start)
+    }
+
+    /// Where the agent starts: the explicit start, else the first free cell of the interior in
+    /// row-major order (`(1, 1)` on a walled map), else the first free cell of the grid.
+    pub fn start(&self) -> Result<Pos> {
+        if let Some(s) = self.start {
+            return Ok(s);
+        }
+        let interior = (1..self.rows.saturating_sub(1)).flat_map(|r| {
+            (1..self.cols.saturating_sub(1)).map(move |c| Pos::new(r as u32, c as u32))
+        });
+        interior
+            .chain((0..self.rows * self.cols).map(|i| self.pos_of(i)))
+            .find(|&p| !self.is_obstacle(p))
+            .ok_or_else(|| Error::Invalid(format!("map '{}' has no free cell", self.name)))
+    }
+
+    fn compute_perception(&self, p: Pos) -> Perception {
+        let (r, c) = (p.row as isize, p.col as isize);
+        Perception::from_bits(
+            self.is_obstacle_at(r - 1, c),
+            self.is_obstacle_at(r + 1, c),
+            self.is_obstacle_at(r, c - 1),
+            self.is_obstacle_at(r, c + 1),
+        )
+    }
+
+    /// What an agent at `p` perceives.
+    pub fn perceive(&self, p: Pos) -> Perception {
+        self.perception[self.index(p)]
+    }
+
+    /// The perception at a cell index (see [`Map::index`]); the simulator's fast path.
+    pub fn perceive_index(&self, index: usize) -> Perception {
+        self.perception[index]
+    }
+
+    /// The move rule: where action `a` takes an agent at `p`. A blocked move leaves it in place.
+    pub fn step(&self, p: Pos, a: Action) -> Pos {
+        self.pos_of(self.step_index(self.index(p), a))
+    }
+
+    /// [`Map::step`] on cell indices.
+    pub fn step_index(&self, index: usize, a: Action) -> usize {
+        if self.perception[index].blocks(a) {
+            return index;
+        }
+        match a {
+            Action::Up => index - self.cols,
+            Action::Down => index + self.cols,
+            Action::Left => index - 1,
+            Action::Right => index + 1,
+            Action::Stand => index,
+        }
+    }
+
+    /// Number of free cells.
+    pub fn free_cells(&self) -> usize {
+        self.obstacle.iter().filter(|&&o| !o).count()
+    }
+
+    /// The free cells reachable from `from` by moves (breadth-first), as a mask over cell indices.
+    pub fn reachable_from(&self, from: Pos) -> Vec<bool> {
+        let mut seen = vec![false; self.rows * self.cols];
+        if self.is_obstacle(from) {
+            return seen;
+        }
+        let mut queue = std::collections::VecDeque::from([self.index(from)]);
+        seen[self.index(from)] = true;
+        while let Some(i) = queue.pop_front() {
+            for a in Action::MOVES {
+                let j = self.step_index(i, a);
+                if !seen[j] {
+                    seen[j] = true;
+                    queue.push_back(j);
+                }
+            }
+        }
+        seen
+    }
+
+    /// Whether every free cell can be reached from the start.
+    pub fn is_connected(&self) -> bool {
+        match self.start() {
+            Ok(s) => self.reachable_from(s).iter().filter(|&&r| r).count() == self.free_cells(),
+            Err(_) => false,
+        }
+    }
+
+    /// The obstacle flags in row-major order.
+    pub fn obstacles(&self) -> &[bool] {
+        &self.obstacle
+    }
+
+    /// The map as text, one line per row (`#` obstacle, `.` free, `S` explicit start), without comments.
+    pub fn to_ascii(&self) -> String {
+        let mut s = String::with_capacity(self.rows * (self.cols + 1));
+        for r in 0..self.rows {
+            for c in 0..self.cols {
+                let p = Pos::new(r as u32, c as u32);
+                s.push(if Some(p) == self.start {
+                    'S'
+                } else if self.is_obstacle(p) {
+                    '#'
+                } else {
+                    '.'
+                });
+            }
+            s.push('\n');
+        }
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tiny() -> Map {
+        // #####
+        // #..##
+        // #...#
+        // #####
+        let text = "#####\n#..##\n#...#\n#####\n";
+        read_map_str(text, "<tiny>").unwrap()
+    }
+
+    #[test]
+    fn perception_codes_follow_the_spec() {
+        assert_eq!(Perception::from_bits(true, false, false, false).code(), 8);
+        assert_eq!(Perception::from_bits(false, true, false, false).code(), 4);
+        assert_eq!(Perception::from_bits(false, false, true, false).code(), 2);
+        assert_eq!(Perception::from_bits(false, false, false, true).code(), 1);
+        for code in 0..16 {
+            let p = Perception::from_code(code).unwrap();
+            let [u, d, l, r] = p.bits();
+            assert_eq!(Perception::from_bits(u, d, l, r), p);
+        }
+        assert!(Perception::from_code(16).is_none());
+    }
+
+    #[test]
+    fn perception_on_a_tiny_map() {
+        let m = tiny();
+        // (1,1): up wall, down free, left wall, right free -> 1010 = 10
+        assert_eq!(m.perceive(Pos::new(1, 1)).code(), 8 + 2);
+        // (1,2): up, right blocked; down (2,2) free; left free -> 1001 = 9
+        assert_eq!(m.perceive(Pos::new(1, 2)).code(), 8 + 1);
+        // (2,3): up (1,3) obstacle, down wall, left free, right wall -> 1101 = 13
+        assert_eq!(m.perceive(Pos::new(2, 3)).code(), 8 + 4 + 1);
+        assert_eq!(m.start().unwrap(), Pos::new(1, 1));
+    }
+
+    #[test]
+    fn blocked_moves_stand_and_free_moves_move() {
+        let m = tiny();
+        let p = Pos::new(1, 1);
+        assert_eq!(m.step(p, Action::Up), p);
+        assert_eq!(m.step(p, Action::Left), p);
+        assert_eq!(m.step(p, Action::Stand), p);
+        assert_eq!(m.step(p, Action::Right), Pos::new(1, 2));
+        assert_eq!(m.step(p, Action::Down), Pos::new(2, 1));
+        assert_eq!(m.step(Pos::new(1, 2), Action::Right), Pos::new(1, 2));
+    }
+
+    #[test]
+    fn outside_counts_as_obstacle() {
+        // A map with no border walls: the edge of the grid still blocks.
+        let m = Map::new("open", 1, 2, vec![false, false], None).unwrap();
+        assert_eq!(m.perceive(Pos::new(0, 0)).code(), 8 + 4 + 2);
+        assert_eq!(m.step(Pos::new(0, 0), Action::Left), Pos::new(0, 0));
+        assert_eq!(m.start().unwrap(), Pos::new(0, 0));
+    }
+
+    #[test]
+    fn start_rules() {
+        let err = Map::new("x", 1, 2, vec![true, false], Some(Pos::new(0, 0))).unwrap_err();
+        assert!(err.to_string().contains("on an obstacle"), "{err}");
+        assert!(
+            Map::new("x", 1, 1, vec![true], None)
+                .unwrap()
+                .start()
+                .is_err()
+        );
+        assert!(Map::new("x", 0, 3, vec![], None).is_err());
+        let walled = Map::walled("w", 40, 60).unwrap();
+        assert_eq!(walled.start().unwrap(), Pos::new(1, 1));
+        assert_eq!(walled.free_cells(), 38 * 58);
+        assert!(walled.is_connected());
+    }
+
+    #[test]
+    fn action_names_and_codes_round_trip() {
+        for a in Action::ALL {
+            assert_eq!(Action::from_name(a.name()), Some(a));
+            assert_eq!(Action::from_code(a.code()), Some(a));
+            assert_eq!(a.opposite().opposite(), a);
+        }
+        assert_eq!(Action::from_name("jump"), None);
+        assert_eq!(Action::from_code(5), None);
+    }
+}
