@@ -8,7 +8,7 @@
 use super::{ActionDist, Strategy};
 use crate::error::{Error, Result};
 use crate::world::{Action, Perception};
-use rand::{RngExt, SeedableRng};
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::fmt;
 use std::str::FromStr;
@@ -85,6 +85,20 @@ pub trait Rule: Clone + Send {
     fn reset(&mut self);
 }
 
+/// A uniform integer in `0..n` from one 32-bit draw (Lemire's multiply-shift with rejection, so
+/// exactly uniform). The simulator's hot path: cheaper than a general range sampler.
+#[inline]
+fn uniform_below(rng: &mut ChaCha8Rng, n: u32) -> u32 {
+    let mut m = u64::from(rng.next_u32()) * u64::from(n);
+    if (m as u32) < n {
+        let threshold = n.wrapping_neg() % n;
+        while (m as u32) < threshold {
+            m = u64::from(rng.next_u32()) * u64::from(n);
+        }
+    }
+    (m >> 32) as u32
+}
+
 /// A [`Rule`] with its own random stream: an agent.
 #[derive(Debug, Clone)]
 pub struct RuleAgent<R> {
@@ -122,7 +136,7 @@ impl<R: Rule> Strategy for RuleAgent<R> {
         let a = if n == 1 {
             options.nth(0)
         } else {
-            options.nth(self.rng.random_range(0..n))
+            options.nth(uniform_below(&mut self.rng, n))
         };
         self.rule.update(x, a);
         a
@@ -527,6 +541,28 @@ mod tests {
         let mut flip = z;
         flip.update(corner, Action::Left);
         assert_eq!(flip.state(), (Action::Left, Action::Down));
+    }
+
+    #[test]
+    fn uniform_below_is_uniform() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for n in 1..=4u32 {
+            let mut counts = [0u32; 4];
+            for _ in 0..40_000 {
+                counts[uniform_below(&mut rng, n) as usize] += 1;
+            }
+            for (i, &c) in counts.iter().enumerate() {
+                if (i as u32) < n {
+                    let expected = 40_000.0 / f64::from(n);
+                    assert!(
+                        (f64::from(c) - expected).abs() < 5.0 * expected.sqrt(),
+                        "n={n}: {counts:?}"
+                    );
+                } else {
+                    assert_eq!(c, 0);
+                }
+            }
+        }
     }
 
     #[test]

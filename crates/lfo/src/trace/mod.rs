@@ -153,18 +153,26 @@ pub fn record<S: Strategy + ?Sized>(
     };
     agent.reset(seed);
     let mut observations = Vec::with_capacity(steps);
-    let mut cells = Vec::with_capacity(steps);
-    let mut cell = map.index(start);
+    let mut positions = Vec::with_capacity(steps);
+    let (mut cell, mut pos) = (map.index(start), start);
     for _ in 0..steps {
         let x = map.perceive_index(cell);
         let y = agent.step(x);
         observations.push(Observation::new(x, y));
-        cells.push(cell);
-        cell = map.step_index(cell, y);
+        positions.push(pos);
+        // The position follows the cell without a division: only an unblocked move changes it.
+        if !x.blocks(y) {
+            let (dr, dc) = y.delta();
+            pos = Pos::new(
+                pos.row.wrapping_add_signed(dr as i32),
+                pos.col.wrapping_add_signed(dc as i32),
+            );
+            cell = map.step_index(cell, y);
+        }
     }
     Ok(Trace {
         observations,
-        positions: Some(cells.into_iter().map(|c| map.pos_of(c)).collect()),
+        positions: Some(positions),
         meta: TraceMeta {
             episode: None,
             strategy: Some(agent.name().to_owned()),
