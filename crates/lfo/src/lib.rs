@@ -10,6 +10,7 @@ pub mod fsio;
 pub mod seed;
 
 pub mod agents;
+pub mod eval;
 pub mod learn;
 pub mod trace;
 pub mod world;

@@ -25,5 +25,11 @@ pub struct Score {
 
 /// A model that gives a probability to a whole trace.
 pub trait SequenceModel: Policy {
+    /// The log-likelihood of the whole trace.
     fn score(&self, trace: &Trace) -> Score;
+
+    /// Each observation's share of the log-likelihood, one entry per observation: the sum of the first
+    /// `t + 1` entries is the log-likelihood of the prefix `o_0 .. o_t`, and the sum of all of them is
+    /// `score(trace).log_prob`. Online recognition reads the posterior off these prefix sums.
+    fn step_log_probs(&self, trace: &Trace) -> Vec<f64>;
 }

@@ -3,8 +3,10 @@
 //! [`record`] runs an agent on a map; [`csv`](self::csv) reads and writes the spec's trace files.
 
 pub mod csv;
+mod files;
 
 pub use self::csv::{TraceReader, read_traces, read_traces_str, write_traces, write_traces_to};
+pub use files::{FileKind, file_kind, training_traces};
 
 use crate::agents::Strategy;
 use crate::error::{Error, Result};

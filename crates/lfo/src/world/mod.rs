@@ -11,6 +11,22 @@ pub use builtin::{TRAINING_MAPS, training_map, training_maps};
 pub use map_io::{MapFormat, read_map, read_map_str, write_map, write_map_string};
 pub use random::RandomMapParams;
 
+/// A map by built-in name (`maze`) or by file path.
+pub fn load_map(name_or_path: &str) -> Result<Map> {
+    if TRAINING_MAPS.iter().any(|(n, _)| *n == name_or_path) {
+        return training_map(name_or_path);
+    }
+    let path = std::path::Path::new(name_or_path);
+    if !path.exists() {
+        let names: Vec<_> = TRAINING_MAPS.iter().map(|(n, _)| *n).collect();
+        return Err(Error::Invalid(format!(
+            "no map '{name_or_path}': expected a built-in map ({}) or a map file",
+            names.join(", ")
+        )));
+    }
+    read_map(path)
+}
+
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::fmt;

@@ -1,0 +1,11 @@
+//! Evaluation: behaviour recognition by likelihood (thesis Section 3.2.1) and the two cloning metrics,
+//! predictive accuracy and Monte Carlo distance (Section 3.2.2), with the oracle bounds that tell how
+//! far from perfect each number is.
+
+mod cloning;
+mod recognition;
+
+pub use cloning::{Accuracy, mc_distance, oracle_accuracy, predictive_accuracy};
+pub use recognition::{
+    LogBase, OnlineRecognition, Recognition, distance, online_recognition, recognize,
+};

@@ -1,0 +1,229 @@
+//! Recognition: score a trace against one automaton per candidate behaviour and name the closest.
+
+use crate::learn::SequenceModel;
+use crate::trace::Trace;
+use serde::{Deserialize, Serialize};
+
+/// The base of the logarithm in the distance `R = -(1/m) log P`. The thesis does not state its base;
+/// natural logs are our default.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum LogBase {
+    #[default]
+    E,
+    Two,
+}
+
+impl LogBase {
+    /// Converts a natural-log quantity into this base.
+    pub fn from_ln(self, ln_value: f64) -> f64 {
+        match self {
+            LogBase::E => ln_value,
+            LogBase::Two => ln_value / std::f64::consts::LN_2,
+        }
+    }
+}
+
+/// Equation (6): `R = -(1/m) log P(trace)`, the per-observation negative log-likelihood. Lower is
+/// closer. An empty trace has distance 0.
+pub fn distance(model: &dyn SequenceModel, trace: &Trace, base: LogBase) -> f64 {
+    let score = model.score(trace);
+    if score.observations == 0 {
+        return 0.0;
+    }
+    base.from_ln(-score.log_prob / score.observations as f64)
+}
+
+/// The outcome of recognising one trace.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Recognition {
+    /// Each candidate's label and distance, in the order the candidates were given.
+    pub distances: Vec<(String, f64)>,
+    /// The label of the closest candidate (the first of them on a tie).
+    pub answer: String,
+    /// Every label at the minimal distance; more than one means a tie, which we report, not hide.
+    pub tied: Vec<String>,
+    /// Number of observations in the trace.
+    pub observations: usize,
+}
+
+/// Scores `trace` against every candidate and names the one of least distance (argmax likelihood).
+///
+/// # Panics
+/// If `models` is empty.
+pub fn recognize(models: &[&dyn SequenceModel], trace: &Trace, base: LogBase) -> Recognition {
+    assert!(
+        !models.is_empty(),
+        "recognition needs at least one candidate model"
+    );
+    let distances: Vec<(String, f64)> = models
+        .iter()
+        .map(|m| (m.label().to_owned(), distance(*m, trace, base)))
+        .collect();
+    let best = distances.iter().map(|d| d.1).fold(f64::INFINITY, f64::min);
+    let tied: Vec<String> = distances
+        .iter()
+        .filter(|d| d.1 == best)
+        .map(|d| d.0.clone())
+        .collect();
+    Recognition {
+        answer: tied[0].clone(),
+        distances,
+        tied,
+        observations: trace.len(),
+    }
+}
+
+/// Online recognition: the posterior over the candidates after each observation (uniform prior).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct OnlineRecognition {
+    pub labels: Vec<String>,
+    /// `posterior[t][k]`: the probability of candidate `k` after observations `0..=t`.
+    pub posterior: Vec<Vec<f64>>,
+}
+
+impl OnlineRecognition {
+    /// The number of observations after which candidate `k`'s posterior stays above `threshold` to
+    /// the end of the trace; `None` if it is not above it at the end.
+    pub fn settles_after(&self, k: usize, threshold: f64) -> Option<usize> {
+        let mut first = None;
+        for (t, p) in self.posterior.iter().enumerate().rev() {
+            if p[k] > threshold {
+                first = Some(t + 1);
+            } else {
+                break;
+            }
+        }
+        first
+    }
+}
+
+/// Bayes' rule observation by observation: the log-posterior of each candidate is its prefix
+/// log-likelihood (see [`SequenceModel::step_log_probs`]) plus the uniform log-prior, normalised
+/// with the log-sum-exp trick so long traces do not underflow.
+pub fn online_recognition(models: &[&dyn SequenceModel], trace: &Trace) -> OnlineRecognition {
+    let steps: Vec<Vec<f64>> = models.iter().map(|m| m.step_log_probs(trace)).collect();
+    let mut cumulative = vec![0.0; models.len()];
+    let mut posterior = Vec::with_capacity(trace.len());
+    for t in 0..trace.len() {
+        for (c, s) in cumulative.iter_mut().zip(&steps) {
+            *c += s[t];
+        }
+        let max = cumulative.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let weights: Vec<f64> = cumulative.iter().map(|c| (c - max).exp()).collect();
+        let total: f64 = weights.iter().sum();
+        posterior.push(weights.iter().map(|w| w / total).collect());
+    }
+    OnlineRecognition {
+        labels: models.iter().map(|m| m.label().to_owned()).collect(),
+        posterior,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::agents::{ActionDist, Context, MemoryModel, Policy};
+    use crate::learn::Score;
+    use crate::trace::Observation;
+    use crate::world::{Action, Perception};
+
+    /// Gives every `up` probability `p_up` and every other action `(1 - p_up) / 4`.
+    struct Biased {
+        label: &'static str,
+        p_up: f64,
+    }
+    impl Policy for Biased {
+        fn label(&self) -> &str {
+            self.label
+        }
+        fn memory(&self) -> MemoryModel {
+            MemoryModel::MODEL1
+        }
+        fn distribution(&self, _: Context) -> ActionDist {
+            let o = (1.0 - self.p_up) / 4.0;
+            [self.p_up, o, o, o, o]
+        }
+        fn is_stochastic(&self) -> bool {
+            true
+        }
+    }
+    impl SequenceModel for Biased {
+        fn score(&self, trace: &Trace) -> Score {
+            Score {
+                log_prob: self.step_log_probs(trace).iter().sum(),
+                observations: trace.len(),
+            }
+        }
+        fn step_log_probs(&self, trace: &Trace) -> Vec<f64> {
+            trace
+                .observations
+                .iter()
+                .map(|o| self.distribution(Context(0))[o.action.code() as usize].ln())
+                .collect()
+        }
+    }
+
+    fn ups(n: usize) -> Trace {
+        let o = Observation::new(Perception::default(), Action::Up);
+        Trace {
+            observations: vec![o; n],
+            ..Trace::default()
+        }
+    }
+
+    #[test]
+    fn distance_is_mean_negative_log_likelihood() {
+        let m = Biased {
+            label: "b",
+            p_up: 0.5,
+        };
+        assert!((distance(&m, &ups(10), LogBase::E) - 2f64.ln()).abs() < 1e-12);
+        assert!((distance(&m, &ups(10), LogBase::Two) - 1.0).abs() < 1e-12);
+        assert_eq!(distance(&m, &ups(0), LogBase::E), 0.0);
+    }
+
+    #[test]
+    fn the_likeliest_model_wins_and_ties_are_reported() {
+        let a = Biased {
+            label: "a",
+            p_up: 0.9,
+        };
+        let b = Biased {
+            label: "b",
+            p_up: 0.2,
+        };
+        let a2 = Biased {
+            label: "a2",
+            p_up: 0.9,
+        };
+        let r = recognize(&[&b, &a], &ups(5), LogBase::E);
+        assert_eq!(r.answer, "a");
+        assert_eq!(r.tied, vec!["a".to_owned()]);
+        assert_eq!(r.distances[0].0, "b");
+        let r = recognize(&[&a, &b, &a2], &ups(5), LogBase::E);
+        assert_eq!(r.tied, vec!["a".to_owned(), "a2".to_owned()]);
+    }
+
+    #[test]
+    fn online_posterior_by_hand() {
+        let a = Biased {
+            label: "a",
+            p_up: 0.8,
+        };
+        let b = Biased {
+            label: "b",
+            p_up: 0.2,
+        };
+        let online = online_recognition(&[&a, &b], &ups(4));
+        // after t ups: P(a) = 0.8^t / (0.8^t + 0.2^t) = 4^t / (4^t + 1)
+        for (t, p) in online.posterior.iter().enumerate() {
+            let r = 4f64.powi(t as i32 + 1);
+            assert!((p[0] - r / (r + 1.0)).abs() < 1e-12);
+            assert!((p[0] + p[1] - 1.0).abs() < 1e-12);
+        }
+        // 0.8, 0.941, 0.985, 0.996: above 0.95 from the third observation on.
+        assert_eq!(online.settles_after(0, 0.95), Some(3));
+        assert_eq!(online.settles_after(1, 0.95), None);
+    }
+}
