@@ -1,34 +1,1008 @@
-//! Trace CSV files (spec: `docs/formats.md`). TO BE WRITTEN BY HELPER.
+//! Trace CSV files (spec: "Trace files"): a header, then one line per step
+//! `step,row,col,up,down,left,right,action`, columns in any order, `row,col` optional as a pair, and
+//! the extra columns `strategy`, `map` and `episode`.
+//!
+//! The reader streams: [`TraceReader`] yields one episode at a time from any [`Read`], reusing one
+//! record buffer and parsing bytes in place, so a file of several gigabytes needs only the memory
+//! of its longest episode. The writer formats integers by hand into one buffer for the same reason.
 
-use super::Trace;
-use crate::error::Result;
-use crate::world::Map;
+use super::{MapCheck, Observation, Trace, TraceMeta};
+use crate::error::{Error, Result};
+use crate::fsio;
+use crate::world::{Action, Map, Perception, Pos};
+use std::collections::HashMap;
+use std::fs::File;
 use std::io::{Read, Write};
 use std::path::Path;
 
-pub struct TraceReader<R: Read> {
-    _r: R,
+/// What the error for a missing required column says is expected.
+const EXPECTED_HEADER: &str = "expected a header with the columns step, up, down, left, right, \
+     action (and optionally row and col together, strategy, map, episode), in any order";
+
+/// Longest piece of a bad field quoted back in an error message.
+const QUOTE_MAX: usize = 40;
+
+/// Where each known column sits in a record.
+#[derive(Debug, Clone)]
+struct Columns {
+    count: usize,
+    step: usize,
+    bits: [usize; 4],
+    action: usize,
+    position: Option<(usize, usize)>,
+    strategy: Option<usize>,
+    map: Option<usize>,
+    episode: Option<usize>,
 }
 
-impl<R: Read> Iterator for TraceReader<R> {
-    type Item = Result<Trace>;
-    fn next(&mut self) -> Option<Self::Item> {
-        todo!()
+const BIT_NAMES: [&str; 4] = ["up", "down", "left", "right"];
+
+impl Columns {
+    fn from_header(header: &csv::ByteRecord, file: &str, line: usize) -> Result<Columns> {
+        if header.is_empty() || (header.len() == 1 && header[0].trim_ascii().is_empty()) {
+            return Err(Error::at(
+                file,
+                line,
+                format!("empty file: {EXPECTED_HEADER}"),
+            ));
+        }
+        let mut found: HashMap<&[u8], usize> = HashMap::new();
+        for (i, name) in header.iter().enumerate() {
+            let name = name.trim_ascii();
+            if name.is_empty() {
+                continue;
+            }
+            if found.insert(name, i).is_some() {
+                return Err(Error::at(
+                    file,
+                    line,
+                    format!(
+                        "column '{}' appears twice: expected each column once",
+                        quote(name)
+                    ),
+                ));
+            }
+        }
+        let get = |name: &str| found.get(name.as_bytes()).copied();
+        let required = |name: &str| {
+            get(name).ok_or_else(|| {
+                Error::at(
+                    file,
+                    line,
+                    format!("required column '{name}' missing: {EXPECTED_HEADER}"),
+                )
+            })
+        };
+        let step = required("step")?;
+        let mut bits = [0; 4];
+        for (slot, name) in bits.iter_mut().zip(BIT_NAMES) {
+            *slot = required(name)?;
+        }
+        let action = required("action")?;
+        let position = match (get("row"), get("col")) {
+            (Some(r), Some(c)) => Some((r, c)),
+            (None, None) => None,
+            (Some(_), None) | (None, Some(_)) => {
+                let (has, lacks) = if get("row").is_some() {
+                    ("row", "col")
+                } else {
+                    ("col", "row")
+                };
+                return Err(Error::at(
+                    file,
+                    line,
+                    format!(
+                        "column '{has}' without '{lacks}': positions need both row and col, \
+                         or neither"
+                    ),
+                ));
+            }
+        };
+        Ok(Columns {
+            count: header.len(),
+            step,
+            bits,
+            action,
+            position,
+            strategy: get("strategy"),
+            map: get("map"),
+            episode: get("episode"),
+        })
     }
 }
 
-pub fn read_traces(_path: &Path, _map: Option<&Map>) -> Result<Vec<Trace>> {
-    todo!()
+/// A field for an error message: lossy UTF-8, cut short when long.
+fn quote(field: &[u8]) -> String {
+    let text = String::from_utf8_lossy(field);
+    if text.chars().count() > QUOTE_MAX {
+        let cut: String = text.chars().take(QUOTE_MAX).collect();
+        format!("{cut}...")
+    } else {
+        text.into_owned()
+    }
 }
 
-pub fn read_traces_str(_text: &str, _file: &str, _map: Option<&Map>) -> Result<Vec<Trace>> {
-    todo!()
+/// A whole number `>= 0` from ASCII digits, `None` on anything else or overflow.
+fn parse_uint(field: &[u8]) -> Option<u64> {
+    if field.is_empty() {
+        return None;
+    }
+    let mut v: u64 = 0;
+    for &b in field {
+        let d = b.wrapping_sub(b'0');
+        if d > 9 {
+            return None;
+        }
+        v = v.checked_mul(10)?.checked_add(u64::from(d))?;
+    }
+    Some(v)
 }
 
-pub fn write_traces(_path: &Path, _traces: &[Trace]) -> Result<()> {
-    todo!()
+fn parse_action(field: &[u8]) -> Option<Action> {
+    Some(match field {
+        b"up" => Action::Up,
+        b"down" => Action::Down,
+        b"left" => Action::Left,
+        b"right" => Action::Right,
+        b"stand" => Action::Stand,
+        _ => return None,
+    })
 }
 
-pub fn write_traces_to(_w: &mut dyn Write, _traces: &[Trace]) -> Result<()> {
-    todo!()
+/// Reads traces from a CSV stream, one episode per item.
+///
+/// The header is read by [`TraceReader::new`]; each `next()` reads the rows of one episode (all rows
+/// when the file has no `episode` column) and checks them against the map, if one was given. After
+/// the first error the reader yields nothing more.
+pub struct TraceReader<'m, R: Read> {
+    csv: csv::Reader<R>,
+    file: String,
+    columns: Columns,
+    record: csv::ByteRecord,
+    check: Option<MapCheck<'m>>,
+    /// `record` holds the first row of the next episode, read but not yet used.
+    pending: bool,
+    done: bool,
+    current: Trace,
+    current_episode: Vec<u8>,
+    /// Every episode id met so far, with the line it started on.
+    episodes: HashMap<Vec<u8>, usize>,
+}
+
+impl<'m> TraceReader<'m, File> {
+    /// Opens a trace file; the file is named by its path in errors.
+    pub fn open(path: &Path, map: Option<&'m Map>) -> Result<Self> {
+        let file = fsio::open(path)?;
+        TraceReader::new(file, path.display().to_string(), map)
+    }
+}
+
+impl<'m, R: Read> TraceReader<'m, R> {
+    /// A reader over `input`, named `file` in errors, checking against `map` when given. Reads and
+    /// checks the header.
+    pub fn new(input: R, file: impl Into<String>, map: Option<&'m Map>) -> Result<Self> {
+        let file = file.into();
+        let mut csv = csv::ReaderBuilder::new()
+            .has_headers(false)
+            .flexible(true)
+            .buffer_capacity(1 << 16)
+            .from_reader(input);
+        let mut header = csv::ByteRecord::new();
+        let has_header = csv
+            .read_byte_record(&mut header)
+            .map_err(|e| csv_error(e, &file, 1))?;
+        if !has_header {
+            return Err(Error::at(
+                &file,
+                1,
+                format!("empty file: {EXPECTED_HEADER}"),
+            ));
+        }
+        let line = record_line(&header);
+        let columns = Columns::from_header(&header, &file, line)?;
+        let with_positions = columns.position.is_some();
+        Ok(TraceReader {
+            csv,
+            file,
+            columns,
+            record: csv::ByteRecord::new(),
+            check: map.filter(|_| with_positions).map(MapCheck::new),
+            pending: false,
+            done: false,
+            current: Trace {
+                positions: with_positions.then(Vec::new),
+                ..Trace::default()
+            },
+            current_episode: Vec::new(),
+            episodes: HashMap::new(),
+        })
+    }
+
+    /// Whether the file has `row,col` columns.
+    pub fn has_positions(&self) -> bool {
+        self.columns.position.is_some()
+    }
+
+    /// The name the reader gives the file in errors.
+    pub fn file(&self) -> &str {
+        &self.file
+    }
+
+    fn take_current(&mut self) -> Trace {
+        let fresh = Trace {
+            positions: self.current.positions.as_ref().map(|_| Vec::new()),
+            ..Trace::default()
+        };
+        std::mem::replace(&mut self.current, fresh)
+    }
+
+    fn label(&self, column: Option<usize>, name: &str, line: usize) -> Result<Option<String>> {
+        let Some(i) = column else {
+            return Ok(None);
+        };
+        let field = self.record[i].trim_ascii();
+        if field.is_empty() {
+            return Ok(None);
+        }
+        match std::str::from_utf8(field) {
+            Ok(s) => Ok(Some(s.to_owned())),
+            Err(_) => Err(Error::at(
+                &self.file,
+                line,
+                format!("{name} '{}' is not UTF-8 text", quote(field)),
+            )),
+        }
+    }
+
+    /// Starts a new trace with the row in `record`: its labels, and its episode id remembered.
+    fn start_trace(&mut self, line: usize) -> Result<()> {
+        let strategy = self.label(self.columns.strategy, "strategy", line)?;
+        let map = self.label(self.columns.map, "map", line)?;
+        let episode = match self.columns.episode {
+            Some(i) => {
+                let id = self.record[i].trim_ascii();
+                if let Some(&first) = self.episodes.get(id) {
+                    return Err(Error::at(
+                        &self.file,
+                        line,
+                        format!(
+                            "episode '{}' again: its rows began at line {first} and another \
+                             episode came between; expected each episode's rows together",
+                            quote(id)
+                        ),
+                    ));
+                }
+                let text = std::str::from_utf8(id)
+                    .map_err(|_| {
+                        Error::at(
+                            &self.file,
+                            line,
+                            format!("episode '{}' is not UTF-8 text", quote(id)),
+                        )
+                    })?
+                    .to_owned();
+                self.episodes.insert(id.to_vec(), line);
+                self.current_episode.clear();
+                self.current_episode.extend_from_slice(id);
+                Some(text)
+            }
+            None => None,
+        };
+        self.current.meta = TraceMeta {
+            episode,
+            strategy,
+            map,
+        };
+        if let Some(check) = &mut self.check {
+            check.restart();
+        }
+        Ok(())
+    }
+
+    fn bad_number(&self, line: usize, name: &str, field: &[u8]) -> Error {
+        Error::at(
+            &self.file,
+            line,
+            format!("{name} '{}': expected a whole number >= 0", quote(field)),
+        )
+    }
+
+    /// Parses the row in `record` and appends it to the current trace.
+    fn push_row(&mut self, line: usize) -> Result<()> {
+        let c = &self.columns;
+        let r = &self.record;
+        let step_field = r[c.step].trim_ascii();
+        let step =
+            parse_uint(step_field).ok_or_else(|| self.bad_number(line, "step", step_field))?;
+        let mut code = 0u8;
+        for (k, &i) in c.bits.iter().enumerate() {
+            let bit = match r[i].trim_ascii() {
+                b"0" => 0,
+                b"1" => 1,
+                other => {
+                    return Err(Error::at(
+                        &self.file,
+                        line,
+                        format!(
+                            "perception bit '{}' is '{}': expected 0 or 1",
+                            BIT_NAMES[k],
+                            quote(other)
+                        ),
+                    ));
+                }
+            };
+            code |= bit << (3 - k);
+        }
+        let action_field = r[c.action].trim_ascii();
+        let action = parse_action(action_field).ok_or_else(|| {
+            Error::at(
+                &self.file,
+                line,
+                format!(
+                    "action '{}' is not one of up, down, left, right, stand",
+                    quote(action_field)
+                ),
+            )
+        })?;
+        let position = match c.position {
+            Some((ri, ci)) => {
+                let coordinate = |i: usize, name: &str| {
+                    let f = r[i].trim_ascii();
+                    parse_uint(f)
+                        .and_then(|v| u32::try_from(v).ok())
+                        .ok_or_else(|| self.bad_number(line, name, f))
+                };
+                Some(Pos::new(coordinate(ri, "row")?, coordinate(ci, "col")?))
+            }
+            None => None,
+        };
+
+        let expected = self.current.observations.len() as u64;
+        if step != expected {
+            return Err(self.step_error(line, step, expected));
+        }
+        let perception = Perception::from_code(code).expect("four bits make a code below 16");
+        let observation = Observation::new(perception, action);
+        if let (Some(check), Some(p)) = (&mut self.check, position) {
+            check.step(p, observation, &self.file, line)?;
+        }
+        self.current.observations.push(observation);
+        if let (Some(positions), Some(p)) = (&mut self.current.positions, position) {
+            positions.push(p);
+        }
+        Ok(())
+    }
+
+    fn step_error(&self, line: usize, step: u64, expected: u64) -> Error {
+        let message = if expected == 0 {
+            match &self.current.meta.episode {
+                Some(id) => format!("episode '{id}' starts at step {step}: expected step 0"),
+                None => format!("the trace starts at step {step}: expected step 0"),
+            }
+        } else if step > expected {
+            format!("step {expected} missing: line {line} holds step {step}")
+        } else {
+            let hint = if self.columns.episode.is_none() {
+                " (a file with several traces separates them by an 'episode' column)"
+            } else {
+                ""
+            };
+            format!(
+                "step {step} after step {}: expected step {expected}; steps go 0, 1, 2, ... \
+                 without repeats within an episode{hint}",
+                expected - 1
+            )
+        };
+        Error::at(&self.file, line, message)
+    }
+
+    /// Reads rows until the current episode ends; `None` at the end of the file.
+    fn next_trace(&mut self) -> Result<Option<Trace>> {
+        loop {
+            if !self.pending {
+                let more = self
+                    .csv
+                    .read_byte_record(&mut self.record)
+                    .map_err(|e| csv_error(e, &self.file, 0))?;
+                if !more {
+                    if self.current.observations.is_empty() {
+                        return Ok(None);
+                    }
+                    return Ok(Some(self.take_current()));
+                }
+            }
+            self.pending = false;
+            let line = record_line(&self.record);
+            if self.record.len() != self.columns.count {
+                return Err(Error::at(
+                    &self.file,
+                    line,
+                    format!(
+                        "{} fields where the header has {}",
+                        self.record.len(),
+                        self.columns.count
+                    ),
+                ));
+            }
+            if self.current.observations.is_empty() {
+                self.start_trace(line)?;
+            } else if let Some(i) = self.columns.episode {
+                if self.record[i].trim_ascii() != self.current_episode.as_slice() {
+                    self.pending = true;
+                    return Ok(Some(self.take_current()));
+                }
+            }
+            self.push_row(line)?;
+        }
+    }
+}
+
+impl<R: Read> Iterator for TraceReader<'_, R> {
+    type Item = Result<Trace>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.done {
+            return None;
+        }
+        match self.next_trace() {
+            Ok(Some(trace)) => Some(Ok(trace)),
+            Ok(None) => {
+                self.done = true;
+                None
+            }
+            Err(e) => {
+                self.done = true;
+                Some(Err(e))
+            }
+        }
+    }
+}
+
+/// The file line a record starts on.
+fn record_line(record: &csv::ByteRecord) -> usize {
+    record.position().map_or(0, |p| p.line() as usize)
+}
+
+fn csv_error(e: csv::Error, file: &str, line: usize) -> Error {
+    let line = e.position().map_or(line, |p| p.line() as usize);
+    let message = e.to_string();
+    match e.into_kind() {
+        csv::ErrorKind::Io(source) => Error::Io {
+            file: file.to_owned(),
+            source,
+        },
+        _ => Error::at(file, line.max(1), format!("unreadable CSV: {message}")),
+    }
+}
+
+/// Reads every trace of a file, checking each against `map` when given.
+pub fn read_traces(path: &Path, map: Option<&Map>) -> Result<Vec<Trace>> {
+    TraceReader::open(path, map)?.collect()
+}
+
+/// [`read_traces`] from text in memory; `file` names it in errors.
+pub fn read_traces_str(text: &str, file: &str, map: Option<&Map>) -> Result<Vec<Trace>> {
+    TraceReader::new(text.as_bytes(), file, map)?.collect()
+}
+
+/// Writes traces to a file, atomically (see [`write_traces_to`] for the layout).
+pub fn write_traces(path: &Path, traces: &[Trace]) -> Result<()> {
+    let name = path.display().to_string();
+    fsio::write_atomic(path, |w| write_traces_named(w, traces, &name))
+}
+
+/// Writes traces as one CSV: `step,row,col,up,down,left,right,action` (`row,col` only when every
+/// trace has positions), then `strategy` and `map` when any trace has that label, then `episode`
+/// when there are several traces or any has an episode id (its id, else its index). Steps restart
+/// at 0 in each episode; empty traces have no rows. Fails, writing nothing, when a trace's positions
+/// do not match its length or two traces would share an episode id.
+pub fn write_traces_to(w: &mut dyn Write, traces: &[Trace]) -> Result<()> {
+    write_traces_named(w, traces, "<output>")
+}
+
+/// `,u,d,l,r,` for each perception code.
+const BIT_FIELDS: [[u8; 9]; 16] = {
+    let mut table = [[b','; 9]; 16];
+    let mut code = 0;
+    while code < 16 {
+        let mut k = 0;
+        while k < 4 {
+            table[code][1 + 2 * k] = if code & (8 >> k) != 0 { b'1' } else { b'0' };
+            k += 1;
+        }
+        code += 1;
+    }
+    table
+};
+
+/// Bytes in the buffer before it goes to the writer.
+const FLUSH_AT: usize = 1 << 16;
+
+fn write_traces_named(w: &mut dyn Write, traces: &[Trace], file: &str) -> Result<()> {
+    for (i, t) in traces.iter().enumerate() {
+        if let Some(p) = &t.positions {
+            if p.len() != t.observations.len() {
+                return Err(Error::Invalid(format!(
+                    "trace {i} has {} positions for {} observations",
+                    p.len(),
+                    t.observations.len()
+                )));
+            }
+        }
+    }
+    let with_positions = traces.iter().all(|t| t.positions.is_some());
+    let with_strategy = traces.iter().any(|t| t.meta.strategy.is_some());
+    let with_map = traces.iter().any(|t| t.meta.map.is_some());
+    let with_episode = traces.len() > 1 || traces.iter().any(|t| t.meta.episode.is_some());
+    let episode_ids: Vec<String> = traces
+        .iter()
+        .enumerate()
+        .map(|(i, t)| t.meta.episode.clone().unwrap_or_else(|| i.to_string()))
+        .collect();
+    if with_episode {
+        let mut seen: HashMap<&str, usize> = HashMap::new();
+        for (i, id) in episode_ids.iter().enumerate() {
+            if let Some(first) = seen.insert(id.trim(), i) {
+                return Err(Error::Invalid(format!(
+                    "traces {first} and {i} have the same episode id '{id}': a file cannot tell \
+                     them apart"
+                )));
+            }
+        }
+    }
+
+    let io = |source| Error::Io {
+        file: file.to_owned(),
+        source,
+    };
+    let mut buf: Vec<u8> = Vec::with_capacity(FLUSH_AT + 1024);
+    buf.extend_from_slice(b"step");
+    if with_positions {
+        buf.extend_from_slice(b",row,col");
+    }
+    buf.extend_from_slice(b",up,down,left,right,action");
+    for (on, name) in [
+        (with_strategy, ",strategy"),
+        (with_map, ",map"),
+        (with_episode, ",episode"),
+    ] {
+        if on {
+            buf.extend_from_slice(name.as_bytes());
+        }
+    }
+    buf.push(b'\n');
+
+    let mut suffix = Vec::new();
+    for (t, id) in traces.iter().zip(&episode_ids) {
+        // The label columns are the same on every row of a trace: format them once.
+        suffix.clear();
+        if with_strategy {
+            suffix.push(b',');
+            push_field(&mut suffix, t.meta.strategy.as_deref().unwrap_or(""));
+        }
+        if with_map {
+            suffix.push(b',');
+            push_field(&mut suffix, t.meta.map.as_deref().unwrap_or(""));
+        }
+        if with_episode {
+            suffix.push(b',');
+            push_field(&mut suffix, id);
+        }
+        suffix.push(b'\n');
+        let positions = t.positions.as_deref().filter(|_| with_positions);
+        for (step, o) in t.observations.iter().enumerate() {
+            push_uint(&mut buf, step as u64);
+            if let Some(ps) = positions {
+                let p = ps[step];
+                buf.push(b',');
+                push_uint(&mut buf, u64::from(p.row));
+                buf.push(b',');
+                push_uint(&mut buf, u64::from(p.col));
+            }
+            buf.extend_from_slice(&BIT_FIELDS[usize::from(o.perception.code())]);
+            buf.extend_from_slice(o.action.name().as_bytes());
+            buf.extend_from_slice(&suffix);
+            if buf.len() >= FLUSH_AT {
+                w.write_all(&buf).map_err(io)?;
+                buf.clear();
+            }
+        }
+    }
+    w.write_all(&buf).map_err(io)?;
+    w.flush().map_err(io)
+}
+
+fn push_uint(buf: &mut Vec<u8>, mut v: u64) {
+    let mut digits = [0u8; 20];
+    let mut i = digits.len();
+    loop {
+        i -= 1;
+        digits[i] = b'0' + (v % 10) as u8;
+        v /= 10;
+        if v == 0 {
+            break;
+        }
+    }
+    buf.extend_from_slice(&digits[i..]);
+}
+
+/// A CSV field, quoted when it holds a separator, a quote or a line break.
+fn push_field(buf: &mut Vec<u8>, value: &str) {
+    if value
+        .bytes()
+        .any(|b| matches!(b, b',' | b'"' | b'\n' | b'\r'))
+    {
+        buf.push(b'"');
+        for b in value.bytes() {
+            if b == b'"' {
+                buf.push(b'"');
+            }
+            buf.push(b);
+        }
+        buf.push(b'"');
+    } else {
+        buf.extend_from_slice(value.as_bytes());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::world::read_map_str;
+
+    const HEADER: &str = "step,row,col,up,down,left,right,action\n";
+
+    /// `#####` / `#...#` / `#.#.#` / `#####`: free cells (1,1), (1,2), (1,3), (2,1), (2,3).
+    fn small_map() -> Map {
+        read_map_str("; name: small\n#####\n#...#\n#.#.#\n#####\n", "small.txt").unwrap()
+    }
+
+    fn err(text: &str, map: Option<&Map>) -> Error {
+        read_traces_str(text, "t.csv", map).unwrap_err()
+    }
+
+    fn assert_err(e: &Error, line: usize, words: &str) {
+        assert_eq!(e.line(), Some(line), "{e}");
+        assert!(e.to_string().contains(words), "{e:?} lacks {words:?}");
+        assert!(e.to_string().starts_with(&format!("t.csv:{line}: ")), "{e}");
+    }
+
+    /// A walk of `n` rows without positions, all perceptions 1010 and action `stand`, steps from 0.
+    fn rows(n: usize) -> String {
+        (0..n).map(|t| format!("{t},1,0,1,0,stand\n")).collect()
+    }
+
+    #[test]
+    fn reads_columns_in_any_order_with_spaces() {
+        let text = " action , right,left,down,up,step ,strategy\nright,0,1,0,1,0, walk \n\
+                    stand, 1,1,1,1,1,other\n";
+        let traces = read_traces_str(text, "t.csv", None).unwrap();
+        assert_eq!(traces.len(), 1);
+        let t = &traces[0];
+        assert_eq!(t.positions, None);
+        assert_eq!(
+            t.meta.strategy.as_deref(),
+            Some("walk"),
+            "labels come from the first row"
+        );
+        assert_eq!(t.meta.episode, None);
+        assert_eq!(
+            t.observations,
+            vec![
+                Observation::new(Perception::from_code(10).unwrap(), Action::Right),
+                Observation::new(Perception::from_code(15).unwrap(), Action::Stand),
+            ]
+        );
+    }
+
+    #[test]
+    fn header_errors_name_line_one() {
+        assert_err(&err("", None), 1, "empty file");
+        assert_err(&err("\n\n", None), 1, "empty file");
+        assert_err(
+            &err("step,up,down,left,action\n0,1,0,1,right\n", None),
+            1,
+            "required column 'right' missing: expected a header",
+        );
+        assert_err(
+            &err("up,down,left,right,action\n", None),
+            1,
+            "required column 'step' missing",
+        );
+        assert_err(
+            &err("step,row,up,down,left,right,action\n", None),
+            1,
+            "column 'row' without 'col'",
+        );
+        assert_err(
+            &err("step,col,up,down,left,right,action\n", None),
+            1,
+            "column 'col' without 'row'",
+        );
+        assert_err(
+            &err("step,up,up,down,left,right,action\n", None),
+            1,
+            "column 'up' appears twice",
+        );
+    }
+
+    #[test]
+    fn header_only_is_no_trace() {
+        assert_eq!(read_traces_str(HEADER, "t.csv", None).unwrap(), vec![]);
+    }
+
+    #[test]
+    fn field_errors_name_their_line() {
+        let h = "step,up,down,left,right,action\n";
+        let e = err(&format!("{h}{}4,2,0,0,0,up\n", rows(4)), None);
+        assert_err(&e, 6, "perception bit 'up' is '2': expected 0 or 1");
+        let e = err(&format!("{h}{}2,0,0,0,,up\n", rows(2)), None);
+        assert_err(&e, 4, "perception bit 'right' is '': expected 0 or 1");
+        let e = err(&format!("{h}{}4,0,0,0,0,jump\n", rows(4)), None);
+        assert_err(
+            &e,
+            6,
+            "action 'jump' is not one of up, down, left, right, stand",
+        );
+        let e = err(&format!("{h}{}4,0,0,0,0,Up\n", rows(4)), None);
+        assert_err(&e, 6, "action 'Up' is not one of");
+        let e = err(&format!("{h}{}x,0,0,0,0,up\n", rows(1)), None);
+        assert_err(&e, 3, "step 'x': expected a whole number >= 0");
+        let e = err(&format!("{h}-1,0,0,0,0,up\n"), None);
+        assert_err(&e, 2, "step '-1': expected a whole number");
+        let e = err(&format!("{h}{}1,0,0,0,0,up,extra\n", rows(1)), None);
+        assert_err(&e, 3, "7 fields where the header has 6");
+        let e = err(&format!("{h}0,0,0,0\n"), None);
+        assert_err(&e, 2, "4 fields where the header has 6");
+        let e = err(&format!("{HEADER}0,1,-2,1,0,1,0,up\n"), None);
+        assert_err(&e, 2, "col '-2': expected a whole number >= 0");
+        let e = err(&format!("{HEADER}0,4294967296,1,1,0,1,0,up\n"), None);
+        assert_err(&e, 2, "row '4294967296': expected a whole number");
+    }
+
+    #[test]
+    fn a_long_bad_field_is_cut_short_in_the_message() {
+        let long = "z".repeat(1000);
+        let e = err(
+            &format!("step,up,down,left,right,action\n0,0,0,0,0,{long}\n"),
+            None,
+        );
+        assert!(e.to_string().len() < 200, "{e}");
+        assert!(e.to_string().contains("zzz..."), "{e}");
+    }
+
+    #[test]
+    fn step_errors() {
+        let h = "step,up,down,left,right,action\n";
+        let gap = format!("{h}{}10,1,0,1,0,up\n", rows(9));
+        assert_err(
+            &err(&gap, None),
+            11,
+            "step 9 missing: line 11 holds step 10",
+        );
+        let again = format!("{h}{}1,1,0,1,0,up\n", rows(2));
+        assert_err(
+            &err(&again, None),
+            4,
+            "step 1 after step 1: expected step 2",
+        );
+        assert!(err(&again, None).to_string().contains("'episode' column"));
+        let late = format!("{h}3,1,0,1,0,up\n");
+        assert_err(
+            &err(&late, None),
+            2,
+            "the trace starts at step 3: expected step 0",
+        );
+    }
+
+    #[test]
+    fn episodes_split_traces() {
+        let text = "step,up,down,left,right,action,episode,map\n\
+                    0,1,0,1,0,up,a,m1\n1,1,0,1,0,down,a,m2\n\
+                    0,0,0,0,0,left,b,\n";
+        let traces = read_traces_str(text, "t.csv", None).unwrap();
+        assert_eq!(traces.len(), 2);
+        assert_eq!(traces[0].len(), 2);
+        assert_eq!(traces[0].meta.episode.as_deref(), Some("a"));
+        assert_eq!(traces[0].meta.map.as_deref(), Some("m1"));
+        assert_eq!(traces[1].len(), 1);
+        assert_eq!(traces[1].meta.episode.as_deref(), Some("b"));
+        assert_eq!(traces[1].meta.map, None, "an empty label is no label");
+        assert_eq!(traces[1].observations[0].action, Action::Left);
+
+        let h = "step,up,down,left,right,action,episode\n";
+        let late = format!("{h}0,1,0,1,0,up,a\n1,1,0,1,0,up,b\n");
+        assert_err(
+            &err(&late, None),
+            3,
+            "episode 'b' starts at step 1: expected step 0",
+        );
+        let back = format!("{h}0,1,0,1,0,up,a\n0,1,0,1,0,up,b\n0,1,0,1,0,up,a\n");
+        assert_err(
+            &err(&back, None),
+            4,
+            "episode 'a' again: its rows began at line 2",
+        );
+    }
+
+    #[test]
+    fn line_numbers_count_blank_lines_and_quoted_line_breaks() {
+        let text = "step,up,down,left,right,action,strategy\n\
+                    0,1,0,1,0,up,\"two\nlines\"\n\n1,1,0,1,0,up,x\n2,1,0,1,0,fly,x\n";
+        assert_err(&err(text, None), 6, "action 'fly'");
+        let ok = "step,up,down,left,right,action,strategy\n0,1,0,1,0,up,\"a, \"\"b\"\"\"\n";
+        let t = read_traces_str(ok, "t.csv", None).unwrap();
+        assert_eq!(t[0].meta.strategy.as_deref(), Some("a, \"b\""));
+    }
+
+    #[test]
+    fn a_byte_order_mark_is_skipped() {
+        let text = "\u{feff}step,up,down,left,right,action\n0,1,0,1,0,up\n";
+        assert_eq!(read_traces_str(text, "t.csv", None).unwrap()[0].len(), 1);
+    }
+
+    #[test]
+    fn map_errors_name_their_line() {
+        let map = small_map();
+        // (1,1) perceives 1010; right -> (1,2) perceives 1100; right -> (1,3) perceives 1101.
+        let good =
+            format!("{HEADER}0,1,1,1,0,1,0,right\n1,1,2,1,1,0,0,right\n2,1,3,1,0,0,1,down\n");
+        let t = read_traces_str(&good, "t.csv", Some(&map)).unwrap();
+        assert_eq!(
+            t[0].positions.as_deref(),
+            Some(&[Pos::new(1, 1), Pos::new(1, 2), Pos::new(1, 3)][..])
+        );
+        let wrong_bit = good.replace("1,1,2,1,1,0,0", "1,1,2,0,1,0,0");
+        assert_err(
+            &err(&wrong_bit, Some(&map)),
+            3,
+            "perception 'up' contradicts the map: at (1, 2) the map gives 1100",
+        );
+        let teleport = format!("{HEADER}0,1,1,1,0,1,0,right\n1,2,1,0,1,1,0,up\n");
+        assert_err(
+            &err(&teleport, Some(&map)),
+            3,
+            "position (2, 1) does not follow from the previous step: (1, 1) then 'right' leads \
+             to (1, 2)",
+        );
+        let wall = format!("{HEADER}0,0,0,1,0,1,0,right\n");
+        assert_err(&err(&wall, Some(&map)), 2, "position (0, 0) is an obstacle");
+        let outside = format!("{HEADER}0,9,1,1,0,1,0,right\n");
+        assert_err(
+            &err(&outside, Some(&map)),
+            2,
+            "position (9, 1) is outside map",
+        );
+        // Without the map the same files are fine; without positions there is nothing to check.
+        assert!(read_traces_str(&teleport, "t.csv", None).is_ok());
+        let h = "step,up,down,left,right,action\n";
+        assert!(read_traces_str(&format!("{h}0,0,0,0,0,up\n"), "t.csv", Some(&map)).is_ok());
+    }
+
+    #[test]
+    fn the_map_check_restarts_with_each_episode() {
+        let map = small_map();
+        let h = "step,row,col,up,down,left,right,action,episode\n";
+        let text = format!("{h}0,1,1,1,0,1,0,right,a\n0,2,3,0,1,1,1,up,b\n1,1,3,1,0,0,1,up,b\n");
+        let t = read_traces_str(&text, "t.csv", Some(&map)).unwrap();
+        assert_eq!(t.len(), 2);
+        assert_eq!(t[1].positions.as_ref().unwrap()[1], Pos::new(1, 3));
+    }
+
+    #[test]
+    fn the_reader_yields_episodes_before_a_later_error() {
+        let h = "step,up,down,left,right,action,episode\n";
+        let text = format!("{h}0,1,0,1,0,up,a\n1,1,0,1,0,up,a\n0,1,0,1,0,up,b\n5,1,0,1,0,up,b\n");
+        let mut r = TraceReader::new(text.as_bytes(), "t.csv", None).unwrap();
+        assert!(!r.has_positions());
+        let first = r.next().unwrap().unwrap();
+        assert_eq!((first.len(), first.meta.episode.as_deref()), (2, Some("a")));
+        assert_err(&r.next().unwrap().unwrap_err(), 5, "step 1 missing");
+        assert!(r.next().is_none(), "nothing after an error");
+    }
+
+    /// A reader that hands out one byte per call, so every record crosses buffer boundaries.
+    struct Trickle<'a>(&'a [u8]);
+
+    impl Read for Trickle<'_> {
+        fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+            match (self.0.split_first(), buf.first_mut()) {
+                (Some((&b, rest)), Some(slot)) => {
+                    *slot = b;
+                    self.0 = rest;
+                    Ok(1)
+                }
+                _ => Ok(0),
+            }
+        }
+    }
+
+    #[test]
+    fn streaming_in_tiny_pieces_gives_the_same_traces_and_lines() {
+        let map = small_map();
+        let mut agent = crate::agents::StrategyKind::RndWalk.build(0);
+        let traces: Vec<Trace> = (0..3)
+            .map(|seed| super::super::record(&map, &mut agent, None, 700, seed).unwrap())
+            .map(|t| t.labelled(Some("rnd_walk"), Some("small"), None))
+            .collect();
+        let mut text = Vec::new();
+        write_traces_to(&mut text, &traces).unwrap();
+        let read: Vec<Trace> = TraceReader::new(Trickle(&text), "t.csv", Some(&map))
+            .unwrap()
+            .collect::<Result<_>>()
+            .unwrap();
+        assert_eq!(read.len(), 3);
+        for (i, (a, b)) in read.iter().zip(&traces).enumerate() {
+            assert_eq!(a.observations, b.observations);
+            assert_eq!(a.positions, b.positions);
+            assert_eq!(a.meta.episode, Some(i.to_string()));
+        }
+        // Break the last row of the second episode: header + 700 rows + 700 rows.
+        let mut lines: Vec<&[u8]> = text.split(|&b| b == b'\n').collect();
+        lines[1400] = b"699,1,1,1,0,1,0,walk,rnd_walk,small,1";
+        let broken = lines.join(&b'\n');
+        let mut reader = TraceReader::new(Trickle(&broken), "t.csv", Some(&map)).unwrap();
+        assert!(reader.next().unwrap().is_ok());
+        assert_err(&reader.next().unwrap().unwrap_err(), 1401, "action 'walk'");
+    }
+
+    #[test]
+    fn writes_the_spec_layout() {
+        let o = |code, a| Observation::new(Perception::from_code(code).unwrap(), a);
+        let one = Trace {
+            observations: vec![o(10, Action::Right), o(12, Action::Stand)],
+            positions: Some(vec![Pos::new(1, 1), Pos::new(1, 12)]),
+            meta: TraceMeta::default(),
+        };
+        let mut out = Vec::new();
+        write_traces_to(&mut out, std::slice::from_ref(&one)).unwrap();
+        assert_eq!(
+            String::from_utf8(out).unwrap(),
+            "step,row,col,up,down,left,right,action\n0,1,1,1,0,1,0,right\n1,1,12,1,1,0,0,stand\n"
+        );
+
+        let two = Trace {
+            observations: vec![o(1, Action::Left)],
+            positions: None,
+            meta: TraceMeta::default(),
+        }
+        .labelled(Some("a,\"b\""), None, None);
+        let mut out = Vec::new();
+        write_traces_to(&mut out, &[one.clone(), two]).unwrap();
+        assert_eq!(
+            String::from_utf8(out).unwrap(),
+            "step,up,down,left,right,action,strategy,episode\n\
+             0,1,0,1,0,right,,0\n1,1,1,0,0,stand,,0\n0,0,0,0,1,left,\"a,\"\"b\"\"\",1\n"
+        );
+    }
+
+    #[test]
+    fn the_writer_refuses_what_it_cannot_write() {
+        let mut bad = Trace::default();
+        bad.observations
+            .push(Observation::new(Perception::default(), Action::Up));
+        bad.positions = Some(vec![]);
+        let mut out = Vec::new();
+        assert!(write_traces_to(&mut out, &[bad]).is_err());
+        assert!(out.is_empty(), "nothing written half");
+
+        let a = Trace::default().labelled(None, None, Some("1"));
+        let b = Trace::default();
+        let e = write_traces_to(&mut out, &[a, b]).unwrap_err();
+        assert!(e.to_string().contains("same episode id '1'"), "{e}");
+        assert!(out.is_empty());
+    }
+
+    #[test]
+    fn write_traces_goes_through_a_file() {
+        let map = small_map();
+        let mut agent = crate::agents::StrategyKind::RndWalk.build(0);
+        let trace = super::super::record(&map, &mut agent, None, 300, 4).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("t.csv");
+        write_traces(&path, std::slice::from_ref(&trace)).unwrap();
+        assert_eq!(read_traces(&path, Some(&map)).unwrap(), vec![trace]);
+        let e = read_traces(&dir.path().join("none.csv"), None).unwrap_err();
+        assert!(matches!(e, Error::Io { .. }), "{e}");
+    }
 }

@@ -79,55 +79,100 @@ impl Trace {
         let Some(positions) = &self.positions else {
             return Ok(());
         };
-        for (t, (&p, o)) in positions.iter().zip(&self.observations).enumerate() {
-            let line = first_line + t;
-            if map.is_obstacle(p) {
-                let where_ = if map.contains(p) {
-                    "an obstacle"
-                } else {
-                    "outside the map"
-                };
-                return Err(Error::at(
-                    file,
-                    line,
-                    format!("position {p} is {where_} of map '{}'", map.name()),
-                ));
-            }
-            if t > 0 {
-                let expected = map.step(positions[t - 1], self.observations[t - 1].action);
-                if expected != p {
-                    return Err(Error::at(
-                        file,
-                        line,
-                        format!(
-                            "position {p} does not follow from the previous step: {} then '{}' \
-                             leads to {expected}",
-                            positions[t - 1],
-                            self.observations[t - 1].action
-                        ),
-                    ));
-                }
-            }
-            let seen = map.perceive(p);
-            if seen != o.perception {
-                let names = ["up", "down", "left", "right"];
-                let (bits_map, bits_trace) = (seen.bits(), o.perception.bits());
-                let which: Vec<&str> = (0..4)
-                    .filter(|&i| bits_map[i] != bits_trace[i])
-                    .map(|i| names[i])
-                    .collect();
+        let mut check = MapCheck::new(map);
+        for (t, (&p, &o)) in positions.iter().zip(&self.observations).enumerate() {
+            check.step(p, o, file, first_line + t)?;
+        }
+        Ok(())
+    }
+}
+
+/// The map rules for a trace with positions, one step at a time, so that a streaming reader and
+/// [`Trace::check_against`] share one implementation.
+#[derive(Debug, Clone)]
+pub struct MapCheck<'m> {
+    map: &'m Map,
+    previous: Option<(Pos, Action)>,
+}
+
+impl<'m> MapCheck<'m> {
+    /// A checker at the start of a trace.
+    pub fn new(map: &'m Map) -> Self {
+        MapCheck {
+            map,
+            previous: None,
+        }
+    }
+
+    /// The map this checker checks against.
+    pub fn map(&self) -> &'m Map {
+        self.map
+    }
+
+    /// Forgets the previous step: the next step starts a new trace.
+    pub fn restart(&mut self) {
+        self.previous = None;
+    }
+
+    /// Checks the next step of the trace: observation `o` made at `p`, read from `line` of `file`.
+    /// On error the checker is left as it was.
+    pub fn step(&mut self, p: Pos, o: Observation, file: &str, line: usize) -> Result<()> {
+        let map = self.map;
+        if !map.contains(p) {
+            return Err(Error::at(
+                file,
+                line,
+                format!(
+                    "position {p} is outside map '{}' of {} x {} cells",
+                    map.name(),
+                    map.rows(),
+                    map.cols()
+                ),
+            ));
+        }
+        if map.is_obstacle(p) {
+            return Err(Error::at(
+                file,
+                line,
+                format!(
+                    "position {p} is an obstacle of map '{}': expected a free cell",
+                    map.name()
+                ),
+            ));
+        }
+        if let Some((before, action)) = self.previous {
+            let expected = map.step(before, action);
+            if expected != p {
                 return Err(Error::at(
                     file,
                     line,
                     format!(
-                        "perception '{}' contradicts the map: at {p} the map gives {seen} \
-                         (up,down,left,right), the trace {}",
-                        which.join("', '"),
-                        o.perception
+                        "position {p} does not follow from the previous step: {before} then \
+                         '{action}' leads to {expected}"
                     ),
                 ));
             }
         }
+        let seen = map.perceive(p);
+        if seen != o.perception {
+            let names = ["up", "down", "left", "right"];
+            let (bits_map, bits_trace) = (seen.bits(), o.perception.bits());
+            let which: Vec<&str> = (0..4)
+                .filter(|&i| bits_map[i] != bits_trace[i])
+                .map(|i| names[i])
+                .collect();
+            return Err(Error::at(
+                file,
+                line,
+                format!(
+                    "perception '{}' contradicts the map: at {p} the map gives {seen} \
+                     (up,down,left,right), the trace {}",
+                    which.join("', '"),
+                    o.perception
+                ),
+            ));
+        }
+        self.previous = Some((p, o.action));
         Ok(())
     }
 }
