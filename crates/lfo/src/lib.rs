@@ -11,6 +11,7 @@ pub mod seed;
 
 pub mod agents;
 pub mod eval;
+pub mod experiment;
 pub mod learn;
 pub mod trace;
 pub mod world;
