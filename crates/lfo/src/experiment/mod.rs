@@ -1,8 +1,15 @@
 //! The thesis's experiments (Section 4) as protocols over the layers before: build the training and
 //! test sets, train, evaluate, and return tables beside the thesis's.
 
+mod protocol;
+mod recognition;
 mod table;
 mod thesis;
 
+pub use protocol::{Group, Protocol, TestTrace, quick};
+pub use recognition::{
+    AutomatonKind, RecognitionResults, RecognitionRun, RecognitionSettings, mean_abs_difference, run_recognition,
+    train_automata,
+};
 pub use table::Table;
 pub use thesis::thesis_table;

@@ -1,0 +1,138 @@
+//! The data of the thesis's protocol (Sections 4.3-4.5): the training set and the two testing groups.
+
+use crate::agents::StrategyKind;
+use crate::error::{Error, Result};
+use crate::seed;
+use crate::trace::{Trace, record, training_traces};
+use crate::world::{Map, RandomMapParams};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// What every experiment is trained and tested on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Protocol {
+    /// The master seed: every map, trace and learner draws a stream derived from it.
+    pub seed: u64,
+    /// Observations per trace (the thesis: 1500).
+    pub steps: usize,
+    /// The training maps by name (the thesis: all six).
+    pub training_maps: Vec<String>,
+    /// Random maps of Testing Group 1 (the thesis: 3) and Group 2 (the thesis: 100).
+    pub group1: usize,
+    pub group2: usize,
+    /// How the random test maps are drawn. The thesis does not say how many obstacles; we use 300
+    /// single cells and 4 rectangles with every free cell reachable (the conformance files' generator).
+    pub test_maps: RandomMapParams,
+}
+
+impl Default for Protocol {
+    fn default() -> Self {
+        Protocol {
+            seed: 2015,
+            steps: 1500,
+            training_maps: crate::world::TRAINING_MAPS.iter().map(|(n, _)| n.to_string()).collect(),
+            group1: 3,
+            group2: 100,
+            test_maps: RandomMapParams {
+                obstacles: 300,
+                rects: 4,
+                connected: true,
+                ..RandomMapParams::default()
+            },
+        }
+    }
+}
+
+/// A testing group of random maps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Group {
+    One,
+    Two,
+}
+
+impl Group {
+    fn name(self) -> &'static str {
+        match self {
+            Group::One => "group1",
+            Group::Two => "group2",
+        }
+    }
+}
+
+/// One test trace: which strategy made it on which map of its group.
+#[derive(Debug, Clone)]
+pub struct TestTrace {
+    pub strategy: StrategyKind,
+    pub map_index: usize,
+    pub trace: Trace,
+}
+
+impl Protocol {
+    pub fn validate(&self) -> Result<()> {
+        if self.steps < 2 {
+            return Err(Error::Invalid("steps: expected at least 2 observations per trace".into()));
+        }
+        if self.training_maps.is_empty() || self.group1 == 0 || self.group2 == 0 {
+            return Err(Error::Invalid(
+                "the protocol needs at least one training map and one map in each testing group".into(),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The training maps, loaded.
+    pub fn training_maps(&self) -> Result<Vec<Map>> {
+        self.training_maps.iter().map(|n| crate::world::load_map(n)).collect()
+    }
+
+    /// The training traces of every strategy: one episode per training map (9000 observations per
+    /// strategy on the thesis's protocol).
+    pub fn training_set(&self) -> Result<Vec<(StrategyKind, Vec<Trace>)>> {
+        let maps = self.training_maps()?;
+        StrategyKind::ALL
+            .par_iter()
+            .map(|&k| Ok((k, training_traces(k, &maps, self.steps, self.seed)?)))
+            .collect()
+    }
+
+    /// The random maps of a testing group.
+    pub fn test_maps(&self, group: Group) -> Result<Vec<Map>> {
+        let n = match group {
+            Group::One => self.group1,
+            Group::Two => self.group2,
+        };
+        (0..n)
+            .into_par_iter()
+            .map(|i| {
+                let s = seed::derive(self.seed, &["map", group.name(), &i.to_string()]);
+                Ok(self.test_maps.generate(s)?.with_name(format!("{}-{i}", group.name())))
+            })
+            .collect()
+    }
+
+    /// Every strategy's trace on every map of the group, map-major (all six strategies on map 0,
+    /// then on map 1, ...).
+    pub fn test_traces(&self, group: Group, maps: &[Map]) -> Result<Vec<TestTrace>> {
+        let jobs: Vec<(usize, StrategyKind)> = (0..maps.len())
+            .flat_map(|i| StrategyKind::ALL.map(|k| (i, k)))
+            .collect();
+        jobs.par_iter()
+            .map(|&(i, k)| {
+                let s = seed::derive(self.seed, &["test", group.name(), &i.to_string(), k.name()]);
+                let trace = record(&maps[i], &mut k.build(s), None, self.steps, s)?
+                    .labelled(Some(k.name()), Some(maps[i].name()), None);
+                Ok(TestTrace { strategy: k, map_index: i, trace })
+            })
+            .collect()
+    }
+}
+
+/// The smaller protocol of `--quick`: 2 + 12 random maps, 500 observations per trace.
+pub fn quick(mut p: Protocol) -> Protocol {
+    p.steps = p.steps.min(500);
+    p.group1 = p.group1.min(2);
+    p.group2 = p.group2.min(12);
+    p
+}
+
