@@ -3,8 +3,22 @@
 //! Every learner's model is an [`agents::Policy`](crate::agents::Policy), so any of them can act as
 //! a cloned agent. Models that also score whole traces (the automata) implement [`SequenceModel`],
 //! which behaviour recognition needs.
+//!
+//! - [`pfa`]: the thesis's probabilistic finite automaton.
+//! - [`transducer`]: the probabilistic transducer the thesis names as future work.
+//! - [`model_file`]: saving and loading trained models ([`AnyModel`]).
+//! - [`counts`]: the sparse count stores they share.
 
-use crate::agents::Policy;
+pub mod counts;
+pub mod model_file;
+pub mod pfa;
+pub mod transducer;
+
+pub use model_file::AnyModel;
+pub use pfa::{Pfa, PfaParams, StateRow};
+pub use transducer::{Transducer, TransducerParams};
+
+use crate::agents::{MemoryModel, Policy};
 use crate::error::Result;
 use crate::trace::Trace;
 
@@ -27,3 +41,31 @@ pub struct Score {
 pub trait SequenceModel: Policy {
     fn score(&self, trace: &Trace) -> Score;
 }
+
+/// Checks that a packed context is one `memory` can produce: every perception field a code 0..15 or
+/// the padding 16, every action field 0..4 or the padding 5, no bits above the fields (layout of
+/// `agents::context`: 5 bits per perception from the lowest, then 3 bits per action).
+pub(crate) fn check_context(memory: MemoryModel, ctx: u64) -> std::result::Result<(), String> {
+    let k = u32::from(memory.perceptions);
+    let j = u32::from(memory.actions);
+    for i in 0..k {
+        if (ctx >> (5 * i)) & 31 > 16 {
+            return Err(format!("context {ctx}: perception field {i} is not 0..16"));
+        }
+    }
+    for i in 0..j {
+        if (ctx >> (5 * k + 3 * i)) & 7 > 5 {
+            return Err(format!("context {ctx}: action field {i} is not 0..5"));
+        }
+    }
+    let bits = 5 * k + 3 * j;
+    if bits < 64 && ctx >> bits != 0 {
+        return Err(format!(
+            "context {ctx}: bits set above the {bits} bits of {memory}"
+        ));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests;
