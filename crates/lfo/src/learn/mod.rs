@@ -27,3 +27,17 @@ pub struct Score {
 pub trait SequenceModel: Policy {
     fn score(&self, trace: &Trace) -> Score;
 }
+
+pub mod bayes;
+pub mod features;
+pub mod knn;
+pub mod mlp;
+pub mod pnn;
+pub mod tree;
+
+pub use bayes::{NaiveBayes, NaiveBayesModel, NaiveBayesParams};
+pub use features::{Classifier, ClassifierModel, Dataset, Encoding};
+pub use knn::{Knn, KnnModel, KnnParams};
+pub use mlp::{Mlp, MlpModel, RpropParams};
+pub use pnn::{Pnn, PnnModel, PnnParams};
+pub use tree::{DecisionTree, DecisionTreeModel, DecisionTreeParams};

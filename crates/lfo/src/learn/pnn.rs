@@ -1,0 +1,221 @@
+//! `pnn`: Specht's probabilistic neural network (thesis ref. [2] and Figure 2: input, pattern,
+//! summation and decision layers).
+//!
+//! Every training row is a pattern unit with a Gaussian (Parzen window) kernel of width `sigma`:
+//! `K(x, x_i) = exp(-|x - x_i|^2 / (2 sigma^2))`. The summation unit of action `c` estimates the
+//! class density `f_c(x) = (1/n_c) sum_{i in c} K(x, x_i)` and the decision weighs it by the prior
+//! `n_c / n`, so the score is `(1/n) sum_{i in c} K(x, x_i)`; the distribution is the normalised
+//! scores. Default `sigma = 0.5`: on one-hot features the nearest other context is at squared
+//! distance 1 (one perception bit) and gets weight `e^-2 ~ 0.14` of an exact match.
+//!
+//! KNIME ships the DDA variant (Berthold and Diamond's dynamic decay adjustment, which grows radial
+//! basis prototypes with per-prototype radii and two thresholds). We built Specht's original
+//! because it is the network of the thesis's Figure 2, it has a closed form with one parameter
+//! and no training order, so weighted distinct rows give exactly the scores of the repeated rows.
+//! Kernels are computed relative to the nearest training row (a common factor that cancels when
+//! normalising) so that a query far from all rows, or a small sigma, cannot underflow to 0/0.
+
+use super::Learner;
+use super::features::{
+    Classifier, ClassifierModel, Dataset, Encoding, check_rows, normalise, positive,
+};
+use crate::agents::{ActionDist, MemoryModel};
+use crate::error::Result;
+use crate::trace::Trace;
+use crate::world::Action;
+use serde::{Deserialize, Serialize};
+
+/// Settings of the probabilistic neural network.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PnnParams {
+    /// Memory model of the features (default Model 3).
+    pub memory: MemoryModel,
+    /// Feature encoding (default one-hot).
+    pub encoding: Encoding,
+    /// Kernel width (default 0.5, > 0).
+    pub sigma: f64,
+}
+
+impl Default for PnnParams {
+    fn default() -> Self {
+        PnnParams::new(MemoryModel::MODEL3)
+    }
+}
+
+impl PnnParams {
+    pub fn new(memory: MemoryModel) -> Self {
+        PnnParams {
+            memory,
+            encoding: Encoding::OneHot,
+            sigma: 0.5,
+        }
+    }
+
+    pub fn encoding(mut self, encoding: Encoding) -> Self {
+        self.encoding = encoding;
+        self
+    }
+
+    /// A finite number > 0.
+    pub fn sigma(mut self, sigma: f64) -> Result<Self> {
+        self.sigma = sigma;
+        self.check()?;
+        Ok(self)
+    }
+
+    pub fn check(&self) -> Result<()> {
+        MemoryModel::new(self.memory.perceptions, self.memory.actions)?;
+        positive("pnn: sigma", self.sigma)?;
+        Ok(())
+    }
+}
+
+/// The pattern units: distinct training rows with their per-action counts.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Pnn {
+    pub sigma: f64,
+    pub width: usize,
+    pub features: Vec<f64>,
+    pub counts: Vec<[u32; Action::COUNT]>,
+}
+
+impl Pnn {
+    pub fn from_dataset(data: &Dataset, sigma: f64) -> Pnn {
+        Pnn {
+            sigma,
+            width: data.width(),
+            features: data
+                .rows()
+                .flat_map(|r| r.features.iter().copied())
+                .collect(),
+            counts: data.rows().map(|r| *r.counts).collect(),
+        }
+    }
+
+    fn squared_distance(&self, row: usize, x: &[f64]) -> f64 {
+        self.features[row * self.width..(row + 1) * self.width]
+            .iter()
+            .zip(x)
+            .map(|(a, b)| (a - b) * (a - b))
+            .sum()
+    }
+}
+
+impl Classifier for Pnn {
+    fn classify(&self, x: &[f64], out: &mut ActionDist) {
+        let nearest = (0..self.counts.len())
+            .map(|r| self.squared_distance(r, x))
+            .fold(f64::INFINITY, f64::min);
+        let scale = 2.0 * self.sigma * self.sigma;
+        *out = [0.0; Action::COUNT];
+        for r in 0..self.counts.len() {
+            let k = (-(self.squared_distance(r, x) - nearest) / scale).exp();
+            for (o, &c) in out.iter_mut().zip(&self.counts[r]) {
+                *o += k * f64::from(c);
+            }
+        }
+        normalise(out);
+    }
+
+    fn check(&self, width: usize) -> std::result::Result<(), String> {
+        if !(self.sigma.is_finite() && self.sigma > 0.0) {
+            return Err("pnn: sigma must be a finite number > 0".into());
+        }
+        if self.width != width {
+            return Err(format!(
+                "pnn: rows of {} features, the encoding has {width}",
+                self.width
+            ));
+        }
+        check_rows(&self.features, &self.counts, width).map_err(|e| format!("pnn: {e}"))
+    }
+}
+
+/// A probabilistic neural network acting as a policy.
+pub type PnnModel = ClassifierModel<Pnn>;
+
+impl Learner for PnnParams {
+    type Model = PnnModel;
+
+    fn fit(&self, traces: &[Trace], label: &str) -> Result<PnnModel> {
+        self.check()?;
+        let data = Dataset::from_traces(traces, self.memory, self.encoding)?;
+        ClassifierModel::new(
+            label,
+            self.memory,
+            self.encoding,
+            Pnn::from_dataset(&data, self.sigma),
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::agents::{ContextWindow, Policy};
+    use crate::learn::features::props::{arb_encoding, arb_memory, arb_traces, check_policy};
+    use crate::learn::features::tests::trace;
+    use crate::world::Perception;
+    use proptest::prelude::*;
+
+    fn ctx1(x: u8) -> crate::agents::Context {
+        let mut w = ContextWindow::new();
+        w.push_perception(Perception::from_code(x).unwrap());
+        MemoryModel::MODEL1.context(&w)
+    }
+
+    #[test]
+    fn class_scores_worked_out_by_hand() {
+        // Model 1, codes, sigma = 1: rows x=0 up x2, x=2 down x1 (n = 3).
+        let t = trace(&[(0, Action::Up), (0, Action::Up), (2, Action::Down)]);
+        let p = PnnParams::new(MemoryModel::MODEL1).encoding(Encoding::Codes);
+        let m = p
+            .clone()
+            .sigma(1.0)
+            .unwrap()
+            .fit(std::slice::from_ref(&t), "p")
+            .unwrap();
+        // x=1: both at d^2 = 1: up (1/3) * 2 e^{-1/2}, down (1/3) * e^{-1/2} -> 2/3, 1/3.
+        let d = m.distribution(ctx1(1));
+        assert!((d[0] - 2.0 / 3.0).abs() < 1e-12 && (d[1] - 1.0 / 3.0).abs() < 1e-12);
+        // x=0: up 2 e^0 = 2, down e^{-4/2} = e^-2.
+        let d = m.distribution(ctx1(0));
+        let want = 2.0 / (2.0 + (-2.0f64).exp());
+        assert!((d[0] - want).abs() < 1e-12, "{d:?}");
+        // x=5: up at d^2 25, down at 9: up 2 e^{-12.5}, down e^{-4.5}.
+        let d = m.distribution(ctx1(5));
+        let (up, down) = (2.0 * (-12.5f64).exp(), (-4.5f64).exp());
+        assert!((d[0] - up / (up + down)).abs() < 1e-12, "{d:?}");
+        // A tiny sigma would underflow every kernel at x=15 without the shift; the nearest wins.
+        let tiny = p.sigma(0.01).unwrap().fit(&[t], "p").unwrap();
+        assert_eq!(tiny.distribution(ctx1(15)), [0.0, 1.0, 0.0, 0.0, 0.0]);
+        assert_eq!(tiny.distribution(ctx1(1)), m.distribution(ctx1(1)));
+    }
+
+    #[test]
+    fn invalid_settings_are_errors() {
+        for bad in [0.0, -0.5, f64::NAN] {
+            assert!(PnnParams::default().sigma(bad).is_err());
+        }
+        let bad = r#"{"label":"x","memory":{"perceptions":1,"actions":0},"encoding":"codes",
+            "classifier":{"sigma":0.0,"width":1,"features":[0.0],"counts":[[1,0,0,0,0]]}}"#;
+        assert!(serde_json::from_str::<PnnModel>(bad).is_err());
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(32))]
+        #[test]
+        fn distributions_sum_to_one(
+            traces in arb_traces(),
+            memory in arb_memory(),
+            encoding in arb_encoding(),
+            sigma in 0.05f64..3.0,
+            keys in prop::collection::vec(any::<u64>(), 8),
+        ) {
+            let model = PnnParams::new(memory).encoding(encoding).sigma(sigma).unwrap()
+                .fit(&traces, "p").unwrap();
+            check_policy(&model, &traces, &keys);
+        }
+    }
+}
