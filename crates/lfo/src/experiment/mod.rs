@@ -8,8 +8,8 @@ mod thesis;
 
 pub use protocol::{Group, Protocol, TestTrace, quick};
 pub use recognition::{
-    AutomatonKind, RecognitionResults, RecognitionRun, RecognitionSettings, mean_abs_difference, run_recognition,
-    train_automata,
+    AutomatonKind, RecognitionResults, RecognitionRun, RecognitionSettings, mean_abs_difference,
+    run_recognition, train_automata,
 };
 pub use table::Table;
 pub use thesis::thesis_table;

@@ -31,7 +31,10 @@ impl Default for Protocol {
         Protocol {
             seed: 2015,
             steps: 1500,
-            training_maps: crate::world::TRAINING_MAPS.iter().map(|(n, _)| n.to_string()).collect(),
+            training_maps: crate::world::TRAINING_MAPS
+                .iter()
+                .map(|(n, _)| n.to_string())
+                .collect(),
             group1: 3,
             group2: 100,
             test_maps: RandomMapParams {
@@ -71,11 +74,14 @@ pub struct TestTrace {
 impl Protocol {
     pub fn validate(&self) -> Result<()> {
         if self.steps < 2 {
-            return Err(Error::Invalid("steps: expected at least 2 observations per trace".into()));
+            return Err(Error::Invalid(
+                "steps: expected at least 2 observations per trace".into(),
+            ));
         }
         if self.training_maps.is_empty() || self.group1 == 0 || self.group2 == 0 {
             return Err(Error::Invalid(
-                "the protocol needs at least one training map and one map in each testing group".into(),
+                "the protocol needs at least one training map and one map in each testing group"
+                    .into(),
             ));
         }
         Ok(())
@@ -83,7 +89,10 @@ impl Protocol {
 
     /// The training maps, loaded.
     pub fn training_maps(&self) -> Result<Vec<Map>> {
-        self.training_maps.iter().map(|n| crate::world::load_map(n)).collect()
+        self.training_maps
+            .iter()
+            .map(|n| crate::world::load_map(n))
+            .collect()
     }
 
     /// The training traces of every strategy: one episode per training map (9000 observations per
@@ -106,7 +115,10 @@ impl Protocol {
             .into_par_iter()
             .map(|i| {
                 let s = seed::derive(self.seed, &["map", group.name(), &i.to_string()]);
-                Ok(self.test_maps.generate(s)?.with_name(format!("{}-{i}", group.name())))
+                Ok(self
+                    .test_maps
+                    .generate(s)?
+                    .with_name(format!("{}-{i}", group.name())))
             })
             .collect()
     }
@@ -120,9 +132,16 @@ impl Protocol {
         jobs.par_iter()
             .map(|&(i, k)| {
                 let s = seed::derive(self.seed, &["test", group.name(), &i.to_string(), k.name()]);
-                let trace = record(&maps[i], &mut k.build(s), None, self.steps, s)?
-                    .labelled(Some(k.name()), Some(maps[i].name()), None);
-                Ok(TestTrace { strategy: k, map_index: i, trace })
+                let trace = record(&maps[i], &mut k.build(s), None, self.steps, s)?.labelled(
+                    Some(k.name()),
+                    Some(maps[i].name()),
+                    None,
+                );
+                Ok(TestTrace {
+                    strategy: k,
+                    map_index: i,
+                    trace,
+                })
             })
             .collect()
     }
@@ -135,4 +154,3 @@ pub fn quick(mut p: Protocol) -> Protocol {
     p.group2 = p.group2.min(12);
     p
 }
-

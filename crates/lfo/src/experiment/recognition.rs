@@ -111,8 +111,14 @@ pub fn train_automata(
         .par_iter()
         .map(|(k, traces)| -> Result<Box<dyn SequenceModel>> {
             Ok(match kind {
-                AutomatonKind::Pfa => Box::new(PfaParams::new(memory).with_alphabet(alphabet)?.fit(traces, k.name())?),
-                AutomatonKind::Transducer => Box::new(TransducerParams::new(memory).fit(traces, k.name())?),
+                AutomatonKind::Pfa => Box::new(
+                    PfaParams::new(memory)
+                        .with_alphabet(alphabet)?
+                        .fit(traces, k.name())?,
+                ),
+                AutomatonKind::Transducer => {
+                    Box::new(TransducerParams::new(memory).fit(traces, k.name())?)
+                }
             })
         })
         .collect()
@@ -135,7 +141,10 @@ pub fn mean_abs_difference(ours: &Table, theirs: &Table) -> f64 {
 
 /// Points of the online curve: every 10 observations up to 200, then every 100.
 fn curve_points(steps: usize) -> Vec<usize> {
-    let mut t: Vec<usize> = (1..=20).map(|i| i * 10).chain((3..).map(|i| i * 100).take_while(|&x| x <= steps)).collect();
+    let mut t: Vec<usize> = (1..=20)
+        .map(|i| i * 10)
+        .chain((3..).map(|i| i * 100).take_while(|&x| x <= steps))
+        .collect();
     t.retain(|&x| x <= steps);
     t
 }
@@ -157,13 +166,23 @@ fn run_one(
     let automata = train_automata(kind, memory, alphabet, training)?;
     let models: Vec<&dyn SequenceModel> = automata.iter().map(|b| b.as_ref()).collect();
     let names = strategy_names();
-    let column = |s: StrategyKind| StrategyKind::ALL.iter().position(|&k| k == s).expect("a thesis strategy");
+    let column = |s: StrategyKind| {
+        StrategyKind::ALL
+            .iter()
+            .position(|&k| k == s)
+            .expect("a thesis strategy")
+    };
 
     let mut dist = Table::zeros(&format!("distance_{}", memory), "automaton", &names, &names);
     let mut n1 = [0usize; 6];
     let scored1: Vec<Vec<f64>> = group1
         .par_iter()
-        .map(|t| models.iter().map(|m| distance(*m, &t.trace, log_base)).collect())
+        .map(|t| {
+            models
+                .iter()
+                .map(|m| distance(*m, &t.trace, log_base))
+                .collect()
+        })
         .collect();
     for (t, d) in group1.iter().zip(&scored1) {
         let c = column(t.strategy);
@@ -192,20 +211,36 @@ fn run_one(
             let truth = column(t.strategy);
             let online = online_recognition(&models, &t.trace);
             Scored {
-                distances: models.iter().map(|m| distance(*m, &t.trace, log_base)).collect(),
+                distances: models
+                    .iter()
+                    .map(|m| distance(*m, &t.trace, log_base))
+                    .collect(),
                 settles: online.settles_after(truth, threshold),
-                curve: points.iter().map(|&p| online.posterior[p.min(t.trace.len()) - 1][truth]).collect(),
+                curve: points
+                    .iter()
+                    .map(|&p| online.posterior[p.min(t.trace.len()) - 1][truth])
+                    .collect(),
             }
         })
         .collect();
-    let mut confusion = Table::zeros(&format!("confusion_{}", memory), "classified_as", &names, &names);
+    let mut confusion = Table::zeros(
+        &format!("confusion_{}", memory),
+        "classified_as",
+        &names,
+        &names,
+    );
     let mut online = Table::zeros(
         &format!("online_{}", memory),
         "strategy",
         &names,
         &["settled_share", "mean_observations", "median_observations"],
     );
-    let mut curve = Table::zeros(&format!("online_curve_{}", memory), "strategy", &names, &point_refs);
+    let mut curve = Table::zeros(
+        &format!("online_curve_{}", memory),
+        "strategy",
+        &names,
+        &point_refs,
+    );
     let mut ties = 0;
     let mut n2 = [0usize; 6];
     let mut settle_times: Vec<Vec<usize>> = vec![Vec::new(); 6];
@@ -213,7 +248,11 @@ fn run_one(
         let c = column(t.strategy);
         n2[c] += 1;
         let best = s.distances.iter().copied().fold(f64::INFINITY, f64::min);
-        let answer = s.distances.iter().position(|&d| d == best).expect("a minimum");
+        let answer = s
+            .distances
+            .iter()
+            .position(|&d| d == best)
+            .expect("a minimum");
         ties += usize::from(s.distances.iter().filter(|&&d| d == best).count() > 1);
         confusion.cells[answer][c] += 1.0;
         if let Some(n) = s.settles {
@@ -234,12 +273,22 @@ fn run_one(
         let times = &mut settle_times[c];
         times.sort_unstable();
         online.cells[c][0] = times.len() as f64 / n;
-        online.cells[c][1] = if times.is_empty() { f64::NAN } else { times.iter().sum::<usize>() as f64 / times.len() as f64 };
-        online.cells[c][2] = if times.is_empty() { f64::NAN } else { times[times.len() / 2] as f64 };
+        online.cells[c][1] = if times.is_empty() {
+            f64::NAN
+        } else {
+            times.iter().sum::<usize>() as f64 / times.len() as f64
+        };
+        online.cells[c][2] = if times.is_empty() {
+            f64::NAN
+        } else {
+            times[times.len() / 2] as f64
+        };
     }
     let thesis = memory.thesis_number();
     let mad = |prefix: &str, ours: &Table| {
-        thesis.and_then(|n| thesis_table(&format!("{prefix}_model{n}"))).map(|t| mean_abs_difference(ours, &t))
+        thesis
+            .and_then(|n| thesis_table(&format!("{prefix}_model{n}")))
+            .map(|t| mean_abs_difference(ours, &t))
     };
     Ok(RecognitionRun {
         kind,
@@ -269,19 +318,45 @@ pub fn run_recognition(
     let mut jobs: Vec<(AutomatonKind, MemoryModel, &str, LogBase, u8)> = Vec::new();
     for &kind in &settings.kinds {
         for &memory in &settings.memories {
-            jobs.push((kind, memory, "default", settings.log_base, settings.alphabet));
+            jobs.push((
+                kind,
+                memory,
+                "default",
+                settings.log_base,
+                settings.alphabet,
+            ));
         }
     }
     if settings.thesis_compatible && settings.kinds.contains(&AutomatonKind::Pfa) {
         for &memory in &settings.memories {
-            jobs.push((AutomatonKind::Pfa, memory, "thesis-compatible", LogBase::Two, 4));
+            jobs.push((
+                AutomatonKind::Pfa,
+                memory,
+                "thesis-compatible",
+                LogBase::Two,
+                4,
+            ));
         }
     }
     let runs = jobs
         .iter()
         .map(|&(kind, memory, setting, base, alphabet)| {
-            run_one(kind, memory, setting, base, alphabet, settings.online_threshold, training, group1, group2, steps)
+            run_one(
+                kind,
+                memory,
+                setting,
+                base,
+                alphabet,
+                settings.online_threshold,
+                training,
+                group1,
+                group2,
+                steps,
+            )
         })
         .collect::<Result<Vec<_>>>()?;
-    Ok(RecognitionResults { settings: settings.clone(), runs })
+    Ok(RecognitionResults {
+        settings: settings.clone(),
+        runs,
+    })
 }

@@ -59,11 +59,7 @@ impl Table {
 
     /// The mean of the diagonal (for square tables with matching labels, by label).
     pub fn diagonal_mean(&self) -> f64 {
-        let vals: Vec<f64> = self
-            .rows
-            .iter()
-            .filter_map(|r| self.get(r, r))
-            .collect();
+        let vals: Vec<f64> = self.rows.iter().filter_map(|r| self.get(r, r)).collect();
         vals.iter().sum::<f64>() / vals.len().max(1) as f64
     }
 
@@ -86,12 +82,23 @@ impl Table {
         for (i, line) in lines.enumerate() {
             let fields: Vec<&str> = line.split(',').map(str::trim).collect();
             if fields.len() != header.len() {
-                return Err(Error::at(name, i + 2, format!("{} fields where the header has {}", fields.len(), header.len())));
+                return Err(Error::at(
+                    name,
+                    i + 2,
+                    format!(
+                        "{} fields where the header has {}",
+                        fields.len(),
+                        header.len()
+                    ),
+                ));
             }
             table.rows.push(fields[0].to_owned());
             let row = fields[1..]
                 .iter()
-                .map(|f| f.parse::<f64>().map_err(|_| Error::at(name, i + 2, format!("'{f}' is not a number"))))
+                .map(|f| {
+                    f.parse::<f64>()
+                        .map_err(|_| Error::at(name, i + 2, format!("'{f}' is not a number")))
+                })
                 .collect::<Result<Vec<f64>>>()?;
             table.cells.push(row);
         }
@@ -153,7 +160,10 @@ mod tests {
         assert_eq!(t.diagonal_mean(), 2.25);
         let back = Table::from_csv("t", &t.to_csv(4)).unwrap();
         assert_eq!(back, t);
-        assert_eq!(Table::from_csv("t", "x,a\nr,zz\n").unwrap_err().line(), Some(2));
+        assert_eq!(
+            Table::from_csv("t", "x,a\nr,zz\n").unwrap_err().line(),
+            Some(2)
+        );
     }
 
     #[test]

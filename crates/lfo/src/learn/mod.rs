@@ -9,14 +9,26 @@
 //! - [`model_file`]: saving and loading trained models ([`AnyModel`]).
 //! - [`counts`]: the sparse count stores they share.
 
+pub mod bayes;
 pub mod counts;
+pub mod features;
+pub mod knn;
+pub mod mlp;
 pub mod model_file;
 pub mod pfa;
+pub mod pnn;
 pub mod transducer;
+pub mod tree;
 
+pub use bayes::{NaiveBayes, NaiveBayesModel, NaiveBayesParams};
+pub use features::{Classifier, ClassifierModel, Dataset, Encoding};
+pub use knn::{Knn, KnnModel, KnnParams};
+pub use mlp::{Mlp, MlpModel, RpropParams};
 pub use model_file::AnyModel;
 pub use pfa::{Pfa, PfaParams, StateRow};
+pub use pnn::{Pnn, PnnModel, PnnParams};
 pub use transducer::{Transducer, TransducerParams};
+pub use tree::{DecisionTree, DecisionTreeModel, DecisionTreeParams};
 
 use crate::agents::{MemoryModel, Policy};
 use crate::error::Result;

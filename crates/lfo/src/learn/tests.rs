@@ -496,8 +496,20 @@ fn step_log_probs_add_up_to_the_score() {
     use crate::learn::{Learner, PfaParams, SequenceModel, TransducerParams};
     let maps = crate::world::training_maps();
     let train = crate::trace::training_traces(StrategyKind::RndCrash, &maps, 400, 1).unwrap();
-    let test = crate::trace::record(&maps[2], &mut StrategyKind::RndZigZag.build(0), None, 300, 8).unwrap();
-    for memory in [MemoryModel::MODEL1, MemoryModel::MODEL2, MemoryModel::MODEL3, MemoryModel::new(3, 2).unwrap()] {
+    let test = crate::trace::record(
+        &maps[2],
+        &mut StrategyKind::RndZigZag.build(0),
+        None,
+        300,
+        8,
+    )
+    .unwrap();
+    for memory in [
+        MemoryModel::MODEL1,
+        MemoryModel::MODEL2,
+        MemoryModel::MODEL3,
+        MemoryModel::new(3, 2).unwrap(),
+    ] {
         let pfa = PfaParams::new(memory).fit(&train, "p").unwrap();
         let tr = TransducerParams::new(memory).fit(&train, "t").unwrap();
         let models: [&dyn SequenceModel; 2] = [&pfa, &tr];
@@ -506,11 +518,20 @@ fn step_log_probs_add_up_to_the_score() {
             assert_eq!(steps.len(), test.len());
             let total: f64 = steps.iter().sum();
             let score = m.score(&test).log_prob;
-            assert!((total - score).abs() < 1e-9 * score.abs().max(1.0), "{memory}: {total} vs {score}");
+            assert!(
+                (total - score).abs() < 1e-9 * score.abs().max(1.0),
+                "{memory}: {total} vs {score}"
+            );
             // prefixes are scores of prefix traces
-            let prefix = crate::trace::Trace { observations: test.observations[..120].to_vec(), ..Default::default() };
+            let prefix = crate::trace::Trace {
+                observations: test.observations[..120].to_vec(),
+                ..Default::default()
+            };
             let head: f64 = steps[..120].iter().sum();
-            assert!((head - m.score(&prefix).log_prob).abs() < 1e-9 * head.abs().max(1.0), "{memory} prefix");
+            assert!(
+                (head - m.score(&prefix).log_prob).abs() < 1e-9 * head.abs().max(1.0),
+                "{memory} prefix"
+            );
         }
     }
 }
