@@ -7,5 +7,6 @@ mod recognition;
 
 pub use cloning::{Accuracy, mc_distance, oracle_accuracy, predictive_accuracy};
 pub use recognition::{
-    LogBase, OnlineRecognition, Recognition, distance, online_recognition, recognize,
+    DistanceSetting, Divisor, LogBase, OnlineRecognition, Recognition, distance,
+    online_recognition, recognize,
 };

@@ -24,14 +24,47 @@ impl LogBase {
     }
 }
 
-/// Equation (6): `R = -(1/m) log P(trace)`, the per-observation negative log-likelihood. Lower is
-/// closer. An empty trace has distance 0.
-pub fn distance(model: &dyn SequenceModel, trace: &Trace, base: LogBase) -> f64 {
+/// What the log-likelihood is divided by in the distance.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Divisor {
+    /// The trace length `m`, as Equation (6) is written.
+    #[default]
+    Observations,
+    /// The number of transition factors: what the thesis's printed tables imply (its constant
+    /// Walk columns, `10.0088` and `12.0089`, are `log2(1024)` and `log2(4096)` plus `log2(iota)`
+    /// spread over the 1498 transitions of a 1500-observation trace).
+    Transitions,
+}
+
+/// How a score becomes a distance: the logarithm's base and the divisor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct DistanceSetting {
+    pub log_base: LogBase,
+    pub divisor: Divisor,
+}
+
+impl DistanceSetting {
+    /// The thesis's reading: base-2 logs over the transitions.
+    pub const THESIS: DistanceSetting = DistanceSetting {
+        log_base: LogBase::Two,
+        divisor: Divisor::Transitions,
+    };
+}
+
+/// Equation (6): `R = -(1/m) log P(trace)`, the per-observation negative log-likelihood (with the
+/// base and divisor of `setting`). Lower is closer. A trace with nothing to divide by has distance 0.
+pub fn distance(model: &dyn SequenceModel, trace: &Trace, setting: DistanceSetting) -> f64 {
     let score = model.score(trace);
-    if score.observations == 0 {
+    let n = match setting.divisor {
+        Divisor::Observations => score.observations,
+        Divisor::Transitions => score.transitions,
+    };
+    if n == 0 {
         return 0.0;
     }
-    base.from_ln(-score.log_prob / score.observations as f64)
+    setting.log_base.from_ln(-score.log_prob / n as f64)
 }
 
 /// The outcome of recognising one trace.
@@ -51,14 +84,18 @@ pub struct Recognition {
 ///
 /// # Panics
 /// If `models` is empty.
-pub fn recognize(models: &[&dyn SequenceModel], trace: &Trace, base: LogBase) -> Recognition {
+pub fn recognize(
+    models: &[&dyn SequenceModel],
+    trace: &Trace,
+    setting: DistanceSetting,
+) -> Recognition {
     assert!(
         !models.is_empty(),
         "recognition needs at least one candidate model"
     );
     let distances: Vec<(String, f64)> = models
         .iter()
-        .map(|m| (m.label().to_owned(), distance(*m, trace, base)))
+        .map(|m| (m.label().to_owned(), distance(*m, trace, setting)))
         .collect();
     let best = distances.iter().map(|d| d.1).fold(f64::INFINITY, f64::min);
     let tied: Vec<String> = distances
@@ -153,6 +190,7 @@ mod tests {
             Score {
                 log_prob: self.step_log_probs(trace).iter().sum(),
                 observations: trace.len(),
+                transitions: trace.len(),
             }
         }
         fn step_log_probs(&self, trace: &Trace) -> Vec<f64> {
@@ -178,9 +216,14 @@ mod tests {
             label: "b",
             p_up: 0.5,
         };
-        assert!((distance(&m, &ups(10), LogBase::E) - 2f64.ln()).abs() < 1e-12);
-        assert!((distance(&m, &ups(10), LogBase::Two) - 1.0).abs() < 1e-12);
-        assert_eq!(distance(&m, &ups(0), LogBase::E), 0.0);
+        let e = DistanceSetting::default();
+        let two = DistanceSetting {
+            log_base: LogBase::Two,
+            ..e
+        };
+        assert!((distance(&m, &ups(10), e) - 2f64.ln()).abs() < 1e-12);
+        assert!((distance(&m, &ups(10), two) - 1.0).abs() < 1e-12);
+        assert_eq!(distance(&m, &ups(0), e), 0.0);
     }
 
     #[test]
@@ -197,11 +240,11 @@ mod tests {
             label: "a2",
             p_up: 0.9,
         };
-        let r = recognize(&[&b, &a], &ups(5), LogBase::E);
+        let r = recognize(&[&b, &a], &ups(5), DistanceSetting::default());
         assert_eq!(r.answer, "a");
         assert_eq!(r.tied, vec!["a".to_owned()]);
         assert_eq!(r.distances[0].0, "b");
-        let r = recognize(&[&a, &b, &a2], &ups(5), LogBase::E);
+        let r = recognize(&[&a, &b, &a2], &ups(5), DistanceSetting::default());
         assert_eq!(r.tied, vec!["a".to_owned(), "a2".to_owned()]);
     }
 

@@ -6,7 +6,7 @@ use super::protocol::TestTrace;
 use super::{Table, thesis_table};
 use crate::agents::{MemoryModel, StrategyKind};
 use crate::error::Result;
-use crate::eval::{LogBase, distance, online_recognition};
+use crate::eval::{DistanceSetting, distance, online_recognition};
 use crate::learn::{Learner, PfaParams, SequenceModel, TransducerParams};
 use crate::trace::Trace;
 use rayon::prelude::*;
@@ -37,11 +37,11 @@ impl AutomatonKind {
 pub struct RecognitionSettings {
     pub memories: Vec<MemoryModel>,
     pub kinds: Vec<AutomatonKind>,
-    /// Base of the logarithm in `R` (natural by default).
-    pub log_base: LogBase,
+    /// How a score becomes the distance `R` (natural logs over the trace length by default).
+    pub distance: DistanceSetting,
     /// `|Sigma|` in the PFA's smoothing (5 by default).
     pub alphabet: u8,
-    /// Also run the thesis-compatible PFA (base-2 logs, 4 actions) and compare both with the thesis.
+    /// Also run the thesis-compatible PFA (base-2 logs over the transitions, 4 actions) and compare.
     pub thesis_compatible: bool,
     /// The posterior a strategy must keep, to the end of the trace, to count as recognised online.
     pub online_threshold: f64,
@@ -52,7 +52,7 @@ impl Default for RecognitionSettings {
         RecognitionSettings {
             memories: MemoryModel::THESIS.to_vec(),
             kinds: vec![AutomatonKind::Pfa, AutomatonKind::Transducer],
-            log_base: LogBase::E,
+            distance: DistanceSetting::default(),
             alphabet: 5,
             thesis_compatible: true,
             online_threshold: 0.95,
@@ -67,7 +67,7 @@ pub struct RecognitionRun {
     pub memory: MemoryModel,
     /// `default` or `thesis-compatible`.
     pub setting: String,
-    pub log_base: LogBase,
+    pub distance_setting: DistanceSetting,
     pub alphabet: u8,
     /// Figure 5: mean distance over Testing Group 1 (rows: automaton, columns: true strategy).
     pub distance: Table,
@@ -155,7 +155,7 @@ fn run_one(
     kind: AutomatonKind,
     memory: MemoryModel,
     setting: &str,
-    log_base: LogBase,
+    setting_d: DistanceSetting,
     alphabet: u8,
     threshold: f64,
     training: &[(StrategyKind, Vec<Trace>)],
@@ -180,7 +180,7 @@ fn run_one(
         .map(|t| {
             models
                 .iter()
-                .map(|m| distance(*m, &t.trace, log_base))
+                .map(|m| distance(*m, &t.trace, setting_d))
                 .collect()
         })
         .collect();
@@ -213,7 +213,7 @@ fn run_one(
             Scored {
                 distances: models
                     .iter()
-                    .map(|m| distance(*m, &t.trace, log_base))
+                    .map(|m| distance(*m, &t.trace, setting_d))
                     .collect(),
                 settles: online.settles_after(truth, threshold),
                 curve: points
@@ -294,7 +294,7 @@ fn run_one(
         kind,
         memory,
         setting: setting.to_owned(),
-        log_base,
+        distance_setting: setting_d,
         alphabet,
         thesis_distance_mad: mad("fig5_distance", &dist),
         thesis_confusion_mad: mad("fig6_confusion", &confusion),
@@ -315,14 +315,14 @@ pub fn run_recognition(
     group2: &[TestTrace],
     steps: usize,
 ) -> Result<RecognitionResults> {
-    let mut jobs: Vec<(AutomatonKind, MemoryModel, &str, LogBase, u8)> = Vec::new();
+    let mut jobs: Vec<(AutomatonKind, MemoryModel, &str, DistanceSetting, u8)> = Vec::new();
     for &kind in &settings.kinds {
         for &memory in &settings.memories {
             jobs.push((
                 kind,
                 memory,
                 "default",
-                settings.log_base,
+                settings.distance,
                 settings.alphabet,
             ));
         }
@@ -333,7 +333,7 @@ pub fn run_recognition(
                 AutomatonKind::Pfa,
                 memory,
                 "thesis-compatible",
-                LogBase::Two,
+                DistanceSetting::THESIS,
                 4,
             ));
         }
@@ -359,4 +359,55 @@ pub fn run_recognition(
         settings: settings.clone(),
         runs,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::trace::Observation;
+    use crate::world::{Action, Perception};
+
+    fn constant_trace(x: u8, y: Action, n: usize) -> Trace {
+        Trace {
+            observations: vec![Observation::new(Perception::from_code(x).unwrap(), y); n],
+            ..Trace::default()
+        }
+    }
+
+    /// The thesis's Walk columns of Figure 5 are constant: 10.0088 (Model 2) and 12.0089 (Model 3)
+    /// whatever the automaton. They are what a 1500-observation trace whose states no automaton has
+    /// seen scores under base-2 logs, `|Sigma| = 4`, `|Q| = 16^k 4^j` and the transitions as divisor:
+    /// `R = (1498 log2(|Q||Sigma|) + log2(m + |Q|)) / 1498` with `m = 9000 - 6` counted states.
+    #[test]
+    fn thesis_walk_columns() {
+        let training: Vec<Trace> = (0..6)
+            .map(|_| constant_trace(0, Action::Right, 1500))
+            .collect();
+        let unseen = constant_trace(15, Action::Stand, 1500);
+        for (memory, printed) in [
+            (MemoryModel::MODEL2, 10.0088),
+            (MemoryModel::MODEL3, 12.0089),
+        ] {
+            let pfa = PfaParams::new(memory)
+                .with_alphabet(4)
+                .unwrap()
+                .fit(&training, "walk")
+                .unwrap();
+            let r = distance(&pfa, &unseen, DistanceSetting::THESIS);
+            assert!(
+                (r - printed).abs() < 5e-5,
+                "{memory}: {r} vs the thesis's {printed}"
+            );
+            // Our default reading gives another number for the same trace.
+            assert!((distance(&pfa, &unseen, DistanceSetting::default()) - printed).abs() > 1.0);
+        }
+    }
+
+    #[test]
+    fn mean_abs_difference_by_label() {
+        let a = Table::from_csv("a", "r,x,y\np,1,2\nq,3,4\n").unwrap();
+        let b = Table::from_csv("b", "r,y,x,z\nq,4,5,9\n").unwrap();
+        // shared cells: (q,x) 3 vs 5, (q,y) 4 vs 4
+        assert_eq!(mean_abs_difference(&a, &b), 1.0);
+    }
 }

@@ -42,11 +42,15 @@ pub trait Learner {
     fn fit(&self, traces: &[Trace], label: &str) -> Result<Self::Model>;
 }
 
-/// The log-likelihood of a trace under a model, in natural log, and how many observations it scored.
+/// The log-likelihood of a trace under a model, in natural log, and what it was made of.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Score {
     pub log_prob: f64,
+    /// The trace length `m`, Equation (6)'s divisor.
     pub observations: usize,
+    /// The number of transition factors in `log_prob` (the PFA's `phi` terms, the transducer's
+    /// `P(y | context)` terms), the divisor the thesis's printed distances imply.
+    pub transitions: usize,
 }
 
 /// A model that gives a probability to a whole trace.

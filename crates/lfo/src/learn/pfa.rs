@@ -19,8 +19,11 @@
 //!   (successors that cannot follow `q`, whose last perception differs, get the `+1` too, as in the
 //!   thesis's formula).
 //! - `|Sigma|` is [`PfaParams::alphabet`]: 5 by default (the five actions), 4 as the thesis-compatible
-//!   option (its `Sigma` is the actions an agent performs; the thesis's agents never stand). With 4,
-//!   `phi` sums to 1 only when no `stand` was seen.
+//!   option (its `Sigma` is the actions an agent performs; the thesis's agents never stand, and its
+//!   KNIME workflow numbers the actions 1 to 4). The remembered actions of a state range over the
+//!   same alphabet, so `|Q| = 16^k |Sigma|^j` (Model 3: 1280 with 5 actions, 1024 with 4). With 4,
+//!   `phi` sums to 1 only when no `stand` was seen. The thesis-compatible setting reproduces the
+//!   thesis's constant Walk columns exactly (see the test `thesis_walk_columns`).
 //!
 //! **Trace probability**, Equation (2) along the state path of Section 3.2.1, in natural log:
 //! `log iota(q_{t0}) + sum_{t = t0}^{m-2} log phi(q_t, y_t, q_{t+1})`, `t0` the first complete step.
@@ -53,6 +56,12 @@ use serde::{Deserialize, Serialize};
 pub struct PfaParams {
     memory: MemoryModel,
     alphabet: u8,
+}
+
+/// `|Q| = 16^k |Sigma|^j`: the states a memory of `k` perceptions and `j` actions over an alphabet of
+/// `|Sigma|` actions can take.
+pub fn state_count(memory: MemoryModel, alphabet: u8) -> f64 {
+    16f64.powi(i32::from(memory.perceptions)) * f64::from(alphabet).powi(i32::from(memory.actions))
 }
 
 impl PfaParams {
@@ -390,7 +399,7 @@ impl Pfa {
                 ));
             }
         }
-        let q = memory.state_count() as f64;
+        let q = state_count(memory, alphabet);
         let q_sigma = q * f64::from(alphabet);
         let log_denom = rows
             .rows()
@@ -579,6 +588,7 @@ impl SequenceModel for Pfa {
             return Score {
                 log_prob: 0.0,
                 observations: m,
+                transitions: 0,
             };
         }
         let mut w = ContextWindow::new();
@@ -619,6 +629,7 @@ impl SequenceModel for Pfa {
         Score {
             log_prob,
             observations: m,
+            transitions: m - 1 - t0,
         }
     }
 
@@ -762,16 +773,16 @@ mod tests {
             + (1.0f64 / 6401.0).ln();
         let s = pfa.score(&test_trace());
         close(s.log_prob, expected);
-        // With |Sigma| = 4 only the phi denominators change: 4*1280 = 5120.
+        // With |Sigma| = 4: |Q| = 16*4*16 = 1024 and |Q||Sigma| = 4096.
         let pfa4 = PfaParams::new(MemoryModel::MODEL3)
             .with_alphabet(4)
             .unwrap()
             .fit(&[train()], "t")
             .unwrap();
-        let expected4 = (3.0f64 / 1285.0).ln()
-            + (3.0f64 / 5122.0).ln()
-            + (1.0f64 / 5121.0).ln()
-            + (1.0f64 / 5121.0).ln();
+        let expected4 = (3.0f64 / 1029.0).ln()
+            + (3.0f64 / 4098.0).ln()
+            + (1.0f64 / 4097.0).ln()
+            + (1.0f64 / 4097.0).ln();
         close(pfa4.score(&test_trace()).log_prob, expected4);
     }
 
@@ -785,7 +796,8 @@ mod tests {
             pfa.score(&one),
             Score {
                 log_prob: 0.0,
-                observations: 1
+                observations: 1,
+                transitions: 0,
             }
         );
         // Two observations: one state, only iota: iota((1,U,2)) = 3/1285.

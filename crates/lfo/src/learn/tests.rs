@@ -70,7 +70,7 @@ proptest! {
             prop_assert!(ts.iter().all(|t| t.len() <= memory.first_complete_step()));
             return Ok(());
         };
-        let q = memory.state_count() as f64;
+        let q = crate::learn::pfa::state_count(memory, pfa.alphabet());
         let seen: Vec<_> = pfa.states().collect();
         let unseen_iota = 1.0 / (pfa.total_count() as f64 + q);
         let iota_sum: f64 = seen.iter().map(|(c, _)| pfa.iota(*c)).sum::<f64>()

@@ -305,6 +305,7 @@ impl SequenceModel for Transducer {
         Score {
             log_prob,
             observations: trace.len(),
+            transitions: trace.len(),
         }
     }
 

@@ -40,7 +40,43 @@ impl Default for RandomMapParams {
 
 impl RandomMapParams {
     /// Draws the map for `seed`; it starts at `(1, 1)`.
+    ///
+    /// With `connected`, a draw whose start is walled into a pocket holding less than half of the
+    /// free cells is thrown away and drawn again from a seed derived from `seed` and the attempt
+    /// number: filling a pocket that held the start would leave a room of a few cells. Still one
+    /// seed, one map.
     pub fn generate(&self, seed: u64) -> Result<Map> {
+        if !self.connected {
+            return self.draw(seed);
+        }
+        const ATTEMPTS: u64 = 64;
+        for attempt in 0..ATTEMPTS {
+            let s = if attempt == 0 {
+                seed
+            } else {
+                crate::seed::derive(seed, &["redraw", &attempt.to_string()])
+            };
+            let open = self.draw(s)?;
+            let reach = open.reachable_from(Pos::new(1, 1));
+            let filled: Vec<bool> = open
+                .obstacles()
+                .iter()
+                .zip(&reach)
+                .map(|(&o, &r)| o || !r)
+                .collect();
+            let map = Map::new(format!("random-{seed}"), self.rows, self.cols, filled, None)?;
+            if map.free_cells() * 2 >= open.free_cells() {
+                return Ok(map);
+            }
+        }
+        Err(Error::Invalid(format!(
+            "{} obstacles and {} rectangles wall the start in on every draw ({ATTEMPTS} tries): \
+             ask for fewer obstacles",
+            self.obstacles, self.rects
+        )))
+    }
+
+    fn draw(&self, seed: u64) -> Result<Map> {
         let (rows, cols) = (self.rows, self.cols);
         if rows < 3 || cols < 3 {
             return Err(Error::Invalid(format!(
@@ -54,7 +90,7 @@ impl RandomMapParams {
             )));
         }
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut map = Map::walled(format!("random-{seed}"), rows, cols)?;
+        let map = Map::walled(format!("random-{seed}"), rows, cols)?;
         let mut obstacle = map.obstacles().to_vec();
         let start = Pos::new(1, 1);
         let start_i = map.index(start);
@@ -88,18 +124,7 @@ impl RandomMapParams {
             free.swap(k, j);
             obstacle[free[k]] = true;
         }
-        map = Map::new(map.name().to_owned(), rows, cols, obstacle, None)?;
-        if self.connected {
-            let reach = map.reachable_from(start);
-            let filled: Vec<bool> = map
-                .obstacles()
-                .iter()
-                .zip(&reach)
-                .map(|(&o, &r)| o || !r)
-                .collect();
-            map = Map::new(map.name().to_owned(), rows, cols, filled, None)?;
-        }
-        Ok(map)
+        Map::new(map.name().to_owned(), rows, cols, obstacle, None)
     }
 }
 
@@ -122,7 +147,7 @@ mod tests {
     #[test]
     fn connected_maps_reach_every_free_cell() {
         let p = RandomMapParams {
-            obstacles: 900,
+            obstacles: 600,
             rects: 6,
             connected: true,
             ..RandomMapParams::default()
@@ -132,6 +157,35 @@ mod tests {
             assert!(m.is_connected(), "seed {seed}");
             assert!(!m.is_obstacle(Pos::new(1, 1)));
         }
+    }
+
+    #[test]
+    fn connected_maps_never_wall_the_start_into_a_pocket() {
+        let p = RandomMapParams {
+            rects: 4,
+            connected: true,
+            ..RandomMapParams::default()
+        };
+        let open = RandomMapParams {
+            connected: false,
+            ..p.clone()
+        };
+        for seed in 0..300 {
+            let m = p.generate(seed).unwrap();
+            assert!(m.is_connected());
+            // at least half of the interior stays free (300 + 4 rectangles take far less)
+            assert!(
+                m.free_cells() * 2 >= 38 * 58,
+                "seed {seed}: {} free",
+                m.free_cells()
+            );
+            assert_eq!(m, p.generate(seed).unwrap());
+        }
+        // Without `connected` nothing is redrawn: the map is the plain draw.
+        assert_eq!(
+            open.generate(3).unwrap().free_cells(),
+            open.draw(3).unwrap().free_cells()
+        );
     }
 
     #[test]
