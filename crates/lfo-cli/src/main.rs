@@ -1,6 +1,9 @@
 //! `lfo`: the command line. It parses arguments, calls the library and prints; the library decides.
 
+mod experiment;
 mod maps;
+mod print;
+mod recognize;
 mod simulate;
 
 use clap::{Parser, Subcommand};
@@ -24,6 +27,11 @@ enum Command {
     Simulate(simulate::SimulateArgs),
     /// Check a map or trace file and say what is wrong, with line numbers.
     Validate(simulate::ValidateArgs),
+    /// Tell which of several trained automata a trace is closest to (behaviour recognition).
+    Recognize(recognize::RecognizeArgs),
+    /// Run one of the thesis's experiments and print its tables beside the thesis's.
+    #[command(subcommand)]
+    Experiment(experiment::ExperimentCommand),
 }
 
 fn main() -> ExitCode {
@@ -32,6 +40,8 @@ fn main() -> ExitCode {
         Command::Maps(cmd) => maps::run(cmd),
         Command::Simulate(args) => simulate::run(args),
         Command::Validate(args) => simulate::validate(args),
+        Command::Experiment(cmd) => experiment::run(cmd),
+        Command::Recognize(args) => recognize::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

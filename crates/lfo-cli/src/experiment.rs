@@ -1,0 +1,144 @@
+//! `lfo experiment ...`: the thesis's experiments one at a time.
+
+use crate::print;
+use anyhow::Result;
+use clap::{Args, Subcommand};
+use lfo::experiment::{
+    AutomatonKind, Group, Protocol, RecognitionSettings, run_recognition, thesis_table,
+};
+use std::time::Instant;
+
+#[derive(Subcommand)]
+pub enum ExperimentCommand {
+    /// Behaviour recognition (thesis Section 4.4): Figures 5 and 6 for each memory model.
+    Recognition(RecognitionArgs),
+}
+
+/// The protocol options every experiment shares.
+#[derive(Args)]
+pub struct ProtocolArgs {
+    /// Master seed: maps, traces and learners all derive their streams from it.
+    #[arg(long, default_value_t = Protocol::default().seed)]
+    pub seed: u64,
+    /// Random maps of Testing Group 1 (distance matrices, cloning).
+    #[arg(long, default_value_t = 3)]
+    pub group1: usize,
+    /// Random maps of Testing Group 2 (confusion matrices).
+    #[arg(long, default_value_t = 100)]
+    pub group2: usize,
+    /// Observations per trace.
+    #[arg(long, default_value_t = 1500)]
+    pub steps: usize,
+}
+
+impl ProtocolArgs {
+    pub fn protocol(&self) -> Result<Protocol> {
+        let p = Protocol {
+            seed: self.seed,
+            group1: self.group1,
+            group2: self.group2,
+            steps: self.steps,
+            ..Protocol::default()
+        };
+        p.validate()?;
+        Ok(p)
+    }
+}
+
+#[derive(Args)]
+pub struct RecognitionArgs {
+    #[command(flatten)]
+    protocol: ProtocolArgs,
+    /// Automata to run, comma-separated: pfa, transducer.
+    #[arg(long, value_delimiter = ',', default_values_t = vec!["pfa".to_string(), "transducer".to_string()])]
+    kind: Vec<String>,
+    /// Print every number as one JSON document instead of tables.
+    #[arg(long)]
+    json: bool,
+}
+
+fn parse_kind(s: &str) -> Result<AutomatonKind> {
+    match s {
+        "pfa" => Ok(AutomatonKind::Pfa),
+        "transducer" => Ok(AutomatonKind::Transducer),
+        other => anyhow::bail!("unknown automaton kind '{other}': expected pfa or transducer"),
+    }
+}
+
+pub fn run(cmd: ExperimentCommand) -> Result<()> {
+    match cmd {
+        ExperimentCommand::Recognition(a) => recognition(a),
+    }
+}
+
+fn recognition(a: RecognitionArgs) -> Result<()> {
+    let start = Instant::now();
+    let protocol = a.protocol.protocol()?;
+    let settings = RecognitionSettings {
+        kinds: a
+            .kind
+            .iter()
+            .map(|k| parse_kind(k))
+            .collect::<Result<_>>()?,
+        ..RecognitionSettings::default()
+    };
+    let training = protocol.training_set()?;
+    let maps1 = protocol.test_maps(Group::One)?;
+    let maps2 = protocol.test_maps(Group::Two)?;
+    let group1 = protocol.test_traces(Group::One, &maps1)?;
+    let group2 = protocol.test_traces(Group::Two, &maps2)?;
+    let results = run_recognition(&settings, &training, &group1, &group2, protocol.steps)?;
+    if a.json {
+        let doc = serde_json::json!({ "protocol": protocol, "recognition": results });
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+        return Ok(());
+    }
+    for run in &results.runs {
+        let n = run.memory.thesis_number();
+        let head = format!("{} {} ({})", run.kind.name(), run.memory, run.setting);
+        let fig5 = n.and_then(|n| thesis_table(&format!("fig5_distance_model{n}")));
+        let fig6 = n.and_then(|n| thesis_table(&format!("fig6_confusion_model{n}")));
+        println!(
+            "{}",
+            print::pair(
+                &run.distance,
+                fig5.as_ref(),
+                &format!("Figure 5, distance R, {head}"),
+                3
+            )
+        );
+        println!(
+            "{}",
+            print::pair(
+                &run.confusion,
+                fig6.as_ref(),
+                &format!("Figure 6, confusion, {head}"),
+                2
+            )
+        );
+        let thesis_diag = fig6.as_ref().map_or(String::new(), |t| {
+            format!(" (thesis: {:.3})", t.diagonal_mean())
+        });
+        println!(
+            "mean of the confusion diagonal: {:.3}{thesis_diag}; tied traces: {}; mean |ours - thesis|: \
+             Figure 5 {}, Figure 6 {}\n",
+            run.confusion_diagonal,
+            run.ties,
+            fmt_opt(run.thesis_distance_mad),
+            fmt_opt(run.thesis_confusion_mad)
+        );
+        println!(
+            "{}",
+            print::table(&run.online, &format!("Online recognition, {head}"), 1)
+        );
+    }
+    eprintln!(
+        "recognition experiment: {:.2} s",
+        start.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+fn fmt_opt(v: Option<f64>) -> String {
+    v.map_or("-".to_owned(), |v| format!("{v:.3}"))
+}

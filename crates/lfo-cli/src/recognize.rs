@@ -1,0 +1,148 @@
+//! `lfo recognize`: which of the given behaviours made a trace.
+
+use anyhow::{Result, bail};
+use clap::Args;
+use lfo::eval::{DistanceSetting, Divisor, LogBase, online_recognition, recognize};
+use lfo::learn::{AnyModel, SequenceModel};
+use lfo::trace::read_traces;
+use serde_json::{Map, Value, json};
+use std::path::PathBuf;
+
+#[derive(Args)]
+pub struct RecognizeArgs {
+    /// A trained automaton (from `lfo train --learner pfa|transducer`); give one per candidate.
+    #[arg(long = "model", required = true)]
+    models: Vec<PathBuf>,
+    /// The trace to recognise (any trace file in the spec's format). Each episode is recognised
+    /// on its own.
+    trace: PathBuf,
+    /// Also compute the posterior over the candidates after every observation (uniform prior).
+    #[arg(long)]
+    online: bool,
+    /// Posterior a candidate must keep to the end to count as recognised online.
+    #[arg(long, default_value_t = 0.95)]
+    threshold: f64,
+    /// Logarithm base of the distance: e or 2 (the thesis's printed tables use 2).
+    #[arg(long, default_value = "e", value_parser = ["e", "2"])]
+    log_base: String,
+    /// Divide -log P by the trace length (`observations`, Equation 6) or by the number of transitions
+    /// (`transitions`, what the thesis's tables imply).
+    #[arg(long, default_value = "observations", value_parser = ["observations", "transitions"])]
+    divisor: String,
+    /// Print one JSON object per episode: {"answer", "distances", "observations", ...}.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(a: RecognizeArgs) -> Result<()> {
+    let loaded: Vec<AnyModel> = a
+        .models
+        .iter()
+        .map(|p| AnyModel::load(p))
+        .collect::<lfo::Result<_>>()?;
+    let mut models: Vec<&dyn SequenceModel> = Vec::new();
+    for (m, path) in loaded.iter().zip(&a.models) {
+        match m.as_sequence_model() {
+            Some(s) => models.push(s),
+            None => bail!(
+                "{}: a '{}' model gives no probability to whole traces; recognition needs a pfa or \
+                 transducer model",
+                path.display(),
+                m.kind()
+            ),
+        }
+    }
+    let setting = DistanceSetting {
+        log_base: if a.log_base == "2" {
+            LogBase::Two
+        } else {
+            LogBase::E
+        },
+        divisor: if a.divisor == "transitions" {
+            Divisor::Transitions
+        } else {
+            Divisor::Observations
+        },
+    };
+    let traces = read_traces(&a.trace, None)?;
+    if traces.is_empty() {
+        bail!("{}: no observations to recognise", a.trace.display());
+    }
+    for trace in &traces {
+        let r = recognize(&models, trace, setting);
+        let online = a.online.then(|| online_recognition(&models, trace));
+        if a.json {
+            let distances: Map<String, Value> = r
+                .distances
+                .iter()
+                .map(|(l, d)| (l.clone(), json!(d)))
+                .collect();
+            let mut doc = json!({
+                "answer": r.answer,
+                "distances": distances,
+                "observations": r.observations,
+                "tied": r.tied,
+                "episode": trace.meta.episode,
+            });
+            if let Some(o) = &online {
+                let settles: Map<String, Value> = o
+                    .labels
+                    .iter()
+                    .enumerate()
+                    .map(|(k, l)| (l.clone(), json!(o.settles_after(k, a.threshold))))
+                    .collect();
+                doc["online"] = json!({ "labels": o.labels, "posterior": o.posterior, "settles_after": settles });
+            }
+            println!("{doc}");
+            continue;
+        }
+        if let Some(e) = &trace.meta.episode {
+            println!("episode {e}:");
+        }
+        for (label, d) in &r.distances {
+            println!("  {label:<16} R = {d:.4}");
+        }
+        let tie = if r.tied.len() > 1 {
+            format!(" (tied with {})", r.tied[1..].join(", "))
+        } else {
+            String::new()
+        };
+        println!(
+            "answer: {}{tie} ({} observations)",
+            r.answer, r.observations
+        );
+        if let Some(o) = &online {
+            let k = o
+                .labels
+                .iter()
+                .position(|l| *l == r.answer)
+                .expect("the answer is a candidate");
+            match o.settles_after(k, a.threshold) {
+                Some(n) => println!(
+                    "online: {}'s posterior stays above {} from observation {n} on",
+                    r.answer, a.threshold
+                ),
+                None => println!(
+                    "online: {}'s posterior ends below {}",
+                    r.answer, a.threshold
+                ),
+            }
+            let every = (trace.len() / 10).max(1);
+            for (t, p) in o
+                .posterior
+                .iter()
+                .enumerate()
+                .filter(|(t, _)| (t + 1) % every == 0)
+            {
+                let cells: Vec<String> = o
+                    .labels
+                    .iter()
+                    .zip(p)
+                    .map(|(l, p)| format!("{l} {p:.3}"))
+                    .collect();
+                println!("  after {:>6}: {}", t + 1, cells.join("  "));
+            }
+        }
+    }
+    Ok(())
+}
