@@ -89,8 +89,66 @@ fn big_memory() {
     );
 }
 
+/// The worst case for the sparse store: 10M observations drawn uniformly at random (perception and
+/// action), so nearly every (6,5) context and transition is new. Prints the model's estimate and the
+/// process's peak resident memory.
+fn worst_case_memory() {
+    use lfo::trace::Observation;
+    use lfo::world::{Action, Perception};
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    let traces: Vec<Trace> = (0..10)
+        .map(|_| Trace {
+            observations: (0..STEPS)
+                .map(|_| {
+                    let r = rng.next_u32();
+                    Observation::new(
+                        Perception::from_code((r & 15) as u8).expect("4 bits"),
+                        Action::ALL[((r >> 4) % 5) as usize],
+                    )
+                })
+                .collect(),
+            ..Trace::default()
+        })
+        .collect();
+    let memory = MemoryModel::new(6, 5).expect("memory");
+    let start = Instant::now();
+    let pfa = PfaParams::new(memory).fit(&traces, "uniform").expect("fit");
+    let train = start.elapsed();
+    println!(
+        "pfa (6,5) on 10M uniformly random observations: {} states, heap_bytes {:.1} MiB, train {:.2} s, \
+         peak RSS of the process {}",
+        pfa.seen_states(),
+        pfa.heap_bytes() as f64 / (1024.0 * 1024.0),
+        train.as_secs_f64(),
+        peak_rss()
+    );
+    drop(pfa);
+    let tr = TransducerParams::new(memory)
+        .fit(&traces, "uniform")
+        .expect("fit");
+    println!(
+        "transducer (6,5) on the same: heap_bytes {:.1} MiB, peak RSS {}",
+        tr.heap_bytes() as f64 / (1024.0 * 1024.0),
+        peak_rss()
+    );
+}
+
+/// `VmHWM` of /proc/self/status (Linux), or "unknown".
+fn peak_rss() -> String {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM"))
+                .map(|l| l.split_whitespace().skip(1).collect::<Vec<_>>().join(" "))
+        })
+        .unwrap_or_else(|| "unknown".into())
+}
+
 fn main() {
     big_memory();
+    worst_case_memory();
     let mut c = Criterion::default().configure_from_args();
     throughput(&mut c);
     c.final_summary();
