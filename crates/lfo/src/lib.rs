@@ -13,6 +13,7 @@ pub mod agents;
 pub mod eval;
 pub mod experiment;
 pub mod learn;
+pub mod report;
 pub mod trace;
 pub mod world;
 

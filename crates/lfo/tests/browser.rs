@@ -1,0 +1,228 @@
+//! The HTML report in a real browser (issue 5, "Checks"): headless Debian `chromium` opens a
+//! sample report, takes a screenshot, and reports, through the page's own check script, how many
+//! figures rendered; its log must show no console error. Without chromium the test fails under CI
+//! (`.ci/run` installs it) and is skipped with a notice elsewhere.
+
+use lfo::experiment::{Table, thesis_table};
+use lfo::report::{
+    Block, Report, Section, bar_figure, bars_from_tables, heatmap_figure, line_figure, map_figure,
+    write_report,
+};
+use lfo::world::{Pos, training_maps};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn chromium() -> Option<PathBuf> {
+    let path = std::env::var_os("PATH")?;
+    std::env::split_paths(&path)
+        .map(|dir| dir.join("chromium"))
+        .find(|p| p.is_file())
+}
+
+/// Runs chromium headless on `page` with `extra` flags, in a fresh profile; returns (stdout,
+/// stderr).
+fn run_chromium(chromium: &Path, page: &Path, extra: &[String]) -> (String, String) {
+    let profile = tempfile::tempdir().unwrap();
+    let out = Command::new(chromium)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--enable-logging=stderr",
+            "--v=0",
+        ])
+        .arg(format!("--user-data-dir={}", profile.path().display()))
+        .args(extra)
+        .arg(format!("file://{}", page.display()))
+        .output()
+        .expect("chromium runs");
+    assert!(
+        out.status.success(),
+        "chromium failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    (
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// Lines of chromium's log that report a page error.
+fn console_errors(log: &str) -> Vec<&str> {
+    log.lines()
+        .filter(|l| l.contains("CONSOLE") || l.contains("Uncaught"))
+        .collect()
+}
+
+/// The value of attribute `name` on the dumped `<html>` element.
+fn html_attribute<'a>(dom: &'a str, name: &str) -> Option<&'a str> {
+    let start = dom.find("<html")?;
+    let tag = &dom[start..start + dom[start..].find('>')?];
+    let key = format!("{name}=\"");
+    let at = tag.find(&key)? + key.len();
+    Some(&tag[at..at + tag[at..].find('"')?])
+}
+
+fn sample_report() -> Report {
+    let maps = training_maps();
+    let walk: Vec<Pos> = (1..20).map(|c| Pos::new(1, c)).collect();
+    let fig5 = thesis_table("fig5_distance_model1").unwrap();
+    let fig7 = thesis_table("fig7_accuracy_model1").unwrap();
+    let mut ours: Table = fig7.clone();
+    ours.cells[0][0] = 0.5;
+    let (groups, series) = bars_from_tables(&ours, Some((&fig7, "thesis")));
+    let curves = vec![(
+        "walk".to_owned(),
+        (0..30).map(|i| (i as f64, 1.0 - 0.5f64.powi(i))).collect(),
+    )];
+    Report {
+        title: "Sample report <check>".into(),
+        intro: "A report with a few figures & tables.".into(),
+        sections: vec![
+            Section {
+                title: "Maps".into(),
+                blocks: vec![
+                    Block::Figure {
+                        figure: map_figure(&maps[0], None, "Map empty").unwrap(),
+                        caption: "The empty room.".into(),
+                    },
+                    Block::Figure {
+                        figure: map_figure(&maps[1], Some(&walk), "A walk").unwrap(),
+                        caption: "A walk along the top wall.".into(),
+                    },
+                ],
+            },
+            Section {
+                title: "Results".into(),
+                blocks: vec![
+                    Block::Figure {
+                        figure: heatmap_figure(&fig5, "Figure 5", true).unwrap(),
+                        caption: "Distances.".into(),
+                    },
+                    Block::TablePair {
+                        ours: ours.clone(),
+                        thesis: fig7,
+                        digits: 3,
+                        caption: "Accuracy".into(),
+                    },
+                    Block::Figure {
+                        figure: bar_figure("Figure 7", "accuracy", &groups, &series).unwrap(),
+                        caption: "Accuracy per strategy.".into(),
+                    },
+                    Block::Figure {
+                        figure: line_figure(&curves, "Recognition", "observations", "posterior")
+                            .unwrap(),
+                        caption: String::new(),
+                    },
+                    Block::Table {
+                        table: fig5,
+                        digits: 2,
+                        caption: "Figure 5 as numbers".into(),
+                    },
+                ],
+            },
+        ],
+    }
+}
+
+fn require_chromium() -> Option<PathBuf> {
+    match chromium() {
+        Some(c) => Some(c),
+        None if std::env::var_os("CI").is_some() => {
+            panic!("chromium is not installed; CI must install it (see .ci/run)")
+        }
+        None => {
+            eprintln!(
+                "NOTICE: chromium is not installed; the browser check of the report is skipped"
+            );
+            None
+        }
+    }
+}
+
+#[test]
+fn the_report_renders_in_chromium_with_every_figure_and_no_error() {
+    let Some(chromium) = require_chromium() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let report = sample_report();
+    write_report(dir.path(), &report).unwrap();
+    let page = dir.path().join("index.html");
+
+    let shot = dir.path().join("screenshot.png");
+    let (_, log) = run_chromium(
+        &chromium,
+        &page,
+        &[
+            format!("--screenshot={}", shot.display()),
+            "--window-size=1200,3000".to_owned(),
+        ],
+    );
+    assert!(
+        console_errors(&log).is_empty(),
+        "console errors: {:?}",
+        console_errors(&log)
+    );
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&shot).unwrap()));
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    assert_eq!((info.width, info.height), (1200, 3000));
+    let bytes_per_pixel = info.buffer_size() / (info.width * info.height) as usize;
+    let mut colours: Vec<&[u8]> = buf[..info.buffer_size()].chunks(bytes_per_pixel).collect();
+    colours.sort_unstable();
+    colours.dedup();
+    assert!(
+        colours.len() > 50,
+        "the screenshot looks blank ({} colours)",
+        colours.len()
+    );
+
+    let (dom, log) = run_chromium(&chromium, &page, &["--dump-dom".to_owned()]);
+    assert!(
+        console_errors(&log).is_empty(),
+        "console errors: {:?}",
+        console_errors(&log)
+    );
+    let expected = report.figures().count().to_string();
+    assert_eq!(
+        html_attribute(&dom, "data-figures"),
+        Some(expected.as_str()),
+        "{dom:.400}"
+    );
+    assert_eq!(
+        html_attribute(&dom, "data-figures-loaded"),
+        Some(expected.as_str())
+    );
+}
+
+/// The checks above can fail: a page with a script error and a broken image is caught.
+#[test]
+fn chromium_checks_catch_errors_and_missing_figures() {
+    let Some(chromium) = require_chromium() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let mut html = lfo::report::to_html(&Report {
+        title: "broken".into(),
+        ..Report::default()
+    });
+    html = html.replace(
+        "</body>",
+        "<img src=\"missing.png\"><script>undefinedFunction();</script></body>",
+    );
+    let page = dir.path().join("index.html");
+    std::fs::write(&page, html).unwrap();
+    let (dom, log) = run_chromium(&chromium, &page, &["--dump-dom".to_owned()]);
+    assert!(
+        !console_errors(&log).is_empty(),
+        "the script error was not seen:\n{log}"
+    );
+    assert_eq!(html_attribute(&dom, "data-figures"), Some("1"));
+    assert_eq!(html_attribute(&dom, "data-figures-loaded"), Some("0"));
+}
