@@ -34,6 +34,15 @@ enum Command {
     Experiment(experiment::ExperimentCommand),
 }
 
+/// Writes a PNG file atomically.
+fn write_png(path: &std::path::Path, bytes: &[u8]) -> anyhow::Result<()> {
+    lfo::fsio::write_atomic(path, |w| {
+        w.write_all(bytes).map_err(lfo::fsio::write_err(path))
+    })?;
+    eprintln!("wrote {}", path.display());
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {

@@ -13,6 +13,9 @@ pub enum MapsCommand {
     Show {
         /// A built-in map name (see `lfo maps list`) or a map file (.txt, .map or .csv).
         map: String,
+        /// Also draw the map as a PNG picture into this file.
+        #[arg(long)]
+        png: Option<PathBuf>,
     },
     /// Generate a random test map (thesis Section 5.1, Step Two).
     Random(RandomArgs),
@@ -69,10 +72,15 @@ pub fn run(cmd: MapsCommand) -> Result<()> {
                 );
             }
         }
-        MapsCommand::Show { map } => {
+        MapsCommand::Show { map, png } => {
             let map = load_map(&map)?;
             println!("; name: {}", map.name());
             print!("{}", map.to_ascii());
+            if let Some(path) = png {
+                let figure =
+                    lfo::report::plot::map_figure(&map, None, &format!("Map {}", map.name()))?;
+                crate::write_png(&path, &figure.png)?;
+            }
         }
         MapsCommand::Random(a) => {
             let params = RandomMapParams {

@@ -31,6 +31,9 @@ pub struct SimulateArgs {
     /// Output trace file (a folder with --training-set).
     #[arg(long)]
     out: PathBuf,
+    /// Also draw the trajectory (path and visit heat) on the map as a PNG picture into this file.
+    #[arg(long, conflicts_with = "training_set")]
+    png: Option<PathBuf>,
 }
 
 fn parse_pos(s: &str) -> Result<Pos, String> {
@@ -66,6 +69,11 @@ pub fn run(a: SimulateArgs) -> Result<()> {
     let kind: StrategyKind = a.strategy.parse()?;
     let trace = record(&map, &mut kind.build(a.seed), a.start, a.steps, a.seed)?;
     write_traces(&a.out, std::slice::from_ref(&trace))?;
+    if let Some(path) = &a.png {
+        let title = format!("{kind} on {}, {} steps", map.name(), trace.len());
+        let figure = lfo::report::plot::map_figure(&map, trace.positions.as_deref(), &title)?;
+        crate::write_png(path, &figure.png)?;
+    }
     eprintln!(
         "wrote {} ({} observations of {kind} on {})",
         a.out.display(),

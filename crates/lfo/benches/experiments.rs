@@ -16,7 +16,10 @@ fn recognition(c: &mut Criterion) {
         thesis_compatible: false,
         ..RecognitionSettings::default()
     };
-    for (name, settings) in [("recognition_pfa", thesis), ("recognition_all", RecognitionSettings::default())] {
+    for (name, settings) in [
+        ("recognition_pfa", thesis),
+        ("recognition_all", RecognitionSettings::default()),
+    ] {
         g.bench_function(name, |b| {
             b.iter(|| {
                 let training = protocol.training_set().unwrap();
