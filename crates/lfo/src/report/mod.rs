@@ -3,7 +3,9 @@
 
 pub mod document;
 pub mod plot;
+mod reproduction;
 
+pub use reproduction::reproduction_report;
 pub use document::{Block, Report, Section, escape_html, to_html, to_markdown, write_report};
 pub use plot::{
     BarSeries, Figure, bar_figure, bars_from_tables, heatmap_figure, line_figure, map_figure,
