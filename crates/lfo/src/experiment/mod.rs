@@ -1,11 +1,16 @@
 //! The thesis's experiments (Section 4) as protocols over the layers before: build the training and
 //! test sets, train, evaluate, and return tables beside the thesis's.
 
+mod cloning;
 mod protocol;
 mod recognition;
 mod table;
 mod thesis;
 
+pub use cloning::{
+    CloningReport, CloningResults, CloningRun, CloningSettings, CloningStudy, CloningTimings,
+    run_cloning,
+};
 pub use protocol::{Group, Protocol, TestTrace, quick};
 pub use recognition::{
     AutomatonKind, RecognitionResults, RecognitionRun, RecognitionSettings, mean_abs_difference,

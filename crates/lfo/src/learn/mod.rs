@@ -6,6 +6,9 @@
 //!
 //! - [`pfa`]: the thesis's probabilistic finite automaton.
 //! - [`transducer`]: the probabilistic transducer the thesis names as future work.
+//! - [`pfa_policy`]: how a PFA acts (the readings of `P(a | q)`).
+//! - [`learner_kind`]: every learner by name, its settings, and the one [`train`] function.
+//! - [`tabulated`]: a policy precomputed per context, for fast cloned agents.
 //! - [`model_file`]: saving and loading trained models ([`AnyModel`]).
 //! - [`counts`]: the sparse count stores they share.
 
@@ -13,20 +16,26 @@ pub mod bayes;
 pub mod counts;
 pub mod features;
 pub mod knn;
+pub mod learner_kind;
 pub mod mlp;
 pub mod model_file;
 pub mod pfa;
+pub mod pfa_policy;
 pub mod pnn;
+pub mod tabulated;
 pub mod transducer;
 pub mod tree;
 
 pub use bayes::{NaiveBayes, NaiveBayesModel, NaiveBayesParams};
 pub use features::{Classifier, ClassifierModel, Dataset, Encoding};
 pub use knn::{Knn, KnnModel, KnnParams};
+pub use learner_kind::{LearnerKind, LearnerSettings, train};
 pub use mlp::{Mlp, MlpModel, RpropParams};
 pub use model_file::AnyModel;
 pub use pfa::{Pfa, PfaParams, StateRow};
+pub use pfa_policy::{PfaPolicy, PfaReading};
 pub use pnn::{Pnn, PnnModel, PnnParams};
+pub use tabulated::Tabulated;
 pub use transducer::{Transducer, TransducerParams};
 pub use tree::{DecisionTree, DecisionTreeModel, DecisionTreeParams};
 

@@ -4,13 +4,17 @@
 //! {
 //!   "format": "lfo-model",
 //!   "version": 1,
-//!   "kind": "pfa",                       (or "transducer")
+//!   "kind": "pfa",                       (or "transducer", "dt", "knn", "nb", "pnn", "rprop")
 //!   "label": "rnd_walk",
 //!   "memory": {"perceptions": 2, "actions": 1},
 //!   "params": {"alphabet": 5},           (the transducer has none: {})
 //!   "counts": {...}
 //! }
 //! ```
+//!
+//! A PFA acting by another reading than the printed formula adds it to its params:
+//! `{"alphabet": 5, "reading": "smoothed", "alpha": 1.0}` ([`PfaReading`]); without it a file reads
+//! as the printed formula, so files written before readings existed keep their meaning.
 //!
 //! Counts are sorted arrays, one row per line, contexts as their packed `u64`
 //! ([`Context`](crate::agents::Context)), so the same model always gives byte-identical files:
@@ -19,6 +23,11 @@
 //! - transducer: `"contexts": [[c, [C(c,up) .. C(c,stand)]], ...]` for the full memory only (the
 //!   back-off levels are their sums, rebuilt on load).
 //!
+//! - classifiers (`dt`, `knn`, `nb`, `pnn`, `rprop`): `"params": {"encoding": "onehot"}` and
+//!   `"counts"` the classifier's own fields (tree nodes, stored rows, log-probabilities or weights,
+//!   as its serde form); the per-context table is rebuilt on load, after checking the classifier
+//!   takes this memory's features.
+//!
 //! Loading checks the format and version first, then that the counts are consistent (sorted, valid
 //! contexts, transitions adding up to the state counts), naming the file in every error.
 //!
@@ -26,8 +35,16 @@
 //! `match` below.
 
 use super::SequenceModel;
+use super::bayes::NaiveBayes;
+use super::features::{Classifier, ClassifierModel, Encoding};
+use super::knn::Knn;
+use super::mlp::Mlp;
 use super::pfa::{Pfa, StateRow, TransitionCount};
+use super::pfa_policy::{PfaPolicy, PfaReading};
+use super::pnn::Pnn;
 use super::transducer::Transducer;
+use super::tree::DecisionTree;
+use super::{DecisionTreeModel, KnnModel, MlpModel, NaiveBayesModel, PnnModel};
 use crate::agents::{ActionDist, Context, MemoryModel, Policy};
 use crate::error::{Error, Result};
 use crate::fsio;
@@ -44,15 +61,84 @@ pub const VERSION: u64 = 1;
 /// Any trained model, as a [`Policy`] (and, for the automata, a [`SequenceModel`]).
 #[derive(Debug, Clone)]
 pub enum AnyModel {
-    Pfa(Pfa),
+    /// The PFA with the reading it acts by (it scores traces whatever the reading).
+    Pfa(PfaPolicy),
     Transducer(Transducer),
+    Dt(DecisionTreeModel),
+    Knn(KnnModel),
+    Nb(NaiveBayesModel),
+    Pnn(PnnModel),
+    Rprop(MlpModel),
 }
 
+/// A bare automaton acts by the printed formula.
 impl From<Pfa> for AnyModel {
     fn from(m: Pfa) -> Self {
+        AnyModel::Pfa(m.into())
+    }
+}
+
+impl From<PfaPolicy> for AnyModel {
+    fn from(m: PfaPolicy) -> Self {
         AnyModel::Pfa(m)
     }
 }
+
+impl From<DecisionTreeModel> for AnyModel {
+    fn from(m: DecisionTreeModel) -> Self {
+        AnyModel::Dt(m)
+    }
+}
+
+impl From<KnnModel> for AnyModel {
+    fn from(m: KnnModel) -> Self {
+        AnyModel::Knn(m)
+    }
+}
+
+impl From<NaiveBayesModel> for AnyModel {
+    fn from(m: NaiveBayesModel) -> Self {
+        AnyModel::Nb(m)
+    }
+}
+
+impl From<PnnModel> for AnyModel {
+    fn from(m: PnnModel) -> Self {
+        AnyModel::Pnn(m)
+    }
+}
+
+impl From<MlpModel> for AnyModel {
+    fn from(m: MlpModel) -> Self {
+        AnyModel::Rprop(m)
+    }
+}
+
+/// Applies `$f` to the model inside any variant (each arm has its own concrete type).
+macro_rules! each_model {
+    ($self:expr, $m:ident => $f:expr) => {
+        match $self {
+            AnyModel::Pfa($m) => $f,
+            AnyModel::Transducer($m) => $f,
+            AnyModel::Dt($m) => $f,
+            AnyModel::Knn($m) => $f,
+            AnyModel::Nb($m) => $f,
+            AnyModel::Pnn($m) => $f,
+            AnyModel::Rprop($m) => $f,
+        }
+    };
+}
+
+/// Every `kind` a model file can hold.
+pub const KINDS: [&str; 7] = [
+    PfaPolicy::KIND,
+    Transducer::KIND,
+    DecisionTreeModel::KIND,
+    KnnModel::KIND,
+    NaiveBayesModel::KIND,
+    PnnModel::KIND,
+    MlpModel::KIND,
+];
 
 impl From<Transducer> for AnyModel {
     fn from(m: Transducer) -> Self {
@@ -61,26 +147,25 @@ impl From<Transducer> for AnyModel {
 }
 
 impl AnyModel {
-    /// The `kind` field: `pfa` or `transducer`.
+    /// The `kind` field: one of [`KINDS`], the learner names of
+    /// [`LearnerKind`](super::LearnerKind).
     pub fn kind(&self) -> &'static str {
-        match self {
-            AnyModel::Pfa(_) => Pfa::KIND,
-            AnyModel::Transducer(_) => Transducer::KIND,
+        fn kind_of<M: StoredModel>(_: &M) -> &'static str {
+            M::KIND
         }
+        each_model!(self, m => kind_of(m))
     }
 
     pub fn as_policy(&self) -> &dyn Policy {
-        match self {
-            AnyModel::Pfa(m) => m,
-            AnyModel::Transducer(m) => m,
-        }
+        each_model!(self, m => m)
     }
 
-    /// The model as a trace scorer, when it is one.
+    /// The model as a trace scorer, when it is one (the automata).
     pub fn as_sequence_model(&self) -> Option<&dyn SequenceModel> {
         match self {
-            AnyModel::Pfa(m) => Some(m),
+            AnyModel::Pfa(m) => Some(m.pfa()),
             AnyModel::Transducer(m) => Some(m),
+            _ => None,
         }
     }
 
@@ -93,10 +178,7 @@ impl AnyModel {
     }
 
     fn write_json(&self, w: &mut dyn Write) -> io::Result<()> {
-        match self {
-            AnyModel::Pfa(m) => write_model(m, w),
-            AnyModel::Transducer(m) => write_model(m, w),
-        }
+        each_model!(self, m => write_model(m, w))
     }
 
     /// Writes the model file atomically.
@@ -129,14 +211,18 @@ impl AnyModel {
             )));
         }
         match header.kind.as_str() {
-            Pfa::KIND => read_model::<Pfa>(text, file).map(AnyModel::Pfa),
+            PfaPolicy::KIND => read_model::<PfaPolicy>(text, file).map(AnyModel::Pfa),
             Transducer::KIND => read_model::<Transducer>(text, file).map(AnyModel::Transducer),
+            DecisionTreeModel::KIND => read_model(text, file).map(AnyModel::Dt),
+            KnnModel::KIND => read_model(text, file).map(AnyModel::Knn),
+            NaiveBayesModel::KIND => read_model(text, file).map(AnyModel::Nb),
+            PnnModel::KIND => read_model(text, file).map(AnyModel::Pnn),
+            MlpModel::KIND => read_model(text, file).map(AnyModel::Rprop),
             other => Err(Error::in_file(
                 file,
                 format!(
-                    "unknown model kind '{other}': expected {} or {}",
-                    Pfa::KIND,
-                    Transducer::KIND
+                    "unknown model kind '{other}': expected one of {}",
+                    KINDS.join(", ")
                 ),
             )),
         }
@@ -177,8 +263,14 @@ trait StoredModel: Policy + Sized {
 type StateRowFile = (u64, [u64; 5], u64);
 
 #[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 struct PfaFileParams {
     alphabet: u8,
+    /// Absent for the printed formula (the layout before readings existed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    reading: Option<PfaReading>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    alpha: Option<f64>,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -187,7 +279,7 @@ struct PfaFileCounts {
     transitions: Vec<TransitionCount>,
 }
 
-impl StoredModel for Pfa {
+impl StoredModel for PfaPolicy {
     const KIND: &'static str = "pfa";
     type Params = PfaFileParams;
     type Counts = PfaFileCounts;
@@ -201,6 +293,8 @@ impl StoredModel for Pfa {
         (
             PfaFileParams {
                 alphabet: self.alphabet(),
+                reading: (self.reading() != PfaReading::Printed).then_some(self.reading()),
+                alpha: (self.reading() == PfaReading::Smoothed).then_some(self.alpha()),
             },
             PfaFileCounts {
                 states,
@@ -214,13 +308,105 @@ impl StoredModel for Pfa {
         memory: MemoryModel,
         params: PfaFileParams,
         counts: PfaFileCounts,
-    ) -> std::result::Result<Pfa, String> {
+    ) -> std::result::Result<PfaPolicy, String> {
         let states = counts
             .states
             .into_iter()
             .map(|(q, actions, out)| (q, StateRow { actions, out }))
             .collect();
-        Pfa::from_sorted(label, memory, params.alphabet, states, counts.transitions)
+        let pfa = Pfa::from_sorted(label, memory, params.alphabet, states, counts.transitions)?;
+        PfaPolicy::new(
+            pfa,
+            params.reading.unwrap_or(PfaReading::Printed),
+            params.alpha.unwrap_or(1.0),
+        )
+        .map_err(|e| e.to_string())
+    }
+}
+
+/// The `kind` of each classifier's model files, and its `counts` object.
+trait ClassifierKind: Classifier + Clone {
+    const KIND: &'static str;
+    type File: Serialize + DeserializeOwned;
+    fn to_file(&self) -> Self::File;
+    fn from_file(file: Self::File) -> Self;
+}
+
+/// Classifiers whose serde form is their file form.
+macro_rules! classifier_kind {
+    ($t:ty, $kind:literal) => {
+        impl ClassifierKind for $t {
+            const KIND: &'static str = $kind;
+            type File = $t;
+            fn to_file(&self) -> $t {
+                self.clone()
+            }
+            fn from_file(file: $t) -> $t {
+                file
+            }
+        }
+    };
+}
+
+classifier_kind!(DecisionTree, "dt");
+classifier_kind!(Knn, "knn");
+classifier_kind!(Pnn, "pnn");
+classifier_kind!(Mlp, "rprop");
+
+/// Naive Bayes's counts: JSON has no infinity, so the `ln 0 = -inf` prior of an action never
+/// seen is written as `null`.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct NaiveBayesFile {
+    log_prior: [Option<f64>; 5],
+    log_likelihood: Vec<Vec<[f64; 5]>>,
+}
+
+impl ClassifierKind for NaiveBayes {
+    const KIND: &'static str = "nb";
+    type File = NaiveBayesFile;
+    fn to_file(&self) -> NaiveBayesFile {
+        NaiveBayesFile {
+            log_prior: self.log_prior.map(|p| p.is_finite().then_some(p)),
+            log_likelihood: self.log_likelihood.clone(),
+        }
+    }
+    fn from_file(file: NaiveBayesFile) -> NaiveBayes {
+        NaiveBayes {
+            log_prior: file.log_prior.map(|p| p.unwrap_or(f64::NEG_INFINITY)),
+            log_likelihood: file.log_likelihood,
+        }
+    }
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ClassifierFileParams {
+    encoding: Encoding,
+}
+
+impl<C: ClassifierKind> StoredModel for ClassifierModel<C> {
+    const KIND: &'static str = C::KIND;
+    type Params = ClassifierFileParams;
+    type Counts = C::File;
+
+    fn parts(&self) -> (ClassifierFileParams, C::File) {
+        (
+            ClassifierFileParams {
+                encoding: self.encoding(),
+            },
+            self.classifier().to_file(),
+        )
+    }
+
+    fn from_parts(
+        label: &str,
+        memory: MemoryModel,
+        params: ClassifierFileParams,
+        counts: C::File,
+    ) -> std::result::Result<Self, String> {
+        ClassifierModel::new(label, memory, params.encoding, C::from_file(counts))
+            .map_err(|e| e.to_string())
     }
 }
 
@@ -404,5 +590,147 @@ impl serde_json::ser::Formatter for RowsFormatter {
     fn end_object_value<W: ?Sized + Write>(&mut self, _w: &mut W) -> io::Result<()> {
         self.has_value = true;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::agents::{ContextWindow, StrategyKind};
+    use crate::learn::{LearnerKind, LearnerSettings, train};
+    use crate::trace::{Trace, record};
+    use crate::world::training_maps;
+
+    fn traces() -> (Trace, Trace) {
+        let maps = training_maps();
+        let train = record(
+            &maps[0],
+            &mut StrategyKind::RndZigZag.build(3),
+            None,
+            1500,
+            5,
+        )
+        .unwrap();
+        let test = record(
+            &maps[2],
+            &mut StrategyKind::RndZigZag.build(4),
+            None,
+            400,
+            6,
+        )
+        .unwrap();
+        (train, test)
+    }
+
+    fn assert_same_policy(a: &AnyModel, b: &AnyModel, test: &Trace) {
+        assert_eq!(a.kind(), b.kind());
+        assert_eq!(a.label(), b.label());
+        assert_eq!(a.memory(), b.memory());
+        assert_eq!(a.is_stochastic(), b.is_stochastic());
+        let mut w = ContextWindow::new();
+        for o in &test.observations {
+            w.push_perception(o.perception);
+            let c = a.memory().context(&w);
+            assert_eq!(a.distribution(c), b.distribution(c));
+            w.push_action(o.action);
+        }
+    }
+
+    #[test]
+    fn classifier_files_round_trip_byte_identically() {
+        let (tr, test) = traces();
+        let dir = tempfile::tempdir().unwrap();
+        let s = LearnerSettings {
+            rprop_iterations: 20,
+            ..LearnerSettings::default()
+        };
+        let kinds = [
+            LearnerKind::Dt,
+            LearnerKind::Knn,
+            LearnerKind::Nb,
+            LearnerKind::Pnn,
+            LearnerKind::Rprop,
+        ];
+        for kind in kinds {
+            for memory in [MemoryModel::MODEL3, MemoryModel::new(3, 2).unwrap()] {
+                for encoding in Encoding::ALL {
+                    let m =
+                        train(kind, &s, memory, encoding, std::slice::from_ref(&tr), "rz").unwrap();
+                    let path = dir.path().join(format!("{kind}-{memory}-{encoding}.json"));
+                    m.save(&path).unwrap();
+                    let text = std::fs::read_to_string(&path).unwrap();
+                    assert!(text.contains(&format!("\"kind\": \"{kind}\"")), "{text}");
+                    assert!(text.contains(&format!("\"encoding\": \"{encoding}\"")));
+                    let back = AnyModel::load(&path).unwrap();
+                    assert!(back.as_sequence_model().is_none());
+                    assert_same_policy(&m, &back, &test);
+                    assert_eq!(back.to_json().unwrap(), text.as_bytes());
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn pfa_files_keep_their_reading() {
+        let (tr, test) = traces();
+        for reading in PfaReading::ALL {
+            let s = LearnerSettings {
+                pfa_reading: reading,
+                pfa_alpha: 0.25,
+                ..LearnerSettings::default()
+            };
+            let m = train(
+                LearnerKind::Pfa,
+                &s,
+                MemoryModel::MODEL3,
+                Encoding::OneHot,
+                std::slice::from_ref(&tr),
+                "rz",
+            )
+            .unwrap();
+            let text = String::from_utf8(m.to_json().unwrap()).unwrap();
+            assert_eq!(
+                text.contains("\"reading\""),
+                reading != PfaReading::Printed,
+                "{text:.300}"
+            );
+            let back = AnyModel::from_json(&text, "m.json").unwrap();
+            let AnyModel::Pfa(p) = &back else {
+                panic!("not a pfa")
+            };
+            assert_eq!(p.reading(), reading);
+            if reading == PfaReading::Smoothed {
+                assert_eq!(p.alpha(), 0.25);
+            }
+            assert_same_policy(&m, &back, &test);
+            assert!(back.as_sequence_model().is_some());
+        }
+    }
+
+    #[test]
+    fn inconsistent_classifier_files_are_errors() {
+        let (tr, _) = traces();
+        let s = LearnerSettings::default();
+        let m = train(
+            LearnerKind::Knn,
+            &s,
+            MemoryModel::MODEL3,
+            Encoding::OneHot,
+            &[tr],
+            "rz",
+        )
+        .unwrap();
+        let text = String::from_utf8(m.to_json().unwrap()).unwrap();
+        // Codes give Model 3 three columns; the stored rows have thirteen.
+        let wrong = text.replace("\"onehot\"", "\"codes\"");
+        let e = AnyModel::from_json(&wrong, "w.json")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("w.json") && e.contains("knn"), "{e}");
+        let unknown = text.replace("\"kind\": \"knn\"", "\"kind\": \"svm\"");
+        let e = AnyModel::from_json(&unknown, "u.json")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("svm") && e.contains("rprop"), "{e}");
     }
 }

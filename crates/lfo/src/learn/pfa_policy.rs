@@ -1,0 +1,299 @@
+//! How a trained [`Pfa`] acts: the readings of `P(a | q)` the thesis leaves open (issue 4).
+//!
+//! The thesis prints `P(a | q) = (#(q, a) + |Q|) / (#q + |Q| |Sigma|)`: Equation (5) summed over the
+//! `|Q|` successors `q'`. Under Model 3 that adds `|Q| = 1280` pseudo-counts to every action, which
+//! drowns the few dozen observations of a context and makes sampling nearly uniform, while the
+//! thesis reports 0.95 accuracy for Rnd Crash under Model 3. So the readings are:
+//!
+//! - [`PfaReading::Printed`]: the printed formula, what [`Pfa`]'s own `Policy` gives.
+//! - [`PfaReading::Phi`]: the normalised sum of `phi(q, a, q')` over all `q'`,
+//!   `(#out(q, a) + |Q|) / (#out q + |Q| |Sigma|)`, where `#out` counts only steps with a successor
+//!   in their episode. It is the printed formula except for each episode's last step (one
+//!   observation in 1500), so the two agree to about 1e-4; both are kept to show it.
+//! - [`PfaReading::Smoothed`]: Laplace with a light `alpha` (default 1),
+//!   `(#(q, a) + alpha) / (#q + 5 alpha)`, sampled.
+//! - [`PfaReading::Argmax`]: the most frequent action of the context (ties to the lowest action
+//!   code), a deterministic policy.
+//!
+//! Every reading of an unseen or incomplete context is uniform (argmax: `up`).
+//!
+//! **The default is [`PfaReading::Argmax`]**, measured with the experiment's study
+//! (`experiment::cloning`, default protocol, seed 2015): the mean absolute difference of our PFA
+//! column from the thesis's is, for Figure 7 Models 1/2/3 and Figure 8 Model 1,
+//! argmax 0.070/0.093/0.077/1.51, smoothed 0.058/0.085/0.148/1.24, printed 0.048/0.169/0.438/1.79,
+//! phi 0.049/0.164/0.442/1.88. Printed and phi are ruled out by Model 3 (sampling nearly uniform,
+//! 0.55-0.79 where the thesis has 0.91-0.95). Argmax is the best overall on the scale-free criterion
+//! of the study (each column divided by its best MAD, then averaged: argmax 1.20, smoothed 1.29), and
+//! only a near-deterministic policy gets Model 3's Rnd Crash to the thesis's 0.952 (the oracle is
+//! 0.93); smoothed sampling is closer on Figure 8. The thesis says its PFA samples, so its
+//! Model 3 numbers suggest a far lighter smoothing than the printed one; the two readings differ
+//! little elsewhere.
+
+use super::pfa::Pfa;
+use crate::agents::{ActionDist, Context, MemoryModel, Policy};
+use crate::error::{Error, Result};
+use crate::world::{Action, Perception};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::str::FromStr;
+
+/// A reading of the PFA's action distribution (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PfaReading {
+    /// `(#(q, a) + |Q|) / (#q + |Q| |Sigma|)`, normalised, sampled.
+    Printed,
+    /// The normalised sum of `phi(q, a, q')` over `q'`, sampled.
+    Phi,
+    /// `(#(q, a) + alpha) / (#q + 5 alpha)`, sampled.
+    Smoothed,
+    /// The most frequent action, deterministic.
+    #[default]
+    Argmax,
+}
+
+impl PfaReading {
+    /// Every reading, the default first.
+    pub const ALL: [PfaReading; 4] = [
+        PfaReading::Argmax,
+        PfaReading::Smoothed,
+        PfaReading::Printed,
+        PfaReading::Phi,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            PfaReading::Printed => "printed",
+            PfaReading::Phi => "phi",
+            PfaReading::Smoothed => "smoothed",
+            PfaReading::Argmax => "argmax",
+        }
+    }
+}
+
+impl fmt::Display for PfaReading {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for PfaReading {
+    type Err = Error;
+
+    fn from_str(s: &str) -> Result<Self> {
+        PfaReading::ALL
+            .into_iter()
+            .find(|r| r.name() == s.trim().to_ascii_lowercase())
+            .ok_or_else(|| {
+                Error::Invalid(format!(
+                    "PFA reading '{s}': expected printed, phi, smoothed or argmax"
+                ))
+            })
+    }
+}
+
+/// A [`Pfa`] acting by one [`PfaReading`]. Derefs to the automaton, so it scores traces as the
+/// PFA does whatever the reading.
+#[derive(Debug, Clone)]
+pub struct PfaPolicy {
+    pfa: Pfa,
+    reading: PfaReading,
+    alpha: f64,
+}
+
+impl PfaPolicy {
+    /// `alpha` is the pseudo-count of [`PfaReading::Smoothed`] (finite, > 0; ignored otherwise).
+    pub fn new(pfa: Pfa, reading: PfaReading, alpha: f64) -> Result<Self> {
+        if !(alpha.is_finite() && alpha > 0.0) {
+            return Err(Error::Invalid(format!(
+                "pfa alpha must be a finite number > 0, got {alpha}"
+            )));
+        }
+        Ok(PfaPolicy {
+            pfa,
+            reading,
+            alpha,
+        })
+    }
+
+    pub fn pfa(&self) -> &Pfa {
+        &self.pfa
+    }
+
+    pub fn reading(&self) -> PfaReading {
+        self.reading
+    }
+
+    pub fn alpha(&self) -> f64 {
+        self.alpha
+    }
+
+    /// The same automaton under another reading.
+    pub fn with_reading(&self, reading: PfaReading) -> PfaPolicy {
+        PfaPolicy {
+            pfa: self.pfa.clone(),
+            reading,
+            alpha: self.alpha,
+        }
+    }
+}
+
+/// The printed reading, as the automaton alone acts.
+impl From<Pfa> for PfaPolicy {
+    fn from(pfa: Pfa) -> Self {
+        PfaPolicy {
+            pfa,
+            reading: PfaReading::Printed,
+            alpha: 1.0,
+        }
+    }
+}
+
+impl std::ops::Deref for PfaPolicy {
+    type Target = Pfa;
+    fn deref(&self) -> &Pfa {
+        &self.pfa
+    }
+}
+
+fn normalised(mut d: ActionDist) -> ActionDist {
+    super::features::normalise(&mut d);
+    d
+}
+
+impl Policy for PfaPolicy {
+    fn label(&self) -> &str {
+        self.pfa.label()
+    }
+
+    fn memory(&self) -> MemoryModel {
+        self.pfa.memory()
+    }
+
+    fn distribution(&self, ctx: Context) -> ActionDist {
+        let (counts, n) = self.pfa.action_counts(ctx);
+        match self.reading {
+            PfaReading::Printed => self.pfa.distribution(ctx),
+            PfaReading::Phi => {
+                // sum over q' of phi(q, a, q') = (sum_x' #(q, a, x') + |Q|) / (#out q + |Q| |Sigma|);
+                // the shared denominator cancels in the normalisation.
+                let q = self.pfa.memory().state_count() as f64;
+                let d: ActionDist = std::array::from_fn(|a| {
+                    let seen: u64 = (0..16u8)
+                        .map(|x| {
+                            let x = Perception::from_code(x).expect("code below 16");
+                            self.pfa.transition_count(ctx, Action::ALL[a], x)
+                        })
+                        .sum();
+                    seen as f64 + q
+                });
+                normalised(d)
+            }
+            PfaReading::Smoothed => {
+                let denom = n as f64 + Action::COUNT as f64 * self.alpha;
+                counts.map(|c| (c as f64 + self.alpha) / denom)
+            }
+            PfaReading::Argmax => normalised(counts.map(|c| c as f64)),
+        }
+    }
+
+    fn is_stochastic(&self) -> bool {
+        self.reading != PfaReading::Argmax
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::agents::{ContextWindow, argmax};
+    use crate::learn::{Learner, PfaParams};
+    use crate::trace::{Observation, Trace};
+
+    fn trace(steps: &[(u8, Action)]) -> Trace {
+        Trace {
+            observations: steps
+                .iter()
+                .map(|&(x, y)| Observation::new(Perception::from_code(x).unwrap(), y))
+                .collect(),
+            ..Trace::default()
+        }
+    }
+
+    fn ctx1(x: u8) -> Context {
+        let mut w = ContextWindow::new();
+        w.push_perception(Perception::from_code(x).unwrap());
+        MemoryModel::MODEL1.context(&w)
+    }
+
+    /// Model 1, context x = 1 seen 4 times: up 3, left 1 (the last step of the episode is a `left`
+    /// in context 1, so it has no successor).
+    fn pfa() -> Pfa {
+        let t = trace(&[
+            (1, Action::Up),
+            (1, Action::Up),
+            (2, Action::Down),
+            (1, Action::Up),
+            (1, Action::Left),
+        ]);
+        PfaParams::new(MemoryModel::MODEL1).fit(&[t], "x").unwrap()
+    }
+
+    fn close(a: &ActionDist, b: &ActionDist) {
+        for i in 0..5 {
+            assert!((a[i] - b[i]).abs() < 1e-12, "{a:?} vs {b:?}");
+        }
+    }
+
+    #[test]
+    fn readings_by_hand() {
+        let c = ctx1(1);
+        let p = |r| PfaPolicy::new(pfa(), r, 1.0).unwrap();
+        // Printed: (#(q,a) + 16) / (4 + 80): up 19, down 16, left 17, right 16, stand 16 (sum 84).
+        let printed = p(PfaReading::Printed).distribution(c);
+        close(
+            &printed,
+            &[19. / 84., 16. / 84., 17. / 84., 16. / 84., 16. / 84.],
+        );
+        // Phi: only 3 of the 4 steps have a successor (up, up, up): up 3 + 16, others 16; sum 83.
+        let phi = p(PfaReading::Phi).distribution(c);
+        close(
+            &phi,
+            &[19. / 83., 16. / 83., 16. / 83., 16. / 83., 16. / 83.],
+        );
+        // Smoothed alpha = 1: (#(q,a) + 1) / (4 + 5).
+        let sm = p(PfaReading::Smoothed).distribution(c);
+        close(&sm, &[4. / 9., 1. / 9., 2. / 9., 1. / 9., 1. / 9.]);
+        let half = PfaPolicy::new(pfa(), PfaReading::Smoothed, 0.5).unwrap();
+        close(
+            &half.distribution(c),
+            &[3.5 / 6.5, 0.5 / 6.5, 1.5 / 6.5, 0.5 / 6.5, 0.5 / 6.5],
+        );
+        let am = p(PfaReading::Argmax);
+        assert_eq!(argmax(&am.distribution(c)), Action::Up);
+        assert!(!am.is_stochastic());
+        assert!(p(PfaReading::Smoothed).is_stochastic());
+        // Unseen context: uniform under every reading.
+        for r in PfaReading::ALL {
+            close(&p(r).distribution(ctx1(9)), &[0.2; 5]);
+        }
+        assert!(PfaPolicy::new(pfa(), PfaReading::Smoothed, 0.0).is_err());
+    }
+
+    #[test]
+    fn printed_is_the_automatons_own_policy() {
+        let a = pfa();
+        let p: PfaPolicy = a.clone().into();
+        for x in 0..16 {
+            assert_eq!(p.distribution(ctx1(x)), a.distribution(ctx1(x)));
+        }
+    }
+
+    #[test]
+    fn reading_names_round_trip() {
+        for r in PfaReading::ALL {
+            assert_eq!(r.name().parse::<PfaReading>().unwrap(), r);
+            assert_eq!(serde_json::to_string(&r).unwrap(), format!("\"{r}\""));
+        }
+        assert!("laplace".parse::<PfaReading>().is_err());
+    }
+}

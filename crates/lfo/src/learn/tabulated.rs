@@ -1,0 +1,132 @@
+//! A policy with every context's distribution precomputed, so that a cloned agent runs at memory
+//! speed whatever its model costs per query (a PFA's hash lookups, a transducer's back-off
+//! exponentials, a reading that sums transitions).
+//!
+//! Contexts pack into `5k + 3j` bits; for memories of at most [`TABLE_BITS`] bits (the thesis's
+//! Models 1-3 need 5, 10 and 13 bits) the table holds every packed key, padding and invalid fields
+//! included, each entry being exactly the wrapped policy's answer, so wrapping never changes
+//! behaviour. Longer memories get no table and ask the wrapped policy.
+
+use crate::agents::{ActionDist, Context, MemoryModel, Policy};
+
+/// The largest context width, in bits, that gets a table (2^16 entries of 40 bytes: 2.6 MB).
+pub const TABLE_BITS: u32 = 16;
+
+/// A policy answering from a per-context table (see the module docs).
+#[derive(Debug, Clone)]
+pub struct Tabulated<P> {
+    policy: P,
+    memory: MemoryModel,
+    stochastic: bool,
+    table: Vec<ActionDist>,
+}
+
+impl<P: Policy> Tabulated<P> {
+    pub fn new(policy: P) -> Self {
+        let memory = policy.memory();
+        let bits = u32::from(memory.perceptions) * 5 + u32::from(memory.actions) * 3;
+        let table = if bits <= TABLE_BITS {
+            (0..1u64 << bits)
+                .map(|k| policy.distribution(Context(k)))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        Tabulated {
+            stochastic: policy.is_stochastic(),
+            policy,
+            memory,
+            table,
+        }
+    }
+
+    pub fn policy(&self) -> &P {
+        &self.policy
+    }
+
+    /// Whether the contexts of this memory are tabulated.
+    pub fn has_table(&self) -> bool {
+        !self.table.is_empty()
+    }
+}
+
+impl<P: Policy> Policy for Tabulated<P> {
+    fn label(&self) -> &str {
+        self.policy.label()
+    }
+
+    fn memory(&self) -> MemoryModel {
+        self.memory
+    }
+
+    #[inline]
+    fn distribution(&self, ctx: Context) -> ActionDist {
+        match self.table.get(ctx.0 as usize) {
+            Some(d) => *d,
+            None => self.policy.distribution(ctx),
+        }
+    }
+
+    fn is_stochastic(&self) -> bool {
+        self.stochastic
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::agents::{ContextWindow, PolicyAgent, StrategyKind};
+    use crate::learn::{Encoding, LearnerKind, LearnerSettings, PfaReading, train};
+    use crate::trace::record;
+    use crate::world::training_maps;
+
+    #[test]
+    fn tabulated_agents_act_exactly_as_the_models() {
+        let maps = training_maps();
+        let t = record(
+            &maps[1],
+            &mut StrategyKind::RndCrash.build(1),
+            None,
+            2000,
+            2,
+        )
+        .unwrap();
+        let mut s = LearnerSettings::default();
+        for memory in [
+            MemoryModel::MODEL1,
+            MemoryModel::MODEL3,
+            MemoryModel::new(3, 2).unwrap(),
+        ] {
+            for (kind, reading) in [
+                (LearnerKind::Pfa, PfaReading::Phi),
+                (LearnerKind::Pfa, PfaReading::Smoothed),
+                (LearnerKind::Transducer, PfaReading::Smoothed),
+                (LearnerKind::Dt, PfaReading::Smoothed),
+            ] {
+                s.pfa_reading = reading;
+                let m = train(
+                    kind,
+                    &s,
+                    memory,
+                    Encoding::OneHot,
+                    std::slice::from_ref(&t),
+                    "x",
+                )
+                .unwrap();
+                let tab = Tabulated::new(m.clone());
+                assert_eq!(tab.has_table(), memory.perceptions <= 2);
+                assert_eq!(tab.is_stochastic(), m.is_stochastic());
+                let mut w = ContextWindow::new();
+                for o in &t.observations {
+                    w.push_perception(o.perception);
+                    let c = memory.context(&w);
+                    assert_eq!(tab.distribution(c), m.distribution(c));
+                    w.push_action(o.action);
+                }
+                let a = record(&maps[2], &mut PolicyAgent::new(m, 5), None, 500, 5).unwrap();
+                let b = record(&maps[2], &mut PolicyAgent::new(tab, 5), None, 500, 5).unwrap();
+                assert_eq!(a, b, "{kind} {memory}");
+            }
+        }
+    }
+}
