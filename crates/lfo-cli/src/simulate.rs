@@ -36,7 +36,7 @@ pub struct SimulateArgs {
     png: Option<PathBuf>,
 }
 
-fn parse_pos(s: &str) -> Result<Pos, String> {
+pub fn parse_pos(s: &str) -> Result<Pos, String> {
     let bad = || format!("'{s}': expected ROW,COL (two whole numbers, e.g. 1,1)");
     let (r, c) = s.split_once(',').ok_or_else(bad)?;
     Ok(Pos::new(

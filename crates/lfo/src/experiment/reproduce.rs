@@ -4,10 +4,10 @@
 //! An experiment is data: [`ReproduceConfig`] (TOML) holds the protocol (maps, seeds, steps), the
 //! recognition settings and the cloning settings. The defaults are the thesis's protocol.
 
+use super::Table;
 use super::cloning::{CloningReport, CloningSettings, CloningTimings, run_cloning};
 use super::protocol::{Group, Protocol};
 use super::recognition::{AutomatonKind, RecognitionResults, RecognitionSettings, run_recognition};
-use super::Table;
 use crate::agents::{MemoryModel, StrategyKind};
 use crate::error::{Error, Result};
 use crate::fsio;
@@ -29,7 +29,9 @@ impl ReproduceConfig {
     /// Reads a config from TOML text; `file` names it in errors. Missing keys take their defaults.
     pub fn from_toml(text: &str, file: &str) -> Result<ReproduceConfig> {
         let config: ReproduceConfig = toml::from_str(text).map_err(|e| {
-            let line = e.span().map(|s| text[..s.start.min(text.len())].lines().count().max(1));
+            let line = e
+                .span()
+                .map(|s| text[..s.start.min(text.len())].lines().count().max(1));
             let message = e.message().to_owned();
             match line {
                 Some(l) => Error::at(file, l, message),
@@ -104,10 +106,13 @@ pub struct Timings {
 }
 
 /// Runs every experiment of the config.
-pub fn reproduce(config: &ReproduceConfig, progress: &dyn Progress) -> Result<(ReproduceResults, Timings)> {
+pub fn reproduce(
+    config: &ReproduceConfig,
+    progress: &dyn Progress,
+) -> Result<(ReproduceResults, Timings)> {
     config.validate()?;
     let mut timings = Timings::default();
-    let mut phase = |name: &str, timings: &mut Timings, start: Instant| {
+    let phase = |name: &str, timings: &mut Timings, start: Instant| {
         let s = start.elapsed().as_secs_f64();
         progress.finish(name, s);
         timings.phases.push((name.to_owned(), s));
@@ -153,7 +158,12 @@ pub fn reproduce(config: &ReproduceConfig, progress: &dyn Progress) -> Result<(R
 pub fn named_tables(r: &ReproduceResults) -> Vec<(String, &Table)> {
     let mut out = Vec::new();
     for run in &r.recognition.runs {
-        let stem = format!("recognition/{}_{}_{}", run.kind.name(), run.setting, run.memory);
+        let stem = format!(
+            "recognition/{}_{}_{}",
+            run.kind.name(),
+            run.setting,
+            run.memory
+        );
         out.push((format!("{stem}_distance"), &run.distance));
         out.push((format!("{stem}_confusion"), &run.confusion));
         out.push((format!("{stem}_online"), &run.online));
@@ -171,7 +181,10 @@ pub fn named_tables(r: &ReproduceResults) -> Vec<(String, &Table)> {
             }
         }
     }
-    out.push(("cloning/study_pfa_reading".into(), &r.cloning.study.pfa_reading));
+    out.push((
+        "cloning/study_pfa_reading".into(),
+        &r.cloning.study.pfa_reading,
+    ));
     out.push(("cloning/study_encoding".into(), &r.cloning.study.encoding));
     out
 }
@@ -181,7 +194,10 @@ pub fn write_results(dir: &Path, results: &ReproduceResults, timings: &Timings) 
     write_text(&dir.join("results.json"), &pretty_json(results))?;
     write_text(&dir.join("timings.json"), &pretty_json(timings))?;
     for (stem, table) in named_tables(results) {
-        write_text(&dir.join("tables").join(format!("{stem}.csv")), &table.to_csv(6))?;
+        write_text(
+            &dir.join("tables").join(format!("{stem}.csv")),
+            &table.to_csv(6),
+        )?;
     }
     Ok(())
 }
@@ -195,7 +211,9 @@ fn write_text(path: &Path, text: &str) -> Result<()> {
     if let Some(parent) = path.parent() {
         std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
     }
-    fsio::write_atomic(path, |w| w.write_all(text.as_bytes()).map_err(fsio::write_err(path)))
+    fsio::write_atomic(path, |w| {
+        w.write_all(text.as_bytes()).map_err(fsio::write_err(path))
+    })
 }
 
 fn pct(x: f64) -> String {
@@ -214,7 +232,10 @@ fn verdict(all: bool, any: bool) -> String {
 }
 
 fn index(k: StrategyKind) -> usize {
-    StrategyKind::ALL.iter().position(|&s| s == k).expect("a thesis strategy")
+    StrategyKind::ALL
+        .iter()
+        .position(|&s| s == k)
+        .expect("a thesis strategy")
 }
 
 /// The qualitative claims of Sections 4.4 and 4.5, checked against the results.
@@ -253,7 +274,14 @@ pub fn findings(rec: &RecognitionResults, clo: &CloningReport) -> Vec<Finding> {
             let own = r.confusion.cells[index(k)][index(k)];
             let twin = r.confusion.cells[index(k.twin())][index(k)];
             ok.push(twin > own);
-            cells.push(format!("{} {}: as itself {}, as {} {}", r.memory, k.name(), pct(own), k.twin().name(), pct(twin)));
+            cells.push(format!(
+                "{} {}: as itself {}, as {} {}",
+                r.memory,
+                k.name(),
+                pct(own),
+                k.twin().name(),
+                pct(twin)
+            ));
         }
     }
     out.push(Finding {
@@ -279,7 +307,11 @@ pub fn findings(rec: &RecognitionResults, clo: &CloningReport) -> Vec<Finding> {
     };
     let (mut cells, mut ok) = (Vec::new(), Vec::new());
     for k in StrategyKind::ALL {
-        let want = if k.thesis_type() == 3 { MemoryModel::MODEL3 } else { MemoryModel::MODEL1 };
+        let want = if k.thesis_type() == 3 {
+            MemoryModel::MODEL3
+        } else {
+            MemoryModel::MODEL1
+        };
         if let Some((m, v)) = best_model(k, "dt") {
             ok.push(m == want);
             cells.push(format!("{}: best {m} ({v:.3}), expected {want}", k.name()));
@@ -294,10 +326,16 @@ pub fn findings(rec: &RecognitionResults, clo: &CloningReport) -> Vec<Finding> {
     });
 
     // 4.5.1: decision trees are the best classifier.
-    let classifiers: Vec<&str> = [LearnerKind::Dt, LearnerKind::Knn, LearnerKind::Nb, LearnerKind::Pnn, LearnerKind::Rprop]
-        .iter()
-        .map(|l| l.name())
-        .collect();
+    let classifiers: Vec<&str> = [
+        LearnerKind::Dt,
+        LearnerKind::Knn,
+        LearnerKind::Nb,
+        LearnerKind::Pnn,
+        LearnerKind::Rprop,
+    ]
+    .iter()
+    .map(|l| l.name())
+    .collect();
     let (mut cells, mut ok) = (Vec::new(), Vec::new());
     for r in &onehot {
         let t = r.accuracy.as_ref().expect("filtered on accuracy");
@@ -359,9 +397,14 @@ pub fn findings(rec: &RecognitionResults, clo: &CloningReport) -> Vec<Finding> {
         }
         out.push(Finding {
             section: "4.5.2".into(),
-            claim: "Random behaviours are harder to reproduce than their deterministic counterparts.".into(),
+            claim:
+                "Random behaviours are harder to reproduce than their deterministic counterparts."
+                    .into(),
             verdict: verdict(ok.iter().all(|&b| b), ok.iter().any(|&b| b)),
-            evidence: format!("PFA clone's Model 1 Monte Carlo distance: {}", cells.join("; ")),
+            evidence: format!(
+                "PFA clone's Model 1 Monte Carlo distance: {}",
+                cells.join("; ")
+            ),
         });
     }
     out

@@ -14,30 +14,74 @@ use rayon::prelude::*;
 
 /// A figure to draw; drawing is the slow part, so the report draws them all in parallel.
 enum Draw<'a> {
-    Map { map: crate::world::Map, trajectory: Option<Vec<crate::world::Pos>>, title: String },
-    Heatmap { table: &'a Table, title: String, lower_is_better: bool },
-    Bars { ours: &'a Table, thesis: Option<Table>, title: String, y_label: String },
-    Lines { table: &'a Table, title: String },
+    Map {
+        map: crate::world::Map,
+        trajectory: Option<Vec<crate::world::Pos>>,
+        title: String,
+    },
+    Heatmap {
+        table: &'a Table,
+        title: String,
+        lower_is_better: bool,
+    },
+    Bars {
+        ours: &'a Table,
+        thesis: Option<Table>,
+        title: String,
+        y_label: String,
+    },
+    Lines {
+        table: &'a Table,
+        title: String,
+    },
 }
 
 impl Draw<'_> {
     fn draw(&self) -> Result<Figure> {
         match self {
-            Draw::Map { map, trajectory, title } => map_figure(map, trajectory.as_deref(), title),
-            Draw::Heatmap { table, title, lower_is_better } => heatmap_figure(table, title, *lower_is_better),
-            Draw::Bars { ours, thesis, title, y_label } => {
-                let (groups, series) = bars_from_tables(ours, thesis.as_ref().map(|t| (t, "thesis")));
+            Draw::Map {
+                map,
+                trajectory,
+                title,
+            } => map_figure(map, trajectory.as_deref(), title),
+            Draw::Heatmap {
+                table,
+                title,
+                lower_is_better,
+            } => heatmap_figure(table, title, *lower_is_better),
+            Draw::Bars {
+                ours,
+                thesis,
+                title,
+                y_label,
+            } => {
+                let (groups, series) =
+                    bars_from_tables(ours, thesis.as_ref().map(|t| (t, "thesis")));
                 bar_figure(title, y_label, &groups, &series)
             }
             Draw::Lines { table, title } => {
-                let xs: Vec<f64> = table.cols.iter().map(|c| c.parse().unwrap_or(f64::NAN)).collect();
+                let xs: Vec<f64> = table
+                    .cols
+                    .iter()
+                    .map(|c| c.parse().unwrap_or(f64::NAN))
+                    .collect();
                 let series: Vec<(String, Vec<(f64, f64)>)> = table
                     .rows
                     .iter()
                     .zip(&table.cells)
-                    .map(|(r, row)| (r.clone(), xs.iter().copied().zip(row.iter().copied()).collect()))
+                    .map(|(r, row)| {
+                        (
+                            r.clone(),
+                            xs.iter().copied().zip(row.iter().copied()).collect(),
+                        )
+                    })
                     .collect();
-                line_figure(&series, title, "observations", "posterior of the true strategy")
+                line_figure(
+                    &series,
+                    title,
+                    "observations",
+                    "posterior of the true strategy",
+                )
             }
         }
     }
@@ -58,18 +102,35 @@ impl<'a> Builder<'a> {
         self.sections.push((title.to_owned(), Vec::new()));
     }
     fn push(&mut self, block: Block) {
-        self.sections.last_mut().expect("a section").1.push(Pending::Ready(block));
+        self.sections
+            .last_mut()
+            .expect("a section")
+            .1
+            .push(Pending::Ready(block));
     }
     fn text(&mut self, text: impl Into<String>) {
         self.push(Block::Paragraph(text.into()));
     }
     fn figure(&mut self, draw: Draw<'a>, caption: impl Into<String>) {
-        self.sections.last_mut().expect("a section").1.push(Pending::Figure(draw, caption.into()));
+        self.sections
+            .last_mut()
+            .expect("a section")
+            .1
+            .push(Pending::Figure(draw, caption.into()));
     }
     fn pair(&mut self, ours: &Table, thesis: Option<Table>, digits: usize, caption: String) {
         match thesis {
-            Some(thesis) => self.push(Block::TablePair { ours: ours.clone(), thesis, digits, caption }),
-            None => self.push(Block::Table { table: ours.clone(), digits, caption }),
+            Some(thesis) => self.push(Block::TablePair {
+                ours: ours.clone(),
+                thesis,
+                digits,
+                caption,
+            }),
+            None => self.push(Block::Table {
+                table: ours.clone(),
+                digits,
+                caption,
+            }),
         }
     }
 
@@ -81,12 +142,19 @@ impl<'a> Builder<'a> {
                 .into_par_iter()
                 .map(|p| match p {
                     Pending::Ready(b) => Ok(b),
-                    Pending::Figure(d, caption) => Ok(Block::Figure { figure: d.draw()?, caption }),
+                    Pending::Figure(d, caption) => Ok(Block::Figure {
+                        figure: d.draw()?,
+                        caption,
+                    }),
                 })
                 .collect::<Result<Vec<_>>>()?;
             sections.push(Section { title, blocks });
         }
-        Ok(Report { title, intro, sections })
+        Ok(Report {
+            title,
+            intro,
+            sections,
+        })
     }
 }
 
@@ -95,7 +163,11 @@ fn run_title(run: &RecognitionRun) -> String {
         AutomatonKind::Pfa => "PFA",
         AutomatonKind::Transducer => "transducer",
     };
-    let setting = if run.setting == "default" { String::new() } else { format!(", {}", run.setting) };
+    let setting = if run.setting == "default" {
+        String::new()
+    } else {
+        format!(", {}", run.setting)
+    };
     format!("{kind}, {}{setting}", run.memory)
 }
 
@@ -103,7 +175,9 @@ fn run_title(run: &RecognitionRun) -> String {
 /// time of each phase (it is the one part of the report that varies from run to run).
 pub fn reproduction_report(r: &ReproduceResults, timings: Option<&Timings>) -> Result<Report> {
     let p = &r.config.protocol;
-    let mut b = Builder { sections: Vec::new() };
+    let mut b = Builder {
+        sections: Vec::new(),
+    };
 
     b.section("Findings");
     b.text(
@@ -111,7 +185,10 @@ pub fn reproduction_report(r: &ReproduceResults, timings: Option<&Timings>) -> R
          verdicts are computed from the results, not written by hand.",
     );
     for f in &r.findings {
-        b.push(Block::Paragraph(format!("**{}** (Section {}): {} — *{}*.", f.verdict, f.section, f.claim, f.evidence)));
+        b.push(Block::Paragraph(format!(
+            "**{}** (Section {}): {} — *{}*.",
+            f.verdict, f.section, f.claim, f.evidence
+        )));
     }
 
     b.section("Protocol");
@@ -134,9 +211,20 @@ pub fn reproduction_report(r: &ReproduceResults, timings: Option<&Timings>) -> R
     b.text("The six training maps, drawn by us from the thesis's descriptions (it shows them only as pictures).");
     let maps = p.training_maps()?;
     for m in &maps {
-        b.figure(Draw::Map { map: m.clone(), trajectory: None, title: format!("Training map: {}", m.name()) }, m.name());
+        b.figure(
+            Draw::Map {
+                map: m.clone(),
+                trajectory: None,
+                title: format!("Training map: {}", m.name()),
+            },
+            m.name(),
+        );
     }
-    let shown = maps.iter().find(|m| m.name() == "office").unwrap_or(&maps[0]).clone();
+    let shown = maps
+        .iter()
+        .find(|m| m.name() == "office")
+        .unwrap_or(&maps[0])
+        .clone();
     b.text(format!(
         "Each strategy's first {} steps on the {} map: the path and how often each cell was visited.",
         p.steps,
@@ -146,7 +234,11 @@ pub fn reproduction_report(r: &ReproduceResults, timings: Option<&Timings>) -> R
         let s = seed::derive(p.seed, &["report", "trajectory", k.name()]);
         let t = record(&shown, &mut k.build(s), None, p.steps, s)?;
         b.figure(
-            Draw::Map { map: shown.clone(), trajectory: t.positions, title: format!("{} on {}", k.title(), shown.name()) },
+            Draw::Map {
+                map: shown.clone(),
+                trajectory: t.positions,
+                title: format!("{} on {}", k.title(), shown.name()),
+            },
             format!("{} on {}", k.title(), shown.name()),
         );
     }
@@ -162,7 +254,13 @@ pub fn reproduction_report(r: &ReproduceResults, timings: Option<&Timings>) -> R
         "recognition_vs_thesis",
         "run",
         &[],
-        &["figure5_mad", "figure6_mad", "diagonal", "thesis_diagonal", "ties"],
+        &[
+            "figure5_mad",
+            "figure6_mad",
+            "diagonal",
+            "thesis_diagonal",
+            "ties",
+        ],
     );
     for run in &r.recognition.runs {
         let title = run_title(run);
@@ -178,15 +276,33 @@ pub fn reproduction_report(r: &ReproduceResults, timings: Option<&Timings>) -> R
             run.ties as f64,
         ]);
         b.figure(
-            Draw::Heatmap { table: &run.distance, title: format!("Figure 5, ours: {title}"), lower_is_better: true },
+            Draw::Heatmap {
+                table: &run.distance,
+                title: format!("Figure 5, ours: {title}"),
+                lower_is_better: true,
+            },
             format!("Distance matrix, {title}"),
         );
         b.figure(
-            Draw::Heatmap { table: &run.confusion, title: format!("Figure 6, ours: {title}"), lower_is_better: false },
+            Draw::Heatmap {
+                table: &run.confusion,
+                title: format!("Figure 6, ours: {title}"),
+                lower_is_better: false,
+            },
             format!("Confusion matrix, {title}"),
         );
-        b.pair(&run.distance, fig5, 3, format!("Figure 5, {title}: ours, then the thesis's"));
-        b.pair(&run.confusion, fig6, 2, format!("Figure 6, {title}: ours, then the thesis's"));
+        b.pair(
+            &run.distance,
+            fig5,
+            3,
+            format!("Figure 5, {title}: ours, then the thesis's"),
+        );
+        b.pair(
+            &run.confusion,
+            fig6,
+            2,
+            format!("Figure 6, {title}: ours, then the thesis's"),
+        );
     }
     b.push(Block::Table {
         table: mads,
@@ -210,8 +326,18 @@ pub fn reproduction_report(r: &ReproduceResults, timings: Option<&Timings>) -> R
     );
     for run in r.recognition.runs.iter().filter(|r| r.setting == "default") {
         let title = run_title(run);
-        b.figure(Draw::Lines { table: &run.online_curve, title: format!("Online recognition, {title}") }, title.clone());
-        b.push(Block::Table { table: run.online.clone(), digits: 1, caption: format!("Online recognition, {title}") });
+        b.figure(
+            Draw::Lines {
+                table: &run.online_curve,
+                title: format!("Online recognition, {title}"),
+            },
+            title.clone(),
+        );
+        b.push(Block::Table {
+            table: run.online.clone(),
+            digits: 1,
+            caption: format!("Online recognition, {title}"),
+        });
     }
 
     b.section("Behaviour cloning: predictive accuracy (thesis Figure 7)");
@@ -225,12 +351,26 @@ pub fn reproduction_report(r: &ReproduceResults, timings: Option<&Timings>) -> R
         let title = format!("{}, {} encoding", run.memory, run.encoding);
         let thesis = run.thesis_accuracy.as_deref().and_then(thesis_table);
         b.figure(
-            Draw::Bars { ours: acc, thesis: thesis.clone(), title: format!("Figure 7, {title}"), y_label: "accuracy".into() },
+            Draw::Bars {
+                ours: acc,
+                thesis: thesis.clone(),
+                title: format!("Figure 7, {title}"),
+                y_label: "accuracy".into(),
+            },
             format!("Predictive accuracy, {title}; pale bars: the thesis"),
         );
-        b.pair(acc, thesis, 3, format!("Figure 7, {title}: ours, then the thesis's"));
+        b.pair(
+            acc,
+            thesis,
+            3,
+            format!("Figure 7, {title}: ours, then the thesis's"),
+        );
         if let Some(e) = &run.expected_accuracy {
-            b.push(Block::Table { table: e.clone(), digits: 3, caption: format!("Expected accuracy, {title}") });
+            b.push(Block::Table {
+                table: e.clone(),
+                digits: 3,
+                caption: format!("Expected accuracy, {title}"),
+            });
         }
     }
 
@@ -245,15 +385,33 @@ pub fn reproduction_report(r: &ReproduceResults, timings: Option<&Timings>) -> R
         let title = format!("{}, {} encoding", run.memory, run.encoding);
         let thesis = run.thesis_mc_distance.as_deref().and_then(thesis_table);
         b.figure(
-            Draw::Bars { ours: mc, thesis: thesis.clone(), title: format!("Figure 8, {title}"), y_label: "Monte Carlo distance".into() },
+            Draw::Bars {
+                ours: mc,
+                thesis: thesis.clone(),
+                title: format!("Figure 8, {title}"),
+                y_label: "Monte Carlo distance".into(),
+            },
             format!("Monte Carlo distance, {title}; pale bars: the thesis"),
         );
-        b.pair(mc, thesis, 3, format!("Figure 8, {title}: ours, then the thesis's"));
+        b.pair(
+            mc,
+            thesis,
+            3,
+            format!("Figure 8, {title}: ours, then the thesis's"),
+        );
     }
     b.text("Which reading of the thesis explains its numbers best: the mean absolute difference from each of its tables.");
     let study = &r.cloning.study;
-    b.push(Block::Table { table: study.pfa_reading.clone(), digits: 3, caption: "The PFA's acting readings".into() });
-    b.push(Block::Table { table: study.encoding.clone(), digits: 3, caption: "The classifiers' feature encodings".into() });
+    b.push(Block::Table {
+        table: study.pfa_reading.clone(),
+        digits: 3,
+        caption: "The PFA's acting readings".into(),
+    });
+    b.push(Block::Table {
+        table: study.encoding.clone(),
+        digits: 3,
+        caption: "The classifiers' feature encodings".into(),
+    });
     b.text(format!(
         "Closest PFA reading: {}; closest encoding: {}.",
         study.best_reading.as_deref().unwrap_or("-"),
@@ -279,9 +437,18 @@ pub fn reproduction_report(r: &ReproduceResults, timings: Option<&Timings>) -> R
 
     if let Some(t) = timings {
         b.section("Timings");
-        let mut rows: Vec<String> = t.phases.iter().map(|(p, s)| format!("{p}: {s:.2} s")).collect();
+        let mut rows: Vec<String> = t
+            .phases
+            .iter()
+            .map(|(p, s)| format!("{p}: {s:.2} s"))
+            .collect();
         if let Some(c) = &t.cloning {
-            rows.extend(c.per_learner.iter().map(|(l, s)| format!("cloning, {}: {s:.2} s (summed over parallel jobs)", l.name())));
+            rows.extend(c.per_learner.iter().map(|(l, s)| {
+                format!(
+                    "cloning, {}: {s:.2} s (summed over parallel jobs)",
+                    l.name()
+                )
+            }));
         }
         b.push(Block::Bullets(rows));
     }

@@ -1,0 +1,263 @@
+//! `lfo train`, `lfo run`, `lfo evaluate`: learn a behaviour from traces, act like it, measure it.
+
+use anyhow::{Context as _, Result, bail};
+use clap::{Args, Subcommand};
+use lfo::agents::{MemoryModel, PolicyAgent};
+use lfo::eval::{mc_distance, predictive_accuracy};
+use lfo::learn::{AnyModel, Encoding, LearnerKind, LearnerSettings, Tabulated, train};
+use lfo::trace::{Trace, read_traces, record, write_traces};
+use lfo::world::{Pos, load_map};
+use rand::SeedableRng;
+use serde_json::json;
+use std::path::{Path, PathBuf};
+
+#[derive(Args)]
+pub struct TrainArgs {
+    /// What to learn: pfa, transducer (automata that also recognise), dt, knn, nb, pnn, rprop.
+    #[arg(long, visible_alias = "kind", default_value = "pfa")]
+    learner: String,
+    /// Memory model: 1, 2, 3 (the thesis's) or k,j (the last k perceptions and j actions).
+    #[arg(long, default_value = "3")]
+    memory: String,
+    /// Feature encoding of the classifiers: onehot or codes (the automata ignore it).
+    #[arg(long, default_value = "onehot")]
+    encoding: String,
+    /// The behaviour's label (default: the traces' `strategy` column, else the first file's name).
+    #[arg(long)]
+    label: Option<String>,
+    /// A hyperparameter as NAME=VALUE (repeatable): pfa_alphabet, pfa_reading (argmax, smoothed,
+    /// printed, phi), pfa_alpha, dt_min_records, dt_max_depth, knn_k, nb_alpha, pnn_sigma,
+    /// rprop_hidden, rprop_iterations, seed. `lfo reproduce --print-config` shows the defaults.
+    #[arg(long = "param", value_name = "NAME=VALUE")]
+    params: Vec<String>,
+    /// Where to write the model (JSON).
+    #[arg(long)]
+    out: PathBuf,
+    /// Trace files in the spec's format, from any simulator or robot; every episode is used.
+    #[arg(required = true)]
+    traces: Vec<PathBuf>,
+}
+
+/// Learner settings from NAME=VALUE pairs, read as TOML so values keep their types.
+fn learner_settings(params: &[String]) -> Result<LearnerSettings> {
+    let mut text = String::new();
+    for p in params {
+        let (name, value) = p
+            .split_once('=')
+            .with_context(|| format!("--param '{p}': expected NAME=VALUE"))?;
+        let value = value.trim();
+        let quoted = value.parse::<f64>().is_err() && !matches!(value, "true" | "false");
+        if quoted {
+            text.push_str(&format!("{} = {:?}\n", name.trim(), value));
+        } else {
+            text.push_str(&format!("{} = {value}\n", name.trim()));
+        }
+    }
+    toml::from_str(&text).map_err(|e| anyhow::anyhow!("--param: {}", e.message()))
+}
+
+fn read_all(paths: &[PathBuf]) -> Result<Vec<Trace>> {
+    let mut traces = Vec::new();
+    for p in paths {
+        traces.extend(read_traces(p, None)?);
+    }
+    if traces.iter().all(|t| t.is_empty()) {
+        bail!(
+            "no observations in {}",
+            paths
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+    Ok(traces)
+}
+
+pub fn train_cmd(a: TrainArgs) -> Result<()> {
+    let kind: LearnerKind = a.learner.parse()?;
+    let memory: MemoryModel = a.memory.parse()?;
+    let encoding: Encoding = a.encoding.parse()?;
+    let settings = learner_settings(&a.params)?;
+    let traces = read_all(&a.traces)?;
+    let label = a.label.clone().unwrap_or_else(|| {
+        let mut labels: Vec<&str> = traces
+            .iter()
+            .filter_map(|t| t.meta.strategy.as_deref())
+            .collect();
+        labels.dedup();
+        match labels.as_slice() {
+            [one] => one.to_string(),
+            _ => a.traces[0]
+                .file_stem()
+                .and_then(|s| s.to_str())
+                .unwrap_or("behaviour")
+                .to_owned(),
+        }
+    });
+    let model = train(kind, &settings, memory, encoding, &traces, &label)?;
+    model.save(&a.out)?;
+    let n: usize = traces.iter().map(|t| t.len()).sum();
+    eprintln!(
+        "wrote {} ({kind} '{label}', {memory}, trained on {n} observations in {} episodes)",
+        a.out.display(),
+        traces.len()
+    );
+    Ok(())
+}
+
+#[derive(Args)]
+pub struct RunArgs {
+    /// A trained model (any learner).
+    #[arg(long)]
+    model: PathBuf,
+    /// Map: a built-in name or a map file.
+    #[arg(long, default_value = "empty")]
+    map: String,
+    /// Number of steps.
+    #[arg(long, default_value_t = 1500)]
+    steps: usize,
+    /// Seed of the clone's random stream (stochastic models).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Start cell as ROW,COL (default: the map's start).
+    #[arg(long, value_parser = crate::simulate::parse_pos)]
+    start: Option<Pos>,
+    /// Output trace file.
+    #[arg(long)]
+    out: PathBuf,
+    /// Also draw the trajectory on the map as a PNG picture.
+    #[arg(long)]
+    png: Option<PathBuf>,
+}
+
+pub fn run_cmd(a: RunArgs) -> Result<()> {
+    if a.steps == 0 {
+        bail!("--steps must be at least 1");
+    }
+    let model = AnyModel::load(&a.model)?;
+    let map = load_map(&a.map)?;
+    let mut agent = PolicyAgent::new(Tabulated::new(model), a.seed);
+    let trace = record(&map, &mut agent, a.start, a.steps, a.seed)?;
+    write_traces(&a.out, std::slice::from_ref(&trace))?;
+    if let Some(path) = &a.png {
+        let title = format!(
+            "clone '{}' on {}, {} steps",
+            trace.meta.strategy.as_deref().unwrap_or("?"),
+            map.name(),
+            trace.len()
+        );
+        let figure = lfo::report::plot::map_figure(&map, trace.positions.as_deref(), &title)?;
+        crate::write_png(path, &figure.png)?;
+    }
+    eprintln!(
+        "wrote {} ({} steps on {})",
+        a.out.display(),
+        trace.len(),
+        map.name()
+    );
+    Ok(())
+}
+
+#[derive(Subcommand)]
+pub enum EvaluateCommand {
+    /// Predictive accuracy (Equations 7-8) of a model on a trace it has not seen.
+    Accuracy {
+        /// A trained model.
+        #[arg(long)]
+        model: PathBuf,
+        /// The trace to predict (every episode; contexts restart in each).
+        trace: PathBuf,
+        /// Seed of the samples of a stochastic model.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Print {"accuracy", "expected_accuracy", "n"} as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Monte Carlo distance (Equation 10) of a clone's trace from the original agent's on the same map.
+    McDistance {
+        /// The clone's trace T.
+        clone: PathBuf,
+        /// The original agent's trace T'.
+        agent: PathBuf,
+        /// Print {"mc_distance", "n", "m"} as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// All episodes of a file as one trace (for the metrics that pool observations).
+fn pooled(path: &Path) -> Result<Trace> {
+    let observations: Vec<_> = read_traces(path, None)?
+        .into_iter()
+        .flat_map(|t| t.observations)
+        .collect();
+    Ok(Trace {
+        observations,
+        ..Trace::default()
+    })
+}
+
+pub fn evaluate_cmd(cmd: EvaluateCommand) -> Result<()> {
+    match cmd {
+        EvaluateCommand::Accuracy {
+            model,
+            trace,
+            seed,
+            json,
+        } => {
+            let model = AnyModel::load(&model)?;
+            let traces = read_traces(&trace, None)?;
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let (mut hits, mut expected, mut n) = (0.0, 0.0, 0usize);
+            let mut stochastic = false;
+            for t in &traces {
+                let acc = predictive_accuracy(model.as_policy(), t, &mut rng);
+                hits += acc.accuracy * acc.n as f64;
+                if let Some(e) = acc.expected_accuracy {
+                    stochastic = true;
+                    expected += e * acc.n as f64;
+                }
+                n += acc.n;
+            }
+            if n == 0 {
+                bail!("{}: no observations to predict", trace.display());
+            }
+            let accuracy = hits / n as f64;
+            let expected = stochastic.then(|| expected / n as f64);
+            if json {
+                println!(
+                    "{}",
+                    json!({ "accuracy": accuracy, "expected_accuracy": expected, "n": n })
+                );
+            } else {
+                println!("accuracy {accuracy:.4} over {n} steps");
+                if let Some(e) = expected {
+                    println!("expected accuracy {e:.4} (the mean probability of the true action)");
+                }
+            }
+        }
+        EvaluateCommand::McDistance { clone, agent, json } => {
+            let t = pooled(&clone)?;
+            let t2 = pooled(&agent)?;
+            if t.is_empty() {
+                bail!("{}: no observations", clone.display());
+            }
+            let h = mc_distance(&t, &t2);
+            if json {
+                println!(
+                    "{}",
+                    json!({ "mc_distance": h, "n": t.len(), "m": t2.len() })
+                );
+            } else {
+                println!(
+                    "Monte Carlo distance H(T, T') = {h:.4} (n = {}, m = {})",
+                    t.len(),
+                    t2.len()
+                );
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,162 @@
+//! `lfo reproduce`: the main job. Every experiment of the thesis, a report beside it.
+
+use anyhow::{Context as _, Result};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use lfo::experiment::{Progress, ReproduceConfig, reproduce, write_results};
+use lfo::report::{reproduction_report, write_report};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+#[derive(Args)]
+pub struct ReproduceArgs {
+    /// An experiment config (TOML; see --print-config). Default: the thesis's protocol.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Print the config that would run (the defaults, or --config's) as TOML, and stop.
+    #[arg(long)]
+    print_config: bool,
+    /// A quick first look: 2 + 12 random maps, 500 observations per trace.
+    #[arg(long)]
+    quick: bool,
+    /// Override the config's master seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Output folder: results.json, timings.json, tables/, report.md, index.html, figures/.
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+    /// Number of worker threads (default: one per core). The results do not depend on it.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// No progress bars on stderr.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// One spinner per phase on stderr.
+struct Bars {
+    current: Mutex<Option<ProgressBar>>,
+    enabled: bool,
+}
+
+impl Progress for Bars {
+    fn start(&self, phase: &str) {
+        if !self.enabled {
+            return;
+        }
+        let bar = ProgressBar::new_spinner().with_message(phase.to_owned());
+        bar.set_style(
+            ProgressStyle::with_template("{spinner} {msg} {elapsed}").expect("a valid template"),
+        );
+        bar.enable_steady_tick(Duration::from_millis(100));
+        *self.current.lock().expect("not poisoned") = Some(bar);
+    }
+
+    fn finish(&self, phase: &str, seconds: f64) {
+        if let Some(bar) = self.current.lock().expect("not poisoned").take() {
+            bar.finish_with_message(format!("{phase}: {seconds:.2} s"));
+        }
+    }
+}
+
+pub fn run(a: ReproduceArgs) -> Result<()> {
+    let mut config = match &a.config {
+        Some(path) => {
+            let text = lfo::fsio::read_to_string(path)?;
+            ReproduceConfig::from_toml(&text, &path.display().to_string())?
+        }
+        None => ReproduceConfig::default(),
+    };
+    if a.quick {
+        config = config.quick();
+    }
+    if let Some(seed) = a.seed {
+        config.protocol.seed = seed;
+    }
+    if a.print_config {
+        print!("{}", config.to_toml());
+        return Ok(());
+    }
+    if let Some(n) = a.threads {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .context("setting the number of threads")?;
+    }
+    let start = Instant::now();
+    let bars = Bars {
+        current: Mutex::new(None),
+        enabled: !a.quiet && std::io::stderr().is_terminal(),
+    };
+    let (results, mut timings) = reproduce(&config, &bars)?;
+
+    bars.start("report");
+    let t = Instant::now();
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let report = reproduction_report(&results, Some(&timings))?;
+    write_report(&a.out, &report)?;
+    let report_seconds = t.elapsed().as_secs_f64();
+    bars.finish("report", report_seconds);
+    timings.phases.push(("report".into(), report_seconds));
+    write_results(&a.out, &results, &timings)?;
+
+    println!(
+        "lfo reproduce: {} (seed {})",
+        if a.quick {
+            "quick run"
+        } else {
+            "the thesis's protocol"
+        },
+        config.protocol.seed
+    );
+    for run in results
+        .recognition
+        .runs
+        .iter()
+        .filter(|r| r.setting == "default")
+    {
+        println!(
+            "  recognition, {} {}: {:.0}% of Testing Group 2 traces recognised (mean of the diagonal)",
+            run.kind.name(),
+            run.memory,
+            100.0 * run.confusion_diagonal
+        );
+    }
+    for run in results
+        .cloning
+        .runs
+        .iter()
+        .filter(|r| r.encoding.to_string() == "onehot")
+    {
+        if let Some(acc) = &run.accuracy {
+            let cell = |c: &str| {
+                acc.get("avg", c)
+                    .map_or("-".to_owned(), |v| format!("{v:.3}"))
+            };
+            println!(
+                "  cloning, {}: mean accuracy pfa {}, dt {}, oracle {}",
+                run.memory,
+                cell("pfa"),
+                cell("dt"),
+                cell("oracle")
+            );
+        }
+    }
+    for f in &results.findings {
+        println!("  [{}] {}", f.verdict, f.claim);
+    }
+    let phases: Vec<String> = timings
+        .phases
+        .iter()
+        .map(|(p, s)| format!("{p} {s:.2} s"))
+        .collect();
+    println!(
+        "  time: {} (total {:.2} s)",
+        phases.join(", "),
+        start.elapsed().as_secs_f64()
+    );
+    println!("  report: {}", a.out.join("index.html").display());
+    Ok(())
+}
