@@ -112,26 +112,52 @@ fn worst_case_memory() {
         })
         .collect();
     let memory = MemoryModel::new(6, 5).expect("memory");
+    let n = (10 * STEPS) as f64;
+    reset_peak_rss();
     let start = Instant::now();
     let pfa = PfaParams::new(memory).fit(&traces, "uniform").expect("fit");
     let train = start.elapsed();
+    let start = Instant::now();
+    let lp: f64 = traces.iter().map(|t| pfa.score(t).log_prob).sum();
+    let score = start.elapsed();
     println!(
-        "pfa (6,5) on 10M uniformly random observations: {} states, heap_bytes {:.1} MiB, train {:.2} s, \
-         peak RSS of the process {}",
+        "pfa (6,5) on 10M uniformly random observations: {} states, heap_bytes {:.1} MiB, \
+         train {:.2} s ({:.1} M obs/s), score {:.2} s ({:.1} M obs/s, log-prob {lp:.0}), \
+         peak RSS since the traces were built {}",
         pfa.seen_states(),
         pfa.heap_bytes() as f64 / (1024.0 * 1024.0),
         train.as_secs_f64(),
+        n / train.as_secs_f64() / 1e6,
+        score.as_secs_f64(),
+        n / score.as_secs_f64() / 1e6,
         peak_rss()
     );
     drop(pfa);
+    reset_peak_rss();
+    let start = Instant::now();
     let tr = TransducerParams::new(memory)
         .fit(&traces, "uniform")
         .expect("fit");
+    let train = start.elapsed();
+    let start = Instant::now();
+    let lp: f64 = traces.iter().map(|t| tr.score(t).log_prob).sum();
+    let score = start.elapsed();
     println!(
-        "transducer (6,5) on the same: heap_bytes {:.1} MiB, peak RSS {}",
+        "transducer (6,5) on the same: heap_bytes {:.1} MiB, train {:.2} s ({:.1} M obs/s), \
+         score {:.2} s ({:.1} M obs/s, log-prob {lp:.0}), peak RSS {}",
         tr.heap_bytes() as f64 / (1024.0 * 1024.0),
+        train.as_secs_f64(),
+        n / train.as_secs_f64() / 1e6,
+        score.as_secs_f64(),
+        n / score.as_secs_f64() / 1e6,
         peak_rss()
     );
+}
+
+/// Resets `VmHWM` to the current resident size (Linux `clear_refs` 5), so that each model's peak
+/// is its own (the 20 MB of traces stay resident and are included).
+fn reset_peak_rss() {
+    let _ = std::fs::write("/proc/self/clear_refs", "5");
 }
 
 /// `VmHWM` of /proc/self/status (Linux), or "unknown".

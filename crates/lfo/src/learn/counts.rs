@@ -1,11 +1,14 @@
 //! Sparse count stores keyed by packed contexts, and the fast hasher they use.
 //!
 //! A learner's memory must grow with the contexts it has seen, never with `|Q|` (a memory of six
-//! perceptions and five actions has `16^6 * 5^5` contexts). So counts live in hash maps keyed by the
-//! packed `u64` context. The keys are small integers whose bits are already well spread, so SipHash
-//! (std's default) would be wasted work: [`FxHasher`] is our own copy of the rustc/Firefox hasher
-//! (one multiply per word), written here rather than pulled in as a crate. Its `finish` folds a
-//! 128-bit product so the bucket index (low bits in hashbrown) depends on every input bit.
+//! perceptions and five actions has `16^6 * 5^5` contexts). The automata count into
+//! [`SparseCounts`]: events packed into integers, sorted and run-length encoded into flat arrays with
+//! `u32` counts, found through a bucket index on a bijective mix of the key ([`mix`]). That is about
+//! 19 bytes per distinct `(context, label)` against the 100+ of a hash map of rows, and sorting 10M
+//! keys is faster than 10M hash-map updates that miss the cache. [`ContextRows`] and [`CountMap`]
+//! (hash maps with [`FxHasher`], our own copy of the rustc/Firefox hasher) remain for growing
+//! stores. The hasher's `finish` folds a 128-bit product so the bucket index (low bits in
+//! hashbrown) depends on every input bit.
 
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
@@ -234,6 +237,258 @@ impl CountMap {
     }
 }
 
+/// A bijective mix of the low `bits` bits of `x` (arithmetic mod `2^bits`): xor-shifts carry high
+/// bits down, odd multipliers carry low bits up. Sorting by the mixed key spreads any set of contexts
+/// evenly over the key range, so a bucket index on the top bits stays balanced whatever the traces.
+#[inline]
+pub fn mix(x: u64, bits: u32) -> u64 {
+    let m = low_mask(bits);
+    let s = bits.div_ceil(2);
+    let mut h = x & m;
+    h ^= h >> s;
+    h = h.wrapping_mul(MIX_K1) & m;
+    h ^= h >> s;
+    h = h.wrapping_mul(MIX_K2) & m;
+    h ^ h >> s
+}
+
+/// The inverse of [`mix`] on `bits` bits.
+pub fn unmix(h: u64, bits: u32) -> u64 {
+    let m = low_mask(bits);
+    let s = bits.div_ceil(2);
+    let mut x = unshift(h & m, s, bits);
+    x = x.wrapping_mul(inverse(MIX_K2)) & m;
+    x = unshift(x, s, bits);
+    x = x.wrapping_mul(inverse(MIX_K1)) & m;
+    unshift(x, s, bits)
+}
+
+const MIX_K1: u64 = 0xbf58_476d_1ce4_e5b9;
+const MIX_K2: u64 = 0x94d0_49bb_1331_11eb;
+
+fn low_mask(bits: u32) -> u64 {
+    if bits >= 64 {
+        u64::MAX
+    } else {
+        (1u64 << bits) - 1
+    }
+}
+
+/// Undoes `y = x ^ (x >> s)` on `bits` bits.
+fn unshift(y: u64, s: u32, bits: u32) -> u64 {
+    if s == 0 {
+        return y;
+    }
+    let mut x = y;
+    let mut done = s;
+    while done < bits {
+        x = y ^ (x >> s);
+        done += s;
+    }
+    x
+}
+
+/// The inverse of an odd `k` mod `2^64` (Newton's iteration doubles the correct bits each step);
+/// it is also the inverse mod any smaller power of two.
+const fn inverse(k: u64) -> u64 {
+    let mut inv = k;
+    let mut i = 0;
+    while i < 6 {
+        inv = inv.wrapping_mul(2u64.wrapping_sub(k.wrapping_mul(inv)));
+        i += 1;
+    }
+    inv
+}
+
+/// A packed `(mixed key, label)` sort key: `u64` when the key and label bits fit, else `u128`.
+pub trait PackedKey: Copy + Ord {
+    fn pack(hashed: u64, label: u8, label_bits: u32) -> Self;
+    fn unpack(self, label_bits: u32) -> (u64, u8);
+}
+
+impl PackedKey for u64 {
+    #[inline]
+    fn pack(hashed: u64, label: u8, label_bits: u32) -> u64 {
+        hashed << label_bits | u64::from(label)
+    }
+    #[inline]
+    fn unpack(self, label_bits: u32) -> (u64, u8) {
+        (self >> label_bits, (self & low_mask(label_bits)) as u8)
+    }
+}
+
+impl PackedKey for u128 {
+    #[inline]
+    fn pack(hashed: u64, label: u8, label_bits: u32) -> u128 {
+        u128::from(hashed) << label_bits | u128::from(label)
+    }
+    #[inline]
+    fn unpack(self, label_bits: u32) -> (u64, u8) {
+        (
+            (self >> label_bits) as u64,
+            (self as u64 & low_mask(label_bits)) as u8,
+        )
+    }
+}
+
+/// Counts of `(key, label)` pairs (a context and a small label such as an action), built once from
+/// sorted data and read-only after. Keys are stored mixed ([`mix`]) and in ascending mixed order,
+/// each key's labels in a contiguous run; a bucket index on the top bits of the mixed key finds a
+/// key's row with one read of the index and a short scan. Per key: 8 bytes of mixed key, 4 of run
+/// start, about 2 of index; per `(key, label)`: 1 byte of label and 4 of count.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SparseCounts {
+    bits: u32,
+    hashed: Vec<u64>,
+    /// Row `r`'s labels and counts are at `starts[r] .. starts[r + 1]`.
+    starts: Vec<u32>,
+    labels: Vec<u8>,
+    counts: Vec<u32>,
+    /// `buckets[b]` is the first row whose mixed key has top bits `>= b`; `buckets.len() = 2^ib + 1`.
+    buckets: Vec<u32>,
+    index_bits: u32,
+}
+
+impl SparseCounts {
+    /// Counts from `(packed (mix(key), label), count)` in ascending packed order (equal pairs are
+    /// added up); `bits` is the width of the keys, `label_bits` that of the labels.
+    pub fn from_sorted_runs<K: PackedKey>(
+        bits: u32,
+        label_bits: u32,
+        runs: impl IntoIterator<Item = (K, u32)>,
+    ) -> std::result::Result<SparseCounts, String> {
+        let mut s = SparseCounts {
+            bits,
+            ..SparseCounts::default()
+        };
+        let mut last: Option<K> = None;
+        for (k, c) in runs {
+            if last == Some(k) {
+                let n = s.counts.last_mut().expect("a previous count");
+                *n = n.checked_add(c).ok_or_else(overflow)?;
+                continue;
+            }
+            if last.is_some_and(|l| l > k) {
+                return Err("packed counts not in ascending order".into());
+            }
+            let (h, label) = k.unpack(label_bits);
+            if s.hashed.last() != Some(&h) {
+                s.starts.push(row_number(s.labels.len()));
+                s.hashed.push(h);
+            }
+            s.labels.push(label);
+            s.counts.push(c);
+            last = Some(k);
+        }
+        s.starts.push(row_number(s.labels.len()));
+        s.build_index();
+        s.hashed.shrink_to_fit();
+        s.starts.shrink_to_fit();
+        s.labels.shrink_to_fit();
+        s.counts.shrink_to_fit();
+        Ok(s)
+    }
+
+    /// Counts of events: every packed `(mix(key), label)` in `keys` counts one (sorts `keys`).
+    pub fn from_events<K: PackedKey>(
+        bits: u32,
+        label_bits: u32,
+        mut keys: Vec<K>,
+    ) -> std::result::Result<SparseCounts, String> {
+        keys.sort_unstable();
+        SparseCounts::from_sorted_runs(bits, label_bits, keys.into_iter().map(|k| (k, 1)))
+    }
+
+    fn build_index(&mut self) {
+        let n = self.hashed.len();
+        // About two keys per bucket, and never more buckets than the key space has values.
+        let ib = (usize::BITS - (n / 2).leading_zeros())
+            .min(self.bits)
+            .min(30);
+        self.index_bits = ib;
+        let shift = self.bits - ib;
+        let mut buckets = Vec::with_capacity((1usize << ib) + 1);
+        let mut r = 0usize;
+        for b in 0..=(1u64 << ib) {
+            while r < n && (self.hashed[r] >> shift) < b {
+                r += 1;
+            }
+            buckets.push(row_number(r));
+        }
+        self.buckets = buckets;
+    }
+
+    /// The width of the keys in bits.
+    pub fn bits(&self) -> u32 {
+        self.bits
+    }
+
+    /// Number of distinct keys.
+    pub fn len(&self) -> usize {
+        self.hashed.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.hashed.is_empty()
+    }
+
+    /// The row of a key, if it was counted.
+    #[inline]
+    pub fn find(&self, key: u64) -> Option<usize> {
+        if self.hashed.is_empty() {
+            return None;
+        }
+        let h = mix(key, self.bits);
+        let b = (h >> (self.bits - self.index_bits)) as usize;
+        let (lo, hi) = (self.buckets[b] as usize, self.buckets[b + 1] as usize);
+        self.hashed[lo..hi]
+            .iter()
+            .position(|&x| x == h)
+            .map(|i| lo + i)
+    }
+
+    /// The key of row `r`.
+    pub fn key(&self, r: usize) -> u64 {
+        unmix(self.hashed[r], self.bits)
+    }
+
+    /// `(label, count)` of row `r`, labels ascending.
+    #[inline]
+    pub fn row(&self, r: usize) -> impl Iterator<Item = (u8, u32)> + '_ {
+        let (lo, hi) = (self.starts[r] as usize, self.starts[r + 1] as usize);
+        self.labels[lo..hi]
+            .iter()
+            .copied()
+            .zip(self.counts[lo..hi].iter().copied())
+    }
+
+    /// The count of `(key of row r, label)`.
+    #[inline]
+    pub fn count(&self, r: usize, label: u8) -> u32 {
+        self.row(r).find(|p| p.0 == label).map_or(0, |p| p.1)
+    }
+
+    /// Rows in key order: `(key, row)`.
+    pub fn sorted_rows(&self) -> Vec<(u64, usize)> {
+        let mut v: Vec<(u64, usize)> = (0..self.len()).map(|r| (self.key(r), r)).collect();
+        v.sort_unstable_by_key(|p| p.0);
+        v
+    }
+
+    /// The heap bytes held (capacities, not lengths).
+    pub fn heap_bytes(&self) -> usize {
+        self.hashed.capacity() * 8
+            + self.starts.capacity() * 4
+            + self.labels.capacity()
+            + self.counts.capacity() * 4
+            + self.buckets.capacity() * 4
+    }
+}
+
+fn overflow() -> String {
+    "a count exceeds 2^32 - 1 (traces of more than 4 billion observations are not supported)".into()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -262,6 +517,70 @@ mod tests {
         assert_eq!(c.get(7), 0);
         assert_eq!(c.sorted(), vec![(1, 1), (5, 5)]);
         assert!(c.heap_bytes() > 0);
+    }
+
+    #[test]
+    fn mix_is_a_bijection_on_every_width() {
+        for bits in [1u32, 2, 5, 7, 8, 13, 31, 45, 56, 63, 64] {
+            let m = low_mask(bits);
+            let mut seen = std::collections::HashSet::new();
+            for i in 0..2000u64 {
+                let x = i.wrapping_mul(0x9e37_79b9_7f4a_7c15) & m;
+                let h = mix(x, bits);
+                assert!(h <= m, "bits {bits}: {h} out of range");
+                assert_eq!(unmix(h, bits), x, "bits {bits}");
+                seen.insert((x, h));
+            }
+            if bits <= 8 {
+                let all: std::collections::HashSet<u64> = (0..=m).map(|x| mix(x, bits)).collect();
+                assert_eq!(all.len() as u64, m + 1, "bits {bits}");
+            }
+        }
+    }
+
+    #[test]
+    fn sparse_counts_match_a_map_on_random_events() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for (bits, range) in [(45u32, 1u64 << 45), (10, 1 << 10), (64, u64::MAX), (3, 8)] {
+            let mut reference = std::collections::BTreeMap::<(u64, u8), u32>::new();
+            let mut keys64 = Vec::new();
+            let mut keys128 = Vec::new();
+            for _ in 0..5000 {
+                let key = rng.random_range(0..range.min(3000)) * (range / 3000).max(1);
+                let label: u8 = rng.random_range(0..6);
+                *reference.entry((key, label)).or_default() += 1;
+                if bits + 3 <= 64 {
+                    keys64.push(u64::pack(mix(key, bits), label, 3));
+                }
+                keys128.push(u128::pack(mix(key, bits), label, 3));
+            }
+            let mut stores = vec![SparseCounts::from_events(bits, 3, keys128).unwrap()];
+            if !keys64.is_empty() {
+                stores.push(SparseCounts::from_events(bits, 3, keys64).unwrap());
+            }
+            for s in &stores {
+                let mut got = std::collections::BTreeMap::new();
+                for (key, r) in s.sorted_rows() {
+                    assert_eq!(s.find(key), Some(r));
+                    for (label, c) in s.row(r) {
+                        got.insert((key, label), c);
+                        assert_eq!(s.count(r, label), c);
+                    }
+                }
+                assert_eq!(got, reference, "bits {bits}");
+                for probe in 0..200u64 {
+                    let key = probe.wrapping_mul(0x2545_f491_4f6c_dd1d) & low_mask(bits);
+                    let seen = (0..6).any(|l| reference.contains_key(&(key, l)));
+                    assert_eq!(s.find(key).is_some(), seen, "bits {bits}, key {key}");
+                }
+                assert!(s.heap_bytes() > 0);
+            }
+        }
+        let unsorted = SparseCounts::from_sorted_runs(8, 3, [(9u64, 1), (8, 1)]);
+        assert!(unsorted.is_err());
+        let over = SparseCounts::from_sorted_runs(8, 3, [(9u64, u32::MAX), (9, 1)]);
+        assert!(over.unwrap_err().contains("2^32"));
     }
 
     #[test]

@@ -41,9 +41,10 @@
 //! **Speed.** For memories of at most 11 bits in a 4-bit-per-perception, 3-bit-per-action packing
 //! (Models 1-3 among them), training counts into a dense array and scoring reads a dense table of
 //! `log phi` indexed by `(state, a, x')`, rolling the state index with two shifts per step. Larger
-//! memories use the hash maps.
+//! memories pack each step's `(q, a, x')` into one integer, sort them and count runs into a
+//! [`SparseCounts`] (`u32` counts; more than `u32::MAX` observations is an error).
 
-use super::counts::{ContextRows, CountMap};
+use super::counts::{PackedKey, SparseCounts, mix};
 use super::{Learner, Score, SequenceModel, check_context};
 use crate::agents::{ActionDist, Context, ContextWindow, MemoryModel, Policy};
 use crate::error::{Error, Result};
@@ -111,12 +112,15 @@ impl StateRow {
 /// One stored transition count: `(q, a, x', #(q, a, q'))`, `q'` following from `(q, a, x')`.
 pub type TransitionCount = (u64, u8, u8, u64);
 
-const ROW_SHIFT: u32 = 7;
-
+/// The label of a `(q, a, x')` count in the store: `a << 5 | x'`, with `x' = END` for an occurrence
+/// of `(q, a)` without a successor (the last step of an episode).
 #[inline]
-fn transition_key(row: usize, a: usize, x: usize) -> u64 {
-    (row as u64) << ROW_SHIFT | (a as u64) << 4 | x as u64
+fn store_label(a: usize, x: usize) -> u8 {
+    (a << 5 | x) as u8
 }
+
+const END: usize = 16;
+const LABEL_BITS: u32 = 8;
 
 /// A trained PFA.
 #[derive(Debug, Clone)]
@@ -124,17 +128,14 @@ pub struct Pfa {
     label: String,
     memory: MemoryModel,
     alphabet: u8,
-    /// Rows in ascending context order (so serialisation is canonical).
-    states: ContextRows<StateRow>,
-    /// `#(q, a, q')` keyed by [`transition_key`] of the state's row.
-    transitions: CountMap,
+    /// Per state (key: the context), `#(q, a, q')` under [`store_label`] `(a, x')` and the occurrences
+    /// of `(q, a)` without a successor under `(a, END)`: `#(q, a)` and `#out q` are sums of a row.
+    store: SparseCounts,
     /// `m`: the sum of `#q`.
     total: u64,
     /// `|Q|` and `|Q| |Sigma|` as floats.
     q: f64,
     q_sigma: f64,
-    /// `ln(#out q + |Q| |Sigma|)` per row.
-    log_denom: Vec<f64>,
     dense: Option<DenseTable>,
 }
 
@@ -235,12 +236,39 @@ impl Learner for PfaParams {
                 t0 + 1
             )));
         }
-        let (states, transitions) = match DenseLayout::new(memory) {
-            Some(layout) => count_dense(layout, memory, traces),
-            None => count_sparse(memory, traces),
-        };
-        Pfa::from_sorted(label, memory, self.alphabet, states, transitions)
-            .map_err(|e| Error::Invalid(format!("internal count error: {e}")))
+        let n: usize = traces.iter().map(Trace::len).sum();
+        if u32::try_from(n).is_err() {
+            return Err(Error::Invalid(format!(
+                "cannot train PFA '{label}': {n} observations, at most {} supported",
+                u32::MAX
+            )));
+        }
+        let internal = |e: String| Error::Invalid(format!("internal count error: {e}"));
+        match DenseLayout::new(memory) {
+            Some(layout) => {
+                let (states, transitions) = count_dense(layout, memory, traces);
+                Pfa::from_sorted(label, memory, self.alphabet, states, transitions)
+                    .map_err(internal)
+            }
+            None => {
+                let bits = context_bits(memory);
+                let store = if bits + LABEL_BITS <= 64 {
+                    SparseCounts::from_events(
+                        bits,
+                        LABEL_BITS,
+                        sparse_events::<u64>(memory, traces),
+                    )
+                } else {
+                    SparseCounts::from_events(
+                        bits,
+                        LABEL_BITS,
+                        sparse_events::<u128>(memory, traces),
+                    )
+                }
+                .map_err(internal)?;
+                Ok(Pfa::from_store(label, memory, self.alphabet, store))
+            }
+        }
     }
 }
 
@@ -301,13 +329,17 @@ fn count_dense(
     (states, transitions)
 }
 
-fn count_sparse(
-    memory: MemoryModel,
-    traces: &[Trace],
-) -> (Vec<(u64, StateRow)>, Vec<TransitionCount>) {
+/// The width of a packed context of `memory` (5 bits per perception, 3 per action).
+fn context_bits(memory: MemoryModel) -> u32 {
+    5 * u32::from(memory.perceptions) + 3 * u32::from(memory.actions)
+}
+
+/// One packed `(mix(q_t), y_t, x_{t+1} or END)` per step with a state, to be sorted and counted.
+fn sparse_events<K: PackedKey>(memory: MemoryModel, traces: &[Trace]) -> Vec<K> {
     let t0 = memory.first_complete_step();
-    let mut rows: ContextRows<StateRow> = ContextRows::new();
-    let mut trans = CountMap::new();
+    let bits = context_bits(memory);
+    let n = traces.iter().map(|t| t.len().saturating_sub(t0)).sum();
+    let mut keys = Vec::with_capacity(n);
     for trace in traces {
         let obs = &trace.observations;
         let mut w = ContextWindow::new();
@@ -315,25 +347,19 @@ fn count_sparse(
             w.push_perception(o.perception);
             if t >= t0 {
                 let y = usize::from(o.action.code());
-                let (i, row) = rows.entry(memory.context(&w).0);
-                row.actions[y] += 1;
-                if let Some(next) = obs.get(t + 1) {
-                    row.out += 1;
-                    trans.add(transition_key(i, y, usize::from(next.perception.code())), 1);
-                }
+                let x = obs
+                    .get(t + 1)
+                    .map_or(END, |n| usize::from(n.perception.code()));
+                keys.push(K::pack(
+                    mix(memory.context(&w).0, bits),
+                    store_label(y, x),
+                    LABEL_BITS,
+                ));
             }
             w.push_action(o.action);
         }
     }
-    let mut transitions: Vec<TransitionCount> = trans
-        .iter()
-        .map(|(k, c)| {
-            let ctx = rows.key((k >> ROW_SHIFT) as usize);
-            (ctx, ((k >> 4) & 7) as u8, (k & 15) as u8, c)
-        })
-        .collect();
-    transitions.sort_unstable();
-    (rows.into_sorted(), transitions)
+    keys
 }
 
 impl Pfa {
@@ -367,14 +393,15 @@ impl Pfa {
                 ));
             }
         }
-        let total = states.iter().map(|s| s.1.total()).sum();
-        let rows = ContextRows::from_pairs(states);
-        let mut sums = vec![StateRow::default(); rows.len()];
-        let mut map = CountMap::new();
+        let mut sums = vec![StateRow::default(); states.len()];
+        let mut r = 0;
         for (i, &(ctx, a, x, c)) in transitions.iter().enumerate() {
-            let r = rows
-                .find(ctx)
-                .ok_or_else(|| format!("transition {i}: context {ctx} is not a state"))?;
+            while r < states.len() && states[r].0 < ctx {
+                r += 1;
+            }
+            if r == states.len() || states[r].0 != ctx {
+                return Err(format!("transition {i}: context {ctx} is not a state"));
+            }
             if a >= 5 || x >= 16 || c == 0 {
                 return Err(format!(
                     "transition {i}: action {a} (0..4), next perception {x} (0..15), count {c} \
@@ -387,9 +414,8 @@ impl Pfa {
             }
             sums[r].actions[usize::from(a)] += c;
             sums[r].out += c;
-            map.add(transition_key(r, usize::from(a), usize::from(x)), c);
         }
-        for (r, (ctx, row)) in rows.iter().enumerate() {
+        for (r, (ctx, row)) in states.iter().enumerate() {
             let s = &sums[r];
             if s.out != row.out || (0..5).any(|a| s.actions[a] > row.actions[a]) {
                 return Err(format!(
@@ -399,38 +425,89 @@ impl Pfa {
                 ));
             }
         }
-        let q = state_count(memory, alphabet);
-        let q_sigma = q * f64::from(alphabet);
-        let log_denom = rows
-            .rows()
+        if states
             .iter()
-            .map(|r| (r.out as f64 + q_sigma).ln())
-            .collect();
+            .any(|s| s.1.actions.iter().any(|&c| c > u64::from(u32::MAX)))
+        {
+            return Err(
+                "a state count exceeds 2^32 - 1 (traces of more than 4 billion \
+                        observations are not supported)"
+                    .into(),
+            );
+        }
+        let bits = context_bits(memory);
+        let mut runs: Vec<(u128, u32)> = Vec::with_capacity(transitions.len() + states.len());
+        let mut t = transitions.iter().peekable();
+        for (r, &(ctx, row)) in states.iter().enumerate() {
+            let h = mix(ctx, bits);
+            for a in 0..5 {
+                while let Some(&(_, _, x, c)) =
+                    t.next_if(|tr| tr.0 == ctx && usize::from(tr.1) == a)
+                {
+                    runs.push((
+                        u128::pack(h, store_label(a, usize::from(x)), LABEL_BITS),
+                        c as u32,
+                    ));
+                }
+                let ends = row.actions[a] - sums[r].actions[a];
+                if ends > 0 {
+                    runs.push((u128::pack(h, store_label(a, END), LABEL_BITS), ends as u32));
+                }
+            }
+        }
+        runs.sort_unstable_by_key(|p| p.0);
+        let store = SparseCounts::from_sorted_runs(bits, LABEL_BITS, runs)?;
+        Ok(Pfa::from_store(label, memory, alphabet, store))
+    }
+
+    /// A PFA over a checked store of counts.
+    fn from_store(label: &str, memory: MemoryModel, alphabet: u8, store: SparseCounts) -> Pfa {
+        let q = state_count(memory, alphabet);
+        let total = (0..store.len())
+            .flat_map(|r| store.row(r))
+            .map(|(_, c)| u64::from(c))
+            .sum();
         let mut pfa = Pfa {
             label: label.to_owned(),
             memory,
             alphabet,
-            states: rows,
-            transitions: map,
+            store,
             total,
             q,
-            q_sigma,
-            log_denom,
+            q_sigma: q * f64::from(alphabet),
             dense: None,
         };
         pfa.dense = DenseLayout::new(memory).map(|layout| pfa.dense_table(layout));
-        Ok(pfa)
+        pfa
+    }
+
+    /// The counts of row `r` of the store.
+    fn state_row(&self, r: usize) -> StateRow {
+        let mut row = StateRow::default();
+        for (l, c) in self.store.row(r) {
+            row.actions[usize::from(l >> 5)] += u64::from(c);
+            if usize::from(l & 31) != END {
+                row.out += u64::from(c);
+            }
+        }
+        row
+    }
+
+    /// `ln(#out q + |Q| |Sigma|)` of row `r`.
+    #[inline]
+    fn log_denom(&self, r: usize) -> f64 {
+        (self.state_row(r).out as f64 + self.q_sigma).ln()
     }
 
     fn dense_table(&self, layout: DenseLayout) -> DenseTable {
         let mut log_phi = vec![-self.q_sigma.ln(); layout.size() * 80];
-        for (r, (ctx, _)) in self.states.iter().enumerate() {
-            let base = layout.index_of(self.memory, Context(ctx)) * 80;
-            let d = self.log_denom[r];
+        for r in 0..self.store.len() {
+            let base = layout.index_of(self.memory, Context(self.store.key(r))) * 80;
+            let d = self.log_denom(r);
             for a in 0..5 {
                 for x in 0..16 {
-                    let c = self.transitions.get(transition_key(r, a, x));
-                    log_phi[base + a * 16 + x] = (c as f64 + 1.0).ln() - d;
+                    let c = self.store.count(r, store_label(a, x));
+                    log_phi[base + a * 16 + x] = (f64::from(c) + 1.0).ln() - d;
                 }
             }
         }
@@ -439,15 +516,16 @@ impl Pfa {
 
     /// The counts, sorted as [`Pfa::from_sorted`] takes them.
     pub(crate) fn sorted_counts(&self) -> (Vec<(u64, StateRow)>, Vec<TransitionCount>) {
-        let states = self.states.iter().map(|(k, r)| (k, *r)).collect();
-        // Rows are in context order, so key order is (q, a, x') order.
-        let transitions = self
-            .transitions
-            .sorted()
-            .into_iter()
-            .map(|(k, c)| {
-                let ctx = self.states.key((k >> ROW_SHIFT) as usize);
-                (ctx, ((k >> 4) & 7) as u8, (k & 15) as u8, c)
+        let order = self.store.sorted_rows();
+        let states = order.iter().map(|&(k, r)| (k, self.state_row(r))).collect();
+        // Labels ascend within a row, so (q, a, x') order follows.
+        let transitions = order
+            .iter()
+            .flat_map(|&(k, r)| {
+                self.store
+                    .row(r)
+                    .filter(|&(l, _)| usize::from(l & 31) != END)
+                    .map(move |(l, c)| (k, l >> 5, l & 31, u64::from(c)))
             })
             .collect();
         (states, transitions)
@@ -471,30 +549,35 @@ impl Pfa {
 
     /// Number of states seen in training.
     pub fn seen_states(&self) -> usize {
-        self.states.len()
+        self.store.len()
     }
 
     /// The seen states and their counts, in ascending context order.
     pub fn states(&self) -> impl Iterator<Item = (Context, StateRow)> + '_ {
-        self.states.iter().map(|(k, r)| (Context(k), *r))
+        self.store
+            .sorted_rows()
+            .into_iter()
+            .map(|(k, r)| (Context(k), self.state_row(r)))
     }
 
     /// `#(q, a)` per action and `#q` (zeros for an unseen or incomplete context).
     pub fn action_counts(&self, ctx: Context) -> ([u64; 5], u64) {
-        match self.states.get(ctx.0) {
-            Some(r) => (r.actions, r.total()),
+        match self.store.find(ctx.0) {
+            Some(r) => {
+                let row = self.state_row(r);
+                (row.actions, row.total())
+            }
             None => ([0; 5], 0),
         }
     }
 
     /// `#(q, a, q')` for the successor reached with `a` and next perception `x`.
     pub fn transition_count(&self, ctx: Context, a: Action, x: Perception) -> u64 {
-        self.states.find(ctx.0).map_or(0, |r| {
-            self.transitions.get(transition_key(
-                r,
-                usize::from(a.code()),
-                usize::from(x.code()),
-            ))
+        self.store.find(ctx.0).map_or(0, |r| {
+            u64::from(
+                self.store
+                    .count(r, store_label(usize::from(a.code()), usize::from(x.code()))),
+            )
         })
     }
 
@@ -530,15 +613,24 @@ impl Pfa {
     }
 
     fn phi_denominator(&self, ctx: Context) -> f64 {
-        self.states.get(ctx.0).map_or(0, |r| r.out) as f64 + self.q_sigma
+        self.store.find(ctx.0).map_or(0, |r| self.state_row(r).out) as f64 + self.q_sigma
     }
 
     #[inline]
     fn log_phi_sparse(&self, ctx: u64, y: usize, x1: usize) -> f64 {
-        match self.states.find(ctx) {
+        match self.store.find(ctx) {
             Some(r) => {
-                let c = self.transitions.get(transition_key(r, y, x1));
-                (c as f64 + 1.0).ln() - self.log_denom[r]
+                let want = store_label(y, x1);
+                let (mut c, mut out) = (0u32, 0u64);
+                for (l, n) in self.store.row(r) {
+                    if l == want {
+                        c = n;
+                    }
+                    if usize::from(l & 31) != END {
+                        out += u64::from(n);
+                    }
+                }
+                (f64::from(c) + 1.0).ln() - (out as f64 + self.q_sigma).ln()
             }
             None => -self.q_sigma.ln(),
         }
@@ -547,9 +639,7 @@ impl Pfa {
     /// An estimate of the heap memory the model holds.
     pub fn heap_bytes(&self) -> usize {
         self.label.capacity()
-            + self.states.heap_bytes()
-            + self.transitions.heap_bytes()
-            + self.log_denom.capacity() * 8
+            + self.store.heap_bytes()
             + self.dense.as_ref().map_or(0, |d| d.log_phi.capacity() * 8)
     }
 }

@@ -18,10 +18,10 @@
 //!
 //! Only the counts of the full memory are kept as data; the shorter levels are their sums, derived
 //! after training and after loading. For memories of at most 13 bits (Models 1-3) the whole table
-//! of `log P(y | c)` over every packable context is precomputed; for longer memories the seen full
-//! contexts have their log-distribution precomputed and the others walk down the chain.
+//! of `log P(y | c)` over every packable context is precomputed; for longer memories each level is
+//! a [`SparseCounts`] and `P(y | c)` is computed for the one action scored, walking up the chain.
 
-use super::counts::ContextRows;
+use super::counts::{PackedKey, SparseCounts, mix};
 use super::{Learner, Score, SequenceModel, check_context};
 use crate::agents::{ActionDist, Context, ContextWindow, MemoryModel, Policy};
 use crate::error::{Error, Result};
@@ -70,13 +70,68 @@ pub struct Transducer {
     label: String,
     memory: MemoryModel,
     chain: Vec<MemoryModel>,
-    /// Counts per chain level; `levels[0]` (the full memory) is in ascending context order.
-    levels: Vec<ContextRows<Row>>,
+    /// `C(c, y)` per chain level (key: the level's context, label: `y`).
+    levels: Vec<SparseCounts>,
     unigram: Row,
     /// `log P(y | c)` at `c * 5 + y` for every packable context of a small memory.
     dense: Option<Vec<f64>>,
-    /// `log P(. | c)` per row of `levels[0]`, for memories without a dense table.
-    full_log: Vec<[f64; 5]>,
+}
+
+const LABEL_BITS: u32 = 3;
+
+fn context_bits(memory: MemoryModel) -> u32 {
+    5 * u32::from(memory.perceptions) + 3 * u32::from(memory.actions)
+}
+
+/// The counts of a memory from `(context, y, count)`; `K` wide enough for its packed keys.
+fn level_store<K: PackedKey>(
+    memory: MemoryModel,
+    entries: impl Iterator<Item = (u64, u8, u32)>,
+) -> std::result::Result<SparseCounts, String> {
+    let bits = context_bits(memory);
+    let mut runs: Vec<(K, u32)> = entries
+        .map(|(ctx, y, c)| (K::pack(mix(ctx, bits), y, LABEL_BITS), c))
+        .collect();
+    runs.sort_unstable_by_key(|p| p.0);
+    SparseCounts::from_sorted_runs(bits, LABEL_BITS, runs)
+}
+
+fn store_of(
+    memory: MemoryModel,
+    entries: impl Iterator<Item = (u64, u8, u32)>,
+) -> std::result::Result<SparseCounts, String> {
+    if context_bits(memory) + LABEL_BITS <= 64 {
+        level_store::<u64>(memory, entries)
+    } else {
+        level_store::<u128>(memory, entries)
+    }
+}
+
+/// One packed `(mix(c_t), y_t)` per observation, to be sorted and counted.
+fn events<K: PackedKey>(memory: MemoryModel, traces: &[Trace]) -> Vec<K> {
+    let bits = context_bits(memory);
+    let mut keys = Vec::with_capacity(traces.iter().map(Trace::len).sum());
+    for trace in traces {
+        let mut w = ContextWindow::new();
+        for o in &trace.observations {
+            w.push_perception(o.perception);
+            keys.push(K::pack(
+                mix(memory.context(&w).0, bits),
+                o.action.code(),
+                LABEL_BITS,
+            ));
+            w.push_action(o.action);
+        }
+    }
+    keys
+}
+
+fn row_of(store: &SparseCounts, r: usize) -> Row {
+    let mut row = [0u64; 5];
+    for (y, c) in store.row(r) {
+        row[usize::from(y)] = u64::from(c);
+    }
+    row
 }
 
 impl Learner for TransducerParams {
@@ -89,6 +144,14 @@ impl Learner for TransducerParams {
                 "cannot train transducer '{label}' ({memory}): no observations"
             )));
         }
+        let n: usize = traces.iter().map(Trace::len).sum();
+        if u32::try_from(n).is_err() {
+            return Err(Error::Invalid(format!(
+                "cannot train transducer '{label}': {n} observations, at most {} supported",
+                u32::MAX
+            )));
+        }
+        let internal = |e: String| Error::Invalid(format!("internal count error: {e}"));
         let full = match dense_bits(memory) {
             Some(bits) => {
                 let mut counts = vec![0u64; 5 << bits];
@@ -109,20 +172,17 @@ impl Learner for TransducerParams {
                     .collect()
             }
             None => {
-                let mut rows: ContextRows<Row> = ContextRows::new();
-                for trace in traces {
-                    let mut w = ContextWindow::new();
-                    for o in &trace.observations {
-                        w.push_perception(o.perception);
-                        rows.entry(memory.context(&w).0).1[usize::from(o.action.code())] += 1;
-                        w.push_action(o.action);
-                    }
+                let bits = context_bits(memory);
+                let store = if bits + LABEL_BITS <= 64 {
+                    SparseCounts::from_events(bits, LABEL_BITS, events::<u64>(memory, traces))
+                } else {
+                    SparseCounts::from_events(bits, LABEL_BITS, events::<u128>(memory, traces))
                 }
-                rows.into_sorted()
+                .map_err(internal)?;
+                return Transducer::from_store(label, memory, store).map_err(internal);
             }
         };
-        Transducer::from_sorted(label, memory, full)
-            .map_err(|e| Error::Invalid(format!("internal count error: {e}")))
+        Transducer::from_sorted(label, memory, full).map_err(internal)
     }
 }
 
@@ -162,23 +222,48 @@ impl Transducer {
                 return Err(format!("context {i}: all counts zero"));
             }
         }
+        if full
+            .iter()
+            .any(|(_, r)| r.iter().any(|&c| c > u64::from(u32::MAX)))
+        {
+            return Err(
+                "a count exceeds 2^32 - 1 (traces of more than 4 billion observations \
+                        are not supported)"
+                    .into(),
+            );
+        }
+        let entries = full.iter().flat_map(|&(ctx, row)| {
+            (0..5u8)
+                .filter(move |&y| row[usize::from(y)] > 0)
+                .map(move |y| (ctx, y, row[usize::from(y)] as u32))
+        });
+        let store = store_of(memory, entries)?;
+        drop(full);
+        Transducer::from_store(label, memory, store)
+    }
+
+    /// A transducer from the full memory's counts: derives the shorter levels and the tables.
+    fn from_store(
+        label: &str,
+        memory: MemoryModel,
+        full: SparseCounts,
+    ) -> std::result::Result<Transducer, String> {
         let chain = backoff_chain(memory);
-        let mut levels = vec![ContextRows::from_pairs(full)];
         let mut unigram = [0u64; 5];
-        for (_, row) in levels[0].iter() {
-            for y in 0..5 {
-                unigram[y] += row[y];
+        for r in 0..full.len() {
+            for (y, c) in full.row(r) {
+                unigram[usize::from(y)] += u64::from(c);
             }
         }
+        let mut levels = vec![full];
         for &short in &chain[1..] {
-            let mut rows: ContextRows<Row> = ContextRows::new();
-            for (ctx, row) in levels[0].iter() {
-                let r = rows.entry(memory.shorten(Context(ctx), short).0).1;
-                for y in 0..5 {
-                    r[y] += row[y];
-                }
-            }
-            levels.push(rows);
+            let top = &levels[0];
+            let entries = (0..top.len()).flat_map(|r| {
+                let ctx = memory.shorten(Context(top.key(r)), short).0;
+                top.row(r).map(move |(y, c)| (ctx, y, c))
+            });
+            let store = store_of(short, entries)?;
+            levels.push(store);
         }
         let mut t = Transducer {
             label: label.to_owned(),
@@ -187,33 +272,29 @@ impl Transducer {
             levels,
             unigram,
             dense: None,
-            full_log: Vec::new(),
         };
-        match dense_bits(memory) {
-            Some(bits) => {
-                let mut table = vec![f64::NAN; 5 << bits];
-                for c in 0..(1u64 << bits) {
-                    if check_context(memory, c).is_ok() {
-                        let d = t.distribution(Context(c));
-                        for y in 0..5 {
-                            table[c as usize * 5 + y] = d[y].ln();
-                        }
+        if let Some(bits) = dense_bits(memory) {
+            let mut table = vec![f64::NAN; 5 << bits];
+            for c in 0..(1u64 << bits) {
+                if check_context(memory, c).is_ok() {
+                    let d = t.distribution(Context(c));
+                    for y in 0..5 {
+                        table[c as usize * 5 + y] = d[y].ln();
                     }
                 }
-                t.dense = Some(table);
             }
-            None => {
-                t.full_log = (0..t.levels[0].len())
-                    .map(|r| t.distribution(Context(t.levels[0].key(r))).map(f64::ln))
-                    .collect();
-            }
+            t.dense = Some(table);
         }
         Ok(t)
     }
 
     /// The full memory's counts in ascending context order.
     pub(crate) fn sorted_counts(&self) -> Vec<(u64, Row)> {
-        self.levels[0].iter().map(|(k, r)| (k, *r)).collect()
+        let full = &self.levels[0];
+        full.sorted_rows()
+            .into_iter()
+            .map(|(k, r)| (k, row_of(full, r)))
+            .collect()
     }
 
     pub fn params(&self) -> TransducerParams {
@@ -227,7 +308,8 @@ impl Transducer {
 
     /// `C(c, y)` per action for a context of chain level `level` (0 = the full memory).
     pub fn counts_at(&self, level: usize, ctx: Context) -> Row {
-        self.levels[level].get(ctx.0).copied().unwrap_or([0; 5])
+        let store = &self.levels[level];
+        store.find(ctx.0).map_or([0; 5], |r| row_of(store, r))
     }
 
     /// The action unigram counts (the empty context).
@@ -245,8 +327,9 @@ impl Transducer {
             None => 0,
         };
         let lower = self.distribution_at(level + 1, lower_ctx);
-        match self.levels[level].get(ctx) {
-            Some(row) => witten_bell(row, lower),
+        let store = &self.levels[level];
+        match store.find(ctx) {
+            Some(r) => witten_bell(&row_of(store, r), lower),
             None => lower,
         }
     }
@@ -256,10 +339,49 @@ impl Transducer {
         if let Some(table) = &self.dense {
             return table[ctx as usize * 5 + y];
         }
-        match self.levels[0].find(ctx) {
-            Some(r) => self.full_log[r][y],
-            None => self.distribution_at(0, ctx)[y].ln(),
+        self.prob(ctx, y).ln()
+    }
+
+    /// `P(y | c)` for one action: [`witten_bell`]'s arithmetic for component `y` alone, from the
+    /// shortest context up, stopping below the first unseen one (every longer context contains it,
+    /// so is unseen too and passes the lower probability on unchanged).
+    fn prob(&self, ctx: u64, y: usize) -> f64 {
+        let mut contexts = [0u64; 64];
+        let n = self.chain.len();
+        for (l, &m) in self.chain.iter().enumerate() {
+            contexts[l] = self.memory.shorten(Context(ctx), m).0;
         }
+        let (mut total, mut distinct, mut cy) = (0u64, 0usize, 0u64);
+        for (i, &c) in self.unigram.iter().enumerate() {
+            total += c;
+            distinct += usize::from(c > 0);
+            if i == y {
+                cy = c;
+            }
+        }
+        let mut p = if total == 0 {
+            0.2
+        } else {
+            let t = distinct as f64;
+            (cy as f64 + t * 0.2) / (total as f64 + t)
+        };
+        for l in (0..n).rev() {
+            let store = &self.levels[l];
+            let Some(r) = store.find(contexts[l]) else {
+                break;
+            };
+            let (mut total, mut distinct, mut cy) = (0u64, 0usize, 0u64);
+            for (label, c) in store.row(r) {
+                total += u64::from(c);
+                distinct += 1;
+                if usize::from(label) == y {
+                    cy = u64::from(c);
+                }
+            }
+            let t = distinct as f64;
+            p = (cy as f64 + t * p) / (total as f64 + t);
+        }
+        p
     }
 
     /// An estimate of the heap memory the model holds.
@@ -268,10 +390,10 @@ impl Transducer {
             + self
                 .levels
                 .iter()
-                .map(ContextRows::heap_bytes)
+                .map(SparseCounts::heap_bytes)
                 .sum::<usize>()
+            + self.levels.capacity() * std::mem::size_of::<SparseCounts>()
             + self.dense.as_ref().map_or(0, |d| d.capacity() * 8)
-            + self.full_log.capacity() * 40
     }
 }
 
