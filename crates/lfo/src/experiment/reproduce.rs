@@ -299,11 +299,13 @@ pub fn findings(rec: &RecognitionResults, clo: &CloningReport) -> Vec<Finding> {
         .iter()
         .filter(|r| r.encoding.to_string() == "onehot" && r.accuracy.is_some())
         .collect();
-    let best_model = |k: StrategyKind, learner: &str| -> Option<(MemoryModel, f64)> {
+    let accuracy_at = |k: StrategyKind, memory: MemoryModel| -> Option<f64> {
         onehot
             .iter()
-            .filter_map(|r| Some((r.memory, r.accuracy.as_ref()?.get(k.name(), learner)?)))
-            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .find(|r| r.memory == memory)?
+            .accuracy
+            .as_ref()?
+            .get(k.name(), "dt")
     };
     let (mut cells, mut ok) = (Vec::new(), Vec::new());
     for k in StrategyKind::ALL {
@@ -312,9 +314,21 @@ pub fn findings(rec: &RecognitionResults, clo: &CloningReport) -> Vec<Finding> {
         } else {
             MemoryModel::MODEL1
         };
-        if let Some((m, v)) = best_model(k, "dt") {
-            ok.push(m == want);
-            cells.push(format!("{}: best {m} ({v:.3}), expected {want}", k.name()));
+        let values: Vec<(MemoryModel, f64)> = MemoryModel::THESIS
+            .iter()
+            .filter_map(|&m| Some((m, accuracy_at(k, m)?)))
+            .collect();
+        let best = values.iter().map(|v| v.1).fold(f64::NEG_INFINITY, f64::max);
+        if let Some(&(_, v)) = values.iter().find(|v| v.0 == want) {
+            // A tie with another model still counts: the expected model is (one of) the best.
+            ok.push(v >= best - 1e-9);
+            let all: Vec<String> = values.iter().map(|(m, v)| format!("{m} {v:.3}")).collect();
+            cells.push(format!(
+                "{} (type {}): {}",
+                k.name(),
+                k.thesis_type(),
+                all.join(", ")
+            ));
         }
     }
     out.push(Finding {
@@ -322,7 +336,7 @@ pub fn findings(rec: &RecognitionResults, clo: &CloningReport) -> Vec<Finding> {
         claim: "Type 3 behaviour is captured best by Model 3; type 2 behaviour is better explained by Model 1."
             .into(),
         verdict: verdict(!ok.is_empty() && ok.iter().all(|&b| b), ok.iter().any(|&b| b)),
-        evidence: format!("decision tree accuracy (one-hot), the memory model where it peaks: {}", cells.join("; ")),
+        evidence: format!("decision tree accuracy (one-hot) under each model: {}", cells.join("; ")),
     });
 
     // 4.5.1: decision trees are the best classifier.
@@ -365,7 +379,12 @@ pub fn findings(rec: &RecognitionResults, clo: &CloningReport) -> Vec<Finding> {
         .find(|r| r.memory == MemoryModel::MODEL1 && r.encoding.to_string() == "onehot")
         .and_then(|r| r.mc_distance.as_ref());
     if let Some(t) = mc1 {
-        let learners: Vec<&String> = t.cols.iter().filter(|c| *c != "oracle").collect();
+        // The thesis's learners only: the transducer is ours, the oracle a bound.
+        let learners: Vec<&String> = t
+            .cols
+            .iter()
+            .filter(|c| *c != "oracle" && *c != "transducer")
+            .collect();
         let (mut cells, mut ok) = (Vec::new(), Vec::new());
         for k in StrategyKind::ALL {
             let best = learners

@@ -92,7 +92,7 @@ impl FromStr for LearnerKind {
 pub struct LearnerSettings {
     /// `|Sigma|` in the PFA's smoothing (default 5).
     pub pfa_alphabet: u8,
-    /// How the PFA acts (default [`PfaReading::Argmax`], see [`super::pfa_policy`]).
+    /// How the PFA acts (default [`PfaReading::Smoothed`], see [`super::pfa_policy`]).
     pub pfa_reading: PfaReading,
     /// The pseudo-count of the smoothed reading (default 1).
     pub pfa_alpha: f64,
@@ -237,13 +237,13 @@ mod tests {
         let ts = std::slice::from_ref(&t);
         let m1 = MemoryModel::MODEL1;
         let mut s = LearnerSettings::default();
-        assert_eq!(s.pfa_reading, PfaReading::Argmax);
+        assert_eq!(s.pfa_reading, PfaReading::Smoothed);
         let AnyModel::Pfa(p) = train(LearnerKind::Pfa, &s, m1, Encoding::OneHot, ts, "r").unwrap()
         else {
             panic!("not a pfa")
         };
-        assert_eq!(p.reading(), PfaReading::Argmax);
-        assert!(!p.is_stochastic());
+        assert_eq!(p.reading(), PfaReading::Smoothed);
+        assert!(p.is_stochastic());
         s.knn_k = 0;
         assert!(train(LearnerKind::Knn, &s, m1, Encoding::OneHot, ts, "r").is_err());
         s.pfa_alpha = -1.0;

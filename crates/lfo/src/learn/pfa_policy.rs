@@ -17,17 +17,17 @@
 //!
 //! Every reading of an unseen or incomplete context is uniform (argmax: `up`).
 //!
-//! **The default is [`PfaReading::Argmax`]**, measured with the experiment's study
-//! (`experiment::cloning`, default protocol, seed 2015): the mean absolute difference of our PFA
-//! column from the thesis's is, for Figure 7 Models 1/2/3 and Figure 8 Model 1,
-//! argmax 0.070/0.093/0.077/1.51, smoothed 0.058/0.085/0.148/1.24, printed 0.048/0.169/0.438/1.79,
-//! phi 0.049/0.164/0.442/1.88. Printed and phi are ruled out by Model 3 (sampling nearly uniform,
-//! 0.55-0.79 where the thesis has 0.91-0.95). Argmax is the best overall on the scale-free criterion
-//! of the study (each column divided by its best MAD, then averaged: argmax 1.20, smoothed 1.29), and
-//! only a near-deterministic policy gets Model 3's Rnd Crash to the thesis's 0.952 (the oracle is
-//! 0.93); smoothed sampling is closer on Figure 8. The thesis says its PFA samples, so its
-//! Model 3 numbers suggest a far lighter smoothing than the printed one; the two readings differ
-//! little elsewhere.
+//! **The default is [`PfaReading::Smoothed`]**: the thesis says its PFA is the one stochastic model
+//! and that its clones sample (Sections 4.5.1-4.5.2), and of the sampled readings the light smoothing
+//! is the closest to its numbers. The experiment's study (`experiment::cloning`, default protocol,
+//! seed 2015) measured the mean absolute difference of our PFA column from the thesis's, for
+//! Figure 7 Models 1/2/3 and Figure 8 Model 1: smoothed 0.058/0.085/0.148/1.24, argmax
+//! 0.070/0.093/0.077/1.51, printed 0.048/0.169/0.438/1.79, phi 0.049/0.164/0.442/1.88. Printed and
+//! phi are ruled out by Model 3 (sampling nearly uniform, 0.55-0.79 where the thesis has 0.91-0.95).
+//! Argmax comes closer on Figure 7 Model 3 (only a near-deterministic policy reaches the thesis's
+//! 0.952 for Rnd Crash), smoothed sampling on Figure 8; so the thesis's Model 3 accuracies suggest
+//! it predicted the most likely action there, or smoothed far more lightly than it printed. The
+//! report prints the study beside the tables.
 
 use super::pfa::Pfa;
 use crate::agents::{ActionDist, Context, MemoryModel, Policy};
@@ -46,17 +46,17 @@ pub enum PfaReading {
     /// The normalised sum of `phi(q, a, q')` over `q'`, sampled.
     Phi,
     /// `(#(q, a) + alpha) / (#q + 5 alpha)`, sampled.
+    #[default]
     Smoothed,
     /// The most frequent action, deterministic.
-    #[default]
     Argmax,
 }
 
 impl PfaReading {
     /// Every reading, the default first.
     pub const ALL: [PfaReading; 4] = [
-        PfaReading::Argmax,
         PfaReading::Smoothed,
+        PfaReading::Argmax,
         PfaReading::Printed,
         PfaReading::Phi,
     ];

@@ -247,7 +247,8 @@ th{background:#f2f2f2}tbody th{text-align:left;font-weight:normal;background:#fa
 caption{caption-side:top;text-align:left;font-weight:bold;padding-bottom:4px}
 .pair{display:flex;flex-wrap:wrap;gap:28px;align-items:flex-start}
 .pair-caption{font-weight:bold;margin-bottom:4px}
-figure{margin:1.2em 0}figure svg{max-width:100%;height:auto;display:block}
+figure{display:inline-block;vertical-align:top;margin:1em 1.2em 1em 0;max-width:48%}
+figure.wide{display:block;max-width:100%}figure svg{max-width:100%;height:auto;display:block}
 figcaption{font-style:italic;color:#444;margin-top:4px}
 pre{background:#f6f6f6;border:1px solid #e2e2e2;padding:10px;overflow-x:auto}
 ";
@@ -345,7 +346,13 @@ fn block_html(h: &mut String, block: &Block) {
             h.push_str("</div>\n</div>\n");
         }
         Block::Figure { figure, caption } => {
-            let _ = writeln!(h, "<figure id=\"fig-{}\">", figure.name);
+            // Figures tile two by two; a wide one (a bar chart) takes the whole row.
+            let class = if figure.width > 760 {
+                " class=\"wide\""
+            } else {
+                ""
+            };
+            let _ = writeln!(h, "<figure id=\"fig-{}\"{class}>", figure.name);
             h.push_str(svg_for_inline(&figure.svg));
             h.push('\n');
             if !caption.is_empty() {

@@ -184,12 +184,17 @@ pub fn reproduction_report(r: &ReproduceResults, timings: Option<&Timings>) -> R
         "Each qualitative claim of the thesis's Sections 4.4 and 4.5, checked against our numbers. The \
          verdicts are computed from the results, not written by hand.",
     );
-    for f in &r.findings {
-        b.push(Block::Paragraph(format!(
-            "**{}** (Section {}): {} — *{}*.",
-            f.verdict, f.section, f.claim, f.evidence
-        )));
-    }
+    b.push(Block::Bullets(
+        r.findings
+            .iter()
+            .map(|f| {
+                format!(
+                    "[{}] Section {}: {} Our numbers: {}.",
+                    f.verdict, f.section, f.claim, f.evidence
+                )
+            })
+            .collect(),
+    ));
 
     b.section("Protocol");
     b.push(Block::Bullets(vec![
