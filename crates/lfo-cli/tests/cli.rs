@@ -219,3 +219,299 @@ fn every_subcommand_has_help() {
     let h = stdout(lfo().args(["simulate", "--help"]));
     assert!(h.contains("[default: 1500]"), "{h}");
 }
+
+fn json_of(cmd: &mut Command) -> serde_json::Value {
+    serde_json::from_str(stdout(cmd).trim()).unwrap()
+}
+
+#[test]
+fn train_recognize_run_and_evaluate() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    lfo()
+        .args(["simulate", "--training-set", "--steps", "600", "--out"])
+        .arg(d)
+        .assert()
+        .success();
+    // One automaton per strategy, from the training files.
+    let mut models = Vec::new();
+    for s in [
+        "walk",
+        "rnd_walk",
+        "crash",
+        "rnd_crash",
+        "zigzag",
+        "rnd_zigzag",
+    ] {
+        let model = d.join(format!("{s}.pfa.json"));
+        lfo()
+            .args(["train", "--learner", "pfa", "--memory", "3", "--out"])
+            .arg(&model)
+            .arg(d.join(format!("{s}.csv")))
+            .assert()
+            .success();
+        models.push(model);
+    }
+    let test = d.join("test.csv");
+    lfo()
+        .args([
+            "simulate",
+            "--map",
+            "maze",
+            "--strategy",
+            "rnd_crash",
+            "--steps",
+            "1500",
+            "--seed",
+            "77",
+            "--out",
+        ])
+        .arg(&test)
+        .assert()
+        .success();
+    let mut cmd = lfo();
+    cmd.arg("recognize");
+    for m in &models {
+        cmd.arg("--model").arg(m);
+    }
+    let doc = json_of(cmd.arg(&test).args(["--json", "--online"]));
+    assert_eq!(doc["answer"], "rnd_crash", "{doc}");
+    assert_eq!(doc["observations"], 1500);
+    assert_eq!(doc["distances"].as_object().unwrap().len(), 6);
+    assert!(
+        doc["online"]["settles_after"]["rnd_crash"].is_u64(),
+        "{doc}"
+    );
+
+    // --kind is the spelling for the automata; a classifier cannot recognise.
+    let tr = d.join("rnd_crash.transducer.json");
+    lfo()
+        .args([
+            "train",
+            "--kind",
+            "transducer",
+            "--memory",
+            "2,1",
+            "--label",
+            "rc",
+            "--out",
+        ])
+        .arg(&tr)
+        .arg(d.join("rnd_crash.csv"))
+        .assert()
+        .success();
+    let dt = d.join("walk.dt.json");
+    lfo()
+        .args([
+            "train",
+            "--learner",
+            "dt",
+            "--memory",
+            "1",
+            "--param",
+            "dt_min_records=2",
+            "--out",
+        ])
+        .arg(&dt)
+        .arg(d.join("walk.csv"))
+        .assert()
+        .success();
+    let e = stderr_of_failure(lfo().arg("recognize").arg("--model").arg(&dt).arg(&test));
+    assert!(e.contains("recognition needs a pfa or transducer"), "{e}");
+
+    // The walk clone acts exactly like walk on a map it has never seen.
+    let clone = d.join("clone.csv");
+    let agent = d.join("agent.csv");
+    lfo()
+        .args(["run", "--model"])
+        .arg(&dt)
+        .args(["--map", "museum", "--steps", "800", "--out"])
+        .arg(&clone)
+        .assert()
+        .success();
+    lfo()
+        .args([
+            "simulate",
+            "--map",
+            "museum",
+            "--strategy",
+            "walk",
+            "--steps",
+            "800",
+            "--out",
+        ])
+        .arg(&agent)
+        .assert()
+        .success();
+    let acc = json_of(
+        lfo()
+            .args(["evaluate", "accuracy", "--model"])
+            .arg(&dt)
+            .arg(&agent)
+            .arg("--json"),
+    );
+    assert_eq!(acc["accuracy"], 1.0, "{acc}");
+    assert!(acc["expected_accuracy"].is_null());
+    assert_eq!(acc["n"], 800);
+    let same = json_of(
+        lfo()
+            .args(["evaluate", "mc-distance"])
+            .arg(&clone)
+            .arg(&agent)
+            .arg("--json"),
+    );
+    let other = json_of(
+        lfo()
+            .args(["evaluate", "mc-distance"])
+            .arg(&test)
+            .arg(&agent)
+            .arg("--json"),
+    );
+    assert_eq!(same["n"], 800);
+    assert_eq!(same["m"], 800);
+    assert!(same["mc_distance"].as_f64().unwrap() < other["mc_distance"].as_f64().unwrap());
+    let pfa_acc = json_of(
+        lfo()
+            .args(["evaluate", "accuracy", "--model"])
+            .arg(&models[3])
+            .arg(&test)
+            .arg("--json"),
+    );
+    assert!(
+        pfa_acc["expected_accuracy"].as_f64().unwrap() > 0.3,
+        "{pfa_acc}"
+    );
+
+    let e = stderr_of_failure(
+        lfo()
+            .args(["train", "--learner", "svm", "--out"])
+            .arg(d.join("x.json"))
+            .arg(&test),
+    );
+    assert!(e.contains("learner 'svm'"), "{e}");
+    let e = stderr_of_failure(
+        lfo()
+            .args(["train", "--param", "knn_k", "--out"])
+            .arg(d.join("x.json"))
+            .arg(&test),
+    );
+    assert!(e.contains("NAME=VALUE"), "{e}");
+    assert!(!d.join("x.json").exists());
+}
+
+#[test]
+fn quick_reproduction_is_complete_and_thread_count_free() {
+    let dir = tempfile::tempdir().unwrap();
+    let one = dir.path().join("one");
+    let two = dir.path().join("two");
+    lfo()
+        .args(["reproduce", "--quick", "--quiet", "--threads", "1", "--out"])
+        .arg(&one)
+        .assert()
+        .success();
+    lfo()
+        .args(["reproduce", "--quick", "--quiet", "--threads", "2", "--out"])
+        .arg(&two)
+        .assert()
+        .success();
+    let a = std::fs::read(one.join("results.json")).unwrap();
+    assert_eq!(
+        a,
+        std::fs::read(two.join("results.json")).unwrap(),
+        "results depend on the thread count"
+    );
+    for f in ["report.md", "index.html"] {
+        assert!(one.join(f).exists(), "{f} missing");
+    }
+    let r: serde_json::Value = serde_json::from_slice(&a).unwrap();
+    let runs = r["recognition"]["runs"].as_array().unwrap();
+    // PFA and transducer on Models 1-3, plus the thesis-compatible PFA.
+    assert_eq!(runs.len(), 9);
+    for run in runs {
+        for t in ["distance", "confusion", "online", "online_curve"] {
+            assert_eq!(run[t]["cells"].as_array().unwrap().len(), 6, "{t}");
+        }
+    }
+    let cloning = r["cloning"]["runs"].as_array().unwrap();
+    assert_eq!(cloning.len(), 6, "3 models x 2 encodings");
+    for run in cloning {
+        assert_eq!(
+            run["accuracy"]["rows"].as_array().unwrap().len(),
+            7,
+            "six strategies and avg"
+        );
+        assert!(
+            run["accuracy"]["cols"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .any(|c| c == "oracle")
+        );
+        assert!(run["mc_distance"]["cells"].is_array());
+    }
+    assert_eq!(r["findings"].as_array().unwrap().len(), 6);
+    // Every table also as CSV, and every figure of the Markdown report on disk.
+    assert!(
+        one.join("tables/recognition/pfa_default_model3_confusion.csv")
+            .exists()
+    );
+    assert!(
+        one.join("tables/cloning/model1_onehot_accuracy.csv")
+            .exists()
+    );
+    let md = std::fs::read_to_string(one.join("report.md")).unwrap();
+    for line in md.lines().filter(|l| l.starts_with("![")) {
+        let file = line.split("](").nth(1).unwrap().trim_end_matches(')');
+        assert!(one.join(file).exists(), "{file} missing");
+    }
+    let leftovers: Vec<_> = walk(&one)
+        .into_iter()
+        .filter(|p| p.to_string_lossy().ends_with(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}
+
+fn walk(dir: &Path) -> Vec<std::path::PathBuf> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            out.extend(walk(&p));
+        } else {
+            out.push(p);
+        }
+    }
+    out
+}
+
+#[test]
+fn configs_round_trip_and_bad_ones_name_the_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let printed = stdout(lfo().args(["reproduce", "--print-config"]));
+    let path = dir.path().join("c.toml");
+    std::fs::write(&path, &printed).unwrap();
+    let again = stdout(
+        lfo()
+            .args(["reproduce", "--print-config", "--config"])
+            .arg(&path),
+    );
+    assert_eq!(printed, again);
+    let bad = printed.replace("steps = 1500", "steps = \"many\"");
+    std::fs::write(&path, bad).unwrap();
+    let e = stderr_of_failure(
+        lfo()
+            .args(["reproduce", "--print-config", "--config"])
+            .arg(&path),
+    );
+    assert!(e.contains("c.toml:3:"), "{e}");
+    std::fs::write(&path, "[protocol]\ngroup1 = 0\n").unwrap();
+    let e = stderr_of_failure(
+        lfo()
+            .args(["reproduce", "--config"])
+            .arg(&path)
+            .args(["--out"])
+            .arg(dir.path().join("o")),
+    );
+    assert!(e.contains("testing group"), "{e}");
+    assert!(!dir.path().join("o").exists());
+}
