@@ -4,7 +4,8 @@ use crate::print;
 use anyhow::Result;
 use clap::{Args, Subcommand};
 use lfo::experiment::{
-    AutomatonKind, Group, Protocol, RecognitionSettings, run_recognition, thesis_table,
+    AutomatonKind, CloningSettings, Group, Protocol, RecognitionSettings, run_cloning,
+    run_recognition, thesis_table,
 };
 use std::time::Instant;
 
@@ -12,6 +13,17 @@ use std::time::Instant;
 pub enum ExperimentCommand {
     /// Behaviour recognition (thesis Section 4.4): Figures 5 and 6 for each memory model.
     Recognition(RecognitionArgs),
+    /// Behaviour cloning (thesis Section 4.5): Figure 7 (accuracy) and Figure 8 (Monte Carlo distance).
+    Cloning(CloningArgs),
+}
+
+#[derive(Args)]
+pub struct CloningArgs {
+    #[command(flatten)]
+    protocol: ProtocolArgs,
+    /// Print every number as one JSON document instead of tables.
+    #[arg(long)]
+    json: bool,
 }
 
 /// The protocol options every experiment shares.
@@ -68,7 +80,77 @@ fn parse_kind(s: &str) -> Result<AutomatonKind> {
 pub fn run(cmd: ExperimentCommand) -> Result<()> {
     match cmd {
         ExperimentCommand::Recognition(a) => recognition(a),
+        ExperimentCommand::Cloning(a) => cloning(a),
     }
+}
+
+fn cloning(a: CloningArgs) -> Result<()> {
+    let start = Instant::now();
+    let protocol = a.protocol.protocol()?;
+    let training = protocol.training_set()?;
+    let maps1 = protocol.test_maps(Group::One)?;
+    let group1 = protocol.test_traces(Group::One, &maps1)?;
+    let results = run_cloning(
+        &CloningSettings::default(),
+        &protocol,
+        &training,
+        &maps1,
+        &group1,
+    )?;
+    if a.json {
+        let doc = serde_json::json!({ "protocol": protocol, "cloning": results.report, "timings": results.timings });
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+        return Ok(());
+    }
+    for run in &results.report.runs {
+        let head = format!("{}, {} encoding", run.memory, run.encoding);
+        if let Some(t) = &run.accuracy {
+            let thesis = run.thesis_accuracy.as_deref().and_then(thesis_table);
+            println!(
+                "{}",
+                print::pair(
+                    t,
+                    thesis.as_ref(),
+                    &format!("Figure 7, predictive accuracy, {head}"),
+                    3
+                )
+            );
+        }
+        if let Some(t) = &run.mc_distance {
+            let thesis = run.thesis_mc_distance.as_deref().and_then(thesis_table);
+            println!(
+                "{}",
+                print::pair(
+                    t,
+                    thesis.as_ref(),
+                    &format!("Figure 8, Monte Carlo distance, {head}"),
+                    3
+                )
+            );
+        }
+    }
+    let study = &results.report.study;
+    println!(
+        "{}",
+        print::table(
+            &study.pfa_reading,
+            "Mean |ours - thesis| of the PFA column under each reading",
+            3
+        )
+    );
+    println!(
+        "{}",
+        print::table(
+            &study.encoding,
+            "Mean |ours - thesis| of the classifiers under each encoding",
+            3
+        )
+    );
+    for (learner, s) in &results.timings.per_learner {
+        println!("time, {learner}: {s:.3} s (summed over its jobs)");
+    }
+    eprintln!("cloning experiment: {:.2} s", start.elapsed().as_secs_f64());
+    Ok(())
 }
 
 fn recognition(a: RecognitionArgs) -> Result<()> {
