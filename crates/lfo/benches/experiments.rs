@@ -3,7 +3,11 @@
 //! models) under 3 s on the 2-core machine.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use lfo::experiment::{AutomatonKind, Group, Protocol, RecognitionSettings, run_recognition};
+use lfo::experiment::{
+    AutomatonKind, CloningSettings, Group, Protocol, RecognitionSettings, ReproduceConfig, Silent, reproduce,
+    run_cloning, run_recognition, write_results,
+};
+use lfo::report::{reproduction_report, write_report};
 use std::hint::black_box;
 
 fn recognition(c: &mut Criterion) {
@@ -34,5 +38,39 @@ fn recognition(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, recognition);
+/// Target (issue 4): the whole cloning experiment (all learners, three models, both encodings) in
+/// under 10 s.
+fn cloning(c: &mut Criterion) {
+    let mut g = c.benchmark_group("experiment");
+    g.sample_size(10);
+    let protocol = Protocol::default();
+    g.bench_function("cloning", |b| {
+        b.iter(|| {
+            let training = protocol.training_set().unwrap();
+            let m1 = protocol.test_maps(Group::One).unwrap();
+            let g1 = protocol.test_traces(Group::One, &m1).unwrap();
+            black_box(run_cloning(&CloningSettings::default(), &protocol, &training, &m1, &g1).unwrap())
+        })
+    });
+    g.finish();
+}
+
+/// Target (issue 5): the default reproduction, report included, in under 15 s.
+fn reproduction(c: &mut Criterion) {
+    let mut g = c.benchmark_group("experiment");
+    g.sample_size(10);
+    let config = ReproduceConfig::default();
+    let dir = tempfile::tempdir().unwrap();
+    g.bench_function("reproduce_with_report", |b| {
+        b.iter(|| {
+            let (results, timings) = reproduce(&config, &Silent).unwrap();
+            let report = reproduction_report(&results, Some(&timings)).unwrap();
+            write_report(dir.path(), &report).unwrap();
+            write_results(dir.path(), &results, &timings).unwrap();
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, recognition, cloning, reproduction);
 criterion_main!(benches);
