@@ -4,8 +4,8 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use lfo::experiment::{
-    AutomatonKind, CloningSettings, Group, Protocol, RecognitionSettings, ReproduceConfig, Silent, reproduce,
-    run_cloning, run_recognition, write_results,
+    AutomatonKind, CloningSettings, Group, Protocol, RecognitionSettings, ReproduceConfig, Silent,
+    reproduce, run_cloning, run_recognition, write_results,
 };
 use lfo::report::{reproduction_report, write_report};
 use std::hint::black_box;
@@ -49,7 +49,9 @@ fn cloning(c: &mut Criterion) {
             let training = protocol.training_set().unwrap();
             let m1 = protocol.test_maps(Group::One).unwrap();
             let g1 = protocol.test_traces(Group::One, &m1).unwrap();
-            black_box(run_cloning(&CloningSettings::default(), &protocol, &training, &m1, &g1).unwrap())
+            black_box(
+                run_cloning(&CloningSettings::default(), &protocol, &training, &m1, &g1).unwrap(),
+            )
         })
     });
     g.finish();
