@@ -41,6 +41,15 @@ impl Table {
         Some(self.cells[self.row_index(row)?][self.col_index(col)?])
     }
 
+    /// The cell at row `r`, column `c` by index; NaN when the table has no such cell.
+    pub fn value(&self, r: usize, c: usize) -> f64 {
+        self.cells
+            .get(r)
+            .and_then(|row| row.get(c))
+            .copied()
+            .unwrap_or(f64::NAN)
+    }
+
     /// Column `c` as a vector.
     pub fn column(&self, c: usize) -> Vec<f64> {
         self.cells.iter().map(|r| r[c]).collect()

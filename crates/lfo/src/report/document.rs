@@ -221,12 +221,7 @@ fn table_markdown(md: &mut String, t: &Table, digits: usize) {
     for (r, label) in t.rows.iter().enumerate() {
         let _ = write!(md, "| {} |", escape_md_line(label));
         for c in 0..t.cols.len() {
-            let v = t
-                .cells
-                .get(r)
-                .and_then(|row| row.get(c))
-                .copied()
-                .unwrap_or(f64::NAN);
+            let v = t.value(r, c);
             let _ = write!(md, " {} |", format_number(v, digits));
         }
         md.push('\n');
@@ -388,12 +383,7 @@ fn table_html(h: &mut String, t: &Table, digits: usize, caption: &str) {
     for (r, label) in t.rows.iter().enumerate() {
         let _ = write!(h, "<tr><th>{}</th>", escape_html(label));
         for c in 0..t.cols.len() {
-            let v = t
-                .cells
-                .get(r)
-                .and_then(|row| row.get(c))
-                .copied()
-                .unwrap_or(f64::NAN);
+            let v = t.value(r, c);
             let _ = write!(h, "<td>{}</td>", format_number(v, digits));
         }
         h.push_str("</tr>\n");

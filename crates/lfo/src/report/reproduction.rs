@@ -134,6 +134,33 @@ impl<'a> Builder<'a> {
         }
     }
 
+    /// A bar chart of ours against the thesis's table (by name, when it printed one), then both tables.
+    fn ours_beside_thesis(
+        &mut self,
+        ours: &'a Table,
+        thesis: Option<&str>,
+        figure: &str,
+        y_label: &str,
+        title: &str,
+    ) {
+        let thesis = thesis.and_then(thesis_table);
+        self.figure(
+            Draw::Bars {
+                ours,
+                thesis: thesis.clone(),
+                title: format!("{figure}, {title}"),
+                y_label: y_label.into(),
+            },
+            format!("{y_label}, {title}; pale bars: the thesis"),
+        );
+        self.pair(
+            ours,
+            thesis,
+            3,
+            format!("{figure}, {title}: ours, then the thesis's"),
+        );
+    }
+
     /// Draws every figure (in parallel) and assembles the report.
     fn finish(self, title: String, intro: String) -> Result<Report> {
         let mut sections = Vec::new();
@@ -354,21 +381,12 @@ pub fn reproduction_report(r: &ReproduceResults, timings: Option<&Timings>) -> R
     for run in &r.cloning.runs {
         let Some(acc) = &run.accuracy else { continue };
         let title = format!("{}, {} encoding", run.memory, run.encoding);
-        let thesis = run.thesis_accuracy.as_deref().and_then(thesis_table);
-        b.figure(
-            Draw::Bars {
-                ours: acc,
-                thesis: thesis.clone(),
-                title: format!("Figure 7, {title}"),
-                y_label: "accuracy".into(),
-            },
-            format!("Predictive accuracy, {title}; pale bars: the thesis"),
-        );
-        b.pair(
+        b.ours_beside_thesis(
             acc,
-            thesis,
-            3,
-            format!("Figure 7, {title}: ours, then the thesis's"),
+            run.thesis_accuracy.as_deref(),
+            "Figure 7",
+            "accuracy",
+            &title,
         );
         if let Some(e) = &run.expected_accuracy {
             b.push(Block::Table {
@@ -388,21 +406,12 @@ pub fn reproduction_report(r: &ReproduceResults, timings: Option<&Timings>) -> R
     for run in &r.cloning.runs {
         let Some(mc) = &run.mc_distance else { continue };
         let title = format!("{}, {} encoding", run.memory, run.encoding);
-        let thesis = run.thesis_mc_distance.as_deref().and_then(thesis_table);
-        b.figure(
-            Draw::Bars {
-                ours: mc,
-                thesis: thesis.clone(),
-                title: format!("Figure 8, {title}"),
-                y_label: "Monte Carlo distance".into(),
-            },
-            format!("Monte Carlo distance, {title}; pale bars: the thesis"),
-        );
-        b.pair(
+        b.ours_beside_thesis(
             mc,
-            thesis,
-            3,
-            format!("Figure 8, {title}: ours, then the thesis's"),
+            run.thesis_mc_distance.as_deref(),
+            "Figure 8",
+            "Monte Carlo distance",
+            &title,
         );
     }
     b.text("Which reading of the thesis explains its numbers best: the mean absolute difference from each of its tables.");
