@@ -1,14 +1,10 @@
 //! The HTML report in a real browser (issue 5, "Checks"): headless Debian `chromium` opens a
-//! sample report, takes a screenshot, and reports, through the page's own check script, how many
+//! quick reproduction's report, takes a screenshot, and reports, through the page's own check script, how many
 //! figures rendered; its log must show no console error. Without chromium the test fails under CI
 //! (`.ci/run` installs it) and is skipped with a notice elsewhere.
 
-use lfo::experiment::{Table, thesis_table};
-use lfo::report::{
-    Block, Report, Section, bar_figure, bars_from_tables, heatmap_figure, line_figure, map_figure,
-    write_report,
-};
-use lfo::world::{Pos, training_maps};
+use lfo::experiment::{ReproduceConfig, Silent, reproduce};
+use lfo::report::{Report, reproduction_report, write_report};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -67,66 +63,11 @@ fn html_attribute<'a>(dom: &'a str, name: &str) -> Option<&'a str> {
     Some(&tag[at..at + tag[at..].find('"')?])
 }
 
-fn sample_report() -> Report {
-    let maps = training_maps();
-    let walk: Vec<Pos> = (1..20).map(|c| Pos::new(1, c)).collect();
-    let fig5 = thesis_table("fig5_distance_model1").unwrap();
-    let fig7 = thesis_table("fig7_accuracy_model1").unwrap();
-    let mut ours: Table = fig7.clone();
-    ours.cells[0][0] = 0.5;
-    let (groups, series) = bars_from_tables(&ours, Some((&fig7, "thesis")));
-    let curves = vec![(
-        "walk".to_owned(),
-        (0..30).map(|i| (i as f64, 1.0 - 0.5f64.powi(i))).collect(),
-    )];
-    Report {
-        title: "Sample report <check>".into(),
-        intro: "A report with a few figures & tables.".into(),
-        sections: vec![
-            Section {
-                title: "Maps".into(),
-                blocks: vec![
-                    Block::Figure {
-                        figure: map_figure(&maps[0], None, "Map empty").unwrap(),
-                        caption: "The empty room.".into(),
-                    },
-                    Block::Figure {
-                        figure: map_figure(&maps[1], Some(&walk), "A walk").unwrap(),
-                        caption: "A walk along the top wall.".into(),
-                    },
-                ],
-            },
-            Section {
-                title: "Results".into(),
-                blocks: vec![
-                    Block::Figure {
-                        figure: heatmap_figure(&fig5, "Figure 5", true).unwrap(),
-                        caption: "Distances.".into(),
-                    },
-                    Block::TablePair {
-                        ours: ours.clone(),
-                        thesis: fig7,
-                        digits: 3,
-                        caption: "Accuracy".into(),
-                    },
-                    Block::Figure {
-                        figure: bar_figure("Figure 7", "accuracy", &groups, &series).unwrap(),
-                        caption: "Accuracy per strategy.".into(),
-                    },
-                    Block::Figure {
-                        figure: line_figure(&curves, "Recognition", "observations", "posterior")
-                            .unwrap(),
-                        caption: String::new(),
-                    },
-                    Block::Table {
-                        table: fig5,
-                        digits: 2,
-                        caption: "Figure 5 as numbers".into(),
-                    },
-                ],
-            },
-        ],
-    }
+/// The report `lfo reproduce --quick` writes: every kind of figure and table it has.
+fn quick_reproduction_report() -> Report {
+    let config = ReproduceConfig::default().quick();
+    let (results, timings) = reproduce(&config, &Silent).unwrap();
+    reproduction_report(&results, Some(&timings)).unwrap()
 }
 
 fn require_chromium() -> Option<PathBuf> {
@@ -150,7 +91,7 @@ fn the_report_renders_in_chromium_with_every_figure_and_no_error() {
         return;
     };
     let dir = tempfile::tempdir().unwrap();
-    let report = sample_report();
+    let report = quick_reproduction_report();
     write_report(dir.path(), &report).unwrap();
     let page = dir.path().join("index.html");
 
