@@ -331,6 +331,9 @@ impl PackedKey for u128 {
     }
 }
 
+/// The most keys [`SparseCounts::find_many`] takes at once.
+pub const FIND_BLOCK: usize = 32;
+
 /// Counts of `(key, label)` pairs (a context and a small label such as an action), built once from
 /// sorted data and read-only after. Keys are stored mixed ([`mix`]) and in ascending mixed order,
 /// each key's labels in a contiguous run; a bucket index on the top bits of the mixed key finds a
@@ -447,6 +450,50 @@ impl SparseCounts {
             .map(|i| lo + i)
     }
 
+    /// The rows of up to [`FIND_BLOCK`] keys at once into `rows`, `usize::MAX` for a key not
+    /// counted. Each link of a lookup (bucket, mixed keys, row start) is prefetched a pass ahead, so
+    /// that on a store larger than the cache the misses of the different keys overlap.
+    pub fn find_many(&self, keys: &[u64], rows: &mut [usize]) {
+        let n = keys.len();
+        assert!(
+            n <= FIND_BLOCK && rows.len() >= n,
+            "at most FIND_BLOCK keys"
+        );
+        if self.hashed.is_empty() {
+            rows[..n].fill(usize::MAX);
+            return;
+        }
+        let shift = self.bits - self.index_bits;
+        let mut h = [0u64; FIND_BLOCK];
+        let mut hi = [0usize; FIND_BLOCK];
+        for s in 0..n {
+            h[s] = mix(keys[s], self.bits);
+            rows[s] = (h[s] >> shift) as usize;
+            prefetch(&self.buckets, rows[s]);
+        }
+        for s in 0..n {
+            let b = rows[s];
+            (rows[s], hi[s]) = (self.buckets[b] as usize, self.buckets[b + 1] as usize);
+            prefetch(&self.hashed, rows[s]);
+        }
+        for s in 0..n {
+            let lo = rows[s];
+            rows[s] = self.hashed[lo..hi[s]]
+                .iter()
+                .position(|&x| x == h[s])
+                .map_or(usize::MAX, |i| lo + i);
+            prefetch(&self.starts, rows[s]);
+        }
+    }
+
+    /// Prefetches the labels and counts of row `r` (see [`SparseCounts::find_many`]).
+    #[inline]
+    pub fn prefetch_row(&self, r: usize) {
+        let start = self.starts[r] as usize;
+        prefetch(&self.labels, start);
+        prefetch(&self.counts, start);
+    }
+
     /// The key of row `r`.
     pub fn key(&self, r: usize) -> u64 {
         unmix(self.hashed[r], self.bits)
@@ -487,6 +534,22 @@ impl SparseCounts {
 
 fn overflow() -> String {
     "a count exceeds 2^32 - 1 (traces of more than 4 billion observations are not supported)".into()
+}
+
+/// Asks the CPU to fetch the cache line of `slice[i]` (out of range: nothing) without waiting for
+/// it: a block of lookups prefetches each link of its chains a pass ahead, so that the misses of
+/// different lookups overlap.
+#[inline(always)]
+pub fn prefetch<T>(slice: &[T], i: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if i < slice.len() {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        // SAFETY: SSE is part of the x86_64 baseline, and a prefetch only hints the cache: it
+        // reads nothing and cannot fault (the address is in bounds anyway).
+        unsafe { _mm_prefetch::<_MM_HINT_T0>(slice[i..].as_ptr().cast::<i8>()) };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (slice, i);
 }
 
 #[cfg(test)]

@@ -42,9 +42,12 @@
 //! (Models 1-3 among them), training counts into a dense array and scoring reads a dense table of
 //! `log phi` indexed by `(state, a, x')`, rolling the state index with two shifts per step. Larger
 //! memories pack each step's `(q, a, x')` into one integer, sort them and count runs into a
-//! [`SparseCounts`] (`u32` counts; more than `u32::MAX` observations is an error).
+//! [`SparseCounts`] (`u32` counts; more than `u32::MAX` observations is an error); scoring looks
+//! the states of a block of steps up together, so that their cache misses overlap. One walk
+//! (`Pfa::for_each_factor`) yields the factors for both [`SequenceModel::score`] and
+//! [`SequenceModel::step_log_probs`].
 
-use super::counts::{PackedKey, SparseCounts, mix};
+use super::counts::{FIND_BLOCK, PackedKey, SparseCounts, mix};
 use super::{Learner, Score, SequenceModel, check_context};
 use crate::agents::{ActionDist, Context, ContextWindow, MemoryModel, Policy};
 use crate::error::{Error, Result};
@@ -616,23 +619,83 @@ impl Pfa {
         self.store.find(ctx.0).map_or(0, |r| self.state_row(r).out) as f64 + self.q_sigma
     }
 
+    /// `log phi(q, a, q')` from the store row of `q` (`usize::MAX`: unseen) and the label of
+    /// `(a, x')`.
     #[inline]
-    fn log_phi_sparse(&self, ctx: u64, y: usize, x1: usize) -> f64 {
-        match self.store.find(ctx) {
-            Some(r) => {
-                let want = store_label(y, x1);
-                let (mut c, mut out) = (0u32, 0u64);
-                for (l, n) in self.store.row(r) {
-                    if l == want {
-                        c = n;
-                    }
-                    if usize::from(l & 31) != END {
-                        out += u64::from(n);
-                    }
-                }
-                (f64::from(c) + 1.0).ln() - (out as f64 + self.q_sigma).ln()
+    fn log_phi_row(&self, r: usize, want: u8) -> f64 {
+        if r == usize::MAX {
+            return -self.q_sigma.ln();
+        }
+        let (mut c, mut out) = (0u32, 0u64);
+        for (l, n) in self.store.row(r) {
+            if l == want {
+                c = n;
             }
-            None => -self.q_sigma.ln(),
+            if usize::from(l & 31) != END {
+                out += u64::from(n);
+            }
+        }
+        (f64::from(c) + 1.0).ln() - (out as f64 + self.q_sigma).ln()
+    }
+
+    /// Calls `f(t, factor)` for the factors of Equation (2) along a trace, in order: `log iota(q_t0)`
+    /// at `t = t0`, then `log phi(q_{t-1}, y_{t-1}, q_t)` at each `t > t0` (nothing for a trace
+    /// without a state).
+    fn for_each_factor(&self, obs: &[Observation], mut f: impl FnMut(usize, f64)) {
+        let m = obs.len();
+        let t0 = self.memory.first_complete_step();
+        if m < t0 + 1 {
+            return;
+        }
+        let mut w = ContextWindow::new();
+        for o in &obs[..t0] {
+            w.push_perception(o.perception);
+            w.push_action(o.action);
+        }
+        w.push_perception(obs[t0].perception);
+        let first = self.memory.context(&w);
+        f(t0, self.iota(first).ln());
+        if let Some(DenseTable { layout, log_phi }) = &self.dense {
+            let layout = *layout;
+            let s0 = layout.index_of(self.memory, first);
+            let (mut p, mut a) = (s0 & layout.pmask, s0 >> layout.pbits);
+            for (t, pair) in obs[t0..].windows(2).enumerate() {
+                let y = usize::from(pair[0].action.code());
+                let x1 = usize::from(pair[1].perception.code());
+                f(
+                    t0 + t + 1,
+                    log_phi[(p | a << layout.pbits) * 80 + y * 16 + x1],
+                );
+                layout.next(&mut p, &mut a, y, x1);
+            }
+            return;
+        }
+        // Each lookup is a chain of cache misses on a large store: a block of steps looks up
+        // together (see `SparseCounts::find_many`) so that the misses overlap.
+        let mut ctx = first;
+        let mut states = [0u64; FIND_BLOCK];
+        let mut wanted = [0u8; FIND_BLOCK];
+        let mut rows = [0usize; FIND_BLOCK];
+        let mut t = t0;
+        while t + 1 < m {
+            let n = (m - 1 - t).min(FIND_BLOCK);
+            for s in 0..n {
+                let y = obs[t + s].action;
+                let x1 = obs[t + s + 1].perception;
+                states[s] = ctx.0;
+                wanted[s] = store_label(usize::from(y.code()), usize::from(x1.code()));
+                w.push_action(y);
+                w.push_perception(x1);
+                ctx = self.memory.context(&w);
+            }
+            self.store.find_many(&states[..n], &mut rows[..n]);
+            for &r in rows[..n].iter().filter(|&&r| r != usize::MAX) {
+                self.store.prefetch_row(r);
+            }
+            for s in 0..n {
+                f(t + s + 1, self.log_phi_row(rows[s], wanted[s]));
+            }
+            t += n;
         }
     }
 
@@ -671,79 +734,36 @@ impl Policy for Pfa {
 
 impl SequenceModel for Pfa {
     fn score(&self, trace: &Trace) -> Score {
-        let obs = &trace.observations;
-        let m = obs.len();
+        let m = trace.len();
         let t0 = self.memory.first_complete_step();
-        if m < t0 + 1 {
-            return Score {
-                log_prob: 0.0,
-                observations: m,
-                transitions: 0,
-            };
-        }
-        let mut w = ContextWindow::new();
-        for o in &obs[..t0] {
-            w.push_perception(o.perception);
-            w.push_action(o.action);
-        }
-        w.push_perception(obs[t0].perception);
-        let first = self.memory.context(&w);
-        let mut log_prob = self.iota(first).ln();
-        match &self.dense {
-            Some(DenseTable { layout, log_phi }) => {
-                let layout = *layout;
-                let s0 = layout.index_of(self.memory, first);
-                let (mut p, mut a) = (s0 & layout.pmask, s0 >> layout.pbits);
-                let mut sum = 0.0;
-                for pair in obs[t0..].windows(2) {
-                    let y = usize::from(pair[0].action.code());
-                    let x1 = usize::from(pair[1].perception.code());
-                    sum += log_phi[(p | a << layout.pbits) * 80 + y * 16 + x1];
-                    layout.next(&mut p, &mut a, y, x1);
-                }
-                log_prob += sum;
+        // The dense path adds the transitions up on their own before adding them to `log iota`,
+        // the sparse one adds each to the running total: kept so that scores stay bit for bit.
+        let dense = self.dense.is_some();
+        let (mut log_prob, mut transitions) = (0.0, 0.0);
+        self.for_each_factor(&trace.observations, |t, v| {
+            if t == t0 {
+                log_prob = v;
+            } else if dense {
+                transitions += v;
+            } else {
+                log_prob += v;
             }
-            None => {
-                let mut ctx = first;
-                for t in t0..m - 1 {
-                    let y = obs[t].action;
-                    let x1 = obs[t + 1].perception;
-                    log_prob +=
-                        self.log_phi_sparse(ctx.0, usize::from(y.code()), usize::from(x1.code()));
-                    w.push_action(y);
-                    w.push_perception(x1);
-                    ctx = self.memory.context(&w);
-                }
-            }
+        });
+        if dense {
+            log_prob += transitions;
         }
         Score {
             log_prob,
             observations: m,
-            transitions: m - 1 - t0,
+            transitions: m.saturating_sub(t0 + 1),
         }
     }
 
     /// Step `t0` carries `log iota(q_{t0})`; step `t + 1` carries `log phi(q_t, y_t, q_{t+1})`, the
     /// factor that observing `x_{t+1}` completes; steps before `t0` carry 0.
     fn step_log_probs(&self, trace: &Trace) -> Vec<f64> {
-        let obs = &trace.observations;
-        let mut out = vec![0.0; obs.len()];
-        let t0 = self.memory.first_complete_step();
-        let mut w = ContextWindow::new();
-        let mut previous: Option<(Context, Action)> = None;
-        for (t, o) in obs.iter().enumerate() {
-            w.push_perception(o.perception);
-            let ctx = self.memory.context(&w);
-            if t == t0 {
-                out[t] = self.iota(ctx).ln();
-            } else if let Some((q, y)) = previous {
-                out[t] = self.phi(q, y, o.perception).ln();
-            }
-            if t >= t0 {
-                previous = Some((ctx, o.action));
-            }
-            w.push_action(o.action);
-        }
+        let mut out = vec![0.0; trace.len()];
+        self.for_each_factor(&trace.observations, |t, v| out[t] = v);
         out
     }
 }

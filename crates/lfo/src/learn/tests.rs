@@ -535,3 +535,150 @@ fn step_log_probs_add_up_to_the_score() {
         }
     }
 }
+
+/// Witten-Bell as the transducer's module notes define it, for the reference below.
+fn reference_witten_bell(counts: &[u64; 5], lower: [f64; 5]) -> [f64; 5] {
+    let n: u64 = counts.iter().sum();
+    if n == 0 {
+        return lower;
+    }
+    let t = counts.iter().filter(|&&c| c > 0).count() as f64;
+    let mut d = [0.0; 5];
+    for y in 0..5 {
+        d[y] = (counts[y] as f64 + t * lower[y]) / (n as f64 + t);
+    }
+    d
+}
+
+/// Random traces over `perceptions` perception codes.
+fn random_traces(seed: u64, lengths: &[usize], perceptions: u32) -> Vec<Trace> {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    lengths
+        .iter()
+        .map(|&n| Trace {
+            observations: (0..n)
+                .map(|_| {
+                    let r = rng.next_u32();
+                    obs((r % perceptions) as u8, ((r >> 8) % 5) as u8)
+                })
+                .collect(),
+            ..Trace::default()
+        })
+        .collect()
+}
+
+#[test]
+fn transducer_matches_per_level_counts_bit_for_bit() {
+    // The store keeps only the full contexts (sorted so that each back-off context is a run of
+    // them); a reference that counts every level separately must give the same distributions to
+    // the last bit, for seen and unseen contexts, and for runs long enough to be stored.
+    use crate::agents::MemoryModel;
+    use crate::learn::transducer::{BIG_RUN, backoff_chain};
+    use std::collections::HashMap;
+    for (memory, perceptions) in [
+        (MemoryModel::new(6, 5).unwrap(), 3),
+        (MemoryModel::new(3, 2).unwrap(), 4),
+        (MemoryModel::new(2, 18).unwrap(), 2),
+        (MemoryModel::new(4, 0).unwrap(), 16),
+        (MemoryModel::MODEL3, 16),
+    ] {
+        let train = random_traces(u64::from(perceptions), &[3000, 17, 1], perceptions);
+        let test = random_traces(99, &[400, 33], (perceptions + 1).min(16));
+        let t = TransducerParams::new(memory).fit(&train, "t").unwrap();
+        let chain = backoff_chain(memory);
+        let mut levels: Vec<HashMap<u64, [u64; 5]>> = vec![HashMap::new(); chain.len()];
+        let mut unigram = [0u64; 5];
+        for tr in &train {
+            for (ctx, o) in contexts(memory, tr).into_iter().zip(&tr.observations) {
+                let y = usize::from(o.action.code());
+                unigram[y] += 1;
+                for (l, &short) in chain.iter().enumerate() {
+                    levels[l].entry(memory.shorten(ctx, short).0).or_default()[y] += 1;
+                }
+            }
+        }
+        let top = levels.last().unwrap();
+        assert!(
+            top.values()
+                .any(|r| r.iter().sum::<u64>() > 5 * BIG_RUN as u64),
+            "{memory}: the data should have long runs"
+        );
+        assert_eq!(t.unigram(), unigram);
+        for tr in train.iter().chain(&test) {
+            let mut expected = 0.0;
+            let steps = t.step_log_probs(tr);
+            for (i, (ctx, o)) in contexts(memory, tr)
+                .into_iter()
+                .zip(&tr.observations)
+                .enumerate()
+            {
+                let mut p = reference_witten_bell(&unigram, [0.2; 5]);
+                for l in (0..chain.len()).rev() {
+                    let short = memory.shorten(ctx, chain[l]);
+                    let row = levels[l].get(&short.0).copied().unwrap_or_default();
+                    assert_eq!(t.counts_at(l, short), row, "{memory} level {l}");
+                    if row == [0; 5] {
+                        break;
+                    }
+                    p = reference_witten_bell(&row, p);
+                }
+                let d = t.distribution(ctx);
+                assert_eq!(
+                    d.map(f64::to_bits),
+                    p.map(f64::to_bits),
+                    "{memory} step {i}"
+                );
+                let lp = p[usize::from(o.action.code())].ln();
+                assert_eq!(steps[i].to_bits(), lp.to_bits(), "{memory} step {i}");
+                expected += lp;
+            }
+            assert_eq!(t.score(tr).log_prob.to_bits(), f64::to_bits(expected));
+        }
+    }
+}
+
+#[test]
+fn pfa_step_factors_add_up_to_the_score_exactly() {
+    // One walk serves both: the score is the steps' factors added in its order (the dense path
+    // adds the transitions up before adding them to log iota), and block boundaries of the sparse
+    // lookups change nothing.
+    use crate::agents::MemoryModel;
+    for memory in [
+        MemoryModel::MODEL3,
+        MemoryModel::new(3, 1).unwrap(),
+        MemoryModel::new(6, 5).unwrap(),
+    ] {
+        let train = random_traces(4, &[2000, 40], 3);
+        let pfa = PfaParams::new(memory).fit(&train, "p").unwrap();
+        let t0 = memory.first_complete_step();
+        for len in [0, 1, t0, t0 + 1, t0 + 2, 31, 32, 33, 34, 64, 65, 100, 300] {
+            for tr in random_traces(len as u64, &[len], 4).iter().chain(&train) {
+                let steps = pfa.step_log_probs(tr);
+                assert_eq!(steps.len(), tr.len());
+                assert!(steps.iter().take(t0).all(|&v| v == 0.0));
+                let expected = if tr.len() <= t0 {
+                    0.0
+                } else if MemoryModel::THESIS.contains(&memory) {
+                    steps[t0] + steps[t0 + 1..].iter().fold(0.0, |a, &v| a + v)
+                } else {
+                    steps[t0 + 1..].iter().fold(steps[t0], |a, &v| a + v)
+                };
+                let s = pfa.score(tr);
+                assert_eq!(
+                    s.log_prob.to_bits(),
+                    expected.to_bits(),
+                    "{memory} len {len}"
+                );
+                assert_eq!(s.transitions, tr.len().saturating_sub(t0 + 1));
+                // Each factor is the model's phi, to rounding (ln of a ratio vs difference of lns).
+                for t in t0 + 1..tr.len() {
+                    let c = contexts(memory, tr)[t - 1];
+                    let o = &tr.observations;
+                    let phi = pfa.phi(c, o[t - 1].action, o[t].perception).ln();
+                    assert!((steps[t] - phi).abs() < 1e-12, "{memory} step {t}");
+                }
+            }
+        }
+    }
+}

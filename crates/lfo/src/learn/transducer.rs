@@ -16,12 +16,19 @@
 //! The shorter context is always the most recent part of the longer one
 //! ([`MemoryModel::shorten`]).
 //!
-//! Only the counts of the full memory are kept as data; the shorter levels are their sums, derived
-//! after training and after loading. For memories of at most 13 bits (Models 1-3) the whole table
-//! of `log P(y | c)` over every packable context is precomputed; for longer memories each level is
-//! a [`SparseCounts`] and `P(y | c)` is computed for the one action scored, walking up the chain.
+//! **Store.** Only the counts of the full memory are kept, one row per seen context, sorted by a
+//! *back-off key*: the context's elements re-packed so that the element each back-off step drops
+//! comes lowest and `x_t` (kept to the end) highest. Every shorter context is then a prefix of the
+//! key, and the full contexts it covers are one contiguous run of rows, whose sum is its counts: no
+//! shorter level is stored. Training walks this trie once, in order, and keeps `log P(y | c)` for
+//! every seen `(c, y)`, so scoring a seen pair is one lookup. A run shared by a single full context
+//! has that context's counts at every level it spans, so the walk applies them without splitting;
+//! runs of more than [`BIG_RUN`] rows keep their distribution, so that scoring an unseen pair sums
+//! at most [`BIG_RUN`] neighbouring rows per level before reaching a stored one. For memories of at
+//! most 13 bits (Models 1-3) the whole table of `log P(y | c)` over every packable context is
+//! precomputed as well.
 
-use super::counts::{PackedKey, SparseCounts, mix};
+use super::counts::{PackedKey, prefetch};
 use super::{Learner, Score, SequenceModel, check_context};
 use crate::agents::{ActionDist, Context, ContextWindow, MemoryModel, Policy};
 use crate::error::{Error, Result};
@@ -64,59 +71,179 @@ type Row = [u64; 5];
 
 const DENSE_MAX_BITS: u32 = 13;
 
+/// Runs of more than this many rows keep their distribution (see the module notes).
+pub const BIG_RUN: usize = 8;
+
+const LABEL_BITS: u32 = 3;
+
+/// One element of a context: the `i`-th newest perception or action.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Element {
+    Perception(u8),
+    Action(u8),
+}
+
+impl Element {
+    /// Its offset in the packed context of `memory`.
+    fn shift(self, memory: MemoryModel) -> u32 {
+        match self {
+            Element::Perception(i) => 5 * u32::from(i),
+            Element::Action(i) => 5 * u32::from(memory.perceptions) + 3 * u32::from(i),
+        }
+    }
+
+    fn width(self) -> u32 {
+        match self {
+            Element::Perception(_) => 5,
+            Element::Action(_) => 3,
+        }
+    }
+
+    /// The number of codes it takes, padding included.
+    fn radix(self) -> u64 {
+        match self {
+            Element::Perception(_) => 17,
+            Element::Action(_) => 6,
+        }
+    }
+}
+
+/// Where each element of a full context goes in the back-off key.
+#[derive(Debug, Clone)]
+struct KeyLayout {
+    /// Per element, most significant first: `(shift in the full context, shift in the key, width,
+    /// radix)`.
+    fields: Vec<(u32, u32, u32, u64)>,
+    elements: Vec<Element>,
+    /// `drop[l]`: the key bits below the prefix of chain level `l` (0 for the full memory).
+    drop: Vec<u32>,
+}
+
+impl KeyLayout {
+    fn new(chain: &[MemoryModel]) -> KeyLayout {
+        // Element dropped by each back-off step, first dropped first.
+        let mut dropped = Vec::new();
+        for w in chain.windows(2) {
+            dropped.push(if w[1].actions < w[0].actions {
+                Element::Action(w[0].actions - 1)
+            } else {
+                Element::Perception(w[0].perceptions - 1)
+            });
+        }
+        let mut elements = vec![Element::Perception(0)];
+        elements.extend(dropped.iter().rev());
+        let full = chain[0];
+        let mut fields = Vec::with_capacity(elements.len());
+        let mut pos: u32 = elements.iter().map(|e| e.width()).sum();
+        for &e in &elements {
+            pos -= e.width();
+            fields.push((e.shift(full), pos, e.width(), e.radix()));
+        }
+        let mut drop = vec![0];
+        let mut bits = 0;
+        for e in &dropped {
+            bits += e.width();
+            drop.push(bits);
+        }
+        KeyLayout {
+            fields,
+            elements,
+            drop,
+        }
+    }
+
+    /// The back-off key of a full context.
+    #[inline]
+    fn key(&self, ctx: u64) -> u64 {
+        let mut k = 0;
+        for &(from, to, width, _) in &self.fields {
+            k |= ((ctx >> from) & ((1 << width) - 1)) << to;
+        }
+        k
+    }
+
+    /// The full context of a back-off key.
+    fn context(&self, key: u64) -> u64 {
+        let mut c = 0;
+        for &(from, to, width, _) in &self.fields {
+            c |= ((key >> to) & ((1 << width) - 1)) << from;
+        }
+        c
+    }
+
+    /// The key prefix of a context of chain level `level` (packed for that level's memory).
+    fn level_key(&self, chain: &[MemoryModel], level: usize, ctx: u64) -> u64 {
+        let kept = self.elements.len() - level;
+        let mut k = 0;
+        for (&e, &(_, to, width, _)) in self.elements[..kept].iter().zip(&self.fields) {
+            k |= ((ctx >> e.shift(chain[level])) & ((1 << width) - 1)) << (to - self.drop[level]);
+        }
+        k
+    }
+
+    /// The key as a mixed-radix number (17 codes per perception, 6 per action): the same order as
+    /// the key, but dense, so its top bits spread rows evenly over the bucket index.
+    #[inline]
+    fn rank(&self, key: u64) -> u64 {
+        let mut r = 0u64;
+        for &(_, to, width, radix) in &self.fields {
+            r = r * radix + ((key >> to) & ((1 << width) - 1));
+        }
+        r
+    }
+
+    fn rank_bits(&self) -> u32 {
+        let space: u64 = self.fields.iter().map(|f| f.3).product();
+        u64::BITS - (space - 1).leading_zeros()
+    }
+}
+
+/// Distributions of the runs of more than [`BIG_RUN`] rows of one chain level, by key prefix.
+#[derive(Debug, Clone, Default)]
+struct BigRuns {
+    prefixes: Vec<u64>,
+    dists: Vec<ActionDist>,
+}
+
 /// A trained transducer.
 #[derive(Debug, Clone)]
 pub struct Transducer {
     label: String,
     memory: MemoryModel,
     chain: Vec<MemoryModel>,
-    /// `C(c, y)` per chain level (key: the level's context, label: `y`).
-    levels: Vec<SparseCounts>,
+    layout: KeyLayout,
+    /// Back-off keys of the seen full contexts, ascending; row `r`'s actions and counts are at
+    /// `starts[r] .. starts[r + 1]`, and `log_p` holds `log P(y | c)` for each.
+    keys: Vec<u64>,
+    starts: Vec<u32>,
+    labels: Vec<u8>,
+    counts: Vec<u32>,
+    log_p: Vec<f64>,
+    /// `buckets[b]` is the first row whose key's rank has top bits `>= b`.
+    buckets: Vec<u32>,
+    bucket_shift: u32,
+    /// Per chain level.
+    big: Vec<BigRuns>,
     unigram: Row,
+    /// `P(. | {})`: the unigram's Witten-Bell distribution over the uniform one.
+    root: ActionDist,
     /// `log P(y | c)` at `c * 5 + y` for every packable context of a small memory.
     dense: Option<Vec<f64>>,
 }
-
-const LABEL_BITS: u32 = 3;
 
 fn context_bits(memory: MemoryModel) -> u32 {
     5 * u32::from(memory.perceptions) + 3 * u32::from(memory.actions)
 }
 
-/// The counts of a memory from `(context, y, count)`; `K` wide enough for its packed keys.
-fn level_store<K: PackedKey>(
-    memory: MemoryModel,
-    entries: impl Iterator<Item = (u64, u8, u32)>,
-) -> std::result::Result<SparseCounts, String> {
-    let bits = context_bits(memory);
-    let mut runs: Vec<(K, u32)> = entries
-        .map(|(ctx, y, c)| (K::pack(mix(ctx, bits), y, LABEL_BITS), c))
-        .collect();
-    runs.sort_unstable_by_key(|p| p.0);
-    SparseCounts::from_sorted_runs(bits, LABEL_BITS, runs)
-}
-
-fn store_of(
-    memory: MemoryModel,
-    entries: impl Iterator<Item = (u64, u8, u32)>,
-) -> std::result::Result<SparseCounts, String> {
-    if context_bits(memory) + LABEL_BITS <= 64 {
-        level_store::<u64>(memory, entries)
-    } else {
-        level_store::<u128>(memory, entries)
-    }
-}
-
-/// One packed `(mix(c_t), y_t)` per observation, to be sorted and counted.
-fn events<K: PackedKey>(memory: MemoryModel, traces: &[Trace]) -> Vec<K> {
-    let bits = context_bits(memory);
+/// One packed `(key(c_t), y_t)` per observation, to be sorted and counted.
+fn events<K: PackedKey>(memory: MemoryModel, layout: &KeyLayout, traces: &[Trace]) -> Vec<K> {
     let mut keys = Vec::with_capacity(traces.iter().map(Trace::len).sum());
     for trace in traces {
         let mut w = ContextWindow::new();
         for o in &trace.observations {
             w.push_perception(o.perception);
             keys.push(K::pack(
-                mix(memory.context(&w).0, bits),
+                layout.key(memory.context(&w).0),
                 o.action.code(),
                 LABEL_BITS,
             ));
@@ -126,12 +253,67 @@ fn events<K: PackedKey>(memory: MemoryModel, traces: &[Trace]) -> Vec<K> {
     keys
 }
 
-fn row_of(store: &SparseCounts, r: usize) -> Row {
-    let mut row = [0u64; 5];
-    for (y, c) in store.row(r) {
-        row[usize::from(y)] = u64::from(c);
+/// The rows of the store from packed `(key, y)` in ascending order with counts (equal pairs added).
+struct Rows {
+    keys: Vec<u64>,
+    starts: Vec<u32>,
+    labels: Vec<u8>,
+    counts: Vec<u32>,
+}
+
+fn row_number(i: usize) -> u32 {
+    u32::try_from(i).expect("more than 2^32 distinct contexts")
+}
+
+fn overflow() -> String {
+    "a count exceeds 2^32 - 1 (traces of more than 4 billion observations are not supported)".into()
+}
+
+impl Rows {
+    /// `runs` gives the same `(packed (key, y), count)` each time it is called: the rows are sized
+    /// exactly in a first pass (at 10M rows, growth by doubling would cost a third more memory).
+    fn from_sorted_runs<K: PackedKey, I: Iterator<Item = (K, u32)>>(
+        runs: impl Fn() -> I,
+    ) -> std::result::Result<Rows, String> {
+        let (mut rows, mut entries) = (0usize, 0usize);
+        let mut last: Option<K> = None;
+        for (k, _) in runs() {
+            if last.is_some_and(|l| l > k) {
+                return Err("packed counts not in ascending order".into());
+            }
+            if last != Some(k) {
+                entries += 1;
+                if last.is_none_or(|l| l.unpack(LABEL_BITS).0 != k.unpack(LABEL_BITS).0) {
+                    rows += 1;
+                }
+            }
+            last = Some(k);
+        }
+        let mut r = Rows {
+            keys: Vec::with_capacity(rows),
+            starts: Vec::with_capacity(rows + 1),
+            labels: Vec::with_capacity(entries),
+            counts: Vec::with_capacity(entries),
+        };
+        let mut last: Option<K> = None;
+        for (k, c) in runs() {
+            if last == Some(k) {
+                let n = r.counts.last_mut().expect("a previous count");
+                *n = n.checked_add(c).ok_or_else(overflow)?;
+                continue;
+            }
+            let (key, y) = k.unpack(LABEL_BITS);
+            if r.keys.last() != Some(&key) {
+                r.starts.push(row_number(r.labels.len()));
+                r.keys.push(key);
+            }
+            r.labels.push(y);
+            r.counts.push(c);
+            last = Some(k);
+        }
+        r.starts.push(row_number(r.labels.len()));
+        Ok(r)
     }
-    row
 }
 
 impl Learner for TransducerParams {
@@ -172,18 +354,26 @@ impl Learner for TransducerParams {
                     .collect()
             }
             None => {
-                let bits = context_bits(memory);
-                let store = if bits + LABEL_BITS <= 64 {
-                    SparseCounts::from_events(bits, LABEL_BITS, events::<u64>(memory, traces))
+                let chain = backoff_chain(memory);
+                let layout = KeyLayout::new(&chain);
+                let rows = if context_bits(memory) + LABEL_BITS <= 64 {
+                    rows_of_events(events::<u64>(memory, &layout, traces))
                 } else {
-                    SparseCounts::from_events(bits, LABEL_BITS, events::<u128>(memory, traces))
+                    rows_of_events(events::<u128>(memory, &layout, traces))
                 }
                 .map_err(internal)?;
-                return Transducer::from_store(label, memory, store).map_err(internal);
+                return Ok(Transducer::from_rows(label, memory, chain, layout, rows));
             }
         };
         Transducer::from_sorted(label, memory, full).map_err(internal)
     }
+}
+
+/// Counts the events: sorts them and turns runs of equal `(key, y)` into counts.
+fn rows_of_events<K: PackedKey>(mut keys: Vec<K>) -> std::result::Result<Rows, String> {
+    keys.sort_unstable();
+    // At most u32::MAX observations (checked by the caller), so a run length fits.
+    Rows::from_sorted_runs(|| keys.chunk_by(|a, b| a == b).map(|c| (c[0], c.len() as u32)))
 }
 
 fn dense_bits(memory: MemoryModel) -> Option<u32> {
@@ -232,47 +422,55 @@ impl Transducer {
                     .into(),
             );
         }
+        let chain = backoff_chain(memory);
+        let layout = KeyLayout::new(&chain);
         let entries = full.iter().flat_map(|&(ctx, row)| {
+            let key = layout.key(ctx);
             (0..5u8)
                 .filter(move |&y| row[usize::from(y)] > 0)
-                .map(move |y| (ctx, y, row[usize::from(y)] as u32))
+                .map(move |y| (key, y, row[usize::from(y)] as u32))
         });
-        let store = store_of(memory, entries)?;
+        let rows = if context_bits(memory) + LABEL_BITS <= 64 {
+            sorted_rows::<u64>(entries)
+        } else {
+            sorted_rows::<u128>(entries)
+        }?;
         drop(full);
-        Transducer::from_store(label, memory, store)
+        Ok(Transducer::from_rows(label, memory, chain, layout, rows))
     }
 
-    /// A transducer from the full memory's counts: derives the shorter levels and the tables.
-    fn from_store(
+    /// A transducer over its rows: the trie walk, the bucket index and the tables.
+    fn from_rows(
         label: &str,
         memory: MemoryModel,
-        full: SparseCounts,
-    ) -> std::result::Result<Transducer, String> {
-        let chain = backoff_chain(memory);
+        chain: Vec<MemoryModel>,
+        layout: KeyLayout,
+        rows: Rows,
+    ) -> Transducer {
         let mut unigram = [0u64; 5];
-        for r in 0..full.len() {
-            for (y, c) in full.row(r) {
-                unigram[usize::from(y)] += u64::from(c);
-            }
+        for (&y, &c) in rows.labels.iter().zip(&rows.counts) {
+            unigram[usize::from(y)] += u64::from(c);
         }
-        let mut levels = vec![full];
-        for &short in &chain[1..] {
-            let top = &levels[0];
-            let entries = (0..top.len()).flat_map(|r| {
-                let ctx = memory.shorten(Context(top.key(r)), short).0;
-                top.row(r).map(move |(y, c)| (ctx, y, c))
-            });
-            let store = store_of(short, entries)?;
-            levels.push(store);
-        }
+        let levels = chain.len();
         let mut t = Transducer {
             label: label.to_owned(),
             memory,
             chain,
-            levels,
+            layout,
+            log_p: vec![0.0; rows.labels.len()],
+            keys: rows.keys,
+            starts: rows.starts,
+            labels: rows.labels,
+            counts: rows.counts,
+            buckets: Vec::new(),
+            bucket_shift: 0,
+            big: vec![BigRuns::default(); levels],
             unigram,
+            root: witten_bell(&unigram, [0.2; 5]),
             dense: None,
         };
+        t.walk_trie();
+        t.build_index();
         if let Some(bits) = dense_bits(memory) {
             let mut table = vec![f64::NAN; 5 << bits];
             for c in 0..(1u64 << bits) {
@@ -285,16 +483,243 @@ impl Transducer {
             }
             t.dense = Some(table);
         }
-        Ok(t)
+        t
+    }
+
+    /// Fills `log_p` and `big` by one ordered walk over the runs of every level.
+    fn walk_trie(&mut self) {
+        let mut log_p = std::mem::take(&mut self.log_p);
+        let mut big = std::mem::take(&mut self.big);
+        let top = self.chain.len() - 1;
+        let root = self.root;
+        self.for_each_run(0, self.keys.len(), top, |t, lo, hi| {
+            t.visit(lo, hi, top, &root, &mut log_p, &mut big);
+        });
+        self.log_p = log_p;
+        self.big = big;
+    }
+
+    /// Calls `f` on each run of rows `lo .. hi` sharing a prefix of level `level`.
+    #[inline]
+    fn for_each_run(
+        &self,
+        lo: usize,
+        hi: usize,
+        level: usize,
+        mut f: impl FnMut(&Self, usize, usize),
+    ) {
+        let shift = self.layout.drop[level];
+        let mut s = lo;
+        while s < hi {
+            let prefix = self.keys[s] >> shift;
+            let mut e = s + 1;
+            while e < hi && self.keys[e] >> shift == prefix {
+                e += 1;
+            }
+            f(self, s, e);
+            s = e;
+        }
+    }
+
+    /// The run `lo .. hi` of level `level`, whose back-off distribution is `lower`.
+    fn visit(
+        &self,
+        lo: usize,
+        hi: usize,
+        level: usize,
+        lower: &ActionDist,
+        log_p: &mut [f64],
+        big: &mut [BigRuns],
+    ) {
+        if hi - lo == 1 {
+            // One full context: its counts are those of this level and of every longer one, so
+            // the same Witten-Bell step applies `level + 1` times (component by component, as
+            // [`witten_bell`] computes them).
+            let (s, e) = (self.starts[lo] as usize, self.starts[lo + 1] as usize);
+            let total: u64 = self.counts[s..e].iter().map(|&c| u64::from(c)).sum();
+            let t = (e - s) as f64;
+            let denom = total as f64 + t;
+            for i in s..e {
+                let c = f64::from(self.counts[i]);
+                let mut p = lower[usize::from(self.labels[i])];
+                for _ in 0..=level {
+                    p = (c + t * p) / denom;
+                }
+                log_p[i] = p.ln();
+            }
+            return;
+        }
+        let d = witten_bell(&self.sum_rows(lo, hi), *lower);
+        if hi - lo > BIG_RUN {
+            big[level]
+                .prefixes
+                .push(self.keys[lo] >> self.layout.drop[level]);
+            big[level].dists.push(d);
+        }
+        // Full contexts are distinct, so a run of two or more rows is never of level 0.
+        self.for_each_run(lo, hi, level - 1, |t, s, e| {
+            t.visit(s, e, level - 1, &d, log_p, big);
+        });
+    }
+
+    fn build_index(&mut self) {
+        let n = self.keys.len();
+        let bits = self.layout.rank_bits();
+        let ib = (usize::BITS - (n / 2).leading_zeros()).min(bits).min(30);
+        self.bucket_shift = bits - ib;
+        let mut buckets = Vec::with_capacity((1usize << ib) + 1);
+        let mut r = 0usize;
+        for b in 0..=(1u64 << ib) {
+            while r < n && (self.layout.rank(self.keys[r]) >> self.bucket_shift) < b {
+                r += 1;
+            }
+            buckets.push(row_number(r));
+        }
+        self.buckets = buckets;
+    }
+
+    /// The first row whose key is not below `key`, the key of a valid context.
+    #[inline]
+    fn lower_bound(&self, key: u64) -> usize {
+        let b = (self.layout.rank(key) >> self.bucket_shift) as usize;
+        let (lo, hi) = (self.buckets[b] as usize, self.buckets[b + 1] as usize);
+        lo + self.keys[lo..hi].partition_point(|&k| k < key)
+    }
+
+    /// The summed counts of rows `lo .. hi`.
+    fn sum_rows(&self, lo: usize, hi: usize) -> Row {
+        let mut row = [0u64; 5];
+        let (s, e) = (self.starts[lo] as usize, self.starts[hi] as usize);
+        for (&y, &c) in self.labels[s..e].iter().zip(&self.counts[s..e]) {
+            row[usize::from(y)] += u64::from(c);
+        }
+        row
+    }
+
+    /// `P(. | c)` for the full context of back-off key `key`, whose lower bound row is `at`: from
+    /// the longest level whose run is stored (or the empty context), up through the shorter runs
+    /// around `at`, stopping below the first unseen level.
+    fn dist_of_key(&self, key: u64, at: usize) -> ActionDist {
+        let levels = self.chain.len();
+        let mut runs = [(0usize, 0usize); 64];
+        let (mut lo, mut hi) = (at, at);
+        let mut stored = levels;
+        for (l, run) in runs.iter_mut().enumerate().take(levels) {
+            let shift = self.layout.drop[l];
+            let prefix = key >> shift;
+            while lo > 0 && self.keys[lo - 1] >> shift == prefix && hi - lo <= BIG_RUN {
+                lo -= 1;
+            }
+            while hi < self.keys.len() && self.keys[hi] >> shift == prefix && hi - lo <= BIG_RUN {
+                hi += 1;
+            }
+            if hi - lo > BIG_RUN {
+                stored = l;
+                break;
+            }
+            *run = (lo, hi);
+        }
+        let mut p = match self.big.get(stored) {
+            Some(big) => {
+                let i = big
+                    .prefixes
+                    .binary_search(&(key >> self.layout.drop[stored]))
+                    .expect("every run of more than BIG_RUN rows has a stored distribution");
+                big.dists[i]
+            }
+            None => self.root,
+        };
+        for &(lo, hi) in runs[..stored].iter().rev() {
+            if lo == hi {
+                break;
+            }
+            p = witten_bell(&self.sum_rows(lo, hi), p);
+        }
+        p
+    }
+
+    /// Calls `f(t, log P(y_t | c_t))` for every step of a trace, in order.
+    fn for_each_log_prob(&self, trace: &Trace, mut f: impl FnMut(usize, f64)) {
+        let mut w = ContextWindow::new();
+        if let Some(table) = &self.dense {
+            for (t, o) in trace.observations.iter().enumerate() {
+                w.push_perception(o.perception);
+                let c = self.memory.context(&w).0 as usize;
+                f(t, table[c * 5 + usize::from(o.action.code())]);
+                w.push_action(o.action);
+            }
+            return;
+        }
+        // A lookup is a chain of dependent cache misses (bucket, key, row start, labels, log_p) on
+        // a large store: a block of steps takes each link in its own pass, so that the misses of
+        // different steps overlap instead of queueing.
+        const BLOCK: usize = 32;
+        let n = self.keys.len();
+        let mut keys = [0u64; BLOCK];
+        let mut ys = [0u8; BLOCK];
+        let mut row = [0usize; BLOCK];
+        let (mut lo, mut hi) = ([0usize; BLOCK], [0usize; BLOCK]);
+        let mut lp = [0f64; BLOCK];
+        for (block, chunk) in trace.observations.chunks(BLOCK).enumerate() {
+            let m = chunk.len();
+            for (s, o) in chunk.iter().enumerate() {
+                w.push_perception(o.perception);
+                keys[s] = self.layout.key(self.memory.context(&w).0);
+                ys[s] = o.action.code();
+                w.push_action(o.action);
+                row[s] = (self.layout.rank(keys[s]) >> self.bucket_shift) as usize;
+                prefetch(&self.buckets, row[s]);
+            }
+            for s in 0..m {
+                let b = row[s];
+                (lo[s], hi[s]) = (self.buckets[b] as usize, self.buckets[b + 1] as usize);
+                prefetch(&self.keys, lo[s]);
+            }
+            for s in 0..m {
+                row[s] = lo[s] + self.keys[lo[s]..hi[s]].partition_point(|&k| k < keys[s]);
+                prefetch(&self.starts, row[s]);
+            }
+            // `lo .. hi` becomes the labels of the row, empty for an unseen context.
+            for s in 0..m {
+                let r = row[s];
+                (lo[s], hi[s]) = if r < n && self.keys[r] == keys[s] {
+                    let start = self.starts[r] as usize;
+                    prefetch(&self.labels, start);
+                    prefetch(&self.log_p, start);
+                    (start, self.starts[r + 1] as usize)
+                } else {
+                    (0, 0)
+                };
+            }
+            // `lo` becomes the entry of `(c, y)`, `usize::MAX` for an unseen pair.
+            for s in 0..m {
+                lo[s] = self.labels[lo[s]..hi[s]]
+                    .iter()
+                    .position(|&l| l == ys[s])
+                    .map_or(usize::MAX, |i| lo[s] + i);
+            }
+            for s in 0..m {
+                lp[s] = match lo[s] {
+                    usize::MAX => self.dist_of_key(keys[s], row[s])[usize::from(ys[s])].ln(),
+                    e => self.log_p[e],
+                };
+            }
+            for (s, &v) in lp[..m].iter().enumerate() {
+                f(block * BLOCK + s, v);
+            }
+        }
     }
 
     /// The full memory's counts in ascending context order.
     pub(crate) fn sorted_counts(&self) -> Vec<(u64, Row)> {
-        let full = &self.levels[0];
-        full.sorted_rows()
-            .into_iter()
-            .map(|(k, r)| (k, row_of(full, r)))
-            .collect()
+        let mut v: Vec<(u64, Row)> = self
+            .keys
+            .iter()
+            .enumerate()
+            .map(|(r, &k)| (self.layout.context(k), self.sum_rows(r, r + 1)))
+            .collect();
+        v.sort_unstable_by_key(|p| p.0);
+        v
     }
 
     pub fn params(&self) -> TransducerParams {
@@ -306,10 +731,14 @@ impl Transducer {
         &self.chain
     }
 
-    /// `C(c, y)` per action for a context of chain level `level` (0 = the full memory).
+    /// `C(c, y)` per action for a context of chain level `level` (0 = the full memory): the sum of
+    /// the run of full contexts it covers.
     pub fn counts_at(&self, level: usize, ctx: Context) -> Row {
-        let store = &self.levels[level];
-        store.find(ctx.0).map_or([0; 5], |r| row_of(store, r))
+        let prefix = self.layout.level_key(&self.chain, level, ctx.0);
+        let shift = self.layout.drop[level];
+        let lo = self.keys.partition_point(|&k| k >> shift < prefix);
+        let hi = lo + self.keys[lo..].partition_point(|&k| k >> shift == prefix);
+        self.sum_rows(lo, hi)
     }
 
     /// The action unigram counts (the empty context).
@@ -317,84 +746,33 @@ impl Transducer {
         self.unigram
     }
 
-    /// `P(. | c)` for a context `c` of chain level `level`.
-    fn distribution_at(&self, level: usize, ctx: u64) -> ActionDist {
-        if level == self.levels.len() {
-            return witten_bell(&self.unigram, [0.2; 5]);
-        }
-        let lower_ctx = match self.chain.get(level + 1) {
-            Some(&short) => self.chain[level].shorten(Context(ctx), short).0,
-            None => 0,
-        };
-        let lower = self.distribution_at(level + 1, lower_ctx);
-        let store = &self.levels[level];
-        match store.find(ctx) {
-            Some(r) => witten_bell(&row_of(store, r), lower),
-            None => lower,
-        }
-    }
-
-    #[inline]
-    fn log_prob(&self, ctx: u64, y: usize) -> f64 {
-        if let Some(table) = &self.dense {
-            return table[ctx as usize * 5 + y];
-        }
-        self.prob(ctx, y).ln()
-    }
-
-    /// `P(y | c)` for one action: [`witten_bell`]'s arithmetic for component `y` alone, from the
-    /// shortest context up, stopping below the first unseen one (every longer context contains it,
-    /// so is unseen too and passes the lower probability on unchanged).
-    fn prob(&self, ctx: u64, y: usize) -> f64 {
-        let mut contexts = [0u64; 64];
-        let n = self.chain.len();
-        for (l, &m) in self.chain.iter().enumerate() {
-            contexts[l] = self.memory.shorten(Context(ctx), m).0;
-        }
-        let (mut total, mut distinct, mut cy) = (0u64, 0usize, 0u64);
-        for (i, &c) in self.unigram.iter().enumerate() {
-            total += c;
-            distinct += usize::from(c > 0);
-            if i == y {
-                cy = c;
-            }
-        }
-        let mut p = if total == 0 {
-            0.2
-        } else {
-            let t = distinct as f64;
-            (cy as f64 + t * 0.2) / (total as f64 + t)
-        };
-        for l in (0..n).rev() {
-            let store = &self.levels[l];
-            let Some(r) = store.find(contexts[l]) else {
-                break;
-            };
-            let (mut total, mut distinct, mut cy) = (0u64, 0usize, 0u64);
-            for (label, c) in store.row(r) {
-                total += u64::from(c);
-                distinct += 1;
-                if usize::from(label) == y {
-                    cy = u64::from(c);
-                }
-            }
-            let t = distinct as f64;
-            p = (cy as f64 + t * p) / (total as f64 + t);
-        }
-        p
-    }
-
     /// An estimate of the heap memory the model holds.
     pub fn heap_bytes(&self) -> usize {
         self.label.capacity()
+            + self.keys.capacity() * 8
+            + self.starts.capacity() * 4
+            + self.labels.capacity()
+            + self.counts.capacity() * 4
+            + self.log_p.capacity() * 8
+            + self.buckets.capacity() * 4
             + self
-                .levels
+                .big
                 .iter()
-                .map(SparseCounts::heap_bytes)
+                .map(|b| b.prefixes.capacity() * 8 + b.dists.capacity() * 40)
                 .sum::<usize>()
-            + self.levels.capacity() * std::mem::size_of::<SparseCounts>()
             + self.dense.as_ref().map_or(0, |d| d.capacity() * 8)
     }
+}
+
+/// Rows from `(key, y, count)` in any order.
+fn sorted_rows<K: PackedKey>(
+    entries: impl Iterator<Item = (u64, u8, u32)>,
+) -> std::result::Result<Rows, String> {
+    let mut runs: Vec<(K, u32)> = entries
+        .map(|(key, y, c)| (K::pack(key, y, LABEL_BITS), c))
+        .collect();
+    runs.sort_unstable_by_key(|p| p.0);
+    Rows::from_sorted_runs(|| runs.iter().copied())
 }
 
 impl Policy for Transducer {
@@ -407,7 +785,13 @@ impl Policy for Transducer {
     }
 
     fn distribution(&self, ctx: Context) -> ActionDist {
-        self.distribution_at(0, ctx.0)
+        let key = self.layout.key(ctx.0);
+        // A field code out of range breaks the rank's order (not the key's): search all keys.
+        let at = match check_context(self.memory, ctx.0) {
+            Ok(()) => self.lower_bound(key),
+            Err(_) => self.keys.partition_point(|&k| k < key),
+        };
+        self.dist_of_key(key, at)
     }
 
     fn is_stochastic(&self) -> bool {
@@ -417,13 +801,8 @@ impl Policy for Transducer {
 
 impl SequenceModel for Transducer {
     fn score(&self, trace: &Trace) -> Score {
-        let mut w = ContextWindow::new();
         let mut log_prob = 0.0;
-        for o in &trace.observations {
-            w.push_perception(o.perception);
-            log_prob += self.log_prob(self.memory.context(&w).0, usize::from(o.action.code()));
-            w.push_action(o.action);
-        }
+        self.for_each_log_prob(trace, |_, lp| log_prob += lp);
         Score {
             log_prob,
             observations: trace.len(),
@@ -432,17 +811,9 @@ impl SequenceModel for Transducer {
     }
 
     fn step_log_probs(&self, trace: &Trace) -> Vec<f64> {
-        let mut w = ContextWindow::new();
-        trace
-            .observations
-            .iter()
-            .map(|o| {
-                w.push_perception(o.perception);
-                let lp = self.log_prob(self.memory.context(&w).0, usize::from(o.action.code()));
-                w.push_action(o.action);
-                lp
-            })
-            .collect()
+        let mut out = vec![0.0; trace.len()];
+        self.for_each_log_prob(trace, |t, lp| out[t] = lp);
+        out
     }
 }
 
