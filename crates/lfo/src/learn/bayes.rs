@@ -13,7 +13,9 @@
 //! probability 0. Counts of weighted distinct rows are the counts of the repeated rows.
 
 use super::Learner;
-use super::features::{Classifier, ClassifierModel, Dataset, Encoding, normalise, positive};
+use super::features::{
+    Classifier, ClassifierModel, Dataset, Encoding, fit_classifier, normalise, positive,
+};
 use crate::agents::{ActionDist, MemoryModel};
 use crate::error::Result;
 use crate::trace::Trace;
@@ -167,13 +169,9 @@ impl Learner for NaiveBayesParams {
 
     fn fit(&self, traces: &[Trace], label: &str) -> Result<NaiveBayesModel> {
         self.check()?;
-        let data = Dataset::from_traces(traces, self.memory, self.encoding)?;
-        ClassifierModel::new(
-            label,
-            self.memory,
-            self.encoding,
-            NaiveBayes::from_dataset(&data, self.alpha),
-        )
+        fit_classifier(traces, label, self.memory, self.encoding, |data| {
+            NaiveBayes::from_dataset(data, self.alpha)
+        })
     }
 }
 

@@ -322,6 +322,16 @@ impl Dataset {
         &self.contexts
     }
 
+    /// The features of every distinct row, row-major (`width` values a row).
+    pub fn features(&self) -> &[f64] {
+        &self.features
+    }
+
+    /// The per-action counts of every distinct row.
+    pub fn counts(&self) -> &[[u32; Action::COUNT]] {
+        &self.counts
+    }
+
     /// Steps per action over the whole dataset.
     pub fn class_totals(&self) -> [u64; Action::COUNT] {
         let mut out = [0u64; Action::COUNT];
@@ -512,6 +522,28 @@ impl<'de, C: Deserialize<'de> + Classifier> Deserialize<'de> for ClassifierModel
     }
 }
 
+/// The fit every classifier's [`Learner`](super::Learner) shares: Figure 1's rows of the traces,
+/// the classifier `train` builds on them, and that classifier as a policy.
+pub(crate) fn fit_classifier<C: Classifier>(
+    traces: &[Trace],
+    label: &str,
+    memory: MemoryModel,
+    encoding: Encoding,
+    train: impl FnOnce(&Dataset) -> C,
+) -> Result<ClassifierModel<C>> {
+    let data = Dataset::from_traces(traces, memory, encoding)?;
+    ClassifierModel::new(label, memory, encoding, train(&data))
+}
+
+/// Squared Euclidean distance from `x` to row `row` of row-major `features` (`width` a row).
+pub(crate) fn squared_distance(features: &[f64], width: usize, row: usize, x: &[f64]) -> f64 {
+    features[row * width..(row + 1) * width]
+        .iter()
+        .zip(x)
+        .map(|(a, b)| (a - b) * (a - b))
+        .sum()
+}
+
 /// Checks a value is finite and positive, for the learners' settings.
 pub(crate) fn positive(name: &str, value: f64) -> Result<f64> {
     if value.is_finite() && value > 0.0 {
@@ -523,27 +555,36 @@ pub(crate) fn positive(name: &str, value: f64) -> Result<f64> {
     }
 }
 
-/// Checks a deserialised dataset copy (rows of `width` features with class counts) is consistent.
+/// Checks that a classifier's deserialised copy of the training rows (rows of `row_width`
+/// features with class counts) is consistent and takes `width` features; `name` (the learner's)
+/// starts every message.
 pub(crate) fn check_rows(
+    name: &str,
+    row_width: usize,
     features: &[f64],
     counts: &[[u32; Action::COUNT]],
     width: usize,
 ) -> std::result::Result<(), String> {
+    if row_width != width {
+        return Err(format!(
+            "{name}: rows of {row_width} features, the encoding has {width}"
+        ));
+    }
     if counts.is_empty() {
-        return Err("the model holds no training rows".into());
+        return Err(format!("{name}: the model holds no training rows"));
     }
     if features.len() != counts.len() * width {
         return Err(format!(
-            "{} feature values for {} rows of {width} features",
+            "{name}: {} feature values for {} rows of {width} features",
             features.len(),
             counts.len()
         ));
     }
     if features.iter().any(|v| !v.is_finite()) {
-        return Err("a feature value is not finite".into());
+        return Err(format!("{name}: a feature value is not finite"));
     }
     if counts.iter().all(|c| c.iter().all(|&n| n == 0)) {
-        return Err("every training row has zero weight".into());
+        return Err(format!("{name}: every training row has zero weight"));
     }
     Ok(())
 }
@@ -565,6 +606,20 @@ pub(crate) mod tests {
                 .map(|&(x, y)| Observation::new(p(x), y))
                 .collect(),
             ..Trace::default()
+        }
+    }
+
+    /// The Model 1 context of perception code `x`.
+    pub(crate) fn ctx1(x: u8) -> Context {
+        let mut w = ContextWindow::new();
+        w.push_perception(p(x));
+        MemoryModel::MODEL1.context(&w)
+    }
+
+    /// Checks two distributions agree to 1e-12 in every action.
+    pub(crate) fn close(a: ActionDist, b: ActionDist) {
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x - y).abs() < 1e-12, "{a:?} != {b:?}");
         }
     }
 

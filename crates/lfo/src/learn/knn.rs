@@ -12,7 +12,10 @@
 //! ties are exact. The distribution is the vote shares.
 
 use super::Learner;
-use super::features::{Classifier, ClassifierModel, Dataset, Encoding, check_rows, normalise};
+use super::features::{
+    Classifier, ClassifierModel, Dataset, Encoding, check_rows, fit_classifier, normalise,
+    squared_distance,
+};
 use crate::agents::{ActionDist, MemoryModel};
 use crate::error::{Error, Result};
 use crate::trace::Trace;
@@ -83,20 +86,13 @@ impl Knn {
         Knn {
             k,
             width: data.width(),
-            features: data
-                .rows()
-                .flat_map(|r| r.features.iter().copied())
-                .collect(),
-            counts: data.rows().map(|r| *r.counts).collect(),
+            features: data.features().to_vec(),
+            counts: data.counts().to_vec(),
         }
     }
 
     fn squared_distance(&self, row: usize, x: &[f64]) -> f64 {
-        self.features[row * self.width..(row + 1) * self.width]
-            .iter()
-            .zip(x)
-            .map(|(a, b)| (a - b) * (a - b))
-            .sum()
+        squared_distance(&self.features, self.width, row, x)
     }
 
     fn weight(&self, row: usize) -> f64 {
@@ -162,13 +158,7 @@ impl Classifier for Knn {
         if self.k == 0 {
             return Err("knn: k must be at least 1".into());
         }
-        if self.width != width {
-            return Err(format!(
-                "knn: rows of {} features, the encoding has {width}",
-                self.width
-            ));
-        }
-        check_rows(&self.features, &self.counts, width).map_err(|e| format!("knn: {e}"))
+        check_rows("knn", self.width, &self.features, &self.counts, width)
     }
 }
 
@@ -180,13 +170,9 @@ impl Learner for KnnParams {
 
     fn fit(&self, traces: &[Trace], label: &str) -> Result<KnnModel> {
         self.check()?;
-        let data = Dataset::from_traces(traces, self.memory, self.encoding)?;
-        ClassifierModel::new(
-            label,
-            self.memory,
-            self.encoding,
-            Knn::from_dataset(&data, self.k),
-        )
+        fit_classifier(traces, label, self.memory, self.encoding, |data| {
+            Knn::from_dataset(data, self.k)
+        })
     }
 }
 
@@ -195,21 +181,9 @@ mod tests {
     use super::*;
     use crate::agents::{ContextWindow, Policy, StrategyKind, argmax};
     use crate::learn::features::props::{arb_encoding, arb_memory, arb_traces, check_policy};
-    use crate::learn::features::tests::trace;
+    use crate::learn::features::tests::{close, ctx1, trace};
     use crate::world::{Perception, training_maps};
     use proptest::prelude::*;
-
-    fn ctx1(x: u8) -> crate::agents::Context {
-        let mut w = ContextWindow::new();
-        w.push_perception(Perception::from_code(x).unwrap());
-        MemoryModel::MODEL1.context(&w)
-    }
-
-    fn close(a: ActionDist, b: ActionDist) {
-        for (x, y) in a.iter().zip(&b) {
-            assert!((x - y).abs() < 1e-12, "{a:?} != {b:?}");
-        }
-    }
 
     #[test]
     fn neighbours_counted_by_hand() {

@@ -22,7 +22,7 @@
 //! outputs does not need this.
 
 use super::Learner;
-use super::features::{Classifier, ClassifierModel, Dataset, Encoding, normalise};
+use super::features::{Classifier, ClassifierModel, Dataset, Encoding, fit_classifier, normalise};
 use crate::agents::{ActionDist, MemoryModel};
 use crate::error::{Error, Result};
 use crate::trace::Trace;
@@ -123,6 +123,15 @@ pub struct Mlp {
     /// Each input is multiplied by its scale before entering the network.
     pub input_scale: Vec<f64>,
     pub weights: Vec<f64>,
+}
+
+/// Scales each input to `[0, 1]` by its largest value: codes by their padding, bits by 1.
+fn input_scale(data: &Dataset) -> Vec<f64> {
+    data.encoding()
+        .categories(data.memory())
+        .iter()
+        .map(|&v| 1.0 / (v - 1) as f64)
+        .collect()
 }
 
 fn sigmoid(z: f64) -> f64 {
@@ -309,16 +318,11 @@ impl Learner for RpropParams {
 
     fn fit(&self, traces: &[Trace], label: &str) -> Result<MlpModel> {
         self.check()?;
-        let data = Dataset::from_traces(traces, self.memory, self.encoding)?;
-        let scale = self
-            .encoding
-            .categories(self.memory)
-            .iter()
-            .map(|&v| 1.0 / (v - 1) as f64)
-            .collect();
-        let mut mlp = Mlp::random(data.width(), self.hidden, scale, self.seed);
-        mlp.train(&data, self.iterations);
-        ClassifierModel::new(label, self.memory, self.encoding, mlp)
+        fit_classifier(traces, label, self.memory, self.encoding, |data| {
+            let mut mlp = Mlp::random(data.width(), self.hidden, input_scale(data), self.seed);
+            mlp.train(data, self.iterations);
+            mlp
+        })
     }
 }
 
@@ -375,12 +379,7 @@ mod tests {
             let data =
                 Dataset::from_traces(std::slice::from_ref(&t), MemoryModel::MODEL3, encoding)
                     .unwrap();
-            let scale = encoding
-                .categories(MemoryModel::MODEL3)
-                .iter()
-                .map(|&v| 1.0 / (v - 1) as f64)
-                .collect();
-            let mlp = Mlp::random(data.width(), 3, scale, 7);
+            let mlp = Mlp::random(data.width(), 3, input_scale(&data), 7);
             let (_, grad) = mlp.loss_and_gradient(&data);
             let eps = 1e-6;
             for (i, &analytic) in grad.iter().enumerate() {

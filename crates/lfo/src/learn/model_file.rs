@@ -31,8 +31,8 @@
 //! Loading checks the format and version first, then that the counts are consistent (sorted, valid
 //! contexts, transitions adding up to the state counts), naming the file in every error.
 //!
-//! Adding a model kind: a variant of [`AnyModel`], an impl of `StoredModel` and one arm in each
-//! `match` below.
+//! Adding a model kind: a variant of [`AnyModel`], an impl of `StoredModel`, a line in
+//! `into_any_model!` and one arm in each `match` below.
 
 use super::SequenceModel;
 use super::bayes::NaiveBayes;
@@ -78,41 +78,26 @@ impl From<Pfa> for AnyModel {
     }
 }
 
-impl From<PfaPolicy> for AnyModel {
-    fn from(m: PfaPolicy) -> Self {
-        AnyModel::Pfa(m)
-    }
+/// Each model type goes into its own variant.
+macro_rules! into_any_model {
+    ($($t:ty => $variant:ident),* $(,)?) => {
+        $(impl From<$t> for AnyModel {
+            fn from(m: $t) -> Self {
+                AnyModel::$variant(m)
+            }
+        })*
+    };
 }
 
-impl From<DecisionTreeModel> for AnyModel {
-    fn from(m: DecisionTreeModel) -> Self {
-        AnyModel::Dt(m)
-    }
-}
-
-impl From<KnnModel> for AnyModel {
-    fn from(m: KnnModel) -> Self {
-        AnyModel::Knn(m)
-    }
-}
-
-impl From<NaiveBayesModel> for AnyModel {
-    fn from(m: NaiveBayesModel) -> Self {
-        AnyModel::Nb(m)
-    }
-}
-
-impl From<PnnModel> for AnyModel {
-    fn from(m: PnnModel) -> Self {
-        AnyModel::Pnn(m)
-    }
-}
-
-impl From<MlpModel> for AnyModel {
-    fn from(m: MlpModel) -> Self {
-        AnyModel::Rprop(m)
-    }
-}
+into_any_model!(
+    PfaPolicy => Pfa,
+    Transducer => Transducer,
+    DecisionTreeModel => Dt,
+    KnnModel => Knn,
+    NaiveBayesModel => Nb,
+    PnnModel => Pnn,
+    MlpModel => Rprop,
+);
 
 /// Applies `$f` to the model inside any variant (each arm has its own concrete type).
 macro_rules! each_model {
@@ -139,12 +124,6 @@ pub const KINDS: [&str; 7] = [
     PnnModel::KIND,
     MlpModel::KIND,
 ];
-
-impl From<Transducer> for AnyModel {
-    fn from(m: Transducer) -> Self {
-        AnyModel::Transducer(m)
-    }
-}
 
 impl AnyModel {
     /// The `kind` field: one of [`KINDS`], the learner names of

@@ -17,7 +17,8 @@
 
 use super::Learner;
 use super::features::{
-    Classifier, ClassifierModel, Dataset, Encoding, check_rows, normalise, positive,
+    Classifier, ClassifierModel, Dataset, Encoding, check_rows, fit_classifier, normalise,
+    positive, squared_distance,
 };
 use crate::agents::{ActionDist, MemoryModel};
 use crate::error::Result;
@@ -85,20 +86,13 @@ impl Pnn {
         Pnn {
             sigma,
             width: data.width(),
-            features: data
-                .rows()
-                .flat_map(|r| r.features.iter().copied())
-                .collect(),
-            counts: data.rows().map(|r| *r.counts).collect(),
+            features: data.features().to_vec(),
+            counts: data.counts().to_vec(),
         }
     }
 
     fn squared_distance(&self, row: usize, x: &[f64]) -> f64 {
-        self.features[row * self.width..(row + 1) * self.width]
-            .iter()
-            .zip(x)
-            .map(|(a, b)| (a - b) * (a - b))
-            .sum()
+        squared_distance(&self.features, self.width, row, x)
     }
 }
 
@@ -122,13 +116,7 @@ impl Classifier for Pnn {
         if !(self.sigma.is_finite() && self.sigma > 0.0) {
             return Err("pnn: sigma must be a finite number > 0".into());
         }
-        if self.width != width {
-            return Err(format!(
-                "pnn: rows of {} features, the encoding has {width}",
-                self.width
-            ));
-        }
-        check_rows(&self.features, &self.counts, width).map_err(|e| format!("pnn: {e}"))
+        check_rows("pnn", self.width, &self.features, &self.counts, width)
     }
 }
 
@@ -140,30 +128,19 @@ impl Learner for PnnParams {
 
     fn fit(&self, traces: &[Trace], label: &str) -> Result<PnnModel> {
         self.check()?;
-        let data = Dataset::from_traces(traces, self.memory, self.encoding)?;
-        ClassifierModel::new(
-            label,
-            self.memory,
-            self.encoding,
-            Pnn::from_dataset(&data, self.sigma),
-        )
+        fit_classifier(traces, label, self.memory, self.encoding, |data| {
+            Pnn::from_dataset(data, self.sigma)
+        })
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::agents::{ContextWindow, Policy};
+    use crate::agents::Policy;
     use crate::learn::features::props::{arb_encoding, arb_memory, arb_traces, check_policy};
-    use crate::learn::features::tests::trace;
-    use crate::world::Perception;
+    use crate::learn::features::tests::{ctx1, trace};
     use proptest::prelude::*;
-
-    fn ctx1(x: u8) -> crate::agents::Context {
-        let mut w = ContextWindow::new();
-        w.push_perception(Perception::from_code(x).unwrap());
-        MemoryModel::MODEL1.context(&w)
-    }
 
     #[test]
     fn class_scores_worked_out_by_hand() {

@@ -13,7 +13,9 @@
 //! the repeated rows: thresholds depend only on the distinct values, Gini only on class sums.
 
 use super::Learner;
-use super::features::{Classifier, ClassifierModel, Dataset, Encoding, frequencies};
+use super::features::{
+    Classifier, ClassifierModel, Dataset, Encoding, fit_classifier, frequencies,
+};
 use crate::agents::{ActionDist, MemoryModel};
 use crate::error::{Error, Result};
 use crate::trace::Trace;
@@ -291,9 +293,9 @@ impl Learner for DecisionTreeParams {
 
     fn fit(&self, traces: &[Trace], label: &str) -> Result<DecisionTreeModel> {
         self.check()?;
-        let data = Dataset::from_traces(traces, self.memory, self.encoding)?;
-        let tree = DecisionTree::grow(&data, self.min_records, self.max_depth);
-        ClassifierModel::new(label, self.memory, self.encoding, tree)
+        fit_classifier(traces, label, self.memory, self.encoding, |data| {
+            DecisionTree::grow(data, self.min_records, self.max_depth)
+        })
     }
 }
 
