@@ -13,6 +13,41 @@ use rand_chacha::ChaCha8Rng;
 use std::fmt;
 use std::str::FromStr;
 
+/// `NTH[mask][n]`: the code of the `n`-th set bit of `mask` (for n < 4; masks of 5 bits).
+const NTH: [[u8; 4]; 32] = {
+    let mut t = [[0u8; 4]; 32];
+    let mut mask = 0;
+    while mask < 32 {
+        let (mut bits, mut n) = (mask as u8, 0);
+        while bits != 0 && n < 4 {
+            t[mask][n] = bits.trailing_zeros() as u8;
+            bits &= bits - 1;
+            n += 1;
+        }
+        mask += 1;
+    }
+    t
+};
+
+/// `FREE_MOVES[x]`: the free moves of perception code `x`, computed once. The perception bits are
+/// up=8, down=4, left=2, right=1; the action bits up=1, down=2, left=4, right=8, so reversing the
+/// four bits maps blocked directions onto action bits. A table keeps the simulator's inner loop short.
+const FREE_MOVES: [ActionSet; 16] = {
+    let mut t = [ActionSet(0); 16];
+    let mut x = 0;
+    while x < 16 {
+        let blocked = ((x as u8).reverse_bits() >> 4) & 0x0F;
+        let free = !blocked & 0x0F;
+        t[x] = if free == 0 {
+            ActionSet(1 << 4)
+        } else {
+            ActionSet(free)
+        };
+        x += 1;
+    }
+    t
+};
+
 /// A set of actions, as a bit mask over action codes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct ActionSet(u8);
@@ -32,8 +67,19 @@ impl ActionSet {
         self.0 & 1 << a.code() != 0
     }
 
+    #[inline]
     pub fn len(self) -> u32 {
-        self.0.count_ones()
+        // A table: `count_ones` is no single instruction on the x86_64 baseline.
+        const LEN: [u8; 32] = {
+            let mut t = [0u8; 32];
+            let mut m = 0;
+            while m < 32 {
+                t[m] = (m as u8).count_ones() as u8;
+                m += 1;
+            }
+            t
+        };
+        u32::from(LEN[usize::from(self.0 & 31)])
     }
 
     pub fn is_empty(self) -> bool {
@@ -41,25 +87,19 @@ impl ActionSet {
     }
 
     /// The free moves of a perception; `stand` alone when all four are blocked.
+    #[inline]
     pub fn free_moves(x: Perception) -> ActionSet {
-        // The perception bits are up=8, down=4, left=2, right=1; action bits up=1, down=2, left=4,
-        // right=8: reversing the four bits maps blocked directions onto action bits.
-        let blocked = (x.code().reverse_bits() >> 4) & 0x0F;
-        let free = !blocked & 0x0F;
-        if free == 0 {
-            ActionSet::only(Action::Stand)
-        } else {
-            ActionSet(free)
-        }
+        FREE_MOVES[usize::from(x.code())]
     }
 
-    /// The `n`-th action of the set in code order.
+    /// The `n`-th action of the set in code order (`n < len()`).
+    ///
+    /// A table look-up: the random strategies call this every step with a random `n`, and a loop
+    /// over the bits would mispredict its branch about every other time.
+    #[inline]
     pub fn nth(self, n: u32) -> Action {
-        let mut bits = self.0;
-        for _ in 0..n {
-            bits &= bits - 1;
-        }
-        Action::ALL[bits.trailing_zeros() as usize]
+        debug_assert!(n < self.len());
+        Action::ALL[usize::from(NTH[usize::from(self.0)][n as usize & 3])]
     }
 
     /// The uniform distribution over the set.

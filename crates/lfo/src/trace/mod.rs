@@ -202,20 +202,21 @@ pub fn record<S: Strategy + ?Sized>(
     let mut observations = Vec::with_capacity(steps);
     let mut positions = Vec::with_capacity(steps);
     let (mut cell, mut pos) = (map.index(start), start);
+    let cols = map.cols() as isize;
     for _ in 0..steps {
         let x = map.perceive_index(cell);
         let y = agent.step(x);
         observations.push(Observation::new(x, y));
         positions.push(pos);
-        // The position follows the cell without a division: only an unblocked move changes it.
-        if !x.blocks(y) {
-            let (dr, dc) = y.delta();
-            pos = Pos::new(
-                pos.row.wrapping_add_signed(dr as i32),
-                pos.col.wrapping_add_signed(dc as i32),
-            );
-            cell = map.step_index(cell, y);
-        }
+        // The position follows the cell without a division or a branch on the action: a blocked
+        // move scales the offsets to zero.
+        let moved = isize::from(!x.blocks(y));
+        let (dr, dc) = y.delta();
+        pos = Pos::new(
+            pos.row.wrapping_add_signed((dr * moved) as i32),
+            pos.col.wrapping_add_signed((dc * moved) as i32),
+        );
+        cell = cell.wrapping_add_signed((dr * cols + dc) * moved);
     }
     Ok(Trace {
         observations,

@@ -95,15 +95,11 @@ impl Action {
         matches!(self, Action::Up | Action::Down)
     }
 
-    /// Row and column offsets of the move.
+    /// Row and column offsets of the move (a table, for the same reason as [`Perception::blocks`]).
+    #[inline]
     pub fn delta(self) -> (isize, isize) {
-        match self {
-            Action::Up => (-1, 0),
-            Action::Down => (1, 0),
-            Action::Left => (0, -1),
-            Action::Right => (0, 1),
-            Action::Stand => (0, 0),
-        }
+        const DELTA: [(isize, isize); Action::COUNT] = [(-1, 0), (1, 0), (0, -1), (0, 1), (0, 0)];
+        DELTA[self as usize]
     }
 }
 
@@ -157,14 +153,12 @@ impl Perception {
     }
 
     /// Whether a move in direction `a` is blocked. `stand` is never blocked.
+    #[inline]
     pub fn blocks(self, a: Action) -> bool {
-        match a {
-            Action::Up => self.up(),
-            Action::Down => self.down(),
-            Action::Left => self.left(),
-            Action::Right => self.right(),
-            Action::Stand => false,
-        }
+        // A mask per action instead of a match: random strategies pick `a` at random, and a
+        // branch on it would mispredict in the simulator's inner loop.
+        const BIT: [u8; Action::COUNT] = [8, 4, 2, 1, 0];
+        self.0 & BIT[a as usize] != 0
     }
 
     /// The moves that are not blocked, in code order.
@@ -373,17 +367,14 @@ impl Map {
     }
 
     /// [`Map::step`] on cell indices.
+    #[inline]
     pub fn step_index(&self, index: usize, a: Action) -> usize {
         if self.perception[index].blocks(a) {
             return index;
         }
-        match a {
-            Action::Up => index - self.cols,
-            Action::Down => index + self.cols,
-            Action::Left => index - 1,
-            Action::Right => index + 1,
-            Action::Stand => index,
-        }
+        // A free move stays inside the grid (outside counts as obstacle), so this cannot wrap.
+        let (dr, dc) = a.delta();
+        index.wrapping_add_signed(dr * self.cols as isize + dc)
     }
 
     /// Number of free cells.
