@@ -47,22 +47,25 @@ fn random_map_convert_and_validate() {
     let dir = tempfile::tempdir().unwrap();
     let txt = dir.path().join("r.txt");
     let csv = dir.path().join("r.csv");
-    lfo()
-        .args([
-            "maps",
-            "random",
-            "--obstacles",
-            "200",
-            "--seed",
-            "4",
-            "--rects",
-            "3",
-            "--connected",
-            "--out",
-        ])
-        .arg(&txt)
-        .assert()
-        .success();
+    let random_map = |out: &Path| {
+        lfo()
+            .args([
+                "maps",
+                "random",
+                "--obstacles",
+                "200",
+                "--seed",
+                "4",
+                "--rects",
+                "3",
+                "--connected",
+                "--out",
+            ])
+            .arg(out)
+            .assert()
+            .success();
+    };
+    random_map(&txt);
     lfo()
         .args(["maps", "convert"])
         .arg(&txt)
@@ -82,22 +85,7 @@ fn random_map_convert_and_validate() {
     assert!(v.contains("ok: map"), "{v}");
     // same seed, same map
     let again = dir.path().join("again.txt");
-    lfo()
-        .args([
-            "maps",
-            "random",
-            "--obstacles",
-            "200",
-            "--seed",
-            "4",
-            "--rects",
-            "3",
-            "--connected",
-            "--out",
-        ])
-        .arg(&again)
-        .assert()
-        .success();
+    random_map(&again);
     assert_eq!(std::fs::read(&txt).unwrap(), std::fs::read(&again).unwrap());
 }
 
