@@ -864,7 +864,8 @@ impl BarSeries {
 
 /// Groups and series from a table: one group per row, one series per column. With `reference`
 /// (the thesis's table of the same shape, matched by labels), each column gets a pale bar
-/// labelled `COL (reference_label)` right after ours; cells missing from it are NaN (no bar).
+/// labelled `COL (reference_label)` right after ours; cells missing from it are NaN (no bar), and a
+/// column missing from it altogether gets no reference series.
 pub fn bars_from_tables(
     ours: &Table,
     reference: Option<(&Table, &str)>,
@@ -874,11 +875,14 @@ pub fn bars_from_tables(
     for (c, col) in ours.cols.iter().enumerate() {
         series.push(BarSeries::new(col.clone(), ours.column(c), c));
         if let Some((theirs, label)) = reference {
-            let values = groups
+            let values: Vec<f64> = groups
                 .iter()
                 .map(|g| theirs.get(g, col).unwrap_or(f64::NAN))
                 .collect();
-            series.push(BarSeries::new(format!("{col} ({label})"), values, c).light());
+            // A column the reference lacks (our own learners, the oracle) gets no empty series.
+            if values.iter().any(|v| !v.is_nan()) {
+                series.push(BarSeries::new(format!("{col} ({label})"), values, c).light());
+            }
         }
     }
     (groups, series)
@@ -1226,12 +1230,13 @@ mod tests {
         let (groups, series) = bars_from_tables(&ours, Some((&theirs, "thesis")));
         assert_eq!(groups, ["walk", "crash"]);
         let labels: Vec<&str> = series.iter().map(|s| s.label.as_str()).collect();
-        assert_eq!(labels, ["dt", "dt (thesis)", "nb", "nb (thesis)"]);
+        // `nb` is not in the reference: no empty "nb (thesis)" series in the legend.
+        assert_eq!(labels, ["dt", "dt (thesis)", "nb"]);
         assert_eq!(series[0].values, [0.9, 0.8]);
         assert!(series[1].values[0].is_nan() && series[1].values[1] == 0.7);
         assert!(series[1].light && !series[0].light);
         assert_eq!(series[1].colour, series[0].colour);
-        assert!(series[3].values.iter().all(|v| v.is_nan()));
+        assert_eq!(series[2].values, [0.5, 0.4]);
     }
 
     /// Decodes a PNG into (width, height, RGB bytes).
