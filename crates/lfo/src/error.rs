@@ -17,13 +17,10 @@ pub enum Error {
         /// What was wrong, and what was expected instead.
         message: String,
     },
-    /// A file could not be read or written.
-    #[error("{file}: {source}")]
-    Io {
-        file: String,
-        #[source]
-        source: std::io::Error,
-    },
+    /// A file could not be read or written. The cause is part of the message (not a `source()`),
+    /// so that printing the error chain does not say it twice.
+    #[error("{file}: {cause}")]
+    Io { file: String, cause: std::io::Error },
     /// An argument or setting outside its allowed range (an unknown strategy name, zero steps...).
     #[error("{0}")]
     Invalid(String),
@@ -58,7 +55,7 @@ impl Error {
     pub fn io(file: &Path, source: std::io::Error) -> Self {
         Error::Io {
             file: file.display().to_string(),
-            source,
+            cause: source,
         }
     }
 

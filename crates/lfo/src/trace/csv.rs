@@ -467,9 +467,9 @@ fn csv_error(e: csv::Error, file: &str, line: usize) -> Error {
     let line = e.position().map_or(line, |p| p.line() as usize);
     let message = e.to_string();
     match e.into_kind() {
-        csv::ErrorKind::Io(source) => Error::Io {
+        csv::ErrorKind::Io(cause) => Error::Io {
             file: file.to_owned(),
-            source,
+            cause,
         },
         _ => Error::at(file, line.max(1), format!("unreadable CSV: {message}")),
     }
@@ -551,9 +551,9 @@ fn write_traces_named(w: &mut dyn Write, traces: &[Trace], file: &str) -> Result
         }
     }
 
-    let io = |source| Error::Io {
+    let io = |cause| Error::Io {
         file: file.to_owned(),
-        source,
+        cause,
     };
     let mut buf: Vec<u8> = Vec::with_capacity(FLUSH_AT + 1024);
     buf.extend_from_slice(b"step");
