@@ -6,7 +6,7 @@ use super::protocol::TestTrace;
 use super::{Table, thesis_table};
 use crate::agents::{MemoryModel, StrategyKind};
 use crate::error::Result;
-use crate::eval::{DistanceSetting, distance, online_recognition};
+use crate::eval::{DistanceSetting, distance, online_recognition, recognize};
 use crate::learn::{Learner, PfaParams, SequenceModel, TransducerParams};
 use crate::trace::Trace;
 use rayon::prelude::*;
@@ -201,7 +201,9 @@ fn run_one(
     let point_names: Vec<String> = points.iter().map(|p| p.to_string()).collect();
     let point_refs: Vec<&str> = point_names.iter().map(String::as_str).collect();
     struct Scored {
-        distances: Vec<f64>,
+        /// The index of the recognised automaton, and whether others tied with it.
+        answer: usize,
+        tied: bool,
         settles: Option<usize>,
         curve: Vec<f64>,
     }
@@ -210,11 +212,14 @@ fn run_one(
         .map(|t| {
             let truth = column(t.strategy);
             let online = online_recognition(&models, &t.trace);
+            let r = recognize(&models, &t.trace, setting_d);
             Scored {
-                distances: models
+                answer: r
+                    .distances
                     .iter()
-                    .map(|m| distance(*m, &t.trace, setting_d))
-                    .collect(),
+                    .position(|(label, _)| *label == r.answer)
+                    .expect("the answer is a candidate"),
+                tied: r.tied.len() > 1,
                 settles: online.settles_after(truth, threshold),
                 curve: points
                     .iter()
@@ -247,14 +252,8 @@ fn run_one(
     for (t, s) in group2.iter().zip(&scored2) {
         let c = column(t.strategy);
         n2[c] += 1;
-        let best = s.distances.iter().copied().fold(f64::INFINITY, f64::min);
-        let answer = s
-            .distances
-            .iter()
-            .position(|&d| d == best)
-            .expect("a minimum");
-        ties += usize::from(s.distances.iter().filter(|&&d| d == best).count() > 1);
-        confusion.cells[answer][c] += 1.0;
+        ties += usize::from(s.tied);
+        confusion.cells[s.answer][c] += 1.0;
         if let Some(n) = s.settles {
             settle_times[c].push(n);
         }
