@@ -164,12 +164,14 @@ fn recognition(a: RecognitionArgs) -> Result<()> {
             .collect::<Result<_>>()?,
         ..RecognitionSettings::default()
     };
-    let training = protocol.training_set()?;
-    let maps1 = protocol.test_maps(Group::One)?;
-    let maps2 = protocol.test_maps(Group::Two)?;
-    let group1 = protocol.test_traces(Group::One, &maps1)?;
-    let group2 = protocol.test_traces(Group::Two, &maps2)?;
-    let results = run_recognition(&settings, &training, &group1, &group2, protocol.steps)?;
+    let data = protocol.prepare()?;
+    let results = run_recognition(
+        &settings,
+        &data.training,
+        &data.group1,
+        &data.group2,
+        protocol.steps,
+    )?;
     if a.json {
         let doc = serde_json::json!({ "protocol": protocol, "recognition": results });
         println!("{}", serde_json::to_string_pretty(&doc)?);

@@ -26,12 +26,11 @@ fn recognition(c: &mut Criterion) {
     ] {
         g.bench_function(name, |b| {
             b.iter(|| {
-                let training = protocol.training_set().unwrap();
-                let m1 = protocol.test_maps(Group::One).unwrap();
-                let m2 = protocol.test_maps(Group::Two).unwrap();
-                let g1 = protocol.test_traces(Group::One, &m1).unwrap();
-                let g2 = protocol.test_traces(Group::Two, &m2).unwrap();
-                black_box(run_recognition(&settings, &training, &g1, &g2, protocol.steps).unwrap())
+                let d = protocol.prepare().unwrap();
+                black_box(
+                    run_recognition(&settings, &d.training, &d.group1, &d.group2, protocol.steps)
+                        .unwrap(),
+                )
             })
         });
     }

@@ -12,7 +12,7 @@ pub use cloning::{
     CloningReport, CloningResults, CloningRun, CloningSettings, CloningStudy, CloningTimings,
     run_cloning,
 };
-pub use protocol::{Group, Protocol, TestTrace, quick};
+pub use protocol::{Group, Protocol, ProtocolData, TestTrace, quick};
 pub use recognition::{
     AutomatonKind, RecognitionResults, RecognitionRun, RecognitionSettings, mean_abs_difference,
     run_recognition, train_automata,

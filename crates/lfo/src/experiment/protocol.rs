@@ -147,6 +147,32 @@ impl Protocol {
     }
 }
 
+/// Everything the experiments train and test on, made once.
+#[derive(Debug, Clone)]
+pub struct ProtocolData {
+    pub training: Vec<(StrategyKind, Vec<Trace>)>,
+    pub group1_maps: Vec<Map>,
+    pub group1: Vec<TestTrace>,
+    pub group2_maps: Vec<Map>,
+    pub group2: Vec<TestTrace>,
+}
+
+impl Protocol {
+    /// The training set and both testing groups (maps and traces).
+    pub fn prepare(&self) -> Result<ProtocolData> {
+        self.validate()?;
+        let group1_maps = self.test_maps(Group::One)?;
+        let group2_maps = self.test_maps(Group::Two)?;
+        Ok(ProtocolData {
+            training: self.training_set()?,
+            group1: self.test_traces(Group::One, &group1_maps)?,
+            group2: self.test_traces(Group::Two, &group2_maps)?,
+            group1_maps,
+            group2_maps,
+        })
+    }
+}
+
 /// The smaller protocol of `--quick`: 2 + 12 random maps, 500 observations per trace.
 pub fn quick(mut p: Protocol) -> Protocol {
     p.steps = p.steps.min(500);

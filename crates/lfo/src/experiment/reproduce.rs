@@ -6,7 +6,7 @@
 
 use super::Table;
 use super::cloning::{CloningReport, CloningSettings, CloningTimings, run_cloning};
-use super::protocol::{Group, Protocol};
+use super::protocol::Protocol;
 use super::recognition::{AutomatonKind, RecognitionResults, RecognitionSettings, run_recognition};
 use crate::agents::{MemoryModel, StrategyKind};
 use crate::error::{Error, Result};
@@ -121,21 +121,29 @@ pub fn reproduce(
 
     progress.start("data");
     let t = Instant::now();
-    let training = p.training_set()?;
-    let maps1 = p.test_maps(Group::One)?;
-    let maps2 = p.test_maps(Group::Two)?;
-    let group1 = p.test_traces(Group::One, &maps1)?;
-    let group2 = p.test_traces(Group::Two, &maps2)?;
+    let data = p.prepare()?;
     phase("data", &mut timings, t);
 
     progress.start("recognition");
     let t = Instant::now();
-    let recognition = run_recognition(&config.recognition, &training, &group1, &group2, p.steps)?;
+    let recognition = run_recognition(
+        &config.recognition,
+        &data.training,
+        &data.group1,
+        &data.group2,
+        p.steps,
+    )?;
     phase("recognition", &mut timings, t);
 
     progress.start("cloning");
     let t = Instant::now();
-    let cloning = run_cloning(&config.cloning, p, &training, &maps1, &group1)?;
+    let cloning = run_cloning(
+        &config.cloning,
+        p,
+        &data.training,
+        &data.group1_maps,
+        &data.group1,
+    )?;
     phase("cloning", &mut timings, t);
     timings.cloning = Some(cloning.timings);
 
