@@ -46,7 +46,6 @@ fn check_against_names_the_bad_line() {
     let good = record(&map, &mut agent, None, 50, 1).unwrap();
 
     let mut teleport = good.clone();
-    teleport.positions.as_mut().unwrap()[10] = Pos::new(4, 4);
     teleport.positions.as_mut().unwrap()[10] =
         if good.positions.as_ref().unwrap()[10] == Pos::new(4, 4) {
             Pos::new(1, 1)
