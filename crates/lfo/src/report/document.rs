@@ -80,21 +80,128 @@ pub fn escape_html(text: &str) -> String {
     s
 }
 
-/// Markdown text: HTML-escaped (Markdown renderers pass raw HTML through), with the characters
-/// that would start Markdown markup backslash-escaped. An underscore inside a word (`rnd_walk`)
-/// starts no emphasis and stays as it is; a `#` only matters at the start of a line.
-fn escape_md(text: &str) -> String {
-    let chars: Vec<char> = escape_html(text).chars().collect();
-    let mut s = String::with_capacity(chars.len());
-    for (i, &c) in chars.iter().enumerate() {
-        let inside_word = |j: Option<usize>| {
-            j.and_then(|j| chars.get(j))
-                .is_some_and(|c| c.is_alphanumeric())
+// ---------------------------------------------------------------------------------------------
+// Prose: the titles, paragraphs, bullets and captions of the model. They are plain text in which a
+// span between backticks is inline code, as in Markdown, so that the model's strings read the
+// same in both outputs; each renderer turns them into its own markup and escapes for itself.
+
+/// A piece of prose.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Inline<'a> {
+    Text(&'a str),
+    Code(&'a str),
+}
+
+/// Splits prose into text and code: a run of backticks opens a code span that the next run of
+/// exactly as many backticks closes (CommonMark's rule); a run without a partner is text.
+fn inlines(text: &str) -> Vec<Inline<'_>> {
+    let bytes = text.as_bytes();
+    let run_at = |i: usize| bytes[i..].iter().take_while(|&&b| b == b'`').count();
+    let mut pieces = Vec::new();
+    let (mut text_from, mut i) = (0, 0);
+    while i < bytes.len() {
+        if bytes[i] != b'`' {
+            i += 1;
+            continue;
+        }
+        let run = run_at(i);
+        let mut j = i + run;
+        let close = loop {
+            if j >= bytes.len() {
+                break None;
+            }
+            if bytes[j] != b'`' {
+                j += 1;
+                continue;
+            }
+            let r = run_at(j);
+            if r == run {
+                break Some(j);
+            }
+            j += r;
         };
+        match close {
+            Some(j) => {
+                if text_from < i {
+                    pieces.push(Inline::Text(&text[text_from..i]));
+                }
+                pieces.push(Inline::Code(&text[i + run..j]));
+                i = j + run;
+                text_from = i;
+            }
+            None => i += run,
+        }
+    }
+    if text_from < text.len() {
+        pieces.push(Inline::Text(&text[text_from..]));
+    }
+    pieces
+}
+
+/// Prose without its markup: for places that hold no markup (an HTML `<title>`, an image's alt text).
+fn plain(text: &str) -> String {
+    inlines(text)
+        .into_iter()
+        .map(|p| match p {
+            Inline::Text(t) | Inline::Code(t) => t,
+        })
+        .collect()
+}
+
+/// Prose as HTML: text escaped, code spans as `<code>`.
+fn html_prose(text: &str) -> String {
+    let mut s = String::with_capacity(text.len());
+    for piece in inlines(text) {
+        match piece {
+            Inline::Text(t) => s.push_str(&escape_html(t)),
+            Inline::Code(c) => {
+                let _ = write!(s, "<code>{}</code>", escape_html(c));
+            }
+        }
+    }
+    s
+}
+
+/// Where Markdown text goes, which decides what must be escaped besides the markup everywhere.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum MdPlace {
+    /// Running text; `line_start` when it begins a line (or a list item), where `#`, `>`, `-`,
+    /// `+` and `1.` start blocks.
+    Prose { line_start: bool },
+    /// A table cell, where `|` ends the cell.
+    TableCell,
+    /// The text of a link or image, where brackets must balance.
+    LinkText,
+}
+
+/// Markdown for plain text: the characters themselves, backslash-escaped only where Markdown
+/// would read them as markup. No HTML entities: `'`, `"`, `>=` and `&` stay as they are, and `<`
+/// and `&` are escaped only where they would start an HTML tag or an entity. An underscore inside
+/// a word (`rnd_walk`) starts no emphasis and stays.
+fn escape_md(text: &str, place: MdPlace) -> String {
+    let chars: Vec<char> = text.chars().collect();
+    let mut s = String::with_capacity(text.len());
+    for (i, &c) in chars.iter().enumerate() {
+        let prev = i.checked_sub(1).map(|j| chars[j]);
+        let next = chars.get(i + 1).copied();
+        let in_word = |c: Option<char>| c.is_some_and(char::is_alphanumeric);
+        let line_start = place == MdPlace::Prose { line_start: true };
         let markup = match c {
-            '\\' | '`' | '*' | '[' | ']' | '|' => true,
-            '_' => !(inside_word(i.checked_sub(1)) && inside_word(Some(i + 1))),
-            '#' | '>' | '-' | '+' => i == 0,
+            '\\' | '`' | '*' | '~' => true,
+            '_' => !(in_word(prev) && in_word(next)),
+            '<' => next.is_some_and(|n| n.is_ascii_alphabetic() || matches!(n, '/' | '!' | '?')),
+            '&' => starts_entity(&chars[i + 1..]),
+            ']' => place == MdPlace::LinkText || matches!(next, Some('(' | '[' | ':')),
+            '[' => place == MdPlace::LinkText,
+            '|' => place == MdPlace::TableCell,
+            '#' | '>' | '-' | '+' => line_start && i == 0,
+            // `12. text` at the start of a line is an ordered list.
+            '.' | ')' => {
+                line_start
+                    && (1..=9).contains(&i)
+                    && chars[..i].iter().all(char::is_ascii_digit)
+                    && next.is_none_or(|n| n == ' ')
+            }
             _ => false,
         };
         if markup {
@@ -105,9 +212,53 @@ fn escape_md(text: &str) -> String {
     s
 }
 
-/// One line of Markdown text: newlines inside a table cell or heading become spaces.
-fn escape_md_line(text: &str) -> String {
-    escape_md(&text.replace(['\r', '\n'], " "))
+/// Whether the characters after a `&` would make it an entity reference (`&amp;`, `&#39;`).
+fn starts_entity(rest: &[char]) -> bool {
+    let body = match rest.first() {
+        Some('#') => &rest[1..],
+        _ => rest,
+    };
+    let name = body
+        .iter()
+        .take_while(|c| c.is_ascii_alphanumeric())
+        .count();
+    name > 0 && body.get(name) == Some(&';')
+}
+
+/// A Markdown code span holding `code`: fenced by more backticks than any run inside, with a
+/// space inside the fence when the code begins or ends with a backtick.
+fn md_code_span(code: &str) -> String {
+    let longest = code.split(|c| c != '`').map(str::len).max().unwrap_or(0);
+    let fence = "`".repeat(longest + 1);
+    let pad = if code.starts_with('`') || code.ends_with('`') {
+        " "
+    } else {
+        ""
+    };
+    format!("{fence}{pad}{code}{pad}{fence}")
+}
+
+/// Prose as one line of Markdown: newlines become spaces, code spans stay code spans.
+fn md_prose(text: &str, line_start: bool) -> String {
+    let text = text.replace(['\r', '\n'], " ");
+    let mut s = String::with_capacity(text.len());
+    for (k, piece) in inlines(&text).into_iter().enumerate() {
+        match piece {
+            Inline::Text(t) => s.push_str(&escape_md(
+                t,
+                MdPlace::Prose {
+                    line_start: line_start && k == 0,
+                },
+            )),
+            Inline::Code(c) => s.push_str(&md_code_span(c)),
+        }
+    }
+    s
+}
+
+/// A table label as a Markdown cell: plain text, on one line.
+fn md_cell(text: &str) -> String {
+    escape_md(&text.replace(['\r', '\n'], " "), MdPlace::TableCell)
 }
 
 fn paragraphs(text: &str) -> impl Iterator<Item = String> + '_ {
@@ -127,18 +278,18 @@ fn section_id(i: usize) -> String {
 /// The report as Markdown; figures are images at `figures/NAME.png` (as [`write_report`] writes).
 pub fn to_markdown(report: &Report) -> String {
     let mut md = String::new();
-    let _ = writeln!(md, "# {}\n", escape_md_line(&report.title));
+    let _ = writeln!(md, "# {}\n", md_prose(&report.title, false));
     for p in paragraphs(&report.intro) {
-        let _ = writeln!(md, "{}\n", escape_md(&p));
+        let _ = writeln!(md, "{}\n", md_prose(&p, true));
     }
     if report.sections.len() > 1 {
         for (i, s) in report.sections.iter().enumerate() {
-            let _ = writeln!(md, "{}. {}", i + 1, escape_md_line(&s.title));
+            let _ = writeln!(md, "{}. {}", i + 1, md_prose(&s.title, true));
         }
         md.push('\n');
     }
     for s in &report.sections {
-        let _ = writeln!(md, "## {}\n", escape_md_line(&s.title));
+        let _ = writeln!(md, "## {}\n", md_prose(&s.title, false));
         for b in &s.blocks {
             block_markdown(&mut md, b);
         }
@@ -150,12 +301,12 @@ fn block_markdown(md: &mut String, block: &Block) {
     match block {
         Block::Paragraph(text) => {
             for p in paragraphs(text) {
-                let _ = writeln!(md, "{}\n", escape_md(&p));
+                let _ = writeln!(md, "{}\n", md_prose(&p, true));
             }
         }
         Block::Bullets(items) => {
             for item in items {
-                let _ = writeln!(md, "- {}", escape_md_line(item));
+                let _ = writeln!(md, "- {}", md_prose(item, true));
             }
             md.push('\n');
         }
@@ -165,7 +316,7 @@ fn block_markdown(md: &mut String, block: &Block) {
             caption,
         } => {
             if !caption.is_empty() {
-                let _ = writeln!(md, "**{}**\n", escape_md_line(caption));
+                let _ = writeln!(md, "**{}**\n", md_prose(caption, false));
             }
             table_markdown(md, table, *digits);
         }
@@ -176,7 +327,7 @@ fn block_markdown(md: &mut String, block: &Block) {
             caption,
         } => {
             if !caption.is_empty() {
-                let _ = writeln!(md, "**{}**\n", escape_md_line(caption));
+                let _ = writeln!(md, "**{}**\n", md_prose(caption, false));
             }
             md.push_str("*Ours:*\n\n");
             table_markdown(md, ours, *digits);
@@ -185,18 +336,18 @@ fn block_markdown(md: &mut String, block: &Block) {
         }
         Block::Figure { figure, caption } => {
             let alt = if caption.is_empty() {
-                &figure.name
+                figure.name.clone()
             } else {
-                caption
+                plain(caption)
             };
             let _ = writeln!(
                 md,
                 "![{}](figures/{}.png)\n",
-                escape_md_line(alt),
+                escape_md(&alt.replace(['\r', '\n'], " "), MdPlace::LinkText),
                 figure.name
             );
             if !caption.is_empty() {
-                let _ = writeln!(md, "*{}*\n", escape_md_line(caption));
+                let _ = writeln!(md, "*{}*\n", md_prose(caption.trim(), false));
             }
         }
         Block::Code(text) => {
@@ -209,9 +360,9 @@ fn block_markdown(md: &mut String, block: &Block) {
 }
 
 fn table_markdown(md: &mut String, t: &Table, digits: usize) {
-    let _ = write!(md, "| {} |", escape_md_line(&t.row_title));
+    let _ = write!(md, "| {} |", md_cell(&t.row_title));
     for c in &t.cols {
-        let _ = write!(md, " {} |", escape_md_line(c));
+        let _ = write!(md, " {} |", md_cell(c));
     }
     md.push_str("\n|---|");
     for _ in &t.cols {
@@ -219,7 +370,7 @@ fn table_markdown(md: &mut String, t: &Table, digits: usize) {
     }
     md.push('\n');
     for (r, label) in t.rows.iter().enumerate() {
-        let _ = write!(md, "| {} |", escape_md_line(label));
+        let _ = write!(md, "| {} |", md_cell(label));
         for c in 0..t.cols.len() {
             let v = t.value(r, c);
             let _ = write!(md, " {} |", format_number(v, digits));
@@ -246,6 +397,8 @@ figure{display:inline-block;vertical-align:top;margin:1em 1.2em 1em 0;max-width:
 figure.wide{display:block;max-width:100%}figure svg{max-width:100%;height:auto;display:block}
 figcaption{font-style:italic;color:#444;margin-top:4px}
 pre{background:#f6f6f6;border:1px solid #e2e2e2;padding:10px;overflow-x:auto}
+code{font-family:'DejaVu Sans Mono',Menlo,Consolas,monospace;font-size:.9em;background:#f0f0f0;border-radius:3px;padding:0 .2em}
+pre code{background:none;padding:0;font-size:1em}
 ";
 
 /// Counts, once the page has loaded, the figures that rendered (inline SVGs with a size, images
@@ -263,16 +416,17 @@ d.setAttribute('data-figures-loaded',String(ok+im));});";
 /// The report as one HTML page: no external resource; figures are inlined SVG.
 pub fn to_html(report: &Report) -> String {
     let mut h = String::new();
-    let title = escape_html(&report.title);
     let _ = write!(
         h,
         "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n\
          <meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n\
-         <title>{title}</title>\n<style>\n{CSS}</style>\n<script>{CHECK_SCRIPT}</script>\n</head>\n<body>\n\
-         <h1>{title}</h1>\n"
+         <title>{}</title>\n<style>\n{CSS}</style>\n<script>{CHECK_SCRIPT}</script>\n</head>\n<body>\n\
+         <h1>{}</h1>\n",
+        escape_html(&plain(&report.title)),
+        html_prose(&report.title)
     );
     for p in paragraphs(&report.intro) {
-        let _ = writeln!(h, "<p>{}</p>", escape_html(&p));
+        let _ = writeln!(h, "<p>{}</p>", html_prose(&p));
     }
     if report.sections.len() > 1 {
         h.push_str("<nav><ol>\n");
@@ -281,7 +435,7 @@ pub fn to_html(report: &Report) -> String {
                 h,
                 "<li><a href=\"#{}\">{}</a></li>",
                 section_id(i),
-                escape_html(&s.title)
+                html_prose(&s.title)
             );
         }
         h.push_str("</ol></nav>\n");
@@ -291,7 +445,7 @@ pub fn to_html(report: &Report) -> String {
             h,
             "<section id=\"{}\">\n<h2>{}</h2>",
             section_id(i),
-            escape_html(&s.title)
+            html_prose(&s.title)
         );
         for b in &s.blocks {
             block_html(&mut h, b);
@@ -306,13 +460,13 @@ fn block_html(h: &mut String, block: &Block) {
     match block {
         Block::Paragraph(text) => {
             for p in paragraphs(text) {
-                let _ = writeln!(h, "<p>{}</p>", escape_html(&p));
+                let _ = writeln!(h, "<p>{}</p>", html_prose(&p));
             }
         }
         Block::Bullets(items) => {
             h.push_str("<ul>\n");
             for item in items {
-                let _ = writeln!(h, "<li>{}</li>", escape_html(item));
+                let _ = writeln!(h, "<li>{}</li>", html_prose(item));
             }
             h.push_str("</ul>\n");
         }
@@ -332,7 +486,7 @@ fn block_html(h: &mut String, block: &Block) {
                 let _ = writeln!(
                     h,
                     "<div class=\"pair-caption\">{}</div>",
-                    escape_html(caption)
+                    html_prose(caption)
                 );
             }
             h.push_str("<div class=\"pair\">\n");
@@ -351,7 +505,7 @@ fn block_html(h: &mut String, block: &Block) {
             h.push_str(svg_for_inline(&figure.svg));
             h.push('\n');
             if !caption.is_empty() {
-                let _ = writeln!(h, "<figcaption>{}</figcaption>", escape_html(caption));
+                let _ = writeln!(h, "<figcaption>{}</figcaption>", html_prose(caption));
             }
             h.push_str("</figure>\n");
         }
@@ -373,7 +527,7 @@ fn svg_for_inline(svg: &str) -> &str {
 fn table_html(h: &mut String, t: &Table, digits: usize, caption: &str) {
     h.push_str("<table>\n");
     if !caption.is_empty() {
-        let _ = writeln!(h, "<caption>{}</caption>", escape_html(caption));
+        let _ = writeln!(h, "<caption>{}</caption>", html_prose(caption));
     }
     let _ = write!(h, "<thead><tr><th>{}</th>", escape_html(&t.row_title));
     for c in &t.cols {
@@ -461,10 +615,11 @@ mod tests {
                     title: "Maps & traces".into(),
                     blocks: vec![
                         Block::Paragraph("x < y | z".into()),
+                        Block::Paragraph("Run `lfo reproduce`: it's >= 2 & \"sure\".".into()),
                         Block::Bullets(vec!["one *star*".into(), "two".into()]),
                         Block::Figure {
                             figure: figure("Curve A"),
-                            caption: "The curve <A>".into(),
+                            caption: "The curve <A> of `walk`".into(),
                         },
                     ],
                 },
@@ -494,42 +649,107 @@ mod tests {
     }
 
     #[test]
-    fn escapes_html_and_markdown() {
+    fn escapes_html() {
         assert_eq!(
             escape_html("<a href=\"x\">&'"),
             "&lt;a href=&quot;x&quot;&gt;&amp;&#39;"
         );
+    }
+
+    #[test]
+    fn markdown_keeps_plain_characters_and_escapes_only_markup() {
+        let prose = |t: &str| escape_md(t, MdPlace::Prose { line_start: true });
+        // No HTML entities in Markdown: these characters are not markup there.
         assert_eq!(
-            escape_md("rnd_walk _em_ a|b *s* <i>"),
-            "rnd_walk \\_em\\_ a\\|b \\*s\\* &lt;i&gt;"
+            prose("it's \"x\" >= 2 & y > 1, 1 < 3"),
+            "it's \"x\" >= 2 & y > 1, 1 < 3"
         );
-        assert_eq!(escape_md("# not a heading"), "\\# not a heading");
-        assert_eq!(escape_md("a - b"), "a - b");
+        assert_eq!(
+            escape_md(
+                "rnd_walk _em_ *s* a|b",
+                MdPlace::Prose { line_start: false }
+            ),
+            "rnd_walk \\_em\\_ \\*s\\* a|b"
+        );
+        // What would become HTML, an entity, a link or a block is backslash-escaped.
+        assert_eq!(
+            prose("<i>x</i> &amp; &#39; &x; &"),
+            "\\<i>x\\</i> \\&amp; \\&#39; \\&x; &"
+        );
+        assert_eq!(prose("[a](b) [c]: d [e]"), "[a\\](b) [c\\]: d [e]");
+        assert_eq!(prose("# not a heading"), "\\# not a heading");
+        assert_eq!(prose("- not a list"), "\\- not a list");
+        assert_eq!(
+            prose("12. not a list; 3. fine"),
+            "12\\. not a list; 3. fine"
+        );
+        assert_eq!(prose("2015 was"), "2015 was");
+        assert_eq!(prose("a - b"), "a - b");
+        assert_eq!(prose("C:\\dir ` ~"), "C:\\\\dir \\` \\~");
+        // `|` ends a table cell; brackets must balance in an image's text.
+        assert_eq!(escape_md("a|b", MdPlace::TableCell), "a\\|b");
+        assert_eq!(escape_md("[x]", MdPlace::LinkText), "\\[x\\]");
+    }
+
+    #[test]
+    fn inline_code_is_code_in_html_and_a_code_span_in_markdown() {
+        use Inline::{Code, Text};
+        let text = "`oracle` is a bound; run ``a `b` c`` or `x<y`, not ` alone";
+        assert_eq!(
+            inlines(text),
+            [
+                Code("oracle"),
+                Text(" is a bound; run "),
+                Code("a `b` c"),
+                Text(" or "),
+                Code("x<y"),
+                Text(", not ` alone")
+            ]
+        );
+        assert_eq!(
+            html_prose(text),
+            "<code>oracle</code> is a bound; run <code>a `b` c</code> or <code>x&lt;y</code>, \
+             not ` alone"
+        );
+        assert_eq!(
+            md_prose(text, true),
+            "`oracle` is a bound; run ``a `b` c`` or `x<y`, not \\` alone"
+        );
+        assert_eq!(md_code_span("`x"), "`` `x ``");
+        assert_eq!(
+            plain(text),
+            "oracle is a bound; run a `b` c or x<y, not ` alone"
+        );
+        assert_eq!(inlines(""), []);
+        assert_eq!(inlines("``"), [Text("``")]);
     }
 
     #[test]
     fn markdown_has_every_section_cell_and_figure() {
         let md = to_markdown(&sample());
-        assert!(md.starts_with("# Report &lt;one&gt; &amp; &quot;two&quot;\n"));
-        assert!(
-            md.contains("First paragraph still first.\n\nSecond &lt;b&gt;paragraph&lt;/b&gt;.")
-        );
+        assert!(md.starts_with("# Report \\<one> & \"two\"\n"));
+        assert!(md.contains("First paragraph still first.\n\nSecond \\<b>paragraph\\</b>."));
         for s in [
-            "## Maps &amp; traces",
+            "## Maps & traces",
             "## Tables",
-            "1. Maps &amp; traces",
+            "1. Maps & traces",
             "2. Tables",
         ] {
             assert!(md.contains(s), "{s}");
         }
-        assert!(md.contains("x &lt; y \\| z"));
+        assert!(md.contains("\nx < y | z\n"));
+        assert!(md.contains("\nRun `lfo reproduce`: it's >= 2 & \"sure\".\n"));
+        for entity in ["&lt;", "&gt;", "&amp;", "&quot;", "&#39;"] {
+            assert!(!md.contains(entity), "{entity} in\n{md}");
+        }
         assert!(md.contains("- one \\*star\\*\n- two\n"));
         assert!(md.contains("| automaton | walk | rnd_walk |\n|---|---:|---:|\n| walk | 1.25 | 2.00 |\n| rnd_walk | 0.50 | 3.00 |\n"));
         assert!(md.contains(
             "*Ours:*\n\n| automaton | walk | rnd_walk |\n|---|---:|---:|\n| walk | 1.250 | 2.000 |"
         ));
         assert!(md.contains("*Thesis:*\n\n| automaton | walk | rnd_walk |\n|---|---:|---:|\n| walk | 7.750 | 2.000 |\n| rnd_walk | 0.500 | – |"));
-        assert!(md.contains("![The curve &lt;A&gt;](figures/curve_a.png)"));
+        assert!(md.contains("![The curve \\<A> of walk](figures/curve_a.png)"));
+        assert!(md.contains("*The curve \\<A> of `walk`*"));
         assert!(md.contains("![curve_b](figures/curve_b.png)"));
         assert!(md.contains("```\nlfo reproduce --quick\n</pre><script>\n```"));
     }
@@ -552,6 +772,11 @@ mod tests {
             html.contains("<a href=\"#s2\">Tables</a>") && html.contains("<section id=\"s2\">")
         );
         assert!(html.contains("<p>x &lt; y | z</p>"));
+        assert!(html.contains(
+            "<p>Run <code>lfo reproduce</code>: it&#39;s &gt;= 2 &amp; &quot;sure&quot;.</p>"
+        ));
+        // Every backtick of the model became a <code> element.
+        assert!(!html.contains('`'));
         assert!(html.contains("<li>one *star*</li>"));
         assert!(html.contains("<tr><th>walk</th><td>1.25</td><td>2.00</td></tr>"));
         assert!(html.contains("<tr><th>rnd_walk</th><td>0.500</td><td>–</td></tr>"));
@@ -563,7 +788,7 @@ mod tests {
                 "<pre><code>lfo reproduce --quick\n&lt;/pre&gt;&lt;script&gt;</code></pre>"
             )
         );
-        assert!(html.contains("<figcaption>The curve &lt;A&gt;</figcaption>"));
+        assert!(html.contains("<figcaption>The curve &lt;A&gt; of <code>walk</code></figcaption>"));
         for f in r.figures() {
             assert!(
                 html.contains(svg_for_inline(&f.svg)),
@@ -639,7 +864,7 @@ mod tests {
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
 
         let mut r = sample();
-        if let Block::Figure { figure, .. } = &mut r.sections[0].blocks[2] {
+        if let Block::Figure { figure, .. } = &mut r.sections[0].blocks[3] {
             figure.name = "../escape".into();
         }
         assert!(write_report(dir.path(), &r).is_err());
@@ -647,7 +872,7 @@ mod tests {
 
         // The same figure twice is one file.
         let mut r = sample();
-        let again = r.sections[0].blocks[2].clone();
+        let again = r.sections[0].blocks[3].clone();
         r.sections[1].blocks.push(again);
         write_report(dir.path(), &r).unwrap();
         assert_eq!(
