@@ -551,14 +551,16 @@ fn table_html(h: &mut String, t: &Table, digits: usize, caption: &str) {
 /// Writes `report.md`, `index.html` and, under `figures/`, `NAME.png` and `NAME.svg` for every
 /// figure, each file atomically; creates the folders. Fails, before writing anything, when two
 /// different figures share a name or a name is not a safe file stem.
+///
+/// A rerun into the same folder leaves `figures/` holding exactly this report's figures: a file
+/// there whose name a report figure could have (`STEM.png` or `STEM.svg`, with `STEM` a figure
+/// name: letters, digits, `-`, `_`) and that this report did not write is removed, once everything
+/// else is written. Nothing else is touched: other files and folders in `figures/`, and everything
+/// outside it, stay as they are.
 pub fn write_report(dir: &Path, report: &Report) -> Result<()> {
     let mut figures: BTreeMap<&str, &Figure> = BTreeMap::new();
     for f in report.figures() {
-        let safe = !f.name.is_empty()
-            && f.name
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
-        if !safe {
+        if !is_figure_stem(&f.name) {
             return Err(Error::Invalid(format!(
                 "figure name '{}' is not a file stem (letters, digits, '-', '_')",
                 f.name
@@ -576,11 +578,48 @@ pub fn write_report(dir: &Path, report: &Report) -> Result<()> {
     let fig_dir = dir.join("figures");
     std::fs::create_dir_all(&fig_dir).map_err(|e| Error::io(&fig_dir, e))?;
     for (name, f) in &figures {
-        write_bytes(&fig_dir.join(format!("{name}.png")), &f.png)?;
-        write_bytes(&fig_dir.join(format!("{name}.svg")), f.svg.as_bytes())?;
+        write_bytes(&fig_dir.join(format!("{name}.{PNG}")), &f.png)?;
+        write_bytes(&fig_dir.join(format!("{name}.{SVG}")), f.svg.as_bytes())?;
     }
     write_bytes(&dir.join("report.md"), to_markdown(report).as_bytes())?;
     write_bytes(&dir.join("index.html"), to_html(report).as_bytes())?;
+    remove_stale_figures(&fig_dir, &figures)
+}
+
+const PNG: &str = "png";
+const SVG: &str = "svg";
+
+/// Whether `name` can be a figure's file stem (see [`Figure::name`]).
+fn is_figure_stem(name: &str) -> bool {
+    !name.is_empty()
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+}
+
+/// Removes the figure files of an earlier report from `fig_dir`: regular files named
+/// `STEM.png` or `STEM.svg` (a figure stem) whose stem is not one of `keep`.
+fn remove_stale_figures(fig_dir: &Path, keep: &BTreeMap<&str, &Figure>) -> Result<()> {
+    let entries = std::fs::read_dir(fig_dir).map_err(|e| Error::io(fig_dir, e))?;
+    for entry in entries {
+        let entry = entry.map_err(|e| Error::io(fig_dir, e))?;
+        let path = entry.path();
+        let is_file = entry
+            .file_type()
+            .map_err(|e| Error::io(&path, e))?
+            .is_file();
+        let name = entry.file_name();
+        let Some((stem, ext)) = name.to_str().and_then(|n| n.rsplit_once('.')) else {
+            continue;
+        };
+        let stale = is_file
+            && (ext == PNG || ext == SVG)
+            && is_figure_stem(stem)
+            && !keep.contains_key(stem);
+        if stale {
+            std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
+        }
+    }
     Ok(())
 }
 
@@ -849,6 +888,56 @@ mod tests {
         // Writing again over the old files works and still leaves no temporary file.
         write_report(&out, &r).unwrap();
         assert_eq!(std::fs::read_dir(&out).unwrap().count(), 3);
+    }
+
+    #[test]
+    fn a_rewrite_removes_the_old_figures_and_nothing_else() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path();
+        write_report(out, &sample()).unwrap();
+        let mine = [
+            "notes.md",
+            "figures/README.txt",
+            "figures/photo.jpg",
+            "figures/Curve.PNG",
+            "figures/my plot.png",
+        ];
+        for f in mine {
+            std::fs::write(out.join(f), "mine").unwrap();
+        }
+        std::fs::create_dir(out.join("figures/kept.png")).unwrap();
+        // The same report without figure B.
+        let mut only_a = sample();
+        only_a.sections[1]
+            .blocks
+            .retain(|b| !matches!(b, Block::Figure { .. }));
+        assert_eq!(only_a.figures().count(), 1);
+        write_report(out, &only_a).unwrap();
+        let mut names: Vec<String> = std::fs::read_dir(out.join("figures"))
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        names.sort();
+        assert_eq!(
+            names,
+            [
+                "Curve.PNG",
+                "README.txt",
+                "curve_a.png",
+                "curve_a.svg",
+                "kept.png",
+                "my plot.png",
+                "photo.jpg"
+            ]
+        );
+        for f in mine {
+            assert_eq!(std::fs::read_to_string(out.join(f)).unwrap(), "mine", "{f}");
+        }
+        assert!(
+            !std::fs::read_to_string(out.join("report.md"))
+                .unwrap()
+                .contains("curve_b")
+        );
     }
 
     #[test]
