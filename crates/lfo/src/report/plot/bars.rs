@@ -4,7 +4,7 @@ use super::canvas::{
     DrawResult, Drawing, LABEL_SIZE, Swatch, TICK_SIZE, TITLE_BAND, draw_series_legend, draw_title,
     font, legend_width, render, text_style, value_range,
 };
-use super::colour::{INK, lighten, palette};
+use super::colour::{INK, PALE, lighten, palette};
 use super::{Figure, slug};
 use crate::error::{Error, Result};
 use crate::experiment::Table;
@@ -120,11 +120,10 @@ struct BarDrawing<'a> {
     hi: f64,
 }
 
-impl BarDrawing<'_> {
-    fn fill(&self, s: &BarSeries) -> RGBColor {
-        let c = palette(s.colour);
-        if s.light { lighten(c, 0.6) } else { c }
-    }
+/// A series' bar colour: its palette colour, or that colour pale for a reference series.
+fn series_fill(s: &BarSeries) -> RGBColor {
+    let c = palette(s.colour);
+    if s.light { lighten(c, PALE) } else { c }
 }
 
 impl Drawing for BarDrawing<'_> {
@@ -154,7 +153,7 @@ impl Drawing for BarDrawing<'_> {
         let k = self.series.len() as f64;
         let bar_w = 0.84 / k;
         for (si, s) in self.series.iter().enumerate() {
-            let fill = self.fill(s);
+            let fill = series_fill(s);
             let edge = palette(s.colour);
             for (g, &v) in s.values.iter().enumerate() {
                 if !v.is_finite() {
@@ -187,7 +186,7 @@ impl Drawing for BarDrawing<'_> {
             .iter()
             .map(|s| {
                 (
-                    Swatch::Box(self.fill(s), s.light.then(|| palette(s.colour))),
+                    Swatch::Box(series_fill(s), s.light.then(|| palette(s.colour))),
                     s.label.as_str(),
                 )
             })
@@ -198,6 +197,7 @@ impl Drawing for BarDrawing<'_> {
 
 #[cfg(test)]
 mod tests {
+    use super::super::colour::delta_e;
     use super::super::testing::{check_figure, svg_texts};
     use super::*;
 
@@ -218,6 +218,34 @@ mod tests {
     }
 
     #[test]
+    fn the_oracle_stands_apart_from_every_series() {
+        // The reproduction's Figure 7 and 8 layout: our learners and the oracle, the thesis's
+        // learners pale beside ours.
+        let ours = Table::from_csv(
+            "t",
+            "strategy,pfa,dt,pnn,knn,rprop,nb,transducer,oracle\nwalk,1,1,1,1,1,1,1,1\n",
+        )
+        .unwrap();
+        let thesis =
+            Table::from_csv("t", "strategy,pfa,dt,pnn,knn,rprop,nb\nwalk,1,1,1,1,1,1\n").unwrap();
+        let (_, series) = bars_from_tables(&ours, Some((&thesis, "thesis")));
+        assert_eq!(series.len(), 14);
+        let oracle = series.iter().find(|s| s.label == "oracle").unwrap();
+        for s in &series {
+            let d = delta_e(series_fill(oracle), series_fill(s));
+            if s.label != "oracle" {
+                assert!(d >= 30.0, "oracle vs '{}': distance {d:.1}", s.label);
+            }
+        }
+        for (i, a) in series.iter().enumerate() {
+            for b in &series[i + 1..] {
+                let d = delta_e(series_fill(a), series_fill(b));
+                assert!(d >= 20.0, "'{}' vs '{}': distance {d:.1}", a.label, b.label);
+            }
+        }
+    }
+
+    #[test]
     fn bar_figure_renders_with_a_legend() {
         let groups = vec!["walk".to_owned(), "crash".to_owned()];
         let series = vec![
@@ -226,7 +254,7 @@ mod tests {
         ];
         let f = bar_figure("Accuracy", "accuracy", &groups, &series).unwrap();
         let rgb = check_figure(&f);
-        let (solid, light) = (palette(0), lighten(palette(0), 0.6));
+        let (solid, light) = (palette(0), lighten(palette(0), PALE));
         assert!(rgb.chunks(3).any(|p| RGBColor(p[0], p[1], p[2]) == solid));
         assert!(rgb.chunks(3).any(|p| RGBColor(p[0], p[1], p[2]) == light));
         let texts = svg_texts(&f.svg);

@@ -2,18 +2,22 @@
 
 use plotters::prelude::*;
 
-/// Tableau 10: distinct, colour-blind-friendly hues for series.
+/// Series colours: strong hues of middle lightness (after Tableau's classic ten, with a dark grey
+/// and a teal for its light grey and pink), so that each one's pale version (`lighten(c, PALE)`,
+/// the thesis's bars beside ours) stays apart from every solid colour and every other pale one: the
+/// closest two of the twenty are 20 apart in CIELAB (tested). With the default learners, the
+/// oracle (after pfa, dt, pnn, knn, rprop, nb, transducer) is the dark grey.
 pub(super) const PALETTE: [(u8, u8, u8); 10] = [
-    (0x4E, 0x79, 0xA7),
-    (0xF2, 0x8E, 0x2B),
-    (0xE1, 0x57, 0x59),
-    (0x76, 0xB7, 0xB2),
-    (0x59, 0xA1, 0x4F),
-    (0xED, 0xC9, 0x48),
-    (0xB0, 0x7A, 0xA1),
-    (0xFF, 0x9D, 0xA7),
-    (0x9C, 0x75, 0x5F),
-    (0xBA, 0xB0, 0xAC),
+    (0x1f, 0x77, 0xb4),
+    (0xe6, 0x7e, 0x00),
+    (0x2c, 0xa0, 0x2c),
+    (0xd6, 0x27, 0x28),
+    (0x6a, 0x3d, 0x9a),
+    (0x00, 0xa5, 0xa5),
+    (0xe7, 0x29, 0x8a),
+    (0x33, 0x33, 0x33),
+    (0xa0, 0x52, 0x2d),
+    (0x9a, 0x9a, 0x00),
 ];
 
 /// ColorBrewer YlGnBu: pale is worse, deep blue is better (heatmaps of results).
@@ -66,6 +70,9 @@ pub(super) fn palette(i: usize) -> RGBColor {
     rgb(PALETTE[i % PALETTE.len()])
 }
 
+/// How much of white the pale version of a series colour (a reference beside ours) has.
+pub(super) const PALE: f64 = 0.5;
+
 /// A colour mixed with white; `amount` 0 keeps it, 1 makes it white.
 pub(super) fn lighten(c: RGBColor, amount: f64) -> RGBColor {
     let mix = |v: u8| (v as f64 + (255.0 - v as f64) * amount).round() as u8;
@@ -93,9 +100,66 @@ pub(super) fn text_on(c: RGBColor) -> RGBColor {
     if lum < 140.0 { WHITE } else { INK }
 }
 
+/// The CIE 1976 colour difference of two sRGB colours (D65): the distance in CIELAB, where about
+/// 2.3 is just noticeable and distinct series colours should be tens apart.
+#[cfg(test)]
+pub(super) fn delta_e(a: RGBColor, b: RGBColor) -> f64 {
+    fn lab(c: RGBColor) -> [f64; 3] {
+        let linear = |v: u8| {
+            let v = v as f64 / 255.0;
+            if v <= 0.04045 {
+                v / 12.92
+            } else {
+                ((v + 0.055) / 1.055).powf(2.4)
+            }
+        };
+        let (r, g, b) = (linear(c.0), linear(c.1), linear(c.2));
+        let x = (0.4124 * r + 0.3576 * g + 0.1805 * b) / 0.95047;
+        let y = 0.2126 * r + 0.7152 * g + 0.0722 * b;
+        let z = (0.0193 * r + 0.1192 * g + 0.9505 * b) / 1.08883;
+        let f = |t: f64| {
+            if t > 216.0 / 24389.0 {
+                t.cbrt()
+            } else {
+                (24389.0 / 27.0 * t + 16.0) / 116.0
+            }
+        };
+        let (fx, fy, fz) = (f(x), f(y), f(z));
+        [116.0 * fy - 16.0, 500.0 * (fx - fy), 200.0 * (fy - fz)]
+    }
+    let (p, q) = (lab(a), lab(b));
+    p.iter()
+        .zip(q)
+        .map(|(u, v)| (u - v) * (u - v))
+        .sum::<f64>()
+        .sqrt()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn colour_difference_by_hand() {
+        assert!(delta_e(WHITE, WHITE).abs() < 1e-9);
+        // White is L* = 100, black L* = 0, both without colour.
+        assert!((delta_e(WHITE, BLACK) - 100.0).abs() < 0.01);
+        // sRGB red is (53.24, 80.09, 67.20) in CIELAB.
+        let red = (53.24f64.powi(2) + 80.09f64.powi(2) + 67.20f64.powi(2)).sqrt();
+        assert!((delta_e(RGBColor(255, 0, 0), BLACK) - red).abs() < 0.05);
+    }
+
+    #[test]
+    fn every_series_colour_and_its_pale_version_are_apart() {
+        let mut colours: Vec<RGBColor> = (0..PALETTE.len()).map(palette).collect();
+        colours.extend((0..PALETTE.len()).map(|i| lighten(palette(i), PALE)));
+        for (i, &a) in colours.iter().enumerate() {
+            for (j, &b) in colours.iter().enumerate().skip(i + 1) {
+                let d = delta_e(a, b);
+                assert!(d >= 20.0, "colours {i} and {j}: distance {d:.1}");
+            }
+        }
+    }
 
     #[test]
     fn colour_scale_ends_and_middle() {
