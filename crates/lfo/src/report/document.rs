@@ -1,6 +1,11 @@
 //! A small document model, rendered to Markdown (figures as `figures/NAME.png`) and to one
 //! self-contained HTML page (figures as inline SVG, no external resource), written to a folder
 //! with every file atomic.
+//!
+//! Titles, paragraphs, bullets and captions are prose: plain text (no HTML, no escapes) in which a
+//! span between backticks is inline code, as in Markdown. Each renderer escapes for itself: HTML
+//! gets entities and `<code>`, Markdown the characters themselves with a backslash only where
+//! Markdown would read markup. Table labels and code blocks are taken literally.
 
 use super::plot::{Figure, format_number};
 use crate::error::{Error, Result};
