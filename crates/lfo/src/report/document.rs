@@ -636,6 +636,7 @@ fn write_bytes(path: &Path, bytes: &[u8]) -> Result<()> {
 mod tests {
     use super::*;
     use crate::report::plot::line_figure;
+    use proptest::prelude::*;
 
     fn figure(name: &str) -> Figure {
         let pts = vec![("a".to_owned(), vec![(0.0, 0.1), (1.0, 0.9)])];
@@ -766,6 +767,59 @@ mod tests {
         );
         assert_eq!(inlines(""), []);
         assert_eq!(inlines("``"), [Text("``")]);
+    }
+
+    /// Undoes Markdown's backslash escapes (a backslash before ASCII punctuation).
+    fn unescape_md(md: &str) -> String {
+        let mut out = String::new();
+        let mut chars = md.chars().peekable();
+        while let Some(c) = chars.next() {
+            match chars.peek() {
+                Some(&n) if c == '\\' && n.is_ascii_punctuation() => {
+                    out.push(n);
+                    chars.next();
+                }
+                _ => out.push(c),
+            }
+        }
+        out
+    }
+
+    proptest! {
+        /// HTML shows exactly the prose's text (code spans without their backticks), with no
+        /// markup but `<code>`.
+        #[test]
+        fn html_prose_shows_the_text_and_only_code_markup(
+            text in "[a-z <>&'\"`_*|\\[\\]()#.1-]{0,40}"
+        ) {
+            let stripped = html_prose(&text).replace("<code>", "").replace("</code>", "");
+            prop_assert!(!stripped.contains('<') && !stripped.contains('>'));
+            let shown = stripped
+                .replace("&lt;", "<")
+                .replace("&gt;", ">")
+                .replace("&quot;", "\"")
+                .replace("&#39;", "'")
+                .replace("&amp;", "&");
+            prop_assert_eq!(shown, plain(&text));
+        }
+
+        /// Markdown escaping only puts backslashes before punctuation, which Markdown reads as the
+        /// character itself; text without markup characters comes out unchanged.
+        #[test]
+        fn markdown_escapes_read_back_as_the_text(
+            text in "[a-z <>&'\"`_*|\\[\\]()#.1~\\\\-]{0,40}",
+            words in "[A-Za-z0-9 ,;:'\"=%()>?!-]{0,40}",
+        ) {
+            for place in [
+                MdPlace::Prose { line_start: true },
+                MdPlace::Prose { line_start: false },
+                MdPlace::TableCell,
+                MdPlace::LinkText,
+            ] {
+                prop_assert_eq!(unescape_md(&escape_md(&text, place)), text.clone());
+            }
+            prop_assert_eq!(md_prose(&words, false), words);
+        }
     }
 
     #[test]
