@@ -1,7 +1,9 @@
 //! The HTML report in a real browser (issue 5, "Checks"): headless Debian `chromium` opens a
 //! quick reproduction's report, takes a screenshot, and reports, through the page's own check script, how many
-//! figures rendered; its log must show no console error. Without chromium the test fails under CI
-//! (`.ci/run` installs it) and is skipped with a notice elsewhere.
+//! figures rendered; its log must show no console error. Chromium is optional for development, so
+//! these tests are `#[ignore]`d: a plain `cargo test` lists them as ignored rather than passing
+//! them unrun. `.ci/run` installs chromium and runs them with
+//! `cargo test -p lfo --test browser -- --ignored`; run, they fail when chromium is missing.
 
 use lfo::experiment::{ReproduceConfig, Silent, reproduce};
 use lfo::report::{Report, reproduction_report, write_report};
@@ -70,26 +72,17 @@ fn quick_reproduction_report() -> Report {
     reproduction_report(&results, Some(&timings)).unwrap()
 }
 
-fn require_chromium() -> Option<PathBuf> {
-    match chromium() {
-        Some(c) => Some(c),
-        None if std::env::var_os("CI").is_some() => {
-            panic!("chromium is not installed; CI must install it (see .ci/run)")
-        }
-        None => {
-            eprintln!(
-                "NOTICE: chromium is not installed; the browser check of the report is skipped"
-            );
-            None
-        }
-    }
+/// The chromium to run; a test that was asked to run cannot pass without it.
+fn require_chromium() -> PathBuf {
+    chromium().expect(
+        "chromium is not on PATH: install Debian's `chromium` (.ci/run does) to run the browser tests",
+    )
 }
 
 #[test]
+#[ignore = "needs chromium: cargo test -p lfo --test browser -- --ignored"]
 fn the_report_renders_in_chromium_with_every_figure_and_no_error() {
-    let Some(chromium) = require_chromium() else {
-        return;
-    };
+    let chromium = require_chromium();
     let dir = tempfile::tempdir().unwrap();
     let report = quick_reproduction_report();
     write_report(dir.path(), &report).unwrap();
@@ -144,10 +137,9 @@ fn the_report_renders_in_chromium_with_every_figure_and_no_error() {
 
 /// The checks above can fail: a page with a script error and a broken image is caught.
 #[test]
+#[ignore = "needs chromium: cargo test -p lfo --test browser -- --ignored"]
 fn chromium_checks_catch_errors_and_missing_figures() {
-    let Some(chromium) = require_chromium() else {
-        return;
-    };
+    let chromium = require_chromium();
     let dir = tempfile::tempdir().unwrap();
     let mut html = lfo::report::to_html(&Report {
         title: "broken".into(),
