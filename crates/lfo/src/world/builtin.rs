@@ -6,15 +6,12 @@ use crate::error::{Error, Result};
 
 /// Name and text of each training map, in the thesis's order.
 pub const TRAINING_MAPS: [(&str, &str); 6] = [
-    ("empty", include_str!("../../../../maps/empty.txt")),
-    (
-        "messy_room",
-        include_str!("../../../../maps/messy_room.txt"),
-    ),
-    ("office", include_str!("../../../../maps/office.txt")),
-    ("passage", include_str!("../../../../maps/passage.txt")),
-    ("museum", include_str!("../../../../maps/museum.txt")),
-    ("maze", include_str!("../../../../maps/maze.txt")),
+    ("empty", include_str!("../../maps/empty.txt")),
+    ("messy_room", include_str!("../../maps/messy_room.txt")),
+    ("office", include_str!("../../maps/office.txt")),
+    ("passage", include_str!("../../maps/passage.txt")),
+    ("museum", include_str!("../../maps/museum.txt")),
+    ("maze", include_str!("../../maps/maze.txt")),
 ];
 
 /// A built-in training map by name.
