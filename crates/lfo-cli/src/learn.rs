@@ -1,11 +1,12 @@
 //! `lfo train`, `lfo run`, `lfo evaluate`: learn a behaviour from traces, act like it, measure it.
 
+use crate::output::{Outputs, existing};
 use anyhow::{Context as _, Result, bail};
 use clap::{Args, Subcommand};
-use lfo::agents::{MemoryModel, PolicyAgent};
+use lfo::agents::{MemoryModel, PolicyAgent, Strategy as _};
 use lfo::eval::{mc_distance, predictive_accuracy};
 use lfo::learn::{AnyModel, Encoding, LearnerKind, LearnerSettings, Tabulated, train};
-use lfo::trace::{Trace, read_traces, record, write_traces};
+use lfo::trace::{Trace, read_traces};
 use lfo::world::{Pos, load_map};
 use rand::SeedableRng;
 use serde_json::json;
@@ -79,6 +80,8 @@ pub fn train_cmd(a: TrainArgs) -> Result<()> {
     let memory: MemoryModel = a.memory.parse()?;
     let encoding: Encoding = a.encoding.parse()?;
     let settings = learner_settings(&a.params)?;
+    let mut outputs = Outputs::new(a.traces.iter().map(PathBuf::as_path));
+    outputs.declare(&a.out)?;
     let traces = read_all(&a.traces)?;
     let label = a.label.clone().unwrap_or_else(|| {
         let mut labels: Vec<&str> = traces
@@ -114,7 +117,7 @@ pub struct RunArgs {
     /// Map: a built-in name or a map file.
     #[arg(long, default_value = "empty")]
     map: String,
-    /// Number of steps.
+    /// Number of steps (written as they are made: any number fits; at most 10000000 with --png).
     #[arg(long, default_value_t = 1500)]
     steps: usize,
     /// Seed of the clone's random stream (stochastic models).
@@ -137,23 +140,41 @@ pub fn run_cmd(a: RunArgs) -> Result<()> {
     }
     let model = AnyModel::load(&a.model)?;
     let map = load_map(&a.map)?;
-    let mut agent = PolicyAgent::new(Tabulated::new(model), a.seed);
-    let trace = record(&map, &mut agent, a.start, a.steps, a.seed)?;
-    write_traces(&a.out, std::slice::from_ref(&trace))?;
+    let mut outputs = Outputs::new([a.model.as_path()].into_iter().chain(existing(&a.map)));
+    outputs.declare(&a.out)?;
     if let Some(path) = &a.png {
+        outputs.declare(path)?;
+        crate::check_drawable(&map, a.steps)?;
+    }
+    let mut agent = PolicyAgent::new(Tabulated::new(model), a.seed);
+    let path = crate::simulate::stage_recording(
+        &mut outputs,
+        &a.out,
+        &map,
+        &mut agent,
+        a.start,
+        a.steps,
+        a.seed,
+        a.png.is_some(),
+    )?;
+    if let Some(png) = &a.png {
         let title = format!(
             "clone '{}' on {}, {} steps",
-            trace.meta.strategy.as_deref().unwrap_or("?"),
+            agent.name(),
             map.name(),
-            trace.len()
+            a.steps
         );
-        let figure = lfo::report::plot::map_figure(&map, trace.positions.as_deref(), &title)?;
-        crate::write_png(path, &figure.png)?;
+        let figure = lfo::report::plot::map_figure(&map, Some(&path), &title)?;
+        outputs.stage_bytes(png, &figure.png)?;
+    }
+    outputs.commit()?;
+    if let Some(png) = &a.png {
+        eprintln!("wrote {}", png.display());
     }
     eprintln!(
         "wrote {} ({} steps on {})",
         a.out.display(),
-        trace.len(),
+        a.steps,
         map.name()
     );
     Ok(())

@@ -1,12 +1,34 @@
 //! `lfo`: the command line. It parses arguments, calls the library and prints; the library decides.
 
+/// `print!` and `println!` in this crate write through [`stdout::write`], which never panics: a
+/// closed pipe (`lfo maps list | head -1`) ends the program quietly with exit 0, as ripgrep does.
+/// Defined before the modules so that they all use it; every command commits its files before it
+/// prints, so nothing is left half-done by the exit.
+macro_rules! print {
+    ($($arg:tt)*) => {
+        $crate::stdout::write(format_args!($($arg)*))
+    };
+}
+
+/// See [`print!`].
+macro_rules! println {
+    () => {
+        $crate::stdout::write(format_args!("\n"))
+    };
+    ($($arg:tt)*) => {
+        $crate::stdout::write(format_args!("{}\n", format_args!($($arg)*)))
+    };
+}
+
 mod experiment;
 mod learn;
 mod maps;
+mod output;
 mod print;
 mod recognize;
 mod reproduce;
 mod simulate;
+mod stdout;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -14,7 +36,8 @@ use std::process::ExitCode;
 /// Learning from observation on the Roomba grid world: simulate strategies, recognise behaviours,
 /// clone them, and reproduce the thesis's experiments.
 #[derive(Parser)]
-#[command(name = "lfo", version, about, long_about = None, propagate_version = true)]
+#[command(name = "lfo", version, about, long_about = None, propagate_version = true,
+    after_help = OUTPUT_RULES)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -45,12 +68,33 @@ enum Command {
     Experiment(experiment::ExperimentCommand),
 }
 
-/// Writes a PNG file atomically.
-fn write_png(path: &std::path::Path, bytes: &[u8]) -> anyhow::Result<()> {
-    lfo::fsio::write_atomic(path, |w| {
-        w.write_all(bytes).map_err(lfo::fsio::write_err(path))
-    })?;
-    eprintln!("wrote {}", path.display());
+/// How every command writes its files (`lfo --help`).
+const OUTPUT_RULES: &str = "\
+Outputs: every file is written whole or not at all (a temporary file beside it, then a rename), and a
+command with several outputs writes all of them or none. lfo creates the file or the output folder
+you name (reproduce --out, simulate --training-set --out) but never the folders above it: those must
+exist. No output may be one of the command's inputs. New files get the permissions of your umask.";
+
+/// The most steps `--png` draws: the picture keeps every position in memory (8 bytes a step).
+const MAX_DRAWN_STEPS: usize = 10_000_000;
+/// The most cells `--png` draws (1024 x 1024): a picture has at least 3 x 3 pixels per cell.
+const MAX_DRAWN_CELLS: usize = 1 << 20;
+
+/// Refuses, before any work, a picture too large to draw.
+fn check_drawable(map: &lfo::world::Map, steps: usize) -> anyhow::Result<()> {
+    let cells = map.rows() * map.cols();
+    if cells > MAX_DRAWN_CELLS {
+        anyhow::bail!(
+            "--png: map '{}' has {cells} cells; at most {MAX_DRAWN_CELLS} can be drawn",
+            map.name()
+        );
+    }
+    if steps > MAX_DRAWN_STEPS {
+        anyhow::bail!(
+            "--png: {steps} steps; at most {MAX_DRAWN_STEPS} can be drawn (leave out --png to \
+             record any number)"
+        );
+    }
     Ok(())
 }
 

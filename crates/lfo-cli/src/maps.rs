@@ -1,8 +1,9 @@
 //! `lfo maps ...`
 
+use crate::output::{Outputs, existing};
 use anyhow::Result;
 use clap::{Args, Subcommand};
-use lfo::world::{self, RandomMapParams, TRAINING_MAPS, load_map, write_map};
+use lfo::world::{self, MapFormat, RandomMapParams, TRAINING_MAPS, load_map, write_map};
 use std::path::PathBuf;
 
 #[derive(Subcommand)]
@@ -48,7 +49,7 @@ pub struct RandomArgs {
     /// Fill pockets that cannot be reached from the start, so every free cell is reachable.
     #[arg(long)]
     connected: bool,
-    /// Rows, border walls included.
+    /// Rows, border walls included (rows x cols at most 16777216 cells, e.g. 4096 x 4096).
     #[arg(long, default_value_t = 40)]
     rows: usize,
     /// Columns, border walls included.
@@ -72,15 +73,20 @@ pub fn run(cmd: MapsCommand) -> Result<()> {
                 );
             }
         }
-        MapsCommand::Show { map, png } => {
-            let map = load_map(&map)?;
-            println!("; name: {}", map.name());
-            print!("{}", map.to_ascii());
+        MapsCommand::Show { map: name, png } => {
+            let map = load_map(&name)?;
             if let Some(path) = png {
+                let mut outputs = Outputs::new(existing(&name));
+                outputs.declare(&path)?;
+                crate::check_drawable(&map, 0)?;
                 let figure =
                     lfo::report::plot::map_figure(&map, None, &format!("Map {}", map.name()))?;
-                crate::write_png(&path, &figure.png)?;
+                outputs.stage_bytes(&path, &figure.png)?;
+                outputs.commit()?;
+                eprintln!("wrote {}", path.display());
             }
+            println!("; name: {}", map.name());
+            print!("{}", map.to_ascii());
         }
         MapsCommand::Random(a) => {
             let params = RandomMapParams {
@@ -91,6 +97,8 @@ pub fn run(cmd: MapsCommand) -> Result<()> {
                 rect_side: (a.rect_min, a.rect_max),
                 connected: a.connected,
             };
+            Outputs::new(None).declare(&a.out)?;
+            MapFormat::for_path(&a.out)?;
             let map = params.generate(a.seed)?;
             write_map(&map, &a.out)?;
             eprintln!(
@@ -101,6 +109,7 @@ pub fn run(cmd: MapsCommand) -> Result<()> {
         }
         MapsCommand::Convert { input, output } => {
             let map = load_map(&input)?;
+            Outputs::new(existing(&input)).declare(&output)?;
             write_map(&map, &output)?;
             eprintln!("wrote {}", output.display());
         }

@@ -19,8 +19,8 @@ pub struct RecognizeArgs {
     /// Also compute the posterior over the candidates after every observation (uniform prior).
     #[arg(long)]
     online: bool,
-    /// Posterior a candidate must keep to the end to count as recognised online.
-    #[arg(long, default_value_t = 0.95)]
+    /// Posterior a candidate must keep to the end to count as recognised online, in (0, 1].
+    #[arg(long, default_value_t = 0.95, value_parser = parse_threshold)]
     threshold: f64,
     /// Logarithm base of the distance: e or 2 (the thesis's printed tables use 2).
     #[arg(long, default_value = "e", value_parser = ["e", "2"])]
@@ -34,12 +34,34 @@ pub struct RecognizeArgs {
     json: bool,
 }
 
+fn parse_threshold(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(t) if t > 0.0 && t <= 1.0 => Ok(t),
+        _ => Err(format!(
+            "'{s}': expected a probability in (0, 1], e.g. 0.95"
+        )),
+    }
+}
+
 pub fn run(a: RecognizeArgs) -> Result<()> {
     let loaded: Vec<AnyModel> = a
         .models
         .iter()
         .map(|p| AnyModel::load(p))
         .collect::<lfo::Result<_>>()?;
+    let mut labels: Vec<(&str, &PathBuf)> = Vec::new();
+    for (m, path) in loaded.iter().zip(&a.models) {
+        let label = m.as_policy().label();
+        if let Some((_, first)) = labels.iter().find(|(l, _)| *l == label) {
+            bail!(
+                "{} and {} are both labelled '{label}': expected one model per behaviour (retrain \
+                 one with `lfo train --label NAME`)",
+                first.display(),
+                path.display()
+            );
+        }
+        labels.push((label, path));
+    }
     let mut models: Vec<&dyn SequenceModel> = Vec::new();
     for (m, path) in loaded.iter().zip(&a.models) {
         match m.as_sequence_model() {

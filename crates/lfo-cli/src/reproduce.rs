@@ -24,11 +24,12 @@ pub struct ReproduceArgs {
     /// Override the config's master seed.
     #[arg(long)]
     seed: Option<u64>,
-    /// Output folder: results.json, timings.json, tables/, report.md, index.html, figures/.
+    /// Output folder: results.json, timings.json, tables/, report.md, index.html, figures/ (created
+    /// if missing; the folder above it must exist).
     #[arg(long, default_value = "out")]
     out: PathBuf,
-    /// Number of worker threads (default: one per core). The results do not depend on it.
-    #[arg(long)]
+    /// Number of worker threads, at least 1 (default: one per core). The results do not depend on it.
+    #[arg(long, value_parser = parse_threads)]
     threads: Option<usize>,
     /// No progress bars on stderr.
     #[arg(long)]
@@ -61,6 +62,13 @@ impl Progress for Bars {
     }
 }
 
+fn parse_threads(s: &str) -> Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(n) if n >= 1 => Ok(n),
+        _ => Err(format!("'{s}': expected a whole number of threads >= 1")),
+    }
+}
+
 pub fn run(a: ReproduceArgs) -> Result<()> {
     let mut config = match &a.config {
         Some(path) => {
@@ -79,6 +87,8 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
         print!("{}", config.to_toml());
         return Ok(());
     }
+    // Before minutes of work: the output folder must be one we can create or fill.
+    lfo::fsio::check_output_dir(&a.out)?;
     if let Some(n) = a.threads {
         rayon::ThreadPoolBuilder::new()
             .num_threads(n)
@@ -94,7 +104,7 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
 
     bars.start("report");
     let t = Instant::now();
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    lfo::fsio::create_output_dir(&a.out)?;
     let report = reproduction_report(&results, Some(&timings))?;
     write_report(&a.out, &report)?;
     let report_seconds = t.elapsed().as_secs_f64();

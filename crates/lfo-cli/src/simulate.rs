@@ -1,11 +1,12 @@
 //! `lfo simulate` and `lfo validate`.
 
-use anyhow::{Context as _, Result, bail};
+use crate::output::{Outputs, existing};
+use anyhow::{Result, bail};
 use clap::Args;
-use lfo::agents::StrategyKind;
-use lfo::trace::{FileKind, file_kind, read_traces, record, training_traces, write_traces};
-use lfo::world::{Pos, load_map, read_map, training_maps};
-use std::path::PathBuf;
+use lfo::agents::{Strategy, StrategyKind};
+use lfo::trace::{FileKind, RecordingWriter, file_kind, read_traces, stage_training_traces};
+use lfo::world::{Map, Pos, load_map, read_map, training_maps};
+use std::path::{Path, PathBuf};
 
 #[derive(Args)]
 pub struct SimulateArgs {
@@ -15,7 +16,8 @@ pub struct SimulateArgs {
     /// Strategy: walk, rnd_walk, crash, rnd_crash, zigzag or rnd_zigzag.
     #[arg(long, default_value = "rnd_walk", conflicts_with = "training_set")]
     strategy: String,
-    /// Number of observations to record.
+    /// Number of observations to record (written as they are made: any number fits; at most
+    /// 10000000 with --png).
     #[arg(long, default_value_t = 1500)]
     steps: usize,
     /// Seed of the agent's random stream (the master seed with --training-set).
@@ -50,42 +52,110 @@ pub fn run(a: SimulateArgs) -> Result<()> {
         bail!("--steps must be at least 1");
     }
     if a.training_set {
-        std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-        let maps = training_maps();
-        for kind in StrategyKind::ALL {
-            let traces = training_traces(kind, &maps, a.steps, a.seed)?;
-            let path = a.out.join(format!("{}.csv", kind.name()));
-            write_traces(&path, &traces)?;
-            let n: usize = traces.iter().map(|t| t.len()).sum();
-            eprintln!(
-                "wrote {} ({n} observations in {} episodes)",
-                path.display(),
-                traces.len()
-            );
-        }
-        return Ok(());
+        return training_set(&a);
     }
     let map = load_map(&a.map)?;
     let kind: StrategyKind = a.strategy.parse()?;
-    let trace = record(&map, &mut kind.build(a.seed), a.start, a.steps, a.seed)?;
-    write_traces(&a.out, std::slice::from_ref(&trace))?;
+    let mut outputs = Outputs::new(existing(&a.map));
+    outputs.declare(&a.out)?;
     if let Some(path) = &a.png {
-        let title = format!("{kind} on {}, {} steps", map.name(), trace.len());
-        let figure = lfo::report::plot::map_figure(&map, trace.positions.as_deref(), &title)?;
-        crate::write_png(path, &figure.png)?;
+        outputs.declare(path)?;
+        crate::check_drawable(&map, a.steps)?;
+    }
+    let mut agent = kind.build(a.seed);
+    let path = stage_recording(
+        &mut outputs,
+        &a.out,
+        &map,
+        &mut agent,
+        a.start,
+        a.steps,
+        a.seed,
+        a.png.is_some(),
+    )?;
+    if let Some(png) = &a.png {
+        let title = format!("{kind} on {}, {} steps", map.name(), a.steps);
+        let figure = lfo::report::plot::map_figure(&map, Some(&path), &title)?;
+        outputs.stage_bytes(png, &figure.png)?;
+    }
+    outputs.commit()?;
+    if let Some(png) = &a.png {
+        eprintln!("wrote {}", png.display());
     }
     eprintln!(
         "wrote {} ({} observations of {kind} on {})",
         a.out.display(),
-        trace.len(),
+        a.steps,
         map.name()
     );
     Ok(())
 }
 
+/// Records `agent` straight into the trace file `out` (staged in `outputs`): memory stays bounded
+/// whatever the number of steps. Returns the path taken when `keep_path` (for a picture).
+#[allow(clippy::too_many_arguments)]
+pub fn stage_recording<S: Strategy + ?Sized>(
+    outputs: &mut Outputs,
+    out: &Path,
+    map: &Map,
+    agent: &mut S,
+    start: Option<Pos>,
+    steps: usize,
+    seed: u64,
+    keep_path: bool,
+) -> Result<Vec<Pos>> {
+    let mut path = Vec::new();
+    let name = out.display().to_string();
+    let staged = lfo::fsio::stage(out, |w| {
+        let mut writer = RecordingWriter::new(w, &name, false);
+        writer.record(map, agent, start, steps, seed, None, |p| {
+            if keep_path {
+                path.push(p);
+            }
+        })?;
+        writer.finish()
+    })?;
+    outputs.stage(staged);
+    Ok(path)
+}
+
+/// `--training-set`: one file per strategy in the `--out` folder, all or none.
+fn training_set(a: &SimulateArgs) -> Result<()> {
+    lfo::fsio::check_output_dir(&a.out)?;
+    let maps = training_maps();
+    let paths: Vec<PathBuf> = StrategyKind::ALL
+        .iter()
+        .map(|k| a.out.join(format!("{}.csv", k.name())))
+        .collect();
+    let created = lfo::fsio::create_output_dir(&a.out)?;
+    let result = (|| {
+        let mut outputs = Outputs::new(None);
+        for (&kind, path) in StrategyKind::ALL.iter().zip(&paths) {
+            outputs.declare(path)?;
+            outputs.stage(stage_training_traces(path, kind, &maps, a.steps, a.seed)?);
+        }
+        outputs.commit()
+    })();
+    if result.is_err() && created {
+        // Only our temporary files were in it, and they are gone.
+        let _ = std::fs::remove_dir(&a.out);
+    }
+    result?;
+    for path in &paths {
+        eprintln!(
+            "wrote {} ({} observations in {} episodes)",
+            path.display(),
+            a.steps * maps.len(),
+            maps.len()
+        );
+    }
+    Ok(())
+}
+
 #[derive(Args)]
 pub struct ValidateArgs {
-    /// A map file (.txt, .map, or .csv with an `obstacle` column) or a trace file (.csv).
+    /// A map file (.txt, .map, or .csv with an `obstacle` column), a trace file (.csv) or a model
+    /// file (JSON, from `lfo train`).
     file: PathBuf,
     /// Check a trace's perceptions and moves against this map (built-in name or file).
     #[arg(long)]
@@ -115,6 +185,23 @@ pub fn validate(a: ValidateArgs) -> Result<()> {
                 } else {
                     " (some free cells cannot be reached from the start)"
                 }
+            );
+        }
+        FileKind::Model => {
+            if a.map.is_some() {
+                bail!(
+                    "--map checks a trace file, and {} is an lfo model file",
+                    a.file.display()
+                );
+            }
+            let model = lfo::learn::AnyModel::load(&a.file)?;
+            let policy = model.as_policy();
+            println!(
+                "{}: ok: lfo model file ({} '{}', {}), not a trace",
+                a.file.display(),
+                model.kind(),
+                policy.label(),
+                policy.memory()
             );
         }
         FileKind::Trace => {

@@ -1,33 +1,187 @@
 //! File output that never leaves half a file behind: write to a temporary file in the same folder,
 //! flush, then rename over the target. A crash or an error mid-write leaves the old file (or none).
+//!
+//! The rules every output of `lfo` follows:
+//! - The folder an output goes into must exist: `lfo` creates the file (or the output folder) it is
+//!   told to write, never the folders above it ([`check_output`] says which one is missing).
+//! - A command with several outputs prepares them all ([`stage`]) and renames them into place only
+//!   when every one is ready ([`commit_all`]): a failure leaves none of them.
+//! - New files get the permissions the user's umask gives (`0644` under umask `022`); a replaced file
+//!   keeps its mode.
 
 use crate::error::{Error, Result};
 use std::fs::File;
 use std::io::{BufWriter, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-/// Writes `path` atomically with the bytes that `fill` produces.
-pub fn write_atomic<F>(path: &Path, fill: F) -> Result<()>
+/// The folder a file path lives in (`.` for a bare file name).
+fn parent_dir(path: &Path) -> &Path {
+    match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    }
+}
+
+/// Checks that `path` can be an output: its folder exists and is a folder, and `path` itself is not
+/// a folder. Errors name `path` and the folder to blame.
+pub fn check_output(path: &Path) -> Result<()> {
+    let dir = parent_dir(path);
+    if !dir.exists() {
+        return Err(Error::in_file(
+            path.display(),
+            format!("directory {} does not exist", dir.display()),
+        ));
+    }
+    if !dir.is_dir() {
+        return Err(Error::in_file(
+            path.display(),
+            format!("{} is not a directory", dir.display()),
+        ));
+    }
+    if path.is_dir() {
+        return Err(Error::in_file(
+            path.display(),
+            "is a directory: expected a file name",
+        ));
+    }
+    Ok(())
+}
+
+/// Checks that `dir` can be an output folder: it is one, or it is missing and its parent exists
+/// (see the rules above).
+pub fn check_output_dir(dir: &Path) -> Result<()> {
+    if dir.is_dir() {
+        return Ok(());
+    }
+    if dir.exists() {
+        return Err(Error::in_file(
+            dir.display(),
+            "exists and is not a directory: expected an output folder",
+        ));
+    }
+    let parent = parent_dir(dir);
+    if !parent.is_dir() {
+        return Err(Error::in_file(
+            dir.display(),
+            format!("directory {} does not exist", parent.display()),
+        ));
+    }
+    Ok(())
+}
+
+/// Creates the output folder `dir` if it is missing (its parent must exist); returns whether it
+/// was created, so that a failed command can remove it again.
+pub fn create_output_dir(dir: &Path) -> Result<bool> {
+    check_output_dir(dir)?;
+    if dir.is_dir() {
+        return Ok(false);
+    }
+    std::fs::create_dir(dir).map_err(|e| Error::io(dir, e))?;
+    Ok(true)
+}
+
+/// The path `path` names once its folder is resolved (symbolic links, `..`), to tell whether two
+/// paths are the same file; the file itself need not exist.
+pub fn resolved(path: &Path) -> Result<PathBuf> {
+    if let Ok(p) = path.canonicalize() {
+        return Ok(p);
+    }
+    let dir = parent_dir(path)
+        .canonicalize()
+        .map_err(|e| Error::io(path, e))?;
+    Ok(match path.file_name() {
+        Some(name) => dir.join(name),
+        None => dir,
+    })
+}
+
+/// An output written to a temporary file beside its target, waiting for [`Staged::commit`]. Dropped
+/// without a commit, it leaves nothing behind.
+#[derive(Debug)]
+pub struct Staged {
+    target: PathBuf,
+    tmp: tempfile::NamedTempFile,
+}
+
+impl Staged {
+    /// The file this output will become.
+    pub fn target(&self) -> &Path {
+        &self.target
+    }
+
+    /// Renames the output into place.
+    pub fn commit(self) -> Result<()> {
+        let Staged { target, tmp } = self;
+        tmp.persist(&target)
+            .map_err(|e| Error::io(&target, e.error))?;
+        Ok(())
+    }
+}
+
+/// Writes the bytes that `fill` produces to a temporary file beside `path`, flushed to disk, with the
+/// permissions `path` will have; nothing is visible at `path` until [`Staged::commit`].
+pub fn stage<F>(path: &Path, fill: F) -> Result<Staged>
 where
     F: FnOnce(&mut dyn Write) -> Result<()>,
 {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    let tmp = tempfile::Builder::new()
-        .prefix(".lfo-")
-        .suffix(".tmp")
-        .tempfile_in(dir)
-        .map_err(|e| Error::io(path, e))?;
+    check_output(path)?;
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(".lfo-").suffix(".tmp");
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        // The mode is filtered by the umask when the file is created, as for any new file.
+        builder.permissions(std::fs::Permissions::from_mode(0o666));
+    }
+    let dir = parent_dir(path);
+    let tmp = builder.tempfile_in(dir).map_err(|e| {
+        Error::in_file(
+            path.display(),
+            format!(
+                "cannot create a file in {}: {}",
+                dir.display(),
+                without_temp_path(e)
+            ),
+        )
+    })?;
+    if let Ok(existing) = std::fs::metadata(path) {
+        tmp.as_file()
+            .set_permissions(existing.permissions())
+            .map_err(|e| Error::io(path, e))?;
+    }
     let mut out = BufWriter::with_capacity(1 << 16, tmp);
     fill(&mut out)?;
     let tmp = out
         .into_inner()
         .map_err(|e| Error::io(path, e.into_error()))?;
     tmp.as_file().sync_all().map_err(|e| Error::io(path, e))?;
-    tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
-    Ok(())
+    Ok(Staged {
+        target: path.to_owned(),
+        tmp,
+    })
+}
+
+/// A `tempfile` error's message without the temporary file's name, which the user never chose:
+/// `tempfile` appends ` at path "..."` to the OS error and keeps no other way to reach it.
+fn without_temp_path(e: std::io::Error) -> String {
+    let message = e.to_string();
+    match message.rsplit_once(" at path ") {
+        Some((cause, _)) => cause.to_owned(),
+        None => message,
+    }
+}
+
+/// Renames every staged output into place.
+pub fn commit_all(outputs: Vec<Staged>) -> Result<()> {
+    outputs.into_iter().try_for_each(Staged::commit)
+}
+
+/// Writes `path` atomically with the bytes that `fill` produces.
+pub fn write_atomic<F>(path: &Path, fill: F) -> Result<()>
+where
+    F: FnOnce(&mut dyn Write) -> Result<()>,
+{
+    stage(path, fill)?.commit()
 }
 
 /// Opens a file for reading, naming it in the error.

@@ -29,9 +29,13 @@ impl ReproduceConfig {
     /// Reads a config from TOML text; `file` names it in errors. Missing keys take their defaults.
     pub fn from_toml(text: &str, file: &str) -> Result<ReproduceConfig> {
         let config: ReproduceConfig = toml::from_str(text).map_err(|e| {
-            let line = e
-                .span()
-                .map(|s| text[..s.start.min(text.len())].lines().count().max(1));
+            // The line of the span's first byte: the line breaks before it, plus one. (Counting
+            // `lines()` of the text before it is one short when the span opens a line, as the
+            // span of an unknown key does.)
+            let line = e.span().map(|s| {
+                let before = &text.as_bytes()[..s.start.min(text.len())];
+                before.iter().filter(|&&b| b == b'\n').count() + 1
+            });
             let message = e.message().to_owned();
             match line {
                 Some(l) => Error::at(file, l, message),

@@ -7,6 +7,7 @@
 //! of its longest episode. The writer formats integers by hand into one buffer for the same reason.
 
 use super::{MapCheck, Observation, Trace, TraceMeta};
+use crate::agents::Strategy;
 use crate::error::{Error, Result};
 use crate::fsio;
 use crate::world::{Action, Map, Perception, Pos};
@@ -44,6 +45,15 @@ impl Columns {
                 file,
                 line,
                 format!("empty file: {EXPECTED_HEADER}"),
+            ));
+        }
+        if header[0].trim_ascii_start().starts_with(b"{") {
+            return Err(Error::at(
+                file,
+                line,
+                format!(
+                    "this starts like JSON (an lfo model file?), not a trace: {EXPECTED_HEADER}"
+                ),
             ));
         }
         let mut found: HashMap<&[u8], usize> = HashMap::new();
@@ -155,7 +165,7 @@ fn parse_action(field: &[u8]) -> Option<Action> {
 /// when the file has no `episode` column) and checks them against the map, if one was given. After
 /// the first error the reader yields nothing more.
 pub struct TraceReader<'m, R: Read> {
-    csv: csv::Reader<R>,
+    csv: csv::Reader<Utf8Checked<R>>,
     file: String,
     columns: Columns,
     record: csv::ByteRecord,
@@ -186,7 +196,7 @@ impl<'m, R: Read> TraceReader<'m, R> {
             .has_headers(false)
             .flexible(true)
             .buffer_capacity(1 << 16)
-            .from_reader(input);
+            .from_reader(Utf8Checked::new(input));
         let mut header = csv::ByteRecord::new();
         let has_header = csv
             .read_byte_record(&mut header)
@@ -467,11 +477,110 @@ fn csv_error(e: csv::Error, file: &str, line: usize) -> Error {
     let line = e.position().map_or(line, |p| p.line() as usize);
     let message = e.to_string();
     match e.into_kind() {
-        csv::ErrorKind::Io(cause) => Error::Io {
-            file: file.to_owned(),
-            cause,
-        },
+        csv::ErrorKind::Io(cause) => {
+            match cause.get_ref().and_then(|c| c.downcast_ref::<NotUtf8>()) {
+                Some(NotUtf8 { offset }) => Error::in_file(
+                    file,
+                    format!("not UTF-8 text (invalid byte at offset {offset})"),
+                ),
+                None => Error::Io {
+                    file: file.to_owned(),
+                    cause,
+                },
+            }
+        }
         _ => Error::at(file, line.max(1), format!("unreadable CSV: {message}")),
+    }
+}
+
+/// The first byte of the input that is not UTF-8 text.
+#[derive(Debug)]
+struct NotUtf8 {
+    offset: u64,
+}
+
+impl std::fmt::Display for NotUtf8 {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "not UTF-8 text (invalid byte at offset {})", self.offset)
+    }
+}
+
+impl std::error::Error for NotUtf8 {}
+
+/// A reader that hands out only UTF-8 text: a binary file is refused with the offset of its first
+/// bad byte (as maps and models are), while the bytes before it are read, so that an earlier
+/// error still comes first. A character split between two reads is held back until it is whole.
+struct Utf8Checked<R> {
+    inner: R,
+    buf: Box<[u8]>,
+    /// The next byte to hand out.
+    pos: usize,
+    /// `buf[..checked]` is known to be UTF-8.
+    checked: usize,
+    /// `buf[..len]` holds bytes read.
+    len: usize,
+    /// The file offset of `buf[0]`.
+    offset: u64,
+    /// The offset of the first invalid byte, once seen.
+    bad: Option<u64>,
+    eof: bool,
+}
+
+impl<R: Read> Utf8Checked<R> {
+    fn new(inner: R) -> Self {
+        Utf8Checked {
+            inner,
+            buf: vec![0; 1 << 16].into_boxed_slice(),
+            pos: 0,
+            checked: 0,
+            len: 0,
+            offset: 0,
+            bad: None,
+            eof: false,
+        }
+    }
+}
+
+impl<R: Read> Read for Utf8Checked<R> {
+    fn read(&mut self, out: &mut [u8]) -> std::io::Result<usize> {
+        let not_utf8 =
+            |offset| std::io::Error::new(std::io::ErrorKind::InvalidData, NotUtf8 { offset });
+        while self.pos == self.checked {
+            if let Some(offset) = self.bad {
+                return Err(not_utf8(offset));
+            }
+            // What is left is the start of a character (at most three bytes): keep it in front.
+            let tail = self.len - self.checked;
+            self.buf.copy_within(self.checked..self.len, 0);
+            self.offset += self.checked as u64;
+            (self.pos, self.checked, self.len) = (0, 0, tail);
+            if self.eof {
+                return if tail == 0 {
+                    Ok(0)
+                } else {
+                    Err(not_utf8(self.offset))
+                };
+            }
+            let n = self.inner.read(&mut self.buf[tail..])?;
+            if n == 0 {
+                self.eof = true;
+                continue;
+            }
+            self.len = tail + n;
+            match std::str::from_utf8(&self.buf[..self.len]) {
+                Ok(_) => self.checked = self.len,
+                Err(e) => {
+                    self.checked = e.valid_up_to();
+                    if e.error_len().is_some() {
+                        self.bad = Some(self.offset + e.valid_up_to() as u64);
+                    }
+                }
+            }
+        }
+        let n = out.len().min(self.checked - self.pos);
+        out[..n].copy_from_slice(&self.buf[self.pos..self.pos + n]);
+        self.pos += n;
+        Ok(n)
     }
 }
 
@@ -487,8 +596,14 @@ pub fn read_traces_str(text: &str, file: &str, map: Option<&Map>) -> Result<Vec<
 
 /// Writes traces to a file, atomically (see [`write_traces_to`] for the layout).
 pub fn write_traces(path: &Path, traces: &[Trace]) -> Result<()> {
+    stage_traces(path, traces)?.commit()
+}
+
+/// [`write_traces`] up to the rename: the file is ready beside `path`, for a command that writes
+/// several files all or none (see [`fsio::commit_all`]).
+pub fn stage_traces(path: &Path, traces: &[Trace]) -> Result<fsio::Staged> {
     let name = path.display().to_string();
-    fsio::write_atomic(path, |w| write_traces_named(w, traces, &name))
+    fsio::stage(path, |w| write_traces_named(w, traces, &name))
 }
 
 /// Writes traces as one CSV: `step,row,col,up,down,left,right,action` (`row,col` only when every
@@ -518,6 +633,105 @@ const BIT_FIELDS: [[u8; 9]; 16] = {
 /// Bytes in the buffer before it goes to the writer.
 const FLUSH_AT: usize = 1 << 16;
 
+/// The optional columns of a written trace file.
+#[derive(Debug, Clone, Copy)]
+struct Layout {
+    positions: bool,
+    strategy: bool,
+    map: bool,
+    episode: bool,
+}
+
+/// Formats a trace file's rows into one buffer, handed to the writer in pieces of [`FLUSH_AT`]
+/// bytes: the one implementation of the layout, for traces in memory and for recordings streamed
+/// straight to a file.
+struct RowWriter<'w> {
+    w: &'w mut dyn Write,
+    file: String,
+    layout: Layout,
+    buf: Vec<u8>,
+    /// The label columns of the current episode, the same on each of its rows, with the newline.
+    suffix: Vec<u8>,
+}
+
+impl<'w> RowWriter<'w> {
+    /// A writer that starts with the header of `layout`.
+    fn new(w: &'w mut dyn Write, file: &str, layout: Layout) -> Self {
+        let mut buf: Vec<u8> = Vec::with_capacity(FLUSH_AT + 1024);
+        buf.extend_from_slice(b"step");
+        if layout.positions {
+            buf.extend_from_slice(b",row,col");
+        }
+        buf.extend_from_slice(b",up,down,left,right,action");
+        for (on, name) in [
+            (layout.strategy, ",strategy"),
+            (layout.map, ",map"),
+            (layout.episode, ",episode"),
+        ] {
+            if on {
+                buf.extend_from_slice(name.as_bytes());
+            }
+        }
+        buf.push(b'\n');
+        RowWriter {
+            w,
+            file: file.to_owned(),
+            layout,
+            buf,
+            suffix: Vec::new(),
+        }
+    }
+
+    /// Starts an episode with these labels (each written only when its column is in the layout).
+    fn begin(&mut self, strategy: Option<&str>, map: Option<&str>, episode: &str) {
+        self.suffix.clear();
+        for (on, value) in [
+            (self.layout.strategy, strategy.unwrap_or("")),
+            (self.layout.map, map.unwrap_or("")),
+            (self.layout.episode, episode),
+        ] {
+            if on {
+                self.suffix.push(b',');
+                push_field(&mut self.suffix, value);
+            }
+        }
+        self.suffix.push(b'\n');
+    }
+
+    fn io(&self, cause: std::io::Error) -> Error {
+        Error::Io {
+            file: self.file.clone(),
+            cause,
+        }
+    }
+
+    /// One row of the current episode; `position` is written when the layout has positions.
+    #[inline]
+    fn row(&mut self, step: u64, position: Option<Pos>, o: Observation) -> Result<()> {
+        let buf = &mut self.buf;
+        push_uint(buf, step);
+        if let (true, Some(p)) = (self.layout.positions, position) {
+            buf.push(b',');
+            push_uint(buf, u64::from(p.row));
+            buf.push(b',');
+            push_uint(buf, u64::from(p.col));
+        }
+        buf.extend_from_slice(&BIT_FIELDS[usize::from(o.perception.code())]);
+        buf.extend_from_slice(o.action.name().as_bytes());
+        buf.extend_from_slice(&self.suffix);
+        if buf.len() >= FLUSH_AT {
+            self.w.write_all(buf).map_err(|e| self.io(e))?;
+            self.buf.clear();
+        }
+        Ok(())
+    }
+
+    fn finish(self) -> Result<()> {
+        self.w.write_all(&self.buf).map_err(|e| self.io(e))?;
+        self.w.flush().map_err(|e| self.io(e))
+    }
+}
+
 fn write_traces_named(w: &mut dyn Write, traces: &[Trace], file: &str) -> Result<()> {
     for (i, t) in traces.iter().enumerate() {
         if let Some(p) = &t.positions {
@@ -530,16 +744,18 @@ fn write_traces_named(w: &mut dyn Write, traces: &[Trace], file: &str) -> Result
             }
         }
     }
-    let with_positions = traces.iter().all(|t| t.positions.is_some());
-    let with_strategy = traces.iter().any(|t| t.meta.strategy.is_some());
-    let with_map = traces.iter().any(|t| t.meta.map.is_some());
-    let with_episode = traces.len() > 1 || traces.iter().any(|t| t.meta.episode.is_some());
+    let layout = Layout {
+        positions: traces.iter().all(|t| t.positions.is_some()),
+        strategy: traces.iter().any(|t| t.meta.strategy.is_some()),
+        map: traces.iter().any(|t| t.meta.map.is_some()),
+        episode: traces.len() > 1 || traces.iter().any(|t| t.meta.episode.is_some()),
+    };
     let episode_ids: Vec<String> = traces
         .iter()
         .enumerate()
         .map(|(i, t)| t.meta.episode.clone().unwrap_or_else(|| i.to_string()))
         .collect();
-    if with_episode {
+    if layout.episode {
         let mut seen: HashMap<&str, usize> = HashMap::new();
         for (i, id) in episode_ids.iter().enumerate() {
             if let Some(first) = seen.insert(id.trim(), i) {
@@ -550,66 +766,91 @@ fn write_traces_named(w: &mut dyn Write, traces: &[Trace], file: &str) -> Result
             }
         }
     }
-
-    let io = |cause| Error::Io {
-        file: file.to_owned(),
-        cause,
-    };
-    let mut buf: Vec<u8> = Vec::with_capacity(FLUSH_AT + 1024);
-    buf.extend_from_slice(b"step");
-    if with_positions {
-        buf.extend_from_slice(b",row,col");
-    }
-    buf.extend_from_slice(b",up,down,left,right,action");
-    for (on, name) in [
-        (with_strategy, ",strategy"),
-        (with_map, ",map"),
-        (with_episode, ",episode"),
-    ] {
-        if on {
-            buf.extend_from_slice(name.as_bytes());
-        }
-    }
-    buf.push(b'\n');
-
-    let mut suffix = Vec::new();
+    let mut rows = RowWriter::new(w, file, layout);
     for (t, id) in traces.iter().zip(&episode_ids) {
-        // The label columns are the same on every row of a trace: format them once.
-        suffix.clear();
-        if with_strategy {
-            suffix.push(b',');
-            push_field(&mut suffix, t.meta.strategy.as_deref().unwrap_or(""));
-        }
-        if with_map {
-            suffix.push(b',');
-            push_field(&mut suffix, t.meta.map.as_deref().unwrap_or(""));
-        }
-        if with_episode {
-            suffix.push(b',');
-            push_field(&mut suffix, id);
-        }
-        suffix.push(b'\n');
-        let positions = t.positions.as_deref().filter(|_| with_positions);
-        for (step, o) in t.observations.iter().enumerate() {
-            push_uint(&mut buf, step as u64);
-            if let Some(ps) = positions {
-                let p = ps[step];
-                buf.push(b',');
-                push_uint(&mut buf, u64::from(p.row));
-                buf.push(b',');
-                push_uint(&mut buf, u64::from(p.col));
+        rows.begin(t.meta.strategy.as_deref(), t.meta.map.as_deref(), id);
+        match t.positions.as_deref().filter(|_| layout.positions) {
+            Some(ps) => {
+                for (step, (o, p)) in t.observations.iter().zip(ps).enumerate() {
+                    rows.row(step as u64, Some(*p), *o)?;
+                }
             }
-            buf.extend_from_slice(&BIT_FIELDS[usize::from(o.perception.code())]);
-            buf.extend_from_slice(o.action.name().as_bytes());
-            buf.extend_from_slice(&suffix);
-            if buf.len() >= FLUSH_AT {
-                w.write_all(&buf).map_err(io)?;
-                buf.clear();
+            None => {
+                for (step, o) in t.observations.iter().enumerate() {
+                    rows.row(step as u64, None, *o)?;
+                }
             }
         }
     }
-    w.write_all(&buf).map_err(io)?;
-    w.flush().map_err(io)
+    rows.finish()
+}
+
+/// Records agents straight into a trace file, row by row as they move: the memory stays that of one
+/// buffer whatever the number of steps, and the bytes are those [`write_traces`] writes for the
+/// same recordings (`row,col`, `strategy` and `map` columns; `episode` when asked for).
+pub struct RecordingWriter<'w> {
+    rows: RowWriter<'w>,
+    /// Every episode id written so far.
+    episodes: HashMap<String, usize>,
+}
+
+impl<'w> RecordingWriter<'w> {
+    /// A writer of recordings into `w` (named `file` in errors), with an `episode` column when
+    /// `episodes` (several recordings in one file).
+    pub fn new(w: &'w mut dyn Write, file: &str, episodes: bool) -> Self {
+        let layout = Layout {
+            positions: true,
+            strategy: true,
+            map: true,
+            episode: episodes,
+        };
+        RecordingWriter {
+            rows: RowWriter::new(w, file, layout),
+            episodes: HashMap::new(),
+        }
+    }
+
+    /// Records one episode as [`record`](super::record) does, labelled with the agent's name, the
+    /// map's name and `episode` (its index when `None`), writing each row as it is made; `visit`
+    /// sees each position too. Returns the number of observations written.
+    #[allow(clippy::too_many_arguments)]
+    pub fn record<S: Strategy + ?Sized>(
+        &mut self,
+        map: &Map,
+        agent: &mut S,
+        start: Option<Pos>,
+        steps: usize,
+        seed: u64,
+        episode: Option<&str>,
+        mut visit: impl FnMut(Pos),
+    ) -> Result<usize> {
+        let index = self.episodes.len();
+        let id = episode.map_or_else(|| index.to_string(), str::to_owned);
+        if self.rows.layout.episode {
+            if let Some(first) = self.episodes.get(id.trim()) {
+                return Err(Error::Invalid(format!(
+                    "recordings {first} and {index} have the same episode id '{id}': a file \
+                     cannot tell them apart"
+                )));
+            }
+        }
+        self.episodes.insert(id.trim().to_owned(), index);
+        self.rows.begin(Some(agent.name()), Some(map.name()), &id);
+        let mut step = 0u64;
+        let rows = &mut self.rows;
+        super::record_with(map, agent, start, steps, seed, |p, o| {
+            visit(p);
+            rows.row(step, Some(p), o)?;
+            step += 1;
+            Ok(())
+        })?;
+        Ok(steps)
+    }
+
+    /// Writes what is left in the buffer.
+    pub fn finish(self) -> Result<()> {
+        self.rows.finish()
+    }
 }
 
 fn push_uint(buf: &mut Vec<u8>, mut v: u64) {

@@ -5,8 +5,11 @@
 pub mod csv;
 mod files;
 
-pub use self::csv::{TraceReader, read_traces, read_traces_str, write_traces, write_traces_to};
-pub use files::{FileKind, file_kind, training_traces};
+pub use self::csv::{
+    RecordingWriter, TraceReader, read_traces, read_traces_str, stage_traces, write_traces,
+    write_traces_to,
+};
+pub use files::{FileKind, file_kind, stage_training_traces, training_traces};
 
 use crate::agents::Strategy;
 use crate::error::{Error, Result};
@@ -188,6 +191,49 @@ pub fn record<S: Strategy + ?Sized>(
     steps: usize,
     seed: u64,
 ) -> Result<Trace> {
+    // A trace too long for memory is an error, not an abort (streaming has no limit: see
+    // `record_with`).
+    let too_long = |_| {
+        Error::Invalid(format!(
+            "a trace of {steps} steps does not fit in memory ({} bytes per step)",
+            std::mem::size_of::<Observation>() + std::mem::size_of::<Pos>()
+        ))
+    };
+    let mut observations = Vec::new();
+    observations.try_reserve_exact(steps).map_err(too_long)?;
+    let mut positions = Vec::new();
+    positions.try_reserve_exact(steps).map_err(too_long)?;
+    record_with(map, agent, start, steps, seed, |p, o| {
+        observations.push(o);
+        positions.push(p);
+        Ok(())
+    })?;
+    Ok(Trace {
+        observations,
+        positions: Some(positions),
+        meta: TraceMeta {
+            episode: None,
+            strategy: Some(agent.name().to_owned()),
+            map: Some(map.name().to_owned()),
+        },
+    })
+}
+
+/// [`record`] without keeping the trace: hands each step's position and observation to `visit` as
+/// the agent makes it, so that a run of any length needs no memory for its trace (see
+/// [`RecordingWriter`]). Stops at the first error `visit` returns.
+pub fn record_with<S, F>(
+    map: &Map,
+    agent: &mut S,
+    start: Option<Pos>,
+    steps: usize,
+    seed: u64,
+    mut visit: F,
+) -> Result<()>
+where
+    S: Strategy + ?Sized,
+    F: FnMut(Pos, Observation) -> Result<()>,
+{
     let start = match start {
         Some(p) if map.is_obstacle(p) => {
             return Err(Error::Invalid(format!(
@@ -199,15 +245,12 @@ pub fn record<S: Strategy + ?Sized>(
         None => map.start()?,
     };
     agent.reset(seed);
-    let mut observations = Vec::with_capacity(steps);
-    let mut positions = Vec::with_capacity(steps);
     let (mut cell, mut pos) = (map.index(start), start);
     let cols = map.cols() as isize;
     for _ in 0..steps {
         let x = map.perceive_index(cell);
         let y = agent.step(x);
-        observations.push(Observation::new(x, y));
-        positions.push(pos);
+        visit(pos, Observation::new(x, y))?;
         // The position follows the cell without a division or a branch on the action: a blocked
         // move scales the offsets to zero.
         let moved = isize::from(!x.blocks(y));
@@ -218,15 +261,7 @@ pub fn record<S: Strategy + ?Sized>(
         );
         cell = cell.wrapping_add_signed((dr * cols + dc) * moved);
     }
-    Ok(Trace {
-        observations,
-        positions: Some(positions),
-        meta: TraceMeta {
-            episode: None,
-            strategy: Some(agent.name().to_owned()),
-            map: Some(map.name().to_owned()),
-        },
-    })
+    Ok(())
 }
 
 #[cfg(test)]

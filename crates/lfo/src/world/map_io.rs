@@ -2,15 +2,12 @@
 //! (`row,col,obstacle[,start]`). The reader detects the format by content; the writer picks it by the
 //! file's extension.
 
-use super::{Map, Pos};
+use super::{MAX_CELLS, Map, Pos};
 use crate::error::{Error, Result};
 use crate::fsio;
 use std::collections::HashMap;
 use std::fmt::Write as _;
 use std::path::Path;
-
-/// Largest grid a map file may describe; it keeps a corrupted file from asking for gigabytes.
-const MAX_CELLS: usize = 1 << 26;
 
 /// The two map file formats.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -52,11 +49,20 @@ pub fn read_map(path: &Path) -> Result<Map> {
 pub fn read_map_str(text: &str, file: &str) -> Result<Map> {
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let first = text.lines().find(|l| !l.trim().is_empty()).unwrap_or("");
-    if first.contains(',') {
-        read_cell_csv(text, file)
+    let map = if first.contains(',') {
+        read_cell_csv(text, file)?
     } else {
-        read_text(text, file)
+        read_text(text, file)?
+    };
+    // Every use of a map puts an agent on it: a map without a free cell is refused here, once.
+    if map.free_cells() == 0 {
+        return Err(Error::in_file(
+            file,
+            "no free cell: expected at least one free cell ('.' or 'S', or obstacle 0) for the \
+             agent to stand on",
+        ));
     }
+    Ok(map)
 }
 
 fn read_text(text: &str, file: &str) -> Result<Map> {
@@ -92,7 +98,7 @@ fn read_text(text: &str, file: &str) -> Result<Map> {
         return Err(Error::at(
             file,
             i + 1,
-            format!("grid of {rows} x {cols} cells is too large"),
+            format!("grid of {rows} x {cols} cells is too large: at most {MAX_CELLS} cells"),
         ));
     }
     let mut obstacle = Vec::with_capacity(rows * cols);
@@ -242,7 +248,7 @@ fn read_cell_csv(text: &str, file: &str) -> Result<Map> {
             return Err(Error::at(
                 file,
                 line,
-                format!("cell {p} makes the grid too large"),
+                format!("cell {p} makes the grid too large: at most {MAX_CELLS} cells"),
             ));
         }
         cells.insert((r, c), Cell { obstacle, line });

@@ -31,6 +31,24 @@ use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
+/// The most cells a map may have: 2^24 (4096 x 4096, 32 MB for a map and its perceptions). It keeps
+/// a corrupted map file or a mistyped `--rows` from asking for gigabytes; the thesis's maps have
+/// 2400 cells.
+pub const MAX_CELLS: usize = 1 << 24;
+
+/// Checks a grid's size before anything is allocated for it.
+fn check_size(name: &str, rows: usize, cols: usize) -> Result<()> {
+    if rows == 0 || cols == 0 {
+        return Err(Error::Invalid(format!("map '{name}': the grid is empty")));
+    }
+    if rows.saturating_mul(cols) > MAX_CELLS {
+        return Err(Error::Invalid(format!(
+            "map '{name}': a grid of {rows} x {cols} cells is too large: at most {MAX_CELLS} cells"
+        )));
+    }
+    Ok(())
+}
+
 /// One of the five actions, coded 0..4 in the spec's order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -218,14 +236,7 @@ impl Map {
         start: Option<Pos>,
     ) -> Result<Map> {
         let name = name.into();
-        if rows == 0 || cols == 0 {
-            return Err(Error::Invalid(format!("map '{name}': the grid is empty")));
-        }
-        if rows > u32::MAX as usize || cols > u32::MAX as usize {
-            return Err(Error::Invalid(format!(
-                "map '{name}': the grid is too large"
-            )));
-        }
+        check_size(&name, rows, cols)?;
         if obstacle.len() != rows * cols {
             return Err(Error::Invalid(format!(
                 "map '{name}': {} cells given for a {rows} x {cols} grid",
@@ -263,6 +274,8 @@ impl Map {
 
     /// An empty room of `rows x cols` cells with border walls.
     pub fn walled(name: impl Into<String>, rows: usize, cols: usize) -> Result<Map> {
+        let name = name.into();
+        check_size(&name, rows, cols)?;
         let obstacle = (0..rows * cols)
             .map(|i| {
                 let (r, c) = (i / cols.max(1), i % cols.max(1));
