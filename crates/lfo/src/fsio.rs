@@ -237,4 +237,57 @@ mod tests {
         write_atomic(&target, |w| w.write_all(b"new").map_err(write_err(&target))).unwrap();
         assert_eq!(std::fs::read_to_string(&target).unwrap(), "new");
     }
+
+    #[test]
+    fn a_missing_folder_is_named_not_the_temporary_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let target = dir.path().join("nodir").join("sub").join("t.csv");
+        let e = write_atomic(&target, |_| Ok(())).unwrap_err().to_string();
+        let expected = format!(
+            "{}: directory {} does not exist",
+            target.display(),
+            dir.path().join("nodir").join("sub").display()
+        );
+        assert_eq!(e, expected);
+        let e = create_output_dir(&dir.path().join("nodir").join("out")).unwrap_err();
+        assert!(e.to_string().contains("does not exist"), "{e}");
+        assert!(create_output_dir(&dir.path().join("out")).unwrap());
+        assert!(!create_output_dir(&dir.path().join("out")).unwrap());
+    }
+
+    #[test]
+    fn staged_outputs_appear_only_on_commit() {
+        let dir = tempfile::tempdir().unwrap();
+        let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+        let first = stage(&a, |w| w.write_all(b"a").map_err(write_err(&a))).unwrap();
+        assert!(!a.exists());
+        // The second output fails: dropping the first leaves nothing.
+        let second = stage(&b, |_| Err(Error::Invalid("stop".into())));
+        assert!(second.is_err());
+        drop(first);
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+        let both = vec![
+            stage(&a, |w| w.write_all(b"a").map_err(write_err(&a))).unwrap(),
+            stage(&b, |w| w.write_all(b"b").map_err(write_err(&b))).unwrap(),
+        ];
+        commit_all(both).unwrap();
+        assert_eq!(std::fs::read(&b).unwrap(), b"b");
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn new_files_get_the_umask_and_replaced_files_keep_their_mode() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+        // A file made the ordinary way shows what the umask gives.
+        let probe = dir.path().join("probe");
+        File::create(&probe).unwrap();
+        let target = dir.path().join("out.txt");
+        write_atomic(&target, |w| w.write_all(b"x").map_err(write_err(&target))).unwrap();
+        assert_eq!(mode(&target), mode(&probe));
+        std::fs::set_permissions(&target, std::fs::Permissions::from_mode(0o640)).unwrap();
+        write_atomic(&target, |w| w.write_all(b"y").map_err(write_err(&target))).unwrap();
+        assert_eq!(mode(&target), 0o640);
+    }
 }

@@ -1246,4 +1246,103 @@ mod tests {
         let e = read_traces(&dir.path().join("none.csv"), None).unwrap_err();
         assert!(matches!(e, Error::Io { .. }), "{e}");
     }
+
+    #[test]
+    fn recordings_streamed_to_a_file_are_the_bytes_of_write_traces() {
+        let map = small_map();
+        let kind = crate::agents::StrategyKind::RndZigZag;
+        let trace = super::super::record(&map, &mut kind.build(3), None, 200_000, 3).unwrap();
+        let mut expected = Vec::new();
+        write_traces_to(&mut expected, std::slice::from_ref(&trace)).unwrap();
+        let mut streamed = Vec::new();
+        let mut path = Vec::new();
+        let mut w = RecordingWriter::new(&mut streamed, "<output>", false);
+        let n = w
+            .record(&map, &mut kind.build(3), None, 200_000, 3, None, |p| {
+                path.push(p)
+            })
+            .unwrap();
+        w.finish().unwrap();
+        assert_eq!(n, 200_000);
+        assert!(streamed == expected, "streamed bytes differ");
+        assert_eq!(Some(path), trace.positions);
+
+        let maps = crate::world::training_maps();
+        let dir = tempfile::tempdir().unwrap();
+        let (a, b) = (dir.path().join("a.csv"), dir.path().join("b.csv"));
+        write_traces(
+            &a,
+            &super::super::training_traces(kind, &maps, 300, 9).unwrap(),
+        )
+        .unwrap();
+        super::super::stage_training_traces(&b, kind, &maps, 300, 9)
+            .unwrap()
+            .commit()
+            .unwrap();
+        assert!(std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap());
+
+        let mut w = RecordingWriter::new(&mut streamed, "<output>", true);
+        let mut agent = kind.build(0);
+        w.record(&map, &mut agent, None, 2, 0, Some("x"), |_| {})
+            .unwrap();
+        let e = w
+            .record(&map, &mut agent, None, 2, 0, Some("x"), |_| {})
+            .unwrap_err();
+        assert!(e.to_string().contains("same episode id 'x'"), "{e}");
+    }
+
+    #[test]
+    fn bytes_that_are_not_utf8_are_refused_with_their_offset() {
+        let good = "step,up,down,left,right,action,strategy\n0,1,0,1,0,up,caf\u{e9} \u{1f600}\n";
+        // Split characters across reads are whole again on the other side.
+        let t: Vec<Trace> = TraceReader::new(Trickle(good.as_bytes()), "t.csv", None)
+            .unwrap()
+            .collect::<Result<_>>()
+            .unwrap();
+        assert_eq!(t[0].meta.strategy.as_deref(), Some("caf\u{e9} \u{1f600}"));
+        for (bytes, offset) in [
+            (b"\xff\xfe".to_vec(), 0),
+            (
+                [format!("{HEADER}0,1,1,1,0,1,0,up\n").as_bytes(), b"\x80"].concat(),
+                56,
+            ),
+            // A character cut short by the end of the file.
+            (
+                format!("{HEADER}\u{e9}").into_bytes()[..HEADER.len() + 1].to_vec(),
+                39,
+            ),
+        ] {
+            for trickle in [false, true] {
+                let e = if trickle {
+                    TraceReader::new(Trickle(&bytes), "t.csv", None)
+                        .and_then(|r| r.collect::<Result<Vec<_>>>())
+                        .unwrap_err()
+                } else {
+                    TraceReader::new(&bytes[..], "t.csv", None)
+                        .and_then(|r| r.collect::<Result<Vec<_>>>())
+                        .unwrap_err()
+                };
+                assert_eq!(
+                    e.to_string(),
+                    format!("t.csv: not UTF-8 text (invalid byte at offset {offset})")
+                );
+            }
+        }
+        // An error before the bad byte comes first.
+        let early = [format!("{HEADER}0,1,1,1,0,1,0,jump\n").as_bytes(), b"\xff"].concat();
+        let e = TraceReader::new(&early[..], "t.csv", None)
+            .and_then(|r| r.collect::<Result<Vec<_>>>())
+            .unwrap_err();
+        assert_err(&e, 2, "action 'jump'");
+    }
+
+    #[test]
+    fn a_json_file_is_not_taken_for_a_trace_with_missing_columns() {
+        let e = err("{\n  \"format\": \"lfo-model\"\n}\n", None);
+        assert_err(
+            &e,
+            1,
+            "this starts like JSON (an lfo model file?), not a trace",
+        );
+    }
 }

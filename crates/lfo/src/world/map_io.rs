@@ -387,4 +387,26 @@ mod tests {
         );
         assert!(MapFormat::for_path(Path::new("a.png")).is_err());
     }
+
+    #[test]
+    fn a_map_without_a_free_cell_or_too_large_is_refused() {
+        let e = read_map_str("#####\n#####\n", "full.txt").unwrap_err();
+        assert!(e.to_string().starts_with("full.txt: no free cell"), "{e}");
+        let e = read_map_str("row,col,obstacle\n0,0,1\n", "full.csv").unwrap_err();
+        assert!(e.to_string().starts_with("full.csv: no free cell"), "{e}");
+        let wide = format!("{}\n", ".".repeat(MAX_CELLS + 1));
+        let e = read_map_str(&wide, "wide.txt").unwrap_err();
+        assert!(
+            e.to_string().contains("too large: at most 16777216 cells"),
+            "{e}"
+        );
+        let e = crate::world::Map::walled("w", 100_000, 100_000).unwrap_err();
+        assert!(e.to_string().contains("too large"), "{e}");
+        let p = crate::world::RandomMapParams {
+            rows: 1 << 20,
+            cols: 1 << 20,
+            ..Default::default()
+        };
+        assert!(p.generate(0).unwrap_err().to_string().contains("too large"));
+    }
 }
