@@ -42,7 +42,11 @@ impl ReproduceConfig {
                 None => Error::in_file(file, message),
             }
         })?;
-        config.validate()?;
+        // A setting out of range is this file's fault too: name it.
+        config.validate().map_err(|e| match e {
+            Error::Invalid(message) => Error::in_file(file, message),
+            other => other,
+        })?;
         Ok(config)
     }
 
