@@ -12,8 +12,9 @@ pub struct SimulateArgs {
     /// Map: a built-in name (see `lfo maps list`) or a map file.
     #[arg(long, default_value = "empty", conflicts_with = "training_set")]
     map: String,
-    /// Strategy: walk, rnd_walk, crash, rnd_crash, zigzag or rnd_zigzag.
-    #[arg(long, default_value = "rnd_walk", conflicts_with = "training_set")]
+    /// Strategy, by name.
+    #[arg(long, default_value = "rnd_walk", conflicts_with = "training_set",
+          value_parser = clap::builder::PossibleValuesParser::new(StrategyKind::names()))]
     strategy: String,
     /// Number of observations to record.
     #[arg(long, default_value_t = 1500)]
@@ -52,7 +53,7 @@ pub fn run(a: SimulateArgs) -> Result<()> {
     if a.training_set {
         std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
         let maps = training_maps();
-        for kind in StrategyKind::ALL {
+        for &kind in StrategyKind::all() {
             let traces = training_traces(kind, &maps, a.steps, a.seed)?;
             let path = a.out.join(format!("{}.csv", kind.name()));
             write_traces(&path, &traces)?;

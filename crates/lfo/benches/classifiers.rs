@@ -13,7 +13,7 @@ use std::hint::black_box;
 
 fn thesis_traces() -> Vec<Trace> {
     // rnd_walk meets the most distinct contexts on the training maps (25 for Model 3).
-    let kind = StrategyKind::RndWalk;
+    let kind = StrategyKind::RND_WALK;
     training_maps()
         .iter()
         .enumerate()

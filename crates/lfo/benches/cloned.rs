@@ -22,7 +22,7 @@ fn cloned(c: &mut Criterion) {
         .map(|(i, m)| {
             record(
                 m,
-                &mut StrategyKind::RndCrash.build(i as u64),
+                &mut StrategyKind::RND_CRASH.build(i as u64),
                 None,
                 1500,
                 1,

@@ -15,7 +15,7 @@ fn trace_1m() -> Trace {
     let maps = training_maps();
     record(
         &maps[1],
-        &mut StrategyKind::RndCrash.build(1),
+        &mut StrategyKind::RND_CRASH.build(1),
         None,
         STEPS,
         7,
@@ -55,7 +55,7 @@ fn big_memory() {
     let maps = training_maps();
     let traces: Vec<Trace> = (0..10)
         .map(|i| {
-            let kind = StrategyKind::ALL[i % StrategyKind::ALL.len()];
+            let kind = StrategyKind::all()[i % StrategyKind::all().len()];
             let map = &maps[i % maps.len()];
             record(map, &mut kind.build(i as u64), None, STEPS, 100 + i as u64).expect("record")
         })

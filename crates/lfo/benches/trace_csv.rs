@@ -10,7 +10,7 @@ const ROWS: usize = 1_000_000;
 
 fn trace_csv(c: &mut Criterion) {
     let map = &training_maps()[0];
-    let mut agent = StrategyKind::RndWalk.build(0);
+    let mut agent = StrategyKind::RND_WALK.build(0);
     let trace = record(map, &mut agent, None, ROWS, 7).unwrap();
     let mut text = Vec::new();
     write_traces_to(&mut text, std::slice::from_ref(&trace)).unwrap();

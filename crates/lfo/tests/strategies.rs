@@ -1,10 +1,109 @@
-//! The six strategies hold their thesis types on long random runs (issue: world and strategies).
+//! The strategies hold their thesis types on long random runs; every registered strategy, and two
+//! written only here, respects the map, its own distributions and exact trace following; a strategy
+//! beyond the thesis's six runs through the experiments; the docs list every registered strategy.
 
-use lfo::agents::{Strategy, StrategyKind};
-use lfo::trace::{Trace, record};
-use lfo::world::{Action, Map, RandomMapParams, training_map, training_maps};
+use lfo::agents::{ActionSet, BehaviourType, Rule, Strategy, StrategyInfo, StrategyKind};
+use lfo::experiment::{
+    CloningSettings, Group, Protocol, RecognitionSettings, TestTrace, run_cloning, run_recognition,
+};
+use lfo::trace::{Trace, record, training_traces};
+use lfo::world::{Action, Map, Perception, RandomMapParams, training_map, training_maps};
 use proptest::prelude::*;
-use std::collections::{HashMap, HashSet};
+use std::collections::{BTreeSet, HashMap, HashSet};
+
+/// A random walk that never turns back unless it must: uniform over the free moves other than the
+/// reverse of the previous one. Stochastic, and planned (the previous action matters).
+#[derive(Debug, Clone, Default)]
+struct NoReverseWalk {
+    previous: Option<Action>,
+}
+
+impl Rule for NoReverseWalk {
+    fn options(&self, x: Perception) -> ActionSet {
+        let free = ActionSet::free_moves(x);
+        match self.previous {
+            Some(p) if p != Action::Stand && !free.without(p.opposite()).is_empty() => {
+                free.without(p.opposite())
+            }
+            _ => free,
+        }
+    }
+    fn update(&mut self, _: Perception, y: Action) {
+        self.previous = Some(y);
+    }
+    fn reset(&mut self) {
+        self.previous = None;
+    }
+}
+
+static NO_REVERSE_WALK: StrategyInfo = StrategyInfo {
+    name: "no_reverse_walk",
+    title: "No-reverse Walk",
+    stochastic: true,
+    behaviour: BehaviourType::Planned,
+    twin: None,
+    build: |seed| NO_REVERSE_WALK.agent(NoReverseWalk::default(), seed),
+};
+
+/// A lawn-mower: mows rows sideways (`across`, starts right), and at a wall moves one row on
+/// (`advance`, starts down) and mows back; when the next row is blocked it turns its advance round.
+/// Deterministic, with a hidden state the perception does not show.
+#[derive(Debug, Clone)]
+struct Mower {
+    across: Action,
+    advance: Action,
+}
+
+impl Default for Mower {
+    fn default() -> Self {
+        Mower {
+            across: Action::Right,
+            advance: Action::Down,
+        }
+    }
+}
+
+impl Rule for Mower {
+    fn options(&self, x: Perception) -> ActionSet {
+        let order = [
+            self.across,
+            self.advance,
+            self.advance.opposite(),
+            self.across.opposite(),
+        ];
+        ActionSet::first_free(x, &order)
+    }
+    fn update(&mut self, _: Perception, y: Action) {
+        if y == self.advance {
+            self.across = self.across.opposite();
+        } else if y == self.advance.opposite() {
+            self.advance = y;
+            self.across = self.across.opposite();
+        } else if y == self.across.opposite() {
+            self.across = y;
+        }
+    }
+    fn reset(&mut self) {
+        *self = Mower::default();
+    }
+}
+
+static MOWER: StrategyInfo = StrategyInfo {
+    name: "mower",
+    title: "Mower",
+    stochastic: false,
+    behaviour: BehaviourType::Planned,
+    twin: None,
+    build: |seed| MOWER.agent(Mower::default(), seed),
+};
+
+/// The registered strategies and the two of this file.
+fn every_strategy() -> Vec<StrategyKind> {
+    let mut all = StrategyKind::all().to_vec();
+    all.push(StrategyKind::new(&NO_REVERSE_WALK));
+    all.push(StrategyKind::new(&MOWER));
+    all
+}
 
 fn long_runs(kind: StrategyKind) -> Vec<Trace> {
     let params = RandomMapParams {
@@ -48,13 +147,13 @@ fn by_perception_and_previous(t: &Trace, i: usize) -> (u8, Option<Action>) {
 
 #[test]
 fn walk_is_a_function_of_the_perception() {
-    let seen = actions_by(&long_runs(StrategyKind::Walk), by_perception);
+    let seen = actions_by(&long_runs(StrategyKind::WALK), by_perception);
     assert!(seen.values().all(|a| a.len() == 1), "{seen:?}");
 }
 
 #[test]
 fn crash_is_a_function_of_perception_and_previous_action() {
-    let traces = long_runs(StrategyKind::Crash);
+    let traces = long_runs(StrategyKind::CRASH);
     let seen = actions_by(&traces, by_perception_and_previous);
     assert!(seen.values().all(|a| a.len() == 1), "{seen:?}");
     // ...and not of the perception alone: the previous action matters.
@@ -65,13 +164,24 @@ fn crash_is_a_function_of_perception_and_previous_action() {
     );
 }
 
+/// A reactive strategy's actions are a function of the perception; a planned one's are not.
+#[test]
+fn behaviour_types_show_in_the_traces() {
+    for kind in every_strategy().into_iter().filter(|k| !k.is_stochastic()) {
+        let reactive = actions_by(&long_runs(kind), by_perception)
+            .values()
+            .all(|a| a.len() == 1);
+        assert_eq!(
+            reactive,
+            kind.behaviour() == BehaviourType::Reactive,
+            "{kind}"
+        );
+    }
+}
+
 #[test]
 fn random_strategies_pick_free_moves_and_vary() {
-    for kind in [
-        StrategyKind::RndWalk,
-        StrategyKind::RndCrash,
-        StrategyKind::RndZigZag,
-    ] {
+    for kind in every_strategy().into_iter().filter(|k| k.is_stochastic()) {
         let traces = long_runs(kind);
         for t in &traces {
             for o in &t.observations {
@@ -94,7 +204,7 @@ fn random_strategies_pick_free_moves_and_vary() {
 #[test]
 fn zigzag_sweeps_vertically_and_covers_the_empty_room() {
     let empty = training_map("empty").unwrap();
-    for kind in [StrategyKind::ZigZag, StrategyKind::RndZigZag] {
+    for kind in [StrategyKind::ZIGZAG, StrategyKind::RND_ZIGZAG] {
         let t = record(&empty, &mut kind.build(0), None, 3000, 1).unwrap();
         let vertical = t
             .observations
@@ -106,7 +216,7 @@ fn zigzag_sweeps_vertically_and_covers_the_empty_room() {
             "{kind}: only {vertical} of {} moves vertical",
             t.len()
         );
-        if kind == StrategyKind::ZigZag {
+        if kind == StrategyKind::ZIGZAG {
             let visited: HashSet<_> = t.positions.as_ref().unwrap().iter().collect();
             let share = visited.len() as f64 / empty.free_cells() as f64;
             assert!(share > 0.9, "zigzag covered {share:.2} of the empty room");
@@ -115,9 +225,21 @@ fn zigzag_sweeps_vertically_and_covers_the_empty_room() {
 }
 
 #[test]
+fn the_mower_mows_the_empty_room() {
+    let empty = training_map("empty").unwrap();
+    let t = record(&empty, &mut MOWER.agent(Mower::default(), 0), None, 3000, 1).unwrap();
+    let visited: HashSet<_> = t.positions.as_ref().unwrap().iter().collect();
+    let share = visited.len() as f64 / empty.free_cells() as f64;
+    assert!(
+        share > 0.9,
+        "the mower covered {share:.2} of the empty room"
+    );
+}
+
+#[test]
 fn deterministic_strategies_are_predicted_exactly_when_followed() {
     // The oracle: a fresh agent following the trace gives the observed action probability 1.
-    for kind in StrategyKind::ALL {
+    for kind in every_strategy() {
         for t in long_runs(kind).iter().take(3) {
             let mut follower = kind.build(12345);
             for o in &t.observations {
@@ -133,17 +255,161 @@ fn deterministic_strategies_are_predicted_exactly_when_followed() {
     }
 }
 
+/// The six thesis maps, `steps` observations, a few random maps per group: small enough for a test.
+fn small_protocol() -> Protocol {
+    Protocol {
+        steps: 300,
+        group1: 2,
+        group2: 3,
+        ..Protocol::default()
+    }
+}
+
+fn test_group(p: &Protocol, group: Group, kinds: &[StrategyKind]) -> Vec<TestTrace> {
+    let maps = p.test_maps(group).unwrap();
+    let mut out = Vec::new();
+    for (i, map) in maps.iter().enumerate() {
+        for (j, &k) in kinds.iter().enumerate() {
+            let seed = (i * kinds.len() + j) as u64;
+            let trace = record(map, &mut k.build(seed), None, p.steps, seed).unwrap();
+            out.push(TestTrace {
+                strategy: k,
+                map_index: i,
+                trace,
+            });
+        }
+    }
+    out
+}
+
+/// Strategies beyond the thesis's six (written only here) run through the recognition and cloning
+/// experiments: every table has a row or column per strategy, and recognition still recognises.
+#[test]
+fn more_than_six_strategies_run_through_the_experiments() {
+    let p = small_protocol();
+    let kinds = every_strategy();
+    assert!(kinds.len() > 6);
+    let maps = p.training_maps().unwrap();
+    let training: Vec<(StrategyKind, Vec<Trace>)> = kinds
+        .iter()
+        .map(|&k| (k, training_traces(k, &maps, p.steps, p.seed).unwrap()))
+        .collect();
+    let group1 = test_group(&p, Group::One, &kinds);
+    let group2 = test_group(&p, Group::Two, &kinds);
+
+    let recognition = run_recognition(
+        &RecognitionSettings::default(),
+        &training,
+        &group1,
+        &group2,
+        p.steps,
+    )
+    .unwrap();
+    let names: Vec<&str> = kinds.iter().map(|k| k.name()).collect();
+    assert!(!recognition.runs.is_empty());
+    for run in &recognition.runs {
+        assert_eq!(run.distance.cols, names);
+        assert_eq!(run.confusion.rows, names);
+        assert_eq!(run.online.rows, names);
+        for c in 0..names.len() {
+            let column: f64 = run.confusion.cells.iter().map(|row| row[c]).sum();
+            assert!(
+                (column - 1.0).abs() < 1e-9,
+                "{}: column {c} sums to {column}",
+                run.confusion.name
+            );
+        }
+    }
+    // Recognition still works with more candidates: far better than a guess among them.
+    for run in &recognition.runs {
+        assert!(
+            run.confusion_diagonal > 2.0 / names.len() as f64,
+            "{}: {}",
+            run.confusion.name,
+            run.confusion_diagonal
+        );
+    }
+
+    let maps1 = p.test_maps(Group::One).unwrap();
+    let settings = CloningSettings {
+        memories: vec![lfo::agents::MemoryModel::MODEL1],
+        mc_memories: Vec::new(),
+        encodings: CloningSettings::default().encodings[..1].to_vec(),
+        reading_study: false,
+        ..CloningSettings::default()
+    };
+    let cloning = run_cloning(&settings, &p, &training, &maps1, &group1).unwrap();
+    let accuracy = cloning.report.runs[0].accuracy.as_ref().unwrap();
+    for name in &names {
+        let oracle = accuracy.get(name, "oracle").unwrap();
+        assert!(oracle > 0.0 && oracle <= 1.0, "{name}: oracle {oracle}");
+    }
+    assert_eq!(accuracy.get("mower", "oracle"), Some(1.0));
+}
+
+/// A test trace of a strategy that has no training traces is refused, not a panic.
+#[test]
+fn recognition_refuses_a_test_strategy_it_was_not_trained_on() {
+    let p = Protocol {
+        steps: 50,
+        group1: 1,
+        group2: 1,
+        ..Protocol::default()
+    };
+    let maps = p.training_maps().unwrap();
+    let training = vec![(
+        StrategyKind::WALK,
+        training_traces(StrategyKind::WALK, &maps, p.steps, p.seed).unwrap(),
+    )];
+    let kinds = [StrategyKind::WALK, StrategyKind::new(&MOWER)];
+    let group1 = test_group(&p, Group::One, &kinds);
+    let group2 = test_group(&p, Group::Two, &kinds);
+    let err = run_recognition(
+        &RecognitionSettings::default(),
+        &training,
+        &group1,
+        &group2,
+        p.steps,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("mower") && err.contains("no training traces"),
+        "{err}"
+    );
+}
+
+/// `docs/strategies.md` documents every registered strategy in its table, and nothing else.
+#[test]
+fn the_docs_table_lists_every_registered_strategy() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/strategies.md");
+    let text = std::fs::read_to_string(path).unwrap();
+    let documented: BTreeSet<&str> = text
+        .lines()
+        .filter_map(|l| l.strip_prefix("| `")?.split_once('`'))
+        .map(|(name, _)| name)
+        .collect();
+    let registered: BTreeSet<&str> = StrategyKind::names().collect();
+    assert_eq!(
+        documented, registered,
+        "the strategy table of docs/strategies.md and the registry differ"
+    );
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(48))]
 
-    /// Every distribution sums to 1, the action taken has positive probability, and the agent never
-    /// enters an obstacle, on any random map.
+    /// Every distribution sums to 1, a deterministic strategy's is a single action, the action
+    /// taken has positive probability, and the agent never enters an obstacle, on any random map.
+    /// A second agent following the first one's trace from another seed gives the same
+    /// distributions at every step: following is exact.
     #[test]
-    fn strategies_respect_the_map(
-        kind_i in 0usize..6, map_seed in any::<u64>(), seed in any::<u64>(),
+    fn strategies_respect_the_map_and_are_followed_exactly(
+        kind_i in 0usize..64, map_seed in any::<u64>(), seed in any::<u64>(),
         obstacles in 0usize..1500, rects in 0usize..8, rows in 3usize..45, cols in 3usize..65,
     ) {
-        let kind = StrategyKind::ALL[kind_i];
+        let kinds = every_strategy();
+        let kind = kinds[kind_i % kinds.len()];
         let interior = (rows - 2) * (cols - 2);
         let params = RandomMapParams { rows, cols, obstacles: obstacles.min(interior / 2), rects: rects.min(interior / 36), ..RandomMapParams::default() };
         let map = params.generate(map_seed);
@@ -151,14 +417,21 @@ proptest! {
         let map = map.unwrap();
         let mut agent = kind.build(0);
         agent.reset(seed);
+        let mut follower = kind.build(seed ^ 1);
         let mut pos = map.start().unwrap();
         for _ in 0..400 {
             prop_assert!(!map.is_obstacle(pos));
             let x = map.perceive(pos);
             let dist = agent.action_probs(x);
-            prop_assert!((dist.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+            prop_assert!((dist.iter().sum::<f64>() - 1.0).abs() < 1e-12, "{kind}: {dist:?}");
+            if !kind.is_stochastic() {
+                prop_assert!(dist.contains(&1.0), "{kind} is deterministic: {dist:?}");
+            }
+            prop_assert_eq!(follower.action_probs(x), dist, "{} followed", kind);
             let y = agent.step(x);
             prop_assert!(dist[y.code() as usize] > 0.0);
+            prop_assert!(!x.blocks(y), "{kind} chose a blocked move");
+            follower.observe(x, y);
             pos = map.step(pos, y);
         }
     }

@@ -12,7 +12,8 @@ mod strategies;
 pub use context::{Context, ContextWindow, MemoryModel};
 pub use policy::{Policy, PolicyAgent, sample};
 pub use strategies::{
-    ActionSet, Crash, RndCrash, RndWalk, Rule, RuleAgent, StrategyKind, Walk, ZigZag,
+    ActionSet, BehaviourType, Crash, RndCrash, RndWalk, Rule, RuleAgent, StrategyInfo,
+    StrategyKind, Walk, ZigZag,
 };
 
 use crate::world::{Action, Perception};

@@ -166,7 +166,7 @@ mod tests {
     #[test]
     fn oracle_is_one_for_deterministic_strategies() {
         let map = crate::world::training_map("office").unwrap();
-        for kind in StrategyKind::ALL {
+        for &kind in StrategyKind::all() {
             let t = crate::trace::record(&map, &mut kind.build(0), None, 1500, 3).unwrap();
             let acc = oracle_accuracy(&mut *kind.build(0), &t, 9);
             if kind.is_stochastic() {

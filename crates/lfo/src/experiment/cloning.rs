@@ -679,14 +679,14 @@ mod tests {
         let walk = &d
             .training
             .iter()
-            .find(|(k, _)| *k == StrategyKind::Walk)
+            .find(|(k, _)| *k == StrategyKind::WALK)
             .unwrap()
             .1;
         let model = DecisionTreeParams::new(MemoryModel::MODEL1)
             .fit(walk, "walk")
             .unwrap();
         let map = RandomMapParams::default().generate(99).unwrap();
-        let t = record(&map, &mut StrategyKind::Walk.build(1), None, 1000, 1).unwrap();
+        let t = record(&map, &mut StrategyKind::WALK.build(1), None, 1000, 1).unwrap();
         let a = predictive_accuracy(&model, &t, &mut seed::rng(0, &[]));
         assert_eq!(a.accuracy, 1.0);
         // And the clone acting on that map retraces walk exactly.
@@ -699,7 +699,8 @@ mod tests {
         let r = quick_results();
         assert_eq!(r.report.runs.len(), 6);
         // A single cell is the mean of ~1000 hits or misses: three binomial standard deviations.
-        let steps: usize = data().group1.iter().map(|t| t.trace.len()).sum::<usize>() / 6;
+        let steps: usize =
+            data().group1.iter().map(|t| t.trace.len()).sum::<usize>() / data().training.len();
         let cell_noise = 3.0 * (0.25 / steps as f64).sqrt();
         for run in &r.report.runs {
             let acc = run.accuracy.as_ref().unwrap();
@@ -707,7 +708,7 @@ mod tests {
             assert_eq!(acc.rows.last().unwrap(), "avg");
             assert_eq!(acc.cols.last().unwrap(), "oracle");
             assert_eq!(acc.cols.len(), 8);
-            for k in StrategyKind::ALL {
+            for &k in StrategyKind::all() {
                 let oracle = acc.get(k.name(), "oracle").unwrap();
                 if !k.is_stochastic() {
                     assert_eq!(oracle, 1.0, "{k}");

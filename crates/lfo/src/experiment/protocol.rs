@@ -99,7 +99,7 @@ impl Protocol {
     /// strategy on the thesis's protocol).
     pub fn training_set(&self) -> Result<Vec<(StrategyKind, Vec<Trace>)>> {
         let maps = self.training_maps()?;
-        StrategyKind::ALL
+        StrategyKind::all()
             .par_iter()
             .map(|&k| Ok((k, training_traces(k, &maps, self.steps, self.seed)?)))
             .collect()
@@ -127,7 +127,7 @@ impl Protocol {
     /// then on map 1, ...).
     pub fn test_traces(&self, group: Group, maps: &[Map]) -> Result<Vec<TestTrace>> {
         let jobs: Vec<(usize, StrategyKind)> = (0..maps.len())
-            .flat_map(|i| StrategyKind::ALL.map(|k| (i, k)))
+            .flat_map(|i| StrategyKind::all().iter().map(move |&k| (i, k)))
             .collect();
         jobs.par_iter()
             .map(|&(i, k)| {

@@ -5,7 +5,7 @@
 use super::protocol::TestTrace;
 use super::{Table, thesis_table};
 use crate::agents::{MemoryModel, StrategyKind};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::eval::{DistanceSetting, distance, online_recognition, recognize};
 use crate::learn::{Learner, PfaParams, SequenceModel, TransducerParams};
 use crate::trace::Trace;
@@ -96,10 +96,6 @@ pub struct RecognitionResults {
     pub runs: Vec<RecognitionRun>,
 }
 
-fn strategy_names() -> Vec<&'static str> {
-    StrategyKind::ALL.iter().map(|k| k.name()).collect()
-}
-
 /// Trains one automaton of `kind` per strategy.
 pub fn train_automata(
     kind: AutomatonKind,
@@ -165,16 +161,17 @@ fn run_one(
 ) -> Result<RecognitionRun> {
     let automata = train_automata(kind, memory, alphabet, training)?;
     let models: Vec<&dyn SequenceModel> = automata.iter().map(|b| b.as_ref()).collect();
-    let names = strategy_names();
+    // One row and column per trained strategy, in the training set's order: any number of them.
+    let names: Vec<&str> = training.iter().map(|(k, _)| k.name()).collect();
     let column = |s: StrategyKind| {
-        StrategyKind::ALL
+        training
             .iter()
-            .position(|&k| k == s)
-            .expect("a thesis strategy")
+            .position(|&(k, _)| k == s)
+            .expect("run_recognition checks every test strategy is trained")
     };
 
     let mut dist = Table::zeros(&format!("distance_{}", memory), "automaton", &names, &names);
-    let mut n1 = [0usize; 6];
+    let mut n1 = vec![0usize; names.len()];
     let scored1: Vec<Vec<f64>> = group1
         .par_iter()
         .map(|t| {
@@ -247,8 +244,8 @@ fn run_one(
         &point_refs,
     );
     let mut ties = 0;
-    let mut n2 = [0usize; 6];
-    let mut settle_times: Vec<Vec<usize>> = vec![Vec::new(); 6];
+    let mut n2 = vec![0usize; names.len()];
+    let mut settle_times: Vec<Vec<usize>> = vec![Vec::new(); names.len()];
     for (t, s) in group2.iter().zip(&scored2) {
         let c = column(t.strategy);
         n2[c] += 1;
@@ -314,6 +311,16 @@ pub fn run_recognition(
     group2: &[TestTrace],
     steps: usize,
 ) -> Result<RecognitionResults> {
+    if let Some(t) = group1
+        .iter()
+        .chain(group2)
+        .find(|t| !training.iter().any(|(k, _)| *k == t.strategy))
+    {
+        return Err(Error::Invalid(format!(
+            "recognition: a test trace of strategy {}, which has no training traces",
+            t.strategy
+        )));
+    }
     let mut jobs: Vec<(AutomatonKind, MemoryModel, &str, DistanceSetting, u8)> = Vec::new();
     for &kind in &settings.kinds {
         for &memory in &settings.memories {

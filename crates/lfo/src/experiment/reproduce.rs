@@ -240,7 +240,7 @@ fn verdict(all: bool, any: bool) -> String {
 }
 
 fn index(k: StrategyKind) -> usize {
-    StrategyKind::ALL
+    StrategyKind::all()
         .iter()
         .position(|&s| s == k)
         .expect("a thesis strategy")
@@ -254,13 +254,16 @@ pub fn findings(rec: &RecognitionResults, clo: &CloningReport) -> Vec<Finding> {
         .iter()
         .filter(|r| r.kind == AutomatonKind::Pfa && r.setting == "default")
         .collect();
-    use StrategyKind::*;
 
     // 4.4: the random strategies are recognised.
     let mut cells = Vec::new();
     let mut ok = Vec::new();
     for r in &pfa_runs {
-        for k in [RndWalk, RndCrash, RndZigZag] {
+        for k in [
+            StrategyKind::RND_WALK,
+            StrategyKind::RND_CRASH,
+            StrategyKind::RND_ZIGZAG,
+        ] {
             let v = r.confusion.cells[index(k)][index(k)];
             ok.push(v >= 0.8);
             cells.push(format!("{} {}: {}", r.memory, k.name(), pct(v)));
@@ -278,16 +281,19 @@ pub fn findings(rec: &RecognitionResults, clo: &CloningReport) -> Vec<Finding> {
     // 4.4: deterministic strategies are mistaken for their random twins.
     let (mut cells, mut ok) = (Vec::new(), Vec::new());
     for r in &pfa_runs {
-        for k in [Crash, ZigZag] {
+        for (k, twin_kind) in [StrategyKind::CRASH, StrategyKind::ZIGZAG]
+            .into_iter()
+            .filter_map(|k| Some((k, k.twin()?)))
+        {
             let own = r.confusion.cells[index(k)][index(k)];
-            let twin = r.confusion.cells[index(k.twin())][index(k)];
+            let twin = r.confusion.cells[index(twin_kind)][index(k)];
             ok.push(twin > own);
             cells.push(format!(
                 "{} {}: as itself {}, as {} {}",
                 r.memory,
                 k.name(),
                 pct(own),
-                k.twin().name(),
+                twin_kind.name(),
                 pct(twin)
             ));
         }
@@ -316,7 +322,7 @@ pub fn findings(rec: &RecognitionResults, clo: &CloningReport) -> Vec<Finding> {
             .get(k.name(), "dt")
     };
     let (mut cells, mut ok) = (Vec::new(), Vec::new());
-    for k in StrategyKind::ALL {
+    for &k in StrategyKind::all() {
         let want = if k.thesis_type() == 3 {
             MemoryModel::MODEL3
         } else {
@@ -394,7 +400,7 @@ pub fn findings(rec: &RecognitionResults, clo: &CloningReport) -> Vec<Finding> {
             .filter(|c| *c != "oracle" && *c != "transducer")
             .collect();
         let (mut cells, mut ok) = (Vec::new(), Vec::new());
-        for k in StrategyKind::ALL {
+        for &k in StrategyKind::all() {
             let best = learners
                 .iter()
                 .filter_map(|l| Some((l.as_str(), t.get(k.name(), l)?)))
@@ -416,10 +422,17 @@ pub fn findings(rec: &RecognitionResults, clo: &CloningReport) -> Vec<Finding> {
 
         // 4.5.2: random behaviours are harder to reproduce.
         let (mut cells, mut ok) = (Vec::new(), Vec::new());
-        for k in [Walk, Crash, ZigZag] {
-            if let (Some(d), Some(r)) = (t.get(k.name(), "pfa"), t.get(k.twin().name(), "pfa")) {
+        for (k, twin) in [
+            StrategyKind::WALK,
+            StrategyKind::CRASH,
+            StrategyKind::ZIGZAG,
+        ]
+        .into_iter()
+        .filter_map(|k| Some((k, k.twin()?)))
+        {
+            if let (Some(d), Some(r)) = (t.get(k.name(), "pfa"), t.get(twin.name(), "pfa")) {
                 ok.push(r > d);
-                cells.push(format!("{} {d:.3} vs {} {r:.3}", k.name(), k.twin().name()));
+                cells.push(format!("{} {d:.3} vs {} {r:.3}", k.name(), twin.name()));
             }
         }
         out.push(Finding {

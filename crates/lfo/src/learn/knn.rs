@@ -242,9 +242,9 @@ mod tests {
         use smartcore::linalg::basic::matrix::DenseMatrix;
         use smartcore::neighbors::knn_classifier::{KNNClassifier, KNNClassifierParameters};
         let cases = [
-            (StrategyKind::Walk, MemoryModel::MODEL1),
-            (StrategyKind::ZigZag, MemoryModel::MODEL3),
-            (StrategyKind::RndCrash, MemoryModel::MODEL3),
+            (StrategyKind::WALK, MemoryModel::MODEL1),
+            (StrategyKind::ZIGZAG, MemoryModel::MODEL3),
+            (StrategyKind::RND_CRASH, MemoryModel::MODEL3),
         ];
         for (kind, memory) in cases {
             let record = |skip: usize, steps: usize| -> Vec<Trace> {

@@ -212,7 +212,7 @@ mod tests {
         }
         assert!("svm".parse::<LearnerKind>().is_err());
         let maps = training_maps();
-        let t = record(&maps[0], &mut StrategyKind::Crash.build(1), None, 300, 2).unwrap();
+        let t = record(&maps[0], &mut StrategyKind::CRASH.build(1), None, 300, 2).unwrap();
         let s = LearnerSettings::default();
         for k in LearnerKind::ALL {
             let m = train(
@@ -233,7 +233,7 @@ mod tests {
     #[test]
     fn settings_reach_the_learners() {
         let maps = training_maps();
-        let t = record(&maps[0], &mut StrategyKind::RndWalk.build(1), None, 300, 2).unwrap();
+        let t = record(&maps[0], &mut StrategyKind::RND_WALK.build(1), None, 300, 2).unwrap();
         let ts = std::slice::from_ref(&t);
         let m1 = MemoryModel::MODEL1;
         let mut s = LearnerSettings::default();

@@ -584,7 +584,7 @@ mod tests {
         let maps = training_maps();
         let train = record(
             &maps[0],
-            &mut StrategyKind::RndZigZag.build(3),
+            &mut StrategyKind::RND_ZIGZAG.build(3),
             None,
             1500,
             5,
@@ -592,7 +592,7 @@ mod tests {
         .unwrap();
         let test = record(
             &maps[2],
-            &mut StrategyKind::RndZigZag.build(4),
+            &mut StrategyKind::RND_ZIGZAG.build(4),
             None,
             400,
             6,

@@ -85,7 +85,7 @@ mod tests {
         let maps = training_maps();
         let t = record(
             &maps[1],
-            &mut StrategyKind::RndCrash.build(1),
+            &mut StrategyKind::RND_CRASH.build(1),
             None,
             2000,
             2,

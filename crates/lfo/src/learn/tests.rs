@@ -287,7 +287,7 @@ proptest! {
 fn misrecognised<M: SequenceModel>(fit: impl Fn(&[Trace], &str) -> M) -> Vec<String> {
     let maps = training_maps();
     let map = &maps[1];
-    let models: Vec<M> = StrategyKind::ALL
+    let models: Vec<M> = StrategyKind::all()
         .iter()
         .map(|k| {
             let tr = record(map, &mut k.build(1), None, 20_000, 11).unwrap();
@@ -295,7 +295,7 @@ fn misrecognised<M: SequenceModel>(fit: impl Fn(&[Trace], &str) -> M) -> Vec<Str
         })
         .collect();
     let mut wrong = Vec::new();
-    for k in StrategyKind::ALL.iter().filter(|k| k.is_stochastic()) {
+    for k in StrategyKind::all().iter().filter(|k| k.is_stochastic()) {
         let fresh = record(map, &mut k.build(2), None, 5_000, 99).unwrap();
         let per_obs: Vec<f64> = models
             .iter()
@@ -344,7 +344,7 @@ fn sample_models() -> Vec<AnyModel> {
     let maps = training_maps();
     let tr = record(
         &maps[0],
-        &mut StrategyKind::RndZigZag.build(3),
+        &mut StrategyKind::RND_ZIGZAG.build(3),
         None,
         2_000,
         5,
@@ -378,7 +378,7 @@ fn sample_models() -> Vec<AnyModel> {
 fn model_files_round_trip_byte_identically() {
     let dir = tempfile::tempdir().unwrap();
     let maps = training_maps();
-    let test = record(&maps[2], &mut StrategyKind::RndWalk.build(4), None, 500, 6).unwrap();
+    let test = record(&maps[2], &mut StrategyKind::RND_WALK.build(4), None, 500, 6).unwrap();
     for (i, model) in sample_models().into_iter().enumerate() {
         let path = dir.path().join(format!("m{i}.json"));
         model.save(&path).unwrap();
@@ -495,10 +495,10 @@ fn step_log_probs_add_up_to_the_score() {
     use crate::agents::{MemoryModel, StrategyKind};
     use crate::learn::{Learner, PfaParams, SequenceModel, TransducerParams};
     let maps = crate::world::training_maps();
-    let train = crate::trace::training_traces(StrategyKind::RndCrash, &maps, 400, 1).unwrap();
+    let train = crate::trace::training_traces(StrategyKind::RND_CRASH, &maps, 400, 1).unwrap();
     let test = crate::trace::record(
         &maps[2],
-        &mut StrategyKind::RndZigZag.build(0),
+        &mut StrategyKind::RND_ZIGZAG.build(0),
         None,
         300,
         8,

@@ -443,7 +443,7 @@ mod tests {
     /// The thesis's headline cloning result: Model 1 DT clones `walk` perfectly (Figure 7).
     #[test]
     fn clone_of_walk_predicts_walk_on_a_random_map() {
-        let kind = StrategyKind::Walk;
+        let kind = StrategyKind::WALK;
         let traces: Vec<Trace> = training_maps()
             .iter()
             .enumerate()
@@ -477,7 +477,7 @@ mod tests {
         use smartcore::tree::decision_tree_classifier::{
             DecisionTreeClassifier, DecisionTreeClassifierParameters,
         };
-        for kind in [StrategyKind::ZigZag, StrategyKind::RndCrash] {
+        for kind in [StrategyKind::ZIGZAG, StrategyKind::RND_CRASH] {
             let traces: Vec<Trace> = training_maps()
                 .iter()
                 .take(3)

@@ -262,7 +262,7 @@ pub fn reproduction_report(r: &ReproduceResults, timings: Option<&Timings>) -> R
         p.steps,
         shown.name()
     ));
-    for k in StrategyKind::ALL {
+    for &k in StrategyKind::all() {
         let s = seed::derive(p.seed, &["report", "trajectory", k.name()]);
         let t = record(&shown, &mut k.build(s), None, p.steps, s)?;
         b.figure(

@@ -920,7 +920,7 @@ mod tests {
     #[test]
     fn streaming_in_tiny_pieces_gives_the_same_traces_and_lines() {
         let map = small_map();
-        let mut agent = crate::agents::StrategyKind::RndWalk.build(0);
+        let mut agent = crate::agents::StrategyKind::RND_WALK.build(0);
         let traces: Vec<Trace> = (0..3)
             .map(|seed| super::super::record(&map, &mut agent, None, 700, seed).unwrap())
             .map(|t| t.labelled(Some("rnd_walk"), Some("small"), None))
@@ -996,7 +996,7 @@ mod tests {
     #[test]
     fn write_traces_goes_through_a_file() {
         let map = small_map();
-        let mut agent = crate::agents::StrategyKind::RndWalk.build(0);
+        let mut agent = crate::agents::StrategyKind::RND_WALK.build(0);
         let trace = super::super::record(&map, &mut agent, None, 300, 4).unwrap();
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("t.csv");

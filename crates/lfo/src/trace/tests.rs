@@ -10,7 +10,7 @@ fn recorded_traces_obey_the_map() {
     };
     for seed in 0..5 {
         let map = params.generate(seed).unwrap();
-        for kind in StrategyKind::ALL {
+        for &kind in StrategyKind::all() {
             let mut agent = kind.build(0);
             let trace = record(&map, &mut agent, None, 2000, seed).unwrap();
             assert_eq!(trace.len(), 2000);
@@ -23,7 +23,7 @@ fn recorded_traces_obey_the_map() {
 #[test]
 fn same_seed_same_trace() {
     let map = &training_maps()[1];
-    for kind in StrategyKind::ALL {
+    for &kind in StrategyKind::all() {
         let mut a = kind.build(0);
         let mut b = kind.build(99);
         let t1 = record(map, &mut a, None, 1500, 5).unwrap();
@@ -35,14 +35,14 @@ fn same_seed_same_trace() {
 #[test]
 fn a_start_on_an_obstacle_is_refused() {
     let map = crate::world::Map::walled("w", 5, 5).unwrap();
-    let mut agent = StrategyKind::Walk.build(0);
+    let mut agent = StrategyKind::WALK.build(0);
     assert!(record(&map, &mut agent, Some(Pos::new(0, 0)), 10, 0).is_err());
 }
 
 #[test]
 fn check_against_names_the_bad_line() {
     let map = crate::world::Map::walled("w", 6, 6).unwrap();
-    let mut agent = StrategyKind::RndWalk.build(0);
+    let mut agent = StrategyKind::RND_WALK.build(0);
     let good = record(&map, &mut agent, None, 50, 1).unwrap();
 
     let mut teleport = good.clone();
