@@ -405,34 +405,34 @@ proptest! {
     /// distributions at every step: following is exact.
     #[test]
     fn strategies_respect_the_map_and_are_followed_exactly(
-        kind_i in 0usize..64, map_seed in any::<u64>(), seed in any::<u64>(),
+        map_seed in any::<u64>(), seed in any::<u64>(),
         obstacles in 0usize..1500, rects in 0usize..8, rows in 3usize..45, cols in 3usize..65,
     ) {
-        let kinds = every_strategy();
-        let kind = kinds[kind_i % kinds.len()];
         let interior = (rows - 2) * (cols - 2);
         let params = RandomMapParams { rows, cols, obstacles: obstacles.min(interior / 2), rects: rects.min(interior / 36), ..RandomMapParams::default() };
         let map = params.generate(map_seed);
         prop_assume!(map.is_ok(), "rectangles left too few free cells");
         let map = map.unwrap();
-        let mut agent = kind.build(0);
-        agent.reset(seed);
-        let mut follower = kind.build(seed ^ 1);
-        let mut pos = map.start().unwrap();
-        for _ in 0..400 {
-            prop_assert!(!map.is_obstacle(pos));
-            let x = map.perceive(pos);
-            let dist = agent.action_probs(x);
-            prop_assert!((dist.iter().sum::<f64>() - 1.0).abs() < 1e-12, "{kind}: {dist:?}");
-            if !kind.is_stochastic() {
-                prop_assert!(dist.contains(&1.0), "{kind} is deterministic: {dist:?}");
+        for kind in every_strategy() {
+            let mut agent = kind.build(0);
+            agent.reset(seed);
+            let mut follower = kind.build(seed ^ 1);
+            let mut pos = map.start().unwrap();
+            for _ in 0..400 {
+                prop_assert!(!map.is_obstacle(pos));
+                let x = map.perceive(pos);
+                let dist = agent.action_probs(x);
+                prop_assert!((dist.iter().sum::<f64>() - 1.0).abs() < 1e-12, "{kind}: {dist:?}");
+                if !kind.is_stochastic() {
+                    prop_assert!(dist.contains(&1.0), "{kind} is deterministic: {dist:?}");
+                }
+                prop_assert_eq!(follower.action_probs(x), dist, "{} followed", kind);
+                let y = agent.step(x);
+                prop_assert!(dist[y.code() as usize] > 0.0);
+                prop_assert!(!x.blocks(y), "{kind} chose a blocked move");
+                follower.observe(x, y);
+                pos = map.step(pos, y);
             }
-            prop_assert_eq!(follower.action_probs(x), dist, "{} followed", kind);
-            let y = agent.step(x);
-            prop_assert!(dist[y.code() as usize] > 0.0);
-            prop_assert!(!x.blocks(y), "{kind} chose a blocked move");
-            follower.observe(x, y);
-            pos = map.step(pos, y);
         }
     }
 }
