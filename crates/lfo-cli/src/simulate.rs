@@ -12,9 +12,8 @@ pub struct SimulateArgs {
     /// Map: a built-in name (see `lfo maps list`) or a map file.
     #[arg(long, default_value = "empty", conflicts_with = "training_set")]
     map: String,
-    /// Strategy, by name.
-    #[arg(long, default_value = "rnd_walk", conflicts_with = "training_set",
-          value_parser = clap::builder::PossibleValuesParser::new(StrategyKind::names()))]
+    /// Strategy, by name (docs/strategies.md describes them; an unknown name prints the list).
+    #[arg(long, default_value = "rnd_walk", conflicts_with = "training_set")]
     strategy: String,
     /// Number of observations to record.
     #[arg(long, default_value_t = 1500)]

@@ -413,11 +413,12 @@ fn quick_reproduction_is_complete_and_thread_count_free() {
     }
     let r: serde_json::Value = serde_json::from_slice(&a).unwrap();
     let runs = r["recognition"]["runs"].as_array().unwrap();
+    let strategies = lfo::agents::StrategyKind::all().len();
     // PFA and transducer on Models 1-3, plus the thesis-compatible PFA.
     assert_eq!(runs.len(), 9);
     for run in runs {
         for t in ["distance", "confusion", "online", "online_curve"] {
-            assert_eq!(run[t]["cells"].as_array().unwrap().len(), 6, "{t}");
+            assert_eq!(run[t]["cells"].as_array().unwrap().len(), strategies, "{t}");
         }
     }
     let cloning = r["cloning"]["runs"].as_array().unwrap();
@@ -425,8 +426,8 @@ fn quick_reproduction_is_complete_and_thread_count_free() {
     for run in cloning {
         assert_eq!(
             run["accuracy"]["rows"].as_array().unwrap().len(),
-            7,
-            "six strategies and avg"
+            strategies + 1,
+            "every strategy and avg"
         );
         assert!(
             run["accuracy"]["cols"]
