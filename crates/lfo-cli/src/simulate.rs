@@ -13,7 +13,7 @@ pub struct SimulateArgs {
     /// Map: a built-in name (see `lfo maps list`) or a map file.
     #[arg(long, default_value = "empty", conflicts_with = "training_set")]
     map: String,
-    /// Strategy: walk, rnd_walk, crash, rnd_crash, zigzag or rnd_zigzag.
+    /// Strategy, by name (docs/strategies.md describes them; an unknown name prints the list).
     #[arg(long, default_value = "rnd_walk", conflicts_with = "training_set")]
     strategy: String,
     /// Number of observations to record (written as they are made: any number fits; at most
@@ -123,14 +123,14 @@ pub fn stage_recording<S: Strategy + ?Sized>(
 fn training_set(a: &SimulateArgs) -> Result<()> {
     lfo::fsio::check_output_dir(&a.out)?;
     let maps = training_maps();
-    let paths: Vec<PathBuf> = StrategyKind::ALL
+    let paths: Vec<PathBuf> = StrategyKind::all()
         .iter()
         .map(|k| a.out.join(format!("{}.csv", k.name())))
         .collect();
     let created = lfo::fsio::create_output_dir(&a.out)?;
     let result = (|| {
         let mut outputs = Outputs::new(None);
-        for (&kind, path) in StrategyKind::ALL.iter().zip(&paths) {
+        for (&kind, path) in StrategyKind::all().iter().zip(&paths) {
             outputs.declare(path)?;
             outputs.stage(stage_training_traces(path, kind, &maps, a.steps, a.seed)?);
         }

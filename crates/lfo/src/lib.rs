@@ -26,8 +26,8 @@
 //!         .map(|map| record(map, &mut kind.build(seed), None, 1500, seed))
 //!         .collect()
 //! };
-//! let crash = watch(StrategyKind::RndCrash, 1)?;
-//! let zigzag = watch(StrategyKind::RndZigZag, 2)?;
+//! let crash = watch(StrategyKind::RND_CRASH, 1)?;
+//! let zigzag = watch(StrategyKind::RND_ZIGZAG, 2)?;
 //!
 //! // One PFA per strategy, over the thesis's Model 3 memory (two perceptions, one action).
 //! let params = PfaParams::new(MemoryModel::MODEL3);
@@ -37,7 +37,7 @@
 //! // A trace recorded on a seeded random map none of them saw: the candidate under which it is
 //! // most likely is the answer.
 //! let unseen = RandomMapParams::default().generate(7)?;
-//! let mystery = record(&unseen, &mut StrategyKind::RndCrash.build(3), None, 1500, 3)?;
+//! let mystery = record(&unseen, &mut StrategyKind::RND_CRASH.build(3), None, 1500, 3)?;
 //! let candidates: [&dyn SequenceModel; 2] = [&crash_pfa, &zigzag_pfa];
 //! let recognition = recognize(&candidates, &mystery, DistanceSetting::default());
 //! assert_eq!(recognition.answer, "rnd_crash");
@@ -46,11 +46,11 @@
 //! // Cloning: the PFA, read as a lightly smoothed policy, predicts each action of a fresh trace on a
 //! // training map (Equation 8). The true strategy's own probabilities bound what any learner can
 //! // expect; the PFA comes close.
-//! let fresh = record(&maps[2], &mut StrategyKind::RndCrash.build(3), None, 1500, 3)?;
+//! let fresh = record(&maps[2], &mut StrategyKind::RND_CRASH.build(3), None, 1500, 3)?;
 //! let clone = PfaPolicy::new(crash_pfa, PfaReading::Smoothed, 1.0)?;
 //! let accuracy = predictive_accuracy(&clone, &fresh, &mut lfo::seed::rng(2015, &["tour"]));
 //! let expected = accuracy.expected_accuracy.expect("a sampled policy has one");
-//! let ceiling = oracle_accuracy(&mut *StrategyKind::RndCrash.build(3), &fresh, 3);
+//! let ceiling = oracle_accuracy(&mut *StrategyKind::RND_CRASH.build(3), &fresh, 3);
 //! assert!(0.9 * ceiling < expected && expected < ceiling, "{expected} vs {ceiling}");
 //! # Ok(())
 //! # }
