@@ -5,8 +5,9 @@ use anyhow::Result;
 use clap::{Args, Subcommand};
 use lfo::experiment::{
     AutomatonKind, CloningSettings, Group, Protocol, RecognitionSettings, run_cloning,
-    run_recognition, thesis_table,
+    run_recognition,
 };
+use lfo::report::Table;
 use std::time::Instant;
 
 #[derive(Subcommand)]
@@ -105,11 +106,11 @@ fn cloning(a: CloningArgs) -> Result<()> {
     for run in &results.report.runs {
         let head = format!("{}, {} encoding", run.memory, run.encoding);
         if let Some(t) = &run.accuracy {
-            let thesis = run.thesis_accuracy.as_deref().and_then(thesis_table);
+            let thesis = run.thesis_accuracy.map(|t| Table::from(&t.matrix()));
             println!(
                 "{}",
                 print::pair(
-                    t,
+                    &Table::from(t),
                     thesis.as_ref(),
                     &format!("Figure 7, predictive accuracy, {head}"),
                     3
@@ -117,11 +118,11 @@ fn cloning(a: CloningArgs) -> Result<()> {
             );
         }
         if let Some(t) = &run.mc_distance {
-            let thesis = run.thesis_mc_distance.as_deref().and_then(thesis_table);
+            let thesis = run.thesis_mc_distance.map(|t| Table::from(&t.matrix()));
             println!(
                 "{}",
                 print::pair(
-                    t,
+                    &Table::from(t),
                     thesis.as_ref(),
                     &format!("Figure 8, Monte Carlo distance, {head}"),
                     3
@@ -133,7 +134,7 @@ fn cloning(a: CloningArgs) -> Result<()> {
     println!(
         "{}",
         print::table(
-            &study.pfa_reading,
+            &Table::from(&study.pfa_reading),
             "Mean |ours - thesis| of the PFA column under each reading",
             3
         )
@@ -141,7 +142,7 @@ fn cloning(a: CloningArgs) -> Result<()> {
     println!(
         "{}",
         print::table(
-            &study.encoding,
+            &Table::from(&study.encoding),
             "Mean |ours - thesis| of the classifiers under each encoding",
             3
         )
@@ -178,15 +179,14 @@ fn recognition(a: RecognitionArgs) -> Result<()> {
         return Ok(());
     }
     for run in &results.runs {
-        let n = run.memory.thesis_number();
         let head = format!("{} {} ({})", run.kind.name(), run.memory, run.setting);
-        let fig5 = n.and_then(|n| thesis_table(&format!("fig5_distance_model{n}")));
-        let fig6 = n.and_then(|n| thesis_table(&format!("fig6_confusion_model{n}")));
+        let fig5 = run.thesis_distance().map(|t| t.matrix());
+        let fig6 = run.thesis_confusion().map(|t| t.matrix());
         println!(
             "{}",
             print::pair(
-                &run.distance,
-                fig5.as_ref(),
+                &Table::from(&run.distance),
+                fig5.as_ref().map(Table::from).as_ref(),
                 &format!("Figure 5, distance R, {head}"),
                 3
             )
@@ -194,8 +194,8 @@ fn recognition(a: RecognitionArgs) -> Result<()> {
         println!(
             "{}",
             print::pair(
-                &run.confusion,
-                fig6.as_ref(),
+                &Table::from(&run.confusion),
+                fig6.as_ref().map(Table::from).as_ref(),
                 &format!("Figure 6, confusion, {head}"),
                 2
             )
@@ -213,7 +213,11 @@ fn recognition(a: RecognitionArgs) -> Result<()> {
         );
         println!(
             "{}",
-            print::table(&run.online, &format!("Online recognition, {head}"), 1)
+            print::table(
+                &Table::from(&run.online),
+                &format!("Online recognition, {head}"),
+                1
+            )
         );
     }
     eprintln!(

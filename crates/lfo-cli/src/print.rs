@@ -1,6 +1,6 @@
 //! Plain-text tables for the terminal.
 
-use lfo::experiment::Table;
+use lfo::report::Table;
 
 /// A table as aligned text, `digits` decimals, with a title line.
 pub fn table(t: &Table, title: &str, digits: usize) -> String {

@@ -3,9 +3,13 @@
 use anyhow::{Context as _, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use lfo::experiment::{Progress, ReproduceConfig, reproduce, write_results};
-use lfo::report::{reproduction_report, write_report};
+use lfo::experiment::{
+    LearnerColumn, Progress, ReproduceConfig, ReproduceResults, StrategyRow, Timings, reproduce,
+};
+use lfo::learn::{Encoding, LearnerKind};
+use lfo::report::{reproduction_report, timings_section, write_report, write_results};
 use std::io::IsTerminal;
+use std::path::Path;
 use std::path::PathBuf;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
@@ -69,6 +73,7 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
         }
         None => ReproduceConfig::default(),
     };
+    let what = describe(&config, a.config.as_deref(), a.quick);
     if a.quick {
         config = config.quick();
     }
@@ -85,7 +90,6 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
             .build_global()
             .context("setting the number of threads")?;
     }
-    let start = Instant::now();
     let bars = Bars {
         current: Mutex::new(None),
         enabled: !a.quiet && std::io::stderr().is_terminal(),
@@ -95,28 +99,45 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
     bars.start("report");
     let t = Instant::now();
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    let report = reproduction_report(&results, Some(&timings))?;
-    write_report(&a.out, &report)?;
+    let mut report = reproduction_report(&results, None)?;
+    // The report's own phase is measured once its figures are drawn, then listed with the others.
     let report_seconds = t.elapsed().as_secs_f64();
     bars.finish("report", report_seconds);
     timings.phases.push(("report".into(), report_seconds));
+    report.sections.push(timings_section(&timings));
+    write_report(&a.out, &report)?;
     write_results(&a.out, &results, &timings)?;
+    print_summary(&what, &results, &timings, &a.out);
+    Ok(())
+}
 
+/// What ran, truthfully: the thesis's protocol only when the config is the default one (the seed
+/// aside, which the summary prints), otherwise the user's file.
+fn describe(config: &ReproduceConfig, file: Option<&Path>, quick: bool) -> String {
+    let mut unseeded = config.clone();
+    unseeded.protocol.seed = ReproduceConfig::default().protocol.seed;
+    let what = match file {
+        Some(path) if unseeded != ReproduceConfig::default() => {
+            format!("your config {}", path.display())
+        }
+        _ => "the thesis's protocol".to_owned(),
+    };
+    if quick {
+        format!("a quick run of {what}")
+    } else {
+        what
+    }
+}
+
+fn print_summary(what: &str, results: &ReproduceResults, timings: &Timings, out: &Path) {
     println!(
-        "lfo reproduce: {} (seed {})",
-        if a.quick {
-            "quick run"
-        } else {
-            "the thesis's protocol"
-        },
-        config.protocol.seed
+        "lfo reproduce: {what} (seed {})",
+        results.config.protocol.seed
     );
-    for run in results
-        .recognition
-        .runs
-        .iter()
-        .filter(|r| r.setting == "default")
-    {
+    for run in &results.recognition.runs {
+        if run.setting != lfo::experiment::RecognitionSetting::Default {
+            continue;
+        }
         println!(
             "  recognition, {} {}: {:.0}% of Testing Group 2 traces recognised (mean of the diagonal)",
             run.kind.name(),
@@ -124,23 +145,23 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
             100.0 * run.confusion_diagonal
         );
     }
-    for run in results
+    let onehot = results
         .cloning
         .runs
         .iter()
-        .filter(|r| r.encoding.to_string() == "onehot")
-    {
+        .filter(|r| r.encoding == Encoding::OneHot);
+    for run in onehot {
         if let Some(acc) = &run.accuracy {
-            let cell = |c: &str| {
-                acc.get("avg", c)
+            let cell = |c: LearnerColumn| {
+                acc.get(StrategyRow::Mean, c)
                     .map_or("-".to_owned(), |v| format!("{v:.3}"))
             };
             println!(
                 "  cloning, {}: mean accuracy pfa {}, dt {}, oracle {}",
                 run.memory,
-                cell("pfa"),
-                cell("dt"),
-                cell("oracle")
+                cell(LearnerColumn::Learner(LearnerKind::Pfa)),
+                cell(LearnerColumn::Learner(LearnerKind::Dt)),
+                cell(LearnerColumn::Oracle)
             );
         }
     }
@@ -155,8 +176,40 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
     println!(
         "  time: {} (total {:.2} s)",
         phases.join(", "),
-        start.elapsed().as_secs_f64()
+        timings.total_seconds()
     );
-    println!("  report: {}", a.out.join("index.html").display());
-    Ok(())
+    println!("  report: {}", out.join("index.html").display());
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_edited_config_is_not_called_the_thesis_protocol() {
+        let file = Path::new("my.toml");
+        let default = ReproduceConfig::default();
+        assert_eq!(describe(&default, None, false), "the thesis's protocol");
+        assert_eq!(
+            describe(&default, Some(file), false),
+            "the thesis's protocol"
+        );
+        let mut seeded = default.clone();
+        seeded.protocol.seed = 7;
+        assert_eq!(
+            describe(&seeded, Some(file), false),
+            "the thesis's protocol"
+        );
+        let mut edited = default.clone();
+        edited.recognition.online_threshold = 0.9;
+        assert_eq!(describe(&edited, Some(file), false), "your config my.toml");
+        assert_eq!(
+            describe(&edited, Some(file), true),
+            "a quick run of your config my.toml"
+        );
+        assert_eq!(
+            describe(&default, None, true),
+            "a quick run of the thesis's protocol"
+        );
+    }
 }

@@ -6,8 +6,9 @@
 
 use criterion::{Criterion, Throughput};
 use lfo::agents::{MemoryModel, PolicyAgent, StrategyKind};
-use lfo::experiment::{CloningSettings, Group, Protocol, run_cloning, thesis_table};
+use lfo::experiment::{CloningSettings, Group, Protocol, run_cloning};
 use lfo::learn::{Encoding, LearnerKind, LearnerSettings, Tabulated, train};
+use lfo::report::Table;
 use lfo::trace::record;
 use lfo::world::{RandomMapParams, training_maps};
 use std::hint::black_box;
@@ -83,22 +84,22 @@ fn experiment(c: &mut Criterion) {
                     run.mc_distance_mad,
                 ),
             ] {
-                if let Some(t) = t {
+                if let Some(t) = t.as_ref().map(Table::from) {
                     eprintln!("== {} (MAD vs thesis: {mad:?})\n{}", t.name, t.to_csv(3));
-                    if let Some(th) = thesis.as_deref().and_then(thesis_table) {
+                    if let Some(th) = thesis.map(|th| Table::from(&th.matrix())) {
                         eprintln!("-- thesis {}\n{}", th.name, th.to_csv(3));
                     }
                 }
             }
-            if let Some(t) = &run.expected_accuracy {
+            if let Some(t) = run.expected_accuracy.as_ref().map(Table::from) {
                 eprintln!("== {}\n{}", t.name, t.to_csv(3));
             }
         }
         let s = &r.report.study;
         eprintln!(
             "== study\n{}\n{}",
-            s.pfa_reading.to_csv(4),
-            s.encoding.to_csv(4)
+            Table::from(&s.pfa_reading).to_csv(4),
+            Table::from(&s.encoding).to_csv(4)
         );
         eprintln!(
             "best reading {:?}, best encoding {:?}",

@@ -5,9 +5,9 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use lfo::experiment::{
     AutomatonKind, CloningSettings, Group, Protocol, RecognitionSettings, ReproduceConfig, Silent,
-    reproduce, run_cloning, run_recognition, write_results,
+    reproduce, run_cloning, run_recognition,
 };
-use lfo::report::{reproduction_report, write_report};
+use lfo::report::{reproduction_report, write_report, write_results};
 use std::hint::black_box;
 
 fn recognition(c: &mut Criterion) {

@@ -23,12 +23,17 @@
 //! difference from each thesis table (`fig7_accuracy_model{1,2,3}`, `fig8_mc_distance_model1`) of
 //! the PFA column under each [`PfaReading`], and of the classifier columns under each encoding.
 
+use super::check;
+use super::matrix::{Key, LearnerColumn, LearnerMatrix, Matrix, StrategyRow, mean_abs_difference};
 use super::protocol::{Protocol, TestTrace};
-use super::{Table, mean_abs_difference, thesis_table};
+use super::thesis::{CloningThesis, ThesisFigure};
 use crate::agents::{MemoryModel, PolicyAgent, StrategyKind};
 use crate::error::{Error, Result};
 use crate::eval::{mc_distance, oracle_accuracy, predictive_accuracy};
-use crate::learn::{AnyModel, Encoding, LearnerKind, LearnerSettings, PfaReading, train};
+use crate::learn::{
+    AnyModel, DecisionTreeParams, Encoding, KnnParams, LearnerKind, LearnerSettings,
+    NaiveBayesParams, PfaParams, PfaReading, PnnParams, RpropParams, train,
+};
 use crate::seed;
 use crate::trace::{Trace, record};
 use crate::world::Map;
@@ -69,19 +74,112 @@ impl Default for CloningSettings {
 }
 
 impl CloningSettings {
+    /// Checks every setting, naming its key (`cloning.learner.pnn_sigma`) in the error.
     pub fn validate(&self) -> Result<()> {
-        if self.learners.is_empty() || self.encodings.is_empty() {
-            return Err(Error::Invalid(
-                "cloning needs at least one learner and one encoding".into(),
-            ));
-        }
+        check::distinct_non_empty("cloning.learners", &self.learners)?;
+        check::distinct_non_empty("cloning.encodings", &self.encodings)?;
         if self.memories.is_empty() && self.mc_memories.is_empty() {
             return Err(Error::Invalid(
-                "cloning needs at least one memory model (memories or mc_memories)".into(),
+                "cloning.memories, cloning.mc_memories: expected at least one memory model in one \
+                 of them, got two empty lists"
+                    .into(),
             ));
         }
-        Ok(())
+        for (key, list) in [
+            ("cloning.memories", &self.memories),
+            ("cloning.mc_memories", &self.mc_memories),
+        ] {
+            if !list.is_empty() {
+                check::distinct_non_empty(key, list)?;
+            }
+        }
+        check_learner_settings(&self.learner)
     }
+
+    /// The memory models of `memories`, then those only in `mc_memories`.
+    fn all_memories(&self) -> Vec<MemoryModel> {
+        let mut memories = self.memories.clone();
+        for &m in &self.mc_memories {
+            if !memories.contains(&m) {
+                memories.push(m);
+            }
+        }
+        memories
+    }
+}
+
+/// Every learner hyperparameter in range, by its key under `cloning.learner`: each learner's own
+/// parameter check, run up front on the setting alone.
+fn check_learner_settings(l: &LearnerSettings) -> Result<()> {
+    let m = MemoryModel::MODEL1;
+    let key = |field: &str| format!("cloning.learner.{field}");
+    check::keyed(
+        &key("pfa_alphabet"),
+        PfaParams::new(m).with_alphabet(l.pfa_alphabet),
+    )?;
+    check::positive(&key("pfa_alpha"), l.pfa_alpha)?;
+    let checks = [
+        (
+            "dt_min_records",
+            DecisionTreeParams {
+                min_records: l.dt_min_records,
+                ..DecisionTreeParams::new(m)
+            }
+            .check(),
+        ),
+        (
+            "dt_max_depth",
+            DecisionTreeParams {
+                max_depth: l.dt_max_depth,
+                ..DecisionTreeParams::new(m)
+            }
+            .check(),
+        ),
+        (
+            "knn_k",
+            KnnParams {
+                k: l.knn_k,
+                ..KnnParams::new(m)
+            }
+            .check(),
+        ),
+        (
+            "nb_alpha",
+            NaiveBayesParams {
+                alpha: l.nb_alpha,
+                ..NaiveBayesParams::new(m)
+            }
+            .check(),
+        ),
+        (
+            "pnn_sigma",
+            PnnParams {
+                sigma: l.pnn_sigma,
+                ..PnnParams::new(m)
+            }
+            .check(),
+        ),
+        (
+            "rprop_hidden",
+            RpropParams {
+                hidden: l.rprop_hidden,
+                ..RpropParams::new(m)
+            }
+            .check(),
+        ),
+        (
+            "rprop_iterations",
+            RpropParams {
+                iterations: l.rprop_iterations,
+                ..RpropParams::new(m)
+            }
+            .check(),
+        ),
+    ];
+    for (field, result) in checks {
+        check::keyed(&key(field), result)?;
+    }
+    Ok(())
 }
 
 /// The tables of one memory model x encoding.
@@ -90,14 +188,14 @@ pub struct CloningRun {
     pub memory: MemoryModel,
     pub encoding: Encoding,
     /// Figure 7 (strategy x learner + `oracle`), when `memory` is in `memories`.
-    pub accuracy: Option<Table>,
+    pub accuracy: Option<LearnerMatrix>,
     /// The expected accuracy beside it.
-    pub expected_accuracy: Option<Table>,
+    pub expected_accuracy: Option<LearnerMatrix>,
     /// Figure 8 (strategy x learner + `oracle`), when `memory` is in `mc_memories`.
-    pub mc_distance: Option<Table>,
-    /// The thesis's counterparts, by [`thesis_table`] name, when it printed them.
-    pub thesis_accuracy: Option<String>,
-    pub thesis_mc_distance: Option<String>,
+    pub mc_distance: Option<LearnerMatrix>,
+    /// The thesis's counterparts, when it printed them.
+    pub thesis_accuracy: Option<CloningThesis>,
+    pub thesis_mc_distance: Option<CloningThesis>,
     /// Mean absolute difference from them over the shared cells.
     pub accuracy_mad: Option<f64>,
     pub mc_distance_mad: Option<f64>,
@@ -107,12 +205,12 @@ pub struct CloningRun {
 #[derive(Debug, Clone, Serialize)]
 pub struct CloningStudy {
     /// Rows: the PFA readings; columns: the thesis tables; cell: MAD of the PFA column.
-    pub pfa_reading: Table,
+    pub pfa_reading: Matrix<PfaReading, CloningThesis>,
     /// Rows: the encodings; columns: the thesis tables; cell: MAD of the classifier columns.
-    pub encoding: Table,
-    /// The row of lowest scale-free mean MAD in each (see `best_row`).
-    pub best_reading: Option<String>,
-    pub best_encoding: Option<String>,
+    pub encoding: Matrix<Encoding, CloningThesis>,
+    /// The row of lowest relative mean in each (see [`relative_means`]).
+    pub best_reading: Option<PfaReading>,
+    pub best_encoding: Option<Encoding>,
 }
 
 /// The deterministic results: identical for identical inputs, whatever the thread count.
@@ -160,14 +258,16 @@ struct Eval {
     mc: f64,
 }
 
+/// The true strategy's cells of one strategy: the bounds of Figures 7 and 8.
+#[derive(Debug, Clone, Copy)]
+struct OracleEval {
+    accuracy: f64,
+    mc: f64,
+}
+
 fn mean(xs: impl Iterator<Item = f64>) -> f64 {
     let (s, n) = xs.fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
     if n == 0 { f64::NAN } else { s / n as f64 }
-}
-
-fn thesis_name(prefix: &str, memory: MemoryModel) -> Option<String> {
-    let name = format!("{prefix}_model{}", memory.thesis_number()?);
-    thesis_table(&name).map(|_| name)
 }
 
 /// Runs the cloning experiment on the protocol's data: `training` from
@@ -182,6 +282,52 @@ pub fn run_cloning(
 ) -> Result<CloningResults> {
     settings.validate()?;
     let start = Instant::now();
+    let strategies = check_inputs(training, group1_maps, group1)?;
+    let memories = settings.all_memories();
+    let jobs = make_jobs(settings, &memories, &strategies);
+    let ctx = JobContext {
+        settings,
+        protocol,
+        training,
+        group1_maps,
+        group1,
+    };
+    let outs: Vec<JobOut> = jobs
+        .par_iter()
+        .map(|job| ctx.run_job(job))
+        .collect::<Result<_>>()?;
+    let evaluated = Evaluated {
+        settings,
+        oracle: ctx.oracle(&strategies)?,
+        strategies,
+        jobs,
+        outs,
+    };
+    let runs: Vec<CloningRun> = memories
+        .iter()
+        .flat_map(|&m| settings.encodings.iter().map(move |&e| (m, e)))
+        .map(|(memory, encoding)| evaluated.run(memory, encoding))
+        .collect();
+    let study = evaluated.study(&runs);
+    Ok(CloningResults {
+        timings: CloningTimings {
+            total_seconds: start.elapsed().as_secs_f64(),
+            per_learner: evaluated.seconds_per_learner(),
+        },
+        report: CloningReport {
+            settings: settings.clone(),
+            runs,
+            study,
+        },
+    })
+}
+
+/// The strategies of the training set, once every one has Group 1 traces on maps that exist.
+fn check_inputs(
+    training: &[(StrategyKind, Vec<Trace>)],
+    group1_maps: &[Map],
+    group1: &[TestTrace],
+) -> Result<Vec<StrategyKind>> {
     let strategies: Vec<StrategyKind> = training.iter().map(|(k, _)| *k).collect();
     if strategies.is_empty() {
         return Err(Error::Invalid("cloning: no training traces".into()));
@@ -201,15 +347,18 @@ pub fn run_cloning(
             group1_maps.len()
         )));
     }
+    Ok(strategies)
+}
 
-    let mut memories: Vec<MemoryModel> = settings.memories.clone();
-    for &m in &settings.mc_memories {
-        if !memories.contains(&m) {
-            memories.push(m);
-        }
-    }
+/// Every learner x memory x encoding x strategy, in the fixed order the results are collected in
+/// (the automata once per memory, under no encoding).
+fn make_jobs(
+    settings: &CloningSettings,
+    memories: &[MemoryModel],
+    strategies: &[StrategyKind],
+) -> Vec<Job> {
     let mut jobs = Vec::new();
-    for &memory in &memories {
+    for &memory in memories {
         for &learner in &settings.learners {
             let encodings: Vec<Option<Encoding>> = if learner.uses_encoding() {
                 settings.encodings.iter().map(|&e| Some(e)).collect()
@@ -217,7 +366,7 @@ pub fn run_cloning(
                 vec![None]
             };
             for encoding in encodings {
-                for &strategy in &strategies {
+                for &strategy in strategies {
                     jobs.push(Job {
                         learner,
                         memory,
@@ -228,237 +377,285 @@ pub fn run_cloning(
             }
         }
     }
-    let ctx = JobContext {
-        settings,
-        protocol,
-        training,
-        group1_maps,
-        group1,
-    };
-    let outs: Vec<JobOut> = jobs
-        .par_iter()
-        .map(|job| ctx.run_job(job))
-        .collect::<Result<_>>()?;
-    let oracle = ctx.oracle(&strategies)?;
+    jobs
+}
 
-    let main_reading = settings.learner.pfa_reading;
-    let lookup = |learner: LearnerKind,
-                  memory: MemoryModel,
-                  encoding: Encoding,
-                  strategy: StrategyKind,
-                  reading: Option<PfaReading>|
-     -> Option<Eval> {
-        let i = jobs.iter().position(|j| {
+/// Every job evaluated, and the oracle: what the tables are made of.
+struct Evaluated<'a> {
+    settings: &'a CloningSettings,
+    strategies: Vec<StrategyKind>,
+    jobs: Vec<Job>,
+    outs: Vec<JobOut>,
+    /// Per strategy, in `strategies`' order.
+    oracle: Vec<OracleEval>,
+}
+
+/// Which cell of an evaluation a table shows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Metric {
+    Accuracy,
+    ExpectedAccuracy,
+    McDistance,
+}
+
+impl Metric {
+    fn of(self, e: &Eval) -> f64 {
+        match self {
+            Metric::Accuracy => e.accuracy,
+            Metric::ExpectedAccuracy => e.expected,
+            Metric::McDistance => e.mc,
+        }
+    }
+
+    /// The oracle's cell: its expected accuracy is its accuracy (it gives each action its
+    /// probability).
+    fn of_oracle(self, o: &OracleEval) -> f64 {
+        match self {
+            Metric::Accuracy | Metric::ExpectedAccuracy => o.accuracy,
+            Metric::McDistance => o.mc,
+        }
+    }
+
+    fn stem(self) -> &'static str {
+        match self {
+            Metric::Accuracy => "fig7_accuracy",
+            Metric::ExpectedAccuracy => "fig7_expected_accuracy",
+            Metric::McDistance => "fig8_mc_distance",
+        }
+    }
+}
+
+impl Evaluated<'_> {
+    /// The evaluation of one learner on one strategy; the PFA under `reading`, or under the
+    /// tables' reading when `None`.
+    fn eval(
+        &self,
+        learner: LearnerKind,
+        memory: MemoryModel,
+        encoding: Encoding,
+        strategy: StrategyKind,
+        reading: Option<PfaReading>,
+    ) -> Option<Eval> {
+        let i = self.jobs.iter().position(|j| {
             j.learner == learner
                 && j.memory == memory
                 && j.strategy == strategy
                 && j.encoding.is_none_or(|e| e == encoding)
         })?;
         let want = if learner == LearnerKind::Pfa {
-            reading.or(Some(main_reading))
+            reading.or(Some(self.settings.learner.pfa_reading))
         } else {
             None
         };
-        outs[i]
+        self.outs[i]
             .evals
             .iter()
             .find(|(r, _)| *r == want)
             .map(|(_, e)| *e)
-    };
+    }
 
-    let mut rows: Vec<&str> = strategies.iter().map(|k| k.name()).collect();
-    rows.push("avg");
-    let mut cols: Vec<&str> = settings.learners.iter().map(|l| l.name()).collect();
-    cols.push("oracle");
-    let table = |name: String,
-                 pick: &dyn Fn(LearnerKind, StrategyKind) -> f64,
-                 oracle: &dyn Fn(usize) -> f64| {
-        let mut t = Table::zeros(&name, "strategy", &rows, &cols);
-        for (r, &k) in strategies.iter().enumerate() {
-            for (c, &l) in settings.learners.iter().enumerate() {
-                t.cells[r][c] = pick(l, k);
+    /// A strategy x `cols` table of `metric`, with the mean row.
+    fn matrix(
+        &self,
+        name: String,
+        cols: Vec<LearnerColumn>,
+        memory: MemoryModel,
+        encoding: Encoding,
+        metric: Metric,
+        reading: Option<PfaReading>,
+    ) -> LearnerMatrix {
+        let mut rows: Vec<StrategyRow> = self
+            .strategies
+            .iter()
+            .map(|&k| StrategyRow::Strategy(k))
+            .collect();
+        rows.push(StrategyRow::Mean);
+        let n = self.strategies.len();
+        let mut m = Matrix::from_fn(name, "strategy", rows, cols, |row, col| match (row, col) {
+            (StrategyRow::Mean, _) => 0.0,
+            (StrategyRow::Strategy(k), LearnerColumn::Learner(l)) => self
+                .eval(l, memory, encoding, k, reading)
+                .map_or(f64::NAN, |e| metric.of(&e)),
+            (StrategyRow::Strategy(k), LearnerColumn::Oracle) => {
+                let r = self.strategies.iter().position(|&s| s == k).expect("a row");
+                metric.of_oracle(&self.oracle[r])
             }
-            t.cells[r][settings.learners.len()] = oracle(r);
+        });
+        for c in 0..m.cols().len() {
+            let column = m.column(c);
+            *m.cell_mut(n, c) = mean(column[..n].iter().copied());
         }
-        let n = strategies.len();
-        for c in 0..cols.len() {
-            t.cells[n][c] = mean((0..n).map(|r| t.cells[r][c]));
-        }
-        t
-    };
+        m
+    }
 
-    let mut runs = Vec::new();
-    for &memory in &memories {
-        for &encoding in &settings.encodings {
-            let cell = |l, k, f: fn(&Eval) -> f64| {
-                lookup(l, memory, encoding, k, None).map_or(f64::NAN, |e| f(&e))
-            };
-            let (mut accuracy, mut expected, mut mc) = (None, None, None);
-            if settings.memories.contains(&memory) {
-                accuracy = Some(table(
-                    format!("fig7_accuracy_{memory}_{encoding}"),
-                    &|l, k| cell(l, k, |e| e.accuracy),
-                    &|r| oracle[r].0,
-                ));
-                expected = Some(table(
-                    format!("fig7_expected_accuracy_{memory}_{encoding}"),
-                    &|l, k| cell(l, k, |e| e.expected),
-                    &|r| oracle[r].0,
-                ));
-            }
-            if settings.mc_memories.contains(&memory) {
-                mc = Some(table(
-                    format!("fig8_mc_distance_{memory}_{encoding}"),
-                    &|l, k| cell(l, k, |e| e.mc),
-                    &|r| oracle[r].1,
-                ));
-            }
-            let thesis_accuracy = accuracy
-                .as_ref()
-                .and_then(|_| thesis_name("fig7_accuracy", memory));
-            let thesis_mc = mc
-                .as_ref()
-                .and_then(|_| thesis_name("fig8_mc_distance", memory));
-            let mad = |ours: &Option<Table>, name: &Option<String>| {
-                Some(mean_abs_difference(
-                    ours.as_ref()?,
-                    &thesis_table(name.as_ref()?)?,
-                ))
-            };
-            runs.push(CloningRun {
+    /// The tables of one memory model x encoding, beside the thesis's.
+    fn run(&self, memory: MemoryModel, encoding: Encoding) -> CloningRun {
+        let s = self.settings;
+        let mut cols: Vec<LearnerColumn> = s
+            .learners
+            .iter()
+            .map(|&l| LearnerColumn::Learner(l))
+            .collect();
+        cols.push(LearnerColumn::Oracle);
+        let table = |metric: Metric| {
+            self.matrix(
+                format!("{}_{memory}_{encoding}", metric.stem()),
+                cols.clone(),
                 memory,
                 encoding,
-                accuracy_mad: mad(&accuracy, &thesis_accuracy),
-                mc_distance_mad: mad(&mc, &thesis_mc),
-                accuracy,
-                expected_accuracy: expected,
-                mc_distance: mc,
-                thesis_accuracy,
-                thesis_mc_distance: thesis_mc,
-            });
+                metric,
+                None,
+            )
+        };
+        let (accuracy, expected_accuracy) = if s.memories.contains(&memory) {
+            (
+                Some(table(Metric::Accuracy)),
+                Some(table(Metric::ExpectedAccuracy)),
+            )
+        } else {
+            (None, None)
+        };
+        let mc_distance = s
+            .mc_memories
+            .contains(&memory)
+            .then(|| table(Metric::McDistance));
+        let thesis_accuracy = accuracy
+            .as_ref()
+            .and_then(|_| CloningThesis::cloning(ThesisFigure::Accuracy, memory));
+        let thesis_mc_distance = mc_distance
+            .as_ref()
+            .and_then(|_| CloningThesis::cloning(ThesisFigure::McDistance, memory));
+        let mad = |ours: &Option<LearnerMatrix>, thesis: Option<CloningThesis>| {
+            Some(mean_abs_difference(ours.as_ref()?, &thesis?.matrix()))
+        };
+        CloningRun {
+            memory,
+            encoding,
+            accuracy_mad: mad(&accuracy, thesis_accuracy),
+            mc_distance_mad: mad(&mc_distance, thesis_mc_distance),
+            accuracy,
+            expected_accuracy,
+            mc_distance,
+            thesis_accuracy,
+            thesis_mc_distance,
         }
     }
 
-    // The study's columns: every thesis table one of our runs has a counterpart of.
-    let mut study_cols: Vec<(String, MemoryModel, bool)> = Vec::new();
-    for &m in &settings.memories {
-        if let Some(n) = thesis_name("fig7_accuracy", m) {
-            study_cols.push((n, m, false));
-        }
-    }
-    for &m in &settings.mc_memories {
-        if let Some(n) = thesis_name("fig8_mc_distance", m) {
-            study_cols.push((n, m, true));
-        }
-    }
-    let col_names: Vec<&str> = study_cols.iter().map(|(n, _, _)| n.as_str()).collect();
-    let strategy_table = |name: &str, col: &str, value: &dyn Fn(StrategyKind) -> f64| {
-        table(
-            name.to_owned(),
-            &|l, k| if l.name() == col { value(k) } else { f64::NAN },
-            &|_| f64::NAN,
-        )
-    };
-    let readings: Vec<PfaReading> = if !settings.learners.contains(&LearnerKind::Pfa) {
-        Vec::new()
-    } else if settings.reading_study {
-        PfaReading::ALL.to_vec()
-    } else {
-        vec![main_reading]
-    };
-    let reading_names: Vec<&str> = readings.iter().map(|r| r.name()).collect();
-    let mut pfa_reading = Table::zeros("study_pfa_reading", "reading", &reading_names, &col_names);
-    let first_encoding = settings.encodings[0];
-    for (r, &reading) in readings.iter().enumerate() {
-        for (c, (name, memory, is_mc)) in study_cols.iter().enumerate() {
-            let ours = strategy_table(name, "pfa", &|k| {
-                lookup(LearnerKind::Pfa, *memory, first_encoding, k, Some(reading))
-                    .map_or(f64::NAN, |e| if *is_mc { e.mc } else { e.accuracy })
-            });
-            pfa_reading.cells[r][c] =
-                thesis_table(name).map_or(f64::NAN, |t| only_columns(&ours, &["pfa"], &t));
-        }
-    }
-    let classifiers: Vec<&str> = settings
-        .learners
-        .iter()
-        .filter(|l| l.uses_encoding())
-        .map(|l| l.name())
-        .collect();
-    let encoding_names: Vec<&str> = settings.encodings.iter().map(|e| e.name()).collect();
-    let mut encoding = Table::zeros("study_encoding", "encoding", &encoding_names, &col_names);
-    for (r, &enc) in settings.encodings.iter().enumerate() {
-        for (c, (name, memory, is_mc)) in study_cols.iter().enumerate() {
-            let run = runs
+    /// Which PFA reading and which encoding explain the thesis's tables best.
+    fn study(&self, runs: &[CloningRun]) -> CloningStudy {
+        let s = self.settings;
+        // The study's columns: every thesis table one of our runs has a counterpart of.
+        let mut columns: Vec<CloningThesis> = s
+            .memories
+            .iter()
+            .filter_map(|&m| CloningThesis::cloning(ThesisFigure::Accuracy, m))
+            .collect();
+        columns.extend(
+            s.mc_memories
                 .iter()
-                .find(|x| x.memory == *memory && x.encoding == enc);
-            let ours = run.and_then(|x| {
-                if *is_mc {
-                    x.mc_distance.as_ref()
-                } else {
-                    x.accuracy.as_ref()
+                .filter_map(|&m| CloningThesis::cloning(ThesisFigure::McDistance, m)),
+        );
+        let metric = |t: &CloningThesis| match t.figure() {
+            ThesisFigure::McDistance => Metric::McDistance,
+            _ => Metric::Accuracy,
+        };
+        let readings: Vec<PfaReading> = if !s.learners.contains(&LearnerKind::Pfa) {
+            Vec::new()
+        } else if s.reading_study {
+            PfaReading::ALL.to_vec()
+        } else {
+            vec![s.learner.pfa_reading]
+        };
+        let first_encoding = s.encodings[0];
+        let pfa = LearnerColumn::Learner(LearnerKind::Pfa);
+        let pfa_reading = Matrix::from_fn(
+            "study_pfa_reading",
+            "reading",
+            readings,
+            columns.clone(),
+            |reading, thesis| {
+                let ours = self.matrix(
+                    thesis.name(),
+                    vec![pfa],
+                    thesis.memory(),
+                    first_encoding,
+                    metric(&thesis),
+                    Some(reading),
+                );
+                mean_abs_difference(&ours, &thesis.matrix())
+            },
+        );
+        let classifiers: Vec<LearnerColumn> = s
+            .learners
+            .iter()
+            .filter(|l| l.uses_encoding())
+            .map(|&l| LearnerColumn::Learner(l))
+            .collect();
+        let encoding = Matrix::from_fn(
+            "study_encoding",
+            "encoding",
+            s.encodings.clone(),
+            columns,
+            |enc, thesis| {
+                let run = runs
+                    .iter()
+                    .find(|x| x.memory == thesis.memory() && x.encoding == enc);
+                let ours = run.and_then(|x| match thesis.figure() {
+                    ThesisFigure::McDistance => x.mc_distance.as_ref(),
+                    _ => x.accuracy.as_ref(),
+                });
+                match ours {
+                    Some(o) if !classifiers.is_empty() => {
+                        mad_over_columns(o, &classifiers, &thesis.matrix())
+                    }
+                    _ => f64::NAN,
                 }
-            });
-            encoding.cells[r][c] = match (ours, thesis_table(name)) {
-                (Some(o), Some(t)) if !classifiers.is_empty() => only_columns(o, &classifiers, &t),
-                _ => f64::NAN,
-            };
+            },
+        );
+        CloningStudy {
+            best_reading: best_row(&pfa_reading),
+            best_encoding: best_row(&encoding),
+            pfa_reading,
+            encoding,
         }
     }
-    let study = CloningStudy {
-        best_reading: best_row(&pfa_reading),
-        best_encoding: best_row(&encoding),
-        pfa_reading,
-        encoding,
-    };
 
-    let per_learner = settings
-        .learners
-        .iter()
-        .map(|&l| {
-            let s: f64 = jobs
-                .iter()
-                .zip(&outs)
-                .filter(|(j, _)| j.learner == l)
-                .map(|(_, o)| o.seconds)
-                .sum();
-            (l, s)
-        })
-        .collect();
-    Ok(CloningResults {
-        report: CloningReport {
-            settings: settings.clone(),
-            runs,
-            study,
-        },
-        timings: CloningTimings {
-            total_seconds: start.elapsed().as_secs_f64(),
-            per_learner,
-        },
-    })
+    /// Per learner, the seconds of its jobs, summed.
+    fn seconds_per_learner(&self) -> Vec<(LearnerKind, f64)> {
+        self.settings
+            .learners
+            .iter()
+            .map(|&l| {
+                let s: f64 = self
+                    .jobs
+                    .iter()
+                    .zip(&self.outs)
+                    .filter(|(j, _)| j.learner == l)
+                    .map(|(_, o)| o.seconds)
+                    .sum();
+                (l, s)
+            })
+            .collect()
+    }
 }
 
-/// The MAD between `ours` and `theirs` over the named columns only.
-fn only_columns(ours: &Table, cols: &[&str], theirs: &Table) -> f64 {
-    let mut sub = Table::zeros(
-        &ours.name,
-        &ours.row_title,
-        &ours.rows.iter().map(String::as_str).collect::<Vec<_>>(),
-        cols,
+/// The MAD between `ours` and `theirs` over the given columns only.
+fn mad_over_columns(ours: &LearnerMatrix, cols: &[LearnerColumn], theirs: &LearnerMatrix) -> f64 {
+    let sub = Matrix::from_fn(
+        ours.name(),
+        ours.row_title(),
+        ours.rows().to_vec(),
+        cols.to_vec(),
+        |r, c| ours.get(r, c).unwrap_or(f64::NAN),
     );
-    for (r, row) in ours.rows.iter().enumerate() {
-        for (c, col) in cols.iter().enumerate() {
-            sub.cells[r][c] = ours.get(row, col).unwrap_or(f64::NAN);
-        }
-    }
     mean_abs_difference(&sub, theirs)
 }
 
-/// The row of lowest scale-free mean: each column divided by its smallest value, then averaged
-/// over the row's non-NaN cells, so that Figure 8's distances (MADs near 1) do not outweigh
-/// Figure 7's accuracies (MADs near 0.1).
-fn best_row(t: &Table) -> Option<String> {
-    let col_min: Vec<f64> = (0..t.cols.len())
+/// Per row, the mean of its cells relative to each column's best (smallest) value: 1 for a row
+/// that is best in every column. Dividing by the column's best keeps Figure 8's distances (MADs
+/// near 1) from outweighing Figure 7's accuracies (MADs near 0.1). NaN cells are left out.
+pub fn relative_means<R: Key, C: Key>(t: &Matrix<R, C>) -> Vec<f64> {
+    let col_min: Vec<f64> = (0..t.cols().len())
         .map(|c| {
             t.column(c)
                 .into_iter()
@@ -466,8 +663,7 @@ fn best_row(t: &Table) -> Option<String> {
                 .fold(f64::INFINITY, f64::min)
         })
         .collect();
-    let means: Vec<f64> = t
-        .cells
+    t.cells()
         .iter()
         .map(|r| {
             mean(
@@ -477,11 +673,16 @@ fn best_row(t: &Table) -> Option<String> {
                     .map(|(x, m)| x / m),
             )
         })
-        .collect();
+        .collect()
+}
+
+/// The row of lowest [`relative_means`].
+fn best_row<R: Key, C: Key>(t: &Matrix<R, C>) -> Option<R> {
+    let means = relative_means(t);
     let best = (0..means.len())
         .filter(|&i| !means[i].is_nan())
         .min_by(|&a, &b| means[a].total_cmp(&means[b]))?;
-    Some(t.rows[best].clone())
+    Some(t.rows()[best])
 }
 
 struct JobContext<'a> {
@@ -596,7 +797,7 @@ impl JobContext<'_> {
 
     /// Per strategy: the oracle's mean accuracy over its Group 1 traces, and the mean Monte Carlo
     /// distance between a fresh run of the strategy and its Group 1 trace on each map.
-    fn oracle(&self, strategies: &[StrategyKind]) -> Result<Vec<(f64, f64)>> {
+    fn oracle(&self, strategies: &[StrategyKind]) -> Result<Vec<OracleEval>> {
         strategies
             .par_iter()
             .map(|&k| {
@@ -620,7 +821,10 @@ impl JobContext<'_> {
                     )?;
                     mc.push(mc_distance(&run, &t.trace));
                 }
-                Ok((mean(acc.into_iter()), mean(mc.into_iter())))
+                Ok(OracleEval {
+                    accuracy: mean(acc.into_iter()),
+                    mc: mean(mc.into_iter()),
+                })
             })
             .collect()
     }
@@ -704,63 +908,86 @@ mod tests {
         for run in &r.report.runs {
             let acc = run.accuracy.as_ref().unwrap();
             let exp = run.expected_accuracy.as_ref().unwrap();
-            assert_eq!(acc.rows.last().unwrap(), "avg");
-            assert_eq!(acc.cols.last().unwrap(), "oracle");
-            assert_eq!(acc.cols.len(), 8);
+            assert_eq!(acc.rows().last(), Some(&StrategyRow::Mean));
+            assert_eq!(acc.cols().last(), Some(&LearnerColumn::Oracle));
+            assert_eq!(acc.cols().len(), 8);
             for k in StrategyKind::ALL {
-                let oracle = acc.get(k.name(), "oracle").unwrap();
+                let row = StrategyRow::Strategy(k);
+                let oracle = acc.get(row, LearnerColumn::Oracle).unwrap();
                 if !k.is_stochastic() {
                     assert_eq!(oracle, 1.0, "{k}");
                 }
                 for l in LearnerKind::ALL {
-                    let e = exp.get(k.name(), l.name()).unwrap();
-                    let a = acc.get(k.name(), l.name()).unwrap();
+                    let e = exp.get(row, LearnerColumn::Learner(l)).unwrap();
+                    let a = acc.get(row, LearnerColumn::Learner(l)).unwrap();
                     assert!(a.is_finite() && e.is_finite());
                     for v in [a, e] {
                         assert!(
                             v <= oracle + cell_noise,
                             "{} {k} {l}: {v} > {oracle}",
-                            acc.name
+                            acc.name()
                         );
                     }
                 }
             }
             for l in LearnerKind::ALL {
-                let a = acc.get("avg", l.name()).unwrap();
+                let a = acc
+                    .get(StrategyRow::Mean, LearnerColumn::Learner(l))
+                    .unwrap();
                 assert!(
-                    a <= acc.get("avg", "oracle").unwrap() + 0.02,
+                    a <= acc.get(StrategyRow::Mean, LearnerColumn::Oracle).unwrap() + 0.02,
                     "{} {l}",
-                    acc.name
+                    acc.name()
                 );
             }
             // Deterministic learners' expected accuracy is their accuracy.
-            assert_eq!(acc.get("walk", "dt"), exp.get("walk", "dt"));
+            let walk_dt = (
+                StrategyRow::Strategy(StrategyKind::Walk),
+                LearnerColumn::Learner(LearnerKind::Dt),
+            );
+            assert_eq!(acc.get(walk_dt.0, walk_dt.1), exp.get(walk_dt.0, walk_dt.1));
             let mc = run.mc_distance.as_ref().unwrap();
-            assert!(mc.cells.iter().flatten().all(|h| h.is_finite() && *h > 0.0));
+            assert!(
+                mc.cells()
+                    .iter()
+                    .flatten()
+                    .all(|h| h.is_finite() && *h > 0.0)
+            );
             assert!(run.thesis_accuracy.is_some());
             assert!(run.accuracy_mad.unwrap() >= 0.0);
         }
         let m1 = &r.report.runs[0];
         assert_eq!(
-            m1.thesis_mc_distance.as_deref(),
+            m1.thesis_mc_distance.map(|t| t.name()).as_deref(),
             Some("fig8_mc_distance_model1")
         );
         assert!(m1.mc_distance_mad.is_some());
         // Model 1 clones of walk retrace it: the dt clone's distance is the oracle's.
         let mc = m1.mc_distance.as_ref().unwrap();
-        assert_eq!(mc.get("walk", "dt"), mc.get("walk", "oracle"));
+        let walk = StrategyRow::Strategy(StrategyKind::Walk);
+        assert_eq!(
+            mc.get(walk, LearnerColumn::Learner(LearnerKind::Dt)),
+            mc.get(walk, LearnerColumn::Oracle)
+        );
         let study = &r.report.study;
-        assert_eq!(study.pfa_reading.rows.len(), 4);
-        assert_eq!(study.pfa_reading.cols.len(), 4);
+        assert_eq!(study.pfa_reading.rows(), PfaReading::ALL);
+        assert_eq!(study.pfa_reading.cols().len(), 4);
         assert!(
             study
                 .pfa_reading
-                .cells
+                .cells()
                 .iter()
                 .flatten()
                 .all(|x| x.is_finite())
         );
-        assert!(study.encoding.cells.iter().flatten().all(|x| x.is_finite()));
+        assert!(
+            study
+                .encoding
+                .cells()
+                .iter()
+                .flatten()
+                .all(|x| x.is_finite())
+        );
         assert!(study.best_reading.is_some() && study.best_encoding.is_some());
         assert_eq!(r.timings.per_learner.len(), 7);
     }
@@ -768,14 +995,19 @@ mod tests {
     #[test]
     fn best_row_is_scale_free() {
         // By raw mean `b` wins (5.1 against 5.55); by ratios to each column's best, `a`.
-        let mut t = Table::zeros("s", "reading", &["a", "b"], &["x", "y"]);
-        t.cells = vec![vec![0.1, 11.0], vec![0.2, 10.0]];
-        // a: 0.1/0.1 + 11/10 = 2.1; b: 0.2/0.1 + 10/10 = 3.0.
-        assert_eq!(best_row(&t).as_deref(), Some("a"));
-        t.cells[0][1] = f64::NAN;
-        assert_eq!(best_row(&t).as_deref(), Some("a"));
-        t.cells = vec![vec![f64::NAN, f64::NAN], vec![0.2, 10.0]];
-        assert_eq!(best_row(&t).as_deref(), Some("b"));
+        let (a, b) = (PfaReading::Smoothed, PfaReading::Argmax);
+        let table = |cells: [[f64; 2]; 2]| {
+            Matrix::from_fn("s", "reading", vec![a, b], vec![0usize, 1], |r, c| {
+                cells[usize::from(r == b)][c]
+            })
+        };
+        let t = table([[0.1, 11.0], [0.2, 10.0]]);
+        // a: (0.1/0.1 + 11/10) / 2 = 1.05; b: (0.2/0.1 + 10/10) / 2 = 1.5.
+        assert_eq!(relative_means(&t), [1.05, 1.5]);
+        assert_eq!(best_row(&t), Some(a));
+        assert_eq!(best_row(&table([[0.1, f64::NAN], [0.2, 10.0]])), Some(a));
+        let t = table([[f64::NAN, f64::NAN], [0.2, 10.0]]);
+        assert_eq!(best_row(&t), Some(b));
     }
 
     #[test]

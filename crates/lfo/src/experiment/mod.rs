@@ -1,25 +1,28 @@
 //! The thesis's experiments (Section 4) as protocols over the layers before: build the training and
-//! test sets, train, evaluate, and return tables beside the thesis's.
+//! test sets, train, evaluate, and return typed results (matrices indexed by strategy, learner,
+//! reading...) beside the thesis's; the report and the CLI render them as tables.
 
+mod check;
 mod cloning;
+mod findings;
+mod matrix;
 mod protocol;
 mod recognition;
 mod reproduce;
-mod table;
 mod thesis;
 
 pub use cloning::{
     CloningReport, CloningResults, CloningRun, CloningSettings, CloningStudy, CloningTimings,
-    run_cloning,
+    relative_means, run_cloning,
+};
+pub use findings::{Finding, Verdict, findings};
+pub use matrix::{
+    Key, LearnerColumn, LearnerMatrix, Matrix, StrategyMatrix, StrategyRow, mean_abs_difference,
 };
 pub use protocol::{Group, Protocol, ProtocolData, TestTrace, quick};
 pub use recognition::{
-    AutomatonKind, RecognitionResults, RecognitionRun, RecognitionSettings, mean_abs_difference,
-    run_recognition, train_automata,
+    AutomatonKind, OnlineStat, RecognitionResults, RecognitionRun, RecognitionSetting,
+    RecognitionSettings, run_recognition, train_automata,
 };
-pub use reproduce::{
-    Finding, Progress, ReproduceConfig, ReproduceResults, Silent, Timings, findings, named_tables,
-    reproduce, write_results,
-};
-pub use table::Table;
-pub use thesis::thesis_table;
+pub use reproduce::{Progress, ReproduceConfig, ReproduceResults, Silent, Timings, reproduce};
+pub use thesis::{CloningThesis, RecognitionThesis, ThesisFigure, ThesisTable};

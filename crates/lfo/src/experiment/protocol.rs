@@ -1,5 +1,6 @@
 //! The data of the thesis's protocol (Sections 4.3-4.5): the training set and the two testing groups.
 
+use super::check;
 use crate::agents::StrategyKind;
 use crate::error::{Error, Result};
 use crate::seed;
@@ -72,19 +73,25 @@ pub struct TestTrace {
 }
 
 impl Protocol {
+    /// Checks every setting, naming its key (`protocol.steps`) in the error.
     pub fn validate(&self) -> Result<()> {
-        if self.steps < 2 {
-            return Err(Error::Invalid(
-                "steps: expected at least 2 observations per trace".into(),
-            ));
+        check::at_least("protocol.steps", self.steps as u64, 2)?;
+        check::distinct_non_empty("protocol.training_maps", &self.training_maps)?;
+        for name in &self.training_maps {
+            check::keyed("protocol.training_maps", crate::world::load_map(name))?;
         }
-        if self.training_maps.is_empty() || self.group1 == 0 || self.group2 == 0 {
-            return Err(Error::Invalid(
-                "the protocol needs at least one training map and one map in each testing group"
-                    .into(),
-            ));
+        for (key, n) in [
+            ("protocol.group1", self.group1),
+            ("protocol.group2", self.group2),
+        ] {
+            if n == 0 {
+                return Err(Error::Invalid(format!(
+                    "{key}: expected at least 1 map in the testing group, got 0"
+                )));
+            }
         }
-        Ok(())
+        // The generator checks its own parameters; a first draw shows whether they can be met.
+        check::keyed("protocol.test_maps", self.test_maps.generate(self.seed))
     }
 
     /// The training maps, loaded.

@@ -2,8 +2,10 @@
 //! training observations; Testing Group 1 gives the distance matrices of Figure 5 and Testing Group 2
 //! the confusion matrices of Figure 6, for each memory model and automaton kind.
 
+use super::check;
+use super::matrix::{Key, Matrix, StrategyMatrix, mean_abs_difference};
 use super::protocol::TestTrace;
-use super::{Table, thesis_table};
+use super::thesis::{RecognitionThesis, ThesisFigure};
 use crate::agents::{MemoryModel, StrategyKind};
 use crate::error::Result;
 use crate::eval::{DistanceSetting, distance, online_recognition, recognize};
@@ -11,6 +13,7 @@ use crate::learn::{Learner, PfaParams, SequenceModel, TransducerParams};
 use crate::trace::Trace;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::fmt;
 
 /// The two automata that score traces.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -60,33 +63,120 @@ impl Default for RecognitionSettings {
     }
 }
 
+impl RecognitionSettings {
+    /// Checks every setting, naming its key (`recognition.online_threshold`) in the error.
+    pub fn validate(&self) -> Result<()> {
+        check::distinct_non_empty("recognition.memories", &self.memories)?;
+        check::distinct_non_empty("recognition.kinds", &self.kinds)?;
+        check::keyed(
+            "recognition.alphabet",
+            PfaParams::new(MemoryModel::MODEL1).with_alphabet(self.alphabet),
+        )?;
+        check::open_unit("recognition.online_threshold", self.online_threshold)
+    }
+}
+
+/// How a recognition run scores: the config's own setting, or the thesis's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RecognitionSetting {
+    /// The config's distance setting and alphabet (natural logs over the trace length, 5 actions,
+    /// by default).
+    Default,
+    /// Base-2 logs over the transitions and a 4-action alphabet: how the thesis computed R.
+    ThesisCompatible,
+}
+
+impl RecognitionSetting {
+    pub fn name(self) -> &'static str {
+        match self {
+            RecognitionSetting::Default => "default",
+            RecognitionSetting::ThesisCompatible => "thesis-compatible",
+        }
+    }
+
+    /// The distance setting and the PFA's alphabet of this setting.
+    fn scoring(self, settings: &RecognitionSettings) -> (DistanceSetting, u8) {
+        match self {
+            RecognitionSetting::Default => (settings.distance, settings.alphabet),
+            RecognitionSetting::ThesisCompatible => (DistanceSetting::THESIS, 4),
+        }
+    }
+}
+
+impl fmt::Display for RecognitionSetting {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The columns of the online-recognition summary.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OnlineStat {
+    /// The share of traces whose true strategy ends above the threshold.
+    SettledShare,
+    /// Over those traces, the mean number of observations after which it stays above.
+    MeanObservations,
+    /// ... and the median.
+    MedianObservations,
+}
+
+impl OnlineStat {
+    pub const ALL: [OnlineStat; 3] = [
+        OnlineStat::SettledShare,
+        OnlineStat::MeanObservations,
+        OnlineStat::MedianObservations,
+    ];
+}
+
+impl Key for OnlineStat {
+    fn label(&self) -> String {
+        match self {
+            OnlineStat::SettledShare => "settled_share",
+            OnlineStat::MeanObservations => "mean_observations",
+            OnlineStat::MedianObservations => "median_observations",
+        }
+        .to_owned()
+    }
+}
+
 /// One automaton kind x memory model x setting.
 #[derive(Debug, Clone, Serialize)]
 pub struct RecognitionRun {
     pub kind: AutomatonKind,
     pub memory: MemoryModel,
-    /// `default` or `thesis-compatible`.
-    pub setting: String,
+    pub setting: RecognitionSetting,
     pub distance_setting: DistanceSetting,
     pub alphabet: u8,
     /// Figure 5: mean distance over Testing Group 1 (rows: automaton, columns: true strategy).
-    pub distance: Table,
-    /// Figure 6: share of each true strategy's Group 2 traces recognised as each strategy.
-    pub confusion: Table,
+    pub distance: StrategyMatrix,
+    /// Figure 6: share of each true strategy's Group 2 traces (columns) recognised as each strategy
+    /// (rows).
+    pub confusion: StrategyMatrix,
     /// The mean of the confusion diagonal: the share recognised correctly, averaged over strategies.
     pub confusion_diagonal: f64,
     /// Group 2 traces whose least distance was shared by two or more automata.
     pub ties: usize,
-    /// Online recognition over Group 2 (rows: strategy; columns: the share of traces whose true
-    /// strategy ends above the threshold, and the mean and median number of observations after which
-    /// its posterior stays above it, over those traces).
-    pub online: Table,
+    /// Online recognition over Group 2, per true strategy.
+    pub online: Matrix<StrategyKind, OnlineStat>,
     /// Mean posterior of the true strategy after `t` observations, averaged over Group 2 (rows:
     /// strategy; columns: `t`).
-    pub online_curve: Table,
+    pub online_curve: Matrix<StrategyKind, usize>,
     /// Mean absolute difference from the thesis's printed Figure 5 / Figure 6 (thesis models only).
     pub thesis_distance_mad: Option<f64>,
     pub thesis_confusion_mad: Option<f64>,
+}
+
+impl RecognitionRun {
+    /// The thesis's Figure 5 for this run's memory model, if it printed one.
+    pub fn thesis_distance(&self) -> Option<RecognitionThesis> {
+        RecognitionThesis::recognition(ThesisFigure::Distance, self.memory)
+    }
+
+    /// The thesis's Figure 6 for this run's memory model, if it printed one.
+    pub fn thesis_confusion(&self) -> Option<RecognitionThesis> {
+        RecognitionThesis::recognition(ThesisFigure::Confusion, self.memory)
+    }
 }
 
 /// Every run of the recognition experiment.
@@ -94,10 +184,6 @@ pub struct RecognitionRun {
 pub struct RecognitionResults {
     pub settings: RecognitionSettings,
     pub runs: Vec<RecognitionRun>,
-}
-
-fn strategy_names() -> Vec<&'static str> {
-    StrategyKind::ALL.iter().map(|k| k.name()).collect()
 }
 
 /// Trains one automaton of `kind` per strategy.
@@ -124,21 +210,6 @@ pub fn train_automata(
         .collect()
 }
 
-/// Mean absolute difference between two tables over the cells they share by label.
-pub fn mean_abs_difference(ours: &Table, theirs: &Table) -> f64 {
-    let mut total = 0.0;
-    let mut n = 0usize;
-    for r in &ours.rows {
-        for c in &ours.cols {
-            if let (Some(a), Some(b)) = (ours.get(r, c), theirs.get(r, c)) {
-                total += (a - b).abs();
-                n += 1;
-            }
-        }
-    }
-    if n == 0 { f64::NAN } else { total / n as f64 }
-}
-
 /// Points of the online curve: every 10 observations up to 200, then every 100.
 fn curve_points(steps: usize) -> Vec<usize> {
     let mut t: Vec<usize> = (1..=20)
@@ -149,164 +220,231 @@ fn curve_points(steps: usize) -> Vec<usize> {
     t
 }
 
-/// One run: score both groups against the automata.
-#[allow(clippy::too_many_arguments)]
-fn run_one(
-    kind: AutomatonKind,
-    memory: MemoryModel,
-    setting: &str,
-    setting_d: DistanceSetting,
-    alphabet: u8,
-    threshold: f64,
-    training: &[(StrategyKind, Vec<Trace>)],
-    group1: &[TestTrace],
-    group2: &[TestTrace],
-    steps: usize,
-) -> Result<RecognitionRun> {
-    let automata = train_automata(kind, memory, alphabet, training)?;
-    let models: Vec<&dyn SequenceModel> = automata.iter().map(|b| b.as_ref()).collect();
-    let names = strategy_names();
-    let column = |s: StrategyKind| {
-        StrategyKind::ALL
-            .iter()
-            .position(|&k| k == s)
-            .expect("a thesis strategy")
-    };
-
-    let mut dist = Table::zeros(&format!("distance_{}", memory), "automaton", &names, &names);
-    let mut n1 = [0usize; 6];
-    let scored1: Vec<Vec<f64>> = group1
-        .par_iter()
-        .map(|t| {
-            models
-                .iter()
-                .map(|m| distance(*m, &t.trace, setting_d))
-                .collect()
-        })
-        .collect();
-    for (t, d) in group1.iter().zip(&scored1) {
-        let c = column(t.strategy);
-        n1[c] += 1;
-        for (r, v) in d.iter().enumerate() {
-            dist.cells[r][c] += v;
-        }
-    }
-    for (c, &n) in n1.iter().enumerate() {
-        for r in 0..names.len() {
-            dist.cells[r][c] /= n.max(1) as f64;
-        }
-    }
-
-    let points = curve_points(steps);
-    let point_names: Vec<String> = points.iter().map(|p| p.to_string()).collect();
-    let point_refs: Vec<&str> = point_names.iter().map(String::as_str).collect();
-    struct Scored {
-        /// The index of the recognised automaton, and whether others tied with it.
-        answer: usize,
-        tied: bool,
-        settles: Option<usize>,
-        curve: Vec<f64>,
-    }
-    let scored2: Vec<Scored> = group2
-        .par_iter()
-        .map(|t| {
-            let truth = column(t.strategy);
-            let online = online_recognition(&models, &t.trace);
-            let r = recognize(&models, &t.trace, setting_d);
-            Scored {
-                answer: r
-                    .distances
-                    .iter()
-                    .position(|(label, _)| *label == r.answer)
-                    .expect("the answer is a candidate"),
-                tied: r.tied.len() > 1,
-                settles: online.settles_after(truth, threshold),
-                curve: points
-                    .iter()
-                    .map(|&p| online.posterior[p.min(t.trace.len()) - 1][truth])
-                    .collect(),
-            }
-        })
-        .collect();
-    let mut confusion = Table::zeros(
-        &format!("confusion_{}", memory),
-        "classified_as",
-        &names,
-        &names,
-    );
-    let mut online = Table::zeros(
-        &format!("online_{}", memory),
-        "strategy",
-        &names,
-        &["settled_share", "mean_observations", "median_observations"],
-    );
-    let mut curve = Table::zeros(
-        &format!("online_curve_{}", memory),
-        "strategy",
-        &names,
-        &point_refs,
-    );
-    let mut ties = 0;
-    let mut n2 = [0usize; 6];
-    let mut settle_times: Vec<Vec<usize>> = vec![Vec::new(); 6];
-    for (t, s) in group2.iter().zip(&scored2) {
-        let c = column(t.strategy);
-        n2[c] += 1;
-        ties += usize::from(s.tied);
-        confusion.cells[s.answer][c] += 1.0;
-        if let Some(n) = s.settles {
-            settle_times[c].push(n);
-        }
-        for (i, p) in s.curve.iter().enumerate() {
-            curve.cells[c][i] += p;
-        }
-    }
-    for c in 0..names.len() {
-        let n = n2[c].max(1) as f64;
-        for r in 0..names.len() {
-            confusion.cells[r][c] /= n;
-        }
-        for v in &mut curve.cells[c] {
-            *v /= n;
-        }
-        let times = &mut settle_times[c];
-        times.sort_unstable();
-        online.cells[c][0] = times.len() as f64 / n;
-        online.cells[c][1] = if times.is_empty() {
-            f64::NAN
-        } else {
-            times.iter().sum::<usize>() as f64 / times.len() as f64
-        };
-        online.cells[c][2] = if times.is_empty() {
-            f64::NAN
-        } else {
-            times[times.len() / 2] as f64
-        };
-    }
-    let thesis = memory.thesis_number();
-    let mad = |prefix: &str, ours: &Table| {
-        thesis
-            .and_then(|n| thesis_table(&format!("{prefix}_model{n}")))
-            .map(|t| mean_abs_difference(ours, &t))
-    };
-    Ok(RecognitionRun {
-        kind,
-        memory,
-        setting: setting.to_owned(),
-        distance_setting: setting_d,
-        alphabet,
-        thesis_distance_mad: mad("fig5_distance", &dist),
-        thesis_confusion_mad: mad("fig6_confusion", &confusion),
-        confusion_diagonal: confusion.diagonal_mean(),
-        distance: dist,
-        confusion,
-        ties,
-        online,
-        online_curve: curve,
-    })
+/// One Group 2 trace, recognised.
+struct Scored {
+    /// The position of the true strategy and of the recognised one among the strategies.
+    truth: usize,
+    answer: usize,
+    /// Whether others tied with the answer.
+    tied: bool,
+    settles: Option<usize>,
+    /// The true strategy's posterior at each curve point.
+    curve: Vec<f64>,
 }
 
-/// Runs the recognition experiment on prepared data (see [`super::Protocol`]).
+/// What every run of the experiment shares: the settings and the data.
+struct Inputs<'a> {
+    settings: &'a RecognitionSettings,
+    training: &'a [(StrategyKind, Vec<Trace>)],
+    group1: &'a [TestTrace],
+    group2: &'a [TestTrace],
+    steps: usize,
+    /// The strategies, in the training set's order: the automata, rows and columns.
+    strategies: Vec<StrategyKind>,
+}
+
+impl Inputs<'_> {
+    fn position(&self, k: StrategyKind) -> usize {
+        self.strategies
+            .iter()
+            .position(|&s| s == k)
+            .expect("test traces are of the trained strategies")
+    }
+
+    /// One run: train the automata, score both groups against them.
+    fn run_one(
+        &self,
+        kind: AutomatonKind,
+        memory: MemoryModel,
+        setting: RecognitionSetting,
+    ) -> Result<RecognitionRun> {
+        let (distance_setting, alphabet) = setting.scoring(self.settings);
+        let automata = train_automata(kind, memory, alphabet, self.training)?;
+        let models: Vec<&dyn SequenceModel> = automata.iter().map(|b| b.as_ref()).collect();
+        let dist = self.distance_matrix(memory, &models, distance_setting);
+        let points = curve_points(self.steps);
+        let scored: Vec<Scored> = self
+            .group2
+            .par_iter()
+            .map(|t| self.score(&models, t, distance_setting, &points))
+            .collect();
+        let (confusion, ties) = self.confusion_matrix(memory, &scored);
+        let (online, online_curve) = self.online_tables(memory, &scored, points);
+        let mad = |figure: Option<RecognitionThesis>, ours: &StrategyMatrix| {
+            figure.map(|t| mean_abs_difference(ours, &t.matrix()))
+        };
+        let thesis = |figure| RecognitionThesis::recognition(figure, memory);
+        Ok(RecognitionRun {
+            kind,
+            memory,
+            setting,
+            distance_setting,
+            alphabet,
+            thesis_distance_mad: mad(thesis(ThesisFigure::Distance), &dist),
+            thesis_confusion_mad: mad(thesis(ThesisFigure::Confusion), &confusion),
+            confusion_diagonal: confusion.diagonal_mean(),
+            distance: dist,
+            confusion,
+            ties,
+            online,
+            online_curve,
+        })
+    }
+
+    /// Figure 5: each automaton's mean distance to each strategy's Group 1 traces.
+    fn distance_matrix(
+        &self,
+        memory: MemoryModel,
+        models: &[&dyn SequenceModel],
+        setting: DistanceSetting,
+    ) -> StrategyMatrix {
+        let n = self.strategies.len();
+        let mut dist = Matrix::zeros(
+            format!("distance_{memory}"),
+            "automaton",
+            self.strategies.clone(),
+            self.strategies.clone(),
+        );
+        let scored: Vec<Vec<f64>> = self
+            .group1
+            .par_iter()
+            .map(|t| {
+                models
+                    .iter()
+                    .map(|m| distance(*m, &t.trace, setting))
+                    .collect()
+            })
+            .collect();
+        let mut traces = vec![0usize; n];
+        for (t, d) in self.group1.iter().zip(&scored) {
+            let c = self.position(t.strategy);
+            traces[c] += 1;
+            for (r, v) in d.iter().enumerate() {
+                *dist.cell_mut(r, c) += v;
+            }
+        }
+        for (c, &count) in traces.iter().enumerate() {
+            for r in 0..n {
+                *dist.cell_mut(r, c) /= count.max(1) as f64;
+            }
+        }
+        dist
+    }
+
+    /// Recognises one Group 2 trace, offline and online.
+    fn score(
+        &self,
+        models: &[&dyn SequenceModel],
+        t: &TestTrace,
+        setting: DistanceSetting,
+        points: &[usize],
+    ) -> Scored {
+        let truth = self.position(t.strategy);
+        let online = online_recognition(models, &t.trace);
+        let r = recognize(models, &t.trace, setting);
+        Scored {
+            truth,
+            answer: r
+                .distances
+                .iter()
+                .position(|(label, _)| *label == r.answer)
+                .expect("the answer is a candidate"),
+            tied: r.tied.len() > 1,
+            settles: online.settles_after(truth, self.settings.online_threshold),
+            curve: points
+                .iter()
+                .map(|&p| online.posterior[p.min(t.trace.len()) - 1][truth])
+                .collect(),
+        }
+    }
+
+    /// Per strategy, the number of its Group 2 traces (at least 1, to divide by).
+    fn group2_counts(&self, scored: &[Scored]) -> Vec<f64> {
+        let mut n = vec![0usize; self.strategies.len()];
+        for s in scored {
+            n[s.truth] += 1;
+        }
+        n.into_iter().map(|n| n.max(1) as f64).collect()
+    }
+
+    /// Figure 6, and the number of traces with tied distances.
+    fn confusion_matrix(&self, memory: MemoryModel, scored: &[Scored]) -> (StrategyMatrix, usize) {
+        let mut confusion = Matrix::zeros(
+            format!("confusion_{memory}"),
+            "classified_as",
+            self.strategies.clone(),
+            self.strategies.clone(),
+        );
+        let mut ties = 0;
+        for s in scored {
+            ties += usize::from(s.tied);
+            *confusion.cell_mut(s.answer, s.truth) += 1.0;
+        }
+        for (c, n) in self.group2_counts(scored).into_iter().enumerate() {
+            for r in 0..self.strategies.len() {
+                *confusion.cell_mut(r, c) /= n;
+            }
+        }
+        (confusion, ties)
+    }
+
+    /// The online summary and the mean posterior curve of each true strategy.
+    fn online_tables(
+        &self,
+        memory: MemoryModel,
+        scored: &[Scored],
+        points: Vec<usize>,
+    ) -> (
+        Matrix<StrategyKind, OnlineStat>,
+        Matrix<StrategyKind, usize>,
+    ) {
+        let n = self.strategies.len();
+        let mut curve = Matrix::zeros(
+            format!("online_curve_{memory}"),
+            "strategy",
+            self.strategies.clone(),
+            points,
+        );
+        let mut settle_times: Vec<Vec<usize>> = vec![Vec::new(); n];
+        for s in scored {
+            if let Some(t) = s.settles {
+                settle_times[s.truth].push(t);
+            }
+            for (i, p) in s.curve.iter().enumerate() {
+                *curve.cell_mut(s.truth, i) += p;
+            }
+        }
+        let counts = self.group2_counts(scored);
+        for (c, &count) in counts.iter().enumerate() {
+            for i in 0..curve.cols().len() {
+                *curve.cell_mut(c, i) /= count;
+            }
+        }
+        let online = Matrix::from_fn(
+            format!("online_{memory}"),
+            "strategy",
+            self.strategies.clone(),
+            OnlineStat::ALL.to_vec(),
+            |k, stat| {
+                let c = self.position(k);
+                let mut times = settle_times[c].clone();
+                times.sort_unstable();
+                match stat {
+                    OnlineStat::SettledShare => times.len() as f64 / counts[c],
+                    _ if times.is_empty() => f64::NAN,
+                    OnlineStat::MeanObservations => {
+                        times.iter().sum::<usize>() as f64 / times.len() as f64
+                    }
+                    OnlineStat::MedianObservations => times[times.len() / 2] as f64,
+                }
+            },
+        );
+        (online, curve)
+    }
+}
+
+/// Runs the recognition experiment on prepared data (see [`super::Protocol`]): every automaton
+/// kind x memory model under the default setting, then the thesis-compatible PFA per memory model.
 pub fn run_recognition(
     settings: &RecognitionSettings,
     training: &[(StrategyKind, Vec<Trace>)],
@@ -314,16 +452,10 @@ pub fn run_recognition(
     group2: &[TestTrace],
     steps: usize,
 ) -> Result<RecognitionResults> {
-    let mut jobs: Vec<(AutomatonKind, MemoryModel, &str, DistanceSetting, u8)> = Vec::new();
+    let mut jobs: Vec<(AutomatonKind, MemoryModel, RecognitionSetting)> = Vec::new();
     for &kind in &settings.kinds {
         for &memory in &settings.memories {
-            jobs.push((
-                kind,
-                memory,
-                "default",
-                settings.distance,
-                settings.alphabet,
-            ));
+            jobs.push((kind, memory, RecognitionSetting::Default));
         }
     }
     if settings.thesis_compatible && settings.kinds.contains(&AutomatonKind::Pfa) {
@@ -331,28 +463,21 @@ pub fn run_recognition(
             jobs.push((
                 AutomatonKind::Pfa,
                 memory,
-                "thesis-compatible",
-                DistanceSetting::THESIS,
-                4,
+                RecognitionSetting::ThesisCompatible,
             ));
         }
     }
+    let inputs = Inputs {
+        settings,
+        training,
+        group1,
+        group2,
+        steps,
+        strategies: training.iter().map(|(k, _)| *k).collect(),
+    };
     let runs = jobs
         .iter()
-        .map(|&(kind, memory, setting, base, alphabet)| {
-            run_one(
-                kind,
-                memory,
-                setting,
-                base,
-                alphabet,
-                settings.online_threshold,
-                training,
-                group1,
-                group2,
-                steps,
-            )
-        })
+        .map(|&(kind, memory, setting)| inputs.run_one(kind, memory, setting))
         .collect::<Result<Vec<_>>>()?;
     Ok(RecognitionResults {
         settings: settings.clone(),
@@ -400,13 +525,5 @@ mod tests {
             // Our default reading gives another number for the same trace.
             assert!((distance(&pfa, &unseen, DistanceSetting::default()) - printed).abs() > 1.0);
         }
-    }
-
-    #[test]
-    fn mean_abs_difference_by_label() {
-        let a = Table::from_csv("a", "r,x,y\np,1,2\nq,3,4\n").unwrap();
-        let b = Table::from_csv("b", "r,y,x,z\nq,4,5,9\n").unwrap();
-        // shared cells: (q,x) 3 vs 5, (q,y) 4 vs 4
-        assert_eq!(mean_abs_difference(&a, &b), 1.0);
     }
 }

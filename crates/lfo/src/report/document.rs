@@ -4,8 +4,8 @@
 
 use super::plot::{Figure, format_number};
 use crate::error::{Error, Result};
-use crate::experiment::Table;
 use crate::fsio::{write_atomic, write_err};
+use crate::report::Table;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;

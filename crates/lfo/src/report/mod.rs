@@ -1,12 +1,18 @@
-//! The report layer: figures ([`plot`]) and a small document model rendered to Markdown and to one
-//! self-contained HTML page ([`document`]). It knows tables and maps, not the experiments.
+//! The report layer, the edge where typed results become text: tables ([`Table`]), figures
+//! ([`plot`]), a small document model rendered to Markdown and to one self-contained HTML page
+//! ([`document`]), the reproduction's report and its result files. It knows tables, maps and the
+//! experiments' results.
 
 pub mod document;
 pub mod plot;
 mod reproduction;
+mod results;
+mod table;
 
 pub use document::{Block, Report, Section, escape_html, to_html, to_markdown, write_report};
 pub use plot::{
     BarSeries, Figure, bar_figure, bars_from_tables, heatmap_figure, line_figure, map_figure,
 };
-pub use reproduction::reproduction_report;
+pub use reproduction::{reproduction_report, timings_section};
+pub use results::{named_tables, write_results};
+pub use table::Table;

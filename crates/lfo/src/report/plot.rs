@@ -6,7 +6,7 @@
 //! names the generic family `sans-serif`, so a browser uses its own sans font.
 
 use crate::error::{Error, Result};
-use crate::experiment::Table;
+use crate::report::Table;
 use crate::world::{Map, Pos};
 use plotters::coord::Shift;
 use plotters::prelude::*;

@@ -1,42 +1,45 @@
 //! The report of `lfo reproduce`: every table and figure of the thesis's Section 4 beside ours, and
 //! the findings of its text checked against our numbers.
 
+use super::Table;
 use super::document::{Block, Report, Section};
 use super::plot::{Figure, bar_figure, bars_from_tables, heatmap_figure, line_figure, map_figure};
 use crate::agents::StrategyKind;
 use crate::error::Result;
 use crate::experiment::{
-    AutomatonKind, RecognitionRun, ReproduceResults, Table, Timings, thesis_table,
+    AutomatonKind, CloningStudy, CloningThesis, Key, LearnerMatrix, Matrix, RecognitionRun,
+    RecognitionSetting, ReproduceResults, Timings, relative_means,
 };
 use crate::seed;
 use crate::trace::record;
+use crate::world::Pos;
 use rayon::prelude::*;
 
 /// A figure to draw; drawing is the slow part, so the report draws them all in parallel.
-enum Draw<'a> {
+enum Draw {
     Map {
         map: crate::world::Map,
         trajectory: Option<Vec<crate::world::Pos>>,
         title: String,
     },
     Heatmap {
-        table: &'a Table,
+        table: Table,
         title: String,
         lower_is_better: bool,
     },
     Bars {
-        ours: &'a Table,
+        ours: Table,
         thesis: Option<Table>,
         title: String,
         y_label: String,
     },
     Lines {
-        table: &'a Table,
+        table: Table,
         title: String,
     },
 }
 
-impl Draw<'_> {
+impl Draw {
     fn draw(&self) -> Result<Figure> {
         match self {
             Draw::Map {
@@ -88,16 +91,16 @@ impl Draw<'_> {
 }
 
 /// A block under construction: either ready, or a figure still to draw.
-enum Pending<'a> {
+enum Pending {
     Ready(Block),
-    Figure(Draw<'a>, String),
+    Figure(Draw, String),
 }
 
-struct Builder<'a> {
-    sections: Vec<(String, Vec<Pending<'a>>)>,
+struct Builder {
+    sections: Vec<(String, Vec<Pending>)>,
 }
 
-impl<'a> Builder<'a> {
+impl Builder {
     fn section(&mut self, title: &str) {
         self.sections.push((title.to_owned(), Vec::new()));
     }
@@ -111,54 +114,61 @@ impl<'a> Builder<'a> {
     fn text(&mut self, text: impl Into<String>) {
         self.push(Block::Paragraph(text.into()));
     }
-    fn figure(&mut self, draw: Draw<'a>, caption: impl Into<String>) {
+    fn figure(&mut self, draw: Draw, caption: impl Into<String>) {
         self.sections
             .last_mut()
             .expect("a section")
             .1
             .push(Pending::Figure(draw, caption.into()));
     }
-    fn pair(&mut self, ours: &Table, thesis: Option<Table>, digits: usize, caption: String) {
+    fn table(&mut self, table: Table, digits: usize, caption: impl Into<String>) {
+        self.push(Block::Table {
+            table,
+            digits,
+            caption: caption.into(),
+        });
+    }
+    fn pair(&mut self, ours: Table, thesis: Option<Table>, digits: usize, caption: String) {
         match thesis {
             Some(thesis) => self.push(Block::TablePair {
-                ours: ours.clone(),
+                ours,
                 thesis,
                 digits,
                 caption,
             }),
-            None => self.push(Block::Table {
-                table: ours.clone(),
-                digits,
-                caption,
-            }),
+            None => self.table(ours, digits, caption),
         }
     }
 
-    /// A bar chart of ours against the thesis's table (by name, when it printed one), then both tables.
+    /// A bar chart of ours against the thesis's table (when it printed one), then both tables.
     fn ours_beside_thesis(
         &mut self,
-        ours: &'a Table,
-        thesis: Option<&str>,
+        ours: &LearnerMatrix,
+        thesis: Option<CloningThesis>,
         figure: &str,
         y_label: &str,
         title: &str,
     ) {
-        let thesis = thesis.and_then(thesis_table);
+        let ours = Table::from(ours);
+        let thesis = thesis.map(|t| Table::from(&t.matrix()));
+        let caption = match thesis {
+            Some(_) => format!("{y_label}, {title}; pale bars: the thesis"),
+            None => format!("{y_label}, {title} (the thesis printed no such table)"),
+        };
         self.figure(
             Draw::Bars {
-                ours,
+                ours: ours.clone(),
                 thesis: thesis.clone(),
                 title: format!("{figure}, {title}"),
                 y_label: y_label.into(),
             },
-            format!("{y_label}, {title}; pale bars: the thesis"),
+            caption,
         );
-        self.pair(
-            ours,
-            thesis,
-            3,
-            format!("{figure}, {title}: ours, then the thesis's"),
-        );
+        let caption = match thesis {
+            Some(_) => format!("{figure}, {title}: ours, then the thesis's"),
+            None => format!("{figure}, {title}: ours"),
+        };
+        self.pair(ours, thesis, 3, caption);
     }
 
     /// Draws every figure (in parallel) and assembles the report.
@@ -190,22 +200,41 @@ fn run_title(run: &RecognitionRun) -> String {
         AutomatonKind::Pfa => "PFA",
         AutomatonKind::Transducer => "transducer",
     };
-    let setting = if run.setting == "default" {
-        String::new()
-    } else {
-        format!(", {}", run.setting)
+    let setting = match run.setting {
+        RecognitionSetting::Default => String::new(),
+        other => format!(", {other}"),
     };
     format!("{kind}, {}{setting}", run.memory)
 }
 
-/// Builds the report of a reproduction. `timings`, when given, adds a section with the wall-clock
-/// time of each phase (it is the one part of the report that varies from run to run).
+/// Builds the report of a reproduction. `timings`, when given, adds [`timings_section`] (the one
+/// part of the report that varies from run to run).
 pub fn reproduction_report(r: &ReproduceResults, timings: Option<&Timings>) -> Result<Report> {
-    let p = &r.config.protocol;
     let mut b = Builder {
         sections: Vec::new(),
     };
+    findings_section(&mut b, r);
+    protocol_section(&mut b, r);
+    world_section(&mut b, r)?;
+    recognition_section(&mut b, r);
+    online_section(&mut b, r);
+    accuracy_section(&mut b, r);
+    mc_distance_section(&mut b, r);
+    study_text(&mut b, &r.cloning.study);
+    differences_section(&mut b);
+    let mut report = b.finish(
+        "lfo: a reproduction of Ortiz Sobremazas (2015), behaviour recognition and cloning from observation".into(),
+        "Every experiment of Section 4 of the thesis, run by `lfo reproduce`, with the thesis's tables beside \
+         ours."
+            .into(),
+    )?;
+    if let Some(t) = timings {
+        report.sections.push(timings_section(t));
+    }
+    Ok(report)
+}
 
+fn findings_section(b: &mut Builder, r: &ReproduceResults) {
     b.section("Findings");
     b.text(
         "Each qualitative claim of the thesis's Sections 4.4 and 4.5, checked against our numbers. The \
@@ -222,7 +251,10 @@ pub fn reproduction_report(r: &ReproduceResults, timings: Option<&Timings>) -> R
             })
             .collect(),
     ));
+}
 
+fn protocol_section(b: &mut Builder, r: &ReproduceResults) {
+    let p = &r.config.protocol;
     b.section("Protocol");
     b.push(Block::Bullets(vec![
         format!("master seed {}; {} observations per trace", p.seed, p.steps),
@@ -236,9 +268,16 @@ pub fn reproduction_report(r: &ReproduceResults, timings: Option<&Timings>) -> R
              rectangles, every free cell reachable)",
             p.group1, p.group2, p.test_maps.obstacles, p.test_maps.rects
         ),
-        format!("lfo {}; the full config is in results.json and `lfo reproduce --print-config`", r.version),
+        format!(
+            "lfo {}; the full config is in results.json and `lfo reproduce --print-config`",
+            r.version
+        ),
     ]));
+}
 
+/// The training maps, and each strategy's trajectory on one of them.
+fn world_section(b: &mut Builder, r: &ReproduceResults) -> Result<()> {
+    let p = &r.config.protocol;
     b.section("The world (thesis Figure 4)");
     b.text("The six training maps, drawn by us from the thesis's descriptions (it shows them only as pictures).");
     let maps = p.training_maps()?;
@@ -265,16 +304,65 @@ pub fn reproduction_report(r: &ReproduceResults, timings: Option<&Timings>) -> R
     for k in StrategyKind::ALL {
         let s = seed::derive(p.seed, &["report", "trajectory", k.name()]);
         let t = record(&shown, &mut k.build(s), None, p.steps, s)?;
+        let title = format!("{} on {}", k.title(), shown.name());
+        let caption = match t.positions.as_deref().and_then(shuttle) {
+            Some(sh) => format!("{title}: {}", shuttle_caption(k, &sh)),
+            None => title.clone(),
+        };
         b.figure(
             Draw::Map {
                 map: shown.clone(),
                 trajectory: t.positions,
-                title: format!("{} on {}", k.title(), shown.name()),
+                title,
             },
-            format!("{} on {}", k.title(), shown.name()),
+            caption,
         );
     }
+    Ok(())
+}
 
+/// The end of a trajectory spent going back and forth between two cells.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Shuttle {
+    /// The step from which on it only alternates between `a` and `b`.
+    from: usize,
+    a: Pos,
+    b: Pos,
+}
+
+/// A shuttle taking at least the last quarter of the trajectory (and 20 steps), if there is one.
+fn shuttle(positions: &[Pos]) -> Option<Shuttle> {
+    let n = positions.len();
+    if n < 20 {
+        return None;
+    }
+    let mut from = n - 2;
+    while from > 0 && positions[from - 1] == positions[from + 1] {
+        from -= 1;
+    }
+    let (a, b) = (positions[from], positions[from + 1]);
+    (a != b && (n - from) * 4 >= n && n - from >= 20).then_some(Shuttle { from, a, b })
+}
+
+fn shuttle_caption(k: StrategyKind, sh: &Shuttle) -> String {
+    let fact = format!(
+        "from step {} on it shuttles between cells {} and {}",
+        sh.from, sh.a, sh.b
+    );
+    if !k.is_stochastic() && k.thesis_type() == 2 {
+        // A reactive deterministic strategy's move is a function of the cell's perception alone.
+        format!(
+            "{fact}. Its move depends only on what it perceives in its cell, so once a move leads \
+             into a cell whose own move leads straight back, it repeats those two moves to the end \
+             (the thesis's Walk distance of 0.752 implies its Walk did the same)."
+        )
+    } else {
+        format!("{fact}.")
+    }
+}
+
+/// Figures 5 and 6 of every run, and each run against the thesis.
+fn recognition_section(b: &mut Builder, r: &ReproduceResults) {
     b.section("Behaviour recognition (thesis Figures 5 and 6)");
     b.text(
         "One automaton per strategy, trained on its training traces. Figure 5: the mean distance R of \
@@ -282,34 +370,14 @@ pub fn reproduction_report(r: &ReproduceResults, timings: Option<&Timings>) -> R
          lower is closer, and the outlined cell of each column is the answer. Figure 6: the share of each \
          strategy's Testing Group 2 traces (columns) recognised as each strategy (rows).",
     );
-    let mut mads = Table::zeros(
-        "recognition_vs_thesis",
-        "run",
-        &[],
-        &[
-            "figure5_mad",
-            "figure6_mad",
-            "diagonal",
-            "thesis_diagonal",
-            "ties",
-        ],
-    );
-    for run in &r.recognition.runs {
-        let title = run_title(run);
-        let n = run.memory.thesis_number();
-        let fig5 = n.and_then(|n| thesis_table(&format!("fig5_distance_model{n}")));
-        let fig6 = n.and_then(|n| thesis_table(&format!("fig6_confusion_model{n}")));
-        mads.rows.push(title.clone());
-        mads.cells.push(vec![
-            run.thesis_distance_mad.unwrap_or(f64::NAN),
-            run.thesis_confusion_mad.unwrap_or(f64::NAN),
-            run.confusion_diagonal,
-            fig6.as_ref().map_or(f64::NAN, |t| t.diagonal_mean()),
-            run.ties as f64,
-        ]);
+    let runs = &r.recognition.runs;
+    let titles: Vec<String> = runs.iter().map(run_title).collect();
+    for (run, title) in runs.iter().zip(&titles) {
+        let fig5 = run.thesis_distance().map(|t| Table::from(&t.matrix()));
+        let fig6 = run.thesis_confusion().map(|t| Table::from(&t.matrix()));
         b.figure(
             Draw::Heatmap {
-                table: &run.distance,
+                table: Table::from(&run.distance),
                 title: format!("Figure 5, ours: {title}"),
                 lower_is_better: true,
             },
@@ -317,121 +385,208 @@ pub fn reproduction_report(r: &ReproduceResults, timings: Option<&Timings>) -> R
         );
         b.figure(
             Draw::Heatmap {
-                table: &run.confusion,
+                table: Table::from(&run.confusion),
                 title: format!("Figure 6, ours: {title}"),
                 lower_is_better: false,
             },
             format!("Confusion matrix, {title}"),
         );
         b.pair(
-            &run.distance,
+            Table::from(&run.distance),
             fig5,
             3,
             format!("Figure 5, {title}: ours, then the thesis's"),
         );
         b.pair(
-            &run.confusion,
+            Table::from(&run.confusion),
             fig6,
             2,
             format!("Figure 6, {title}: ours, then the thesis's"),
         );
     }
-    b.push(Block::Table {
-        table: mads,
-        digits: 3,
-        caption: "Each run against the thesis: mean absolute difference from Figure 5 and Figure 6, the mean of \
-                  the confusion diagonal (ours and the thesis's), and Group 2 traces with tied distances"
-            .into(),
-    });
+    let against_thesis = Table {
+        name: "recognition_vs_thesis".into(),
+        row_title: "run".into(),
+        rows: titles.clone(),
+        cols: ["figure5_mad", "figure6_mad", "diagonal", "thesis_diagonal"]
+            .map(String::from)
+            .to_vec(),
+        cells: runs
+            .iter()
+            .map(|run| {
+                vec![
+                    run.thesis_distance_mad.unwrap_or(f64::NAN),
+                    run.thesis_confusion_mad.unwrap_or(f64::NAN),
+                    run.confusion_diagonal,
+                    run.thesis_confusion()
+                        .map_or(f64::NAN, |t| t.matrix().diagonal_mean()),
+                ]
+            })
+            .collect(),
+    };
+    b.table(
+        against_thesis,
+        3,
+        "Each run against the thesis: mean absolute difference from Figure 5 and Figure 6, and the mean \
+         of the confusion diagonal (ours and the thesis's)",
+    );
+    let strategies = runs.first().map_or(0, |run| run.confusion.cols().len());
+    let group2 = r.config.protocol.group2 * strategies;
+    let ties = Table {
+        name: "recognition_ties".into(),
+        row_title: "run".into(),
+        rows: titles,
+        cols: vec!["tied_traces".into()],
+        cells: runs.iter().map(|run| vec![run.ties as f64]).collect(),
+    };
+    b.table(
+        ties,
+        0,
+        format!(
+            "Testing Group 2 traces (of {group2}) whose least distance two or more automata share; the \
+             first of them is the answer"
+        ),
+    );
     b.text(
         "The thesis-compatible setting scores with base-2 logarithms over the transitions of the trace, and a \
          4-action alphabet (|Q| = 16^k 4^j): with it, a trace whose states no automaton has seen scores \
          exactly the thesis's constant Walk columns (10.0088 for Model 2, 12.0089 for Model 3), which pins \
          down how the thesis computed R.",
     );
+}
 
+fn online_section(b: &mut Builder, r: &ReproduceResults) {
     b.section("Online recognition");
     b.text(
-        "After each observation, the posterior over the six strategies (uniform prior). The curve is the \
+        "After each observation, the posterior over the strategies (uniform prior). The curve is the \
          posterior of the true strategy, averaged over Testing Group 2; the table gives the share of traces \
          whose true strategy ends above the threshold and after how many observations it stays there.",
     );
-    for run in r.recognition.runs.iter().filter(|r| r.setting == "default") {
+    let default_runs = r
+        .recognition
+        .runs
+        .iter()
+        .filter(|r| r.setting == RecognitionSetting::Default);
+    for run in default_runs {
         let title = run_title(run);
         b.figure(
             Draw::Lines {
-                table: &run.online_curve,
+                table: Table::from(&run.online_curve),
                 title: format!("Online recognition, {title}"),
             },
             title.clone(),
         );
-        b.push(Block::Table {
-            table: run.online.clone(),
-            digits: 1,
-            caption: format!("Online recognition, {title}"),
-        });
+        b.table(
+            Table::from(&run.online),
+            1,
+            format!("Online recognition, {title}"),
+        );
     }
+}
 
+fn accuracy_section(b: &mut Builder, r: &ReproduceResults) {
     b.section("Behaviour cloning: predictive accuracy (thesis Figure 7)");
     b.text(
         "Each learner trained on each strategy's training set predicts the next action of that strategy's \
          Testing Group 1 traces (Equation 8), from the true context. `oracle` is the true strategy following \
-         the trace with its own internal state: no learner can beat it on average.",
+         the trace with its own internal state: no learner can beat it on average. A stochastic learner (the \
+         transducer, a sampled PFA reading) predicts by drawing an action, so its accuracy varies with the \
+         draws; the expected accuracy under each figure is the exact mean of that accuracy over the draws, \
+         the mean probability it gives the true action (for a deterministic learner, its accuracy).",
     );
     for run in &r.cloning.runs {
         let Some(acc) = &run.accuracy else { continue };
         let title = format!("{}, {} encoding", run.memory, run.encoding);
-        b.ours_beside_thesis(
-            acc,
-            run.thesis_accuracy.as_deref(),
-            "Figure 7",
-            "accuracy",
-            &title,
-        );
+        b.ours_beside_thesis(acc, run.thesis_accuracy, "Figure 7", "accuracy", &title);
         if let Some(e) = &run.expected_accuracy {
-            b.push(Block::Table {
-                table: e.clone(),
-                digits: 3,
-                caption: format!("Expected accuracy, {title}"),
-            });
+            b.table(Table::from(e), 3, format!("Expected accuracy, {title}"));
         }
     }
+}
 
+fn mc_distance_section(b: &mut Builder, r: &ReproduceResults) {
     b.section("Behaviour cloning: Monte Carlo distance (thesis Figure 8)");
     b.text(
         "Each clone acts on each Testing Group 1 map (the policy picks the action, the map decides where it \
          leads) and its trace is compared with the original strategy's by Equation (10); lower is closer. \
-         `oracle` is the distance between two independent runs of the true strategy on the same map.",
+         `oracle` is the distance between two independent runs of the true strategy on the same map. The \
+         thesis printed Figure 8 for Model 1 only.",
     );
     for run in &r.cloning.runs {
         let Some(mc) = &run.mc_distance else { continue };
         let title = format!("{}, {} encoding", run.memory, run.encoding);
         b.ours_beside_thesis(
             mc,
-            run.thesis_mc_distance.as_deref(),
+            run.thesis_mc_distance,
             "Figure 8",
             "Monte Carlo distance",
             &title,
         );
     }
-    b.text("Which reading of the thesis explains its numbers best: the mean absolute difference from each of its tables.");
-    let study = &r.cloning.study;
-    b.push(Block::Table {
-        table: study.pfa_reading.clone(),
-        digits: 3,
-        caption: "The PFA's acting readings".into(),
-    });
-    b.push(Block::Table {
-        table: study.encoding.clone(),
-        digits: 3,
-        caption: "The classifiers' feature encodings".into(),
-    });
-    b.text(format!(
-        "Closest PFA reading: {}; closest encoding: {}.",
-        study.best_reading.as_deref().unwrap_or("-"),
-        study.best_encoding.as_deref().unwrap_or("-")
-    ));
+}
 
+/// Which reading and encoding explain the thesis, with the criterion and each table's closest.
+fn study_text(b: &mut Builder, study: &CloningStudy) {
+    b.text("Which reading of the thesis explains its numbers best: the mean absolute difference from each of its tables.");
+    b.table(
+        Table::from(&study.pfa_reading),
+        3,
+        "The PFA's acting readings",
+    );
+    b.table(
+        Table::from(&study.encoding),
+        3,
+        "The classifiers' feature encodings",
+    );
+    b.text(format!(
+        "Closest per table: {}. Overall we rank by the mean over the tables of each difference divided \
+         by the table's smallest one (1 would be closest everywhere; the division keeps Figure 8's \
+         differences, near 1, from outweighing Figure 7's, near 0.1). Closest PFA reading overall: {}; \
+         closest encoding overall: {}.",
+        closest_per_column(&study.pfa_reading),
+        overall(&study.pfa_reading, study.best_reading),
+        overall(&study.encoding, study.best_encoding),
+    ));
+}
+
+/// Per column, the row of the least value: `fig7_accuracy_model1 printed, ...`.
+fn closest_per_column<R: Key, C: Key>(m: &Matrix<R, C>) -> String {
+    let mut out = Vec::new();
+    for (c, col) in m.cols().iter().enumerate() {
+        let column = m.column(c);
+        let best = (0..column.len())
+            .filter(|&r| !column[r].is_nan())
+            .min_by(|&a, &b| column[a].total_cmp(&column[b]));
+        if let Some(r) = best {
+            out.push(format!("{} {}", col.label(), m.rows()[r].label()));
+        }
+    }
+    if out.is_empty() {
+        "-".into()
+    } else {
+        out.join(", ")
+    }
+}
+
+/// The best row by [`relative_means`], with every row's mean: `argmax (1.13; smoothed 1.23, ...)`.
+fn overall<R: Key, C: Key>(m: &Matrix<R, C>, best: Option<R>) -> String {
+    let Some(best) = best else {
+        return "-".into();
+    };
+    let means: Vec<String> = m
+        .rows()
+        .iter()
+        .zip(relative_means(m))
+        .map(|(r, v)| format!("{} {v:.2}", r.label()))
+        .collect();
+    format!(
+        "{} (mean relative difference: {})",
+        best.label(),
+        means.join(", ")
+    )
+}
+
+fn differences_section(b: &mut Builder) {
     b.section("Why our numbers differ from the thesis's");
     b.push(Block::Bullets(vec![
         "The training maps exist in the thesis only as pictures, and the strategies only as words: ours \
@@ -448,29 +603,29 @@ pub fn reproduction_report(r: &ReproduceResults, timings: Option<&Timings>) -> R
          do not sum to 1: the printed table is not exact."
             .into(),
     ]));
+}
 
-    if let Some(t) = timings {
-        b.section("Timings");
-        let mut rows: Vec<String> = t
-            .phases
-            .iter()
-            .map(|(p, s)| format!("{p}: {s:.2} s"))
-            .collect();
-        if let Some(c) = &t.cloning {
-            rows.extend(c.per_learner.iter().map(|(l, s)| {
-                format!(
-                    "cloning, {}: {s:.2} s (summed over parallel jobs)",
-                    l.name()
-                )
-            }));
-        }
-        b.push(Block::Bullets(rows));
+/// The wall-clock time of each phase, per cloning learner, and the total.
+pub fn timings_section(t: &Timings) -> Section {
+    let mut rows: Vec<String> = t
+        .phases
+        .iter()
+        .map(|(p, s)| format!("{p}: {s:.2} s"))
+        .collect();
+    if let Some(c) = &t.cloning {
+        rows.extend(c.per_learner.iter().map(|(l, s)| {
+            format!(
+                "cloning, {}: {s:.2} s (summed over parallel jobs)",
+                l.name()
+            )
+        }));
     }
-
-    b.finish(
-        "lfo: a reproduction of Ortiz Sobremazas (2015), behaviour recognition and cloning from observation".into(),
-        "Every experiment of Section 4 of the thesis, run by `lfo reproduce`, with the thesis's tables beside \
-         ours."
-            .into(),
-    )
+    rows.push(format!(
+        "total: {:.2} s (the phases above)",
+        t.total_seconds()
+    ));
+    Section {
+        title: "Timings".into(),
+        blocks: vec![Block::Bullets(rows)],
+    }
 }

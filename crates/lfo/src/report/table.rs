@@ -1,6 +1,8 @@
-//! A labelled matrix of numbers: every result table of the thesis is one.
+//! A labelled matrix of numbers, as the report and the CLI show it: the experiments' typed
+//! [`Matrix`] rendered with its keys' labels.
 
 use crate::error::{Error, Result};
+use crate::experiment::{Key, Matrix};
 use serde::{Deserialize, Serialize};
 
 /// Rows x columns of numbers with labels; `cells[r][c]`. A missing value is `NaN` (`null` in JSON).
@@ -14,6 +16,19 @@ pub struct Table {
     pub cols: Vec<String>,
     #[serde(with = "nan_as_null")]
     pub cells: Vec<Vec<f64>>,
+}
+
+impl<R: Key, C: Key> From<&Matrix<R, C>> for Table {
+    fn from(m: &Matrix<R, C>) -> Table {
+        let (rows, cols) = m.labels();
+        Table {
+            name: m.name().to_owned(),
+            row_title: m.row_title().to_owned(),
+            rows,
+            cols,
+            cells: m.cells().to_vec(),
+        }
+    }
 }
 
 impl Table {
@@ -53,23 +68,6 @@ impl Table {
     /// Column `c` as a vector.
     pub fn column(&self, c: usize) -> Vec<f64> {
         self.cells.iter().map(|r| r[c]).collect()
-    }
-
-    /// The row label of the smallest value in column `c` (the first on a tie; NaN never wins).
-    pub fn argmin_in_column(&self, c: usize) -> &str {
-        let mut best = 0;
-        for r in 1..self.rows.len() {
-            if self.cells[r][c] < self.cells[best][c] || self.cells[best][c].is_nan() {
-                best = r;
-            }
-        }
-        &self.rows[best]
-    }
-
-    /// The mean of the diagonal (for square tables with matching labels, by label).
-    pub fn diagonal_mean(&self) -> f64 {
-        let vals: Vec<f64> = self.rows.iter().filter_map(|r| self.get(r, r)).collect();
-        vals.iter().sum::<f64>() / vals.len().max(1) as f64
     }
 
     /// Reads a table from CSV text: a header `row_title,col1,col2,...`, then `label,v1,v2,...`.
@@ -164,14 +162,27 @@ mod tests {
     fn csv_round_trip_and_queries() {
         let t = Table::from_csv("t", "automaton,a,b\na,1.5,2\nb,0.5,3\n").unwrap();
         assert_eq!(t.get("b", "a"), Some(0.5));
-        assert_eq!(t.argmin_in_column(0), "b");
-        assert_eq!(t.argmin_in_column(1), "a");
-        assert_eq!(t.diagonal_mean(), 2.25);
         let back = Table::from_csv("t", &t.to_csv(4)).unwrap();
         assert_eq!(back, t);
         assert_eq!(
             Table::from_csv("t", "x,a\nr,zz\n").unwrap_err().line(),
             Some(2)
+        );
+    }
+
+    #[test]
+    fn a_matrix_renders_with_its_labels_and_the_same_json() {
+        use crate::agents::StrategyKind::{Crash, Walk};
+        let m = Matrix::from_fn("m", "automaton", vec![Walk, Crash], vec![Crash], |r, _| {
+            if r == Walk { 1.5 } else { f64::NAN }
+        });
+        let t = Table::from(&m);
+        assert_eq!(t.rows, ["walk", "crash"]);
+        assert_eq!(t.cols, ["crash"]);
+        assert_eq!(t.get("walk", "crash"), Some(1.5));
+        assert_eq!(
+            serde_json::to_string(&t).unwrap(),
+            serde_json::to_string(&m).unwrap()
         );
     }
 

@@ -1,0 +1,79 @@
+//! The files of a reproduction besides the report: `results.json`, `timings.json` and every result
+//! matrix as a CSV table under `tables/`.
+
+use super::Table;
+use crate::error::{Error, Result};
+use crate::experiment::{ReproduceResults, Timings};
+use crate::fsio;
+use serde::Serialize;
+use std::path::Path;
+
+/// Every table of the results with a file stem for it (`recognition/pfa_default_model1_distance`),
+/// in a fixed order.
+pub fn named_tables(r: &ReproduceResults) -> Vec<(String, Table)> {
+    let mut out = Vec::new();
+    for run in &r.recognition.runs {
+        let stem = format!(
+            "recognition/{}_{}_{}",
+            run.kind.name(),
+            run.setting,
+            run.memory
+        );
+        out.push((format!("{stem}_distance"), Table::from(&run.distance)));
+        out.push((format!("{stem}_confusion"), Table::from(&run.confusion)));
+        out.push((format!("{stem}_online"), Table::from(&run.online)));
+        out.push((
+            format!("{stem}_online_curve"),
+            Table::from(&run.online_curve),
+        ));
+    }
+    for run in &r.cloning.runs {
+        let stem = format!("cloning/{}_{}", run.memory, run.encoding);
+        for (what, table) in [
+            ("accuracy", &run.accuracy),
+            ("expected_accuracy", &run.expected_accuracy),
+            ("mc_distance", &run.mc_distance),
+        ] {
+            if let Some(t) = table {
+                out.push((format!("{stem}_{what}"), Table::from(t)));
+            }
+        }
+    }
+    let study = &r.cloning.study;
+    out.push((
+        "cloning/study_pfa_reading".into(),
+        Table::from(&study.pfa_reading),
+    ));
+    out.push((
+        "cloning/study_encoding".into(),
+        Table::from(&study.encoding),
+    ));
+    out
+}
+
+/// Writes `results.json`, `timings.json` and one CSV per table under `tables/`, each file atomically.
+pub fn write_results(dir: &Path, results: &ReproduceResults, timings: &Timings) -> Result<()> {
+    write_text(&dir.join("results.json"), &pretty_json(results))?;
+    write_text(&dir.join("timings.json"), &pretty_json(timings))?;
+    for (stem, table) in named_tables(results) {
+        write_text(
+            &dir.join("tables").join(format!("{stem}.csv")),
+            &table.to_csv(6),
+        )?;
+    }
+    Ok(())
+}
+
+fn pretty_json<T: Serialize>(v: &T) -> String {
+    serde_json::to_string_pretty(v).expect("results serialise") + "\n"
+}
+
+/// Writes a text file atomically, creating its folder.
+fn write_text(path: &Path, text: &str) -> Result<()> {
+    if let Some(parent) = path.parent() {
+        std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
+    }
+    fsio::write_atomic(path, |w| {
+        w.write_all(text.as_bytes()).map_err(fsio::write_err(path))
+    })
+}
