@@ -152,3 +152,154 @@ pub fn reproduce(
         timings,
     ))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::agents::MemoryModel;
+    use crate::experiment::AutomatonKind;
+    use crate::learn::{Encoding, LearnerKind};
+
+    /// Each bad setting is refused, and the error names its key.
+    #[test]
+    fn validate_names_the_key_of_every_bad_setting() {
+        type Edit = Box<dyn Fn(&mut ReproduceConfig)>;
+        let cases: Vec<(&str, Edit)> = vec![
+            ("protocol.steps", Box::new(|c| c.protocol.steps = 1)),
+            (
+                "protocol.training_maps",
+                Box::new(|c| c.protocol.training_maps.clear()),
+            ),
+            (
+                "protocol.training_maps",
+                Box::new(|c| c.protocol.training_maps = vec!["nowhere".into()]),
+            ),
+            (
+                "protocol.training_maps",
+                Box::new(|c| c.protocol.training_maps = vec!["office".into(), "office".into()]),
+            ),
+            ("protocol.group1", Box::new(|c| c.protocol.group1 = 0)),
+            ("protocol.group2", Box::new(|c| c.protocol.group2 = 0)),
+            (
+                "protocol.test_maps",
+                Box::new(|c| c.protocol.test_maps.rows = 2),
+            ),
+            (
+                "protocol.test_maps",
+                Box::new(|c| c.protocol.test_maps.obstacles = 100_000),
+            ),
+            (
+                "recognition.memories",
+                Box::new(|c| c.recognition.memories.clear()),
+            ),
+            (
+                "recognition.memories",
+                Box::new(|c| c.recognition.memories = vec![MemoryModel::MODEL1; 2]),
+            ),
+            (
+                "recognition.kinds",
+                Box::new(|c| c.recognition.kinds.clear()),
+            ),
+            (
+                "recognition.kinds",
+                Box::new(|c| c.recognition.kinds = vec![AutomatonKind::Pfa; 2]),
+            ),
+            (
+                "recognition.alphabet",
+                Box::new(|c| c.recognition.alphabet = 3),
+            ),
+            (
+                "recognition.online_threshold",
+                Box::new(|c| c.recognition.online_threshold = f64::NAN),
+            ),
+            (
+                "recognition.online_threshold",
+                Box::new(|c| c.recognition.online_threshold = 1.0),
+            ),
+            (
+                "recognition.online_threshold",
+                Box::new(|c| c.recognition.online_threshold = 0.0),
+            ),
+            ("cloning.learners", Box::new(|c| c.cloning.learners.clear())),
+            (
+                "cloning.learners",
+                Box::new(|c| c.cloning.learners = vec![LearnerKind::Dt; 2]),
+            ),
+            (
+                "cloning.encodings",
+                Box::new(|c| c.cloning.encodings.clear()),
+            ),
+            (
+                "cloning.encodings",
+                Box::new(|c| c.cloning.encodings = vec![Encoding::Codes; 2]),
+            ),
+            (
+                "cloning.memories, cloning.mc_memories",
+                Box::new(|c| {
+                    c.cloning.memories.clear();
+                    c.cloning.mc_memories.clear();
+                }),
+            ),
+            (
+                "cloning.mc_memories",
+                Box::new(|c| c.cloning.mc_memories = vec![MemoryModel::MODEL2; 2]),
+            ),
+            (
+                "cloning.learner.pfa_alphabet",
+                Box::new(|c| c.cloning.learner.pfa_alphabet = 6),
+            ),
+            (
+                "cloning.learner.pfa_alpha",
+                Box::new(|c| c.cloning.learner.pfa_alpha = f64::INFINITY),
+            ),
+            (
+                "cloning.learner.dt_min_records",
+                Box::new(|c| c.cloning.learner.dt_min_records = 0),
+            ),
+            (
+                "cloning.learner.dt_max_depth",
+                Box::new(|c| c.cloning.learner.dt_max_depth = Some(0)),
+            ),
+            (
+                "cloning.learner.knn_k",
+                Box::new(|c| c.cloning.learner.knn_k = 0),
+            ),
+            (
+                "cloning.learner.nb_alpha",
+                Box::new(|c| c.cloning.learner.nb_alpha = -1.0),
+            ),
+            (
+                "cloning.learner.pnn_sigma",
+                Box::new(|c| c.cloning.learner.pnn_sigma = f64::NAN),
+            ),
+            (
+                "cloning.learner.rprop_hidden",
+                Box::new(|c| c.cloning.learner.rprop_hidden = 0),
+            ),
+            (
+                "cloning.learner.rprop_iterations",
+                Box::new(|c| c.cloning.learner.rprop_iterations = 0),
+            ),
+        ];
+        ReproduceConfig::default().validate().unwrap();
+        for (key, edit) in &cases {
+            let mut c = ReproduceConfig::default();
+            edit(&mut c);
+            let e = c.validate().unwrap_err().to_string();
+            assert!(e.starts_with(&format!("{key}: ")), "{key}: {e}");
+        }
+        // An empty list of memories for one table kind is fine while the other has some.
+        let mut c = ReproduceConfig::default();
+        c.cloning.mc_memories.clear();
+        c.validate().unwrap();
+    }
+
+    #[test]
+    fn a_nan_threshold_in_a_config_file_is_refused() {
+        let e = ReproduceConfig::from_toml("[recognition]\nonline_threshold = nan\n", "c.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("recognition.online_threshold"), "{e}");
+        assert!(e.contains("NaN"), "{e}");
+    }
+}

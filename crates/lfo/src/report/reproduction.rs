@@ -612,6 +612,12 @@ pub fn timings_section(t: &Timings) -> Section {
         .iter()
         .map(|(p, s)| format!("{p}: {s:.2} s"))
         .collect();
+    let names: Vec<String> = t.phases.iter().map(|(p, _)| p.clone()).collect();
+    rows.push(format!(
+        "total: {:.2} s ({})",
+        t.total_seconds(),
+        names.join(" + ")
+    ));
     if let Some(c) = &t.cloning {
         rows.extend(c.per_learner.iter().map(|(l, s)| {
             format!(
@@ -620,12 +626,154 @@ pub fn timings_section(t: &Timings) -> Section {
             )
         }));
     }
-    rows.push(format!(
-        "total: {:.2} s (the phases above)",
-        t.total_seconds()
-    ));
     Section {
         title: "Timings".into(),
         blocks: vec![Block::Bullets(rows)],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::{ReproduceConfig, Silent, reproduce};
+    use crate::report::to_markdown;
+    use std::sync::OnceLock;
+
+    /// A quick reproduction and its report as Markdown.
+    fn quick() -> &'static (ReproduceResults, String) {
+        static QUICK: OnceLock<(ReproduceResults, String)> = OnceLock::new();
+        QUICK.get_or_init(|| {
+            let (results, mut timings) =
+                reproduce(&ReproduceConfig::default().quick(), &Silent).unwrap();
+            timings.phases.push(("report".into(), 0.5));
+            let report = reproduction_report(&results, Some(&timings)).unwrap();
+            (results, to_markdown(&report))
+        })
+    }
+
+    /// The figure captions of the Markdown (the italic line under each image).
+    fn captions(md: &str) -> Vec<&str> {
+        md.lines()
+            .filter(|l| l.starts_with('*') && l.ends_with('*') && !l.starts_with("**"))
+            .collect()
+    }
+
+    #[test]
+    fn pale_bars_only_where_the_thesis_printed_the_table() {
+        let (r, md) = quick();
+        let mut with_thesis = 0;
+        for run in &r.cloning.runs {
+            let title = format!("{}, {} encoding", run.memory, run.encoding);
+            for (what, thesis) in [
+                ("accuracy", run.thesis_accuracy),
+                ("Monte Carlo distance", run.thesis_mc_distance),
+            ] {
+                let head = format!("*{what}, {title}");
+                let Some(caption) = captions(md).into_iter().find(|c| c.starts_with(&head)) else {
+                    continue;
+                };
+                assert_eq!(caption.contains("pale bars"), thesis.is_some(), "{caption}");
+                with_thesis += usize::from(thesis.is_some());
+            }
+        }
+        // Figure 7 for three models and Figure 8 for Model 1, each under two encodings.
+        assert_eq!(with_thesis, 8);
+        assert!(md.contains(
+            "*Monte Carlo distance, model2, onehot encoding (the thesis printed no such table)*"
+        ));
+    }
+
+    #[test]
+    fn tie_counts_are_whole_numbers() {
+        let (r, md) = quick();
+        let table: Vec<&str> = md
+            .lines()
+            .skip_while(|l| !l.starts_with("| run | tied_traces |"))
+            .skip(2)
+            .take_while(|l| l.starts_with('|'))
+            .collect();
+        assert_eq!(table.len(), r.recognition.runs.len());
+        for (line, run) in table.iter().zip(&r.recognition.runs) {
+            assert!(line.ends_with(&format!("| {} |", run.ties)), "{line}");
+            assert!(!line.contains(".000"), "{line}");
+        }
+    }
+
+    #[test]
+    fn expected_accuracy_is_explained_before_its_first_table() {
+        let (_, md) = quick();
+        let first_table = md.find("**Expected accuracy").unwrap();
+        let explained = md
+            .find("the expected accuracy under each figure is the exact mean")
+            .unwrap();
+        assert!(explained < first_table);
+    }
+
+    #[test]
+    fn timings_have_the_report_phase_and_the_total() {
+        let (_, md) = quick();
+        let timings = &md[md.find("## Timings").unwrap()..];
+        assert!(timings.contains("- report: 0.50 s"), "{timings}");
+        assert!(
+            timings.contains(" s (data + recognition + cloning + report)"),
+            "{timings}"
+        );
+    }
+
+    #[test]
+    fn walk_shuttle_is_captioned_with_its_reason() {
+        let (_, md) = quick();
+        let walk = captions(md)
+            .into_iter()
+            .find(|c| c.starts_with("*Walk on office"))
+            .unwrap();
+        assert!(walk.contains("shuttles between cells"), "{walk}");
+        assert!(walk.contains("depends only on what it perceives"), "{walk}");
+        // Random strategies do not shuttle.
+        let rnd = captions(md)
+            .into_iter()
+            .find(|c| c.starts_with("*Rnd Walk on office"))
+            .unwrap();
+        assert!(!rnd.contains("shuttles"), "{rnd}");
+    }
+
+    #[test]
+    fn shuttle_needs_a_long_two_cell_tail() {
+        let (a, b, c) = (Pos::new(1, 1), Pos::new(1, 2), Pos::new(2, 2));
+        let mut path = vec![c; 5];
+        path.extend((0..30).map(|i| if i % 2 == 0 { a } else { b }));
+        assert_eq!(shuttle(&path), Some(Shuttle { from: 5, a, b }));
+        // Standing still is no shuttle; nor is a short tail.
+        assert_eq!(shuttle(&[a; 40]), None);
+        let mut short = vec![c; 100];
+        short.extend([a, b, a, b]);
+        assert_eq!(shuttle(&short), None);
+    }
+
+    #[test]
+    fn closest_reading_text_matches_the_study_table() {
+        let (r, md) = quick();
+        let study = &r.cloning.study;
+        let t = Table::from(&study.pfa_reading);
+        let line = md
+            .lines()
+            .find(|l| l.starts_with("Closest per table:"))
+            .unwrap();
+        for (c, col) in t.cols.iter().enumerate() {
+            let column = t.column(c);
+            let best = (0..column.len())
+                .min_by(|&a, &b| column[a].total_cmp(&column[b]))
+                .unwrap();
+            assert!(line.contains(&format!("{col} {}", t.rows[best])), "{line}");
+        }
+        let best = study.best_reading.unwrap();
+        assert!(
+            line.contains(&format!(
+                "Closest PFA reading overall: {best} (mean relative difference:"
+            )),
+            "{line}"
+        );
+        // The criterion is stated.
+        assert!(line.contains("divided by the table"), "{line}");
     }
 }
