@@ -694,34 +694,10 @@ struct JobContext<'a> {
 }
 
 impl JobContext<'_> {
+    /// Trains the job's model and evaluates it (the PFA under each reading the study needs).
     fn run_job(&self, job: &Job) -> Result<JobOut> {
         let t0 = Instant::now();
-        let memory = job.memory.to_string();
-        let encoding = job.encoding.map_or("-", Encoding::name);
-        let learner = job.learner.name();
-        let strategy = job.strategy.name();
-        let master = self.protocol.seed;
-        let traces = &self
-            .training
-            .iter()
-            .find(|(k, _)| *k == job.strategy)
-            .expect("jobs are built from the training strategies")
-            .1;
-        let learner_settings = LearnerSettings {
-            seed: seed::derive(
-                master,
-                &["cloning", "train", learner, &memory, encoding, strategy],
-            ),
-            ..self.settings.learner.clone()
-        };
-        let model = train(
-            job.learner,
-            &learner_settings,
-            job.memory,
-            job.encoding.unwrap_or_default(),
-            traces,
-            strategy,
-        )?;
+        let model = self.train_job(job)?;
         let variants: Vec<(Option<PfaReading>, AnyModel)> = match &model {
             AnyModel::Pfa(p) if self.settings.reading_study => PfaReading::ALL
                 .iter()
@@ -735,63 +711,102 @@ impl JobContext<'_> {
             .iter()
             .filter(|t| t.strategy == job.strategy)
             .collect();
-        let mut evals = Vec::with_capacity(variants.len());
-        for (reading, m) in variants {
-            let id = match reading {
-                Some(r) => format!("{learner}-{r}"),
-                None => learner.to_owned(),
-            };
-            let parts = |what: &'static str, map: &str| -> Vec<String> {
-                [what, &id, &memory, encoding, strategy, map]
-                    .iter()
-                    .map(|s| s.to_string())
-                    .collect()
-            };
-            let derive = |what, map: usize| {
-                let p = parts(what, &map.to_string());
-                let refs: Vec<&str> = std::iter::once("cloning")
-                    .chain(p.iter().map(String::as_str))
-                    .collect();
-                seed::derive(master, &refs)
-            };
-            let mut acc = Vec::with_capacity(tests.len());
-            let mut exp = Vec::with_capacity(tests.len());
-            for t in &tests {
-                let mut rng = seed::rng(derive("accuracy", t.map_index), &[]);
-                let a = predictive_accuracy(&m, &t.trace, &mut rng);
-                acc.push(a.accuracy);
-                exp.push(a.expected_accuracy.unwrap_or(a.accuracy));
-            }
-            let mc = if self.settings.mc_memories.contains(&job.memory) {
-                let mut agent = PolicyAgent::new(m.clone(), 0);
-                let mut hs = Vec::with_capacity(tests.len());
-                for t in &tests {
-                    let s = derive("mc", t.map_index);
-                    let clone = record(
-                        &self.group1_maps[t.map_index],
-                        &mut agent,
-                        None,
-                        self.protocol.steps,
-                        s,
-                    )?;
-                    hs.push(mc_distance(&clone, &t.trace));
-                }
-                mean(hs.into_iter())
-            } else {
-                f64::NAN
-            };
-            evals.push((
-                reading,
-                Eval {
-                    accuracy: mean(acc.into_iter()),
-                    expected: mean(exp.into_iter()),
-                    mc,
-                },
-            ));
-        }
+        let evals = variants
+            .into_iter()
+            .map(|(reading, m)| Ok((reading, self.evaluate(job, reading, m, &tests)?)))
+            .collect::<Result<_>>()?;
         Ok(JobOut {
             evals,
             seconds: t0.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// The job's model, trained on its strategy's training traces from the job's own seed.
+    fn train_job(&self, job: &Job) -> Result<AnyModel> {
+        let memory = job.memory.to_string();
+        let encoding = job.encoding.map_or("-", Encoding::name);
+        let strategy = job.strategy.name();
+        let traces = &self
+            .training
+            .iter()
+            .find(|(k, _)| *k == job.strategy)
+            .expect("jobs are built from the training strategies")
+            .1;
+        let learner_settings = LearnerSettings {
+            seed: seed::derive(
+                self.protocol.seed,
+                &[
+                    "cloning",
+                    "train",
+                    job.learner.name(),
+                    &memory,
+                    encoding,
+                    strategy,
+                ],
+            ),
+            ..self.settings.learner.clone()
+        };
+        train(
+            job.learner,
+            &learner_settings,
+            job.memory,
+            job.encoding.unwrap_or_default(),
+            traces,
+            strategy,
+        )
+    }
+
+    /// One model's cells on the job's Group 1 traces: accuracy and expected accuracy on each, and
+    /// the Monte Carlo distance of its clone on each map when the memory has Figure 8 tables.
+    fn evaluate(
+        &self,
+        job: &Job,
+        reading: Option<PfaReading>,
+        m: AnyModel,
+        tests: &[&TestTrace],
+    ) -> Result<Eval> {
+        let memory = job.memory.to_string();
+        let encoding = job.encoding.map_or("-", Encoding::name);
+        let learner = job.learner.name();
+        let strategy = job.strategy.name();
+        let id = match reading {
+            Some(r) => format!("{learner}-{r}"),
+            None => learner.to_owned(),
+        };
+        let derive = |what: &str, map: usize| {
+            let map = map.to_string();
+            let parts = ["cloning", what, &id, &memory, encoding, strategy, &map];
+            seed::derive(self.protocol.seed, &parts)
+        };
+        let mut acc = Vec::with_capacity(tests.len());
+        let mut exp = Vec::with_capacity(tests.len());
+        for t in tests {
+            let mut rng = seed::rng(derive("accuracy", t.map_index), &[]);
+            let a = predictive_accuracy(&m, &t.trace, &mut rng);
+            acc.push(a.accuracy);
+            exp.push(a.expected_accuracy.unwrap_or(a.accuracy));
+        }
+        let mc = if self.settings.mc_memories.contains(&job.memory) {
+            let mut agent = PolicyAgent::new(m, 0);
+            let mut hs = Vec::with_capacity(tests.len());
+            for t in tests {
+                let clone = record(
+                    &self.group1_maps[t.map_index],
+                    &mut agent,
+                    None,
+                    self.protocol.steps,
+                    derive("mc", t.map_index),
+                )?;
+                hs.push(mc_distance(&clone, &t.trace));
+            }
+            mean(hs.into_iter())
+        } else {
+            f64::NAN
+        };
+        Ok(Eval {
+            accuracy: mean(acc.into_iter()),
+            expected: mean(exp.into_iter()),
+            mc,
         })
     }
 
