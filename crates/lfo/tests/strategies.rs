@@ -4,7 +4,8 @@
 
 use lfo::agents::{ActionSet, BehaviourType, Rule, Strategy, StrategyInfo, StrategyKind};
 use lfo::experiment::{
-    CloningSettings, Group, Protocol, RecognitionSettings, TestTrace, run_cloning, run_recognition,
+    CloningSettings, Group, LearnerColumn, Protocol, RecognitionSettings, StrategyRow, TestTrace,
+    run_cloning, run_recognition,
 };
 use lfo::trace::{Trace, record, training_traces};
 use lfo::world::{Action, Map, Perception, RandomMapParams, training_map, training_maps};
@@ -305,27 +306,26 @@ fn more_than_six_strategies_run_through_the_experiments() {
         p.steps,
     )
     .unwrap();
-    let names: Vec<&str> = kinds.iter().map(|k| k.name()).collect();
     assert!(!recognition.runs.is_empty());
     for run in &recognition.runs {
-        assert_eq!(run.distance.cols, names);
-        assert_eq!(run.confusion.rows, names);
-        assert_eq!(run.online.rows, names);
-        for c in 0..names.len() {
-            let column: f64 = run.confusion.cells.iter().map(|row| row[c]).sum();
+        assert_eq!(run.distance.cols(), &kinds[..]);
+        assert_eq!(run.confusion.rows(), &kinds[..]);
+        assert_eq!(run.online.rows(), &kinds[..]);
+        for c in 0..kinds.len() {
+            let column: f64 = run.confusion.column(c).iter().sum();
             assert!(
                 (column - 1.0).abs() < 1e-9,
                 "{}: column {c} sums to {column}",
-                run.confusion.name
+                run.confusion.name()
             );
         }
     }
     // Recognition still works with more candidates: far better than a guess among them.
     for run in &recognition.runs {
         assert!(
-            run.confusion_diagonal > 2.0 / names.len() as f64,
+            run.confusion_diagonal > 2.0 / kinds.len() as f64,
             "{}: {}",
-            run.confusion.name,
+            run.confusion.name(),
             run.confusion_diagonal
         );
     }
@@ -340,11 +340,12 @@ fn more_than_six_strategies_run_through_the_experiments() {
     };
     let cloning = run_cloning(&settings, &p, &training, &maps1, &group1).unwrap();
     let accuracy = cloning.report.runs[0].accuracy.as_ref().unwrap();
-    for name in &names {
-        let oracle = accuracy.get(name, "oracle").unwrap();
-        assert!(oracle > 0.0 && oracle <= 1.0, "{name}: oracle {oracle}");
+    let oracle = |k| accuracy.get(StrategyRow::Strategy(k), LearnerColumn::Oracle);
+    for &k in &kinds {
+        let v = oracle(k).unwrap();
+        assert!(v > 0.0 && v <= 1.0, "{k}: oracle {v}");
     }
-    assert_eq!(accuracy.get("mower", "oracle"), Some(1.0));
+    assert_eq!(oracle(StrategyKind::new(&MOWER)), Some(1.0));
 }
 
 /// A test trace of a strategy that has no training traces is refused, not a panic.

@@ -7,7 +7,7 @@ use super::canvas::{
 use super::colour::{INK, PALE, lighten, palette};
 use super::{Figure, slug};
 use crate::error::{Error, Result};
-use crate::experiment::Table;
+use crate::report::Table;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, VPos};

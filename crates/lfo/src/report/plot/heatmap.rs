@@ -7,7 +7,7 @@ use super::canvas::{
 use super::colour::{GOOD_SCALE, INK, NAN_CELL, SOFT_INK, scale_colour, text_on};
 use super::{Figure, format_number, slug};
 use crate::error::{Error, Result};
-use crate::experiment::Table;
+use crate::report::Table;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::FontTransform;
