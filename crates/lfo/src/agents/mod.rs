@@ -9,7 +9,10 @@ mod context;
 mod policy;
 mod strategies;
 
-pub use context::{Context, ContextWindow, MemoryModel};
+pub use context::{
+    ACTION_BITS, Context, ContextTable, ContextWindow, MAX_TABLE_BITS, MemoryModel, NO_ACTION,
+    NO_PERCEPTION, PERCEPTION_BITS,
+};
 pub use policy::{Policy, PolicyAgent, sample};
 pub use strategies::{
     ActionSet, Crash, RndCrash, RndWalk, Rule, RuleAgent, StrategyKind, Walk, ZigZag,

@@ -12,34 +12,29 @@
 //! - [`model_file`]: saving and loading trained models ([`AnyModel`]).
 //! - [`counts`]: the sparse count stores they share.
 
-pub mod bayes;
-pub mod counts;
-pub mod features;
-pub mod knn;
-pub mod learner_kind;
-pub mod mlp;
+pub mod automata;
+pub mod classifiers;
 pub mod model_file;
-pub mod pfa;
-pub mod pfa_policy;
-pub mod pnn;
+pub mod registry;
 pub mod tabulated;
-pub mod transducer;
-pub mod tree;
+
+pub use automata::{counts, pfa, pfa_policy, transducer};
+pub use classifiers::{bayes, features, knn, mlp, pnn, tree};
 
 pub use bayes::{NaiveBayes, NaiveBayesModel, NaiveBayesParams};
 pub use features::{Classifier, ClassifierModel, Dataset, Encoding};
 pub use knn::{Knn, KnnModel, KnnParams};
-pub use learner_kind::{LearnerKind, LearnerSettings, train};
 pub use mlp::{Mlp, MlpModel, RpropParams};
 pub use model_file::AnyModel;
 pub use pfa::{Pfa, PfaParams, StateRow};
 pub use pfa_policy::{PfaPolicy, PfaReading};
 pub use pnn::{Pnn, PnnModel, PnnParams};
+pub use registry::{LearnerKind, LearnerSettings, train};
 pub use tabulated::Tabulated;
 pub use transducer::{Transducer, TransducerParams};
 pub use tree::{DecisionTree, DecisionTreeModel, DecisionTreeParams};
 
-use crate::agents::{MemoryModel, Policy};
+use crate::agents::Policy;
 use crate::error::Result;
 use crate::trace::Trace;
 
@@ -71,31 +66,6 @@ pub trait SequenceModel: Policy {
     /// `t + 1` entries is the log-likelihood of the prefix `o_0 .. o_t`, and the sum of all of them is
     /// `score(trace).log_prob`. Online recognition reads the posterior off these prefix sums.
     fn step_log_probs(&self, trace: &Trace) -> Vec<f64>;
-}
-
-/// Checks that a packed context is one `memory` can produce: every perception field a code 0..15 or
-/// the padding 16, every action field 0..4 or the padding 5, no bits above the fields (layout of
-/// `agents::context`: 5 bits per perception from the lowest, then 3 bits per action).
-pub(crate) fn check_context(memory: MemoryModel, ctx: u64) -> std::result::Result<(), String> {
-    let k = u32::from(memory.perceptions);
-    let j = u32::from(memory.actions);
-    for i in 0..k {
-        if (ctx >> (5 * i)) & 31 > 16 {
-            return Err(format!("context {ctx}: perception field {i} is not 0..16"));
-        }
-    }
-    for i in 0..j {
-        if (ctx >> (5 * k + 3 * i)) & 7 > 5 {
-            return Err(format!("context {ctx}: action field {i} is not 0..5"));
-        }
-    }
-    let bits = 5 * k + 3 * j;
-    if bits < 64 && ctx >> bits != 0 {
-        return Err(format!(
-            "context {ctx}: bits set above the {bits} bits of {memory}"
-        ));
-    }
-    Ok(())
 }
 
 #[cfg(test)]

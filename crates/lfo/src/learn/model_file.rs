@@ -467,9 +467,7 @@ fn write_model<M: StoredModel>(m: &M, w: &mut dyn Write) -> io::Result<()> {
 fn read_model<M: StoredModel>(text: &str, file: &str) -> Result<M> {
     let f: FileIn<M::Params, M::Counts> =
         serde_json::from_str(text).map_err(|e| json_error(file, &e))?;
-    let memory = MemoryModel::new(f.memory.perceptions, f.memory.actions)
-        .map_err(|e| Error::in_file(file, format!("memory: {e}")))?;
-    M::from_parts(&f.label, memory, f.params, f.counts)
+    M::from_parts(&f.label, f.memory, f.params, f.counts)
         .map_err(|e| Error::in_file(file, format!("inconsistent {} counts: {e}", M::KIND)))
 }
 

@@ -2,15 +2,12 @@
 //! speed whatever its model costs per query (a PFA's hash lookups, a transducer's back-off
 //! exponentials, a reading that sums transitions).
 //!
-//! Contexts pack into `5k + 3j` bits; for memories of at most [`TABLE_BITS`] bits (the thesis's
-//! Models 1-3 need 5, 10 and 13 bits) the table holds every packed key, padding and invalid fields
-//! included, each entry being exactly the wrapped policy's answer, so wrapping never changes
-//! behaviour. Longer memories get no table and ask the wrapped policy.
+//! For memories of at most [`MAX_TABLE_BITS`] bits (the thesis's Models 1-3 need 5, 10
+//! and 13 bits) the [`ContextTable`] holds every packed key, padding and invalid fields included,
+//! each entry being exactly the wrapped policy's answer, so wrapping never changes behaviour.
+//! Longer memories get no table and ask the wrapped policy.
 
-use crate::agents::{ActionDist, Context, MemoryModel, Policy};
-
-/// The largest context width, in bits, that gets a table (2^16 entries of 40 bytes: 2.6 MB).
-pub const TABLE_BITS: u32 = 16;
+use crate::agents::{ActionDist, Context, ContextTable, MAX_TABLE_BITS, MemoryModel, Policy};
 
 /// A policy answering from a per-context table (see the module docs).
 #[derive(Debug, Clone)]
@@ -18,20 +15,13 @@ pub struct Tabulated<P> {
     policy: P,
     memory: MemoryModel,
     stochastic: bool,
-    table: Vec<ActionDist>,
+    table: Option<ContextTable<ActionDist>>,
 }
 
 impl<P: Policy> Tabulated<P> {
     pub fn new(policy: P) -> Self {
         let memory = policy.memory();
-        let bits = u32::from(memory.perceptions) * 5 + u32::from(memory.actions) * 3;
-        let table = if bits <= TABLE_BITS {
-            (0..1u64 << bits)
-                .map(|k| policy.distribution(Context(k)))
-                .collect()
-        } else {
-            Vec::new()
-        };
+        let table = ContextTable::new(memory, MAX_TABLE_BITS, |c| policy.distribution(c));
         Tabulated {
             stochastic: policy.is_stochastic(),
             policy,
@@ -46,7 +36,7 @@ impl<P: Policy> Tabulated<P> {
 
     /// Whether the contexts of this memory are tabulated.
     pub fn has_table(&self) -> bool {
-        !self.table.is_empty()
+        self.table.is_some()
     }
 }
 
@@ -61,7 +51,7 @@ impl<P: Policy> Policy for Tabulated<P> {
 
     #[inline]
     fn distribution(&self, ctx: Context) -> ActionDist {
-        match self.table.get(ctx.0 as usize) {
+        match self.table.as_ref().and_then(|t| t.get(ctx)) {
             Some(d) => *d,
             None => self.policy.distribution(ctx),
         }
@@ -114,7 +104,7 @@ mod tests {
                 )
                 .unwrap();
                 let tab = Tabulated::new(m.clone());
-                assert_eq!(tab.has_table(), memory.perceptions <= 2);
+                assert_eq!(tab.has_table(), memory.perceptions() <= 2);
                 assert_eq!(tab.is_stochastic(), m.is_stochastic());
                 let mut w = ContextWindow::new();
                 for o in &t.observations {

@@ -2,7 +2,7 @@
 //! boundaries, recognition of the strategies, and model files.
 
 use super::*;
-use crate::agents::{Context, ContextWindow, StrategyKind};
+use crate::agents::{Context, ContextWindow, MemoryModel, StrategyKind};
 use crate::trace::{Observation, record};
 use crate::world::{Action, Perception, training_maps};
 use proptest::prelude::*;
@@ -255,7 +255,7 @@ proptest! {
         test in traces(),
     ) {
         let Ok(pfa) = PfaParams::new(memory).fit(&ts, "p") else { return Ok(()); };
-        let d = DensePfa::train(usize::from(memory.perceptions), usize::from(memory.actions), &ts);
+        let d = DensePfa::train(usize::from(memory.perceptions()), usize::from(memory.actions()), &ts);
         prop_assert_eq!(pfa.total_count(), d.m);
         prop_assert_eq!(pfa.seen_states(), d.n.iter().filter(|&&c| c > 0).count());
         for tr in ts.iter().chain(&test) {

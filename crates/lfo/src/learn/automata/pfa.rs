@@ -48,9 +48,9 @@
 //! [`SequenceModel::step_log_probs`].
 
 use super::counts::{FIND_BLOCK, PackedKey, SparseCounts, mix};
-use super::{Learner, Score, SequenceModel, check_context};
 use crate::agents::{ActionDist, Context, ContextWindow, MemoryModel, Policy};
 use crate::error::{Error, Result};
+use crate::learn::{Learner, Score, SequenceModel};
 use crate::trace::{Observation, Trace};
 use crate::world::{Action, Perception};
 use serde::{Deserialize, Serialize};
@@ -65,7 +65,8 @@ pub struct PfaParams {
 /// `|Q| = 16^k |Sigma|^j`: the states a memory of `k` perceptions and `j` actions over an alphabet of
 /// `|Sigma|` actions can take.
 pub fn state_count(memory: MemoryModel, alphabet: u8) -> f64 {
-    16f64.powi(i32::from(memory.perceptions)) * f64::from(alphabet).powi(i32::from(memory.actions))
+    16f64.powi(i32::from(memory.perceptions()))
+        * f64::from(alphabet).powi(i32::from(memory.actions()))
 }
 
 impl PfaParams {
@@ -156,11 +157,11 @@ const DENSE_MAX_BITS: u32 = 11;
 
 impl DenseLayout {
     pub(crate) fn new(memory: MemoryModel) -> Option<DenseLayout> {
-        let pbits = 4 * u32::from(memory.perceptions);
-        let abits = 3 * u32::from(memory.actions);
+        let pbits = 4 * u32::from(memory.perceptions());
+        let abits = 3 * u32::from(memory.actions());
         (pbits + abits <= DENSE_MAX_BITS).then_some(DenseLayout {
-            k: memory.perceptions,
-            j: memory.actions,
+            k: memory.perceptions(),
+            j: memory.actions(),
             pbits,
             pmask: (1 << pbits) - 1,
             amask: (1 << abits) - 1,
@@ -254,7 +255,7 @@ impl Learner for PfaParams {
                     .map_err(internal)
             }
             None => {
-                let bits = context_bits(memory);
+                let bits = memory.context_bits();
                 let store = if bits + LABEL_BITS <= 64 {
                     SparseCounts::from_events(
                         bits,
@@ -332,15 +333,10 @@ fn count_dense(
     (states, transitions)
 }
 
-/// The width of a packed context of `memory` (5 bits per perception, 3 per action).
-fn context_bits(memory: MemoryModel) -> u32 {
-    5 * u32::from(memory.perceptions) + 3 * u32::from(memory.actions)
-}
-
 /// One packed `(mix(q_t), y_t, x_{t+1} or END)` per step with a state, to be sorted and counted.
 fn sparse_events<K: PackedKey>(memory: MemoryModel, traces: &[Trace]) -> Vec<K> {
     let t0 = memory.first_complete_step();
-    let bits = context_bits(memory);
+    let bits = memory.context_bits();
     let n = traces.iter().map(|t| t.len().saturating_sub(t0)).sum();
     let mut keys = Vec::with_capacity(n);
     for trace in traces {
@@ -379,7 +375,9 @@ impl Pfa {
             .with_alphabet(alphabet)
             .map_err(|e| e.to_string())?;
         for (i, (ctx, row)) in states.iter().enumerate() {
-            check_context(memory, *ctx).map_err(|e| format!("state {i}: {e}"))?;
+            memory
+                .check_context(*ctx)
+                .map_err(|e| format!("state {i}: {e}"))?;
             if !memory.is_complete(Context(*ctx)) {
                 return Err(format!("state {i}: context {ctx} holds padding"));
             }
@@ -438,7 +436,7 @@ impl Pfa {
                     .into(),
             );
         }
-        let bits = context_bits(memory);
+        let bits = memory.context_bits();
         let mut runs: Vec<(u128, u32)> = Vec::with_capacity(transitions.len() + states.len());
         let mut t = transitions.iter().peekable();
         for (r, &(ctx, row)) in states.iter().enumerate() {
@@ -536,6 +534,11 @@ impl Pfa {
 
     pub fn alphabet(&self) -> u8 {
         self.alphabet
+    }
+
+    /// `|Q| = 16^k |Sigma|^j` with this automaton's alphabet (Model 3: 1280, or 1024 with 4).
+    pub fn state_count(&self) -> f64 {
+        self.q
     }
 
     pub fn params(&self) -> PfaParams {

@@ -11,13 +11,13 @@
 //! vote of the repeated rows. Features are small integers, so squared distances are exact and
 //! ties are exact. The distribution is the vote shares.
 
-use super::Learner;
-use super::features::{
+use crate::agents::{ActionDist, MemoryModel};
+use crate::error::{Error, Result};
+use crate::learn::Learner;
+use crate::learn::features::{
     Classifier, ClassifierModel, Dataset, Encoding, check_rows, fit_classifier, normalise,
     squared_distance,
 };
-use crate::agents::{ActionDist, MemoryModel};
-use crate::error::{Error, Result};
 use crate::trace::Trace;
 use crate::world::Action;
 use serde::{Deserialize, Serialize};
@@ -62,7 +62,6 @@ impl KnnParams {
     }
 
     pub fn check(&self) -> Result<()> {
-        MemoryModel::new(self.memory.perceptions, self.memory.actions)?;
         if self.k == 0 {
             return Err(Error::Invalid("knn: k must be at least 1".into()));
         }

@@ -21,10 +21,12 @@
 //! loss met in its iterations, not merely the last ones; KNIME's bounded squared error on sigmoid
 //! outputs does not need this.
 
-use super::Learner;
-use super::features::{Classifier, ClassifierModel, Dataset, Encoding, fit_classifier, normalise};
 use crate::agents::{ActionDist, MemoryModel};
 use crate::error::{Error, Result};
+use crate::learn::Learner;
+use crate::learn::features::{
+    Classifier, ClassifierModel, Dataset, Encoding, fit_classifier, normalise,
+};
 use crate::trace::Trace;
 use crate::world::Action;
 use rand::{RngExt, SeedableRng};
@@ -98,7 +100,6 @@ impl RpropParams {
     }
 
     pub fn check(&self) -> Result<()> {
-        MemoryModel::new(self.memory.perceptions, self.memory.actions)?;
         if !(1..=MAX_HIDDEN).contains(&self.hidden) {
             return Err(Error::Invalid(format!(
                 "rprop: hidden must be 1..={MAX_HIDDEN} neurons, got {}",

@@ -13,7 +13,10 @@
 //! precomputes the distribution of every context of a small memory (Models 1 to 3 have at most
 //! 2^13 packed contexts) and falls back to an allocation-free computation for longer memories.
 
-use crate::agents::{ActionDist, Context, ContextWindow, MemoryModel, Policy};
+use crate::agents::{
+    ActionDist, Context, ContextTable, ContextWindow, MAX_TABLE_BITS, MemoryModel, NO_ACTION,
+    NO_PERCEPTION, Policy,
+};
 use crate::error::{Error, Result};
 use crate::trace::Trace;
 use crate::world::{Action, Perception};
@@ -22,19 +25,9 @@ use std::collections::BTreeMap;
 use std::fmt;
 use std::str::FromStr;
 
-/// The context layout of [`crate::agents::context`] (documented there): 5 bits per perception, newest
-/// lowest, then 3 bits per action. A test below checks this against `MemoryModel`'s decoders.
-const PERCEPTION_BITS: u32 = 5;
-const ACTION_BITS: u32 = 3;
-const NO_PERCEPTION: u8 = 16;
-const NO_ACTION: u8 = 5;
-
 /// The widest feature vector any memory model can need: one-hot, 1 perception and 19 actions
 /// (`5*1 + 3*19 <= 64`) gives `4 + 5*19 = 99` columns.
 pub const MAX_FEATURES: usize = 128;
-
-/// Memories whose packed contexts fit in this many bits get a precomputed distribution table.
-const TABLE_BITS: u32 = 16;
 
 /// How a context becomes numbers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
@@ -62,7 +55,10 @@ impl Encoding {
 
     /// Number of feature columns for a memory model.
     pub fn width(self, memory: MemoryModel) -> usize {
-        let (k, j) = (usize::from(memory.perceptions), usize::from(memory.actions));
+        let (k, j) = (
+            usize::from(memory.perceptions()),
+            usize::from(memory.actions()),
+        );
         match self {
             Encoding::OneHot => 4 * k + Action::COUNT * j,
             Encoding::Codes => k + j,
@@ -93,7 +89,7 @@ impl Encoding {
         for slot in slots(memory) {
             match slot {
                 Slot::Perception(i) => {
-                    let code = perception_code(memory, ctx, i);
+                    let code = memory.perception_code(ctx, i).min(NO_PERCEPTION);
                     match self {
                         Encoding::Codes => {
                             out[col] = f64::from(code);
@@ -109,7 +105,7 @@ impl Encoding {
                     }
                 }
                 Slot::Action(i) => {
-                    let code = action_code(memory, ctx, i);
+                    let code = memory.action_code(ctx, i).min(NO_ACTION);
                     match self {
                         Encoding::Codes => {
                             out[col] = f64::from(code);
@@ -166,46 +162,13 @@ enum Slot {
 
 /// The slots of a memory in Figure 1's column order: oldest first, `x_{t-i}` then `y_{t-i}`.
 fn slots(memory: MemoryModel) -> impl Iterator<Item = Slot> {
-    let (k, j) = (memory.perceptions, memory.actions);
+    let (k, j) = (memory.perceptions(), memory.actions());
     let depth = k.max(j + 1);
     (0..depth).rev().flat_map(move |i| {
         let p = (i < k).then_some(Slot::Perception(i));
         let a = (i >= 1 && i - 1 < j).then(|| Slot::Action(i - 1));
         p.into_iter().chain(a)
     })
-}
-
-/// The raw perception code (0..16) in a context; an invalid field reads as padding.
-fn perception_code(memory: MemoryModel, ctx: Context, i: u8) -> u8 {
-    debug_assert!(i < memory.perceptions);
-    let code = ((ctx.0 >> (u32::from(i) * PERCEPTION_BITS)) & 0x1F) as u8;
-    code.min(NO_PERCEPTION)
-}
-
-/// The raw action code (0..5) in a context; an invalid field reads as padding.
-fn action_code(memory: MemoryModel, ctx: Context, i: u8) -> u8 {
-    debug_assert!(i < memory.actions);
-    let shift = u32::from(memory.perceptions) * PERCEPTION_BITS + u32::from(i) * ACTION_BITS;
-    let code = ((ctx.0 >> shift) & 0x7) as u8;
-    code.min(NO_ACTION)
-}
-
-fn context_bits(memory: MemoryModel) -> u32 {
-    u32::from(memory.perceptions) * PERCEPTION_BITS + u32::from(memory.actions) * ACTION_BITS
-}
-
-/// The same context with every invalid field replaced by padding (and bits above the memory
-/// cleared): two contexts with the same canonical form have the same features.
-fn canonical(memory: MemoryModel, ctx: Context) -> Context {
-    let mut out = 0u64;
-    for i in 0..memory.perceptions {
-        out |= u64::from(perception_code(memory, ctx, i)) << (u32::from(i) * PERCEPTION_BITS);
-    }
-    let base = u32::from(memory.perceptions) * PERCEPTION_BITS;
-    for i in 0..memory.actions {
-        out |= u64::from(action_code(memory, ctx, i)) << (base + u32::from(i) * ACTION_BITS);
-    }
-    Context(out)
 }
 
 /// Figure 1's rows, stored as distinct contexts (sorted by packed key) with per-action counts.
@@ -398,8 +361,8 @@ pub struct ClassifierModel<C> {
     memory: MemoryModel,
     encoding: Encoding,
     classifier: C,
-    /// `table[ctx]` for every packed context of a small memory; empty for long memories.
-    table: Vec<ActionDist>,
+    /// The distribution of every packed context of a small memory; `None` for long memories.
+    table: Option<ContextTable<ActionDist>>,
 }
 
 impl<C: Classifier> ClassifierModel<C> {
@@ -419,24 +382,10 @@ impl<C: Classifier> ClassifierModel<C> {
             memory,
             encoding,
             classifier,
-            table: Vec::new(),
+            table: None,
         };
-        let bits = context_bits(memory);
-        if bits <= TABLE_BITS {
-            let size = 1usize << bits;
-            let mut table = Vec::with_capacity(size);
-            for key in 0..size as u64 {
-                let canon = canonical(memory, Context(key));
-                // Canonicalising only lowers fields, so the canonical context is already filled.
-                let d = if canon.0 == key {
-                    model.compute(canon)
-                } else {
-                    table[canon.0 as usize]
-                };
-                table.push(d);
-            }
-            model.table = table;
-        }
+        // Fields that hold no code read as padding, so only canonical contexts are computed.
+        model.table = ContextTable::canonical(memory, MAX_TABLE_BITS, |c| model.compute(c));
         Ok(model)
     }
 
@@ -471,7 +420,7 @@ impl<C: Classifier> Policy for ClassifierModel<C> {
 
     #[inline]
     fn distribution(&self, ctx: Context) -> ActionDist {
-        match usize::try_from(ctx.0).ok().and_then(|i| self.table.get(i)) {
+        match self.table.as_ref().and_then(|t| t.get(ctx)) {
             Some(d) => *d,
             None => self.compute(ctx),
         }
@@ -515,9 +464,7 @@ impl<C: Serialize> Serialize for ClassifierModel<C> {
 impl<'de, C: Deserialize<'de> + Classifier> Deserialize<'de> for ClassifierModel<C> {
     fn deserialize<D: Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
         let parts = ModelParts::<C>::deserialize(d)?;
-        let memory = MemoryModel::new(parts.memory.perceptions, parts.memory.actions)
-            .map_err(serde::de::Error::custom)?;
-        ClassifierModel::new(parts.label, memory, parts.encoding, parts.classifier)
+        ClassifierModel::new(parts.label, parts.memory, parts.encoding, parts.classifier)
             .map_err(serde::de::Error::custom)
     }
 }
@@ -672,26 +619,6 @@ pub(crate) mod tests {
     }
 
     #[test]
-    fn raw_decoding_matches_memory_model() {
-        let m = MemoryModel::new(3, 2).unwrap();
-        let mut w = ContextWindow::new();
-        for t in 0..10u8 {
-            w.push_perception(p((t * 7) % 16));
-            let ctx = m.context(&w);
-            assert_eq!(canonical(m, ctx), ctx);
-            for i in 0..m.perceptions {
-                let raw = perception_code(m, ctx, i);
-                assert_eq!(m.perception(ctx, i).map(|x| x.code()).unwrap_or(16), raw);
-            }
-            for i in 0..m.actions {
-                let raw = action_code(m, ctx, i);
-                assert_eq!(m.action(ctx, i).map(|y| y.code()).unwrap_or(5), raw);
-            }
-            w.push_action(Action::ALL[usize::from(t % 5)]);
-        }
-    }
-
-    #[test]
     fn dataset_groups_steps_by_context_per_episode() {
         let a = trace(&[(1, Action::Up), (1, Action::Up), (1, Action::Down)]);
         let b = trace(&[(1, Action::Left)]);
@@ -719,7 +646,7 @@ pub(crate) mod tests {
         // perception field 31 and action field 7 are not codes.
         let bad = Context(31 | (3 << 5) | (7 << 10));
         assert_eq!(Encoding::Codes.encode(m, bad), vec![3.0, 5.0, 16.0]);
-        assert_eq!(canonical(m, bad), Context(16 | (3 << 5) | (5 << 10)));
+        assert_eq!(m.canonical(bad), Context(16 | (3 << 5) | (5 << 10)));
     }
 
     #[test]

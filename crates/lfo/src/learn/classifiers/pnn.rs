@@ -15,13 +15,13 @@
 //! Kernels are computed relative to the nearest training row (a common factor that cancels when
 //! normalising) so that a query far from all rows, or a small sigma, cannot underflow to 0/0.
 
-use super::Learner;
-use super::features::{
+use crate::agents::{ActionDist, MemoryModel};
+use crate::error::Result;
+use crate::learn::Learner;
+use crate::learn::features::{
     Classifier, ClassifierModel, Dataset, Encoding, check_rows, fit_classifier, normalise,
     positive, squared_distance,
 };
-use crate::agents::{ActionDist, MemoryModel};
-use crate::error::Result;
 use crate::trace::Trace;
 use crate::world::Action;
 use serde::{Deserialize, Serialize};
@@ -66,7 +66,6 @@ impl PnnParams {
     }
 
     pub fn check(&self) -> Result<()> {
-        MemoryModel::new(self.memory.perceptions, self.memory.actions)?;
         positive("pnn: sigma", self.sigma)?;
         Ok(())
     }

@@ -12,12 +12,12 @@
 //! (default 1). The prior is not smoothed, as in KNIME: an action never seen in training keeps
 //! probability 0. Counts of weighted distinct rows are the counts of the repeated rows.
 
-use super::Learner;
-use super::features::{
-    Classifier, ClassifierModel, Dataset, Encoding, fit_classifier, normalise, positive,
-};
 use crate::agents::{ActionDist, MemoryModel};
 use crate::error::Result;
+use crate::learn::Learner;
+use crate::learn::features::{
+    Classifier, ClassifierModel, Dataset, Encoding, fit_classifier, normalise, positive,
+};
 use crate::trace::Trace;
 use crate::world::Action;
 use serde::{Deserialize, Serialize};
@@ -62,7 +62,6 @@ impl NaiveBayesParams {
     }
 
     pub fn check(&self) -> Result<()> {
-        MemoryModel::new(self.memory.perceptions, self.memory.actions)?;
         positive("nb: alpha", self.alpha)?;
         Ok(())
     }

@@ -12,12 +12,12 @@
 //! Training on a [`Dataset`]'s distinct rows weighted by their counts grows exactly the tree of
 //! the repeated rows: thresholds depend only on the distinct values, Gini only on class sums.
 
-use super::Learner;
-use super::features::{
-    Classifier, ClassifierModel, Dataset, Encoding, fit_classifier, frequencies,
-};
 use crate::agents::{ActionDist, MemoryModel};
 use crate::error::{Error, Result};
+use crate::learn::Learner;
+use crate::learn::features::{
+    Classifier, ClassifierModel, Dataset, Encoding, fit_classifier, frequencies,
+};
 use crate::trace::Trace;
 use crate::world::Action;
 use serde::{Deserialize, Serialize};
@@ -72,7 +72,6 @@ impl DecisionTreeParams {
     }
 
     pub fn check(&self) -> Result<()> {
-        MemoryModel::new(self.memory.perceptions, self.memory.actions)?;
         if self.min_records == 0 {
             return Err(Error::Invalid("dt: min_records must be at least 1".into()));
         }

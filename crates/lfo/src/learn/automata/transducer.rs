@@ -29,9 +29,12 @@
 //! precomputed as well.
 
 use super::counts::{PackedKey, prefetch};
-use super::{Learner, Score, SequenceModel, check_context};
-use crate::agents::{ActionDist, Context, ContextWindow, MemoryModel, Policy};
+use crate::agents::{
+    ACTION_BITS, ActionDist, Context, ContextTable, ContextWindow, MemoryModel, NO_ACTION,
+    NO_PERCEPTION, PERCEPTION_BITS, Policy,
+};
 use crate::error::{Error, Result};
+use crate::learn::{Learner, Score, SequenceModel};
 use crate::trace::Trace;
 use serde::{Deserialize, Serialize};
 
@@ -53,17 +56,7 @@ impl TransducerParams {
 
 /// The memories a context backs off through, longest first, ending with `(1, 0)`.
 pub fn backoff_chain(memory: MemoryModel) -> Vec<MemoryModel> {
-    let mut chain = vec![memory];
-    let mut m = memory;
-    while m != MemoryModel::MODEL1 {
-        if m.actions > 0 && m.actions >= m.perceptions {
-            m.actions -= 1;
-        } else {
-            m.perceptions -= 1;
-        }
-        chain.push(m);
-    }
-    chain
+    std::iter::successors(Some(memory), |m| m.shorter()).collect()
 }
 
 /// Action counts of one context.
@@ -87,23 +80,23 @@ impl Element {
     /// Its offset in the packed context of `memory`.
     fn shift(self, memory: MemoryModel) -> u32 {
         match self {
-            Element::Perception(i) => 5 * u32::from(i),
-            Element::Action(i) => 5 * u32::from(memory.perceptions) + 3 * u32::from(i),
+            Element::Perception(i) => memory.perception_shift(i),
+            Element::Action(i) => memory.action_shift(i),
         }
     }
 
     fn width(self) -> u32 {
         match self {
-            Element::Perception(_) => 5,
-            Element::Action(_) => 3,
+            Element::Perception(_) => PERCEPTION_BITS,
+            Element::Action(_) => ACTION_BITS,
         }
     }
 
     /// The number of codes it takes, padding included.
     fn radix(self) -> u64 {
         match self {
-            Element::Perception(_) => 17,
-            Element::Action(_) => 6,
+            Element::Perception(_) => u64::from(NO_PERCEPTION) + 1,
+            Element::Action(_) => u64::from(NO_ACTION) + 1,
         }
     }
 }
@@ -124,10 +117,10 @@ impl KeyLayout {
         // Element dropped by each back-off step, first dropped first.
         let mut dropped = Vec::new();
         for w in chain.windows(2) {
-            dropped.push(if w[1].actions < w[0].actions {
-                Element::Action(w[0].actions - 1)
+            dropped.push(if w[1].actions() < w[0].actions() {
+                Element::Action(w[0].actions() - 1)
             } else {
-                Element::Perception(w[0].perceptions - 1)
+                Element::Perception(w[0].perceptions() - 1)
             });
         }
         let mut elements = vec![Element::Perception(0)];
@@ -227,12 +220,8 @@ pub struct Transducer {
     unigram: Row,
     /// `P(. | {})`: the unigram's Witten-Bell distribution over the uniform one.
     root: ActionDist,
-    /// `log P(y | c)` at `c * 5 + y` for every packable context of a small memory.
-    dense: Option<Vec<f64>>,
-}
-
-fn context_bits(memory: MemoryModel) -> u32 {
-    5 * u32::from(memory.perceptions) + 3 * u32::from(memory.actions)
+    /// `log P(. | c)` for every packable context of a small memory (NaN for invalid contexts).
+    dense: Option<ContextTable<[f64; 5]>>,
 }
 
 /// One packed `(key(c_t), y_t)` per observation, to be sorted and counted.
@@ -356,7 +345,7 @@ impl Learner for TransducerParams {
             None => {
                 let chain = backoff_chain(memory);
                 let layout = KeyLayout::new(&chain);
-                let rows = if context_bits(memory) + LABEL_BITS <= 64 {
+                let rows = if memory.context_bits() + LABEL_BITS <= 64 {
                     rows_of_events(events::<u64>(memory, &layout, traces))
                 } else {
                     rows_of_events(events::<u128>(memory, &layout, traces))
@@ -377,7 +366,7 @@ fn rows_of_events<K: PackedKey>(mut keys: Vec<K>) -> std::result::Result<Rows, S
 }
 
 fn dense_bits(memory: MemoryModel) -> Option<u32> {
-    let bits = 5 * u32::from(memory.perceptions) + 3 * u32::from(memory.actions);
+    let bits = memory.context_bits();
     (bits <= DENSE_MAX_BITS).then_some(bits)
 }
 
@@ -404,7 +393,9 @@ impl Transducer {
         full: Vec<(u64, Row)>,
     ) -> std::result::Result<Transducer, String> {
         for (i, (ctx, row)) in full.iter().enumerate() {
-            check_context(memory, *ctx).map_err(|e| format!("context {i}: {e}"))?;
+            memory
+                .check_context(*ctx)
+                .map_err(|e| format!("context {i}: {e}"))?;
             if i > 0 && full[i - 1].0 >= *ctx {
                 return Err(format!("context {i}: not in strictly ascending order"));
             }
@@ -430,7 +421,7 @@ impl Transducer {
                 .filter(move |&y| row[usize::from(y)] > 0)
                 .map(move |y| (key, y, row[usize::from(y)] as u32))
         });
-        let rows = if context_bits(memory) + LABEL_BITS <= 64 {
+        let rows = if memory.context_bits() + LABEL_BITS <= 64 {
             sorted_rows::<u64>(entries)
         } else {
             sorted_rows::<u128>(entries)
@@ -471,18 +462,13 @@ impl Transducer {
         };
         t.walk_trie();
         t.build_index();
-        if let Some(bits) = dense_bits(memory) {
-            let mut table = vec![f64::NAN; 5 << bits];
-            for c in 0..(1u64 << bits) {
-                if check_context(memory, c).is_ok() {
-                    let d = t.distribution(Context(c));
-                    for y in 0..5 {
-                        table[c as usize * 5 + y] = d[y].ln();
-                    }
-                }
+        t.dense = ContextTable::new(memory, DENSE_MAX_BITS, |c| {
+            if memory.check_context(c.0).is_ok() {
+                t.distribution(c).map(f64::ln)
+            } else {
+                [f64::NAN; 5]
             }
-            t.dense = Some(table);
-        }
+        });
         t
     }
 
@@ -644,8 +630,9 @@ impl Transducer {
         if let Some(table) = &self.dense {
             for (t, o) in trace.observations.iter().enumerate() {
                 w.push_perception(o.perception);
-                let c = self.memory.context(&w).0 as usize;
-                f(t, table[c * 5 + usize::from(o.action.code())]);
+                let c = self.memory.context(&w);
+                let log_p = table.get(c).expect("a window's context is in the table");
+                f(t, log_p[usize::from(o.action.code())]);
                 w.push_action(o.action);
             }
             return;
@@ -760,7 +747,7 @@ impl Transducer {
                 .iter()
                 .map(|b| b.prefixes.capacity() * 8 + b.dists.capacity() * 40)
                 .sum::<usize>()
-            + self.dense.as_ref().map_or(0, |d| d.capacity() * 8)
+            + self.dense.as_ref().map_or(0, ContextTable::heap_bytes)
     }
 }
 
@@ -787,7 +774,7 @@ impl Policy for Transducer {
     fn distribution(&self, ctx: Context) -> ActionDist {
         let key = self.layout.key(ctx.0);
         // A field code out of range breaks the rank's order (not the key's): search all keys.
-        let at = match check_context(self.memory, ctx.0) {
+        let at = match self.memory.check_context(ctx.0) {
             Ok(()) => self.lower_bound(key),
             Err(_) => self.keys.partition_point(|&k| k < key),
         };

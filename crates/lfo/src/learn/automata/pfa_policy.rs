@@ -157,7 +157,7 @@ impl std::ops::Deref for PfaPolicy {
 }
 
 fn normalised(mut d: ActionDist) -> ActionDist {
-    super::features::normalise(&mut d);
+    crate::learn::features::normalise(&mut d);
     d
 }
 
@@ -177,7 +177,8 @@ impl Policy for PfaPolicy {
             PfaReading::Phi => {
                 // sum over q' of phi(q, a, q') = (sum_x' #(q, a, x') + |Q|) / (#out q + |Q| |Sigma|);
                 // the shared denominator cancels in the normalisation.
-                let q = self.pfa.memory().state_count() as f64;
+                // |Q| over the automaton's own alphabet, as its phi is smoothed.
+                let q = self.pfa.state_count();
                 let d: ActionDist = std::array::from_fn(|a| {
                     let seen: u64 = (0..16u8)
                         .map(|x| {
@@ -277,6 +278,47 @@ mod tests {
             close(&p(r).distribution(ctx1(9)), &[0.2; 5]);
         }
         assert!(PfaPolicy::new(pfa(), PfaReading::Smoothed, 0.0).is_err());
+    }
+
+    /// Model 3 with the thesis-compatible alphabet: `|Q| = 16^2 4 = 1024` pseudo-counts, not 1280.
+    /// Perceptions 1, 2, 1, 2, 1 with actions up, down, up, down, left: the state
+    /// `q = (x = 2, y = down, x = 1)` is seen twice, up (with a successor) and left (the last step).
+    #[test]
+    fn readings_use_the_automatons_alphabet_under_model3() {
+        let t = trace(&[
+            (1, Action::Up),
+            (2, Action::Down),
+            (1, Action::Up),
+            (2, Action::Down),
+            (1, Action::Left),
+        ]);
+        let m3 = MemoryModel::MODEL3;
+        let mut w = ContextWindow::new();
+        w.push_perception(Perception::from_code(2).unwrap());
+        w.push_action(Action::Down);
+        w.push_perception(Perception::from_code(1).unwrap());
+        let q = m3.context(&w);
+        for (alphabet, states) in [(4u8, 1024.0), (5, 1280.0)] {
+            let pfa = PfaParams::new(m3)
+                .with_alphabet(alphabet)
+                .unwrap()
+                .fit(std::slice::from_ref(&t), "x")
+                .unwrap();
+            assert_eq!(pfa.state_count(), states);
+            assert_eq!(pfa.action_counts(q), ([1, 0, 1, 0, 0], 2));
+            let reading = |r| PfaPolicy::new(pfa.clone(), r, 1.0).unwrap().distribution(q);
+            // Phi: only the `up` has a successor, so up gets 1 + |Q|, the others |Q|.
+            let phi_sum = 5.0 * states + 1.0;
+            let mut want = [states / phi_sum; 5];
+            want[0] = (states + 1.0) / phi_sum;
+            close(&reading(PfaReading::Phi), &want);
+            // Printed: up and left seen once each.
+            let printed_sum = 5.0 * states + 2.0;
+            let mut want = [states / printed_sum; 5];
+            want[0] = (states + 1.0) / printed_sum;
+            want[2] = (states + 1.0) / printed_sum;
+            close(&reading(PfaReading::Printed), &want);
+        }
     }
 
     #[test]
