@@ -4,7 +4,7 @@ use anyhow::{Context as _, Result, bail};
 use clap::{Args, Subcommand};
 use lfo::agents::{MemoryModel, PolicyAgent};
 use lfo::eval::{mc_distance, predictive_accuracy};
-use lfo::learn::{AnyModel, Encoding, LearnerKind, LearnerSettings, Tabulated, train};
+use lfo::learn::{AnyModel, Encoding, LearnerKind, LearnerSettings, LearnerSpec, Tabulated, train};
 use lfo::trace::{Trace, read_traces, record, write_traces};
 use lfo::world::{Pos, load_map};
 use rand::SeedableRng;
@@ -13,9 +13,9 @@ use std::path::{Path, PathBuf};
 
 #[derive(Args)]
 pub struct TrainArgs {
-    /// What to learn: pfa, transducer (automata that also recognise), dt, knn, nb, pnn, rprop.
-    #[arg(long, visible_alias = "kind", default_value = "pfa")]
-    learner: String,
+    #[arg(long, visible_alias = "kind", default_value = "pfa", help = learner_help(),
+          value_parser = |s: &str| s.parse::<LearnerKind>().map_err(|e| e.to_string()))]
+    learner: LearnerKind,
     /// Memory model: 1, 2, 3 (the thesis's) or k,j (the last k perceptions and j actions).
     #[arg(long, default_value = "3")]
     memory: String,
@@ -25,9 +25,9 @@ pub struct TrainArgs {
     /// The behaviour's label (default: the traces' `strategy` column, else the first file's name).
     #[arg(long)]
     label: Option<String>,
-    /// A hyperparameter as NAME=VALUE (repeatable): pfa_alphabet, pfa_reading (argmax, smoothed,
-    /// printed, phi), pfa_alpha, dt_min_records, dt_max_depth, knn_k, nb_alpha, pnn_sigma,
-    /// rprop_hidden, rprop_iterations, seed. `lfo reproduce --print-config` shows the defaults.
+    /// A hyperparameter of the learner as NAME=VALUE (repeatable), e.g. `k=5` for knn, `reading=argmax`
+    /// for pfa (the `knn_k` form works too), and `seed`; docs/learners.md lists them, `lfo reproduce
+    /// --print-config` shows the defaults.
     #[arg(long = "param", value_name = "NAME=VALUE")]
     params: Vec<String>,
     /// Where to write the model (JSON).
@@ -38,22 +38,53 @@ pub struct TrainArgs {
     traces: Vec<PathBuf>,
 }
 
-/// Learner settings from NAME=VALUE pairs, read as TOML so values keep their types.
-fn learner_settings(params: &[String]) -> Result<LearnerSettings> {
-    let mut text = String::new();
+/// `--learner`'s help, from the registry.
+fn learner_help() -> String {
+    format!(
+        "What to learn: {} (docs/learners.md); the automata pfa and transducer also recognise",
+        LearnerKind::names().collect::<Vec<_>>().join(", ")
+    )
+}
+
+/// The settings of one learner from NAME=VALUE pairs, read as TOML so values keep their types; a
+/// `LEARNER_` prefix on a name is dropped, `seed` is the learners' seed.
+fn learner_settings(kind: LearnerKind, params: &[String]) -> Result<LearnerSettings> {
+    let mut text = format!("kind = {:?}\n", kind.name());
+    let mut seed = None;
     for p in params {
         let (name, value) = p
             .split_once('=')
             .with_context(|| format!("--param '{p}': expected NAME=VALUE"))?;
+        let name = name.trim();
+        let name = name
+            .strip_prefix(kind.name())
+            .and_then(|n| n.strip_prefix('_'))
+            .unwrap_or(name);
         let value = value.trim();
+        if name == "seed" {
+            seed = Some(
+                value
+                    .parse::<u64>()
+                    .with_context(|| format!("--param '{p}': seed must be a whole number"))?,
+            );
+            continue;
+        }
         let quoted = value.parse::<f64>().is_err() && !matches!(value, "true" | "false");
         if quoted {
-            text.push_str(&format!("{} = {:?}\n", name.trim(), value));
+            text.push_str(&format!("{name} = {value:?}\n"));
         } else {
-            text.push_str(&format!("{} = {value}\n", name.trim()));
+            text.push_str(&format!("{name} = {value}\n"));
         }
     }
-    toml::from_str(&text).map_err(|e| anyhow::anyhow!("--param: {}", e.message()))
+    let spec: LearnerSpec =
+        toml::from_str(&text).map_err(|e| anyhow::anyhow!("--param ({kind}): {}", e.message()))?;
+    let settings = LearnerSettings::default()
+        .with_spec(spec)
+        .map_err(|e| anyhow::anyhow!("--param: {e}"))?;
+    Ok(match seed {
+        Some(seed) => settings.with_seed(seed),
+        None => settings,
+    })
 }
 
 fn read_all(paths: &[PathBuf]) -> Result<Vec<Trace>> {
@@ -75,10 +106,10 @@ fn read_all(paths: &[PathBuf]) -> Result<Vec<Trace>> {
 }
 
 pub fn train_cmd(a: TrainArgs) -> Result<()> {
-    let kind: LearnerKind = a.learner.parse()?;
+    let kind = a.learner;
     let memory: MemoryModel = a.memory.parse()?;
     let encoding: Encoding = a.encoding.parse()?;
-    let settings = learner_settings(&a.params)?;
+    let settings = learner_settings(kind, &a.params)?;
     let traces = read_all(&a.traces)?;
     let label = a.label.clone().unwrap_or_else(|| {
         let mut labels: Vec<&str> = traces

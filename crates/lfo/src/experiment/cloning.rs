@@ -28,7 +28,9 @@ use super::{Table, mean_abs_difference, thesis_table};
 use crate::agents::{MemoryModel, PolicyAgent, StrategyKind};
 use crate::error::{Error, Result};
 use crate::eval::{mc_distance, oracle_accuracy, predictive_accuracy};
-use crate::learn::{AnyModel, Encoding, LearnerKind, LearnerSettings, PfaReading, train};
+use crate::learn::{
+    AnyModel, Encoding, LearnerKind, LearnerSettings, PfaPolicyParams, PfaReading, train,
+};
 use crate::seed;
 use crate::trace::{Trace, record};
 use crate::world::Map;
@@ -241,7 +243,7 @@ pub fn run_cloning(
         .collect::<Result<_>>()?;
     let oracle = ctx.oracle(&strategies)?;
 
-    let main_reading = settings.learner.pfa_reading;
+    let main_reading = settings.learner.get::<PfaPolicyParams>().reading;
     let lookup = |learner: LearnerKind,
                   memory: MemoryModel,
                   encoding: Encoding,
@@ -506,13 +508,10 @@ impl JobContext<'_> {
             .find(|(k, _)| *k == job.strategy)
             .expect("jobs are built from the training strategies")
             .1;
-        let learner_settings = LearnerSettings {
-            seed: seed::derive(
-                master,
-                &["cloning", "train", learner, &memory, encoding, strategy],
-            ),
-            ..self.settings.learner.clone()
-        };
+        let learner_settings = self.settings.learner.with_seed(seed::derive(
+            master,
+            &["cloning", "train", learner, &memory, encoding, strategy],
+        ));
         let model = train(
             job.learner,
             &learner_settings,

@@ -348,16 +348,12 @@ pub fn findings(rec: &RecognitionResults, clo: &CloningReport) -> Vec<Finding> {
     });
 
     // 4.5.1: decision trees are the best classifier.
-    let classifiers: Vec<&str> = [
-        LearnerKind::Dt,
-        LearnerKind::Knn,
-        LearnerKind::Nb,
-        LearnerKind::Pnn,
-        LearnerKind::Rprop,
-    ]
-    .iter()
-    .map(|l| l.name())
-    .collect();
+    let mut classifiers: Vec<&str> = LearnerKind::ALL
+        .into_iter()
+        .filter(|l| l.uses_encoding())
+        .map(LearnerKind::name)
+        .collect();
+    classifiers.sort_unstable();
     let (mut cells, mut ok) = (Vec::new(), Vec::new());
     for r in &onehot {
         let t = r.accuracy.as_ref().expect("filtered on accuracy");

@@ -4,13 +4,12 @@
 //! a cloned agent. Models that also score whole traces (the automata) implement [`SequenceModel`],
 //! which behaviour recognition needs.
 //!
-//! - [`pfa`]: the thesis's probabilistic finite automaton.
-//! - [`transducer`]: the probabilistic transducer the thesis names as future work.
-//! - [`pfa_policy`]: how a PFA acts (the readings of `P(a | q)`).
-//! - [`learner_kind`]: every learner by name, its settings, and the one [`train`] function.
+//! - [`automata`]: the PFA (and how it acts) and the transducer, with their count stores.
+//! - [`classifiers`]: the features and the five classifiers.
+//! - [`registry`]: the one list of learners ([`LearnerKind`], [`LearnerSpec`], [`AnyModel`]), their
+//!   settings, and the one [`train`] function.
 //! - [`tabulated`]: a policy precomputed per context, for fast cloned agents.
 //! - [`model_file`]: saving and loading trained models ([`AnyModel`]).
-//! - [`counts`]: the sparse count stores they share.
 
 pub mod automata;
 pub mod classifiers;
@@ -25,11 +24,12 @@ pub use bayes::{NaiveBayes, NaiveBayesModel, NaiveBayesParams};
 pub use features::{Classifier, ClassifierModel, Dataset, Encoding};
 pub use knn::{Knn, KnnModel, KnnParams};
 pub use mlp::{Mlp, MlpModel, RpropParams};
-pub use model_file::AnyModel;
 pub use pfa::{Pfa, PfaParams, StateRow};
-pub use pfa_policy::{PfaPolicy, PfaReading};
+pub use pfa_policy::{PfaPolicy, PfaPolicyParams, PfaReading};
 pub use pnn::{Pnn, PnnModel, PnnParams};
-pub use registry::{LearnerKind, LearnerSettings, train};
+pub use registry::{
+    AnyModel, LearnerKind, LearnerParams, LearnerSettings, LearnerSpec, Registered, train,
+};
 pub use tabulated::Tabulated;
 pub use transducer::{Transducer, TransducerParams};
 pub use tree::{DecisionTree, DecisionTreeModel, DecisionTreeParams};

@@ -31,8 +31,8 @@
 //! Loading checks the format and version first, then that the counts are consistent (sorted, valid
 //! contexts, transitions adding up to the state counts), naming the file in every error.
 //!
-//! Adding a model kind: a variant of [`AnyModel`], an impl of `StoredModel`, a line in
-//! `into_any_model!` and one arm in each `match` below.
+//! A learner's model gets its `kind` and its place in [`AnyModel`] from its registry line
+//! ([`super::registry`]); here it implements `StoredModel`: its `params` and `counts`.
 
 use super::SequenceModel;
 use super::bayes::NaiveBayes;
@@ -44,8 +44,8 @@ use super::pfa_policy::{PfaPolicy, PfaReading};
 use super::pnn::Pnn;
 use super::transducer::Transducer;
 use super::tree::DecisionTree;
-use super::{DecisionTreeModel, KnnModel, MlpModel, NaiveBayesModel, PnnModel};
-use crate::agents::{ActionDist, Context, MemoryModel, Policy};
+use super::{AnyModel, LearnerKind};
+use crate::agents::{MemoryModel, Policy};
 use crate::error::{Error, Result};
 use crate::fsio;
 use serde::de::DeserializeOwned;
@@ -58,19 +58,6 @@ pub const FORMAT: &str = "lfo-model";
 /// The model-file version this library reads and writes.
 pub const VERSION: u64 = 1;
 
-/// Any trained model, as a [`Policy`] (and, for the automata, a [`SequenceModel`]).
-#[derive(Debug, Clone)]
-pub enum AnyModel {
-    /// The PFA with the reading it acts by (it scores traces whatever the reading).
-    Pfa(PfaPolicy),
-    Transducer(Transducer),
-    Dt(DecisionTreeModel),
-    Knn(KnnModel),
-    Nb(NaiveBayesModel),
-    Pnn(PnnModel),
-    Rprop(MlpModel),
-}
-
 /// A bare automaton acts by the printed formula.
 impl From<Pfa> for AnyModel {
     fn from(m: Pfa) -> Self {
@@ -78,74 +65,10 @@ impl From<Pfa> for AnyModel {
     }
 }
 
-/// Each model type goes into its own variant.
-macro_rules! into_any_model {
-    ($($t:ty => $variant:ident),* $(,)?) => {
-        $(impl From<$t> for AnyModel {
-            fn from(m: $t) -> Self {
-                AnyModel::$variant(m)
-            }
-        })*
-    };
-}
-
-into_any_model!(
-    PfaPolicy => Pfa,
-    Transducer => Transducer,
-    DecisionTreeModel => Dt,
-    KnnModel => Knn,
-    NaiveBayesModel => Nb,
-    PnnModel => Pnn,
-    MlpModel => Rprop,
-);
-
-/// Applies `$f` to the model inside any variant (each arm has its own concrete type).
-macro_rules! each_model {
-    ($self:expr, $m:ident => $f:expr) => {
-        match $self {
-            AnyModel::Pfa($m) => $f,
-            AnyModel::Transducer($m) => $f,
-            AnyModel::Dt($m) => $f,
-            AnyModel::Knn($m) => $f,
-            AnyModel::Nb($m) => $f,
-            AnyModel::Pnn($m) => $f,
-            AnyModel::Rprop($m) => $f,
-        }
-    };
-}
-
-/// Every `kind` a model file can hold.
-pub const KINDS: [&str; 7] = [
-    PfaPolicy::KIND,
-    Transducer::KIND,
-    DecisionTreeModel::KIND,
-    KnnModel::KIND,
-    NaiveBayesModel::KIND,
-    PnnModel::KIND,
-    MlpModel::KIND,
-];
-
 impl AnyModel {
-    /// The `kind` field: one of [`KINDS`], the learner names of
-    /// [`LearnerKind`](super::LearnerKind).
+    /// The `kind` field: the name of the learner that made it.
     pub fn kind(&self) -> &'static str {
-        fn kind_of<M: StoredModel>(_: &M) -> &'static str {
-            M::KIND
-        }
-        each_model!(self, m => kind_of(m))
-    }
-
-    pub fn as_policy(&self) -> &dyn Policy {
-        each_model!(self, m => m)
-    }
-
-    /// The model as a trace scorer, when it is one (the automata).
-    pub fn as_sequence_model(&self) -> Option<&dyn SequenceModel> {
-        match self {
-            AnyModel::Pfa(m) => Some(m.pfa()),
-            AnyModel::Transducer(m) => Some(m),
-            _ => None,
-        }
+        self.learner().name()
     }
 
     /// The model file's text.
@@ -154,10 +77,6 @@ impl AnyModel {
         self.write_json(&mut buf)
             .map_err(|e| Error::Invalid(format!("serialising model: {e}")))?;
         Ok(buf)
-    }
-
-    fn write_json(&self, w: &mut dyn Write) -> io::Result<()> {
-        each_model!(self, m => write_model(m, w))
     }
 
     /// Writes the model file atomically.
@@ -189,43 +108,22 @@ impl AnyModel {
                 header.version
             )));
         }
-        match header.kind.as_str() {
-            PfaPolicy::KIND => read_model::<PfaPolicy>(text, file).map(AnyModel::Pfa),
-            Transducer::KIND => read_model::<Transducer>(text, file).map(AnyModel::Transducer),
-            DecisionTreeModel::KIND => read_model(text, file).map(AnyModel::Dt),
-            KnnModel::KIND => read_model(text, file).map(AnyModel::Knn),
-            NaiveBayesModel::KIND => read_model(text, file).map(AnyModel::Nb),
-            PnnModel::KIND => read_model(text, file).map(AnyModel::Pnn),
-            MlpModel::KIND => read_model(text, file).map(AnyModel::Rprop),
-            other => Err(Error::in_file(
+        let kind: LearnerKind = header.kind.parse().map_err(|_| {
+            Error::in_file(
                 file,
                 format!(
-                    "unknown model kind '{other}': expected one of {}",
-                    KINDS.join(", ")
+                    "unknown model kind '{}': expected one of {}",
+                    header.kind,
+                    LearnerKind::names().collect::<Vec<_>>().join(", ")
                 ),
-            )),
-        }
-    }
-}
-
-impl Policy for AnyModel {
-    fn label(&self) -> &str {
-        self.as_policy().label()
-    }
-    fn memory(&self) -> MemoryModel {
-        self.as_policy().memory()
-    }
-    fn distribution(&self, ctx: Context) -> ActionDist {
-        self.as_policy().distribution(ctx)
-    }
-    fn is_stochastic(&self) -> bool {
-        self.as_policy().is_stochastic()
+            )
+        })?;
+        AnyModel::read_kind(kind, text, file)
     }
 }
 
 /// A model kind's part of the file: its `params` and `counts`.
-trait StoredModel: Policy + Sized {
-    const KIND: &'static str;
+pub(crate) trait StoredModel: Policy + Sized {
     type Params: Serialize + DeserializeOwned;
     type Counts: Serialize + DeserializeOwned;
 
@@ -236,14 +134,19 @@ trait StoredModel: Policy + Sized {
         params: Self::Params,
         counts: Self::Counts,
     ) -> std::result::Result<Self, String>;
+
+    /// The model as a trace scorer, when it is one (the automata).
+    fn as_sequence_model(&self) -> Option<&dyn SequenceModel> {
+        None
+    }
 }
 
 /// `[q, [#(q, a) per action], #out q]`.
-type StateRowFile = (u64, [u64; 5], u64);
+pub(crate) type StateRowFile = (u64, [u64; 5], u64);
 
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct PfaFileParams {
+pub(crate) struct PfaFileParams {
     alphabet: u8,
     /// Absent for the printed formula (the layout before readings existed).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -253,13 +156,12 @@ struct PfaFileParams {
 }
 
 #[derive(Serialize, Deserialize)]
-struct PfaFileCounts {
+pub(crate) struct PfaFileCounts {
     states: Vec<StateRowFile>,
     transitions: Vec<TransitionCount>,
 }
 
 impl StoredModel for PfaPolicy {
-    const KIND: &'static str = "pfa";
     type Params = PfaFileParams;
     type Counts = PfaFileCounts;
 
@@ -301,11 +203,15 @@ impl StoredModel for PfaPolicy {
         )
         .map_err(|e| e.to_string())
     }
+
+    /// It scores traces as the automaton does, whatever its reading.
+    fn as_sequence_model(&self) -> Option<&dyn SequenceModel> {
+        Some(self.pfa())
+    }
 }
 
 /// The `kind` of each classifier's model files, and its `counts` object.
-trait ClassifierKind: Classifier + Clone {
-    const KIND: &'static str;
+pub(crate) trait ClassifierKind: Classifier + Clone {
     type File: Serialize + DeserializeOwned;
     fn to_file(&self) -> Self::File;
     fn from_file(file: Self::File) -> Self;
@@ -313,9 +219,8 @@ trait ClassifierKind: Classifier + Clone {
 
 /// Classifiers whose serde form is their file form.
 macro_rules! classifier_kind {
-    ($t:ty, $kind:literal) => {
+    ($t:ty) => {
         impl ClassifierKind for $t {
-            const KIND: &'static str = $kind;
             type File = $t;
             fn to_file(&self) -> $t {
                 self.clone()
@@ -327,22 +232,21 @@ macro_rules! classifier_kind {
     };
 }
 
-classifier_kind!(DecisionTree, "dt");
-classifier_kind!(Knn, "knn");
-classifier_kind!(Pnn, "pnn");
-classifier_kind!(Mlp, "rprop");
+classifier_kind!(DecisionTree);
+classifier_kind!(Knn);
+classifier_kind!(Pnn);
+classifier_kind!(Mlp);
 
 /// Naive Bayes's counts: JSON has no infinity, so the `ln 0 = -inf` prior of an action never
 /// seen is written as `null`.
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct NaiveBayesFile {
+pub(crate) struct NaiveBayesFile {
     log_prior: [Option<f64>; 5],
     log_likelihood: Vec<Vec<[f64; 5]>>,
 }
 
 impl ClassifierKind for NaiveBayes {
-    const KIND: &'static str = "nb";
     type File = NaiveBayesFile;
     fn to_file(&self) -> NaiveBayesFile {
         NaiveBayesFile {
@@ -360,12 +264,11 @@ impl ClassifierKind for NaiveBayes {
 
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct ClassifierFileParams {
+pub(crate) struct ClassifierFileParams {
     encoding: Encoding,
 }
 
 impl<C: ClassifierKind> StoredModel for ClassifierModel<C> {
-    const KIND: &'static str = C::KIND;
     type Params = ClassifierFileParams;
     type Counts = C::File;
 
@@ -391,15 +294,14 @@ impl<C: ClassifierKind> StoredModel for ClassifierModel<C> {
 
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct TransducerFileParams {}
+pub(crate) struct TransducerFileParams {}
 
 #[derive(Serialize, Deserialize)]
-struct TransducerFileCounts {
+pub(crate) struct TransducerFileCounts {
     contexts: Vec<(u64, [u64; 5])>,
 }
 
 impl StoredModel for Transducer {
-    const KIND: &'static str = "transducer";
     type Params = TransducerFileParams;
     type Counts = TransducerFileCounts;
 
@@ -419,6 +321,10 @@ impl StoredModel for Transducer {
         counts: TransducerFileCounts,
     ) -> std::result::Result<Transducer, String> {
         Transducer::from_sorted(label, memory, counts.contexts)
+    }
+
+    fn as_sequence_model(&self) -> Option<&dyn SequenceModel> {
+        Some(self)
     }
 }
 
@@ -448,12 +354,12 @@ struct FileIn<P, C> {
     counts: C,
 }
 
-fn write_model<M: StoredModel>(m: &M, w: &mut dyn Write) -> io::Result<()> {
+pub(crate) fn write_model<M: StoredModel>(m: &M, kind: &str, w: &mut dyn Write) -> io::Result<()> {
     let (params, counts) = m.parts();
     let file = FileOut {
         format: FORMAT,
         version: VERSION,
-        kind: M::KIND,
+        kind,
         label: m.label(),
         memory: m.memory(),
         params,
@@ -464,11 +370,11 @@ fn write_model<M: StoredModel>(m: &M, w: &mut dyn Write) -> io::Result<()> {
     w.write_all(b"\n")
 }
 
-fn read_model<M: StoredModel>(text: &str, file: &str) -> Result<M> {
+pub(crate) fn read_model<M: StoredModel>(text: &str, file: &str, kind: &str) -> Result<M> {
     let f: FileIn<M::Params, M::Counts> =
         serde_json::from_str(text).map_err(|e| json_error(file, &e))?;
     M::from_parts(&f.label, f.memory, f.params, f.counts)
-        .map_err(|e| Error::in_file(file, format!("inconsistent {} counts: {e}", M::KIND)))
+        .map_err(|e| Error::in_file(file, format!("inconsistent {kind} counts: {e}")))
 }
 
 fn json_error(file: &str, e: &serde_json::Error) -> Error {
@@ -574,7 +480,7 @@ impl serde_json::ser::Formatter for RowsFormatter {
 mod tests {
     use super::*;
     use crate::agents::{ContextWindow, StrategyKind};
-    use crate::learn::{LearnerKind, LearnerSettings, train};
+    use crate::learn::{LearnerKind, LearnerSettings, PfaPolicyParams, RpropParams, train};
     use crate::trace::{Trace, record};
     use crate::world::training_maps;
 
@@ -617,10 +523,12 @@ mod tests {
     fn classifier_files_round_trip_byte_identically() {
         let (tr, test) = traces();
         let dir = tempfile::tempdir().unwrap();
-        let s = LearnerSettings {
-            rprop_iterations: 20,
-            ..LearnerSettings::default()
-        };
+        let s = LearnerSettings::default()
+            .with(RpropParams {
+                iterations: 20,
+                ..RpropParams::default()
+            })
+            .unwrap();
         let kinds = [
             LearnerKind::Dt,
             LearnerKind::Knn,
@@ -651,11 +559,13 @@ mod tests {
     fn pfa_files_keep_their_reading() {
         let (tr, test) = traces();
         for reading in PfaReading::ALL {
-            let s = LearnerSettings {
-                pfa_reading: reading,
-                pfa_alpha: 0.25,
-                ..LearnerSettings::default()
-            };
+            let s = LearnerSettings::default()
+                .with(PfaPolicyParams {
+                    reading,
+                    alpha: 0.25,
+                    ..PfaPolicyParams::default()
+                })
+                .unwrap();
             let m = train(
                 LearnerKind::Pfa,
                 &s,

@@ -1,66 +1,226 @@
-//! Every learner by name, the settings of all of them in one serde struct, and the one [`train`]
-//! that the CLI (`lfo train`) and the cloning experiment share.
+//! The one list of learners, and everything derived from it.
+//!
+//! Each learner is a module (its params type, its model) plus **one line** in [`learners!`] below:
+//! `Variant = "name": ParamsType => ModelType;`. From that line the macro derives
+//!
+//! - [`LearnerKind`]: the learner by name (`ALL` in line order, `name`, `Display`, `FromStr` and
+//!   serde, whose messages list the registered names),
+//! - [`LearnerSpec`]: one serde-tagged enum (`kind = "knn"`) over the params types, each type
+//!   keeping its own defaults and checks,
+//! - [`AnyModel`]: a trained model of any learner, its `kind` in model files, and the dispatch of
+//!   model-file loading,
+//! - the `Registered` impl that ties a params type to its kind: [`LearnerParams`] requires it, so a
+//!   learner implemented but not listed here does not compile.
+//!
+//! Why a `macro_rules!` table and not `strum` or `clap::ValueEnum`: the names, the params enum and
+//! the model enum must come from the same list, and no derive crate spans three enums; the macro
+//! needs no dependency (the library does not depend on clap). What a learner *is* stays with the
+//! learner: whether it reads features is [`LearnerParams::USES_ENCODING`], whether its model
+//! scores traces is `StoredModel::as_sequence_model` (the automata answer `Some`).
+//!
+//! [`LearnerSettings`] holds one spec per learner (the reproduction's `[cloning.learner.NAME]`
+//! tables) and [`train`] is the one entry point the CLI and the experiments share.
 
-use super::{
-    AnyModel, DecisionTreeParams, Encoding, KnnParams, Learner, NaiveBayesParams, PfaParams,
-    PfaPolicy, PfaReading, PnnParams, RpropParams, TransducerParams,
-};
-use crate::agents::MemoryModel;
+use super::automata::pfa_policy::{PfaPolicy, PfaPolicyParams};
+use super::automata::transducer::{Transducer, TransducerParams};
+use super::classifiers::bayes::{NaiveBayesModel, NaiveBayesParams};
+use super::classifiers::features::Encoding;
+use super::classifiers::knn::{KnnModel, KnnParams};
+use super::classifiers::mlp::{MlpModel, RpropParams};
+use super::classifiers::pnn::{PnnModel, PnnParams};
+use super::classifiers::tree::{DecisionTreeModel, DecisionTreeParams};
+use super::model_file::{StoredModel, read_model, write_model};
+use super::{Learner, SequenceModel};
+use crate::agents::{ActionDist, Context, MemoryModel, Policy};
 use crate::error::{Error, Result};
 use crate::trace::Trace;
-use serde::{Deserialize, Serialize};
+use serde::de::{DeserializeOwned, MapAccess, Visitor};
+use serde::ser::SerializeMap;
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::fmt;
+use std::io::{self, Write};
 use std::str::FromStr;
 
-/// The seven learners.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum LearnerKind {
-    /// The thesis's PFA, acting by [`LearnerSettings::pfa_reading`].
-    Pfa,
-    /// The Witten-Bell transducer.
-    Transducer,
+/// Ties a params type to its line of the registry (implemented by [`learners!`] only).
+pub trait Registered: Sized {
+    const KIND: LearnerKind;
+    /// The params inside a spec of this kind.
+    fn of(spec: &LearnerSpec) -> Option<&Self>;
+    fn into_spec(self) -> LearnerSpec;
+}
+
+/// A learner's hyperparameters as the registry uses them: serde with defaults (unknown names are
+/// errors), checked in linfa's style, and set up for one training run.
+pub trait LearnerParams:
+    Registered + Learner + Default + Clone + PartialEq + fmt::Debug + Serialize + DeserializeOwned
+{
+    /// Whether the learner reads features (and so depends on the [`Encoding`]); the automata count
+    /// contexts directly.
+    const USES_ENCODING: bool;
+
+    /// What a training run fixes besides the hyperparameters (learners that do not draw random
+    /// numbers, or read no features, ignore the rest).
+    fn set_up(&mut self, memory: MemoryModel, encoding: Encoding, seed: u64);
+
+    /// Every hyperparameter in its range; the message names the learner and the setting.
+    fn check(&self) -> Result<()>;
+}
+
+macro_rules! learners {
+    ($( $(#[$doc:meta])* $variant:ident = $name:literal : $params:ty => $model:ty; )*) => {
+        /// Every learner, by name.
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+        pub enum LearnerKind {
+            $( $(#[$doc])* #[serde(rename = $name)] $variant, )*
+        }
+
+        impl LearnerKind {
+            /// Every learner, in the registry's order (the thesis's Figure 7 columns, then ours).
+            pub const ALL: [LearnerKind; [$($name),*].len()] = [$(LearnerKind::$variant),*];
+
+            pub fn name(self) -> &'static str {
+                match self { $(LearnerKind::$variant => $name,)* }
+            }
+
+            /// Whether the learner reads features ([`LearnerParams::USES_ENCODING`]).
+            pub fn uses_encoding(self) -> bool {
+                match self { $(LearnerKind::$variant => <$params as LearnerParams>::USES_ENCODING,)* }
+            }
+        }
+
+        /// One learner with its hyperparameters; serde form `{kind = "NAME", ...its params}`.
+        #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+        #[serde(tag = "kind")]
+        pub enum LearnerSpec {
+            $( $(#[$doc])* #[serde(rename = $name)] $variant($params), )*
+        }
+
+        $(impl Registered for $params {
+            const KIND: LearnerKind = LearnerKind::$variant;
+            #[allow(unreachable_patterns)]
+            fn of(spec: &LearnerSpec) -> Option<&Self> {
+                match spec { LearnerSpec::$variant(p) => Some(p), _ => None }
+            }
+            fn into_spec(self) -> LearnerSpec {
+                LearnerSpec::$variant(self)
+            }
+        })*
+
+        impl LearnerSpec {
+            /// The learner's own defaults.
+            pub fn default_of(kind: LearnerKind) -> LearnerSpec {
+                match kind { $(LearnerKind::$variant => LearnerSpec::$variant(<$params>::default()),)* }
+            }
+
+            pub fn kind(&self) -> LearnerKind {
+                match self { $(LearnerSpec::$variant(_) => LearnerKind::$variant,)* }
+            }
+
+            pub fn check(&self) -> Result<()> {
+                match self { $(LearnerSpec::$variant(p) => p.check(),)* }
+            }
+
+            /// Trains on traces (each an episode); bad settings and empty data are errors.
+            pub fn train(
+                &self,
+                memory: MemoryModel,
+                encoding: Encoding,
+                seed: u64,
+                traces: &[Trace],
+                label: &str,
+            ) -> Result<AnyModel> {
+                match self {
+                    $(LearnerSpec::$variant(p) => {
+                        let mut p = p.clone();
+                        p.set_up(memory, encoding, seed);
+                        p.check()?;
+                        p.fit(traces, label).map(AnyModel::from)
+                    })*
+                }
+            }
+
+            fn serialize_params<M: SerializeMap>(&self, map: &mut M) -> std::result::Result<(), M::Error> {
+                match self { $(LearnerSpec::$variant(p) => map.serialize_entry($name, p),)* }
+            }
+
+            fn next_params<'de, A: MapAccess<'de>>(
+                kind: LearnerKind,
+                map: &mut A,
+            ) -> std::result::Result<LearnerSpec, A::Error> {
+                Ok(match kind { $(LearnerKind::$variant => LearnerSpec::$variant(map.next_value()?),)* })
+            }
+        }
+
+        /// Any trained model, as a [`Policy`] (and, for the automata, a [`SequenceModel`]).
+        #[derive(Debug, Clone)]
+        pub enum AnyModel {
+            $( $(#[$doc])* $variant($model), )*
+        }
+
+        $(impl From<$model> for AnyModel {
+            fn from(m: $model) -> Self {
+                AnyModel::$variant(m)
+            }
+        })*
+
+        impl AnyModel {
+            /// The learner that made it (the model file's `kind`).
+            pub fn learner(&self) -> LearnerKind {
+                match self { $(AnyModel::$variant(_) => LearnerKind::$variant,)* }
+            }
+
+            pub fn as_policy(&self) -> &dyn Policy {
+                match self { $(AnyModel::$variant(m) => m,)* }
+            }
+
+            /// The model as a trace scorer, when it is one (the automata).
+            pub fn as_sequence_model(&self) -> Option<&dyn SequenceModel> {
+                match self { $(AnyModel::$variant(m) => m.as_sequence_model(),)* }
+            }
+
+            pub(crate) fn write_json(&self, w: &mut dyn Write) -> io::Result<()> {
+                let kind = self.kind();
+                match self { $(AnyModel::$variant(m) => write_model(m, kind, w),)* }
+            }
+
+            /// Reads a model file of a known kind (header already checked).
+            pub(crate) fn read_kind(kind: LearnerKind, text: &str, file: &str) -> Result<AnyModel> {
+                match kind {
+                    $(LearnerKind::$variant => {
+                        read_model::<$model>(text, file, $name).map(AnyModel::$variant)
+                    })*
+                }
+            }
+        }
+    };
+}
+
+learners! {
+    /// The thesis's PFA, acting by its reading ([`PfaPolicyParams::reading`]).
+    Pfa = "pfa": PfaPolicyParams => PfaPolicy;
     /// Decision tree.
-    Dt,
-    /// k-nearest neighbours.
-    Knn,
-    /// Naive Bayes.
-    Nb,
+    Dt = "dt": DecisionTreeParams => DecisionTreeModel;
     /// Probabilistic neural network.
-    Pnn,
+    Pnn = "pnn": PnnParams => PnnModel;
+    /// k-nearest neighbours.
+    Knn = "knn": KnnParams => KnnModel;
     /// Multilayer perceptron trained by RProp.
-    Rprop,
+    Rprop = "rprop": RpropParams => MlpModel;
+    /// Naive Bayes.
+    Nb = "nb": NaiveBayesParams => NaiveBayesModel;
+    /// The Witten-Bell transducer.
+    Transducer = "transducer": TransducerParams => Transducer;
 }
 
 impl LearnerKind {
-    /// All seven: the thesis's six in its column order (Figure 7), then the transducer.
-    pub const ALL: [LearnerKind; 7] = [
-        LearnerKind::Pfa,
-        LearnerKind::Dt,
-        LearnerKind::Pnn,
-        LearnerKind::Knn,
-        LearnerKind::Rprop,
-        LearnerKind::Nb,
-        LearnerKind::Transducer,
-    ];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            LearnerKind::Pfa => "pfa",
-            LearnerKind::Transducer => "transducer",
-            LearnerKind::Dt => "dt",
-            LearnerKind::Knn => "knn",
-            LearnerKind::Nb => "nb",
-            LearnerKind::Pnn => "pnn",
-            LearnerKind::Rprop => "rprop",
-        }
+    /// The registered names, in order.
+    pub fn names() -> impl Iterator<Item = &'static str> {
+        LearnerKind::ALL.into_iter().map(LearnerKind::name)
     }
+}
 
-    /// Whether the learner reads features (and so depends on the [`Encoding`]); the automata
-    /// count contexts directly.
-    pub fn uses_encoding(self) -> bool {
-        !matches!(self, LearnerKind::Pfa | LearnerKind::Transducer)
-    }
+fn names_list() -> String {
+    LearnerKind::names().collect::<Vec<_>>().join(", ")
 }
 
 impl fmt::Display for LearnerKind {
@@ -78,65 +238,151 @@ impl FromStr for LearnerKind {
             .into_iter()
             .find(|k| k.name() == t)
             .ok_or_else(|| {
-                Error::Invalid(format!(
-                    "learner '{s}': expected one of pfa, transducer, dt, knn, nb, pnn, rprop"
-                ))
+                Error::Invalid(format!("learner '{s}': expected one of {}", names_list()))
             })
     }
 }
 
-/// Every learner's hyperparameters. The defaults are each learner's own documented defaults
-/// (taken from its params type, so they cannot drift apart).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+impl Policy for AnyModel {
+    fn label(&self) -> &str {
+        self.as_policy().label()
+    }
+    fn memory(&self) -> MemoryModel {
+        self.as_policy().memory()
+    }
+    fn distribution(&self, ctx: Context) -> ActionDist {
+        self.as_policy().distribution(ctx)
+    }
+    fn is_stochastic(&self) -> bool {
+        self.as_policy().is_stochastic()
+    }
+}
+
+/// Every learner's hyperparameters, one [`LearnerSpec`] per registered learner (each its own
+/// defaults), and the seed of the learners that draw random numbers.
+///
+/// Serde form: `seed = N` and one table per learner by name, e.g. `[cloning.learner.knn] k = 5`;
+/// a learner left out keeps its defaults; an unknown name or setting, or a setting out of range, is
+/// an error when the file is read.
+#[derive(Debug, Clone, PartialEq)]
 pub struct LearnerSettings {
-    /// `|Sigma|` in the PFA's smoothing (default 5).
-    pub pfa_alphabet: u8,
-    /// How the PFA acts (default [`PfaReading::Smoothed`], see [`super::pfa_policy`]).
-    pub pfa_reading: PfaReading,
-    /// The pseudo-count of the smoothed reading (default 1).
-    pub pfa_alpha: f64,
-    /// Minimum training rows in each child of a tree split (default 2).
-    pub dt_min_records: u32,
-    /// Maximum tree depth (default none: the full tree).
-    pub dt_max_depth: Option<u32>,
-    /// Neighbours of KNN (default 3).
-    pub knn_k: u32,
-    /// Naive Bayes's Laplace pseudo-count (default 1).
-    pub nb_alpha: f64,
-    /// The PNN's kernel width (default 0.5).
-    pub pnn_sigma: f64,
-    /// Hidden neurons of the MLP (default 10).
-    pub rprop_hidden: usize,
-    /// RProp iterations (default 100).
-    pub rprop_iterations: u32,
     /// Seed of the learners that draw random numbers (the MLP's initial weights; default 0).
     pub seed: u64,
+    /// In [`LearnerKind::ALL`] order, one per kind.
+    specs: Vec<LearnerSpec>,
 }
 
 impl Default for LearnerSettings {
     fn default() -> Self {
-        let m = MemoryModel::MODEL1;
-        let dt = DecisionTreeParams::new(m);
-        let rprop = RpropParams::new(m);
         LearnerSettings {
-            pfa_alphabet: PfaParams::new(m).alphabet(),
-            pfa_reading: PfaReading::default(),
-            pfa_alpha: 1.0,
-            dt_min_records: dt.min_records,
-            dt_max_depth: dt.max_depth,
-            knn_k: KnnParams::new(m).k,
-            nb_alpha: NaiveBayesParams::new(m).alpha,
-            pnn_sigma: PnnParams::new(m).sigma,
-            rprop_hidden: rprop.hidden,
-            rprop_iterations: rprop.iterations,
-            seed: rprop.seed,
+            seed: 0,
+            specs: LearnerKind::ALL
+                .into_iter()
+                .map(LearnerSpec::default_of)
+                .collect(),
         }
     }
 }
 
-/// Trains one learner on traces (each an episode) with a memory model. `encoding` is ignored by
-/// the automata ([`LearnerKind::uses_encoding`]). Bad settings and empty training data are errors.
+impl LearnerSettings {
+    fn index(kind: LearnerKind) -> usize {
+        LearnerKind::ALL
+            .iter()
+            .position(|&k| k == kind)
+            .expect("every kind is in ALL")
+    }
+
+    /// The spec of one learner.
+    pub fn spec(&self, kind: LearnerKind) -> &LearnerSpec {
+        &self.specs[Self::index(kind)]
+    }
+
+    /// One learner's params, by type: `settings.get::<KnnParams>().k`.
+    pub fn get<P: LearnerParams>(&self) -> &P {
+        P::of(self.spec(P::KIND)).expect("the spec at a kind's index is of that kind")
+    }
+
+    /// The same settings with one learner's spec replaced (checked).
+    pub fn with_spec(mut self, spec: LearnerSpec) -> Result<LearnerSettings> {
+        spec.check()?;
+        let i = Self::index(spec.kind());
+        self.specs[i] = spec;
+        Ok(self)
+    }
+
+    /// The same settings with one learner's params replaced (checked).
+    pub fn with<P: LearnerParams>(self, params: P) -> Result<LearnerSettings> {
+        self.with_spec(params.into_spec())
+    }
+
+    /// The same settings under another seed.
+    pub fn with_seed(&self, seed: u64) -> LearnerSettings {
+        LearnerSettings {
+            seed,
+            specs: self.specs.clone(),
+        }
+    }
+
+    pub fn check(&self) -> Result<()> {
+        self.specs.iter().try_for_each(LearnerSpec::check)
+    }
+}
+
+impl Serialize for LearnerSettings {
+    fn serialize<S: Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        let mut map = s.serialize_map(Some(1 + self.specs.len()))?;
+        map.serialize_entry("seed", &self.seed)?;
+        for spec in &self.specs {
+            spec.serialize_params(&mut map)?;
+        }
+        map.end()
+    }
+}
+
+impl<'de> Deserialize<'de> for LearnerSettings {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct SettingsVisitor;
+        impl<'de> Visitor<'de> for SettingsVisitor {
+            type Value = LearnerSettings;
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                write!(f, "`seed` and a table per learner ({})", names_list())
+            }
+            fn visit_map<A: MapAccess<'de>>(
+                self,
+                mut map: A,
+            ) -> std::result::Result<LearnerSettings, A::Error> {
+                use serde::de::Error as _;
+                let mut settings = LearnerSettings::default();
+                let mut seen = Vec::new();
+                while let Some(key) = map.next_key::<String>()? {
+                    if key == "seed" {
+                        settings.seed = map.next_value()?;
+                        continue;
+                    }
+                    let kind: LearnerKind = key.parse().map_err(|_| {
+                        A::Error::custom(format!(
+                            "unknown learner `{key}`, expected `seed` or one of {}",
+                            names_list()
+                        ))
+                    })?;
+                    if seen.contains(&kind) {
+                        return Err(A::Error::custom(format!("learner `{key}` given twice")));
+                    }
+                    seen.push(kind);
+                    let spec = LearnerSpec::next_params(kind, &mut map)?;
+                    spec.check().map_err(A::Error::custom)?;
+                    settings.specs[LearnerSettings::index(kind)] = spec;
+                }
+                Ok(settings)
+            }
+        }
+        d.deserialize_map(SettingsVisitor)
+    }
+}
+
+/// Trains one learner, with its spec from `settings`, on traces (each an episode) with a memory
+/// model. `encoding` is ignored by the automata ([`LearnerKind::uses_encoding`]). Bad settings and
+/// empty training data are errors.
 pub fn train(
     kind: LearnerKind,
     settings: &LearnerSettings,
@@ -145,61 +391,16 @@ pub fn train(
     traces: &[Trace],
     label: &str,
 ) -> Result<AnyModel> {
-    Ok(match kind {
-        LearnerKind::Pfa => {
-            let pfa = PfaParams::new(memory)
-                .with_alphabet(settings.pfa_alphabet)?
-                .fit(traces, label)?;
-            PfaPolicy::new(pfa, settings.pfa_reading, settings.pfa_alpha)?.into()
-        }
-        LearnerKind::Transducer => {
-            AnyModel::Transducer(TransducerParams::new(memory).fit(traces, label)?)
-        }
-        LearnerKind::Dt => DecisionTreeParams {
-            memory,
-            encoding,
-            min_records: settings.dt_min_records,
-            max_depth: settings.dt_max_depth,
-        }
-        .fit(traces, label)?
-        .into(),
-        LearnerKind::Knn => KnnParams {
-            memory,
-            encoding,
-            k: settings.knn_k,
-        }
-        .fit(traces, label)?
-        .into(),
-        LearnerKind::Nb => NaiveBayesParams {
-            memory,
-            encoding,
-            alpha: settings.nb_alpha,
-        }
-        .fit(traces, label)?
-        .into(),
-        LearnerKind::Pnn => PnnParams {
-            memory,
-            encoding,
-            sigma: settings.pnn_sigma,
-        }
-        .fit(traces, label)?
-        .into(),
-        LearnerKind::Rprop => RpropParams {
-            memory,
-            encoding,
-            hidden: settings.rprop_hidden,
-            iterations: settings.rprop_iterations,
-            seed: settings.seed,
-        }
-        .fit(traces, label)?
-        .into(),
-    })
+    settings
+        .spec(kind)
+        .train(memory, encoding, settings.seed, traces, label)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::agents::{Policy, StrategyKind};
+    use crate::agents::StrategyKind;
+    use crate::learn::PfaReading;
     use crate::trace::record;
     use crate::world::training_maps;
 
@@ -209,8 +410,13 @@ mod tests {
             assert_eq!(k.name().parse::<LearnerKind>().unwrap(), k);
             assert_eq!(k.to_string(), k.name());
             assert_eq!(serde_json::to_string(&k).unwrap(), format!("\"{k}\""));
+            assert_eq!(LearnerSpec::default_of(k).kind(), k);
         }
-        assert!("svm".parse::<LearnerKind>().is_err());
+        let e = "svm".parse::<LearnerKind>().unwrap_err().to_string();
+        assert!(
+            e.contains("pfa, dt, pnn, knn, rprop, nb, transducer"),
+            "{e}"
+        );
         let maps = training_maps();
         let t = record(&maps[0], &mut StrategyKind::Crash.build(1), None, 300, 2).unwrap();
         let s = LearnerSettings::default();
@@ -224,9 +430,12 @@ mod tests {
                 "crash",
             )
             .unwrap();
+            assert_eq!(m.learner(), k);
             assert_eq!(m.kind(), k.name());
             assert_eq!(m.label(), "crash");
             assert_eq!(m.memory(), MemoryModel::MODEL2);
+            // The automata, and only they, read no features and score traces.
+            assert_eq!(m.as_sequence_model().is_none(), k.uses_encoding());
         }
     }
 
@@ -236,24 +445,89 @@ mod tests {
         let t = record(&maps[0], &mut StrategyKind::RndWalk.build(1), None, 300, 2).unwrap();
         let ts = std::slice::from_ref(&t);
         let m1 = MemoryModel::MODEL1;
-        let mut s = LearnerSettings::default();
-        assert_eq!(s.pfa_reading, PfaReading::Smoothed);
+        let s = LearnerSettings::default();
+        assert_eq!(s.get::<PfaPolicyParams>().reading, PfaReading::Smoothed);
         let AnyModel::Pfa(p) = train(LearnerKind::Pfa, &s, m1, Encoding::OneHot, ts, "r").unwrap()
         else {
             panic!("not a pfa")
         };
         assert_eq!(p.reading(), PfaReading::Smoothed);
         assert!(p.is_stochastic());
-        s.knn_k = 0;
-        assert!(train(LearnerKind::Knn, &s, m1, Encoding::OneHot, ts, "r").is_err());
-        s.pfa_alpha = -1.0;
-        assert!(train(LearnerKind::Pfa, &s, m1, Encoding::OneHot, ts, "r").is_err());
+        let knn0 = LearnerSpec::Knn(KnnParams {
+            k: 0,
+            ..KnnParams::default()
+        });
+        assert!(knn0.train(m1, Encoding::OneHot, 0, ts, "r").is_err());
+        assert!(s.clone().with_spec(knn0).is_err());
         let json = serde_json::to_string(&LearnerSettings::default()).unwrap();
         let back: LearnerSettings = serde_json::from_str(&json).unwrap();
         assert_eq!(back, LearnerSettings::default());
-        let partial: LearnerSettings = serde_json::from_str(r#"{"knn_k": 5}"#).unwrap();
-        assert_eq!(partial.knn_k, 5);
-        assert_eq!(partial.pnn_sigma, LearnerSettings::default().pnn_sigma);
-        assert!(serde_json::from_str::<LearnerSettings>(r#"{"k": 5}"#).is_err());
+        let partial: LearnerSettings = serde_json::from_str(r#"{"knn": {"k": 5}}"#).unwrap();
+        assert_eq!(partial.get::<KnnParams>().k, 5);
+        assert_eq!(
+            partial.get::<PnnParams>(),
+            LearnerSettings::default().get::<PnnParams>()
+        );
+    }
+
+    #[test]
+    fn settings_files_are_checked_when_read() {
+        let toml_text = toml::to_string(&LearnerSettings::default()).unwrap();
+        assert!(toml_text.contains("[knn]\nk = 3"), "{toml_text}");
+        let back: LearnerSettings = toml::from_str(&toml_text).unwrap();
+        assert_eq!(back, LearnerSettings::default());
+        for (text, want) in [
+            ("[knn]\nk = 0", "k must be at least 1"),
+            ("[pnn]\nsigma = nan", "sigma must be a finite number > 0"),
+            ("[pnn]\nsigma = -1.0", "sigma must be a finite number > 0"),
+            ("[nb]\nalpha = 0.0", "alpha must be a finite number > 0"),
+            ("[pfa]\nalpha = inf", "alpha must be a finite number > 0"),
+            ("[pfa]\nalphabet = 3", "alphabet size 3"),
+            ("[dt]\nmin_records = 0", "min_records must be at least 1"),
+            ("[dt]\nmax_depth = 0", "max_depth must be at least 1"),
+            ("[rprop]\nhidden = 0", "hidden must be"),
+            ("[rprop]\niterations = 0", "iterations must be at least 1"),
+            ("[knn]\nkk = 3", "unknown field `kk`"),
+            ("[svm]\nc = 1", "unknown learner `svm`"),
+            ("[knn]\nmemory = 3", "unknown field `memory`"),
+        ] {
+            let e = toml::from_str::<LearnerSettings>(text)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(want), "{text}: {e}");
+        }
+    }
+
+    #[test]
+    fn specs_are_tagged_by_kind() {
+        let spec: LearnerSpec = toml::from_str("kind = \"knn\"\nk = 7").unwrap();
+        assert_eq!(
+            spec,
+            LearnerSpec::Knn(KnnParams {
+                k: 7,
+                ..KnnParams::default()
+            })
+        );
+        let e = toml::from_str::<LearnerSpec>("kind = \"knn\"\nsigma = 1.0")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("sigma"), "{e}");
+    }
+
+    /// The registry is the only list: every docs entry is registered and every registered learner
+    /// has its docs entry (the learners table of `docs/learners.md`).
+    #[test]
+    fn docs_list_exactly_the_registered_learners() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/learners.md");
+        let docs = std::fs::read_to_string(path).unwrap();
+        let mut documented: Vec<&str> = docs
+            .lines()
+            .filter_map(|l| l.strip_prefix("| `"))
+            .filter_map(|l| l.split_once('`').map(|(name, _)| name))
+            .collect();
+        documented.sort_unstable();
+        let mut registered: Vec<&str> = LearnerKind::names().collect();
+        registered.sort_unstable();
+        assert_eq!(documented, registered);
     }
 }

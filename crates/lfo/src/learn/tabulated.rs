@@ -66,7 +66,9 @@ impl<P: Policy> Policy for Tabulated<P> {
 mod tests {
     use super::*;
     use crate::agents::{ContextWindow, PolicyAgent, StrategyKind};
-    use crate::learn::{Encoding, LearnerKind, LearnerSettings, PfaReading, train};
+    use crate::learn::{
+        Encoding, LearnerKind, LearnerSettings, PfaPolicyParams, PfaReading, train,
+    };
     use crate::trace::record;
     use crate::world::training_maps;
 
@@ -93,7 +95,12 @@ mod tests {
                 (LearnerKind::Transducer, PfaReading::Smoothed),
                 (LearnerKind::Dt, PfaReading::Smoothed),
             ] {
-                s.pfa_reading = reading;
+                s = s
+                    .with(PfaPolicyParams {
+                        reading,
+                        ..PfaPolicyParams::default()
+                    })
+                    .unwrap();
                 let m = train(
                     kind,
                     &s,

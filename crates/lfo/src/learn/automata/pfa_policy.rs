@@ -29,9 +29,11 @@
 //! it predicted the most likely action there, or smoothed far more lightly than it printed. The
 //! report prints the study beside the tables.
 
-use super::pfa::Pfa;
+use super::pfa::{Pfa, PfaParams};
 use crate::agents::{ActionDist, Context, MemoryModel, Policy};
 use crate::error::{Error, Result};
+use crate::learn::{Encoding, Learner, LearnerParams};
+use crate::trace::Trace;
 use crate::world::{Action, Perception};
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -104,11 +106,7 @@ pub struct PfaPolicy {
 impl PfaPolicy {
     /// `alpha` is the pseudo-count of [`PfaReading::Smoothed`] (finite, > 0; ignored otherwise).
     pub fn new(pfa: Pfa, reading: PfaReading, alpha: f64) -> Result<Self> {
-        if !(alpha.is_finite() && alpha > 0.0) {
-            return Err(Error::Invalid(format!(
-                "pfa alpha must be a finite number > 0, got {alpha}"
-            )));
-        }
+        check_alpha(alpha)?;
         Ok(PfaPolicy {
             pfa,
             reading,
@@ -200,6 +198,75 @@ impl Policy for PfaPolicy {
 
     fn is_stochastic(&self) -> bool {
         self.reading != PfaReading::Argmax
+    }
+}
+
+/// The PFA learner's settings: the automaton's `|Sigma|` and how it acts.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PfaPolicyParams {
+    /// Memory model of the states (default Model 3; set per run, not a setting).
+    #[serde(skip)]
+    pub memory: MemoryModel,
+    /// `|Sigma|` in the smoothing: 5 (default) or 4 ([`PfaParams::with_alphabet`]).
+    pub alphabet: u8,
+    /// How the PFA acts (default [`PfaReading::Smoothed`]).
+    pub reading: PfaReading,
+    /// The pseudo-count of the smoothed reading (default 1; finite, > 0).
+    pub alpha: f64,
+}
+
+impl Default for PfaPolicyParams {
+    fn default() -> Self {
+        let pfa = PfaParams::new(MemoryModel::MODEL3);
+        PfaPolicyParams {
+            memory: pfa.memory(),
+            alphabet: pfa.alphabet(),
+            reading: PfaReading::default(),
+            alpha: 1.0,
+        }
+    }
+}
+
+impl PfaPolicyParams {
+    fn automaton(&self) -> Result<PfaParams> {
+        PfaParams::new(self.memory).with_alphabet(self.alphabet)
+    }
+}
+
+impl Learner for PfaPolicyParams {
+    type Model = PfaPolicy;
+
+    fn fit(&self, traces: &[Trace], label: &str) -> Result<PfaPolicy> {
+        LearnerParams::check(self)?;
+        PfaPolicy::new(
+            self.automaton()?.fit(traces, label)?,
+            self.reading,
+            self.alpha,
+        )
+    }
+}
+
+impl LearnerParams for PfaPolicyParams {
+    const USES_ENCODING: bool = false;
+
+    fn set_up(&mut self, memory: MemoryModel, _encoding: Encoding, _seed: u64) {
+        self.memory = memory;
+    }
+
+    fn check(&self) -> Result<()> {
+        self.automaton()?;
+        check_alpha(self.alpha)
+    }
+}
+
+fn check_alpha(alpha: f64) -> Result<()> {
+    if alpha.is_finite() && alpha > 0.0 {
+        Ok(())
+    } else {
+        Err(Error::Invalid(format!(
+            "pfa alpha must be a finite number > 0, got {alpha}"
+        )))
     }
 }
 

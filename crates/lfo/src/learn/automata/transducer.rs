@@ -39,9 +39,30 @@ use crate::trace::Trace;
 use serde::{Deserialize, Serialize};
 
 /// Hyperparameters of a [`Transducer`]: its memory model.
+/// The transducer has no hyperparameter: its settings table is empty.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct TransducerParams {
+    #[serde(skip)]
     memory: MemoryModel,
+}
+
+impl Default for TransducerParams {
+    fn default() -> Self {
+        TransducerParams::new(MemoryModel::MODEL3)
+    }
+}
+
+impl crate::learn::LearnerParams for TransducerParams {
+    const USES_ENCODING: bool = false;
+
+    fn set_up(&mut self, memory: MemoryModel, _encoding: crate::learn::Encoding, _seed: u64) {
+        self.memory = memory;
+    }
+
+    fn check(&self) -> Result<()> {
+        Ok(())
+    }
 }
 
 impl TransducerParams {

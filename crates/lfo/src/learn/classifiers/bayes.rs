@@ -26,9 +26,11 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct NaiveBayesParams {
-    /// Memory model of the features (default Model 3).
+    /// Memory model of the features (default Model 3; set per run, not a setting).
+    #[serde(skip)]
     pub memory: MemoryModel,
-    /// Feature encoding (default one-hot: every bit its own two-valued column).
+    /// Feature encoding (default one-hot: every bit its own two-valued column; set per run, not a setting).
+    #[serde(skip)]
     pub encoding: Encoding,
     /// Laplace pseudo-count added to every (column, value, action) count (default 1, > 0).
     pub alpha: f64,
@@ -171,6 +173,19 @@ impl Learner for NaiveBayesParams {
         fit_classifier(traces, label, self.memory, self.encoding, |data| {
             NaiveBayes::from_dataset(data, self.alpha)
         })
+    }
+}
+
+impl crate::learn::LearnerParams for NaiveBayesParams {
+    const USES_ENCODING: bool = true;
+
+    fn set_up(&mut self, memory: MemoryModel, encoding: Encoding, _seed: u64) {
+        self.memory = memory;
+        self.encoding = encoding;
+    }
+
+    fn check(&self) -> Result<()> {
+        NaiveBayesParams::check(self)
     }
 }
 

@@ -26,9 +26,11 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct KnnParams {
-    /// Memory model of the features (default Model 3).
+    /// Memory model of the features (default Model 3; set per run, not a setting).
+    #[serde(skip)]
     pub memory: MemoryModel,
-    /// Feature encoding (default one-hot).
+    /// Feature encoding (default one-hot; set per run, not a setting).
+    #[serde(skip)]
     pub encoding: Encoding,
     /// Number of neighbours that vote (default 3, KNIME's default).
     pub k: u32,
@@ -172,6 +174,19 @@ impl Learner for KnnParams {
         fit_classifier(traces, label, self.memory, self.encoding, |data| {
             Knn::from_dataset(data, self.k)
         })
+    }
+}
+
+impl crate::learn::LearnerParams for KnnParams {
+    const USES_ENCODING: bool = true;
+
+    fn set_up(&mut self, memory: MemoryModel, encoding: Encoding, _seed: u64) {
+        self.memory = memory;
+        self.encoding = encoding;
+    }
+
+    fn check(&self) -> Result<()> {
+        KnnParams::check(self)
     }
 }
 

@@ -46,15 +46,18 @@ const DELTA_MIN: f64 = 1e-6;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RpropParams {
-    /// Memory model of the features (default Model 3).
+    /// Memory model of the features (default Model 3; set per run, not a setting).
+    #[serde(skip)]
     pub memory: MemoryModel,
-    /// Feature encoding (default one-hot).
+    /// Feature encoding (default one-hot; set per run, not a setting).
+    #[serde(skip)]
     pub encoding: Encoding,
     /// Neurons in the hidden layer (default 10, KNIME's default; 1..=256).
     pub hidden: usize,
     /// Full-batch training iterations (default 100, KNIME's default; at least 1).
     pub iterations: u32,
-    /// Seed of the initial weights (default 0).
+    /// Seed of the initial weights (default 0; set per run, not a setting).
+    #[serde(skip)]
     pub seed: u64,
 }
 
@@ -324,6 +327,20 @@ impl Learner for RpropParams {
             mlp.train(data, self.iterations);
             mlp
         })
+    }
+}
+
+impl crate::learn::LearnerParams for RpropParams {
+    const USES_ENCODING: bool = true;
+
+    fn set_up(&mut self, memory: MemoryModel, encoding: Encoding, seed: u64) {
+        self.memory = memory;
+        self.encoding = encoding;
+        self.seed = seed;
+    }
+
+    fn check(&self) -> Result<()> {
+        RpropParams::check(self)
     }
 }
 

@@ -30,9 +30,11 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PnnParams {
-    /// Memory model of the features (default Model 3).
+    /// Memory model of the features (default Model 3; set per run, not a setting).
+    #[serde(skip)]
     pub memory: MemoryModel,
-    /// Feature encoding (default one-hot).
+    /// Feature encoding (default one-hot; set per run, not a setting).
+    #[serde(skip)]
     pub encoding: Encoding,
     /// Kernel width (default 0.5, > 0).
     pub sigma: f64,
@@ -130,6 +132,19 @@ impl Learner for PnnParams {
         fit_classifier(traces, label, self.memory, self.encoding, |data| {
             Pnn::from_dataset(data, self.sigma)
         })
+    }
+}
+
+impl crate::learn::LearnerParams for PnnParams {
+    const USES_ENCODING: bool = true;
+
+    fn set_up(&mut self, memory: MemoryModel, encoding: Encoding, _seed: u64) {
+        self.memory = memory;
+        self.encoding = encoding;
+    }
+
+    fn check(&self) -> Result<()> {
+        PnnParams::check(self)
     }
 }
 

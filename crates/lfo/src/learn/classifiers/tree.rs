@@ -26,9 +26,11 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct DecisionTreeParams {
-    /// Memory model of the features (default Model 3).
+    /// Memory model of the features (default Model 3; set per run, not a setting).
+    #[serde(skip)]
     pub memory: MemoryModel,
-    /// Feature encoding (default one-hot).
+    /// Feature encoding (default one-hot; set per run, not a setting).
+    #[serde(skip)]
     pub encoding: Encoding,
     /// Minimum number of training rows in each child of a split (default 2, KNIME's default).
     pub min_records: u32,
@@ -295,6 +297,19 @@ impl Learner for DecisionTreeParams {
         fit_classifier(traces, label, self.memory, self.encoding, |data| {
             DecisionTree::grow(data, self.min_records, self.max_depth)
         })
+    }
+}
+
+impl crate::learn::LearnerParams for DecisionTreeParams {
+    const USES_ENCODING: bool = true;
+
+    fn set_up(&mut self, memory: MemoryModel, encoding: Encoding, _seed: u64) {
+        self.memory = memory;
+        self.encoding = encoding;
+    }
+
+    fn check(&self) -> Result<()> {
+        DecisionTreeParams::check(self)
     }
 }
 
