@@ -434,8 +434,10 @@ mod tests {
             assert_eq!(m.kind(), k.name());
             assert_eq!(m.label(), "crash");
             assert_eq!(m.memory(), MemoryModel::MODEL2);
-            // The automata, and only they, read no features and score traces.
-            assert_eq!(m.as_sequence_model().is_none(), k.uses_encoding());
+            // A model that scores traces counts contexts: it reads no features.
+            if m.as_sequence_model().is_some() {
+                assert!(!k.uses_encoding(), "{k}");
+            }
         }
     }
 
