@@ -705,7 +705,7 @@ mod tests {
             let exp = run.expected_accuracy.as_ref().unwrap();
             assert_eq!(acc.rows.last().unwrap(), "avg");
             assert_eq!(acc.cols.last().unwrap(), "oracle");
-            assert_eq!(acc.cols.len(), 8);
+            assert_eq!(acc.cols.len(), LearnerKind::ALL.len() + 1);
             for k in StrategyKind::ALL {
                 let oracle = acc.get(k.name(), "oracle").unwrap();
                 if !k.is_stochastic() {
