@@ -761,7 +761,7 @@ mod tests {
         );
         assert!(study.encoding.cells.iter().flatten().all(|x| x.is_finite()));
         assert!(study.best_reading.is_some() && study.best_encoding.is_some());
-        assert_eq!(r.timings.per_learner.len(), 7);
+        assert_eq!(r.timings.per_learner.len(), LearnerKind::ALL.len());
     }
 
     #[test]
