@@ -8,15 +8,6 @@ fn invalid(key: &str, expected: &str, got: impl Debug) -> Error {
     Error::Invalid(format!("{key}: expected {expected}, got {got:?}"))
 }
 
-/// A finite number above zero.
-pub(crate) fn positive(key: &str, v: f64) -> Result<()> {
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        Err(invalid(key, "a finite number above 0", v))
-    }
-}
-
 /// A finite number strictly between 0 and 1.
 pub(crate) fn open_unit(key: &str, v: f64) -> Result<()> {
     if v.is_finite() && v > 0.0 && v < 1.0 {
@@ -64,14 +55,6 @@ mod tests {
 
     #[test]
     fn each_check_names_the_key_and_the_value() {
-        assert!(positive("a.b", 0.5).is_ok());
-        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
-            let e = positive("a.b", bad).unwrap_err().to_string();
-            assert!(
-                e.starts_with("a.b: expected a finite number above 0"),
-                "{e}"
-            );
-        }
         assert!(open_unit("t", 0.95).is_ok());
         for bad in [0.0, 1.0, f64::NAN, -0.5, 1.5] {
             assert!(

@@ -31,8 +31,7 @@ use crate::agents::{MemoryModel, PolicyAgent, StrategyKind};
 use crate::error::{Error, Result};
 use crate::eval::{mc_distance, oracle_accuracy, predictive_accuracy};
 use crate::learn::{
-    AnyModel, DecisionTreeParams, Encoding, KnnParams, LearnerKind, LearnerSettings,
-    NaiveBayesParams, PfaParams, PfaReading, PnnParams, RpropParams, train,
+    AnyModel, Encoding, LearnerKind, LearnerSettings, PfaPolicyParams, PfaReading, train,
 };
 use crate::seed;
 use crate::trace::{Trace, record};
@@ -109,75 +108,11 @@ impl CloningSettings {
 }
 
 /// Every learner hyperparameter in range, by its key under `cloning.learner`: each learner's own
-/// parameter check, run up front on the setting alone.
+/// parameter check. (Settings are checked as they are read or built too; this keeps `validate` the
+/// one place that vouches for a whole config.)
 fn check_learner_settings(l: &LearnerSettings) -> Result<()> {
-    let m = MemoryModel::MODEL1;
-    let key = |field: &str| format!("cloning.learner.{field}");
-    check::keyed(
-        &key("pfa_alphabet"),
-        PfaParams::new(m).with_alphabet(l.pfa_alphabet),
-    )?;
-    check::positive(&key("pfa_alpha"), l.pfa_alpha)?;
-    let checks = [
-        (
-            "dt_min_records",
-            DecisionTreeParams {
-                min_records: l.dt_min_records,
-                ..DecisionTreeParams::new(m)
-            }
-            .check(),
-        ),
-        (
-            "dt_max_depth",
-            DecisionTreeParams {
-                max_depth: l.dt_max_depth,
-                ..DecisionTreeParams::new(m)
-            }
-            .check(),
-        ),
-        (
-            "knn_k",
-            KnnParams {
-                k: l.knn_k,
-                ..KnnParams::new(m)
-            }
-            .check(),
-        ),
-        (
-            "nb_alpha",
-            NaiveBayesParams {
-                alpha: l.nb_alpha,
-                ..NaiveBayesParams::new(m)
-            }
-            .check(),
-        ),
-        (
-            "pnn_sigma",
-            PnnParams {
-                sigma: l.pnn_sigma,
-                ..PnnParams::new(m)
-            }
-            .check(),
-        ),
-        (
-            "rprop_hidden",
-            RpropParams {
-                hidden: l.rprop_hidden,
-                ..RpropParams::new(m)
-            }
-            .check(),
-        ),
-        (
-            "rprop_iterations",
-            RpropParams {
-                iterations: l.rprop_iterations,
-                ..RpropParams::new(m)
-            }
-            .check(),
-        ),
-    ];
-    for (field, result) in checks {
-        check::keyed(&key(field), result)?;
+    for kind in LearnerKind::ALL {
+        check::keyed(&format!("cloning.learner.{kind}"), l.spec(kind).check())?;
     }
     Ok(())
 }
@@ -443,7 +378,7 @@ impl Evaluated<'_> {
                 && j.encoding.is_none_or(|e| e == encoding)
         })?;
         let want = if learner == LearnerKind::Pfa {
-            reading.or(Some(self.settings.learner.pfa_reading))
+            reading.or(Some(self.settings.learner.get::<PfaPolicyParams>().reading))
         } else {
             None
         };
@@ -564,7 +499,7 @@ impl Evaluated<'_> {
         } else if s.reading_study {
             PfaReading::ALL.to_vec()
         } else {
-            vec![s.learner.pfa_reading]
+            vec![s.learner.get::<PfaPolicyParams>().reading]
         };
         let first_encoding = s.encodings[0];
         let pfa = LearnerColumn::Learner(LearnerKind::Pfa);
@@ -732,20 +667,17 @@ impl JobContext<'_> {
             .find(|(k, _)| *k == job.strategy)
             .expect("jobs are built from the training strategies")
             .1;
-        let learner_settings = LearnerSettings {
-            seed: seed::derive(
-                self.protocol.seed,
-                &[
-                    "cloning",
-                    "train",
-                    job.learner.name(),
-                    &memory,
-                    encoding,
-                    strategy,
-                ],
-            ),
-            ..self.settings.learner.clone()
-        };
+        let learner_settings = self.settings.learner.with_seed(seed::derive(
+            self.protocol.seed,
+            &[
+                "cloning",
+                "train",
+                job.learner.name(),
+                &memory,
+                encoding,
+                strategy,
+            ],
+        ));
         train(
             job.learner,
             &learner_settings,

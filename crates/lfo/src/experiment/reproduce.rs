@@ -252,42 +252,6 @@ mod tests {
                 "cloning.mc_memories",
                 Box::new(|c| c.cloning.mc_memories = vec![MemoryModel::MODEL2; 2]),
             ),
-            (
-                "cloning.learner.pfa_alphabet",
-                Box::new(|c| c.cloning.learner.pfa_alphabet = 6),
-            ),
-            (
-                "cloning.learner.pfa_alpha",
-                Box::new(|c| c.cloning.learner.pfa_alpha = f64::INFINITY),
-            ),
-            (
-                "cloning.learner.dt_min_records",
-                Box::new(|c| c.cloning.learner.dt_min_records = 0),
-            ),
-            (
-                "cloning.learner.dt_max_depth",
-                Box::new(|c| c.cloning.learner.dt_max_depth = Some(0)),
-            ),
-            (
-                "cloning.learner.knn_k",
-                Box::new(|c| c.cloning.learner.knn_k = 0),
-            ),
-            (
-                "cloning.learner.nb_alpha",
-                Box::new(|c| c.cloning.learner.nb_alpha = -1.0),
-            ),
-            (
-                "cloning.learner.pnn_sigma",
-                Box::new(|c| c.cloning.learner.pnn_sigma = f64::NAN),
-            ),
-            (
-                "cloning.learner.rprop_hidden",
-                Box::new(|c| c.cloning.learner.rprop_hidden = 0),
-            ),
-            (
-                "cloning.learner.rprop_iterations",
-                Box::new(|c| c.cloning.learner.rprop_iterations = 0),
-            ),
         ];
         ReproduceConfig::default().validate().unwrap();
         for (key, edit) in &cases {
@@ -300,6 +264,23 @@ mod tests {
         let mut c = ReproduceConfig::default();
         c.cloning.mc_memories.clear();
         c.validate().unwrap();
+    }
+
+    /// A learner's setting out of range in a config file is refused where it is read, naming the
+    /// file, the learner and the setting.
+    #[test]
+    fn a_bad_learner_setting_in_a_config_file_is_refused() {
+        for (text, what) in [
+            ("[cloning.learner.knn]\nk = 0\n", "knn"),
+            ("[cloning.learner.pnn]\nsigma = nan\n", "sigma"),
+            ("[cloning.learner.svm]\n", "svm"),
+        ] {
+            let e = ReproduceConfig::from_toml(text, "c.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(e.starts_with("c.toml"), "{e}");
+            assert!(e.contains(what), "{e}");
+        }
     }
 
     #[test]

@@ -11,13 +11,13 @@
 //! vote of the repeated rows. Features are small integers, so squared distances are exact and
 //! ties are exact. The distribution is the vote shares.
 
-use super::Learner;
-use super::features::{
+use crate::agents::{ActionDist, MemoryModel};
+use crate::error::{Error, Result};
+use crate::learn::Learner;
+use crate::learn::features::{
     Classifier, ClassifierModel, Dataset, Encoding, check_rows, fit_classifier, normalise,
     squared_distance,
 };
-use crate::agents::{ActionDist, MemoryModel};
-use crate::error::{Error, Result};
 use crate::trace::Trace;
 use crate::world::Action;
 use serde::{Deserialize, Serialize};
@@ -26,9 +26,11 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct KnnParams {
-    /// Memory model of the features (default Model 3).
+    /// Memory model of the features (default Model 3; set per run, not a setting).
+    #[serde(skip)]
     pub memory: MemoryModel,
-    /// Feature encoding (default one-hot).
+    /// Feature encoding (default one-hot; set per run, not a setting).
+    #[serde(skip)]
     pub encoding: Encoding,
     /// Number of neighbours that vote (default 3, KNIME's default).
     pub k: u32,
@@ -62,7 +64,6 @@ impl KnnParams {
     }
 
     pub fn check(&self) -> Result<()> {
-        MemoryModel::new(self.memory.perceptions, self.memory.actions)?;
         if self.k == 0 {
             return Err(Error::Invalid("knn: k must be at least 1".into()));
         }
@@ -173,6 +174,19 @@ impl Learner for KnnParams {
         fit_classifier(traces, label, self.memory, self.encoding, |data| {
             Knn::from_dataset(data, self.k)
         })
+    }
+}
+
+impl crate::learn::LearnerParams for KnnParams {
+    const USES_ENCODING: bool = true;
+
+    fn set_up(&mut self, memory: MemoryModel, encoding: Encoding, _seed: u64) {
+        self.memory = memory;
+        self.encoding = encoding;
+    }
+
+    fn check(&self) -> Result<()> {
+        KnnParams::check(self)
     }
 }
 

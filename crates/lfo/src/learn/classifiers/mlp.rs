@@ -21,10 +21,12 @@
 //! loss met in its iterations, not merely the last ones; KNIME's bounded squared error on sigmoid
 //! outputs does not need this.
 
-use super::Learner;
-use super::features::{Classifier, ClassifierModel, Dataset, Encoding, fit_classifier, normalise};
 use crate::agents::{ActionDist, MemoryModel};
 use crate::error::{Error, Result};
+use crate::learn::Learner;
+use crate::learn::features::{
+    Classifier, ClassifierModel, Dataset, Encoding, fit_classifier, normalise,
+};
 use crate::trace::Trace;
 use crate::world::Action;
 use rand::{RngExt, SeedableRng};
@@ -44,15 +46,18 @@ const DELTA_MIN: f64 = 1e-6;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RpropParams {
-    /// Memory model of the features (default Model 3).
+    /// Memory model of the features (default Model 3; set per run, not a setting).
+    #[serde(skip)]
     pub memory: MemoryModel,
-    /// Feature encoding (default one-hot).
+    /// Feature encoding (default one-hot; set per run, not a setting).
+    #[serde(skip)]
     pub encoding: Encoding,
     /// Neurons in the hidden layer (default 10, KNIME's default; 1..=256).
     pub hidden: usize,
     /// Full-batch training iterations (default 100, KNIME's default; at least 1).
     pub iterations: u32,
-    /// Seed of the initial weights (default 0).
+    /// Seed of the initial weights (default 0; set per run, not a setting).
+    #[serde(skip)]
     pub seed: u64,
 }
 
@@ -98,7 +103,6 @@ impl RpropParams {
     }
 
     pub fn check(&self) -> Result<()> {
-        MemoryModel::new(self.memory.perceptions, self.memory.actions)?;
         if !(1..=MAX_HIDDEN).contains(&self.hidden) {
             return Err(Error::Invalid(format!(
                 "rprop: hidden must be 1..={MAX_HIDDEN} neurons, got {}",
@@ -323,6 +327,20 @@ impl Learner for RpropParams {
             mlp.train(data, self.iterations);
             mlp
         })
+    }
+}
+
+impl crate::learn::LearnerParams for RpropParams {
+    const USES_ENCODING: bool = true;
+
+    fn set_up(&mut self, memory: MemoryModel, encoding: Encoding, seed: u64) {
+        self.memory = memory;
+        self.encoding = encoding;
+        self.seed = seed;
+    }
+
+    fn check(&self) -> Result<()> {
+        RpropParams::check(self)
     }
 }
 

@@ -12,12 +12,12 @@
 //! Training on a [`Dataset`]'s distinct rows weighted by their counts grows exactly the tree of
 //! the repeated rows: thresholds depend only on the distinct values, Gini only on class sums.
 
-use super::Learner;
-use super::features::{
-    Classifier, ClassifierModel, Dataset, Encoding, fit_classifier, frequencies,
-};
 use crate::agents::{ActionDist, MemoryModel};
 use crate::error::{Error, Result};
+use crate::learn::Learner;
+use crate::learn::features::{
+    Classifier, ClassifierModel, Dataset, Encoding, fit_classifier, frequencies,
+};
 use crate::trace::Trace;
 use crate::world::Action;
 use serde::{Deserialize, Serialize};
@@ -26,9 +26,11 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct DecisionTreeParams {
-    /// Memory model of the features (default Model 3).
+    /// Memory model of the features (default Model 3; set per run, not a setting).
+    #[serde(skip)]
     pub memory: MemoryModel,
-    /// Feature encoding (default one-hot).
+    /// Feature encoding (default one-hot; set per run, not a setting).
+    #[serde(skip)]
     pub encoding: Encoding,
     /// Minimum number of training rows in each child of a split (default 2, KNIME's default).
     pub min_records: u32,
@@ -72,7 +74,6 @@ impl DecisionTreeParams {
     }
 
     pub fn check(&self) -> Result<()> {
-        MemoryModel::new(self.memory.perceptions, self.memory.actions)?;
         if self.min_records == 0 {
             return Err(Error::Invalid("dt: min_records must be at least 1".into()));
         }
@@ -296,6 +297,19 @@ impl Learner for DecisionTreeParams {
         fit_classifier(traces, label, self.memory, self.encoding, |data| {
             DecisionTree::grow(data, self.min_records, self.max_depth)
         })
+    }
+}
+
+impl crate::learn::LearnerParams for DecisionTreeParams {
+    const USES_ENCODING: bool = true;
+
+    fn set_up(&mut self, memory: MemoryModel, encoding: Encoding, _seed: u64) {
+        self.memory = memory;
+        self.encoding = encoding;
+    }
+
+    fn check(&self) -> Result<()> {
+        DecisionTreeParams::check(self)
     }
 }
 

@@ -15,13 +15,13 @@
 //! Kernels are computed relative to the nearest training row (a common factor that cancels when
 //! normalising) so that a query far from all rows, or a small sigma, cannot underflow to 0/0.
 
-use super::Learner;
-use super::features::{
+use crate::agents::{ActionDist, MemoryModel};
+use crate::error::Result;
+use crate::learn::Learner;
+use crate::learn::features::{
     Classifier, ClassifierModel, Dataset, Encoding, check_rows, fit_classifier, normalise,
     positive, squared_distance,
 };
-use crate::agents::{ActionDist, MemoryModel};
-use crate::error::Result;
 use crate::trace::Trace;
 use crate::world::Action;
 use serde::{Deserialize, Serialize};
@@ -30,9 +30,11 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PnnParams {
-    /// Memory model of the features (default Model 3).
+    /// Memory model of the features (default Model 3; set per run, not a setting).
+    #[serde(skip)]
     pub memory: MemoryModel,
-    /// Feature encoding (default one-hot).
+    /// Feature encoding (default one-hot; set per run, not a setting).
+    #[serde(skip)]
     pub encoding: Encoding,
     /// Kernel width (default 0.5, > 0).
     pub sigma: f64,
@@ -66,7 +68,6 @@ impl PnnParams {
     }
 
     pub fn check(&self) -> Result<()> {
-        MemoryModel::new(self.memory.perceptions, self.memory.actions)?;
         positive("pnn: sigma", self.sigma)?;
         Ok(())
     }
@@ -131,6 +132,19 @@ impl Learner for PnnParams {
         fit_classifier(traces, label, self.memory, self.encoding, |data| {
             Pnn::from_dataset(data, self.sigma)
         })
+    }
+}
+
+impl crate::learn::LearnerParams for PnnParams {
+    const USES_ENCODING: bool = true;
+
+    fn set_up(&mut self, memory: MemoryModel, encoding: Encoding, _seed: u64) {
+        self.memory = memory;
+        self.encoding = encoding;
+    }
+
+    fn check(&self) -> Result<()> {
+        PnnParams::check(self)
     }
 }
 
