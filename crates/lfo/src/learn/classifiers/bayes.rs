@@ -176,18 +176,7 @@ impl Learner for NaiveBayesParams {
     }
 }
 
-impl crate::learn::LearnerParams for NaiveBayesParams {
-    const USES_ENCODING: bool = true;
-
-    fn set_up(&mut self, memory: MemoryModel, encoding: Encoding, _seed: u64) {
-        self.memory = memory;
-        self.encoding = encoding;
-    }
-
-    fn check(&self) -> Result<()> {
-        NaiveBayesParams::check(self)
-    }
-}
+super::features::feature_learner_params!(NaiveBayesParams);
 
 #[cfg(test)]
 mod tests {

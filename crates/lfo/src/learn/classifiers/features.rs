@@ -536,6 +536,31 @@ pub(crate) fn check_rows(
     Ok(())
 }
 
+/// The registry's view of a classifier whose params hold `memory` and `encoding` and that draws no
+/// random numbers (one line in its module instead of the same ten lines in each).
+macro_rules! feature_learner_params {
+    ($params:ty) => {
+        impl $crate::learn::LearnerParams for $params {
+            const USES_ENCODING: bool = true;
+
+            fn set_up(
+                &mut self,
+                memory: $crate::agents::MemoryModel,
+                encoding: $crate::learn::Encoding,
+                _seed: u64,
+            ) {
+                self.memory = memory;
+                self.encoding = encoding;
+            }
+
+            fn check(&self) -> $crate::error::Result<()> {
+                <$params>::check(self)
+            }
+        }
+    };
+}
+pub(crate) use feature_learner_params;
+
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;

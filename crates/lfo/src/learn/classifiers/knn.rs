@@ -177,18 +177,7 @@ impl Learner for KnnParams {
     }
 }
 
-impl crate::learn::LearnerParams for KnnParams {
-    const USES_ENCODING: bool = true;
-
-    fn set_up(&mut self, memory: MemoryModel, encoding: Encoding, _seed: u64) {
-        self.memory = memory;
-        self.encoding = encoding;
-    }
-
-    fn check(&self) -> Result<()> {
-        KnnParams::check(self)
-    }
-}
+super::features::feature_learner_params!(KnnParams);
 
 #[cfg(test)]
 mod tests {

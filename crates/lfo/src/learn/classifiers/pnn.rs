@@ -135,18 +135,7 @@ impl Learner for PnnParams {
     }
 }
 
-impl crate::learn::LearnerParams for PnnParams {
-    const USES_ENCODING: bool = true;
-
-    fn set_up(&mut self, memory: MemoryModel, encoding: Encoding, _seed: u64) {
-        self.memory = memory;
-        self.encoding = encoding;
-    }
-
-    fn check(&self) -> Result<()> {
-        PnnParams::check(self)
-    }
-}
+super::features::feature_learner_params!(PnnParams);
 
 #[cfg(test)]
 mod tests {

@@ -300,18 +300,7 @@ impl Learner for DecisionTreeParams {
     }
 }
 
-impl crate::learn::LearnerParams for DecisionTreeParams {
-    const USES_ENCODING: bool = true;
-
-    fn set_up(&mut self, memory: MemoryModel, encoding: Encoding, _seed: u64) {
-        self.memory = memory;
-        self.encoding = encoding;
-    }
-
-    fn check(&self) -> Result<()> {
-        DecisionTreeParams::check(self)
-    }
-}
+super::features::feature_learner_params!(DecisionTreeParams);
 
 #[cfg(test)]
 mod tests {
