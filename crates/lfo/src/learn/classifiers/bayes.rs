@@ -14,11 +14,7 @@
 
 use crate::agents::{ActionDist, MemoryModel};
 use crate::error::Result;
-use crate::learn::Learner;
-use crate::learn::features::{
-    Classifier, ClassifierModel, Dataset, Encoding, fit_classifier, normalise, positive,
-};
-use crate::trace::Trace;
+use crate::learn::features::{Classifier, ClassifierModel, Dataset, Encoding, normalise, positive};
 use crate::world::Action;
 use serde::{Deserialize, Serialize};
 
@@ -165,23 +161,13 @@ impl Classifier for NaiveBayes {
 /// A naive Bayes classifier acting as a policy.
 pub type NaiveBayesModel = ClassifierModel<NaiveBayes>;
 
-impl Learner for NaiveBayesParams {
-    type Model = NaiveBayesModel;
-
-    fn fit(&self, traces: &[Trace], label: &str) -> Result<NaiveBayesModel> {
-        self.check()?;
-        fit_classifier(traces, label, self.memory, self.encoding, |data| {
-            NaiveBayes::from_dataset(data, self.alpha)
-        })
-    }
-}
-
-super::features::feature_learner_params!(NaiveBayesParams);
+super::features::feature_learner!(NaiveBayesParams => NaiveBayesModel, |p, data| NaiveBayes::from_dataset(data, p.alpha));
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::agents::Policy;
+    use crate::learn::Learner;
     use crate::learn::features::props::{arb_encoding, arb_memory, arb_traces, check_policy};
     use crate::learn::features::tests::{context_at, trace};
     use proptest::prelude::*;

@@ -536,10 +536,32 @@ pub(crate) fn check_rows(
     Ok(())
 }
 
-/// The registry's view of a classifier whose params hold `memory` and `encoding` and that draws no
-/// random numbers (one line in its module instead of the same ten lines in each).
-macro_rules! feature_learner_params {
-    ($params:ty) => {
+/// A classifier as a learner: `fit` checks the params and trains the classifier `$build` makes of
+/// the dataset, and the registry's view sets `memory` and `encoding` per run. For params that hold
+/// `memory` and `encoding` and draw no random numbers (the MLP, which takes a seed, writes its own):
+/// one line in the classifier's module instead of the same twenty in each.
+macro_rules! feature_learner {
+    ($params:ty => $model:ty, |$p:ident, $data:ident| $build:expr) => {
+        impl $crate::learn::Learner for $params {
+            type Model = $model;
+
+            fn fit(
+                &self,
+                traces: &[$crate::trace::Trace],
+                label: &str,
+            ) -> $crate::error::Result<$model> {
+                self.check()?;
+                let $p = self;
+                $crate::learn::classifiers::features::fit_classifier(
+                    traces,
+                    label,
+                    self.memory,
+                    self.encoding,
+                    |$data| $build,
+                )
+            }
+        }
+
         impl $crate::learn::LearnerParams for $params {
             const USES_ENCODING: bool = true;
 
@@ -559,7 +581,7 @@ macro_rules! feature_learner_params {
         }
     };
 }
-pub(crate) use feature_learner_params;
+pub(crate) use feature_learner;
 
 #[cfg(test)]
 pub(crate) mod tests {

@@ -13,12 +13,9 @@
 
 use crate::agents::{ActionDist, MemoryModel};
 use crate::error::{Error, Result};
-use crate::learn::Learner;
 use crate::learn::features::{
-    Classifier, ClassifierModel, Dataset, Encoding, check_rows, fit_classifier, normalise,
-    squared_distance,
+    Classifier, ClassifierModel, Dataset, Encoding, check_rows, normalise, squared_distance,
 };
-use crate::trace::Trace;
 use crate::world::Action;
 use serde::{Deserialize, Serialize};
 
@@ -166,25 +163,16 @@ impl Classifier for Knn {
 /// A k-nearest-neighbour classifier acting as a policy.
 pub type KnnModel = ClassifierModel<Knn>;
 
-impl Learner for KnnParams {
-    type Model = KnnModel;
-
-    fn fit(&self, traces: &[Trace], label: &str) -> Result<KnnModel> {
-        self.check()?;
-        fit_classifier(traces, label, self.memory, self.encoding, |data| {
-            Knn::from_dataset(data, self.k)
-        })
-    }
-}
-
-super::features::feature_learner_params!(KnnParams);
+super::features::feature_learner!(KnnParams => KnnModel, |p, data| Knn::from_dataset(data, p.k));
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::agents::{ContextWindow, Policy, StrategyKind, argmax};
+    use crate::learn::Learner;
     use crate::learn::features::props::{arb_encoding, arb_memory, arb_traces, check_policy};
     use crate::learn::features::tests::{close, ctx1, trace};
+    use crate::trace::Trace;
     use crate::world::{Perception, training_maps};
     use proptest::prelude::*;
 

@@ -17,12 +17,10 @@
 
 use crate::agents::{ActionDist, MemoryModel};
 use crate::error::Result;
-use crate::learn::Learner;
 use crate::learn::features::{
-    Classifier, ClassifierModel, Dataset, Encoding, check_rows, fit_classifier, normalise,
-    positive, squared_distance,
+    Classifier, ClassifierModel, Dataset, Encoding, check_rows, normalise, positive,
+    squared_distance,
 };
-use crate::trace::Trace;
 use crate::world::Action;
 use serde::{Deserialize, Serialize};
 
@@ -124,23 +122,13 @@ impl Classifier for Pnn {
 /// A probabilistic neural network acting as a policy.
 pub type PnnModel = ClassifierModel<Pnn>;
 
-impl Learner for PnnParams {
-    type Model = PnnModel;
-
-    fn fit(&self, traces: &[Trace], label: &str) -> Result<PnnModel> {
-        self.check()?;
-        fit_classifier(traces, label, self.memory, self.encoding, |data| {
-            Pnn::from_dataset(data, self.sigma)
-        })
-    }
-}
-
-super::features::feature_learner_params!(PnnParams);
+super::features::feature_learner!(PnnParams => PnnModel, |p, data| Pnn::from_dataset(data, p.sigma));
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::agents::Policy;
+    use crate::learn::Learner;
     use crate::learn::features::props::{arb_encoding, arb_memory, arb_traces, check_policy};
     use crate::learn::features::tests::{ctx1, trace};
     use proptest::prelude::*;

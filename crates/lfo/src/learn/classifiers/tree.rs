@@ -14,11 +14,7 @@
 
 use crate::agents::{ActionDist, MemoryModel};
 use crate::error::{Error, Result};
-use crate::learn::Learner;
-use crate::learn::features::{
-    Classifier, ClassifierModel, Dataset, Encoding, fit_classifier, frequencies,
-};
-use crate::trace::Trace;
+use crate::learn::features::{Classifier, ClassifierModel, Dataset, Encoding, frequencies};
 use crate::world::Action;
 use serde::{Deserialize, Serialize};
 
@@ -289,25 +285,16 @@ impl Classifier for DecisionTree {
 /// A decision tree acting as a policy.
 pub type DecisionTreeModel = ClassifierModel<DecisionTree>;
 
-impl Learner for DecisionTreeParams {
-    type Model = DecisionTreeModel;
-
-    fn fit(&self, traces: &[Trace], label: &str) -> Result<DecisionTreeModel> {
-        self.check()?;
-        fit_classifier(traces, label, self.memory, self.encoding, |data| {
-            DecisionTree::grow(data, self.min_records, self.max_depth)
-        })
-    }
-}
-
-super::features::feature_learner_params!(DecisionTreeParams);
+super::features::feature_learner!(DecisionTreeParams => DecisionTreeModel, |p, data| DecisionTree::grow(data, p.min_records, p.max_depth));
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::agents::{ContextWindow, Policy, StrategyKind, argmax};
+    use crate::learn::Learner;
     use crate::learn::features::props::{arb_encoding, arb_memory, arb_traces, check_policy};
     use crate::learn::features::tests::{context_at, trace};
+    use crate::trace::Trace;
     use crate::world::{RandomMapParams, training_maps};
     use proptest::prelude::*;
 
