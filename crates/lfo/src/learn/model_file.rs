@@ -7,7 +7,7 @@
 //!   "kind": "pfa",                       (or "transducer", "dt", "knn", "nb", "pnn", "rprop")
 //!   "label": "rnd_walk",
 //!   "memory": {"perceptions": 2, "actions": 1},
-//!   "params": {"alphabet": 5},           (the transducer has none: {})
+//!   "params": {"alphabet": 5},           (the transducer: {}, or {"smoothing": "kneser_ney"})
 //!   "counts": {...}
 //! }
 //! ```
@@ -42,7 +42,7 @@ use super::mlp::Mlp;
 use super::pfa::{Pfa, StateRow, TransitionCount};
 use super::pfa_policy::{PfaPolicy, PfaReading};
 use super::pnn::Pnn;
-use super::transducer::Transducer;
+use super::transducer::{Smoothing, Transducer};
 use super::tree::DecisionTree;
 use super::{AnyModel, LearnerKind};
 use crate::agents::{MemoryModel, Policy};
@@ -294,7 +294,11 @@ impl<C: ClassifierKind> StoredModel for ClassifierModel<C> {
 
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub(crate) struct TransducerFileParams {}
+pub(crate) struct TransducerFileParams {
+    /// Absent for Witten-Bell (the layout before the setting existed).
+    #[serde(default, skip_serializing_if = "Smoothing::is_default")]
+    smoothing: Smoothing,
+}
 
 #[derive(Serialize, Deserialize)]
 pub(crate) struct TransducerFileCounts {
@@ -307,7 +311,9 @@ impl StoredModel for Transducer {
 
     fn parts(&self) -> (TransducerFileParams, TransducerFileCounts) {
         (
-            TransducerFileParams {},
+            TransducerFileParams {
+                smoothing: self.smoothing(),
+            },
             TransducerFileCounts {
                 contexts: self.sorted_counts(),
             },
@@ -317,10 +323,10 @@ impl StoredModel for Transducer {
     fn from_parts(
         label: &str,
         memory: MemoryModel,
-        _params: TransducerFileParams,
+        params: TransducerFileParams,
         counts: TransducerFileCounts,
     ) -> std::result::Result<Transducer, String> {
-        Transducer::from_sorted(label, memory, counts.contexts)
+        Transducer::from_sorted(label, memory, params.smoothing, counts.contexts)
     }
 
     fn as_sequence_model(&self) -> Option<&dyn SequenceModel> {

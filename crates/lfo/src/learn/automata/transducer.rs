@@ -16,6 +16,16 @@
 //! The shorter context is always the most recent part of the longer one
 //! ([`MemoryModel::shorten`]).
 //!
+//! **Kneser-Ney** (`smoothing = "kneser_ney"`): interpolated modified Kneser-Ney over the same chain
+//! (Chen and Goodman 1999), `P(y | c) = (N(c, y) - D(N(c, y))) / N(c) + gamma(c) P(y | c')` with
+//! `gamma(c) = (D1 N1(c) + D2 N2(c) + D3+ N3+(c)) / N(c)`. `N` is the raw count `C` at the full
+//! memory and the continuation count below it: `N(c, y)` = the number of distinct contexts one level
+//! longer that back off to `c` and saw `y` (for the empty context, the number of `(1, 0)` contexts
+//! that saw `y`). Each level (and the empty context) has its own `D1, D2, D3+` from the
+//! count-of-counts of its `N` ([`kneser_ney_discounts`]); the empty context interpolates with the
+//! uniform `1/5`. Every discount is positive, so every probability is. An unseen context uses its
+//! back-off unchanged, as under Witten-Bell.
+//!
 //! **Store.** Only the counts of the full memory are kept, one row per seen context, sorted by a
 //! *back-off key*: the context's elements re-packed so that the element each back-off step drops
 //! comes lowest and `x_t` (kept to the end) highest. Every shorter context is then a prefix of the
@@ -38,13 +48,43 @@ use crate::learn::{Learner, Score, SequenceModel};
 use crate::trace::Trace;
 use serde::{Deserialize, Serialize};
 
-/// Hyperparameters of a [`Transducer`]: its memory model.
-/// The transducer has no hyperparameter: its settings table is empty.
+/// How a [`Transducer`] smooths its counts over the back-off chain (see the module notes).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Smoothing {
+    /// Interpolated Witten-Bell: the weight of the back-off is the number of distinct actions seen.
+    #[default]
+    WittenBell,
+    /// Interpolated modified Kneser-Ney (Chen and Goodman 1999): three discounts per level from its
+    /// count-of-counts, continuation counts below the full memory.
+    KneserNey,
+}
+
+impl Smoothing {
+    /// Every smoothing, the default first.
+    pub const ALL: [Smoothing; 2] = [Smoothing::WittenBell, Smoothing::KneserNey];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Smoothing::WittenBell => "witten_bell",
+            Smoothing::KneserNey => "kneser_ney",
+        }
+    }
+
+    /// Whether it is the default (model files write the setting only when it is not).
+    pub fn is_default(&self) -> bool {
+        *self == Smoothing::default()
+    }
+}
+
+/// Hyperparameters of a [`Transducer`]: its memory model (set per run, not a setting) and its
+/// smoothing (`smoothing = "witten_bell"`, the default, or `"kneser_ney"`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TransducerParams {
     #[serde(skip)]
     memory: MemoryModel,
+    pub smoothing: Smoothing,
 }
 
 impl Default for TransducerParams {
@@ -66,8 +106,17 @@ impl crate::learn::LearnerParams for TransducerParams {
 }
 
 impl TransducerParams {
+    /// A Witten-Bell transducer over this memory.
     pub fn new(memory: MemoryModel) -> Self {
-        TransducerParams { memory }
+        TransducerParams {
+            memory,
+            smoothing: Smoothing::default(),
+        }
+    }
+
+    pub fn with_smoothing(mut self, smoothing: Smoothing) -> Self {
+        self.smoothing = smoothing;
+        self
     }
 
     pub fn memory(&self) -> MemoryModel {
@@ -224,6 +273,7 @@ struct BigRuns {
 pub struct Transducer {
     label: String,
     memory: MemoryModel,
+    smoothing: Smoothing,
     chain: Vec<MemoryModel>,
     layout: KeyLayout,
     /// Back-off keys of the seen full contexts, ascending; row `r`'s actions and counts are at
@@ -239,7 +289,10 @@ pub struct Transducer {
     /// Per chain level.
     big: Vec<BigRuns>,
     unigram: Row,
-    /// `P(. | {})`: the unigram's Witten-Bell distribution over the uniform one.
+    /// Kneser-Ney's `[D1, D2, D3+]` per chain level, then the empty context's; empty for
+    /// Witten-Bell.
+    discounts: Vec<[f64; 3]>,
+    /// `P(. | {})`: the empty context's smoothed distribution over the uniform one.
     root: ActionDist,
     /// `log P(. | c)` for every packable context of a small memory (NaN for invalid contexts).
     dense: Option<ContextTable<[f64; 5]>>,
@@ -372,10 +425,17 @@ impl Learner for TransducerParams {
                     rows_of_events(events::<u128>(memory, &layout, traces))
                 }
                 .map_err(internal)?;
-                return Ok(Transducer::from_rows(label, memory, chain, layout, rows));
+                return Ok(Transducer::from_rows(
+                    label,
+                    memory,
+                    self.smoothing,
+                    chain,
+                    layout,
+                    rows,
+                ));
             }
         };
-        Transducer::from_sorted(label, memory, full).map_err(internal)
+        Transducer::from_sorted(label, memory, self.smoothing, full).map_err(internal)
     }
 }
 
@@ -389,6 +449,62 @@ fn rows_of_events<K: PackedKey>(mut keys: Vec<K>) -> std::result::Result<Rows, S
 fn dense_bits(memory: MemoryModel) -> Option<u32> {
     let bits = memory.context_bits();
     (bits <= DENSE_MAX_BITS).then_some(bits)
+}
+
+/// Kneser-Ney's discounts when a level's count-of-counts cannot give them (KenLM's
+/// `--discount_fallback` values).
+pub const FALLBACK_DISCOUNTS: [f64; 3] = [0.5, 1.0, 1.5];
+
+/// Modified Kneser-Ney's discounts `[D1, D2, D3+]` from a level's count-of-counts `n[r - 1]`, the
+/// number of `(context, action)` pairs of count exactly `r` (Chen and Goodman 1999, eq. 26):
+/// `Y = n1 / (n1 + 2 n2)`, `D_r = r - (r + 1) Y n_{r+1} / n_r`. When some `n_r` is zero or a
+/// discount falls outside `(0, r]`, the estimate is unusable and [`FALLBACK_DISCOUNTS`] are used:
+/// every discount stays positive, so every back-off weight does, and no count goes negative.
+pub fn kneser_ney_discounts(n: [u64; 4]) -> [f64; 3] {
+    if n.contains(&0) {
+        return FALLBACK_DISCOUNTS;
+    }
+    let n = n.map(|c| c as f64);
+    let y = n[0] / (n[0] + 2.0 * n[1]);
+    let d = [
+        1.0 - 2.0 * y * n[1] / n[0],
+        2.0 - 3.0 * y * n[2] / n[1],
+        3.0 - 4.0 * y * n[3] / n[2],
+    ];
+    let in_range = d
+        .iter()
+        .zip(1..)
+        .all(|(&v, r)| v > 0.0 && v <= f64::from(r));
+    if in_range { d } else { FALLBACK_DISCOUNTS }
+}
+
+/// The discount of a count: `D1`, `D2` or `D3+` (none for 0).
+#[inline]
+fn discount(d: &[f64; 3], c: u64) -> f64 {
+    match c {
+        0 => 0.0,
+        1 => d[0],
+        2 => d[1],
+        _ => d[2],
+    }
+}
+
+/// One interpolated Kneser-Ney step: `(C(c, y) - D(C(c, y))) / C(c) + gamma(c) lower(y)` with
+/// `gamma(c) = (D1 N1(c) + D2 N2(c) + D3+ N3+(c)) / C(c)` (`N_r(c)` the number of actions of count
+/// `r`), so the mass taken by the discounts is exactly the back-off's; `lower` itself when
+/// `C(c) = 0`. `counts` are raw counts for the full memory and continuation counts below it.
+fn kneser_ney(counts: &Row, lower: ActionDist, d: &[f64; 3]) -> ActionDist {
+    let n: u64 = counts.iter().sum();
+    if n == 0 {
+        return lower;
+    }
+    let n = n as f64;
+    let gamma = counts.iter().map(|&c| discount(d, c)).sum::<f64>() / n;
+    let mut p = [0.0; 5];
+    for y in 0..5 {
+        p[y] = (counts[y] as f64 - discount(d, counts[y])) / n + gamma * lower[y];
+    }
+    p
 }
 
 /// Witten-Bell: `(C(c, y) + T(c) lower(y)) / (C(c) + T(c))`, `lower` itself when `C(c) = 0`.
@@ -411,6 +527,7 @@ impl Transducer {
     pub(crate) fn from_sorted(
         label: &str,
         memory: MemoryModel,
+        smoothing: Smoothing,
         full: Vec<(u64, Row)>,
     ) -> std::result::Result<Transducer, String> {
         for (i, (ctx, row)) in full.iter().enumerate() {
@@ -448,13 +565,16 @@ impl Transducer {
             sorted_rows::<u128>(entries)
         }?;
         drop(full);
-        Ok(Transducer::from_rows(label, memory, chain, layout, rows))
+        Ok(Transducer::from_rows(
+            label, memory, smoothing, chain, layout, rows,
+        ))
     }
 
     /// A transducer over its rows: the trie walk, the bucket index and the tables.
     fn from_rows(
         label: &str,
         memory: MemoryModel,
+        smoothing: Smoothing,
         chain: Vec<MemoryModel>,
         layout: KeyLayout,
         rows: Rows,
@@ -467,6 +587,7 @@ impl Transducer {
         let mut t = Transducer {
             label: label.to_owned(),
             memory,
+            smoothing,
             chain,
             layout,
             log_p: vec![0.0; rows.labels.len()],
@@ -478,8 +599,18 @@ impl Transducer {
             bucket_shift: 0,
             big: vec![BigRuns::default(); levels],
             unigram,
-            root: witten_bell(&unigram, [0.2; 5]),
+            discounts: Vec::new(),
+            root: [0.2; 5],
             dense: None,
+        };
+        t.root = match smoothing {
+            Smoothing::WittenBell => witten_bell(&unigram, [0.2; 5]),
+            Smoothing::KneserNey => {
+                t.discounts = t.kneser_ney_levels();
+                let top = levels - 1;
+                let counts = t.continuation_counts(0, t.keys.len(), top);
+                kneser_ney(&counts, [0.2; 5], &t.discounts[levels])
+            }
         };
         t.walk_trie();
         t.build_index();
@@ -538,6 +669,22 @@ impl Transducer {
         log_p: &mut [f64],
         big: &mut [BigRuns],
     ) {
+        if hi - lo == 1 && self.smoothing == Smoothing::KneserNey {
+            // One full context: its continuation count is 1 for each action it was seen with at
+            // every level above the full memory, and its raw counts at the full memory.
+            let (s, e) = (self.starts[lo] as usize, self.starts[lo + 1] as usize);
+            let raw = self.sum_rows(lo, hi);
+            let seen = raw.map(|c| u64::from(c > 0));
+            let mut p = *lower;
+            for l in (1..=level).rev() {
+                p = kneser_ney(&seen, p, &self.discounts[l]);
+            }
+            p = kneser_ney(&raw, p, &self.discounts[0]);
+            for i in s..e {
+                log_p[i] = p[usize::from(self.labels[i])].ln();
+            }
+            return;
+        }
         if hi - lo == 1 {
             // One full context: its counts are those of this level and of every longer one, so
             // the same Witten-Bell step applies `level + 1` times (component by component, as
@@ -556,7 +703,7 @@ impl Transducer {
             }
             return;
         }
-        let d = witten_bell(&self.sum_rows(lo, hi), *lower);
+        let d = self.smooth(lo, hi, level, *lower);
         if hi - lo > BIG_RUN {
             big[level]
                 .prefixes
@@ -591,6 +738,76 @@ impl Transducer {
         let b = (self.layout.rank(key) >> self.bucket_shift) as usize;
         let (lo, hi) = (self.buckets[b] as usize, self.buckets[b + 1] as usize);
         lo + self.keys[lo..hi].partition_point(|&k| k < key)
+    }
+
+    /// The smoothed distribution of the run `lo .. hi` of level `level` over its back-off `lower`.
+    fn smooth(&self, lo: usize, hi: usize, level: usize, lower: ActionDist) -> ActionDist {
+        match self.smoothing {
+            Smoothing::WittenBell => witten_bell(&self.sum_rows(lo, hi), lower),
+            Smoothing::KneserNey => kneser_ney(
+                &self.kn_counts(lo, hi, level),
+                lower,
+                &self.discounts[level],
+            ),
+        }
+    }
+
+    /// The counts Kneser-Ney smooths the run `lo .. hi` of level `level` with: raw counts at the
+    /// full memory, continuation counts above it.
+    fn kn_counts(&self, lo: usize, hi: usize, level: usize) -> Row {
+        if level == 0 {
+            self.sum_rows(lo, hi)
+        } else {
+            self.continuation_counts(lo, hi, level - 1)
+        }
+    }
+
+    /// Per action, the number of runs of level `child` among rows `lo .. hi` in which it was seen:
+    /// `N1+(. c, y)`, the distinct longer contexts `c` was the back-off of that saw `y`.
+    fn continuation_counts(&self, lo: usize, hi: usize, child: usize) -> Row {
+        let mut row = [0u64; 5];
+        self.for_each_run(lo, hi, child, |t, s, e| {
+            let (s, e) = (t.starts[s] as usize, t.starts[e] as usize);
+            let seen = t.labels[s..e].iter().fold(0u8, |m, &y| m | 1 << y);
+            for (y, n) in row.iter_mut().enumerate() {
+                *n += u64::from(seen >> y & 1);
+            }
+        });
+        row
+    }
+
+    /// Kneser-Ney's discounts of every chain level and of the empty context, from the
+    /// count-of-counts of the counts each smooths with ([`Self::kn_counts`]).
+    fn kneser_ney_levels(&self) -> Vec<[f64; 3]> {
+        let levels = self.chain.len();
+        let n = self.keys.len();
+        let tally = |hist: &mut [u64; 4], row: &Row| {
+            for &c in row {
+                if (1..=4).contains(&c) {
+                    hist[c as usize - 1] += 1;
+                }
+            }
+        };
+        let mut out = Vec::with_capacity(levels + 1);
+        for level in 0..levels {
+            let mut hist = [0u64; 4];
+            if level == 0 {
+                for &c in &self.counts {
+                    if (1..=4).contains(&c) {
+                        hist[c as usize - 1] += 1;
+                    }
+                }
+            } else {
+                self.for_each_run(0, n, level, |t, lo, hi| {
+                    tally(&mut hist, &t.kn_counts(lo, hi, level));
+                });
+            }
+            out.push(kneser_ney_discounts(hist));
+        }
+        let mut hist = [0u64; 4];
+        tally(&mut hist, &self.continuation_counts(0, n, levels - 1));
+        out.push(kneser_ney_discounts(hist));
+        out
     }
 
     /// The summed counts of rows `lo .. hi`.
@@ -636,11 +853,11 @@ impl Transducer {
             }
             None => self.root,
         };
-        for &(lo, hi) in runs[..stored].iter().rev() {
+        for (level, &(lo, hi)) in runs[..stored].iter().enumerate().rev() {
             if lo == hi {
                 break;
             }
-            p = witten_bell(&self.sum_rows(lo, hi), p);
+            p = self.smooth(lo, hi, level, p);
         }
         p
     }
@@ -731,7 +948,11 @@ impl Transducer {
     }
 
     pub fn params(&self) -> TransducerParams {
-        TransducerParams::new(self.memory)
+        TransducerParams::new(self.memory).with_smoothing(self.smoothing)
+    }
+
+    pub fn smoothing(&self) -> Smoothing {
+        self.smoothing
     }
 
     /// The back-off memories, longest first.
@@ -934,5 +1155,337 @@ mod tests {
                 .fit(&[Trace::default()], "t")
                 .is_err()
         );
+    }
+
+    fn kn(memory: MemoryModel) -> TransducerParams {
+        TransducerParams::new(memory).with_smoothing(Smoothing::KneserNey)
+    }
+
+    #[test]
+    fn kneser_ney_discounts_by_hand() {
+        // n = [4, 2, 1, 1]: Y = 4 / (4 + 4) = 0.5; D1 = 1 - 2 * 0.5 * 2/4 = 0.5,
+        // D2 = 2 - 3 * 0.5 * 1/2 = 1.25, D3+ = 3 - 4 * 0.5 * 1/1 = 1.
+        assert_eq!(kneser_ney_discounts([4, 2, 1, 1]), [0.5, 1.25, 1.0]);
+        // n = [1, 1, 1, 1]: Y = 1/3; D1 = 1/3, D2 = 2 - 1 = 1, D3+ = 3 - 4/3 = 5/3.
+        let d = kneser_ney_discounts([1, 1, 1, 1]);
+        close(d[0], 1.0 / 3.0);
+        close(d[1], 1.0);
+        close(d[2], 5.0 / 3.0);
+        // D2 = 2 - 3 (1/3) 5 = -3 is out of range; a zero count-of-count gives no estimate.
+        assert_eq!(kneser_ney_discounts([1, 1, 5, 1]), FALLBACK_DISCOUNTS);
+        assert_eq!(kneser_ney_discounts([3, 0, 1, 1]), FALLBACK_DISCOUNTS);
+        assert_eq!(kneser_ney_discounts([0, 0, 0, 0]), FALLBACK_DISCOUNTS);
+    }
+
+    #[test]
+    fn model1_kneser_ney_by_hand() {
+        // Training (1,U) (1,U) (1,D) (2,L). Full memory (1,0): 1: U 2, D 1; 2: L 1. Its
+        // count-of-counts n1 = 2, n2 = 1, n3 = 0: fallback discounts 0.5, 1, 1.5.
+        let t = kn(MemoryModel::MODEL1)
+            .fit(&[trace(&[(1, U), (1, U), (1, D), (2, L)])], "t")
+            .unwrap();
+        // Empty context, continuation counts: U 1 (context 1), D 1 (1), L 1 (2); n1 = 3: fallback.
+        //   N = 3, gamma = 3 * 0.5 / 3 = 0.5: P(U|{}) = P(D|{}) = P(L|{}) = 0.5/3 + 0.5/5 = 4/15,
+        //   P(R|{}) = P(S|{}) = 0.1.
+        // Context 1: N = 3, gamma = (1 + 0.5)/3 = 0.5: P(U|1) = (2 - 1)/3 + 0.5 * 4/15 = 7/15,
+        //   P(D|1) = 0.5/3 + 2/15 = 0.3, P(L|1) = 2/15, P(R|1) = 0.05.
+        // Context 2: N = 1, gamma = 0.5: P(L|2) = 0.5 + 2/15, P(D|2) = 2/15.
+        let d1 = t.distribution(MemoryModel::MODEL1.context(&{
+            let mut w = ContextWindow::new();
+            w.push_perception(Perception::from_code(1).unwrap());
+            w
+        }));
+        for (got, want) in d1.iter().zip([7.0 / 15.0, 0.3, 2.0 / 15.0, 0.05, 0.05]) {
+            close(*got, want);
+        }
+        let expected = (7.0f64 / 15.0).ln() + (2.0f64 / 15.0).ln() + 0.1f64.ln();
+        let s = t.score(&trace(&[(1, U), (2, D), (3, R)]));
+        close(s.log_prob, expected);
+        let s = t.score(&trace(&[(2, L)]));
+        close(s.log_prob, (0.5f64 + 2.0 / 15.0).ln());
+    }
+
+    #[test]
+    fn model2_kneser_ney_uses_continuation_counts_by_hand() {
+        // Training (1,U) (1,U) (1,U) (2,U) (1,D). Model 2 contexts (x_{t-1}, x_t), '-' padding:
+        //   (-,1) U; (1,1) U; (1,1) U; (1,2) U; (2,1) D.
+        // Level (1,0): raw x=1: U 3, D 1, but continuation x=1: U 2 ((-,1), (1,1)), D 1 ((2,1));
+        //   x=2: U 1. Every level's count-of-counts lacks n3: fallback discounts 0.5, 1, 1.5.
+        // Empty context, continuation: U 2 (x=1, x=2), D 1 (x=1): gamma = (1 + 0.5)/3 = 0.5,
+        //   P(U|{}) = 1/3 + 0.1 = 13/30, P(D|{}) = 0.5/3 + 0.1 = 8/30, others 0.1.
+        // x=1: the same counts: P(U|1) = 1/3 + 0.5 * 13/30 = 0.55, P(D|1) = 1/6 + 4/30 = 0.3.
+        // x=2: U 1: P(D|2) = 0.5 * 8/30 = 4/30.
+        // (-,1): U 1: P(U) = 0.5 + 0.5 * 0.55 = 0.775. (1,1): U 2: P(U) = 1/2 + 0.5 * 0.55 = 0.775.
+        // (1,2): U 1: P(D) = 0.5 * 4/30 = 1/15. (2,3): unseen at both levels: P(R|{}) = 0.1.
+        let t = kn(MemoryModel::MODEL2)
+            .fit(&[trace(&[(1, U), (1, U), (1, U), (2, U), (1, D)])], "t")
+            .unwrap();
+        assert_eq!(
+            t.counts_at(
+                1,
+                MemoryModel::MODEL1.context(&{
+                    let mut w = ContextWindow::new();
+                    w.push_perception(Perception::from_code(1).unwrap());
+                    w
+                })
+            ),
+            [3, 1, 0, 0, 0]
+        );
+        let s = t.score(&trace(&[(1, U), (1, U), (2, D), (3, R)]));
+        let expected = 2.0 * 0.775f64.ln() + (1.0f64 / 15.0).ln() + 0.1f64.ln();
+        close(s.log_prob, expected);
+        // Witten-Bell on the same data gives another number.
+        let wb = TransducerParams::new(MemoryModel::MODEL2)
+            .fit(&[trace(&[(1, U), (1, U), (1, U), (2, U), (1, D)])], "t")
+            .unwrap();
+        assert!(
+            (wb.score(&trace(&[(1, U), (1, U), (2, D), (3, R)])).log_prob - expected).abs() > 1e-3
+        );
+    }
+
+    /// Random traces over the first `perceptions` perception codes.
+    fn random_traces(seed: u64, lengths: &[usize], perceptions: u32) -> Vec<Trace> {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        lengths
+            .iter()
+            .map(|&n| {
+                let obs: Vec<(u8, Action)> = (0..n)
+                    .map(|_| {
+                        let r = rng.next_u32();
+                        // Skewed actions, so that counts of 1 to 4 all occur.
+                        let y = [U, U, U, D, L, R, Action::Stand][((r >> 8) % 7) as usize];
+                        ((r % perceptions) as u8, y)
+                    })
+                    .collect();
+                trace(&obs)
+            })
+            .collect()
+    }
+
+    /// Kneser-Ney straight from the module notes, one hash map per level, for the store to match.
+    fn reference_kneser_ney(
+        memory: MemoryModel,
+        train: &[Trace],
+    ) -> impl Fn(Context) -> ActionDist {
+        use std::collections::HashMap;
+        let chain = backoff_chain(memory);
+        // Raw counts per level.
+        let mut raw: Vec<HashMap<u64, Row>> = vec![HashMap::new(); chain.len()];
+        for tr in train {
+            let mut w = ContextWindow::new();
+            for o in &tr.observations {
+                w.push_perception(o.perception);
+                let ctx = memory.context(&w);
+                for (l, &short) in chain.iter().enumerate() {
+                    raw[l].entry(memory.shorten(ctx, short).0).or_default()
+                        [usize::from(o.action.code())] += 1;
+                }
+                w.push_action(o.action);
+            }
+        }
+        // The counts each level smooths with: raw at level 0, continuation above.
+        let mut used: Vec<HashMap<u64, Row>> = vec![raw[0].clone()];
+        for l in 1..chain.len() {
+            let mut m: HashMap<u64, Row> = HashMap::new();
+            for (&c, row) in &raw[l - 1] {
+                let short = chain[l - 1].shorten(Context(c), chain[l]).0;
+                let e = m.entry(short).or_default();
+                for y in 0..5 {
+                    e[y] += u64::from(row[y] > 0);
+                }
+            }
+            used.push(m);
+        }
+        let mut empty = [0u64; 5];
+        for row in raw.last().unwrap().values() {
+            for y in 0..5 {
+                empty[y] += u64::from(row[y] > 0);
+            }
+        }
+        let hist = |rows: &mut dyn Iterator<Item = Row>| {
+            let mut n = [0u64; 4];
+            for row in rows {
+                for c in row {
+                    if (1..=4).contains(&c) {
+                        n[c as usize - 1] += 1;
+                    }
+                }
+            }
+            kneser_ney_discounts(n)
+        };
+        let discounts: Vec<[f64; 3]> = used
+            .iter()
+            .map(|m| hist(&mut m.values().copied()))
+            .collect();
+        let root = kneser_ney(&empty, [0.2; 5], &hist(&mut std::iter::once(empty)));
+        move |ctx: Context| {
+            let mut p = root;
+            for l in (0..chain.len()).rev() {
+                let Some(row) = used[l].get(&memory.shorten(ctx, chain[l]).0) else {
+                    break;
+                };
+                p = kneser_ney(row, p, &discounts[l]);
+            }
+            p
+        }
+    }
+
+    #[test]
+    fn kneser_ney_store_matches_the_per_level_reference() {
+        // Dense (Model 3), sparse with long runs (BIG_RUN distributions) and wide memories.
+        let (mut estimated, mut fallback, mut long_runs) = (false, false, false);
+        for (memory, perceptions) in [
+            (MemoryModel::MODEL3, 16),
+            (MemoryModel::MODEL1, 16),
+            (MemoryModel::new(3, 1).unwrap(), 4),
+            (MemoryModel::new(3, 2).unwrap(), 4),
+            (MemoryModel::new(6, 5).unwrap(), 3),
+        ] {
+            let train = random_traces(u64::from(perceptions), &[3000, 17, 1], perceptions);
+            let test = random_traces(99, &[400, 33], (perceptions + 1).min(16));
+            let t = kn(memory).fit(&train, "t").unwrap();
+            assert_eq!(t.smoothing(), Smoothing::KneserNey);
+            estimated |= t.discounts.iter().any(|d| *d != FALLBACK_DISCOUNTS);
+            fallback |= t.discounts.contains(&FALLBACK_DISCOUNTS);
+            long_runs |= t.big.iter().any(|b| !b.dists.is_empty());
+            let reference = reference_kneser_ney(memory, &train);
+            for tr in train.iter().chain(&test) {
+                let mut w = ContextWindow::new();
+                let mut expected = 0.0;
+                for o in &tr.observations {
+                    w.push_perception(o.perception);
+                    let ctx = memory.context(&w);
+                    let (got, want) = (t.distribution(ctx), reference(ctx));
+                    for y in 0..5 {
+                        assert!(
+                            (got[y] - want[y]).abs() < 1e-12,
+                            "{memory}: {got:?} != {want:?}"
+                        );
+                    }
+                    expected += want[usize::from(o.action.code())].ln();
+                    w.push_action(o.action);
+                }
+                let s = t.score(tr).log_prob;
+                assert!(
+                    (s - expected).abs() < 1e-9 * (1.0 + expected.abs()),
+                    "{memory}"
+                );
+            }
+        }
+        assert!(
+            estimated && fallback && long_runs,
+            "the cases should cover both discounts and long runs"
+        );
+    }
+
+    #[test]
+    fn witten_bell_is_the_default_and_settings_parse() {
+        assert_eq!(TransducerParams::default().smoothing, Smoothing::WittenBell);
+        let p: TransducerParams = toml::from_str("smoothing = \"kneser_ney\"").unwrap();
+        assert_eq!(p.smoothing, Smoothing::KneserNey);
+        let e = toml::from_str::<TransducerParams>("smoothing = \"good_turing\"")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("kneser_ney"), "{e}");
+        for s in Smoothing::ALL {
+            let text = toml::to_string(&TransducerParams::default().with_smoothing(s)).unwrap();
+            assert!(text.contains(s.name()), "{text}");
+        }
+    }
+
+    #[test]
+    fn model_files_keep_the_smoothing() {
+        use crate::learn::AnyModel;
+        let train = random_traces(5, &[500], 6);
+        let test = random_traces(6, &[200], 8);
+        for memory in [MemoryModel::MODEL3, MemoryModel::new(3, 2).unwrap()] {
+            let wb = TransducerParams::new(memory).fit(&train, "t").unwrap();
+            let kn = kn(memory).fit(&train, "t").unwrap();
+            let wb_text = String::from_utf8(AnyModel::from(wb.clone()).to_json().unwrap()).unwrap();
+            let kn_text = String::from_utf8(AnyModel::from(kn.clone()).to_json().unwrap()).unwrap();
+            // Witten-Bell files are as before the setting existed; Kneser-Ney files name it.
+            assert!(wb_text.contains("\"params\": {}"), "{wb_text}");
+            assert!(kn_text.contains("\"smoothing\": \"kneser_ney\""));
+            assert_eq!(
+                wb_text,
+                kn_text.replacen("{\n    \"smoothing\": \"kneser_ney\"\n  }", "{}", 1)
+            );
+            for (text, model) in [(&wb_text, &wb), (&kn_text, &kn)] {
+                let back = AnyModel::from_json(text, "m.json").unwrap();
+                let AnyModel::Transducer(back) = back else {
+                    panic!("not a transducer")
+                };
+                assert_eq!(back.smoothing(), model.smoothing());
+                for tr in &test {
+                    assert_eq!(
+                        back.score(tr).log_prob.to_bits(),
+                        model.score(tr).log_prob.to_bits()
+                    );
+                }
+            }
+            let bad = kn_text.replacen("kneser_ney", "good_turing", 1);
+            let e = AnyModel::from_json(&bad, "bad.json")
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.starts_with("bad.json") && e.contains("good_turing"),
+                "{e}"
+            );
+            assert_ne!(
+                wb.score(&test[0]).log_prob.to_bits(),
+                kn.score(&test[0]).log_prob.to_bits()
+            );
+        }
+    }
+
+    use proptest::prelude::*;
+
+    fn memories() -> impl Strategy<Value = MemoryModel> {
+        prop::sample::select(vec![
+            MemoryModel::MODEL1,
+            MemoryModel::MODEL2,
+            MemoryModel::MODEL3,
+            MemoryModel::new(1, 2).unwrap(),
+            MemoryModel::new(3, 1).unwrap(),
+            MemoryModel::new(3, 2).unwrap(),
+        ])
+    }
+
+    fn traces() -> impl Strategy<Value = Vec<Trace>> {
+        let step = (0u8..4, prop::sample::select(Action::ALL.to_vec()));
+        prop::collection::vec(
+            prop::collection::vec(step, 0..60).prop_map(|v| trace(&v)),
+            1..4,
+        )
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        /// Every Kneser-Ney distribution, seen or unseen context, sums to 1 and gives every action
+        /// a positive probability; scoring adds the same logs.
+        #[test]
+        fn kneser_ney_distributions(memory in memories(), ts in traces(), test in traces()) {
+            let Ok(t) = kn(memory).fit(&ts, "t") else {
+                prop_assert!(ts.iter().all(Trace::is_empty));
+                return Ok(());
+            };
+            for tr in ts.iter().chain(&test) {
+                let mut w = ContextWindow::new();
+                let mut sum = 0.0;
+                for o in &tr.observations {
+                    w.push_perception(o.perception);
+                    let d = t.distribution(memory.context(&w));
+                    let total: f64 = d.iter().sum();
+                    prop_assert!((total - 1.0).abs() < 1e-9, "sums to {}: {:?}", total, d);
+                    prop_assert!(d.iter().all(|&p| p > 0.0), "{:?}", d);
+                    sum += d[usize::from(o.action.code())].ln();
+                    w.push_action(o.action);
+                }
+                let s = t.score(tr).log_prob;
+                prop_assert!((s - sum).abs() < 1e-9 * (1.0 + sum.abs()));
+            }
+        }
     }
 }
