@@ -297,6 +297,9 @@ struct Recognition {
     /// `confusion[i][j]`: the share of strategy `i`'s test traces recognised as strategy `j`
     /// (ties split evenly).
     confusion: Vec<Vec<f64>>,
+    /// The held-out log-likelihood per observation of each strategy's model on its own test traces
+    /// (the PFA's includes its next-perception term, so it is not comparable across learners).
+    held_out: f64,
 }
 
 impl Recognition {
@@ -326,6 +329,8 @@ fn recognise(
         .collect();
     let mut confusion = vec![vec![0.0; n]; n];
     let mut per_truth = vec![0usize; n];
+    let own: f64 = scores.iter().map(|(truth, s)| s[*truth]).sum();
+    let observations: usize = tests.iter().map(|(_, t)| t.len()).sum();
     for (truth, s) in &scores {
         assert!(
             s.iter().all(|v| v.is_finite()),
@@ -345,21 +350,26 @@ fn recognise(
         learner,
         memory,
         confusion,
+        held_out: own / observations as f64,
     }
 }
 
 fn print_table(kinds: &[StrategyKind], results: &[Recognition]) {
     let header: Vec<&str> = kinds.iter().map(|k| k.name()).collect();
-    println!("| learner | memory | mean | {} |", header.join(" | "));
-    println!("|---|---|---|{}", "---|".repeat(kinds.len()));
+    println!(
+        "| learner | memory | held-out log-lik./obs. | mean | {} |",
+        header.join(" | ")
+    );
+    println!("|---|---|---|---|{}", "---|".repeat(kinds.len()));
     for r in results {
         let cells: Vec<String> = (0..kinds.len())
             .map(|i| format!("{:.2}", r.diagonal(i)))
             .collect();
         println!(
-            "| {} | {} | {:.3} | {} |",
+            "| {} | {} | {:.4} | {:.3} | {} |",
             r.learner,
             r.memory,
+            r.held_out,
             r.mean_diagonal(),
             cells.join(" | ")
         );
@@ -476,4 +486,44 @@ fn sequence_learners_recognise_strategies_they_were_not_designed_around() {
             r.mean_diagonal()
         );
     }
+}
+
+/// Witten-Bell against Kneser-Ney for the transducer on the reproduction's own data (seed 2015, the
+/// six strategies on the six training maps, Testing Group 2's 100 maps): recognition's mean
+/// diagonal and the held-out log-likelihood per observation of each strategy's model on its own
+/// test traces (`--nocapture` prints them). Both must be far better than chance; which wins is
+/// reported, not asserted.
+#[test]
+fn witten_bell_against_kneser_ney_on_the_thesis_protocol() {
+    let data = lfo::experiment::Protocol::default().prepare().unwrap();
+    let kinds: Vec<StrategyKind> = data.training.iter().map(|(k, _)| *k).collect();
+    let tests: Vec<(usize, Trace)> = data
+        .group2
+        .iter()
+        .map(|t| {
+            (
+                kinds.iter().position(|&k| k == t.strategy).unwrap(),
+                t.trace.clone(),
+            )
+        })
+        .collect();
+    let mut results = Vec::new();
+    for memory in MEMORIES {
+        for smoothing in Smoothing::ALL {
+            let params = TransducerParams::new(memory).with_smoothing(smoothing);
+            let models: Vec<_> = data
+                .training
+                .par_iter()
+                .map(|(k, t)| lfo::learn::Learner::fit(&params, t, k.name()).unwrap())
+                .collect();
+            let scorers: Vec<&dyn SequenceModel> =
+                models.iter().map(|m| m as &dyn SequenceModel).collect();
+            let r = recognise(smoothing.name().into(), memory, &scorers, &tests);
+            assert!(r.held_out.is_finite() && r.held_out < 0.0);
+            assert!(r.mean_diagonal() > 2.0 / kinds.len() as f64);
+            results.push(r);
+        }
+    }
+    println!("the transducer's smoothings on the reproduction's data (seed 2015, Testing Group 2)");
+    print_table(&kinds, &results);
 }
