@@ -3,9 +3,11 @@
 use crate::output::{Outputs, existing};
 use anyhow::{Context as _, Result, bail};
 use clap::{Args, Subcommand};
-use lfo::agents::{MemoryModel, PolicyAgent, Strategy as _};
+use lfo::agents::{Behaviour as _, MemoryModel, Strategy as _};
 use lfo::eval::{mc_distance, predictive_accuracy};
-use lfo::learn::{AnyModel, Encoding, LearnerKind, LearnerSettings, LearnerSpec, Tabulated, train};
+use lfo::learn::{
+    AnyModel, Encoding, LearnerKind, LearnerSettings, LearnerSpec, fast_agent, train,
+};
 use lfo::trace::{Trace, read_traces};
 use lfo::world::{Pos, load_map};
 use rand::SeedableRng;
@@ -177,7 +179,7 @@ pub fn run_cmd(a: RunArgs) -> Result<()> {
         outputs.declare(path)?;
         crate::check_drawable(&map, a.steps)?;
     }
-    let mut agent = PolicyAgent::new(Tabulated::new(model), a.seed);
+    let mut agent = fast_agent(&model, a.seed);
     let path = crate::simulate::stage_recording(
         &mut outputs,
         &a.out,
@@ -265,7 +267,7 @@ pub fn evaluate_cmd(cmd: EvaluateCommand) -> Result<()> {
             let (mut hits, mut expected, mut n) = (0.0, 0.0, 0usize);
             let mut stochastic = false;
             for t in &traces {
-                let acc = predictive_accuracy(model.as_policy(), t, &mut rng);
+                let acc = predictive_accuracy(&mut *model.agent(0), t, &mut rng);
                 hits += acc.accuracy * acc.n as f64;
                 if let Some(e) = acc.expected_accuracy {
                     stochastic = true;

@@ -2,6 +2,7 @@
 
 use anyhow::{Result, bail};
 use clap::Args;
+use lfo::agents::Behaviour as _;
 use lfo::eval::{DistanceSetting, Divisor, LogBase, online_recognition, recognize};
 use lfo::learn::{AnyModel, SequenceModel};
 use lfo::trace::read_traces;
@@ -51,7 +52,7 @@ pub fn run(a: RecognizeArgs) -> Result<()> {
         .collect::<lfo::Result<_>>()?;
     let mut labels: Vec<(&str, &PathBuf)> = Vec::new();
     for (m, path) in loaded.iter().zip(&a.models) {
-        let label = m.as_policy().label();
+        let label = m.label();
         if let Some((_, first)) = labels.iter().find(|(l, _)| *l == label) {
             bail!(
                 "{} and {} are both labelled '{label}': expected one model per behaviour (retrain \

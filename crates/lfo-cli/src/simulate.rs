@@ -3,7 +3,7 @@
 use crate::output::{Outputs, existing};
 use anyhow::{Result, bail};
 use clap::Args;
-use lfo::agents::{Strategy, StrategyKind};
+use lfo::agents::{Behaviour as _, Strategy, StrategyKind};
 use lfo::trace::{FileKind, RecordingWriter, file_kind, read_traces, stage_training_traces};
 use lfo::world::{Map, Pos, load_map, read_map, training_maps};
 use std::path::{Path, PathBuf};
@@ -195,13 +195,12 @@ pub fn validate(a: ValidateArgs) -> Result<()> {
                 );
             }
             let model = lfo::learn::AnyModel::load(&a.file)?;
-            let policy = model.as_policy();
             println!(
                 "{}: ok: lfo model file ({} '{}', {}), not a trace",
                 a.file.display(),
                 model.kind(),
-                policy.label(),
-                policy.memory()
+                model.label(),
+                model.memory()
             );
         }
         FileKind::Trace => {

@@ -43,7 +43,7 @@ fn predict_all<P: Policy>(model: &P, ctxs: &[Context]) -> usize {
         .sum()
 }
 
-fn bench<L: Learner>(
+fn bench<L: Learner<Model: Policy>>(
     c: &mut Criterion,
     name: &str,
     learner: L,

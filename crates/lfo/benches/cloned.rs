@@ -5,9 +5,9 @@
 //! `LFO_CLONING_TABLES=1` it first prints the tables, the study and the per-learner times.
 
 use criterion::{Criterion, Throughput};
-use lfo::agents::{MemoryModel, PolicyAgent, StrategyKind};
+use lfo::agents::{Behaviour as _, MemoryModel, StrategyKind};
 use lfo::experiment::{CloningSettings, Group, Protocol, run_cloning};
-use lfo::learn::{Encoding, LearnerKind, LearnerSettings, Tabulated, train};
+use lfo::learn::{Encoding, LearnerKind, LearnerSettings, fast_agent, train};
 use lfo::report::Table;
 use lfo::trace::record;
 use lfo::world::{RandomMapParams, training_maps};
@@ -54,11 +54,11 @@ fn cloned(c: &mut Criterion) {
                 "rnd_crash",
             )
             .unwrap();
-            let mut fast = PolicyAgent::new(Tabulated::new(model.clone()), 3);
+            let mut fast = fast_agent(&model, 3);
             g.bench_function(format!("{kind}_{memory}_tabulated"), |b| {
                 b.iter(|| record(black_box(&map), &mut fast, None, STEPS, 3).unwrap())
             });
-            let mut raw = PolicyAgent::new(model, 3);
+            let mut raw = model.agent(3);
             g.bench_function(format!("{kind}_{memory}_raw"), |b| {
                 b.iter(|| record(black_box(&map), &mut raw, None, STEPS, 3).unwrap())
             });

@@ -12,8 +12,8 @@
 //! a PFA act as the agent would and measure how often it predicts the true action.
 //!
 //! ```
-//! use lfo::agents::{MemoryModel, StrategyKind};
-//! use lfo::eval::{DistanceSetting, oracle_accuracy, predictive_accuracy, recognize};
+//! use lfo::agents::{Behaviour, MemoryModel, StrategyKind};
+//! use lfo::eval::{DistanceSetting, predictive_accuracy, recognize};
 //! use lfo::learn::{Learner, PfaParams, PfaPolicy, PfaReading, SequenceModel};
 //! use lfo::trace::{Trace, record};
 //! use lfo::world::{RandomMapParams, training_maps};
@@ -44,13 +44,16 @@
 //! assert_eq!(recognition.tied, ["rnd_crash"]);
 //!
 //! // Cloning: the PFA, read as a lightly smoothed policy, predicts each action of a fresh trace on a
-//! // training map (Equation 8). The true strategy's own probabilities bound what any learner can
-//! // expect; the PFA comes close.
+//! // training map (Equation 8): its agent follows the trace and predicts each step before it sees it.
+//! // The true strategy, following the same trace, bounds what any learner can expect; the PFA
+//! // comes close.
 //! let fresh = record(&maps[2], &mut StrategyKind::RND_CRASH.build(3), None, 1500, 3)?;
 //! let clone = PfaPolicy::new(crash_pfa, PfaReading::Smoothed, 1.0)?;
-//! let accuracy = predictive_accuracy(&clone, &fresh, &mut lfo::seed::rng(2015, &["tour"]));
+//! let mut rng = lfo::seed::rng(2015, &["tour"]);
+//! let accuracy = predictive_accuracy(&mut *clone.agent(0), &fresh, &mut rng);
 //! let expected = accuracy.expected_accuracy.expect("a sampled policy has one");
-//! let ceiling = oracle_accuracy(&mut *StrategyKind::RND_CRASH.build(3), &fresh, 3);
+//! let oracle = predictive_accuracy(&mut *StrategyKind::RND_CRASH.build(3), &fresh, &mut rng);
+//! let ceiling = oracle.expected_accuracy.expect("a random strategy has one");
 //! assert!(0.9 * ceiling < expected && expected < ceiling, "{expected} vs {ceiling}");
 //! # Ok(())
 //! # }

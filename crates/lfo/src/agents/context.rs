@@ -276,6 +276,13 @@ fn mask(bits: u32) -> u64 {
     }
 }
 
+impl MemoryModel {
+    /// The window as text, `k=2 j=1`, for tables of what a model reads.
+    pub fn shape(self) -> String {
+        format!("k={} j={}", self.perceptions, self.actions)
+    }
+}
+
 impl fmt::Display for MemoryModel {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self.thesis_number() {

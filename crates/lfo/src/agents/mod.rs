@@ -13,7 +13,7 @@ pub use context::{
     ACTION_BITS, Context, ContextTable, ContextWindow, MAX_TABLE_BITS, MemoryModel, NO_ACTION,
     NO_PERCEPTION, PERCEPTION_BITS,
 };
-pub use policy::{Policy, PolicyAgent, sample};
+pub use policy::{Behaviour, Policy, PolicyAgent, sample};
 pub use strategies::{
     ActionSet, BehaviourType, Crash, RndCrash, RndWalk, Rule, RuleAgent, StrategyInfo,
     StrategyKind, Walk, ZigZag,

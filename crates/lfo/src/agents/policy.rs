@@ -1,6 +1,12 @@
 //! Cloned behaviour: a [`Policy`] maps a context to a distribution over actions, and a
 //! [`PolicyAgent`] turns any policy into an agent that acts on a map (thesis Section 3.2.2, footnote 2:
 //! the policy picks the action, the map decides where it leads).
+//!
+//! A [`Behaviour`] is the wider notion every trained model and every strategy shares: it makes
+//! agents. A context policy is one (its agent keeps a context window); a model that tracks a hidden
+//! state is one without being a policy (its agent keeps the state). Acting, the accuracy of
+//! predicting a trace and the likelihood of a trace all go through the agent
+//! ([`Strategy::action_probs`] then [`Strategy::observe`]), so they mean the same for every kind.
 
 use super::{ActionDist, Context, ContextWindow, MemoryModel, Strategy, argmax};
 use crate::world::{Action, Perception};
@@ -17,6 +23,51 @@ pub trait Policy: Send + Sync {
     fn distribution(&self, ctx: Context) -> ActionDist;
     /// Whether the policy acts by sampling its distribution (`true`) or by its argmax (`false`).
     fn is_stochastic(&self) -> bool;
+}
+
+/// Anything that makes agents: a trained model, or a strategy.
+pub trait Behaviour: Send + Sync {
+    /// The behaviour's label (a strategy's name, or the label a model was trained under).
+    fn label(&self) -> &str;
+    /// Whether its agents act by sampling (`true`) or deterministically (`false`).
+    fn is_stochastic(&self) -> bool;
+    /// A fresh agent in the behaviour's initial state, with its random stream from `seed`.
+    fn agent(&self, seed: u64) -> Box<dyn Strategy + '_>;
+    /// The behaviour as a context policy, when it is one (it then can be tabulated, and its
+    /// distribution read per context).
+    fn as_policy(&self) -> Option<&dyn Policy> {
+        None
+    }
+}
+
+impl<P: Policy> Behaviour for P {
+    fn label(&self) -> &str {
+        Policy::label(self)
+    }
+    fn is_stochastic(&self) -> bool {
+        Policy::is_stochastic(self)
+    }
+    fn agent(&self, seed: u64) -> Box<dyn Strategy + '_> {
+        Box::new(PolicyAgent::new(self, seed))
+    }
+    fn as_policy(&self) -> Option<&dyn Policy> {
+        Some(self)
+    }
+}
+
+impl<P: Policy + ?Sized> Policy for &P {
+    fn label(&self) -> &str {
+        (**self).label()
+    }
+    fn memory(&self) -> MemoryModel {
+        (**self).memory()
+    }
+    fn distribution(&self, ctx: Context) -> ActionDist {
+        (**self).distribution(ctx)
+    }
+    fn is_stochastic(&self) -> bool {
+        (**self).is_stochastic()
+    }
 }
 
 impl<P: Policy + ?Sized> Policy for Box<P> {

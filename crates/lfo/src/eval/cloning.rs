@@ -1,6 +1,6 @@
 //! Cloning metrics: predictive accuracy (Equations 7-8) and Monte Carlo distance (Equations 9-10).
 
-use crate::agents::{ContextWindow, Policy, Strategy, argmax, sample};
+use crate::agents::{Strategy, argmax, sample};
 use crate::trace::Trace;
 use crate::world::Action;
 use rand::RngExt;
@@ -20,51 +20,54 @@ pub struct Accuracy {
     pub n: usize,
 }
 
-/// Equation (8) for a policy on a trace: each step's context is built from the trace itself (the true
-/// previous perceptions and actions), as the thesis's classifiers saw their test rows. `rng` draws
-/// the samples of a stochastic policy.
-pub fn predictive_accuracy(policy: &dyn Policy, trace: &Trace, rng: &mut ChaCha8Rng) -> Accuracy {
-    let memory = policy.memory();
-    let mut window = ContextWindow::new();
+/// Equation (8) for an agent on a trace: the agent follows the trace (its state, context window or
+/// belief is updated from the true previous perceptions and actions, as the thesis's classifiers saw
+/// their test rows) and predicts each action before it sees it: its argmax when it is deterministic,
+/// a sample drawn with `rng` when it is stochastic.
+///
+/// The true strategy is the oracle: a deterministic one predicts every step of its own trace, and
+/// a random one's expected accuracy (the mean probability of the true action) is what no learner
+/// beats on average.
+pub fn predictive_accuracy(
+    agent: &mut dyn Strategy,
+    trace: &Trace,
+    rng: &mut ChaCha8Rng,
+) -> Accuracy {
+    let stochastic = agent.is_stochastic();
     let (mut hits, mut expected) = (0usize, 0.0);
     for o in &trace.observations {
-        window.push_perception(o.perception);
-        let dist = policy.distribution(memory.context(&window));
-        let predicted = if policy.is_stochastic() {
+        let dist = agent.action_probs(o.perception);
+        let predicted = if stochastic {
             expected += dist[o.action.code() as usize] / dist.iter().sum::<f64>();
             sample(&dist, rng.random::<f64>())
         } else {
             argmax(&dist)
         };
         hits += usize::from(predicted == o.action);
-        window.push_action(o.action);
+        agent.observe(o.perception, o.action);
     }
     let n = trace.len();
     let share = |x: f64| if n == 0 { 0.0 } else { x / n as f64 };
     Accuracy {
         accuracy: share(hits as f64),
-        expected_accuracy: policy.is_stochastic().then(|| share(expected)),
+        expected_accuracy: stochastic.then(|| share(expected)),
         n,
     }
 }
 
-/// The accuracy ceiling: the true strategy follows the trace with its own internal state and gives
-/// each observed action its probability. For a deterministic strategy that is 1 or 0 per step; for
-/// the thesis's random strategies (uniform over a set of actions) the mean probability of the true
-/// action is also the expected accuracy of predicting the most likely action, which no learner can
-/// beat on average.
-pub fn oracle_accuracy(strategy: &mut dyn Strategy, trace: &Trace, seed: u64) -> f64 {
-    strategy.reset(seed);
-    let mut total = 0.0;
-    for o in &trace.observations {
-        total += strategy.action_probs(o.perception)[o.action.code() as usize];
-        strategy.observe(o.perception, o.action);
-    }
-    if trace.is_empty() {
-        0.0
-    } else {
-        total / trace.len() as f64
-    }
+/// The natural log of the probability the agent gives each observed action as it follows the
+/// trace: for a true strategy, the exact likelihood of the trace step by step (a deterministic
+/// strategy gives `-inf` to a step it would not take). The sum is the trace's log-likelihood.
+pub fn follow_log_probs(agent: &mut dyn Strategy, trace: &Trace) -> Vec<f64> {
+    trace
+        .observations
+        .iter()
+        .map(|o| {
+            let dist = agent.action_probs(o.perception);
+            agent.observe(o.perception, o.action);
+            (dist[o.action.code() as usize] / dist.iter().sum::<f64>()).ln()
+        })
+        .collect()
 }
 
 /// Number of distinct observations `|X x Y|`, the Laplace denominator of Equation (10).
@@ -96,7 +99,7 @@ pub fn mc_distance(clone: &Trace, agent: &Trace) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::agents::{ActionDist, Context, MemoryModel, StrategyKind};
+    use crate::agents::{ActionDist, Behaviour, Context, MemoryModel, Policy, StrategyKind};
     use crate::trace::Observation;
     use crate::world::Perception;
     use rand::SeedableRng;
@@ -154,25 +157,47 @@ mod tests {
             obs(1, Action::Down),
         ]);
         let mut rng = ChaCha8Rng::seed_from_u64(0);
-        let det = predictive_accuracy(&Fixed(false), &t, &mut rng);
+        let det = predictive_accuracy(&mut *Fixed(false).agent(0), &t, &mut rng);
         assert_eq!(det.accuracy, 0.5);
         assert_eq!(det.expected_accuracy, None);
-        let sto = predictive_accuracy(&Fixed(true), &t, &mut rng);
+        let sto = predictive_accuracy(&mut *Fixed(true).agent(0), &t, &mut rng);
         // (0.75 + 0.25 + 0.75 + 0) / 4
         assert_eq!(sto.expected_accuracy, Some(0.4375));
         assert_eq!(sto.n, 4);
     }
 
     #[test]
-    fn oracle_is_one_for_deterministic_strategies() {
+    fn following_gives_each_steps_probability_and_minus_infinity_to_a_deviation() {
+        // Walk on an open cell goes right: a trace of right, right then up.
+        let t = trace(vec![
+            obs(0, Action::Right),
+            obs(0, Action::Right),
+            obs(0, Action::Up),
+        ]);
+        let walk = follow_log_probs(&mut *StrategyKind::WALK.build(0), &t);
+        assert_eq!(walk, vec![0.0, 0.0, f64::NEG_INFINITY]);
+        // Rnd Walk picks among the four free moves: ln(1/4) at every step.
+        let rnd = follow_log_probs(&mut *StrategyKind::RND_WALK.build(0), &t);
+        for lp in rnd {
+            assert!((lp - 0.25f64.ln()).abs() < 1e-15, "{lp}");
+        }
+    }
+
+    #[test]
+    fn the_oracle_predicts_and_scores_deterministic_strategies_exactly() {
         let map = crate::world::training_map("office").unwrap();
         for &kind in StrategyKind::all() {
             let t = crate::trace::record(&map, &mut kind.build(0), None, 1500, 3).unwrap();
-            let acc = oracle_accuracy(&mut *kind.build(0), &t, 9);
+            let mut rng = ChaCha8Rng::seed_from_u64(9);
+            let a = predictive_accuracy(&mut *kind.build(0), &t, &mut rng);
+            let acc = a.expected_accuracy.unwrap_or(a.accuracy);
+            let log_p: f64 = follow_log_probs(&mut *kind.build(0), &t).iter().sum();
             if kind.is_stochastic() {
+                assert!(log_p < 0.0 && log_p.is_finite(), "{kind}: {log_p}");
                 assert!(acc > 0.2 && acc < 1.0, "{kind}: {acc}");
             } else {
                 assert_eq!(acc, 1.0, "{kind}");
+                assert_eq!(log_p, 0.0, "{kind}");
             }
         }
     }

@@ -5,7 +5,7 @@
 mod cloning;
 mod recognition;
 
-pub use cloning::{Accuracy, mc_distance, oracle_accuracy, predictive_accuracy};
+pub use cloning::{Accuracy, follow_log_probs, mc_distance, predictive_accuracy};
 pub use recognition::{
     DistanceSetting, Divisor, LogBase, OnlineRecognition, Recognition, distance,
     online_recognition, recognize,

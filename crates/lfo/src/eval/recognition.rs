@@ -161,7 +161,7 @@ pub fn online_recognition(models: &[&dyn SequenceModel], trace: &Trace) -> Onlin
 mod tests {
     use super::*;
     use crate::agents::{ActionDist, Context, MemoryModel, Policy};
-    use crate::learn::Score;
+    use crate::learn::{Score, Structure};
     use crate::trace::Observation;
     use crate::world::{Action, Perception};
 
@@ -199,6 +199,12 @@ mod tests {
                 .iter()
                 .map(|o| self.distribution(Context(0))[o.action.code() as usize].ln())
                 .collect()
+        }
+        fn structure(&self) -> Structure {
+            Structure {
+                states: None,
+                shape: MemoryModel::MODEL1.shape(),
+            }
         }
     }
 

@@ -27,9 +27,9 @@ use super::check;
 use super::matrix::{Key, LearnerColumn, LearnerMatrix, Matrix, StrategyRow, mean_abs_difference};
 use super::protocol::{Protocol, TestTrace};
 use super::thesis::{CloningThesis, ThesisFigure};
-use crate::agents::{MemoryModel, PolicyAgent, StrategyKind};
+use crate::agents::{Behaviour, MemoryModel, StrategyKind};
 use crate::error::{Error, Result};
-use crate::eval::{mc_distance, oracle_accuracy, predictive_accuracy};
+use crate::eval::{mc_distance, predictive_accuracy};
 use crate::learn::{
     AnyModel, Encoding, LearnerKind, LearnerSettings, PfaPolicyParams, PfaReading, train,
 };
@@ -714,12 +714,12 @@ impl JobContext<'_> {
         let mut exp = Vec::with_capacity(tests.len());
         for t in tests {
             let mut rng = seed::rng(derive("accuracy", t.map_index), &[]);
-            let a = predictive_accuracy(&m, &t.trace, &mut rng);
+            let a = predictive_accuracy(&mut *m.agent(0), &t.trace, &mut rng);
             acc.push(a.accuracy);
             exp.push(a.expected_accuracy.unwrap_or(a.accuracy));
         }
         let mc = if self.settings.mc_memories.contains(&job.memory) {
-            let mut agent = PolicyAgent::new(m, 0);
+            let mut agent = m.agent(0);
             let mut hs = Vec::with_capacity(tests.len());
             for t in tests {
                 let clone = record(
@@ -754,7 +754,8 @@ impl JobContext<'_> {
                     let map = t.map_index.to_string();
                     let s =
                         seed::derive(self.protocol.seed, &["cloning", "oracle", k.name(), &map]);
-                    acc.push(oracle_accuracy(&mut *k.build(s), &t.trace, s));
+                    let a = predictive_accuracy(&mut *k.build(s), &t.trace, &mut seed::rng(s, &[]));
+                    acc.push(a.expected_accuracy.unwrap_or(a.accuracy));
                     let s = seed::derive(
                         self.protocol.seed,
                         &["cloning", "mc-oracle", k.name(), &map],
@@ -838,10 +839,10 @@ mod tests {
             .unwrap();
         let map = RandomMapParams::default().generate(99).unwrap();
         let t = record(&map, &mut StrategyKind::WALK.build(1), None, 1000, 1).unwrap();
-        let a = predictive_accuracy(&model, &t, &mut seed::rng(0, &[]));
+        let a = predictive_accuracy(&mut *model.agent(0), &t, &mut seed::rng(0, &[]));
         assert_eq!(a.accuracy, 1.0);
         // And the clone acting on that map retraces walk exactly.
-        let clone = record(&map, &mut PolicyAgent::new(model.clone(), 2), None, 1000, 2).unwrap();
+        let clone = record(&map, &mut model.agent(2), None, 1000, 2).unwrap();
         assert_eq!(clone.observations, t.observations);
     }
 

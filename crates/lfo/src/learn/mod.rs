@@ -1,8 +1,9 @@
 //! Learners: from traces to policies (linfa's split: hyperparameters `fit` traces into a model).
 //!
-//! Every learner's model is an [`agents::Policy`](crate::agents::Policy), so any of them can act as
-//! a cloned agent. Models that also score whole traces (the automata) implement [`SequenceModel`],
-//! which behaviour recognition needs.
+//! Every learner's model is an [`agents::Behaviour`](crate::agents::Behaviour): it makes agents that
+//! act as the clone and follow a trace. Most are context policies ([`agents::Policy`]); a model that
+//! tracks a hidden state is a behaviour without being one. Models that also score whole traces (the
+//! automata) implement [`SequenceModel`], which behaviour recognition needs.
 //!
 //! - [`automata`]: the PFA (and how it acts) and the transducer, with their count stores.
 //! - [`classifiers`]: the features and the five classifiers.
@@ -30,17 +31,17 @@ pub use pnn::{Pnn, PnnModel, PnnParams};
 pub use registry::{
     AnyModel, LearnerKind, LearnerParams, LearnerSettings, LearnerSpec, Registered, train,
 };
-pub use tabulated::Tabulated;
+pub use tabulated::{Tabulated, fast_agent};
 pub use transducer::{Transducer, TransducerParams};
 pub use tree::{DecisionTree, DecisionTreeModel, DecisionTreeParams};
 
-use crate::agents::Policy;
+use crate::agents::Behaviour;
 use crate::error::Result;
 use crate::trace::Trace;
 
 /// Hyperparameters that can be fitted to traces (each learner's settings, memory model included).
 pub trait Learner {
-    type Model: Policy;
+    type Model: Behaviour;
 
     /// Trains on traces; each trace is one episode (no context crosses from one to the next).
     fn fit(&self, traces: &[Trace], label: &str) -> Result<Self::Model>;
@@ -57,8 +58,20 @@ pub struct Score {
     pub transitions: usize,
 }
 
+/// What a sequence model learned, for the study table: its hidden states, if it has them, and the
+/// memory shape it reads (`k=2 j=1`, or the history features it chose).
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct Structure {
+    pub states: Option<usize>,
+    pub shape: String,
+}
+
 /// A model that gives a probability to a whole trace.
-pub trait SequenceModel: Policy {
+///
+/// Scores of different models are comparable as long as they are log-likelihoods of the same
+/// observations; each model's docs say which terms it includes (the PFA's next-state factors, for
+/// one, which the action-only models do not have).
+pub trait SequenceModel: Behaviour {
     /// The log-likelihood of the whole trace.
     fn score(&self, trace: &Trace) -> Score;
 
@@ -66,6 +79,9 @@ pub trait SequenceModel: Policy {
     /// `t + 1` entries is the log-likelihood of the prefix `o_0 .. o_t`, and the sum of all of them is
     /// `score(trace).log_prob`. Online recognition reads the posterior off these prefix sums.
     fn step_log_probs(&self, trace: &Trace) -> Vec<f64>;
+
+    /// What the model learned (states, memory shape).
+    fn structure(&self) -> Structure;
 }
 
 #[cfg(test)]

@@ -45,7 +45,7 @@ use super::pnn::Pnn;
 use super::transducer::Transducer;
 use super::tree::DecisionTree;
 use super::{AnyModel, LearnerKind};
-use crate::agents::{MemoryModel, Policy};
+use crate::agents::{Behaviour, MemoryModel, Policy};
 use crate::error::{Error, Result};
 use crate::fsio;
 use serde::de::DeserializeOwned;
@@ -123,9 +123,12 @@ impl AnyModel {
 }
 
 /// A model kind's part of the file: its `params` and `counts`.
-pub(crate) trait StoredModel: Policy + Sized {
+pub(crate) trait StoredModel: Behaviour + Sized {
     type Params: Serialize + DeserializeOwned;
     type Counts: Serialize + DeserializeOwned;
+
+    /// The memory model of the file's header (a hidden-state model's fallback context).
+    fn memory(&self) -> MemoryModel;
 
     fn parts(&self) -> (Self::Params, Self::Counts);
     fn from_parts(
@@ -164,6 +167,10 @@ pub(crate) struct PfaFileCounts {
 impl StoredModel for PfaPolicy {
     type Params = PfaFileParams;
     type Counts = PfaFileCounts;
+
+    fn memory(&self) -> MemoryModel {
+        Policy::memory(self)
+    }
 
     fn parts(&self) -> (PfaFileParams, PfaFileCounts) {
         let (states, transitions) = self.sorted_counts();
@@ -272,6 +279,10 @@ impl<C: ClassifierKind> StoredModel for ClassifierModel<C> {
     type Params = ClassifierFileParams;
     type Counts = C::File;
 
+    fn memory(&self) -> MemoryModel {
+        Policy::memory(self)
+    }
+
     fn parts(&self) -> (ClassifierFileParams, C::File) {
         (
             ClassifierFileParams {
@@ -304,6 +315,10 @@ pub(crate) struct TransducerFileCounts {
 impl StoredModel for Transducer {
     type Params = TransducerFileParams;
     type Counts = TransducerFileCounts;
+
+    fn memory(&self) -> MemoryModel {
+        Policy::memory(self)
+    }
 
     fn parts(&self) -> (TransducerFileParams, TransducerFileCounts) {
         (
@@ -360,7 +375,7 @@ pub(crate) fn write_model<M: StoredModel>(m: &M, kind: &str, w: &mut dyn Write) 
         format: FORMAT,
         version: VERSION,
         kind,
-        label: m.label(),
+        label: Behaviour::label(m),
         memory: m.memory(),
         params,
         counts,
@@ -510,10 +525,11 @@ mod tests {
         assert_eq!(a.label(), b.label());
         assert_eq!(a.memory(), b.memory());
         assert_eq!(a.is_stochastic(), b.is_stochastic());
+        let (a, b) = (a.as_policy().unwrap(), b.as_policy().unwrap());
         let mut w = ContextWindow::new();
         for o in &test.observations {
             w.push_perception(o.perception);
-            let c = a.memory().context(&w);
+            let c = Policy::memory(a).context(&w);
             assert_eq!(a.distribution(c), b.distribution(c));
             w.push_action(o.action);
         }

@@ -31,7 +31,7 @@ use super::classifiers::pnn::{PnnModel, PnnParams};
 use super::classifiers::tree::{DecisionTreeModel, DecisionTreeParams};
 use super::model_file::{StoredModel, read_model, write_model};
 use super::{Learner, SequenceModel};
-use crate::agents::{ActionDist, Context, MemoryModel, Policy};
+use crate::agents::{Behaviour, MemoryModel, Policy, Strategy};
 use crate::error::{Error, Result};
 use crate::trace::Trace;
 use serde::de::{DeserializeOwned, MapAccess, Visitor};
@@ -57,6 +57,9 @@ pub trait LearnerParams:
     /// Whether the learner reads features (and so depends on the [`Encoding`]); the automata count
     /// contexts directly.
     const USES_ENCODING: bool;
+
+    /// Whether its models score whole traces ([`SequenceModel`]): the learners recognition uses.
+    const SCORES_TRACES: bool;
 
     /// What a training run fixes besides the hyperparameters (learners that do not draw random
     /// numbers, or read no features, ignore the rest).
@@ -85,6 +88,11 @@ macro_rules! learners {
             /// Whether the learner reads features ([`LearnerParams::USES_ENCODING`]).
             pub fn uses_encoding(self) -> bool {
                 match self { $(LearnerKind::$variant => <$params as LearnerParams>::USES_ENCODING,)* }
+            }
+
+            /// Whether its models score traces ([`LearnerParams::SCORES_TRACES`]).
+            pub fn scores_traces(self) -> bool {
+                match self { $(LearnerKind::$variant => <$params as LearnerParams>::SCORES_TRACES,)* }
             }
         }
 
@@ -151,7 +159,7 @@ macro_rules! learners {
             }
         }
 
-        /// Any trained model, as a [`Policy`] (and, for the automata, a [`SequenceModel`]).
+        /// Any trained model, as a [`Behaviour`] (and, for the automata, a [`SequenceModel`]).
         #[derive(Debug, Clone)]
         pub enum AnyModel {
             $( $(#[$doc])* $variant($model), )*
@@ -169,7 +177,12 @@ macro_rules! learners {
                 match self { $(AnyModel::$variant(_) => LearnerKind::$variant,)* }
             }
 
-            pub fn as_policy(&self) -> &dyn Policy {
+            /// The memory model it was trained with (for a hidden-state model, its fallback context).
+            pub fn memory(&self) -> MemoryModel {
+                match self { $(AnyModel::$variant(m) => StoredModel::memory(m),)* }
+            }
+
+            pub fn as_behaviour(&self) -> &dyn Behaviour {
                 match self { $(AnyModel::$variant(m) => m,)* }
             }
 
@@ -243,18 +256,18 @@ impl FromStr for LearnerKind {
     }
 }
 
-impl Policy for AnyModel {
+impl Behaviour for AnyModel {
     fn label(&self) -> &str {
-        self.as_policy().label()
-    }
-    fn memory(&self) -> MemoryModel {
-        self.as_policy().memory()
-    }
-    fn distribution(&self, ctx: Context) -> ActionDist {
-        self.as_policy().distribution(ctx)
+        self.as_behaviour().label()
     }
     fn is_stochastic(&self) -> bool {
-        self.as_policy().is_stochastic()
+        self.as_behaviour().is_stochastic()
+    }
+    fn agent(&self, seed: u64) -> Box<dyn Strategy + '_> {
+        self.as_behaviour().agent(seed)
+    }
+    fn as_policy(&self) -> Option<&dyn Policy> {
+        self.as_behaviour().as_policy()
     }
 }
 
@@ -454,7 +467,7 @@ mod tests {
             panic!("not a pfa")
         };
         assert_eq!(p.reading(), PfaReading::Smoothed);
-        assert!(p.is_stochastic());
+        assert!(Policy::is_stochastic(&p));
         let knn0 = LearnerSpec::Knn(KnnParams {
             k: 0,
             ..KnnParams::default()

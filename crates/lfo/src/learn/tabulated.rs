@@ -7,7 +7,19 @@
 //! each entry being exactly the wrapped policy's answer, so wrapping never changes behaviour.
 //! Longer memories get no table and ask the wrapped policy.
 
-use crate::agents::{ActionDist, Context, ContextTable, MAX_TABLE_BITS, MemoryModel, Policy};
+use crate::agents::{
+    ActionDist, Behaviour, Context, ContextTable, MAX_TABLE_BITS, MemoryModel, Policy, PolicyAgent,
+    Strategy,
+};
+
+/// The fastest agent of a behaviour: a context policy's agent reads a [`Tabulated`] copy of it (the
+/// same actions, without the per-query cost); any other behaviour makes its own agent.
+pub fn fast_agent(behaviour: &dyn Behaviour, seed: u64) -> Box<dyn Strategy + '_> {
+    match behaviour.as_policy() {
+        Some(policy) => Box::new(PolicyAgent::new(Tabulated::new(policy), seed)),
+        None => behaviour.agent(seed),
+    }
+}
 
 /// A policy answering from a per-context table (see the module docs).
 #[derive(Debug, Clone)]
@@ -110,9 +122,10 @@ mod tests {
                     "x",
                 )
                 .unwrap();
-                let tab = Tabulated::new(m.clone());
+                let m = m.as_policy().unwrap();
+                let tab = Tabulated::new(m);
                 assert_eq!(tab.has_table(), memory.perceptions() <= 2);
-                assert_eq!(tab.is_stochastic(), m.is_stochastic());
+                assert_eq!(Policy::is_stochastic(&tab), m.is_stochastic());
                 let mut w = ContextWindow::new();
                 for o in &t.observations {
                     w.push_perception(o.perception);

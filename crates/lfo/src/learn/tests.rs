@@ -2,7 +2,7 @@
 //! boundaries, recognition of the strategies, and model files.
 
 use super::*;
-use crate::agents::{Context, ContextWindow, MemoryModel, StrategyKind};
+use crate::agents::{Context, ContextWindow, MemoryModel, Policy, StrategyKind};
 use crate::trace::{Observation, record};
 use crate::world::{Action, Perception, training_maps};
 use proptest::prelude::*;
@@ -393,7 +393,10 @@ fn model_files_round_trip_byte_identically() {
         );
         assert_eq!(a, b);
         for c in contexts(model.memory(), &test) {
-            assert_eq!(model.distribution(c), loaded.distribution(c));
+            assert_eq!(
+                model.as_policy().unwrap().distribution(c),
+                loaded.as_policy().unwrap().distribution(c)
+            );
         }
         if let (AnyModel::Pfa(p), AnyModel::Pfa(q)) = (&model, &loaded) {
             assert_eq!(p.alphabet(), 4);

@@ -162,6 +162,19 @@ impl StrategyKind {
     }
 }
 
+/// A strategy is a behaviour: its agents are its own, so it can score a trace exactly (the oracle).
+impl super::Behaviour for StrategyKind {
+    fn label(&self) -> &str {
+        self.name()
+    }
+    fn is_stochastic(&self) -> bool {
+        self.0.stochastic
+    }
+    fn agent(&self, seed: u64) -> Box<dyn Strategy + '_> {
+        self.build(seed)
+    }
+}
+
 impl PartialEq for StrategyKind {
     fn eq(&self, other: &StrategyKind) -> bool {
         std::ptr::eq(self.0, other.0) || self.0.name == other.0.name

@@ -50,7 +50,7 @@
 use super::counts::{FIND_BLOCK, PackedKey, SparseCounts, mix};
 use crate::agents::{ActionDist, Context, ContextWindow, MemoryModel, Policy};
 use crate::error::{Error, Result};
-use crate::learn::{Learner, Score, SequenceModel};
+use crate::learn::{Learner, Score, SequenceModel, Structure};
 use crate::trace::{Observation, Trace};
 use crate::world::{Action, Perception};
 use serde::{Deserialize, Serialize};
@@ -768,6 +768,13 @@ impl SequenceModel for Pfa {
         let mut out = vec![0.0; trace.len()];
         self.for_each_factor(&trace.observations, |t, v| out[t] = v);
         out
+    }
+
+    fn structure(&self) -> Structure {
+        Structure {
+            states: None,
+            shape: self.memory.shape(),
+        }
     }
 }
 

@@ -249,6 +249,7 @@ impl Learner for PfaPolicyParams {
 
 impl LearnerParams for PfaPolicyParams {
     const USES_ENCODING: bool = false;
+    const SCORES_TRACES: bool = true;
 
     fn set_up(&mut self, memory: MemoryModel, _encoding: Encoding, _seed: u64) {
         self.memory = memory;

@@ -34,7 +34,7 @@ use crate::agents::{
     NO_PERCEPTION, PERCEPTION_BITS, Policy,
 };
 use crate::error::{Error, Result};
-use crate::learn::{Learner, Score, SequenceModel};
+use crate::learn::{Learner, Score, SequenceModel, Structure};
 use crate::trace::Trace;
 use serde::{Deserialize, Serialize};
 
@@ -55,6 +55,7 @@ impl Default for TransducerParams {
 
 impl crate::learn::LearnerParams for TransducerParams {
     const USES_ENCODING: bool = false;
+    const SCORES_TRACES: bool = true;
 
     fn set_up(&mut self, memory: MemoryModel, _encoding: crate::learn::Encoding, _seed: u64) {
         self.memory = memory;
@@ -822,6 +823,13 @@ impl SequenceModel for Transducer {
         let mut out = vec![0.0; trace.len()];
         self.for_each_log_prob(trace, |t, lp| out[t] = lp);
         out
+    }
+
+    fn structure(&self) -> Structure {
+        Structure {
+            states: None,
+            shape: self.memory.shape(),
+        }
     }
 }
 

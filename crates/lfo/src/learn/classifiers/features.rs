@@ -564,6 +564,7 @@ macro_rules! feature_learner {
 
         impl $crate::learn::LearnerParams for $params {
             const USES_ENCODING: bool = true;
+            const SCORES_TRACES: bool = false;
 
             fn set_up(
                 &mut self,

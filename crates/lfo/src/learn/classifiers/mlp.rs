@@ -332,6 +332,7 @@ impl Learner for RpropParams {
 
 impl crate::learn::LearnerParams for RpropParams {
     const USES_ENCODING: bool = true;
+    const SCORES_TRACES: bool = false;
 
     fn set_up(&mut self, memory: MemoryModel, encoding: Encoding, seed: u64) {
         self.memory = memory;
