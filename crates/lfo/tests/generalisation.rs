@@ -12,7 +12,8 @@ use common::strategies::{
     STICKY_P, STICKY_WALK, Spiral, UNIFORM_WALK, WALL_FOLLOWER, WALL_LEAVE, WallFollower, WallMode,
     own_strategies,
 };
-use lfo::agents::{ActionSet, MemoryModel, Rule, Strategy, StrategyKind};
+use lfo::agents::{ActionSet, Behaviour, MemoryModel, Rule, Strategy, StrategyKind};
+use lfo::eval::follow_log_probs;
 use lfo::learn::transducer::Smoothing;
 use lfo::learn::{Encoding, LearnerKind, LearnerSettings, SequenceModel, TransducerParams, train};
 use lfo::trace::{Trace, record, training_traces};
@@ -64,15 +65,9 @@ fn room(rows: usize, cols: usize, start: Pos) -> Map {
 
 /// The probability a fresh agent of `kind` gives each observed action as it follows the trace.
 fn follow(kind: StrategyKind, trace: &Trace) -> Vec<f64> {
-    let mut agent = kind.build(77);
-    trace
-        .observations
-        .iter()
-        .map(|o| {
-            let p = agent.action_probs(o.perception)[usize::from(o.action.code())];
-            agent.observe(o.perception, o.action);
-            p
-        })
+    follow_log_probs(&mut *kind.agent(77), trace)
+        .into_iter()
+        .map(f64::exp)
         .collect()
 }
 
@@ -293,7 +288,8 @@ fn the_sticky_walk_keeps_its_direction_with_probability_p() {
 /// One learner's recognition on the eight strategies at one memory.
 struct Recognition {
     learner: String,
-    memory: MemoryModel,
+    /// `None` for the oracle.
+    memory: Option<MemoryModel>,
     /// `confusion[i][j]`: the share of strategy `i`'s test traces recognised as strategy `j`
     /// (ties split evenly).
     confusion: Vec<Vec<f64>>,
@@ -315,27 +311,56 @@ impl Recognition {
     }
 }
 
-/// Scores every test trace against one model per strategy and counts who wins.
+/// Scores every test trace against one model per strategy and counts who wins. A sound sequence
+/// learner smooths: every trace has a positive probability under every model.
 fn recognise(
     learner: String,
     memory: MemoryModel,
     models: &[&dyn SequenceModel],
     tests: &[(usize, Trace)],
 ) -> Recognition {
-    let n = models.len();
     let scores: Vec<(usize, Vec<f64>)> = tests
         .par_iter()
         .map(|(truth, t)| (*truth, models.iter().map(|m| m.score(t).log_prob).collect()))
         .collect();
-    let mut confusion = vec![vec![0.0; n]; n];
-    let mut per_truth = vec![0usize; n];
-    let own: f64 = scores.iter().map(|(truth, s)| s[*truth]).sum();
-    let observations: usize = tests.iter().map(|(_, t)| t.len()).sum();
     for (truth, s) in &scores {
         assert!(
             s.iter().all(|v| v.is_finite()),
             "{learner} {memory}: a trace of strategy {truth} has probability 0 under some model: {s:?}"
         );
+    }
+    tally(learner, Some(memory), &scores, tests)
+}
+
+/// The recognition oracle: each test trace scored by the true strategies' exact likelihoods (an
+/// agent of each following it), the ceiling of any learner.
+fn oracle(kinds: &[StrategyKind], tests: &[(usize, Trace)]) -> Recognition {
+    let scores: Vec<(usize, Vec<f64>)> = tests
+        .par_iter()
+        .map(|(truth, t)| {
+            let s = kinds
+                .iter()
+                .map(|k| follow_log_probs(&mut *k.agent(0), t).iter().sum())
+                .collect();
+            (*truth, s)
+        })
+        .collect();
+    tally("oracle".into(), None, &scores, tests)
+}
+
+/// The confusion matrix of `(truth, score per candidate)`; ties split evenly.
+fn tally(
+    learner: String,
+    memory: Option<MemoryModel>,
+    scores: &[(usize, Vec<f64>)],
+    tests: &[(usize, Trace)],
+) -> Recognition {
+    let n = scores[0].1.len();
+    let mut confusion = vec![vec![0.0; n]; n];
+    let mut per_truth = vec![0usize; n];
+    let own: f64 = scores.iter().map(|(truth, s)| s[*truth]).sum();
+    let observations: usize = tests.iter().map(|(_, t)| t.len()).sum();
+    for (truth, s) in scores {
         let best = s.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let winners: Vec<usize> = (0..n).filter(|&j| s[j] == best).collect();
         for &j in &winners {
@@ -368,7 +393,7 @@ fn print_table(kinds: &[StrategyKind], results: &[Recognition]) {
         println!(
             "| {} | {} | {:.4} | {:.3} | {} |",
             r.learner,
-            r.memory,
+            r.memory.map_or("-".to_string(), |m| m.to_string()),
             r.held_out,
             r.mean_diagonal(),
             cells.join(" | ")
@@ -396,9 +421,12 @@ fn sequence_learners_recognise_strategies_they_were_not_designed_around() {
         .collect();
 
     let settings = LearnerSettings::default();
-    let mut results = Vec::new();
-    let mut learners = Vec::new();
-    for kind in LearnerKind::ALL {
+    let mut results = vec![oracle(&kinds, &tests)];
+    let learners: Vec<LearnerKind> = LearnerKind::ALL
+        .into_iter()
+        .filter(|k| k.scores_traces())
+        .collect();
+    for &kind in &learners {
         for memory in MEMORIES {
             let models: Vec<_> = kinds
                 .par_iter()
@@ -407,16 +435,10 @@ fn sequence_learners_recognise_strategies_they_were_not_designed_around() {
                     train(kind, &settings, memory, Encoding::default(), t, k.name()).unwrap()
                 })
                 .collect();
-            let Some(scorers) = models
+            let scorers: Vec<&dyn SequenceModel> = models
                 .iter()
-                .map(|m| m.as_sequence_model())
-                .collect::<Option<Vec<_>>>()
-            else {
-                continue;
-            };
-            if !learners.contains(&kind.name()) {
-                learners.push(kind.name());
-            }
+                .map(|m| m.as_sequence_model().expect("a learner that scores traces"))
+                .collect();
             results.push(recognise(kind.name().to_string(), memory, &scorers, &tests));
         }
     }
@@ -456,11 +478,18 @@ fn sequence_learners_recognise_strategies_they_were_not_designed_around() {
     );
     print_table(&kinds, &results);
 
+    // The twins can be told apart at all: the true strategies' own likelihoods nearly always do
+    // (a random twin that happened to decide as the deterministic one ties with it).
+    assert!(
+        results[0].mean_diagonal() >= 0.95,
+        "oracle {:.3}",
+        results[0].mean_diagonal()
+    );
     // The previous action tells the sticky walk from the uniform one: the transducer at Model 3
     // (which sees `y_{t-1}`) must, on nearly every trace.
     let transducer3 = results
         .iter()
-        .find(|r| r.learner == "transducer" && r.memory == MemoryModel::MODEL3)
+        .find(|r| r.learner == "transducer" && r.memory == Some(MemoryModel::MODEL3))
         .unwrap();
     for info in [&STICKY_WALK, &UNIFORM_WALK] {
         let i = kinds.iter().position(|k| k.name() == info.name).unwrap();
@@ -472,13 +501,13 @@ fn sequence_learners_recognise_strategies_they_were_not_designed_around() {
         );
     }
     // Every sequence learner has a floor, and reaches it at Model 3.
-    for name in &learners {
-        let Some(&(_, floor)) = EXPECTED.iter().find(|(n, _)| n == name) else {
+    for name in learners.iter().map(|k| k.name()) {
+        let Some(&(_, floor)) = EXPECTED.iter().find(|(n, _)| *n == name) else {
             panic!("sequence learner {name} has no line in EXPECTED");
         };
         let r = results
             .iter()
-            .find(|r| r.learner == *name && r.memory == MemoryModel::MODEL3)
+            .find(|r| r.learner == name && r.memory == Some(MemoryModel::MODEL3))
             .unwrap();
         assert!(
             r.mean_diagonal() >= floor,
