@@ -4,9 +4,10 @@ use crate::print;
 use anyhow::Result;
 use clap::{Args, Subcommand};
 use lfo::experiment::{
-    AutomatonKind, CloningSettings, Group, Protocol, RecognitionSettings, run_cloning,
-    run_recognition,
+    CloningSettings, Group, Protocol, RecognitionSettings, run_cloning, run_recognition,
+    sequence_learners,
 };
+use lfo::learn::{LearnerKind, LearnerSettings};
 use lfo::report::Table;
 use std::time::Instant;
 
@@ -62,20 +63,26 @@ impl ProtocolArgs {
 pub struct RecognitionArgs {
     #[command(flatten)]
     protocol: ProtocolArgs,
-    /// Automata to run, comma-separated: pfa, transducer.
-    #[arg(long, value_delimiter = ',', default_values_t = vec!["pfa".to_string(), "transducer".to_string()])]
+    /// Learners to recognise with, comma-separated (default: every learner whose models score
+    /// traces).
+    #[arg(long, value_delimiter = ',')]
     kind: Vec<String>,
     /// Print every number as one JSON document instead of tables.
     #[arg(long)]
     json: bool,
 }
 
-fn parse_kind(s: &str) -> Result<AutomatonKind> {
-    match s {
-        "pfa" => Ok(AutomatonKind::Pfa),
-        "transducer" => Ok(AutomatonKind::Transducer),
-        other => anyhow::bail!("unknown automaton kind '{other}': expected pfa or transducer"),
+/// A learner by name; one whose models do not score traces is refused, naming those that do.
+fn parse_kind(s: &str) -> Result<LearnerKind> {
+    let k: LearnerKind = s.parse()?;
+    if !k.scores_traces() {
+        let names: Vec<&str> = sequence_learners().iter().map(|k| k.name()).collect();
+        anyhow::bail!(
+            "learner '{k}' does not score traces: expected one of {}",
+            names.join(", ")
+        );
     }
+    Ok(k)
 }
 
 pub fn run(cmd: ExperimentCommand) -> Result<()> {
@@ -157,21 +164,22 @@ fn cloning(a: CloningArgs) -> Result<()> {
 fn recognition(a: RecognitionArgs) -> Result<()> {
     let start = Instant::now();
     let protocol = a.protocol.protocol()?;
-    let settings = RecognitionSettings {
-        kinds: a
+    let mut settings = RecognitionSettings::default();
+    if !a.kind.is_empty() {
+        settings.kinds = a
             .kind
             .iter()
             .map(|k| parse_kind(k))
-            .collect::<Result<_>>()?,
-        ..RecognitionSettings::default()
-    };
+            .collect::<Result<_>>()?;
+    }
     let data = protocol.prepare()?;
     let results = run_recognition(
         &settings,
+        &LearnerSettings::default(),
+        &protocol,
         &data.training,
         &data.group1,
         &data.group2,
-        protocol.steps,
     )?;
     if a.json {
         let doc = serde_json::json!({ "protocol": protocol, "recognition": results });

@@ -4,7 +4,7 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use lfo::experiment::{
-    AutomatonKind, CloningSettings, Group, Protocol, RecognitionSettings, ReproduceConfig, Silent,
+    CloningSettings, Group, Protocol, RecognitionSettings, ReproduceConfig, Silent,
     reproduce, run_cloning, run_recognition,
 };
 use lfo::report::{reproduction_report, write_report, write_results};
@@ -16,7 +16,7 @@ fn recognition(c: &mut Criterion) {
     let protocol = Protocol::default();
     // The thesis's experiment: its PFA, Models 1-3, data generation included.
     let thesis = RecognitionSettings {
-        kinds: vec![AutomatonKind::Pfa],
+        kinds: vec![lfo::learn::LearnerKind::Pfa],
         thesis_compatible: false,
         ..RecognitionSettings::default()
     };
@@ -28,8 +28,15 @@ fn recognition(c: &mut Criterion) {
             b.iter(|| {
                 let d = protocol.prepare().unwrap();
                 black_box(
-                    run_recognition(&settings, &d.training, &d.group1, &d.group2, protocol.steps)
-                        .unwrap(),
+                    run_recognition(
+                        &settings,
+                        &lfo::learn::LearnerSettings::default(),
+                        &protocol,
+                        &d.training,
+                        &d.group1,
+                        &d.group2,
+                    )
+                    .unwrap(),
                 )
             })
         });

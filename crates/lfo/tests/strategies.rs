@@ -7,6 +7,7 @@ use lfo::experiment::{
     CloningSettings, Group, LearnerColumn, Protocol, RecognitionSettings, StrategyRow, TestTrace,
     run_cloning, run_recognition,
 };
+use lfo::learn::LearnerSettings;
 use lfo::trace::{Trace, record, training_traces};
 use lfo::world::{Action, Map, Perception, RandomMapParams, training_map, training_maps};
 use proptest::prelude::*;
@@ -300,10 +301,11 @@ fn more_than_six_strategies_run_through_the_experiments() {
 
     let recognition = run_recognition(
         &RecognitionSettings::default(),
+        &LearnerSettings::default(),
+        &p,
         &training,
         &group1,
         &group2,
-        p.steps,
     )
     .unwrap();
     assert!(!recognition.runs.is_empty());
@@ -367,10 +369,11 @@ fn recognition_refuses_a_test_strategy_it_was_not_trained_on() {
     let group2 = test_group(&p, Group::Two, &kinds);
     let err = run_recognition(
         &RecognitionSettings::default(),
+        &LearnerSettings::default(),
+        &p,
         &training,
         &group1,
         &group2,
-        p.steps,
     )
     .unwrap_err()
     .to_string();

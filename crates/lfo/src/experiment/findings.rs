@@ -3,7 +3,7 @@
 
 use super::cloning::{CloningReport, CloningRun};
 use super::matrix::{LearnerColumn, LearnerMatrix, StrategyRow};
-use super::recognition::{AutomatonKind, RecognitionResults, RecognitionRun, RecognitionSetting};
+use super::recognition::{RecognitionResults, RecognitionRun, RecognitionSetting};
 use crate::agents::{MemoryModel, StrategyKind};
 use crate::learn::{Encoding, LearnerKind};
 use serde::Serialize;
@@ -77,7 +77,7 @@ pub fn findings(rec: &RecognitionResults, clo: &CloningReport) -> Vec<Finding> {
     let pfa_runs: Vec<&RecognitionRun> = rec
         .runs
         .iter()
-        .filter(|r| r.kind == AutomatonKind::Pfa && r.setting == RecognitionSetting::Default)
+        .filter(|r| r.kind == LearnerKind::Pfa && r.setting == RecognitionSetting::Default)
         .collect();
     // The thesis's Figure 7 and 8 are one-hot.
     let onehot: Vec<&CloningRun> = clo
@@ -110,12 +110,12 @@ pub fn findings(rec: &RecognitionResults, clo: &CloningReport) -> Vec<Finding> {
     out
 }
 
-fn pct(x: f64) -> String {
+pub(super) fn pct(x: f64) -> String {
     format!("{:.0}%", 100.0 * x)
 }
 
 /// Names joined as prose: `a`, `a and b`, `a, b and c`.
-fn and_list(names: &[String]) -> String {
+pub(super) fn and_list(names: &[String]) -> String {
     match names {
         [] => String::new(),
         [one] => one.clone(),
@@ -140,7 +140,7 @@ fn best<K: Copy>(values: &[(K, f64)], higher_is_better: bool) -> Option<(Vec<K>,
 }
 
 /// `a` and `b` with the fewest decimals (3 to 6) that tell them apart, unless they tie.
-fn two_numbers(a: f64, b: f64) -> (String, String) {
+pub(super) fn two_numbers(a: f64, b: f64) -> (String, String) {
     let mut digits = 3;
     while digits < 6 && (a - b).abs() > TIE && format!("{a:.digits$}") == format!("{b:.digits$}") {
         digits += 1;
@@ -439,7 +439,7 @@ mod tests {
             },
         );
         RecognitionRun {
-            kind: AutomatonKind::Pfa,
+            kind: LearnerKind::Pfa,
             memory,
             setting: RecognitionSetting::Default,
             distance_setting: DistanceSetting::default(),
@@ -452,13 +452,28 @@ mod tests {
             online_curve: Matrix::zeros("curve", "strategy", all, vec![10]),
             thesis_distance_mad: None,
             thesis_confusion_mad: None,
+            by_length: None,
+            study: None,
         }
     }
 
     fn results(runs: Vec<RecognitionRun>) -> RecognitionResults {
+        let all = StrategyKind::all().to_vec();
+        let oracle = |name: &str| crate::experiment::OracleConfusion {
+            confusion: Matrix::zeros(name, "classified_as", all.clone(), all.clone()),
+            confusion_diagonal: 0.0,
+            ties: 0,
+        };
         RecognitionResults {
             settings: RecognitionSettings::default(),
             runs,
+            oracle: crate::experiment::OracleRecognition {
+                group1: oracle("g1"),
+                group2: oracle("g2"),
+                by_length: Matrix::zeros("l", "strategy", all.clone(), vec![10]),
+            },
+            summary: Vec::new(),
+            by_length: Matrix::zeros("l", "learner", vec![], vec![10]),
         }
     }
 

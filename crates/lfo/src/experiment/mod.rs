@@ -5,7 +5,10 @@
 mod check;
 mod cloning;
 mod findings;
+mod goals;
+mod length;
 mod matrix;
+mod oracle;
 mod protocol;
 mod recognition;
 mod reproduce;
@@ -16,13 +19,21 @@ pub use cloning::{
     relative_means, run_cloning,
 };
 pub use findings::{Finding, Verdict, findings};
+pub use goals::{
+    ACCURACY_GAP, GoalCheck, MC_EXCESS, RECOGNITION_MEAN, RECOGNITION_WORST, SHORT_TRACE_MEAN, goals,
+};
 pub use matrix::{
     Key, LearnerColumn, LearnerMatrix, Matrix, StrategyMatrix, StrategyRow, mean_abs_difference,
 };
 pub use protocol::{Group, Protocol, ProtocolData, TestTrace, quick};
+pub use length::{
+    LENGTHS, LearnerSummary, SHORT_TRACE, best_run, first_200, first_observations, length_table,
+    summaries,
+};
+pub use oracle::{OracleConfusion, OracleRecognition};
 pub use recognition::{
-    AutomatonKind, OnlineStat, RecognitionResults, RecognitionRun, RecognitionSetting,
-    RecognitionSettings, run_recognition, train_automata,
+    ModelStudy, OnlineStat, RecognitionResults, RecognitionRun, RecognitionSetting,
+    RecognitionSettings, run_recognition, sequence_learners, train_recognisers,
 };
 pub use reproduce::{Progress, ReproduceConfig, ReproduceResults, Silent, Timings, reproduce};
 pub use thesis::{CloningThesis, RecognitionThesis, ThesisFigure, ThesisTable};

@@ -1,45 +1,52 @@
-//! Behaviour recognition (thesis Section 4.4): one automaton per strategy, trained on its 9000
+//! Behaviour recognition (thesis Section 4.4): one model per strategy, trained on its 9000
 //! training observations; Testing Group 1 gives the distance matrices of Figure 5 and Testing Group 2
-//! the confusion matrices of Figure 6, for each memory model and automaton kind.
+//! the confusion matrices of Figure 6, for each memory model and each learner of the registry whose
+//! models score traces ([`LearnerKind::scores_traces`]).
+//!
+//! **Comparable scores.** Every learner's score is a log-likelihood of the trace's actions given its
+//! perceptions, whatever the model's size (a window's counts, a machine's states, a belief over
+//! hidden states): a larger model is not charged for its size, it is judged on held-out traces. The
+//! PFA alone also charges the next perception (its `phi` factor, Equation 5), as the thesis's tables
+//! were computed; that term is kept for the thesis's Figures 5 and 6 and no other learner has it.
+//! Ties (two models at the same least distance) are counted per run and the first model wins, as
+//! [`recognize`] does; the oracle splits its ties (see [`super::oracle`]).
 
 use super::check;
-use super::matrix::{Key, Matrix, StrategyMatrix, mean_abs_difference};
-use super::protocol::TestTrace;
+use super::length::{LENGTHS, LearnerSummary, length_table, summaries};
+use super::matrix::{Key, LearnerColumn, Matrix, StrategyMatrix, mean_abs_difference};
+use super::oracle::{OracleRecognition, oracle_recognition};
+use super::protocol::{Protocol, TestTrace};
 use super::thesis::{RecognitionThesis, ThesisFigure};
 use crate::agents::{MemoryModel, StrategyKind};
 use crate::error::{Error, Result};
 use crate::eval::{DistanceSetting, distance, online_recognition, recognize};
-use crate::learn::{Learner, PfaParams, SequenceModel, TransducerParams};
+use crate::learn::{
+    AnyModel, Encoding, LearnerKind, LearnerSettings, PfaParams, PfaPolicyParams, SequenceModel,
+    train,
+};
+use crate::seed;
 use crate::trace::Trace;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
-/// The two automata that score traces.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum AutomatonKind {
-    /// The thesis's PFA (Section 3.1).
-    Pfa,
-    /// The probabilistic transducer the thesis names as future work.
-    Transducer,
+/// Every registered learner whose models score traces, in the registry's order: the default of
+/// `recognition.kinds`, so a new sequence learner joins recognition as soon as it is registered.
+pub fn sequence_learners() -> Vec<LearnerKind> {
+    LearnerKind::ALL
+        .into_iter()
+        .filter(|k| k.scores_traces())
+        .collect()
 }
 
-impl AutomatonKind {
-    pub fn name(self) -> &'static str {
-        match self {
-            AutomatonKind::Pfa => "pfa",
-            AutomatonKind::Transducer => "transducer",
-        }
-    }
-}
-
-/// How recognition scores: which automata, memories and logarithm.
+/// How recognition scores: which learners, memories and logarithm.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RecognitionSettings {
     pub memories: Vec<MemoryModel>,
-    pub kinds: Vec<AutomatonKind>,
+    /// The learners to recognise with (default: every one whose models score traces); each is
+    /// trained with its `cloning.learner` settings.
+    pub kinds: Vec<LearnerKind>,
     /// How a score becomes the distance `R` (natural logs over the trace length by default).
     pub distance: DistanceSetting,
     /// `|Sigma|` in the PFA's smoothing (5 by default).
@@ -48,17 +55,21 @@ pub struct RecognitionSettings {
     pub thesis_compatible: bool,
     /// The posterior a strategy must keep, to the end of the trace, to count as recognised online.
     pub online_threshold: f64,
+    /// The cut points (observations) of recognition against trace length; those longer than the
+    /// protocol's traces are left out.
+    pub lengths: Vec<usize>,
 }
 
 impl Default for RecognitionSettings {
     fn default() -> Self {
         RecognitionSettings {
             memories: MemoryModel::THESIS.to_vec(),
-            kinds: vec![AutomatonKind::Pfa, AutomatonKind::Transducer],
+            kinds: sequence_learners(),
             distance: DistanceSetting::default(),
             alphabet: 5,
             thesis_compatible: true,
             online_threshold: 0.95,
+            lengths: LENGTHS.to_vec(),
         }
     }
 }
@@ -68,11 +79,28 @@ impl RecognitionSettings {
     pub fn validate(&self) -> Result<()> {
         check::distinct_non_empty("recognition.memories", &self.memories)?;
         check::distinct_non_empty("recognition.kinds", &self.kinds)?;
+        if let Some(k) = self.kinds.iter().find(|k| !k.scores_traces()) {
+            let names: Vec<&str> = sequence_learners().iter().map(|k| k.name()).collect();
+            return Err(Error::Invalid(format!(
+                "recognition.kinds: {k}'s models do not score traces; expected learners among {}",
+                names.join(", ")
+            )));
+        }
         check::keyed(
             "recognition.alphabet",
             PfaParams::new(MemoryModel::MODEL1).with_alphabet(self.alphabet),
         )?;
-        check::open_unit("recognition.online_threshold", self.online_threshold)
+        check::open_unit("recognition.online_threshold", self.online_threshold)?;
+        check::distinct_non_empty("recognition.lengths", &self.lengths)?;
+        for &n in &self.lengths {
+            check::at_least("recognition.lengths", n as u64, 1)?;
+        }
+        Ok(())
+    }
+
+    /// The cut points that fit traces of `steps` observations, in the config's order.
+    fn lengths_within(&self, steps: usize) -> Vec<usize> {
+        self.lengths.iter().copied().filter(|&n| n <= steps).collect()
     }
 }
 
@@ -140,22 +168,22 @@ impl Key for OnlineStat {
     }
 }
 
-/// One automaton kind x memory model x setting.
+/// One learner x memory model x setting.
 #[derive(Debug, Clone, Serialize)]
 pub struct RecognitionRun {
-    pub kind: AutomatonKind,
+    pub kind: LearnerKind,
     pub memory: MemoryModel,
     pub setting: RecognitionSetting,
     pub distance_setting: DistanceSetting,
     pub alphabet: u8,
-    /// Figure 5: mean distance over Testing Group 1 (rows: automaton, columns: true strategy).
+    /// Figure 5: mean distance over Testing Group 1 (rows: model, columns: true strategy).
     pub distance: StrategyMatrix,
     /// Figure 6: share of each true strategy's Group 2 traces (columns) recognised as each strategy
     /// (rows).
     pub confusion: StrategyMatrix,
     /// The mean of the confusion diagonal: the share recognised correctly, averaged over strategies.
     pub confusion_diagonal: f64,
-    /// Group 2 traces whose least distance was shared by two or more automata.
+    /// Group 2 traces whose least distance was shared by two or more models.
     pub ties: usize,
     /// Online recognition over Group 2, per true strategy.
     pub online: Matrix<StrategyKind, OnlineStat>,
@@ -165,6 +193,11 @@ pub struct RecognitionRun {
     /// Mean absolute difference from the thesis's printed Figure 5 / Figure 6 (thesis models only).
     pub thesis_distance_mad: Option<f64>,
     pub thesis_confusion_mad: Option<f64>,
+    /// Default setting only: the share of each strategy's Group 2 traces recognised as itself when
+    /// cut to their first `n` observations (columns: `n`).
+    pub by_length: Option<Matrix<StrategyKind, usize>>,
+    /// Default setting only: what each strategy's model learned.
+    pub study: Option<Vec<ModelStudy>>,
 }
 
 impl RecognitionRun {
@@ -179,35 +212,92 @@ impl RecognitionRun {
     }
 }
 
-/// Every run of the recognition experiment.
+/// What one strategy's model learned, and how well it explains held-out traces: the study table.
+#[derive(Debug, Clone, Serialize)]
+pub struct ModelStudy {
+    pub strategy: StrategyKind,
+    /// Number of hidden states, when the model has them.
+    pub states: Option<usize>,
+    /// The memory shape it uses, as text (`k=2 j=1`, the features chosen, ...).
+    pub shape: String,
+    /// Log-likelihood per observation (natural log) of the strategy's own Group 1 traces.
+    pub held_out_log_likelihood: f64,
+    /// The strategy's twin, and the log-likelihood per observation the twin's model gives these
+    /// same traces: the margin the recogniser has to tell the twins apart.
+    pub twin: Option<StrategyKind>,
+    pub twin_model_log_likelihood: Option<f64>,
+}
+
+/// Every run of the recognition experiment, the oracle beside them, and each learner at its best.
 #[derive(Debug, Clone, Serialize)]
 pub struct RecognitionResults {
     pub settings: RecognitionSettings,
     pub runs: Vec<RecognitionRun>,
+    /// The true strategies' exact likelihoods as recogniser: the ceiling.
+    pub oracle: OracleRecognition,
+    /// Each learner at its best memory model (see [`super::length`]).
+    pub summary: Vec<LearnerSummary>,
+    /// Mean Group 2 diagonal against trace length, per learner at its summary's memory, and the
+    /// oracle.
+    pub by_length: Matrix<LearnerColumn, usize>,
 }
 
-/// Trains one automaton of `kind` per strategy.
-pub fn train_automata(
-    kind: AutomatonKind,
+/// Trains one model of learner `kind` per strategy, with its `learners` settings (the PFA with the
+/// run's `alphabet`) and a seed derived from `master_seed`, the learner, memory and strategy.
+pub fn train_recognisers(
+    kind: LearnerKind,
     memory: MemoryModel,
     alphabet: u8,
+    learners: &LearnerSettings,
+    master_seed: u64,
     training: &[(StrategyKind, Vec<Trace>)],
-) -> Result<Vec<Box<dyn SequenceModel>>> {
+) -> Result<Vec<AnyModel>> {
+    let learners = if kind == LearnerKind::Pfa {
+        let pfa = PfaPolicyParams {
+            alphabet,
+            ..learners.get::<PfaPolicyParams>().clone()
+        };
+        learners.clone().with(pfa)?
+    } else {
+        learners.clone()
+    };
+    let m = memory.to_string();
     training
         .par_iter()
-        .map(|(k, traces)| -> Result<Box<dyn SequenceModel>> {
-            Ok(match kind {
-                AutomatonKind::Pfa => Box::new(
-                    PfaParams::new(memory)
-                        .with_alphabet(alphabet)?
-                        .fit(traces, k.name())?,
-                ),
-                AutomatonKind::Transducer => {
-                    Box::new(TransducerParams::new(memory).fit(traces, k.name())?)
-                }
-            })
+        .map(|(k, traces)| -> Result<AnyModel> {
+            let s = seed::derive(master_seed, &["recognition", "train", kind.name(), &m, k.name()]);
+            let model = train(
+                kind,
+                &learners.with_seed(s),
+                memory,
+                Encoding::default(),
+                traces,
+                k.name(),
+            )?;
+            if model.as_sequence_model().is_none() {
+                return Err(Error::Invalid(format!(
+                    "recognition: {kind}'s models do not score traces"
+                )));
+            }
+            Ok(model)
         })
         .collect()
+}
+
+/// The answer on the first `n` observations (`n >= 1`): the candidate of highest posterior after
+/// them, that is of highest prefix log-likelihood, the first of equals as [`recognize`] takes;
+/// `None` for an empty trace. With the default distance (over the observations) this is the answer
+/// [`recognize`] gives the trace cut to `n` observations (see [`super::length::first_observations`]), read off the
+/// one pass online recognition has already made.
+fn prefix_answer(online: &crate::eval::OnlineRecognition, n: usize) -> Option<usize> {
+    let p = online.posterior.get(n.checked_sub(1)?)?;
+    let mut best = 0;
+    for (i, &v) in p.iter().enumerate() {
+        if v > p[best] {
+            best = i;
+        }
+    }
+    Some(best)
 }
 
 /// Points of the online curve: every 10 observations up to 200, then every 100.
@@ -230,16 +320,23 @@ struct Scored {
     settles: Option<usize>,
     /// The true strategy's posterior at each curve point.
     curve: Vec<f64>,
+    /// Per cut point of the length curve, whether the cut trace is recognised as its strategy
+    /// (empty unless the run has the curve).
+    by_length: Vec<bool>,
 }
 
 /// What every run of the experiment shares: the settings and the data.
 struct Inputs<'a> {
     settings: &'a RecognitionSettings,
+    learners: &'a LearnerSettings,
+    master_seed: u64,
     training: &'a [(StrategyKind, Vec<Trace>)],
     group1: &'a [TestTrace],
     group2: &'a [TestTrace],
     steps: usize,
-    /// The strategies, in the training set's order: the automata, rows and columns.
+    /// The cut points of the length curve.
+    lengths: Vec<usize>,
+    /// The strategies, in the training set's order: the models, rows and columns.
     strategies: Vec<StrategyKind>,
 }
 
@@ -251,25 +348,46 @@ impl Inputs<'_> {
             .expect("test traces are of the trained strategies")
     }
 
-    /// One run: train the automata, score both groups against them.
+    /// One run: train the models, score both groups against them.
     fn run_one(
         &self,
-        kind: AutomatonKind,
+        kind: LearnerKind,
         memory: MemoryModel,
         setting: RecognitionSetting,
     ) -> Result<RecognitionRun> {
         let (distance_setting, alphabet) = setting.scoring(self.settings);
-        let automata = train_automata(kind, memory, alphabet, self.training)?;
-        let models: Vec<&dyn SequenceModel> = automata.iter().map(|b| b.as_ref()).collect();
+        let trained = train_recognisers(
+            kind,
+            memory,
+            alphabet,
+            self.learners,
+            self.master_seed,
+            self.training,
+        )?;
+        let models: Vec<&dyn SequenceModel> = trained
+            .iter()
+            .map(|m| m.as_sequence_model().expect("checked when trained"))
+            .collect();
         let dist = self.distance_matrix(memory, &models, distance_setting);
         let points = curve_points(self.steps);
+        let lengths: &[usize] = match setting {
+            RecognitionSetting::Default => &self.lengths,
+            RecognitionSetting::ThesisCompatible => &[],
+        };
         let scored: Vec<Scored> = self
             .group2
             .par_iter()
-            .map(|t| self.score(&models, t, distance_setting, &points))
+            .map(|t| self.score(&models, t, distance_setting, &points, lengths))
             .collect();
         let (confusion, ties) = self.confusion_matrix(memory, &scored);
         let (online, online_curve) = self.online_tables(memory, &scored, points);
+        let (by_length, study) = match setting {
+            RecognitionSetting::Default => (
+                Some(self.length_matrix(kind, memory, &scored)),
+                Some(self.study(&models)),
+            ),
+            RecognitionSetting::ThesisCompatible => (None, None),
+        };
         let mad = |figure: Option<RecognitionThesis>, ours: &StrategyMatrix| {
             figure.map(|t| mean_abs_difference(ours, &t.matrix()))
         };
@@ -288,7 +406,68 @@ impl Inputs<'_> {
             ties,
             online,
             online_curve,
+            by_length,
+            study,
         })
+    }
+
+    /// The share of each strategy's Group 2 traces recognised as itself at each cut point.
+    fn length_matrix(
+        &self,
+        kind: LearnerKind,
+        memory: MemoryModel,
+        scored: &[Scored],
+    ) -> Matrix<StrategyKind, usize> {
+        let mut m = Matrix::zeros(
+            format!("by_length_{kind}_{memory}"),
+            "strategy",
+            self.strategies.clone(),
+            self.lengths.clone(),
+        );
+        for s in scored {
+            for (i, &hit) in s.by_length.iter().enumerate() {
+                *m.cell_mut(s.truth, i) += f64::from(u8::from(hit));
+            }
+        }
+        for (r, n) in self.group2_counts(scored).into_iter().enumerate() {
+            for i in 0..self.lengths.len() {
+                *m.cell_mut(r, i) /= n;
+            }
+        }
+        m
+    }
+
+    /// Per strategy, what its model learned and the log-likelihood per observation its model and
+    /// its twin's give the strategy's Group 1 traces.
+    fn study(&self, models: &[&dyn SequenceModel]) -> Vec<ModelStudy> {
+        let per_observation = |model: &dyn SequenceModel, k: StrategyKind| {
+            let (mut log_prob, mut n) = (0.0, 0usize);
+            for t in self.group1.iter().filter(|t| t.strategy == k) {
+                let score = model.score(&t.trace);
+                log_prob += score.log_prob;
+                n += score.observations;
+            }
+            if n == 0 { f64::NAN } else { log_prob / n as f64 }
+        };
+        self.strategies
+            .iter()
+            .zip(models)
+            .map(|(&k, &model)| {
+                let structure = model.structure();
+                let twin = k
+                    .twin()
+                    .filter(|t| self.strategies.contains(t));
+                ModelStudy {
+                    strategy: k,
+                    states: structure.states,
+                    shape: structure.shape,
+                    held_out_log_likelihood: per_observation(model, k),
+                    twin,
+                    twin_model_log_likelihood: twin
+                        .map(|t| per_observation(models[self.position(t)], k)),
+                }
+            })
+            .collect()
     }
 
     /// Figure 5: each automaton's mean distance to each strategy's Group 1 traces.
@@ -338,10 +517,15 @@ impl Inputs<'_> {
         t: &TestTrace,
         setting: DistanceSetting,
         points: &[usize],
+        lengths: &[usize],
     ) -> Scored {
         let truth = self.position(t.strategy);
         let online = online_recognition(models, &t.trace);
         let r = recognize(models, &t.trace, setting);
+        let by_length = lengths
+            .iter()
+            .map(|&n| prefix_answer(&online, n.min(t.trace.len())) == Some(truth))
+            .collect();
         Scored {
             truth,
             answer: r
@@ -355,6 +539,7 @@ impl Inputs<'_> {
                 .iter()
                 .map(|&p| online.posterior[p.min(t.trace.len()) - 1][truth])
                 .collect(),
+            by_length,
         }
     }
 
@@ -443,15 +628,19 @@ impl Inputs<'_> {
     }
 }
 
-/// Runs the recognition experiment on prepared data (see [`super::Protocol`]): every automaton
-/// kind x memory model under the default setting, then the thesis-compatible PFA per memory model.
+/// Runs the recognition experiment on prepared data (see [`Protocol::prepare`]): every learner x
+/// memory model under the default setting, then the thesis-compatible PFA per memory model, the
+/// oracle, and each learner's summary at its best memory. Each learner is trained with its
+/// `learners` settings; the protocol gives the master seed and the trace length.
 pub fn run_recognition(
     settings: &RecognitionSettings,
+    learners: &LearnerSettings,
+    protocol: &Protocol,
     training: &[(StrategyKind, Vec<Trace>)],
     group1: &[TestTrace],
     group2: &[TestTrace],
-    steps: usize,
 ) -> Result<RecognitionResults> {
+    settings.validate()?;
     if let Some(t) = group1
         .iter()
         .chain(group2)
@@ -462,42 +651,55 @@ pub fn run_recognition(
             t.strategy
         )));
     }
-    let mut jobs: Vec<(AutomatonKind, MemoryModel, RecognitionSetting)> = Vec::new();
+    let mut jobs: Vec<(LearnerKind, MemoryModel, RecognitionSetting)> = Vec::new();
     for &kind in &settings.kinds {
         for &memory in &settings.memories {
             jobs.push((kind, memory, RecognitionSetting::Default));
         }
     }
-    if settings.thesis_compatible && settings.kinds.contains(&AutomatonKind::Pfa) {
+    if settings.thesis_compatible && settings.kinds.contains(&LearnerKind::Pfa) {
         for &memory in &settings.memories {
-            jobs.push((
-                AutomatonKind::Pfa,
-                memory,
-                RecognitionSetting::ThesisCompatible,
-            ));
+            jobs.push((LearnerKind::Pfa, memory, RecognitionSetting::ThesisCompatible));
         }
     }
+    let strategies: Vec<StrategyKind> = training.iter().map(|(k, _)| *k).collect();
     let inputs = Inputs {
         settings,
+        learners,
+        master_seed: protocol.seed,
         training,
         group1,
         group2,
-        steps,
-        strategies: training.iter().map(|(k, _)| *k).collect(),
+        steps: protocol.steps,
+        lengths: settings.lengths_within(protocol.steps),
+        strategies,
     };
     let runs = jobs
         .iter()
         .map(|&(kind, memory, setting)| inputs.run_one(kind, memory, setting))
         .collect::<Result<Vec<_>>>()?;
+    let oracle = oracle_recognition(
+        &inputs.strategies,
+        group1,
+        group2,
+        &inputs.lengths,
+        protocol.seed,
+    );
+    let summary = summaries(&runs, &settings.kinds);
+    let by_length = length_table(&runs, &summary, &oracle);
     Ok(RecognitionResults {
         settings: settings.clone(),
         runs,
+        oracle,
+        summary,
+        by_length,
     })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::learn::Learner;
     use crate::trace::Observation;
     use crate::world::{Action, Perception};
 
@@ -506,6 +708,67 @@ mod tests {
             observations: vec![Observation::new(Perception::from_code(x).unwrap(), y); n],
             ..Trace::default()
         }
+    }
+
+    /// The answer on the first `n` observations, read off the online posteriors, is the answer
+    /// `recognize` gives the trace cut to `n` observations (default distance), ties included.
+    #[test]
+    fn the_prefix_answer_is_the_answer_on_the_cut_trace() {
+        use super::super::length::first_observations;
+        let p = Protocol {
+            steps: 300,
+            group1: 1,
+            group2: 2,
+            ..Protocol::default()
+        };
+        let d = p.prepare().unwrap();
+        let learners = LearnerSettings::default();
+        for kind in [LearnerKind::Pfa, LearnerKind::Transducer] {
+            for memory in [MemoryModel::MODEL1, MemoryModel::MODEL3] {
+                let trained =
+                    train_recognisers(kind, memory, 5, &learners, p.seed, &d.training).unwrap();
+                let models: Vec<&dyn SequenceModel> = trained
+                    .iter()
+                    .map(|m| m.as_sequence_model().unwrap())
+                    .collect();
+                for t in &d.group2 {
+                    let online = online_recognition(&models, &t.trace);
+                    for n in [1, 10, 50, 299, 300, 1000] {
+                        let cut = first_observations(&t.trace, n);
+                        let r = recognize(&models, &cut, DistanceSetting::default());
+                        let want = r.distances.iter().position(|(l, _)| *l == r.answer);
+                        assert_eq!(
+                            prefix_answer(&online, n.min(t.trace.len())),
+                            want,
+                            "{kind} {memory} {} n={n}",
+                            t.strategy
+                        );
+                    }
+                }
+            }
+        }
+        assert_eq!(prefix_answer(&online_recognition(&[], &Trace::default()), 1), None);
+    }
+
+    /// A learner whose models do not score traces is refused by name; lengths must be positive.
+    #[test]
+    fn settings_refuse_learners_that_do_not_score_and_empty_lengths() {
+        let mut s = RecognitionSettings::default();
+        assert!(s.kinds.contains(&LearnerKind::Pfa) && s.kinds.contains(&LearnerKind::Transducer));
+        assert!(s.kinds.iter().all(|k| k.scores_traces()));
+        s.kinds = vec![LearnerKind::Knn];
+        let e = s.validate().unwrap_err().to_string();
+        assert!(e.starts_with("recognition.kinds: knn"), "{e}");
+        let s = RecognitionSettings {
+            lengths: vec![0],
+            ..RecognitionSettings::default()
+        };
+        assert!(s.validate().unwrap_err().to_string().starts_with("recognition.lengths"));
+        let s = RecognitionSettings {
+            lengths: vec![10, 2000, 200],
+            ..RecognitionSettings::default()
+        };
+        assert_eq!(s.lengths_within(1500), vec![10, 200]);
     }
 
     /// The thesis's Walk columns of Figure 5 are constant: 10.0088 (Model 2) and 12.0089 (Model 3)

@@ -6,6 +6,7 @@
 
 use super::cloning::{CloningReport, CloningSettings, CloningTimings, run_cloning};
 use super::findings::{Finding, findings};
+use super::goals::{GoalCheck, goals};
 use super::protocol::Protocol;
 use super::recognition::{RecognitionResults, RecognitionSettings, run_recognition};
 use crate::error::{Error, Result};
@@ -89,6 +90,8 @@ pub struct ReproduceResults {
     pub recognition: RecognitionResults,
     pub cloning: CloningReport,
     pub findings: Vec<Finding>,
+    /// The goals of the hidden-state work (recognition, short traces, cloning), met or not.
+    pub goals: Vec<GoalCheck>,
 }
 
 /// Wall-clock seconds of each phase.
@@ -128,10 +131,11 @@ pub fn reproduce(
     let t = Instant::now();
     let recognition = run_recognition(
         &config.recognition,
+        &config.cloning.learner,
+        p,
         &data.training,
         &data.group1,
         &data.group2,
-        p.steps,
     )?;
     phase("recognition", &mut timings, t);
 
@@ -148,6 +152,7 @@ pub fn reproduce(
     timings.cloning = Some(cloning.timings);
 
     let findings = findings(&recognition, &cloning.report);
+    let goals = goals(&recognition, &cloning.report);
     Ok((
         ReproduceResults {
             tool: "lfo".into(),
@@ -156,6 +161,7 @@ pub fn reproduce(
             recognition,
             cloning: cloning.report,
             findings,
+            goals,
         },
         timings,
     ))
@@ -165,7 +171,6 @@ pub fn reproduce(
 mod tests {
     use super::*;
     use crate::agents::MemoryModel;
-    use crate::experiment::AutomatonKind;
     use crate::learn::{Encoding, LearnerKind};
 
     /// Each bad setting is refused, and the error names its key.
@@ -210,7 +215,19 @@ mod tests {
             ),
             (
                 "recognition.kinds",
-                Box::new(|c| c.recognition.kinds = vec![AutomatonKind::Pfa; 2]),
+                Box::new(|c| c.recognition.kinds = vec![LearnerKind::Pfa; 2]),
+            ),
+            (
+                "recognition.kinds",
+                Box::new(|c| c.recognition.kinds = vec![LearnerKind::Dt]),
+            ),
+            (
+                "recognition.lengths",
+                Box::new(|c| c.recognition.lengths.clear()),
+            ),
+            (
+                "recognition.lengths",
+                Box::new(|c| c.recognition.lengths = vec![10, 0]),
             ),
             (
                 "recognition.alphabet",

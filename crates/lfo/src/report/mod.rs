@@ -7,6 +7,7 @@ pub mod document;
 pub mod plot;
 mod reproduction;
 mod results;
+mod study;
 mod table;
 
 pub use document::{Block, Report, Section, escape_html, to_html, to_markdown, write_report};
@@ -15,4 +16,5 @@ pub use plot::{
 };
 pub use reproduction::{reproduction_report, timings_section};
 pub use results::{named_tables, write_results};
+pub use study::study_table;
 pub use table::Table;

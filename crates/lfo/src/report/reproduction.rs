@@ -6,10 +6,12 @@ use super::document::{Block, Report, Section};
 use super::plot::{Figure, bar_figure, bars_from_tables, heatmap_figure, line_figure, map_figure};
 use crate::agents::StrategyKind;
 use crate::error::Result;
+use super::study::study_table;
 use crate::experiment::{
-    AutomatonKind, CloningStudy, CloningThesis, Key, LearnerMatrix, Matrix, RecognitionRun,
-    RecognitionSetting, ReproduceResults, Timings, relative_means,
+    CloningStudy, CloningThesis, Key, LearnerMatrix, Matrix, RecognitionRun, RecognitionSetting,
+    ReproduceResults, Timings, best_run, relative_means,
 };
+use crate::learn::LearnerKind;
 use crate::seed;
 use crate::trace::record;
 use crate::world::Pos;
@@ -36,6 +38,7 @@ enum Draw {
     Lines {
         table: Table,
         title: String,
+        y_label: &'static str,
     },
 }
 
@@ -62,7 +65,11 @@ impl Draw {
                     bars_from_tables(ours, thesis.as_ref().map(|t| (t, "thesis")));
                 bar_figure(title, y_label, &groups, &series)
             }
-            Draw::Lines { table, title } => {
+            Draw::Lines {
+                table,
+                title,
+                y_label,
+            } => {
                 let xs: Vec<f64> = table
                     .cols
                     .iter()
@@ -79,12 +86,7 @@ impl Draw {
                         )
                     })
                     .collect();
-                line_figure(
-                    &series,
-                    title,
-                    "observations",
-                    "posterior of the true strategy",
-                )
+                line_figure(&series, title, "observations", y_label)
             }
         }
     }
@@ -197,8 +199,8 @@ impl Builder {
 
 fn run_title(run: &RecognitionRun) -> String {
     let kind = match run.kind {
-        AutomatonKind::Pfa => "PFA",
-        AutomatonKind::Transducer => "transducer",
+        LearnerKind::Pfa => "PFA",
+        other => other.name(),
     };
     let setting = match run.setting {
         RecognitionSetting::Default => String::new(),
@@ -214,9 +216,13 @@ pub fn reproduction_report(r: &ReproduceResults, timings: Option<&Timings>) -> R
         sections: Vec::new(),
     };
     findings_section(&mut b, r);
+    goals_section(&mut b, r);
     protocol_section(&mut b, r);
     world_section(&mut b, r)?;
     recognition_section(&mut b, r);
+    oracle_section(&mut b, r);
+    length_section(&mut b, r);
+    study_section(&mut b, r);
     online_section(&mut b, r);
     accuracy_section(&mut b, r);
     mc_distance_section(&mut b, r);
@@ -248,6 +254,24 @@ fn findings_section(b: &mut Builder, r: &ReproduceResults) {
                     "[{}] Section {}: {} Our numbers: {}.",
                     f.verdict, f.section, f.claim, f.evidence
                 )
+            })
+            .collect(),
+    ));
+}
+
+fn goals_section(b: &mut Builder, r: &ReproduceResults) {
+    b.section("Goals of the hidden-state work");
+    b.text(
+        "Each goal of the hidden-state issue (recognition of the deterministic strategies, short traces, \
+         clones as good as the true strategy), met or not, computed from the results below. The best \
+         learner is always a learner, never the oracle.",
+    );
+    b.push(Block::Bullets(
+        r.goals
+            .iter()
+            .map(|g| {
+                let verdict = if g.met { "met" } else { "not met" };
+                format!("[{verdict}] {} Our numbers: {}.", g.goal, g.evidence)
             })
             .collect(),
     ));
@@ -365,8 +389,9 @@ fn shuttle_caption(k: StrategyKind, sh: &Shuttle) -> String {
 fn recognition_section(b: &mut Builder, r: &ReproduceResults) {
     b.section("Behaviour recognition (thesis Figures 5 and 6)");
     b.text(
-        "One automaton per strategy, trained on its training traces. Figure 5: the mean distance R of \
-         Equation (6) of each automaton (rows) to the traces of each strategy (columns) on Testing Group 1; \
+        "One model per strategy for each learner whose models score traces (the thesis: a PFA), \
+         trained on its training traces. Figure 5: the mean distance R of Equation (6) of each model \
+         (rows) to the traces of each strategy (columns) on Testing Group 1; \
          lower is closer, and the outlined cell of each column is the answer. Figure 6: the share of each \
          strategy's Testing Group 2 traces (columns) recognised as each strategy (rows).",
     );
@@ -443,7 +468,7 @@ fn recognition_section(b: &mut Builder, r: &ReproduceResults) {
         ties,
         0,
         format!(
-            "Testing Group 2 traces (of {group2}) whose least distance two or more automata share; the \
+            "Testing Group 2 traces (of {group2}) whose least distance two or more models share; the \
              first of them is the answer"
         ),
     );
@@ -453,6 +478,129 @@ fn recognition_section(b: &mut Builder, r: &ReproduceResults) {
          exactly the thesis's constant Walk columns (10.0088 for Model 2, 12.0089 for Model 3), which pins \
          down how the thesis computed R.",
     );
+}
+
+/// The oracle's confusion matrices (the ceiling beside Figure 6) and each learner at its best.
+fn oracle_section(b: &mut Builder, r: &ReproduceResults) {
+    let rec = &r.recognition;
+    b.section("The recognition oracle and each learner at its best");
+    b.text(
+        "The oracle scores each test trace by the six true strategies' exact likelihoods: each strategy \
+         follows the trace and gives every observed action its probability (a deterministic strategy \
+         gives a deviation probability 0). Its confusion matrix is the ceiling of any recogniser of the \
+         same traces. A trace two or more strategies explain equally well is split equally among them \
+         and counted as a tie; the learners' runs count ties too, and their first model wins. Every \
+         learner's score is a log-likelihood of the actions given the perceptions, whatever the size of \
+         its model (counts of a window, states of a machine, a belief over hidden states), so scores of \
+         models of different sizes compare; the PFA alone also charges the next perception (its phi \
+         factor), as the thesis's Figures 5 and 6 were computed.",
+    );
+    b.figure(
+        Draw::Heatmap {
+            table: Table::from(&rec.oracle.group2.confusion),
+            title: "Figure 6's ceiling: the oracle, Testing Group 2".into(),
+            lower_is_better: false,
+        },
+        "Confusion matrix of the oracle, Testing Group 2",
+    );
+    for (group, o) in [("1", &rec.oracle.group1), ("2", &rec.oracle.group2)] {
+        b.table(
+            Table::from(&o.confusion),
+            2,
+            format!(
+                "The oracle on Testing Group {group}: mean diagonal {:.3}, {} tied traces",
+                o.confusion_diagonal, o.ties
+            ),
+        );
+    }
+    let summary = Table {
+        name: "recognition_summary".into(),
+        row_title: "learner".into(),
+        rows: rec
+            .summary
+            .iter()
+            .map(|s| format!("{} ({}; worst {})", s.learner, s.memory, s.worst_strategy))
+            .chain(std::iter::once("oracle".to_owned()))
+            .collect(),
+        cols: ["diagonal", "worst", "first_200", "tied_traces"]
+            .map(String::from)
+            .to_vec(),
+        cells: rec
+            .summary
+            .iter()
+            .map(|s| {
+                vec![
+                    s.confusion_diagonal,
+                    s.worst_diagonal,
+                    s.first_200_diagonal.unwrap_or(f64::NAN),
+                    s.ties as f64,
+                ]
+            })
+            .chain(std::iter::once(vec![
+                rec.oracle.group2.confusion_diagonal,
+                rec.oracle
+                    .group2
+                    .confusion
+                    .cols()
+                    .iter()
+                    .map(|&k| rec.oracle.group2.confusion.get(k, k).unwrap_or(f64::NAN))
+                    .fold(f64::INFINITY, f64::min),
+                rec.oracle_first_200().unwrap_or(f64::NAN),
+                rec.oracle.group2.ties as f64,
+            ]))
+            .collect(),
+    };
+    b.table(
+        summary,
+        3,
+        "Each learner at its memory model of highest Testing Group 2 mean diagonal: the mean diagonal, \
+         its worst strategy's share, the mean diagonal on the first 200 observations of each trace, and \
+         the tied traces; the oracle last",
+    );
+}
+
+/// Recognition against trace length: a figure and its table.
+fn length_section(b: &mut Builder, r: &ReproduceResults) {
+    let rec = &r.recognition;
+    b.section("Recognition against trace length");
+    b.text(
+        "Each Testing Group 2 trace cut to its first n observations and recognised again: the mean over \
+         the strategies of the share recognised as itself, for each learner at its memory model of \
+         highest full-length mean diagonal (the summary above), and for the oracle.",
+    );
+    let table = Table::from(&rec.by_length);
+    b.figure(
+        Draw::Lines {
+            table: table.clone(),
+            title: "Recognition against trace length, Testing Group 2".into(),
+            y_label: "mean diagonal",
+        },
+        "Mean confusion diagonal against the number of observations",
+    );
+    b.table(
+        table,
+        3,
+        "Mean confusion diagonal of Testing Group 2 cut to its first n observations",
+    );
+}
+
+/// What each learner learned for each strategy, at its best memory model.
+fn study_section(b: &mut Builder, r: &ReproduceResults) {
+    let rec = &r.recognition;
+    b.section("What each learner learned");
+    b.text(
+        "Per learner (at its memory model of highest Testing Group 2 mean diagonal) and strategy: the \
+         memory shape of the model and its number of hidden states (blank for a model without), the \
+         log-likelihood per observation it gives the strategy's own Testing Group 1 traces, the same under \
+         the model of the strategy's twin, and the margin between the two. A twin is told apart where the \
+         margin is clearly positive for both strategies of the pair.",
+    );
+    for s in &rec.summary {
+        let Some(t) = best_run(&rec.runs, s.learner).and_then(study_table) else {
+            continue;
+        };
+        b.table(t, 3, format!("What {} learned, {}", s.learner, s.memory));
+    }
 }
 
 fn online_section(b: &mut Builder, r: &ReproduceResults) {
@@ -473,6 +621,7 @@ fn online_section(b: &mut Builder, r: &ReproduceResults) {
             Draw::Lines {
                 table: Table::from(&run.online_curve),
                 title: format!("Online recognition, {title}"),
+                y_label: "posterior of the true strategy",
             },
             title.clone(),
         );
@@ -656,6 +805,69 @@ mod tests {
         md.lines()
             .filter(|l| l.starts_with('*') && l.ends_with('*') && !l.starts_with("**"))
             .collect()
+    }
+
+    /// The keys the hidden-state work added to `results.json`, and their shapes.
+    #[test]
+    fn results_json_has_the_oracle_the_summary_the_length_curve_and_the_goals() {
+        let (r, md) = quick();
+        let v = serde_json::to_value(r).unwrap();
+        let rec = &v["recognition"];
+        let strategies = StrategyKind::all().len();
+        for g in ["group1", "group2"] {
+            let c = &rec["oracle"][g]["confusion"];
+            assert_eq!(c["cells"].as_array().unwrap().len(), strategies, "{g}");
+            assert!(rec["oracle"][g]["ties"].is_u64(), "{g}");
+            assert!(rec["oracle"][g]["confusion_diagonal"].is_f64(), "{g}");
+        }
+        // The quick protocol's traces are 500 observations: the cut points up to 500.
+        let lengths = serde_json::json!(["10", "20", "50", "100", "200", "500"]);
+        assert_eq!(rec["oracle"]["by_length"]["cols"], lengths);
+        assert_eq!(rec["by_length"]["cols"], lengths);
+        let kinds = rec["settings"]["kinds"].as_array().unwrap();
+        let summary = rec["summary"].as_array().unwrap();
+        assert_eq!(summary.len(), kinds.len());
+        for s in summary {
+            assert!(s["first_200_diagonal"].is_f64(), "{s}");
+            assert!(s["worst_strategy"].is_string(), "{s}");
+        }
+        // A row per learner, then the oracle.
+        let rows = rec["by_length"]["rows"].as_array().unwrap();
+        assert_eq!(rows.len(), kinds.len() + 1);
+        assert_eq!(rows.last().unwrap(), "oracle");
+        for run in rec["runs"].as_array().unwrap() {
+            let default = run["setting"] == "default";
+            assert_eq!(run["by_length"].is_object(), default, "{}", run["kind"]);
+            assert_eq!(run["study"].is_array(), default, "{}", run["kind"]);
+            if default {
+                let study = run["study"].as_array().unwrap();
+                assert_eq!(study.len(), strategies);
+                assert!(study[0]["shape"].is_string());
+                assert!(study[0]["held_out_log_likelihood"].is_f64());
+            }
+        }
+        let goals = v["goals"].as_array().unwrap();
+        assert_eq!(goals.len(), 6);
+        assert!(goals.iter().all(|g| g["met"].is_boolean()));
+        // Each goal is in the report, with its verdict.
+        for g in &r.goals {
+            let verdict = if g.met { "[met]" } else { "[not met]" };
+            assert!(md.contains(&format!("{verdict} {}", g.goal)), "{}", g.goal);
+        }
+        let stems: Vec<String> = crate::report::named_tables(r)
+            .into_iter()
+            .map(|(s, _)| s)
+            .collect();
+        for stem in [
+            "recognition/oracle_group1_confusion",
+            "recognition/oracle_group2_confusion",
+            "recognition/oracle_by_length",
+            "recognition/by_length",
+            "recognition/pfa_default_model3_by_length",
+            "recognition/pfa_default_model3_study",
+        ] {
+            assert!(stems.iter().any(|s| s == stem), "{stem}");
+        }
     }
 
     #[test]

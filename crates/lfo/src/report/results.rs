@@ -2,6 +2,7 @@
 //! matrix as a CSV table under `tables/`.
 
 use super::Table;
+use super::study::study_table;
 use crate::error::{Error, Result};
 use crate::experiment::{ReproduceResults, Timings};
 use crate::fsio;
@@ -26,7 +27,28 @@ pub fn named_tables(r: &ReproduceResults) -> Vec<(String, Table)> {
             format!("{stem}_online_curve"),
             Table::from(&run.online_curve),
         ));
+        if let Some(m) = &run.by_length {
+            out.push((format!("{stem}_by_length"), Table::from(m)));
+        }
+        if let Some(t) = study_table(run) {
+            out.push((format!("{stem}_study"), t));
+        }
     }
+    let rec = &r.recognition;
+    for (group, o) in [("group1", &rec.oracle.group1), ("group2", &rec.oracle.group2)] {
+        out.push((
+            format!("recognition/oracle_{group}_confusion"),
+            Table::from(&o.confusion),
+        ));
+    }
+    out.push((
+        "recognition/oracle_by_length".into(),
+        Table::from(&rec.oracle.by_length),
+    ));
+    out.push((
+        "recognition/by_length".into(),
+        Table::from(&rec.by_length),
+    ));
     for run in &r.cloning.runs {
         let stem = format!("cloning/{}_{}", run.memory, run.encoding);
         for (what, table) in [
