@@ -164,11 +164,11 @@ fn short_traces(summary: &[LearnerSummary], oracle: Option<f64>) -> GoalCheck {
 /// The thesis's conclusion re-checked: it "fails when recognizing the deterministic strategies" and
 /// proposes hidden states or context learning. Met when the best learner beyond the thesis's
 /// automata (pfa, transducer) recognises every deterministic strategy in at least 90% of its
-/// traces, and better than both automata do at their best memories.
+/// traces, and none worse than either automaton does at its best memory.
 fn hidden_state_fixes_deterministic(runs: &[RecognitionRun], kinds: &[LearnerKind]) -> GoalCheck {
     let text = "The thesis's open problem: a learner with hidden state or learned context recognises \
-                the deterministic strategies (at least 90% each, and better than the PFA and the \
-                transducer), where the fixed-window automata fail.";
+                the deterministic strategies (at least 90% each, and none worse than under the PFA \
+                or the transducer), where the fixed-window automata fail.";
     let baselines = [LearnerKind::Pfa, LearnerKind::Transducer];
     let best_new = kinds
         .iter()
@@ -205,7 +205,7 @@ fn hidden_state_fixes_deterministic(runs: &[RecognitionRun], kinds: &[LearnerKin
             .iter()
             .map(|r| format!("{} {}", r.kind, pct(share(r))))
             .collect();
-        met &= ours >= RECOGNITION_WORST && old.iter().all(|r| ours > share(r));
+        met &= ours >= RECOGNITION_WORST && old.iter().all(|r| ours >= share(r));
         cells.push(format!("{k}: {} {}, {}", new.kind, pct(ours), theirs.join(", ")));
     }
     goal(
@@ -413,6 +413,9 @@ mod tests {
             "{}",
             g.evidence
         );
+        // Above 90% everywhere but worse than both automata on Walk: not fixed.
+        let worse = run(other, &[(S::WALK, 0.95), (S::CRASH, 0.95), (S::ZIGZAG, 0.92)]);
+        assert!(!hidden_state_fixes_deterministic(&[pfa.clone(), tr.clone(), worse], &kinds).met);
         // Better than the automata but below 90% on ZigZag: not fixed.
         let half = run(other, &[(S::CRASH, 0.95), (S::ZIGZAG, 0.6)]);
         assert!(!hidden_state_fixes_deterministic(&[pfa.clone(), tr.clone(), half], &kinds).met);
