@@ -4,8 +4,8 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use lfo::experiment::{
-    CloningSettings, Group, Protocol, RecognitionSettings, ReproduceConfig, Silent,
-    reproduce, run_cloning, run_recognition,
+    CloningSettings, Group, Protocol, RecognitionSettings, ReproduceConfig, Silent, reproduce,
+    run_cloning, run_recognition,
 };
 use lfo::report::{reproduction_report, write_report, write_results};
 use std::hint::black_box;

@@ -8,5 +8,5 @@ mod recognition;
 pub use cloning::{Accuracy, follow_log_probs, mc_distance, predictive_accuracy};
 pub use recognition::{
     DistanceSetting, Divisor, LogBase, OnlineRecognition, Recognition, distance,
-    online_recognition, recognize,
+    for_each_posterior, online_recognition, recognize,
 };

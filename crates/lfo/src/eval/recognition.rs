@@ -139,21 +139,39 @@ impl OnlineRecognition {
 /// log-likelihood (see [`SequenceModel::step_log_probs`]) plus the uniform log-prior, normalised
 /// with the log-sum-exp trick so long traces do not underflow.
 pub fn online_recognition(models: &[&dyn SequenceModel], trace: &Trace) -> OnlineRecognition {
+    let mut posterior = Vec::with_capacity(trace.len());
+    for_each_posterior(models, trace, |_, p| posterior.push(p.to_vec()));
+    OnlineRecognition {
+        labels: models.iter().map(|m| m.label().to_owned()).collect(),
+        posterior,
+    }
+}
+
+/// The posteriors of [`online_recognition`] one observation at a time, without keeping them:
+/// `visit(t, posterior)` after observation `t` (from 0). The same arithmetic, so the same numbers
+/// to the last bit; an experiment that needs a few readings of each trace's posteriors saves the
+/// allocation of all of them.
+pub fn for_each_posterior(
+    models: &[&dyn SequenceModel],
+    trace: &Trace,
+    mut visit: impl FnMut(usize, &[f64]),
+) {
     let steps: Vec<Vec<f64>> = models.iter().map(|m| m.step_log_probs(trace)).collect();
     let mut cumulative = vec![0.0; models.len()];
-    let mut posterior = Vec::with_capacity(trace.len());
+    let mut posterior = vec![0.0; models.len()];
     for t in 0..trace.len() {
         for (c, s) in cumulative.iter_mut().zip(&steps) {
             *c += s[t];
         }
         let max = cumulative.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let weights: Vec<f64> = cumulative.iter().map(|c| (c - max).exp()).collect();
-        let total: f64 = weights.iter().sum();
-        posterior.push(weights.iter().map(|w| w / total).collect());
-    }
-    OnlineRecognition {
-        labels: models.iter().map(|m| m.label().to_owned()).collect(),
-        posterior,
+        for (w, c) in posterior.iter_mut().zip(&cumulative) {
+            *w = (c - max).exp();
+        }
+        let total: f64 = posterior.iter().sum();
+        for w in posterior.iter_mut() {
+            *w /= total;
+        }
+        visit(t, &posterior);
     }
 }
 

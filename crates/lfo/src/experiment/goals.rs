@@ -63,10 +63,12 @@ fn goal(goal: &'static str, met: bool, evidence: String) -> GoalCheck {
 
 /// The summary of highest mean diagonal (the first among equals), and the names of those equal to it.
 fn best_summary(summary: &[LearnerSummary]) -> Option<(&LearnerSummary, Vec<String>)> {
-    let best = summary.iter().fold(None, |b: Option<&LearnerSummary>, s| match b {
-        Some(b) if b.confusion_diagonal >= s.confusion_diagonal => Some(b),
-        _ => Some(s),
-    })?;
+    let best = summary
+        .iter()
+        .fold(None, |b: Option<&LearnerSummary>, s| match b {
+            Some(b) if b.confusion_diagonal >= s.confusion_diagonal => Some(b),
+            _ => Some(s),
+        })?;
     let tied = summary
         .iter()
         .filter(|s| s.confusion_diagonal == best.confusion_diagonal)
@@ -132,12 +134,13 @@ fn short_traces(summary: &[LearnerSummary], oracle: Option<f64>) -> GoalCheck {
         .iter()
         .filter_map(|s| Some((s, s.first_200_diagonal?)))
         .collect();
-    let Some(&(best, value)) = known.iter().fold(None, |b: Option<&(&LearnerSummary, f64)>, x| {
-        match b {
+    let Some(&(best, value)) = known
+        .iter()
+        .fold(None, |b: Option<&(&LearnerSummary, f64)>, x| match b {
             Some(b) if b.1 >= x.1 => Some(b),
             _ => Some(x),
-        }
-    }) else {
+        })
+    else {
         return goal(
             text,
             false,
@@ -206,7 +209,12 @@ fn hidden_state_fixes_deterministic(runs: &[RecognitionRun], kinds: &[LearnerKin
             .map(|r| format!("{} {}", r.kind, pct(share(r))))
             .collect();
         met &= ours >= RECOGNITION_WORST && old.iter().all(|r| ours >= share(r));
-        cells.push(format!("{k}: {} {}, {}", new.kind, pct(ours), theirs.join(", ")));
+        cells.push(format!(
+            "{k}: {} {}, {}",
+            new.kind,
+            pct(ours),
+            theirs.join(", ")
+        ));
     }
     goal(
         text,
@@ -313,7 +321,12 @@ mod tests {
     use crate::experiment::matrix::{Matrix, StrategyMatrix};
     use crate::experiment::recognition::{OnlineStat, RecognitionSetting};
 
-    fn summary(learner: LearnerKind, diagonal: f64, worst: f64, short: Option<f64>) -> LearnerSummary {
+    fn summary(
+        learner: LearnerKind,
+        diagonal: f64,
+        worst: f64,
+        short: Option<f64>,
+    ) -> LearnerSummary {
         LearnerSummary {
             learner,
             memory: MemoryModel::MODEL3,
@@ -333,9 +346,17 @@ mod tests {
         ];
         let mean = recognition_mean(&s);
         assert!(mean.met);
-        assert!(mean.evidence.starts_with("best transducer 0.975 at model3;"), "{}", mean.evidence);
+        assert!(
+            mean.evidence
+                .starts_with("best transducer 0.975 at model3;"),
+            "{}",
+            mean.evidence
+        );
         assert!(recognition_worst(&s).met);
-        assert_eq!(recognition_worst(&s).evidence, "transducer at model3: worst zigzag 91%");
+        assert_eq!(
+            recognition_worst(&s).evidence,
+            "transducer at model3: worst zigzag 91%"
+        );
         let s = [summary(LearnerKind::Pfa, 0.969, 0.95, None)];
         assert!(!recognition_mean(&s).met);
         let s = [summary(LearnerKind::Pfa, 0.99, 0.899, None)];
@@ -346,7 +367,11 @@ mod tests {
             summary(LearnerKind::Pfa, 0.98, 0.95, None),
             summary(LearnerKind::Transducer, 0.98, 0.95, None),
         ];
-        assert!(recognition_mean(&s).evidence.starts_with("best pfa and transducer 0.980"));
+        assert!(
+            recognition_mean(&s)
+                .evidence
+                .starts_with("best pfa and transducer 0.980")
+        );
     }
 
     #[test]
@@ -357,7 +382,10 @@ mod tests {
         ];
         let g = short_traces(&s, Some(0.97));
         assert!(g.met);
-        assert_eq!(g.evidence, "best pfa 0.910 (at model3); pfa 0.910, transducer 0.600; the oracle 0.970");
+        assert_eq!(
+            g.evidence,
+            "best pfa 0.910 (at model3); pfa 0.910, transducer 0.600; the oracle 0.970"
+        );
         let s = [summary(LearnerKind::Pfa, 0.99, 0.95, Some(0.89))];
         assert!(!short_traces(&s, None).met);
         // No 200 cut point: not met, and said so.
@@ -400,7 +428,10 @@ mod tests {
     fn hidden_state_fixes_deterministic_by_hand() {
         use StrategyKind as S;
         let pfa = run(LearnerKind::Pfa, &[(S::CRASH, 0.41), (S::ZIGZAG, 0.14)]);
-        let tr = run(LearnerKind::Transducer, &[(S::CRASH, 0.76), (S::ZIGZAG, 0.30)]);
+        let tr = run(
+            LearnerKind::Transducer,
+            &[(S::CRASH, 0.76), (S::ZIGZAG, 0.30)],
+        );
         // A learner of ours, whichever the registry has beyond the two automata (a test-only
         // stand-in: the check reads only the kinds list and the runs).
         let other = LearnerKind::Dt;
@@ -409,12 +440,16 @@ mod tests {
         let g = hidden_state_fixes_deterministic(&[pfa.clone(), tr.clone(), fixed], &kinds);
         assert!(g.met, "{}", g.evidence);
         assert!(
-            g.evidence.contains("crash: dt 95%, pfa 41%, transducer 76%; zigzag: dt 92%"),
+            g.evidence
+                .contains("crash: dt 95%, pfa 41%, transducer 76%; zigzag: dt 92%"),
             "{}",
             g.evidence
         );
         // Above 90% everywhere but worse than both automata on Walk: not fixed.
-        let worse = run(other, &[(S::WALK, 0.95), (S::CRASH, 0.95), (S::ZIGZAG, 0.92)]);
+        let worse = run(
+            other,
+            &[(S::WALK, 0.95), (S::CRASH, 0.95), (S::ZIGZAG, 0.92)],
+        );
         assert!(!hidden_state_fixes_deterministic(&[pfa.clone(), tr.clone(), worse], &kinds).met);
         // Better than the automata but below 90% on ZigZag: not fixed.
         let half = run(other, &[(S::CRASH, 0.95), (S::ZIGZAG, 0.6)]);
@@ -473,14 +508,29 @@ mod tests {
     fn cloning_accuracy_by_hand_and_never_the_oracle() {
         use StrategyKind as S;
         // dt is best (0.9 mean); the oracle's 1.0 is higher but is no learner.
-        let c = cloning(&[(S::CRASH, 0.7, 0.99, 1.0), (S::RND_CRASH, 0.5, 0.81, 0.82)], false);
+        let c = cloning(
+            &[(S::CRASH, 0.7, 0.99, 1.0), (S::RND_CRASH, 0.5, 0.81, 0.82)],
+            false,
+        );
         let g = cloning_accuracy(&c);
         assert!(g.met, "{}", g.evidence);
-        assert!(g.evidence.starts_with("best dt (model3, onehot), mean 0.900 against the oracle's 0.910"), "{}", g.evidence);
-        let c = cloning(&[(S::CRASH, 0.7, 0.97, 1.0), (S::RND_CRASH, 0.5, 0.81, 0.82)], false);
+        assert!(
+            g.evidence
+                .starts_with("best dt (model3, onehot), mean 0.900 against the oracle's 0.910"),
+            "{}",
+            g.evidence
+        );
+        let c = cloning(
+            &[(S::CRASH, 0.7, 0.97, 1.0), (S::RND_CRASH, 0.5, 0.81, 0.82)],
+            false,
+        );
         let g = cloning_accuracy(&c);
         assert!(!g.met);
-        assert!(g.evidence.contains("crash 0.970 vs 1.000"), "{}", g.evidence);
+        assert!(
+            g.evidence.contains("crash 0.970 vs 1.000"),
+            "{}",
+            g.evidence
+        );
         assert!(!cloning_accuracy(&cloning(&[(S::CRASH, 0.1, 0.1, 0.1)], true)).met);
     }
 
@@ -488,10 +538,16 @@ mod tests {
     fn cloning_mc_distance_by_hand() {
         use StrategyKind as S;
         // Lower is better: pfa's mean 2.2 against the oracle's 2.02 is 9% above.
-        let c = cloning(&[(S::CRASH, 2.0, 3.0, 2.0), (S::ZIGZAG, 2.4, 3.0, 2.04)], true);
+        let c = cloning(
+            &[(S::CRASH, 2.0, 3.0, 2.0), (S::ZIGZAG, 2.4, 3.0, 2.04)],
+            true,
+        );
         let g = cloning_mc_distance(&c);
         assert!(g.met, "{}", g.evidence);
-        assert_eq!(g.evidence, "best pfa (model3, onehot) 2.200 against the oracle's 2.020 (+9%)");
+        assert_eq!(
+            g.evidence,
+            "best pfa (model3, onehot) 2.200 against the oracle's 2.020 (+9%)"
+        );
         let c = cloning(&[(S::CRASH, 2.55, 3.0, 2.02)], true);
         assert!(!cloning_mc_distance(&c).met);
         assert!(!cloning_mc_distance(&cloning(&[(S::CRASH, 0.1, 0.1, 0.1)], false)).met);

@@ -32,7 +32,10 @@ pub fn first_observations(trace: &Trace, n: usize) -> Trace {
     let n = n.min(trace.len());
     Trace {
         observations: trace.observations[..n].to_vec(),
-        positions: trace.positions.as_ref().map(|p| p[..n.min(p.len())].to_vec()),
+        positions: trace
+            .positions
+            .as_ref()
+            .map(|p| p[..n.min(p.len())].to_vec()),
         meta: trace.meta.clone(),
     }
 }

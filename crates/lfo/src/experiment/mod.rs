@@ -20,17 +20,18 @@ pub use cloning::{
 };
 pub use findings::{Finding, Verdict, findings};
 pub use goals::{
-    ACCURACY_GAP, GoalCheck, MC_EXCESS, RECOGNITION_MEAN, RECOGNITION_WORST, SHORT_TRACE_MEAN, goals,
+    ACCURACY_GAP, GoalCheck, MC_EXCESS, RECOGNITION_MEAN, RECOGNITION_WORST, SHORT_TRACE_MEAN,
+    goals,
 };
-pub use matrix::{
-    Key, LearnerColumn, LearnerMatrix, Matrix, StrategyMatrix, StrategyRow, mean_abs_difference,
-};
-pub use protocol::{Group, Protocol, ProtocolData, TestTrace, quick};
 pub use length::{
     LENGTHS, LearnerSummary, SHORT_TRACE, best_run, first_200, first_observations, length_table,
     summaries,
 };
+pub use matrix::{
+    Key, LearnerColumn, LearnerMatrix, Matrix, StrategyMatrix, StrategyRow, mean_abs_difference,
+};
 pub use oracle::{OracleConfusion, OracleRecognition};
+pub use protocol::{Group, Protocol, ProtocolData, TestTrace, quick};
 pub use recognition::{
     ModelStudy, OnlineStat, RecognitionResults, RecognitionRun, RecognitionSetting,
     RecognitionSettings, run_recognition, sequence_learners, train_recognisers,

@@ -61,19 +61,21 @@ impl Followed {
 
 /// Each strategy follows the trace from a seed derived for it (the thesis's strategies draw only
 /// their random choices from it, so the likelihood does not depend on it).
-fn follow(
-    strategies: &[StrategyKind],
-    t: &TestTrace,
-    group: &str,
-    master_seed: u64,
-) -> Followed {
+fn follow(strategies: &[StrategyKind], t: &TestTrace, group: &str, master_seed: u64) -> Followed {
     let cumulative = strategies
         .iter()
         .map(|&k| {
             let map = t.map_index.to_string();
             let s = seed::derive(
                 master_seed,
-                &["recognition", "oracle", group, &map, t.strategy.name(), k.name()],
+                &[
+                    "recognition",
+                    "oracle",
+                    group,
+                    &map,
+                    t.strategy.name(),
+                    k.name(),
+                ],
             );
             let mut agent = k.build(s);
             let mut total = 0.0;
@@ -106,7 +108,12 @@ fn counts(n: usize, followed: &[Followed]) -> Vec<f64> {
 
 fn confusion(name: &str, strategies: &[StrategyKind], followed: &[Followed]) -> OracleConfusion {
     let n = strategies.len();
-    let mut m = Matrix::zeros(name, "classified_as", strategies.to_vec(), strategies.to_vec());
+    let mut m = Matrix::zeros(
+        name,
+        "classified_as",
+        strategies.to_vec(),
+        strategies.to_vec(),
+    );
     let mut ties = 0;
     for f in followed {
         let best = f.best(usize::MAX);
@@ -198,7 +205,10 @@ mod tests {
     fn the_best_are_every_strategy_at_the_top_and_prefixes_count() {
         let inf = f64::NEG_INFINITY;
         // Strategy 0 follows every step; strategy 1 deviates at the third; strategy 2 is uniform.
-        let f = followed(0, &[&[0.0, 0.0, 0.0], &[0.0, 0.0, inf], &[-1.0, -1.0, -1.0]]);
+        let f = followed(
+            0,
+            &[&[0.0, 0.0, 0.0], &[0.0, 0.0, inf], &[-1.0, -1.0, -1.0]],
+        );
         assert_eq!(f.best(usize::MAX), vec![0]);
         assert_eq!(f.best(2), vec![0, 1]);
         assert_eq!(f.best(0), vec![0, 1, 2]);

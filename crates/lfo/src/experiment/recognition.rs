@@ -19,7 +19,7 @@ use super::protocol::{Protocol, TestTrace};
 use super::thesis::{RecognitionThesis, ThesisFigure};
 use crate::agents::{MemoryModel, StrategyKind};
 use crate::error::{Error, Result};
-use crate::eval::{DistanceSetting, distance, online_recognition, recognize};
+use crate::eval::{DistanceSetting, distance, for_each_posterior, recognize};
 use crate::learn::{
     AnyModel, Encoding, LearnerKind, LearnerSettings, PfaParams, PfaPolicyParams, SequenceModel,
     train,
@@ -100,7 +100,11 @@ impl RecognitionSettings {
 
     /// The cut points that fit traces of `steps` observations, in the config's order.
     fn lengths_within(&self, steps: usize) -> Vec<usize> {
-        self.lengths.iter().copied().filter(|&n| n <= steps).collect()
+        self.lengths
+            .iter()
+            .copied()
+            .filter(|&n| n <= steps)
+            .collect()
     }
 }
 
@@ -265,7 +269,10 @@ pub fn train_recognisers(
     training
         .par_iter()
         .map(|(k, traces)| -> Result<AnyModel> {
-            let s = seed::derive(master_seed, &["recognition", "train", kind.name(), &m, k.name()]);
+            let s = seed::derive(
+                master_seed,
+                &["recognition", "train", kind.name(), &m, k.name()],
+            );
             let model = train(
                 kind,
                 &learners.with_seed(s),
@@ -284,20 +291,45 @@ pub fn train_recognisers(
         .collect()
 }
 
-/// The answer on the first `n` observations (`n >= 1`): the candidate of highest posterior after
-/// them, that is of highest prefix log-likelihood, the first of equals as [`recognize`] takes;
-/// `None` for an empty trace. With the default distance (over the observations) this is the answer
-/// [`recognize`] gives the trace cut to `n` observations (see [`super::length::first_observations`]), read off the
-/// one pass online recognition has already made.
-fn prefix_answer(online: &crate::eval::OnlineRecognition, n: usize) -> Option<usize> {
-    let p = online.posterior.get(n.checked_sub(1)?)?;
+/// The answer on the first observations up to the posterior `p`: the candidate of highest
+/// posterior, that is of highest prefix log-likelihood, the first of equals as [`recognize`] takes.
+/// With the default distance (over the observations) this is the answer [`recognize`] gives the
+/// trace cut there (see [`super::length::first_observations`]), read off the one pass of online
+/// recognition.
+fn best_index(p: &[f64]) -> usize {
     let mut best = 0;
     for (i, &v) in p.iter().enumerate() {
         if v > p[best] {
             best = i;
         }
     }
-    Some(best)
+    best
+}
+
+/// Steps at which to read the posteriors, each with the slot it fills, in step order.
+struct Readings {
+    /// `(step, slot)`, sorted by step.
+    at: Vec<(usize, usize)>,
+    next: usize,
+}
+
+impl Readings {
+    fn new(steps: impl Iterator<Item = usize>) -> Readings {
+        let mut at: Vec<(usize, usize)> = steps.enumerate().map(|(slot, t)| (t, slot)).collect();
+        at.sort_unstable();
+        Readings { at, next: 0 }
+    }
+
+    /// Calls `fill(slot)` for every slot to be read at step `t` (steps come in increasing order).
+    fn read(&mut self, t: usize, mut fill: impl FnMut(usize)) {
+        while let Some(&(step, slot)) = self.at.get(self.next) {
+            if step != t {
+                break;
+            }
+            fill(slot);
+            self.next += 1;
+        }
+    }
 }
 
 /// Points of the online curve: every 10 observations up to 200, then every 100.
@@ -447,16 +479,18 @@ impl Inputs<'_> {
                 log_prob += score.log_prob;
                 n += score.observations;
             }
-            if n == 0 { f64::NAN } else { log_prob / n as f64 }
+            if n == 0 {
+                f64::NAN
+            } else {
+                log_prob / n as f64
+            }
         };
         self.strategies
             .iter()
             .zip(models)
             .map(|(&k, &model)| {
                 let structure = model.structure();
-                let twin = k
-                    .twin()
-                    .filter(|t| self.strategies.contains(t));
+                let twin = k.twin().filter(|t| self.strategies.contains(t));
                 ModelStudy {
                     strategy: k,
                     states: structure.states,
@@ -520,12 +554,31 @@ impl Inputs<'_> {
         lengths: &[usize],
     ) -> Scored {
         let truth = self.position(t.strategy);
-        let online = online_recognition(models, &t.trace);
         let r = recognize(models, &t.trace, setting);
-        let by_length = lengths
-            .iter()
-            .map(|&n| prefix_answer(&online, n.min(t.trace.len())) == Some(truth))
-            .collect();
+        // One pass over the posteriors, reading what the tables need at the steps they need it:
+        // the true strategy's posterior at each curve point, the answer at each cut point, and
+        // the last step at which the true strategy is not above the threshold.
+        let at = |n: usize| n.min(t.trace.len()).saturating_sub(1);
+        let mut curve_at = Readings::new(points.iter().map(|&p| at(p)));
+        let mut length_at = Readings::new(lengths.iter().map(|&n| at(n)));
+        let mut curve = vec![f64::NAN; points.len()];
+        let mut by_length = vec![false; lengths.len()];
+        let threshold = self.settings.online_threshold;
+        let mut last_not_above: Option<usize> = None;
+        for_each_posterior(models, &t.trace, |i, p| {
+            if p[truth] <= threshold || p[truth].is_nan() {
+                last_not_above = Some(i);
+            }
+            curve_at.read(i, |j| curve[j] = p[truth]);
+            length_at.read(i, |j| by_length[j] = best_index(p) == truth);
+        });
+        // As `OnlineRecognition::settles_after`: the observations after which the posterior stays
+        // above the threshold to the end; none when it is not above it at the end.
+        let settles = match (t.trace.len(), last_not_above) {
+            (0, _) => None,
+            (n, Some(b)) if b + 1 == n => None,
+            (_, b) => Some(b.map_or(1, |b| b + 2)),
+        };
         Scored {
             truth,
             answer: r
@@ -534,11 +587,8 @@ impl Inputs<'_> {
                 .position(|(label, _)| *label == r.answer)
                 .expect("the answer is a candidate"),
             tied: r.tied.len() > 1,
-            settles: online.settles_after(truth, self.settings.online_threshold),
-            curve: points
-                .iter()
-                .map(|&p| online.posterior[p.min(t.trace.len()) - 1][truth])
-                .collect(),
+            settles,
+            curve,
             by_length,
         }
     }
@@ -659,7 +709,11 @@ pub fn run_recognition(
     }
     if settings.thesis_compatible && settings.kinds.contains(&LearnerKind::Pfa) {
         for &memory in &settings.memories {
-            jobs.push((LearnerKind::Pfa, memory, RecognitionSetting::ThesisCompatible));
+            jobs.push((
+                LearnerKind::Pfa,
+                memory,
+                RecognitionSetting::ThesisCompatible,
+            ));
         }
     }
     let strategies: Vec<StrategyKind> = training.iter().map(|(k, _)| *k).collect();
@@ -732,13 +786,14 @@ mod tests {
                     .map(|m| m.as_sequence_model().unwrap())
                     .collect();
                 for t in &d.group2 {
-                    let online = online_recognition(&models, &t.trace);
+                    let online = crate::eval::online_recognition(&models, &t.trace);
                     for n in [1, 10, 50, 299, 300, 1000] {
                         let cut = first_observations(&t.trace, n);
                         let r = recognize(&models, &cut, DistanceSetting::default());
                         let want = r.distances.iter().position(|(l, _)| *l == r.answer);
+                        let p = &online.posterior[n.min(t.trace.len()) - 1];
                         assert_eq!(
-                            prefix_answer(&online, n.min(t.trace.len())),
+                            Some(best_index(p)),
                             want,
                             "{kind} {memory} {} n={n}",
                             t.strategy
@@ -747,7 +802,76 @@ mod tests {
                 }
             }
         }
-        assert_eq!(prefix_answer(&online_recognition(&[], &Trace::default()), 1), None);
+    }
+
+    /// The one-pass readings agree with the kept posteriors: the settling step, the curve, the
+    /// answers at each cut point.
+    #[test]
+    fn one_pass_readings_agree_with_online_recognition() {
+        let p = Protocol {
+            steps: 250,
+            group1: 1,
+            group2: 2,
+            ..Protocol::default()
+        };
+        let d = p.prepare().unwrap();
+        let settings = RecognitionSettings {
+            online_threshold: 0.9,
+            ..RecognitionSettings::default()
+        };
+        let learners = LearnerSettings::default();
+        let inputs = Inputs {
+            settings: &settings,
+            learners: &learners,
+            master_seed: p.seed,
+            training: &d.training,
+            group1: &d.group1,
+            group2: &d.group2,
+            steps: p.steps,
+            lengths: vec![200, 10, 250],
+            strategies: d.training.iter().map(|(k, _)| *k).collect(),
+        };
+        let trained = train_recognisers(
+            LearnerKind::Transducer,
+            MemoryModel::MODEL2,
+            5,
+            &learners,
+            1,
+            &d.training,
+        )
+        .unwrap();
+        let models: Vec<&dyn SequenceModel> = trained
+            .iter()
+            .map(|m| m.as_sequence_model().unwrap())
+            .collect();
+        let points = curve_points(p.steps);
+        let mut settled = 0;
+        for t in &d.group2 {
+            let s = inputs.score(
+                &models,
+                t,
+                DistanceSetting::default(),
+                &points,
+                &inputs.lengths,
+            );
+            let online = crate::eval::online_recognition(&models, &t.trace);
+            assert_eq!(
+                s.settles,
+                online.settles_after(s.truth, 0.9),
+                "{}",
+                t.strategy
+            );
+            settled += usize::from(s.settles.is_some());
+            for (v, &n) in s.curve.iter().zip(&points) {
+                assert_eq!(*v, online.posterior[n.min(t.trace.len()) - 1][s.truth]);
+            }
+            for (hit, &n) in s.by_length.iter().zip(&inputs.lengths) {
+                let want = best_index(&online.posterior[n - 1]) == s.truth;
+                assert_eq!(*hit, want, "{} n={n}", t.strategy);
+            }
+        }
+        // Some traces settle and some do not, so both branches were met.
+        assert!(settled > 0 && settled < d.group2.len(), "{settled}");
     }
 
     /// A learner whose models do not score traces is refused by name; lengths must be positive.
@@ -763,7 +887,12 @@ mod tests {
             lengths: vec![0],
             ..RecognitionSettings::default()
         };
-        assert!(s.validate().unwrap_err().to_string().starts_with("recognition.lengths"));
+        assert!(
+            s.validate()
+                .unwrap_err()
+                .to_string()
+                .starts_with("recognition.lengths")
+        );
         let s = RecognitionSettings {
             lengths: vec![10, 2000, 200],
             ..RecognitionSettings::default()

@@ -4,9 +4,9 @@
 use super::Table;
 use super::document::{Block, Report, Section};
 use super::plot::{Figure, bar_figure, bars_from_tables, heatmap_figure, line_figure, map_figure};
+use super::study::study_table;
 use crate::agents::StrategyKind;
 use crate::error::Result;
-use super::study::study_table;
 use crate::experiment::{
     CloningStudy, CloningThesis, Key, LearnerMatrix, Matrix, RecognitionRun, RecognitionSetting,
     ReproduceResults, Timings, best_run, relative_means,

@@ -35,7 +35,10 @@ pub fn named_tables(r: &ReproduceResults) -> Vec<(String, Table)> {
         }
     }
     let rec = &r.recognition;
-    for (group, o) in [("group1", &rec.oracle.group1), ("group2", &rec.oracle.group2)] {
+    for (group, o) in [
+        ("group1", &rec.oracle.group1),
+        ("group2", &rec.oracle.group2),
+    ] {
         out.push((
             format!("recognition/oracle_{group}_confusion"),
             Table::from(&o.confusion),
@@ -45,10 +48,7 @@ pub fn named_tables(r: &ReproduceResults) -> Vec<(String, Table)> {
         "recognition/oracle_by_length".into(),
         Table::from(&rec.oracle.by_length),
     ));
-    out.push((
-        "recognition/by_length".into(),
-        Table::from(&rec.by_length),
-    ));
+    out.push(("recognition/by_length".into(), Table::from(&rec.by_length)));
     for run in &r.cloning.runs {
         let stem = format!("cloning/{}_{}", run.memory, run.encoding);
         for (what, table) in [
