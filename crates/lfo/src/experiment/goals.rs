@@ -10,6 +10,7 @@ use super::cloning::CloningReport;
 use super::findings::{and_list, pct, two_numbers};
 use super::length::{LearnerSummary, SHORT_TRACE, best_run};
 use super::matrix::{LearnerColumn, LearnerMatrix, StrategyRow};
+use super::oracle::OracleConfusion;
 use super::recognition::{RecognitionResults, RecognitionRun};
 use crate::agents::MemoryModel;
 use crate::learn::{Encoding, LearnerKind};
@@ -37,8 +38,8 @@ pub struct GoalCheck {
 /// Every goal, checked.
 pub fn goals(rec: &RecognitionResults, clo: &CloningReport) -> Vec<GoalCheck> {
     vec![
-        recognition_mean(&rec.summary),
-        recognition_worst(&rec.summary),
+        recognition_mean(&rec.summary, &rec.oracle.group2),
+        recognition_worst(&rec.summary, &rec.oracle.group2),
         short_traces(&rec.summary, rec.oracle_first_200()),
         hidden_state_fixes_deterministic(&rec.runs, &rec.settings.kinds),
         cloning_accuracy(clo),
@@ -86,8 +87,24 @@ fn all_learners(summary: &[LearnerSummary]) -> String {
         .join(", ")
 }
 
+/// The oracle's worst strategy and its share, as text.
+fn oracle_worst(oracle: &OracleConfusion) -> String {
+    let m = &oracle.confusion;
+    m.cols()
+        .iter()
+        .map(|&k| (k, m.get(k, k).unwrap_or(f64::NAN)))
+        .fold(
+            None,
+            |w: Option<(crate::agents::StrategyKind, f64)>, x| match w {
+                Some(w) if w.1 <= x.1 => Some(w),
+                _ => Some(x),
+            },
+        )
+        .map_or("-".into(), |(k, v)| format!("{k} {}", pct(v)))
+}
+
 /// Goal: the best learner's Group 2 mean diagonal is at least 0.97.
-fn recognition_mean(summary: &[LearnerSummary]) -> GoalCheck {
+fn recognition_mean(summary: &[LearnerSummary], oracle: &OracleConfusion) -> GoalCheck {
     let text = "Recognition: the best learner's Testing Group 2 mean diagonal is at least 0.97.";
     let Some((best, tied)) = best_summary(summary) else {
         return goal(text, false, "no learner was run".into());
@@ -96,17 +113,18 @@ fn recognition_mean(summary: &[LearnerSummary]) -> GoalCheck {
         text,
         best.confusion_diagonal >= RECOGNITION_MEAN,
         format!(
-            "best {} {:.3} at {}; every learner at its best memory: {}",
+            "best {} {:.3} at {}; every learner at its best memory: {}; the oracle {:.3}",
             and_list(&tied),
             best.confusion_diagonal,
             best.memory,
-            all_learners(summary)
+            all_learners(summary),
+            oracle.confusion_diagonal
         ),
     )
 }
 
 /// Goal: no strategy's share recognised falls below 0.90 under the best learner.
-fn recognition_worst(summary: &[LearnerSummary]) -> GoalCheck {
+fn recognition_worst(summary: &[LearnerSummary], oracle: &OracleConfusion) -> GoalCheck {
     let text = "Recognition: under the best learner no strategy is recognised in less than 90% of \
                 its Group 2 traces.";
     let Some((best, _)) = best_summary(summary) else {
@@ -116,11 +134,12 @@ fn recognition_worst(summary: &[LearnerSummary]) -> GoalCheck {
         text,
         best.worst_diagonal >= RECOGNITION_WORST,
         format!(
-            "{} at {}: worst {} {}",
+            "{} at {}: worst {} {}; the oracle's worst {}",
             best.learner,
             best.memory,
             best.worst_strategy,
-            pct(best.worst_diagonal)
+            pct(best.worst_diagonal),
+            oracle_worst(oracle)
         ),
     )
 }
@@ -338,8 +357,29 @@ mod tests {
         }
     }
 
+    /// An oracle whose diagonal is 1 but for ZigZag's `zigzag`.
+    fn oracle(zigzag: f64) -> OracleConfusion {
+        let all = StrategyKind::all().to_vec();
+        let confusion: StrategyMatrix =
+            Matrix::from_fn("o", "classified_as", all.clone(), all, |r, c| {
+                match (r == c, c == StrategyKind::ZIGZAG) {
+                    (true, true) => zigzag,
+                    (true, false) => 1.0,
+                    (false, _) => 0.0,
+                }
+            });
+        OracleConfusion {
+            confusion_diagonal: confusion.diagonal_mean(),
+            confusion,
+            ties: 0,
+        }
+    }
+
     #[test]
     fn recognition_mean_and_worst_by_hand() {
+        let o = oracle(0.97);
+        let recognition_mean = |s: &[LearnerSummary]| super::recognition_mean(s, &o);
+        let recognition_worst = |s: &[LearnerSummary]| super::recognition_worst(s, &o);
         let s = [
             summary(LearnerKind::Pfa, 0.72, 0.14, Some(0.5)),
             summary(LearnerKind::Transducer, 0.975, 0.91, Some(0.85)),
@@ -355,7 +395,12 @@ mod tests {
         assert!(recognition_worst(&s).met);
         assert_eq!(
             recognition_worst(&s).evidence,
-            "transducer at model3: worst zigzag 91%"
+            "transducer at model3: worst zigzag 91%; the oracle's worst zigzag 97%"
+        );
+        assert!(
+            mean.evidence.ends_with("; the oracle 0.995"),
+            "{}",
+            mean.evidence
         );
         let s = [summary(LearnerKind::Pfa, 0.969, 0.95, None)];
         assert!(!recognition_mean(&s).met);

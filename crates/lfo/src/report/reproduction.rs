@@ -519,10 +519,18 @@ fn oracle_section(b: &mut Builder, r: &ReproduceResults) {
         rows: rec
             .summary
             .iter()
-            .map(|s| format!("{} ({}; worst {})", s.learner, s.memory, s.worst_strategy))
-            .chain(std::iter::once("oracle".to_owned()))
+            .map(|s| {
+                format!(
+                    "{} ({}; worst {}; {} tied traces)",
+                    s.learner, s.memory, s.worst_strategy, s.ties
+                )
+            })
+            .chain(std::iter::once(format!(
+                "oracle ({} tied traces, split)",
+                rec.oracle.group2.ties
+            )))
             .collect(),
-        cols: ["diagonal", "worst", "first_200", "tied_traces"]
+        cols: ["diagonal", "worst", "first_200"]
             .map(String::from)
             .to_vec(),
         cells: rec
@@ -533,7 +541,6 @@ fn oracle_section(b: &mut Builder, r: &ReproduceResults) {
                     s.confusion_diagonal,
                     s.worst_diagonal,
                     s.first_200_diagonal.unwrap_or(f64::NAN),
-                    s.ties as f64,
                 ]
             })
             .chain(std::iter::once(vec![
@@ -546,7 +553,6 @@ fn oracle_section(b: &mut Builder, r: &ReproduceResults) {
                     .map(|&k| rec.oracle.group2.confusion.get(k, k).unwrap_or(f64::NAN))
                     .fold(f64::INFINITY, f64::min),
                 rec.oracle_first_200().unwrap_or(f64::NAN),
-                rec.oracle.group2.ties as f64,
             ]))
             .collect(),
     };
@@ -554,8 +560,8 @@ fn oracle_section(b: &mut Builder, r: &ReproduceResults) {
         summary,
         3,
         "Each learner at its memory model of highest Testing Group 2 mean diagonal: the mean diagonal, \
-         its worst strategy's share, the mean diagonal on the first 200 observations of each trace, and \
-         the tied traces; the oracle last",
+         its worst strategy's share and the mean diagonal on the first 200 observations of each trace; \
+         the oracle last",
     );
 }
 
@@ -593,7 +599,9 @@ fn study_section(b: &mut Builder, r: &ReproduceResults) {
          memory shape of the model and its number of hidden states (blank for a model without), the \
          log-likelihood per observation it gives the strategy's own Testing Group 1 traces, the same under \
          the model of the strategy's twin, and the margin between the two. A twin is told apart where the \
-         margin is clearly positive for both strategies of the pair.",
+         margin is clearly positive for both strategies of the pair. The PFA's log-likelihoods also charge \
+         the next perception (its phi factor), so they are far lower than the action-only models' and \
+         compare only with each other.",
     );
     for s in &rec.summary {
         let Some(t) = best_run(&rec.runs, s.learner).and_then(study_table) else {
