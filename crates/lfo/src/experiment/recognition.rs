@@ -28,6 +28,7 @@ use crate::seed;
 use crate::trace::Trace;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::fmt;
 
 /// Every registered learner whose models score traces, in the registry's order: the default of
@@ -58,6 +59,12 @@ pub struct RecognitionSettings {
     /// The cut points (observations) of recognition against trace length; those longer than the
     /// protocol's traces are left out.
     pub lengths: Vec<usize>,
+    /// Per learner, other memory models than `memories` (`[recognition.memories_of] iohmm =
+    /// [{perceptions = 2, actions = 1}]`): for a learner whose models barely depend on the window
+    /// (a hidden-state model that keeps the window only as its fallback) one memory saves the
+    /// training of the others. Empty by default: every learner runs every memory of `memories`.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub memories_of: BTreeMap<LearnerKind, Vec<MemoryModel>>,
 }
 
 impl Default for RecognitionSettings {
@@ -70,6 +77,7 @@ impl Default for RecognitionSettings {
             thesis_compatible: true,
             online_threshold: 0.95,
             lengths: LENGTHS.to_vec(),
+            memories_of: BTreeMap::new(),
         }
     }
 }
@@ -91,11 +99,25 @@ impl RecognitionSettings {
             PfaParams::new(MemoryModel::MODEL1).with_alphabet(self.alphabet),
         )?;
         check::open_unit("recognition.online_threshold", self.online_threshold)?;
+        for (k, memories) in &self.memories_of {
+            let key = format!("recognition.memories_of.{k}");
+            if !self.kinds.contains(k) {
+                return Err(Error::Invalid(format!(
+                    "{key}: {k} is not among recognition.kinds"
+                )));
+            }
+            check::distinct_non_empty(&key, memories)?;
+        }
         check::distinct_non_empty("recognition.lengths", &self.lengths)?;
         for &n in &self.lengths {
             check::at_least("recognition.lengths", n as u64, 1)?;
         }
         Ok(())
+    }
+
+    /// The memory models `kind` runs under: its own list when it has one, else `memories`.
+    pub fn memories_for(&self, kind: LearnerKind) -> &[MemoryModel] {
+        self.memories_of.get(&kind).unwrap_or(&self.memories)
     }
 
     /// The cut points that fit traces of `steps` observations, in the config's order.
@@ -703,12 +725,12 @@ pub fn run_recognition(
     }
     let mut jobs: Vec<(LearnerKind, MemoryModel, RecognitionSetting)> = Vec::new();
     for &kind in &settings.kinds {
-        for &memory in &settings.memories {
+        for &memory in settings.memories_for(kind) {
             jobs.push((kind, memory, RecognitionSetting::Default));
         }
     }
     if settings.thesis_compatible && settings.kinds.contains(&LearnerKind::Pfa) {
-        for &memory in &settings.memories {
+        for &memory in settings.memories_for(LearnerKind::Pfa) {
             jobs.push((
                 LearnerKind::Pfa,
                 memory,
@@ -898,6 +920,34 @@ mod tests {
             ..RecognitionSettings::default()
         };
         assert_eq!(s.lengths_within(1500), vec![10, 200]);
+    }
+
+    /// A learner's own memory list replaces `memories` for it alone, round-trips through TOML, and
+    /// is checked (a learner not recognised with, an empty list).
+    #[test]
+    fn a_learner_can_run_its_own_memories() {
+        use super::super::ReproduceConfig;
+        let text = "[recognition]\nkinds = [\"pfa\", \"transducer\"]\n\n\
+                    [[recognition.memories_of.transducer]]\nperceptions = 2\nactions = 1\n";
+        let c = ReproduceConfig::from_toml(text, "c.toml").unwrap();
+        let r = &c.recognition;
+        assert_eq!(
+            r.memories_for(LearnerKind::Transducer),
+            &[MemoryModel::MODEL3]
+        );
+        assert_eq!(r.memories_for(LearnerKind::Pfa), MemoryModel::THESIS);
+        let back = ReproduceConfig::from_toml(&c.to_toml(), "back.toml").unwrap();
+        assert_eq!(&back, &c);
+        // The default writes no table for it.
+        assert!(!ReproduceConfig::default().to_toml().contains("memories_of"));
+        let mut bad = r.clone();
+        bad.kinds = vec![LearnerKind::Pfa];
+        let e = bad.validate().unwrap_err().to_string();
+        assert!(e.starts_with("recognition.memories_of.transducer: "), "{e}");
+        let mut bad = r.clone();
+        bad.memories_of.insert(LearnerKind::Pfa, vec![]);
+        let e = bad.validate().unwrap_err().to_string();
+        assert!(e.starts_with("recognition.memories_of.pfa: "), "{e}");
     }
 
     /// The thesis's Walk columns of Figure 5 are constant: 10.0088 (Model 2) and 12.0089 (Model 3)
