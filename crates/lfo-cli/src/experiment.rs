@@ -228,6 +228,31 @@ fn recognition(a: RecognitionArgs) -> Result<()> {
             )
         );
     }
+    let oracle = &results.oracle.group2;
+    println!(
+        "{}",
+        print::table(
+            &Table::from(&oracle.confusion),
+            "The oracle (the true strategies' exact likelihoods), Testing Group 2, ties split",
+            2
+        )
+    );
+    println!(
+        "oracle: mean diagonal {:.3}; tied traces: {}",
+        oracle.confusion_diagonal, oracle.ties
+    );
+    for s in &results.summary {
+        println!(
+            "{} at its best memory ({}): mean diagonal {:.3}, worst {} {:.3}, first 200 \
+             observations {}",
+            s.learner,
+            s.memory,
+            s.confusion_diagonal,
+            s.worst_strategy,
+            s.worst_diagonal,
+            fmt_opt(s.first_200_diagonal)
+        );
+    }
     eprintln!(
         "recognition experiment: {:.2} s",
         start.elapsed().as_secs_f64()
