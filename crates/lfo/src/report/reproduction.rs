@@ -575,6 +575,10 @@ fn length_section(b: &mut Builder, r: &ReproduceResults) {
          highest full-length mean diagonal (the summary above), and for the oracle.",
     );
     let table = Table::from(&rec.by_length);
+    if table.cols.is_empty() {
+        b.text("No cut point of `recognition.lengths` fits the protocol's traces.");
+        return;
+    }
     b.figure(
         Draw::Lines {
             table: table.clone(),
