@@ -1,0 +1,948 @@
+//! Context learning: a context model whose shape, which past perceptions and actions matter, is
+//! learned per strategy instead of fixed (issue 10, item 3).
+//!
+//! **History features.** A step's candidate context is drawn from features defined for any
+//! behaviour, none for a particular strategy ([`Feature`], [`candidates`]):
+//! - `x0 .. x{k-1}`: the last `k` perceptions (`x0 = x_t`), and `y1 .. yj`: the last `j` actions,
+//!   the window of the memory model `(k, j)` the learner is trained with, read through the packed
+//!   [`Context`] of `agents::context`;
+//! - `d1 .. dr`: the last `r` *distinct* actions, the actions of the last runs of the
+//!   run-length-compressed action history (`d1` is `y_{t-1}`, offered only when the window has no
+//!   action; `d2` is the action before the last change, ...). A hidden heading or side that
+//!   persists through a long run is here, where no fixed window of a few steps can see it;
+//! - `len`: the current run's length binned 1, 2, 3-4, 5+;
+//! - `xrun`: the perception at the last action change (the step that began the current run).
+//!
+//! Each takes at most 17 values (padding included: "before the trace's start"), 5 bits, so a shape
+//! of up to [`MAX_FEATURES`] features packs into a `u128` key, first-selected feature lowest.
+//!
+//! **Which shape: greedy forward selection by held-out likelihood.** Starting from the empty
+//! context, each round adds the candidate feature that most raises the cross-validated
+//! log-likelihood of the actions, and stops when no candidate raises it by more than `min_gain`
+//! nats per observation (or at `max_features`). The folds are whole traces (each training trace is
+//! an episode on its own map, so a fold held out is a map never seen: exactly the generalisation
+//! recognition on new maps needs), assigned by a permutation fixed by the seed when there are more
+//! traces than folds; a single trace is cut into contiguous blocks. Why this and not Context Tree
+//! Weighting: CTW mixes the trees of one fixed variable order (it can drop `x_{t-1}` only after
+//! every variable ordered after it), and the point here is that the order itself is unknown (Crash
+//! needs `y_{t-1}` and not `x_{t-1}`); selection by held-out likelihood picks both the variables and
+//! their order, costs one counting pass per candidate and round, and yields one readable shape per
+//! strategy for the study table. Greedy search can miss features that help only together (an XOR);
+//! the candidates are few, so this is a known, stated limit.
+//!
+//! **Smoothing: Witten-Bell along the selection order.** With the selected features `f_1 .. f_m`
+//! in the order they were chosen, the context of level `l` is `(f_1 .. f_l)` and
+//! `P(y | c_l) = (C(c_l, y) + T(c_l) P(y | c_{l-1})) / (C(c_l) + T(c_l))` (`T` the number of
+//! distinct actions seen after `c_l`), a context never seen using `P(y | c_{l-1})` unchanged; level
+//! 0 is the action unigram, smoothed the same way over the uniform `1/5`, so every probability is
+//! positive. Back-off drops the *last-selected*, least useful feature first: a context unseen on a
+//! new map backs off along the axis the data showed to matter least (for Crash, never `y_{t-1}`
+//! before `x_{t-1}`). The held-out score of a candidate is this very formula with the held-out
+//! fold's counts removed, so the selection optimises the model that is used.
+//!
+//! **Scores.** `log P(y_t | c_t)` over every step (the features' padding at the trace's start is a
+//! value like any other), natural logs, no next-perception term: comparable with the transducer's.
+//! **Acting.** The clone keeps the history it needs ([`History`]) as it acts and observes. It acts
+//! by the argmax when the training data are a function of the chosen shape (every seen full context
+//! was followed by a single action), else it samples the distribution.
+
+use super::counts::FxHashMap;
+use crate::agents::{
+    ActionDist, Behaviour, Context, ContextWindow, MemoryModel, NO_ACTION, NO_PERCEPTION,
+    Strategy, argmax, sample,
+};
+use crate::error::{Error, Result};
+use crate::learn::model_file::StoredModel;
+use crate::learn::{Learner, Score, SequenceModel, Structure};
+use crate::trace::Trace;
+use crate::world::{Action, Perception};
+use rand::{Rng, RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::str::FromStr;
+
+/// The most distinct-action features (`d1 .. d8`).
+pub const MAX_RUNS: u8 = 8;
+/// The most features in a shape: 25 fields of 5 bits fill a `u128` key.
+pub const MAX_FEATURES: u8 = 25;
+/// The most folds.
+pub const MAX_FOLDS: u8 = 64;
+const VALUE_BITS: u32 = 5;
+/// The padding of the run-length feature (no action yet).
+const NO_RUN: u8 = 4;
+
+/// One history feature (see the module notes).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Feature {
+    /// `x_{t-i}`: the perception `i` steps back (`0` is the current one).
+    Perception(u8),
+    /// `y_{t-i}`, `i >= 1`.
+    Action(u8),
+    /// The `i`-th most recent distinct action (`i >= 1`; `1` is `y_{t-1}`).
+    Distinct(u8),
+    /// The length of the current run of `y_{t-1}`, binned 1, 2, 3-4, 5+.
+    RunLength,
+    /// The perception at the step that began the current run.
+    RunStart,
+}
+
+impl Feature {
+    /// The number of values it takes, padding included.
+    pub fn radix(self) -> u8 {
+        match self {
+            Feature::Perception(_) | Feature::RunStart => NO_PERCEPTION + 1,
+            Feature::Action(_) | Feature::Distinct(_) => NO_ACTION + 1,
+            Feature::RunLength => NO_RUN + 1,
+        }
+    }
+
+    /// Whether a model of window `memory` and `runs` distinct actions can read it.
+    fn fits(self, memory: MemoryModel, runs: u8) -> bool {
+        match self {
+            Feature::Perception(i) => i < memory.perceptions(),
+            Feature::Action(i) => (1..=memory.actions()).contains(&i),
+            Feature::Distinct(i) => (1..=runs).contains(&i),
+            Feature::RunLength | Feature::RunStart => true,
+        }
+    }
+}
+
+impl fmt::Display for Feature {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Feature::Perception(i) => write!(f, "x{i}"),
+            Feature::Action(i) => write!(f, "y{i}"),
+            Feature::Distinct(i) => write!(f, "d{i}"),
+            Feature::RunLength => f.write_str("len"),
+            Feature::RunStart => f.write_str("xrun"),
+        }
+    }
+}
+
+impl FromStr for Feature {
+    type Err = String;
+
+    fn from_str(s: &str) -> std::result::Result<Feature, String> {
+        let bad = || format!("unknown history feature '{s}' (expected x<i>, y<i>, d<i>, len or xrun)");
+        match s {
+            "len" => return Ok(Feature::RunLength),
+            "xrun" => return Ok(Feature::RunStart),
+            _ => {}
+        }
+        let (head, digits) = s.split_at(s.len().min(1));
+        let i: u8 = digits.parse().map_err(|_| bad())?;
+        match head {
+            "x" => Ok(Feature::Perception(i)),
+            "y" if i >= 1 => Ok(Feature::Action(i)),
+            "d" if i >= 1 => Ok(Feature::Distinct(i)),
+            _ => Err(bad()),
+        }
+    }
+}
+
+/// The candidate features of a window `memory` with `runs` distinct actions, in a fixed order
+/// (window first), which also breaks ties in the selection.
+pub fn candidates(memory: MemoryModel, runs: u8) -> Vec<Feature> {
+    let mut c: Vec<Feature> = (0..memory.perceptions()).map(Feature::Perception).collect();
+    c.extend((1..=memory.actions()).map(Feature::Action));
+    // `d1` is `y_{t-1}`: offered only when the window lacks it.
+    let first_run = if memory.actions() >= 1 { 2 } else { 1 };
+    c.extend((first_run..=runs).map(Feature::Distinct));
+    c.push(Feature::RunLength);
+    c.push(Feature::RunStart);
+    c
+}
+
+/// What an agent following a trace remembers for the features: the context window and the
+/// run-length-compressed action history. Push `x_t` before reading step `t`'s features, `y_t`
+/// after.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct History {
+    window: ContextWindow,
+    /// `x_t` once pushed, [`NO_PERCEPTION`] before the first.
+    current: u8,
+    /// `runs[0]` is the action of the current run (`y_{t-1}`), `runs[1]` that of the run before;
+    /// [`NO_ACTION`] where the history is shorter.
+    runs: [u8; MAX_RUNS as usize],
+    run_length: u32,
+    run_start: u8,
+}
+
+impl Default for History {
+    fn default() -> Self {
+        History::new()
+    }
+}
+
+impl History {
+    pub fn new() -> History {
+        History {
+            window: ContextWindow::new(),
+            current: NO_PERCEPTION,
+            runs: [NO_ACTION; MAX_RUNS as usize],
+            run_length: 0,
+            run_start: NO_PERCEPTION,
+        }
+    }
+
+    pub fn push_perception(&mut self, x: Perception) {
+        self.window.push_perception(x);
+        self.current = x.code();
+    }
+
+    pub fn push_action(&mut self, y: Action) {
+        self.window.push_action(y);
+        let a = y.code();
+        if self.runs[0] == a {
+            self.run_length = self.run_length.saturating_add(1);
+        } else {
+            self.runs.copy_within(..MAX_RUNS as usize - 1, 1);
+            self.runs[0] = a;
+            self.run_length = 1;
+            self.run_start = self.current;
+        }
+    }
+
+    /// The value of `f` at the current step; `window` is this history's context under `memory`,
+    /// a memory that holds `f` if it is a window feature.
+    #[inline]
+    fn value(&self, f: Feature, memory: MemoryModel, window: Context) -> u8 {
+        match f {
+            Feature::Perception(i) => memory.perception_code(window, i),
+            Feature::Action(i) => memory.action_code(window, i - 1),
+            Feature::Distinct(i) => self.runs[usize::from(i - 1)],
+            Feature::RunLength => match self.run_length {
+                0 => NO_RUN,
+                1 => 0,
+                2 => 1,
+                3 | 4 => 2,
+                _ => 3,
+            },
+            Feature::RunStart => self.run_start,
+        }
+    }
+
+    /// The value of every feature of `features` at the current step.
+    pub fn values(&self, features: &[Feature], memory: MemoryModel) -> Vec<u8> {
+        let window = memory.context(&self.window);
+        features
+            .iter()
+            .map(|&f| self.value(f, memory, window))
+            .collect()
+    }
+
+    /// The packed key of a shape's context at the current step.
+    #[inline]
+    fn key(&self, shape: &[Feature], memory: MemoryModel) -> u128 {
+        let window = memory.context(&self.window);
+        let mut key = 0u128;
+        for (i, &f) in shape.iter().enumerate() {
+            key |= u128::from(self.value(f, memory, window)) << (VALUE_BITS * i as u32);
+        }
+        key
+    }
+}
+
+/// Hyperparameters of the context learner; its window is the memory model it is trained with.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CtxParams {
+    #[serde(skip)]
+    memory: MemoryModel,
+    /// Seeds the assignment of traces to folds (used only with more traces than folds).
+    #[serde(skip)]
+    seed: u64,
+    /// How many distinct actions the candidates hold (`d1 .. d<runs>`), 0..=8.
+    pub runs: u8,
+    /// Folds of the cross-validation, 2..=64 (at most one per training trace).
+    pub folds: u8,
+    /// The most features a shape may have, 0..=25.
+    pub max_features: u8,
+    /// The least gain in held-out log-likelihood, in nats per observation, for which a feature
+    /// is added (finite, >= 0).
+    pub min_gain: f64,
+}
+
+impl Default for CtxParams {
+    fn default() -> Self {
+        CtxParams {
+            memory: MemoryModel::MODEL3,
+            seed: 0,
+            runs: 3,
+            folds: 6,
+            max_features: 6,
+            min_gain: 0.0,
+        }
+    }
+}
+
+impl CtxParams {
+    /// The defaults with window `memory`.
+    pub fn new(memory: MemoryModel) -> CtxParams {
+        CtxParams {
+            memory,
+            ..CtxParams::default()
+        }
+    }
+
+    pub fn memory(&self) -> MemoryModel {
+        self.memory
+    }
+
+    /// The same settings with a seed for the folds.
+    pub fn with_seed(self, seed: u64) -> CtxParams {
+        CtxParams { seed, ..self }
+    }
+}
+
+impl crate::learn::LearnerParams for CtxParams {
+    const USES_ENCODING: bool = false;
+    const SCORES_TRACES: bool = true;
+
+    fn set_up(&mut self, memory: MemoryModel, _encoding: crate::learn::Encoding, seed: u64) {
+        self.memory = memory;
+        self.seed = seed;
+    }
+
+    fn check(&self) -> Result<()> {
+        self.check_settings()
+    }
+}
+
+impl CtxParams {
+    /// Every setting in its range; the message names the learner and the setting.
+    fn check_settings(&self) -> Result<()> {
+        let bad = |what: String| Err(Error::Invalid(format!("learner ctx: {what}")));
+        if self.runs > MAX_RUNS {
+            return bad(format!("runs must be 0..={MAX_RUNS}, got {}", self.runs));
+        }
+        if !(2..=MAX_FOLDS).contains(&self.folds) {
+            return bad(format!("folds must be 2..={MAX_FOLDS}, got {}", self.folds));
+        }
+        if self.max_features > MAX_FEATURES {
+            return bad(format!(
+                "max_features must be 0..={MAX_FEATURES}, got {}",
+                self.max_features
+            ));
+        }
+        if !(self.min_gain.is_finite() && self.min_gain >= 0.0) {
+            return bad(format!(
+                "min_gain must be a finite number >= 0, got {}",
+                self.min_gain
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Action counts of one context.
+type Row = [u64; 5];
+
+/// Witten-Bell: `(C(c, y) + T(c) lower(y)) / (C(c) + T(c))`, `lower` itself when `C(c) = 0`.
+#[inline]
+fn witten_bell(counts: &Row, lower: &ActionDist) -> ActionDist {
+    let n: u64 = counts.iter().sum();
+    if n == 0 {
+        return *lower;
+    }
+    let t = counts.iter().filter(|&&c| c > 0).count() as f64;
+    let denom = n as f64 + t;
+    std::array::from_fn(|y| (counts[y] as f64 + t * lower[y]) / denom)
+}
+
+const UNIFORM: ActionDist = [0.2; 5];
+
+/// The training data as columns: every candidate's value at every step, the action, the fold.
+struct Columns {
+    n: usize,
+    m: usize,
+    /// `values[t * m + c]`: candidate `c` at step `t`.
+    values: Vec<u8>,
+    actions: Vec<u8>,
+    folds: Vec<u8>,
+    fold_count: usize,
+}
+
+impl Columns {
+    fn new(traces: &[Trace], features: &[Feature], memory: MemoryModel, folds: u8, seed: u64) -> Columns {
+        let n: usize = traces.iter().map(Trace::len).sum();
+        let m = features.len();
+        let filled: Vec<usize> = (0..traces.len()).filter(|&i| !traces[i].is_empty()).collect();
+        // Fold of each non-empty trace (several traces), or `None` for blocks of one trace.
+        let (fold_count, trace_fold) = if filled.len() >= 2 {
+            let f = usize::from(folds).min(filled.len());
+            let mut rng = ChaCha8Rng::seed_from_u64(crate::seed::derive(seed, &["ctx", "folds"]));
+            let mut order: Vec<(u64, usize)> = filled.iter().map(|&i| (rng.next_u64(), i)).collect();
+            order.sort_unstable();
+            let mut of = vec![0u8; traces.len()];
+            for (rank, &(_, i)) in order.iter().enumerate() {
+                of[i] = (rank % f) as u8;
+            }
+            (f, Some(of))
+        } else {
+            (usize::from(folds).min(n), None)
+        };
+        let mut c = Columns {
+            n,
+            m,
+            values: Vec::with_capacity(n * m),
+            actions: Vec::with_capacity(n),
+            folds: Vec::with_capacity(n),
+            fold_count,
+        };
+        for (i, trace) in traces.iter().enumerate() {
+            let mut h = History::new();
+            for o in &trace.observations {
+                h.push_perception(o.perception);
+                let window = memory.context(&h.window);
+                c.values.extend(features.iter().map(|&f| h.value(f, memory, window)));
+                c.actions.push(o.action.code());
+                let fold = match &trace_fold {
+                    Some(of) => of[i],
+                    // Contiguous blocks of the single trace.
+                    None => (c.folds.len() * fold_count / n.max(1)) as u8,
+                };
+                c.folds.push(fold);
+                h.push_action(o.action);
+            }
+        }
+        c
+    }
+}
+
+/// The outcome of the shape selection.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Selection {
+    pub shape: Vec<Feature>,
+    /// The held-out log-likelihood per observation of the empty shape and after each added
+    /// feature (empty when there were too few observations for two folds).
+    pub heldout: Vec<f64>,
+}
+
+/// Reused buffers of one candidate's counting pass.
+#[derive(Default)]
+struct Scratch {
+    index: FxHashMap<u128, u32>,
+    ids: Vec<u32>,
+    total: Vec<Row>,
+    per_fold: Vec<Row>,
+}
+
+/// The held-out log-likelihood of the shape whose step keys are `keys`, each step's
+/// distribution backing off to `lower[t]` (the held-out distribution of the shape one shorter).
+/// With `out`, also every step's held-out distribution.
+fn heldout_pass(
+    cols: &Columns,
+    keys: &[u128],
+    lower: &[ActionDist],
+    s: &mut Scratch,
+    mut out: Option<&mut Vec<ActionDist>>,
+) -> f64 {
+    let f = cols.fold_count;
+    s.index.clear();
+    s.ids.clear();
+    s.total.clear();
+    s.per_fold.clear();
+    for t in 0..cols.n {
+        let next = s.total.len() as u32;
+        let id = *s.index.entry(keys[t]).or_insert(next);
+        if id == next {
+            s.total.push([0; 5]);
+            s.per_fold.resize(s.per_fold.len() + f, [0; 5]);
+        }
+        let y = usize::from(cols.actions[t]);
+        s.total[id as usize][y] += 1;
+        s.per_fold[id as usize * f + usize::from(cols.folds[t])][y] += 1;
+        s.ids.push(id);
+    }
+    let mut ll = 0.0;
+    for t in 0..cols.n {
+        let id = s.ids[t] as usize;
+        let fold = &s.per_fold[id * f + usize::from(cols.folds[t])];
+        let counts: Row = std::array::from_fn(|y| s.total[id][y] - fold[y]);
+        let d = witten_bell(&counts, &lower[t]);
+        ll += d[usize::from(cols.actions[t])].ln();
+        if let Some(o) = out.as_deref_mut() {
+            o.push(d);
+        }
+    }
+    ll
+}
+
+/// Greedy forward selection of the shape by held-out log-likelihood (the module notes).
+fn select(cols: &Columns, features: &[Feature], max_features: u8, min_gain: f64) -> Selection {
+    if cols.fold_count < 2 {
+        return Selection {
+            shape: Vec::new(),
+            heldout: Vec::new(),
+        };
+    }
+    let n = cols.n;
+    let uniform = vec![UNIFORM; n];
+    let mut s = Scratch::default();
+    // Level 0: the unigram, smoothed over the uniform, every step's key the empty context.
+    let mut keys = vec![0u128; n];
+    let mut lower = Vec::with_capacity(n);
+    let mut ll = heldout_pass(cols, &keys, &uniform, &mut s, Some(&mut lower));
+    let mut heldout = vec![ll / n as f64];
+    let mut shape: Vec<Feature> = Vec::new();
+    let mut chosen = vec![false; cols.m];
+    let mut trial = vec![0u128; n];
+    while shape.len() < usize::from(max_features) {
+        let shift = VALUE_BITS * shape.len() as u32;
+        let mut best: Option<(usize, f64)> = None;
+        for c in (0..cols.m).filter(|&c| !chosen[c]) {
+            for t in 0..n {
+                trial[t] = keys[t] | u128::from(cols.values[t * cols.m + c]) << shift;
+            }
+            let l = heldout_pass(cols, &trial, &lower, &mut s, None);
+            if best.is_none_or(|(_, b)| l > b) {
+                best = Some((c, l));
+            }
+        }
+        let Some((c, l)) = best else { break };
+        // The baseline a feature must beat: the shape with its last level repeated, a feature
+        // that splits nothing. Under Witten-Bell every extra level moves a deterministic
+        // context's mass further toward its action, so without this baseline any feature,
+        // informative or not, would "gain" on a deterministic strategy.
+        let repeated = heldout_pass(cols, &keys, &lower, &mut s, None);
+        if (l - ll.max(repeated)) / n as f64 <= min_gain {
+            break;
+        }
+        for t in 0..n {
+            keys[t] |= u128::from(cols.values[t * cols.m + c]) << shift;
+        }
+        let mut next = Vec::with_capacity(n);
+        ll = heldout_pass(cols, &keys, &lower, &mut s, Some(&mut next));
+        lower = next;
+        chosen[c] = true;
+        shape.push(features[c]);
+        heldout.push(ll / n as f64);
+    }
+    Selection { shape, heldout }
+}
+
+/// The distributions of one level of the chosen shape (its first `l` features).
+#[derive(Debug, Clone, Default)]
+struct Level {
+    index: FxHashMap<u128, u32>,
+    log_p: Vec<[f64; 5]>,
+}
+
+/// A trained context model: the chosen shape and its Witten-Bell back-off chain.
+#[derive(Debug, Clone)]
+pub struct CtxModel {
+    label: String,
+    memory: MemoryModel,
+    params: CtxParams,
+    selection: Selection,
+    /// The full shape's counts, ascending by feature values in shape order (the model file's rows).
+    rows: Vec<(Vec<u8>, Row)>,
+    /// `levels[l - 1]` holds the contexts of the first `l` features.
+    levels: Vec<Level>,
+    root: ActionDist,
+    deterministic: bool,
+}
+
+impl Learner for CtxParams {
+    type Model = CtxModel;
+
+    fn fit(&self, traces: &[Trace], label: &str) -> Result<CtxModel> {
+        let memory = self.memory;
+        if traces.iter().all(Trace::is_empty) {
+            return Err(Error::Invalid(format!(
+                "cannot train ctx '{label}' ({memory}): no observations"
+            )));
+        }
+        let features = candidates(memory, self.runs);
+        let cols = Columns::new(traces, &features, memory, self.folds, self.seed);
+        let selection = select(&cols, &features, self.max_features, self.min_gain);
+        self.fit_selection(traces, label, selection)
+    }
+}
+
+impl CtxParams {
+    /// The model of a given selection (its shape counted on `traces`), as `fit` ends.
+    pub(crate) fn fit_selection(
+        &self,
+        traces: &[Trace],
+        label: &str,
+        selection: Selection,
+    ) -> Result<CtxModel> {
+        let memory = self.memory;
+        let mut counts: FxHashMap<Vec<u8>, Row> = FxHashMap::default();
+        for trace in traces {
+            let mut h = History::new();
+            for o in &trace.observations {
+                h.push_perception(o.perception);
+                let values = h.values(&selection.shape, memory);
+                counts.entry(values).or_insert([0; 5])[usize::from(o.action.code())] += 1;
+                h.push_action(o.action);
+            }
+        }
+        let mut rows: Vec<(Vec<u8>, Row)> = counts.into_iter().collect();
+        rows.sort_unstable();
+        CtxModel::build(label, memory, *self, selection, rows).map_err(Error::Invalid)
+    }
+}
+
+fn pack(values: &[u8]) -> u128 {
+    values
+        .iter()
+        .enumerate()
+        .fold(0, |k, (i, &v)| k | u128::from(v) << (VALUE_BITS * i as u32))
+}
+
+fn low_mask(features: usize) -> u128 {
+    let bits = VALUE_BITS * features as u32;
+    if bits >= 128 {
+        u128::MAX
+    } else {
+        (1u128 << bits) - 1
+    }
+}
+
+impl CtxModel {
+    /// The model of a selection and its full-shape counts (checked: the model file's rows).
+    fn build(
+        label: &str,
+        memory: MemoryModel,
+        params: CtxParams,
+        selection: Selection,
+        rows: Vec<(Vec<u8>, Row)>,
+    ) -> std::result::Result<CtxModel, String> {
+        let shape = &selection.shape;
+        for (i, f) in shape.iter().enumerate() {
+            if !f.fits(memory, params.runs) {
+                return Err(format!(
+                    "feature {f} is not in the candidates of memory {memory} with runs = {}",
+                    params.runs
+                ));
+            }
+            if shape[..i].contains(f) {
+                return Err(format!("feature {f} appears twice in the shape"));
+            }
+        }
+        if shape.len() > usize::from(params.max_features) {
+            return Err(format!(
+                "a shape of {} features exceeds max_features = {}",
+                shape.len(),
+                params.max_features
+            ));
+        }
+        if !(selection.heldout.is_empty() || selection.heldout.len() == shape.len() + 1)
+            || selection.heldout.iter().any(|v| !v.is_finite() || *v > 0.0)
+        {
+            return Err(format!(
+                "heldout must be empty or {} finite log-likelihoods <= 0",
+                shape.len() + 1
+            ));
+        }
+        if rows.is_empty() {
+            return Err("no contexts".into());
+        }
+        for (r, (values, counts)) in rows.iter().enumerate() {
+            if values.len() != shape.len() {
+                return Err(format!(
+                    "context {values:?} has {} values for a shape of {}",
+                    values.len(),
+                    shape.len()
+                ));
+            }
+            if let Some((f, v)) = shape.iter().zip(values).find(|(f, v)| **v >= f.radix()) {
+                return Err(format!("context {values:?}: value {v} out of range for {f}"));
+            }
+            if counts.iter().all(|&c| c == 0) {
+                return Err(format!("context {values:?} has no counts"));
+            }
+            if r > 0 && rows[r - 1].0 >= *values {
+                return Err(format!("contexts not in ascending order at {values:?}"));
+            }
+        }
+        let mut unigram = [0u64; 5];
+        for (_, c) in &rows {
+            for y in 0..5 {
+                unigram[y] = unigram[y]
+                    .checked_add(c[y])
+                    .ok_or("counts overflow a u64")?;
+            }
+        }
+        let root = witten_bell(&unigram, &UNIFORM);
+        // Level by level, each context's distribution over its parent's (seen whenever it is).
+        let mut levels: Vec<Level> = Vec::with_capacity(shape.len());
+        let mut dists: Vec<FxHashMap<u128, ActionDist>> = Vec::with_capacity(shape.len());
+        for l in 1..=shape.len() {
+            let mut sums: FxHashMap<u128, Row> = FxHashMap::default();
+            for (values, c) in &rows {
+                let row = sums.entry(pack(&values[..l])).or_insert([0; 5]);
+                for y in 0..5 {
+                    row[y] += c[y];
+                }
+            }
+            let mut level = Level::default();
+            let mut here = FxHashMap::default();
+            let mut keys: Vec<u128> = sums.keys().copied().collect();
+            keys.sort_unstable();
+            for key in keys {
+                let parent = match l {
+                    1 => root,
+                    _ => dists[l - 2][&(key & low_mask(l - 1))],
+                };
+                let d = witten_bell(&sums[&key], &parent);
+                level.index.insert(key, level.log_p.len() as u32);
+                level.log_p.push(d.map(f64::ln));
+                here.insert(key, d);
+            }
+            levels.push(level);
+            dists.push(here);
+        }
+        let deterministic = rows
+            .iter()
+            .all(|(_, c)| c.iter().filter(|&&n| n > 0).count() == 1);
+        Ok(CtxModel {
+            label: label.to_owned(),
+            memory,
+            params,
+            selection,
+            rows,
+            levels,
+            root,
+            deterministic,
+        })
+    }
+
+    /// The chosen features, most useful first (the back-off drops them from the end).
+    pub fn shape(&self) -> &[Feature] {
+        &self.selection.shape
+    }
+
+    /// The selection's held-out log-likelihoods per observation (see [`Selection::heldout`]).
+    pub fn heldout(&self) -> &[f64] {
+        &self.selection.heldout
+    }
+
+    pub fn params(&self) -> CtxParams {
+        self.params
+    }
+
+    pub fn memory(&self) -> MemoryModel {
+        self.memory
+    }
+
+    /// Whether every training context was followed by one action (the clone acts by argmax).
+    pub fn is_deterministic(&self) -> bool {
+        self.deterministic
+    }
+
+    /// `log P(. | c)` of the full context of key `key`: its deepest seen level's.
+    #[inline]
+    fn log_dist(&self, key: u128) -> [f64; 5] {
+        for l in (1..=self.levels.len()).rev() {
+            let level = &self.levels[l - 1];
+            if let Some(&i) = level.index.get(&(key & low_mask(l))) {
+                return level.log_p[i as usize];
+            }
+        }
+        self.root.map(f64::ln)
+    }
+
+    /// `P(. | c)` at the current step of a history.
+    pub fn distribution(&self, history: &History) -> ActionDist {
+        self.log_dist(history.key(&self.selection.shape, self.memory))
+            .map(f64::exp)
+    }
+
+    fn for_each_log_prob(&self, trace: &Trace, mut f: impl FnMut(usize, f64)) {
+        let mut h = History::new();
+        for (t, o) in trace.observations.iter().enumerate() {
+            h.push_perception(o.perception);
+            let lp = self.log_dist(h.key(&self.selection.shape, self.memory));
+            f(t, lp[usize::from(o.action.code())]);
+            h.push_action(o.action);
+        }
+    }
+
+    /// The shape as text, selection order: `y1 x0 d2`, or `unigram` for the empty shape.
+    pub fn shape_text(&self) -> String {
+        if self.selection.shape.is_empty() {
+            return "unigram".into();
+        }
+        let names: Vec<String> = self.selection.shape.iter().map(Feature::to_string).collect();
+        names.join(" ")
+    }
+}
+
+/// A [`CtxModel`] acting: it keeps its own history and random stream.
+pub struct CtxAgent<'a> {
+    model: &'a CtxModel,
+    history: History,
+    rng: ChaCha8Rng,
+}
+
+impl Strategy for CtxAgent<'_> {
+    fn name(&self) -> &str {
+        &self.model.label
+    }
+
+    fn reset(&mut self, seed: u64) {
+        self.history = History::new();
+        self.rng = ChaCha8Rng::seed_from_u64(seed);
+    }
+
+    fn step(&mut self, x: Perception) -> Action {
+        self.history.push_perception(x);
+        let d = self.model.distribution(&self.history);
+        let y = if self.model.deterministic {
+            argmax(&d)
+        } else {
+            sample(&d, self.rng.random::<f64>())
+        };
+        self.history.push_action(y);
+        y
+    }
+
+    fn action_probs(&self, x: Perception) -> ActionDist {
+        let mut h = self.history;
+        h.push_perception(x);
+        let d = self.model.distribution(&h);
+        if self.model.deterministic {
+            let mut one = [0.0; Action::COUNT];
+            one[usize::from(argmax(&d).code())] = 1.0;
+            one
+        } else {
+            d
+        }
+    }
+
+    fn observe(&mut self, x: Perception, y: Action) {
+        self.history.push_perception(x);
+        self.history.push_action(y);
+    }
+
+    fn is_stochastic(&self) -> bool {
+        !self.model.deterministic
+    }
+}
+
+impl Behaviour for CtxModel {
+    fn label(&self) -> &str {
+        &self.label
+    }
+
+    fn is_stochastic(&self) -> bool {
+        !self.deterministic
+    }
+
+    fn agent(&self, seed: u64) -> Box<dyn Strategy + '_> {
+        Box::new(CtxAgent {
+            model: self,
+            history: History::new(),
+            rng: ChaCha8Rng::seed_from_u64(seed),
+        })
+    }
+}
+
+impl SequenceModel for CtxModel {
+    fn score(&self, trace: &Trace) -> Score {
+        let mut log_prob = 0.0;
+        self.for_each_log_prob(trace, |_, lp| log_prob += lp);
+        Score {
+            log_prob,
+            observations: trace.len(),
+            transitions: trace.len(),
+        }
+    }
+
+    fn step_log_probs(&self, trace: &Trace) -> Vec<f64> {
+        let mut out = vec![0.0; trace.len()];
+        self.for_each_log_prob(trace, |t, lp| out[t] = lp);
+        out
+    }
+
+    fn structure(&self) -> Structure {
+        Structure {
+            states: None,
+            shape: self.shape_text(),
+        }
+    }
+}
+
+/// The model file's `params`: the settings, the chosen shape and the selection's held-out scores.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct CtxFileParams {
+    runs: u8,
+    folds: u8,
+    max_features: u8,
+    min_gain: f64,
+    shape: Vec<String>,
+    heldout: Vec<f64>,
+}
+
+/// The model file's `counts`: `[[feature values in shape order], [C(c, up) .. C(c, stand)]]` per
+/// seen full context, ascending (the shorter levels are their sums, rebuilt on load).
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct CtxFileCounts {
+    contexts: Vec<(Vec<u8>, Row)>,
+}
+
+impl StoredModel for CtxModel {
+    type Params = CtxFileParams;
+    type Counts = CtxFileCounts;
+
+    fn memory(&self) -> MemoryModel {
+        self.memory
+    }
+
+    fn parts(&self) -> (CtxFileParams, CtxFileCounts) {
+        (
+            CtxFileParams {
+                runs: self.params.runs,
+                folds: self.params.folds,
+                max_features: self.params.max_features,
+                min_gain: self.params.min_gain,
+                shape: self.selection.shape.iter().map(Feature::to_string).collect(),
+                heldout: self.selection.heldout.clone(),
+            },
+            CtxFileCounts {
+                contexts: self.rows.clone(),
+            },
+        )
+    }
+
+    fn from_parts(
+        label: &str,
+        memory: MemoryModel,
+        p: CtxFileParams,
+        counts: CtxFileCounts,
+    ) -> std::result::Result<CtxModel, String> {
+        let params = CtxParams {
+            memory,
+            seed: 0,
+            runs: p.runs,
+            folds: p.folds,
+            max_features: p.max_features,
+            min_gain: p.min_gain,
+        };
+        params.check_settings().map_err(|e| e.to_string())?;
+        let shape = p
+            .shape
+            .iter()
+            .map(|s| s.parse::<Feature>())
+            .collect::<std::result::Result<Vec<_>, _>>()?;
+        let selection = Selection {
+            shape,
+            heldout: p.heldout,
+        };
+        CtxModel::build(label, memory, params, selection, counts.contexts)
+    }
+
+    fn as_sequence_model(&self) -> Option<&dyn SequenceModel> {
+        Some(self)
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,578 @@
+use super::*;
+use crate::agents::{ActionSet, Rule, RuleAgent, StrategyKind};
+use crate::learn::{LearnerParams, TransducerParams};
+use crate::trace::{Observation, record};
+use crate::world::{Map, RandomMapParams, training_maps};
+use Action::{Down as D, Left as L, Right as R, Stand as S, Up as U};
+use proptest::prelude::{
+    ProptestConfig, TestCaseError, prop, prop_assert, prop_assert_eq, proptest,
+};
+use proptest::strategy::Strategy as _;
+
+fn trace(obs: &[(u8, Action)]) -> Trace {
+    Trace {
+        observations: obs
+            .iter()
+            .map(|&(x, y)| Observation::new(Perception::from_code(x).unwrap(), y))
+            .collect(),
+        ..Trace::default()
+    }
+}
+
+fn close(a: f64, b: f64) {
+    assert!((a - b).abs() < 1e-12, "{a} != {b}");
+}
+
+fn f(name: &str) -> Feature {
+    name.parse().unwrap()
+}
+
+#[test]
+fn features_print_and_parse() {
+    for s in ["x0", "x3", "y1", "y2", "d1", "d4", "len", "xrun"] {
+        assert_eq!(f(s).to_string(), s);
+    }
+    for bad in ["", "y0", "d0", "z1", "x", "xx", "len2", "x-1"] {
+        assert!(bad.parse::<Feature>().is_err(), "{bad}");
+    }
+    assert_eq!(
+        candidates(MemoryModel::MODEL3, 3),
+        ["x0", "x1", "y1", "d2", "d3", "len", "xrun"].map(f)
+    );
+    // Without an action in the window, `d1` (= y_{t-1}) is a candidate.
+    assert_eq!(
+        candidates(MemoryModel::MODEL1, 2),
+        ["x0", "d1", "d2", "len", "xrun"].map(f)
+    );
+    assert_eq!(
+        candidates(MemoryModel::new(1, 2).unwrap(), 0),
+        ["x0", "y1", "y2", "len", "xrun"].map(f)
+    );
+}
+
+#[test]
+fn every_feature_extracted_by_hand() {
+    // (x_t, y_t): runs R R | D D D | L | R R R R R | S.
+    let steps = [
+        (3, R),
+        (0, R),
+        (5, D),
+        (0, D),
+        (9, D),
+        (2, L),
+        (4, R),
+        (0, R),
+        (0, R),
+        (0, R),
+        (0, R),
+        (7, S),
+    ];
+    let shape = ["x0", "x1", "y1", "d1", "d2", "d3", "len", "xrun"].map(f);
+    let memory = MemoryModel::MODEL3;
+    // Padding: perception 16, action 5, run length 4. Run bins: 1 -> 0, 2 -> 1, 3-4 -> 2, 5+ -> 3.
+    let expected: [[u8; 8]; 12] = [
+        [3, 16, 5, 5, 5, 5, 4, 16],
+        [0, 3, 3, 3, 5, 5, 0, 3],
+        [5, 0, 3, 3, 5, 5, 1, 3],
+        [0, 5, 1, 1, 3, 5, 0, 5],
+        [9, 0, 1, 1, 3, 5, 1, 5],
+        [2, 9, 1, 1, 3, 5, 2, 5],
+        [4, 2, 2, 2, 1, 3, 0, 2],
+        [0, 4, 3, 3, 2, 1, 0, 4],
+        [0, 0, 3, 3, 2, 1, 1, 4],
+        [0, 0, 3, 3, 2, 1, 2, 4],
+        [0, 0, 3, 3, 2, 1, 2, 4],
+        [7, 0, 3, 3, 2, 1, 3, 4],
+    ];
+    let mut h = History::new();
+    for (t, &(x, y)) in steps.iter().enumerate() {
+        h.push_perception(Perception::from_code(x).unwrap());
+        assert_eq!(h.values(&shape, memory), expected[t], "step {t}");
+        h.push_action(y);
+    }
+    // The run of 5+ stays in the last bin, and a repeated `d` is not a new run.
+    assert_eq!(h.runs[..4], [4, 3, 2, 1]);
+}
+
+#[test]
+fn witten_bell_along_the_selection_order_by_hand() {
+    // Training (x, y): (1,U) (1,U) (1,D) (2,L); shape (y1, x0): y1 first, so x0 is dropped first.
+    let p = CtxParams::new(MemoryModel::MODEL3);
+    let sel = Selection {
+        shape: vec![f("y1"), f("x0")],
+        heldout: vec![],
+    };
+    let m = p
+        .fit_selection(&[trace(&[(1, U), (1, U), (1, D), (2, L)])], "t", sel)
+        .unwrap();
+    // (y1, x0) per step: (-,1) U; (U,1) U; (U,1) D; (D,2) L.
+    // Unigram U 2, D 1, L 1: N = 4, T = 3: P(U|{}) = 2.6/7, P(D|{}) = P(L|{}) = 1.6/7,
+    // P(R|{}) = P(S|{}) = 0.6/7.
+    // y1 = '-': U 1 (C 1, T 1); y1 = U: U 1, D 1 (C 2, T 2); y1 = D: L 1.
+    // Test (1,U) (1,D) (3,R):
+    //  t0 (-,1) seen: P(U|-,1) = (1 + P(U|-))/2, P(U|-) = (1 + 2.6/7)/2.
+    //  t1 (U,1) seen: P(D|U,1) = (1 + 2 P(D|U))/4, P(D|U) = (1 + 2 * 1.6/7)/4.
+    //  t2 (D,3) unseen, backs off to y1 = D: P(R|D) = (0 + 1 * 0.6/7)/2.
+    let p0: f64 = (1.0 + (1.0 + 2.6 / 7.0) / 2.0) / 2.0;
+    let p1: f64 = (1.0 + 2.0 * (1.0 + 2.0 * 1.6 / 7.0) / 4.0) / 4.0;
+    let p2: f64 = 0.3 / 7.0;
+    let test = trace(&[(1, U), (1, D), (3, R)]);
+    let s = m.score(&test);
+    assert_eq!((s.observations, s.transitions), (3, 3));
+    close(s.log_prob, p0.ln() + p1.ln() + p2.ln());
+    let steps = m.step_log_probs(&test);
+    close(steps[0], p0.ln());
+    close(steps[1], p1.ln());
+    close(steps[2], p2.ln());
+    // A context unseen at every level is the unigram.
+    let mut h = History::new();
+    h.push_perception(Perception::from_code(1).unwrap());
+    h.push_action(R);
+    h.push_perception(Perception::from_code(5).unwrap());
+    let d = m.distribution(&h);
+    close(d[0], 2.6 / 7.0);
+    close(d[4], 0.6 / 7.0);
+    assert!(!m.is_deterministic());
+    assert_eq!(m.shape_text(), "y1 x0");
+    assert_eq!(m.structure().shape, "y1 x0");
+    assert_eq!(m.structure().states, None);
+}
+
+#[test]
+fn heldout_of_the_empty_shape_by_hand() {
+    // Two traces, so two folds, each trace its own. A: U U D; B: U L.
+    let a = trace(&[(0, U), (0, U), (0, D)]);
+    let b = trace(&[(0, U), (0, L)]);
+    let memory = MemoryModel::MODEL3;
+    let features = candidates(memory, 3);
+    let cols = Columns::new(&[a, b], &features, memory, 6, 0);
+    assert_eq!(cols.fold_count, 2);
+    let sel = select(&cols, &features, 0, 0.0);
+    // A held out, trained on B (U 1, L 1; N 2, T 2): P(U) = 1.4/4, P(D) = 0.4/4.
+    // B held out, trained on A (U 2, D 1; N 3, T 2): P(U) = 2.4/5, P(L) = 0.4/5.
+    let ll = 2.0 * (1.4f64 / 4.0).ln() + (0.1f64).ln() + (2.4f64 / 5.0).ln() + (0.08f64).ln();
+    assert_eq!(sel.shape, vec![]);
+    assert_eq!(sel.heldout.len(), 1);
+    close(sel.heldout[0], ll / 5.0);
+    // One trace: contiguous blocks; one observation: no folds, no selection.
+    let one = Columns::new(
+        &[trace(&[(0, U), (0, U), (0, D), (0, U)])],
+        &features,
+        memory,
+        2,
+        0,
+    );
+    assert_eq!(one.folds, [0, 0, 1, 1]);
+    let single = Columns::new(&[trace(&[(0, U)])], &features, memory, 6, 0);
+    assert_eq!(single.fold_count, 1);
+    assert_eq!(select(&single, &features, 6, 0.0).heldout, Vec::<f64>::new());
+}
+
+/// Runs an agent on a map.
+fn run(map: &Map, agent: &mut dyn Strategy, steps: usize, seed: u64) -> Trace {
+    record(map, agent, None, steps, seed).unwrap()
+}
+
+/// A strategy's traces on the six training maps.
+fn on_training_maps(build: &dyn Fn(u64) -> Box<dyn Strategy>, steps: usize) -> Vec<Trace> {
+    training_maps()
+        .iter()
+        .enumerate()
+        .map(|(i, m)| run(m, &mut *build(100 + i as u64), steps, 7 + i as u64))
+        .collect()
+}
+
+#[test]
+fn cross_validation_equals_refitting_without_each_fold() {
+    // Three traces, three folds: the held-out score of each selected prefix is the sum, over the
+    // traces, of the prefix model trained on the other two scoring it.
+    let maps = training_maps();
+    let traces: Vec<Trace> = (0..3)
+        .map(|i| {
+            run(
+                &maps[i],
+                &mut StrategyKind::RND_CRASH.build(i as u64),
+                400,
+                i as u64,
+            )
+        })
+        .collect();
+    let p = CtxParams::new(MemoryModel::MODEL3);
+    let model = p.fit(&traces, "rc").unwrap();
+    let n: usize = traces.iter().map(Trace::len).sum();
+    assert!(!model.shape().is_empty());
+    assert_eq!(model.heldout().len(), model.shape().len() + 1);
+    for l in 0..=model.shape().len() {
+        let mut ll = 0.0;
+        for held in 0..3 {
+            let rest: Vec<Trace> = (0..3)
+                .filter(|&i| i != held)
+                .map(|i| traces[i].clone())
+                .collect();
+            let sel = Selection {
+                shape: model.shape()[..l].to_vec(),
+                heldout: vec![],
+            };
+            ll += p
+                .fit_selection(&rest, "rc", sel)
+                .unwrap()
+                .score(&traces[held])
+                .log_prob;
+        }
+        let got = model.heldout()[l] * n as f64;
+        assert!((got - ll).abs() < 1e-9 * ll.abs(), "level {l}: {got} != {ll}");
+    }
+    // Each accepted feature raised the held-out likelihood.
+    assert!(model.heldout().windows(2).all(|w| w[1] > w[0]));
+}
+
+/// A strategy of our own: go back to the move before the last change of direction (the second
+/// last distinct action) when it is free, else a uniform free move. Its action depends on `d2`
+/// (and on what blocks), which no window of one action holds.
+#[derive(Debug, Clone, Default)]
+struct SecondLast {
+    runs: [Option<Action>; 2],
+}
+
+impl Rule for SecondLast {
+    fn options(&self, x: Perception) -> ActionSet {
+        match self.runs[1] {
+            Some(a) if a != S && !x.blocks(a) => ActionSet::only(a),
+            _ => ActionSet::free_moves(x),
+        }
+    }
+    fn update(&mut self, _: Perception, y: Action) {
+        if self.runs[0] != Some(y) {
+            self.runs = [Some(y), self.runs[0]];
+        }
+    }
+    fn reset(&mut self) {
+        *self = SecondLast::default();
+    }
+}
+
+#[test]
+fn selection_finds_the_feature_the_action_depends_on() {
+    let build = |seed| -> Box<dyn Strategy> {
+        Box::new(RuleAgent::new(
+            "second_last",
+            true,
+            SecondLast::default(),
+            seed,
+        ))
+    };
+    let traces = on_training_maps(&build, 1500);
+    for memory in [MemoryModel::MODEL1, MemoryModel::MODEL3] {
+        let m = CtxParams::new(memory).fit(&traces, "sl").unwrap();
+        assert_eq!(m.shape()[0], f("d2"), "{memory}: {}", m.shape_text());
+    }
+    // Crash is a function of (x_t, y_{t-1}): both are chosen, and x_{t-1} is not needed first.
+    let crash = on_training_maps(&|s| StrategyKind::CRASH.build(s), 1500);
+    let m = CtxParams::new(MemoryModel::MODEL3).fit(&crash, "crash").unwrap();
+    assert!(
+        m.shape()[..2].contains(&f("x0")) && m.shape()[..2].contains(&f("y1")),
+        "{}",
+        m.shape_text()
+    );
+    assert!(m.is_deterministic(), "{}", m.shape_text());
+    // Walk is a function of x_t alone.
+    let walk = on_training_maps(&|s| StrategyKind::WALK.build(s), 1500);
+    let m = CtxParams::new(MemoryModel::MODEL3).fit(&walk, "walk").unwrap();
+    assert_eq!(m.shape(), [f("x0")], "{}", m.shape_text());
+}
+
+#[test]
+fn settings_are_checked() {
+    let ok = CtxParams::default();
+    assert!(ok.check().is_ok());
+    for (p, want) in [
+        (CtxParams { runs: 9, ..ok }, "runs"),
+        (CtxParams { folds: 1, ..ok }, "folds"),
+        (CtxParams { folds: 65, ..ok }, "folds"),
+        (CtxParams { max_features: 26, ..ok }, "max_features"),
+        (CtxParams { min_gain: -1.0, ..ok }, "min_gain"),
+        (CtxParams { min_gain: f64::NAN, ..ok }, "min_gain"),
+    ] {
+        let e = p.check().unwrap_err().to_string();
+        assert!(e.contains("ctx") && e.contains(want), "{e}");
+    }
+    assert!(
+        ok.fit(&[Trace::default()], "empty")
+            .unwrap_err()
+            .to_string()
+            .contains("no observations")
+    );
+}
+
+/// Checks every step of `t` under `m`: a distribution summing to 1 with every action positive,
+/// the score the sum of the step terms, and the agent following the trace agreeing.
+fn check_consistent(m: &CtxModel, t: &Trace) -> std::result::Result<(), TestCaseError> {
+    let steps = m.step_log_probs(t);
+    prop_assert_eq!(steps.len(), t.len());
+    let mut agent = m.agent(3);
+    let mut h = History::new();
+    let mut sum = 0.0;
+    for (o, &lp) in t.observations.iter().zip(&steps) {
+        h.push_perception(o.perception);
+        let d = m.distribution(&h);
+        let total: f64 = d.iter().sum();
+        prop_assert!((total - 1.0).abs() < 1e-9, "sums to {}", total);
+        prop_assert!(d.iter().all(|&p| p > 0.0), "{:?}", d);
+        prop_assert!((d[usize::from(o.action.code())].ln() - lp).abs() < 1e-9);
+        let probs = agent.action_probs(o.perception);
+        if m.is_deterministic() {
+            prop_assert_eq!(probs.iter().filter(|&&p| p == 1.0).count(), 1);
+            prop_assert_eq!(argmax(&probs), argmax(&d));
+        } else {
+            prop_assert_eq!(probs, d);
+        }
+        agent.observe(o.perception, o.action);
+        h.push_action(o.action);
+        sum += lp;
+    }
+    let s = m.score(t);
+    prop_assert!((s.log_prob - sum).abs() < 1e-9 * (1.0 + sum.abs()));
+    Ok(())
+}
+
+fn traces() -> impl proptest::strategy::Strategy<Value = Vec<Trace>> {
+    prop::collection::vec(
+        prop::collection::vec((0u8..4, 0u8..5), 0..60).prop_map(|v| {
+            let obs: Vec<(u8, Action)> = v
+                .iter()
+                .map(|&(x, y)| (x, Action::from_code(y).unwrap()))
+                .collect();
+            trace(&obs)
+        }),
+        1..5,
+    )
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    #[test]
+    fn distributions_sum_to_one_and_scores_agree(
+        memory in prop::sample::select(vec![
+            MemoryModel::MODEL1,
+            MemoryModel::MODEL3,
+            MemoryModel::new(3, 2).unwrap(),
+        ]),
+        runs in 0u8..4,
+        folds in 2u8..5,
+        seed in 0u64..4,
+        ts in traces(),
+        test in traces(),
+    ) {
+        let p = CtxParams { runs, folds, ..CtxParams::new(memory) }.with_seed(seed);
+        let Ok(m) = p.fit(&ts, "p") else {
+            prop_assert!(ts.iter().all(Trace::is_empty));
+            return Ok(());
+        };
+        prop_assert!(m.shape().len() <= usize::from(p.max_features));
+        prop_assert!(m.heldout().windows(2).all(|w| w[1] > w[0]));
+        for t in ts.iter().chain(&test) {
+            check_consistent(&m, t)?;
+        }
+        // Same data, same seed: the same model.
+        let again = p.fit(&ts, "p").unwrap();
+        prop_assert_eq!(again.parts().1.contexts, m.parts().1.contexts);
+    }
+}
+
+/// Our own hidden-state strategies, written only here (issue 10: do not tune to the six).
+///
+/// A lawn mower: horizontal sweeps, advancing one row at each end. Its hidden state is the sweep
+/// direction and the advance direction (down first); at a corner (sweep and advance blocked) it
+/// turns the advance around. Its random twin, at a corner, turns the advance around or sweeps back
+/// along the same row, a half each; everywhere else the two agree.
+#[derive(Debug, Clone)]
+struct Mower {
+    random: bool,
+    sweep: Action,
+    advance: Action,
+}
+
+impl Mower {
+    fn new(random: bool) -> Mower {
+        Mower {
+            random,
+            sweep: R,
+            advance: D,
+        }
+    }
+}
+
+impl Rule for Mower {
+    fn options(&self, x: Perception) -> ActionSet {
+        let back = self.sweep.opposite();
+        if !x.blocks(self.sweep) {
+            ActionSet::only(self.sweep)
+        } else if !x.blocks(self.advance) {
+            ActionSet::only(self.advance)
+        } else if !x.blocks(self.advance.opposite()) {
+            let turn = ActionSet::only(self.advance.opposite());
+            if self.random && !x.blocks(back) {
+                turn.with(back)
+            } else {
+                turn
+            }
+        } else if !x.blocks(back) {
+            ActionSet::only(back)
+        } else {
+            ActionSet::only(S)
+        }
+    }
+    fn update(&mut self, _: Perception, y: Action) {
+        if y == S || y == self.sweep {
+            return;
+        }
+        if y == self.advance.opposite() {
+            self.advance = y;
+        }
+        // An advance or a sweep back both turn the sweep around.
+        self.sweep = self.sweep.opposite();
+    }
+    fn reset(&mut self) {
+        *self = Mower::new(self.random);
+    }
+}
+
+/// A right-hand wall follower with a heading (up first): the first free of turning right, straight
+/// on, turning left, turning back. Its random twin, where both turning right and straight on are
+/// free, takes either, a half each.
+#[derive(Debug, Clone)]
+struct WallFollower {
+    random: bool,
+    heading: Action,
+}
+
+fn right_of(a: Action) -> Action {
+    match a {
+        U => R,
+        R => D,
+        D => L,
+        L => U,
+        S => S,
+    }
+}
+
+impl Rule for WallFollower {
+    fn options(&self, x: Perception) -> ActionSet {
+        let h = self.heading;
+        let order = [right_of(h), h, right_of(right_of(right_of(h))), h.opposite()];
+        let first = ActionSet::first_free(x, &order);
+        if self.random && !x.blocks(order[0]) && !x.blocks(order[1]) {
+            first.with(order[1])
+        } else {
+            first
+        }
+    }
+    fn update(&mut self, _: Perception, y: Action) {
+        if y != S {
+            self.heading = y;
+        }
+    }
+    fn reset(&mut self) {
+        self.heading = U;
+    }
+}
+
+/// A strategy of the tests by name.
+fn own_strategy(name: &str, seed: u64) -> Box<dyn Strategy> {
+    let wall = |random| WallFollower { random, heading: U };
+    match name {
+        "mower" => Box::new(RuleAgent::new("mower", false, Mower::new(false), seed)),
+        "rnd_mower" => Box::new(RuleAgent::new("rnd_mower", true, Mower::new(true), seed)),
+        "wall" => Box::new(RuleAgent::new("wall", false, wall(false), seed)),
+        "rnd_wall" => Box::new(RuleAgent::new("rnd_wall", true, wall(true), seed)),
+        _ => unreachable!("no own strategy {name}"),
+    }
+}
+
+/// Testing-Group-2-style random maps (300 single obstacles, 4 rectangles, connected).
+fn random_maps(n: usize, seed: u64) -> Vec<Map> {
+    let params = RandomMapParams {
+        obstacles: 300,
+        rects: 4,
+        connected: true,
+        ..RandomMapParams::default()
+    };
+    (0..n)
+        .map(|i| params.generate(crate::seed::derive(seed, &["ctx-test", &i.to_string()])).unwrap())
+        .collect()
+}
+
+/// The share of test traces each candidate set of models names correctly, per strategy, and the
+/// mean: train on the training maps, test on fresh random maps.
+fn recognition(
+    names: &[&str],
+    build: &dyn Fn(&str, u64) -> Box<dyn Strategy>,
+    fit: &dyn Fn(&[Trace], &str) -> Box<dyn SequenceModel>,
+    maps: &[Map],
+    steps: usize,
+) -> Vec<f64> {
+    let models: Vec<Box<dyn SequenceModel>> = names
+        .iter()
+        .map(|&n| fit(&on_training_maps(&|s| build(n, s), steps), n))
+        .collect();
+    names
+        .iter()
+        .enumerate()
+        .map(|(truth, &n)| {
+            let hits = maps
+                .iter()
+                .enumerate()
+                .filter(|&(i, map)| {
+                    let t = run(map, &mut *build(n, 1000 + i as u64), steps, 2000 + i as u64);
+                    let ll: Vec<f64> = models.iter().map(|m| m.score(&t).log_prob).collect();
+                    let best = ll.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                    // A tie counts as a miss.
+                    ll[truth] == best && ll.iter().filter(|&&v| v == best).count() == 1
+                })
+                .count();
+            hits as f64 / maps.len() as f64
+        })
+        .collect()
+}
+
+fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len() as f64
+}
+
+fn ctx_fit(memory: MemoryModel) -> impl Fn(&[Trace], &str) -> Box<dyn SequenceModel> {
+    move |ts, label| Box::new(CtxParams::new(memory).fit(ts, label).unwrap())
+}
+
+fn transducer_fit(memory: MemoryModel) -> impl Fn(&[Trace], &str) -> Box<dyn SequenceModel> {
+    move |ts, label| Box::new(TransducerParams::new(memory).fit(ts, label).unwrap())
+}
+
+#[test]
+fn own_hidden_state_twins_are_told_apart_on_new_maps() {
+    let names = ["mower", "rnd_mower", "wall", "rnd_wall"];
+    let maps = random_maps(12, 5);
+    let ctx = recognition(&names, &own_strategy, &ctx_fit(MemoryModel::MODEL3), &maps, 1500);
+    let tr = recognition(
+        &names,
+        &own_strategy,
+        &transducer_fit(MemoryModel::MODEL3),
+        &maps,
+        1500,
+    );
+    eprintln!("own strategies {names:?}: ctx {ctx:?}, transducer {tr:?}");
+    assert!(mean(&ctx) >= 0.9, "ctx {ctx:?}");
+    assert!(mean(&ctx) >= mean(&tr), "ctx {ctx:?} transducer {tr:?}");
+}
+
+#[test]
+fn thesis_strategies_are_told_apart_on_new_maps() {
+    let names: Vec<&str> = StrategyKind::all().iter().take(6).map(|k| k.name()).collect();
+    let build = |n: &str, s| StrategyKind::by_name(n).unwrap().build(s);
+    let maps = random_maps(12, 6);
+    let ctx = recognition(&names, &build, &ctx_fit(MemoryModel::MODEL3), &maps, 1500);
+    let tr = recognition(&names, &build, &transducer_fit(MemoryModel::MODEL3), &maps, 1500);
+    eprintln!("thesis six: ctx {ctx:?}, transducer {tr:?}");
+    assert!(mean(&ctx) >= 0.9, "ctx {ctx:?}");
+    assert!(mean(&ctx) >= mean(&tr), "ctx {ctx:?} transducer {tr:?}");
+}
