@@ -18,10 +18,11 @@ pub mod model_file;
 pub mod registry;
 pub mod tabulated;
 
-pub use automata::{counts, pfa, pfa_policy, transducer};
+pub use automata::{counts, ctx, pfa, pfa_policy, transducer};
 pub use classifiers::{bayes, features, knn, mlp, pnn, tree};
 
 pub use bayes::{NaiveBayes, NaiveBayesModel, NaiveBayesParams};
+pub use ctx::{CtxModel, CtxParams};
 pub use features::{Classifier, ClassifierModel, Dataset, Encoding};
 pub use knn::{Knn, KnnModel, KnnParams};
 pub use mlp::{Mlp, MlpModel, RpropParams};

@@ -223,6 +223,8 @@ learners! {
     Nb = "nb": NaiveBayesParams => NaiveBayesModel;
     /// The Witten-Bell transducer.
     Transducer = "transducer": TransducerParams => Transducer;
+    /// The context learner: history features chosen per strategy by held-out likelihood.
+    Ctx = "ctx": super::automata::ctx::CtxParams => super::automata::ctx::CtxModel;
 }
 
 impl LearnerKind {

@@ -8,48 +8,58 @@
 //!   [`Context`] of `agents::context`;
 //! - `d1 .. dr`: the last `r` *distinct* actions, the actions of the last runs of the
 //!   run-length-compressed action history (`d1` is `y_{t-1}`, offered only when the window has no
-//!   action; `d2` is the action before the last change, ...). A hidden heading or side that
-//!   persists through a long run is here, where no fixed window of a few steps can see it;
+//!   action; `d2` is the action before the last change, ...): a heading or side that persists
+//!   through a long run is here, where no fixed window of a few steps can see it;
 //! - `len`: the current run's length binned 1, 2, 3-4, 5+;
-//! - `xrun`: the perception at the last action change (the step that began the current run).
+//! - `xrun`: the perception at the last action change (the step that began the current run);
+//! - `vert`, `horz`: the last vertical and the last horizontal move, however long ago.
 //!
 //! Each takes at most 17 values (padding included: "before the trace's start"), 5 bits, so a shape
-//! of up to [`MAX_FEATURES`] features packs into a `u128` key, first-selected feature lowest.
+//! of up to [`MAX_FEATURES`] features, tagged with one of its `2^8` sub-shapes, packs into a `u64`.
 //!
 //! **Which shape: greedy forward selection by held-out likelihood.** Starting from the empty
 //! context, each round adds the candidate feature that most raises the cross-validated
-//! log-likelihood of the actions, and stops when no candidate raises it by more than `min_gain`
-//! nats per observation (or at `max_features`). The folds are whole traces (each training trace is
-//! an episode on its own map, so a fold held out is a map never seen: exactly the generalisation
-//! recognition on new maps needs), assigned by a permutation fixed by the seed when there are more
-//! traces than folds; a single trace is cut into contiguous blocks. Why this and not Context Tree
-//! Weighting: CTW mixes the trees of one fixed variable order (it can drop `x_{t-1}` only after
-//! every variable ordered after it), and the point here is that the order itself is unknown (Crash
-//! needs `y_{t-1}` and not `x_{t-1}`); selection by held-out likelihood picks both the variables and
-//! their order, costs one counting pass per candidate and round, and yields one readable shape per
-//! strategy for the study table. Greedy search can miss features that help only together (an XOR);
-//! the candidates are few, so this is a known, stated limit.
+//! log-likelihood of the actions, and stops when the best one does not beat its baseline by more
+//! than `min_gain` nats per observation (or at `max_features`). The folds are whole traces (each
+//! training trace is an episode on its own map, so a fold held out is a map never seen: the
+//! generalisation recognition on new maps needs), assigned by a permutation fixed by the seed when
+//! there are more traces than folds; a single trace is cut into contiguous blocks. The criterion is
+//! Witten-Bell over the chain of selected prefixes, each held-out step backing off to its held-out
+//! distribution of the shape one shorter; the baseline is the better of the current shape and the
+//! current shape with its last level repeated (a feature that splits nothing), because under
+//! Witten-Bell each extra level moves a deterministic context's mass further toward its action and
+//! any feature would otherwise "gain" on a deterministic strategy.
 //!
-//! **Smoothing: Witten-Bell along the selection order.** With the selected features `f_1 .. f_m`
-//! in the order they were chosen, the context of level `l` is `(f_1 .. f_l)` and
-//! `P(y | c_l) = (C(c_l, y) + T(c_l) P(y | c_{l-1})) / (C(c_l) + T(c_l))` (`T` the number of
-//! distinct actions seen after `c_l`), a context never seen using `P(y | c_{l-1})` unchanged; level
-//! 0 is the action unigram, smoothed the same way over the uniform `1/5`, so every probability is
-//! positive. Back-off drops the *last-selected*, least useful feature first: a context unseen on a
-//! new map backs off along the axis the data showed to matter least (for Crash, never `y_{t-1}`
-//! before `x_{t-1}`). The held-out score of a candidate is this very formula with the held-out
-//! fold's counts removed, so the selection optimises the model that is used.
+//! Why this and not Context Tree Weighting: CTW mixes the trees of one fixed variable order (it can
+//! drop `x_{t-1}` only after every variable ordered after it), and the point here is that the order
+//! is unknown (Crash needs `y_{t-1}`, not `x_{t-1}`); selection by held-out likelihood picks the
+//! variables, costs one counting pass per candidate and round (milliseconds on 9000
+//! observations), and yields one readable shape per strategy for the study table. Greedy search can
+//! miss features that help only together (an XOR), and the held-out maps are the training maps, so
+//! a feature that helps on them and not on other maps can still be chosen: both are stated limits.
+//!
+//! **Smoothing: Witten-Bell over the lattice of sub-shapes.** Every subset `A` of the chosen
+//! features is a sub-shape; `P_{} = WB(unigram, uniform 1/5)` and, for `A` non-empty,
+//! `P_A(y | c) = (C_A(c, y) + T_A(c) L_A(y | c)) / (C_A(c) + T_A(c))`, with `T` the number of
+//! distinct actions seen after the context and `L_A` the mean of `P_{A - {f}}` over the features
+//! `f` of `A` (each parent drops one feature); a context never seen uses `L_A` unchanged. So a
+//! context unseen on a new map backs off along every axis at once, not along one fixed order, and
+//! is never much worse than its best-informed sub-context: for Crash an unseen `(y_{t-1}, x_t)`
+//! keeps both the previous move's and the perception's evidence. (A chain along the selection
+//! order, and a product of the parents instead of their mean, were measured: the product was
+//! catastrophic where one parent is confidently wrong; the chain was close to the lattice.) Every
+//! probability is positive.
 //!
 //! **Scores.** `log P(y_t | c_t)` over every step (the features' padding at the trace's start is a
 //! value like any other), natural logs, no next-perception term: comparable with the transducer's.
-//! **Acting.** The clone keeps the history it needs ([`History`]) as it acts and observes. It acts
-//! by the argmax when the training data are a function of the chosen shape (every seen full context
-//! was followed by a single action), else it samples the distribution.
+//! **Acting.** The clone keeps the history it needs ([`History`]) as it acts and observes. Where its
+//! context was seen in training always followed by the same action it takes that action (the data
+//! say the behaviour is deterministic there); elsewhere it samples the distribution.
 
 use super::counts::FxHashMap;
 use crate::agents::{
-    ActionDist, Behaviour, Context, ContextWindow, MemoryModel, NO_ACTION, NO_PERCEPTION,
-    Strategy, argmax, sample,
+    ActionDist, Behaviour, Context, ContextWindow, MemoryModel, NO_ACTION, NO_PERCEPTION, Strategy,
+    argmax, sample,
 };
 use crate::error::{Error, Result};
 use crate::learn::model_file::StoredModel;
@@ -59,13 +69,17 @@ use crate::world::{Action, Perception};
 use rand::{Rng, RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use std::cell::RefCell;
 use std::fmt;
 use std::str::FromStr;
 
 /// The most distinct-action features (`d1 .. d8`).
 pub const MAX_RUNS: u8 = 8;
-/// The most features in a shape: 25 fields of 5 bits fill a `u128` key.
-pub const MAX_FEATURES: u8 = 25;
+/// The most features in a shape: the lattice of its sub-shapes has `2^8 = 256` members, and a
+/// context (8 fields of 5 bits) tagged with its sub-shape (8 bits) fits a `u64` key.
+pub const MAX_FEATURES: u8 = 8;
+/// Where a lattice key's sub-shape tag starts.
+const SUBSET_SHIFT: u32 = MAX_FEATURES as u32 * VALUE_BITS;
 /// The most folds.
 pub const MAX_FOLDS: u8 = 64;
 const VALUE_BITS: u32 = 5;
@@ -85,6 +99,10 @@ pub enum Feature {
     RunLength,
     /// The perception at the step that began the current run.
     RunStart,
+    /// The last vertical move (up or down), whenever it was.
+    LastVertical,
+    /// The last horizontal move (left or right), whenever it was.
+    LastHorizontal,
 }
 
 impl Feature {
@@ -92,7 +110,10 @@ impl Feature {
     pub fn radix(self) -> u8 {
         match self {
             Feature::Perception(_) | Feature::RunStart => NO_PERCEPTION + 1,
-            Feature::Action(_) | Feature::Distinct(_) => NO_ACTION + 1,
+            Feature::Action(_)
+            | Feature::Distinct(_)
+            | Feature::LastVertical
+            | Feature::LastHorizontal => NO_ACTION + 1,
             Feature::RunLength => NO_RUN + 1,
         }
     }
@@ -103,7 +124,10 @@ impl Feature {
             Feature::Perception(i) => i < memory.perceptions(),
             Feature::Action(i) => (1..=memory.actions()).contains(&i),
             Feature::Distinct(i) => (1..=runs).contains(&i),
-            Feature::RunLength | Feature::RunStart => true,
+            Feature::RunLength
+            | Feature::RunStart
+            | Feature::LastVertical
+            | Feature::LastHorizontal => true,
         }
     }
 }
@@ -116,6 +140,8 @@ impl fmt::Display for Feature {
             Feature::Distinct(i) => write!(f, "d{i}"),
             Feature::RunLength => f.write_str("len"),
             Feature::RunStart => f.write_str("xrun"),
+            Feature::LastVertical => f.write_str("vert"),
+            Feature::LastHorizontal => f.write_str("horz"),
         }
     }
 }
@@ -124,10 +150,16 @@ impl FromStr for Feature {
     type Err = String;
 
     fn from_str(s: &str) -> std::result::Result<Feature, String> {
-        let bad = || format!("unknown history feature '{s}' (expected x<i>, y<i>, d<i>, len or xrun)");
+        let bad = || {
+            format!(
+                "unknown history feature '{s}' (expected x<i>, y<i>, d<i>, len, xrun, vert or horz)"
+            )
+        };
         match s {
             "len" => return Ok(Feature::RunLength),
             "xrun" => return Ok(Feature::RunStart),
+            "vert" => return Ok(Feature::LastVertical),
+            "horz" => return Ok(Feature::LastHorizontal),
             _ => {}
         }
         let (head, digits) = s.split_at(s.len().min(1));
@@ -151,6 +183,8 @@ pub fn candidates(memory: MemoryModel, runs: u8) -> Vec<Feature> {
     c.extend((first_run..=runs).map(Feature::Distinct));
     c.push(Feature::RunLength);
     c.push(Feature::RunStart);
+    c.push(Feature::LastVertical);
+    c.push(Feature::LastHorizontal);
     c
 }
 
@@ -167,6 +201,8 @@ pub struct History {
     runs: [u8; MAX_RUNS as usize],
     run_length: u32,
     run_start: u8,
+    last_vertical: u8,
+    last_horizontal: u8,
 }
 
 impl Default for History {
@@ -183,6 +219,8 @@ impl History {
             runs: [NO_ACTION; MAX_RUNS as usize],
             run_length: 0,
             run_start: NO_PERCEPTION,
+            last_vertical: NO_ACTION,
+            last_horizontal: NO_ACTION,
         }
     }
 
@@ -194,6 +232,11 @@ impl History {
     pub fn push_action(&mut self, y: Action) {
         self.window.push_action(y);
         let a = y.code();
+        match y {
+            Action::Up | Action::Down => self.last_vertical = a,
+            Action::Left | Action::Right => self.last_horizontal = a,
+            Action::Stand => {}
+        }
         if self.runs[0] == a {
             self.run_length = self.run_length.saturating_add(1);
         } else {
@@ -220,6 +263,8 @@ impl History {
                 _ => 3,
             },
             Feature::RunStart => self.run_start,
+            Feature::LastVertical => self.last_vertical,
+            Feature::LastHorizontal => self.last_horizontal,
         }
     }
 
@@ -234,11 +279,11 @@ impl History {
 
     /// The packed key of a shape's context at the current step.
     #[inline]
-    fn key(&self, shape: &[Feature], memory: MemoryModel) -> u128 {
+    fn key(&self, shape: &[Feature], memory: MemoryModel) -> u64 {
         let window = memory.context(&self.window);
-        let mut key = 0u128;
+        let mut key = 0u64;
         for (i, &f) in shape.iter().enumerate() {
-            key |= u128::from(self.value(f, memory, window)) << (VALUE_BITS * i as u32);
+            key |= u64::from(self.value(f, memory, window)) << (VALUE_BITS * i as u32);
         }
         key
     }
@@ -365,15 +410,24 @@ struct Columns {
 }
 
 impl Columns {
-    fn new(traces: &[Trace], features: &[Feature], memory: MemoryModel, folds: u8, seed: u64) -> Columns {
+    fn new(
+        traces: &[Trace],
+        features: &[Feature],
+        memory: MemoryModel,
+        folds: u8,
+        seed: u64,
+    ) -> Columns {
         let n: usize = traces.iter().map(Trace::len).sum();
         let m = features.len();
-        let filled: Vec<usize> = (0..traces.len()).filter(|&i| !traces[i].is_empty()).collect();
+        let filled: Vec<usize> = (0..traces.len())
+            .filter(|&i| !traces[i].is_empty())
+            .collect();
         // Fold of each non-empty trace (several traces), or `None` for blocks of one trace.
         let (fold_count, trace_fold) = if filled.len() >= 2 {
             let f = usize::from(folds).min(filled.len());
             let mut rng = ChaCha8Rng::seed_from_u64(crate::seed::derive(seed, &["ctx", "folds"]));
-            let mut order: Vec<(u64, usize)> = filled.iter().map(|&i| (rng.next_u64(), i)).collect();
+            let mut order: Vec<(u64, usize)> =
+                filled.iter().map(|&i| (rng.next_u64(), i)).collect();
             order.sort_unstable();
             let mut of = vec![0u8; traces.len()];
             for (rank, &(_, i)) in order.iter().enumerate() {
@@ -396,7 +450,8 @@ impl Columns {
             for o in &trace.observations {
                 h.push_perception(o.perception);
                 let window = memory.context(&h.window);
-                c.values.extend(features.iter().map(|&f| h.value(f, memory, window)));
+                c.values
+                    .extend(features.iter().map(|&f| h.value(f, memory, window)));
                 c.actions.push(o.action.code());
                 let fold = match &trace_fold {
                     Some(of) => of[i],
@@ -423,7 +478,7 @@ pub struct Selection {
 /// Reused buffers of one candidate's counting pass.
 #[derive(Default)]
 struct Scratch {
-    index: FxHashMap<u128, u32>,
+    index: FxHashMap<u64, u32>,
     ids: Vec<u32>,
     total: Vec<Row>,
     per_fold: Vec<Row>,
@@ -434,7 +489,7 @@ struct Scratch {
 /// With `out`, also every step's held-out distribution.
 fn heldout_pass(
     cols: &Columns,
-    keys: &[u128],
+    keys: &[u64],
     lower: &[ActionDist],
     s: &mut Scratch,
     mut out: Option<&mut Vec<ActionDist>>,
@@ -482,19 +537,19 @@ fn select(cols: &Columns, features: &[Feature], max_features: u8, min_gain: f64)
     let uniform = vec![UNIFORM; n];
     let mut s = Scratch::default();
     // Level 0: the unigram, smoothed over the uniform, every step's key the empty context.
-    let mut keys = vec![0u128; n];
+    let mut keys = vec![0u64; n];
     let mut lower = Vec::with_capacity(n);
     let mut ll = heldout_pass(cols, &keys, &uniform, &mut s, Some(&mut lower));
     let mut heldout = vec![ll / n as f64];
     let mut shape: Vec<Feature> = Vec::new();
     let mut chosen = vec![false; cols.m];
-    let mut trial = vec![0u128; n];
+    let mut trial = vec![0u64; n];
     while shape.len() < usize::from(max_features) {
         let shift = VALUE_BITS * shape.len() as u32;
         let mut best: Option<(usize, f64)> = None;
         for c in (0..cols.m).filter(|&c| !chosen[c]) {
             for t in 0..n {
-                trial[t] = keys[t] | u128::from(cols.values[t * cols.m + c]) << shift;
+                trial[t] = keys[t] | u64::from(cols.values[t * cols.m + c]) << shift;
             }
             let l = heldout_pass(cols, &trial, &lower, &mut s, None);
             if best.is_none_or(|(_, b)| l > b) {
@@ -511,7 +566,7 @@ fn select(cols: &Columns, features: &[Feature], max_features: u8, min_gain: f64)
             break;
         }
         for t in 0..n {
-            keys[t] |= u128::from(cols.values[t * cols.m + c]) << shift;
+            keys[t] |= u64::from(cols.values[t * cols.m + c]) << shift;
         }
         let mut next = Vec::with_capacity(n);
         ll = heldout_pass(cols, &keys, &lower, &mut s, Some(&mut next));
@@ -523,14 +578,8 @@ fn select(cols: &Columns, features: &[Feature], max_features: u8, min_gain: f64)
     Selection { shape, heldout }
 }
 
-/// The distributions of one level of the chosen shape (its first `l` features).
-#[derive(Debug, Clone, Default)]
-struct Level {
-    index: FxHashMap<u128, u32>,
-    log_p: Vec<[f64; 5]>,
-}
-
-/// A trained context model: the chosen shape and its Witten-Bell back-off chain.
+/// A trained context model: the chosen shape and the smoothed distributions of every seen
+/// context of every sub-shape (the lattice).
 #[derive(Debug, Clone)]
 pub struct CtxModel {
     label: String,
@@ -539,10 +588,51 @@ pub struct CtxModel {
     selection: Selection,
     /// The full shape's counts, ascending by feature values in shape order (the model file's rows).
     rows: Vec<(Vec<u8>, Row)>,
-    /// `levels[l - 1]` holds the contexts of the first `l` features.
-    levels: Vec<Level>,
-    root: ActionDist,
+    /// `masks[a]`: the bits of a full key that sub-shape `a` (a set of shape positions) keeps.
+    masks: Vec<u64>,
+    /// Every seen context of every sub-shape, by lattice key ([`lattice_key`]): its entry in
+    /// `dists`, `log_p` and `single`.
+    index: FxHashMap<u64, u32>,
+    dists: Vec<ActionDist>,
+    log_p: Vec<[f64; 5]>,
+    /// Whether the context was followed by a single action in training.
+    single: Vec<bool>,
     deterministic: bool,
+}
+
+/// The key of sub-shape `a`'s context in a full key (its masked fields, tagged with `a`).
+#[inline]
+fn lattice_key(masks: &[u64], a: usize, key: u64) -> u64 {
+    (a as u64) << SUBSET_SHIFT | key & masks[a]
+}
+
+/// The mean of the parents' distributions: a mixture is never much worse than its best member,
+/// so a context unseen on a new map costs little as long as one of its sub-contexts knows the
+/// answer (a product of experts, tried first, was catastrophic whenever one parent was confidently
+/// wrong, such as `x_t` alone for Crash).
+fn combine(parents: &[ActionDist]) -> ActionDist {
+    let w = 1.0 / parents.len() as f64;
+    std::array::from_fn(|y| parents.iter().map(|d| d[y]).sum::<f64>() * w)
+}
+
+/// Per-step working memory of the lattice walk for an unseen context: the distribution of each
+/// sub-shape computed at step `stamp`.
+struct Memo {
+    stamp: Vec<u32>,
+    dist: Vec<ActionDist>,
+    now: u32,
+    stack: Vec<usize>,
+}
+
+impl Memo {
+    fn new(subsets: usize) -> Memo {
+        Memo {
+            stamp: vec![0; subsets],
+            dist: vec![UNIFORM; subsets],
+            now: 0,
+            stack: Vec::new(),
+        }
+    }
 }
 
 impl Learner for CtxParams {
@@ -587,20 +677,11 @@ impl CtxParams {
     }
 }
 
-fn pack(values: &[u8]) -> u128 {
+fn pack(values: &[u8]) -> u64 {
     values
         .iter()
         .enumerate()
-        .fold(0, |k, (i, &v)| k | u128::from(v) << (VALUE_BITS * i as u32))
-}
-
-fn low_mask(features: usize) -> u128 {
-    let bits = VALUE_BITS * features as u32;
-    if bits >= 128 {
-        u128::MAX
-    } else {
-        (1u128 << bits) - 1
-    }
+        .fold(0, |k, (i, &v)| k | u64::from(v) << (VALUE_BITS * i as u32))
 }
 
 impl CtxModel {
@@ -651,7 +732,9 @@ impl CtxModel {
                 ));
             }
             if let Some((f, v)) = shape.iter().zip(values).find(|(f, v)| **v >= f.radix()) {
-                return Err(format!("context {values:?}: value {v} out of range for {f}"));
+                return Err(format!(
+                    "context {values:?}: value {v} out of range for {f}"
+                ));
             }
             if counts.iter().all(|&c| c == 0) {
                 return Err(format!("context {values:?} has no counts"));
@@ -660,56 +743,77 @@ impl CtxModel {
                 return Err(format!("contexts not in ascending order at {values:?}"));
             }
         }
-        let mut unigram = [0u64; 5];
+        let mut total = 0u64;
         for (_, c) in &rows {
-            for y in 0..5 {
-                unigram[y] = unigram[y]
-                    .checked_add(c[y])
-                    .ok_or("counts overflow a u64")?;
+            for &n in c {
+                total = total.checked_add(n).ok_or("counts overflow a u64")?;
             }
         }
-        let root = witten_bell(&unigram, &UNIFORM);
-        // Level by level, each context's distribution over its parent's (seen whenever it is).
-        let mut levels: Vec<Level> = Vec::with_capacity(shape.len());
-        let mut dists: Vec<FxHashMap<u128, ActionDist>> = Vec::with_capacity(shape.len());
-        for l in 1..=shape.len() {
-            let mut sums: FxHashMap<u128, Row> = FxHashMap::default();
-            for (values, c) in &rows {
-                let row = sums.entry(pack(&values[..l])).or_insert([0; 5]);
-                for y in 0..5 {
-                    row[y] += c[y];
-                }
-            }
-            let mut level = Level::default();
-            let mut here = FxHashMap::default();
-            let mut keys: Vec<u128> = sums.keys().copied().collect();
-            keys.sort_unstable();
-            for key in keys {
-                let parent = match l {
-                    1 => root,
-                    _ => dists[l - 2][&(key & low_mask(l - 1))],
-                };
-                let d = witten_bell(&sums[&key], &parent);
-                level.index.insert(key, level.log_p.len() as u32);
-                level.log_p.push(d.map(f64::ln));
-                here.insert(key, d);
-            }
-            levels.push(level);
-            dists.push(here);
-        }
-        let deterministic = rows
-            .iter()
-            .all(|(_, c)| c.iter().filter(|&&n| n > 0).count() == 1);
-        Ok(CtxModel {
+        let m = shape.len();
+        let subsets = 1usize << m;
+        let masks: Vec<u64> = (0..subsets)
+            .map(|a| {
+                (0..m)
+                    .filter(|i| a >> i & 1 == 1)
+                    .map(|i| 31u64 << (VALUE_BITS * i as u32))
+                    .sum()
+            })
+            .collect();
+        let mut model = CtxModel {
             label: label.to_owned(),
             memory,
             params,
             selection,
             rows,
-            levels,
-            root,
-            deterministic,
-        })
+            masks,
+            index: FxHashMap::default(),
+            dists: Vec::new(),
+            log_p: Vec::new(),
+            single: Vec::new(),
+            deterministic: false,
+        };
+        // Sub-shapes in ascending order: a parent (one position fewer) is a smaller number, so its
+        // contexts are in place before its children need them; every projection of a seen context
+        // is seen.
+        let keys: Vec<u64> = model.rows.iter().map(|(v, _)| pack(v)).collect();
+        let mut parents = Vec::with_capacity(m);
+        for a in 0..subsets {
+            let mut sums: FxHashMap<u64, Row> = FxHashMap::default();
+            for (key, (_, c)) in keys.iter().zip(&model.rows) {
+                let row = sums
+                    .entry(lattice_key(&model.masks, a, *key))
+                    .or_insert([0; 5]);
+                for y in 0..5 {
+                    row[y] += c[y];
+                }
+            }
+            let mut seen: Vec<(u64, Row)> = sums.into_iter().collect();
+            seen.sort_unstable();
+            for (lk, counts) in seen {
+                let lower = if a == 0 {
+                    UNIFORM
+                } else {
+                    parents.clear();
+                    for i in (0..m).filter(|i| a >> i & 1 == 1) {
+                        let p = lattice_key(&model.masks, a & !(1 << i), lk);
+                        parents.push(model.dists[model.index[&p] as usize]);
+                    }
+                    combine(&parents)
+                };
+                let d = witten_bell(&counts, &lower);
+                model.index.insert(lk, model.dists.len() as u32);
+                model.dists.push(d);
+                model.log_p.push(d.map(f64::ln));
+                model
+                    .single
+                    .push(counts.iter().filter(|&&n| n > 0).count() == 1);
+            }
+        }
+        let full = subsets - 1;
+        model.deterministic = keys
+            .iter()
+            .all(|&k| model.single[model.index[&lattice_key(&model.masks, full, k)] as usize]);
+        Ok(model)
     }
 
     /// The chosen features, most useful first (the back-off drops them from the end).
@@ -735,30 +839,82 @@ impl CtxModel {
         self.deterministic
     }
 
-    /// `log P(. | c)` of the full context of key `key`: its deepest seen level's.
-    #[inline]
-    fn log_dist(&self, key: u128) -> [f64; 5] {
-        for l in (1..=self.levels.len()).rev() {
-            let level = &self.levels[l - 1];
-            if let Some(&i) = level.index.get(&(key & low_mask(l))) {
-                return level.log_p[i as usize];
+    /// `P(. | c)` of the full context of key `key`, and whether it was seen followed by a single
+    /// action: a seen context's stored distribution, else the lattice walk down to the seen
+    /// sub-contexts (iterative, each sub-shape computed once per step).
+    fn lookup(&self, key: u64, memo: &mut Memo) -> (ActionDist, bool) {
+        let full = self.masks.len() - 1;
+        if let Some(&i) = self.index.get(&lattice_key(&self.masks, full, key)) {
+            return (self.dists[i as usize], self.single[i as usize]);
+        }
+        memo.now = memo.now.wrapping_add(1);
+        if memo.now == 0 {
+            memo.stamp.fill(0);
+            memo.now = 1;
+        }
+        let now = memo.now;
+        memo.stack.clear();
+        memo.stack.push(full);
+        let mut parents = Vec::with_capacity(self.selection.shape.len());
+        while let Some(&a) = memo.stack.last() {
+            if memo.stamp[a] == now {
+                memo.stack.pop();
+                continue;
+            }
+            if let Some(&i) = self.index.get(&lattice_key(&self.masks, a, key)) {
+                memo.dist[a] = self.dists[i as usize];
+                memo.stamp[a] = now;
+                memo.stack.pop();
+                continue;
+            }
+            // Unseen (never the empty sub-shape, which holds every step): its parents first.
+            let mut ready = true;
+            for i in (0..self.selection.shape.len()).filter(|i| a >> i & 1 == 1) {
+                let p = a & !(1 << i);
+                if memo.stamp[p] != now {
+                    memo.stack.push(p);
+                    ready = false;
+                }
+            }
+            if ready {
+                parents.clear();
+                for i in (0..self.selection.shape.len()).filter(|i| a >> i & 1 == 1) {
+                    parents.push(memo.dist[a & !(1 << i)]);
+                }
+                memo.dist[a] = combine(&parents);
+                memo.stamp[a] = now;
+                memo.stack.pop();
             }
         }
-        self.root.map(f64::ln)
+        (memo.dist[full], false)
+    }
+
+    fn memo(&self) -> Memo {
+        Memo::new(self.masks.len())
     }
 
     /// `P(. | c)` at the current step of a history.
     pub fn distribution(&self, history: &History) -> ActionDist {
-        self.log_dist(history.key(&self.selection.shape, self.memory))
-            .map(f64::exp)
+        self.lookup(
+            history.key(&self.selection.shape, self.memory),
+            &mut self.memo(),
+        )
+        .0
     }
 
     fn for_each_log_prob(&self, trace: &Trace, mut f: impl FnMut(usize, f64)) {
+        let full = self.masks.len() - 1;
+        let mut memo = self.memo();
         let mut h = History::new();
         for (t, o) in trace.observations.iter().enumerate() {
             h.push_perception(o.perception);
-            let lp = self.log_dist(h.key(&self.selection.shape, self.memory));
-            f(t, lp[usize::from(o.action.code())]);
+            let key = h.key(&self.selection.shape, self.memory);
+            let y = usize::from(o.action.code());
+            let lp = match self.index.get(&lattice_key(&self.masks, full, key)) {
+                Some(&i) => self.log_p[i as usize][y],
+                None => self.lookup(key, &mut memo).0[y].ln(),
+            };
+            f(t, lp);
             h.push_action(o.action);
         }
     }
@@ -768,16 +924,40 @@ impl CtxModel {
         if self.selection.shape.is_empty() {
             return "unigram".into();
         }
-        let names: Vec<String> = self.selection.shape.iter().map(Feature::to_string).collect();
+        let names: Vec<String> = self
+            .selection
+            .shape
+            .iter()
+            .map(Feature::to_string)
+            .collect();
         names.join(" ")
     }
 }
 
-/// A [`CtxModel`] acting: it keeps its own history and random stream.
+/// A [`CtxModel`] acting: it keeps its own history and random stream. Where the training data
+/// were deterministic (the context was seen, always followed by the same action) it takes that
+/// action; elsewhere it samples the distribution.
 pub struct CtxAgent<'a> {
     model: &'a CtxModel,
     history: History,
     rng: ChaCha8Rng,
+    memo: RefCell<Memo>,
+}
+
+impl CtxAgent<'_> {
+    /// The distribution it acts by after pushing `x` onto `h`: one-hot where training was
+    /// deterministic.
+    fn acting_dist(&self, h: &History) -> ActionDist {
+        let key = h.key(&self.model.selection.shape, self.model.memory);
+        let (d, single) = self.model.lookup(key, &mut self.memo.borrow_mut());
+        if single {
+            let mut one = [0.0; Action::COUNT];
+            one[usize::from(argmax(&d).code())] = 1.0;
+            one
+        } else {
+            d
+        }
+    }
 }
 
 impl Strategy for CtxAgent<'_> {
@@ -792,7 +972,7 @@ impl Strategy for CtxAgent<'_> {
 
     fn step(&mut self, x: Perception) -> Action {
         self.history.push_perception(x);
-        let d = self.model.distribution(&self.history);
+        let d = self.acting_dist(&self.history);
         let y = if self.model.deterministic {
             argmax(&d)
         } else {
@@ -805,14 +985,7 @@ impl Strategy for CtxAgent<'_> {
     fn action_probs(&self, x: Perception) -> ActionDist {
         let mut h = self.history;
         h.push_perception(x);
-        let d = self.model.distribution(&h);
-        if self.model.deterministic {
-            let mut one = [0.0; Action::COUNT];
-            one[usize::from(argmax(&d).code())] = 1.0;
-            one
-        } else {
-            d
-        }
+        self.acting_dist(&h)
     }
 
     fn observe(&mut self, x: Perception, y: Action) {
@@ -839,6 +1012,7 @@ impl Behaviour for CtxModel {
             model: self,
             history: History::new(),
             rng: ChaCha8Rng::seed_from_u64(seed),
+            memo: RefCell::new(self.memo()),
         })
     }
 }
@@ -903,7 +1077,12 @@ impl StoredModel for CtxModel {
                 folds: self.params.folds,
                 max_features: self.params.max_features,
                 min_gain: self.params.min_gain,
-                shape: self.selection.shape.iter().map(Feature::to_string).collect(),
+                shape: self
+                    .selection
+                    .shape
+                    .iter()
+                    .map(Feature::to_string)
+                    .collect(),
                 heldout: self.selection.heldout.clone(),
             },
             CtxFileCounts {
