@@ -499,9 +499,9 @@ fn heldout_pass(
     s.ids.clear();
     s.total.clear();
     s.per_fold.clear();
-    for t in 0..cols.n {
+    for (t, &key) in keys.iter().enumerate().take(cols.n) {
         let next = s.total.len() as u32;
-        let id = *s.index.entry(keys[t]).or_insert(next);
+        let id = *s.index.entry(key).or_insert(next);
         if id == next {
             s.total.push([0; 5]);
             s.per_fold.resize(s.per_fold.len() + f, [0; 5]);
@@ -565,8 +565,8 @@ fn select(cols: &Columns, features: &[Feature], max_features: u8, min_gain: f64)
         if (l - ll.max(repeated)) / n as f64 <= min_gain {
             break;
         }
-        for t in 0..n {
-            keys[t] |= u64::from(cols.values[t * cols.m + c]) << shift;
+        for (t, key) in keys.iter_mut().enumerate() {
+            *key |= u64::from(cols.values[t * cols.m + c]) << shift;
         }
         let mut next = Vec::with_capacity(n);
         ll = heldout_pass(cols, &keys, &lower, &mut s, Some(&mut next));

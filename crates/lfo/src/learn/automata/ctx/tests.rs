@@ -575,12 +575,15 @@ fn random_maps(n: usize, seed: u64) -> Vec<Map> {
         .collect()
 }
 
+/// Trains a sequence model on a strategy's traces, under its label.
+type Fit = dyn Fn(&[Trace], &str) -> Box<dyn SequenceModel>;
+
 /// The share of test traces each candidate set of models names correctly, per strategy, and the
 /// mean: train on the training maps, test on fresh random maps.
 fn recognition(
     names: &[&str],
     build: &dyn Fn(&str, u64) -> Box<dyn Strategy>,
-    fit: &dyn Fn(&[Trace], &str) -> Box<dyn SequenceModel>,
+    fit: &Fit,
     maps: &[Map],
     steps: usize,
 ) -> Vec<f64> {
