@@ -23,6 +23,7 @@
 
 use super::automata::pfa_policy::{PfaPolicy, PfaPolicyParams};
 use super::automata::transducer::{Transducer, TransducerParams};
+use super::automata::smm::{Smm, SmmParams};
 use super::classifiers::bayes::{NaiveBayesModel, NaiveBayesParams};
 use super::classifiers::features::Encoding;
 use super::classifiers::knn::{KnnModel, KnnParams};
@@ -210,6 +211,8 @@ learners! {
     Nb = "nb": NaiveBayesParams => NaiveBayesModel;
     /// The Witten-Bell transducer.
     Transducer = "transducer": TransducerParams => Transducer;
+    /// The stochastic Mealy machine learned by state merging.
+    Smm = "smm": SmmParams => Smm;
 }
 
 impl LearnerKind {

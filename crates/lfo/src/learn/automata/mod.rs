@@ -10,3 +10,4 @@ pub mod counts;
 pub mod pfa;
 pub mod pfa_policy;
 pub mod transducer;
+pub mod smm;

@@ -1,0 +1,640 @@
+//! The frequency tree of windows and its red-blue merging (the structure of an [`Smm`](super::Smm)).
+//!
+//! **Tree.** Every position `t` of every trace starts a window `(x_t, y_t) (x_{t+1}, y_{t+1}) ...`
+//! of at most `depth` pairs (never across a trace's end); the windows are counted together in one
+//! tree whose root is the *stationary start*: a node is a sequence `w` of pairs, and its count of
+//! `(x, y)` is the number of windows that begin with `w` and continue with `(x, y)`. A node is made
+//! only when at least `min_count` windows reach it (FlexFringe's `STATE_COUNT`): a rarer pair is
+//! counted in its parent's row but gets no state of its own. The tree is built level by level,
+//! each node's windows a contiguous run of starts split by a counting sort on the next pair, so
+//! the work is the number of (window, depth) steps that reach a node, with no hashing.
+//!
+//! **Merging.** Alergia's red-blue loop: the root is red; the blue nodes (children of red nodes
+//! that are not red) are taken by decreasing count, lowest node number first on ties; a blue node
+//! is merged into the first red node it is compatible with, else promoted to red. A merge folds
+//! the blue subtree into the red state's (union-find with the red side as representative, counts
+//! added, missing children adopted), so loops appear and the machine generalises beyond `depth`.
+//!
+//! **Compatibility** is a likelihood-ratio (G) test over the whole pair walk of the two subtrees,
+//! not Alergia's per-frequency Hoeffding bound: for every input `x` seen at least `min_count`
+//! times on both sides, the two action rows form a 2 x K table, `G = 2 sum c ln(c / expected)`,
+//! `K - 1` degrees of freedom, where actions seen fewer than `symbol_count` times in the two rows
+//! together are pooled into one bin (FlexFringe's `SYMBOL_COUNT`). The merge is refused when the
+//! summed `G` exceeds the chi-square quantile of the summed degrees of freedom at level `alpha`.
+//! Summing matters here: a hidden mode (ZigZag's side) shows in many rows of a few counts each,
+//! which no single-row test can see, and a deterministic behaviour's agreeing rows add no degree
+//! of freedom to dilute it.
+//!
+//! Everything is iterative (explicit stacks and a heap); ties are broken by node number, so the
+//! result depends on the data only.
+
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+
+/// No node (a pair counted without a state of its own).
+pub(super) const NONE: u32 = u32::MAX;
+/// The number of `(perception, action)` pairs: pair code `5 x + y`.
+pub(super) const PAIRS: usize = 80;
+/// The end of a trace in the concatenated pair codes.
+pub(super) const SEP: u8 = u8::MAX;
+
+/// What the merging needs from the learner's settings.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct MergeSettings {
+    pub depth: usize,
+    pub min_count: u32,
+    pub symbol_count: u32,
+    pub alpha: f64,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Entry {
+    pair: u8,
+    count: u64,
+    child: u32,
+}
+
+/// The tree, then the machine as its merged nodes.
+struct Tree {
+    /// Per node, its row: one entry per pair seen after it, ascending by pair.
+    entries: Vec<Vec<Entry>>,
+    /// Per node, the number of windows that reached it (after folds, of its merged nodes).
+    total: Vec<u64>,
+    parent: Vec<u32>,
+    red: Vec<bool>,
+}
+
+/// The learned structure: per state, the pairs that lead somewhere and where. State 0 is the
+/// stationary start.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub(super) struct Machine {
+    pub next: Vec<[u32; PAIRS]>,
+}
+
+impl Tree {
+    fn node(&mut self, total: u64) -> u32 {
+        let id = u32::try_from(self.entries.len()).expect("fewer than 2^32 tree nodes");
+        self.entries.push(Vec::new());
+        self.total.push(total);
+        self.parent.push(id);
+        self.red.push(false);
+        id
+    }
+
+    fn find(&mut self, mut n: u32) -> u32 {
+        while self.parent[n as usize] != n {
+            let p = self.parent[n as usize];
+            self.parent[n as usize] = self.parent[p as usize];
+            n = p;
+        }
+        n
+    }
+
+    /// The tree of windows of `seq` (pair codes, each trace followed by [`SEP`]).
+    fn build(seq: &[u8], s: MergeSettings) -> Tree {
+        let mut tree = Tree {
+            entries: Vec::new(),
+            total: Vec::new(),
+            parent: Vec::new(),
+            red: Vec::new(),
+        };
+        let mut level: Vec<u32> = (0..seq.len())
+            .filter(|&t| seq[t] != SEP)
+            .map(|t| t as u32)
+            .collect();
+        let root = tree.node(level.len() as u64);
+        let mut nodes = vec![(root, 0usize, level.len())];
+        let mut next = Vec::new();
+        let mut next_nodes = Vec::new();
+        for d in 0..s.depth {
+            let expand = d + 1 < s.depth;
+            next.clear();
+            next_nodes.clear();
+            for &(node, lo, hi) in &nodes {
+                let mut hist = [0u32; PAIRS];
+                for &t in &level[lo..hi] {
+                    let p = seq[t as usize + d];
+                    if p != SEP {
+                        hist[usize::from(p)] += 1;
+                    }
+                }
+                let mut fill = [u32::MAX; PAIRS];
+                let mut entries = Vec::new();
+                let mut cursor = next.len();
+                for (p, &c) in hist.iter().enumerate() {
+                    if c == 0 {
+                        continue;
+                    }
+                    let child = if expand && c >= s.min_count {
+                        let id = tree.node(u64::from(c));
+                        fill[p] = cursor as u32;
+                        next_nodes.push((id, cursor, cursor + c as usize));
+                        cursor += c as usize;
+                        id
+                    } else {
+                        NONE
+                    };
+                    entries.push(Entry {
+                        pair: p as u8,
+                        count: u64::from(c),
+                        child,
+                    });
+                }
+                next.resize(cursor, 0);
+                for &t in &level[lo..hi] {
+                    let p = usize::from(seq[t as usize + d]);
+                    if p != usize::from(SEP) && fill[p] != u32::MAX {
+                        next[fill[p] as usize] = t;
+                        fill[p] += 1;
+                    }
+                }
+                tree.entries[node as usize] = entries;
+            }
+            std::mem::swap(&mut level, &mut next);
+            std::mem::swap(&mut nodes, &mut next_nodes);
+            if nodes.is_empty() {
+                break;
+            }
+        }
+        tree
+    }
+
+    /// Whether blue node `b` may be merged into red node `r` (see the module notes): `None` when
+    /// not, else the evidence against it, `G + Q` (twice the log-likelihood the merge loses in the
+    /// tested rows, plus the stratified shift), to choose among the compatible red nodes.
+    fn compatible(&mut self, r: u32, b: u32, s: MergeSettings) -> Option<f64> {
+        let (mut g, mut df) = (0.0, 0u64);
+        let mut cmh = [Stratified::default(); 16];
+        let mut stack = vec![(r, b, 0usize)];
+        let mut children = Vec::new();
+        while let Some((a, bb, d)) = stack.pop() {
+            let (ra, rb) = (self.rows(a), self.rows(bb));
+            for x in 0..16 {
+                let (gx, dfx) = g_test(&ra[x], &rb[x], s.min_count, s.symbol_count);
+                g += gx;
+                df += dfx;
+                cmh[x].add(&ra[x], &rb[x]);
+            }
+            if d >= s.depth {
+                continue;
+            }
+            children.clear();
+            common_children(
+                &self.entries[a as usize],
+                &self.entries[bb as usize],
+                &mut children,
+            );
+            for &(ca, cb) in &children {
+                let (ca, cb) = (self.find(ca), self.find(cb));
+                if ca != cb {
+                    stack.push((ca, cb, d + 1));
+                }
+            }
+        }
+        if g > chi_square_quantile(df, s.alpha) {
+            return None;
+        }
+        let (q, qdf) = cmh.iter().fold((0.0, 0), |(q, df), c| {
+            let (qx, dfx) = c.statistic();
+            (q + qx, df + dfx)
+        });
+        if q > chi_square_quantile(qdf, s.alpha) {
+            return None;
+        }
+        Some(g + q)
+    }
+
+    /// A node's action counts per input.
+    fn rows(&self, n: u32) -> [[u64; 5]; 16] {
+        let mut r = [[0u64; 5]; 16];
+        for e in &self.entries[n as usize] {
+            r[usize::from(e.pair / 5)][usize::from(e.pair % 5)] += e.count;
+        }
+        r
+    }
+
+    /// Folds `b` into `r`; calls `blue(child, its count, the red node)` for every child a red node
+    /// gains.
+    fn fold(&mut self, r: u32, b: u32, mut blue: impl FnMut(u32, u64, u32)) {
+        let mut stack = vec![(r, b)];
+        while let Some((a, bb)) = stack.pop() {
+            let (mut a, mut bb) = (self.find(a), self.find(bb));
+            if a == bb {
+                continue;
+            }
+            if self.red[bb as usize] && !self.red[a as usize] {
+                std::mem::swap(&mut a, &mut bb);
+            }
+            self.parent[bb as usize] = a;
+            self.total[a as usize] += self.total[bb as usize];
+            let moved = std::mem::take(&mut self.entries[bb as usize]);
+            let mut merged = Vec::with_capacity(moved.len() + self.entries[a as usize].len());
+            let old = std::mem::take(&mut self.entries[a as usize]);
+            let (mut i, mut j) = (0, 0);
+            while i < old.len() || j < moved.len() {
+                let take_old = j == moved.len() || (i < old.len() && old[i].pair < moved[j].pair);
+                let take_new = i == old.len() || (j < moved.len() && moved[j].pair < old[i].pair);
+                if take_old {
+                    merged.push(old[i]);
+                    i += 1;
+                } else if take_new {
+                    let e = moved[j];
+                    if e.child != NONE && self.red[a as usize] {
+                        let c = self.find(e.child);
+                        blue(c, self.total[c as usize], a);
+                    }
+                    merged.push(e);
+                    j += 1;
+                } else {
+                    let (mut e, f) = (old[i], moved[j]);
+                    e.count += f.count;
+                    match (e.child, f.child) {
+                        (NONE, c) => {
+                            e.child = c;
+                            if c != NONE && self.red[a as usize] {
+                                let c = self.find(c);
+                                blue(c, self.total[c as usize], a);
+                            }
+                        }
+                        (_, NONE) => {}
+                        (c, f) => stack.push((c, f)),
+                    }
+                    merged.push(e);
+                    i += 1;
+                    j += 1;
+                }
+            }
+            self.entries[a as usize] = merged;
+        }
+    }
+
+    /// The red-blue loop.
+    fn merge(&mut self, s: MergeSettings) -> Vec<u32> {
+        let mut reds = vec![0u32];
+        self.red[0] = true;
+        // Blue candidates: (count, node, the red parent it was found under).
+        let mut heap: BinaryHeap<(u64, Reverse<u32>, Reverse<u32>)> = BinaryHeap::new();
+        for e in &self.entries[0] {
+            if e.child != NONE {
+                heap.push((self.total[e.child as usize], Reverse(e.child), Reverse(0)));
+            }
+        }
+        while let Some((total, Reverse(b), Reverse(parent))) = heap.pop() {
+            if self.find(b) != b || self.red[b as usize] {
+                continue;
+            }
+            if self.total[b as usize] != total {
+                heap.push((self.total[b as usize], Reverse(b), Reverse(parent)));
+                continue;
+            }
+            // The compatible red node with the least evidence against the merge; on ties the
+            // red parent (a step that shows nothing keeps the state: modes persist), then the
+            // first red. Not simply the first compatible one: with little evidence everything
+            // is compatible, and the start state would swallow every rare node, forgetting what
+            // the machine knew.
+            let parent = self.find(parent);
+            let mut into: Option<(f64, u32)> = None;
+            let order = std::iter::once(parent).chain(reds.iter().copied());
+            for r in order.collect::<Vec<_>>() {
+                let r = self.find(r);
+                if let Some(score) = self.compatible(r, b, s)
+                    && into.is_none_or(|(best, _)| score < best)
+                {
+                    into = Some((score, r));
+                }
+            }
+            match into {
+                Some((_, r)) => {
+                    let mut gained = Vec::new();
+                    self.fold(r, b, |c, t, p| gained.push((t, Reverse(c), Reverse(p))));
+                    heap.extend(gained);
+                }
+                None => {
+                    self.red[b as usize] = true;
+                    reds.push(b);
+                    for e in &self.entries[b as usize] {
+                        if e.child != NONE {
+                            heap.push((self.total[e.child as usize], Reverse(e.child), Reverse(b)));
+                        }
+                    }
+                }
+            }
+        }
+        let mut out = Vec::with_capacity(reds.len());
+        for r in reds {
+            let r = self.find(r);
+            if !out.contains(&r) {
+                out.push(r);
+            }
+        }
+        out
+    }
+}
+
+/// The children both rows have, pair by pair.
+fn common_children(a: &[Entry], b: &[Entry], out: &mut Vec<(u32, u32)>) {
+    let (mut i, mut j) = (0, 0);
+    while i < a.len() && j < b.len() {
+        match a[i].pair.cmp(&b[j].pair) {
+            std::cmp::Ordering::Less => i += 1,
+            std::cmp::Ordering::Greater => j += 1,
+            std::cmp::Ordering::Equal => {
+                if a[i].child != NONE && b[j].child != NONE {
+                    out.push((a[i].child, b[j].child));
+                }
+                i += 1;
+                j += 1;
+            }
+        }
+    }
+}
+
+/// The G statistic `2 sum c ln(c / expected)` of the 2 x K table of two action rows, and its
+/// degrees of freedom `K - 1`, after pooling the actions seen fewer than `symbol_count` times in
+/// both rows together into one bin. Rows of fewer than `min_count` observations on either side
+/// are not tested: `(0, 0)`.
+pub(super) fn g_test(a: &[u64; 5], b: &[u64; 5], min_count: u32, symbol_count: u32) -> (f64, u64) {
+    let (na, nb): (u64, u64) = (a.iter().sum(), b.iter().sum());
+    if na < u64::from(min_count) || nb < u64::from(min_count) {
+        return (0.0, 0);
+    }
+    let mut bins: Vec<(u64, u64)> = Vec::with_capacity(6);
+    let mut pooled = (0u64, 0u64);
+    for y in 0..5 {
+        if a[y] + b[y] == 0 {
+            continue;
+        }
+        if a[y] + b[y] < u64::from(symbol_count) {
+            pooled.0 += a[y];
+            pooled.1 += b[y];
+        } else {
+            bins.push((a[y], b[y]));
+        }
+    }
+    if pooled.0 + pooled.1 > 0 {
+        bins.push(pooled);
+    }
+    if bins.len() < 2 {
+        return (0.0, 0);
+    }
+    let n = (na + nb) as f64;
+    let (na, nb) = (na as f64, nb as f64);
+    let term = |c: u64, side: f64, col: f64| {
+        if c == 0 {
+            0.0
+        } else {
+            let c = c as f64;
+            c * (c * n / (side * col)).ln()
+        }
+    };
+    let g: f64 = bins
+        .iter()
+        .map(|&(ca, cb)| {
+            let col = (ca + cb) as f64;
+            term(ca, na, col) + term(cb, nb, col)
+        })
+        .sum();
+    (2.0 * g, bins.len() as u64 - 1)
+}
+
+/// The generalised Cochran-Mantel-Haenszel statistic of one input over many 2 x 5 tables (strata,
+/// here the row pairs of the walk): the b side's counts minus their expectation under "same
+/// distribution in this stratum", summed over strata, against the summed hypergeometric covariance.
+/// It adds up a *consistent* shift seen a few times in each of many strata (a hidden mode shows in
+/// many rows of one or two observations), which no per-row test can see, and it compares like with
+/// like: a stratum weighs nothing unless both sides have it.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct Stratified {
+    dev: [f64; 5],
+    cov: [[f64; 5]; 5],
+}
+
+impl Stratified {
+    /// Adds one stratum: the two sides' counts per action.
+    pub(super) fn add(&mut self, a: &[u64; 5], b: &[u64; 5]) {
+        let (na, nb): (u64, u64) = (a.iter().sum(), b.iter().sum());
+        let n = na + nb;
+        if na == 0 || nb == 0 || n < 2 {
+            return;
+        }
+        let (nf, na, nb) = (n as f64, na as f64, nb as f64);
+        let m: [f64; 5] = std::array::from_fn(|y| (a[y] + b[y]) as f64);
+        let f = na * nb / (nf * nf * (nf - 1.0));
+        for y in 0..5 {
+            if m[y] == 0.0 {
+                continue;
+            }
+            self.dev[y] += b[y] as f64 - nb * m[y] / nf;
+            for z in 0..5 {
+                let diag = if y == z { nf * m[y] } else { 0.0 };
+                self.cov[y][z] += f * (diag - m[y] * m[z]);
+            }
+        }
+    }
+
+    /// `dev' cov^- dev` and its degrees of freedom (the rank of `cov`), by symmetric elimination
+    /// that skips the directions of no variance (the counts sum to their totals, so one always has
+    /// none).
+    pub(super) fn statistic(&self) -> (f64, u64) {
+        let (mut s, mut m) = (self.dev, self.cov);
+        let scale = (0..5).map(|y| m[y][y]).fold(0.0, f64::max);
+        if scale <= 0.0 {
+            return (0.0, 0);
+        }
+        let (mut q, mut df) = (0.0, 0);
+        for i in 0..5 {
+            let p = m[i][i];
+            if p <= 1e-9 * scale {
+                continue;
+            }
+            q += s[i] * s[i] / p;
+            df += 1;
+            for j in i + 1..5 {
+                let f = m[j][i] / p;
+                s[j] -= f * s[i];
+                for l in i + 1..5 {
+                    m[j][l] -= f * m[i][l];
+                }
+            }
+        }
+        (q, df)
+    }
+}
+
+/// The standard normal quantile `z` with `P(Z > z) = p`, `0 < p <= 0.5` (Abramowitz and Stegun
+/// 26.2.23, absolute error below 4.5e-4).
+pub(super) fn normal_upper_quantile(p: f64) -> f64 {
+    let t = (-2.0 * p.ln()).sqrt();
+    t - (2.515517 + 0.802853 * t + 0.010328 * t * t)
+        / (1.0 + 1.432788 * t + 0.189269 * t * t + 0.001308 * t * t * t)
+}
+
+/// The normal score of a chi-square statistic `q` on `df` degrees of freedom (Wilson and
+/// Hilferty: `(q / df)^(1/3)` is nearly normal with mean `1 - 2 / (9 df)`, variance `2 / (9 df)`);
+/// 0 for no degree of freedom.
+pub(super) fn chi_square_score(q: f64, df: u64) -> f64 {
+    if df == 0 {
+        return 0.0;
+    }
+    let h = 2.0 / (9.0 * df as f64);
+    ((q / df as f64).cbrt() - (1.0 - h)) / h.sqrt()
+}
+
+/// The chi-square quantile of `df` degrees of freedom at upper tail `alpha` (Wilson and Hilferty's
+/// cube-root normal approximation); 0 degrees of freedom give 0 (nothing to test, always passes).
+pub(super) fn chi_square_quantile(df: u64, alpha: f64) -> f64 {
+    if df == 0 {
+        return 0.0;
+    }
+    let k = df as f64;
+    let h = 2.0 / (9.0 * k);
+    let z = normal_upper_quantile(alpha);
+    k * (1.0 - h + z * h.sqrt()).powi(3).max(0.0)
+}
+
+/// The merged machine of the windows of `seq` (pair codes, each trace followed by [`SEP`]).
+pub(super) fn learn(seq: &[u8], s: MergeSettings) -> Machine {
+    let mut tree = Tree::build(seq, s);
+    let reds = tree.merge(s);
+    let mut index = vec![NONE; tree.entries.len()];
+    for (i, &r) in reds.iter().enumerate() {
+        index[r as usize] = i as u32;
+    }
+    let mut next = vec![[NONE; PAIRS]; reds.len()];
+    for (i, &r) in reds.iter().enumerate() {
+        for k in 0..tree.entries[r as usize].len() {
+            let e = tree.entries[r as usize][k];
+            if e.child != NONE {
+                let c = tree.find(e.child);
+                next[i][usize::from(e.pair)] = index[c as usize];
+            }
+        }
+    }
+    Machine { next }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn close(a: f64, b: f64, tol: f64) {
+        assert!((a - b).abs() < tol, "{a} != {b}");
+    }
+
+    #[test]
+    fn g_test_by_hand() {
+        // 2 x 2 table (6, 2) vs (2, 6): n = 16, each expected cell 4:
+        // G = 2 (6 ln(6/4) + 2 ln(2/4)) * 2 = 4 (6 ln 1.5 - 2 ln 2).
+        let (g, df) = g_test(&[6, 2, 0, 0, 0], &[2, 6, 0, 0, 0], 1, 1);
+        close(g, 4.0 * (6.0 * 1.5f64.ln() - 2.0 * 2f64.ln()), 1e-12);
+        assert_eq!(df, 1);
+        // Identical rows: G = 0, df = 2.
+        assert_eq!(g_test(&[3, 3, 3, 0, 0], &[3, 3, 3, 0, 0], 1, 1), (0.0, 2));
+        // Below min_count on one side: not tested.
+        assert_eq!(g_test(&[6, 2, 0, 0, 0], &[1, 0, 0, 0, 0], 2, 1), (0.0, 0));
+        // Pooling: actions 2 and 3 (1 + 1 and 0 + 1 < 3) make one bin (1, 2):
+        // a = [5, 0, 1, 0, 0], b = [0, 5, 1, 1, 0]:
+        // bins (5, 0), (0, 5), pooled (1, 2): n = 13, na = 6, nb = 7.
+        let (g, df) = g_test(&[5, 0, 1, 0, 0], &[0, 5, 1, 1, 0], 1, 3);
+        let (n, na, nb) = (13.0f64, 6.0f64, 7.0f64);
+        let expected = 2.0
+            * (5.0 * (5.0 * n / (na * 5.0)).ln()
+                + 5.0 * (5.0 * n / (nb * 5.0)).ln()
+                + 1.0 * (1.0 * n / (na * 3.0)).ln()
+                + 2.0 * (2.0 * n / (nb * 3.0)).ln());
+        close(g, expected, 1e-12);
+        assert_eq!(df, 2);
+        // Everything in one bin: nothing to test.
+        assert_eq!(g_test(&[4, 0, 0, 0, 0], &[9, 0, 0, 0, 0], 1, 1), (0.0, 0));
+    }
+
+    #[test]
+    fn cochran_mantel_haenszel_by_hand() {
+        // One 2 x 2 stratum a = (6, 2), b = (2, 6): n = 16, m = (8, 8). The b side's `up` count
+        // 2 against its expectation 8 * 8 / 16 = 4, variance 8 * 8 * 8 * 8 / (16^2 * 15):
+        // Q = 4 / (4096 / 3840) = 3.75 on 1 degree of freedom.
+        let mut c = Stratified::default();
+        c.add(&[6, 2, 0, 0, 0], &[2, 6, 0, 0, 0]);
+        let (q, df) = c.statistic();
+        close(q, 3.75, 1e-12);
+        assert_eq!(df, 1);
+        // Strata of one observation per side add up: 20 strata a = (1, 1) [for its 1/2 share
+        // of up], b = (1, 0). Each: n = 3, m = (2, 1), deviation 1 - 2/3 = 1/3, variance
+        // 2 * 1 / (9 * 2) * (3 * 2 - 4) = 2/9. Q = (20/3)^2 / (40/9) = 10.
+        let mut c = Stratified::default();
+        for _ in 0..20 {
+            c.add(&[1, 1, 0, 0, 0], &[1, 0, 0, 0, 0]);
+        }
+        let (q, df) = c.statistic();
+        close(q, 10.0, 1e-9);
+        assert_eq!(df, 1);
+        // A side alone, or one action only: no information.
+        let mut c = Stratified::default();
+        c.add(&[3, 0, 0, 0, 0], &[0, 0, 0, 0, 0]);
+        c.add(&[3, 0, 0, 0, 0], &[2, 0, 0, 0, 0]);
+        assert_eq!(c.statistic(), (0.0, 0));
+    }
+
+    #[test]
+    fn quantiles_are_near_the_tables() {
+        close(normal_upper_quantile(0.05), 1.6449, 1e-3);
+        close(normal_upper_quantile(0.001), 3.0902, 1e-3);
+        // Tables: chi2(1) 0.05 = 3.841, chi2(4) 0.05 = 9.488, chi2(10) 0.001 = 29.588,
+        // chi2(50) 0.001 = 86.661; Wilson-Hilferty is within 3% (worst at 1 df).
+        close(chi_square_quantile(1, 0.05) / 3.841, 1.0, 0.03);
+        close(chi_square_quantile(4, 0.05) / 9.488, 1.0, 0.01);
+        close(chi_square_quantile(10, 0.001) / 29.588, 1.0, 0.01);
+        close(chi_square_quantile(50, 0.001) / 86.661, 1.0, 0.005);
+        assert_eq!(chi_square_quantile(0, 0.01), 0.0);
+        // The score inverts the quantile.
+        close(chi_square_score(chi_square_quantile(7, 0.01), 7), normal_upper_quantile(0.01), 1e-9);
+        assert_eq!(chi_square_score(3.0, 0), 0.0);
+    }
+
+    fn settings(depth: usize) -> MergeSettings {
+        MergeSettings {
+            depth,
+            min_count: 1,
+            symbol_count: 1,
+            alpha: 0.001,
+        }
+    }
+
+    #[test]
+    fn tree_counts_windows_by_hand() {
+        // One trace of pairs 1 2 1 2 1, depth 2: windows (1 2) (2 1) (1 2) (2 1) (1).
+        let seq = [1, 2, 1, 2, 1, SEP];
+        let tree = Tree::build(&seq, settings(2));
+        let root = &tree.entries[0];
+        assert_eq!(root.len(), 2);
+        assert_eq!((root[0].pair, root[0].count), (1, 3));
+        assert_eq!((root[1].pair, root[1].count), (2, 2));
+        // After 1: then 2 twice (the last window ends at the trace's end).
+        let after1 = &tree.entries[root[0].child as usize];
+        assert_eq!(after1.len(), 1);
+        assert_eq!((after1[0].pair, after1[0].count), (2, 2));
+        assert_eq!(after1[0].child, NONE, "depth 2 stops here");
+        assert_eq!(tree.total[root[0].child as usize], 3);
+        // Two traces: no window crosses the separator.
+        let tree = Tree::build(&[1, SEP, 2, SEP], settings(3));
+        assert_eq!(tree.total[0], 2);
+        assert!(tree.entries[1].is_empty() && tree.entries[2].is_empty());
+    }
+
+    #[test]
+    fn a_periodic_sequence_folds_into_its_cycle() {
+        // 1 2 3 1 2 3 ...: three states, each pair leading to the next one.
+        let seq: Vec<u8> = (0..300)
+            .map(|i| (i % 3 + 1) as u8)
+            .chain([SEP])
+            .collect();
+        let m = learn(&seq, settings(6));
+        // The start, then the states after 1, after 2 and after 3.
+        assert_eq!(m.next.len(), 4, "{:?}", m.next.iter().map(|r| r[1..4].to_vec()).collect::<Vec<_>>());
+        let s1 = m.next[0][1];
+        let s2 = m.next[s1 as usize][2];
+        let s3 = m.next[s2 as usize][3];
+        assert_eq!(m.next[s3 as usize][1], s1);
+        assert_eq!(m.next[s1 as usize][1], NONE, "1 never follows 1");
+    }
+}
