@@ -39,10 +39,10 @@ mod merge;
 
 use self::merge::{MergeSettings, NONE, PAIRS, SEP};
 use super::transducer::{Transducer, TransducerParams};
-use crate::agents::{ActionDist, ContextWindow, MemoryModel, Policy, Strategy, sample};
+use crate::agents::{ActionDist, Behaviour, ContextWindow, MemoryModel, Policy, Strategy, sample};
 use crate::error::{Error, Result};
 use crate::learn::model_file::StoredModel;
-use crate::learn::{Learner, Score, SequenceModel, Tabulated};
+use crate::learn::{Learner, Score, SequenceModel, Structure, Tabulated};
 use crate::trace::Trace;
 use crate::world::{Action, Perception};
 use rand::{RngExt, SeedableRng};
@@ -120,6 +120,7 @@ impl SmmParams {
 
 impl crate::learn::LearnerParams for SmmParams {
     const USES_ENCODING: bool = false;
+    const SCORES_TRACES: bool = true;
 
     fn set_up(&mut self, memory: MemoryModel, _encoding: crate::learn::Encoding, _seed: u64) {
         self.memory = memory;
@@ -147,6 +148,9 @@ pub struct Smm {
     next: Vec<[u32; PAIRS]>,
     /// Per state, `C(s, x, y)` by pair: the visits of the training traces.
     counts: Vec<[u32; PAIRS]>,
+    /// Per state and action, where the action leads when its pair has no transition of its own
+    /// ([`by_action`]).
+    by_action: Vec<[u32; 5]>,
     context: Tabulated<Transducer>,
 }
 
@@ -180,6 +184,7 @@ impl Learner for SmmParams {
             label: label.to_owned(),
             memory,
             params: *self,
+            by_action: by_action(&machine.next, &machine.weights),
             counts: vec![[0; PAIRS]; machine.next.len()],
             next: machine.next,
             context: Tabulated::new(context),
@@ -193,19 +198,50 @@ impl Learner for SmmParams {
                 s = smm.advance(s, p);
             }
         }
+        // The file holds `counts`, so the fallback is derived from them, as on loading.
+        smm.by_action = by_action(&smm.next, &smm.counts);
         Ok(smm)
     }
 }
 
+/// Per state and action `y`, the target of the most frequent `(x, y)` with a transition (ties
+/// to the lowest `x`); `NONE` if the action has none. Hidden-state behaviours mostly update
+/// their state from what they did, so an unseen perception with a seen action usually leads
+/// where that action does.
+fn by_action(next: &[[u32; PAIRS]], weights: &[[u32; PAIRS]]) -> Vec<[u32; 5]> {
+    next.iter()
+        .zip(weights)
+        .map(|(n, w)| {
+            std::array::from_fn(|y| {
+                let mut best = (0, NONE);
+                for x in 0..16 {
+                    let p = x * 5 + y;
+                    if n[p] != NONE && (best.1 == NONE || w[p] > best.0) {
+                        best = (w[p], n[p]);
+                    }
+                }
+                best.1
+            })
+        })
+        .collect()
+}
+
 impl Smm {
-    /// The state after pair `p` from state `s`, re-synchronising at the start when undefined.
+    /// The state after pair `p` from state `s`: `delta(s, x, y)`; else where action `y` leads
+    /// from `s` ([`by_action`]); else re-synchronising at the start, `delta(0, x, y)`; else the
+    /// start.
     #[inline]
     fn advance(&self, s: u32, p: usize) -> u32 {
-        match self.next[s as usize][p] {
-            NONE => match self.next[0][p] {
-                NONE => 0,
-                n => n,
-            },
+        let n = self.next[s as usize][p];
+        if n != NONE {
+            return n;
+        }
+        let n = self.by_action[s as usize][p % 5];
+        if n != NONE {
+            return n;
+        }
+        match self.next[0][p] {
+            NONE => 0,
             n => n,
         }
     }
@@ -332,6 +368,28 @@ impl SequenceModel for Smm {
         self.for_each_log_prob(trace, |t, lp| out[t] = lp);
         out
     }
+
+    fn structure(&self) -> Structure {
+        Structure {
+            states: Some(self.states()),
+            shape: format!("fallback {}", self.memory.shape()),
+        }
+    }
+}
+
+/// It acts by sampling `P(. | s, x)` and tracks its state; it is no context [`Policy`].
+impl Behaviour for Smm {
+    fn label(&self) -> &str {
+        &self.label
+    }
+
+    fn is_stochastic(&self) -> bool {
+        true
+    }
+
+    fn agent(&self, seed: u64) -> Box<dyn Strategy + '_> {
+        Box::new(SmmAgent::new(self, seed))
+    }
 }
 
 /// An [`Smm`] acting: it tracks its state and context window through what it does and sees.
@@ -417,6 +475,10 @@ impl StoredModel for Smm {
     type Params = SmmFileParams;
     type Counts = SmmFileCounts;
 
+    fn memory(&self) -> MemoryModel {
+        self.memory
+    }
+
     fn parts(&self) -> (SmmFileParams, SmmFileCounts) {
         let mut rows = Vec::new();
         for s in 0..self.states() {
@@ -501,6 +563,7 @@ impl StoredModel for Smm {
             label: label.to_owned(),
             memory,
             params,
+            by_action: by_action(&next, &table),
             next,
             counts: table,
             context: Tabulated::new(context),
@@ -514,19 +577,3 @@ impl StoredModel for Smm {
 
 #[cfg(test)]
 mod tests;
-
-// TEMP until the foundation lands
-impl Policy for Smm {
-    fn label(&self) -> &str {
-        &self.label
-    }
-    fn memory(&self) -> MemoryModel {
-        self.memory
-    }
-    fn distribution(&self, ctx: crate::agents::Context) -> ActionDist {
-        self.context.distribution(ctx)
-    }
-    fn is_stochastic(&self) -> bool {
-        true
-    }
-}

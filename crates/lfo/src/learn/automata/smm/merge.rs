@@ -69,6 +69,8 @@ struct Tree {
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub(super) struct Machine {
     pub next: Vec<[u32; PAIRS]>,
+    /// The windows' count of each transition (saturated at `u32::MAX`).
+    pub weights: Vec<[u32; PAIRS]>,
 }
 
 impl Tree {
@@ -162,18 +164,28 @@ impl Tree {
     /// Whether blue node `b` may be merged into red node `r` (see the module notes): `None` when
     /// not, else the evidence against it, `G + Q` (twice the log-likelihood the merge loses in the
     /// tested rows, plus the stratified shift), to choose among the compatible red nodes.
-    fn compatible(&mut self, r: u32, b: u32, s: MergeSettings) -> Option<f64> {
+    ///
+    /// `G` only grows along the walk and `Q >= 0`, so the walk stops as soon as `G` passes
+    /// `bound` (the best score so far): that red node cannot win.
+    fn compatible(&mut self, r: u32, b: u32, s: MergeSettings, bound: f64) -> Option<f64> {
         let (mut g, mut df) = (0.0, 0u64);
         let mut cmh = [Stratified::default(); 16];
         let mut stack = vec![(r, b, 0usize)];
         let mut children = Vec::new();
         while let Some((a, bb, d)) = stack.pop() {
             let (ra, rb) = (self.rows(a), self.rows(bb));
-            for x in 0..16 {
+            let both = inputs(&self.entries[a as usize]) & inputs(&self.entries[bb as usize]);
+            let mut xs = both;
+            while xs != 0 {
+                let x = xs.trailing_zeros() as usize;
+                xs &= xs - 1;
                 let (gx, dfx) = g_test(&ra[x], &rb[x], s.min_count, s.symbol_count);
                 g += gx;
                 df += dfx;
                 cmh[x].add(&ra[x], &rb[x]);
+            }
+            if g > bound {
+                return None;
             }
             if d >= s.depth {
                 continue;
@@ -297,8 +309,9 @@ impl Tree {
             let order = std::iter::once(parent).chain(reds.iter().copied());
             for r in order.collect::<Vec<_>>() {
                 let r = self.find(r);
-                if let Some(score) = self.compatible(r, b, s)
-                    && into.is_none_or(|(best, _)| score < best)
+                let bound = into.map_or(f64::INFINITY, |(best, _)| best);
+                if let Some(score) = self.compatible(r, b, s, bound)
+                    && score < bound
                 {
                     into = Some((score, r));
                 }
@@ -329,6 +342,11 @@ impl Tree {
         }
         out
     }
+}
+
+/// The inputs a row has, as a bit mask.
+fn inputs(entries: &[Entry]) -> u32 {
+    entries.iter().fold(0, |m, e| m | 1 << (e.pair / 5))
 }
 
 /// The children both rows have, pair by pair.
@@ -469,17 +487,6 @@ pub(super) fn normal_upper_quantile(p: f64) -> f64 {
         / (1.0 + 1.432788 * t + 0.189269 * t * t + 0.001308 * t * t * t)
 }
 
-/// The normal score of a chi-square statistic `q` on `df` degrees of freedom (Wilson and
-/// Hilferty: `(q / df)^(1/3)` is nearly normal with mean `1 - 2 / (9 df)`, variance `2 / (9 df)`);
-/// 0 for no degree of freedom.
-pub(super) fn chi_square_score(q: f64, df: u64) -> f64 {
-    if df == 0 {
-        return 0.0;
-    }
-    let h = 2.0 / (9.0 * df as f64);
-    ((q / df as f64).cbrt() - (1.0 - h)) / h.sqrt()
-}
-
 /// The chi-square quantile of `df` degrees of freedom at upper tail `alpha` (Wilson and Hilferty's
 /// cube-root normal approximation); 0 degrees of freedom give 0 (nothing to test, always passes).
 pub(super) fn chi_square_quantile(df: u64, alpha: f64) -> f64 {
@@ -501,16 +508,18 @@ pub(super) fn learn(seq: &[u8], s: MergeSettings) -> Machine {
         index[r as usize] = i as u32;
     }
     let mut next = vec![[NONE; PAIRS]; reds.len()];
+    let mut weights = vec![[0; PAIRS]; reds.len()];
     for (i, &r) in reds.iter().enumerate() {
         for k in 0..tree.entries[r as usize].len() {
             let e = tree.entries[r as usize][k];
+            weights[i][usize::from(e.pair)] = u32::try_from(e.count).unwrap_or(u32::MAX);
             if e.child != NONE {
                 let c = tree.find(e.child);
                 next[i][usize::from(e.pair)] = index[c as usize];
             }
         }
     }
-    Machine { next }
+    Machine { next, weights }
 }
 
 #[cfg(test)]
@@ -586,9 +595,7 @@ mod tests {
         close(chi_square_quantile(10, 0.001) / 29.588, 1.0, 0.01);
         close(chi_square_quantile(50, 0.001) / 86.661, 1.0, 0.005);
         assert_eq!(chi_square_quantile(0, 0.01), 0.0);
-        // The score inverts the quantile.
-        close(chi_square_score(chi_square_quantile(7, 0.01), 7), normal_upper_quantile(0.01), 1e-9);
-        assert_eq!(chi_square_score(3.0, 0), 0.0);
+
     }
 
     fn settings(depth: usize) -> MergeSettings {
