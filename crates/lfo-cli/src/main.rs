@@ -21,6 +21,7 @@ macro_rules! println {
 }
 
 mod experiment;
+mod export;
 mod learn;
 mod maps;
 mod output;
@@ -66,6 +67,9 @@ enum Command {
     /// Run one of the thesis's experiments and print its tables beside the thesis's.
     #[command(subcommand)]
     Experiment(experiment::ExperimentCommand),
+    /// Write a trained model in another format (dot: a state machine's graph).
+    #[command(subcommand)]
+    Export(export::ExportCommand),
 }
 
 /// How every command writes its files (`lfo --help`).
@@ -110,6 +114,7 @@ fn main() -> ExitCode {
         Command::Train(args) => learn::train_cmd(args),
         Command::Run(args) => learn::run_cmd(args),
         Command::Evaluate(cmd) => learn::evaluate_cmd(cmd),
+        Command::Export(cmd) => export::run(cmd),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

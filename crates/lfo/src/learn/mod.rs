@@ -18,7 +18,7 @@ pub mod model_file;
 pub mod registry;
 pub mod tabulated;
 
-pub use automata::{counts, pfa, pfa_policy, transducer};
+pub use automata::{counts, pfa, pfa_policy, smm, transducer};
 pub use classifiers::{bayes, features, knn, mlp, pnn, tree};
 
 pub use bayes::{NaiveBayes, NaiveBayesModel, NaiveBayesParams};
@@ -28,6 +28,7 @@ pub use mlp::{Mlp, MlpModel, RpropParams};
 pub use pfa::{Pfa, PfaParams, StateRow};
 pub use pfa_policy::{PfaPolicy, PfaPolicyParams, PfaReading};
 pub use pnn::{Pnn, PnnModel, PnnParams};
+pub use smm::{Smm, SmmAgent, SmmParams};
 pub use registry::{
     AnyModel, LearnerKind, LearnerParams, LearnerSettings, LearnerSpec, Registered, train,
 };
