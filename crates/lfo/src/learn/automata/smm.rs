@@ -148,9 +148,6 @@ pub struct Smm {
     next: Vec<[u32; PAIRS]>,
     /// Per state, `C(s, x, y)` by pair: the visits of the training traces.
     counts: Vec<[u32; PAIRS]>,
-    /// Per state and action, where the action leads when its pair has no transition of its own
-    /// ([`by_action`]).
-    by_action: Vec<[u32; 5]>,
     context: Tabulated<Transducer>,
 }
 
@@ -184,7 +181,6 @@ impl Learner for SmmParams {
             label: label.to_owned(),
             memory,
             params: *self,
-            by_action: by_action(&machine.next, &machine.weights),
             counts: vec![[0; PAIRS]; machine.next.len()],
             next: machine.next,
             context: Tabulated::new(context),
@@ -198,45 +194,16 @@ impl Learner for SmmParams {
                 s = smm.advance(s, p);
             }
         }
-        // The file holds `counts`, so the fallback is derived from them, as on loading.
-        smm.by_action = by_action(&smm.next, &smm.counts);
         Ok(smm)
     }
 }
 
-/// Per state and action `y`, the target of the most frequent `(x, y)` with a transition (ties
-/// to the lowest `x`); `NONE` if the action has none. Hidden-state behaviours mostly update
-/// their state from what they did, so an unseen perception with a seen action usually leads
-/// where that action does.
-fn by_action(next: &[[u32; PAIRS]], weights: &[[u32; PAIRS]]) -> Vec<[u32; 5]> {
-    next.iter()
-        .zip(weights)
-        .map(|(n, w)| {
-            std::array::from_fn(|y| {
-                let mut best = (0, NONE);
-                for x in 0..16 {
-                    let p = x * 5 + y;
-                    if n[p] != NONE && (best.1 == NONE || w[p] > best.0) {
-                        best = (w[p], n[p]);
-                    }
-                }
-                best.1
-            })
-        })
-        .collect()
-}
-
 impl Smm {
-    /// The state after pair `p` from state `s`: `delta(s, x, y)`; else where action `y` leads
-    /// from `s` ([`by_action`]); else re-synchronising at the start, `delta(0, x, y)`; else the
-    /// start.
+    /// The state after pair `p` from state `s`: `delta(s, x, y)`; else re-synchronising at the
+    /// start, `delta(0, x, y)`; else the start.
     #[inline]
     fn advance(&self, s: u32, p: usize) -> u32 {
         let n = self.next[s as usize][p];
-        if n != NONE {
-            return n;
-        }
-        let n = self.by_action[s as usize][p % 5];
         if n != NONE {
             return n;
         }
@@ -563,7 +530,6 @@ impl StoredModel for Smm {
             label: label.to_owned(),
             memory,
             params,
-            by_action: by_action(&next, &table),
             next,
             counts: table,
             context: Tabulated::new(context),

@@ -69,8 +69,6 @@ struct Tree {
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub(super) struct Machine {
     pub next: Vec<[u32; PAIRS]>,
-    /// The windows' count of each transition (saturated at `u32::MAX`).
-    pub weights: Vec<[u32; PAIRS]>,
 }
 
 impl Tree {
@@ -508,18 +506,16 @@ pub(super) fn learn(seq: &[u8], s: MergeSettings) -> Machine {
         index[r as usize] = i as u32;
     }
     let mut next = vec![[NONE; PAIRS]; reds.len()];
-    let mut weights = vec![[0; PAIRS]; reds.len()];
     for (i, &r) in reds.iter().enumerate() {
         for k in 0..tree.entries[r as usize].len() {
             let e = tree.entries[r as usize][k];
-            weights[i][usize::from(e.pair)] = u32::try_from(e.count).unwrap_or(u32::MAX);
             if e.child != NONE {
                 let c = tree.find(e.child);
                 next[i][usize::from(e.pair)] = index[c as usize];
             }
         }
     }
-    Machine { next, weights }
+    Machine { next }
 }
 
 #[cfg(test)]
