@@ -28,10 +28,10 @@ pub use mlp::{Mlp, MlpModel, RpropParams};
 pub use pfa::{Pfa, PfaParams, StateRow};
 pub use pfa_policy::{PfaPolicy, PfaPolicyParams, PfaReading};
 pub use pnn::{Pnn, PnnModel, PnnParams};
-pub use smm::{Smm, SmmAgent, SmmParams};
 pub use registry::{
     AnyModel, LearnerKind, LearnerParams, LearnerSettings, LearnerSpec, Registered, train,
 };
+pub use smm::{Smm, SmmAgent, SmmParams};
 pub use tabulated::{Tabulated, fast_agent};
 pub use transducer::{Transducer, TransducerParams};
 pub use tree::{DecisionTree, DecisionTreeModel, DecisionTreeParams};

@@ -22,8 +22,8 @@
 //! tables) and [`train`] is the one entry point the CLI and the experiments share.
 
 use super::automata::pfa_policy::{PfaPolicy, PfaPolicyParams};
-use super::automata::transducer::{Transducer, TransducerParams};
 use super::automata::smm::{Smm, SmmParams};
+use super::automata::transducer::{Transducer, TransducerParams};
 use super::classifiers::bayes::{NaiveBayesModel, NaiveBayesParams};
 use super::classifiers::features::Encoding;
 use super::classifiers::knn::{KnnModel, KnnParams};

@@ -9,5 +9,5 @@
 pub mod counts;
 pub mod pfa;
 pub mod pfa_policy;
-pub mod transducer;
 pub mod smm;
+pub mod transducer;

@@ -17,7 +17,16 @@
 //!
 //! **Compatibility and small counts**: a likelihood-ratio (G) test summed over the two subtrees,
 //! actions rarer than `symbol_count` pooled, rows of fewer than `min_count` observations untested,
-//! nodes reached by fewer than `min_count` windows not made (see [`merge`]).
+//! nodes reached by fewer than `min_count` windows not made, and a stratified (Cochran-Mantel-
+//! Haenszel) test that adds up a consistent shift spread thinly over many rows (see [`merge`]).
+//! A blue node goes to the compatible red node of least evidence against the merge, its red parent
+//! first on ties.
+//!
+//! **Known limit.** The evidence for a rare transition (a mode flip that shows only at the next
+//! rare event) lies deeper than the pruned tree reaches, so such a flip is often not learned;
+//! the machine still tells the mode from its random twin when it re-learns the mode at each
+//! showing. On fresh maps the thesis's ZigZag and Crash are recognised no better than by the
+//! transducer (the machine meets `(state, perception)` pairs it never saw, and falls back).
 //!
 //! **Probabilities.** The windows count one observation in up to `depth` nodes, which is fine for
 //! telling futures apart but not for a likelihood. So once the structure is fixed, each training
@@ -33,7 +42,12 @@
 //! **Unknown transitions.** When `delta(s, x, y)` is undefined (a pair never followed by a state of
 //! its own from `s`), the machine re-synchronises at the stationary start: the next state is
 //! `delta(start, x, y)`, or the start itself if that is undefined too. Scoring, acting and the
-//! training counts all use this one rule ([`Smm::advance`]).
+//! training counts all use this one rule (`Smm::advance`).
+//!
+//! **Model file** (`kind = "smm"`): `params` the four settings; `counts` the number of states,
+//! `rows` `[s, x, [C(s, x, y) per action], [delta(s, x, y) per action or null]]` ascending by
+//! `(s, x)`, and `contexts` the context model's counts as in a transducer's file. Loading checks
+//! the settings, the order, every state index and the contexts, naming the file.
 
 mod merge;
 
@@ -112,7 +126,10 @@ impl SmmParams {
             return Err("symbol_count: expected at least 1, got 0".into());
         }
         if !(self.alpha > 0.0 && self.alpha <= 0.5) {
-            return Err(format!("alpha: expected 0 < alpha <= 0.5, got {}", self.alpha));
+            return Err(format!(
+                "alpha: expected 0 < alpha <= 0.5, got {}",
+                self.alpha
+            ));
         }
         Ok(())
     }
@@ -172,7 +189,11 @@ impl Learner for SmmParams {
         }
         let mut seq = Vec::with_capacity(n);
         for t in traces {
-            seq.extend(t.observations.iter().map(|o| pair(o.perception, o.action) as u8));
+            seq.extend(
+                t.observations
+                    .iter()
+                    .map(|o| pair(o.perception, o.action) as u8),
+            );
             seq.push(SEP);
         }
         let machine = merge::learn(&seq, self.merge_settings());
@@ -284,8 +305,8 @@ impl Smm {
                 let base = usize::from(x) * 5;
                 let row = &self.counts[s][base..base + 5];
                 let n: u64 = row.iter().map(|&v| u64::from(v)).sum();
-                for y in 0..5 {
-                    if row[y] == 0 {
+                for (y, &c) in row.iter().enumerate() {
+                    if c == 0 {
                         continue;
                     }
                     let p = base + y;
@@ -295,7 +316,7 @@ impl Smm {
                         "{}/{}:{:.2}",
                         Perception::from_code(x).expect("a perception code"),
                         Action::ALL[y].name(),
-                        f64::from(row[y]) / n as f64
+                        f64::from(c) / n as f64
                     );
                     let key = (target, !defined);
                     match edges.iter_mut().find(|e| e.0 == key) {
@@ -507,7 +528,9 @@ impl StoredModel for Smm {
             if i > 0 {
                 let (ps, px, _, _) = counts.rows[i - 1];
                 if (ps, px) >= (s, x) {
-                    return Err(format!("row {i}: not in strictly ascending (state, perception) order"));
+                    return Err(format!(
+                        "row {i}: not in strictly ascending (state, perception) order"
+                    ));
                 }
             }
             if c.iter().all(|&v| v == 0) && t.iter().all(Option::is_none) {

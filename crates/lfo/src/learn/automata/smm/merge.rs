@@ -465,11 +465,12 @@ impl Stratified {
             }
             q += s[i] * s[i] / p;
             df += 1;
+            let pivot_row = m[i];
             for j in i + 1..5 {
                 let f = m[j][i] / p;
                 s[j] -= f * s[i];
-                for l in i + 1..5 {
-                    m[j][l] -= f * m[i][l];
+                for (mjl, &mil) in m[j].iter_mut().zip(&pivot_row).skip(i + 1) {
+                    *mjl -= f * mil;
                 }
             }
         }
@@ -591,7 +592,6 @@ mod tests {
         close(chi_square_quantile(10, 0.001) / 29.588, 1.0, 0.01);
         close(chi_square_quantile(50, 0.001) / 86.661, 1.0, 0.005);
         assert_eq!(chi_square_quantile(0, 0.01), 0.0);
-
     }
 
     fn settings(depth: usize) -> MergeSettings {
@@ -627,13 +627,15 @@ mod tests {
     #[test]
     fn a_periodic_sequence_folds_into_its_cycle() {
         // 1 2 3 1 2 3 ...: three states, each pair leading to the next one.
-        let seq: Vec<u8> = (0..300)
-            .map(|i| (i % 3 + 1) as u8)
-            .chain([SEP])
-            .collect();
+        let seq: Vec<u8> = (0..300).map(|i| (i % 3 + 1) as u8).chain([SEP]).collect();
         let m = learn(&seq, settings(6));
         // The start, then the states after 1, after 2 and after 3.
-        assert_eq!(m.next.len(), 4, "{:?}", m.next.iter().map(|r| r[1..4].to_vec()).collect::<Vec<_>>());
+        assert_eq!(
+            m.next.len(),
+            4,
+            "{:?}",
+            m.next.iter().map(|r| r[1..4].to_vec()).collect::<Vec<_>>()
+        );
         let s1 = m.next[0][1];
         let s2 = m.next[s1 as usize][2];
         let s3 = m.next[s2 as usize][3];

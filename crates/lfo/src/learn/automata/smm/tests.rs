@@ -1,7 +1,7 @@
 use super::*;
 use crate::learn::AnyModel;
 use crate::trace::Observation;
-use proptest::prelude::*;
+use proptest::prelude::{ProptestConfig, prop_assert, prop_assert_eq, proptest};
 use rand::RngExt;
 
 fn x(code: u8) -> Perception {
@@ -19,7 +19,9 @@ fn trace(obs: &[(u8, Action)]) -> Trace {
 }
 
 fn fit(traces: &[Trace], label: &str) -> Smm {
-    SmmParams::new(MemoryModel::MODEL3).fit(traces, label).unwrap()
+    SmmParams::new(MemoryModel::MODEL3)
+        .fit(traces, label)
+        .unwrap()
 }
 
 /// A machine a fixed window cannot read: frequent inputs 0 and 1 get `up` and `down` in either
@@ -33,7 +35,11 @@ fn hidden_mode_trace(random: bool, steps: usize, seed: u64) -> Trace {
     let mut obs = Vec::with_capacity(steps);
     let mut since_rare = 2;
     for _ in 0..steps {
-        let u = if since_rare < 2 { 0.9 * rng.random::<f64>() } else { rng.random::<f64>() };
+        let u = if since_rare < 2 {
+            0.9 * rng.random::<f64>()
+        } else {
+            rng.random::<f64>()
+        };
         let p = if u < 0.45 {
             0
         } else if u < 0.9 {
@@ -76,7 +82,11 @@ fn training(random: bool, seed: u64) -> Vec<Trace> {
 /// (ties count half).
 fn separation(a: &dyn SequenceModel, b: &dyn SequenceModel, ta: &[Trace], tb: &[Trace]) -> f64 {
     let mut right = 0.0;
-    for (t, mine_is_a) in ta.iter().map(|t| (t, true)).chain(tb.iter().map(|t| (t, false))) {
+    for (t, mine_is_a) in ta
+        .iter()
+        .map(|t| (t, true))
+        .chain(tb.iter().map(|t| (t, false)))
+    {
         let (la, lb) = (a.score(t).log_prob, b.score(t).log_prob);
         let d = if mine_is_a { la - lb } else { lb - la };
         right += if d > 0.0 {
@@ -92,9 +102,16 @@ fn separation(a: &dyn SequenceModel, b: &dyn SequenceModel, ta: &[Trace], tb: &[
 
 #[test]
 fn a_hidden_mode_is_learned_and_told_from_its_random_twin() {
-    let (moded, twin) = (fit(&training(false, 1), "mode"), fit(&training(true, 2), "twin"));
-    let tests_a: Vec<Trace> = (0..20).map(|i| hidden_mode_trace(false, 1500, 900 + i)).collect();
-    let tests_b: Vec<Trace> = (0..20).map(|i| hidden_mode_trace(true, 1500, 950 + i)).collect();
+    let (moded, twin) = (
+        fit(&training(false, 1), "mode"),
+        fit(&training(true, 2), "twin"),
+    );
+    let tests_a: Vec<Trace> = (0..20)
+        .map(|i| hidden_mode_trace(false, 1500, 900 + i))
+        .collect();
+    let tests_b: Vec<Trace> = (0..20)
+        .map(|i| hidden_mode_trace(true, 1500, 950 + i))
+        .collect();
     let smm = separation(&moded, &twin, &tests_a, &tests_b);
     let ctx = |random, seed| {
         TransducerParams::new(MemoryModel::MODEL3)
@@ -105,15 +122,26 @@ fn a_hidden_mode_is_learned_and_told_from_its_random_twin() {
     let window = separation(&ca, &cb, &tests_a, &tests_b);
     eprintln!("hidden mode separation: smm {smm}, transducer {window}");
     assert!(smm >= 0.95, "smm separation {smm}");
-    assert!(smm > window + 0.2, "smm {smm} vs the Model 3 transducer {window}");
+    assert!(
+        smm > window + 0.2,
+        "smm {smm} vs the Model 3 transducer {window}"
+    );
     // The mode's machine knows the mode after an input 2: it predicts the next one.
     let mut agent = SmmAgent::new(&moded, 0);
-    for (p, y) in [(0, Action::Up), (2, Action::Left), (1, Action::Down), (0, Action::Up)] {
+    for (p, y) in [
+        (0, Action::Up),
+        (2, Action::Left),
+        (1, Action::Down),
+        (0, Action::Up),
+    ] {
         agent.observe(x(p), y);
     }
     let d = agent.action_probs(x(2));
-    assert!(d[Action::Left.code() as usize] > 0.6, "{d:?}, {}", moded.to_dot());
-
+    assert!(
+        d[Action::Left.code() as usize] > 0.6,
+        "{d:?}, {}",
+        moded.to_dot()
+    );
 }
 
 #[test]
@@ -126,7 +154,11 @@ fn states_with_different_action_distributions_are_not_merged() {
     let mut prev = Action::Up;
     for t in 0..3000 {
         if t % 2 == 0 {
-            prev = if rng.random::<bool>() { Action::Up } else { Action::Down };
+            prev = if rng.random::<bool>() {
+                Action::Up
+            } else {
+                Action::Down
+            };
             obs.push((1, prev));
         } else {
             let same = rng.random::<f64>() < 0.8;
@@ -155,7 +187,10 @@ fn states_with_different_action_distributions_are_not_merged() {
         }
     }
     let (up, down) = (sums[0] / n[0], sums[1] / n[1]);
-    assert!((up - 0.8).abs() < 0.05 && (down - 0.2).abs() < 0.05, "{up} {down}");
+    assert!(
+        (up - 0.8).abs() < 0.05 && (down - 0.2).abs() < 0.05,
+        "{up} {down}"
+    );
 }
 
 #[test]
@@ -166,7 +201,12 @@ fn smoothing_and_resynchronising_by_hand() {
         depth: 1,
         ..SmmParams::new(MemoryModel::MODEL1)
     };
-    let tr = trace(&[(1, Action::Up), (1, Action::Up), (1, Action::Down), (2, Action::Left)]);
+    let tr = trace(&[
+        (1, Action::Up),
+        (1, Action::Up),
+        (1, Action::Down),
+        (2, Action::Left),
+    ]);
     let m = params.fit(std::slice::from_ref(&tr), "t").unwrap();
     assert_eq!(m.states(), 1);
     let ctx = TransducerParams::new(MemoryModel::MODEL1)
@@ -182,7 +222,11 @@ fn smoothing_and_resynchronising_by_hand() {
     let pc3 = ctx.distribution(MemoryModel::MODEL1.context(&w3));
     // (s0, 3) never seen: the context model's own probability.
     let expected = ((2.0 + 2.0 * pc[0]) / 5.0f64).ln() + pc3[3].ln();
-    assert!((s.log_prob - expected).abs() < 1e-12, "{} {expected}", s.log_prob);
+    assert!(
+        (s.log_prob - expected).abs() < 1e-12,
+        "{} {expected}",
+        s.log_prob
+    );
 }
 
 #[test]
@@ -236,7 +280,10 @@ fn corrupt_model_files_are_clear_errors() {
     let e = edit(&|v| v["counts"]["states"] = 0.into());
     assert!(e.contains("bad.json") && e.contains("at least 1"), "{e}");
     let e = edit(&|v| v["counts"]["rows"][0][3][0] = 99999.into());
-    assert!(e.contains("bad.json") && e.contains("transition to state 99999"), "{e}");
+    assert!(
+        e.contains("bad.json") && e.contains("transition to state 99999"),
+        "{e}"
+    );
     let e = edit(&|v| v["counts"]["rows"][0][1] = 16.into());
     assert!(e.contains("perception 16"), "{e}");
     let e = edit(&|v| {
@@ -377,11 +424,7 @@ fn test_trace(kind: StrategyKind, map: &Map, seed: u64) -> Trace {
 
 /// Per strategy, the fraction of its fresh-map traces that the models recognise as it (the
 /// model of highest likelihood; a tie of `k` counts `1 / k`).
-fn recognition(
-    kinds: &[StrategyKind],
-    models: &[&dyn SequenceModel],
-    maps: &[Map],
-) -> Vec<f64> {
+fn recognition(kinds: &[StrategyKind], models: &[&dyn SequenceModel], maps: &[Map]) -> Vec<f64> {
     kinds
         .iter()
         .enumerate()
@@ -423,13 +466,21 @@ fn train_all(kinds: &[StrategyKind], memory: MemoryModel) -> (Vec<Smm>, Vec<Tran
 #[test]
 fn deterministic_strategies_follow_their_own_traces_with_high_probability() {
     let maps = training_maps();
-    for kind in [StrategyKind::ZIGZAG, StrategyKind::CRASH, StrategyKind::new(&MOWER)] {
+    for kind in [
+        StrategyKind::ZIGZAG,
+        StrategyKind::CRASH,
+        StrategyKind::new(&MOWER),
+    ] {
         let data = training_traces(kind, &maps, 1500, 2015).unwrap();
         let m = fit(&data, kind.name());
         for t in &data {
             let per_step = (m.score(t).log_prob / t.len() as f64).exp();
             eprintln!("{}: {per_step:.3} per step on its own trace", kind.name());
-            assert!(per_step > 0.8, "{}: {per_step} per step on its own trace", kind.name());
+            assert!(
+                per_step > 0.8,
+                "{}: {per_step} per step on its own trace",
+                kind.name()
+            );
         }
     }
 }
@@ -439,13 +490,18 @@ fn deterministic_strategies_follow_their_own_traces_with_high_probability() {
 #[test]
 fn twins_on_fresh_maps_are_told_apart_better_than_by_the_transducer() {
     let maps = fresh_maps(12, 3);
-    for pair in [[StrategyKind::new(&MOWER), StrategyKind::new(&RND_MOWER)]] {
+    {
+        let pair = [StrategyKind::new(&MOWER), StrategyKind::new(&RND_MOWER)];
         let (smm, ctx) = train_all(&pair, MemoryModel::MODEL3);
         let s: Vec<&dyn SequenceModel> = smm.iter().map(|m| m as &dyn SequenceModel).collect();
         let c: Vec<&dyn SequenceModel> = ctx.iter().map(|m| m as &dyn SequenceModel).collect();
         let (rs, rc) = (recognition(&pair, &s, &maps), recognition(&pair, &c, &maps));
         let (ms, mc) = ((rs[0] + rs[1]) / 2.0, (rc[0] + rc[1]) / 2.0);
-        eprintln!("{} / {}: smm {rs:?}, transducer {rc:?}", pair[0].name(), pair[1].name());
+        eprintln!(
+            "{} / {}: smm {rs:?}, transducer {rc:?}",
+            pair[0].name(),
+            pair[1].name()
+        );
         assert!(ms > mc, "smm {rs:?} vs transducer {rc:?}");
     }
 }
