@@ -18,7 +18,7 @@ pub mod model_file;
 pub mod registry;
 pub mod tabulated;
 
-pub use automata::{counts, ctx, pfa, pfa_policy, transducer};
+pub use automata::{counts, ctx, pfa, pfa_policy, smm, transducer};
 pub use classifiers::{bayes, features, knn, mlp, pnn, tree};
 
 pub use bayes::{NaiveBayes, NaiveBayesModel, NaiveBayesParams};
@@ -32,6 +32,7 @@ pub use pnn::{Pnn, PnnModel, PnnParams};
 pub use registry::{
     AnyModel, LearnerKind, LearnerParams, LearnerSettings, LearnerSpec, Registered, train,
 };
+pub use smm::{Smm, SmmAgent, SmmParams};
 pub use tabulated::{Tabulated, fast_agent};
 pub use transducer::{Transducer, TransducerParams};
 pub use tree::{DecisionTree, DecisionTreeModel, DecisionTreeParams};

@@ -22,6 +22,7 @@
 //! tables) and [`train`] is the one entry point the CLI and the experiments share.
 
 use super::automata::pfa_policy::{PfaPolicy, PfaPolicyParams};
+use super::automata::smm::{Smm, SmmParams};
 use super::automata::transducer::{Transducer, TransducerParams};
 use super::classifiers::bayes::{NaiveBayesModel, NaiveBayesParams};
 use super::classifiers::features::Encoding;
@@ -225,6 +226,8 @@ learners! {
     Transducer = "transducer": TransducerParams => Transducer;
     /// The context learner: history features chosen per strategy by held-out likelihood.
     Ctx = "ctx": super::automata::ctx::CtxParams => super::automata::ctx::CtxModel;
+    /// The stochastic Mealy machine learned by state merging.
+    Smm = "smm": SmmParams => Smm;
 }
 
 impl LearnerKind {

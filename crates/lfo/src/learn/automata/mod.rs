@@ -11,4 +11,5 @@ pub mod counts;
 pub mod ctx;
 pub mod pfa;
 pub mod pfa_policy;
+pub mod smm;
 pub mod transducer;

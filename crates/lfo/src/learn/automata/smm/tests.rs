@@ -1,0 +1,529 @@
+use super::*;
+use crate::learn::AnyModel;
+use crate::trace::Observation;
+use proptest::prelude::{ProptestConfig, prop_assert, prop_assert_eq, proptest};
+use rand::RngExt;
+
+fn x(code: u8) -> Perception {
+    Perception::from_code(code).unwrap()
+}
+
+fn trace(obs: &[(u8, Action)]) -> Trace {
+    Trace {
+        observations: obs
+            .iter()
+            .map(|&(p, y)| Observation::new(x(p), y))
+            .collect(),
+        ..Trace::default()
+    }
+}
+
+fn fit(traces: &[Trace], label: &str) -> Smm {
+    SmmParams::new(MemoryModel::MODEL3)
+        .fit(traces, label)
+        .unwrap()
+}
+
+/// A machine a fixed window cannot read: frequent inputs 0 and 1 get `up` and `down` in either
+/// mode; the rare input 2 gets `left` in mode A and `right` in mode B (the twin: either, at
+/// random); the rare input 3 gets `stand` and flips the mode. A rare input never comes within two
+/// steps of another, so no window of two steps holds two of them: the mode shows only at input 2,
+/// twenty steps apart on average.
+fn hidden_mode_trace(random: bool, steps: usize, seed: u64) -> Trace {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut mode_a = rng.random::<bool>();
+    let mut obs = Vec::with_capacity(steps);
+    let mut since_rare = 2;
+    for _ in 0..steps {
+        let u = if since_rare < 2 {
+            0.9 * rng.random::<f64>()
+        } else {
+            rng.random::<f64>()
+        };
+        let p = if u < 0.45 {
+            0
+        } else if u < 0.9 {
+            1
+        } else if u < 0.95 {
+            2
+        } else {
+            3
+        };
+        since_rare = if p >= 2 { 0 } else { since_rare + 1 };
+        let y = match p {
+            0 => Action::Up,
+            1 => Action::Down,
+            2 if random => {
+                if rng.random::<bool>() {
+                    Action::Left
+                } else {
+                    Action::Right
+                }
+            }
+            2 if mode_a => Action::Left,
+            2 => Action::Right,
+            _ => {
+                mode_a = !mode_a;
+                Action::Stand
+            }
+        };
+        obs.push((p, y));
+    }
+    trace(&obs)
+}
+
+fn training(random: bool, seed: u64) -> Vec<Trace> {
+    (0..6)
+        .map(|i| hidden_mode_trace(random, 1500, seed * 100 + i))
+        .collect()
+}
+
+/// The fraction of test traces whose own model scores them higher than the other model does
+/// (ties count half).
+fn separation(a: &dyn SequenceModel, b: &dyn SequenceModel, ta: &[Trace], tb: &[Trace]) -> f64 {
+    let mut right = 0.0;
+    for (t, mine_is_a) in ta
+        .iter()
+        .map(|t| (t, true))
+        .chain(tb.iter().map(|t| (t, false)))
+    {
+        let (la, lb) = (a.score(t).log_prob, b.score(t).log_prob);
+        let d = if mine_is_a { la - lb } else { lb - la };
+        right += if d > 0.0 {
+            1.0
+        } else if d == 0.0 {
+            0.5
+        } else {
+            0.0
+        };
+    }
+    right / (ta.len() + tb.len()) as f64
+}
+
+#[test]
+fn a_hidden_mode_is_learned_and_told_from_its_random_twin() {
+    let (moded, twin) = (
+        fit(&training(false, 1), "mode"),
+        fit(&training(true, 2), "twin"),
+    );
+    let tests_a: Vec<Trace> = (0..20)
+        .map(|i| hidden_mode_trace(false, 1500, 900 + i))
+        .collect();
+    let tests_b: Vec<Trace> = (0..20)
+        .map(|i| hidden_mode_trace(true, 1500, 950 + i))
+        .collect();
+    let smm = separation(&moded, &twin, &tests_a, &tests_b);
+    let ctx = |random, seed| {
+        TransducerParams::new(MemoryModel::MODEL3)
+            .fit(&training(random, seed), "t")
+            .unwrap()
+    };
+    let (ca, cb) = (ctx(false, 1), ctx(true, 2));
+    let window = separation(&ca, &cb, &tests_a, &tests_b);
+    eprintln!("hidden mode separation: smm {smm}, transducer {window}");
+    assert!(smm >= 0.95, "smm separation {smm}");
+    assert!(
+        smm > window + 0.2,
+        "smm {smm} vs the Model 3 transducer {window}"
+    );
+    // The mode's machine knows the mode after an input 2: it predicts the next one.
+    let mut agent = SmmAgent::new(&moded, 0);
+    for (p, y) in [
+        (0, Action::Up),
+        (2, Action::Left),
+        (1, Action::Down),
+        (0, Action::Up),
+    ] {
+        agent.observe(x(p), y);
+    }
+    let d = agent.action_probs(x(2));
+    assert!(
+        d[Action::Left.code() as usize] > 0.6,
+        "{d:?}, {}",
+        moded.to_dot()
+    );
+}
+
+#[test]
+fn states_with_different_action_distributions_are_not_merged() {
+    // Inputs alternate 1, 0; at 1 the action is up or down at random; at 0 it repeats the
+    // previous action with probability 0.8. The states after (1, up) and after (1, down) have the
+    // same input and different action distributions: they must stay apart.
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let mut obs = Vec::new();
+    let mut prev = Action::Up;
+    for t in 0..3000 {
+        if t % 2 == 0 {
+            prev = if rng.random::<bool>() {
+                Action::Up
+            } else {
+                Action::Down
+            };
+            obs.push((1, prev));
+        } else {
+            let same = rng.random::<f64>() < 0.8;
+            let y = match (same, prev) {
+                (true, a) => a,
+                (false, Action::Up) => Action::Down,
+                (false, _) => Action::Up,
+            };
+            obs.push((0, y));
+        }
+    }
+    let m = fit(&[trace(&obs[..2000])], "m");
+    let after_up = m.next[0][pair(x(1), Action::Up)];
+    let after_down = m.next[0][pair(x(1), Action::Down)];
+    assert_ne!(after_up, NONE);
+    assert_ne!(after_up, after_down, "{}", m.to_dot());
+    // Following the rest, the machine's P(up | x = 0) after each kind of step.
+    let mut agent = SmmAgent::new(&m, 0);
+    let (mut sums, mut n) = ([0.0; 2], [0.0; 2]);
+    for w in obs[2000..].windows(2) {
+        agent.observe(x(w[0].0), w[0].1);
+        if w[1].0 == 0 {
+            let i = usize::from(w[0].1 == Action::Down);
+            sums[i] += agent.action_probs(x(0))[Action::Up.code() as usize];
+            n[i] += 1.0;
+        }
+    }
+    let (up, down) = (sums[0] / n[0], sums[1] / n[1]);
+    assert!(
+        (up - 0.8).abs() < 0.05 && (down - 0.2).abs() < 0.05,
+        "{up} {down}"
+    );
+}
+
+#[test]
+fn smoothing_and_resynchronising_by_hand() {
+    // depth 1: the tree is the root only, so the machine is one state and every transition
+    // re-synchronises at the start: the counts are the unigram of (x, y).
+    let params = SmmParams {
+        depth: 1,
+        ..SmmParams::new(MemoryModel::MODEL1)
+    };
+    let tr = trace(&[
+        (1, Action::Up),
+        (1, Action::Up),
+        (1, Action::Down),
+        (2, Action::Left),
+    ]);
+    let m = params.fit(std::slice::from_ref(&tr), "t").unwrap();
+    assert_eq!(m.states(), 1);
+    let ctx = TransducerParams::new(MemoryModel::MODEL1)
+        .fit(std::slice::from_ref(&tr), "t")
+        .unwrap();
+    // Row (s0, 1): up 2, down 1: T = 2, N = 3: P(up) = (2 + 2 P_ctx(up | 1)) / 5.
+    let mut w = ContextWindow::new();
+    w.push_perception(x(1));
+    let pc = ctx.distribution(MemoryModel::MODEL1.context(&w));
+    let s = m.score(&trace(&[(1, Action::Up), (3, Action::Right)]));
+    let mut w3 = ContextWindow::new();
+    w3.push_perception(x(3));
+    let pc3 = ctx.distribution(MemoryModel::MODEL1.context(&w3));
+    // (s0, 3) never seen: the context model's own probability.
+    let expected = ((2.0 + 2.0 * pc[0]) / 5.0f64).ln() + pc3[3].ln();
+    assert!(
+        (s.log_prob - expected).abs() < 1e-12,
+        "{} {expected}",
+        s.log_prob
+    );
+}
+
+#[test]
+fn score_follows_the_agent_and_the_steps() {
+    let m = fit(&training(false, 3), "mode");
+    let t = hidden_mode_trace(false, 400, 77);
+    let steps = m.step_log_probs(&t);
+    let total: f64 = steps.iter().sum();
+    assert!((total - m.score(&t).log_prob).abs() < 1e-9);
+    let mut agent = SmmAgent::new(&m, 0);
+    for (o, &lp) in t.observations.iter().zip(&steps) {
+        let p = agent.action_probs(o.perception)[usize::from(o.action.code())];
+        assert!((p.ln() - lp).abs() < 1e-12);
+        agent.observe(o.perception, o.action);
+    }
+}
+
+fn round_trip(m: &Smm) -> (Vec<u8>, Vec<u8>) {
+    let any = AnyModel::from(m.clone());
+    let bytes = any.to_json().unwrap();
+    let back = AnyModel::from_json(std::str::from_utf8(&bytes).unwrap(), "m.json").unwrap();
+    (bytes, back.to_json().unwrap())
+}
+
+#[test]
+fn model_file_round_trip_is_byte_identical_and_scores_the_same() {
+    let m = fit(&training(false, 4), "mode");
+    let (a, b) = round_trip(&m);
+    assert_eq!(a, b);
+    let back = AnyModel::from_json(std::str::from_utf8(&a).unwrap(), "m.json").unwrap();
+    let t = hidden_mode_trace(false, 300, 8);
+    let seq = back.as_sequence_model().unwrap();
+    assert_eq!(seq.score(&t).log_prob, m.score(&t).log_prob);
+}
+
+#[test]
+fn corrupt_model_files_are_clear_errors() {
+    let m = fit(&training(false, 4), "mode");
+    let text = String::from_utf8(AnyModel::from(m).to_json().unwrap()).unwrap();
+    let bad = |t: &str| {
+        AnyModel::from_json(t, "bad.json")
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default()
+    };
+    let edit = |f: &dyn Fn(&mut serde_json::Value)| {
+        let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        f(&mut v);
+        bad(&v.to_string())
+    };
+    let e = edit(&|v| v["counts"]["states"] = 0.into());
+    assert!(e.contains("bad.json") && e.contains("at least 1"), "{e}");
+    let e = edit(&|v| v["counts"]["rows"][0][3][0] = 99999.into());
+    assert!(
+        e.contains("bad.json") && e.contains("transition to state 99999"),
+        "{e}"
+    );
+    let e = edit(&|v| v["counts"]["rows"][0][1] = 16.into());
+    assert!(e.contains("perception 16"), "{e}");
+    let e = edit(&|v| {
+        let rows = v["counts"]["rows"].as_array_mut().unwrap();
+        rows.swap(0, 1);
+    });
+    assert!(e.contains("ascending"), "{e}");
+    let trunc = &text[..text.len() / 2];
+    assert!(bad(trunc).contains("bad.json"));
+    let e = edit(&|v| v["params"]["alpha"] = 2.0.into());
+    assert!(e.contains("alpha"), "{e}");
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(32))]
+
+    #[test]
+    fn every_row_is_a_distribution(
+        obs in proptest::collection::vec((0u8..16, 0u8..5), 1..300),
+        follow in proptest::collection::vec((0u8..16, 0u8..5), 0..60),
+        depth in 1usize..8,
+        min_count in 1u32..4,
+    ) {
+        let tr = trace(&obs.iter().map(|&(p, y)| (p, Action::ALL[usize::from(y)])).collect::<Vec<_>>());
+        let params = SmmParams { depth, min_count, ..SmmParams::new(MemoryModel::MODEL3) };
+        let m = params.fit(std::slice::from_ref(&tr), "p").unwrap();
+        let mut agent = SmmAgent::new(&m, 1);
+        for &(p, y) in &follow {
+            for q in 0..16 {
+                let d = agent.action_probs(x(q));
+                prop_assert!((d.iter().sum::<f64>() - 1.0).abs() < 1e-9);
+                prop_assert!(d.iter().all(|&v| v > 0.0 && v <= 1.0));
+            }
+            agent.observe(x(p), Action::ALL[usize::from(y)]);
+            prop_assert!((agent.state() as usize) < m.states());
+        }
+        let (a, b) = round_trip(&m);
+        prop_assert_eq!(a, b);
+    }
+}
+
+// ---- Learned from strategies on maps ----
+
+use crate::agents::{ActionSet, Rule, StrategyInfo, StrategyKind};
+use crate::trace::{record, training_traces};
+use crate::world::{Map, RandomMapParams, training_maps};
+
+/// A lawn mower of our own (not one of the thesis's six): horizontal sweeps that advance up or
+/// down, the hidden `side` flipping at a corner; its twin picks at random at a corner between
+/// flipping and turning back along the row.
+#[derive(Debug, Clone, Copy)]
+struct LawnMower {
+    random: bool,
+    side: Action,
+    sweep: Action,
+}
+
+impl LawnMower {
+    fn new(random: bool) -> Self {
+        LawnMower {
+            random,
+            side: Action::Down,
+            sweep: Action::Right,
+        }
+    }
+}
+
+impl Rule for LawnMower {
+    fn options(&self, x: Perception) -> ActionSet {
+        let (back, other) = (self.sweep.opposite(), self.side.opposite());
+        if !x.blocks(self.sweep) {
+            ActionSet::only(self.sweep)
+        } else if !x.blocks(self.side) {
+            ActionSet::only(self.side)
+        } else if !x.blocks(other) {
+            let flip = ActionSet::only(other);
+            if self.random && !x.blocks(back) {
+                flip.with(back)
+            } else {
+                flip
+            }
+        } else if !x.blocks(back) {
+            ActionSet::only(back)
+        } else {
+            ActionSet::only(Action::Stand)
+        }
+    }
+
+    fn update(&mut self, _: Perception, y: Action) {
+        if y == Action::Stand || y == self.sweep {
+            return;
+        }
+        if y == self.side.opposite() {
+            self.side = y;
+        }
+        self.sweep = self.sweep.opposite();
+    }
+
+    fn reset(&mut self) {
+        *self = LawnMower::new(self.random);
+    }
+}
+
+static MOWER: StrategyInfo = StrategyInfo {
+    name: "mower",
+    title: "Mower",
+    stochastic: false,
+    behaviour: crate::agents::BehaviourType::Planned,
+    twin: Some(StrategyKind::new(&RND_MOWER)),
+    build: |seed| MOWER.agent(LawnMower::new(false), seed),
+};
+
+static RND_MOWER: StrategyInfo = StrategyInfo {
+    name: "rnd_mower",
+    title: "Rnd Mower",
+    stochastic: true,
+    behaviour: crate::agents::BehaviourType::Planned,
+    twin: Some(StrategyKind::new(&MOWER)),
+    build: |seed| RND_MOWER.agent(LawnMower::new(true), seed),
+};
+
+/// Fresh maps like Testing Group 2's (300 single obstacles, 4 rectangles, connected).
+fn fresh_maps(n: usize, seed: u64) -> Vec<Map> {
+    let params = RandomMapParams {
+        obstacles: 300,
+        rects: 4,
+        connected: true,
+        ..RandomMapParams::default()
+    };
+    (0..n as u64)
+        .map(|i| params.generate(seed * 1000 + i).unwrap())
+        .collect()
+}
+
+fn test_trace(kind: StrategyKind, map: &Map, seed: u64) -> Trace {
+    record(map, &mut kind.build(seed), None, 1500, seed).unwrap()
+}
+
+/// Per strategy, the fraction of its fresh-map traces that the models recognise as it (the
+/// model of highest likelihood; a tie of `k` counts `1 / k`).
+fn recognition(kinds: &[StrategyKind], models: &[&dyn SequenceModel], maps: &[Map]) -> Vec<f64> {
+    kinds
+        .iter()
+        .enumerate()
+        .map(|(i, &k)| {
+            let mut right = 0.0;
+            for (m, map) in maps.iter().enumerate() {
+                let t = test_trace(k, map, 7000 + 10 * m as u64 + i as u64);
+                let ll: Vec<f64> = models.iter().map(|s| s.score(&t).log_prob).collect();
+                let best = ll.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                let tied = ll.iter().filter(|&&v| v == best).count() as f64;
+                if ll[i] == best {
+                    right += 1.0 / tied;
+                }
+            }
+            right / maps.len() as f64
+        })
+        .collect()
+}
+
+fn train_all(kinds: &[StrategyKind], memory: MemoryModel) -> (Vec<Smm>, Vec<Transducer>) {
+    let maps = training_maps();
+    let data: Vec<Vec<Trace>> = kinds
+        .iter()
+        .map(|&k| training_traces(k, &maps, 1500, 2015).unwrap())
+        .collect();
+    let smm = data
+        .iter()
+        .zip(kinds)
+        .map(|(d, k)| SmmParams::new(memory).fit(d, k.name()).unwrap())
+        .collect();
+    let ctx = data
+        .iter()
+        .zip(kinds)
+        .map(|(d, k)| TransducerParams::new(memory).fit(d, k.name()).unwrap())
+        .collect();
+    (smm, ctx)
+}
+
+#[test]
+fn deterministic_strategies_follow_their_own_traces_with_high_probability() {
+    let maps = training_maps();
+    for kind in [
+        StrategyKind::ZIGZAG,
+        StrategyKind::CRASH,
+        StrategyKind::new(&MOWER),
+    ] {
+        let data = training_traces(kind, &maps, 1500, 2015).unwrap();
+        let m = fit(&data, kind.name());
+        for t in &data {
+            let per_step = (m.score(t).log_prob / t.len() as f64).exp();
+            eprintln!("{}: {per_step:.3} per step on its own trace", kind.name());
+            assert!(
+                per_step > 0.8,
+                "{}: {per_step} per step on its own trace",
+                kind.name()
+            );
+        }
+    }
+}
+
+/// Our own mower and its twin. (ZigZag and Crash are measured, not asserted: on fresh maps the
+/// machine does not beat the transducer on them; see `measure_recognition_of_the_six`.)
+#[test]
+fn twins_on_fresh_maps_are_told_apart_better_than_by_the_transducer() {
+    let maps = fresh_maps(12, 3);
+    {
+        let pair = [StrategyKind::new(&MOWER), StrategyKind::new(&RND_MOWER)];
+        let (smm, ctx) = train_all(&pair, MemoryModel::MODEL3);
+        let s: Vec<&dyn SequenceModel> = smm.iter().map(|m| m as &dyn SequenceModel).collect();
+        let c: Vec<&dyn SequenceModel> = ctx.iter().map(|m| m as &dyn SequenceModel).collect();
+        let (rs, rc) = (recognition(&pair, &s, &maps), recognition(&pair, &c, &maps));
+        let (ms, mc) = ((rs[0] + rs[1]) / 2.0, (rc[0] + rc[1]) / 2.0);
+        eprintln!(
+            "{} / {}: smm {rs:?}, transducer {rc:?}",
+            pair[0].name(),
+            pair[1].name()
+        );
+        assert!(ms > mc, "smm {rs:?} vs transducer {rc:?}");
+    }
+}
+
+/// The measurement of the report: the six strategies on 100 fresh maps, mean diagonal and per
+/// strategy, smm against the transducer at Model 3. Run with
+/// `cargo test -p lfo --lib smm::tests::measure -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn measure_recognition_of_the_six() {
+    let kinds = StrategyKind::all()[..6].to_vec();
+    let maps = fresh_maps(100, 2015);
+    let (smm, ctx) = train_all(&kinds, MemoryModel::MODEL3);
+    for (m, k) in smm.iter().zip(&kinds) {
+        eprintln!("{}: {} states", k.name(), m.states());
+    }
+    let s: Vec<&dyn SequenceModel> = smm.iter().map(|m| m as &dyn SequenceModel).collect();
+    let c: Vec<&dyn SequenceModel> = ctx.iter().map(|m| m as &dyn SequenceModel).collect();
+    eprintln!("zigzag machine:\n{}", smm[4].to_dot());
+    for (name, models) in [("smm", &s), ("transducer", &c)] {
+        let r = recognition(&kinds, models, &maps);
+        let mean = r.iter().sum::<f64>() / r.len() as f64;
+        eprintln!("{name}: mean {mean:.3} per strategy {r:.2?}");
+    }
+}
