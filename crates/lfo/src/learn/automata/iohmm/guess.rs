@@ -1,0 +1,116 @@
+//! Structured starting points for EM: a hard state assignment from the history, counted into MAP
+//! parameters, so EM starts at a deterministic machine that already explains most of the data
+//! rather than at random (local optima are the IOHMM's known weakness).
+
+use super::em::{EmData, Expected, Priors, estimate};
+use super::model::{ACTIONS, Iohmm};
+use crate::agents::MemoryModel;
+use rand::RngExt;
+use rand_chacha::ChaCha8Rng;
+
+/// Which history key names a step's starting state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Guess {
+    /// The last action and the action of the run before the current run of equal actions (a
+    /// heading and the last turn: enough for a sweep with a hidden side, and for any behaviour whose
+    /// state changes only when its action does).
+    Runs,
+    /// The last action alone (the context model's `y_{t-1}`).
+    LastAction,
+}
+
+/// "No action yet".
+const NONE: usize = ACTIONS;
+/// Keys are `last * 6 + before`.
+const KEYS: usize = (ACTIONS + 1) * (ACTIONS + 1);
+
+/// The key of every step of an episode: the history before the step.
+fn keys(codes: &[u8], guess: Guess) -> impl Iterator<Item = usize> + '_ {
+    let (mut last, mut before) = (NONE, NONE);
+    codes.iter().map(move |&o| {
+        let key = match guess {
+            Guess::Runs => last * (ACTIONS + 1) + before,
+            Guess::LastAction => last * (ACTIONS + 1) + NONE,
+        };
+        let y = usize::from(o) % ACTIONS;
+        if y != last {
+            before = last;
+            last = y;
+        }
+        key
+    })
+}
+
+/// A hard assignment of `k` states: the `k` most frequent keys (ties by key) get a state each, in
+/// order of frequency; a step of a rarer key takes the state of the most frequent kept key with the
+/// same last action, else state 0.
+pub fn assignment(data: &EmData, k: usize, guess: Guess) -> Vec<Vec<usize>> {
+    let mut counts = [0usize; KEYS];
+    for codes in &data.episodes {
+        for key in keys(codes, guess) {
+            counts[key] += 1;
+        }
+    }
+    let mut order: Vec<usize> = (0..KEYS).filter(|&key| counts[key] > 0).collect();
+    order.sort_by_key(|&key| (std::cmp::Reverse(counts[key]), key));
+    order.truncate(k);
+    let state_of: Vec<usize> = (0..KEYS)
+        .map(|key| {
+            order
+                .iter()
+                .position(|&kept| kept == key)
+                .or_else(|| {
+                    let last = key / (ACTIONS + 1);
+                    order.iter().position(|&kept| kept / (ACTIONS + 1) == last)
+                })
+                .unwrap_or(0)
+        })
+        .collect();
+    data.episodes
+        .iter()
+        .map(|codes| keys(codes, guess).map(|key| state_of[key]).collect())
+        .collect()
+}
+
+/// The MAP parameters of a hard assignment of `k` states (`states[e][t] < k` for every step).
+pub fn from_assignment(
+    label: &str,
+    memory: MemoryModel,
+    data: &EmData,
+    k: usize,
+    states: &[Vec<usize>],
+    priors: Priors,
+) -> Iohmm {
+    let counts = Expected::counted(k, data, states);
+    estimate(label, memory, &counts, priors, &data.pooled, Vec::new(), k)
+}
+
+/// The model with every distribution mixed with a random one, `(1 - w) p + w q`, `q` drawn from
+/// `rng`: a restart's own start near a structured guess.
+pub fn perturb(model: &Iohmm, rng: &mut ChaCha8Rng, weight: f64) -> Iohmm {
+    let k = model.states;
+    let mut mix = |values: &[f64], width: usize| -> Vec<f64> {
+        let mut out = values.to_vec();
+        for row in out.chunks_exact_mut(width) {
+            let q: Vec<f64> = (0..width)
+                .map(|_| rng.random::<f64>() + f64::EPSILON)
+                .collect();
+            let total: f64 = q.iter().sum();
+            for (p, qi) in row.iter_mut().zip(q) {
+                *p = (1.0 - weight) * *p + weight * qi / total;
+            }
+        }
+        out
+    };
+    let initial = mix(&model.initial, k);
+    let emission = mix(&model.emission, ACTIONS);
+    let transition = mix(&model.transition, k);
+    Iohmm::from_checked(
+        &model.label,
+        model.memory,
+        initial,
+        emission,
+        transition,
+        model.held_out.clone(),
+    )
+}

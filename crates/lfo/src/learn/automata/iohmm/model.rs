@@ -1,0 +1,313 @@
+//! The trained IOHMM: its parameters in flat arrays, the scaled forward algorithm, and the belief
+//! update a clone acts from.
+
+use super::width::{Width, biased_exponent, inverse_power};
+use crate::agents::{ActionDist, MemoryModel};
+use crate::world::Action;
+
+/// Perception codes (`x`): four obstacle bits.
+pub const PERCEPTIONS: usize = 16;
+/// Action codes (`y`).
+pub const ACTIONS: usize = Action::COUNT;
+/// Observation codes `o = 5x + y` ([`Observation::code`](crate::trace::Observation::code)).
+pub const PAIRS: usize = PERCEPTIONS * ACTIONS;
+/// The most hidden states a model may have: the forward pass keeps its belief on the stack.
+pub const MAX_STATES: usize = 32;
+
+/// How far a stored distribution's sum may be from 1.
+pub const SUM_TOLERANCE: f64 = 1e-6;
+
+/// A trained input-output HMM with `K` hidden states.
+///
+/// Indexing (flat, row-major, `o = 5x + y`):
+/// - `initial[s] = P(s_0 = s)`;
+/// - `emission[s * 80 + o] = P(y | s, x)` (each `(s, x)` row of five sums to 1);
+/// - `transition[(s * 80 + o) * K + s'] = P(s_{t+1} = s' | s_t = s, x_t = x, y_t = y)`;
+/// - derived, not stored: `step[(o * K + s) * K + s'] = P(y | s, x) P(s' | s, x, y)`, the one matrix
+///   per observation the forward pass multiplies by (so a step is a `K x K` product, no lookup of
+///   two tables).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Iohmm {
+    pub(super) label: String,
+    pub(super) memory: MemoryModel,
+    pub(super) states: usize,
+    pub(super) initial: Vec<f64>,
+    pub(super) emission: Vec<f64>,
+    pub(super) transition: Vec<f64>,
+    pub(super) step: Vec<f64>,
+    /// The held-out log-likelihood per observation of each `K = 1, 2, ..` tried when `K` was
+    /// selected (empty when `K` was given).
+    pub(super) held_out: Vec<f64>,
+}
+
+/// Checks one stored distribution: finite, non-negative entries summing to 1 within
+/// [`SUM_TOLERANCE`].
+fn check_distribution(what: &dyn Fn() -> String, row: &[f64]) -> Result<(), String> {
+    if let Some(p) = row.iter().find(|p| !(p.is_finite() && **p >= 0.0)) {
+        return Err(format!("{} has {p}, not a probability", what()));
+    }
+    let sum: f64 = row.iter().sum();
+    if (sum - 1.0).abs() > SUM_TOLERANCE {
+        return Err(format!("{} sums to {sum}, not 1", what()));
+    }
+    Ok(())
+}
+
+fn pair_name(o: usize) -> String {
+    let y = Action::ALL[o % ACTIONS];
+    format!("perception {}, action {}", o / ACTIONS, y.name())
+}
+
+impl Iohmm {
+    /// A model from its parameters (layout in the type's docs), checked: `1 <= K <= 32`, every
+    /// array of its size, every distribution summing to 1; the message names the first bad row.
+    pub fn new(
+        label: &str,
+        memory: MemoryModel,
+        initial: Vec<f64>,
+        emission: Vec<f64>,
+        transition: Vec<f64>,
+        held_out: Vec<f64>,
+    ) -> Result<Iohmm, String> {
+        let k = initial.len();
+        if !(1..=MAX_STATES).contains(&k) {
+            return Err(format!(
+                "{k} hidden states (the initial distribution's length); expected 1 to {MAX_STATES}"
+            ));
+        }
+        if emission.len() != k * PAIRS {
+            return Err(format!(
+                "{} emission rows for {k} states; expected {} (one per state and perception)",
+                emission.len() / ACTIONS,
+                k * PERCEPTIONS
+            ));
+        }
+        if transition.len() != k * PAIRS * k {
+            return Err(format!(
+                "{} transition entries for {k} states; expected {} rows of {k}",
+                transition.len(),
+                k * PAIRS
+            ));
+        }
+        check_distribution(&|| "the initial distribution".into(), &initial)?;
+        for (r, row) in emission.chunks_exact(ACTIONS).enumerate() {
+            let (s, x) = (r / PERCEPTIONS, r % PERCEPTIONS);
+            check_distribution(&|| format!("emission row (state {s}, perception {x})"), row)?;
+        }
+        for (r, row) in transition.chunks_exact(k).enumerate() {
+            let (s, o) = (r / PAIRS, r % PAIRS);
+            check_distribution(
+                &|| format!("transition row (state {s}, {})", pair_name(o)),
+                row,
+            )?;
+        }
+        if let Some(v) = held_out.iter().find(|v| !v.is_finite()) {
+            return Err(format!(
+                "held-out log-likelihood {v} is not a finite number"
+            ));
+        }
+        Ok(Iohmm::from_checked(
+            label, memory, initial, emission, transition, held_out,
+        ))
+    }
+
+    /// A model from parameters known to be consistent (EM's own output).
+    pub(super) fn from_checked(
+        label: &str,
+        memory: MemoryModel,
+        initial: Vec<f64>,
+        emission: Vec<f64>,
+        transition: Vec<f64>,
+        held_out: Vec<f64>,
+    ) -> Iohmm {
+        let k = initial.len();
+        let mut step = vec![0.0; PAIRS * k * k];
+        for o in 0..PAIRS {
+            for s in 0..k {
+                let e = emission[s * PAIRS + o];
+                let from = (s * PAIRS + o) * k;
+                let to = (o * k + s) * k;
+                for (d, &a) in step[to..to + k].iter_mut().zip(&transition[from..from + k]) {
+                    *d = e * a;
+                }
+            }
+        }
+        Iohmm {
+            label: label.to_owned(),
+            memory,
+            states: k,
+            initial,
+            emission,
+            transition,
+            step,
+            held_out,
+        }
+    }
+
+    pub fn label(&self) -> &str {
+        &self.label
+    }
+
+    /// The memory model it was trained under (kept for the file header: its memory is its state).
+    pub fn memory(&self) -> MemoryModel {
+        self.memory
+    }
+
+    /// `K`, the number of hidden states.
+    pub fn states(&self) -> usize {
+        self.states
+    }
+
+    /// `P(s_0)`.
+    pub fn initial(&self) -> &[f64] {
+        &self.initial
+    }
+
+    /// `P(y | s, x)` at `[s * 80 + 5x + y]`.
+    pub fn emission(&self) -> &[f64] {
+        &self.emission
+    }
+
+    /// `P(s' | s, x, y)` at `[(s * 80 + 5x + y) * K + s']`.
+    pub fn transition(&self) -> &[f64] {
+        &self.transition
+    }
+
+    /// The held-out log-likelihood per observation of each `K` tried (from `K = 1`), empty when
+    /// `K` was given rather than selected.
+    pub fn held_out(&self) -> &[f64] {
+        &self.held_out
+    }
+
+    /// The natural-log likelihood of the actions of one episode given its perceptions,
+    /// `ln P(y_0 .. y_{m-1} | x_0 .. x_{m-1})`, by the scaled forward algorithm; `codes` are the
+    /// observation codes `5x + y` (each below 80).
+    pub fn log_likelihood(&self, codes: impl Iterator<Item = usize>) -> f64 {
+        let k = self.states;
+        with_width!(k, |w| forward_log_likelihood(
+            w,
+            &self.initial,
+            &self.step,
+            codes
+        ))
+    }
+
+    /// Each step's `ln P(y_t | y_<t, x_<=t)`, normalising the forward belief every step.
+    pub fn step_log_likelihoods(&self, codes: impl Iterator<Item = usize>) -> Vec<f64> {
+        let k = self.states;
+        let mut belief = self.initial.clone();
+        let mut next = vec![0.0; k];
+        codes
+            .map(|o| {
+                let total = self.advance(&belief, o, &mut next);
+                if total > 0.0 {
+                    for (b, &v) in belief.iter_mut().zip(&next) {
+                        *b = v / total;
+                    }
+                }
+                total.ln()
+            })
+            .collect()
+    }
+
+    /// The unnormalised next belief `next(s') = sum_s belief(s) P(y|s,x) P(s'|s,x,y)` and its sum
+    /// (the probability of `y` given the belief and `x`).
+    fn advance(&self, belief: &[f64], o: usize, next: &mut [f64]) -> f64 {
+        let k = self.states;
+        next.fill(0.0);
+        let m = &self.step[o * k * k..(o + 1) * k * k];
+        for (&b, row) in belief.iter().zip(m.chunks_exact(k)) {
+            for (n, &p) in next.iter_mut().zip(row) {
+                *n += b * p;
+            }
+        }
+        next.iter().sum()
+    }
+
+    /// `P(y | belief, x) = sum_s belief(s) P(y | s, x)`.
+    pub fn action_distribution(&self, belief: &[f64], x: usize) -> ActionDist {
+        let mut d = [0.0; ACTIONS];
+        for (s, &b) in belief.iter().enumerate() {
+            let row = &self.emission[s * PAIRS + x * ACTIONS..][..ACTIONS];
+            for (p, &e) in d.iter_mut().zip(row) {
+                *p += b * e;
+            }
+        }
+        let total: f64 = d.iter().sum();
+        if total > 0.0 {
+            d.iter_mut().for_each(|p| *p /= total);
+        }
+        d
+    }
+
+    /// The belief after observing `o = 5x + y`: Bayes on `y`, then the transition. A step the model
+    /// gives probability 0 (possible only in a hand-written file) restarts from `P(s_0)`, so a
+    /// clone keeps acting.
+    pub fn update_belief(&self, belief: &mut [f64], o: usize, scratch: &mut [f64]) {
+        let total = self.advance(belief, o, scratch);
+        if total > 0.0 && total.is_finite() {
+            for (b, &v) in belief.iter_mut().zip(scratch.iter()) {
+                *b = v / total;
+            }
+        } else {
+            belief.copy_from_slice(&self.initial);
+        }
+    }
+}
+
+/// The scaled forward algorithm without a logarithm or a division per step: the belief is
+/// rescaled by a power of two (exact) so that it sums to `[1, 2)`, the exponents are added up, and
+/// `ln L = ln(sum of the last belief) + (sum of exponents) ln 2`. A zero sum (an impossible step)
+/// gives `-inf`; a subnormal one (only in a hand-written file) is divided out with its logarithm.
+#[inline(always)]
+fn forward_log_likelihood<W: Width>(
+    w: W,
+    initial: &[f64],
+    step: &[f64],
+    codes: impl Iterator<Item = usize>,
+) -> f64 {
+    let k = w.get();
+    let mut belief = [0.0f64; MAX_STATES];
+    belief[..k].copy_from_slice(&initial[..k]);
+    let mut exponent: i64 = 0;
+    let mut extra = 0.0;
+    for o in codes {
+        let m = &step[o * k * k..][..k * k];
+        let mut next = [0.0f64; MAX_STATES];
+        for s in 0..k {
+            let b = belief[s];
+            let row = &m[s * k..][..k];
+            for t in 0..k {
+                next[t] += b * row[t];
+            }
+        }
+        let mut total = 0.0;
+        for &v in &next[..k] {
+            total += v;
+        }
+        let e = biased_exponent(total);
+        if e == 0 || e == 0x7ff {
+            if total == 0.0 {
+                return f64::NEG_INFINITY;
+            }
+            if !total.is_finite() {
+                return f64::NAN;
+            }
+            extra += total.ln();
+            for t in 0..k {
+                belief[t] = next[t] / total;
+            }
+            continue;
+        }
+        exponent += e as i64 - 1023;
+        let scale = inverse_power(e);
+        for t in 0..k {
+            belief[t] = next[t] * scale;
+        }
+    }
+    let mut total = 0.0;
+    for &v in &belief[..k] {
+        total += v;
+    }
+    total.ln() + exponent as f64 * std::f64::consts::LN_2 + extra
+}
