@@ -19,8 +19,8 @@
 //! - The objective EM increases, iteration by iteration: the penalised log-likelihood
 //!   `sum_episodes ln P(y | x) + sum e m(y|x) ln P(y|s,x) + sum a ln P(s'|s,o) + sum a ln P(s_0)`.
 
-use super::model::{ACTIONS, Iohmm, MAX_STATES, PAIRS, PERCEPTIONS};
-use super::width::{Width, biased_exponent, inverse_power};
+use super::model::{ACTIONS, Iohmm, PAIRS, PERCEPTIONS};
+use super::width::{Width, biased_exponent, inverse_power, lane_sum};
 use crate::trace::Trace;
 
 /// The Dirichlet pseudo-counts of MAP-EM.
@@ -100,7 +100,7 @@ pub(super) struct Expected {
     pub(super) states: usize,
     /// `n_0(s)`.
     pub(super) initial: Vec<f64>,
-    /// `n(s, x, y)` at `[s * 80 + o]`.
+    /// `n(s, x, y)` at `[o * K + s]` (each step adds to one contiguous row).
     pub(super) emission: Vec<f64>,
     /// `n(s, o, s')` at `[(o * K + s) * K + s']`; after the E-step, before the M-step's product
     /// with `M_o`, the sum of `a_t(s) b_{t+1}(s') / c_t` over the steps of code `o`.
@@ -132,7 +132,7 @@ impl Expected {
             }
             for (t, (&o, &s)) in codes.iter().zip(states).enumerate() {
                 let o = usize::from(o);
-                n.emission[s * PAIRS + o] += 1.0;
+                n.emission[o * k + s] += 1.0;
                 if let Some(&next) = states.get(t + 1) {
                     n.pairs[(o * k + s) * k + next] += 1.0;
                 }
@@ -243,7 +243,8 @@ fn episode<W: Width>(
     for t in 0..m_len {
         let o = usize::from(codes[t]);
         let m = &model.step[o * k * k..][..k * k];
-        let mut next = [0.0f64; MAX_STATES];
+        let mut next_buf = w.zeros();
+        let next = next_buf.as_mut();
         {
             let a = &forward[t * k..][..k];
             for s in 0..k {
@@ -254,10 +255,7 @@ fn episode<W: Width>(
                 }
             }
         }
-        let mut c = 0.0;
-        for &v in &next[..k] {
-            c += v;
-        }
+        let c = lane_sum(&next[..k]);
         if !(c > 0.0 && c.is_finite()) {
             // Only a model with zero probabilities (never EM's: its priors are positive) gets
             // here; the episode adds nothing and its likelihood is 0.
@@ -281,38 +279,47 @@ fn episode<W: Width>(
         return f64::NEG_INFINITY;
     }
     // Backward, accumulating as it goes.
-    let mut beta = [0.0f64; MAX_STATES];
+    let mut beta_buf = w.zeros();
+    let beta = beta_buf.as_mut();
     {
         let t = m_len - 1;
         let o = usize::from(codes[t]);
         let inv = 1.0 / scale[t];
         let a = &forward[t * k..][..k];
+        let acc = &mut expected.emission[o * k..][..k];
         for s in 0..k {
             beta[s] = model.emission[s * PAIRS + o] * inv;
-            expected.emission[s * PAIRS + o] += a[s] * beta[s];
+            acc[s] += a[s] * beta[s];
         }
     }
     for t in (0..m_len - 1).rev() {
         let o = usize::from(codes[t]);
         let inv = 1.0 / scale[t];
         let a = &forward[t * k..][..k];
-        let m = &model.step[o * k * k..][..k * k];
+        // The pair sums: the outer product `a_t (x) b_{t+1} / c_t`, row by row.
         let pairs = &mut expected.pairs[o * k * k..][..k * k];
-        let mut previous = [0.0f64; MAX_STATES];
         for s in 0..k {
-            let row = &m[s * k..][..k];
-            let acc = &mut pairs[s * k..][..k];
             let weight = a[s] * inv;
-            let mut sum = 0.0;
+            let acc = &mut pairs[s * k..][..k];
             for u in 0..k {
                 acc[u] += weight * beta[u];
-                sum += row[u] * beta[u];
             }
-            previous[s] = sum * inv;
         }
+        // `b_t = M_o b_{t+1} / c_t`, along the rows of the transpose.
+        let mt = &model.step_t[o * k * k..][..k * k];
+        let mut previous_buf = w.zeros();
+        let previous = previous_buf.as_mut();
+        for u in 0..k {
+            let b = beta[u];
+            let column = &mt[u * k..][..k];
+            for s in 0..k {
+                previous[s] += column[s] * b;
+            }
+        }
+        let acc = &mut expected.emission[o * k..][..k];
         for s in 0..k {
-            beta[s] = previous[s];
-            expected.emission[s * PAIRS + o] += a[s] * beta[s];
+            beta[s] = previous[s] * inv;
+            acc[s] += a[s] * beta[s];
         }
     }
     for s in 0..k {
@@ -321,8 +328,8 @@ fn episode<W: Width>(
     mantissa.ln() + exponent as f64 * std::f64::consts::LN_2
 }
 
-/// The MAP re-estimate from expected counts (see the module notes). `model`'s `step` matrices turn
-/// the E-step's pair sums into pair counts; a hard assignment's counts pass `None`.
+/// The MAP re-estimate from expected counts (see the module notes); `model`'s `step` matrices turn
+/// the E-step's pair sums into pair counts.
 pub(super) fn m_step(
     model: &Iohmm,
     expected: &mut Expected,
@@ -365,7 +372,8 @@ pub(super) fn estimate(
     for s in 0..k {
         for x in 0..PERCEPTIONS {
             let base = s * PAIRS + x * ACTIONS;
-            let row = &n.emission[base..base + ACTIONS];
+            let row: [f64; ACTIONS] =
+                std::array::from_fn(|y| n.emission[(x * ACTIONS + y) * k + s]);
             let total: f64 = row.iter().sum::<f64>() + priors.emission;
             for y in 0..ACTIONS {
                 emission[base + y] = (row[y] + priors.emission * pooled[x * ACTIONS + y]) / total;

@@ -17,9 +17,13 @@
 //! The restart of highest penalised likelihood on the training data wins. A given state assignment
 //! (another learner's states) can seed EM instead: [`IohmmParams::fit_from_assignment`].
 //!
-//! **K** is chosen by held-out likelihood over `1..=max_states`: trained on all episodes but the
-//! last, scored on the last (a new map, which is what recognition faces); a single episode holds out
-//! its last sixth. BIC is not used: its parameter count (`K*16*4 + K*80*(K-1)` free values) charges
+//! **K** is chosen by held-out likelihood over `1..=max_states`: trained on the first five sixths of
+//! every episode, scored on the last sixth of each, continuing from the belief the first part leads
+//! to (`ln P(whole) - ln P(first part)`). Holding out the last sixth of every map rather than one whole
+//! map: a single map can be degenerate (Crash on the maze loops over four observations), and one
+//! map's accident would pick `K` for all. `K` grows from 1 while it pays: a larger `K` is kept only
+//! if it gains more than `min_gain` nats per held-out observation over the best smaller one, and
+//! the sweep stops after three `K`s in a row without such a gain. BIC is not used: its parameter count (`K*16*4 + K*80*(K-1)` free values) charges
 //! for thousands of `(state, perception, action)` rows a behaviour never visits, which the priors
 //! fix, so it picks `K = 1` for every strategy on 9000 observations. The chosen `K` then continues
 //! EM on all the episodes.
@@ -50,6 +54,9 @@ pub struct IohmmParams {
     /// A fixed `K` (1 to 32) instead of the held-out selection.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub states: Option<usize>,
+    /// A larger `K` is chosen only if it raises the held-out log-likelihood per observation by
+    /// more than this over the best smaller one (natural log; a finite number >= 0).
+    pub min_gain: f64,
     /// EM starts per `K` (at least 1).
     pub restarts: usize,
     /// Most EM iterations per start (at least 1).
@@ -73,9 +80,10 @@ impl Default for IohmmParams {
         IohmmParams {
             max_states: 8,
             states: None,
+            min_gain: 0.002,
             restarts: 3,
             iterations: 30,
-            tolerance: 1e-4,
+            tolerance: 1e-3,
             emission_prior: 1.0,
             transition_prior: 0.1,
             memory: MemoryModel::MODEL3,
@@ -83,6 +91,9 @@ impl Default for IohmmParams {
         }
     }
 }
+
+/// The sweep over `K` stops after this many `K`s in a row without a gain of `min_gain`.
+const PATIENCE: usize = 3;
 
 /// The weight of the random distribution a perturbed restart mixes in.
 const PERTURBATION: f64 = 0.25;
@@ -122,11 +133,10 @@ impl IohmmParams {
         if self.iterations == 0 {
             return bad("iterations must be at least 1".into());
         }
-        if !(self.tolerance.is_finite() && self.tolerance >= 0.0) {
-            return bad(format!(
-                "tolerance must be a finite number >= 0, got {}",
-                self.tolerance
-            ));
+        for (name, v) in [("tolerance", self.tolerance), ("min_gain", self.min_gain)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(format!("{name} must be a finite number >= 0, got {v}"));
+            }
         }
         for (name, v) in [
             ("emission_prior", self.emission_prior),
@@ -243,36 +253,34 @@ impl IohmmParams {
         best(fits)
     }
 
-    /// Selects `K` by held-out likelihood; the chosen `K`'s model (trained on the split) and the
-    /// held-out log-likelihood per observation of every `K`.
+    /// Selects `K` by held-out likelihood (module notes); the chosen `K`'s model (trained on the
+    /// training part) and the held-out log-likelihood per observation of every `K` tried.
     fn select(&self, data: &EmData, label: &str) -> (Iohmm, Vec<f64>) {
-        let Some((train, held)) = split(data) else {
+        let Some(train) = training_part(data) else {
             // Too little data to hold any out: the simplest model.
             return (self.best_start(data, 1, label).0, Vec::new());
         };
-        let fits: Vec<Iohmm> = (1..=self.max_states)
-            .into_par_iter()
-            .map(|k| self.best_start(&train, k, label).0)
-            .collect();
-        let held_out: Vec<f64> = fits
-            .iter()
-            .map(|m| {
-                let ll: f64 = held
-                    .episodes
-                    .iter()
-                    .map(|e| m.log_likelihood(e.iter().map(|&o| usize::from(o))))
-                    .sum();
-                ll / held.observations() as f64
-            })
-            .collect();
-        let mut chosen = 0;
-        for (i, &v) in held_out.iter().enumerate() {
-            if v > held_out[chosen] {
-                chosen = i;
+        let mut held_out = Vec::new();
+        let mut chosen: Option<(Iohmm, f64)> = None;
+        let mut since_gain = 0;
+        for k in 1..=self.max_states {
+            let model = self.best_start(&train, k, label).0;
+            let score = held_out_score(&model, data, &train);
+            held_out.push(score);
+            if chosen
+                .as_ref()
+                .is_none_or(|(_, best)| score > best + self.min_gain)
+            {
+                chosen = Some((model, score));
+                since_gain = 0;
+            } else {
+                since_gain += 1;
+                if since_gain == PATIENCE {
+                    break;
+                }
             }
         }
-        let model = fits.into_iter().nth(chosen).expect("one fit per K");
-        (model, held_out)
+        (chosen.expect("K = 1 was tried").0, held_out)
     }
 }
 
@@ -287,27 +295,34 @@ fn best(fits: Vec<(Iohmm, f64)>) -> (Iohmm, f64) {
     best.expect("at least one restart")
 }
 
-/// The training part and the held-out part of the data: the last episode held out, or, for a
-/// single episode, its last sixth (as an episode of its own). `None` when a part would be empty.
-/// The held-out part keeps the training part's pooled distribution.
-fn split(data: &EmData) -> Option<(EmData, EmData)> {
-    let mut episodes = data.episodes.clone();
-    let held = if episodes.len() >= 2 {
-        vec![episodes.pop().expect("two episodes")]
-    } else {
-        let only = episodes.pop().expect("one episode");
-        let cut = only.len() - only.len() / 6;
-        if cut == 0 || cut == only.len() {
-            return None;
-        }
-        episodes.push(only[..cut].to_vec());
-        vec![only[cut..].to_vec()]
-    };
-    let pooled = em::pooled_distribution(&episodes);
-    Some((
-        EmData::with_pooled(episodes, pooled.clone()),
-        EmData::with_pooled(held, pooled),
-    ))
+/// The training part of the data: the first five sixths of every episode (the held-out part is
+/// the rest). `None` when nothing would be held out. The pooled distribution is the training part's.
+fn training_part(data: &EmData) -> Option<EmData> {
+    let prefixes: Vec<Vec<u8>> = data
+        .episodes
+        .iter()
+        .map(|e| e[..e.len() - e.len() / 6].to_vec())
+        .collect();
+    let kept: usize = prefixes.iter().map(Vec::len).sum();
+    if kept == data.observations() {
+        return None;
+    }
+    let pooled = em::pooled_distribution(&prefixes);
+    Some(EmData::with_pooled(prefixes, pooled))
+}
+
+/// The held-out log-likelihood per observation: for each episode, `ln P(held part | training
+/// part)` = `ln P(whole episode) - ln P(training part)`, so the held-out steps are scored from the
+/// belief the training part leads to, not from a fresh start.
+fn held_out_score(model: &Iohmm, data: &EmData, train: &EmData) -> f64 {
+    let ll = |e: &[u8]| model.log_likelihood(e.iter().map(|&o| usize::from(o)));
+    let total: f64 = data
+        .episodes
+        .iter()
+        .zip(&train.episodes)
+        .map(|(whole, part)| ll(whole) - ll(part))
+        .sum();
+    total / (data.observations() - train.observations()) as f64
 }
 
 #[cfg(test)]

@@ -1,7 +1,7 @@
 //! The trained IOHMM: its parameters in flat arrays, the scaled forward algorithm, and the belief
 //! update a clone acts from.
 
-use super::width::{Width, biased_exponent, inverse_power};
+use super::width::{Width, biased_exponent, inverse_power, lane_sum};
 use crate::agents::{ActionDist, MemoryModel};
 use crate::world::Action;
 
@@ -25,7 +25,8 @@ pub const SUM_TOLERANCE: f64 = 1e-6;
 /// - `transition[(s * 80 + o) * K + s'] = P(s_{t+1} = s' | s_t = s, x_t = x, y_t = y)`;
 /// - derived, not stored: `step[(o * K + s) * K + s'] = P(y | s, x) P(s' | s, x, y)`, the one matrix
 ///   per observation the forward pass multiplies by (so a step is a `K x K` product, no lookup of
-///   two tables).
+///   two tables), and its transpose `step_t[(o * K + s') * K + s]`, so that the backward pass
+///   (`M_o b`) also runs along contiguous rows.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Iohmm {
     pub(super) label: String,
@@ -35,6 +36,7 @@ pub struct Iohmm {
     pub(super) emission: Vec<f64>,
     pub(super) transition: Vec<f64>,
     pub(super) step: Vec<f64>,
+    pub(super) step_t: Vec<f64>,
     /// The held-out log-likelihood per observation of each `K = 1, 2, ..` tried when `K` was
     /// selected (empty when `K` was given).
     pub(super) held_out: Vec<f64>,
@@ -122,13 +124,15 @@ impl Iohmm {
     ) -> Iohmm {
         let k = initial.len();
         let mut step = vec![0.0; PAIRS * k * k];
+        let mut step_t = vec![0.0; PAIRS * k * k];
         for o in 0..PAIRS {
             for s in 0..k {
                 let e = emission[s * PAIRS + o];
                 let from = (s * PAIRS + o) * k;
-                let to = (o * k + s) * k;
-                for (d, &a) in step[to..to + k].iter_mut().zip(&transition[from..from + k]) {
-                    *d = e * a;
+                for u in 0..k {
+                    let v = e * transition[from + u];
+                    step[(o * k + s) * k + u] = v;
+                    step_t[(o * k + u) * k + s] = v;
                 }
             }
         }
@@ -140,6 +144,7 @@ impl Iohmm {
             emission,
             transition,
             step,
+            step_t,
             held_out,
         }
     }
@@ -267,13 +272,15 @@ fn forward_log_likelihood<W: Width>(
     codes: impl Iterator<Item = usize>,
 ) -> f64 {
     let k = w.get();
-    let mut belief = [0.0f64; MAX_STATES];
+    let mut belief_buf = w.zeros();
+    let belief = belief_buf.as_mut();
     belief[..k].copy_from_slice(&initial[..k]);
     let mut exponent: i64 = 0;
     let mut extra = 0.0;
     for o in codes {
         let m = &step[o * k * k..][..k * k];
-        let mut next = [0.0f64; MAX_STATES];
+        let mut next_buf = w.zeros();
+        let next = next_buf.as_mut();
         for s in 0..k {
             let b = belief[s];
             let row = &m[s * k..][..k];
@@ -281,10 +288,7 @@ fn forward_log_likelihood<W: Width>(
                 next[t] += b * row[t];
             }
         }
-        let mut total = 0.0;
-        for &v in &next[..k] {
-            total += v;
-        }
+        let total = lane_sum(&next[..k]);
         let e = biased_exponent(total);
         if e == 0 || e == 0x7ff {
             if total == 0.0 {
@@ -305,9 +309,5 @@ fn forward_log_likelihood<W: Width>(
             belief[t] = next[t] * scale;
         }
     }
-    let mut total = 0.0;
-    for &v in &belief[..k] {
-        total += v;
-    }
-    total.ln() + exponent as f64 * std::f64::consts::LN_2 + extra
+    lane_sum(&belief[..k]).ln() + exponent as f64 * std::f64::consts::LN_2 + extra
 }

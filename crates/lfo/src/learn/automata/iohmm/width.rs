@@ -1,18 +1,29 @@
 //! A number of hidden states fixed at compile time for the hot loops.
 
+use super::model::MAX_STATES;
+
 /// A number of hidden states known at compile time ([`Fixed`], so the `K x K` loops unroll) or
 /// only at run time ([`Dynamic`]).
 pub(crate) trait Width: Copy {
+    /// A belief vector on the stack: exactly `K` entries when `K` is fixed (so a step zeroes
+    /// no more than it uses), [`MAX_STATES`] otherwise.
+    type Buf: Copy + AsRef<[f64]> + AsMut<[f64]>;
     fn get(self) -> usize;
+    fn zeros(self) -> Self::Buf;
 }
 
 #[derive(Clone, Copy)]
 pub(crate) struct Fixed<const K: usize>;
 
 impl<const K: usize> Width for Fixed<K> {
+    type Buf = [f64; K];
     #[inline(always)]
     fn get(self) -> usize {
         K
+    }
+    #[inline(always)]
+    fn zeros(self) -> [f64; K] {
+        [0.0; K]
     }
 }
 
@@ -20,9 +31,14 @@ impl<const K: usize> Width for Fixed<K> {
 pub(crate) struct Dynamic(pub usize);
 
 impl Width for Dynamic {
+    type Buf = [f64; MAX_STATES];
     #[inline(always)]
     fn get(self) -> usize {
         self.0
+    }
+    #[inline(always)]
+    fn zeros(self) -> [f64; MAX_STATES] {
+        [0.0; MAX_STATES]
     }
 }
 
@@ -82,4 +98,21 @@ pub(crate) fn biased_exponent(v: f64) -> u64 {
 #[inline(always)]
 pub(crate) fn inverse_power(e: u64) -> f64 {
     f64::from_bits((2046 - e) << 52)
+}
+
+/// The sum of a short slice in four independent lanes, `(l0 + l1) + (l2 + l3)`: a sequential sum
+/// is one chain of dependent additions, the longest path of a forward step at `K = 8`.
+#[inline(always)]
+pub(crate) fn lane_sum(v: &[f64]) -> f64 {
+    let mut lanes = [0.0f64; 4];
+    let mut chunks = v.chunks_exact(4);
+    for c in &mut chunks {
+        for i in 0..4 {
+            lanes[i] += c[i];
+        }
+    }
+    for (i, &x) in chunks.remainder().iter().enumerate() {
+        lanes[i] += x;
+    }
+    (lanes[0] + lanes[1]) + (lanes[2] + lanes[3])
 }
