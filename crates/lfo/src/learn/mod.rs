@@ -18,11 +18,12 @@ pub mod model_file;
 pub mod registry;
 pub mod tabulated;
 
-pub use automata::{counts, pfa, pfa_policy, transducer};
+pub use automata::{counts, iohmm, pfa, pfa_policy, transducer};
 pub use classifiers::{bayes, features, knn, mlp, pnn, tree};
 
 pub use bayes::{NaiveBayes, NaiveBayesModel, NaiveBayesParams};
 pub use features::{Classifier, ClassifierModel, Dataset, Encoding};
+pub use iohmm::{Iohmm, IohmmAgent, IohmmParams};
 pub use knn::{Knn, KnnModel, KnnParams};
 pub use mlp::{Mlp, MlpModel, RpropParams};
 pub use pfa::{Pfa, PfaParams, StateRow};

@@ -21,6 +21,7 @@
 //! [`LearnerSettings`] holds one spec per learner (the reproduction's `[cloning.learner.NAME]`
 //! tables) and [`train`] is the one entry point the CLI and the experiments share.
 
+use super::automata::iohmm::{Iohmm, IohmmParams};
 use super::automata::pfa_policy::{PfaPolicy, PfaPolicyParams};
 use super::automata::transducer::{Transducer, TransducerParams};
 use super::classifiers::bayes::{NaiveBayesModel, NaiveBayesParams};
@@ -223,6 +224,8 @@ learners! {
     Nb = "nb": NaiveBayesParams => NaiveBayesModel;
     /// The Witten-Bell transducer.
     Transducer = "transducer": TransducerParams => Transducer;
+    /// The input-output hidden Markov model.
+    Iohmm = "iohmm": IohmmParams => Iohmm;
 }
 
 impl LearnerKind {

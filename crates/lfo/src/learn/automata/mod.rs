@@ -7,6 +7,7 @@
 //! - [`counts`]: the sparse count stores.
 
 pub mod counts;
+pub mod iohmm;
 pub mod pfa;
 pub mod pfa_policy;
 pub mod transducer;

@@ -30,16 +30,19 @@
 
 #[macro_use]
 mod width;
+pub mod agent;
 pub mod em;
 pub mod guess;
 pub mod model;
 
+pub use agent::IohmmAgent;
 pub use em::{EmData, Priors, Workspace, em_iteration, objective};
 pub use guess::Guess;
 pub use model::{Iohmm, MAX_STATES};
 
 use crate::agents::MemoryModel;
 use crate::error::{Error, Result};
+use crate::learn::{Encoding, Learner, LearnerParams};
 use crate::seed;
 use crate::trace::Trace;
 use rayon::prelude::*;
@@ -281,6 +284,29 @@ impl IohmmParams {
             }
         }
         (chosen.expect("K = 1 was tried").0, held_out)
+    }
+}
+
+impl Learner for IohmmParams {
+    type Model = Iohmm;
+
+    fn fit(&self, traces: &[Trace], label: &str) -> Result<Iohmm> {
+        self.train(traces, label)
+    }
+}
+
+impl LearnerParams for IohmmParams {
+    const USES_ENCODING: bool = false;
+    const SCORES_TRACES: bool = true;
+
+    /// The memory model is recorded in the model (the file header); the seed seeds the restarts.
+    fn set_up(&mut self, memory: MemoryModel, _encoding: Encoding, seed: u64) {
+        self.memory = memory;
+        self.seed = seed;
+    }
+
+    fn check(&self) -> Result<()> {
+        self.validate()
     }
 }
 

@@ -1,0 +1,215 @@
+//! The IOHMM as a behaviour (a clone acting from its belief), a sequence model (recognition's
+//! score) and a model file.
+
+use super::model::{ACTIONS, Iohmm, PAIRS, PERCEPTIONS};
+use crate::agents::{ActionDist, Behaviour, MemoryModel, Strategy, sample};
+use crate::learn::model_file::StoredModel;
+use crate::learn::{Score, SequenceModel, Structure};
+use crate::trace::Trace;
+use crate::world::{Action, Perception};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// A clone of an IOHMM: its belief over the hidden states, updated by Bayes on each action it
+/// takes or sees and by the transition; it acts by sampling `sum_s b(s) P(y | s, x)`.
+#[derive(Debug, Clone)]
+pub struct IohmmAgent<'m> {
+    model: &'m Iohmm,
+    belief: Vec<f64>,
+    scratch: Vec<f64>,
+    rng: ChaCha8Rng,
+}
+
+impl<'m> IohmmAgent<'m> {
+    pub fn new(model: &'m Iohmm, seed: u64) -> Self {
+        IohmmAgent {
+            model,
+            belief: model.initial().to_vec(),
+            scratch: vec![0.0; model.states()],
+            rng: ChaCha8Rng::seed_from_u64(seed),
+        }
+    }
+
+    /// The current belief `P(s_t | what was seen so far)`.
+    pub fn belief(&self) -> &[f64] {
+        &self.belief
+    }
+}
+
+impl Strategy for IohmmAgent<'_> {
+    fn name(&self) -> &str {
+        self.model.label()
+    }
+
+    fn reset(&mut self, seed: u64) {
+        self.belief.copy_from_slice(self.model.initial());
+        self.rng = ChaCha8Rng::seed_from_u64(seed);
+    }
+
+    fn step(&mut self, x: Perception) -> Action {
+        let y = sample(&self.action_probs(x), self.rng.random::<f64>());
+        self.observe(x, y);
+        y
+    }
+
+    fn action_probs(&self, x: Perception) -> ActionDist {
+        self.model
+            .action_distribution(&self.belief, usize::from(x.code()))
+    }
+
+    fn observe(&mut self, x: Perception, y: Action) {
+        let o = usize::from(x.code()) * ACTIONS + usize::from(y.code());
+        self.model
+            .update_belief(&mut self.belief, o, &mut self.scratch);
+    }
+
+    fn is_stochastic(&self) -> bool {
+        true
+    }
+}
+
+impl Behaviour for Iohmm {
+    fn label(&self) -> &str {
+        Iohmm::label(self)
+    }
+
+    /// It samples: even a deterministic strategy's clone keeps the small probabilities its priors
+    /// give, which is what its belief is worth on a new map.
+    fn is_stochastic(&self) -> bool {
+        true
+    }
+
+    fn agent(&self, seed: u64) -> Box<dyn Strategy + '_> {
+        Box::new(IohmmAgent::new(self, seed))
+    }
+}
+
+fn codes(trace: &Trace) -> impl Iterator<Item = usize> + '_ {
+    trace.observations.iter().map(|o| o.code())
+}
+
+/// `ln P(y_0 .. y_{m-1} | x_0 .. x_{m-1})`: one factor per observation, no next-perception term
+/// (the map gives the perception, as for the transducer).
+impl SequenceModel for Iohmm {
+    fn score(&self, trace: &Trace) -> Score {
+        Score {
+            log_prob: self.log_likelihood(codes(trace)),
+            observations: trace.len(),
+            transitions: trace.len(),
+        }
+    }
+
+    fn step_log_probs(&self, trace: &Trace) -> Vec<f64> {
+        self.step_log_likelihoods(codes(trace))
+    }
+
+    fn structure(&self) -> Structure {
+        let k = self.states();
+        let shape = match self.held_out().len() {
+            0 => format!("K={k} hidden states (given)"),
+            n => format!("K={k} hidden states (held-out best of K=1..{n})"),
+        };
+        Structure {
+            states: Some(k),
+            shape,
+        }
+    }
+}
+
+/// `"params": {"states": K, "held_out": [per K tried]}`.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct IohmmFileParams {
+    states: usize,
+    held_out: Vec<f64>,
+}
+
+/// `"counts"` (probabilities, despite the name the format gives the field): `initial` (K values),
+/// `emission` (one row of 5 per state and perception, state-major), `transition` (one row of K per
+/// state, perception and action, in that order).
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct IohmmFileCounts {
+    initial: Vec<f64>,
+    emission: Vec<[f64; ACTIONS]>,
+    transition: Vec<Vec<f64>>,
+}
+
+impl StoredModel for Iohmm {
+    type Params = IohmmFileParams;
+    type Counts = IohmmFileCounts;
+
+    fn memory(&self) -> MemoryModel {
+        Iohmm::memory(self)
+    }
+
+    fn parts(&self) -> (IohmmFileParams, IohmmFileCounts) {
+        (
+            IohmmFileParams {
+                states: self.states(),
+                held_out: self.held_out().to_vec(),
+            },
+            IohmmFileCounts {
+                initial: self.initial().to_vec(),
+                emission: self
+                    .emission()
+                    .chunks_exact(ACTIONS)
+                    .map(|r| r.try_into().expect("rows of 5"))
+                    .collect(),
+                transition: self
+                    .transition()
+                    .chunks_exact(self.states())
+                    .map(<[f64]>::to_vec)
+                    .collect(),
+            },
+        )
+    }
+
+    fn from_parts(
+        label: &str,
+        memory: MemoryModel,
+        params: IohmmFileParams,
+        counts: IohmmFileCounts,
+    ) -> std::result::Result<Iohmm, String> {
+        let k = params.states;
+        if counts.initial.len() != k {
+            return Err(format!(
+                "params say {k} states, the initial distribution has {}",
+                counts.initial.len()
+            ));
+        }
+        if counts.emission.len() != k * PERCEPTIONS {
+            return Err(format!(
+                "{} emission rows; {k} states need {} (one per state and perception)",
+                counts.emission.len(),
+                k * PERCEPTIONS
+            ));
+        }
+        if counts.transition.len() != k * PAIRS {
+            return Err(format!(
+                "{} transition rows; {k} states need {} (one per state, perception and action)",
+                counts.transition.len(),
+                k * PAIRS
+            ));
+        }
+        if let Some(r) = counts.transition.iter().position(|row| row.len() != k) {
+            return Err(format!(
+                "transition row {r} has {} entries, not {k}",
+                counts.transition[r].len()
+            ));
+        }
+        Iohmm::new(
+            label,
+            memory,
+            counts.initial,
+            counts.emission.concat(),
+            counts.transition.concat(),
+            params.held_out,
+        )
+    }
+
+    fn as_sequence_model(&self) -> Option<&dyn SequenceModel> {
+        Some(self)
+    }
+}
