@@ -69,16 +69,7 @@ fn process_cpu_secs() -> Option<f64> {
 
 /// The learner as the reproduction runs it, per thesis strategy, once (wall clock, all cores).
 fn training_times() {
-    let mut params = IohmmParams::default().with_run(MemoryModel::MODEL3, 0);
-    if let Ok(v) = std::env::var("IOHMM_RESTARTS") {
-        params.restarts = v.parse().unwrap();
-    }
-    if let Ok(v) = std::env::var("IOHMM_ITERATIONS") {
-        params.iterations = v.parse().unwrap();
-    }
-    if let Ok(v) = std::env::var("IOHMM_TOLERANCE") {
-        params.tolerance = v.parse().unwrap();
-    }
+    let params = IohmmParams::default().with_run(MemoryModel::MODEL3, 0);
     let cpu0 = process_cpu_secs();
     let mut total = 0.0;
     for &kind in &StrategyKind::all()[..6] {

@@ -14,7 +14,9 @@
 //!   `P(y | s, x) = (n(s, x, y) + e m(y | x)) / (n(s, x) + e)`, where `m(y | x)` is the pooled
 //!   action distribution of the training data given the perception (Laplace-smoothed), so a
 //!   `(state, perception)` row the data never reach is the context model `P(y | x)`, not uniform;
-//!   `P(s' | s, x, y) = (n(s, o, s') + a) / (n(s, o) + K a)`; `P(s_0) = (n_0(s) + a) / (E + K a)`
+//!   `P(s' | s, x, y) = (n(s, o, s') + a) / (n(s, o) + K a)`, or, with the rows of all
+//!   perceptions tied ([`TransitionInputs::Action`]), the same from `n(s, y, s')` summed over
+//!   `x` (the prior then counted once per tied row); `P(s_0) = (n_0(s) + a) / (E + K a)`
 //!   with `E` episodes.
 //! - The objective EM increases, iteration by iteration: the penalised log-likelihood
 //!   `sum_episodes ln P(y | x) + sum e m(y|x) ln P(y|s,x) + sum a ln P(s'|s,o) + sum a ln P(s_0)`.
@@ -22,15 +24,31 @@
 use super::model::{ACTIONS, Iohmm, PAIRS, PERCEPTIONS};
 use super::width::{Width, biased_exponent, inverse_power, lane_sum};
 use crate::trace::Trace;
+use serde::{Deserialize, Serialize};
 
-/// The Dirichlet pseudo-counts of MAP-EM.
+/// What the next state is drawn from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum TransitionInputs {
+    /// `P(s' | s, y)`: one row per state and action, shared by every perception (the rows of all
+    /// 16 perceptions are tied). A `(state, perception, action)` the training data never reached
+    /// still moves the belief as that action does elsewhere.
+    Action,
+    /// `P(s' | s, x, y)`: one row per state, perception and action (Bengio and Frasconi's full
+    /// form); a row never reached is uniform.
+    #[default]
+    PerceptionAndAction,
+}
+
+/// The Dirichlet pseudo-counts of MAP-EM, and the tying of the transition rows.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Priors {
     /// Total pseudo-count of each `(state, perception)` row of `P(y | s, x)`, spread as the pooled
     /// `P(y | x)`.
     pub emission: f64,
-    /// Pseudo-count of each entry of `P(s' | s, x, y)` and of `P(s_0)`.
+    /// Pseudo-count of each entry of a transition row and of `P(s_0)`.
     pub transition: f64,
+    pub inputs: TransitionInputs,
 }
 
 /// Training episodes as observation codes, with the pooled action distribution the emission prior
@@ -193,13 +211,20 @@ pub fn objective(model: &Iohmm, data: &EmData, priors: Priors) -> f64 {
 pub(super) fn log_prior(model: &Iohmm, priors: Priors, pooled: &[f64]) -> f64 {
     let k = model.states;
     let mut total = 0.0;
-    for s in 0..k {
-        for o in 0..PAIRS {
-            total += priors.emission * pooled[o] * model.emission[s * PAIRS + o].ln();
+    for row in model.emission.chunks_exact(PAIRS) {
+        for (&m, &p) in pooled.iter().zip(row) {
+            total += priors.emission * m * p.ln();
         }
     }
     let ln_sum = |v: &[f64]| v.iter().map(|p| p.ln()).sum::<f64>();
-    total + priors.transition * (ln_sum(&model.transition) + ln_sum(&model.initial))
+    let transitions = match priors.inputs {
+        TransitionInputs::PerceptionAndAction => ln_sum(&model.transition),
+        // One prior per tied row: the rows of perception 0 stand for all.
+        TransitionInputs::Action => (0..k)
+            .map(|s| ln_sum(&model.transition[s * PAIRS * k..][..ACTIONS * k]))
+            .sum(),
+    };
+    total + priors.transition * (transitions + ln_sum(&model.initial))
 }
 
 /// Accumulates the expected counts of every episode into `expected` (cleared first) and returns
@@ -381,13 +406,29 @@ pub(super) fn estimate(
         }
     }
     let mut transition = vec![0.0; k * PAIRS * k];
-    for o in 0..PAIRS {
-        for s in 0..k {
-            let row = &n.pairs[(o * k + s) * k..][..k];
-            let total: f64 = row.iter().sum::<f64>() + k as f64 * a;
-            let out = &mut transition[(s * PAIRS + o) * k..][..k];
-            for (d, &c) in out.iter_mut().zip(row) {
-                *d = (c + a) / total;
+    let mut pooled_row = vec![0.0; k];
+    for s in 0..k {
+        for y in 0..ACTIONS {
+            if priors.inputs == TransitionInputs::Action {
+                pooled_row.fill(0.0);
+                for x in 0..PERCEPTIONS {
+                    let o = x * ACTIONS + y;
+                    for (p, &c) in pooled_row.iter_mut().zip(&n.pairs[(o * k + s) * k..][..k]) {
+                        *p += c;
+                    }
+                }
+            }
+            for x in 0..PERCEPTIONS {
+                let o = x * ACTIONS + y;
+                let row = match priors.inputs {
+                    TransitionInputs::Action => &pooled_row[..],
+                    TransitionInputs::PerceptionAndAction => &n.pairs[(o * k + s) * k..][..k],
+                };
+                let total: f64 = row.iter().sum::<f64>() + k as f64 * a;
+                let out = &mut transition[(s * PAIRS + o) * k..][..k];
+                for (d, &c) in out.iter_mut().zip(row) {
+                    *d = (c + a) / total;
+                }
             }
         }
     }

@@ -19,6 +19,11 @@ pub enum Guess {
     LastAction,
 }
 
+impl Guess {
+    /// The guesses in the order restarts take them.
+    pub const ALL: [Guess; 2] = [Guess::Runs, Guess::LastAction];
+}
+
 /// "No action yet".
 const NONE: usize = ACTIONS;
 /// Keys are `last * 6 + before`.

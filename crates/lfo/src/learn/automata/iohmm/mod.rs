@@ -12,7 +12,8 @@
 //! emission prior leans on the pooled `P(y | x)`, so an unseen `(state, perception)` row is the
 //! context model, not uniform). Each `K` runs `restarts` starts from structured guesses
 //! ([`guess`]): restart 0 assigns states by the last action and the action before the current run,
-//! restart 1 by the last action alone, later restarts perturb those with their own seeded stream
+//! restart 1 by the last action alone, later restarts perturb those in turn with their own seeded
+//! stream
 //! (`seed::rng(seed, ["iohmm", "restart", K, r])`, so results do not depend on the thread count).
 //! The restart of highest penalised likelihood on the training data wins. A given state assignment
 //! (another learner's states) can seed EM instead: [`IohmmParams::fit_from_assignment`].
@@ -36,7 +37,7 @@ pub mod guess;
 pub mod model;
 
 pub use agent::IohmmAgent;
-pub use em::{EmData, Priors, Workspace, em_iteration, objective};
+pub use em::{EmData, Priors, TransitionInputs, Workspace, em_iteration, objective};
 pub use guess::Guess;
 pub use model::{Iohmm, MAX_STATES};
 
@@ -70,8 +71,13 @@ pub struct IohmmParams {
     /// Dirichlet pseudo-count of each `(state, perception)` row of `P(y | s, x)`, spread as the
     /// pooled `P(y | x)` (a finite number > 0).
     pub emission_prior: f64,
-    /// Dirichlet pseudo-count of each entry of `P(s' | s, x, y)` and `P(s_0)` (a finite number > 0).
+    /// Dirichlet pseudo-count of each entry of a transition row and of `P(s_0)` (a finite number
+    /// > 0).
     pub transition_prior: f64,
+    /// What the next state depends on besides the state: the perception and the action
+    /// (`perception_and_action`, the default, Bengio and Frasconi's form) or the action alone
+    /// (`action`: the rows of every perception tied).
+    pub transition_inputs: TransitionInputs,
     #[serde(skip)]
     memory: MemoryModel,
     #[serde(skip)]
@@ -88,7 +94,8 @@ impl Default for IohmmParams {
             iterations: 30,
             tolerance: 1e-3,
             emission_prior: 1.0,
-            transition_prior: 0.1,
+            transition_prior: 0.01,
+            transition_inputs: TransitionInputs::PerceptionAndAction,
             memory: MemoryModel::MODEL3,
             seed: 0,
         }
@@ -113,6 +120,7 @@ impl IohmmParams {
         Priors {
             emission: self.emission_prior,
             transition: self.transition_prior,
+            inputs: self.transition_inputs,
         }
     }
 
@@ -230,14 +238,10 @@ impl IohmmParams {
 
     /// The start of restart `r` at `K = k`.
     fn start(&self, data: &EmData, k: usize, r: usize, label: &str) -> Iohmm {
-        let g = if r % 2 == 0 {
-            Guess::Runs
-        } else {
-            Guess::LastAction
-        };
+        let g = Guess::ALL[r % Guess::ALL.len()];
         let states = guess::assignment(data, k, g);
         let model = guess::from_assignment(label, self.memory, data, k, &states, self.priors());
-        if r < 2 {
+        if r < Guess::ALL.len() {
             return model;
         }
         let mut rng = seed::rng(

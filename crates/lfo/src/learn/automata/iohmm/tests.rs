@@ -397,10 +397,12 @@ proptest! {
         seed in any::<u64>(),
         emission_prior in 0.01f64..3.0,
         transition_prior in 0.01f64..1.0,
+        tied in any::<bool>(),
     ) {
         let traces: Vec<Trace> = episodes.iter().map(|e| trace_of(e)).collect();
         let data = EmData::new(&traces);
-        let priors = Priors { emission: emission_prior, transition: transition_prior };
+        let inputs = if tied { TransitionInputs::Action } else { TransitionInputs::PerceptionAndAction };
+        let priors = Priors { emission: emission_prior, transition: transition_prior, inputs };
         let mut model = random_model(k, &mut ChaCha8Rng::seed_from_u64(seed));
         let mut ws = Workspace::default();
         let mut previous = f64::NEG_INFINITY;
@@ -446,7 +448,7 @@ proptest! {
             prop_assert!((belief.iter().sum::<f64>() - 1.0).abs() < 1e-12);
         }
         // The structured guesses are distributions too.
-        for g in [Guess::Runs, Guess::LastAction] {
+        for g in Guess::ALL {
             let states = guess::assignment(&data, k, g);
             let s = guess::from_assignment("g", MemoryModel::MODEL1, &data, k, &states, priors);
             let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 1);
@@ -460,101 +462,299 @@ proptest! {
     }
 }
 
-#[test]
-#[ignore]
-fn diagnose() {
-    use crate::agents::StrategyKind;
-    use crate::trace::training_traces;
-    use crate::world::training_maps;
-    let maps = training_maps();
-    for kind in [StrategyKind::CRASH, StrategyKind::ZIGZAG] {
-        let traces = training_traces(kind, &maps, 1500, 2015).unwrap();
-        let data = EmData::new(&traces[..5]);
-        let held = EmData::new(&traces[5..]);
-        for tp in [0.1, 0.001] {
-            let p = IohmmParams {
-                transition_prior: tp,
-                ..IohmmParams::default()
-            };
-            for k in [4, 5, 6, 8] {
-                for g in [Guess::Runs, Guess::LastAction] {
-                    let st = guess::assignment(&data, k, g);
-                    let m0 =
-                        guess::from_assignment("d", MemoryModel::MODEL1, &data, k, &st, p.priors());
-                    let h = |m: &Iohmm| {
-                        held.episodes
-                            .iter()
-                            .map(|e| m.log_likelihood(e.iter().map(|&o| usize::from(o))))
-                            .sum::<f64>()
-                            / held.observations() as f64
-                    };
-                    let tr = |m: &Iohmm| {
-                        data.episodes
-                            .iter()
-                            .map(|e| m.log_likelihood(e.iter().map(|&o| usize::from(o))))
-                            .sum::<f64>()
-                            / data.observations() as f64
-                    };
-                    let (m1, _) = p.run_em(m0.clone(), &data);
-                    println!(
-                        "{} tp {tp} k {k} {g:?}: guess train {:.4} held {:.4}; em train {:.4} held {:.4}",
-                        kind.name(),
-                        tr(&m0),
-                        h(&m0),
-                        tr(&m1),
-                        h(&m1)
-                    );
-                }
+/// A patrol of the tests' own (a strategy no learner was designed around): legs of two steps in its
+/// heading, then a clockwise turn; blocked, it turns clockwise at once and starts a new leg. The leg
+/// counter is hidden: the last action does not say whether it began the leg. Its random twin turns
+/// clockwise or anticlockwise at the end of a leg.
+#[derive(Debug, Clone, Copy)]
+struct Patrol {
+    random: bool,
+    heading: Action,
+    leg: u8,
+}
+
+fn clockwise(a: Action) -> Action {
+    match a {
+        Action::Up => Action::Right,
+        Action::Right => Action::Down,
+        Action::Down => Action::Left,
+        Action::Left | Action::Stand => Action::Up,
+    }
+}
+
+impl crate::agents::Rule for Patrol {
+    fn options(&self, x: Perception) -> crate::agents::ActionSet {
+        use crate::agents::ActionSet;
+        let turns = [
+            clockwise(self.heading),
+            clockwise(clockwise(self.heading)),
+            clockwise(clockwise(clockwise(self.heading))),
+        ];
+        if self.leg < 2 && !x.blocks(self.heading) {
+            return ActionSet::only(self.heading);
+        }
+        if self.leg >= 2 && self.random {
+            let (cw, acw) = (turns[0], turns[2]);
+            let set = [cw, acw]
+                .into_iter()
+                .filter(|&a| !x.blocks(a))
+                .fold(ActionSet::EMPTY, ActionSet::with);
+            if set != ActionSet::EMPTY {
+                return set;
             }
+        }
+        ActionSet::first_free(x, &[turns[0], turns[1], turns[2], self.heading])
+    }
+
+    fn update(&mut self, _: Perception, y: Action) {
+        if y == self.heading {
+            self.leg += 1;
+        } else if y != Action::Stand {
+            self.heading = y;
+            self.leg = 1;
+        }
+    }
+
+    fn reset(&mut self) {
+        *self = Patrol::new(self.random);
+    }
+}
+
+impl Patrol {
+    fn new(random: bool) -> Patrol {
+        Patrol {
+            random,
+            heading: Action::Right,
+            leg: 0,
         }
     }
 }
 
+static PATROL: crate::agents::StrategyInfo = crate::agents::StrategyInfo {
+    name: "patrol",
+    title: "Patrol",
+    stochastic: false,
+    behaviour: crate::agents::BehaviourType::Planned,
+    twin: Some(crate::agents::StrategyKind::new(&RND_PATROL)),
+    build: |seed| PATROL.agent(Patrol::new(false), seed),
+};
+
+static RND_PATROL: crate::agents::StrategyInfo = crate::agents::StrategyInfo {
+    name: "rnd_patrol",
+    title: "Rnd Patrol",
+    stochastic: true,
+    behaviour: crate::agents::BehaviourType::Planned,
+    twin: Some(crate::agents::StrategyKind::new(&PATROL)),
+    build: |seed| RND_PATROL.agent(Patrol::new(true), seed),
+};
+
+/// Trains an IOHMM and a Model 3 transducer per strategy on the training maps, then recognises
+/// `maps` fresh random maps' traces of each; returns per strategy the share of traces each learner
+/// names correctly (ties counted as misses) and the IOHMMs' K.
+fn recognition_shares(
+    kinds: &[crate::agents::StrategyKind],
+    maps: usize,
+    steps: usize,
+) -> Vec<(String, f64, f64, usize)> {
+    use crate::eval::{DistanceSetting, recognize};
+    use crate::learn::{SequenceModel, TransducerParams};
+    use crate::trace::{record, training_traces};
+    use crate::world::{RandomMapParams, training_maps};
+    let training = training_maps();
+    let params = IohmmParams::default().with_run(MemoryModel::MODEL3, 2015);
+    let models: Vec<(Iohmm, crate::learn::Transducer)> = kinds
+        .iter()
+        .map(|&k| {
+            let traces = training_traces(k, &training, 1500, 2015).unwrap();
+            let t = TransducerParams::new(MemoryModel::MODEL3)
+                .fit(&traces, k.name())
+                .unwrap();
+            (params.train(&traces, k.name()).unwrap(), t)
+        })
+        .collect();
+    let iohmms: Vec<&dyn SequenceModel> = models.iter().map(|m| &m.0 as _).collect();
+    let transducers: Vec<&dyn SequenceModel> = models.iter().map(|m| &m.1 as _).collect();
+    let map_params = RandomMapParams {
+        obstacles: 300,
+        rects: 4,
+        connected: true,
+        ..RandomMapParams::default()
+    };
+    let mut hits = vec![(0usize, 0usize); kinds.len()];
+    for i in 0..maps {
+        let map = map_params.generate(900 + i as u64).unwrap();
+        for (j, &k) in kinds.iter().enumerate() {
+            let seed = 77 + i as u64;
+            let trace = record(&map, &mut k.build(seed), None, steps, seed).unwrap();
+            let right = |models: &[&dyn SequenceModel]| {
+                let r = recognize(models, &trace, DistanceSetting::default());
+                usize::from(r.tied == [k.name()])
+            };
+            hits[j].0 += right(&iohmms);
+            hits[j].1 += right(&transducers);
+        }
+    }
+    kinds
+        .iter()
+        .zip(hits)
+        .zip(&models)
+        .map(|((k, (a, b)), m)| {
+            (
+                k.name().to_owned(),
+                a as f64 / maps as f64,
+                b as f64 / maps as f64,
+                m.0.states(),
+            )
+        })
+        .collect()
+}
+
+/// A measurement, not a check: the patrol's leg counter is a known gap (run with `--ignored
+/// --nocapture`). Measured: patrol 0.42 (K = 2 selected) against the transducer's 0.83; rnd_patrol
+/// 1.00 for both. No structured start encodes a leg position, and EM does not find it.
 #[test]
 #[ignore]
-fn diagnose2() {
+fn measure_a_hidden_leg_counter_of_its_own() {
+    let kinds = [
+        crate::agents::StrategyKind::new(&PATROL),
+        crate::agents::StrategyKind::new(&RND_PATROL),
+    ];
+    for (name, iohmm, transducer, k) in recognition_shares(&kinds, 12, 1500) {
+        println!("{name}: iohmm {iohmm:.2} (K = {k}), transducer {transducer:.2}");
+    }
+}
+
+#[test]
+fn tells_zigzag_from_its_twin_where_a_window_cannot() {
     use crate::agents::StrategyKind;
-    use crate::learn::{Learner, SequenceModel, TransducerParams};
+    let shares = recognition_shares(&[StrategyKind::ZIGZAG, StrategyKind::RND_ZIGZAG], 12, 1500);
+    for (name, iohmm, transducer, k) in &shares {
+        println!("{name}: iohmm {iohmm:.2} (K = {k}), transducer {transducer:.2}");
+    }
+    // The side is what a window misses: the IOHMM names ZigZag far more often (0.75 against
+    // 0.25 on these twelve maps) and keeps Rnd ZigZag.
+    let (zigzag, rnd) = (&shares[0], &shares[1]);
+    assert!(zigzag.1 >= 0.6 && zigzag.1 >= zigzag.2 + 0.3, "{shares:?}");
+    assert!(rnd.1 >= 0.9, "{shares:?}");
+}
+
+/// The measurement of the report: the six thesis strategies, 100 fresh random maps, 1500
+/// observations (run with `--ignored --nocapture`).
+#[test]
+#[ignore]
+fn measure_recognition_of_the_six() {
+    use crate::agents::StrategyKind;
+    let shares = recognition_shares(&StrategyKind::all()[..6], 100, 1500);
+    let (mut a, mut b) = (0.0, 0.0);
+    for (name, iohmm, transducer, k) in &shares {
+        println!("{name}: iohmm {iohmm:.2} (K = {k}), transducer model 3 {transducer:.2}");
+        a += iohmm / 6.0;
+        b += transducer / 6.0;
+    }
+    println!("mean diagonal: iohmm {a:.3}, transducer model 3 {b:.3}");
+}
+
+#[test]
+fn a_clone_acts_from_its_belief() {
+    use crate::agents::{Behaviour, StrategyKind};
+    use crate::eval::predictive_accuracy;
+    use crate::learn::SequenceModel;
+    use crate::trace::{record, training_traces};
+    use crate::world::training_maps;
+    let maps = training_maps();
+    let traces = training_traces(StrategyKind::CRASH, &maps, 1500, 1).unwrap();
+    let m = IohmmParams::default()
+        .with_run(MemoryModel::MODEL3, 0)
+        .train(&traces, "crash")
+        .unwrap();
+    assert!(m.is_stochastic());
+    assert!(m.as_policy().is_none());
+    assert_eq!(m.structure().states, Some(m.states()));
+    // Following a fresh trace, it predicts nearly every step (Crash is deterministic).
+    let fresh = record(&maps[2], &mut StrategyKind::CRASH.build(4), None, 1500, 4).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let acc = predictive_accuracy(&mut *m.agent(0), &fresh, &mut rng);
+    assert!(acc.expected_accuracy.unwrap() > 0.95, "{acc:?}");
+    // Its step probabilities are the forward algorithm's.
+    let mut agent = m.agent(0);
+    let follow = crate::eval::follow_log_probs(&mut *agent, &fresh);
+    let steps = m.step_log_probs(&fresh);
+    for (a, b) in follow.iter().zip(&steps) {
+        assert!((a - b).abs() < 1e-9, "{a} {b}");
+    }
+    assert!((steps.iter().sum::<f64>() - m.score(&fresh).log_prob).abs() < 1e-6);
+    // Acting: same seed, same run; it moves like Crash, never into a wall.
+    let run = |seed| record(&maps[4], &mut m.agent(seed), None, 500, 0).unwrap();
+    assert_eq!(run(5), run(5));
+    let r = run(5);
+    let own = r
+        .observations
+        .iter()
+        .filter(|o| !o.perception.blocks(o.action))
+        .count();
+    assert!(own as f64 > 0.98 * r.len() as f64, "{own}");
+}
+
+#[test]
+fn model_files_round_trip_and_bad_files_are_named_errors() {
+    use crate::agents::StrategyKind;
+    use crate::learn::{AnyModel, Encoding, LearnerKind, LearnerSettings, SequenceModel, train};
     use crate::trace::training_traces;
     use crate::world::training_maps;
     let maps = training_maps();
-    for kind in [StrategyKind::CRASH] {
-        let traces = training_traces(kind, &maps, 1500, 2015).unwrap();
-        for h in 0..6 {
-            let train: Vec<Trace> = traces
-                .iter()
-                .enumerate()
-                .filter(|(i, _)| *i != h)
-                .map(|(_, t)| t.clone())
-                .collect();
-            let t = TransducerParams::new(MemoryModel::MODEL3)
-                .fit(&train, "c")
-                .unwrap();
-            let s = t.score(&traces[h]);
-            let distinct: std::collections::BTreeSet<usize> =
-                traces[h].observations.iter().map(|o| o.code()).collect();
-            println!(
-                "held {} ({}): transducer {:.4}, distinct obs {}",
-                h,
-                maps[h].name(),
-                s.log_prob / s.observations as f64,
-                distinct.len()
-            );
-            let steps = t.step_log_probs(&traces[h]);
-            let bad: Vec<(usize, f64)> = steps
-                .iter()
-                .copied()
-                .enumerate()
-                .filter(|(_, v)| *v < -0.5)
-                .take(5)
-                .collect();
-            println!(
-                "  first bad steps {:?} obs {:?}",
-                bad,
-                bad.iter()
-                    .map(|(i, _)| traces[h].observations[*i])
-                    .collect::<Vec<_>>()
-            );
-        }
+    let traces = training_traces(StrategyKind::RND_ZIGZAG, &maps[..2], 600, 1).unwrap();
+    let m = train(
+        LearnerKind::Iohmm,
+        &LearnerSettings::default(),
+        MemoryModel::MODEL2,
+        Encoding::OneHot,
+        &traces,
+        "rz",
+    )
+    .unwrap();
+    assert_eq!(m.kind(), "iohmm");
+    assert_eq!(m.memory(), MemoryModel::MODEL2);
+    let text = String::from_utf8(m.to_json().unwrap()).unwrap();
+    assert!(text.contains("\"kind\": \"iohmm\""), "{text:.300}");
+    let back = AnyModel::from_json(&text, "m.json").unwrap();
+    assert_eq!(back.to_json().unwrap(), text.as_bytes());
+    let (AnyModel::Iohmm(a), AnyModel::Iohmm(b)) = (&m, &back) else {
+        panic!("not iohmms")
+    };
+    assert_eq!(a, b);
+    let sm = back.as_sequence_model().expect("it scores traces");
+    assert_eq!(sm.score(&traces[0]), SequenceModel::score(a, &traces[0]));
+    let k = a.states();
+    let first_row = |t: &str| {
+        let i = t.find("\"emission\": [").unwrap();
+        let start = t[i..].find('[').unwrap() + i + 1;
+        let start = t[start..].find('[').unwrap() + start;
+        let end = t[start..].find(']').unwrap() + start + 1;
+        (start, end)
+    };
+    let (s, e) = first_row(&text);
+    for (bad, want) in [
+        (
+            format!("{}[0.5,0.5,0.5,0.0,0.0]{}", &text[..s], &text[e..]),
+            "emission row (state 0, perception 0) sums to 1.5",
+        ),
+        (
+            format!("{}[0.5,0.5,0.0,0.0]{}", &text[..s], &text[e..]),
+            "invalid model file",
+        ),
+        (
+            text.replace(
+                &format!("\"states\": {k}"),
+                &format!("\"states\": {}", k + 1),
+            ),
+            "initial distribution has",
+        ),
+        (text.replace("\"held_out\"", "\"held\""), "unknown field"),
+        (text[..text.len() / 2].to_owned(), "truncated"),
+    ] {
+        let e = AnyModel::from_json(&bad, "bad.json")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("bad.json") && e.contains(want), "{want}: {e}");
     }
 }
