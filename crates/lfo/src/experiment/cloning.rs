@@ -858,7 +858,7 @@ mod tests {
             let exp = run.expected_accuracy.as_ref().unwrap();
             assert_eq!(acc.rows().last(), Some(&StrategyRow::Mean));
             assert_eq!(acc.cols().last(), Some(&LearnerColumn::Oracle));
-            assert_eq!(acc.cols().len(), 8);
+            assert_eq!(acc.cols().len(), LearnerKind::ALL.len() + 1);
             for &k in StrategyKind::all() {
                 let row = StrategyRow::Strategy(k);
                 let oracle = acc.get(row, LearnerColumn::Oracle).unwrap();
@@ -937,7 +937,7 @@ mod tests {
                 .all(|x| x.is_finite())
         );
         assert!(study.best_reading.is_some() && study.best_encoding.is_some());
-        assert_eq!(r.timings.per_learner.len(), 7);
+        assert_eq!(r.timings.per_learner.len(), LearnerKind::ALL.len());
     }
 
     #[test]
