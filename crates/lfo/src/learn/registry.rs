@@ -21,6 +21,7 @@
 //! [`LearnerSettings`] holds one spec per learner (the reproduction's `[cloning.learner.NAME]`
 //! tables) and [`train`] is the one entry point the CLI and the experiments share.
 
+use super::automata::iohmm::{Iohmm, IohmmParams};
 use super::automata::pfa_policy::{PfaPolicy, PfaPolicyParams};
 use super::automata::smm::{Smm, SmmParams};
 use super::automata::transducer::{Transducer, TransducerParams};
@@ -228,6 +229,8 @@ learners! {
     Ctx = "ctx": super::automata::ctx::CtxParams => super::automata::ctx::CtxModel;
     /// The stochastic Mealy machine learned by state merging.
     Smm = "smm": SmmParams => Smm;
+    /// The input-output hidden Markov model.
+    Iohmm = "iohmm": IohmmParams => Iohmm;
 }
 
 impl LearnerKind {

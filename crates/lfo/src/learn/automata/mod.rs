@@ -9,6 +9,7 @@
 
 pub mod counts;
 pub mod ctx;
+pub mod iohmm;
 pub mod pfa;
 pub mod pfa_policy;
 pub mod smm;
