@@ -905,6 +905,9 @@ impl CtxModel {
     fn for_each_log_prob(&self, trace: &Trace, mut f: impl FnMut(usize, f64)) {
         let full = self.masks.len() - 1;
         let mut memo = self.memo();
+        // An unseen context recurs along a trace (the same stretch of wall on a new map): its
+        // lattice walk is done once per trace.
+        let mut unseen: FxHashMap<u64, ActionDist> = FxHashMap::default();
         let mut h = History::new();
         for (t, o) in trace.observations.iter().enumerate() {
             h.push_perception(o.perception);
@@ -912,7 +915,10 @@ impl CtxModel {
             let y = usize::from(o.action.code());
             let lp = match self.index.get(&lattice_key(&self.masks, full, key)) {
                 Some(&i) => self.log_p[i as usize][y],
-                None => self.lookup(key, &mut memo).0[y].ln(),
+                None => unseen
+                    .entry(key)
+                    .or_insert_with(|| self.lookup(key, &mut memo).0)[y]
+                    .ln(),
             };
             f(t, lp);
             h.push_action(o.action);
