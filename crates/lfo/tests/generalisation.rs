@@ -34,9 +34,16 @@ const MEMORIES: [MemoryModel; 3] = [
 /// The least mean diagonal each sequence learner must reach at Model 3 on the eight strategies
 /// (a learner of the registry that scores traces and has no line here fails the suite).
 ///
-/// Measured (seed 1010, 30 maps): pfa 0.629, transducer 0.700, ctx 0.787 at Model 3; the floors
-/// sit a few traces below, so a change that loses recognition on strategies nobody tuned for shows.
-const EXPECTED: &[(&str, f64)] = &[("pfa", 0.60), ("transducer", 0.65), ("ctx", 0.75)];
+/// Measured (seed 1010, 30 maps) at Model 3: pfa 0.629, transducer 0.700, ctx 0.787, smm 0.688,
+/// iohmm 0.683 (the oracle 0.971); the floors sit a few traces below, so a change that loses
+/// recognition on strategies nobody tuned for shows.
+const EXPECTED: &[(&str, f64)] = &[
+    ("pfa", 0.60),
+    ("transducer", 0.65),
+    ("ctx", 0.75),
+    ("smm", 0.65),
+    ("iohmm", 0.65),
+];
 
 /// The thesis's random test maps (40 x 60, 300 obstacles, 4 rectangles, connected), from this
 /// suite's own seeds.
