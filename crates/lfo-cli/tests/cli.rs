@@ -414,8 +414,12 @@ fn quick_reproduction_is_complete_and_thread_count_free() {
     let r: serde_json::Value = serde_json::from_slice(&a).unwrap();
     let runs = r["recognition"]["runs"].as_array().unwrap();
     let strategies = lfo::agents::StrategyKind::all().len();
-    // PFA and transducer on Models 1-3, plus the thesis-compatible PFA.
-    assert_eq!(runs.len(), 9);
+    // Every sequence learner on Models 1-3, plus the thesis-compatible PFA on each.
+    let learners = lfo::learn::LearnerKind::ALL
+        .into_iter()
+        .filter(|k| k.scores_traces())
+        .count();
+    assert_eq!(runs.len(), 3 * learners + 3);
     for run in runs {
         for t in ["distance", "confusion", "online", "online_curve"] {
             assert_eq!(run[t]["cells"].as_array().unwrap().len(), strategies, "{t}");
