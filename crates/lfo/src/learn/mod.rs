@@ -61,6 +61,31 @@ pub struct Score {
     pub transitions: usize,
 }
 
+/// [`SequenceModel::score`] of a model that gives each observation one factor `ln P(y_t | ...)`,
+/// handed to `f` as `(t, log_prob)` by `for_each` (the transducer, `ctx`, `smm`).
+pub(crate) fn score_of_steps(
+    trace: &Trace,
+    for_each: impl FnOnce(&mut dyn FnMut(usize, f64)),
+) -> Score {
+    let mut log_prob = 0.0;
+    for_each(&mut |_, lp| log_prob += lp);
+    Score {
+        log_prob,
+        observations: trace.len(),
+        transitions: trace.len(),
+    }
+}
+
+/// [`SequenceModel::step_log_probs`] of the same models.
+pub(crate) fn log_probs_of_steps(
+    trace: &Trace,
+    for_each: impl FnOnce(&mut dyn FnMut(usize, f64)),
+) -> Vec<f64> {
+    let mut out = vec![0.0; trace.len()];
+    for_each(&mut |t, lp| out[t] = lp);
+    out
+}
+
 /// What a sequence model learned, for the study table: its hidden states, if it has them, and the
 /// memory shape it reads (`k=2 j=1`, or the history features it chose).
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]

@@ -56,7 +56,9 @@ use super::transducer::{Smoothing, Transducer, TransducerParams};
 use crate::agents::{ActionDist, Behaviour, ContextWindow, MemoryModel, Policy, Strategy, sample};
 use crate::error::{Error, Result};
 use crate::learn::model_file::StoredModel;
-use crate::learn::{Learner, Score, SequenceModel, Structure, Tabulated};
+use crate::learn::{
+    Learner, Score, SequenceModel, Structure, Tabulated, log_probs_of_steps, score_of_steps,
+};
 use crate::trace::Trace;
 use crate::world::{Action, Perception};
 use rand::{RngExt, SeedableRng};
@@ -342,19 +344,11 @@ impl Smm {
 
 impl SequenceModel for Smm {
     fn score(&self, trace: &Trace) -> Score {
-        let mut log_prob = 0.0;
-        self.for_each_log_prob(trace, |_, lp| log_prob += lp);
-        Score {
-            log_prob,
-            observations: trace.len(),
-            transitions: trace.len(),
-        }
+        score_of_steps(trace, |f| self.for_each_log_prob(trace, f))
     }
 
     fn step_log_probs(&self, trace: &Trace) -> Vec<f64> {
-        let mut out = vec![0.0; trace.len()];
-        self.for_each_log_prob(trace, |t, lp| out[t] = lp);
-        out
+        log_probs_of_steps(trace, |f| self.for_each_log_prob(trace, f))
     }
 
     fn structure(&self) -> Structure {

@@ -44,7 +44,7 @@ use crate::agents::{
     NO_PERCEPTION, PERCEPTION_BITS, Policy,
 };
 use crate::error::{Error, Result};
-use crate::learn::{Learner, Score, SequenceModel, Structure};
+use crate::learn::{Learner, Score, SequenceModel, Structure, log_probs_of_steps, score_of_steps};
 use crate::trace::Trace;
 use serde::{Deserialize, Serialize};
 
@@ -1031,19 +1031,11 @@ impl Policy for Transducer {
 
 impl SequenceModel for Transducer {
     fn score(&self, trace: &Trace) -> Score {
-        let mut log_prob = 0.0;
-        self.for_each_log_prob(trace, |_, lp| log_prob += lp);
-        Score {
-            log_prob,
-            observations: trace.len(),
-            transitions: trace.len(),
-        }
+        score_of_steps(trace, |f| self.for_each_log_prob(trace, f))
     }
 
     fn step_log_probs(&self, trace: &Trace) -> Vec<f64> {
-        let mut out = vec![0.0; trace.len()];
-        self.for_each_log_prob(trace, |t, lp| out[t] = lp);
-        out
+        log_probs_of_steps(trace, |f| self.for_each_log_prob(trace, f))
     }
 
     fn structure(&self) -> Structure {
