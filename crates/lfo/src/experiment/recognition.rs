@@ -252,6 +252,9 @@ pub struct ModelStudy {
     /// same traces: the margin the recogniser has to tell the twins apart.
     pub twin: Option<StrategyKind>,
     pub twin_model_log_likelihood: Option<f64>,
+    /// The model as a Graphviz graph, for the models that are machines of states (the `smm`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub diagram: Option<String>,
 }
 
 /// Every run of the recognition experiment, the oracle beside them, and each learner at its best.
@@ -521,6 +524,7 @@ impl Inputs<'_> {
                     twin,
                     twin_model_log_likelihood: twin
                         .map(|t| per_observation(models[self.position(t)], k)),
+                    diagram: model.diagram(),
                 }
             })
             .collect()

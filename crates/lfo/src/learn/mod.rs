@@ -110,6 +110,12 @@ pub trait SequenceModel: Behaviour {
 
     /// What the model learned (states, memory shape).
     fn structure(&self) -> Structure;
+
+    /// The model as a Graphviz graph, when it is a machine of states a reader can look at (the
+    /// `smm`); `None` for the others.
+    fn diagram(&self) -> Option<String> {
+        None
+    }
 }
 
 #[cfg(test)]

@@ -613,6 +613,32 @@ fn study_section(b: &mut Builder, r: &ReproduceResults) {
         };
         b.table(t, 3, format!("What {} learned, {}", s.learner, s.memory));
     }
+    // The machines themselves, for the deterministic strategies that have a random twin (where a
+    // hidden state is what tells them apart), at each learner's best memory.
+    for s in &rec.summary {
+        let Some(study) = best_run(&rec.runs, s.learner).and_then(|r| r.study.as_ref()) else {
+            continue;
+        };
+        for m in study {
+            let Some(dot) = &m.diagram else { continue };
+            if m.strategy.is_stochastic() || m.twin.is_none() {
+                continue;
+            }
+            b.text(format!(
+                "The machine {} learned for {} ({}, {}), in Graphviz's DOT language (`dot -Tsvg`); \
+                 transitions are `perception/action:frequency`.",
+                s.learner,
+                m.strategy,
+                s.memory,
+                match m.states {
+                    Some(1) => "1 state".to_owned(),
+                    Some(n) => format!("{n} states"),
+                    None => "states not counted".to_owned(),
+                }
+            ));
+            b.push(Block::Code(dot.clone()));
+        }
+    }
 }
 
 fn online_section(b: &mut Builder, r: &ReproduceResults) {

@@ -60,6 +60,7 @@ mod tests {
                 held_out_log_likelihood: -0.1,
                 twin: Some(StrategyKind::RND_ZIGZAG),
                 twin_model_log_likelihood: Some(-0.6),
+                diagram: None,
             },
             ModelStudy {
                 strategy: StrategyKind::WALK,
@@ -68,6 +69,7 @@ mod tests {
                 held_out_log_likelihood: -0.0,
                 twin: None,
                 twin_model_log_likelihood: None,
+                diagram: None,
             },
         ];
         let run = RecognitionRun {

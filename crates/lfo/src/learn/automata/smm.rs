@@ -357,6 +357,10 @@ impl SequenceModel for Smm {
             shape: format!("fallback {}", self.memory.shape()),
         }
     }
+
+    fn diagram(&self) -> Option<String> {
+        Some(self.to_dot())
+    }
 }
 
 /// It acts by sampling `P(. | s, x)` and tracks its state; it is no context [`Policy`].

@@ -175,6 +175,11 @@ fn states_with_different_action_distributions_are_not_merged() {
     let after_down = m.next[0][pair(x(1), Action::Down)];
     assert_ne!(after_up, NONE);
     assert_ne!(after_up, after_down, "{}", m.to_dot());
+    // The report shows the machine through `SequenceModel::diagram`: the same graph, a state each.
+    let dot = SequenceModel::diagram(&m).expect("an smm draws itself");
+    assert_eq!(dot, m.to_dot());
+    assert!(dot.starts_with("digraph smm {"), "{dot}");
+    assert!(dot.contains(&format!("s{after_up} ")) && dot.contains(&format!("s{after_down} ")));
     // Following the rest, the machine's P(up | x = 0) after each kind of step.
     let mut agent = SmmAgent::new(&m, 0);
     let (mut sums, mut n) = ([0.0; 2], [0.0; 2]);
