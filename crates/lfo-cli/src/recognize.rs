@@ -4,7 +4,7 @@ use anyhow::{Result, bail};
 use clap::Args;
 use lfo::agents::Behaviour as _;
 use lfo::eval::{DistanceSetting, Divisor, LogBase, online_recognition, recognize};
-use lfo::learn::{AnyModel, SequenceModel};
+use lfo::learn::{AnyModel, LearnerKind, SequenceModel};
 use lfo::trace::read_traces;
 use serde_json::{Map, Value, json};
 use std::path::PathBuf;
@@ -68,10 +68,16 @@ pub fn run(a: RecognizeArgs) -> Result<()> {
         match m.as_sequence_model() {
             Some(s) => models.push(s),
             None => bail!(
-                "{}: a '{}' model gives no probability to whole traces; recognition needs a pfa or \
-                 transducer model",
+                "{}: a '{}' model gives no probability to whole traces; recognition needs a model \
+                 of one of {}",
                 path.display(),
-                m.kind()
+                m.kind(),
+                LearnerKind::ALL
+                    .into_iter()
+                    .filter(|k| k.scores_traces())
+                    .map(LearnerKind::name)
+                    .collect::<Vec<_>>()
+                    .join(", ")
             ),
         }
     }

@@ -305,7 +305,10 @@ fn train_recognize_run_and_evaluate() {
         .assert()
         .success();
     let e = stderr_of_failure(lfo().arg("recognize").arg("--model").arg(&dt).arg(&test));
-    assert!(e.contains("recognition needs a pfa or transducer"), "{e}");
+    assert!(
+        e.contains("recognition needs a model of one of pfa, transducer, ctx, smm, iohmm"),
+        "{e}"
+    );
 
     // The walk clone acts exactly like walk on a map it has never seen.
     let clone = d.join("clone.csv");
@@ -385,6 +388,72 @@ fn train_recognize_run_and_evaluate() {
     );
     assert!(e.contains("NAME=VALUE"), "{e}");
     assert!(!d.join("x.json").exists());
+}
+
+/// The learners that are not context policies (their agents keep a history or a hidden state) go
+/// through every command that takes a model: train, recognize, run (the clone keeps its state as it
+/// acts, and the map rules hold) and evaluate.
+#[test]
+fn hidden_state_models_train_recognize_run_and_evaluate() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    lfo()
+        .args(["simulate", "--training-set", "--steps", "600", "--out"])
+        .arg(d)
+        .assert()
+        .success();
+    let test = d.join("test.csv");
+    lfo()
+        .args(["simulate", "--map", "maze", "--strategy", "zigzag"])
+        .args(["--steps", "400", "--seed", "5", "--out"])
+        .arg(&test)
+        .assert()
+        .success();
+    for learner in ["ctx", "smm", "iohmm"] {
+        let models: Vec<_> = ["zigzag", "rnd_walk"]
+            .iter()
+            .map(|s| {
+                let model = d.join(format!("{s}.{learner}.json"));
+                lfo()
+                    .args(["train", "--learner", learner, "--memory", "3", "--out"])
+                    .arg(&model)
+                    .arg(d.join(format!("{s}.csv")))
+                    .assert()
+                    .success();
+                model
+            })
+            .collect();
+        let mut cmd = lfo();
+        cmd.arg("recognize");
+        for m in &models {
+            cmd.arg("--model").arg(m);
+        }
+        let doc = json_of(cmd.arg(&test).arg("--json"));
+        assert_eq!(doc["answer"], "zigzag", "{learner}: {doc}");
+        assert_eq!(doc["observations"], 400);
+
+        let clone = d.join(format!("clone.{learner}.csv"));
+        lfo()
+            .args(["run", "--model"])
+            .arg(&models[0])
+            .args(["--map", "maze", "--steps", "300", "--seed", "2", "--out"])
+            .arg(&clone)
+            .assert()
+            .success();
+        let v = stdout(lfo().arg("validate").arg(&clone).args(["--map", "maze"]));
+        assert!(v.contains("300 observations"), "{learner}: {v}");
+
+        let acc = json_of(
+            lfo()
+                .args(["evaluate", "accuracy", "--model"])
+                .arg(&models[0])
+                .arg(&test)
+                .arg("--json"),
+        );
+        assert_eq!(acc["n"], 400, "{learner}: {acc}");
+        let a = acc["accuracy"].as_f64().unwrap();
+        assert!((0.5..=1.0).contains(&a), "{learner}: {acc}");
+    }
 }
 
 #[test]
