@@ -213,7 +213,7 @@ fn unknown_config_keys_are_reported_on_their_own_line() {
 #[test]
 fn memory_models_out_of_range_in_a_config_are_clean_errors() {
     let dir = tempfile::tempdir().unwrap();
-    for (perceptions, actions) in [(20, 0), (0, 1)] {
+    for (perceptions, actions) in [(26, 0), (0, 1)] {
         let path = dir.path().join("bad.toml");
         std::fs::write(
             &path,

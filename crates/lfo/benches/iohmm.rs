@@ -53,7 +53,7 @@ fn hot_loops(c: &mut Criterion) {
     });
     g.throughput(Throughput::Elements(SCORED as u64));
     g.bench_function("forward_score_k8_1m", |b| {
-        b.iter(|| model.log_likelihood(black_box(&long).observations.iter().map(|o| o.code())))
+        b.iter(|| model.log_likelihood(black_box(&long).observations.iter().map(|o| o.code(5))))
     });
     g.finish();
 }
@@ -125,7 +125,7 @@ fn cpu_times() {
     let mut lp = 0.0;
     let reps = 20;
     for _ in 0..reps {
-        lp += model.log_likelihood(black_box(&long).observations.iter().map(|o| o.code()));
+        lp += model.log_likelihood(black_box(&long).observations.iter().map(|o| o.code(5)));
     }
     let t2 = thread_cpu_ns().unwrap_or(t1);
     println!(

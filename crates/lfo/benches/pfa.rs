@@ -104,7 +104,7 @@ fn worst_case_memory() {
                     let r = rng.next_u32();
                     Observation::new(
                         Perception::from_code((r & 15) as u8).expect("4 bits"),
-                        Action::ALL[((r >> 4) % 5) as usize],
+                        Action::GRID[((r >> 4) % 5) as usize],
                     )
                 })
                 .collect(),

@@ -95,7 +95,7 @@ fn own_strategies_have_exact_distributions_and_follow_traces() {
                 assert!((total - 1.0).abs() < 1e-12, "{kind}: {d:?} sums to {total}");
                 for a in Action::MOVES {
                     if o.perception.blocks(a) {
-                        assert_eq!(d[usize::from(a.code())], 0.0, "{kind} {o:?}: {d:?}");
+                        assert_eq!(d[a.index()], 0.0, "{kind} {o:?}: {d:?}");
                     }
                 }
                 if !kind.is_stochastic() {
@@ -249,15 +249,15 @@ fn the_sticky_walk_keeps_its_direction_with_probability_p() {
     let x = lfo::world::Perception::from_bits(true, false, false, false);
     let free = ActionSet::free_moves(x).len() as f64;
     let mut sticky = StrategyKind::new(&STICKY_WALK).build(0);
-    sticky.observe(x, Action::Down);
+    sticky.observe(x, Action::DOWN);
     let d = sticky.action_probs(x);
     assert!(
-        (d[usize::from(Action::Down.code())] - (STICKY_P + (1.0 - STICKY_P) / free)).abs() < 1e-12
+        (d[Action::DOWN.index()] - (STICKY_P + (1.0 - STICKY_P) / free)).abs() < 1e-12
     );
-    assert!((d[usize::from(Action::Left.code())] - (1.0 - STICKY_P) / free).abs() < 1e-12);
-    assert_eq!(d[usize::from(Action::Up.code())], 0.0);
+    assert!((d[Action::LEFT.index()] - (1.0 - STICKY_P) / free).abs() < 1e-12);
+    assert_eq!(d[Action::UP.index()], 0.0);
     // A blocked last direction: uniform over the free moves.
-    sticky.observe(x, Action::Up);
+    sticky.observe(x, Action::UP);
     assert_eq!(sticky.action_probs(x), ActionSet::free_moves(x).uniform());
 
     // On a long run the repeats match the probabilities the walk states, for both twins.
@@ -269,7 +269,7 @@ fn the_sticky_walk_keeps_its_direction_with_probability_p() {
         let mut previous = None;
         for o in &trace.observations {
             if let Some(prev) = previous.filter(|&p: &Action| !o.perception.blocks(p)) {
-                let p = follower.action_probs(o.perception)[usize::from(prev.code())];
+                let p = follower.action_probs(o.perception)[prev.index()];
                 expected += p;
                 variance += p * (1.0 - p);
                 repeats += usize::from(o.action == prev);

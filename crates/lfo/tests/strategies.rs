@@ -24,7 +24,7 @@ impl Rule for NoReverseWalk {
     fn options(&self, x: Perception) -> ActionSet {
         let free = ActionSet::free_moves(x);
         match self.previous {
-            Some(p) if p != Action::Stand && !free.without(p.opposite()).is_empty() => {
+            Some(p) if p != Action::STAND && !free.without(p.opposite()).is_empty() => {
                 free.without(p.opposite())
             }
             _ => free,
@@ -59,8 +59,8 @@ struct Mower {
 impl Default for Mower {
     fn default() -> Self {
         Mower {
-            across: Action::Right,
-            advance: Action::Down,
+            across: Action::RIGHT,
+            advance: Action::DOWN,
         }
     }
 }
@@ -136,11 +136,11 @@ fn actions_by<K: std::hash::Hash + Eq>(
     seen
 }
 
-fn by_perception(t: &Trace, i: usize) -> u8 {
+fn by_perception(t: &Trace, i: usize) -> u32 {
     t.observations[i].perception.code()
 }
 
-fn by_perception_and_previous(t: &Trace, i: usize) -> (u8, Option<Action>) {
+fn by_perception_and_previous(t: &Trace, i: usize) -> (u32, Option<Action>) {
     (
         t.observations[i].perception.code(),
         i.checked_sub(1).map(|p| t.observations[p].action),
@@ -188,7 +188,7 @@ fn random_strategies_pick_free_moves_and_vary() {
         for t in &traces {
             for o in &t.observations {
                 let boxed_in = o.perception.code() == 15;
-                assert_eq!(o.action == Action::Stand, boxed_in, "{kind}: {o:?}");
+                assert_eq!(o.action == Action::STAND, boxed_in, "{kind}: {o:?}");
                 assert!(
                     !o.perception.blocks(o.action),
                     "{kind} moved into an obstacle: {o:?}"

@@ -34,6 +34,7 @@ fn trace(with_positions: bool) -> impl Strategy<Value = Trace> {
         })
         .prop_map(
             move |(observations, cells, strategy, map, episode, keep)| Trace {
+                schema: lfo::trace::bits4_schema(),
                 observations,
                 positions: (with_positions || keep)
                     .then(|| cells.into_iter().map(|(r, c)| Pos::new(r, c)).collect()),
@@ -74,6 +75,7 @@ fn as_read_back(ts: &[Trace]) -> Vec<Trace> {
     ts.iter()
         .zip(ids(ts))
         .map(|(t, id)| Trace {
+            schema: lfo::trace::bits4_schema(),
             observations: t.observations.clone(),
             positions: t.positions.clone().filter(|_| all_positions),
             meta: TraceMeta {

@@ -4,37 +4,147 @@
 //! Model 3 `(x_{t-1}, y_{t-1}, x_t)`. We generalise them to the last `k` perceptions and the last `j`
 //! actions, so that longer memory is one argument: Model 1 = (1,0), Model 2 = (2,0), Model 3 = (2,1).
 //!
-//! A context is packed into one `u64`: 5 bits per perception (codes 0..15, and 16 for "before the
-//! start of the trace") and 3 bits per action (0..4, and 5 for "before the start"), the newest
-//! perception in the lowest bits, the actions above the perceptions. Packing makes a context a cheap
-//! hash key for sparse counts, and a shorter memory (for back-off) is a bit mask of a longer one.
+//! A context is packed into one `u128`: a field per perception and per action, the newest perception
+//! in the lowest bits, the actions above the perceptions. The field widths come from the schema
+//! ([`Coding`]): for the thesis's sensor 5 bits per perception (codes 0..15, 16 for "before the start
+//! of the trace", 17 for an unknown perception) and 3 bits per action (0..4, and 5 for "before the
+//! start"), so its contexts are the same numbers they were when they were `u64`. Packing makes a
+//! context a cheap hash key for sparse counts, and a shorter memory (for back-off) is a bit mask of a
+//! longer one. The key is 128 bits wide so that a rich schema (a perception of 2^32 codes) still
+//! packs two perceptions and an action, instead of being refused.
 
 use crate::error::{Error, Result};
-use crate::world::{Action, Perception};
+use crate::world::{Action, Perception, Schema};
 use serde::{Deserialize, Serialize};
+use std::cmp::Ordering;
 use std::fmt;
+use std::hash::{Hash, Hasher};
 use std::str::FromStr;
 
-/// Width of a perception field (codes 0..15 and the padding 16).
+/// Width of a perception field of the thesis's sensor (codes 0..15, the padding 16, unknown 17).
 pub const PERCEPTION_BITS: u32 = 5;
-/// Width of an action field (codes 0..4 and the padding 5).
+/// Width of an action field of the thesis's actions (codes 0..4 and the padding 5).
 pub const ACTION_BITS: u32 = 3;
-/// The padding perception code, "before the start of the trace".
-pub const NO_PERCEPTION: u8 = 16;
-/// The padding action code.
+/// The thesis's padding perception code, "before the start of the trace".
+pub const NO_PERCEPTION: u32 = 16;
+/// The thesis's padding action code.
 pub const NO_ACTION: u8 = 5;
+/// The widest packed context.
+pub const CONTEXT_BITS: u32 = 128;
+
+/// How one schema's perceptions and actions pack into context fields: the padding codes ("before the
+/// start") are `|X|` and `|Y|`, the unknown perception `|X| + 1`, and the fields are just wide enough.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Coding {
+    perception_bits: u8,
+    action_bits: u8,
+    no_perception: u32,
+    no_action: u8,
+}
+
+impl Coding {
+    /// The thesis's sensor: 5-bit perceptions, 3-bit actions.
+    pub const BITS4: Coding = Coding {
+        perception_bits: PERCEPTION_BITS as u8,
+        action_bits: ACTION_BITS as u8,
+        no_perception: NO_PERCEPTION,
+        no_action: NO_ACTION,
+    };
+
+    /// The coding of a schema.
+    pub fn of(schema: &Schema) -> Coding {
+        let no_perception = schema.perception_count();
+        let no_action = schema.action_count() as u8;
+        Coding {
+            perception_bits: (u32::BITS - (no_perception + 1).leading_zeros()) as u8,
+            action_bits: (u8::BITS - no_action.leading_zeros()) as u8,
+            no_perception,
+            no_action,
+        }
+    }
+
+    /// Bits of a perception field.
+    #[inline]
+    pub fn perception_bits(self) -> u32 {
+        u32::from(self.perception_bits)
+    }
+
+    /// Bits of an action field.
+    #[inline]
+    pub fn action_bits(self) -> u32 {
+        u32::from(self.action_bits)
+    }
+
+    /// `|X|`, the perception padding code ("before the start").
+    #[inline]
+    pub fn no_perception(self) -> u32 {
+        self.no_perception
+    }
+
+    /// The unknown perception's code, `|X| + 1`: the largest valid perception field.
+    #[inline]
+    pub fn unknown_perception(self) -> u32 {
+        self.no_perception + 1
+    }
+
+    /// `|Y|`, the action padding code.
+    #[inline]
+    pub fn no_action(self) -> u8 {
+        self.no_action
+    }
+
+    /// `|Y|`, the number of actions.
+    #[inline]
+    pub fn action_count(self) -> usize {
+        usize::from(self.no_action)
+    }
+}
+
+impl Default for Coding {
+    fn default() -> Coding {
+        Coding::BITS4
+    }
+}
 
 /// How much of the past a context holds: the last `perceptions` perceptions (the current one
-/// included) and the last `actions` actions (before the current step).
+/// included) and the last `actions` actions (before the current step), packed by a [`Coding`].
 ///
 /// The fields are private and every way in (the constructor, parsing, serde) checks them: a
-/// memory always has `k >= 1` and packs into 64 bits, so no code below has to guard against
-/// `k = 0` or an over-wide shift.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+/// memory always has `k >= 1` and packs into 128 bits, so no code below has to guard against
+/// `k = 0` or an over-wide shift. Two memories are equal when they remember the same `k` and `j`:
+/// the coding is how a schema packs them, not what they remember ([`MemoryModel::for_schema`]).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 #[serde(try_from = "MemoryFields", into = "MemoryFields")]
 pub struct MemoryModel {
     perceptions: u8,
     actions: u8,
+    coding: Coding,
+}
+
+impl PartialEq for MemoryModel {
+    fn eq(&self, other: &Self) -> bool {
+        (self.perceptions, self.actions) == (other.perceptions, other.actions)
+    }
+}
+
+impl Eq for MemoryModel {}
+
+impl Hash for MemoryModel {
+    fn hash<H: Hasher>(&self, state: &mut H) {
+        (self.perceptions, self.actions).hash(state)
+    }
+}
+
+impl PartialOrd for MemoryModel {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for MemoryModel {
+    fn cmp(&self, other: &Self) -> Ordering {
+        (self.perceptions, self.actions).cmp(&(other.perceptions, other.actions))
+    }
 }
 
 /// The serde form of a [`MemoryModel`], `{perceptions = k, actions = j}`, checked on the way in.
@@ -66,38 +176,91 @@ impl MemoryModel {
     pub const MODEL1: MemoryModel = MemoryModel {
         perceptions: 1,
         actions: 0,
+        coding: Coding::BITS4,
     };
     /// Thesis Model 2: `(x_{t-1}, x_t)`.
     pub const MODEL2: MemoryModel = MemoryModel {
         perceptions: 2,
         actions: 0,
+        coding: Coding::BITS4,
     };
     /// Thesis Model 3: `(x_{t-1}, y_{t-1}, x_t)`.
     pub const MODEL3: MemoryModel = MemoryModel {
         perceptions: 2,
         actions: 1,
+        coding: Coding::BITS4,
     };
     /// The three thesis models in order.
     pub const THESIS: [MemoryModel; 3] = [Self::MODEL1, Self::MODEL2, Self::MODEL3];
 
-    /// A memory of `k >= 1` perceptions and `j` actions, if it packs into 64 bits (`5k + 3j <= 64`).
+    /// A memory of `k >= 1` perceptions and `j` actions of the thesis's sensor, if it packs into
+    /// 128 bits (`5k + 3j <= 128`).
     pub fn new(perceptions: u8, actions: u8) -> Result<MemoryModel> {
-        let bits = u32::from(perceptions) * PERCEPTION_BITS + u32::from(actions) * ACTION_BITS;
+        MemoryModel::with_coding(perceptions, actions, Coding::BITS4)
+    }
+
+    /// A memory of `k >= 1` perceptions and `j` actions packed by `coding`, if it fits 128 bits.
+    pub fn with_coding(perceptions: u8, actions: u8, coding: Coding) -> Result<MemoryModel> {
+        let (pb, ab) = (coding.perception_bits(), coding.action_bits());
+        let bits = u32::from(perceptions) * pb + u32::from(actions) * ab;
         if perceptions == 0 {
             return Err(Error::Invalid(
                 "a memory model needs at least the current perception (k >= 1)".into(),
             ));
         }
-        if bits > 64 {
+        if bits > CONTEXT_BITS {
             return Err(Error::Invalid(format!(
                 "memory of {perceptions} perceptions and {actions} actions needs {bits} bits; \
-                 at most 64 (5 per perception, 3 per action)"
+                 at most {CONTEXT_BITS} ({pb} per perception, {ab} per action)"
             )));
         }
         Ok(MemoryModel {
             perceptions,
             actions,
+            coding,
         })
+    }
+
+    /// The same memory packed for `schema`'s perceptions and actions (fails when it no longer fits
+    /// 128 bits, naming the widths).
+    pub fn for_schema(self, schema: &Schema) -> Result<MemoryModel> {
+        MemoryModel::with_coding(self.perceptions, self.actions, Coding::of(schema))
+    }
+
+    /// The context as the 64-bit key of sparse count stores: the context itself when the memory's
+    /// contexts fit 64 bits (every memory of the thesis's sensor up to 12 perceptions), else a
+    /// 64-bit hash of it (a bijective mix of the two halves folded; two distinct contexts of one
+    /// memory share a key with probability about `n^2 / 2^65` for `n` contexts seen). A store of a
+    /// hashed memory keeps the contexts beside the keys when it must list them
+    /// ([`MemoryModel::is_hashed`]).
+    #[inline]
+    pub fn key(self, ctx: Context) -> u64 {
+        if self.context_bits() <= 64 {
+            ctx.0 as u64
+        } else {
+            let (lo, hi) = (ctx.0 as u64, (ctx.0 >> 64) as u64);
+            let h = hi.wrapping_mul(0x9e37_79b9_7f4a_7c15).rotate_left(29) ^ lo;
+            let h = (h ^ (h >> 31)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            h ^ (h >> 29)
+        }
+    }
+
+    /// Whether [`MemoryModel::key`] hashes this memory's contexts (they are wider than 64 bits).
+    #[inline]
+    pub fn is_hashed(self) -> bool {
+        self.context_bits() > 64
+    }
+
+    /// How this memory packs its fields.
+    #[inline]
+    pub fn coding(self) -> Coding {
+        self.coding
+    }
+
+    /// An empty window packed like this memory's contexts.
+    #[inline]
+    pub fn window(self) -> ContextWindow {
+        ContextWindow::with_coding(self.coding)
     }
 
     /// `k`: the perceptions remembered, the current one included (at least 1).
@@ -112,54 +275,64 @@ impl MemoryModel {
         self.actions
     }
 
-    /// The width of a packed context, `5k + 3j` bits (at most 64).
+    /// The width of a packed context (`5k + 3j` bits for the thesis's sensor, at most 128).
     #[inline]
     pub fn context_bits(self) -> u32 {
-        u32::from(self.perceptions) * PERCEPTION_BITS + u32::from(self.actions) * ACTION_BITS
+        u32::from(self.perceptions) * self.coding.perception_bits()
+            + u32::from(self.actions) * self.coding.action_bits()
     }
 
     /// The offset of the `i`-th newest perception field.
     #[inline]
     pub fn perception_shift(self, i: u8) -> u32 {
-        u32::from(i) * PERCEPTION_BITS
+        u32::from(i) * self.coding.perception_bits()
     }
 
     /// The offset of the `i`-th newest action field (the actions lie above the perceptions).
     #[inline]
     pub fn action_shift(self, i: u8) -> u32 {
-        u32::from(self.perceptions) * PERCEPTION_BITS + u32::from(i) * ACTION_BITS
+        u32::from(self.perceptions) * self.coding.perception_bits()
+            + u32::from(i) * self.coding.action_bits()
     }
 
-    /// The raw `i`-th perception field of a context: 0..15, the padding 16, or above for a
-    /// context no window produces.
+    /// The raw `i`-th perception field of a context: a code, the padding `|X|`, the unknown
+    /// `|X| + 1`, or above for a context no window produces.
     #[inline]
-    pub fn perception_code(self, ctx: Context, i: u8) -> u8 {
+    pub fn perception_code(self, ctx: Context, i: u8) -> u32 {
         debug_assert!(i < self.perceptions);
-        ((ctx.0 >> self.perception_shift(i)) & 0x1F) as u8
+        ((ctx.0 >> self.perception_shift(i)) & mask(self.coding.perception_bits())) as u32
     }
 
-    /// The raw `i`-th action field of a context: 0..4, the padding 5, or 6..7.
+    /// The raw `i`-th action field of a context: a code, the padding `|Y|`, or above.
     #[inline]
     pub fn action_code(self, ctx: Context, i: u8) -> u8 {
         debug_assert!(i < self.actions);
-        ((ctx.0 >> self.action_shift(i)) & 0x7) as u8
+        ((ctx.0 >> self.action_shift(i)) & mask(self.coding.action_bits())) as u8
     }
 
-    /// Checks that a packed context is one this memory can produce: every perception field a code
-    /// 0..15 or the padding 16, every action field 0..4 or the padding 5, no bits above the fields.
-    pub fn check_context(self, ctx: u64) -> std::result::Result<(), String> {
+    /// Checks that a packed context is one this memory can produce: every perception field a code,
+    /// the padding or the unknown perception, every action field a code or the padding, no bits
+    /// above the fields.
+    pub fn check_context(self, ctx: u128) -> std::result::Result<(), String> {
+        let c = self.coding;
         for i in 0..self.perceptions {
-            if self.perception_code(Context(ctx), i) > NO_PERCEPTION {
-                return Err(format!("context {ctx}: perception field {i} is not 0..16"));
+            if self.perception_code(Context(ctx), i) > c.unknown_perception() {
+                return Err(format!(
+                    "context {ctx}: perception field {i} is not 0..{}",
+                    c.unknown_perception()
+                ));
             }
         }
         for i in 0..self.actions {
-            if self.action_code(Context(ctx), i) > NO_ACTION {
-                return Err(format!("context {ctx}: action field {i} is not 0..5"));
+            if self.action_code(Context(ctx), i) > c.no_action() {
+                return Err(format!(
+                    "context {ctx}: action field {i} is not 0..{}",
+                    c.no_action()
+                ));
             }
         }
         let bits = self.context_bits();
-        if bits < 64 && ctx >> bits != 0 {
+        if bits < CONTEXT_BITS && ctx >> bits != 0 {
             return Err(format!(
                 "context {ctx}: bits set above the {bits} bits of {self}"
             ));
@@ -170,14 +343,18 @@ impl MemoryModel {
     /// The same context with every invalid field read as padding and the bits above the memory
     /// cleared: two contexts with the same canonical form hold the same perceptions and actions.
     pub fn canonical(self, ctx: Context) -> Context {
-        let mut out = 0u64;
+        let c = self.coding;
+        let mut out = 0u128;
         for i in 0..self.perceptions {
-            let code = self.perception_code(ctx, i).min(NO_PERCEPTION);
-            out |= u64::from(code) << self.perception_shift(i);
+            let mut code = self.perception_code(ctx, i);
+            if code > c.unknown_perception() {
+                code = c.no_perception();
+            }
+            out |= u128::from(code) << self.perception_shift(i);
         }
         for i in 0..self.actions {
-            let code = self.action_code(ctx, i).min(NO_ACTION);
-            out |= u64::from(code) << self.action_shift(i);
+            let code = self.action_code(ctx, i).min(c.no_action());
+            out |= u128::from(code) << self.action_shift(i);
         }
         Context(out)
     }
@@ -214,25 +391,30 @@ impl MemoryModel {
         usize::from(self.perceptions - 1).max(usize::from(self.actions))
     }
 
-    /// Number of distinct complete contexts, `|Q|` of the thesis: `16^k * 5^j`.
+    /// Number of distinct complete contexts, `|Q|` of the thesis: `|X|^k * |Y|^j` (`16^k * 5^j`),
+    /// saturating.
     pub fn state_count(self) -> u128 {
-        16u128.pow(u32::from(self.perceptions)) * 5u128.pow(u32::from(self.actions))
+        let x = u128::from(self.coding.no_perception());
+        let y = u128::from(self.coding.no_action());
+        let xs = x.saturating_pow(u32::from(self.perceptions));
+        xs.saturating_mul(y.saturating_pow(u32::from(self.actions)))
     }
 
-    fn perception_mask(self) -> u64 {
+    fn perception_mask(self) -> u128 {
         mask(self.action_shift(0))
     }
 
-    fn action_mask(self) -> u64 {
-        mask(u32::from(self.actions) * ACTION_BITS)
+    fn action_mask(self) -> u128 {
+        mask(u32::from(self.actions) * self.coding.action_bits())
     }
 
-    /// The context this memory sees in a window.
+    /// The context this memory sees in a window (packed by the same coding).
     #[inline]
     pub fn context(self, window: &ContextWindow) -> Context {
+        debug_assert_eq!(window.coding, self.coding, "a window of another coding");
         let shift = self.action_shift(0);
         let actions = window.actions & self.action_mask();
-        // `checked_shl` keeps a (k, 0) memory of 64 perception bits well defined.
+        // `checked_shl` keeps a (k, 0) memory of 128 perception bits well defined.
         let high = actions.checked_shl(shift).unwrap_or(0);
         Context(window.perceptions & self.perception_mask() | high)
     }
@@ -240,13 +422,13 @@ impl MemoryModel {
     /// The `i`-th most recent perception of a context (`i = 0` is `x_t`), `None` before the start.
     pub fn perception(self, ctx: Context, i: u8) -> Option<Perception> {
         let code = self.perception_code(ctx, i);
-        (code != NO_PERCEPTION).then(|| Perception::from_code(code).expect("5-bit code"))
+        (code != self.coding.no_perception()).then_some(Perception::new(code))
     }
 
     /// The `i`-th most recent action of a context (`i = 0` is `y_{t-1}`), `None` before the start.
     pub fn action(self, ctx: Context, i: u8) -> Option<Action> {
         let code = self.action_code(ctx, i);
-        (code != NO_ACTION).then(|| Action::from_code(code).expect("3-bit code"))
+        (code != self.coding.no_action()).then_some(Action::new(code))
     }
 
     /// Whether the context holds no padding.
@@ -255,24 +437,29 @@ impl MemoryModel {
             && (self.actions == 0 || self.action(ctx, self.actions - 1).is_some())
     }
 
-    /// The context of a shorter memory `to` (`to.perceptions <= self.perceptions`, likewise actions):
-    /// the most recent part of `ctx`.
+    /// The context of a shorter memory `to` (`to.perceptions <= self.perceptions`, likewise actions,
+    /// same coding): the most recent part of `ctx`.
     pub fn shorten(self, ctx: Context, to: MemoryModel) -> Context {
         debug_assert!(to.perceptions <= self.perceptions && to.actions <= self.actions);
+        let to = MemoryModel {
+            coding: self.coding,
+            ..to
+        };
         let actions = ctx.0.checked_shr(self.action_shift(0)).unwrap_or(0);
         let window = ContextWindow {
             perceptions: ctx.0,
             actions,
+            coding: self.coding,
         };
         to.context(&window)
     }
 }
 
-fn mask(bits: u32) -> u64 {
-    if bits >= 64 {
-        u64::MAX
+fn mask(bits: u32) -> u128 {
+    if bits >= 128 {
+        u128::MAX
     } else {
-        (1u64 << bits) - 1
+        (1u128 << bits) - 1
     }
 }
 
@@ -324,14 +511,16 @@ impl FromStr for MemoryModel {
 /// A packed context; decode it with its [`MemoryModel`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(transparent)]
-pub struct Context(pub u64);
+pub struct Context(pub u128);
 
 /// The recent past of a trace, as long as any memory model can use: push `x_t` before asking for
-/// the context of step `t`, and `y_t` after.
+/// the context of step `t`, and `y_t` after. Packed by one [`Coding`]; make it with
+/// [`MemoryModel::window`] so that it matches the memory that reads it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ContextWindow {
-    perceptions: u64,
-    actions: u64,
+    perceptions: u128,
+    actions: u128,
+    coding: Coding,
 }
 
 impl Default for ContextWindow {
@@ -341,35 +530,49 @@ impl Default for ContextWindow {
 }
 
 impl ContextWindow {
-    /// The window at the start of a trace: all padding.
+    /// The window at the start of a trace of the thesis's sensor: all padding.
     pub fn new() -> Self {
+        ContextWindow::with_coding(Coding::BITS4)
+    }
+
+    /// The window at the start of a trace packed by `coding`: all padding.
+    pub fn with_coding(coding: Coding) -> Self {
+        let (pb, ab) = (coding.perception_bits(), coding.action_bits());
         let mut perceptions = 0;
-        for i in 0..(64 / PERCEPTION_BITS) {
-            perceptions |= u64::from(NO_PERCEPTION) << (i * PERCEPTION_BITS);
+        for i in 0..(CONTEXT_BITS / pb) {
+            perceptions |= u128::from(coding.no_perception()) << (i * pb);
         }
         let mut actions = 0;
-        for i in 0..(64 / ACTION_BITS) {
-            actions |= u64::from(NO_ACTION) << (i * ACTION_BITS);
+        for i in 0..(CONTEXT_BITS / ab.max(1)) {
+            actions |= u128::from(coding.no_action()) << (i * ab);
         }
         ContextWindow {
             perceptions,
             actions,
+            coding,
         }
+    }
+
+    /// The coding of the window's fields.
+    pub fn coding(&self) -> Coding {
+        self.coding
     }
 
     #[inline]
     pub fn push_perception(&mut self, x: Perception) {
-        self.perceptions = self.perceptions << PERCEPTION_BITS | u64::from(x.code());
+        let pb = self.coding.perception_bits();
+        self.perceptions = self.perceptions << pb | u128::from(x.code());
     }
 
     #[inline]
     pub fn push_action(&mut self, y: Action) {
-        self.actions = self.actions << ACTION_BITS | u64::from(y.code());
+        let ab = self.coding.action_bits();
+        self.actions = self.actions << ab | u128::from(y.code());
     }
 }
 
 /// A value precomputed for every packed context of a small memory: the key is the context itself,
-/// padding and invalid fields included (a table over `2^(5k + 3j)` entries), so a lookup is one
+/// padding and invalid fields included (a table over `2^bits` entries), so a lookup is one
 /// index and answers for any `Context` the memory can hold.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ContextTable<T> {
@@ -392,7 +595,7 @@ impl<T> ContextTable<T> {
         let bits = memory.context_bits();
         (bits <= max_bits.min(MAX_TABLE_BITS)).then(|| ContextTable {
             memory,
-            values: (0..1u64 << bits).map(Context).map(f).collect(),
+            values: (0..1u128 << bits).map(Context).map(f).collect(),
         })
     }
 
@@ -411,7 +614,7 @@ impl<T> ContextTable<T> {
             return None;
         }
         let mut values: Vec<T> = Vec::with_capacity(1 << bits);
-        for key in 0..1u64 << bits {
+        for key in 0..1u128 << bits {
             let canon = memory.canonical(Context(key));
             // Canonicalising only lowers fields, so the canonical key is already filled.
             let v = if canon.0 == key {
@@ -469,17 +672,17 @@ mod tests {
         assert!(!m3.is_complete(c));
         assert!(MemoryModel::MODEL1.is_complete(MemoryModel::MODEL1.context(&w)));
 
-        w.push_action(Action::Left);
+        w.push_action(Action::LEFT);
         w.push_perception(p(9));
         let c = m3.context(&w);
         assert_eq!(m3.perception(c, 0), Some(p(9)));
         assert_eq!(m3.perception(c, 1), Some(p(3)));
-        assert_eq!(m3.action(c, 0), Some(Action::Left));
+        assert_eq!(m3.action(c, 0), Some(Action::LEFT));
         assert!(m3.is_complete(c));
         // Model 2 ignores the action: same perceptions, same context, whatever the action.
         let mut w2 = ContextWindow::new();
         w2.push_perception(p(3));
-        w2.push_action(Action::Up);
+        w2.push_action(Action::UP);
         w2.push_perception(p(9));
         assert_eq!(
             MemoryModel::MODEL2.context(&w),
@@ -501,7 +704,7 @@ mod tests {
             ] {
                 assert_eq!(long.shorten(long.context(&w), short), short.context(&w));
             }
-            w.push_action(Action::ALL[usize::from(t % 5)]);
+            w.push_action(Action::GRID[usize::from(t % 5)]);
         }
     }
 
@@ -518,8 +721,10 @@ mod tests {
         );
         assert_eq!("k6j5".parse::<MemoryModel>().unwrap().to_string(), "k6j5");
         assert!("0,1".parse::<MemoryModel>().is_err());
-        assert!("13,0".parse::<MemoryModel>().is_err());
-        assert!("12,1".parse::<MemoryModel>().is_ok());
+        // 5 bits per perception, 3 per action, 128 in all.
+        assert!("26,0".parse::<MemoryModel>().is_err());
+        assert!("25,1".parse::<MemoryModel>().is_ok());
+        assert!("24,3".parse::<MemoryModel>().is_err());
         assert!("x".parse::<MemoryModel>().is_err());
         assert_eq!(MemoryModel::MODEL3.state_count(), 16 * 16 * 5);
         assert_eq!(MemoryModel::MODEL3.first_complete_step(), 1);
@@ -536,9 +741,9 @@ mod tests {
         let ok: Config = toml::from_str("memory = { perceptions = 2, actions = 1 }").unwrap();
         assert_eq!(ok.memory, MemoryModel::MODEL3);
         for (text, want) in [
-            ("memory = { perceptions = 20, actions = 0 }", "100 bits"),
+            ("memory = { perceptions = 26, actions = 0 }", "130 bits"),
             ("memory = { perceptions = 0, actions = 1 }", "k >= 1"),
-            ("memory = { perceptions = 12, actions = 2 }", "66 bits"),
+            ("memory = { perceptions = 24, actions = 3 }", "129 bits"),
             (
                 "memory = { perceptions = 1, actions = 0, k = 1 }",
                 "unknown field",
@@ -575,7 +780,7 @@ mod tests {
                 let want = m.action(ctx, i).map_or(NO_ACTION, |y| y.code());
                 assert_eq!(m.action_code(ctx, i), want);
             }
-            w.push_action(Action::ALL[usize::from(t % 5)]);
+            w.push_action(Action::GRID[usize::from(t % 5)]);
         }
         assert_eq!(m.context_bits(), 21);
         let m3 = MemoryModel::MODEL3;
@@ -616,7 +821,7 @@ mod tests {
         let all = ContextTable::new(m, MAX_TABLE_BITS, |c| m.canonical(c)).unwrap();
         assert_eq!(all.len(), 1 << 13);
         let canon = ContextTable::canonical(m, MAX_TABLE_BITS, |c| c).unwrap();
-        for key in 0..1u64 << 13 {
+        for key in 0..1u128 << 13 {
             assert_eq!(all.get(Context(key)), canon.get(Context(key)));
         }
         assert_eq!(all.get(Context(1 << 13)), None);

@@ -10,7 +10,7 @@ mod policy;
 mod strategies;
 
 pub use context::{
-    ACTION_BITS, Context, ContextTable, ContextWindow, MAX_TABLE_BITS, MemoryModel, NO_ACTION,
+    ACTION_BITS, CONTEXT_BITS, Coding, Context, ContextTable, ContextWindow, MAX_TABLE_BITS, MemoryModel, NO_ACTION,
     NO_PERCEPTION, PERCEPTION_BITS,
 };
 pub use policy::{Behaviour, Policy, PolicyAgent, sample};
@@ -19,10 +19,27 @@ pub use strategies::{
     StrategyKind, Walk, ZigZag,
 };
 
-use crate::world::{Action, Perception};
+use crate::world::{Action, MAX_ACTIONS, Perception};
 
-/// A distribution over the five actions, indexed by [`Action::code`].
-pub type ActionDist = [f64; Action::COUNT];
+/// A distribution over the actions, indexed by [`Action::index`]: the schema's `|Y|` actions first,
+/// zeros after them. A fixed array, so that asking a policy costs no allocation.
+pub type ActionDist = [f64; MAX_ACTIONS];
+
+/// The distribution whose first entries are `p` (at most [`MAX_ACTIONS`]), zeros after them.
+#[inline]
+pub fn dist_of(p: &[f64]) -> ActionDist {
+    let mut d = [0.0; MAX_ACTIONS];
+    d[..p.len()].copy_from_slice(p);
+    d
+}
+
+/// The uniform distribution over `n` actions.
+#[inline]
+pub fn uniform_dist(n: usize) -> ActionDist {
+    let mut d = [0.0; MAX_ACTIONS];
+    d[..n].fill(1.0 / n as f64);
+    d
+}
 
 /// A behaviour that can act on, be scored on, and follow a trace.
 pub trait Strategy: Send {
@@ -68,11 +85,13 @@ impl<S: Strategy + ?Sized> Strategy for Box<S> {
 
 /// The action of highest probability; ties go to the lowest action code, so the choice is stable.
 pub fn argmax(dist: &ActionDist) -> Action {
+    // The entries past `|Y|` are zero, so they never beat a real action (some real action has a
+    // positive probability).
     let mut best = 0;
-    for i in 1..Action::COUNT {
+    for i in 1..MAX_ACTIONS {
         if dist[i] > dist[best] {
             best = i;
         }
     }
-    Action::ALL[best]
+    Action::new(best as u8)
 }

@@ -9,7 +9,7 @@
 //! ([`Strategy::action_probs`] then [`Strategy::observe`]), so they mean the same for every kind.
 
 use super::{ActionDist, Context, ContextWindow, MemoryModel, Strategy, argmax};
-use crate::world::{Action, Perception};
+use crate::world::{Action, MAX_ACTIONS, Perception};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -90,9 +90,9 @@ impl<P: Policy + ?Sized> Policy for Box<P> {
 pub fn sample(dist: &ActionDist, u: f64) -> Action {
     let total: f64 = dist.iter().sum();
     let mut threshold = u * total;
-    let mut last = Action::Stand;
-    for a in Action::ALL {
-        let p = dist[a.code() as usize];
+    let mut last = Action::new(0);
+    for (i, &p) in dist.iter().enumerate() {
+        let a = Action::new(i as u8);
         if p > 0.0 {
             last = a;
             if threshold < p {
@@ -115,8 +115,8 @@ pub struct PolicyAgent<P> {
 impl<P: Policy> PolicyAgent<P> {
     pub fn new(policy: P, seed: u64) -> Self {
         PolicyAgent {
+            window: policy.memory().window(),
             policy,
-            window: ContextWindow::new(),
             rng: ChaCha8Rng::seed_from_u64(seed),
         }
     }
@@ -138,7 +138,7 @@ impl<P: Policy> Strategy for PolicyAgent<P> {
     }
 
     fn reset(&mut self, seed: u64) {
-        self.window = ContextWindow::new();
+        self.window = self.policy.memory().window();
         self.rng = ChaCha8Rng::seed_from_u64(seed);
     }
 
@@ -161,8 +161,8 @@ impl<P: Policy> Strategy for PolicyAgent<P> {
         if self.policy.is_stochastic() {
             dist
         } else {
-            let mut d = [0.0; Action::COUNT];
-            d[argmax(&dist).code() as usize] = 1.0;
+            let mut d = [0.0; MAX_ACTIONS];
+            d[argmax(&dist).index()] = 1.0;
             d
         }
     }
@@ -183,15 +183,18 @@ mod tests {
 
     #[test]
     fn sampling_follows_the_cdf() {
-        let d = [0.5, 0.0, 0.25, 0.25, 0.0];
-        assert_eq!(sample(&d, 0.0), Action::Up);
-        assert_eq!(sample(&d, 0.49), Action::Up);
-        assert_eq!(sample(&d, 0.5), Action::Left);
-        assert_eq!(sample(&d, 0.74), Action::Left);
-        assert_eq!(sample(&d, 0.75), Action::Right);
-        assert_eq!(sample(&d, 0.999_999), Action::Right);
+        let d = crate::agents::dist_of(&[0.5, 0.0, 0.25, 0.25, 0.0]);
+        assert_eq!(sample(&d, 0.0), Action::UP);
+        assert_eq!(sample(&d, 0.49), Action::UP);
+        assert_eq!(sample(&d, 0.5), Action::LEFT);
+        assert_eq!(sample(&d, 0.74), Action::LEFT);
+        assert_eq!(sample(&d, 0.75), Action::RIGHT);
+        assert_eq!(sample(&d, 0.999_999), Action::RIGHT);
         // unnormalised weights work too
-        assert_eq!(sample(&[0.0, 2.0, 0.0, 0.0, 2.0], 0.6), Action::Stand);
+        assert_eq!(
+            sample(&crate::agents::dist_of(&[0.0, 2.0, 0.0, 0.0, 2.0]), 0.6),
+            Action::STAND
+        );
     }
 
     struct Echo;
@@ -204,8 +207,8 @@ mod tests {
         }
         /// Repeats the previous action; `right` at the start.
         fn distribution(&self, ctx: Context) -> ActionDist {
-            let mut d = [0.0; 5];
-            let a = self.memory().action(ctx, 0).unwrap_or(Action::Right);
+            let mut d = [0.0; MAX_ACTIONS];
+            let a = self.memory().action(ctx, 0).unwrap_or(Action::RIGHT);
             d[a.code() as usize] = 1.0;
             d
         }
@@ -218,12 +221,12 @@ mod tests {
     fn policy_agent_feeds_its_own_actions_back() {
         let mut agent = PolicyAgent::new(Echo, 0);
         let x = Perception::default();
-        assert_eq!(agent.step(x), Action::Right);
-        assert_eq!(agent.step(x), Action::Right);
-        agent.observe(x, Action::Up);
-        assert_eq!(agent.action_probs(x), [1.0, 0.0, 0.0, 0.0, 0.0]);
-        assert_eq!(agent.step(x), Action::Up);
+        assert_eq!(agent.step(x), Action::RIGHT);
+        assert_eq!(agent.step(x), Action::RIGHT);
+        agent.observe(x, Action::UP);
+        assert_eq!(agent.action_probs(x)[..5], [1.0, 0.0, 0.0, 0.0, 0.0]);
+        assert_eq!(agent.step(x), Action::UP);
         agent.reset(1);
-        assert_eq!(agent.step(x), Action::Right);
+        assert_eq!(agent.step(x), Action::RIGHT);
     }
 }

@@ -2,7 +2,7 @@
 
 use crate::agents::{Strategy, argmax, sample};
 use crate::trace::Trace;
-use crate::world::Action;
+use std::collections::HashMap;
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
@@ -38,7 +38,7 @@ pub fn predictive_accuracy(
     for o in &trace.observations {
         let dist = agent.action_probs(o.perception);
         let predicted = if stochastic {
-            expected += dist[o.action.code() as usize] / dist.iter().sum::<f64>();
+            expected += dist[o.action.index()] / dist.iter().sum::<f64>();
             sample(&dist, rng.random::<f64>())
         } else {
             argmax(&dist)
@@ -65,33 +65,34 @@ pub fn follow_log_probs(agent: &mut dyn Strategy, trace: &Trace) -> Vec<f64> {
         .map(|o| {
             let dist = agent.action_probs(o.perception);
             agent.observe(o.perception, o.action);
-            (dist[o.action.code() as usize] / dist.iter().sum::<f64>()).ln()
+            (dist[o.action.index()] / dist.iter().sum::<f64>()).ln()
         })
         .collect()
 }
 
-/// Number of distinct observations `|X x Y|`, the Laplace denominator of Equation (10).
-const OBSERVATION_KINDS: usize = 16 * Action::COUNT;
-
 /// Equation (10): `H(T, T') = -(1/n) sum_i ln((#o_i in T' + 1) / (m + |X x Y|))`, where `T` (length
 /// `n`) is the clone's trace and `T'` (length `m`) the original agent's on the same map. Natural log:
 /// with it, the thesis's Walk column (0.752) is what a two-observation shuttle gives. An empty `T`
-/// has distance 0.
+/// has distance 0. `|X x Y|` is the schema's (80 for the thesis's sensor); only the pairs seen are
+/// counted, so a schema of billions of perceptions needs no table of them.
 pub fn mc_distance(clone: &Trace, agent: &Trace) -> f64 {
-    let mut counts = [0u32; OBSERVATION_KINDS];
+    let actions = agent.schema.action_count();
+    let kinds = u64::from(agent.schema.perception_count()) * actions as u64;
+    let mut counts: HashMap<usize, u32> = HashMap::new();
     for o in &agent.observations {
-        counts[o.code()] += 1;
+        *counts.entry(o.code(actions)).or_default() += 1;
     }
-    let denominator = (agent.len() + OBSERVATION_KINDS) as f64;
-    let log_p: [f64; OBSERVATION_KINDS] =
-        std::array::from_fn(|k| ((f64::from(counts[k]) + 1.0) / denominator).ln());
+    let denominator = agent.len() as f64 + kinds as f64;
     if clone.is_empty() {
         return 0.0;
     }
     -clone
         .observations
         .iter()
-        .map(|o| log_p[o.code()])
+        .map(|o| {
+            let seen = counts.get(&o.code(actions)).copied().unwrap_or(0);
+            ((f64::from(seen) + 1.0) / denominator).ln()
+        })
         .sum::<f64>()
         / clone.len() as f64
 }
@@ -101,7 +102,7 @@ mod tests {
     use super::*;
     use crate::agents::{ActionDist, Behaviour, Context, MemoryModel, Policy, StrategyKind};
     use crate::trace::Observation;
-    use crate::world::Perception;
+    use crate::world::{Action, Perception};
     use rand::SeedableRng;
 
     fn obs(x: u8, y: Action) -> Observation {
@@ -118,9 +119,9 @@ mod tests {
     #[test]
     fn mc_distance_by_hand() {
         // T' = [a, a, b]; T = [a, b, c]: counts a=2, b=1, c=0; m + 80 = 83.
-        let a = obs(0, Action::Up);
-        let b = obs(0, Action::Down);
-        let c = obs(5, Action::Left);
+        let a = obs(0, Action::UP);
+        let b = obs(0, Action::DOWN);
+        let c = obs(5, Action::LEFT);
         let agent = trace(vec![a, a, b]);
         let clone = trace(vec![a, b, c]);
         let expected = -((3.0f64 / 83.0).ln() + (2.0f64 / 83.0).ln() + (1.0f64 / 83.0).ln()) / 3.0;
@@ -141,7 +142,7 @@ mod tests {
             MemoryModel::MODEL1
         }
         fn distribution(&self, _: Context) -> ActionDist {
-            [0.25, 0.0, 0.0, 0.75, 0.0]
+            crate::agents::dist_of(&[0.25, 0.0, 0.0, 0.75, 0.0])
         }
         fn is_stochastic(&self) -> bool {
             self.0
@@ -151,10 +152,10 @@ mod tests {
     #[test]
     fn accuracy_by_hand() {
         let t = trace(vec![
-            obs(0, Action::Right),
-            obs(0, Action::Up),
-            obs(0, Action::Right),
-            obs(1, Action::Down),
+            obs(0, Action::RIGHT),
+            obs(0, Action::UP),
+            obs(0, Action::RIGHT),
+            obs(1, Action::DOWN),
         ]);
         let mut rng = ChaCha8Rng::seed_from_u64(0);
         let det = predictive_accuracy(&mut *Fixed(false).agent(0), &t, &mut rng);
@@ -170,9 +171,9 @@ mod tests {
     fn following_gives_each_steps_probability_and_minus_infinity_to_a_deviation() {
         // Walk on an open cell goes right: a trace of right, right then up.
         let t = trace(vec![
-            obs(0, Action::Right),
-            obs(0, Action::Right),
-            obs(0, Action::Up),
+            obs(0, Action::RIGHT),
+            obs(0, Action::RIGHT),
+            obs(0, Action::UP),
         ]);
         let walk = follow_log_probs(&mut *StrategyKind::WALK.build(0), &t);
         assert_eq!(walk, vec![0.0, 0.0, f64::NEG_INFINITY]);

@@ -197,7 +197,7 @@ mod tests {
         }
         fn distribution(&self, _: Context) -> ActionDist {
             let o = (1.0 - self.p_up) / 4.0;
-            [self.p_up, o, o, o, o]
+            crate::agents::dist_of(&[self.p_up, o, o, o, o])
         }
         fn is_stochastic(&self) -> bool {
             true
@@ -227,7 +227,7 @@ mod tests {
     }
 
     fn ups(n: usize) -> Trace {
-        let o = Observation::new(Perception::default(), Action::Up);
+        let o = Observation::new(Perception::default(), Action::UP);
         Trace {
             observations: vec![o; n],
             ..Trace::default()

@@ -37,6 +37,7 @@ pub fn first_observations(trace: &Trace, n: usize) -> Trace {
             .as_ref()
             .map(|p| p[..n.min(p.len())].to_vec()),
         meta: trace.meta.clone(),
+        schema: trace.schema.clone(),
     }
 }
 
@@ -159,7 +160,7 @@ mod tests {
     #[test]
     fn the_cut_keeps_the_first_observations_and_their_positions() {
         let obs: Vec<Observation> = (0..5u8)
-            .map(|i| Observation::new(Perception::from_code(i).unwrap(), Action::ALL[i as usize]))
+            .map(|i| Observation::new(Perception::from_code(i).unwrap(), Action::GRID[i as usize]))
             .collect();
         let t = Trace {
             observations: obs.clone(),

@@ -240,7 +240,7 @@ mod tests {
             // Replace the 50th action by one the strategy did not take.
             let mut bad = t.clone();
             let o = bad.observations[50];
-            let other = Action::ALL
+            let other = Action::GRID
                 .into_iter()
                 .find(|&a| a != o.action)
                 .expect("five actions");

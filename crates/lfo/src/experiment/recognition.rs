@@ -961,9 +961,9 @@ mod tests {
     #[test]
     fn thesis_walk_columns() {
         let training: Vec<Trace> = (0..6)
-            .map(|_| constant_trace(0, Action::Right, 1500))
+            .map(|_| constant_trace(0, Action::RIGHT, 1500))
             .collect();
-        let unseen = constant_trace(15, Action::Stand, 1500);
+        let unseen = constant_trace(15, Action::STAND, 1500);
         for (memory, printed) in [
             (MemoryModel::MODEL2, 10.0088),
             (MemoryModel::MODEL3, 12.0089),

@@ -38,9 +38,36 @@ pub use tabulated::{Tabulated, fast_agent};
 pub use transducer::{Transducer, TransducerParams};
 pub use tree::{DecisionTree, DecisionTreeModel, DecisionTreeParams};
 
-use crate::agents::Behaviour;
-use crate::error::Result;
+use crate::agents::{Behaviour, MemoryModel};
+use crate::error::{Error, Result};
 use crate::trace::Trace;
+use crate::world::Schema;
+use std::sync::Arc;
+
+/// The schema the training traces share and the memory packed for it: every learner's first step.
+/// `max_bits` is the widest packed context the learner handles (64 for a learner whose stores
+/// decode their 64-bit keys; [`crate::agents::CONTEXT_BITS`] for one that hashes them or decodes the
+/// context itself); a wider memory is a clear error naming the widths.
+pub fn training_schema(
+    traces: &[Trace],
+    memory: MemoryModel,
+    learner: &str,
+    max_bits: u32,
+) -> Result<(Arc<Schema>, MemoryModel)> {
+    let schema = crate::trace::common_schema(traces)?;
+    let sized = memory.for_schema(&schema)?;
+    let bits = sized.context_bits();
+    if bits > max_bits {
+        let c = sized.coding();
+        return Err(Error::Invalid(format!(
+            "{learner} packs a context into at most {max_bits} bits; memory {memory} of schema '{}'              needs {bits} ({} per perception, {} per action): choose a shorter memory",
+            schema.name(),
+            c.perception_bits(),
+            c.action_bits()
+        )));
+    }
+    Ok((schema, sized))
+}
 
 /// Hyperparameters that can be fitted to traces (each learner's settings, memory model included).
 pub trait Learner {

@@ -54,10 +54,12 @@ fn traces() -> impl Strategy<Value = Vec<Trace>> {
     )
 }
 
-fn assert_dist(d: &[f64; 5]) {
+/// A distribution over the thesis's five actions: positive on them, zero after them.
+fn assert_dist(d: &[f64]) {
     let s: f64 = d.iter().sum();
     assert!((s - 1.0).abs() < 1e-9, "sums to {s}: {d:?}");
-    assert!(d.iter().all(|&p| p > 0.0), "non-positive: {d:?}");
+    assert!(d[..5].iter().all(|&p| p > 0.0), "non-positive: {d:?}");
+    assert!(d[5..].iter().all(|&p| p == 0.0), "beyond the actions: {d:?}");
 }
 
 proptest! {
@@ -104,7 +106,7 @@ proptest! {
             for (c, o) in contexts(memory, tr).into_iter().zip(&tr.observations) {
                 let d = t.distribution(c);
                 assert_dist(&d);
-                sum += d[usize::from(o.action.code())].ln();
+                sum += d[o.action.index()].ln();
             }
             let s = t.score(tr);
             prop_assert_eq!(s.observations, tr.len());
@@ -153,8 +155,8 @@ fn concatenation_adds_exactly_the_boundary_transition() {
         w
     });
     // (q = 3, a = left, x' = 4) exists only across the boundary.
-    assert_eq!(ep.transition_count(ctx3, Action::Left, x(4)), 0);
-    assert_eq!(joined.transition_count(ctx3, Action::Left, x(4)), 1);
+    assert_eq!(ep.transition_count(ctx3, Action::LEFT, x(4)), 0);
+    assert_eq!(joined.transition_count(ctx3, Action::LEFT, x(4)), 1);
     let (es, et) = ep.sorted_counts();
     let (js, jt) = joined.sorted_counts();
     assert_eq!(et.len() + 1, jt.len());
@@ -180,11 +182,11 @@ impl DensePfa {
         let mut s = 0;
         let mut radix = 1;
         for i in 0..self.k {
-            s += usize::from(o[t - i].perception.code()) * radix;
+            s += o[t - i].perception.index() * radix;
             radix *= 16;
         }
         for i in 0..self.j {
-            s += usize::from(o[t - 1 - i].action.code()) * radix;
+            s += o[t - 1 - i].action.index() * radix;
             radix *= 5;
         }
         s
@@ -210,13 +212,13 @@ impl DensePfa {
             let o = &t.observations;
             for i in d.t0()..o.len() {
                 let s = d.state(o, i);
-                let y = usize::from(o[i].action.code());
+                let y = o[i].action.index();
                 d.n[s] += 1;
                 d.m += 1;
                 d.na[s * 5 + y] += 1;
                 if i + 1 < o.len() {
                     d.out[s] += 1;
-                    d.nt[s * 80 + y * 16 + usize::from(o[i + 1].perception.code())] += 1;
+                    d.nt[s * 80 + y * 16 + o[i + 1].perception.index()] += 1;
                 }
             }
         }
@@ -234,8 +236,8 @@ impl DensePfa {
         for i in self.t0()..o.len() - 1 {
             let s = self.state(o, i);
             let c = self.nt[s * 80
-                + usize::from(o[i].action.code()) * 16
-                + usize::from(o[i + 1].perception.code())];
+                + o[i].action.index() * 16
+                + o[i + 1].perception.index()];
             lp += ((c as f64 + 1.0) / (self.out[s] as f64 + 5.0 * q)).ln();
         }
         lp
@@ -265,12 +267,12 @@ proptest! {
                 let (counts, n) = pfa.action_counts(c);
                 prop_assert_eq!(n, d.n[s]);
                 prop_assert_eq!(&counts[..], &d.na[s * 5..s * 5 + 5]);
-                for a in Action::ALL {
+                for a in Action::GRID {
                     for x in 0..16u8 {
                         let px = Perception::from_code(x).unwrap();
                         prop_assert_eq!(
                             pfa.transition_count(c, a, px),
-                            d.nt[s * 80 + usize::from(a.code()) * 16 + usize::from(x)]
+                            d.nt[s * 80 + a.index() * 16 + usize::from(x)]
                         );
                     }
                 }
@@ -594,10 +596,10 @@ fn transducer_matches_per_level_counts_bit_for_bit() {
         let mut unigram = [0u64; 5];
         for tr in &train {
             for (ctx, o) in contexts(memory, tr).into_iter().zip(&tr.observations) {
-                let y = usize::from(o.action.code());
+                let y = o.action.index();
                 unigram[y] += 1;
                 for (l, &short) in chain.iter().enumerate() {
-                    levels[l].entry(memory.shorten(ctx, short).0).or_default()[y] += 1;
+                    levels[l].entry(memory.shorten(ctx, short).0 as u64).or_default()[y] += 1;
                 }
             }
         }
@@ -619,7 +621,7 @@ fn transducer_matches_per_level_counts_bit_for_bit() {
                 let mut p = reference_witten_bell(&unigram, [0.2; 5]);
                 for l in (0..chain.len()).rev() {
                     let short = memory.shorten(ctx, chain[l]);
-                    let row = levels[l].get(&short.0).copied().unwrap_or_default();
+                    let row = levels[l].get(&(short.0 as u64)).copied().unwrap_or_default();
                     assert_eq!(t.counts_at(l, short), row, "{memory} level {l}");
                     if row == [0; 5] {
                         break;
@@ -629,10 +631,10 @@ fn transducer_matches_per_level_counts_bit_for_bit() {
                 let d = t.distribution(ctx);
                 assert_eq!(
                     d.map(f64::to_bits),
-                    p.map(f64::to_bits),
+                    crate::agents::dist_of(&p).map(f64::to_bits),
                     "{memory} step {i}"
                 );
-                let lp = p[usize::from(o.action.code())].ln();
+                let lp = p[o.action.index()].ln();
                 assert_eq!(steps[i].to_bits(), lp.to_bits(), "{memory} step {i}");
                 expected += lp;
             }

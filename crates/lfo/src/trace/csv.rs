@@ -150,11 +150,11 @@ fn parse_uint(field: &[u8]) -> Option<u64> {
 
 fn parse_action(field: &[u8]) -> Option<Action> {
     Some(match field {
-        b"up" => Action::Up,
-        b"down" => Action::Down,
-        b"left" => Action::Left,
-        b"right" => Action::Right,
-        b"stand" => Action::Stand,
+        b"up" => Action::UP,
+        b"down" => Action::DOWN,
+        b"left" => Action::LEFT,
+        b"right" => Action::RIGHT,
+        b"stand" => Action::STAND,
         _ => return None,
     })
 }
@@ -716,7 +716,7 @@ impl<'w> RowWriter<'w> {
             buf.push(b',');
             push_uint(buf, u64::from(p.col));
         }
-        buf.extend_from_slice(&BIT_FIELDS[usize::from(o.perception.code())]);
+        buf.extend_from_slice(&BIT_FIELDS[o.perception.index()]);
         buf.extend_from_slice(o.action.name().as_bytes());
         buf.extend_from_slice(&self.suffix);
         if buf.len() >= FLUSH_AT {
@@ -930,8 +930,8 @@ mod tests {
         assert_eq!(
             t.observations,
             vec![
-                Observation::new(Perception::from_code(10).unwrap(), Action::Right),
-                Observation::new(Perception::from_code(15).unwrap(), Action::Stand),
+                Observation::new(Perception::from_code(10).unwrap(), Action::RIGHT),
+                Observation::new(Perception::from_code(15).unwrap(), Action::STAND),
             ]
         );
     }
@@ -1049,7 +1049,7 @@ mod tests {
         assert_eq!(traces[1].len(), 1);
         assert_eq!(traces[1].meta.episode.as_deref(), Some("b"));
         assert_eq!(traces[1].meta.map, None, "an empty label is no label");
-        assert_eq!(traces[1].observations[0].action, Action::Left);
+        assert_eq!(traces[1].observations[0].action, Action::LEFT);
 
         let h = "step,up,down,left,right,action,episode\n";
         let late = format!("{h}0,1,0,1,0,up,a\n1,1,0,1,0,up,b\n");
@@ -1191,7 +1191,8 @@ mod tests {
     fn writes_the_spec_layout() {
         let o = |code, a| Observation::new(Perception::from_code(code).unwrap(), a);
         let one = Trace {
-            observations: vec![o(10, Action::Right), o(12, Action::Stand)],
+            schema: crate::trace::bits4_schema(),
+            observations: vec![o(10, Action::RIGHT), o(12, Action::STAND)],
             positions: Some(vec![Pos::new(1, 1), Pos::new(1, 12)]),
             meta: TraceMeta::default(),
         };
@@ -1203,7 +1204,8 @@ mod tests {
         );
 
         let two = Trace {
-            observations: vec![o(1, Action::Left)],
+            schema: crate::trace::bits4_schema(),
+            observations: vec![o(1, Action::LEFT)],
             positions: None,
             meta: TraceMeta::default(),
         }
@@ -1221,7 +1223,7 @@ mod tests {
     fn the_writer_refuses_what_it_cannot_write() {
         let mut bad = Trace::default();
         bad.observations
-            .push(Observation::new(Perception::default(), Action::Up));
+            .push(Observation::new(Perception::default(), Action::UP));
         bad.positions = Some(vec![]);
         let mut out = Vec::new();
         assert!(write_traces_to(&mut out, &[bad]).is_err());

@@ -13,7 +13,8 @@ pub use files::{FileKind, file_kind, stage_training_traces, training_traces};
 
 use crate::agents::Strategy;
 use crate::error::{Error, Result};
-use crate::world::{Action, Map, Perception, Pos};
+use crate::world::{Action, Map, Perception, Pos, Schema};
+use std::sync::Arc;
 
 /// One step of a trace: what the agent perceived and what it did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -27,9 +28,9 @@ impl Observation {
         Observation { perception, action }
     }
 
-    /// The pair as one code `x * 5 + y`, 0..80 (`|X x Y| = 80`).
-    pub fn code(self) -> usize {
-        usize::from(self.perception.code()) * Action::COUNT + usize::from(self.action.code())
+    /// The pair as one code `x * |Y| + y` (`x * 5 + y`, 0..80, for the thesis's sensor).
+    pub fn code(self, action_count: usize) -> usize {
+        self.perception.index() * action_count + self.action.index()
     }
 }
 
@@ -44,13 +45,52 @@ pub struct TraceMeta {
     pub map: Option<String>,
 }
 
-/// A sequence of observations `o_1 .. o_m`, and the positions they were made at when known.
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
+/// A sequence of observations `o_1 .. o_m` of one schema, and the positions they were made at when
+/// known.
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Trace {
     pub observations: Vec<Observation>,
     /// `positions[t]` is `p_t`, where `x_t` was perceived; as long as `observations` when present.
     pub positions: Option<Vec<Pos>>,
     pub meta: TraceMeta,
+    /// What the perceptions and actions are (shared by every trace of a file).
+    pub schema: Arc<Schema>,
+}
+
+impl Default for Trace {
+    fn default() -> Trace {
+        Trace {
+            observations: Vec::new(),
+            positions: None,
+            meta: TraceMeta::default(),
+            schema: bits4_schema(),
+        }
+    }
+}
+
+/// The thesis's schema, one shared copy: traces of the thesis's sensor point at it.
+pub fn bits4_schema() -> Arc<Schema> {
+    static BITS4: std::sync::OnceLock<Arc<Schema>> = std::sync::OnceLock::new();
+    BITS4.get_or_init(|| Arc::new(Schema::bits4())).clone()
+}
+
+/// The schema a set of traces shares: the thesis's sensor for no trace, else the first trace's, and
+/// an error naming the difference when another trace has another.
+pub fn common_schema(traces: &[Trace]) -> Result<Arc<Schema>> {
+    let Some(first) = traces.first() else {
+        return Ok(bits4_schema());
+    };
+    for (i, t) in traces.iter().enumerate().skip(1) {
+        if !Arc::ptr_eq(&t.schema, &first.schema)
+            && let Some(d) = first.schema.difference(&t.schema)
+        {
+            return Err(Error::Invalid(format!(
+                "trace {} cannot be used with trace 1: {d}",
+                i + 1
+            )));
+        }
+    }
+    Ok(first.schema.clone())
 }
 
 impl Trace {
@@ -216,6 +256,7 @@ pub fn record<S: Strategy + ?Sized>(
             strategy: Some(agent.name().to_owned()),
             map: Some(map.name().to_owned()),
         },
+        schema: bits4_schema(),
     })
 }
 

@@ -58,7 +58,7 @@ fn check_against_names_the_bad_line() {
 
     let mut wrong = good.clone();
     let o = &mut wrong.observations[3];
-    o.perception = Perception::from_code(o.perception.code() ^ 8).unwrap();
+    o.perception = Perception::new(o.perception.code() ^ 8);
     let e = wrong.check_against(&map, "t.csv", 2).unwrap_err();
     assert_eq!(e.line(), Some(5), "{e}");
     assert!(

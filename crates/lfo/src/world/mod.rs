@@ -6,10 +6,14 @@
 mod builtin;
 mod map_io;
 mod random;
+mod schema;
+mod sensor;
 
 pub use builtin::{TRAINING_MAPS, training_map, training_maps};
 pub use map_io::{MapFormat, read_map, read_map_str, write_map, write_map_string};
 pub use random::RandomMapParams;
+pub use schema::{Feature, MAX_ACTIONS, MAX_PERCEPTIONS, RESERVED_COLUMNS, Schema};
+pub use sensor::Sensor;
 
 /// A map by built-in name (`maze`) or by file path.
 pub fn load_map(name_or_path: &str) -> Result<Map> {
@@ -49,75 +53,98 @@ fn check_size(name: &str, rows: usize, cols: usize) -> Result<()> {
     Ok(())
 }
 
-/// One of the five actions, coded 0..4 in the spec's order.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Action {
-    Up = 0,
-    Down = 1,
-    Left = 2,
-    Right = 3,
-    Stand = 4,
-}
+/// An action: its code is its index in the schema's action list ([`Schema::action_names`]).
+///
+/// The grid world's five actions are the codes 0..4 in the spec's order, named by the constants
+/// [`Action::UP`] .. [`Action::STAND`]; the move rule ([`Action::delta`], [`Perception::blocks`])
+/// knows only those. Another schema's actions are codes `0..|Y|` with their own names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct Action(u8);
 
 impl Action {
-    /// All five actions, in code order.
-    pub const ALL: [Action; 5] = [
-        Action::Up,
-        Action::Down,
-        Action::Left,
-        Action::Right,
-        Action::Stand,
+    pub const UP: Action = Action(0);
+    pub const DOWN: Action = Action(1);
+    pub const LEFT: Action = Action(2);
+    pub const RIGHT: Action = Action(3);
+    pub const STAND: Action = Action(4);
+    /// The grid world's five actions, in code order.
+    pub const GRID: [Action; 5] = [
+        Action::UP,
+        Action::DOWN,
+        Action::LEFT,
+        Action::RIGHT,
+        Action::STAND,
     ];
     /// The four moves, in the order of the perception bits.
-    pub const MOVES: [Action; 4] = [Action::Up, Action::Down, Action::Left, Action::Right];
-    /// Number of actions, `|Y|`.
-    pub const COUNT: usize = 5;
+    pub const MOVES: [Action; 4] = [Action::UP, Action::DOWN, Action::LEFT, Action::RIGHT];
+    /// Number of grid actions, `|Y|` of the thesis.
+    pub const GRID_COUNT: usize = 5;
 
+    /// The action of code `code` (below [`MAX_ACTIONS`]).
+    #[inline]
+    pub const fn new(code: u8) -> Action {
+        debug_assert!((code as usize) < MAX_ACTIONS);
+        Action(code)
+    }
+
+    #[inline]
     pub fn code(self) -> u8 {
-        self as u8
+        self.0
     }
 
-    /// The action with this code, if it is one of 0..4.
+    /// The code as an index into an [`crate::agents::ActionDist`].
+    #[inline]
+    pub fn index(self) -> usize {
+        usize::from(self.0)
+    }
+
+    /// The grid action with this code, if it is one of 0..4.
     pub fn from_code(code: u8) -> Option<Action> {
-        Action::ALL.get(usize::from(code)).copied()
+        Action::GRID.get(usize::from(code)).copied()
     }
 
-    /// The lower-case name used in trace files.
+    /// The lower-case name a grid action has in trace files; `a<code>` past the grid's five.
     pub fn name(self) -> &'static str {
-        match self {
-            Action::Up => "up",
-            Action::Down => "down",
-            Action::Left => "left",
-            Action::Right => "right",
-            Action::Stand => "stand",
-        }
+        const NAMES: [&str; MAX_ACTIONS] = [
+            "up", "down", "left", "right", "stand", "a5", "a6", "a7", "a8", "a9", "a10", "a11",
+            "a12", "a13", "a14", "a15",
+        ];
+        NAMES[self.index()]
     }
 
+    /// The grid action of a name.
     pub fn from_name(name: &str) -> Option<Action> {
-        Action::ALL.into_iter().find(|a| a.name() == name)
+        Action::GRID.into_iter().find(|a| a.name() == name)
     }
 
-    /// The opposite move (`stand` is its own opposite).
+    /// The opposite move (`stand` is its own opposite; so is any action outside the grid's).
     pub fn opposite(self) -> Action {
         match self {
-            Action::Up => Action::Down,
-            Action::Down => Action::Up,
-            Action::Left => Action::Right,
-            Action::Right => Action::Left,
-            Action::Stand => Action::Stand,
+            Action::UP => Action::DOWN,
+            Action::DOWN => Action::UP,
+            Action::LEFT => Action::RIGHT,
+            Action::RIGHT => Action::LEFT,
+            other => other,
         }
     }
 
     pub fn is_vertical(self) -> bool {
-        matches!(self, Action::Up | Action::Down)
+        matches!(self, Action::UP | Action::DOWN)
     }
 
-    /// Row and column offsets of the move (a table, for the same reason as [`Perception::blocks`]).
+    /// Row and column offsets of the move (a table, for the same reason as [`Perception::blocks`]);
+    /// no move for an action outside the grid's five.
     #[inline]
     pub fn delta(self) -> (isize, isize) {
-        const DELTA: [(isize, isize); Action::COUNT] = [(-1, 0), (1, 0), (0, -1), (0, 1), (0, 0)];
-        DELTA[self as usize]
+        const DELTA: [(isize, isize); MAX_ACTIONS] = {
+            let mut d = [(0, 0); MAX_ACTIONS];
+            d[0] = (-1, 0);
+            d[1] = (1, 0);
+            d[2] = (0, -1);
+            d[3] = (0, 1);
+            d
+        };
+        DELTA[self.index()]
     }
 }
 
@@ -127,29 +154,80 @@ impl fmt::Display for Action {
     }
 }
 
-/// What the agent perceives: four bits `up, down, left, right`, a bit set when that neighbour is an
-/// obstacle. The code is `8*up + 4*down + 2*left + right`, 0..15.
+/// Grid actions serialise by name (`up`), as the spec's files write them; others by code.
+impl Serialize for Action {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        if self.index() < Action::GRID_COUNT {
+            s.serialize_str(self.name())
+        } else {
+            s.serialize_u8(self.0)
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Action {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Action, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum Form {
+            Code(u8),
+            Name(String),
+        }
+        match Form::deserialize(d)? {
+            Form::Code(c) if usize::from(c) < MAX_ACTIONS => Ok(Action(c)),
+            Form::Code(c) => Err(serde::de::Error::custom(format!(
+                "action code {c}: expected 0..{}",
+                MAX_ACTIONS - 1
+            ))),
+            Form::Name(n) => Action::from_name(&n).ok_or_else(|| {
+                serde::de::Error::custom(format!(
+                    "unknown action '{n}': expected up, down, left, right or stand"
+                ))
+            }),
+        }
+    }
+}
+
+/// What the agent perceives, as a code of its schema (see [`Schema::encode`]).
+///
+/// For the thesis's sensor the code is `8*up + 4*down + 2*left + right`, 0..15, a bit set when that
+/// neighbour is an obstacle; the bit accessors and [`Perception::blocks`] read that sensor's codes.
 #[derive(
     Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Default, Serialize, Deserialize,
 )]
 #[serde(transparent)]
-pub struct Perception(u8);
+pub struct Perception(u32);
 
 impl Perception {
-    /// Number of distinct perceptions, `|X|`.
+    /// Number of distinct perceptions of the thesis's sensor, `|X|`.
     pub const COUNT: usize = 16;
 
-    /// The perception with this code, if it is one of 0..15.
+    /// The perception of any schema's code.
+    #[inline]
+    pub const fn new(code: u32) -> Perception {
+        Perception(code)
+    }
+
+    /// The thesis sensor's perception with this code, if it is one of 0..15.
     pub fn from_code(code: u8) -> Option<Perception> {
-        (code < 16).then_some(Perception(code))
+        (code < 16).then_some(Perception(u32::from(code)))
     }
 
     pub fn from_bits(up: bool, down: bool, left: bool, right: bool) -> Perception {
-        Perception(u8::from(up) << 3 | u8::from(down) << 2 | u8::from(left) << 1 | u8::from(right))
+        Perception(
+            u32::from(up) << 3 | u32::from(down) << 2 | u32::from(left) << 1 | u32::from(right),
+        )
     }
 
-    pub fn code(self) -> u8 {
+    #[inline]
+    pub fn code(self) -> u32 {
         self.0
+    }
+
+    /// The code as an index into a table.
+    #[inline]
+    pub fn index(self) -> usize {
+        self.0 as usize
     }
 
     /// The four bits in spec order `up, down, left, right`.
@@ -175,8 +253,8 @@ impl Perception {
     pub fn blocks(self, a: Action) -> bool {
         // A mask per action instead of a match: random strategies pick `a` at random, and a
         // branch on it would mispredict in the simulator's inner loop.
-        const BIT: [u8; Action::COUNT] = [8, 4, 2, 1, 0];
-        self.0 & BIT[a as usize] != 0
+        const BIT: [u32; MAX_ACTIONS] = [8, 4, 2, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0];
+        self.0 & BIT[a.index()] != 0
     }
 
     /// The moves that are not blocked, in code order.
@@ -187,8 +265,12 @@ impl Perception {
 
 impl fmt::Display for Perception {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let [u, d, l, r] = self.bits().map(u8::from);
-        write!(f, "{u}{d}{l}{r}")
+        if self.0 < 16 {
+            let [u, d, l, r] = self.bits().map(u8::from);
+            write!(f, "{u}{d}{l}{r}")
+        } else {
+            write!(f, "#{}", self.0)
+        }
     }
 }
 
@@ -491,12 +573,12 @@ mod tests {
     fn blocked_moves_stand_and_free_moves_move() {
         let m = tiny();
         let p = Pos::new(1, 1);
-        assert_eq!(m.step(p, Action::Up), p);
-        assert_eq!(m.step(p, Action::Left), p);
-        assert_eq!(m.step(p, Action::Stand), p);
-        assert_eq!(m.step(p, Action::Right), Pos::new(1, 2));
-        assert_eq!(m.step(p, Action::Down), Pos::new(2, 1));
-        assert_eq!(m.step(Pos::new(1, 2), Action::Right), Pos::new(1, 2));
+        assert_eq!(m.step(p, Action::UP), p);
+        assert_eq!(m.step(p, Action::LEFT), p);
+        assert_eq!(m.step(p, Action::STAND), p);
+        assert_eq!(m.step(p, Action::RIGHT), Pos::new(1, 2));
+        assert_eq!(m.step(p, Action::DOWN), Pos::new(2, 1));
+        assert_eq!(m.step(Pos::new(1, 2), Action::RIGHT), Pos::new(1, 2));
     }
 
     #[test]
@@ -504,7 +586,7 @@ mod tests {
         // A map with no border walls: the edge of the grid still blocks.
         let m = Map::new("open", 1, 2, vec![false, false], None).unwrap();
         assert_eq!(m.perceive(Pos::new(0, 0)).code(), 8 + 4 + 2);
-        assert_eq!(m.step(Pos::new(0, 0), Action::Left), Pos::new(0, 0));
+        assert_eq!(m.step(Pos::new(0, 0), Action::LEFT), Pos::new(0, 0));
         assert_eq!(m.start().unwrap(), Pos::new(0, 0));
     }
 
@@ -527,7 +609,7 @@ mod tests {
 
     #[test]
     fn action_names_and_codes_round_trip() {
-        for a in Action::ALL {
+        for a in Action::GRID {
             assert_eq!(Action::from_name(a.name()), Some(a));
             assert_eq!(Action::from_code(a.code()), Some(a));
             assert_eq!(a.opposite().opposite(), a);

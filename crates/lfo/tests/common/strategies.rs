@@ -38,11 +38,11 @@ pub const STICKY_P: f64 = 0.75;
 /// The move a quarter turn anticlockwise (to the left) of `a`; `stand` stays.
 pub fn left_of(a: Action) -> Action {
     match a {
-        Action::Up => Action::Left,
-        Action::Left => Action::Down,
-        Action::Down => Action::Right,
-        Action::Right => Action::Up,
-        Action::Stand => Action::Stand,
+        Action::UP => Action::LEFT,
+        Action::LEFT => Action::DOWN,
+        Action::DOWN => Action::RIGHT,
+        Action::RIGHT => Action::UP,
+        other => other,
     }
 }
 
@@ -98,7 +98,7 @@ impl WallFollower {
     pub fn new(random: bool) -> Self {
         WallFollower {
             random,
-            heading: Action::Right,
+            heading: Action::RIGHT,
             mode: WallMode::Seek,
             next_hand: Hand::Right,
         }
@@ -147,7 +147,7 @@ impl Rule for WallFollower {
     }
 
     fn update(&mut self, _: Perception, y: Action) {
-        if y == Action::Stand {
+        if y == Action::STAND {
             return;
         }
         let h = self.heading;
@@ -203,8 +203,8 @@ impl LawnMower {
     pub fn new(random: bool) -> Self {
         LawnMower {
             random,
-            row: Action::Right,
-            advance: Action::Down,
+            row: Action::RIGHT,
+            advance: Action::DOWN,
         }
     }
 
@@ -234,7 +234,7 @@ impl Rule for LawnMower {
     }
 
     fn update(&mut self, _: Perception, y: Action) {
-        if y == Action::Stand || y == self.row {
+        if y == Action::STAND || y == self.row {
             return;
         }
         if y.is_vertical() {
@@ -262,7 +262,7 @@ impl Spiral {
     pub fn new(random: bool) -> Self {
         Spiral {
             random,
-            heading: Action::Up,
+            heading: Action::UP,
             leg: 1,
             into_leg: 0,
             legs_at_length: 0,
@@ -296,7 +296,7 @@ impl Rule for Spiral {
     }
 
     fn update(&mut self, _: Perception, y: Action) {
-        if y == Action::Stand {
+        if y == Action::STAND {
             return;
         }
         if y == self.heading {
@@ -337,7 +337,7 @@ impl StickyWalk {
         StickyWalk {
             name,
             p,
-            last: Action::Stand,
+            last: Action::STAND,
             rng: ChaCha8Rng::seed_from_u64(seed),
         }
     }
@@ -349,16 +349,16 @@ impl Strategy for StickyWalk {
     }
 
     fn reset(&mut self, seed: u64) {
-        self.last = Action::Stand;
+        self.last = Action::STAND;
         self.rng = ChaCha8Rng::seed_from_u64(seed);
     }
 
     fn step(&mut self, x: Perception) -> Action {
         let d = self.action_probs(x);
         let mut u: f64 = self.rng.random();
-        let mut y = Action::Stand;
-        for a in Action::ALL {
-            let p = d[usize::from(a.code())];
+        let mut y = Action::STAND;
+        for a in Action::GRID {
+            let p = d[a.index()];
             if p > 0.0 {
                 y = a;
                 if u < p {
@@ -374,17 +374,17 @@ impl Strategy for StickyWalk {
     fn action_probs(&self, x: Perception) -> ActionDist {
         let free = ActionSet::free_moves(x);
         let mut d = free.uniform();
-        if self.last != Action::Stand && free.contains(self.last) {
+        if self.last != Action::STAND && free.contains(self.last) {
             for p in &mut d {
                 *p *= 1.0 - self.p;
             }
-            d[usize::from(self.last.code())] += self.p;
+            d[self.last.index()] += self.p;
         }
         d
     }
 
     fn observe(&mut self, _: Perception, y: Action) {
-        if y != Action::Stand {
+        if y != Action::STAND {
             self.last = y;
         }
     }

@@ -24,11 +24,11 @@ pub static RND_CRASH: StrategyInfo = StrategyInfo {
 /// The move after `a` turning clockwise (up, right, down, left).
 fn clockwise(a: Action) -> Action {
     match a {
-        Action::Up => Action::Right,
-        Action::Right => Action::Down,
-        Action::Down => Action::Left,
-        Action::Left => Action::Up,
-        Action::Stand => Action::Right,
+        Action::UP => Action::RIGHT,
+        Action::RIGHT => Action::DOWN,
+        Action::DOWN => Action::LEFT,
+        Action::LEFT => Action::UP,
+        _ => Action::RIGHT,
     }
 }
 
@@ -42,14 +42,14 @@ pub struct Crash {
 impl Rule for Crash {
     fn options(&self, x: Perception) -> ActionSet {
         match self.previous {
-            Some(p) if p != Action::Stand && !x.blocks(p) => ActionSet::only(p),
-            Some(p) if p != Action::Stand => {
+            Some(p) if p != Action::STAND && !x.blocks(p) => ActionSet::only(p),
+            Some(p) if p != Action::STAND => {
                 let a1 = clockwise(p);
                 let a2 = clockwise(a1);
                 let a3 = clockwise(a2);
                 ActionSet::first_free(x, &[a1, a2, a3])
             }
-            _ => ActionSet::first_free(x, &[Action::Right, Action::Down, Action::Left, Action::Up]),
+            _ => ActionSet::first_free(x, &[Action::RIGHT, Action::DOWN, Action::LEFT, Action::UP]),
         }
     }
     fn update(&mut self, _: Perception, y: Action) {
@@ -69,7 +69,7 @@ pub struct RndCrash {
 impl Rule for RndCrash {
     fn options(&self, x: Perception) -> ActionSet {
         match self.previous {
-            Some(p) if p != Action::Stand && !x.blocks(p) => ActionSet::only(p),
+            Some(p) if p != Action::STAND && !x.blocks(p) => ActionSet::only(p),
             _ => ActionSet::free_moves(x),
         }
     }
@@ -92,16 +92,16 @@ mod tests {
     #[test]
     fn crash_turns_clockwise_when_blocked() {
         let mut c = Crash::default();
-        assert_eq!(c.options(x(0)), ActionSet::only(Action::Right));
-        c.update(x(0), Action::Right);
-        assert_eq!(c.options(x(8)), ActionSet::only(Action::Right));
+        assert_eq!(c.options(x(0)), ActionSet::only(Action::RIGHT));
+        c.update(x(0), Action::RIGHT);
+        assert_eq!(c.options(x(8)), ActionSet::only(Action::RIGHT));
         // right blocked: down next
-        assert_eq!(c.options(x(1)), ActionSet::only(Action::Down));
+        assert_eq!(c.options(x(1)), ActionSet::only(Action::DOWN));
         // right and down blocked: left
-        assert_eq!(c.options(x(4 + 1)), ActionSet::only(Action::Left));
-        c.update(x(0), Action::Up);
+        assert_eq!(c.options(x(4 + 1)), ActionSet::only(Action::LEFT));
+        c.update(x(0), Action::UP);
         // up blocked, right free: right
-        assert_eq!(c.options(x(8)), ActionSet::only(Action::Right));
+        assert_eq!(c.options(x(8)), ActionSet::only(Action::RIGHT));
     }
 
     #[test]
@@ -109,18 +109,18 @@ mod tests {
         let mut c = RndCrash::default();
         assert_eq!(
             c.options(x(8 + 2)),
-            ActionSet::only(Action::Down).with(Action::Right)
+            ActionSet::only(Action::DOWN).with(Action::RIGHT)
         );
-        c.update(x(0), Action::Left);
-        assert_eq!(c.options(x(8)), ActionSet::only(Action::Left));
+        c.update(x(0), Action::LEFT);
+        assert_eq!(c.options(x(8)), ActionSet::only(Action::LEFT));
         assert_eq!(
             c.options(x(2)),
-            ActionSet::only(Action::Up)
-                .with(Action::Down)
-                .with(Action::Right)
+            ActionSet::only(Action::UP)
+                .with(Action::DOWN)
+                .with(Action::RIGHT)
         );
         assert_eq!(
-            c.options(x(2)).uniform(),
+            c.options(x(2)).uniform()[..5],
             [1.0 / 3.0, 1.0 / 3.0, 0.0, 1.0 / 3.0, 0.0]
         );
     }

@@ -6,7 +6,7 @@
 //! the observed `(x, y)`. The simulator's hot path is here too, so it stays table look-ups.
 
 use crate::agents::{ActionDist, Strategy};
-use crate::world::{Action, Perception};
+use crate::world::{Action, MAX_ACTIONS, Perception};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -93,13 +93,13 @@ impl ActionSet {
         order
             .iter()
             .find(|&&a| !x.blocks(a))
-            .map_or(ActionSet::only(Action::Stand), |&a| ActionSet::only(a))
+            .map_or(ActionSet::only(Action::STAND), |&a| ActionSet::only(a))
     }
 
     /// The free moves of a perception; `stand` alone when all four are blocked.
     #[inline]
     pub fn free_moves(x: Perception) -> ActionSet {
-        FREE_MOVES[usize::from(x.code())]
+        FREE_MOVES[x.index()]
     }
 
     /// The `n`-th action of the set in code order (`n < len()`).
@@ -109,14 +109,14 @@ impl ActionSet {
     #[inline]
     pub fn nth(self, n: u32) -> Action {
         debug_assert!(n < self.len());
-        Action::ALL[usize::from(NTH[usize::from(self.0 & 31)][n as usize & 7])]
+        Action::GRID[usize::from(NTH[usize::from(self.0 & 31)][n as usize & 7])]
     }
 
     /// The uniform distribution over the set.
     pub fn uniform(self) -> ActionDist {
-        let mut d = [0.0; Action::COUNT];
+        let mut d = [0.0; MAX_ACTIONS];
         let p = 1.0 / f64::from(self.len());
-        for a in Action::ALL {
+        for a in Action::GRID {
             if self.contains(a) {
                 d[a.code() as usize] = p;
             }
@@ -222,24 +222,24 @@ mod tests {
             let p = x(code);
             let set = ActionSet::free_moves(p);
             if code == 15 {
-                assert_eq!(set, ActionSet::only(Action::Stand));
+                assert_eq!(set, ActionSet::only(Action::STAND));
                 continue;
             }
             for a in Action::MOVES {
                 assert_eq!(set.contains(a), !p.blocks(a), "code {code} action {a}");
             }
-            assert!(!set.contains(Action::Stand));
+            assert!(!set.contains(Action::STAND));
         }
     }
 
     #[test]
     fn nth_walks_every_set_in_code_order() {
         for mask in 0..32u8 {
-            let set = Action::ALL
+            let set = Action::GRID
                 .into_iter()
                 .filter(|a| mask & 1 << a.code() != 0)
                 .fold(ActionSet::EMPTY, ActionSet::with);
-            let members: Vec<Action> = Action::ALL
+            let members: Vec<Action> = Action::GRID
                 .into_iter()
                 .filter(|&a| set.contains(a))
                 .collect();
@@ -258,7 +258,7 @@ mod tests {
         struct Anything;
         impl Rule for Anything {
             fn options(&self, _: Perception) -> ActionSet {
-                Action::ALL
+                Action::GRID
                     .into_iter()
                     .fold(ActionSet::EMPTY, ActionSet::with)
             }
@@ -266,34 +266,34 @@ mod tests {
             fn reset(&mut self) {}
         }
         let mut agent = RuleAgent::new("anything", true, Anything, 5);
-        let mut counts = [0u32; Action::COUNT];
+        let mut counts = [0u32; Action::GRID_COUNT];
         for _ in 0..50_000 {
             counts[agent.step(x(0)).code() as usize] += 1;
         }
         for c in counts {
             assert!((f64::from(c) - 10_000.0).abs() < 500.0, "{counts:?}");
         }
-        assert_eq!(agent.action_probs(x(0)), [0.2; Action::COUNT]);
+        assert_eq!(agent.action_probs(x(0))[..5], [0.2; Action::GRID_COUNT]);
     }
 
     #[test]
     fn first_free_and_without() {
-        let order = [Action::Left, Action::Up];
+        let order = [Action::LEFT, Action::UP];
         assert_eq!(
             ActionSet::first_free(x(0), &order),
-            ActionSet::only(Action::Left)
+            ActionSet::only(Action::LEFT)
         );
         assert_eq!(
             ActionSet::first_free(x(2), &order),
-            ActionSet::only(Action::Up)
+            ActionSet::only(Action::UP)
         );
         assert_eq!(
             ActionSet::first_free(x(8 + 2), &order),
-            ActionSet::only(Action::Stand)
+            ActionSet::only(Action::STAND)
         );
         let free = ActionSet::free_moves(x(0));
-        assert_eq!(free.without(Action::Up).len(), 3);
-        assert!(!free.without(Action::Up).contains(Action::Up));
+        assert_eq!(free.without(Action::UP).len(), 3);
+        assert!(!free.without(Action::UP).contains(Action::UP));
     }
 
     #[test]

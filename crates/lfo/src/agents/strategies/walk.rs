@@ -25,7 +25,7 @@ pub static RND_WALK: StrategyInfo = StrategyInfo {
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Walk;
 
-const WALK_ORDER: [Action; 4] = [Action::Right, Action::Up, Action::Left, Action::Down];
+const WALK_ORDER: [Action; 4] = [Action::RIGHT, Action::UP, Action::LEFT, Action::DOWN];
 
 impl Rule for Walk {
     fn options(&self, x: Perception) -> ActionSet {
@@ -58,19 +58,19 @@ mod tests {
     #[test]
     fn walk_follows_its_table() {
         let w = Walk;
-        assert_eq!(w.options(x(0)), ActionSet::only(Action::Right));
+        assert_eq!(w.options(x(0)), ActionSet::only(Action::RIGHT));
         // only the right blocked: up (the thesis's own example)
-        assert_eq!(w.options(x(1)), ActionSet::only(Action::Up));
-        assert_eq!(w.options(x(8 + 1)), ActionSet::only(Action::Left));
-        assert_eq!(w.options(x(8 + 2 + 1)), ActionSet::only(Action::Down));
-        assert_eq!(w.options(x(15)), ActionSet::only(Action::Stand));
+        assert_eq!(w.options(x(1)), ActionSet::only(Action::UP));
+        assert_eq!(w.options(x(8 + 1)), ActionSet::only(Action::LEFT));
+        assert_eq!(w.options(x(8 + 2 + 1)), ActionSet::only(Action::DOWN));
+        assert_eq!(w.options(x(15)), ActionSet::only(Action::STAND));
     }
 
     #[test]
     fn rnd_walk_is_uniform_over_the_free_moves() {
         // up and left blocked: down or right, a half each
         assert_eq!(
-            RndWalk.options(x(8 + 2)).uniform(),
+            RndWalk.options(x(8 + 2)).uniform()[..5],
             [0.0, 0.5, 0.0, 0.5, 0.0]
         );
     }

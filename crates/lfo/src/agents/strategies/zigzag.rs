@@ -39,8 +39,8 @@ impl ZigZag {
     pub fn new(random: bool) -> Self {
         ZigZag {
             random,
-            side: Action::Right,
-            sweep: Action::Down,
+            side: Action::RIGHT,
+            sweep: Action::DOWN,
         }
     }
 
@@ -68,12 +68,12 @@ impl Rule for ZigZag {
         } else if !x.blocks(back) {
             ActionSet::only(back)
         } else {
-            ActionSet::only(Action::Stand)
+            ActionSet::only(Action::STAND)
         }
     }
 
     fn update(&mut self, _: Perception, y: Action) {
-        if y == Action::Stand || y == self.sweep {
+        if y == Action::STAND || y == self.sweep {
             return;
         }
         if y == self.side.opposite() {
@@ -100,32 +100,32 @@ mod tests {
     fn zigzag_sweeps_shifts_and_flips_at_corners() {
         let mut z = ZigZag::new(false);
         // open: sweep down
-        assert_eq!(z.options(x(0)), ActionSet::only(Action::Down));
+        assert_eq!(z.options(x(0)), ActionSet::only(Action::DOWN));
         // bottom reached: step right and reverse the sweep
-        assert_eq!(z.options(x(4)), ActionSet::only(Action::Right));
-        z.update(x(4), Action::Right);
-        assert_eq!(z.state(), (Action::Right, Action::Up));
-        assert_eq!(z.options(x(4)), ActionSet::only(Action::Up));
+        assert_eq!(z.options(x(4)), ActionSet::only(Action::RIGHT));
+        z.update(x(4), Action::RIGHT);
+        assert_eq!(z.state(), (Action::RIGHT, Action::UP));
+        assert_eq!(z.options(x(4)), ActionSet::only(Action::UP));
         // top-right corner: flip to the left, reverse the sweep
-        assert_eq!(z.options(x(8 + 1)), ActionSet::only(Action::Left));
-        z.update(x(8 + 1), Action::Left);
-        assert_eq!(z.state(), (Action::Left, Action::Down));
+        assert_eq!(z.options(x(8 + 1)), ActionSet::only(Action::LEFT));
+        z.update(x(8 + 1), Action::LEFT);
+        assert_eq!(z.state(), (Action::LEFT, Action::DOWN));
         // a dead end: up, left and right blocked, sweeping down is free
-        assert_eq!(z.options(x(8 + 2 + 1)), ActionSet::only(Action::Down));
+        assert_eq!(z.options(x(8 + 2 + 1)), ActionSet::only(Action::DOWN));
     }
 
     #[test]
     fn rnd_zigzag_at_a_corner_flips_or_reverses() {
         let mut z = ZigZag::new(true);
-        z.update(x(4), Action::Right); // side right, sweep up
+        z.update(x(4), Action::RIGHT); // side right, sweep up
         let corner = x(8 + 1); // up and right blocked
         let options = z.options(corner);
-        assert_eq!(options, ActionSet::only(Action::Left).with(Action::Down));
+        assert_eq!(options, ActionSet::only(Action::LEFT).with(Action::DOWN));
         let mut keep = z;
-        keep.update(corner, Action::Down);
-        assert_eq!(keep.state(), (Action::Right, Action::Down));
+        keep.update(corner, Action::DOWN);
+        assert_eq!(keep.state(), (Action::RIGHT, Action::DOWN));
         let mut flip = z;
-        flip.update(corner, Action::Left);
-        assert_eq!(flip.state(), (Action::Left, Action::Down));
+        flip.update(corner, Action::LEFT);
+        assert_eq!(flip.state(), (Action::LEFT, Action::DOWN));
     }
 }

@@ -109,7 +109,7 @@ impl Feature {
     /// The number of values it takes, padding included.
     pub fn radix(self) -> u8 {
         match self {
-            Feature::Perception(_) | Feature::RunStart => NO_PERCEPTION + 1,
+            Feature::Perception(_) | Feature::RunStart => NO_PERCEPTION as u8 + 1,
             Feature::Action(_)
             | Feature::Distinct(_)
             | Feature::LastVertical
@@ -215,10 +215,10 @@ impl History {
     pub fn new() -> History {
         History {
             window: ContextWindow::new(),
-            current: NO_PERCEPTION,
+            current: NO_PERCEPTION as u8,
             runs: [NO_ACTION; MAX_RUNS as usize],
             run_length: 0,
-            run_start: NO_PERCEPTION,
+            run_start: NO_PERCEPTION as u8,
             last_vertical: NO_ACTION,
             last_horizontal: NO_ACTION,
         }
@@ -226,16 +226,17 @@ impl History {
 
     pub fn push_perception(&mut self, x: Perception) {
         self.window.push_perception(x);
-        self.current = x.code();
+        // TODO(issue 9 helper): values wider than u8 for schemas of more than 254 perceptions.
+        self.current = x.code() as u8;
     }
 
     pub fn push_action(&mut self, y: Action) {
         self.window.push_action(y);
         let a = y.code();
         match y {
-            Action::Up | Action::Down => self.last_vertical = a,
-            Action::Left | Action::Right => self.last_horizontal = a,
-            Action::Stand => {}
+            Action::UP | Action::DOWN => self.last_vertical = a,
+            Action::LEFT | Action::RIGHT => self.last_horizontal = a,
+            _ => {}
         }
         if self.runs[0] == a {
             self.run_length = self.run_length.saturating_add(1);
@@ -252,7 +253,7 @@ impl History {
     #[inline]
     fn value(&self, f: Feature, memory: MemoryModel, window: Context) -> u8 {
         match f {
-            Feature::Perception(i) => memory.perception_code(window, i),
+            Feature::Perception(i) => memory.perception_code(window, i) as u8,
             Feature::Action(i) => memory.action_code(window, i - 1),
             Feature::Distinct(i) => self.runs[usize::from(i - 1)],
             Feature::RunLength => match self.run_length {
@@ -386,7 +387,7 @@ type Row = [u64; 5];
 
 /// Witten-Bell: `(C(c, y) + T(c) lower(y)) / (C(c) + T(c))`, `lower` itself when `C(c) = 0`.
 #[inline]
-fn witten_bell(counts: &Row, lower: &ActionDist) -> ActionDist {
+fn witten_bell(counts: &Row, lower: &Dist5) -> Dist5 {
     let n: u64 = counts.iter().sum();
     if n == 0 {
         return *lower;
@@ -396,7 +397,9 @@ fn witten_bell(counts: &Row, lower: &ActionDist) -> ActionDist {
     std::array::from_fn(|y| (counts[y] as f64 + t * lower[y]) / denom)
 }
 
-const UNIFORM: ActionDist = [0.2; 5];
+const UNIFORM: Dist5 = [0.2; 5];
+/// A distribution over the thesis's five actions, as the model computes it.
+type Dist5 = [f64; 5];
 
 /// The training data as columns: every candidate's value at every step, the action, the fold.
 struct Columns {
@@ -490,9 +493,9 @@ struct Scratch {
 fn heldout_pass(
     cols: &Columns,
     keys: &[u64],
-    lower: &[ActionDist],
+    lower: &[Dist5],
     s: &mut Scratch,
-    mut out: Option<&mut Vec<ActionDist>>,
+    mut out: Option<&mut Vec<Dist5>>,
 ) -> f64 {
     let f = cols.fold_count;
     s.index.clear();
@@ -593,7 +596,7 @@ pub struct CtxModel {
     /// Every seen context of every sub-shape, by lattice key ([`lattice_key`]): its entry in
     /// `dists`, `log_p` and `single`.
     index: FxHashMap<u64, u32>,
-    dists: Vec<ActionDist>,
+    dists: Vec<Dist5>,
     log_p: Vec<[f64; 5]>,
     /// Whether the context was followed by a single action in training.
     single: Vec<bool>,
@@ -610,7 +613,7 @@ fn lattice_key(masks: &[u64], a: usize, key: u64) -> u64 {
 /// so a context unseen on a new map costs little as long as one of its sub-contexts knows the
 /// answer (a product of experts, tried first, was catastrophic whenever one parent was confidently
 /// wrong, such as `x_t` alone for Crash).
-fn combine(parents: &[ActionDist]) -> ActionDist {
+fn combine(parents: &[Dist5]) -> Dist5 {
     let w = 1.0 / parents.len() as f64;
     std::array::from_fn(|y| parents.iter().map(|d| d[y]).sum::<f64>() * w)
 }
@@ -619,7 +622,7 @@ fn combine(parents: &[ActionDist]) -> ActionDist {
 /// sub-shape computed at step `stamp`.
 struct Memo {
     stamp: Vec<u32>,
-    dist: Vec<ActionDist>,
+    dist: Vec<Dist5>,
     now: u32,
     stack: Vec<usize>,
 }
@@ -667,7 +670,7 @@ impl CtxParams {
             for o in &trace.observations {
                 h.push_perception(o.perception);
                 let values = h.values(&selection.shape, memory);
-                counts.entry(values).or_insert([0; 5])[usize::from(o.action.code())] += 1;
+                counts.entry(values).or_insert([0; 5])[o.action.index()] += 1;
                 h.push_action(o.action);
             }
         }
@@ -842,7 +845,7 @@ impl CtxModel {
     /// `P(. | c)` of the full context of key `key`, and whether it was seen followed by a single
     /// action: a seen context's stored distribution, else the lattice walk down to the seen
     /// sub-contexts (iterative, each sub-shape computed once per step).
-    fn lookup(&self, key: u64, memo: &mut Memo) -> (ActionDist, bool) {
+    fn lookup(&self, key: u64, memo: &mut Memo) -> (Dist5, bool) {
         let full = self.masks.len() - 1;
         if let Some(&i) = self.index.get(&lattice_key(&self.masks, full, key)) {
             return (self.dists[i as usize], self.single[i as usize]);
@@ -895,11 +898,14 @@ impl CtxModel {
 
     /// `P(. | c)` at the current step of a history.
     pub fn distribution(&self, history: &History) -> ActionDist {
-        self.lookup(
-            history.key(&self.selection.shape, self.memory),
-            &mut self.memo(),
+        crate::agents::dist_of(
+            &self
+                .lookup(
+                    history.key(&self.selection.shape, self.memory),
+                    &mut self.memo(),
+                )
+                .0,
         )
-        .0
     }
 
     fn for_each_log_prob(&self, trace: &Trace, mut f: impl FnMut(usize, f64)) {
@@ -907,12 +913,12 @@ impl CtxModel {
         let mut memo = self.memo();
         // An unseen context recurs along a trace (the same stretch of wall on a new map): its
         // lattice walk is done once per trace.
-        let mut unseen: FxHashMap<u64, ActionDist> = FxHashMap::default();
+        let mut unseen: FxHashMap<u64, Dist5> = FxHashMap::default();
         let mut h = History::new();
         for (t, o) in trace.observations.iter().enumerate() {
             h.push_perception(o.perception);
             let key = h.key(&self.selection.shape, self.memory);
-            let y = usize::from(o.action.code());
+            let y = o.action.index();
             let lp = match self.index.get(&lattice_key(&self.masks, full, key)) {
                 Some(&i) => self.log_p[i as usize][y],
                 None => unseen
@@ -956,9 +962,10 @@ impl CtxAgent<'_> {
     fn acting_dist(&self, h: &History) -> ActionDist {
         let key = h.key(&self.model.selection.shape, self.model.memory);
         let (d, single) = self.model.lookup(key, &mut self.memo.borrow_mut());
+        let d = crate::agents::dist_of(&d);
         if single {
-            let mut one = [0.0; Action::COUNT];
-            one[usize::from(argmax(&d).code())] = 1.0;
+            let mut one = [0.0; crate::world::MAX_ACTIONS];
+            one[argmax(&d).index()] = 1.0;
             one
         } else {
             d

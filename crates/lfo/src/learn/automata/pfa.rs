@@ -48,7 +48,7 @@
 //! [`SequenceModel::step_log_probs`].
 
 use super::counts::{FIND_BLOCK, PackedKey, SparseCounts, mix};
-use crate::agents::{ActionDist, Context, ContextWindow, MemoryModel, Policy};
+use crate::agents::{dist_of, ActionDist, Context, ContextWindow, MemoryModel, Policy};
 use crate::error::{Error, Result};
 use crate::learn::{Learner, Score, SequenceModel, Structure};
 use crate::trace::{Observation, Trace};
@@ -177,12 +177,12 @@ impl DenseLayout {
         let mut p = 0;
         for i in 0..self.k {
             let x = memory.perception(ctx, i).expect("complete context");
-            p |= usize::from(x.code()) << (4 * u32::from(i));
+            p |= x.index() << (4 * u32::from(i));
         }
         let mut a = 0;
         for i in 0..self.j {
             let y = memory.action(ctx, i).expect("complete context");
-            a |= usize::from(y.code()) << (3 * u32::from(i));
+            a |= y.index() << (3 * u32::from(i));
         }
         p | a << self.pbits
     }
@@ -231,7 +231,14 @@ impl Learner for PfaParams {
     type Model = Pfa;
 
     fn fit(&self, traces: &[Trace], label: &str) -> Result<Pfa> {
+        // TODO(issue 9): sized for the traces' schema (`training_schema`).
         let memory = self.memory;
+        if memory.context_bits() > 64 {
+            return Err(Error::Invalid(format!(
+                "the PFA packs a context into at most 64 bits; memory {memory} needs {}",
+                memory.context_bits()
+            )));
+        }
         let t0 = memory.first_complete_step();
         if traces.iter().all(|t| t.len() <= t0) {
             return Err(Error::Invalid(format!(
@@ -293,12 +300,12 @@ fn count_dense(
         let first = layout.first_index(memory, obs);
         let (mut p, mut a) = (first & layout.pmask, first >> layout.pbits);
         for w in obs[t0..].windows(2) {
-            let y = usize::from(w[0].action.code());
-            let x1 = usize::from(w[1].perception.code());
+            let y = w[0].action.index();
+            let x1 = w[1].perception.index();
             trans[(p | a << layout.pbits) * 80 + y * 16 + x1] += 1;
             layout.next(&mut p, &mut a, y, x1);
         }
-        let y = usize::from(obs[obs.len() - 1].action.code());
+        let y = obs[obs.len() - 1].action.index();
         ends[(p | a << layout.pbits) * 5 + y] += 1;
     }
     let mut found: Vec<(u64, usize)> = Vec::new();
@@ -309,7 +316,7 @@ fn count_dense(
             let ctx = layout
                 .context_of(memory, s)
                 .expect("counted index is a context");
-            found.push((ctx.0, s));
+            found.push((memory.key(ctx), s));
         }
     }
     found.sort_unstable();
@@ -345,12 +352,12 @@ fn sparse_events<K: PackedKey>(memory: MemoryModel, traces: &[Trace]) -> Vec<K> 
         for (t, o) in obs.iter().enumerate() {
             w.push_perception(o.perception);
             if t >= t0 {
-                let y = usize::from(o.action.code());
+                let y = o.action.index();
                 let x = obs
                     .get(t + 1)
-                    .map_or(END, |n| usize::from(n.perception.code()));
+                    .map_or(END, |n| n.perception.index());
                 keys.push(K::pack(
-                    mix(memory.context(&w).0, bits),
+                    mix(memory.key(memory.context(&w)), bits),
                     store_label(y, x),
                     LABEL_BITS,
                 ));
@@ -376,9 +383,9 @@ impl Pfa {
             .map_err(|e| e.to_string())?;
         for (i, (ctx, row)) in states.iter().enumerate() {
             memory
-                .check_context(*ctx)
+                .check_context(u128::from(*ctx))
                 .map_err(|e| format!("state {i}: {e}"))?;
-            if !memory.is_complete(Context(*ctx)) {
+            if !memory.is_complete(Context(u128::from(*ctx))) {
                 return Err(format!("state {i}: context {ctx} holds padding"));
             }
             if i > 0 && states[i - 1].0 >= *ctx {
@@ -503,7 +510,7 @@ impl Pfa {
     fn dense_table(&self, layout: DenseLayout) -> DenseTable {
         let mut log_phi = vec![-self.q_sigma.ln(); layout.size() * 80];
         for r in 0..self.store.len() {
-            let base = layout.index_of(self.memory, Context(self.store.key(r))) * 80;
+            let base = layout.index_of(self.memory, Context(u128::from(self.store.key(r)))) * 80;
             let d = self.log_denom(r);
             for a in 0..5 {
                 for x in 0..16 {
@@ -563,12 +570,12 @@ impl Pfa {
         self.store
             .sorted_rows()
             .into_iter()
-            .map(|(k, r)| (Context(k), self.state_row(r)))
+            .map(|(k, r)| (Context(u128::from(k)), self.state_row(r)))
     }
 
     /// `#(q, a)` per action and `#q` (zeros for an unseen or incomplete context).
     pub fn action_counts(&self, ctx: Context) -> ([u64; 5], u64) {
-        match self.store.find(ctx.0) {
+        match self.store.find(self.memory.key(ctx)) {
             Some(r) => {
                 let row = self.state_row(r);
                 (row.actions, row.total())
@@ -579,10 +586,10 @@ impl Pfa {
 
     /// `#(q, a, q')` for the successor reached with `a` and next perception `x`.
     pub fn transition_count(&self, ctx: Context, a: Action, x: Perception) -> u64 {
-        self.store.find(ctx.0).map_or(0, |r| {
+        self.store.find(self.memory.key(ctx)).map_or(0, |r| {
             u64::from(
                 self.store
-                    .count(r, store_label(usize::from(a.code()), usize::from(x.code()))),
+                    .count(r, store_label(a.index(), x.index())),
             )
         })
     }
@@ -590,7 +597,7 @@ impl Pfa {
     /// The transitions seen from a state: `(a, x', #(q, a, q'))`.
     pub fn seen_transitions(&self, ctx: Context) -> Vec<(Action, Perception, u64)> {
         let mut v = Vec::new();
-        for a in Action::ALL {
+        for a in Action::GRID {
             for x in 0..16 {
                 let x = Perception::from_code(x).expect("code below 16");
                 let c = self.transition_count(ctx, a, x);
@@ -619,7 +626,7 @@ impl Pfa {
     }
 
     fn phi_denominator(&self, ctx: Context) -> f64 {
-        self.store.find(ctx.0).map_or(0, |r| self.state_row(r).out) as f64 + self.q_sigma
+        self.store.find(self.memory.key(ctx)).map_or(0, |r| self.state_row(r).out) as f64 + self.q_sigma
     }
 
     /// `log phi(q, a, q')` from the store row of `q` (`usize::MAX`: unseen) and the label of
@@ -663,8 +670,8 @@ impl Pfa {
             let s0 = layout.index_of(self.memory, first);
             let (mut p, mut a) = (s0 & layout.pmask, s0 >> layout.pbits);
             for (t, pair) in obs[t0..].windows(2).enumerate() {
-                let y = usize::from(pair[0].action.code());
-                let x1 = usize::from(pair[1].perception.code());
+                let y = pair[0].action.index();
+                let x1 = pair[1].perception.index();
                 f(
                     t0 + t + 1,
                     log_phi[(p | a << layout.pbits) * 80 + y * 16 + x1],
@@ -685,8 +692,8 @@ impl Pfa {
             for s in 0..n {
                 let y = obs[t + s].action;
                 let x1 = obs[t + s + 1].perception;
-                states[s] = ctx.0;
-                wanted[s] = store_label(usize::from(y.code()), usize::from(x1.code()));
+                states[s] = self.memory.key(ctx);
+                wanted[s] = store_label(y.index(), x1.index());
                 w.push_action(y);
                 w.push_perception(x1);
                 ctx = self.memory.context(&w);
@@ -727,7 +734,7 @@ impl Policy for Pfa {
         for p in &mut d {
             *p /= sum;
         }
-        d
+        dist_of(&d)
     }
 
     fn is_stochastic(&self) -> bool {
@@ -793,7 +800,11 @@ mod tests {
         }
     }
 
-    use Action::{Down as D, Left as L, Up as U};
+    const D: Action = Action::DOWN;
+
+    const L: Action = Action::LEFT;
+
+    const U: Action = Action::UP;
 
     /// Training trace (perception code, action), t = 0..5:
     ///   (1,U) (1,U) (2,D) (1,U) (2,D) (1,L)

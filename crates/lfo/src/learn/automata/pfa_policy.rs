@@ -30,7 +30,7 @@
 //! report prints the study beside the tables.
 
 use super::pfa::{Pfa, PfaParams};
-use crate::agents::{ActionDist, Context, MemoryModel, Policy};
+use crate::agents::{ActionDist, Context, MemoryModel, Policy, dist_of};
 use crate::error::{Error, Result};
 use crate::learn::{Encoding, Learner, LearnerParams};
 use crate::trace::Trace;
@@ -154,7 +154,8 @@ impl std::ops::Deref for PfaPolicy {
     }
 }
 
-fn normalised(mut d: ActionDist) -> ActionDist {
+fn normalised(counts: [f64; Action::GRID_COUNT]) -> ActionDist {
+    let mut d = dist_of(&counts);
     crate::learn::features::normalise(&mut d);
     d
 }
@@ -177,11 +178,11 @@ impl Policy for PfaPolicy {
                 // the shared denominator cancels in the normalisation.
                 // |Q| over the automaton's own alphabet, as its phi is smoothed.
                 let q = self.pfa.state_count();
-                let d: ActionDist = std::array::from_fn(|a| {
+                let d: [f64; Action::GRID_COUNT] = std::array::from_fn(|a| {
                     let seen: u64 = (0..16u8)
                         .map(|x| {
                             let x = Perception::from_code(x).expect("code below 16");
-                            self.pfa.transition_count(ctx, Action::ALL[a], x)
+                            self.pfa.transition_count(ctx, Action::GRID[a], x)
                         })
                         .sum();
                     seen as f64 + q
@@ -189,8 +190,8 @@ impl Policy for PfaPolicy {
                 normalised(d)
             }
             PfaReading::Smoothed => {
-                let denom = n as f64 + Action::COUNT as f64 * self.alpha;
-                counts.map(|c| (c as f64 + self.alpha) / denom)
+                let denom = n as f64 + Action::GRID_COUNT as f64 * self.alpha;
+                dist_of(&counts.map(|c| (c as f64 + self.alpha) / denom))
             }
             PfaReading::Argmax => normalised(counts.map(|c| c as f64)),
         }
@@ -298,18 +299,20 @@ mod tests {
     /// in context 1, so it has no successor).
     fn pfa() -> Pfa {
         let t = trace(&[
-            (1, Action::Up),
-            (1, Action::Up),
-            (2, Action::Down),
-            (1, Action::Up),
-            (1, Action::Left),
+            (1, Action::UP),
+            (1, Action::UP),
+            (2, Action::DOWN),
+            (1, Action::UP),
+            (1, Action::LEFT),
         ]);
         PfaParams::new(MemoryModel::MODEL1).fit(&[t], "x").unwrap()
     }
 
-    fn close(a: &ActionDist, b: &ActionDist) {
-        for i in 0..5 {
-            assert!((a[i] - b[i]).abs() < 1e-12, "{a:?} vs {b:?}");
+    /// `a` is `b` on `b`'s actions and zero after them.
+    fn close(a: &ActionDist, b: &[f64]) {
+        for (i, &p) in a.iter().enumerate() {
+            let want = b.get(i).copied().unwrap_or(0.0);
+            assert!((p - want).abs() < 1e-12, "{a:?} vs {b:?}");
         }
     }
 
@@ -338,7 +341,7 @@ mod tests {
             &[3.5 / 6.5, 0.5 / 6.5, 1.5 / 6.5, 0.5 / 6.5, 0.5 / 6.5],
         );
         let am = p(PfaReading::Argmax);
-        assert_eq!(argmax(&am.distribution(c)), Action::Up);
+        assert_eq!(argmax(&am.distribution(c)), Action::UP);
         assert!(!am.is_stochastic());
         assert!(p(PfaReading::Smoothed).is_stochastic());
         // Unseen context: uniform under every reading.
@@ -354,16 +357,16 @@ mod tests {
     #[test]
     fn readings_use_the_automatons_alphabet_under_model3() {
         let t = trace(&[
-            (1, Action::Up),
-            (2, Action::Down),
-            (1, Action::Up),
-            (2, Action::Down),
-            (1, Action::Left),
+            (1, Action::UP),
+            (2, Action::DOWN),
+            (1, Action::UP),
+            (2, Action::DOWN),
+            (1, Action::LEFT),
         ]);
         let m3 = MemoryModel::MODEL3;
         let mut w = ContextWindow::new();
         w.push_perception(Perception::from_code(2).unwrap());
-        w.push_action(Action::Down);
+        w.push_action(Action::DOWN);
         w.push_perception(Perception::from_code(1).unwrap());
         let q = m3.context(&w);
         for (alphabet, states) in [(4u8, 1024.0), (5, 1280.0)] {

@@ -154,7 +154,7 @@ impl crate::learn::LearnerParams for SmmParams {
 /// `5 x + y`, the pair's column in a state's row.
 #[inline]
 fn pair(x: Perception, y: Action) -> usize {
-    usize::from(x.code()) * 5 + usize::from(y.code())
+    x.index() * 5 + y.index()
 }
 
 /// A trained stochastic Mealy machine (see the module docs). State 0 is the stationary start.
@@ -239,7 +239,7 @@ impl Smm {
     /// `P(. | s, x)` given the context model's distribution in the current context.
     #[inline]
     fn row(&self, s: u32, x: Perception, ctx: &ActionDist) -> ActionDist {
-        let base = usize::from(x.code()) * 5;
+        let base = x.index() * 5;
         let c = &self.counts[s as usize][base..base + 5];
         let n: u64 = c.iter().map(|&v| u64::from(v)).sum();
         if n == 0 {
@@ -247,7 +247,7 @@ impl Smm {
         }
         let t = c.iter().filter(|&&v| v > 0).count() as f64;
         let denom = n as f64 + t;
-        let mut d = [0.0; 5];
+        let mut d = [0.0; crate::world::MAX_ACTIONS];
         for y in 0..5 {
             d[y] = (f64::from(c[y]) + t * ctx[y]) / denom;
         }
@@ -268,7 +268,7 @@ impl Smm {
         let mut w = ContextWindow::new();
         for (t, o) in trace.observations.iter().enumerate() {
             let d = self.row(s, o.perception, &self.context_dist(&w, o.perception));
-            f(t, d[usize::from(o.action.code())].ln());
+            f(t, d[o.action.index()].ln());
             s = self.advance(s, pair(o.perception, o.action));
             w.push_perception(o.perception);
             w.push_action(o.action);
@@ -317,7 +317,7 @@ impl Smm {
                     let label = format!(
                         "{}/{}:{:.2}",
                         Perception::from_code(x).expect("a perception code"),
-                        Action::ALL[y].name(),
+                        Action::GRID[y].name(),
                         f64::from(c) / n as f64
                     );
                     let key = (target, !defined);

@@ -132,6 +132,8 @@ pub fn backoff_chain(memory: MemoryModel) -> Vec<MemoryModel> {
 
 /// Action counts of one context.
 type Row = [u64; 5];
+/// A distribution over the thesis's five actions, as the transducer computes it.
+type Dist5 = [f64; 5];
 
 const DENSE_MAX_BITS: u32 = 13;
 
@@ -266,7 +268,7 @@ impl KeyLayout {
 #[derive(Debug, Clone, Default)]
 struct BigRuns {
     prefixes: Vec<u64>,
-    dists: Vec<ActionDist>,
+    dists: Vec<Dist5>,
 }
 
 /// A trained transducer.
@@ -294,7 +296,7 @@ pub struct Transducer {
     /// Witten-Bell.
     discounts: Vec<[f64; 3]>,
     /// `P(. | {})`: the empty context's smoothed distribution over the uniform one.
-    root: ActionDist,
+    root: Dist5,
     /// `log P(. | c)` for every packable context of a small memory (NaN for invalid contexts).
     dense: Option<ContextTable<[f64; 5]>>,
 }
@@ -307,7 +309,7 @@ fn events<K: PackedKey>(memory: MemoryModel, layout: &KeyLayout, traces: &[Trace
         for o in &trace.observations {
             w.push_perception(o.perception);
             keys.push(K::pack(
-                layout.key(memory.context(&w).0),
+                layout.key(memory.key(memory.context(&w))),
                 o.action.code(),
                 LABEL_BITS,
             ));
@@ -384,7 +386,14 @@ impl Learner for TransducerParams {
     type Model = Transducer;
 
     fn fit(&self, traces: &[Trace], label: &str) -> Result<Transducer> {
+        // TODO(issue 9): sized for the traces' schema (`training_schema(.., 64)`).
         let memory = self.memory;
+        if memory.context_bits() > 64 {
+            return Err(Error::Invalid(format!(
+                "the transducer packs a context into at most 64 bits; memory {memory} needs {}",
+                memory.context_bits()
+            )));
+        }
         if traces.iter().all(Trace::is_empty) {
             return Err(Error::Invalid(format!(
                 "cannot train transducer '{label}' ({memory}): no observations"
@@ -406,7 +415,7 @@ impl Learner for TransducerParams {
                     for o in &trace.observations {
                         w.push_perception(o.perception);
                         let c = memory.context(&w).0 as usize;
-                        counts[c * 5 + usize::from(o.action.code())] += 1;
+                        counts[c * 5 + o.action.index()] += 1;
                         w.push_action(o.action);
                     }
                 }
@@ -494,7 +503,7 @@ fn discount(d: &[f64; 3], c: u64) -> f64 {
 /// `gamma(c) = (D1 N1(c) + D2 N2(c) + D3+ N3+(c)) / C(c)` (`N_r(c)` the number of actions of count
 /// `r`), so the mass taken by the discounts is exactly the back-off's; `lower` itself when
 /// `C(c) = 0`. `counts` are raw counts for the full memory and continuation counts below it.
-fn kneser_ney(counts: &Row, lower: ActionDist, d: &[f64; 3]) -> ActionDist {
+fn kneser_ney(counts: &Row, lower: Dist5, d: &[f64; 3]) -> Dist5 {
     let n: u64 = counts.iter().sum();
     if n == 0 {
         return lower;
@@ -509,7 +518,7 @@ fn kneser_ney(counts: &Row, lower: ActionDist, d: &[f64; 3]) -> ActionDist {
 }
 
 /// Witten-Bell: `(C(c, y) + T(c) lower(y)) / (C(c) + T(c))`, `lower` itself when `C(c) = 0`.
-fn witten_bell(counts: &Row, lower: ActionDist) -> ActionDist {
+fn witten_bell(counts: &Row, lower: Dist5) -> Dist5 {
     let n: u64 = counts.iter().sum();
     if n == 0 {
         return lower;
@@ -533,7 +542,7 @@ impl Transducer {
     ) -> std::result::Result<Transducer, String> {
         for (i, (ctx, row)) in full.iter().enumerate() {
             memory
-                .check_context(*ctx)
+                .check_context(u128::from(*ctx))
                 .map_err(|e| format!("context {i}: {e}"))?;
             if i > 0 && full[i - 1].0 >= *ctx {
                 return Err(format!("context {i}: not in strictly ascending order"));
@@ -617,7 +626,8 @@ impl Transducer {
         t.build_index();
         t.dense = ContextTable::new(memory, DENSE_MAX_BITS, |c| {
             if memory.check_context(c.0).is_ok() {
-                t.distribution(c).map(f64::ln)
+                let d = t.distribution(c);
+                std::array::from_fn(|y| d[y].ln())
             } else {
                 [f64::NAN; 5]
             }
@@ -666,7 +676,7 @@ impl Transducer {
         lo: usize,
         hi: usize,
         level: usize,
-        lower: &ActionDist,
+        lower: &Dist5,
         log_p: &mut [f64],
         big: &mut [BigRuns],
     ) {
@@ -742,7 +752,7 @@ impl Transducer {
     }
 
     /// The smoothed distribution of the run `lo .. hi` of level `level` over its back-off `lower`.
-    fn smooth(&self, lo: usize, hi: usize, level: usize, lower: ActionDist) -> ActionDist {
+    fn smooth(&self, lo: usize, hi: usize, level: usize, lower: Dist5) -> Dist5 {
         match self.smoothing {
             Smoothing::WittenBell => witten_bell(&self.sum_rows(lo, hi), lower),
             Smoothing::KneserNey => kneser_ney(
@@ -824,7 +834,7 @@ impl Transducer {
     /// `P(. | c)` for the full context of back-off key `key`, whose lower bound row is `at`: from
     /// the longest level whose run is stored (or the empty context), up through the shorter runs
     /// around `at`, stopping below the first unseen level.
-    fn dist_of_key(&self, key: u64, at: usize) -> ActionDist {
+    fn dist_of_key(&self, key: u64, at: usize) -> Dist5 {
         let levels = self.chain.len();
         let mut runs = [(0usize, 0usize); 64];
         let (mut lo, mut hi) = (at, at);
@@ -871,7 +881,7 @@ impl Transducer {
                 w.push_perception(o.perception);
                 let c = self.memory.context(&w);
                 let log_p = table.get(c).expect("a window's context is in the table");
-                f(t, log_p[usize::from(o.action.code())]);
+                f(t, log_p[o.action.index()]);
                 w.push_action(o.action);
             }
             return;
@@ -890,7 +900,7 @@ impl Transducer {
             let m = chunk.len();
             for (s, o) in chunk.iter().enumerate() {
                 w.push_perception(o.perception);
-                keys[s] = self.layout.key(self.memory.context(&w).0);
+                keys[s] = self.layout.key(self.memory.key(self.memory.context(&w)));
                 ys[s] = o.action.code();
                 w.push_action(o.action);
                 row[s] = (self.layout.rank(keys[s]) >> self.bucket_shift) as usize;
@@ -964,7 +974,7 @@ impl Transducer {
     /// `C(c, y)` per action for a context of chain level `level` (0 = the full memory): the sum of
     /// the run of full contexts it covers.
     pub fn counts_at(&self, level: usize, ctx: Context) -> Row {
-        let prefix = self.layout.level_key(&self.chain, level, ctx.0);
+        let prefix = self.layout.level_key(&self.chain, level, self.memory.key(ctx));
         let shift = self.layout.drop[level];
         let lo = self.keys.partition_point(|&k| k >> shift < prefix);
         let hi = lo + self.keys[lo..].partition_point(|&k| k >> shift == prefix);
@@ -1015,13 +1025,13 @@ impl Policy for Transducer {
     }
 
     fn distribution(&self, ctx: Context) -> ActionDist {
-        let key = self.layout.key(ctx.0);
+        let key = self.layout.key(self.memory.key(ctx));
         // A field code out of range breaks the rank's order (not the key's): search all keys.
         let at = match self.memory.check_context(ctx.0) {
             Ok(()) => self.lower_bound(key),
             Err(_) => self.keys.partition_point(|&k| k < key),
         };
-        self.dist_of_key(key, at)
+        crate::agents::dist_of(&self.dist_of_key(key, at))
     }
 
     fn is_stochastic(&self) -> bool {
@@ -1051,7 +1061,10 @@ mod tests {
     use super::*;
     use crate::trace::Observation;
     use crate::world::{Action, Perception};
-    use Action::{Down as D, Left as L, Right as R, Up as U};
+    const D: Action = Action::DOWN;
+    const L: Action = Action::LEFT;
+    const R: Action = Action::RIGHT;
+    const U: Action = Action::UP;
 
     fn trace(obs: &[(u8, Action)]) -> Trace {
         Trace {
@@ -1146,7 +1159,7 @@ mod tests {
         let mut expected = 0.0;
         for o in &test.observations {
             w.push_perception(o.perception);
-            expected += t.distribution(m.context(&w))[usize::from(o.action.code())].ln();
+            expected += t.distribution(m.context(&w))[o.action.index()].ln();
             w.push_action(o.action);
         }
         close(t.score(&test).log_prob, expected);
@@ -1254,7 +1267,7 @@ mod tests {
                     .map(|_| {
                         let r = rng.next_u32();
                         // Skewed actions, so that counts of 1 to 4 all occur.
-                        let y = [U, U, U, D, L, R, Action::Stand][((r >> 8) % 7) as usize];
+                        let y = [U, U, U, D, L, R, Action::STAND][((r >> 8) % 7) as usize];
                         ((r % perceptions) as u8, y)
                     })
                     .collect();
@@ -1267,11 +1280,11 @@ mod tests {
     fn reference_kneser_ney(
         memory: MemoryModel,
         train: &[Trace],
-    ) -> impl Fn(Context) -> ActionDist {
+    ) -> impl Fn(Context) -> Dist5 {
         use std::collections::HashMap;
         let chain = backoff_chain(memory);
         // Raw counts per level.
-        let mut raw: Vec<HashMap<u64, Row>> = vec![HashMap::new(); chain.len()];
+        let mut raw: Vec<HashMap<u128, Row>> = vec![HashMap::new(); chain.len()];
         for tr in train {
             let mut w = ContextWindow::new();
             for o in &tr.observations {
@@ -1279,15 +1292,15 @@ mod tests {
                 let ctx = memory.context(&w);
                 for (l, &short) in chain.iter().enumerate() {
                     raw[l].entry(memory.shorten(ctx, short).0).or_default()
-                        [usize::from(o.action.code())] += 1;
+                        [o.action.index()] += 1;
                 }
                 w.push_action(o.action);
             }
         }
         // The counts each level smooths with: raw at level 0, continuation above.
-        let mut used: Vec<HashMap<u64, Row>> = vec![raw[0].clone()];
+        let mut used: Vec<HashMap<u128, Row>> = vec![raw[0].clone()];
         for l in 1..chain.len() {
-            let mut m: HashMap<u64, Row> = HashMap::new();
+            let mut m: HashMap<u128, Row> = HashMap::new();
             for (&c, row) in &raw[l - 1] {
                 let short = chain[l - 1].shorten(Context(c), chain[l]).0;
                 let e = m.entry(short).or_default();
@@ -1363,7 +1376,7 @@ mod tests {
                             "{memory}: {got:?} != {want:?}"
                         );
                     }
-                    expected += want[usize::from(o.action.code())].ln();
+                    expected += want[o.action.index()].ln();
                     w.push_action(o.action);
                 }
                 let s = t.score(tr).log_prob;
@@ -1453,7 +1466,7 @@ mod tests {
     }
 
     fn traces() -> impl Strategy<Value = Vec<Trace>> {
-        let step = (0u8..4, prop::sample::select(Action::ALL.to_vec()));
+        let step = (0u8..4, prop::sample::select(Action::GRID.to_vec()));
         prop::collection::vec(
             prop::collection::vec(step, 0..60).prop_map(|v| trace(&v)),
             1..4,
@@ -1479,8 +1492,8 @@ mod tests {
                     let d = t.distribution(memory.context(&w));
                     let total: f64 = d.iter().sum();
                     prop_assert!((total - 1.0).abs() < 1e-9, "sums to {}: {:?}", total, d);
-                    prop_assert!(d.iter().all(|&p| p > 0.0), "{:?}", d);
-                    sum += d[usize::from(o.action.code())].ln();
+                    prop_assert!(d[..5].iter().all(|&p| p > 0.0), "{:?}", d);
+                    sum += d[o.action.index()].ln();
                     w.push_action(o.action);
                 }
                 let s = t.score(tr).log_prob;

@@ -69,9 +69,9 @@ impl NaiveBayesParams {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct NaiveBayes {
     /// `ln P(c)`, `-inf` for an action never seen.
-    pub log_prior: [f64; Action::COUNT],
+    pub log_prior: [f64; Action::GRID_COUNT],
     /// `log_likelihood[f][v][c] = ln P(v | c)` for column `f`.
-    pub log_likelihood: Vec<Vec<[f64; Action::COUNT]>>,
+    pub log_likelihood: Vec<Vec<[f64; Action::GRID_COUNT]>>,
 }
 
 impl NaiveBayes {
@@ -80,9 +80,9 @@ impl NaiveBayes {
         let totals = data.class_totals();
         let n: u64 = totals.iter().sum();
         let log_prior = totals.map(|c| (c as f64 / n as f64).ln());
-        let mut counts: Vec<Vec<[f64; Action::COUNT]>> = categories
+        let mut counts: Vec<Vec<[f64; Action::GRID_COUNT]>> = categories
             .iter()
-            .map(|&v| vec![[0.0; Action::COUNT]; v])
+            .map(|&v| vec![[0.0; Action::GRID_COUNT]; v])
             .collect();
         for row in data.rows() {
             for (f, &value) in row.features.iter().enumerate() {
@@ -99,8 +99,8 @@ impl NaiveBayes {
                 column
                     .into_iter()
                     .map(|cell| {
-                        let mut out = [0.0; Action::COUNT];
-                        for c in 0..Action::COUNT {
+                        let mut out = [0.0; Action::GRID_COUNT];
+                        for c in 0..Action::GRID_COUNT {
                             let denom = totals[c] as f64 + alpha * v;
                             out[c] = ((cell[c] + alpha) / denom).ln();
                         }
@@ -183,10 +183,10 @@ mod tests {
         //         P(x_t=1 | down) = (1+1)/19 = 2/19
         //   scores: up 1/2 * 3/361, down 1/2 * 4/361 -> P(up) = 3/7, P(down) = 4/7.
         let t = trace(&[
-            (1, Action::Up),
-            (1, Action::Up),
-            (2, Action::Down),
-            (1, Action::Down),
+            (1, Action::UP),
+            (1, Action::UP),
+            (2, Action::DOWN),
+            (1, Action::DOWN),
         ]);
         let m2 = MemoryModel::MODEL2;
         let model = NaiveBayesParams::new(m2)
@@ -196,7 +196,7 @@ mod tests {
         let d = model.distribution(context_at(&t, m2, 3));
         assert!((d[0] - 3.0 / 7.0).abs() < 1e-12, "{d:?}");
         assert!((d[1] - 4.0 / 7.0).abs() < 1e-12, "{d:?}");
-        assert_eq!(&d[2..], &[0.0, 0.0, 0.0], "unseen actions have prior 0");
+        assert!(d[2..].iter().all(|&p| p == 0.0), "unseen actions have prior 0");
         // alpha = 2 at the first step (16, 1): up: (1+2)/(2+34) * (2+2)/36 = 12/1296,
         // down: (0+2)/36 * (1+2)/36 = 6/1296 -> P(up) = 2/3.
         let a2 = NaiveBayesParams::new(m2)
@@ -215,7 +215,7 @@ mod tests {
         // Query x = 8 (bits 1,0,0,0); V = 2 per column, alpha = 1, priors 2/3 and 1/3.
         //   up:   bit up=1: (2+1)/4, down=0: 3/4, left=0: 3/4, right=0: 3/4 -> 81/256 * 2/3
         //   down: bit up=1: (0+1)/3, down=0: 1/3, left=0: 2/3, right=0: 2/3 -> 4/81 * 1/3
-        let t = trace(&[(8, Action::Up), (8, Action::Up), (4, Action::Down)]);
+        let t = trace(&[(8, Action::UP), (8, Action::UP), (4, Action::DOWN)]);
         let m1 = MemoryModel::MODEL1;
         let model = NaiveBayesParams::new(m1)
             .fit(std::slice::from_ref(&t), "nb")

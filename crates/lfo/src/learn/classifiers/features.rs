@@ -15,11 +15,11 @@
 
 use crate::agents::{
     ActionDist, Context, ContextTable, ContextWindow, MAX_TABLE_BITS, MemoryModel, NO_ACTION,
-    NO_PERCEPTION, Policy,
+    NO_PERCEPTION, Policy, dist_of, uniform_dist,
 };
 use crate::error::{Error, Result};
 use crate::trace::Trace;
-use crate::world::{Action, Perception};
+use crate::world::{Action, MAX_ACTIONS, Perception};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::collections::BTreeMap;
 use std::fmt;
@@ -60,7 +60,7 @@ impl Encoding {
             usize::from(memory.actions()),
         );
         match self {
-            Encoding::OneHot => 4 * k + Action::COUNT * j,
+            Encoding::OneHot => 4 * k + Action::GRID_COUNT * j,
             Encoding::Codes => k + j,
         }
     }
@@ -72,8 +72,8 @@ impl Encoding {
         for slot in slots(memory) {
             match (self, slot) {
                 (Encoding::OneHot, Slot::Perception(_)) => out.extend([2; 4]),
-                (Encoding::OneHot, Slot::Action(_)) => out.extend([2; Action::COUNT]),
-                (Encoding::Codes, Slot::Perception(_)) => out.push(usize::from(NO_PERCEPTION) + 1),
+                (Encoding::OneHot, Slot::Action(_)) => out.extend([2; Action::GRID_COUNT]),
+                (Encoding::Codes, Slot::Perception(_)) => out.push(NO_PERCEPTION as usize + 1),
                 (Encoding::Codes, Slot::Action(_)) => out.push(usize::from(NO_ACTION) + 1),
             }
         }
@@ -96,7 +96,7 @@ impl Encoding {
                             col += 1;
                         }
                         Encoding::OneHot => {
-                            let bits = Perception::from_code(code).map(Perception::bits);
+                            let bits = u8::try_from(code).ok().and_then(Perception::from_code).map(Perception::bits);
                             for b in 0..4 {
                                 out[col + b] = f64::from(u8::from(bits.is_some_and(|x| x[b])));
                             }
@@ -112,10 +112,10 @@ impl Encoding {
                             col += 1;
                         }
                         Encoding::OneHot => {
-                            for a in 0..Action::COUNT {
+                            for a in 0..Action::GRID_COUNT {
                                 out[col + a] = f64::from(u8::from(usize::from(code) == a));
                             }
-                            col += Action::COUNT;
+                            col += Action::GRID_COUNT;
                         }
                     }
                 }
@@ -178,7 +178,7 @@ pub struct Dataset {
     encoding: Encoding,
     width: usize,
     contexts: Vec<Context>,
-    counts: Vec<[u32; Action::COUNT]>,
+    counts: Vec<[u32; Action::GRID_COUNT]>,
     features: Vec<f64>,
     total: u64,
 }
@@ -189,7 +189,7 @@ pub struct Row<'a> {
     pub context: Context,
     pub features: &'a [f64],
     /// How many steps in this context took each action (indexed by action code).
-    pub counts: &'a [u32; Action::COUNT],
+    pub counts: &'a [u32; Action::GRID_COUNT],
 }
 
 impl Row<'_> {
@@ -203,14 +203,14 @@ impl Dataset {
     /// One row per step of every trace (each trace an episode, its first steps padded), grouped by
     /// context. Fails when the traces hold no step at all.
     pub fn from_traces(traces: &[Trace], memory: MemoryModel, encoding: Encoding) -> Result<Self> {
-        let mut grouped: BTreeMap<Context, [u32; Action::COUNT]> = BTreeMap::new();
+        let mut grouped: BTreeMap<Context, [u32; Action::GRID_COUNT]> = BTreeMap::new();
         let mut total = 0u64;
         for trace in traces {
             let mut window = ContextWindow::new();
             for o in &trace.observations {
                 window.push_perception(o.perception);
                 let ctx = memory.context(&window);
-                grouped.entry(ctx).or_default()[usize::from(o.action.code())] += 1;
+                grouped.entry(ctx).or_default()[o.action.index()] += 1;
                 total += 1;
                 window.push_action(o.action);
             }
@@ -291,15 +291,15 @@ impl Dataset {
     }
 
     /// The per-action counts of every distinct row.
-    pub fn counts(&self) -> &[[u32; Action::COUNT]] {
+    pub fn counts(&self) -> &[[u32; Action::GRID_COUNT]] {
         &self.counts
     }
 
     /// Steps per action over the whole dataset.
-    pub fn class_totals(&self) -> [u64; Action::COUNT] {
-        let mut out = [0u64; Action::COUNT];
+    pub fn class_totals(&self) -> [u64; Action::GRID_COUNT] {
+        let mut out = [0u64; Action::GRID_COUNT];
         for c in &self.counts {
-            for a in 0..Action::COUNT {
+            for a in 0..Action::GRID_COUNT {
                 out[a] += u64::from(c[a]);
             }
         }
@@ -332,13 +332,13 @@ pub fn normalise(scores: &mut ActionDist) {
             *s /= sum;
         }
     } else {
-        *scores = [1.0 / Action::COUNT as f64; Action::COUNT];
+        *scores = uniform_dist(Action::GRID_COUNT);
     }
 }
 
 /// Turns class counts into frequencies.
-pub fn frequencies(counts: &[f64; Action::COUNT]) -> ActionDist {
-    let mut d = *counts;
+pub fn frequencies(counts: &[f64; Action::GRID_COUNT]) -> ActionDist {
+    let mut d = dist_of(counts);
     normalise(&mut d);
     d
 }
@@ -403,7 +403,7 @@ impl<C: Classifier> ClassifierModel<C> {
         let mut buf = [0.0; MAX_FEATURES];
         self.encoding
             .encode_into(self.memory, ctx, &mut buf[..width]);
-        let mut out = [0.0; Action::COUNT];
+        let mut out = [0.0; MAX_ACTIONS];
         self.classifier.classify(&buf[..width], &mut out);
         out
     }
@@ -509,7 +509,7 @@ pub(crate) fn check_rows(
     name: &str,
     row_width: usize,
     features: &[f64],
-    counts: &[[u32; Action::COUNT]],
+    counts: &[[u32; Action::GRID_COUNT]],
     width: usize,
 ) -> std::result::Result<(), String> {
     if row_width != width {
@@ -612,8 +612,10 @@ pub(crate) mod tests {
     }
 
     /// Checks two distributions agree to 1e-12 in every action.
-    pub(crate) fn close(a: ActionDist, b: ActionDist) {
-        for (x, y) in a.iter().zip(&b) {
+    /// `b` may list only the schema's actions: `a` must be zero after them.
+    pub(crate) fn close<const N: usize>(a: ActionDist, b: [f64; N]) {
+        for (i, x) in a.iter().enumerate() {
+            let y = b.get(i).copied().unwrap_or(0.0);
             assert!((x - y).abs() < 1e-12, "{a:?} != {b:?}");
         }
     }
@@ -633,7 +635,7 @@ pub(crate) mod tests {
 
     #[test]
     fn figure_1_columns_and_padding() {
-        let t = trace(&[(0b1010, Action::Left), (0b0001, Action::Up)]);
+        let t = trace(&[(0b1010, Action::LEFT), (0b0001, Action::UP)]);
         let m3 = MemoryModel::MODEL3;
         let c0 = context_at(&t, m3, 0);
         let c1 = context_at(&t, m3, 1);
@@ -668,8 +670,8 @@ pub(crate) mod tests {
 
     #[test]
     fn dataset_groups_steps_by_context_per_episode() {
-        let a = trace(&[(1, Action::Up), (1, Action::Up), (1, Action::Down)]);
-        let b = trace(&[(1, Action::Left)]);
+        let a = trace(&[(1, Action::UP), (1, Action::UP), (1, Action::DOWN)]);
+        let b = trace(&[(1, Action::LEFT)]);
         let d = Dataset::from_traces(&[a, b], MemoryModel::MODEL2, Encoding::Codes).unwrap();
         assert_eq!(d.total(), 4);
         // (pad, 1) twice (once per episode: the window restarts), (1, 1) twice.
@@ -718,7 +720,7 @@ pub(crate) mod props {
 
     /// One to three traces of 1..40 random steps.
     pub(crate) fn arb_traces() -> impl Strategy<Value = Vec<Trace>> {
-        let step = (0u8..16, 0usize..Action::COUNT).prop_map(|(x, a)| (x, Action::ALL[a]));
+        let step = (0u8..16, 0usize..Action::GRID_COUNT).prop_map(|(x, a)| (x, Action::GRID[a]));
         prop::collection::vec(prop::collection::vec(step, 1..40), 1..4)
             .prop_map(|ts| ts.iter().map(|t| trace(t)).collect())
     }
@@ -767,7 +769,7 @@ pub(crate) mod props {
             }
         }
         for &k in keys {
-            let d = model.distribution(Context(k));
+            let d = model.distribution(Context(u128::from(k)));
             assert_distribution(&d);
         }
     }

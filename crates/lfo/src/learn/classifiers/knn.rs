@@ -76,7 +76,7 @@ pub struct Knn {
     /// Row-major features of the distinct training rows.
     pub features: Vec<f64>,
     /// Per-action counts of each distinct row.
-    pub counts: Vec<[u32; Action::COUNT]>,
+    pub counts: Vec<[u32; Action::GRID_COUNT]>,
 }
 
 impl Knn {
@@ -135,7 +135,7 @@ impl Classifier for Knn {
             }
         }
         let share = ((k - closer) / at_level).min(1.0);
-        *out = [0.0; Action::COUNT];
+        *out = [0.0; crate::world::MAX_ACTIONS];
         for r in 0..self.counts.len() {
             let d = self.squared_distance(r, x);
             let vote = if d < level {
@@ -179,9 +179,9 @@ mod tests {
     #[test]
     fn neighbours_counted_by_hand() {
         // Model 1, codes: x=0 up x1, x=1 down x2, x=3 left x1, x=5 right x5.
-        let mut steps = vec![(0, Action::Up), (1, Action::Down), (1, Action::Down)];
-        steps.push((3, Action::Left));
-        steps.extend([(5, Action::Right); 5]);
+        let mut steps = vec![(0, Action::UP), (1, Action::DOWN), (1, Action::DOWN)];
+        steps.push((3, Action::LEFT));
+        steps.extend([(5, Action::RIGHT); 5]);
         let traces = [trace(&steps)];
         let p = KnnParams::new(MemoryModel::MODEL1).encoding(Encoding::Codes);
         let m = p.fit(&traces, "h").unwrap();
@@ -219,7 +219,7 @@ mod tests {
         assert!(serde_json::from_str::<KnnModel>(bad).is_err());
         let good = bad.replace("[0.0,1.0]", "[0.0]");
         let m: KnnModel = serde_json::from_str(&good).unwrap();
-        assert_eq!(m.distribution(ctx1(7)), [1.0, 0.0, 0.0, 0.0, 0.0]);
+        assert_eq!(m.distribution(ctx1(7))[..5], [1.0, 0.0, 0.0, 0.0, 0.0]);
     }
 
     /// Against smartcore's KNN (k = 3, Euclidean, uniform weights) on the repeated rows, probed on
@@ -262,7 +262,7 @@ mod tests {
             for code in 0..16 * 16 * 5u16 {
                 let mut w = ContextWindow::new();
                 w.push_perception(Perception::from_code((code / 80) as u8).unwrap());
-                w.push_action(Action::ALL[usize::from(code / 16 % 5)]);
+                w.push_action(Action::GRID[usize::from(code / 16 % 5)]);
                 w.push_perception(Perception::from_code((code % 16) as u8).unwrap());
                 probe.push(memory.context(&w));
             }

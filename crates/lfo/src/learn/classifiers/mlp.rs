@@ -144,7 +144,7 @@ fn sigmoid(z: f64) -> f64 {
 
 impl Mlp {
     fn weight_count(width: usize, hidden: usize) -> usize {
-        hidden * (width + 1) + Action::COUNT * (hidden + 1)
+        hidden * (width + 1) + Action::GRID_COUNT * (hidden + 1)
     }
 
     /// A network with weights uniform in `[-0.5, 0.5]`.
@@ -162,7 +162,7 @@ impl Mlp {
     }
 
     /// Hidden activations into `h[..hidden]` and output logits into `z`.
-    fn forward(&self, x: &[f64], h: &mut [f64], z: &mut [f64; Action::COUNT]) {
+    fn forward(&self, x: &[f64], h: &mut [f64], z: &mut [f64; Action::GRID_COUNT]) {
         let (w, n) = (self.width, self.hidden);
         for (j, hj) in h.iter_mut().enumerate().take(n) {
             let row = &self.weights[j * (w + 1)..(j + 1) * (w + 1)];
@@ -183,9 +183,9 @@ impl Mlp {
         }
     }
 
-    fn softmax(z: &[f64; Action::COUNT]) -> ActionDist {
+    fn softmax(z: &[f64; Action::GRID_COUNT]) -> ActionDist {
         let top = z.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-        let mut p = z.map(|v| (v - top).exp());
+        let mut p = crate::agents::dist_of(&z.map(|v| (v - top).exp()));
         normalise(&mut p);
         p
     }
@@ -198,12 +198,12 @@ impl Mlp {
         let mut h = vec![0.0; n];
         let mut loss = 0.0;
         for row in data.rows() {
-            let mut z = [0.0; Action::COUNT];
+            let mut z = [0.0; Action::GRID_COUNT];
             self.forward(row.features, &mut h, &mut z);
             let p = Self::softmax(&z);
             let total = row.weight() as f64;
-            let mut dz = [0.0; Action::COUNT];
-            for c in 0..Action::COUNT {
+            let mut dz = [0.0; Action::GRID_COUNT];
+            for c in 0..Action::GRID_COUNT {
                 let k = f64::from(row.counts[c]);
                 if k > 0.0 {
                     loss -= k * p[c].max(f64::MIN_POSITIVE).ln();
@@ -218,7 +218,7 @@ impl Mlp {
                 grad[off + n] += d;
             }
             for (j, &hj) in h.iter().enumerate() {
-                let back: f64 = (0..Action::COUNT)
+                let back: f64 = (0..Action::GRID_COUNT)
                     .map(|c| dz[c] * self.weights[base + c * (n + 1) + j])
                     .sum();
                 let dh = back * hj * (1.0 - hj);
@@ -273,7 +273,7 @@ impl Mlp {
 impl Classifier for Mlp {
     fn classify(&self, x: &[f64], out: &mut ActionDist) {
         let mut h = [0.0; MAX_HIDDEN];
-        let mut z = [0.0; Action::COUNT];
+        let mut z = [0.0; Action::GRID_COUNT];
         self.forward(x, &mut h, &mut z);
         *out = Self::softmax(&z);
     }
@@ -357,9 +357,9 @@ mod tests {
     /// Left when exactly one of the `up` and `down` bits is set, right otherwise.
     fn xor_label(x: u8) -> Action {
         if ((x >> 3) & 1) ^ ((x >> 2) & 1) == 1 {
-            Action::Left
+            Action::LEFT
         } else {
-            Action::Right
+            Action::RIGHT
         }
     }
 
@@ -378,7 +378,7 @@ mod tests {
                 let d = model.distribution(MemoryModel::MODEL1.context(&w));
                 assert_eq!(argmax(&d), xor_label(x), "seed {seed}, x {x}: {d:?}");
                 assert!(
-                    d[usize::from(xor_label(x).code())] > 0.9,
+                    d[xor_label(x).index()] > 0.9,
                     "seed {seed}: {d:?}"
                 );
             }
@@ -388,11 +388,11 @@ mod tests {
     #[test]
     fn gradient_matches_finite_differences() {
         let t = trace(&[
-            (3, Action::Up),
-            (9, Action::Stand),
-            (3, Action::Left),
-            (12, Action::Up),
-            (0, Action::Right),
+            (3, Action::UP),
+            (9, Action::STAND),
+            (3, Action::LEFT),
+            (12, Action::UP),
+            (0, Action::RIGHT),
         ]);
         for encoding in Encoding::ALL {
             let data =
@@ -449,7 +449,7 @@ mod tests {
         let model = RpropParams::new(MemoryModel::MODEL1)
             .iterations(2)
             .unwrap()
-            .fit(&[trace(&[(1, Action::Up)])], "m")
+            .fit(&[trace(&[(1, Action::UP)])], "m")
             .unwrap();
         let mut json: serde_json::Value = serde_json::to_value(&model).unwrap();
         let back: MlpModel = serde_json::from_value(json.clone()).unwrap();

@@ -77,7 +77,7 @@ pub struct Pnn {
     pub sigma: f64,
     pub width: usize,
     pub features: Vec<f64>,
-    pub counts: Vec<[u32; Action::COUNT]>,
+    pub counts: Vec<[u32; Action::GRID_COUNT]>,
 }
 
 impl Pnn {
@@ -101,7 +101,7 @@ impl Classifier for Pnn {
             .map(|r| self.squared_distance(r, x))
             .fold(f64::INFINITY, f64::min);
         let scale = 2.0 * self.sigma * self.sigma;
-        *out = [0.0; Action::COUNT];
+        *out = [0.0; crate::world::MAX_ACTIONS];
         for r in 0..self.counts.len() {
             let k = (-(self.squared_distance(r, x) - nearest) / scale).exp();
             for (o, &c) in out.iter_mut().zip(&self.counts[r]) {
@@ -136,7 +136,7 @@ mod tests {
     #[test]
     fn class_scores_worked_out_by_hand() {
         // Model 1, codes, sigma = 1: rows x=0 up x2, x=2 down x1 (n = 3).
-        let t = trace(&[(0, Action::Up), (0, Action::Up), (2, Action::Down)]);
+        let t = trace(&[(0, Action::UP), (0, Action::UP), (2, Action::DOWN)]);
         let p = PnnParams::new(MemoryModel::MODEL1).encoding(Encoding::Codes);
         let m = p
             .clone()
@@ -157,7 +157,7 @@ mod tests {
         assert!((d[0] - up / (up + down)).abs() < 1e-12, "{d:?}");
         // A tiny sigma would underflow every kernel at x=15 without the shift; the nearest wins.
         let tiny = p.sigma(0.01).unwrap().fit(&[t], "p").unwrap();
-        assert_eq!(tiny.distribution(ctx1(15)), [0.0, 1.0, 0.0, 0.0, 0.0]);
+        assert_eq!(tiny.distribution(ctx1(15))[..5], [0.0, 1.0, 0.0, 0.0, 0.0]);
         assert_eq!(tiny.distribution(ctx1(1)), m.distribution(ctx1(1)));
     }
 

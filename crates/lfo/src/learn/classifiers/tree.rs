@@ -88,7 +88,7 @@ impl DecisionTreeParams {
 pub enum Node {
     Leaf {
         /// Training rows per action in the leaf.
-        counts: [f64; Action::COUNT],
+        counts: [f64; Action::GRID_COUNT],
     },
     Split {
         feature: usize,
@@ -110,7 +110,7 @@ impl DecisionTree {
     pub fn grow(data: &Dataset, min_records: u32, max_depth: Option<u32>) -> DecisionTree {
         let min = f64::from(min_records);
         let mut nodes = vec![Node::Leaf {
-            counts: [0.0; Action::COUNT],
+            counts: [0.0; Action::GRID_COUNT],
         }];
         // (node index, rows, depth)
         let mut work = vec![(0usize, (0..data.len()).collect::<Vec<_>>(), 0u32)];
@@ -131,7 +131,7 @@ impl DecisionTree {
                         .partition(|&&i| data.row(i).features[feature] <= threshold);
                     let (left, right) = (nodes.len(), nodes.len() + 1);
                     let empty = Node::Leaf {
-                        counts: [0.0; Action::COUNT],
+                        counts: [0.0; Action::GRID_COUNT],
                     };
                     nodes.push(empty.clone());
                     nodes.push(empty);
@@ -150,7 +150,7 @@ impl DecisionTree {
     }
 
     /// The leaf a feature vector falls in.
-    pub fn leaf(&self, features: &[f64]) -> &[f64; Action::COUNT] {
+    pub fn leaf(&self, features: &[f64]) -> &[f64; Action::GRID_COUNT] {
         let mut at = 0;
         loop {
             match &self.nodes[at] {
@@ -183,8 +183,8 @@ impl DecisionTree {
     }
 }
 
-fn class_sums(data: &Dataset, rows: &[usize]) -> [f64; Action::COUNT] {
-    let mut out = [0.0; Action::COUNT];
+fn class_sums(data: &Dataset, rows: &[usize]) -> [f64; Action::GRID_COUNT] {
+    let mut out = [0.0; Action::GRID_COUNT];
     for &i in rows {
         for (o, &c) in out.iter_mut().zip(data.row(i).counts) {
             *o += f64::from(c);
@@ -194,7 +194,7 @@ fn class_sums(data: &Dataset, rows: &[usize]) -> [f64; Action::COUNT] {
 }
 
 /// `weight * gini`: `w - sum(c^2) / w`, the impurity a child adds to a split.
-fn weighted_gini(counts: &[f64; Action::COUNT]) -> f64 {
+fn weighted_gini(counts: &[f64; Action::GRID_COUNT]) -> f64 {
     let w: f64 = counts.iter().sum();
     if w == 0.0 {
         0.0
@@ -211,7 +211,7 @@ fn best_split(data: &Dataset, rows: &[usize], min: f64) -> Option<(usize, f64)> 
     let mut order = rows.to_vec();
     for f in 0..data.width() {
         order.sort_by(|&a, &b| data.row(a).features[f].total_cmp(&data.row(b).features[f]));
-        let mut left = [0.0; Action::COUNT];
+        let mut left = [0.0; Action::GRID_COUNT];
         for (n, &i) in order.iter().enumerate() {
             let row = data.row(i);
             for (l, &c) in left.iter_mut().zip(row.counts) {
@@ -305,9 +305,9 @@ mod tests {
                 (
                     x,
                     if x & 0b0010 != 0 {
-                        Action::Up
+                        Action::UP
                     } else {
-                        Action::Down
+                        Action::DOWN
                     },
                 )
             })
@@ -353,8 +353,8 @@ mod tests {
         for x in 0..16u8 {
             w.push_perception(crate::world::Perception::from_code(x).unwrap());
             let d = codes.distribution(MemoryModel::MODEL1.context(&w));
-            let want = if x & 2 != 0 { Action::Up } else { Action::Down };
-            assert_eq!(d[usize::from(want.code())], 1.0);
+            let want = if x & 2 != 0 { Action::UP } else { Action::DOWN };
+            assert_eq!(d[want.index()], 1.0);
         }
     }
 
@@ -365,14 +365,14 @@ mod tests {
         // Split at 1.5: left {up 4, down 1}: 1.6, right {down 3}: 0. Equal: the lower threshold
         // wins. Then {x=1, x=2} splits at 1.5 into {up 1, down 1} and {down 3}.
         let t = trace(&[
-            (0, Action::Up),
-            (0, Action::Up),
-            (0, Action::Up),
-            (1, Action::Up),
-            (1, Action::Down),
-            (2, Action::Down),
-            (2, Action::Down),
-            (2, Action::Down),
+            (0, Action::UP),
+            (0, Action::UP),
+            (0, Action::UP),
+            (1, Action::UP),
+            (1, Action::DOWN),
+            (2, Action::DOWN),
+            (2, Action::DOWN),
+            (2, Action::DOWN),
         ]);
         let p = DecisionTreeParams::new(MemoryModel::MODEL1).encoding(Encoding::Codes);
         let tree = p.fit(std::slice::from_ref(&t), "g").unwrap();
@@ -380,7 +380,7 @@ mod tests {
         assert!(matches!(nodes[0], Node::Split { feature: 0, threshold, .. } if threshold == 0.5));
         let m1 = MemoryModel::MODEL1;
         assert_eq!(
-            tree.distribution(context_at(&t, m1, 3)),
+            tree.distribution(context_at(&t, m1, 3))[..5],
             [0.5, 0.5, 0.0, 0.0, 0.0]
         );
         // With 3 records per child, only the 0.5 and 1.5 splits at the root qualify, and the
@@ -393,7 +393,7 @@ mod tests {
             .unwrap();
         assert_eq!(tree.classifier().nodes.len(), 3);
         assert_eq!(
-            tree.distribution(context_at(&t, m1, 3)),
+            tree.distribution(context_at(&t, m1, 3))[..5],
             [0.2, 0.8, 0.0, 0.0, 0.0]
         );
         let stump = p.max_depth(Some(1)).unwrap().fit(&[t], "g").unwrap();

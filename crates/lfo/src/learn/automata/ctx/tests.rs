@@ -3,7 +3,11 @@ use crate::agents::{ActionSet, Rule, RuleAgent, StrategyKind};
 use crate::learn::{LearnerParams, TransducerParams};
 use crate::trace::{Observation, record};
 use crate::world::{Map, RandomMapParams, training_maps};
-use Action::{Down as D, Left as L, Right as R, Stand as S, Up as U};
+const D: Action = Action::DOWN;
+const L: Action = Action::LEFT;
+const R: Action = Action::RIGHT;
+const S: Action = Action::STAND;
+const U: Action = Action::UP;
 use proptest::prelude::{
     ProptestConfig, TestCaseError, prop, prop_assert, prop_assert_eq, proptest,
 };
@@ -164,7 +168,7 @@ fn witten_bell_over_the_lattice_by_hand() {
     // The clone takes the one action where training was deterministic, else samples.
     let mut agent = m.agent(0);
     assert_eq!(
-        agent.action_probs(Perception::from_code(1).unwrap()),
+        agent.action_probs(Perception::from_code(1).unwrap())[..5],
         [1.0, 0.0, 0.0, 0.0, 0.0]
     );
     agent.observe(Perception::from_code(1).unwrap(), U);
@@ -380,8 +384,8 @@ fn check_consistent(m: &CtxModel, t: &Trace) -> std::result::Result<(), TestCase
         let d = m.distribution(&h);
         let total: f64 = d.iter().sum();
         prop_assert!((total - 1.0).abs() < 1e-9, "sums to {}", total);
-        prop_assert!(d.iter().all(|&p| p > 0.0), "{:?}", d);
-        prop_assert!((d[usize::from(o.action.code())].ln() - lp).abs() < 1e-9);
+        prop_assert!(d[..5].iter().all(|&p| p > 0.0), "{:?}", d);
+        prop_assert!((d[o.action.index()].ln() - lp).abs() < 1e-9);
         // The clone's distribution: one-hot where training was deterministic, else `P(. | c)`.
         let probs = agent.action_probs(o.perception);
         if probs != d {
@@ -516,7 +520,7 @@ fn right_of(a: Action) -> Action {
         R => D,
         D => L,
         L => U,
-        S => S,
+        other => other,
     }
 }
 

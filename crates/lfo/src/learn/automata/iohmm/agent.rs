@@ -55,11 +55,11 @@ impl Strategy for IohmmAgent<'_> {
 
     fn action_probs(&self, x: Perception) -> ActionDist {
         self.model
-            .action_distribution(&self.belief, usize::from(x.code()))
+            .action_distribution(&self.belief, x.index())
     }
 
     fn observe(&mut self, x: Perception, y: Action) {
-        let o = usize::from(x.code()) * ACTIONS + usize::from(y.code());
+        let o = x.index() * ACTIONS + y.index();
         self.model
             .update_belief(&mut self.belief, o, &mut self.scratch);
     }
@@ -86,7 +86,7 @@ impl Behaviour for Iohmm {
 }
 
 fn codes(trace: &Trace) -> impl Iterator<Item = usize> + '_ {
-    trace.observations.iter().map(|o| o.code())
+    trace.observations.iter().map(|o| o.code(ACTIONS))
 }
 
 /// `ln P(y_0 .. y_{m-1} | x_0 .. x_{m-1})`: one factor per observation, no next-perception term

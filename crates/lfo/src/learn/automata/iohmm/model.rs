@@ -8,7 +8,7 @@ use crate::world::Action;
 /// Perception codes (`x`): four obstacle bits.
 pub const PERCEPTIONS: usize = 16;
 /// Action codes (`y`).
-pub const ACTIONS: usize = Action::COUNT;
+pub const ACTIONS: usize = Action::GRID_COUNT;
 /// Observation codes `o = 5x + y` ([`Observation::code`](crate::trace::Observation::code)).
 pub const PAIRS: usize = PERCEPTIONS * ACTIONS;
 /// The most hidden states a model may have: the forward pass keeps its belief on the stack.
@@ -56,7 +56,7 @@ fn check_distribution(what: &dyn Fn() -> String, row: &[f64]) -> Result<(), Stri
 }
 
 fn pair_name(o: usize) -> String {
-    let y = Action::ALL[o % ACTIONS];
+    let y = Action::GRID[o % ACTIONS];
     format!("perception {}, action {}", o / ACTIONS, y.name())
 }
 
@@ -231,10 +231,10 @@ impl Iohmm {
 
     /// `P(y | belief, x) = sum_s belief(s) P(y | s, x)`.
     pub fn action_distribution(&self, belief: &[f64], x: usize) -> ActionDist {
-        let mut d = [0.0; ACTIONS];
+        let mut d = [0.0; crate::world::MAX_ACTIONS];
         for (s, &b) in belief.iter().enumerate() {
             let row = &self.emission[s * PAIRS + x * ACTIONS..][..ACTIONS];
-            for (p, &e) in d.iter_mut().zip(row) {
+            for (p, &e) in d[..ACTIONS].iter_mut().zip(row) {
                 *p += b * e;
             }
         }

@@ -15,7 +15,7 @@ fn trace_of(codes: &[usize]) -> Trace {
     Trace {
         observations: codes
             .iter()
-            .map(|&o| obs((o / ACTIONS) as u8, Action::ALL[o % ACTIONS]))
+            .map(|&o| obs((o / ACTIONS) as u8, Action::GRID[o % ACTIONS]))
             .collect(),
         ..Trace::default()
     }
@@ -260,10 +260,10 @@ fn toggler(random: bool, seed: u64, signals: usize) -> Trace {
     let mut o = Vec::new();
     for _ in 0..signals {
         for _ in 0..rng.random_range(3..=12) {
-            o.push(obs(0, Action::Stand));
+            o.push(obs(0, Action::STAND));
         }
         let left = if random { rng.random::<bool>() } else { side };
-        o.push(obs(5, if left { Action::Left } else { Action::Right }));
+        o.push(obs(5, if left { Action::LEFT } else { Action::RIGHT }));
         side = !side;
     }
     Trace {
@@ -282,7 +282,7 @@ fn a_hidden_bit_no_window_sees_is_learned() {
     let (det, rnd) = (train(false), train(true));
     assert!(det.states() >= 2, "{:?}", det.held_out());
     assert!(det.held_out().len() >= det.states());
-    let score = |m: &Iohmm, t: &Trace| m.log_likelihood(t.observations.iter().map(|o| o.code()));
+    let score = |m: &Iohmm, t: &Trace| m.log_likelihood(t.observations.iter().map(|o| o.code(5)));
     for seed in 10..20 {
         let d = toggler(false, seed, 40);
         let r = toggler(true, seed, 40);
@@ -325,7 +325,7 @@ fn a_given_assignment_seeds_em() {
                 .iter()
                 .map(|o| {
                     let s = side;
-                    if o.action != Action::Stand {
+                    if o.action != Action::STAND {
                         side = 1 - side;
                     }
                     s
@@ -336,7 +336,7 @@ fn a_given_assignment_seeds_em() {
     let p = IohmmParams::default();
     let m = p.fit_from_assignment(&traces, &states, "a").unwrap();
     assert_eq!(m.states(), 2);
-    let per_signal = m.log_likelihood(traces[0].observations.iter().map(|o| o.code())) / 30.0;
+    let per_signal = m.log_likelihood(traces[0].observations.iter().map(|o| o.code(5))) / 30.0;
     assert!(per_signal > -0.2, "{per_signal}");
     assert!(p.fit_from_assignment(&traces, &states[..1], "a").is_err());
     let too_many = vec![vec![40; traces[0].len()], vec![0; traces[1].len()]];
@@ -475,10 +475,10 @@ struct Patrol {
 
 fn clockwise(a: Action) -> Action {
     match a {
-        Action::Up => Action::Right,
-        Action::Right => Action::Down,
-        Action::Down => Action::Left,
-        Action::Left | Action::Stand => Action::Up,
+        Action::UP => Action::RIGHT,
+        Action::RIGHT => Action::DOWN,
+        Action::DOWN => Action::LEFT,
+        _ => Action::UP,
     }
 }
 
@@ -509,7 +509,7 @@ impl crate::agents::Rule for Patrol {
     fn update(&mut self, _: Perception, y: Action) {
         if y == self.heading {
             self.leg += 1;
-        } else if y != Action::Stand {
+        } else if y != Action::STAND {
             self.heading = y;
             self.leg = 1;
         }
@@ -524,7 +524,7 @@ impl Patrol {
     fn new(random: bool) -> Patrol {
         Patrol {
             random,
-            heading: Action::Right,
+            heading: Action::RIGHT,
             leg: 0,
         }
     }

@@ -51,20 +51,20 @@ fn hidden_mode_trace(random: bool, steps: usize, seed: u64) -> Trace {
         };
         since_rare = if p >= 2 { 0 } else { since_rare + 1 };
         let y = match p {
-            0 => Action::Up,
-            1 => Action::Down,
+            0 => Action::UP,
+            1 => Action::DOWN,
             2 if random => {
                 if rng.random::<bool>() {
-                    Action::Left
+                    Action::LEFT
                 } else {
-                    Action::Right
+                    Action::RIGHT
                 }
             }
-            2 if mode_a => Action::Left,
-            2 => Action::Right,
+            2 if mode_a => Action::LEFT,
+            2 => Action::RIGHT,
             _ => {
                 mode_a = !mode_a;
-                Action::Stand
+                Action::STAND
             }
         };
         obs.push((p, y));
@@ -129,16 +129,16 @@ fn a_hidden_mode_is_learned_and_told_from_its_random_twin() {
     // The mode's machine knows the mode after an input 2: it predicts the next one.
     let mut agent = SmmAgent::new(&moded, 0);
     for (p, y) in [
-        (0, Action::Up),
-        (2, Action::Left),
-        (1, Action::Down),
-        (0, Action::Up),
+        (0, Action::UP),
+        (2, Action::LEFT),
+        (1, Action::DOWN),
+        (0, Action::UP),
     ] {
         agent.observe(x(p), y);
     }
     let d = agent.action_probs(x(2));
     assert!(
-        d[Action::Left.code() as usize] > 0.6,
+        d[Action::LEFT.code() as usize] > 0.6,
         "{d:?}, {}",
         moded.to_dot()
     );
@@ -151,28 +151,28 @@ fn states_with_different_action_distributions_are_not_merged() {
     // same input and different action distributions: they must stay apart.
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let mut obs = Vec::new();
-    let mut prev = Action::Up;
+    let mut prev = Action::UP;
     for t in 0..3000 {
         if t % 2 == 0 {
             prev = if rng.random::<bool>() {
-                Action::Up
+                Action::UP
             } else {
-                Action::Down
+                Action::DOWN
             };
             obs.push((1, prev));
         } else {
             let same = rng.random::<f64>() < 0.8;
             let y = match (same, prev) {
                 (true, a) => a,
-                (false, Action::Up) => Action::Down,
-                (false, _) => Action::Up,
+                (false, Action::UP) => Action::DOWN,
+                (false, _) => Action::UP,
             };
             obs.push((0, y));
         }
     }
     let m = fit(&[trace(&obs[..2000])], "m");
-    let after_up = m.next[0][pair(x(1), Action::Up)];
-    let after_down = m.next[0][pair(x(1), Action::Down)];
+    let after_up = m.next[0][pair(x(1), Action::UP)];
+    let after_down = m.next[0][pair(x(1), Action::DOWN)];
     assert_ne!(after_up, NONE);
     assert_ne!(after_up, after_down, "{}", m.to_dot());
     // The report shows the machine through `SequenceModel::diagram`: the same graph, a state each.
@@ -186,8 +186,8 @@ fn states_with_different_action_distributions_are_not_merged() {
     for w in obs[2000..].windows(2) {
         agent.observe(x(w[0].0), w[0].1);
         if w[1].0 == 0 {
-            let i = usize::from(w[0].1 == Action::Down);
-            sums[i] += agent.action_probs(x(0))[Action::Up.code() as usize];
+            let i = usize::from(w[0].1 == Action::DOWN);
+            sums[i] += agent.action_probs(x(0))[Action::UP.code() as usize];
             n[i] += 1.0;
         }
     }
@@ -207,10 +207,10 @@ fn smoothing_and_resynchronising_by_hand() {
         ..SmmParams::new(MemoryModel::MODEL1)
     };
     let tr = trace(&[
-        (1, Action::Up),
-        (1, Action::Up),
-        (1, Action::Down),
-        (2, Action::Left),
+        (1, Action::UP),
+        (1, Action::UP),
+        (1, Action::DOWN),
+        (2, Action::LEFT),
     ]);
     let m = params.fit(std::slice::from_ref(&tr), "t").unwrap();
     assert_eq!(m.states(), 1);
@@ -221,7 +221,7 @@ fn smoothing_and_resynchronising_by_hand() {
     let mut w = ContextWindow::new();
     w.push_perception(x(1));
     let pc = ctx.distribution(MemoryModel::MODEL1.context(&w));
-    let s = m.score(&trace(&[(1, Action::Up), (3, Action::Right)]));
+    let s = m.score(&trace(&[(1, Action::UP), (3, Action::RIGHT)]));
     let mut w3 = ContextWindow::new();
     w3.push_perception(x(3));
     let pc3 = ctx.distribution(MemoryModel::MODEL1.context(&w3));
@@ -243,7 +243,7 @@ fn score_follows_the_agent_and_the_steps() {
     assert!((total - m.score(&t).log_prob).abs() < 1e-9);
     let mut agent = SmmAgent::new(&m, 0);
     for (o, &lp) in t.observations.iter().zip(&steps) {
-        let p = agent.action_probs(o.perception)[usize::from(o.action.code())];
+        let p = agent.action_probs(o.perception)[o.action.index()];
         assert!((p.ln() - lp).abs() < 1e-12);
         agent.observe(o.perception, o.action);
     }
@@ -312,7 +312,7 @@ proptest! {
         depth in 1usize..8,
         min_count in 1u32..4,
     ) {
-        let tr = trace(&obs.iter().map(|&(p, y)| (p, Action::ALL[usize::from(y)])).collect::<Vec<_>>());
+        let tr = trace(&obs.iter().map(|&(p, y)| (p, Action::GRID[usize::from(y)])).collect::<Vec<_>>());
         let params = SmmParams { depth, min_count, ..SmmParams::new(MemoryModel::MODEL3) };
         let m = params.fit(std::slice::from_ref(&tr), "p").unwrap();
         let mut agent = SmmAgent::new(&m, 1);
@@ -320,9 +320,9 @@ proptest! {
             for q in 0..16 {
                 let d = agent.action_probs(x(q));
                 prop_assert!((d.iter().sum::<f64>() - 1.0).abs() < 1e-9);
-                prop_assert!(d.iter().all(|&v| v > 0.0 && v <= 1.0));
+                prop_assert!(d[..5].iter().all(|&v| v > 0.0 && v <= 1.0));
             }
-            agent.observe(x(p), Action::ALL[usize::from(y)]);
+            agent.observe(x(p), Action::GRID[usize::from(y)]);
             prop_assert!((agent.state() as usize) < m.states());
         }
         let (a, b) = round_trip(&m);
@@ -350,8 +350,8 @@ impl LawnMower {
     fn new(random: bool) -> Self {
         LawnMower {
             random,
-            side: Action::Down,
-            sweep: Action::Right,
+            side: Action::DOWN,
+            sweep: Action::RIGHT,
         }
     }
 }
@@ -373,12 +373,12 @@ impl Rule for LawnMower {
         } else if !x.blocks(back) {
             ActionSet::only(back)
         } else {
-            ActionSet::only(Action::Stand)
+            ActionSet::only(Action::STAND)
         }
     }
 
     fn update(&mut self, _: Perception, y: Action) {
-        if y == Action::Stand || y == self.sweep {
+        if y == Action::STAND || y == self.sweep {
             return;
         }
         if y == self.side.opposite() {
