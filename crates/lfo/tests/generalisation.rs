@@ -251,9 +251,7 @@ fn the_sticky_walk_keeps_its_direction_with_probability_p() {
     let mut sticky = StrategyKind::new(&STICKY_WALK).build(0);
     sticky.observe(x, Action::DOWN);
     let d = sticky.action_probs(x);
-    assert!(
-        (d[Action::DOWN.index()] - (STICKY_P + (1.0 - STICKY_P) / free)).abs() < 1e-12
-    );
+    assert!((d[Action::DOWN.index()] - (STICKY_P + (1.0 - STICKY_P) / free)).abs() < 1e-12);
     assert!((d[Action::LEFT.index()] - (1.0 - STICKY_P) / free).abs() < 1e-12);
     assert_eq!(d[Action::UP.index()], 0.0);
     // A blocked last direction: uniform over the free moves.

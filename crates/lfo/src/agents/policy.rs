@@ -9,9 +9,10 @@
 //! ([`Strategy::action_probs`] then [`Strategy::observe`]), so they mean the same for every kind.
 
 use super::{ActionDist, Context, ContextWindow, MemoryModel, Strategy, argmax};
-use crate::world::{Action, MAX_ACTIONS, Perception};
+use crate::world::{Action, MAX_ACTIONS, Perception, Schema};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use std::sync::Arc;
 
 /// A learned (or hand-written) mapping from contexts to action distributions.
 pub trait Policy: Send + Sync {
@@ -23,6 +24,11 @@ pub trait Policy: Send + Sync {
     fn distribution(&self, ctx: Context) -> ActionDist;
     /// Whether the policy acts by sampling its distribution (`true`) or by its argmax (`false`).
     fn is_stochastic(&self) -> bool;
+    /// The schema of the perceptions and actions it reads and gives.
+    // TODO(issue 9): no default once every learned policy states its schema.
+    fn schema(&self) -> Arc<Schema> {
+        Schema::shared_bits4()
+    }
 }
 
 /// Anything that makes agents: a trained model, or a strategy.
@@ -37,6 +43,11 @@ pub trait Behaviour: Send + Sync {
     /// distribution read per context).
     fn as_policy(&self) -> Option<&dyn Policy> {
         None
+    }
+    /// The schema of the perceptions its agents read and the actions they take.
+    // TODO(issue 9): no default once every model states its schema.
+    fn schema(&self) -> Arc<Schema> {
+        Schema::shared_bits4()
     }
 }
 
@@ -53,6 +64,9 @@ impl<P: Policy> Behaviour for P {
     fn as_policy(&self) -> Option<&dyn Policy> {
         Some(self)
     }
+    fn schema(&self) -> Arc<Schema> {
+        Policy::schema(self)
+    }
 }
 
 impl<P: Policy + ?Sized> Policy for &P {
@@ -68,6 +82,9 @@ impl<P: Policy + ?Sized> Policy for &P {
     fn is_stochastic(&self) -> bool {
         (**self).is_stochastic()
     }
+    fn schema(&self) -> Arc<Schema> {
+        (**self).schema()
+    }
 }
 
 impl<P: Policy + ?Sized> Policy for Box<P> {
@@ -82,6 +99,9 @@ impl<P: Policy + ?Sized> Policy for Box<P> {
     }
     fn is_stochastic(&self) -> bool {
         (**self).is_stochastic()
+    }
+    fn schema(&self) -> Arc<Schema> {
+        (**self).schema()
     }
 }
 

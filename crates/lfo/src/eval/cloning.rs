@@ -2,10 +2,10 @@
 
 use crate::agents::{Strategy, argmax, sample};
 use crate::trace::Trace;
-use std::collections::HashMap;
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
+use std::collections::HashMap;
 
 /// Predictive accuracy of a model on a trace.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]

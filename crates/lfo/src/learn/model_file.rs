@@ -48,10 +48,12 @@ use super::{AnyModel, LearnerKind};
 use crate::agents::{Behaviour, MemoryModel, Policy};
 use crate::error::{Error, Result};
 use crate::fsio;
+use crate::world::Schema;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::io::{self, Write};
 use std::path::Path;
+use std::sync::Arc;
 
 /// The `format` field of every model file.
 pub const FORMAT: &str = "lfo-model";
@@ -130,10 +132,14 @@ pub(crate) trait StoredModel: Behaviour + Sized {
     /// The memory model of the file's header (a hidden-state model's fallback context).
     fn memory(&self) -> MemoryModel;
 
+    // `from_parts` is handed the memory already packed for the file's `schema`
+    // (`MemoryModel::for_schema`); the file's header records `Behaviour::schema`.
+
     fn parts(&self) -> (Self::Params, Self::Counts);
     fn from_parts(
         label: &str,
         memory: MemoryModel,
+        schema: Arc<Schema>,
         params: Self::Params,
         counts: Self::Counts,
     ) -> std::result::Result<Self, String>;
@@ -194,6 +200,7 @@ impl StoredModel for PfaPolicy {
     fn from_parts(
         label: &str,
         memory: MemoryModel,
+        _schema: Arc<Schema>,
         params: PfaFileParams,
         counts: PfaFileCounts,
     ) -> std::result::Result<PfaPolicy, String> {
@@ -295,6 +302,7 @@ impl<C: ClassifierKind> StoredModel for ClassifierModel<C> {
     fn from_parts(
         label: &str,
         memory: MemoryModel,
+        _schema: Arc<Schema>,
         params: ClassifierFileParams,
         counts: C::File,
     ) -> std::result::Result<Self, String> {
@@ -338,6 +346,7 @@ impl StoredModel for Transducer {
     fn from_parts(
         label: &str,
         memory: MemoryModel,
+        _schema: Arc<Schema>,
         params: TransducerFileParams,
         counts: TransducerFileCounts,
     ) -> std::result::Result<Transducer, String> {
@@ -363,6 +372,7 @@ struct FileOut<'a, P, C> {
     kind: &'a str,
     label: &'a str,
     memory: MemoryModel,
+    schema: &'a Schema,
     params: P,
     counts: C,
 }
@@ -371,18 +381,23 @@ struct FileOut<'a, P, C> {
 struct FileIn<P, C> {
     label: String,
     memory: MemoryModel,
+    /// Absent in the files of lfo before issue 9: the thesis's sensor.
+    #[serde(default)]
+    schema: Option<Schema>,
     params: P,
     counts: C,
 }
 
 pub(crate) fn write_model<M: StoredModel>(m: &M, kind: &str, w: &mut dyn Write) -> io::Result<()> {
     let (params, counts) = m.parts();
+    let schema = Behaviour::schema(m);
     let file = FileOut {
         format: FORMAT,
         version: VERSION,
         kind,
         label: Behaviour::label(m),
         memory: m.memory(),
+        schema: &schema,
         params,
         counts,
     };
@@ -394,7 +409,15 @@ pub(crate) fn write_model<M: StoredModel>(m: &M, kind: &str, w: &mut dyn Write) 
 pub(crate) fn read_model<M: StoredModel>(text: &str, file: &str, kind: &str) -> Result<M> {
     let f: FileIn<M::Params, M::Counts> =
         serde_json::from_str(text).map_err(|e| json_error(file, &e))?;
-    M::from_parts(&f.label, f.memory, f.params, f.counts)
+    let schema = match f.schema {
+        Some(s) if !s.is_bits4() => Arc::new(s),
+        _ => Schema::shared_bits4(),
+    };
+    let memory = f
+        .memory
+        .for_schema(&schema)
+        .map_err(|e| Error::in_file(file, e.to_string()))?;
+    M::from_parts(&f.label, memory, schema, f.params, f.counts)
         .map_err(|e| Error::in_file(file, format!("inconsistent {kind} counts: {e}")))
 }
 

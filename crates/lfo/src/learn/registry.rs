@@ -277,6 +277,9 @@ impl Behaviour for AnyModel {
     fn as_policy(&self) -> Option<&dyn Policy> {
         self.as_behaviour().as_policy()
     }
+    fn schema(&self) -> std::sync::Arc<crate::world::Schema> {
+        self.as_behaviour().schema()
+    }
 }
 
 /// Every learner's hyperparameters, one [`LearnerSpec`] per registered learner (each its own

@@ -59,7 +59,10 @@ fn assert_dist(d: &[f64]) {
     let s: f64 = d.iter().sum();
     assert!((s - 1.0).abs() < 1e-9, "sums to {s}: {d:?}");
     assert!(d[..5].iter().all(|&p| p > 0.0), "non-positive: {d:?}");
-    assert!(d[5..].iter().all(|&p| p == 0.0), "beyond the actions: {d:?}");
+    assert!(
+        d[5..].iter().all(|&p| p == 0.0),
+        "beyond the actions: {d:?}"
+    );
 }
 
 proptest! {
@@ -235,9 +238,7 @@ impl DensePfa {
         let mut lp = ((self.n[s0] as f64 + 1.0) / (self.m as f64 + q)).ln();
         for i in self.t0()..o.len() - 1 {
             let s = self.state(o, i);
-            let c = self.nt[s * 80
-                + o[i].action.index() * 16
-                + o[i + 1].perception.index()];
+            let c = self.nt[s * 80 + o[i].action.index() * 16 + o[i + 1].perception.index()];
             lp += ((c as f64 + 1.0) / (self.out[s] as f64 + 5.0 * q)).ln();
         }
         lp
@@ -424,6 +425,22 @@ fn model_file_layout() {
     "perceptions": 1,
     "actions": 0
   },
+  "schema": {
+    "name": "bits4",
+    "features": [
+      {"name":"up","values":["0","1"]},
+      {"name":"down","values":["0","1"]},
+      {"name":"left","values":["0","1"]},
+      {"name":"right","values":["0","1"]}
+    ],
+    "actions": [
+      "up",
+      "down",
+      "left",
+      "right",
+      "stand"
+    ]
+  },
   "params": {
     "alphabet": 5
   },
@@ -599,7 +616,9 @@ fn transducer_matches_per_level_counts_bit_for_bit() {
                 let y = o.action.index();
                 unigram[y] += 1;
                 for (l, &short) in chain.iter().enumerate() {
-                    levels[l].entry(memory.shorten(ctx, short).0 as u64).or_default()[y] += 1;
+                    levels[l]
+                        .entry(memory.shorten(ctx, short).0 as u64)
+                        .or_default()[y] += 1;
                 }
             }
         }
@@ -621,7 +640,10 @@ fn transducer_matches_per_level_counts_bit_for_bit() {
                 let mut p = reference_witten_bell(&unigram, [0.2; 5]);
                 for l in (0..chain.len()).rev() {
                     let short = memory.shorten(ctx, chain[l]);
-                    let row = levels[l].get(&(short.0 as u64)).copied().unwrap_or_default();
+                    let row = levels[l]
+                        .get(&(short.0 as u64))
+                        .copied()
+                        .unwrap_or_default();
                     assert_eq!(t.counts_at(l, short), row, "{memory} level {l}");
                     if row == [0; 5] {
                         break;

@@ -70,8 +70,7 @@ impl Default for Trace {
 
 /// The thesis's schema, one shared copy: traces of the thesis's sensor point at it.
 pub fn bits4_schema() -> Arc<Schema> {
-    static BITS4: std::sync::OnceLock<Arc<Schema>> = std::sync::OnceLock::new();
-    BITS4.get_or_init(|| Arc::new(Schema::bits4())).clone()
+    Schema::shared_bits4()
 }
 
 /// The schema a set of traces shares: the thesis's sensor for no trace, else the first trace's, and

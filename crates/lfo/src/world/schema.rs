@@ -14,6 +14,7 @@ use super::{Action, Perception};
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::fmt;
+use std::sync::Arc;
 
 /// The most actions a schema may have. Distributions over actions are fixed arrays of this size
 /// ([`crate::agents::ActionDist`]), so that a policy's answer needs no allocation; 16 covers the
@@ -42,7 +43,10 @@ impl Feature {
 
     /// The code of a value, if the feature lists it.
     pub fn value_code(&self, value: &str) -> Option<u32> {
-        self.values.iter().position(|v| v == value).map(|i| i as u32)
+        self.values
+            .iter()
+            .position(|v| v == value)
+            .map(|i| i as u32)
     }
 }
 
@@ -74,8 +78,12 @@ struct SchemaFields {
 impl<'de> Deserialize<'de> for Schema {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Schema, D::Error> {
         let f = SchemaFields::deserialize(d)?;
-        Schema::new(f.name.unwrap_or_else(|| "custom".into()), f.features, f.actions)
-            .map_err(serde::de::Error::custom)
+        Schema::new(
+            f.name.unwrap_or_else(|| "custom".into()),
+            f.features,
+            f.actions,
+        )
+        .map_err(serde::de::Error::custom)
     }
 }
 
@@ -102,7 +110,11 @@ impl Schema {
     /// A schema from its parts. Fails when there is no feature or no action, a feature has no
     /// value, a name repeats or is reserved, there are more than [`MAX_ACTIONS`] actions, or the
     /// features have more than [`MAX_PERCEPTIONS`] combinations.
-    pub fn new(name: impl Into<String>, features: Vec<Feature>, actions: Vec<String>) -> Result<Schema> {
+    pub fn new(
+        name: impl Into<String>,
+        features: Vec<Feature>,
+        actions: Vec<String>,
+    ) -> Result<Schema> {
         let name = name.into();
         let bad = |what: String| Error::Invalid(format!("schema '{name}': {what}"));
         if features.is_empty() {
@@ -135,7 +147,10 @@ impl Schema {
             }
         }
         let mut names = std::collections::BTreeSet::new();
-        if let Some(a) = actions.iter().find(|a| a.is_empty() || !names.insert(a.as_str())) {
+        if let Some(a) = actions
+            .iter()
+            .find(|a| a.is_empty() || !names.insert(a.as_str()))
+        {
             return Err(bad(format!("action '{a}' is empty or listed twice")));
         }
         let mut count: u64 = 1;
@@ -167,6 +182,12 @@ impl Schema {
             Action::GRID.iter().map(|a| a.name().to_owned()).collect(),
         )
         .expect("the thesis's schema is valid")
+    }
+
+    /// The thesis's schema, one shared copy: traces and models of the thesis's sensor point at it.
+    pub fn shared_bits4() -> Arc<Schema> {
+        static BITS4: std::sync::OnceLock<Arc<Schema>> = std::sync::OnceLock::new();
+        BITS4.get_or_init(|| Arc::new(Schema::bits4())).clone()
     }
 
     /// A schema from TOML (`name`, `actions = [...]`, `[[features]] name, values`).
@@ -298,7 +319,12 @@ impl Schema {
         if self.features == other.features && self.actions == other.actions {
             return None;
         }
-        let names = |s: &Schema| s.features.iter().map(|f| f.name.clone()).collect::<Vec<_>>();
+        let names = |s: &Schema| {
+            s.features
+                .iter()
+                .map(|f| f.name.clone())
+                .collect::<Vec<_>>()
+        };
         let (mine, theirs) = (names(self), names(other));
         let missing: Vec<_> = mine.iter().filter(|n| !theirs.contains(n)).collect();
         let extra: Vec<_> = theirs.iter().filter(|n| !mine.contains(n)).collect();
@@ -417,7 +443,10 @@ mod tests {
         assert_eq!(s.decode(Perception::new(8)), Some(vec![1, 0, 2]));
         assert_eq!(s.encode(&[0, 0, 3]), s.unknown());
         assert_eq!(s.decode(s.unknown()), None);
-        assert_eq!(s.perception_text(Perception::new(8)), "bump=yes,cliff=no,dirt=lots");
+        assert_eq!(
+            s.perception_text(Perception::new(8)),
+            "bump=yes,cliff=no,dirt=lots"
+        );
         for code in 0..12 {
             let p = Perception::new(code);
             assert_eq!(s.encode(&s.decode(p).unwrap()), p);
@@ -431,7 +460,10 @@ mod tests {
         assert_eq!(back, s);
         let text = "actions = [\"a\"]\n[[features]]\nname = \"x\"\nvalues = []\n";
         let err = Schema::from_toml(text, "s.toml").unwrap_err().to_string();
-        assert!(err.contains("s.toml") && err.contains("has no value"), "{err}");
+        assert!(
+            err.contains("s.toml") && err.contains("has no value"),
+            "{err}"
+        );
         let dup = "actions = [\"a\", \"a\"]\n[[features]]\nname = \"x\"\nvalues = [\"0\"]\n";
         let err = Schema::from_toml(dup, "s.toml").unwrap_err().to_string();
         assert!(err.contains("listed twice"), "{err}");
@@ -443,7 +475,9 @@ mod tests {
         let wide: Vec<Feature> = (0..40)
             .map(|i| Feature::new(format!("f{i}"), &["0", "1"]))
             .collect();
-        let err = Schema::new("w", wide, vec!["a".into()]).unwrap_err().to_string();
+        let err = Schema::new("w", wide, vec!["a".into()])
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("combinations"), "{err}");
     }
 
@@ -459,6 +493,9 @@ mod tests {
         f[2].values.push("wet".into());
         let t = Schema::new("t", f, s.action_names().to_vec()).unwrap();
         let d = s.difference(&t).unwrap();
-        assert!(d.contains("feature 'dirt' has values [none, some, lots, wet]"), "{d}");
+        assert!(
+            d.contains("feature 'dirt' has values [none, some, lots, wet]"),
+            "{d}"
+        );
     }
 }

@@ -41,10 +41,10 @@ impl Sensor {
         match self {
             Sensor::Bits4 => Schema::bits4(),
             Sensor::Ring8 => {
-                let names = dirs
-                    .iter()
-                    .copied()
-                    .chain(["up_left", "up_right", "down_left", "down_right"]);
+                let names =
+                    dirs.iter()
+                        .copied()
+                        .chain(["up_left", "up_right", "down_left", "down_right"]);
                 let features = names.map(|n| Feature::new(n, &["0", "1"])).collect();
                 Schema::new("ring8", features, grid_actions()).expect("ring8 is valid")
             }
@@ -164,7 +164,10 @@ mod tests {
         assert_eq!(s.decode(x).unwrap(), vec![1, 0, 1, 0, 1, 1, 1, 1]);
         // (1,3): up wall, down free, left free, right free -> 1000; up_left, up_right walls,
         // down_left (2,2) obstacle, down_right (2,4) free -> 1110.
-        assert_eq!(Sensor::Ring8.perceive(&m, Pos::new(1, 3)).code(), 0b1000_1110);
+        assert_eq!(
+            Sensor::Ring8.perceive(&m, Pos::new(1, 3)).code(),
+            0b1000_1110
+        );
     }
 
     #[test]

@@ -65,13 +65,14 @@ use crate::error::{Error, Result};
 use crate::learn::model_file::StoredModel;
 use crate::learn::{Learner, Score, SequenceModel, Structure, log_probs_of_steps, score_of_steps};
 use crate::trace::Trace;
-use crate::world::{Action, Perception};
+use crate::world::{Action, Perception, Schema};
 use rand::{Rng, RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::cell::RefCell;
 use std::fmt;
 use std::str::FromStr;
+use std::sync::Arc;
 
 /// The most distinct-action features (`d1 .. d8`).
 pub const MAX_RUNS: u8 = 8;
@@ -1099,6 +1100,7 @@ impl StoredModel for CtxModel {
     fn from_parts(
         label: &str,
         memory: MemoryModel,
+        _schema: Arc<Schema>,
         p: CtxFileParams,
         counts: CtxFileCounts,
     ) -> std::result::Result<CtxModel, String> {

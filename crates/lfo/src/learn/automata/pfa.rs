@@ -48,7 +48,7 @@
 //! [`SequenceModel::step_log_probs`].
 
 use super::counts::{FIND_BLOCK, PackedKey, SparseCounts, mix};
-use crate::agents::{dist_of, ActionDist, Context, ContextWindow, MemoryModel, Policy};
+use crate::agents::{ActionDist, Context, ContextWindow, MemoryModel, Policy, dist_of};
 use crate::error::{Error, Result};
 use crate::learn::{Learner, Score, SequenceModel, Structure};
 use crate::trace::{Observation, Trace};
@@ -353,9 +353,7 @@ fn sparse_events<K: PackedKey>(memory: MemoryModel, traces: &[Trace]) -> Vec<K> 
             w.push_perception(o.perception);
             if t >= t0 {
                 let y = o.action.index();
-                let x = obs
-                    .get(t + 1)
-                    .map_or(END, |n| n.perception.index());
+                let x = obs.get(t + 1).map_or(END, |n| n.perception.index());
                 keys.push(K::pack(
                     mix(memory.key(memory.context(&w)), bits),
                     store_label(y, x),
@@ -587,10 +585,7 @@ impl Pfa {
     /// `#(q, a, q')` for the successor reached with `a` and next perception `x`.
     pub fn transition_count(&self, ctx: Context, a: Action, x: Perception) -> u64 {
         self.store.find(self.memory.key(ctx)).map_or(0, |r| {
-            u64::from(
-                self.store
-                    .count(r, store_label(a.index(), x.index())),
-            )
+            u64::from(self.store.count(r, store_label(a.index(), x.index())))
         })
     }
 
@@ -626,7 +621,10 @@ impl Pfa {
     }
 
     fn phi_denominator(&self, ctx: Context) -> f64 {
-        self.store.find(self.memory.key(ctx)).map_or(0, |r| self.state_row(r).out) as f64 + self.q_sigma
+        self.store
+            .find(self.memory.key(ctx))
+            .map_or(0, |r| self.state_row(r).out) as f64
+            + self.q_sigma
     }
 
     /// `log phi(q, a, q')` from the store row of `q` (`usize::MAX`: unseen) and the label of

@@ -60,11 +60,12 @@ use crate::learn::{
     Learner, Score, SequenceModel, Structure, Tabulated, log_probs_of_steps, score_of_steps,
 };
 use crate::trace::Trace;
-use crate::world::{Action, Perception};
+use crate::world::{Action, Perception, Schema};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
+use std::sync::Arc;
 
 /// Hyperparameters of an [`Smm`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -496,6 +497,7 @@ impl StoredModel for Smm {
     fn from_parts(
         label: &str,
         memory: MemoryModel,
+        _schema: Arc<Schema>,
         params: SmmFileParams,
         counts: SmmFileCounts,
     ) -> std::result::Result<Smm, String> {

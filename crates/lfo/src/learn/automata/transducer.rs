@@ -974,7 +974,9 @@ impl Transducer {
     /// `C(c, y)` per action for a context of chain level `level` (0 = the full memory): the sum of
     /// the run of full contexts it covers.
     pub fn counts_at(&self, level: usize, ctx: Context) -> Row {
-        let prefix = self.layout.level_key(&self.chain, level, self.memory.key(ctx));
+        let prefix = self
+            .layout
+            .level_key(&self.chain, level, self.memory.key(ctx));
         let shift = self.layout.drop[level];
         let lo = self.keys.partition_point(|&k| k >> shift < prefix);
         let hi = lo + self.keys[lo..].partition_point(|&k| k >> shift == prefix);
@@ -1277,10 +1279,7 @@ mod tests {
     }
 
     /// Kneser-Ney straight from the module notes, one hash map per level, for the store to match.
-    fn reference_kneser_ney(
-        memory: MemoryModel,
-        train: &[Trace],
-    ) -> impl Fn(Context) -> Dist5 {
+    fn reference_kneser_ney(memory: MemoryModel, train: &[Trace]) -> impl Fn(Context) -> Dist5 {
         use std::collections::HashMap;
         let chain = backoff_chain(memory);
         // Raw counts per level.
@@ -1291,8 +1290,7 @@ mod tests {
                 w.push_perception(o.perception);
                 let ctx = memory.context(&w);
                 for (l, &short) in chain.iter().enumerate() {
-                    raw[l].entry(memory.shorten(ctx, short).0).or_default()
-                        [o.action.index()] += 1;
+                    raw[l].entry(memory.shorten(ctx, short).0).or_default()[o.action.index()] += 1;
                 }
                 w.push_action(o.action);
             }

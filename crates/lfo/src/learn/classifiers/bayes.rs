@@ -196,7 +196,10 @@ mod tests {
         let d = model.distribution(context_at(&t, m2, 3));
         assert!((d[0] - 3.0 / 7.0).abs() < 1e-12, "{d:?}");
         assert!((d[1] - 4.0 / 7.0).abs() < 1e-12, "{d:?}");
-        assert!(d[2..].iter().all(|&p| p == 0.0), "unseen actions have prior 0");
+        assert!(
+            d[2..].iter().all(|&p| p == 0.0),
+            "unseen actions have prior 0"
+        );
         // alpha = 2 at the first step (16, 1): up: (1+2)/(2+34) * (2+2)/36 = 12/1296,
         // down: (0+2)/36 * (1+2)/36 = 6/1296 -> P(up) = 2/3.
         let a2 = NaiveBayesParams::new(m2)

@@ -96,7 +96,10 @@ impl Encoding {
                             col += 1;
                         }
                         Encoding::OneHot => {
-                            let bits = u8::try_from(code).ok().and_then(Perception::from_code).map(Perception::bits);
+                            let bits = u8::try_from(code)
+                                .ok()
+                                .and_then(Perception::from_code)
+                                .map(Perception::bits);
                             for b in 0..4 {
                                 out[col + b] = f64::from(u8::from(bits.is_some_and(|x| x[b])));
                             }

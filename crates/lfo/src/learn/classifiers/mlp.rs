@@ -377,10 +377,7 @@ mod tests {
                 w.push_perception(Perception::from_code(x).unwrap());
                 let d = model.distribution(MemoryModel::MODEL1.context(&w));
                 assert_eq!(argmax(&d), xor_label(x), "seed {seed}, x {x}: {d:?}");
-                assert!(
-                    d[xor_label(x).index()] > 0.9,
-                    "seed {seed}: {d:?}"
-                );
+                assert!(d[xor_label(x).index()] > 0.9, "seed {seed}: {d:?}");
             }
         }
     }

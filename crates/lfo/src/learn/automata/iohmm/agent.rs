@@ -6,10 +6,11 @@ use crate::agents::{ActionDist, Behaviour, MemoryModel, Strategy, sample};
 use crate::learn::model_file::StoredModel;
 use crate::learn::{Score, SequenceModel, Structure};
 use crate::trace::Trace;
-use crate::world::{Action, Perception};
+use crate::world::{Action, Perception, Schema};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// A clone of an IOHMM: its belief over the hidden states, updated by Bayes on each action it
 /// takes or sees and by the transition; it acts by sampling `sum_s b(s) P(y | s, x)`.
@@ -54,8 +55,7 @@ impl Strategy for IohmmAgent<'_> {
     }
 
     fn action_probs(&self, x: Perception) -> ActionDist {
-        self.model
-            .action_distribution(&self.belief, x.index())
+        self.model.action_distribution(&self.belief, x.index())
     }
 
     fn observe(&mut self, x: Perception, y: Action) {
@@ -169,6 +169,7 @@ impl StoredModel for Iohmm {
     fn from_parts(
         label: &str,
         memory: MemoryModel,
+        _schema: Arc<Schema>,
         params: IohmmFileParams,
         counts: IohmmFileCounts,
     ) -> std::result::Result<Iohmm, String> {

@@ -67,7 +67,12 @@ impl EmData {
         let episodes: Vec<Vec<u8>> = traces
             .iter()
             .filter(|t| !t.is_empty())
-            .map(|t| t.observations.iter().map(|o| o.code(ACTIONS) as u8).collect())
+            .map(|t| {
+                t.observations
+                    .iter()
+                    .map(|o| o.code(ACTIONS) as u8)
+                    .collect()
+            })
             .collect();
         let pooled = pooled_distribution(&episodes);
         EmData::with_pooled(episodes, pooled)
