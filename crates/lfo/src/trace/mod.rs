@@ -13,7 +13,7 @@ pub use files::{FileKind, file_kind, stage_training_traces, training_traces};
 
 use crate::agents::Strategy;
 use crate::error::{Error, Result};
-use crate::world::{Action, Map, Perception, Pos, Schema};
+use crate::world::{Action, Map, Perception, Pos, Schema, Sensor};
 use std::sync::Arc;
 
 /// One step of a trace: what the agent perceived and what it did.
@@ -230,6 +230,19 @@ pub fn record<S: Strategy + ?Sized>(
     steps: usize,
     seed: u64,
 ) -> Result<Trace> {
+    record_sensing(map, agent, Sensing::default(), start, steps, seed)
+}
+
+/// [`record`] with built-in sensors (see [`record_sensed`]); the trace's schema is the recording
+/// sensor's.
+pub fn record_sensing<S: Strategy + ?Sized>(
+    map: &Map,
+    agent: &mut S,
+    sensing: Sensing,
+    start: Option<Pos>,
+    steps: usize,
+    seed: u64,
+) -> Result<Trace> {
     // A trace too long for memory is an error, not an abort (streaming has no limit: see
     // `record_with`).
     let too_long = |_| {
@@ -242,11 +255,15 @@ pub fn record<S: Strategy + ?Sized>(
     observations.try_reserve_exact(steps).map_err(too_long)?;
     let mut positions = Vec::new();
     positions.try_reserve_exact(steps).map_err(too_long)?;
-    record_with(map, agent, start, steps, seed, |p, o| {
+    record_sensed(map, agent, sensing, start, steps, seed, |p, o| {
         observations.push(o);
         positions.push(p);
         Ok(())
     })?;
+    let schema = match sensing.records {
+        Sensor::Bits4 => bits4_schema(),
+        other => Arc::new(other.schema()),
+    };
     Ok(Trace {
         observations,
         positions: Some(positions),
@@ -255,8 +272,27 @@ pub fn record<S: Strategy + ?Sized>(
             strategy: Some(agent.name().to_owned()),
             map: Some(map.name().to_owned()),
         },
-        schema: bits4_schema(),
+        schema,
     })
+}
+
+/// Which built-in sensor an agent acts on, and which one the trace records. The thesis's strategies
+/// act on `bits4` (their bumper) whatever the recording sensor; a clone acts on the sensor of the
+/// schema it was trained on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Sensing {
+    pub acts_on: Sensor,
+    pub records: Sensor,
+}
+
+impl Sensing {
+    /// The agent acts on and the trace records the same sensor.
+    pub fn same(sensor: Sensor) -> Sensing {
+        Sensing {
+            acts_on: sensor,
+            records: sensor,
+        }
+    }
 }
 
 /// [`record`] without keeping the trace: hands each step's position and observation to `visit` as
@@ -268,12 +304,38 @@ pub fn record_with<S, F>(
     start: Option<Pos>,
     steps: usize,
     seed: u64,
+    visit: F,
+) -> Result<()>
+where
+    S: Strategy + ?Sized,
+    F: FnMut(Pos, Observation) -> Result<()>,
+{
+    record_sensed(map, agent, Sensing::default(), start, steps, seed, visit)
+}
+
+/// [`record_with`] with built-in sensors: the agent is given what `sensing.acts_on` perceives, the
+/// observation records what `sensing.records` perceives (and the agent's action); the move rule is
+/// the map's, whatever the sensors.
+pub fn record_sensed<S, F>(
+    map: &Map,
+    agent: &mut S,
+    sensing: Sensing,
+    start: Option<Pos>,
+    steps: usize,
+    seed: u64,
     mut visit: F,
 ) -> Result<()>
 where
     S: Strategy + ?Sized,
     F: FnMut(Pos, Observation) -> Result<()>,
 {
+    // The thesis's sensor reads the map's own table; another is tabulated once per run.
+    let table = |s: Sensor| (s != Sensor::Bits4).then(|| s.table(map));
+    let (acts_table, records_table) = (table(sensing.acts_on), table(sensing.records));
+    let sense = |t: &Option<Vec<Perception>>, cell: usize| match t {
+        Some(t) => t[cell],
+        None => map.perceive_index(cell),
+    };
     let start = match start {
         Some(p) if map.is_obstacle(p) => {
             return Err(Error::Invalid(format!(
@@ -289,8 +351,8 @@ where
     let cols = map.cols() as isize;
     for _ in 0..steps {
         let x = map.perceive_index(cell);
-        let y = agent.step(x);
-        visit(pos, Observation::new(x, y))?;
+        let y = agent.step(sense(&acts_table, cell));
+        visit(pos, Observation::new(sense(&records_table, cell), y))?;
         // The position follows the cell without a division or a branch on the action: a blocked
         // move scales the offsets to zero.
         let moved = isize::from(!x.blocks(y));

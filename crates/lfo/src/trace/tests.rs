@@ -67,3 +67,32 @@ fn check_against_names_the_bad_line() {
         "{e}"
     );
 }
+
+#[test]
+fn a_richer_sensor_records_the_same_run() {
+    // The strategy acts on its bumper whatever the trace records: the positions and actions of a
+    // ring8 or range3 recording are those of the bits4 one, the perceptions the sensor's own.
+    let map = &training_maps()[2];
+    for &kind in StrategyKind::all() {
+        let plain = record(map, &mut kind.build(0), None, 800, 3).unwrap();
+        for sensor in [Sensor::Ring8, Sensor::Range3] {
+            let sensing = Sensing {
+                acts_on: Sensor::Bits4,
+                records: sensor,
+            };
+            let t = record_sensing(map, &mut kind.build(0), sensing, None, 800, 3).unwrap();
+            assert_eq!(t.positions, plain.positions);
+            assert_eq!(*t.schema, sensor.schema());
+            let positions = t.positions.as_ref().unwrap();
+            for ((o, p), q) in t
+                .observations
+                .iter()
+                .zip(positions)
+                .zip(&plain.observations)
+            {
+                assert_eq!(o.action, q.action);
+                assert_eq!(o.perception, sensor.perceive(map, *p));
+            }
+        }
+    }
+}

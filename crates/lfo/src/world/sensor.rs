@@ -176,7 +176,8 @@ mod tests {
         // (1,1): up 1 (wall), down: (2,1),(3,1) free, (4,1) wall -> 3 -> "2-3"; left 1;
         // right: (1,2),(1,3),(1,4) free, (1,5) wall -> 4 -> "4+".
         let x = Sensor::Range3.perceive(&m, Pos::new(1, 1));
-        assert_eq!(x.code(), ((0 * 3 + 1) * 3 + 0) * 3 + 2);
+        // Digits (up, down, left, right) = (0, 1, 0, 2) in base 3: 0*27 + 1*9 + 0*3 + 2.
+        assert_eq!(x.code(), 9 + 2);
         let s = Sensor::Range3.schema();
         assert_eq!(s.perception_count(), 81);
         assert_eq!(s.perception_text(x), "up=1,down=2-3,left=1,right=4+");
