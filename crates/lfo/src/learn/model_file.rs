@@ -48,7 +48,7 @@ use super::{AnyModel, LearnerKind};
 use crate::agents::{Behaviour, MemoryModel, Policy};
 use crate::error::{Error, Result};
 use crate::fsio;
-use crate::world::Schema;
+use crate::world::{MAX_ACTIONS, Schema};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::io::{self, Write};
@@ -150,8 +150,8 @@ pub(crate) trait StoredModel: Behaviour + Sized {
     }
 }
 
-/// `[q, [#(q, a) per action], #out q]`.
-pub(crate) type StateRowFile = (u64, [u64; 5], u64);
+/// `[q, [#(q, a) per action of the schema], #out q]`.
+pub(crate) type StateRowFile = (u128, Vec<u64>, u64);
 
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -179,10 +179,11 @@ impl StoredModel for PfaPolicy {
     }
 
     fn parts(&self) -> (PfaFileParams, PfaFileCounts) {
+        let ny = Policy::schema(self).action_count();
         let (states, transitions) = self.sorted_counts();
         let states = states
             .into_iter()
-            .map(|(q, r)| (q, r.actions, r.out))
+            .map(|(q, r)| (q, r.actions[..ny].to_vec(), r.out))
             .collect();
         (
             PfaFileParams {
@@ -200,16 +201,35 @@ impl StoredModel for PfaPolicy {
     fn from_parts(
         label: &str,
         memory: MemoryModel,
-        _schema: Arc<Schema>,
+        schema: Arc<Schema>,
         params: PfaFileParams,
         counts: PfaFileCounts,
     ) -> std::result::Result<PfaPolicy, String> {
+        let ny = schema.action_count();
         let states = counts
             .states
             .into_iter()
-            .map(|(q, actions, out)| (q, StateRow { actions, out }))
-            .collect();
-        let pfa = Pfa::from_sorted(label, memory, params.alphabet, states, counts.transitions)?;
+            .enumerate()
+            .map(|(i, (q, counts, out))| {
+                if counts.len() != ny {
+                    return Err(format!(
+                        "state {i}: {} action counts, the schema has {ny} actions",
+                        counts.len()
+                    ));
+                }
+                let mut actions = [0; MAX_ACTIONS];
+                actions[..ny].copy_from_slice(&counts);
+                Ok((q, StateRow { actions, out }))
+            })
+            .collect::<std::result::Result<Vec<_>, String>>()?;
+        let pfa = Pfa::from_sorted(
+            label,
+            memory,
+            schema,
+            params.alphabet,
+            states,
+            counts.transitions,
+        )?;
         PfaPolicy::new(
             pfa,
             params.reading.unwrap_or(PfaReading::Printed),
@@ -321,7 +341,8 @@ pub(crate) struct TransducerFileParams {
 
 #[derive(Serialize, Deserialize)]
 pub(crate) struct TransducerFileCounts {
-    contexts: Vec<(u64, [u64; 5])>,
+    /// `[c, [C(c, y) per action of the schema]]`.
+    contexts: Vec<(u128, Vec<u64>)>,
 }
 
 impl StoredModel for Transducer {
@@ -333,12 +354,17 @@ impl StoredModel for Transducer {
     }
 
     fn parts(&self) -> (TransducerFileParams, TransducerFileCounts) {
+        let ny = Policy::schema(self).action_count();
         (
             TransducerFileParams {
                 smoothing: self.smoothing(),
             },
             TransducerFileCounts {
-                contexts: self.sorted_counts(),
+                contexts: self
+                    .sorted_counts()
+                    .into_iter()
+                    .map(|(c, row)| (c, row[..ny].to_vec()))
+                    .collect(),
             },
         )
     }
@@ -346,11 +372,28 @@ impl StoredModel for Transducer {
     fn from_parts(
         label: &str,
         memory: MemoryModel,
-        _schema: Arc<Schema>,
+        schema: Arc<Schema>,
         params: TransducerFileParams,
         counts: TransducerFileCounts,
     ) -> std::result::Result<Transducer, String> {
-        Transducer::from_sorted(label, memory, params.smoothing, counts.contexts)
+        let ny = schema.action_count();
+        let contexts = counts
+            .contexts
+            .into_iter()
+            .enumerate()
+            .map(|(i, (c, counts))| {
+                if counts.len() != ny {
+                    return Err(format!(
+                        "context {i}: {} action counts, the schema has {ny} actions",
+                        counts.len()
+                    ));
+                }
+                let mut row = [0; MAX_ACTIONS];
+                row[..ny].copy_from_slice(&counts);
+                Ok((c, row))
+            })
+            .collect::<std::result::Result<Vec<_>, String>>()?;
+        Transducer::from_sorted(label, memory, schema, params.smoothing, contexts)
     }
 
     fn as_sequence_model(&self) -> Option<&dyn SequenceModel> {

@@ -5,12 +5,16 @@
 //! For memories of at most [`MAX_TABLE_BITS`] bits (the thesis's Models 1-3 need 5, 10
 //! and 13 bits) the [`ContextTable`] holds every packed key, padding and invalid fields included,
 //! each entry being exactly the wrapped policy's answer, so wrapping never changes behaviour.
-//! Longer memories get no table and ask the wrapped policy.
+//! Longer memories get no table and ask the wrapped policy. The table is sized by the policy's
+//! memory, which is packed for its schema: a rich schema's Model 1 may already need more bits than
+//! the thesis's Model 3, and then gets no table.
 
 use crate::agents::{
     ActionDist, Behaviour, Context, ContextTable, MAX_TABLE_BITS, MemoryModel, Policy, PolicyAgent,
     Strategy,
 };
+use crate::world::Schema;
+use std::sync::Arc;
 
 /// The fastest agent of a behaviour: a context policy's agent reads a [`Tabulated`] copy of it (the
 /// same actions, without the per-query cost); any other behaviour makes its own agent.
@@ -71,6 +75,10 @@ impl<P: Policy> Policy for Tabulated<P> {
 
     fn is_stochastic(&self) -> bool {
         self.stochastic
+    }
+
+    fn schema(&self) -> Arc<Schema> {
+        self.policy.schema()
     }
 }
 

@@ -302,32 +302,63 @@ const fn inverse(k: u64) -> u64 {
 
 /// A packed `(mixed key, label)` sort key: `u64` when the key and label bits fit, else `u128`.
 pub trait PackedKey: Copy + Ord {
-    fn pack(hashed: u64, label: u8, label_bits: u32) -> Self;
-    fn unpack(self, label_bits: u32) -> (u64, u8);
+    fn pack(hashed: u64, label: u64, label_bits: u32) -> Self;
+    fn unpack(self, label_bits: u32) -> (u64, u64);
 }
 
 impl PackedKey for u64 {
     #[inline]
-    fn pack(hashed: u64, label: u8, label_bits: u32) -> u64 {
-        hashed << label_bits | u64::from(label)
+    fn pack(hashed: u64, label: u64, label_bits: u32) -> u64 {
+        hashed << label_bits | label
     }
     #[inline]
-    fn unpack(self, label_bits: u32) -> (u64, u8) {
-        (self >> label_bits, (self & low_mask(label_bits)) as u8)
+    fn unpack(self, label_bits: u32) -> (u64, u64) {
+        (self >> label_bits, self & low_mask(label_bits))
     }
 }
 
 impl PackedKey for u128 {
     #[inline]
-    fn pack(hashed: u64, label: u8, label_bits: u32) -> u128 {
+    fn pack(hashed: u64, label: u64, label_bits: u32) -> u128 {
         u128::from(hashed) << label_bits | u128::from(label)
     }
     #[inline]
-    fn unpack(self, label_bits: u32) -> (u64, u8) {
+    fn unpack(self, label_bits: u32) -> (u64, u64) {
         (
             (self >> label_bits) as u64,
-            (self as u64 & low_mask(label_bits)) as u8,
+            self as u64 & low_mask(label_bits),
         )
+    }
+}
+
+/// The integer a [`SparseCounts`] stores its labels in: `u8` keeps the thesis's store at one byte
+/// per label, `u64` takes the labels of a rich schema (a next perception of up to 32 bits).
+pub trait Label: Copy + Eq + Default + std::fmt::Debug {
+    /// The label of a value that fits (the caller sized the type for its label bits).
+    fn of(v: u64) -> Self;
+    fn get(self) -> u64;
+}
+
+impl Label for u8 {
+    #[inline]
+    fn of(v: u64) -> u8 {
+        debug_assert!(v <= u64::from(u8::MAX));
+        v as u8
+    }
+    #[inline]
+    fn get(self) -> u64 {
+        u64::from(self)
+    }
+}
+
+impl Label for u64 {
+    #[inline]
+    fn of(v: u64) -> u64 {
+        v
+    }
+    #[inline]
+    fn get(self) -> u64 {
+        self
     }
 }
 
@@ -340,29 +371,34 @@ pub const FIND_BLOCK: usize = 32;
 /// key's row with one read of the index and a short scan. Per key: 8 bytes of mixed key, 4 of run
 /// start, about 2 of index; per `(key, label)`: 1 byte of label and 4 of count.
 #[derive(Debug, Clone, Default, PartialEq)]
-pub struct SparseCounts {
+pub struct SparseCounts<L = u8> {
     bits: u32,
     hashed: Vec<u64>,
     /// Row `r`'s labels and counts are at `starts[r] .. starts[r + 1]`.
     starts: Vec<u32>,
-    labels: Vec<u8>,
+    labels: Vec<L>,
     counts: Vec<u32>,
     /// `buckets[b]` is the first row whose mixed key has top bits `>= b`; `buckets.len() = 2^ib + 1`.
     buckets: Vec<u32>,
     index_bits: u32,
 }
 
-impl SparseCounts {
+impl<L: Label> SparseCounts<L> {
     /// Counts from `(packed (mix(key), label), count)` in ascending packed order (equal pairs are
     /// added up); `bits` is the width of the keys, `label_bits` that of the labels.
     pub fn from_sorted_runs<K: PackedKey>(
         bits: u32,
         label_bits: u32,
         runs: impl IntoIterator<Item = (K, u32)>,
-    ) -> std::result::Result<SparseCounts, String> {
+    ) -> std::result::Result<SparseCounts<L>, String> {
         let mut s = SparseCounts {
             bits,
-            ..SparseCounts::default()
+            hashed: Vec::new(),
+            starts: Vec::new(),
+            labels: Vec::new(),
+            counts: Vec::new(),
+            buckets: Vec::new(),
+            index_bits: 0,
         };
         let mut last: Option<K> = None;
         for (k, c) in runs {
@@ -379,7 +415,7 @@ impl SparseCounts {
                 s.starts.push(row_number(s.labels.len()));
                 s.hashed.push(h);
             }
-            s.labels.push(label);
+            s.labels.push(L::of(label));
             s.counts.push(c);
             last = Some(k);
         }
@@ -397,7 +433,7 @@ impl SparseCounts {
         bits: u32,
         label_bits: u32,
         mut keys: Vec<K>,
-    ) -> std::result::Result<SparseCounts, String> {
+    ) -> std::result::Result<SparseCounts<L>, String> {
         keys.sort_unstable();
         SparseCounts::from_sorted_runs(bits, label_bits, keys.into_iter().map(|k| (k, 1)))
     }
@@ -501,17 +537,17 @@ impl SparseCounts {
 
     /// `(label, count)` of row `r`, labels ascending.
     #[inline]
-    pub fn row(&self, r: usize) -> impl Iterator<Item = (u8, u32)> + '_ {
+    pub fn row(&self, r: usize) -> impl Iterator<Item = (u64, u32)> + '_ {
         let (lo, hi) = (self.starts[r] as usize, self.starts[r + 1] as usize);
         self.labels[lo..hi]
             .iter()
-            .copied()
+            .map(|l| l.get())
             .zip(self.counts[lo..hi].iter().copied())
     }
 
     /// The count of `(key of row r, label)`.
     #[inline]
-    pub fn count(&self, r: usize, label: u8) -> u32 {
+    pub fn count(&self, r: usize, label: u64) -> u32 {
         self.row(r).find(|p| p.0 == label).map_or(0, |p| p.1)
     }
 
@@ -526,7 +562,7 @@ impl SparseCounts {
     pub fn heap_bytes(&self) -> usize {
         self.hashed.capacity() * 8
             + self.starts.capacity() * 4
-            + self.labels.capacity()
+            + self.labels.capacity() * size_of::<L>()
             + self.counts.capacity() * 4
             + self.buckets.capacity() * 4
     }
@@ -606,19 +642,20 @@ mod tests {
         use rand::{RngExt, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         for (bits, range) in [(45u32, 1u64 << 45), (10, 1 << 10), (64, u64::MAX), (3, 8)] {
-            let mut reference = std::collections::BTreeMap::<(u64, u8), u32>::new();
+            let mut reference = std::collections::BTreeMap::<(u64, u64), u32>::new();
             let mut keys64 = Vec::new();
             let mut keys128 = Vec::new();
             for _ in 0..5000 {
                 let key = rng.random_range(0..range.min(3000)) * (range / 3000).max(1);
-                let label: u8 = rng.random_range(0..6);
+                let label: u64 = rng.random_range(0..6);
                 *reference.entry((key, label)).or_default() += 1;
                 if bits + 3 <= 64 {
                     keys64.push(u64::pack(mix(key, bits), label, 3));
                 }
                 keys128.push(u128::pack(mix(key, bits), label, 3));
             }
-            let mut stores = vec![SparseCounts::from_events(bits, 3, keys128).unwrap()];
+            let mut stores: Vec<SparseCounts> =
+                vec![SparseCounts::from_events(bits, 3, keys128).unwrap()];
             if !keys64.is_empty() {
                 stores.push(SparseCounts::from_events(bits, 3, keys64).unwrap());
             }
@@ -640,9 +677,9 @@ mod tests {
                 assert!(s.heap_bytes() > 0);
             }
         }
-        let unsorted = SparseCounts::from_sorted_runs(8, 3, [(9u64, 1), (8, 1)]);
+        let unsorted = SparseCounts::<u8>::from_sorted_runs(8, 3, [(9u64, 1), (8, 1)]);
         assert!(unsorted.is_err());
-        let over = SparseCounts::from_sorted_runs(8, 3, [(9u64, u32::MAX), (9, 1)]);
+        let over = SparseCounts::<u8>::from_sorted_runs(8, 3, [(9u64, u32::MAX), (9, 1)]);
         assert!(over.unwrap_err().contains("2^32"));
     }
 

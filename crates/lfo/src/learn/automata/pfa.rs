@@ -1,9 +1,10 @@
-//! The probabilistic finite automaton of the thesis (Sections 2.1, 3.1 and 3.2.1).
+//! The probabilistic finite automaton of the thesis (Sections 2.1, 3.1 and 3.2.1), on any schema.
 //!
 //! **States.** The state `q_t` is the context of step `t` under the memory model (Model 1 = `x_t`,
 //! Model 2 = `(x_{t-1}, x_t)`, Model 3 = `(x_{t-1}, y_{t-1}, x_t)`, or any `(k, j)`). Only complete
 //! contexts are states: steps before [`MemoryModel::first_complete_step`] have no state, as the
-//! thesis counts from `i = 2` for Models 2 and 3. `|Q| = 16^k 5^j`.
+//! thesis counts from `i = 2` for Models 2 and 3. `|Q| = |X|^k |Sigma|^j` (`16^k 5^j` for the
+//! thesis's sensor), `|X|` and the actions from the traces' schema.
 //!
 //! **Counts**, per training episode (no transition crosses from one trace to the next): `#q` (steps
 //! with `q_t = q`), `#(q, a)` (and `y_t = a`), and `#(q, a, q')` for steps with a successor in the
@@ -18,42 +19,53 @@
 //!   `phi(q, ., .)` sums to exactly 1 over all `a` in `Sigma` and all `|Q|` successors `q'`
 //!   (successors that cannot follow `q`, whose last perception differs, get the `+1` too, as in the
 //!   thesis's formula).
-//! - `|Sigma|` is [`PfaParams::alphabet`]: 5 by default (the five actions), 4 as the thesis-compatible
-//!   option (its `Sigma` is the actions an agent performs; the thesis's agents never stand, and its
-//!   KNIME workflow numbers the actions 1 to 4). The remembered actions of a state range over the
-//!   same alphabet, so `|Q| = 16^k |Sigma|^j` (Model 3: 1280 with 5 actions, 1024 with 4). With 4,
-//!   `phi` sums to 1 only when no `stand` was seen. The thesis-compatible setting reproduces the
-//!   thesis's constant Walk columns exactly (see the test `thesis_walk_columns`).
+//! - `|Sigma|` comes from [`PfaParams::alphabet`]: 5, the default, means every action of the schema
+//!   (`|Sigma| = |Y|`); 4 is the thesis-compatible option of the thesis's schema only (its `Sigma` is
+//!   the actions an agent performs; the thesis's agents never stand, and its KNIME workflow numbers
+//!   the actions 1 to 4). The remembered actions of a state range over the same alphabet, so
+//!   `|Q| = |X|^k |Sigma|^j` (Model 3: 1280 with 5 actions, 1024 with 4). With 4, `phi` sums to 1
+//!   only when no `stand` was seen. The thesis-compatible setting reproduces the thesis's constant
+//!   Walk columns exactly (see the test `thesis_walk_columns`).
 //!
 //! **Trace probability**, Equation (2) along the state path of Section 3.2.1, in natural log:
 //! `log iota(q_{t0}) + sum_{t = t0}^{m-2} log phi(q_t, y_t, q_{t+1})`, `t0` the first complete step.
 //! The last action `y_{m-1}` has no next state and is not scored, and the observations before `t0`
 //! have no state. [`Score::observations`] is the trace length `m`, so that `R = -(1/m) log P`
 //! (Equation 6) is computed downstream. A trace shorter than `t0 + 1` has no state at all: its
-//! log-probability is 0.
+//! log-probability is 0. A state or successor holding the schema's unknown perception was never
+//! counted, so it gets the smoothed value of an unseen one.
 //!
 //! **Policy**: the thesis's printed `P(a | q) = (#(q, a) + |Q|) / (#q + |Q| |Sigma|)` (its
-//! Equation 5 summed over `q'`), normalised over the five actions (with `|Sigma| = 4` the fifth
+//! Equation 5 summed over `q'`), normalised over the schema's actions (with `|Sigma| = 4` the fifth
 //! action gets the same formula before normalising). An incomplete or unseen context has all counts
 //! zero, hence the uniform distribution. [`Pfa::action_counts`] gives the raw counts for other
 //! readings.
 //!
-//! **Speed.** For memories of at most 11 bits in a 4-bit-per-perception, 3-bit-per-action packing
-//! (Models 1-3 among them), training counts into a dense array and scoring reads a dense table of
-//! `log phi` indexed by `(state, a, x')`, rolling the state index with two shifts per step. Larger
-//! memories pack each step's `(q, a, x')` into one integer, sort them and count runs into a
+//! **Store.** Counts are keyed by [`MemoryModel::key`]: the context itself up to 64 bits, a 64-bit
+//! hash of it beyond (a rich schema's memory). A hashed memory keeps each state's full `u128`
+//! context beside its row, so that [`Pfa::states`] and model files list real contexts. A transition
+//! is the label `a << b | x'` of its state's row, `b` the schema's perception field width, and
+//! `x' = |X|` (the padding code) for an occurrence without a successor; labels are bytes when they
+//! fit 8 bits (the thesis's sensor), 64-bit words otherwise.
+//!
+//! **Speed.** For memories of at most 11 bits with `ceil(log2 |X|)` bits per perception and
+//! `ceil(log2 |Y|)` per action (the thesis's Models 1-3 among them), training counts into a dense
+//! array and scoring reads a dense table of `log phi` indexed by `(state, a, x')`, rolling the state
+//! index with two shifts per step (a trace holding an unknown perception takes the sparse walk).
+//! Larger memories pack each step's `(q, a, x')` into one integer, sort them and count runs into a
 //! [`SparseCounts`] (`u32` counts; more than `u32::MAX` observations is an error); scoring looks
 //! the states of a block of steps up together, so that their cache misses overlap. One walk
 //! (`Pfa::for_each_factor`) yields the factors for both [`SequenceModel::score`] and
 //! [`SequenceModel::step_log_probs`].
 
-use super::counts::{FIND_BLOCK, PackedKey, SparseCounts, mix};
-use crate::agents::{ActionDist, Context, ContextWindow, MemoryModel, Policy, dist_of};
+use super::counts::{FIND_BLOCK, Label, PackedKey, SparseCounts, mix};
+use crate::agents::{ActionDist, Context, MemoryModel, Policy, dist_of};
 use crate::error::{Error, Result};
-use crate::learn::{Learner, Score, SequenceModel, Structure};
+use crate::learn::{Learner, Score, SequenceModel, Structure, training_schema};
 use crate::trace::{Observation, Trace};
-use crate::world::{Action, Perception};
+use crate::world::{Action, MAX_ACTIONS, Perception, Schema};
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// Hyperparameters of a [`Pfa`]: the memory model and `|Sigma|` for smoothing.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -62,15 +74,28 @@ pub struct PfaParams {
     alphabet: u8,
 }
 
-/// `|Q| = 16^k |Sigma|^j`: the states a memory of `k` perceptions and `j` actions over an alphabet of
-/// `|Sigma|` actions can take.
-pub fn state_count(memory: MemoryModel, alphabet: u8) -> f64 {
-    16f64.powi(i32::from(memory.perceptions()))
-        * f64::from(alphabet).powi(i32::from(memory.actions()))
+/// `|Q| = |X|^k |Sigma|^j`: the states a memory of `k` perceptions and `j` actions over an alphabet
+/// of `sigma` actions can take, `|X|` that of the memory's coding (16 for the thesis's sensor).
+pub fn state_count(memory: MemoryModel, sigma: u8) -> f64 {
+    f64::from(memory.coding().no_perception()).powi(i32::from(memory.perceptions()))
+        * f64::from(sigma).powi(i32::from(memory.actions()))
+}
+
+/// `|Sigma|` of the alphabet setting on a schema: 5 is every action, 4 the thesis's four moves.
+fn sigma_of(alphabet: u8, schema: &Schema) -> Result<u8> {
+    match alphabet {
+        5 => Ok(schema.action_count() as u8),
+        4 if schema.is_bits4() => Ok(4),
+        _ => Err(Error::Invalid(format!(
+            "PFA alphabet {alphabet}: the 4-move alphabet is the thesis's schema's, and schema \
+             '{}' is not it (use 5, every action)",
+            schema.name()
+        ))),
+    }
 }
 
 impl PfaParams {
-    /// A PFA over this memory with `|Sigma| = 5`.
+    /// A PFA over this memory with `|Sigma|` every action of the schema.
     pub fn new(memory: MemoryModel) -> Self {
         PfaParams {
             memory,
@@ -78,7 +103,8 @@ impl PfaParams {
         }
     }
 
-    /// `|Sigma|` in the smoothing: 5 (all actions) or 4 (the thesis's four moves).
+    /// `|Sigma|` in the smoothing: 5 (all actions of the schema) or 4 (the thesis's four moves, on
+    /// its schema only).
     pub fn with_alphabet(mut self, alphabet: u8) -> Result<Self> {
         if !(alphabet == 4 || alphabet == 5) {
             return Err(Error::Invalid(format!(
@@ -98,10 +124,11 @@ impl PfaParams {
     }
 }
 
-/// The counts of one state: `#(q, a)` per action and `#out q`.
+/// The counts of one state: `#(q, a)` per action (the schema's `|Y|` first, zeros after) and
+/// `#out q`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct StateRow {
-    pub actions: [u64; 5],
+    pub actions: [u64; MAX_ACTIONS],
     /// Occurrences with a successor in the same episode.
     pub out: u64,
 }
@@ -114,27 +141,114 @@ impl StateRow {
 }
 
 /// One stored transition count: `(q, a, x', #(q, a, q'))`, `q'` following from `(q, a, x')`.
-pub type TransitionCount = (u64, u8, u8, u64);
+pub type TransitionCount = (u128, u8, u32, u64);
 
-/// The label of a `(q, a, x')` count in the store: `a << 5 | x'`, with `x' = END` for an occurrence
-/// of `(q, a)` without a successor (the last step of an episode).
-#[inline]
-fn store_label(a: usize, x: usize) -> u8 {
-    (a << 5 | x) as u8
+/// How a `(q, a, x')` count is labelled in its state's row: `a << pbits | x'`, with `x' = |X|` (the
+/// padding code, never a successor) for an occurrence of `(q, a)` without a successor.
+#[derive(Debug, Clone, Copy)]
+struct Labels {
+    pbits: u32,
+    bits: u32,
+    end: u64,
 }
 
-const END: usize = 16;
-const LABEL_BITS: u32 = 8;
+impl Labels {
+    fn of(memory: MemoryModel) -> Labels {
+        let c = memory.coding();
+        Labels {
+            pbits: c.perception_bits(),
+            bits: c.perception_bits() + c.action_bits(),
+            end: u64::from(c.no_perception()),
+        }
+    }
+
+    #[inline]
+    fn label(self, a: usize, x: u64) -> u64 {
+        (a as u64) << self.pbits | x
+    }
+
+    #[inline]
+    fn action(self, l: u64) -> usize {
+        (l >> self.pbits) as usize
+    }
+
+    #[inline]
+    fn next(self, l: u64) -> u64 {
+        l & ((1u64 << self.pbits) - 1)
+    }
+
+    #[inline]
+    fn is_end(self, l: u64) -> bool {
+        self.next(l) == self.end
+    }
+
+    /// Whether labels fit a byte.
+    fn narrow(self) -> bool {
+        self.bits <= 8
+    }
+}
+
+/// The count store, its labels bytes when they fit.
+#[derive(Debug, Clone)]
+enum Store {
+    Narrow(SparseCounts<u8>),
+    Wide(SparseCounts<u64>),
+}
+
+macro_rules! with_store {
+    ($store:expr, $s:ident => $body:expr) => {
+        match $store {
+            Store::Narrow($s) => $body,
+            Store::Wide($s) => $body,
+        }
+    };
+}
+
+impl Store {
+    fn len(&self) -> usize {
+        with_store!(self, s => s.len())
+    }
+
+    #[inline]
+    fn find(&self, key: u64) -> Option<usize> {
+        with_store!(self, s => s.find(key))
+    }
+
+    fn key(&self, r: usize) -> u64 {
+        with_store!(self, s => s.key(r))
+    }
+
+    #[inline]
+    fn count(&self, r: usize, label: u64) -> u32 {
+        with_store!(self, s => s.count(r, label))
+    }
+
+    /// Calls `f(label, count)` on row `r`.
+    #[inline]
+    fn for_row(&self, r: usize, mut f: impl FnMut(u64, u32)) {
+        with_store!(self, s => s.row(r).for_each(|(l, c)| f(l, c)))
+    }
+
+    fn heap_bytes(&self) -> usize {
+        with_store!(self, s => s.heap_bytes())
+    }
+}
 
 /// A trained PFA.
 #[derive(Debug, Clone)]
 pub struct Pfa {
     label: String,
     memory: MemoryModel,
+    schema: Arc<Schema>,
     alphabet: u8,
-    /// Per state (key: the context), `#(q, a, q')` under [`store_label`] `(a, x')` and the occurrences
-    /// of `(q, a)` without a successor under `(a, END)`: `#(q, a)` and `#out q` are sums of a row.
-    store: SparseCounts,
+    sigma: u8,
+    labels: Labels,
+    /// Per state (key: [`MemoryModel::key`] of the context), `#(q, a, q')` under the label of
+    /// `(a, x')` and the occurrences of `(q, a)` without a successor under `(a, END)`: `#(q, a)`
+    /// and `#out q` are sums of a row.
+    store: Store,
+    /// Row `r`'s full context, for a memory whose keys are hashes (empty otherwise).
+    contexts: Vec<u128>,
     /// `m`: the sum of `#q`.
     total: u64,
     /// `|Q|` and `|Q| |Sigma|` as floats.
@@ -143,87 +257,130 @@ pub struct Pfa {
     dense: Option<DenseTable>,
 }
 
-/// The 4-bit-per-perception, 3-bit-per-action packing of complete contexts for small memories.
+/// The packing of complete contexts of small memories into dense indices: `ceil(log2 |X|)` bits per
+/// perception, `ceil(log2 |Y|)` per action (4 and 3 for the thesis's sensor).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct DenseLayout {
     k: u8,
     j: u8,
+    /// Bits of one perception and one action.
+    pb: u32,
+    ab: u32,
+    /// Bits of all perceptions.
     pbits: u32,
     pmask: usize,
     amask: usize,
+    /// `|X|`, `|Y|`.
+    nx: usize,
+    ny: usize,
 }
 
 const DENSE_MAX_BITS: u32 = 11;
 
+/// Bits that hold the codes `0 .. n` (`n >= 1`).
+fn code_bits(n: usize) -> u32 {
+    usize::BITS - n.saturating_sub(1).leading_zeros()
+}
+
 impl DenseLayout {
     pub(crate) fn new(memory: MemoryModel) -> Option<DenseLayout> {
-        let pbits = 4 * u32::from(memory.perceptions());
-        let abits = 3 * u32::from(memory.actions());
+        let c = memory.coding();
+        let (nx, ny) = (c.no_perception() as usize, c.action_count());
+        let (pb, ab) = (code_bits(nx), code_bits(ny));
+        let pbits = pb * u32::from(memory.perceptions());
+        let abits = ab * u32::from(memory.actions());
         (pbits + abits <= DENSE_MAX_BITS).then_some(DenseLayout {
             k: memory.perceptions(),
             j: memory.actions(),
+            pb,
+            ab,
             pbits,
             pmask: (1 << pbits) - 1,
             amask: (1 << abits) - 1,
+            nx,
+            ny,
         })
     }
 
     pub(crate) fn size(self) -> usize {
-        1 << (self.pbits + 3 * u32::from(self.j))
+        1 << (self.pbits + self.ab * u32::from(self.j))
     }
 
-    /// The dense index of a complete context.
-    pub(crate) fn index_of(self, memory: MemoryModel, ctx: Context) -> usize {
+    /// Entries per state: one per `(a, x')`.
+    #[inline]
+    fn row_len(self) -> usize {
+        self.nx * self.ny
+    }
+
+    /// The dense index of a complete context of known perceptions, `None` for any other.
+    pub(crate) fn index_of(self, memory: MemoryModel, ctx: Context) -> Option<usize> {
         let mut p = 0;
         for i in 0..self.k {
-            let x = memory.perception(ctx, i).expect("complete context");
-            p |= x.index() << (4 * u32::from(i));
+            let x = memory.perception_code(ctx, i) as usize;
+            if x >= self.nx {
+                return None;
+            }
+            p |= x << (self.pb * u32::from(i));
         }
         let mut a = 0;
         for i in 0..self.j {
-            let y = memory.action(ctx, i).expect("complete context");
-            a |= y.index() << (3 * u32::from(i));
+            let y = usize::from(memory.action_code(ctx, i));
+            if y >= self.ny {
+                return None;
+            }
+            a |= y << (self.ab * u32::from(i));
         }
-        p | a << self.pbits
+        Some(p | a << self.pbits)
     }
 
-    /// The complete context of a dense index, `None` for indices holding an action code above 4.
+    /// The complete context of a dense index, `None` for indices holding a code past `|X|` or `|Y|`.
     pub(crate) fn context_of(self, memory: MemoryModel, index: usize) -> Option<Context> {
-        let mut w = ContextWindow::new();
+        let mut w = memory.window();
         for i in (0..self.j).rev() {
-            let code = (index >> (self.pbits + 3 * u32::from(i))) & 7;
-            w.push_action(Action::from_code(code as u8)?);
+            let code = (index >> (self.pbits + self.ab * u32::from(i))) & ((1 << self.ab) - 1);
+            if code >= self.ny {
+                return None;
+            }
+            w.push_action(Action::new(code as u8));
         }
         for i in (0..self.k).rev() {
-            let code = (index >> (4 * u32::from(i))) & 15;
-            w.push_perception(Perception::from_code(code as u8).expect("4-bit code"));
+            let code = (index >> (self.pb * u32::from(i))) & ((1 << self.pb) - 1);
+            if code >= self.nx {
+                return None;
+            }
+            w.push_perception(Perception::new(code as u32));
         }
         Some(memory.context(&w))
     }
 
-    /// The dense index of the state of step `t0 = first_complete_step` of `obs`.
-    fn first_index(self, memory: MemoryModel, obs: &[Observation]) -> usize {
-        let t0 = memory.first_complete_step();
-        let mut w = ContextWindow::new();
-        for o in &obs[..t0] {
-            w.push_perception(o.perception);
-            w.push_action(o.action);
-        }
-        w.push_perception(obs[t0].perception);
-        self.index_of(memory, memory.context(&w))
+    /// Whether every perception of `obs` is a code the layout packs (none unknown).
+    fn takes(self, obs: &[Observation]) -> bool {
+        obs.iter().all(|o| (o.perception.code() as usize) < self.nx)
     }
 
     #[inline]
     fn next(self, p: &mut usize, a: &mut usize, y: usize, x1: usize) {
-        *p = (*p << 4 | x1) & self.pmask;
-        *a = (*a << 3 | y) & self.amask;
+        *p = (*p << self.pb | x1) & self.pmask;
+        *a = (*a << self.ab | y) & self.amask;
     }
+}
+
+/// The context of step `t0 = first_complete_step` of `obs` (at least `t0 + 1` observations).
+fn first_context(memory: MemoryModel, obs: &[Observation]) -> Context {
+    let t0 = memory.first_complete_step();
+    let mut w = memory.window();
+    for o in &obs[..t0] {
+        w.push_perception(o.perception);
+        w.push_action(o.action);
+    }
+    w.push_perception(obs[t0].perception);
+    memory.context(&w)
 }
 
 #[derive(Debug, Clone)]
 struct DenseTable {
     layout: DenseLayout,
-    /// `log phi` at `index * 80 + a * 16 + x'`.
+    /// `log phi` at `index * |Y| |X| + a * |X| + x'`.
     log_phi: Vec<f64>,
 }
 
@@ -231,14 +388,8 @@ impl Learner for PfaParams {
     type Model = Pfa;
 
     fn fit(&self, traces: &[Trace], label: &str) -> Result<Pfa> {
-        // TODO(issue 9): sized for the traces' schema (`training_schema`).
-        let memory = self.memory;
-        if memory.context_bits() > 64 {
-            return Err(Error::Invalid(format!(
-                "the PFA packs a context into at most 64 bits; memory {memory} needs {}",
-                memory.context_bits()
-            )));
-        }
+        let (schema, memory) = training_schema(traces, self.memory, "the PFA", 128)?;
+        let sigma = sigma_of(self.alphabet, &schema)?;
         let t0 = memory.first_complete_step();
         if traces.iter().all(|t| t.len() <= t0) {
             return Err(Error::Invalid(format!(
@@ -255,109 +406,189 @@ impl Learner for PfaParams {
             )));
         }
         let internal = |e: String| Error::Invalid(format!("internal count error: {e}"));
-        match DenseLayout::new(memory) {
+        let layout = DenseLayout::new(memory)
+            .filter(|l| traces.iter().all(|t| l.takes(&t.observations)));
+        let shape = Shape {
+            memory,
+            schema,
+            alphabet: self.alphabet,
+            sigma,
+        };
+        match layout {
             Some(layout) => {
                 let (states, transitions) = count_dense(layout, memory, traces);
-                Pfa::from_sorted(label, memory, self.alphabet, states, transitions)
-                    .map_err(internal)
+                Pfa::from_shape(label, shape, states, transitions).map_err(internal)
             }
             None => {
-                let bits = memory.context_bits();
-                let store = if bits + LABEL_BITS <= 64 {
-                    SparseCounts::from_events(
-                        bits,
-                        LABEL_BITS,
-                        sparse_events::<u64>(memory, traces),
-                    )
+                let labels = Labels::of(memory);
+                let bits = memory.context_bits().min(64);
+                let contexts = if memory.is_hashed() {
+                    hashed_contexts(memory, traces)
                 } else {
-                    SparseCounts::from_events(
-                        bits,
-                        LABEL_BITS,
-                        sparse_events::<u128>(memory, traces),
-                    )
+                    Vec::new()
+                };
+                let store = if bits + labels.bits <= 64 {
+                    store_of(labels, bits, sparse_events::<u64>(memory, labels, traces))
+                } else {
+                    store_of(labels, bits, sparse_events::<u128>(memory, labels, traces))
                 }
                 .map_err(internal)?;
-                Ok(Pfa::from_store(label, memory, self.alphabet, store))
+                let contexts = if memory.is_hashed() {
+                    (0..store.len())
+                        .map(|r| {
+                            let key = store.key(r);
+                            let i = contexts
+                                .binary_search_by_key(&key, |p| p.0)
+                                .map_err(|_| internal(format!("key {key} has no context")))?;
+                            Ok(contexts[i].1)
+                        })
+                        .collect::<Result<Vec<u128>>>()?
+                } else {
+                    Vec::new()
+                };
+                Ok(Pfa::from_store(label, shape, store, contexts))
             }
         }
     }
+}
+
+/// What a PFA is over: its memory (packed for the schema), the schema, the alphabet setting and
+/// `|Sigma|`.
+struct Shape {
+    memory: MemoryModel,
+    schema: Arc<Schema>,
+    alphabet: u8,
+    sigma: u8,
+}
+
+/// A store of packed events, with byte labels when they fit.
+fn store_of<K: PackedKey>(
+    labels: Labels,
+    bits: u32,
+    keys: Vec<K>,
+) -> std::result::Result<Store, String> {
+    Ok(if labels.narrow() {
+        Store::Narrow(SparseCounts::from_events(bits, labels.bits, keys)?)
+    } else {
+        Store::Wide(SparseCounts::from_events(bits, labels.bits, keys)?)
+    })
+}
+
+/// A store from sorted `(packed, count)` runs, with byte labels when they fit.
+fn store_of_runs(
+    labels: Labels,
+    bits: u32,
+    runs: Vec<(u128, u32)>,
+) -> std::result::Result<Store, String> {
+    Ok(if labels.narrow() {
+        Store::Narrow(SparseCounts::from_sorted_runs(bits, labels.bits, runs)?)
+    } else {
+        Store::Wide(SparseCounts::from_sorted_runs(bits, labels.bits, runs)?)
+    })
+}
+
+/// `(key, context)` of every state of a hashed memory, sorted by key, one per key. Two contexts
+/// sharing a key (probability about `n^2 / 2^65`) would share their counts; the first is kept.
+fn hashed_contexts(memory: MemoryModel, traces: &[Trace]) -> Vec<(u64, u128)> {
+    let t0 = memory.first_complete_step();
+    let mut v = Vec::new();
+    for trace in traces {
+        let mut w = memory.window();
+        for (t, o) in trace.observations.iter().enumerate() {
+            w.push_perception(o.perception);
+            if t >= t0 {
+                let c = memory.context(&w);
+                v.push((memory.key(c), c.0));
+            }
+            w.push_action(o.action);
+        }
+    }
+    v.sort_unstable();
+    v.dedup_by_key(|p| p.0);
+    v
 }
 
 fn count_dense(
     layout: DenseLayout,
     memory: MemoryModel,
     traces: &[Trace],
-) -> (Vec<(u64, StateRow)>, Vec<TransitionCount>) {
+) -> (Vec<(u128, StateRow)>, Vec<TransitionCount>) {
     let t0 = memory.first_complete_step();
     let n = layout.size();
-    let mut trans = vec![0u64; n * 80];
-    let mut ends = vec![0u64; n * 5];
+    let (nx, ny, row) = (layout.nx, layout.ny, layout.row_len());
+    let mut trans = vec![0u64; n * row];
+    let mut ends = vec![0u64; n * ny];
     for trace in traces {
         let obs = &trace.observations;
         if obs.len() <= t0 {
             continue;
         }
-        let first = layout.first_index(memory, obs);
+        let first = layout
+            .index_of(memory, first_context(memory, obs))
+            .expect("the layout takes the trace");
         let (mut p, mut a) = (first & layout.pmask, first >> layout.pbits);
         for w in obs[t0..].windows(2) {
             let y = w[0].action.index();
             let x1 = w[1].perception.index();
-            trans[(p | a << layout.pbits) * 80 + y * 16 + x1] += 1;
+            trans[(p | a << layout.pbits) * row + y * nx + x1] += 1;
             layout.next(&mut p, &mut a, y, x1);
         }
         let y = obs[obs.len() - 1].action.index();
-        ends[(p | a << layout.pbits) * 5 + y] += 1;
+        ends[(p | a << layout.pbits) * ny + y] += 1;
     }
-    let mut found: Vec<(u64, usize)> = Vec::new();
+    let mut found: Vec<(u128, usize)> = Vec::new();
     for s in 0..n {
-        let any = trans[s * 80..s * 80 + 80].iter().any(|&c| c > 0)
-            || ends[s * 5..s * 5 + 5].iter().any(|&c| c > 0);
+        let any = trans[s * row..s * row + row].iter().any(|&c| c > 0)
+            || ends[s * ny..s * ny + ny].iter().any(|&c| c > 0);
         if any {
             let ctx = layout
                 .context_of(memory, s)
                 .expect("counted index is a context");
-            found.push((memory.key(ctx), s));
+            found.push((ctx.0, s));
         }
     }
     found.sort_unstable();
     let mut states = Vec::with_capacity(found.len());
     let mut transitions = Vec::new();
     for (ctx, s) in found {
-        let mut row = StateRow::default();
-        for y in 0..5 {
-            row.actions[y] = ends[s * 5 + y];
-            for x in 0..16 {
-                let c = trans[s * 80 + y * 16 + x];
+        let mut r = StateRow::default();
+        for y in 0..ny {
+            r.actions[y] = ends[s * ny + y];
+            for x in 0..nx {
+                let c = trans[s * row + y * nx + x];
                 if c > 0 {
-                    row.actions[y] += c;
-                    row.out += c;
-                    transitions.push((ctx, y as u8, x as u8, c));
+                    r.actions[y] += c;
+                    r.out += c;
+                    transitions.push((ctx, y as u8, x as u32, c));
                 }
             }
         }
-        states.push((ctx, row));
+        states.push((ctx, r));
     }
     (states, transitions)
 }
 
-/// One packed `(mix(q_t), y_t, x_{t+1} or END)` per step with a state, to be sorted and counted.
-fn sparse_events<K: PackedKey>(memory: MemoryModel, traces: &[Trace]) -> Vec<K> {
+/// One packed `(mix(key(q_t)), y_t, x_{t+1} or END)` per step with a state, to be sorted and
+/// counted.
+fn sparse_events<K: PackedKey>(memory: MemoryModel, labels: Labels, traces: &[Trace]) -> Vec<K> {
     let t0 = memory.first_complete_step();
-    let bits = memory.context_bits();
+    let bits = memory.context_bits().min(64);
     let n = traces.iter().map(|t| t.len().saturating_sub(t0)).sum();
     let mut keys = Vec::with_capacity(n);
     for trace in traces {
         let obs = &trace.observations;
-        let mut w = ContextWindow::new();
+        let mut w = memory.window();
         for (t, o) in obs.iter().enumerate() {
             w.push_perception(o.perception);
             if t >= t0 {
                 let y = o.action.index();
-                let x = obs.get(t + 1).map_or(END, |n| n.perception.index());
+                let x = obs
+                    .get(t + 1)
+                    .map_or(labels.end, |n| u64::from(n.perception.code()));
                 keys.push(K::pack(
                     mix(memory.key(memory.context(&w)), bits),
-                    store_label(y, x),
-                    LABEL_BITS,
+                    labels.label(y, x),
+                    labels.bits,
                 ));
             }
             w.push_action(o.action);
@@ -368,22 +599,43 @@ fn sparse_events<K: PackedKey>(memory: MemoryModel, traces: &[Trace]) -> Vec<K> 
 
 impl Pfa {
     /// A PFA from its counts, both sorted (states by context, transitions by `(q, a, x')`), checked
-    /// for consistency; the error says what is wrong.
+    /// for consistency; `memory` is packed for `schema`. The error says what is wrong.
     pub(crate) fn from_sorted(
         label: &str,
         memory: MemoryModel,
+        schema: Arc<Schema>,
         alphabet: u8,
-        states: Vec<(u64, StateRow)>,
+        states: Vec<(u128, StateRow)>,
         transitions: Vec<TransitionCount>,
     ) -> std::result::Result<Pfa, String> {
         PfaParams::new(memory)
             .with_alphabet(alphabet)
             .map_err(|e| e.to_string())?;
+        let sigma = sigma_of(alphabet, &schema).map_err(|e| e.to_string())?;
+        let memory = memory.for_schema(&schema).map_err(|e| e.to_string())?;
+        let shape = Shape {
+            memory,
+            schema,
+            alphabet,
+            sigma,
+        };
+        Pfa::from_shape(label, shape, states, transitions)
+    }
+
+    fn from_shape(
+        label: &str,
+        shape: Shape,
+        states: Vec<(u128, StateRow)>,
+        transitions: Vec<TransitionCount>,
+    ) -> std::result::Result<Pfa, String> {
+        let memory = shape.memory;
+        let ny = shape.schema.action_count();
+        let nx = shape.schema.perception_count();
         for (i, (ctx, row)) in states.iter().enumerate() {
             memory
-                .check_context(u128::from(*ctx))
+                .check_context(*ctx)
                 .map_err(|e| format!("state {i}: {e}"))?;
-            if !memory.is_complete(Context(u128::from(*ctx))) {
+            if !memory.is_complete(Context(*ctx)) {
                 return Err(format!("state {i}: context {ctx} holds padding"));
             }
             if i > 0 && states[i - 1].0 >= *ctx {
@@ -391,11 +643,13 @@ impl Pfa {
                     "state {i}: contexts not in strictly ascending order"
                 ));
             }
-            if row.total() == 0 || row.out > row.total() {
+            if row.total() == 0 || row.out > row.total() || row.actions[ny..].iter().any(|&c| c > 0)
+            {
                 return Err(format!(
-                    "state {i}: counts {:?} with {} successors (need a positive total at least \
-                     the successors)",
-                    row.actions, row.out
+                    "state {i}: counts {:?} with {} successors (need {ny} actions, a positive \
+                     total at least the successors)",
+                    &row.actions[..ny],
+                    row.out
                 ));
             }
         }
@@ -408,10 +662,14 @@ impl Pfa {
             if r == states.len() || states[r].0 != ctx {
                 return Err(format!("transition {i}: context {ctx} is not a state"));
             }
-            if a >= 5 || x >= 16 || c == 0 {
+            // The unknown perception (`|X| + 1`) is a valid successor of a trace that held one.
+            if usize::from(a) >= ny || x > nx + 1 || x == nx || c == 0 {
                 return Err(format!(
-                    "transition {i}: action {a} (0..4), next perception {x} (0..15), count {c} \
-                     (positive)"
+                    "transition {i}: action {a} (0..{}), next perception {x} (0..{}, or the \
+                     unknown {}), count {c} (positive)",
+                    ny - 1,
+                    nx - 1,
+                    nx + 1
                 ));
             }
             let prev = i.checked_sub(1).map(|p| transitions[p]);
@@ -423,11 +681,14 @@ impl Pfa {
         }
         for (r, (ctx, row)) in states.iter().enumerate() {
             let s = &sums[r];
-            if s.out != row.out || (0..5).any(|a| s.actions[a] > row.actions[a]) {
+            if s.out != row.out || (0..ny).any(|a| s.actions[a] > row.actions[a]) {
                 return Err(format!(
                     "state {ctx}: transitions {:?} (total {}) disagree with its counts {:?} \
                      ({} with a successor)",
-                    s.actions, s.out, row.actions, row.out
+                    &s.actions[..ny],
+                    s.out,
+                    &row.actions[..ny],
+                    row.out
                 ));
             }
         }
@@ -441,46 +702,76 @@ impl Pfa {
                     .into(),
             );
         }
-        let bits = memory.context_bits();
+        let labels = Labels::of(memory);
+        let bits = memory.context_bits().min(64);
         let mut runs: Vec<(u128, u32)> = Vec::with_capacity(transitions.len() + states.len());
         let mut t = transitions.iter().peekable();
         for (r, &(ctx, row)) in states.iter().enumerate() {
-            let h = mix(ctx, bits);
-            for a in 0..5 {
+            let h = mix(memory.key(Context(ctx)), bits);
+            for a in 0..ny {
                 while let Some(&(_, _, x, c)) =
                     t.next_if(|tr| tr.0 == ctx && usize::from(tr.1) == a)
                 {
                     runs.push((
-                        u128::pack(h, store_label(a, usize::from(x)), LABEL_BITS),
+                        u128::pack(h, labels.label(a, u64::from(x)), labels.bits),
                         c as u32,
                     ));
                 }
                 let ends = row.actions[a] - sums[r].actions[a];
                 if ends > 0 {
-                    runs.push((u128::pack(h, store_label(a, END), LABEL_BITS), ends as u32));
+                    runs.push((
+                        u128::pack(h, labels.label(a, labels.end), labels.bits),
+                        ends as u32,
+                    ));
                 }
             }
         }
         runs.sort_unstable_by_key(|p| p.0);
-        let store = SparseCounts::from_sorted_runs(bits, LABEL_BITS, runs)?;
-        Ok(Pfa::from_store(label, memory, alphabet, store))
+        let store = store_of_runs(labels, bits, runs)?;
+        let contexts = if memory.is_hashed() {
+            let mut by_key: Vec<(u64, u128)> = states
+                .iter()
+                .map(|s| (memory.key(Context(s.0)), s.0))
+                .collect();
+            by_key.sort_unstable();
+            if by_key.windows(2).any(|w| w[0].0 == w[1].0) {
+                return Err("two states share a 64-bit key".into());
+            }
+            (0..store.len())
+                .map(|r| {
+                    let k = store.key(r);
+                    by_key[by_key
+                        .binary_search_by_key(&k, |p| p.0)
+                        .expect("every row is a state")]
+                    .1
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
+        Ok(Pfa::from_store(label, shape, store, contexts))
     }
 
     /// A PFA over a checked store of counts.
-    fn from_store(label: &str, memory: MemoryModel, alphabet: u8, store: SparseCounts) -> Pfa {
-        let q = state_count(memory, alphabet);
-        let total = (0..store.len())
-            .flat_map(|r| store.row(r))
-            .map(|(_, c)| u64::from(c))
-            .sum();
+    fn from_store(label: &str, shape: Shape, store: Store, contexts: Vec<u128>) -> Pfa {
+        let memory = shape.memory;
+        let q = state_count(memory, shape.sigma);
+        let mut total = 0u64;
+        for r in 0..store.len() {
+            store.for_row(r, |_, c| total += u64::from(c));
+        }
         let mut pfa = Pfa {
             label: label.to_owned(),
             memory,
-            alphabet,
+            schema: shape.schema,
+            alphabet: shape.alphabet,
+            sigma: shape.sigma,
+            labels: Labels::of(memory),
             store,
+            contexts,
             total,
             q,
-            q_sigma: q * f64::from(alphabet),
+            q_sigma: q * f64::from(shape.sigma),
             dense: None,
         };
         pfa.dense = DenseLayout::new(memory).map(|layout| pfa.dense_table(layout));
@@ -490,13 +781,40 @@ impl Pfa {
     /// The counts of row `r` of the store.
     fn state_row(&self, r: usize) -> StateRow {
         let mut row = StateRow::default();
-        for (l, c) in self.store.row(r) {
-            row.actions[usize::from(l >> 5)] += u64::from(c);
-            if usize::from(l & 31) != END {
+        let labels = self.labels;
+        self.store.for_row(r, |l, c| {
+            row.actions[labels.action(l)] += u64::from(c);
+            if !labels.is_end(l) {
                 row.out += u64::from(c);
             }
-        }
+        });
         row
+    }
+
+    /// The full context of row `r`.
+    fn row_context(&self, r: usize) -> u128 {
+        if self.memory.is_hashed() {
+            self.contexts[r]
+        } else {
+            u128::from(self.store.key(r))
+        }
+    }
+
+    /// `(context, row)` in context order.
+    fn sorted_rows(&self) -> Vec<(u128, usize)> {
+        let mut v: Vec<(u128, usize)> = (0..self.store.len())
+            .map(|r| (self.row_context(r), r))
+            .collect();
+        v.sort_unstable_by_key(|p| p.0);
+        v
+    }
+
+    /// The store row of a context: its key's row, and for a hashed memory only if the row is that
+    /// context's (a context sharing the key of another is unseen).
+    #[inline]
+    fn find(&self, ctx: Context) -> Option<usize> {
+        let r = self.store.find(self.memory.key(ctx))?;
+        (!self.memory.is_hashed() || self.contexts[r] == ctx.0).then_some(r)
     }
 
     /// `ln(#out q + |Q| |Sigma|)` of row `r`.
@@ -506,14 +824,18 @@ impl Pfa {
     }
 
     fn dense_table(&self, layout: DenseLayout) -> DenseTable {
-        let mut log_phi = vec![-self.q_sigma.ln(); layout.size() * 80];
+        let (nx, row) = (layout.nx, layout.row_len());
+        let mut log_phi = vec![-self.q_sigma.ln(); layout.size() * row];
         for r in 0..self.store.len() {
-            let base = layout.index_of(self.memory, Context(u128::from(self.store.key(r)))) * 80;
+            let Some(index) = layout.index_of(self.memory, Context(self.row_context(r))) else {
+                continue;
+            };
+            let base = index * row;
             let d = self.log_denom(r);
-            for a in 0..5 {
-                for x in 0..16 {
-                    let c = self.store.count(r, store_label(a, x));
-                    log_phi[base + a * 16 + x] = (f64::from(c) + 1.0).ln() - d;
+            for a in 0..layout.ny {
+                for x in 0..nx {
+                    let c = self.store.count(r, self.labels.label(a, x as u64));
+                    log_phi[base + a * nx + x] = (f64::from(c) + 1.0).ln() - d;
                 }
             }
         }
@@ -521,27 +843,38 @@ impl Pfa {
     }
 
     /// The counts, sorted as [`Pfa::from_sorted`] takes them.
-    pub(crate) fn sorted_counts(&self) -> (Vec<(u64, StateRow)>, Vec<TransitionCount>) {
-        let order = self.store.sorted_rows();
+    pub(crate) fn sorted_counts(&self) -> (Vec<(u128, StateRow)>, Vec<TransitionCount>) {
+        let order = self.sorted_rows();
         let states = order.iter().map(|&(k, r)| (k, self.state_row(r))).collect();
+        let labels = self.labels;
         // Labels ascend within a row, so (q, a, x') order follows.
-        let transitions = order
-            .iter()
-            .flat_map(|&(k, r)| {
-                self.store
-                    .row(r)
-                    .filter(|&(l, _)| usize::from(l & 31) != END)
-                    .map(move |(l, c)| (k, l >> 5, l & 31, u64::from(c)))
-            })
-            .collect();
+        let mut transitions = Vec::new();
+        for &(k, r) in &order {
+            self.store.for_row(r, |l, c| {
+                if !labels.is_end(l) {
+                    transitions.push((
+                        k,
+                        labels.action(l) as u8,
+                        labels.next(l) as u32,
+                        u64::from(c),
+                    ));
+                }
+            });
+        }
         (states, transitions)
     }
 
+    /// The alphabet setting: 5 (every action) or 4 (the thesis's moves).
     pub fn alphabet(&self) -> u8 {
         self.alphabet
     }
 
-    /// `|Q| = 16^k |Sigma|^j` with this automaton's alphabet (Model 3: 1280, or 1024 with 4).
+    /// `|Sigma|`: the schema's `|Y|`, or 4 under the thesis's alphabet.
+    pub fn sigma(&self) -> u8 {
+        self.sigma
+    }
+
+    /// `|Q| = |X|^k |Sigma|^j` with this automaton's alphabet (Model 3: 1280, or 1024 with 4).
     pub fn state_count(&self) -> f64 {
         self.q
     }
@@ -565,41 +898,64 @@ impl Pfa {
 
     /// The seen states and their counts, in ascending context order.
     pub fn states(&self) -> impl Iterator<Item = (Context, StateRow)> + '_ {
-        self.store
-            .sorted_rows()
+        self.sorted_rows()
             .into_iter()
-            .map(|(k, r)| (Context(u128::from(k)), self.state_row(r)))
+            .map(|(k, r)| (Context(k), self.state_row(r)))
     }
 
-    /// `#(q, a)` per action and `#q` (zeros for an unseen or incomplete context).
-    pub fn action_counts(&self, ctx: Context) -> ([u64; 5], u64) {
-        match self.store.find(self.memory.key(ctx)) {
+    /// `#(q, a)` per action (the schema's `|Y|`, zeros after) and `#q` (zeros for an unseen or
+    /// incomplete context).
+    pub fn action_counts(&self, ctx: Context) -> ([u64; MAX_ACTIONS], u64) {
+        match self.find(ctx) {
             Some(r) => {
                 let row = self.state_row(r);
                 (row.actions, row.total())
             }
-            None => ([0; 5], 0),
+            None => ([0; MAX_ACTIONS], 0),
         }
     }
 
     /// `#(q, a, q')` for the successor reached with `a` and next perception `x`.
     pub fn transition_count(&self, ctx: Context, a: Action, x: Perception) -> u64 {
-        self.store.find(self.memory.key(ctx)).map_or(0, |r| {
-            u64::from(self.store.count(r, store_label(a.index(), x.index())))
+        if a.index() >= self.schema.action_count() || x.code() >= self.labels.end as u32 + 2 {
+            return 0;
+        }
+        self.find(ctx).map_or(0, |r| {
+            u64::from(
+                self.store
+                    .count(r, self.labels.label(a.index(), u64::from(x.code()))),
+            )
         })
     }
 
-    /// The transitions seen from a state: `(a, x', #(q, a, q'))`.
+    /// `sum_x' #(q, a, x')` per action: the occurrences of `(q, a)` with a successor.
+    pub fn out_counts(&self, ctx: Context) -> [u64; MAX_ACTIONS] {
+        let mut out = [0; MAX_ACTIONS];
+        if let Some(r) = self.find(ctx) {
+            let labels = self.labels;
+            self.store.for_row(r, |l, c| {
+                if !labels.is_end(l) {
+                    out[labels.action(l)] += u64::from(c);
+                }
+            });
+        }
+        out
+    }
+
+    /// The transitions seen from a state: `(a, x', #(q, a, q'))`, ascending.
     pub fn seen_transitions(&self, ctx: Context) -> Vec<(Action, Perception, u64)> {
         let mut v = Vec::new();
-        for a in Action::GRID {
-            for x in 0..16 {
-                let x = Perception::from_code(x).expect("code below 16");
-                let c = self.transition_count(ctx, a, x);
-                if c > 0 {
-                    v.push((a, x, c));
+        if let Some(r) = self.find(ctx) {
+            let labels = self.labels;
+            self.store.for_row(r, |l, c| {
+                if !labels.is_end(l) {
+                    v.push((
+                        Action::new(labels.action(l) as u8),
+                        Perception::new(labels.next(l) as u32),
+                        u64::from(c),
+                    ));
                 }
-            }
+            });
         }
         v
     }
@@ -621,25 +977,22 @@ impl Pfa {
     }
 
     fn phi_denominator(&self, ctx: Context) -> f64 {
-        self.store
-            .find(self.memory.key(ctx))
-            .map_or(0, |r| self.state_row(r).out) as f64
-            + self.q_sigma
+        self.find(ctx).map_or(0, |r| self.state_row(r).out) as f64 + self.q_sigma
     }
 
     /// `log phi(q, a, q')` from the store row of `q` (`usize::MAX`: unseen) and the label of
     /// `(a, x')`.
     #[inline]
-    fn log_phi_row(&self, r: usize, want: u8) -> f64 {
+    fn log_phi_row<L: Label>(&self, store: &SparseCounts<L>, r: usize, want: u64) -> f64 {
         if r == usize::MAX {
             return -self.q_sigma.ln();
         }
         let (mut c, mut out) = (0u32, 0u64);
-        for (l, n) in self.store.row(r) {
+        for (l, n) in store.row(r) {
             if l == want {
                 c = n;
             }
-            if usize::from(l & 31) != END {
+            if !self.labels.is_end(l) {
                 out += u64::from(n);
             }
         }
@@ -655,35 +1008,54 @@ impl Pfa {
         if m < t0 + 1 {
             return;
         }
-        let mut w = ContextWindow::new();
+        let first = first_context(self.memory, obs);
+        f(t0, self.iota(first).ln());
+        if let Some(DenseTable { layout, log_phi }) = &self.dense {
+            let layout = *layout;
+            if layout.takes(obs) {
+                let (nx, row) = (layout.nx, layout.row_len());
+                let s0 = layout
+                    .index_of(self.memory, first)
+                    .expect("the layout takes the trace");
+                let (mut p, mut a) = (s0 & layout.pmask, s0 >> layout.pbits);
+                for (t, pair) in obs[t0..].windows(2).enumerate() {
+                    let y = pair[0].action.index();
+                    let x1 = pair[1].perception.index();
+                    f(
+                        t0 + t + 1,
+                        log_phi[(p | a << layout.pbits) * row + y * nx + x1],
+                    );
+                    layout.next(&mut p, &mut a, y, x1);
+                }
+                return;
+            }
+        }
+        with_store!(&self.store, s => self.sparse_factors(s, obs, f))
+    }
+
+    /// The `phi` factors of [`Pfa::for_each_factor`] from the store.
+    fn sparse_factors<L: Label>(
+        &self,
+        store: &SparseCounts<L>,
+        obs: &[Observation],
+        mut f: impl FnMut(usize, f64),
+    ) {
+        let m = obs.len();
+        let t0 = self.memory.first_complete_step();
+        let mut w = self.memory.window();
         for o in &obs[..t0] {
             w.push_perception(o.perception);
             w.push_action(o.action);
         }
         w.push_perception(obs[t0].perception);
-        let first = self.memory.context(&w);
-        f(t0, self.iota(first).ln());
-        if let Some(DenseTable { layout, log_phi }) = &self.dense {
-            let layout = *layout;
-            let s0 = layout.index_of(self.memory, first);
-            let (mut p, mut a) = (s0 & layout.pmask, s0 >> layout.pbits);
-            for (t, pair) in obs[t0..].windows(2).enumerate() {
-                let y = pair[0].action.index();
-                let x1 = pair[1].perception.index();
-                f(
-                    t0 + t + 1,
-                    log_phi[(p | a << layout.pbits) * 80 + y * 16 + x1],
-                );
-                layout.next(&mut p, &mut a, y, x1);
-            }
-            return;
-        }
         // Each lookup is a chain of cache misses on a large store: a block of steps looks up
         // together (see `SparseCounts::find_many`) so that the misses overlap.
-        let mut ctx = first;
+        let mut ctx = self.memory.context(&w);
         let mut states = [0u64; FIND_BLOCK];
-        let mut wanted = [0u8; FIND_BLOCK];
+        let mut contexts = [0u128; FIND_BLOCK];
+        let mut wanted = [0u64; FIND_BLOCK];
         let mut rows = [0usize; FIND_BLOCK];
+        let hashed = self.memory.is_hashed();
         let mut t = t0;
         while t + 1 < m {
             let n = (m - 1 - t).min(FIND_BLOCK);
@@ -691,17 +1063,23 @@ impl Pfa {
                 let y = obs[t + s].action;
                 let x1 = obs[t + s + 1].perception;
                 states[s] = self.memory.key(ctx);
-                wanted[s] = store_label(y.index(), x1.index());
+                contexts[s] = ctx.0;
+                wanted[s] = self.labels.label(y.index(), u64::from(x1.code()));
                 w.push_action(y);
                 w.push_perception(x1);
                 ctx = self.memory.context(&w);
             }
-            self.store.find_many(&states[..n], &mut rows[..n]);
+            store.find_many(&states[..n], &mut rows[..n]);
+            for s in 0..n {
+                if hashed && rows[s] != usize::MAX && self.contexts[rows[s]] != contexts[s] {
+                    rows[s] = usize::MAX;
+                }
+            }
             for &r in rows[..n].iter().filter(|&&r| r != usize::MAX) {
-                self.store.prefetch_row(r);
+                store.prefetch_row(r);
             }
             for s in 0..n {
-                f(t + s + 1, self.log_phi_row(rows[s], wanted[s]));
+                f(t + s + 1, self.log_phi_row(store, rows[s], wanted[s]));
             }
             t += n;
         }
@@ -711,6 +1089,7 @@ impl Pfa {
     pub fn heap_bytes(&self) -> usize {
         self.label.capacity()
             + self.store.heap_bytes()
+            + self.contexts.capacity() * 16
             + self.dense.as_ref().map_or(0, |d| d.log_phi.capacity() * 8)
     }
 }
@@ -725,18 +1104,26 @@ impl Policy for Pfa {
     }
 
     fn distribution(&self, ctx: Context) -> ActionDist {
+        let ny = self.schema.action_count();
         let (counts, n) = self.action_counts(ctx);
         let denom = n as f64 + self.q_sigma;
-        let mut d = counts.map(|c| (c as f64 + self.q) / denom);
+        let mut d = [0.0; MAX_ACTIONS];
+        for (p, &c) in d.iter_mut().zip(&counts[..ny]) {
+            *p = (c as f64 + self.q) / denom;
+        }
         let sum: f64 = d.iter().sum();
         for p in &mut d {
             *p /= sum;
         }
-        dist_of(&d)
+        dist_of(&d[..ny])
     }
 
     fn is_stochastic(&self) -> bool {
         true
+    }
+
+    fn schema(&self) -> Arc<Schema> {
+        Arc::clone(&self.schema)
     }
 }
 
@@ -786,6 +1173,7 @@ impl SequenceModel for Pfa {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::agents::ContextWindow;
 
     fn o(x: u8, y: Action) -> Observation {
         Observation::new(Perception::from_code(x).unwrap(), y)
@@ -848,7 +1236,7 @@ mod tests {
         close(d[1], 16.0 / 84.0);
         assert_eq!(
             pfa.action_counts(MemoryModel::MODEL1.context(&window(&[1]))),
-            ([3, 0, 1, 0, 0], 4)
+            (crate::agents::dist_of(&[3.0, 0.0, 1.0, 0.0, 0.0]).map(|c| c as u64), 4)
         );
     }
 

@@ -11,11 +11,12 @@
 //!   in their episode. It is the printed formula except for each episode's last step (one
 //!   observation in 1500), so the two agree to about 1e-4; both are kept to show it.
 //! - [`PfaReading::Smoothed`]: Laplace with a light `alpha` (default 1),
-//!   `(#(q, a) + alpha) / (#q + 5 alpha)`, sampled.
+//!   `(#(q, a) + alpha) / (#q + |Y| alpha)`, sampled.
 //! - [`PfaReading::Argmax`]: the most frequent action of the context (ties to the lowest action
 //!   code), a deterministic policy.
 //!
-//! Every reading of an unseen or incomplete context is uniform (argmax: `up`).
+//! Every reading of an unseen or incomplete context is uniform over the schema's `|Y|` actions
+//! (argmax: the first action), and every distribution is zero past them.
 //!
 //! **The default is [`PfaReading::Smoothed`]**: the thesis says its PFA is the one stochastic model
 //! and that its clones sample (Sections 4.5.1-4.5.2), and of the sampled readings the light smoothing
@@ -30,14 +31,15 @@
 //! report prints the study beside the tables.
 
 use super::pfa::{Pfa, PfaParams};
-use crate::agents::{ActionDist, Context, MemoryModel, Policy, dist_of};
+use crate::agents::{ActionDist, Context, MemoryModel, Policy, dist_of, uniform_dist};
 use crate::error::{Error, Result};
 use crate::learn::{Encoding, Learner, LearnerParams};
 use crate::trace::Trace;
-use crate::world::{Action, Perception};
+use crate::world::Schema;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
+use std::sync::Arc;
 
 /// A reading of the PFA's action distribution (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
@@ -47,7 +49,7 @@ pub enum PfaReading {
     Printed,
     /// The normalised sum of `phi(q, a, q')` over `q'`, sampled.
     Phi,
-    /// `(#(q, a) + alpha) / (#q + 5 alpha)`, sampled.
+    /// `(#(q, a) + alpha) / (#q + |Y| alpha)`, sampled.
     #[default]
     Smoothed,
     /// The most frequent action, deterministic.
@@ -154,10 +156,16 @@ impl std::ops::Deref for PfaPolicy {
     }
 }
 
-fn normalised(counts: [f64; Action::GRID_COUNT]) -> ActionDist {
-    let mut d = dist_of(&counts);
-    crate::learn::features::normalise(&mut d);
-    d
+/// The values (one per action of the schema) over their sum, zeros after; all zero (no evidence)
+/// gives the uniform distribution.
+fn normalised(values: &[f64]) -> ActionDist {
+    let sum: f64 = values.iter().sum();
+    if sum > 0.0 && sum.is_finite() {
+        let d: Vec<f64> = values.iter().map(|v| v / sum).collect();
+        dist_of(&d)
+    } else {
+        uniform_dist(values.len())
+    }
 }
 
 impl Policy for PfaPolicy {
@@ -170,7 +178,9 @@ impl Policy for PfaPolicy {
     }
 
     fn distribution(&self, ctx: Context) -> ActionDist {
+        let ny = self.pfa.schema().action_count();
         let (counts, n) = self.pfa.action_counts(ctx);
+        let counts = &counts[..ny];
         match self.reading {
             PfaReading::Printed => self.pfa.distribution(ctx),
             PfaReading::Phi => {
@@ -178,27 +188,31 @@ impl Policy for PfaPolicy {
                 // the shared denominator cancels in the normalisation.
                 // |Q| over the automaton's own alphabet, as its phi is smoothed.
                 let q = self.pfa.state_count();
-                let d: [f64; Action::GRID_COUNT] = std::array::from_fn(|a| {
-                    let seen: u64 = (0..16u8)
-                        .map(|x| {
-                            let x = Perception::from_code(x).expect("code below 16");
-                            self.pfa.transition_count(ctx, Action::GRID[a], x)
-                        })
-                        .sum();
-                    seen as f64 + q
-                });
-                normalised(d)
+                let out = self.pfa.out_counts(ctx);
+                let d: Vec<f64> = out[..ny].iter().map(|&c| c as f64 + q).collect();
+                normalised(&d)
             }
             PfaReading::Smoothed => {
-                let denom = n as f64 + Action::GRID_COUNT as f64 * self.alpha;
-                dist_of(&counts.map(|c| (c as f64 + self.alpha) / denom))
+                let denom = n as f64 + ny as f64 * self.alpha;
+                let d: Vec<f64> = counts
+                    .iter()
+                    .map(|&c| (c as f64 + self.alpha) / denom)
+                    .collect();
+                dist_of(&d)
             }
-            PfaReading::Argmax => normalised(counts.map(|c| c as f64)),
+            PfaReading::Argmax => {
+                let d: Vec<f64> = counts.iter().map(|&c| c as f64).collect();
+                normalised(&d)
+            }
         }
     }
 
     fn is_stochastic(&self) -> bool {
         self.reading != PfaReading::Argmax
+    }
+
+    fn schema(&self) -> Arc<Schema> {
+        Policy::schema(&self.pfa)
     }
 }
 

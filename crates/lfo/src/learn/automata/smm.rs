@@ -489,7 +489,14 @@ impl StoredModel for Smm {
             SmmFileCounts {
                 states: self.states() as u32,
                 rows,
-                contexts: self.context.policy().sorted_counts(),
+                // TODO(issue 9): the SMM's file keeps the thesis's five actions and 64-bit contexts.
+                contexts: self
+                    .context
+                    .policy()
+                    .sorted_counts()
+                    .into_iter()
+                    .map(|(c, r)| (c as u64, std::array::from_fn(|y| r[y])))
+                    .collect(),
             },
         )
     }
@@ -548,9 +555,23 @@ impl StoredModel for Smm {
             }
         }
         // The fallback is trained with the transducer's defaults (Witten-Bell).
-        let context =
-            Transducer::from_sorted(label, memory, Smoothing::WittenBell, counts.contexts)
-                .map_err(|e| format!("contexts: {e}"))?;
+        let contexts = counts
+            .contexts
+            .into_iter()
+            .map(|(c, r)| {
+                let mut row = [0; crate::world::MAX_ACTIONS];
+                row[..5].copy_from_slice(&r);
+                (u128::from(c), row)
+            })
+            .collect();
+        let context = Transducer::from_sorted(
+            label,
+            memory,
+            Arc::clone(&_schema),
+            Smoothing::WittenBell,
+            contexts,
+        )
+        .map_err(|e| format!("contexts: {e}"))?;
         Ok(Smm {
             label: label.to_owned(),
             memory,

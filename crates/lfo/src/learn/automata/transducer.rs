@@ -12,7 +12,8 @@
 //! ([`backoff_chain`]) drops the oldest action while `j >= k` (and `j > 0`), else the oldest
 //! perception, down to `(1, 0)`: Model 3 `(2,1)` -> `(1,1)` -> `(1,0)`; `(3,2)` -> `(2,2)` ->
 //! `(2,1)` -> `(1,1)` -> `(1,0)`. Below `(1, 0)` comes the empty context (the action unigram,
-//! Witten-Bell smoothed too), and below that the uniform `1/5`, so every probability is positive.
+//! Witten-Bell smoothed too), and below that the uniform `1/|Y|`, so every probability is
+//! positive.
 //! The shorter context is always the most recent part of the longer one
 //! ([`MemoryModel::shorten`]).
 //!
@@ -23,7 +24,7 @@
 //! longer that back off to `c` and saw `y` (for the empty context, the number of `(1, 0)` contexts
 //! that saw `y`). Each level (and the empty context) has its own `D1, D2, D3+` from the
 //! count-of-counts of its `N` ([`kneser_ney_discounts`]); the empty context interpolates with the
-//! uniform `1/5`. Every discount is positive, so every probability is. An unseen context uses its
+//! uniform `1/|Y|`. Every discount is positive, so every probability is. An unseen context uses its
 //! back-off unchanged, as under Witten-Bell.
 //!
 //! **Store.** Only the counts of the full memory are kept, one row per seen context, sorted by a
@@ -37,16 +38,23 @@
 //! at most [`BIG_RUN`] neighbouring rows per level before reaching a stored one. For memories of at
 //! most 13 bits (Models 1-3) the whole table of `log P(y | c)` over every packable context is
 //! precomputed as well.
+//!
+//! **Any schema.** Fields are as wide as the schema's coding, a context's unknown perception is a
+//! code like any other (never trained on, so it backs off), and distributions have the schema's
+//! `|Y|` entries, zeros after. Back-off keys are `u128`, the full context re-packed, never a hash: a
+//! memory wider than 64 bits (a rich schema) is handled like any other, its events sorted as
+//! `u128`, or as `(key, action)` pairs when the key and the action's bits pass 128.
 
-use super::counts::{PackedKey, prefetch};
-use crate::agents::{
-    ACTION_BITS, ActionDist, Context, ContextTable, ContextWindow, MemoryModel, NO_ACTION,
-    NO_PERCEPTION, PERCEPTION_BITS, Policy,
-};
+use super::counts::prefetch;
+use crate::agents::{ActionDist, Context, MemoryModel, Policy, uniform_dist};
 use crate::error::{Error, Result};
-use crate::learn::{Learner, Score, SequenceModel, Structure, log_probs_of_steps, score_of_steps};
+use crate::learn::{
+    Learner, Score, SequenceModel, Structure, log_probs_of_steps, score_of_steps, training_schema,
+};
 use crate::trace::Trace;
+use crate::world::{MAX_ACTIONS, Schema};
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// How a [`Transducer`] smooths its counts over the back-off chain (see the module notes).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
@@ -130,17 +138,58 @@ pub fn backoff_chain(memory: MemoryModel) -> Vec<MemoryModel> {
     std::iter::successors(Some(memory), |m| m.shorter()).collect()
 }
 
-/// Action counts of one context.
-type Row = [u64; 5];
-/// A distribution over the thesis's five actions, as the transducer computes it.
-type Dist5 = [f64; 5];
+/// Action counts of one context: the schema's `|Y|` first, zeros after.
+type Row = [u64; MAX_ACTIONS];
+/// A back-off key: a full context's fields re-packed (see the module notes).
+type Key = u128;
 
 const DENSE_MAX_BITS: u32 = 13;
 
 /// Runs of more than this many rows keep their distribution (see the module notes).
 pub const BIG_RUN: usize = 8;
 
-const LABEL_BITS: u32 = 3;
+/// A sortable `(back-off key, action)` event: packed into a `u64` or `u128` when the key's and the
+/// action's bits fit, a pair otherwise.
+trait Event: Copy + Ord {
+    fn pack(key: Key, y: u8, label_bits: u32) -> Self;
+    fn unpack(self, label_bits: u32) -> (Key, u8);
+}
+
+impl Event for u64 {
+    #[inline]
+    fn pack(key: Key, y: u8, label_bits: u32) -> u64 {
+        (key as u64) << label_bits | u64::from(y)
+    }
+    #[inline]
+    fn unpack(self, label_bits: u32) -> (Key, u8) {
+        (
+            Key::from(self >> label_bits),
+            (self & ((1 << label_bits) - 1)) as u8,
+        )
+    }
+}
+
+impl Event for u128 {
+    #[inline]
+    fn pack(key: Key, y: u8, label_bits: u32) -> u128 {
+        key << label_bits | u128::from(y)
+    }
+    #[inline]
+    fn unpack(self, label_bits: u32) -> (Key, u8) {
+        (self >> label_bits, (self & ((1 << label_bits) - 1)) as u8)
+    }
+}
+
+impl Event for (u128, u8) {
+    #[inline]
+    fn pack(key: Key, y: u8, _: u32) -> (u128, u8) {
+        (key, y)
+    }
+    #[inline]
+    fn unpack(self, _: u32) -> (Key, u8) {
+        self
+    }
+}
 
 /// One element of a context: the `i`-th newest perception or action.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -158,18 +207,18 @@ impl Element {
         }
     }
 
-    fn width(self) -> u32 {
+    fn width(self, memory: MemoryModel) -> u32 {
         match self {
-            Element::Perception(_) => PERCEPTION_BITS,
-            Element::Action(_) => ACTION_BITS,
+            Element::Perception(_) => memory.coding().perception_bits(),
+            Element::Action(_) => memory.coding().action_bits(),
         }
     }
 
-    /// The number of codes it takes, padding included.
-    fn radix(self) -> u64 {
+    /// The number of codes it takes: padding included, and for a perception the unknown one.
+    fn radix(self, memory: MemoryModel) -> u128 {
         match self {
-            Element::Perception(_) => u64::from(NO_PERCEPTION) + 1,
-            Element::Action(_) => u64::from(NO_ACTION) + 1,
+            Element::Perception(_) => u128::from(memory.coding().unknown_perception()) + 1,
+            Element::Action(_) => u128::from(memory.coding().no_action()) + 1,
         }
     }
 }
@@ -179,7 +228,7 @@ impl Element {
 struct KeyLayout {
     /// Per element, most significant first: `(shift in the full context, shift in the key, width,
     /// radix)`.
-    fields: Vec<(u32, u32, u32, u64)>,
+    fields: Vec<(u32, u32, u32, u128)>,
     elements: Vec<Element>,
     /// `drop[l]`: the key bits below the prefix of chain level `l` (0 for the full memory).
     drop: Vec<u32>,
@@ -200,15 +249,15 @@ impl KeyLayout {
         elements.extend(dropped.iter().rev());
         let full = chain[0];
         let mut fields = Vec::with_capacity(elements.len());
-        let mut pos: u32 = elements.iter().map(|e| e.width()).sum();
+        let mut pos: u32 = elements.iter().map(|e| e.width(full)).sum();
         for &e in &elements {
-            pos -= e.width();
-            fields.push((e.shift(full), pos, e.width(), e.radix()));
+            pos -= e.width(full);
+            fields.push((e.shift(full), pos, e.width(full), e.radix(full)));
         }
         let mut drop = vec![0];
         let mut bits = 0;
         for e in &dropped {
-            bits += e.width();
+            bits += e.width(full);
             drop.push(bits);
         }
         KeyLayout {
@@ -220,7 +269,7 @@ impl KeyLayout {
 
     /// The back-off key of a full context.
     #[inline]
-    fn key(&self, ctx: u64) -> u64 {
+    fn key(&self, ctx: u128) -> Key {
         let mut k = 0;
         for &(from, to, width, _) in &self.fields {
             k |= ((ctx >> from) & ((1 << width) - 1)) << to;
@@ -229,7 +278,7 @@ impl KeyLayout {
     }
 
     /// The full context of a back-off key.
-    fn context(&self, key: u64) -> u64 {
+    fn context(&self, key: Key) -> u128 {
         let mut c = 0;
         for &(from, to, width, _) in &self.fields {
             c |= ((key >> to) & ((1 << width) - 1)) << from;
@@ -238,7 +287,7 @@ impl KeyLayout {
     }
 
     /// The key prefix of a context of chain level `level` (packed for that level's memory).
-    fn level_key(&self, chain: &[MemoryModel], level: usize, ctx: u64) -> u64 {
+    fn level_key(&self, chain: &[MemoryModel], level: usize, ctx: u128) -> Key {
         let kept = self.elements.len() - level;
         let mut k = 0;
         for (&e, &(_, to, width, _)) in self.elements[..kept].iter().zip(&self.fields) {
@@ -247,11 +296,12 @@ impl KeyLayout {
         k
     }
 
-    /// The key as a mixed-radix number (17 codes per perception, 6 per action): the same order as
-    /// the key, but dense, so its top bits spread rows evenly over the bucket index.
+    /// The key as a mixed-radix number (`|X| + 2` codes per perception, `|Y| + 1` per action):
+    /// the same order as the key of a valid context, but dense, so its top bits spread rows evenly
+    /// over the bucket index.
     #[inline]
-    fn rank(&self, key: u64) -> u64 {
-        let mut r = 0u64;
+    fn rank(&self, key: Key) -> u128 {
+        let mut r = 0u128;
         for &(_, to, width, radix) in &self.fields {
             r = r * radix + ((key >> to) & ((1 << width) - 1));
         }
@@ -259,16 +309,20 @@ impl KeyLayout {
     }
 
     fn rank_bits(&self) -> u32 {
-        let space: u64 = self.fields.iter().map(|f| f.3).product();
-        u64::BITS - (space - 1).leading_zeros()
+        // The product of the radices is at most 2^128 (each radix fits its field's width).
+        let space = self
+            .fields
+            .iter()
+            .try_fold(1u128, |p, f| p.checked_mul(f.3));
+        space.map_or(u128::BITS, |s| u128::BITS - (s - 1).leading_zeros())
     }
 }
 
 /// Distributions of the runs of more than [`BIG_RUN`] rows of one chain level, by key prefix.
 #[derive(Debug, Clone, Default)]
 struct BigRuns {
-    prefixes: Vec<u64>,
-    dists: Vec<Dist5>,
+    prefixes: Vec<Key>,
+    dists: Vec<ActionDist>,
 }
 
 /// A trained transducer.
@@ -276,12 +330,15 @@ struct BigRuns {
 pub struct Transducer {
     label: String,
     memory: MemoryModel,
+    schema: Arc<Schema>,
+    /// `|Y|`.
+    ny: usize,
     smoothing: Smoothing,
     chain: Vec<MemoryModel>,
     layout: KeyLayout,
     /// Back-off keys of the seen full contexts, ascending; row `r`'s actions and counts are at
     /// `starts[r] .. starts[r + 1]`, and `log_p` holds `log P(y | c)` for each.
-    keys: Vec<u64>,
+    keys: Vec<Key>,
     starts: Vec<u32>,
     labels: Vec<u8>,
     counts: Vec<u32>,
@@ -296,22 +353,24 @@ pub struct Transducer {
     /// Witten-Bell.
     discounts: Vec<[f64; 3]>,
     /// `P(. | {})`: the empty context's smoothed distribution over the uniform one.
-    root: Dist5,
-    /// `log P(. | c)` for every packable context of a small memory (NaN for invalid contexts).
-    dense: Option<ContextTable<[f64; 5]>>,
+    root: ActionDist,
+    /// `log P(y | c)` at `c * |Y| + y` for every packable context `c` of a small memory (NaN for
+    /// invalid contexts).
+    dense: Option<Vec<f64>>,
 }
 
 /// One packed `(key(c_t), y_t)` per observation, to be sorted and counted.
-fn events<K: PackedKey>(memory: MemoryModel, layout: &KeyLayout, traces: &[Trace]) -> Vec<K> {
+fn events<K: Event>(memory: MemoryModel, layout: &KeyLayout, traces: &[Trace]) -> Vec<K> {
+    let label_bits = memory.coding().action_bits();
     let mut keys = Vec::with_capacity(traces.iter().map(Trace::len).sum());
     for trace in traces {
-        let mut w = ContextWindow::new();
+        let mut w = memory.window();
         for o in &trace.observations {
             w.push_perception(o.perception);
             keys.push(K::pack(
-                layout.key(memory.key(memory.context(&w))),
+                layout.key(memory.context(&w).0),
                 o.action.code(),
-                LABEL_BITS,
+                label_bits,
             ));
             w.push_action(o.action);
         }
@@ -321,7 +380,7 @@ fn events<K: PackedKey>(memory: MemoryModel, layout: &KeyLayout, traces: &[Trace
 
 /// The rows of the store from packed `(key, y)` in ascending order with counts (equal pairs added).
 struct Rows {
-    keys: Vec<u64>,
+    keys: Vec<Key>,
     starts: Vec<u32>,
     labels: Vec<u8>,
     counts: Vec<u32>,
@@ -338,7 +397,8 @@ fn overflow() -> String {
 impl Rows {
     /// `runs` gives the same `(packed (key, y), count)` each time it is called: the rows are sized
     /// exactly in a first pass (at 10M rows, growth by doubling would cost a third more memory).
-    fn from_sorted_runs<K: PackedKey, I: Iterator<Item = (K, u32)>>(
+    fn from_sorted_runs<K: Event, I: Iterator<Item = (K, u32)>>(
+        label_bits: u32,
         runs: impl Fn() -> I,
     ) -> std::result::Result<Rows, String> {
         let (mut rows, mut entries) = (0usize, 0usize);
@@ -349,7 +409,7 @@ impl Rows {
             }
             if last != Some(k) {
                 entries += 1;
-                if last.is_none_or(|l| l.unpack(LABEL_BITS).0 != k.unpack(LABEL_BITS).0) {
+                if last.is_none_or(|l| l.unpack(label_bits).0 != k.unpack(label_bits).0) {
                     rows += 1;
                 }
             }
@@ -368,7 +428,7 @@ impl Rows {
                 *n = n.checked_add(c).ok_or_else(overflow)?;
                 continue;
             }
-            let (key, y) = k.unpack(LABEL_BITS);
+            let (key, y) = k.unpack(label_bits);
             if r.keys.last() != Some(&key) {
                 r.starts.push(row_number(r.labels.len()));
                 r.keys.push(key);
@@ -386,14 +446,7 @@ impl Learner for TransducerParams {
     type Model = Transducer;
 
     fn fit(&self, traces: &[Trace], label: &str) -> Result<Transducer> {
-        // TODO(issue 9): sized for the traces' schema (`training_schema(.., 64)`).
-        let memory = self.memory;
-        if memory.context_bits() > 64 {
-            return Err(Error::Invalid(format!(
-                "the transducer packs a context into at most 64 bits; memory {memory} needs {}",
-                memory.context_bits()
-            )));
-        }
+        let (schema, memory) = training_schema(traces, self.memory, "the transducer", 128)?;
         if traces.iter().all(Trace::is_empty) {
             return Err(Error::Invalid(format!(
                 "cannot train transducer '{label}' ({memory}): no observations"
@@ -407,37 +460,47 @@ impl Learner for TransducerParams {
             )));
         }
         let internal = |e: String| Error::Invalid(format!("internal count error: {e}"));
+        let ny = schema.action_count();
         let full = match dense_bits(memory) {
             Some(bits) => {
-                let mut counts = vec![0u64; 5 << bits];
+                let mut counts = vec![0u64; ny << bits];
                 for trace in traces {
-                    let mut w = ContextWindow::new();
+                    let mut w = memory.window();
                     for o in &trace.observations {
                         w.push_perception(o.perception);
                         let c = memory.context(&w).0 as usize;
-                        counts[c * 5 + o.action.index()] += 1;
+                        counts[c * ny + o.action.index()] += 1;
                         w.push_action(o.action);
                     }
                 }
                 counts
-                    .chunks_exact(5)
+                    .chunks_exact(ny)
                     .enumerate()
                     .filter(|(_, r)| r.iter().any(|&n| n > 0))
-                    .map(|(c, r)| (c as u64, r.try_into().expect("5 counts")))
+                    .map(|(c, r)| {
+                        let mut row = [0; MAX_ACTIONS];
+                        row[..ny].copy_from_slice(r);
+                        (c as u128, row)
+                    })
                     .collect()
             }
             None => {
                 let chain = backoff_chain(memory);
                 let layout = KeyLayout::new(&chain);
-                let rows = if memory.context_bits() + LABEL_BITS <= 64 {
-                    rows_of_events(events::<u64>(memory, &layout, traces))
+                let label_bits = memory.coding().action_bits();
+                let bits = memory.context_bits() + label_bits;
+                let rows = if bits <= 64 {
+                    rows_of_events(label_bits, events::<u64>(memory, &layout, traces))
+                } else if bits <= 128 {
+                    rows_of_events(label_bits, events::<u128>(memory, &layout, traces))
                 } else {
-                    rows_of_events(events::<u128>(memory, &layout, traces))
+                    rows_of_events(label_bits, events::<(u128, u8)>(memory, &layout, traces))
                 }
                 .map_err(internal)?;
                 return Ok(Transducer::from_rows(
                     label,
                     memory,
+                    schema,
                     self.smoothing,
                     chain,
                     layout,
@@ -445,15 +508,17 @@ impl Learner for TransducerParams {
                 ));
             }
         };
-        Transducer::from_sorted(label, memory, self.smoothing, full).map_err(internal)
+        Transducer::from_sorted(label, memory, schema, self.smoothing, full).map_err(internal)
     }
 }
 
 /// Counts the events: sorts them and turns runs of equal `(key, y)` into counts.
-fn rows_of_events<K: PackedKey>(mut keys: Vec<K>) -> std::result::Result<Rows, String> {
+fn rows_of_events<K: Event>(label_bits: u32, mut keys: Vec<K>) -> std::result::Result<Rows, String> {
     keys.sort_unstable();
     // At most u32::MAX observations (checked by the caller), so a run length fits.
-    Rows::from_sorted_runs(|| keys.chunk_by(|a, b| a == b).map(|c| (c[0], c.len() as u32)))
+    Rows::from_sorted_runs(label_bits, || {
+        keys.chunk_by(|a, b| a == b).map(|c| (c[0], c.len() as u32))
+    })
 }
 
 fn dense_bits(memory: MemoryModel) -> Option<u32> {
@@ -503,30 +568,32 @@ fn discount(d: &[f64; 3], c: u64) -> f64 {
 /// `gamma(c) = (D1 N1(c) + D2 N2(c) + D3+ N3+(c)) / C(c)` (`N_r(c)` the number of actions of count
 /// `r`), so the mass taken by the discounts is exactly the back-off's; `lower` itself when
 /// `C(c) = 0`. `counts` are raw counts for the full memory and continuation counts below it.
-fn kneser_ney(counts: &Row, lower: Dist5, d: &[f64; 3]) -> Dist5 {
+/// Only the first `ny` entries are computed: the others stay zero.
+fn kneser_ney(counts: &Row, lower: ActionDist, d: &[f64; 3], ny: usize) -> ActionDist {
     let n: u64 = counts.iter().sum();
     if n == 0 {
         return lower;
     }
     let n = n as f64;
     let gamma = counts.iter().map(|&c| discount(d, c)).sum::<f64>() / n;
-    let mut p = [0.0; 5];
-    for y in 0..5 {
+    let mut p = [0.0; MAX_ACTIONS];
+    for y in 0..ny {
         p[y] = (counts[y] as f64 - discount(d, counts[y])) / n + gamma * lower[y];
     }
     p
 }
 
-/// Witten-Bell: `(C(c, y) + T(c) lower(y)) / (C(c) + T(c))`, `lower` itself when `C(c) = 0`.
-fn witten_bell(counts: &Row, lower: Dist5) -> Dist5 {
+/// Witten-Bell: `(C(c, y) + T(c) lower(y)) / (C(c) + T(c))`, `lower` itself when `C(c) = 0`; the
+/// first `ny` entries, zeros after.
+fn witten_bell(counts: &Row, lower: ActionDist, ny: usize) -> ActionDist {
     let n: u64 = counts.iter().sum();
     if n == 0 {
         return lower;
     }
     let t = counts.iter().filter(|&&c| c > 0).count() as f64;
     let denom = n as f64 + t;
-    let mut d = [0.0; 5];
-    for y in 0..5 {
+    let mut d = [0.0; MAX_ACTIONS];
+    for y in 0..ny {
         d[y] = (counts[y] as f64 + t * lower[y]) / denom;
     }
     d
@@ -534,21 +601,30 @@ fn witten_bell(counts: &Row, lower: Dist5) -> Dist5 {
 
 impl Transducer {
     /// A transducer from the full memory's counts, sorted by context; the error says what is wrong.
+    /// `memory` is packed for `schema`, and each row has counts for the schema's actions only.
     pub(crate) fn from_sorted(
         label: &str,
         memory: MemoryModel,
+        schema: Arc<Schema>,
         smoothing: Smoothing,
-        full: Vec<(u64, Row)>,
+        full: Vec<(u128, Row)>,
     ) -> std::result::Result<Transducer, String> {
+        let memory = memory.for_schema(&schema).map_err(|e| e.to_string())?;
+        let ny = schema.action_count();
         for (i, (ctx, row)) in full.iter().enumerate() {
             memory
-                .check_context(u128::from(*ctx))
+                .check_context(*ctx)
                 .map_err(|e| format!("context {i}: {e}"))?;
             if i > 0 && full[i - 1].0 >= *ctx {
                 return Err(format!("context {i}: not in strictly ascending order"));
             }
             if row.iter().all(|&c| c == 0) {
                 return Err(format!("context {i}: all counts zero"));
+            }
+            if row[ny..].iter().any(|&c| c > 0) {
+                return Err(format!(
+                    "context {i}: counts past the schema's {ny} actions"
+                ));
             }
         }
         if full
@@ -565,18 +641,22 @@ impl Transducer {
         let layout = KeyLayout::new(&chain);
         let entries = full.iter().flat_map(|&(ctx, row)| {
             let key = layout.key(ctx);
-            (0..5u8)
+            (0..ny as u8)
                 .filter(move |&y| row[usize::from(y)] > 0)
                 .map(move |y| (key, y, row[usize::from(y)] as u32))
         });
-        let rows = if memory.context_bits() + LABEL_BITS <= 64 {
-            sorted_rows::<u64>(entries)
+        let label_bits = memory.coding().action_bits();
+        let bits = memory.context_bits() + label_bits;
+        let rows = if bits <= 64 {
+            sorted_rows::<u64>(label_bits, entries)
+        } else if bits <= 128 {
+            sorted_rows::<u128>(label_bits, entries)
         } else {
-            sorted_rows::<u128>(entries)
+            sorted_rows::<(u128, u8)>(label_bits, entries)
         }?;
         drop(full);
         Ok(Transducer::from_rows(
-            label, memory, smoothing, chain, layout, rows,
+            label, memory, schema, smoothing, chain, layout, rows,
         ))
     }
 
@@ -584,12 +664,15 @@ impl Transducer {
     fn from_rows(
         label: &str,
         memory: MemoryModel,
+        schema: Arc<Schema>,
         smoothing: Smoothing,
         chain: Vec<MemoryModel>,
         layout: KeyLayout,
         rows: Rows,
     ) -> Transducer {
-        let mut unigram = [0u64; 5];
+        let ny = schema.action_count();
+        let uniform = uniform_dist(ny);
+        let mut unigram = [0u64; MAX_ACTIONS];
         for (&y, &c) in rows.labels.iter().zip(&rows.counts) {
             unigram[usize::from(y)] += u64::from(c);
         }
@@ -597,6 +680,8 @@ impl Transducer {
         let mut t = Transducer {
             label: label.to_owned(),
             memory,
+            schema,
+            ny,
             smoothing,
             chain,
             layout,
@@ -610,27 +695,31 @@ impl Transducer {
             big: vec![BigRuns::default(); levels],
             unigram,
             discounts: Vec::new(),
-            root: [0.2; 5],
+            root: uniform,
             dense: None,
         };
         t.root = match smoothing {
-            Smoothing::WittenBell => witten_bell(&unigram, [0.2; 5]),
+            Smoothing::WittenBell => witten_bell(&unigram, uniform, ny),
             Smoothing::KneserNey => {
                 t.discounts = t.kneser_ney_levels();
                 let top = levels - 1;
                 let counts = t.continuation_counts(0, t.keys.len(), top);
-                kneser_ney(&counts, [0.2; 5], &t.discounts[levels])
+                kneser_ney(&counts, uniform, &t.discounts[levels], ny)
             }
         };
         t.walk_trie();
         t.build_index();
-        t.dense = ContextTable::new(memory, DENSE_MAX_BITS, |c| {
-            if memory.check_context(c.0).is_ok() {
-                let d = t.distribution(c);
-                std::array::from_fn(|y| d[y].ln())
-            } else {
-                [f64::NAN; 5]
+        t.dense = dense_bits(memory).map(|bits| {
+            let mut table = Vec::with_capacity(ny << bits);
+            for c in 0..1u128 << bits {
+                if memory.check_context(c).is_ok() {
+                    let d = t.distribution(Context(c));
+                    table.extend(d[..ny].iter().map(|p| p.ln()));
+                } else {
+                    table.extend(std::iter::repeat_n(f64::NAN, ny));
+                }
             }
+            table
         });
         t
     }
@@ -676,7 +765,7 @@ impl Transducer {
         lo: usize,
         hi: usize,
         level: usize,
-        lower: &Dist5,
+        lower: &ActionDist,
         log_p: &mut [f64],
         big: &mut [BigRuns],
     ) {
@@ -688,9 +777,9 @@ impl Transducer {
             let seen = raw.map(|c| u64::from(c > 0));
             let mut p = *lower;
             for l in (1..=level).rev() {
-                p = kneser_ney(&seen, p, &self.discounts[l]);
+                p = kneser_ney(&seen, p, &self.discounts[l], self.ny);
             }
-            p = kneser_ney(&raw, p, &self.discounts[0]);
+            p = kneser_ney(&raw, p, &self.discounts[0], self.ny);
             for i in s..e {
                 log_p[i] = p[usize::from(self.labels[i])].ln();
             }
@@ -735,7 +824,7 @@ impl Transducer {
         let mut buckets = Vec::with_capacity((1usize << ib) + 1);
         let mut r = 0usize;
         for b in 0..=(1u64 << ib) {
-            while r < n && (self.layout.rank(self.keys[r]) >> self.bucket_shift) < b {
+            while r < n && (self.layout.rank(self.keys[r]) >> self.bucket_shift) < u128::from(b) {
                 r += 1;
             }
             buckets.push(row_number(r));
@@ -745,20 +834,21 @@ impl Transducer {
 
     /// The first row whose key is not below `key`, the key of a valid context.
     #[inline]
-    fn lower_bound(&self, key: u64) -> usize {
+    fn lower_bound(&self, key: Key) -> usize {
         let b = (self.layout.rank(key) >> self.bucket_shift) as usize;
         let (lo, hi) = (self.buckets[b] as usize, self.buckets[b + 1] as usize);
         lo + self.keys[lo..hi].partition_point(|&k| k < key)
     }
 
     /// The smoothed distribution of the run `lo .. hi` of level `level` over its back-off `lower`.
-    fn smooth(&self, lo: usize, hi: usize, level: usize, lower: Dist5) -> Dist5 {
+    fn smooth(&self, lo: usize, hi: usize, level: usize, lower: ActionDist) -> ActionDist {
         match self.smoothing {
-            Smoothing::WittenBell => witten_bell(&self.sum_rows(lo, hi), lower),
+            Smoothing::WittenBell => witten_bell(&self.sum_rows(lo, hi), lower, self.ny),
             Smoothing::KneserNey => kneser_ney(
                 &self.kn_counts(lo, hi, level),
                 lower,
                 &self.discounts[level],
+                self.ny,
             ),
         }
     }
@@ -776,10 +866,10 @@ impl Transducer {
     /// Per action, the number of runs of level `child` among rows `lo .. hi` in which it was seen:
     /// `N1+(. c, y)`, the distinct longer contexts `c` was the back-off of that saw `y`.
     fn continuation_counts(&self, lo: usize, hi: usize, child: usize) -> Row {
-        let mut row = [0u64; 5];
+        let mut row = [0u64; MAX_ACTIONS];
         self.for_each_run(lo, hi, child, |t, s, e| {
             let (s, e) = (t.starts[s] as usize, t.starts[e] as usize);
-            let seen = t.labels[s..e].iter().fold(0u8, |m, &y| m | 1 << y);
+            let seen = t.labels[s..e].iter().fold(0u32, |m, &y| m | 1 << y);
             for (y, n) in row.iter_mut().enumerate() {
                 *n += u64::from(seen >> y & 1);
             }
@@ -823,7 +913,7 @@ impl Transducer {
 
     /// The summed counts of rows `lo .. hi`.
     fn sum_rows(&self, lo: usize, hi: usize) -> Row {
-        let mut row = [0u64; 5];
+        let mut row = [0u64; MAX_ACTIONS];
         let (s, e) = (self.starts[lo] as usize, self.starts[hi] as usize);
         for (&y, &c) in self.labels[s..e].iter().zip(&self.counts[s..e]) {
             row[usize::from(y)] += u64::from(c);
@@ -834,7 +924,7 @@ impl Transducer {
     /// `P(. | c)` for the full context of back-off key `key`, whose lower bound row is `at`: from
     /// the longest level whose run is stored (or the empty context), up through the shorter runs
     /// around `at`, stopping below the first unseen level.
-    fn dist_of_key(&self, key: u64, at: usize) -> Dist5 {
+    fn dist_of_key(&self, key: Key, at: usize) -> ActionDist {
         let levels = self.chain.len();
         let mut runs = [(0usize, 0usize); 64];
         let (mut lo, mut hi) = (at, at);
@@ -875,13 +965,13 @@ impl Transducer {
 
     /// Calls `f(t, log P(y_t | c_t))` for every step of a trace, in order.
     fn for_each_log_prob(&self, trace: &Trace, mut f: impl FnMut(usize, f64)) {
-        let mut w = ContextWindow::new();
+        let mut w = self.memory.window();
         if let Some(table) = &self.dense {
+            let ny = self.ny;
             for (t, o) in trace.observations.iter().enumerate() {
                 w.push_perception(o.perception);
-                let c = self.memory.context(&w);
-                let log_p = table.get(c).expect("a window's context is in the table");
-                f(t, log_p[o.action.index()]);
+                let c = self.memory.context(&w).0 as usize;
+                f(t, table[c * ny + o.action.index()]);
                 w.push_action(o.action);
             }
             return;
@@ -891,7 +981,7 @@ impl Transducer {
         // different steps overlap instead of queueing.
         const BLOCK: usize = 32;
         let n = self.keys.len();
-        let mut keys = [0u64; BLOCK];
+        let mut keys = [0 as Key; BLOCK];
         let mut ys = [0u8; BLOCK];
         let mut row = [0usize; BLOCK];
         let (mut lo, mut hi) = ([0usize; BLOCK], [0usize; BLOCK]);
@@ -900,7 +990,7 @@ impl Transducer {
             let m = chunk.len();
             for (s, o) in chunk.iter().enumerate() {
                 w.push_perception(o.perception);
-                keys[s] = self.layout.key(self.memory.key(self.memory.context(&w)));
+                keys[s] = self.layout.key(self.memory.context(&w).0);
                 ys[s] = o.action.code();
                 w.push_action(o.action);
                 row[s] = (self.layout.rank(keys[s]) >> self.bucket_shift) as usize;
@@ -947,8 +1037,8 @@ impl Transducer {
     }
 
     /// The full memory's counts in ascending context order.
-    pub(crate) fn sorted_counts(&self) -> Vec<(u64, Row)> {
-        let mut v: Vec<(u64, Row)> = self
+    pub(crate) fn sorted_counts(&self) -> Vec<(u128, Row)> {
+        let mut v: Vec<(u128, Row)> = self
             .keys
             .iter()
             .enumerate()
@@ -974,9 +1064,7 @@ impl Transducer {
     /// `C(c, y)` per action for a context of chain level `level` (0 = the full memory): the sum of
     /// the run of full contexts it covers.
     pub fn counts_at(&self, level: usize, ctx: Context) -> Row {
-        let prefix = self
-            .layout
-            .level_key(&self.chain, level, self.memory.key(ctx));
+        let prefix = self.layout.level_key(&self.chain, level, ctx.0);
         let shift = self.layout.drop[level];
         let lo = self.keys.partition_point(|&k| k >> shift < prefix);
         let hi = lo + self.keys[lo..].partition_point(|&k| k >> shift == prefix);
@@ -991,7 +1079,7 @@ impl Transducer {
     /// An estimate of the heap memory the model holds.
     pub fn heap_bytes(&self) -> usize {
         self.label.capacity()
-            + self.keys.capacity() * 8
+            + self.keys.capacity() * 16
             + self.starts.capacity() * 4
             + self.labels.capacity()
             + self.counts.capacity() * 4
@@ -1000,21 +1088,22 @@ impl Transducer {
             + self
                 .big
                 .iter()
-                .map(|b| b.prefixes.capacity() * 8 + b.dists.capacity() * 40)
+                .map(|b| b.prefixes.capacity() * 16 + b.dists.capacity() * 8 * MAX_ACTIONS)
                 .sum::<usize>()
-            + self.dense.as_ref().map_or(0, ContextTable::heap_bytes)
+            + self.dense.as_ref().map_or(0, |d| d.capacity() * 8)
     }
 }
 
 /// Rows from `(key, y, count)` in any order.
-fn sorted_rows<K: PackedKey>(
-    entries: impl Iterator<Item = (u64, u8, u32)>,
+fn sorted_rows<K: Event>(
+    label_bits: u32,
+    entries: impl Iterator<Item = (Key, u8, u32)>,
 ) -> std::result::Result<Rows, String> {
     let mut runs: Vec<(K, u32)> = entries
-        .map(|(key, y, c)| (K::pack(key, y, LABEL_BITS), c))
+        .map(|(key, y, c)| (K::pack(key, y, label_bits), c))
         .collect();
     runs.sort_unstable_by_key(|p| p.0);
-    Rows::from_sorted_runs(|| runs.iter().copied())
+    Rows::from_sorted_runs(label_bits, || runs.iter().copied())
 }
 
 impl Policy for Transducer {
@@ -1027,17 +1116,21 @@ impl Policy for Transducer {
     }
 
     fn distribution(&self, ctx: Context) -> ActionDist {
-        let key = self.layout.key(self.memory.key(ctx));
+        let key = self.layout.key(ctx.0);
         // A field code out of range breaks the rank's order (not the key's): search all keys.
         let at = match self.memory.check_context(ctx.0) {
             Ok(()) => self.lower_bound(key),
             Err(_) => self.keys.partition_point(|&k| k < key),
         };
-        crate::agents::dist_of(&self.dist_of_key(key, at))
+        self.dist_of_key(key, at)
     }
 
     fn is_stochastic(&self) -> bool {
         true
+    }
+
+    fn schema(&self) -> Arc<Schema> {
+        Arc::clone(&self.schema)
     }
 }
 
