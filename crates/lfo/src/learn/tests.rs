@@ -124,8 +124,8 @@ proptest! {
         let fit = |ts: &[Trace]| PfaParams::new(memory).fit(ts, "p").ok();
         let Some(all) = fit(&ts) else { return Ok(()); };
         // Counts of several episodes = the sum of each episode's counts.
-        let mut states = std::collections::BTreeMap::<u64, StateRow>::new();
-        let mut trans = std::collections::BTreeMap::<(u64, u8, u8), u64>::new();
+        let mut states = std::collections::BTreeMap::<u128, StateRow>::new();
+        let mut trans = std::collections::BTreeMap::<(u128, u8, u32), u64>::new();
         for t in &ts {
             let Some(p) = fit(std::slice::from_ref(t)) else { continue };
             let (s, tr) = p.sorted_counts();
@@ -267,7 +267,7 @@ proptest! {
                 let s = d.state(o, t);
                 let (counts, n) = pfa.action_counts(c);
                 prop_assert_eq!(n, d.n[s]);
-                prop_assert_eq!(&counts[..], &d.na[s * 5..s * 5 + 5]);
+                prop_assert_eq!(&counts[..5], &d.na[s * 5..s * 5 + 5]);
                 for a in Action::GRID {
                     for x in 0..16u8 {
                         let px = Perception::from_code(x).unwrap();
@@ -628,7 +628,7 @@ fn transducer_matches_per_level_counts_bit_for_bit() {
                 .any(|r| r.iter().sum::<u64>() > 5 * BIG_RUN as u64),
             "{memory}: the data should have long runs"
         );
-        assert_eq!(t.unigram(), unigram);
+        assert_eq!(t.unigram()[..5], unigram);
         for tr in train.iter().chain(&test) {
             let mut expected = 0.0;
             let steps = t.step_log_probs(tr);
@@ -644,7 +644,7 @@ fn transducer_matches_per_level_counts_bit_for_bit() {
                         .get(&(short.0 as u64))
                         .copied()
                         .unwrap_or_default();
-                    assert_eq!(t.counts_at(l, short), row, "{memory} level {l}");
+                    assert_eq!(t.counts_at(l, short)[..5], row, "{memory} level {l}");
                     if row == [0; 5] {
                         break;
                     }

@@ -292,6 +292,7 @@ mod tests {
     use crate::agents::{ContextWindow, argmax};
     use crate::learn::{Learner, PfaParams};
     use crate::trace::{Observation, Trace};
+    use crate::world::{Action, Perception};
 
     fn trace(steps: &[(u8, Action)]) -> Trace {
         Trace {
@@ -390,7 +391,8 @@ mod tests {
                 .fit(std::slice::from_ref(&t), "x")
                 .unwrap();
             assert_eq!(pfa.state_count(), states);
-            assert_eq!(pfa.action_counts(q), ([1, 0, 1, 0, 0], 2));
+            assert_eq!(pfa.action_counts(q).0[..5], [1, 0, 1, 0, 0]);
+            assert_eq!(pfa.action_counts(q).1, 2);
             let reading = |r| PfaPolicy::new(pfa.clone(), r, 1.0).unwrap().distribution(q);
             // Phi: only the `up` has a successor, so up gets 1 + |Q|, the others |Q|.
             let phi_sum = 5.0 * states + 1.0;

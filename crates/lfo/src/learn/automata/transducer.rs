@@ -1154,6 +1154,7 @@ impl SequenceModel for Transducer {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::agents::ContextWindow;
     use crate::trace::Observation;
     use crate::world::{Action, Perception};
     const D: Action = Action::DOWN;
@@ -1336,7 +1337,7 @@ mod tests {
                     w.push_perception(Perception::from_code(1).unwrap());
                     w
                 })
-            ),
+            )[..5],
             [3, 1, 0, 0, 0]
         );
         let s = t.score(&trace(&[(1, U), (1, U), (2, D), (3, R)]));
@@ -1372,13 +1373,18 @@ mod tests {
     }
 
     /// Kneser-Ney straight from the module notes, one hash map per level, for the store to match.
-    fn reference_kneser_ney(memory: MemoryModel, train: &[Trace]) -> impl Fn(Context) -> Dist5 {
+    /// `memory` is packed for the traces' schema.
+    pub(super) fn reference_kneser_ney(
+        memory: MemoryModel,
+        train: &[Trace],
+    ) -> impl Fn(Context) -> ActionDist {
         use std::collections::HashMap;
+        let ny = memory.coding().action_count();
         let chain = backoff_chain(memory);
         // Raw counts per level.
         let mut raw: Vec<HashMap<u128, Row>> = vec![HashMap::new(); chain.len()];
         for tr in train {
-            let mut w = ContextWindow::new();
+            let mut w = memory.window();
             for o in &tr.observations {
                 w.push_perception(o.perception);
                 let ctx = memory.context(&w);
@@ -1395,15 +1401,15 @@ mod tests {
             for (&c, row) in &raw[l - 1] {
                 let short = chain[l - 1].shorten(Context(c), chain[l]).0;
                 let e = m.entry(short).or_default();
-                for y in 0..5 {
+                for y in 0..ny {
                     e[y] += u64::from(row[y] > 0);
                 }
             }
             used.push(m);
         }
-        let mut empty = [0u64; 5];
+        let mut empty = [0u64; MAX_ACTIONS];
         for row in raw.last().unwrap().values() {
-            for y in 0..5 {
+            for y in 0..ny {
                 empty[y] += u64::from(row[y] > 0);
             }
         }
@@ -1422,14 +1428,19 @@ mod tests {
             .iter()
             .map(|m| hist(&mut m.values().copied()))
             .collect();
-        let root = kneser_ney(&empty, [0.2; 5], &hist(&mut std::iter::once(empty)));
+        let root = kneser_ney(
+            &empty,
+            uniform_dist(ny),
+            &hist(&mut std::iter::once(empty)),
+            ny,
+        );
         move |ctx: Context| {
             let mut p = root;
             for l in (0..chain.len()).rev() {
                 let Some(row) = used[l].get(&memory.shorten(ctx, chain[l]).0) else {
                     break;
                 };
-                p = kneser_ney(row, p, &discounts[l]);
+                p = kneser_ney(row, p, &discounts[l], ny);
             }
             p
         }
