@@ -709,3 +709,510 @@ fn pfa_step_factors_add_up_to_the_score_exactly() {
         }
     }
 }
+
+/// The counting learners (PFA, its readings, the transducer) on schemas other than the thesis's:
+/// hand-computed cases on a 2-feature, 3-action schema, and properties over random schemas.
+mod schema_counts {
+    use super::*;
+    use crate::agents::{ActionDist, MAX_TABLE_BITS};
+    use crate::learn::tabulated::Tabulated;
+    use crate::learn::transducer::Smoothing;
+    use crate::world::{Feature, Schema};
+    use rand::{RngExt, SeedableRng};
+    use std::sync::Arc;
+
+    /// `a` in {0, 1}, `b` in {x, y, z} (`|X| = 6`, code `3a + b`); actions fwd, left, right.
+    fn small() -> Arc<Schema> {
+        Arc::new(
+            Schema::new(
+                "small",
+                vec![
+                    Feature::new("a", &["0", "1"]),
+                    Feature::new("b", &["x", "y", "z"]),
+                ],
+                vec!["fwd".into(), "left".into(), "right".into()],
+            )
+            .unwrap(),
+        )
+    }
+
+    fn trace_in(schema: &Arc<Schema>, steps: &[(u32, u8)]) -> Trace {
+        Trace {
+            observations: steps
+                .iter()
+                .map(|&(x, y)| Observation::new(Perception::new(x), Action::new(y)))
+                .collect(),
+            schema: Arc::clone(schema),
+            ..Trace::default()
+        }
+    }
+
+    const F: u8 = 0;
+    const L: u8 = 1;
+    const R: u8 = 2;
+
+    /// Training, t = 0..5: (1,F) (1,F) (2,L) (1,F) (2,L) (1,R).
+    fn train_small() -> Trace {
+        trace_in(&small(), &[(1, F), (1, F), (2, L), (1, F), (2, L), (1, R)])
+    }
+
+    /// Test, t = 0..4: (1,F) (2,L) (1,F) (1,R) (2,L).
+    fn test_small() -> Trace {
+        trace_in(&small(), &[(1, F), (2, L), (1, F), (1, R), (2, L)])
+    }
+
+    fn ctx1(schema: &Schema, x: u32) -> Context {
+        let m = MemoryModel::MODEL1.for_schema(schema).unwrap();
+        let mut w = m.window();
+        w.push_perception(Perception::new(x));
+        m.context(&w)
+    }
+
+    fn close(a: f64, b: f64) {
+        assert!((a - b).abs() < 1e-12, "{a} != {b}");
+    }
+
+    /// `d` is `want` on the schema's actions and zero after.
+    fn dist_is(d: &ActionDist, want: &[f64]) {
+        for (i, &p) in d.iter().enumerate() {
+            let w = want.get(i).copied().unwrap_or(0.0);
+            assert!((p - w).abs() < 1e-12, "{d:?} vs {want:?}");
+        }
+    }
+
+    #[test]
+    fn pfa_by_hand_on_a_three_action_schema() {
+        let pfa = PfaParams::new(MemoryModel::MODEL1)
+            .fit(&[train_small()], "t")
+            .unwrap();
+        assert_eq!(*Policy::schema(&pfa), *small());
+        // |Q| = |X| = 6, |Sigma| = 3, |Q||Sigma| = 18. #1 = 4 (out 3), #2 = 2 (out 2), m = 6.
+        // Transitions: (1,F,1) 1; (1,F,2) 2; (2,L,1) 2; the last (1,R) has no successor.
+        assert_eq!(pfa.state_count(), 6.0);
+        assert_eq!(pfa.sigma(), 3);
+        let s = small();
+        close(pfa.iota(ctx1(&s, 1)), 5.0 / 12.0);
+        close(
+            pfa.phi(ctx1(&s, 1), Action::new(F), Perception::new(2)),
+            3.0 / 21.0,
+        );
+        close(
+            pfa.phi(ctx1(&s, 2), Action::new(L), Perception::new(1)),
+            3.0 / 20.0,
+        );
+        // Test path 1, 2, 1, 1, 2: iota(1) phi(1,F,2) phi(2,L,1) phi(1,F,1) phi(1,R,2).
+        let want = (5.0f64 / 12.0).ln()
+            + (3.0f64 / 21.0).ln()
+            + (3.0f64 / 20.0).ln()
+            + (2.0f64 / 21.0).ln()
+            + (1.0f64 / 21.0).ln();
+        close(pfa.score(&test_small()).log_prob, want);
+        // An unknown perception (code |X| + 1 = 7) is a state and a successor never seen:
+        // iota(1) phi(1,F,unknown) = 1/21, phi(unknown,L,1) = 1/18 (the sparse walk).
+        let unknown = s.unknown().code();
+        assert_eq!(unknown, 7);
+        let odd = trace_in(&s, &[(1, F), (unknown, L), (1, F)]);
+        let want = (5.0f64 / 12.0).ln() + (1.0f64 / 21.0).ln() + (1.0f64 / 18.0).ln();
+        close(pfa.score(&odd).log_prob, want);
+        let steps = pfa.step_log_probs(&odd);
+        close(steps.iter().sum::<f64>(), want);
+        // Model 1: |Q| = |X|, so phi sums to one over the (a, x') pairs of a seen state.
+        let sum: f64 = (0..3)
+            .flat_map(|a| (0..6).map(move |x| (a, x)))
+            .map(|(a, x)| pfa.phi(ctx1(&s, 1), Action::new(a), Perception::new(x)))
+            .sum();
+        close(sum, 1.0);
+    }
+
+    #[test]
+    fn readings_by_hand_on_a_three_action_schema() {
+        let s = small();
+        let pfa = PfaParams::new(MemoryModel::MODEL1)
+            .fit(&[train_small()], "t")
+            .unwrap();
+        let c = ctx1(&s, 1);
+        // #(1,F) = 3 (all with a successor), #(1,R) = 1 (the last step), #(1,L) = 0; #1 = 4.
+        let p = |r| PfaPolicy::new(pfa.clone(), r, 1.0).unwrap();
+        // Printed: (#(q,a) + 6) / (4 + 18), normalised: 9, 6, 7 over 22.
+        dist_is(
+            &p(PfaReading::Printed).distribution(c),
+            &[9. / 22., 6. / 22., 7. / 22.],
+        );
+        // Phi: (#out(q,a) + 6): 9, 6, 6 over 21.
+        dist_is(
+            &p(PfaReading::Phi).distribution(c),
+            &[9. / 21., 6. / 21., 6. / 21.],
+        );
+        // Smoothed alpha = 1: (#(q,a) + 1) / (4 + 3).
+        dist_is(
+            &p(PfaReading::Smoothed).distribution(c),
+            &[4. / 7., 1. / 7., 2. / 7.],
+        );
+        dist_is(&p(PfaReading::Argmax).distribution(c), &[0.75, 0.0, 0.25]);
+        assert_eq!(
+            crate::agents::argmax(&p(PfaReading::Argmax).distribution(c)),
+            Action::new(F)
+        );
+        // Unseen (code 5) and unknown (code 7) contexts: uniform over the three actions.
+        for r in PfaReading::ALL {
+            for x in [5, s.unknown().code()] {
+                dist_is(&p(r).distribution(ctx1(&s, x)), &[1. / 3.; 3]);
+            }
+            assert_eq!(*Policy::schema(&p(r)), *s);
+        }
+        // The thesis's 4-move alphabet is not this schema's.
+        let four = PfaParams::new(MemoryModel::MODEL1)
+            .with_alphabet(4)
+            .unwrap();
+        let e = four.fit(&[train_small()], "t").unwrap_err().to_string();
+        assert!(e.contains("small"), "{e}");
+    }
+
+    #[test]
+    fn transducer_by_hand_on_a_three_action_schema() {
+        let s = small();
+        let wb = TransducerParams::new(MemoryModel::MODEL1)
+            .fit(&[train_small()], "t")
+            .unwrap();
+        assert_eq!(*Policy::schema(&wb), *s);
+        // Unigram F 3, L 2, R 1 (T = 3): root = (C + 3/3) / 9 = 4/9, 3/9, 2/9.
+        // x=1: F 3, R 1 (T = 2): (C + 2 root) / 6 = 35/54, 6/54, 13/54.
+        // x=2: L 2 (T = 1): (C + root) / 3 = 4/27, 21/27, 2/27. x=5 unseen: root.
+        dist_is(
+            &wb.distribution(ctx1(&s, 1)),
+            &[35. / 54., 6. / 54., 13. / 54.],
+        );
+        dist_is(
+            &wb.distribution(ctx1(&s, 2)),
+            &[4. / 27., 21. / 27., 2. / 27.],
+        );
+        dist_is(&wb.distribution(ctx1(&s, 5)), &[4. / 9., 3. / 9., 2. / 9.]);
+        dist_is(
+            &wb.distribution(ctx1(&s, s.unknown().code())),
+            &[4. / 9., 3. / 9., 2. / 9.],
+        );
+        let want = (35.0f64 / 54.0).ln()
+            + (21.0f64 / 27.0).ln()
+            + (35.0f64 / 54.0).ln()
+            + (13.0f64 / 54.0).ln()
+            + (21.0f64 / 27.0).ln();
+        close(wb.score(&test_small()).log_prob, want);
+        // Kneser-Ney: the count-of-counts (1, 1, 1, 0) and (3, 0, 0, 0) have zeros, so every level
+        // takes the fallback discounts 0.5, 1, 1.5. The empty context's continuation counts are
+        // 1, 1, 1: gamma = 1.5/3, root = 1/6 + 1/6 = 1/3 each.
+        // x=1: F 3, R 1: gamma = (1.5 + 0.5)/4 = 1/2: F 1.5/4 + 1/6 = 13/24, L 4/24, R 7/24.
+        // x=2: L 2: gamma = 1/2: L 1/2 + 1/6 = 2/3, F 1/6, R 1/6.
+        let kn = TransducerParams::new(MemoryModel::MODEL1)
+            .with_smoothing(Smoothing::KneserNey)
+            .fit(&[train_small()], "t")
+            .unwrap();
+        dist_is(
+            &kn.distribution(ctx1(&s, 1)),
+            &[13. / 24., 4. / 24., 7. / 24.],
+        );
+        dist_is(&kn.distribution(ctx1(&s, 2)), &[1. / 6., 2. / 3., 1. / 6.]);
+        dist_is(&kn.distribution(ctx1(&s, 4)), &[1. / 3.; 3]);
+        let want = (13.0f64 / 24.0).ln()
+            + (2.0f64 / 3.0).ln()
+            + (13.0f64 / 24.0).ln()
+            + (7.0f64 / 24.0).ln()
+            + (2.0f64 / 3.0).ln();
+        close(kn.score(&test_small()).log_prob, want);
+    }
+
+    #[test]
+    fn transducer_backs_off_by_hand_on_a_three_action_schema() {
+        // Model 2 over the same training: contexts (x_{t-1}, x_t), the first (pad, 1).
+        // (pad,1): F 1; (1,1): F 1; (1,2): L 2; (2,1): F 1, R 1. Level (1,0) as before.
+        // P(. | (1,2)) = (C + 1 P(. | 2)) / 3 with P(. | 2) = 4/27, 21/27, 2/27.
+        let s = small();
+        let t = TransducerParams::new(MemoryModel::MODEL2)
+            .fit(&[train_small()], "t")
+            .unwrap();
+        let m = MemoryModel::MODEL2.for_schema(&s).unwrap();
+        let mut w = m.window();
+        w.push_perception(Perception::new(1));
+        w.push_perception(Perception::new(2));
+        let d = t.distribution(m.context(&w));
+        dist_is(
+            &d,
+            &[(4. / 27.) / 3., (2. + 21. / 27.) / 3., (2. / 27.) / 3.],
+        );
+        // (2,1): F 1, R 1, T = 2: (C + 2 P(. | 1)) / 4, P(. | 1) = 35/54, 6/54, 13/54.
+        let mut w = m.window();
+        w.push_perception(Perception::new(2));
+        w.push_perception(Perception::new(1));
+        dist_is(
+            &t.distribution(m.context(&w)),
+            &[
+                (1. + 70. / 54.) / 4.,
+                (12. / 54.) / 4.,
+                (1. + 26. / 54.) / 4.,
+            ],
+        );
+        // (5,2): (5,2) unseen, backs off to x = 2.
+        let mut w = m.window();
+        w.push_perception(Perception::new(5));
+        w.push_perception(Perception::new(2));
+        dist_is(
+            &t.distribution(m.context(&w)),
+            &[4. / 27., 21. / 27., 2. / 27.],
+        );
+    }
+
+    /// A random schema: 1-12 features of 2-6 values, 2-9 actions.
+    fn schema_of(values: &[usize], actions: usize) -> Arc<Schema> {
+        let features = values
+            .iter()
+            .enumerate()
+            .map(|(i, &n)| {
+                let vals: Vec<String> = (0..n).map(|v| format!("v{v}")).collect();
+                let refs: Vec<&str> = vals.iter().map(String::as_str).collect();
+                Feature::new(format!("f{i}"), &refs)
+            })
+            .collect();
+        let actions = (0..actions).map(|a| format!("a{a}")).collect();
+        Arc::new(Schema::new("random", features, actions).unwrap())
+    }
+
+    /// Traces over a few perceptions of the schema (so that contexts repeat), `unknown` of the
+    /// steps holding the unknown perception.
+    fn random_traces(
+        schema: &Arc<Schema>,
+        seed: u64,
+        lengths: &[usize],
+        unknown: bool,
+    ) -> Vec<Trace> {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let nx = u64::from(schema.perception_count());
+        let pool: Vec<u32> = (0..4).map(|_| rng.random_range(0..nx) as u32).collect();
+        let ny = schema.action_count() as u8;
+        lengths
+            .iter()
+            .map(|&n| {
+                let steps: Vec<(u32, u8)> = (0..n)
+                    .map(|_| {
+                        let x = if unknown && rng.random_range(0..10) == 0 {
+                            schema.unknown().code()
+                        } else {
+                            pool[rng.random_range(0..pool.len())]
+                        };
+                        (x, rng.random_range(0..ny))
+                    })
+                    .collect();
+                trace_in(schema, &steps)
+            })
+            .collect()
+    }
+
+    fn check_dist(d: &ActionDist, ny: usize, positive: bool) -> std::result::Result<(), String> {
+        let sum: f64 = d[..ny].iter().sum();
+        if (sum - 1.0).abs() > 1e-9 {
+            return Err(format!("sums to {sum}: {d:?}"));
+        }
+        if d[ny..].iter().any(|&p| p != 0.0) {
+            return Err(format!("non-zero past {ny} actions: {d:?}"));
+        }
+        if d[..ny]
+            .iter()
+            .any(|&p| !(p >= 0.0) || (positive && p <= 0.0))
+        {
+            return Err(format!("a probability out of range: {d:?}"));
+        }
+        Ok(())
+    }
+
+    /// Every step's context distribution, the score against its steps, and the model file.
+    fn check_model(
+        model: &AnyModel,
+        memory: MemoryModel,
+        test: &[Trace],
+        positive: bool,
+    ) -> std::result::Result<(), String> {
+        let policy = model.as_policy().ok_or("not a policy")?;
+        let schema = policy.schema();
+        let ny = schema.action_count();
+        let memory = memory.for_schema(&schema).map_err(|e| e.to_string())?;
+        let tab = Tabulated::new(policy);
+        if tab.has_table() != (memory.context_bits() <= MAX_TABLE_BITS) {
+            return Err("table not sized by the memory's coding".into());
+        }
+        for t in test {
+            let mut w = memory.window();
+            for o in &t.observations {
+                w.push_perception(o.perception);
+                let c = memory.context(&w);
+                let d = policy.distribution(c);
+                check_dist(&d, ny, positive)?;
+                if tab.distribution(c) != d {
+                    return Err("the tabulated policy differs".into());
+                }
+                w.push_action(o.action);
+            }
+            let sm = model.as_sequence_model().ok_or("not a sequence model")?;
+            let s = sm.score(t);
+            let steps: f64 = sm.step_log_probs(t).iter().sum();
+            if !s.log_prob.is_finite() || (s.log_prob - steps).abs() > 1e-9 * (1.0 + steps.abs()) {
+                return Err(format!("score {} vs steps {steps}", s.log_prob));
+            }
+        }
+        let json = model.to_json().map_err(|e| e.to_string())?;
+        let text = String::from_utf8(json.clone()).map_err(|e| e.to_string())?;
+        let back = AnyModel::from_json(&text, "m.json").map_err(|e| e.to_string())?;
+        if back.to_json().map_err(|e| e.to_string())? != json {
+            return Err("the model file does not round-trip byte for byte".into());
+        }
+        let (a, b) = (
+            model.as_sequence_model().unwrap(),
+            back.as_sequence_model().unwrap(),
+        );
+        for t in test {
+            if a.score(t) != b.score(t) {
+                return Err("the loaded model scores differently".into());
+            }
+        }
+        Ok(())
+    }
+
+    fn schemas() -> impl Strategy<Value = (Vec<usize>, usize)> {
+        (prop::collection::vec(2usize..=6, 1..=12), 2usize..=9)
+    }
+
+    fn schema_memories() -> impl Strategy<Value = MemoryModel> {
+        prop::sample::select(vec![
+            MemoryModel::MODEL1,
+            MemoryModel::MODEL2,
+            MemoryModel::MODEL3,
+            MemoryModel::new(3, 2).unwrap(),
+        ])
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        #[test]
+        fn counting_learners_on_random_schemas(
+            (values, actions) in schemas(),
+            memory in schema_memories(),
+            seed in 0u64..1000,
+        ) {
+            let schema = schema_of(&values, actions);
+            // Past 128 bits a memory does not pack: the error says so, and there is nothing to test.
+            prop_assume!(memory.for_schema(&schema).is_ok());
+            let train_ts = random_traces(&schema, seed, &[300, 7, 1], false);
+            let test_ts = random_traces(&schema, seed + 1, &[60, 2], true);
+            let mut settings = LearnerSettings::default();
+            for reading in PfaReading::ALL {
+                settings = settings
+                    .with(PfaPolicyParams { reading, ..PfaPolicyParams::default() })
+                    .unwrap();
+                let m = train(LearnerKind::Pfa, &settings, memory, Encoding::OneHot, &train_ts, "p")
+                    .unwrap();
+                let positive = reading != PfaReading::Argmax;
+                check_model(&m, memory, &test_ts, positive).map_err(TestCaseError::fail)?;
+            }
+            for smoothing in Smoothing::ALL {
+                let t = TransducerParams::new(memory)
+                    .with_smoothing(smoothing)
+                    .fit(&train_ts, "t")
+                    .unwrap();
+                check_model(&AnyModel::from(t), memory, &test_ts, true)
+                    .map_err(TestCaseError::fail)?;
+            }
+        }
+
+        #[test]
+        fn pfa_scores_are_the_smoothed_counts_on_random_schemas(
+            (values, actions) in schemas(),
+            memory in schema_memories(),
+            seed in 0u64..1000,
+        ) {
+            let schema = schema_of(&values, actions);
+            prop_assume!(memory.for_schema(&schema).is_ok());
+            let train_ts = random_traces(&schema, seed, &[200, 3], false);
+            let test_ts = random_traces(&schema, seed + 7, &[40], true);
+            let pfa = PfaParams::new(memory).fit(&train_ts, "p").unwrap();
+            let m = memory.for_schema(&schema).unwrap();
+            // Per step, through the public iota and phi (the dense and the sparse walks alike).
+            for t in train_ts.iter().chain(&test_ts) {
+                let o = &t.observations;
+                let mut w = m.window();
+                let mut want = 0.0;
+                for i in 0..o.len() {
+                    w.push_perception(o[i].perception);
+                    let c = m.context(&w);
+                    if i == m.first_complete_step() {
+                        want += pfa.iota(c).ln();
+                    }
+                    if i >= m.first_complete_step() && i + 1 < o.len() {
+                        want += pfa.phi(c, o[i].action, o[i + 1].perception).ln();
+                    }
+                    w.push_action(o[i].action);
+                }
+                let got = pfa.score(t).log_prob;
+                prop_assert!((got - want).abs() < 1e-9 * (1.0 + want.abs()), "{} vs {}", got, want);
+            }
+            // The states listed are the contexts seen, with their counts.
+            let total: u64 = pfa.states().map(|(_, r)| r.total()).sum();
+            prop_assert_eq!(total, pfa.total_count());
+            for (c, r) in pfa.states() {
+                prop_assert!(m.is_complete(c));
+                prop_assert_eq!(pfa.action_counts(c).1, r.total());
+            }
+        }
+    }
+
+    /// A 12-feature schema of 6 values each: 33 bits per perception, so Model 3 is 70 bits wide and
+    /// its contexts are hashed (PFA) or keyed by `u128` (transducer), never refused.
+    #[test]
+    fn wide_memories_train_and_score() {
+        let schema = schema_of(&[6; 12], 9);
+        let m3 = MemoryModel::MODEL3.for_schema(&schema).unwrap();
+        assert!(m3.is_hashed(), "{} bits", m3.context_bits());
+        let train_ts = random_traces(&schema, 3, &[2000, 10], false);
+        let test_ts = random_traces(&schema, 4, &[300], true);
+        let pfa = PfaParams::new(MemoryModel::MODEL3)
+            .fit(&train_ts, "p")
+            .unwrap();
+        let states: Vec<_> = pfa.states().collect();
+        assert_eq!(states.len(), pfa.seen_states());
+        let mut seen = std::collections::BTreeSet::new();
+        for t in &train_ts {
+            let mut w = m3.window();
+            for (i, o) in t.observations.iter().enumerate() {
+                w.push_perception(o.perception);
+                if i >= m3.first_complete_step() {
+                    seen.insert(m3.context(&w));
+                }
+                w.push_action(o.action);
+            }
+        }
+        // The states are the full contexts (not their 64-bit keys), in order.
+        assert_eq!(
+            states.iter().map(|s| s.0).collect::<Vec<_>>(),
+            seen.into_iter().collect::<Vec<_>>()
+        );
+        for (c, r) in &states {
+            assert_eq!(pfa.action_counts(*c), (r.actions, r.total()));
+        }
+        let settings = LearnerSettings::default();
+        for kind in [LearnerKind::Pfa, LearnerKind::Transducer] {
+            let m = train(
+                kind,
+                &settings,
+                MemoryModel::MODEL3,
+                Encoding::OneHot,
+                &train_ts,
+                "w",
+            )
+            .unwrap();
+            check_model(&m, MemoryModel::MODEL3, &test_ts, true).unwrap();
+            // Trained contexts are known: the training traces score above an unrelated trace.
+            let sm = m.as_sequence_model().unwrap();
+            let own = sm.score(&train_ts[0]).log_prob / train_ts[0].len() as f64;
+            let other = random_traces(&schema, 99, &[2000], false);
+            let theirs = sm.score(&other[0]).log_prob / other[0].len() as f64;
+            assert!(own > theirs, "{kind}: {own} vs {theirs}");
+        }
+    }
+}

@@ -289,7 +289,7 @@ impl DenseLayout {
         let (pb, ab) = (code_bits(nx), code_bits(ny));
         let pbits = pb * u32::from(memory.perceptions());
         let abits = ab * u32::from(memory.actions());
-        (pbits + abits <= DENSE_MAX_BITS).then_some(DenseLayout {
+        (pbits + abits <= DENSE_MAX_BITS).then(|| DenseLayout {
             k: memory.perceptions(),
             j: memory.actions(),
             pb,
@@ -406,8 +406,8 @@ impl Learner for PfaParams {
             )));
         }
         let internal = |e: String| Error::Invalid(format!("internal count error: {e}"));
-        let layout = DenseLayout::new(memory)
-            .filter(|l| traces.iter().all(|t| l.takes(&t.observations)));
+        let layout =
+            DenseLayout::new(memory).filter(|l| traces.iter().all(|t| l.takes(&t.observations)));
         let shape = Shape {
             memory,
             schema,
@@ -1236,7 +1236,10 @@ mod tests {
         close(d[1], 16.0 / 84.0);
         assert_eq!(
             pfa.action_counts(MemoryModel::MODEL1.context(&window(&[1]))),
-            (crate::agents::dist_of(&[3.0, 0.0, 1.0, 0.0, 0.0]).map(|c| c as u64), 4)
+            (
+                crate::agents::dist_of(&[3.0, 0.0, 1.0, 0.0, 0.0]).map(|c| c as u64),
+                4
+            )
         );
     }
 

@@ -513,7 +513,10 @@ impl Learner for TransducerParams {
 }
 
 /// Counts the events: sorts them and turns runs of equal `(key, y)` into counts.
-fn rows_of_events<K: Event>(label_bits: u32, mut keys: Vec<K>) -> std::result::Result<Rows, String> {
+fn rows_of_events<K: Event>(
+    label_bits: u32,
+    mut keys: Vec<K>,
+) -> std::result::Result<Rows, String> {
     keys.sort_unstable();
     // At most u32::MAX observations (checked by the caller), so a run length fits.
     Rows::from_sorted_runs(label_bits, || {
