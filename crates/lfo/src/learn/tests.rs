@@ -1015,7 +1015,7 @@ mod schema_counts {
         }
         if d[..ny]
             .iter()
-            .any(|&p| !(p >= 0.0) || (positive && p <= 0.0))
+            .any(|&p| p.is_nan() || p < 0.0 || (positive && p <= 0.0))
         {
             return Err(format!("a probability out of range: {d:?}"));
         }
