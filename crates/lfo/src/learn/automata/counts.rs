@@ -369,7 +369,8 @@ pub const FIND_BLOCK: usize = 32;
 /// sorted data and read-only after. Keys are stored mixed ([`mix`]) and in ascending mixed order,
 /// each key's labels in a contiguous run; a bucket index on the top bits of the mixed key finds a
 /// key's row with one read of the index and a short scan. Per key: 8 bytes of mixed key, 4 of run
-/// start, about 2 of index; per `(key, label)`: 1 byte of label and 4 of count.
+/// start, about 2 of index; per `(key, label)`: the label (1 byte as `u8`, 8 as `u64`, see
+/// [`Label`]) and 4 bytes of count.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct SparseCounts<L = u8> {
     bits: u32,
