@@ -960,6 +960,38 @@ mod schema_counts {
         );
     }
 
+    #[test]
+    fn model_files_name_a_wrong_number_of_action_counts() {
+        let settings = LearnerSettings::default();
+        for (kind, rows) in [
+            (LearnerKind::Pfa, "states"),
+            (LearnerKind::Transducer, "contexts"),
+        ] {
+            let m = train(
+                kind,
+                &settings,
+                MemoryModel::MODEL1,
+                Encoding::OneHot,
+                &[train_small()],
+                "t",
+            )
+            .unwrap();
+            let mut v: serde_json::Value = serde_json::from_slice(&m.to_json().unwrap()).unwrap();
+            // Every row of the 3-action schema has three counts; give the first a fourth.
+            v["counts"][rows][0][1]
+                .as_array_mut()
+                .unwrap()
+                .push(0.into());
+            let e = AnyModel::from_json(&v.to_string(), "bad.json")
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains("bad.json") && e.contains("3 actions"),
+                "{kind}: {e}"
+            );
+        }
+    }
+
     /// A random schema: 1-12 features of 2-6 values, 2-9 actions.
     fn schema_of(values: &[usize], actions: usize) -> Arc<Schema> {
         let features = values

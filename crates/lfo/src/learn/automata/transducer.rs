@@ -322,7 +322,8 @@ impl KeyLayout {
 #[derive(Debug, Clone, Default)]
 struct BigRuns {
     prefixes: Vec<Key>,
-    dists: Vec<ActionDist>,
+    /// `|Y|` probabilities per prefix (not [`ActionDist`]'s 16: a rich schema has many runs).
+    dists: Vec<f64>,
 }
 
 /// A trained transducer.
@@ -811,7 +812,7 @@ impl Transducer {
             big[level]
                 .prefixes
                 .push(self.keys[lo] >> self.layout.drop[level]);
-            big[level].dists.push(d);
+            big[level].dists.extend_from_slice(&d[..self.ny]);
         }
         // Full contexts are distinct, so a run of two or more rows is never of level 0.
         self.for_each_run(lo, hi, level - 1, |t, s, e| {
@@ -953,7 +954,9 @@ impl Transducer {
                     .prefixes
                     .binary_search(&(key >> self.layout.drop[stored]))
                     .expect("every run of more than BIG_RUN rows has a stored distribution");
-                big.dists[i]
+                let mut d = [0.0; MAX_ACTIONS];
+                d[..self.ny].copy_from_slice(&big.dists[i * self.ny..(i + 1) * self.ny]);
+                d
             }
             None => self.root,
         };
@@ -1091,7 +1094,7 @@ impl Transducer {
             + self
                 .big
                 .iter()
-                .map(|b| b.prefixes.capacity() * 16 + b.dists.capacity() * 8 * MAX_ACTIONS)
+                .map(|b| b.prefixes.capacity() * 16 + b.dists.capacity() * 8)
                 .sum::<usize>()
             + self.dense.as_ref().map_or(0, |d| d.capacity() * 8)
     }
