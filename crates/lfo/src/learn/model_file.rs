@@ -35,7 +35,7 @@
 //! ([`super::registry`]); here it implements `StoredModel`: its `params` and `counts`.
 
 use super::SequenceModel;
-use super::bayes::NaiveBayes;
+use super::bayes::{NaiveBayes, NbColumn};
 use super::features::{Classifier, ClassifierModel, Encoding};
 use super::knn::Knn;
 use super::mlp::Mlp;
@@ -252,27 +252,52 @@ classifier_kind!(Pnn);
 classifier_kind!(Mlp);
 
 /// Naive Bayes's counts: JSON has no infinity, so the `ln 0 = -inf` prior of an action never
-/// seen is written as `null`.
+/// seen is written as `null`. `columns` holds each column's seen values; a file written before
+/// schemas existed has `log_likelihood` instead, every category of every column densely.
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct NaiveBayesFile {
-    log_prior: [Option<f64>; 5],
-    log_likelihood: Vec<Vec<[f64; 5]>>,
+    log_prior: Vec<Option<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    columns: Option<Vec<NbColumn>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    log_likelihood: Option<Vec<Vec<Vec<f64>>>>,
 }
 
 impl ClassifierKind for NaiveBayes {
     type File = NaiveBayesFile;
     fn to_file(&self) -> NaiveBayesFile {
         NaiveBayesFile {
-            log_prior: self.log_prior.map(|p| p.is_finite().then_some(p)),
-            log_likelihood: self.log_likelihood.clone(),
+            log_prior: self
+                .log_prior
+                .iter()
+                .map(|p| p.is_finite().then_some(*p))
+                .collect(),
+            columns: Some(self.columns.clone()),
+            log_likelihood: None,
         }
     }
     fn from_file(file: NaiveBayesFile) -> NaiveBayes {
-        NaiveBayes {
-            log_prior: file.log_prior.map(|p| p.unwrap_or(f64::NEG_INFINITY)),
-            log_likelihood: file.log_likelihood,
-        }
+        let log_prior: Vec<f64> = file
+            .log_prior
+            .iter()
+            .map(|p| p.unwrap_or(f64::NEG_INFINITY))
+            .collect();
+        // Every category of a dense column was stored, so `unseen` is never read; a neutral row of
+        // the right width keeps the model's check meaningful.
+        let dense = |rows: Vec<Vec<f64>>| NbColumn {
+            categories: rows.len() as u64,
+            values: (0..rows.len() as u64).collect(),
+            unseen: vec![0.0; log_prior.len()],
+            log_likelihood: rows,
+        };
+        // A file with neither form gets no columns, which the model's check refuses.
+        let columns = match (file.columns, file.log_likelihood) {
+            (Some(c), _) => c,
+            (None, Some(l)) => l.into_iter().map(dense).collect(),
+            (None, None) => Vec::new(),
+        };
+        NaiveBayes { log_prior, columns }
     }
 }
 
@@ -302,11 +327,11 @@ impl<C: ClassifierKind> StoredModel for ClassifierModel<C> {
     fn from_parts(
         label: &str,
         memory: MemoryModel,
-        _schema: Arc<Schema>,
+        schema: Arc<Schema>,
         params: ClassifierFileParams,
         counts: C::File,
     ) -> std::result::Result<Self, String> {
-        ClassifierModel::new(label, memory, params.encoding, C::from_file(counts))
+        ClassifierModel::new(label, memory, schema, params.encoding, C::from_file(counts))
             .map_err(|e| e.to_string())
     }
 }

@@ -156,7 +156,7 @@ impl std::ops::Deref for PfaPolicy {
 
 fn normalised(counts: [f64; Action::GRID_COUNT]) -> ActionDist {
     let mut d = dist_of(&counts);
-    crate::learn::features::normalise(&mut d);
+    crate::learn::features::normalise(&mut d, counts.len());
     d
 }
 

@@ -1,7 +1,9 @@
 //! `nb`: categorical naive Bayes (KNIME's Naive Bayes Learner on nominal columns).
 //!
 //! Every feature column is a categorical variable whose categories are its possible values
-//! ([`Encoding::categories`]: 2 for a bit, 17 perception or 6 action codes, padding included). The
+//! ([`Encoding::categories`]: 2 for a 0/1 column, `|X| + 1` perception or `|Y| + 1` action codes,
+//! padding included; 17 and 6 for the thesis's sensor). A value that is no category (the unknown
+//! perception's, see [`Encoding`]) is a missing value and gives no evidence either way. The
 //! posterior of action `c` given features `v_1..v_n` is proportional to
 //!
 //! `P(c) * prod_f P(v_f | c)`, with `P(c) = n_c / n` and
@@ -15,8 +17,9 @@
 use crate::agents::{ActionDist, MemoryModel};
 use crate::error::Result;
 use crate::learn::features::{Classifier, ClassifierModel, Dataset, Encoding, normalise, positive};
-use crate::world::Action;
+use crate::world::MAX_ACTIONS;
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 
 /// Settings of the naive Bayes learner.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -68,61 +71,104 @@ impl NaiveBayesParams {
 /// The trained log-probabilities.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct NaiveBayes {
-    /// `ln P(c)`, `-inf` for an action never seen.
-    pub log_prior: [f64; Action::GRID_COUNT],
-    /// `log_likelihood[f][v][c] = ln P(v | c)` for column `f`.
-    pub log_likelihood: Vec<Vec<[f64; Action::GRID_COUNT]>>,
+    /// `ln P(c)` per action of the schema, `-inf` for an action never seen.
+    pub log_prior: Vec<f64>,
+    /// One per feature column.
+    pub columns: Vec<NbColumn>,
+}
+
+/// One column's `ln P(v | c)`, kept for the values seen in training only: a joint perception code
+/// of a rich schema has billions of categories, and every value never seen shares one row.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NbColumn {
+    /// `V_f`: the column's known values are `0..categories`.
+    pub categories: u64,
+    /// The values seen in training, ascending.
+    pub values: Vec<u64>,
+    /// `log_likelihood[i][c] = ln P(values[i] | c)`.
+    pub log_likelihood: Vec<Vec<f64>>,
+    /// `ln P(v | c)` of a known value never seen in training: `ln(alpha / (n_c + alpha V_f))`.
+    pub unseen: Vec<f64>,
+}
+
+impl NbColumn {
+    /// The log-likelihoods of a feature value; `None` for a value that is no category (the
+    /// unknown perception's): a missing value, which gives no evidence.
+    #[inline]
+    fn of(&self, value: f64) -> Option<&[f64]> {
+        let v = category(value, self.categories)?;
+        Some(match self.values.binary_search(&v) {
+            Ok(i) => &self.log_likelihood[i],
+            Err(_) => &self.unseen,
+        })
+    }
+}
+
+/// A feature value as a category of a column of `categories`; `None` for a value that is none
+/// (the unknown perception's), which training and classifying both treat as missing.
+#[inline]
+fn category(value: f64, categories: u64) -> Option<u64> {
+    (value >= 0.0 && value.fract() == 0.0 && value < categories as f64).then_some(value as u64)
 }
 
 impl NaiveBayes {
     pub fn from_dataset(data: &Dataset, alpha: f64) -> NaiveBayes {
-        let categories = data.encoding().categories(data.memory());
+        let actions = data.actions();
+        let categories = data.categories();
         let totals = data.class_totals();
         let n: u64 = totals.iter().sum();
-        let log_prior = totals.map(|c| (c as f64 / n as f64).ln());
-        let mut counts: Vec<Vec<[f64; Action::GRID_COUNT]>> = categories
-            .iter()
-            .map(|&v| vec![[0.0; Action::GRID_COUNT]; v])
-            .collect();
+        let log_prior = totals.iter().map(|&c| (c as f64 / n as f64).ln()).collect();
+        let mut counts: Vec<BTreeMap<u64, Vec<f64>>> = vec![BTreeMap::new(); categories.len()];
         for row in data.rows() {
-            for (f, &value) in row.features.iter().enumerate() {
-                let cell = &mut counts[f][value as usize];
+            for ((column, &value), &v) in counts.iter_mut().zip(row.features).zip(&categories) {
+                let Some(value) = category(value, v) else {
+                    continue;
+                };
+                let cell = column.entry(value).or_insert_with(|| vec![0.0; actions]);
                 for (c, &k) in cell.iter_mut().zip(row.counts) {
                     *c += f64::from(k);
                 }
             }
         }
-        let log_likelihood = counts
+        let columns = counts
             .into_iter()
-            .map(|column| {
-                let v = column.len() as f64;
-                column
+            .zip(&categories)
+            .map(|(column, &categories)| {
+                let v = categories as f64;
+                let likelihood = |count: f64, c: usize| {
+                    let denom = totals[c] as f64 + alpha * v;
+                    ((count + alpha) / denom).ln()
+                };
+                let (values, log_likelihood) = column
                     .into_iter()
-                    .map(|cell| {
-                        let mut out = [0.0; Action::GRID_COUNT];
-                        for c in 0..Action::GRID_COUNT {
-                            let denom = totals[c] as f64 + alpha * v;
-                            out[c] = ((cell[c] + alpha) / denom).ln();
-                        }
-                        out
+                    .map(|(value, cell)| {
+                        let l = cell.iter().enumerate().map(|(c, &k)| likelihood(k, c));
+                        (value, l.collect())
                     })
-                    .collect()
+                    .unzip();
+                NbColumn {
+                    categories,
+                    values,
+                    log_likelihood,
+                    unseen: (0..actions).map(|c| likelihood(0.0, c)).collect(),
+                }
             })
             .collect();
-        NaiveBayes {
-            log_prior,
-            log_likelihood,
-        }
+        NaiveBayes { log_prior, columns }
     }
 }
 
 impl Classifier for NaiveBayes {
     fn classify(&self, x: &[f64], out: &mut ActionDist) {
-        let mut log_post = self.log_prior;
-        for (column, &value) in self.log_likelihood.iter().zip(x) {
-            let v = (value.max(0.0) as usize).min(column.len() - 1);
-            for (p, l) in log_post.iter_mut().zip(&column[v]) {
-                *p += l;
+        let actions = self.log_prior.len();
+        let mut log_post = [f64::NEG_INFINITY; MAX_ACTIONS];
+        log_post[..actions].copy_from_slice(&self.log_prior);
+        for (column, &value) in self.columns.iter().zip(x) {
+            if let Some(l) = column.of(value) {
+                for (p, l) in log_post.iter_mut().zip(l) {
+                    *p += l;
+                }
             }
         }
         // Subtracting the largest log-posterior keeps exp from underflowing on long memories.
@@ -130,14 +176,20 @@ impl Classifier for NaiveBayes {
         for (o, l) in out.iter_mut().zip(&log_post) {
             *o = (l - top).exp();
         }
-        normalise(out);
+        normalise(out, actions);
     }
 
-    fn check(&self, width: usize) -> std::result::Result<(), String> {
-        if self.log_likelihood.len() != width {
+    fn check(&self, width: usize, actions: usize) -> std::result::Result<(), String> {
+        if self.columns.len() != width {
             return Err(format!(
                 "nb: {} columns, the encoding has {width}",
-                self.log_likelihood.len()
+                self.columns.len()
+            ));
+        }
+        if self.log_prior.len() != actions {
+            return Err(format!(
+                "nb: {} priors, the schema has {actions} actions",
+                self.log_prior.len()
             ));
         }
         if self.log_prior.iter().all(|&p| p == f64::NEG_INFINITY) {
@@ -146,12 +198,33 @@ impl Classifier for NaiveBayes {
         if self.log_prior.iter().any(|p| p.is_nan() || *p > 0.0) {
             return Err("nb: a log prior is not a log-probability".into());
         }
-        for (f, column) in self.log_likelihood.iter().enumerate() {
-            if column.is_empty() {
+        for (f, column) in self.columns.iter().enumerate() {
+            if column.categories == 0 {
                 return Err(format!("nb: column {f} has no categories"));
             }
-            if column.iter().flatten().any(|l| !l.is_finite() || *l > 0.0) {
-                return Err(format!("nb: column {f} has an invalid log-likelihood"));
+            if column.values.len() != column.log_likelihood.len()
+                || !column.values.windows(2).all(|w| w[0] < w[1])
+                || column
+                    .values
+                    .last()
+                    .is_some_and(|&v| v >= column.categories)
+            {
+                return Err(format!(
+                    "nb: column {f}'s values are not ascending categories, one row each"
+                ));
+            }
+            let rows = column.log_likelihood.iter().chain([&column.unseen]);
+            for row in rows {
+                if row.len() != actions {
+                    return Err(format!(
+                        "nb: column {f} has {} log-likelihoods a row, the schema has {actions} \
+                         actions",
+                        row.len()
+                    ));
+                }
+                if row.iter().any(|l| !l.is_finite() || *l > 0.0) {
+                    return Err(format!("nb: column {f} has an invalid log-likelihood"));
+                }
             }
         }
         Ok(())
@@ -170,6 +243,7 @@ mod tests {
     use crate::learn::Learner;
     use crate::learn::features::props::{arb_encoding, arb_memory, arb_traces, check_policy};
     use crate::learn::features::tests::{context_at, trace};
+    use crate::world::Action;
     use proptest::prelude::*;
 
     #[test]
@@ -244,7 +318,7 @@ mod tests {
             memory in arb_memory(),
             encoding in arb_encoding(),
             alpha in 0.01f64..5.0,
-            keys in prop::collection::vec(any::<u64>(), 8),
+            keys in prop::collection::vec(any::<u128>(), 8),
         ) {
             let model = NaiveBayesParams::new(memory).encoding(encoding).alpha(alpha).unwrap()
                 .fit(&traces, "p").unwrap();

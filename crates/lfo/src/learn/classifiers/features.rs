@@ -9,37 +9,54 @@
 //! sums over rows (class counts in a tree node, votes of equidistant neighbours, category counts,
 //! kernel sums, full-batch gradients), and a row repeated `n` times adds `n` times the same term.
 //!
+//! The columns come from the traces' [`Schema`]: its features give a perception's columns, its
+//! `|Y|` actions an action's columns and the classes. Contexts are read with the memory's
+//! [`Coding`](crate::agents::Coding), so a memory wider than 64 bits (a rich schema) is read from
+//! its `u128` directly.
+//!
 //! A cloned agent asks its model for a distribution millions of times, so [`ClassifierModel`]
-//! precomputes the distribution of every context of a small memory (Models 1 to 3 have at most
-//! 2^13 packed contexts) and falls back to an allocation-free computation for longer memories.
+//! precomputes the distribution of every context of a small memory (Models 1 to 3 of the thesis's
+//! sensor have at most 2^13 packed contexts) and falls back to computing it for longer memories.
 
 use crate::agents::{
-    ActionDist, Context, ContextTable, ContextWindow, MAX_TABLE_BITS, MemoryModel, NO_ACTION,
-    NO_PERCEPTION, Policy, dist_of, uniform_dist,
+    ActionDist, Context, ContextTable, MAX_TABLE_BITS, MemoryModel, Policy, dist_of, uniform_dist,
 };
 use crate::error::{Error, Result};
 use crate::trace::Trace;
-use crate::world::{Action, MAX_ACTIONS, Perception};
+use crate::world::{MAX_ACTIONS, Schema};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::collections::BTreeMap;
 use std::fmt;
 use std::str::FromStr;
+use std::sync::Arc;
 
-/// The widest feature vector any memory model can need: one-hot, 1 perception and 19 actions
-/// (`5*1 + 3*19 <= 64`) gives `4 + 5*19 = 99` columns.
+/// The widest feature vector encoded on the stack; a wider one (one-hot of a rich schema's long
+/// memory) goes to a heap buffer instead, so no width is refused or cut.
 pub const MAX_FEATURES: usize = 128;
 
 /// How a context becomes numbers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Encoding {
-    /// Four 0/1 perception bits (`up, down, left, right`) per remembered perception and a 5-way
-    /// one-hot per remembered action; a position before the trace's start is all zeros.
+    /// Per remembered perception, the schema's features in order: a feature of one or two values
+    /// is one column holding its value code (0 or 1), a feature of three or more values one 0/1
+    /// column per value. For the thesis's sensor that is its four obstacle bits `up, down, left,
+    /// right`. Per remembered action a `|Y|`-way one-hot. A position before the trace's start is
+    /// all zeros; the unknown perception (a value the schema does not list) is each feature's
+    /// uniform expectation (0.5 in a two-valued column, `1/V` in each of a `V`-valued feature's
+    /// columns): neither padding nor any known perception, and equally far from every value.
     #[default]
     OneHot,
-    /// Each perception as one number 0..15 and each action as 0..4, as KNIME read the thesis's CSV
-    /// files; before the start is 16 (perception) or 5 (action).
+    /// Each perception as its joint code `0..|X|` (the schema's mixed-radix code: 0..15 for the
+    /// thesis's sensor, as KNIME read its CSV files) and each action as `0..|Y|`; before the start
+    /// is `|X|` (perception) or `|Y|` (action), the unknown perception `|X| + 1`.
     Codes,
+}
+
+/// Columns of one feature under one-hot: its value code when it has at most two values.
+#[inline]
+fn onehot_columns(values: usize) -> usize {
+    if values <= 2 { 1 } else { values }
 }
 
 impl Encoding {
@@ -53,28 +70,50 @@ impl Encoding {
         }
     }
 
-    /// Number of feature columns for a memory model.
-    pub fn width(self, memory: MemoryModel) -> usize {
-        let (k, j) = (
-            usize::from(memory.perceptions()),
-            usize::from(memory.actions()),
-        );
+    /// Columns of one remembered perception.
+    pub fn perception_width(self, schema: &Schema) -> usize {
         match self {
-            Encoding::OneHot => 4 * k + Action::GRID_COUNT * j,
-            Encoding::Codes => k + j,
+            Encoding::OneHot => schema
+                .features()
+                .iter()
+                .map(|f| onehot_columns(f.values.len()))
+                .sum(),
+            Encoding::Codes => 1,
         }
     }
 
-    /// For each column, how many values it takes (`2` for a bit; 17 perception codes or 6 action
-    /// codes, padding included). Column values are always the integers `0..categories`.
-    pub fn categories(self, memory: MemoryModel) -> Vec<usize> {
-        let mut out = Vec::with_capacity(self.width(memory));
+    /// Columns of one remembered action.
+    pub fn action_width(self, schema: &Schema) -> usize {
+        match self {
+            Encoding::OneHot => schema.action_count(),
+            Encoding::Codes => 1,
+        }
+    }
+
+    /// Number of feature columns for a memory model on a schema.
+    pub fn width(self, memory: MemoryModel, schema: &Schema) -> usize {
+        usize::from(memory.perceptions()) * self.perception_width(schema)
+            + usize::from(memory.actions()) * self.action_width(schema)
+    }
+
+    /// For each column, how many values it takes: `2` for a 0/1 column; `|X| + 1` perception or
+    /// `|Y| + 1` action codes, padding included. The known values of a column are the integers
+    /// `0..categories`; the unknown perception's values lie outside them (a half, or `|X| + 1`),
+    /// so a model counting categories reads it as a missing value.
+    pub fn categories(self, memory: MemoryModel, schema: &Schema) -> Vec<u64> {
+        let mut out = Vec::with_capacity(self.width(memory, schema));
         for slot in slots(memory) {
             match (self, slot) {
-                (Encoding::OneHot, Slot::Perception(_)) => out.extend([2; 4]),
-                (Encoding::OneHot, Slot::Action(_)) => out.extend([2; Action::GRID_COUNT]),
-                (Encoding::Codes, Slot::Perception(_)) => out.push(NO_PERCEPTION as usize + 1),
-                (Encoding::Codes, Slot::Action(_)) => out.push(usize::from(NO_ACTION) + 1),
+                (Encoding::OneHot, Slot::Perception(_)) => {
+                    out.extend(std::iter::repeat_n(2, self.perception_width(schema)))
+                }
+                (Encoding::OneHot, Slot::Action(_)) => {
+                    out.extend(std::iter::repeat_n(2, schema.action_count()))
+                }
+                (Encoding::Codes, Slot::Perception(_)) => {
+                    out.push(u64::from(schema.perception_count()) + 1)
+                }
+                (Encoding::Codes, Slot::Action(_)) => out.push(schema.action_count() as u64 + 1),
             }
         }
         out
@@ -82,55 +121,82 @@ impl Encoding {
 
     /// Writes the features of `ctx` into `out[..width]`. Columns follow Figure 1: oldest first,
     /// each perception followed by the action taken after it (Model 3: `x_{t-1}, y_{t-1}, x_t`).
-    /// A field that holds no valid code (a context not built by a `ContextWindow`) reads as
-    /// "before the start", so no context makes a model panic.
-    pub fn encode_into(self, memory: MemoryModel, ctx: Context, out: &mut [f64]) {
+    /// A field that holds no valid code (a context not built by a window) reads as "before the
+    /// start", so no context makes a model panic. `memory` must be packed for `schema`.
+    pub fn encode_into(self, memory: MemoryModel, schema: &Schema, ctx: Context, out: &mut [f64]) {
+        let coding = memory.coding();
+        let (pw, aw) = (self.perception_width(schema), self.action_width(schema));
         let mut col = 0;
         for slot in slots(memory) {
             match slot {
                 Slot::Perception(i) => {
-                    let code = memory.perception_code(ctx, i).min(NO_PERCEPTION);
-                    match self {
-                        Encoding::Codes => {
-                            out[col] = f64::from(code);
-                            col += 1;
-                        }
-                        Encoding::OneHot => {
-                            let bits = u8::try_from(code)
-                                .ok()
-                                .and_then(Perception::from_code)
-                                .map(Perception::bits);
-                            for b in 0..4 {
-                                out[col + b] = f64::from(u8::from(bits.is_some_and(|x| x[b])));
-                            }
-                            col += 4;
-                        }
+                    let mut code = memory.perception_code(ctx, i);
+                    if code > coding.unknown_perception() {
+                        code = coding.no_perception();
                     }
+                    let cells = &mut out[col..col + pw];
+                    match self {
+                        Encoding::Codes => cells[0] = f64::from(code),
+                        Encoding::OneHot => onehot_perception(schema, coding, code, cells),
+                    }
+                    col += pw;
                 }
                 Slot::Action(i) => {
-                    let code = memory.action_code(ctx, i).min(NO_ACTION);
+                    let code = memory.action_code(ctx, i).min(coding.no_action());
+                    let cells = &mut out[col..col + aw];
                     match self {
-                        Encoding::Codes => {
-                            out[col] = f64::from(code);
-                            col += 1;
-                        }
+                        Encoding::Codes => cells[0] = f64::from(code),
                         Encoding::OneHot => {
-                            for a in 0..Action::GRID_COUNT {
-                                out[col + a] = f64::from(u8::from(usize::from(code) == a));
+                            for (a, cell) in cells.iter_mut().enumerate() {
+                                *cell = f64::from(u8::from(usize::from(code) == a));
                             }
-                            col += Action::GRID_COUNT;
                         }
                     }
+                    col += aw;
                 }
             }
         }
     }
 
     /// The features of `ctx` as a new vector.
-    pub fn encode(self, memory: MemoryModel, ctx: Context) -> Vec<f64> {
-        let mut out = vec![0.0; self.width(memory)];
-        self.encode_into(memory, ctx, &mut out);
+    pub fn encode(self, memory: MemoryModel, schema: &Schema, ctx: Context) -> Vec<f64> {
+        let mut out = vec![0.0; self.width(memory, schema)];
+        self.encode_into(memory, schema, ctx, &mut out);
         out
+    }
+}
+
+/// The one-hot columns of perception `code` (a code, the padding or the unknown perception).
+fn onehot_perception(schema: &Schema, coding: crate::agents::Coding, code: u32, cells: &mut [f64]) {
+    let features = schema.features();
+    if code < coding.no_perception() {
+        // Mixed radix, first feature most significant: peel the last feature off first.
+        let mut rest = code;
+        let mut end = cells.len();
+        for f in features.iter().rev() {
+            let v = f.values.len() as u32;
+            let value = rest % v;
+            rest /= v;
+            if v <= 2 {
+                end -= 1;
+                cells[end] = f64::from(value);
+            } else {
+                end -= v as usize;
+                let own = &mut cells[end..end + v as usize];
+                own.fill(0.0);
+                own[value as usize] = 1.0;
+            }
+        }
+    } else if code == coding.unknown_perception() {
+        let mut col = 0;
+        for f in features {
+            let v = f.values.len();
+            let n = onehot_columns(v);
+            cells[col..col + n].fill(if v <= 2 { 0.5 } else { 1.0 / v as f64 });
+            col += n;
+        }
+    } else {
+        cells.fill(0.0);
     }
 }
 
@@ -148,8 +214,8 @@ impl FromStr for Encoding {
             "onehot" | "one-hot" => Ok(Encoding::OneHot),
             "codes" => Ok(Encoding::Codes),
             _ => Err(Error::Invalid(format!(
-                "encoding '{s}': expected 'onehot' (bits and one-hot actions) or 'codes' \
-                 (perception 0..15, action 0..4)"
+                "encoding '{s}': expected 'onehot' (feature values and one-hot actions) or \
+                 'codes' (perception and action codes)"
             ))),
         }
     }
@@ -174,14 +240,17 @@ fn slots(memory: MemoryModel) -> impl Iterator<Item = Slot> {
     })
 }
 
-/// Figure 1's rows, stored as distinct contexts (sorted by packed key) with per-action counts.
+/// Figure 1's rows, stored as distinct contexts (sorted by packed context) with per-action counts.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Dataset {
     memory: MemoryModel,
+    schema: Arc<Schema>,
     encoding: Encoding,
     width: usize,
+    actions: usize,
     contexts: Vec<Context>,
-    counts: Vec<[u32; Action::GRID_COUNT]>,
+    /// `actions` counts a row, row-major.
+    counts: Vec<u32>,
     features: Vec<f64>,
     total: u64,
 }
@@ -191,8 +260,8 @@ pub struct Dataset {
 pub struct Row<'a> {
     pub context: Context,
     pub features: &'a [f64],
-    /// How many steps in this context took each action (indexed by action code).
-    pub counts: &'a [u32; Action::GRID_COUNT],
+    /// How many steps in this context took each action (indexed by action code, `|Y|` entries).
+    pub counts: &'a [u32],
 }
 
 impl Row<'_> {
@@ -204,13 +273,33 @@ impl Row<'_> {
 
 impl Dataset {
     /// One row per step of every trace (each trace an episode, its first steps padded), grouped by
-    /// context. Fails when the traces hold no step at all.
+    /// context, with `memory` packed for the traces' common schema. Fails when the traces hold no
+    /// step at all, do not share one schema, or the memory does not fit 128 bits of that schema.
     pub fn from_traces(traces: &[Trace], memory: MemoryModel, encoding: Encoding) -> Result<Self> {
-        let mut grouped: BTreeMap<Context, [u32; Action::GRID_COUNT]> = BTreeMap::new();
+        let (schema, memory) = super::super::training_schema(
+            traces,
+            memory,
+            "a classifier",
+            crate::agents::CONTEXT_BITS,
+        )?;
+        let actions = schema.action_count();
+        let mut grouped: BTreeMap<Context, [u32; MAX_ACTIONS]> = BTreeMap::new();
         let mut total = 0u64;
-        for trace in traces {
-            let mut window = ContextWindow::new();
-            for o in &trace.observations {
+        let unknown = memory.coding().unknown_perception();
+        for (n, trace) in traces.iter().enumerate() {
+            let mut window = memory.window();
+            for (t, o) in trace.observations.iter().enumerate() {
+                // A trace built by hand may hold codes its schema has not: refuse, never mis-pack.
+                if o.action.index() >= actions || o.perception.code() > unknown {
+                    return Err(Error::Invalid(format!(
+                        "trace {n} step {t}: perception {} or action {} is not a code of schema \
+                         '{}' ({} perceptions, {actions} actions)",
+                        o.perception.code(),
+                        o.action.code(),
+                        schema.name(),
+                        schema.perception_count()
+                    )));
+                }
                 window.push_perception(o.perception);
                 let ctx = memory.context(&window);
                 grouped.entry(ctx).or_default()[o.action.index()] += 1;
@@ -223,19 +312,26 @@ impl Dataset {
                 "no observations to train on: every trace is empty".into(),
             ));
         }
-        let width = encoding.width(memory);
+        let width = encoding.width(memory, &schema);
         let mut features = vec![0.0; width * grouped.len()];
         let mut contexts = Vec::with_capacity(grouped.len());
-        let mut counts = Vec::with_capacity(grouped.len());
+        let mut counts = Vec::with_capacity(grouped.len() * actions);
         for (i, (ctx, c)) in grouped.into_iter().enumerate() {
-            encoding.encode_into(memory, ctx, &mut features[i * width..(i + 1) * width]);
+            encoding.encode_into(
+                memory,
+                &schema,
+                ctx,
+                &mut features[i * width..(i + 1) * width],
+            );
             contexts.push(ctx);
-            counts.push(c);
+            counts.extend_from_slice(&c[..actions]);
         }
         Ok(Dataset {
             memory,
+            schema,
             encoding,
             width,
+            actions,
             contexts,
             counts,
             features,
@@ -243,8 +339,14 @@ impl Dataset {
         })
     }
 
+    /// The memory, packed for the schema.
     pub fn memory(&self) -> MemoryModel {
         self.memory
+    }
+
+    /// The traces' common schema.
+    pub fn schema(&self) -> &Arc<Schema> {
+        &self.schema
     }
 
     pub fn encoding(&self) -> Encoding {
@@ -254,6 +356,16 @@ impl Dataset {
     /// Number of feature columns.
     pub fn width(&self) -> usize {
         self.width
+    }
+
+    /// `|Y|`, the number of classes.
+    pub fn actions(&self) -> usize {
+        self.actions
+    }
+
+    /// For each column, how many values it takes ([`Encoding::categories`]).
+    pub fn categories(&self) -> Vec<u64> {
+        self.encoding.categories(self.memory, &self.schema)
     }
 
     /// Number of distinct contexts (distinct rows).
@@ -275,7 +387,7 @@ impl Dataset {
         Row {
             context: self.contexts[i],
             features: &self.features[i * self.width..(i + 1) * self.width],
-            counts: &self.counts[i],
+            counts: &self.counts[i * self.actions..(i + 1) * self.actions],
         }
     }
 
@@ -293,17 +405,20 @@ impl Dataset {
         &self.features
     }
 
-    /// The per-action counts of every distinct row.
-    pub fn counts(&self) -> &[[u32; Action::GRID_COUNT]] {
-        &self.counts
+    /// The per-action counts of every distinct row (`|Y|` each).
+    pub fn counts(&self) -> Vec<Vec<u32>> {
+        self.counts
+            .chunks(self.actions)
+            .map(<[u32]>::to_vec)
+            .collect()
     }
 
-    /// Steps per action over the whole dataset.
-    pub fn class_totals(&self) -> [u64; Action::GRID_COUNT] {
-        let mut out = [0u64; Action::GRID_COUNT];
-        for c in &self.counts {
-            for a in 0..Action::GRID_COUNT {
-                out[a] += u64::from(c[a]);
+    /// Steps per action over the whole dataset (`|Y|` entries).
+    pub fn class_totals(&self) -> Vec<u64> {
+        let mut out = vec![0u64; self.actions];
+        for row in self.counts.chunks(self.actions) {
+            for (o, &c) in out.iter_mut().zip(row) {
+                *o += u64::from(c);
             }
         }
         out
@@ -327,34 +442,34 @@ impl Dataset {
 }
 
 /// Divides `scores` by their sum; a zero or non-finite sum (no evidence at all) gives the uniform
-/// distribution, so a model always answers with a distribution.
-pub fn normalise(scores: &mut ActionDist) {
+/// distribution over the `actions` of the schema, so a model always answers with a distribution.
+pub fn normalise(scores: &mut ActionDist, actions: usize) {
     let sum: f64 = scores.iter().sum();
     if sum > 0.0 && sum.is_finite() {
         for s in scores.iter_mut() {
             *s /= sum;
         }
     } else {
-        *scores = uniform_dist(Action::GRID_COUNT);
+        *scores = uniform_dist(actions);
     }
 }
 
-/// Turns class counts into frequencies.
-pub fn frequencies(counts: &[f64; Action::GRID_COUNT]) -> ActionDist {
+/// Turns class counts (one per action of the schema) into frequencies.
+pub fn frequencies(counts: &[f64]) -> ActionDist {
     let mut d = dist_of(counts);
-    normalise(&mut d);
+    normalise(&mut d, counts.len());
     d
 }
 
 /// A trained classifier over encoded features.
 pub trait Classifier: Send + Sync {
-    /// Writes the class distribution (summing to 1) of a feature vector into `out`, without
-    /// allocating.
+    /// Writes the class distribution (summing to 1 over the schema's actions, zero after them) of
+    /// a feature vector into `out`, without allocating.
     fn classify(&self, features: &[f64], out: &mut ActionDist);
 
-    /// Checks that a classifier (say one read from a file) is consistent and takes `width`
-    /// features; the message says what is wrong.
-    fn check(&self, width: usize) -> std::result::Result<(), String>;
+    /// Checks that a classifier (say one read from a file) is consistent, takes `width` features
+    /// and gives `actions` classes; the message says what is wrong.
+    fn check(&self, width: usize, actions: usize) -> std::result::Result<(), String>;
 }
 
 /// A classifier acting as a policy: it encodes each context and acts by the classifier's argmax.
@@ -362,28 +477,40 @@ pub trait Classifier: Send + Sync {
 pub struct ClassifierModel<C> {
     label: String,
     memory: MemoryModel,
+    schema: Arc<Schema>,
     encoding: Encoding,
+    width: usize,
     classifier: C,
     /// The distribution of every packed context of a small memory; `None` for long memories.
     table: Option<ContextTable<ActionDist>>,
 }
 
 impl<C: Classifier> ClassifierModel<C> {
-    /// Wraps a classifier, checking it takes this encoding's features, and precomputes the
-    /// distribution of every context when the memory is small.
+    /// Wraps a classifier, checking it takes this encoding's features of `schema` (`memory`
+    /// packed for it), and precomputes the distribution of every context when the memory is small.
     pub fn new(
         label: impl Into<String>,
         memory: MemoryModel,
+        schema: Arc<Schema>,
         encoding: Encoding,
         classifier: C,
     ) -> Result<Self> {
+        if memory.coding() != crate::agents::Coding::of(&schema) {
+            return Err(Error::Invalid(format!(
+                "memory {memory} is not packed for schema '{}'",
+                schema.name()
+            )));
+        }
+        let width = encoding.width(memory, &schema);
         classifier
-            .check(encoding.width(memory))
+            .check(width, schema.action_count())
             .map_err(Error::Invalid)?;
         let mut model = ClassifierModel {
             label: label.into(),
             memory,
+            schema,
             encoding,
+            width,
             classifier,
             table: None,
         };
@@ -402,12 +529,16 @@ impl<C: Classifier> ClassifierModel<C> {
 
     /// The distribution computed from the classifier, bypassing the table.
     pub fn compute(&self, ctx: Context) -> ActionDist {
-        let width = self.encoding.width(self.memory);
-        let mut buf = [0.0; MAX_FEATURES];
-        self.encoding
-            .encode_into(self.memory, ctx, &mut buf[..width]);
         let mut out = [0.0; MAX_ACTIONS];
-        self.classifier.classify(&buf[..width], &mut out);
+        if self.width <= MAX_FEATURES {
+            let mut buf = [0.0; MAX_FEATURES];
+            let x = &mut buf[..self.width];
+            self.encoding.encode_into(self.memory, &self.schema, ctx, x);
+            self.classifier.classify(x, &mut out);
+        } else {
+            let x = self.encoding.encode(self.memory, &self.schema, ctx);
+            self.classifier.classify(&x, &mut out);
+        }
         out
     }
 }
@@ -432,12 +563,19 @@ impl<C: Classifier> Policy for ClassifierModel<C> {
     fn is_stochastic(&self) -> bool {
         false
     }
+
+    fn schema(&self) -> Arc<Schema> {
+        self.schema.clone()
+    }
 }
 
 #[derive(Serialize)]
 struct ModelRef<'a, C> {
     label: &'a str,
     memory: MemoryModel,
+    /// Left out for the thesis's sensor, so its models read as before.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    schema: Option<&'a Schema>,
     encoding: Encoding,
     classifier: &'a C,
 }
@@ -447,6 +585,8 @@ struct ModelRef<'a, C> {
 struct ModelParts<C> {
     label: String,
     memory: MemoryModel,
+    #[serde(default)]
+    schema: Option<Schema>,
     encoding: Encoding,
     classifier: C,
 }
@@ -457,6 +597,7 @@ impl<C: Serialize> Serialize for ClassifierModel<C> {
         ModelRef {
             label: &self.label,
             memory: self.memory,
+            schema: (!self.schema.is_bits4()).then_some(&*self.schema),
             encoding: self.encoding,
             classifier: &self.classifier,
         }
@@ -467,13 +608,25 @@ impl<C: Serialize> Serialize for ClassifierModel<C> {
 impl<'de, C: Deserialize<'de> + Classifier> Deserialize<'de> for ClassifierModel<C> {
     fn deserialize<D: Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
         let parts = ModelParts::<C>::deserialize(d)?;
-        ClassifierModel::new(parts.label, parts.memory, parts.encoding, parts.classifier)
-            .map_err(serde::de::Error::custom)
+        let schema = parts.schema.map_or_else(Schema::shared_bits4, Arc::new);
+        let memory = parts
+            .memory
+            .for_schema(&schema)
+            .map_err(serde::de::Error::custom)?;
+        ClassifierModel::new(
+            parts.label,
+            memory,
+            schema,
+            parts.encoding,
+            parts.classifier,
+        )
+        .map_err(serde::de::Error::custom)
     }
 }
 
-/// The fit every classifier's [`Learner`](super::Learner) shares: Figure 1's rows of the traces,
-/// the classifier `train` builds on them, and that classifier as a policy.
+/// The fit every classifier's [`Learner`](super::super::Learner) shares: Figure 1's rows of the
+/// traces (on their common schema), the classifier `train` builds on them, and that classifier as
+/// a policy.
 pub(crate) fn fit_classifier<C: Classifier>(
     traces: &[Trace],
     label: &str,
@@ -482,7 +635,14 @@ pub(crate) fn fit_classifier<C: Classifier>(
     train: impl FnOnce(&Dataset) -> C,
 ) -> Result<ClassifierModel<C>> {
     let data = Dataset::from_traces(traces, memory, encoding)?;
-    ClassifierModel::new(label, memory, encoding, train(&data))
+    let classifier = train(&data);
+    ClassifierModel::new(
+        label,
+        data.memory,
+        data.schema.clone(),
+        encoding,
+        classifier,
+    )
 }
 
 /// Squared Euclidean distance from `x` to row `row` of row-major `features` (`width` a row).
@@ -506,14 +666,15 @@ pub(crate) fn positive(name: &str, value: f64) -> Result<f64> {
 }
 
 /// Checks that a classifier's deserialised copy of the training rows (rows of `row_width`
-/// features with class counts) is consistent and takes `width` features; `name` (the learner's)
-/// starts every message.
+/// features with class counts) is consistent, takes `width` features and counts `actions`
+/// classes; `name` (the learner's) starts every message.
 pub(crate) fn check_rows(
     name: &str,
     row_width: usize,
     features: &[f64],
-    counts: &[[u32; Action::GRID_COUNT]],
+    counts: &[Vec<u32>],
     width: usize,
+    actions: usize,
 ) -> std::result::Result<(), String> {
     if row_width != width {
         return Err(format!(
@@ -522,6 +683,12 @@ pub(crate) fn check_rows(
     }
     if counts.is_empty() {
         return Err(format!("{name}: the model holds no training rows"));
+    }
+    if let Some(i) = counts.iter().position(|c| c.len() != actions) {
+        return Err(format!(
+            "{name}: row {i} counts {} actions, the schema has {actions}",
+            counts[i].len()
+        ));
     }
     if features.len() != counts.len() * width {
         return Err(format!(
@@ -590,7 +757,9 @@ pub(crate) use feature_learner;
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+    use crate::agents::ContextWindow;
     use crate::trace::Observation;
+    use crate::world::{Action, Perception};
 
     pub(crate) fn p(code: u8) -> Perception {
         Perception::from_code(code).unwrap()
@@ -643,30 +812,34 @@ pub(crate) mod tests {
         let c0 = context_at(&t, m3, 0);
         let c1 = context_at(&t, m3, 1);
         // Model 3, step 0: x_{t-1} and y_{t-1} before the start, x_t = up,left.
-        assert_eq!(Encoding::Codes.encode(m3, c0), vec![16.0, 5.0, 10.0]);
+        let b = &Schema::bits4();
+        assert_eq!(Encoding::Codes.encode(m3, b, c0), vec![16.0, 5.0, 10.0]);
         assert_eq!(
-            Encoding::OneHot.encode(m3, c0),
+            Encoding::OneHot.encode(m3, b, c0),
             vec![0., 0., 0., 0., 0., 0., 0., 0., 0., 1., 0., 1., 0.]
         );
         // Step 1: x_{t-1} = 1010, y_{t-1} = left (code 2), x_t = right.
-        assert_eq!(Encoding::Codes.encode(m3, c1), vec![10.0, 2.0, 1.0]);
+        assert_eq!(Encoding::Codes.encode(m3, b, c1), vec![10.0, 2.0, 1.0]);
         assert_eq!(
-            Encoding::OneHot.encode(m3, c1),
+            Encoding::OneHot.encode(m3, b, c1),
             vec![1., 0., 1., 0., 0., 0., 1., 0., 0., 0., 0., 0., 1.]
         );
-        assert_eq!(Encoding::OneHot.width(m3), 13);
-        assert_eq!(Encoding::Codes.categories(m3), vec![17, 6, 17]);
+        assert_eq!(Encoding::OneHot.width(m3, b), 13);
+        assert_eq!(Encoding::Codes.categories(m3, b), vec![17, 6, 17]);
         let m1 = MemoryModel::MODEL1;
-        assert_eq!(Encoding::Codes.encode(m1, context_at(&t, m1, 1)), vec![1.0]);
+        assert_eq!(
+            Encoding::Codes.encode(m1, b, context_at(&t, m1, 1)),
+            vec![1.0]
+        );
         let m2 = MemoryModel::MODEL2;
         assert_eq!(
-            Encoding::Codes.encode(m2, context_at(&t, m2, 1)),
+            Encoding::Codes.encode(m2, b, context_at(&t, m2, 1)),
             vec![10.0, 1.0]
         );
         // (2,2): x_{t-1}, y_{t-1}, x_t preceded by y_{t-2}, the oldest item first.
         let m22 = MemoryModel::new(2, 2).unwrap();
         assert_eq!(
-            Encoding::Codes.encode(m22, context_at(&t, m22, 1)),
+            Encoding::Codes.encode(m22, b, context_at(&t, m22, 1)),
             vec![5.0, 10.0, 2.0, 1.0]
         );
     }
@@ -679,10 +852,13 @@ pub(crate) mod tests {
         assert_eq!(d.total(), 4);
         // (pad, 1) twice (once per episode: the window restarts), (1, 1) twice.
         assert_eq!(d.len(), 2);
-        let rows: Vec<_> = d.rows().map(|r| (r.features.to_vec(), *r.counts)).collect();
+        let rows: Vec<_> = d
+            .rows()
+            .map(|r| (r.features.to_vec(), r.counts.to_vec()))
+            .collect();
         assert!(d.contexts().windows(2).all(|w| w[0] < w[1]));
-        assert!(rows.contains(&(vec![1.0, 1.0], [1, 1, 0, 0, 0])));
-        assert!(rows.contains(&(vec![16.0, 1.0], [1, 0, 1, 0, 0])));
+        assert!(rows.contains(&(vec![1.0, 1.0], vec![1, 1, 0, 0, 0])));
+        assert!(rows.contains(&(vec![16.0, 1.0], vec![1, 0, 1, 0, 0])));
         assert_eq!(d.class_totals(), [2, 1, 1, 0, 0]);
         let (xs, ys) = d.expanded();
         assert_eq!(xs.len(), 4);
@@ -698,7 +874,13 @@ pub(crate) mod tests {
         let m = MemoryModel::MODEL3;
         // perception field 31 and action field 7 are not codes.
         let bad = Context(31 | (3 << 5) | (7 << 10));
-        assert_eq!(Encoding::Codes.encode(m, bad), vec![3.0, 5.0, 16.0]);
+        let b = &Schema::bits4();
+        assert_eq!(Encoding::Codes.encode(m, b, bad), vec![3.0, 5.0, 16.0]);
+        // The unknown perception (17) is neither padding nor a code, in both encodings.
+        let unknown = Context(17 | (3 << 5) | (5 << 10));
+        assert_eq!(Encoding::Codes.encode(m, b, unknown), vec![3.0, 5.0, 17.0]);
+        let onehot = Encoding::OneHot.encode(m, b, unknown);
+        assert_eq!(onehot[9..], [0.5; 4]);
         assert_eq!(m.canonical(bad), Context(16 | (3 << 5) | (5 << 10)));
     }
 
@@ -719,13 +901,63 @@ pub(crate) mod tests {
 pub(crate) mod props {
     use super::tests::trace;
     use super::*;
+    use crate::trace::Observation;
+    use crate::world::{Action, Feature, Perception};
     use proptest::prelude::*;
 
-    /// One to three traces of 1..40 random steps.
+    /// One to three traces of 1..40 random steps of the thesis's sensor.
     pub(crate) fn arb_traces() -> impl Strategy<Value = Vec<Trace>> {
-        let step = (0u8..16, 0usize..Action::GRID_COUNT).prop_map(|(x, a)| (x, Action::GRID[a]));
+        let step = (0u8..16, 0u8..5).prop_map(|(x, a)| (x, Action::new(a)));
         prop::collection::vec(prop::collection::vec(step, 1..40), 1..4)
             .prop_map(|ts| ts.iter().map(|t| trace(t)).collect())
+    }
+
+    /// A random schema: 1-12 features of 2-6 values, 2-9 actions.
+    pub(crate) fn arb_schema() -> impl Strategy<Value = Arc<Schema>> {
+        (prop::collection::vec(2usize..=6, 1..=12), 2usize..=9).prop_map(|(values, actions)| {
+            let features = values
+                .iter()
+                .enumerate()
+                .map(|(f, &v)| Feature {
+                    name: format!("f{f}"),
+                    values: (0..v).map(|i| format!("v{i}")).collect(),
+                })
+                .collect();
+            let actions = (0..actions).map(|a| format!("a{a}")).collect();
+            Arc::new(Schema::new("random", features, actions).unwrap())
+        })
+    }
+
+    /// A random schema and one to three traces of 1..40 random steps of it; about one perception
+    /// in twenty is the unknown one.
+    pub(crate) fn arb_schema_traces() -> impl Strategy<Value = (Arc<Schema>, Vec<Trace>)> {
+        arb_schema().prop_flat_map(|schema| {
+            let x = u64::from(schema.perception_count());
+            let y = schema.action_count() as u8;
+            let step = (0..x * 20 / 19 + 1, 0..y);
+            let traces = prop::collection::vec(prop::collection::vec(step, 1..40), 1..4);
+            (Just(schema), traces).prop_map(|(schema, traces)| {
+                let unknown = schema.unknown();
+                let traces = traces
+                    .into_iter()
+                    .map(|steps| Trace {
+                        observations: steps
+                            .into_iter()
+                            .map(|(x, a)| {
+                                let p = u32::try_from(x)
+                                    .ok()
+                                    .filter(|&c| c < schema.perception_count())
+                                    .map_or(unknown, Perception::new);
+                                Observation::new(p, Action::new(a))
+                            })
+                            .collect(),
+                        schema: schema.clone(),
+                        ..Trace::default()
+                    })
+                    .collect();
+                (schema, traces)
+            })
+        })
     }
 
     /// A memory model among the thesis's three and a longer one (no table: computed on demand).
@@ -742,14 +974,15 @@ pub(crate) mod props {
         prop::sample::select(Encoding::ALL.to_vec())
     }
 
-    /// Checks that `dist` is a distribution.
-    pub(crate) fn assert_distribution(dist: &ActionDist) {
+    /// Checks that `dist` is a distribution over the first `actions` actions, zero after them.
+    pub(crate) fn assert_distribution(dist: &ActionDist, actions: usize) {
         let sum: f64 = dist.iter().sum();
         assert!((sum - 1.0).abs() < 1e-9, "sums to {sum}: {dist:?}");
         assert!(
             dist.iter().all(|&p| (0.0..=1.0 + 1e-12).contains(&p)),
             "{dist:?}"
         );
+        assert!(dist[actions..].iter().all(|&p| p == 0.0), "{dist:?}");
     }
 
     /// Contexts to probe a policy with: every training context, random packed keys (invalid
@@ -757,23 +990,61 @@ pub(crate) mod props {
     pub(crate) fn check_policy<C: Classifier>(
         model: &ClassifierModel<C>,
         traces: &[Trace],
-        keys: &[u64],
+        keys: &[u128],
     ) {
         let memory = model.memory();
+        let actions = model.schema().action_count();
         for t in traces {
-            let mut w = ContextWindow::new();
+            let mut w = memory.window();
             for o in &t.observations {
                 w.push_perception(o.perception);
                 let ctx = memory.context(&w);
                 let d = model.distribution(ctx);
-                assert_distribution(&d);
+                assert_distribution(&d, actions);
                 assert_eq!(d, model.compute(ctx));
                 w.push_action(o.action);
             }
         }
         for &k in keys {
-            let d = model.distribution(Context(u128::from(k)));
-            assert_distribution(&d);
+            let d = model.distribution(Context(k));
+            assert_distribution(&d, actions);
+        }
+    }
+
+    /// Fits `learner` on random-schema traces and probes it; the model states the traces' schema.
+    pub(crate) fn check_on_schema<C, L>(
+        learner: &L,
+        schema: &Schema,
+        traces: &[Trace],
+        keys: &[u128],
+    ) where
+        C: Classifier,
+        L: crate::learn::Learner<Model = ClassifierModel<C>>,
+    {
+        let model = learner.fit(traces, "p").unwrap();
+        assert_eq!(*model.schema(), *schema);
+        check_policy(&model, traces, keys);
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(32))]
+        /// Every classifier, on a random schema: fit and predict never panic, distributions sum
+        /// to one over the schema's actions and are zero after them.
+        #[test]
+        fn every_classifier_on_random_schemas(
+            (schema, traces) in arb_schema_traces(),
+            memory in arb_memory(),
+            encoding in arb_encoding(),
+            seed in any::<u64>(),
+            keys in prop::collection::vec(any::<u128>(), 8),
+        ) {
+            use crate::learn::{DecisionTreeParams, KnnParams, NaiveBayesParams, PnnParams, RpropParams};
+            check_on_schema(&DecisionTreeParams::new(memory).encoding(encoding), &schema, &traces, &keys);
+            check_on_schema(&KnnParams::new(memory).encoding(encoding), &schema, &traces, &keys);
+            check_on_schema(&NaiveBayesParams::new(memory).encoding(encoding), &schema, &traces, &keys);
+            check_on_schema(&PnnParams::new(memory).encoding(encoding), &schema, &traces, &keys);
+            let rprop = RpropParams::new(memory).encoding(encoding).seed(seed).iterations(5).unwrap();
+            check_on_schema(&rprop, &schema, &traces, &keys);
         }
     }
 }

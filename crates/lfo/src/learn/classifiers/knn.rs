@@ -16,7 +16,6 @@ use crate::error::{Error, Result};
 use crate::learn::features::{
     Classifier, ClassifierModel, Dataset, Encoding, check_rows, normalise, squared_distance,
 };
-use crate::world::Action;
 use serde::{Deserialize, Serialize};
 
 /// Settings of the k-nearest-neighbour learner.
@@ -76,7 +75,7 @@ pub struct Knn {
     /// Row-major features of the distinct training rows.
     pub features: Vec<f64>,
     /// Per-action counts of each distinct row.
-    pub counts: Vec<[u32; Action::GRID_COUNT]>,
+    pub counts: Vec<Vec<u32>>,
 }
 
 impl Knn {
@@ -85,7 +84,7 @@ impl Knn {
             k,
             width: data.width(),
             features: data.features().to_vec(),
-            counts: data.counts().to_vec(),
+            counts: data.counts(),
         }
     }
 
@@ -149,14 +148,21 @@ impl Classifier for Knn {
                 *o += vote * f64::from(c);
             }
         }
-        normalise(out);
+        normalise(out, self.counts[0].len());
     }
 
-    fn check(&self, width: usize) -> std::result::Result<(), String> {
+    fn check(&self, width: usize, actions: usize) -> std::result::Result<(), String> {
         if self.k == 0 {
             return Err("knn: k must be at least 1".into());
         }
-        check_rows("knn", self.width, &self.features, &self.counts, width)
+        check_rows(
+            "knn",
+            self.width,
+            &self.features,
+            &self.counts,
+            width,
+            actions,
+        )
     }
 }
 
@@ -173,6 +179,7 @@ mod tests {
     use crate::learn::features::props::{arb_encoding, arb_memory, arb_traces, check_policy};
     use crate::learn::features::tests::{close, ctx1, trace};
     use crate::trace::Trace;
+    use crate::world::Action;
     use crate::world::{Perception, training_maps};
     use proptest::prelude::*;
 
@@ -270,7 +277,7 @@ mod tests {
             probe.dedup();
             let rows: Vec<Vec<f64>> = probe
                 .iter()
-                .map(|&c| Encoding::OneHot.encode(memory, c))
+                .map(|&c| Encoding::OneHot.encode(memory, &crate::world::Schema::bits4(), c))
                 .collect();
             let theirs = sc
                 .predict(&DenseMatrix::from_2d_vec(&rows).unwrap())
@@ -303,7 +310,7 @@ mod tests {
             memory in arb_memory(),
             encoding in arb_encoding(),
             k in 1u32..8,
-            keys in prop::collection::vec(any::<u64>(), 8),
+            keys in prop::collection::vec(any::<u128>(), 8),
         ) {
             let model = KnnParams::new(memory).encoding(encoding).k(k).unwrap()
                 .fit(&traces, "p").unwrap();

@@ -1,7 +1,7 @@
 //! `rprop`: a multilayer perceptron trained with resilient backpropagation (KNIME's RProp MLP
 //! Learner: one hidden layer of 10 neurons, 100 iterations).
 //!
-//! The network has one sigmoid hidden layer and five softmax outputs trained on the cross-entropy
+//! The network has one sigmoid hidden layer and a softmax output per action of the schema, trained on the cross-entropy
 //! of the observed actions. KNIME uses sigmoid outputs with squared error; we chose softmax so the
 //! outputs already form the distribution a [`Policy`](crate::agents::Policy) must give, and because
 //! cross-entropy is the loss whose minimum is the actions' frequencies in each context. Inputs are
@@ -28,7 +28,7 @@ use crate::learn::features::{
     Classifier, ClassifierModel, Dataset, Encoding, fit_classifier, normalise,
 };
 use crate::trace::Trace;
-use crate::world::Action;
+use crate::world::MAX_ACTIONS;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -119,7 +119,8 @@ impl RpropParams {
 }
 
 /// A trained network. `weights` holds the hidden layer (`hidden` rows of `width` input weights
-/// and a bias) and then the output layer (5 rows of `hidden` weights and a bias).
+/// and a bias) and then the output layer (one row of `hidden` weights and a bias per action of
+/// the schema: the count of actions is what the weights after the hidden layer make).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Mlp {
     pub width: usize,
@@ -131,8 +132,7 @@ pub struct Mlp {
 
 /// Scales each input to `[0, 1]` by its largest value: codes by their padding, bits by 1.
 fn input_scale(data: &Dataset) -> Vec<f64> {
-    data.encoding()
-        .categories(data.memory())
+    data.categories()
         .iter()
         .map(|&v| 1.0 / (v - 1) as f64)
         .collect()
@@ -143,14 +143,27 @@ fn sigmoid(z: f64) -> f64 {
 }
 
 impl Mlp {
-    fn weight_count(width: usize, hidden: usize) -> usize {
-        hidden * (width + 1) + Action::GRID_COUNT * (hidden + 1)
+    fn weight_count(width: usize, hidden: usize, actions: usize) -> usize {
+        hidden * (width + 1) + actions * (hidden + 1)
     }
 
-    /// A network with weights uniform in `[-0.5, 0.5]`.
-    pub fn random(width: usize, hidden: usize, input_scale: Vec<f64>, seed: u64) -> Mlp {
+    /// The number of outputs (the schema's actions), from the weights past the hidden layer.
+    #[inline]
+    fn outputs(&self) -> usize {
+        let hidden_weights = self.hidden * (self.width + 1);
+        self.weights.len().saturating_sub(hidden_weights) / (self.hidden + 1)
+    }
+
+    /// A network of `actions` outputs with weights uniform in `[-0.5, 0.5]`.
+    pub fn random(
+        width: usize,
+        hidden: usize,
+        actions: usize,
+        input_scale: Vec<f64>,
+        seed: u64,
+    ) -> Mlp {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let weights = (0..Self::weight_count(width, hidden))
+        let weights = (0..Self::weight_count(width, hidden, actions))
             .map(|_| rng.random_range(-0.5..=0.5))
             .collect();
         Mlp {
@@ -162,7 +175,8 @@ impl Mlp {
     }
 
     /// Hidden activations into `h[..hidden]` and output logits into `z`.
-    fn forward(&self, x: &[f64], h: &mut [f64], z: &mut [f64; Action::GRID_COUNT]) {
+    /// Output logits into `z[..outputs]`.
+    fn forward(&self, x: &[f64], h: &mut [f64], z: &mut [f64; MAX_ACTIONS]) {
         let (w, n) = (self.width, self.hidden);
         for (j, hj) in h.iter_mut().enumerate().take(n) {
             let row = &self.weights[j * (w + 1)..(j + 1) * (w + 1)];
@@ -173,7 +187,7 @@ impl Mlp {
             *hj = sigmoid(s);
         }
         let base = n * (w + 1);
-        for (c, zc) in z.iter_mut().enumerate() {
+        for (c, zc) in z.iter_mut().enumerate().take(self.outputs()) {
             let row = &self.weights[base + c * (n + 1)..base + (c + 1) * (n + 1)];
             let mut s = row[n];
             for j in 0..n {
@@ -183,10 +197,15 @@ impl Mlp {
         }
     }
 
-    fn softmax(z: &[f64; Action::GRID_COUNT]) -> ActionDist {
+    /// The softmax of the first `actions` logits, zeros after them.
+    fn softmax(z: &[f64; MAX_ACTIONS], actions: usize) -> ActionDist {
+        let z = &z[..actions];
         let top = z.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-        let mut p = crate::agents::dist_of(&z.map(|v| (v - top).exp()));
-        normalise(&mut p);
+        let mut p = [0.0; MAX_ACTIONS];
+        for (p, &v) in p.iter_mut().zip(z) {
+            *p = (v - top).exp();
+        }
+        normalise(&mut p, actions);
         p
     }
 
@@ -194,23 +213,24 @@ impl Mlp {
     pub fn loss_and_gradient(&self, data: &Dataset) -> (f64, Vec<f64>) {
         let (w, n) = (self.width, self.hidden);
         let base = n * (w + 1);
+        let actions = self.outputs();
         let mut grad = vec![0.0; self.weights.len()];
         let mut h = vec![0.0; n];
         let mut loss = 0.0;
         for row in data.rows() {
-            let mut z = [0.0; Action::GRID_COUNT];
+            let mut z = [0.0; MAX_ACTIONS];
             self.forward(row.features, &mut h, &mut z);
-            let p = Self::softmax(&z);
+            let p = Self::softmax(&z, actions);
             let total = row.weight() as f64;
-            let mut dz = [0.0; Action::GRID_COUNT];
-            for c in 0..Action::GRID_COUNT {
+            let mut dz = [0.0; MAX_ACTIONS];
+            for c in 0..actions {
                 let k = f64::from(row.counts[c]);
                 if k > 0.0 {
                     loss -= k * p[c].max(f64::MIN_POSITIVE).ln();
                 }
                 dz[c] = total * p[c] - k;
             }
-            for (c, &d) in dz.iter().enumerate() {
+            for (c, &d) in dz[..actions].iter().enumerate() {
                 let off = base + c * (n + 1);
                 for (g, &hj) in grad[off..off + n].iter_mut().zip(&h) {
                     *g += d * hj;
@@ -218,7 +238,7 @@ impl Mlp {
                 grad[off + n] += d;
             }
             for (j, &hj) in h.iter().enumerate() {
-                let back: f64 = (0..Action::GRID_COUNT)
+                let back: f64 = (0..actions)
                     .map(|c| dz[c] * self.weights[base + c * (n + 1) + j])
                     .sum();
                 let dh = back * hj * (1.0 - hj);
@@ -273,12 +293,12 @@ impl Mlp {
 impl Classifier for Mlp {
     fn classify(&self, x: &[f64], out: &mut ActionDist) {
         let mut h = [0.0; MAX_HIDDEN];
-        let mut z = [0.0; Action::GRID_COUNT];
+        let mut z = [0.0; MAX_ACTIONS];
         self.forward(x, &mut h, &mut z);
-        *out = Self::softmax(&z);
+        *out = Self::softmax(&z, self.outputs());
     }
 
-    fn check(&self, width: usize) -> std::result::Result<(), String> {
+    fn check(&self, width: usize, actions: usize) -> std::result::Result<(), String> {
         if self.width != width {
             return Err(format!(
                 "rprop: {} inputs, the encoding has {width}",
@@ -294,10 +314,10 @@ impl Classifier for Mlp {
                 self.input_scale.len()
             ));
         }
-        let want = Self::weight_count(width, self.hidden);
+        let want = Self::weight_count(width, self.hidden, actions);
         if self.weights.len() != want {
             return Err(format!(
-                "rprop: {} weights, a {width}-{}-5 network has {want}",
+                "rprop: {} weights, a {width}-{}-{actions} network has {want}",
                 self.weights.len(),
                 self.hidden
             ));
@@ -323,7 +343,13 @@ impl Learner for RpropParams {
     fn fit(&self, traces: &[Trace], label: &str) -> Result<MlpModel> {
         self.check()?;
         fit_classifier(traces, label, self.memory, self.encoding, |data| {
-            let mut mlp = Mlp::random(data.width(), self.hidden, input_scale(data), self.seed);
+            let mut mlp = Mlp::random(
+                data.width(),
+                self.hidden,
+                data.actions(),
+                input_scale(data),
+                self.seed,
+            );
             mlp.train(data, self.iterations);
             mlp
         })
@@ -351,6 +377,7 @@ mod tests {
     use crate::agents::{ContextWindow, Policy, argmax};
     use crate::learn::features::props::{arb_encoding, arb_memory, arb_traces, check_policy};
     use crate::learn::features::tests::trace;
+    use crate::world::Action;
     use crate::world::Perception;
     use proptest::prelude::*;
 
@@ -395,7 +422,7 @@ mod tests {
             let data =
                 Dataset::from_traces(std::slice::from_ref(&t), MemoryModel::MODEL3, encoding)
                     .unwrap();
-            let mlp = Mlp::random(data.width(), 3, input_scale(&data), 7);
+            let mlp = Mlp::random(data.width(), 3, 5, input_scale(&data), 7);
             let (_, grad) = mlp.loss_and_gradient(&data);
             let eps = 1e-6;
             for (i, &analytic) in grad.iter().enumerate() {
@@ -418,7 +445,7 @@ mod tests {
         let steps: Vec<(u8, Action)> = (0..40u8).map(|i| (i % 16, xor_label(i % 16))).collect();
         let data =
             Dataset::from_traces(&[trace(&steps)], MemoryModel::MODEL1, Encoding::OneHot).unwrap();
-        let mut mlp = Mlp::random(data.width(), 10, vec![1.0; 4], 3);
+        let mut mlp = Mlp::random(data.width(), 10, 5, vec![1.0; 4], 3);
         let before = mlp.loss_and_gradient(&data).0;
         let losses = mlp.train(&data, 100);
         assert_eq!(losses.len(), 101);
@@ -463,7 +490,7 @@ mod tests {
             memory in arb_memory(),
             encoding in arb_encoding(),
             seed in any::<u64>(),
-            keys in prop::collection::vec(any::<u64>(), 8),
+            keys in prop::collection::vec(any::<u128>(), 8),
         ) {
             let model = RpropParams::new(memory).encoding(encoding).seed(seed)
                 .iterations(10).unwrap()

@@ -21,7 +21,6 @@ use crate::learn::features::{
     Classifier, ClassifierModel, Dataset, Encoding, check_rows, normalise, positive,
     squared_distance,
 };
-use crate::world::Action;
 use serde::{Deserialize, Serialize};
 
 /// Settings of the probabilistic neural network.
@@ -77,7 +76,7 @@ pub struct Pnn {
     pub sigma: f64,
     pub width: usize,
     pub features: Vec<f64>,
-    pub counts: Vec<[u32; Action::GRID_COUNT]>,
+    pub counts: Vec<Vec<u32>>,
 }
 
 impl Pnn {
@@ -86,7 +85,7 @@ impl Pnn {
             sigma,
             width: data.width(),
             features: data.features().to_vec(),
-            counts: data.counts().to_vec(),
+            counts: data.counts(),
         }
     }
 
@@ -108,14 +107,21 @@ impl Classifier for Pnn {
                 *o += k * f64::from(c);
             }
         }
-        normalise(out);
+        normalise(out, self.counts[0].len());
     }
 
-    fn check(&self, width: usize) -> std::result::Result<(), String> {
+    fn check(&self, width: usize, actions: usize) -> std::result::Result<(), String> {
         if !(self.sigma.is_finite() && self.sigma > 0.0) {
             return Err("pnn: sigma must be a finite number > 0".into());
         }
-        check_rows("pnn", self.width, &self.features, &self.counts, width)
+        check_rows(
+            "pnn",
+            self.width,
+            &self.features,
+            &self.counts,
+            width,
+            actions,
+        )
     }
 }
 
@@ -131,6 +137,7 @@ mod tests {
     use crate::learn::Learner;
     use crate::learn::features::props::{arb_encoding, arb_memory, arb_traces, check_policy};
     use crate::learn::features::tests::{ctx1, trace};
+    use crate::world::Action;
     use proptest::prelude::*;
 
     #[test]
@@ -179,7 +186,7 @@ mod tests {
             memory in arb_memory(),
             encoding in arb_encoding(),
             sigma in 0.05f64..3.0,
-            keys in prop::collection::vec(any::<u64>(), 8),
+            keys in prop::collection::vec(any::<u128>(), 8),
         ) {
             let model = PnnParams::new(memory).encoding(encoding).sigma(sigma).unwrap()
                 .fit(&traces, "p").unwrap();

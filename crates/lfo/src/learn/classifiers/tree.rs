@@ -15,7 +15,7 @@
 use crate::agents::{ActionDist, MemoryModel};
 use crate::error::{Error, Result};
 use crate::learn::features::{Classifier, ClassifierModel, Dataset, Encoding, frequencies};
-use crate::world::Action;
+use crate::world::MAX_ACTIONS;
 use serde::{Deserialize, Serialize};
 
 /// Settings of the decision tree learner.
@@ -87,8 +87,8 @@ impl DecisionTreeParams {
 #[serde(rename_all = "lowercase")]
 pub enum Node {
     Leaf {
-        /// Training rows per action in the leaf.
-        counts: [f64; Action::GRID_COUNT],
+        /// Training rows per action of the schema in the leaf.
+        counts: Vec<f64>,
     },
     Split {
         feature: usize,
@@ -109,9 +109,8 @@ impl DecisionTree {
     /// Grows the tree on a dataset's weighted distinct rows.
     pub fn grow(data: &Dataset, min_records: u32, max_depth: Option<u32>) -> DecisionTree {
         let min = f64::from(min_records);
-        let mut nodes = vec![Node::Leaf {
-            counts: [0.0; Action::GRID_COUNT],
-        }];
+        let actions = data.actions();
+        let mut nodes = vec![Node::Leaf { counts: Vec::new() }];
         // (node index, rows, depth)
         let mut work = vec![(0usize, (0..data.len()).collect::<Vec<_>>(), 0u32)];
         while let Some((at, rows, depth)) = work.pop() {
@@ -124,15 +123,17 @@ impl DecisionTree {
                 None
             };
             match split {
-                None => nodes[at] = Node::Leaf { counts },
+                None => {
+                    nodes[at] = Node::Leaf {
+                        counts: counts[..actions].to_vec(),
+                    }
+                }
                 Some((feature, threshold)) => {
                     let (l, r): (Vec<usize>, Vec<usize>) = rows
                         .iter()
                         .partition(|&&i| data.row(i).features[feature] <= threshold);
                     let (left, right) = (nodes.len(), nodes.len() + 1);
-                    let empty = Node::Leaf {
-                        counts: [0.0; Action::GRID_COUNT],
-                    };
+                    let empty = Node::Leaf { counts: Vec::new() };
                     nodes.push(empty.clone());
                     nodes.push(empty);
                     nodes[at] = Node::Split {
@@ -150,7 +151,7 @@ impl DecisionTree {
     }
 
     /// The leaf a feature vector falls in.
-    pub fn leaf(&self, features: &[f64]) -> &[f64; Action::GRID_COUNT] {
+    pub fn leaf(&self, features: &[f64]) -> &[f64] {
         let mut at = 0;
         loop {
             match &self.nodes[at] {
@@ -183,8 +184,10 @@ impl DecisionTree {
     }
 }
 
-fn class_sums(data: &Dataset, rows: &[usize]) -> [f64; Action::GRID_COUNT] {
-    let mut out = [0.0; Action::GRID_COUNT];
+/// Class sums in a fixed array (zeros past the schema's actions, which add nothing to a Gini
+/// index), so the split search does not allocate.
+fn class_sums(data: &Dataset, rows: &[usize]) -> [f64; MAX_ACTIONS] {
+    let mut out = [0.0; MAX_ACTIONS];
     for &i in rows {
         for (o, &c) in out.iter_mut().zip(data.row(i).counts) {
             *o += f64::from(c);
@@ -194,7 +197,7 @@ fn class_sums(data: &Dataset, rows: &[usize]) -> [f64; Action::GRID_COUNT] {
 }
 
 /// `weight * gini`: `w - sum(c^2) / w`, the impurity a child adds to a split.
-fn weighted_gini(counts: &[f64; Action::GRID_COUNT]) -> f64 {
+fn weighted_gini(counts: &[f64; MAX_ACTIONS]) -> f64 {
     let w: f64 = counts.iter().sum();
     if w == 0.0 {
         0.0
@@ -211,7 +214,7 @@ fn best_split(data: &Dataset, rows: &[usize], min: f64) -> Option<(usize, f64)> 
     let mut order = rows.to_vec();
     for f in 0..data.width() {
         order.sort_by(|&a, &b| data.row(a).features[f].total_cmp(&data.row(b).features[f]));
-        let mut left = [0.0; Action::GRID_COUNT];
+        let mut left = [0.0; MAX_ACTIONS];
         for (n, &i) in order.iter().enumerate() {
             let row = data.row(i);
             for (l, &c) in left.iter_mut().zip(row.counts) {
@@ -244,13 +247,19 @@ impl Classifier for DecisionTree {
         *out = frequencies(self.leaf(features));
     }
 
-    fn check(&self, width: usize) -> std::result::Result<(), String> {
+    fn check(&self, width: usize, actions: usize) -> std::result::Result<(), String> {
         if self.nodes.is_empty() {
             return Err("dt: the tree has no nodes".into());
         }
         for (i, node) in self.nodes.iter().enumerate() {
             match node {
                 Node::Leaf { counts } => {
+                    if counts.len() != actions {
+                        return Err(format!(
+                            "dt: leaf {i} counts {} actions, the schema has {actions}",
+                            counts.len()
+                        ));
+                    }
                     if counts.iter().any(|c| !c.is_finite() || *c < 0.0) {
                         return Err(format!("dt: leaf {i} has a negative or non-finite count"));
                     }
@@ -295,6 +304,7 @@ mod tests {
     use crate::learn::features::props::{arb_encoding, arb_memory, arb_traces, check_policy};
     use crate::learn::features::tests::{context_at, trace};
     use crate::trace::Trace;
+    use crate::world::Action;
     use crate::world::{RandomMapParams, training_maps};
     use proptest::prelude::*;
 
@@ -334,13 +344,13 @@ mod tests {
         assert_eq!(
             tree.nodes[1],
             Node::Leaf {
-                counts: [0.0, 8.0, 0.0, 0.0, 0.0]
+                counts: vec![0.0, 8.0, 0.0, 0.0, 0.0]
             }
         );
         assert_eq!(
             tree.nodes[2],
             Node::Leaf {
-                counts: [8.0, 0.0, 0.0, 0.0, 0.0]
+                counts: vec![8.0, 0.0, 0.0, 0.0, 0.0]
             }
         );
         // Codes: the code has `left` as bit 1, so no single threshold separates: a deeper tree,
@@ -534,7 +544,7 @@ mod tests {
             traces in arb_traces(),
             memory in arb_memory(),
             encoding in arb_encoding(),
-            keys in prop::collection::vec(any::<u64>(), 8),
+            keys in prop::collection::vec(any::<u128>(), 8),
         ) {
             let model = DecisionTreeParams::new(memory).encoding(encoding).fit(&traces, "p").unwrap();
             check_policy(&model, &traces, &keys);
