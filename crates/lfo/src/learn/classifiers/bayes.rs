@@ -304,6 +304,42 @@ mod tests {
     }
 
     #[test]
+    fn posterior_on_a_three_valued_feature_by_hand() {
+        use crate::learn::features::tests::{close, foreign_ctx, foreign_data};
+        // Priors fwd 3/6, turn_l 2/6, turn_r 1/6; every column two-valued, denominators n_c + 2:
+        // 5, 4, 3. Query (yes, lots) = [1, 0, 0, 1]:
+        //   fwd:    bump=1 2/5, none=0 2/5, some=0 3/5, lots=1 1/5 -> 1/2 * 12/625 = 6/625
+        //   turn_l: 1/4, 3/4, 3/4, 3/4                         -> 1/3 * 27/256 = 9/256
+        //   turn_r: 2/3 each                                    -> 1/6 * 16/81 = 8/243
+        let model = NaiveBayesParams::new(MemoryModel::MODEL1)
+            .fit(&foreign_data(), "robot")
+            .unwrap();
+        let (f, l, r) = (6.0 / 625.0, 9.0 / 256.0, 8.0 / 243.0);
+        let z = f + l + r;
+        close(
+            model.distribution(foreign_ctx(Some((1, 2)))),
+            [f / z, l / z, r / z],
+        );
+        // The unknown perception is missing in every column: the posterior is the prior.
+        close(
+            model.distribution(foreign_ctx(None)),
+            [0.5, 1.0 / 3.0, 1.0 / 6.0],
+        );
+        // Codes: one column of 7 categories (6 codes and the padding); code 5 seen once, for
+        // turn_r: fwd 1/(3+7), turn_l 1/(2+7), turn_r 2/(1+7).
+        let codes = NaiveBayesParams::new(MemoryModel::MODEL1)
+            .encoding(Encoding::Codes)
+            .fit(&foreign_data(), "robot")
+            .unwrap();
+        let (f, l, r) = (0.5 / 10.0, 1.0 / 3.0 / 9.0, 1.0 / 6.0 * 2.0 / 8.0);
+        let z = f + l + r;
+        close(
+            codes.distribution(foreign_ctx(Some((1, 2)))),
+            [f / z, l / z, r / z],
+        );
+    }
+
+    #[test]
     fn invalid_settings_are_errors() {
         for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
             assert!(NaiveBayesParams::default().alpha(bad).is_err());

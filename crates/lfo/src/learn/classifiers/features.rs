@@ -792,9 +792,10 @@ pub(crate) mod tests {
         }
     }
 
-    /// The context of step `t` of a trace.
+    /// The context of step `t` of a trace, `memory` packed for the trace's schema.
     pub(crate) fn context_at(trace: &Trace, memory: MemoryModel, t: usize) -> Context {
-        let mut w = ContextWindow::new();
+        let memory = memory.for_schema(&trace.schema).unwrap();
+        let mut w = memory.window();
         for (i, o) in trace.observations.iter().enumerate() {
             w.push_perception(o.perception);
             if i == t {
@@ -842,6 +843,126 @@ pub(crate) mod tests {
             Encoding::Codes.encode(m22, b, context_at(&t, m22, 1)),
             vec![5.0, 10.0, 2.0, 1.0]
         );
+    }
+
+    /// A foreign schema: `bump` in {no, yes}, `dirt` in {none, some, lots} (code `3 bump + dirt`,
+    /// one-hot columns `bump, dirt=none, dirt=some, dirt=lots`), actions `fwd, turn_l, turn_r`.
+    pub(crate) fn foreign() -> Arc<Schema> {
+        use crate::world::Feature;
+        Arc::new(
+            Schema::new(
+                "robot",
+                vec![
+                    Feature::new("bump", &["no", "yes"]),
+                    Feature::new("dirt", &["none", "some", "lots"]),
+                ],
+                vec!["fwd".into(), "turn_l".into(), "turn_r".into()],
+            )
+            .unwrap(),
+        )
+    }
+
+    /// A trace of the foreign schema from (bump, dirt, action) codes.
+    pub(crate) fn foreign_trace(steps: &[(u32, u32, u8)]) -> Trace {
+        let schema = foreign();
+        Trace {
+            observations: steps
+                .iter()
+                .map(|&(b, d, a)| Observation::new(schema.encode(&[b, d]), Action::new(a)))
+                .collect(),
+            schema,
+            ..Trace::default()
+        }
+    }
+
+    /// The hand-worked data of the classifiers' foreign-schema tests (Model 1): (no, none) fwd x2,
+    /// (yes, some) fwd x1, (no, lots) turn_l x2, (yes, lots) turn_r x1.
+    pub(crate) fn foreign_data() -> Vec<Trace> {
+        vec![foreign_trace(&[
+            (0, 0, 0),
+            (0, 0, 0),
+            (1, 1, 0),
+            (0, 2, 1),
+            (0, 2, 1),
+            (1, 2, 2),
+        ])]
+    }
+
+    /// The Model 1 context of a foreign perception (`None`: the unknown perception).
+    pub(crate) fn foreign_ctx(x: Option<(u32, u32)>) -> Context {
+        let schema = foreign();
+        let m1 = MemoryModel::MODEL1.for_schema(&schema).unwrap();
+        let mut w = m1.window();
+        w.push_perception(x.map_or(schema.unknown(), |(b, d)| schema.encode(&[b, d])));
+        m1.context(&w)
+    }
+
+    #[test]
+    fn foreign_columns_by_hand() {
+        let schema = foreign();
+        let m3 = MemoryModel::MODEL3.for_schema(&schema).unwrap();
+        // |X| = 6: padding 6, unknown 7; |Y| = 3: padding 3.
+        assert_eq!(Encoding::OneHot.perception_width(&schema), 4);
+        assert_eq!(Encoding::OneHot.width(m3, &schema), 4 + 3 + 4);
+        assert_eq!(Encoding::Codes.width(m3, &schema), 3);
+        assert_eq!(Encoding::OneHot.categories(m3, &schema), vec![2; 11]);
+        assert_eq!(Encoding::Codes.categories(m3, &schema), vec![7, 4, 7]);
+        let t = foreign_trace(&[(1, 2, 2), (0, 1, 0)]);
+        let ctx = |step: usize| context_at(&t, MemoryModel::MODEL3, step);
+        // Step 0: x_{t-1} and y_{t-1} before the start, x_t = (yes, lots).
+        assert_eq!(
+            Encoding::OneHot.encode(m3, &schema, ctx(0)),
+            vec![0., 0., 0., 0., 0., 0., 0., 1., 0., 0., 1.]
+        );
+        assert_eq!(
+            Encoding::Codes.encode(m3, &schema, ctx(0)),
+            vec![6., 3., 5.]
+        );
+        // Step 1: x_{t-1} = (yes, lots), y_{t-1} = turn_r, x_t = (no, some).
+        assert_eq!(
+            Encoding::OneHot.encode(m3, &schema, ctx(1)),
+            vec![1., 0., 0., 1., 0., 0., 1., 0., 0., 1., 0.]
+        );
+        assert_eq!(
+            Encoding::Codes.encode(m3, &schema, ctx(1)),
+            vec![5., 2., 1.]
+        );
+        // The unknown perception: each feature's uniform expectation, and code |X| + 1.
+        let u = foreign_ctx(None);
+        let m1 = MemoryModel::MODEL1.for_schema(&schema).unwrap();
+        let third = 1.0 / 3.0;
+        assert_eq!(
+            Encoding::OneHot.encode(m1, &schema, u),
+            vec![0.5, third, third, third]
+        );
+        assert_eq!(Encoding::Codes.encode(m1, &schema, u), vec![7.0]);
+        // Padding: all zeros, code |X| (a 3-bit field holds nothing past the unknown 7).
+        assert_eq!(
+            Encoding::OneHot.encode(m1, &schema, Context(6)),
+            vec![0.0; 4]
+        );
+        assert_eq!(Encoding::Codes.encode(m1, &schema, Context(6)), vec![6.0]);
+        let d =
+            Dataset::from_traces(&foreign_data(), MemoryModel::MODEL1, Encoding::OneHot).unwrap();
+        assert_eq!(d.actions(), 3);
+        assert_eq!(d.memory().coding(), m1.coding());
+        assert_eq!(d.class_totals(), [3, 2, 1]);
+        assert_eq!(d.row(0).counts, [2, 0, 0]);
+        assert_eq!(d.row(0).features, [0.0, 1.0, 0.0, 0.0]);
+        // normalise falls back to uniform over the schema's three actions.
+        let mut zero = [0.0; MAX_ACTIONS];
+        normalise(&mut zero, 3);
+        assert_eq!(zero[..4], [third, third, third, 0.0]);
+    }
+
+    #[test]
+    fn mixed_schemas_and_foreign_codes_are_errors() {
+        let mut bad = foreign_trace(&[(0, 0, 0)]);
+        bad.observations[0].action = Action::new(3);
+        let e = Dataset::from_traces(&[bad], MemoryModel::MODEL1, Encoding::OneHot).unwrap_err();
+        assert!(e.to_string().contains("step 0"), "{e}");
+        let mixed = [foreign_trace(&[(0, 0, 0)]), trace(&[(1, Action::UP)])];
+        assert!(Dataset::from_traces(&mixed, MemoryModel::MODEL1, Encoding::OneHot).is_err());
     }
 
     #[test]

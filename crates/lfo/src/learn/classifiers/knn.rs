@@ -219,6 +219,32 @@ mod tests {
     }
 
     #[test]
+    fn votes_on_a_three_valued_feature_by_hand() {
+        use crate::learn::features::tests::{foreign_ctx, foreign_data};
+        // Query (no, some) = [0, 0, 1, 0]: (yes, some) fwd x1 at d^2 = 1, then (no, none) fwd x2
+        // and (no, lots) turn_l x2 at d^2 = 2 share the 2 votes left: fwd 1 + 1, turn_l 1.
+        let m = KnnParams::new(MemoryModel::MODEL1)
+            .fit(&foreign_data(), "robot")
+            .unwrap();
+        close(
+            m.distribution(foreign_ctx(Some((0, 1)))),
+            [2.0 / 3.0, 1.0 / 3.0, 0.0],
+        );
+        // Query (yes, lots) itself (turn_r x1), then (no, lots) turn_l x2 at d^2 = 1.
+        close(
+            m.distribution(foreign_ctx(Some((1, 2)))),
+            [0.0, 2.0 / 3.0, 1.0 / 3.0],
+        );
+        // Codes: query code 4 = (yes, some); rows at codes 0 (fwd 2), 4 (fwd 1), 2 (turn_l 2),
+        // 5 (turn_r 1): d^2 = 0 and 1 give two votes, the two turn_l rows at 4 share the third.
+        let c = KnnParams::new(MemoryModel::MODEL1)
+            .encoding(Encoding::Codes)
+            .fit(&foreign_data(), "robot")
+            .unwrap();
+        close(c.distribution(foreign_ctx(Some((1, 1)))), [1.0 / 3.0; 3]);
+    }
+
+    #[test]
     fn invalid_settings_are_errors() {
         assert!(KnnParams::default().k(0).is_err());
         let bad = r#"{"label":"x","memory":{"perceptions":1,"actions":0},"encoding":"codes",

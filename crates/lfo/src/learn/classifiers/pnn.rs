@@ -178,6 +178,25 @@ mod tests {
         assert!(serde_json::from_str::<PnnModel>(bad).is_err());
     }
 
+    #[test]
+    fn scores_on_a_three_valued_feature_by_hand() {
+        use crate::learn::features::tests::{close, foreign_ctx, foreign_data};
+        // sigma = 1: K = exp(-d^2 / 2). Query (yes, lots) = [1, 0, 0, 1]: (no, none) fwd x2 at
+        // d^2 = 3, (yes, some) fwd x1 at 2, (no, lots) turn_l x2 at 1, itself turn_r x1 at 0.
+        let m = PnnParams::new(MemoryModel::MODEL1)
+            .sigma(1.0)
+            .unwrap()
+            .fit(&foreign_data(), "robot")
+            .unwrap();
+        let f = 2.0 * (-1.5f64).exp() + (-1.0f64).exp();
+        let l = 2.0 * (-0.5f64).exp();
+        let z = f + l + 1.0;
+        close(
+            m.distribution(foreign_ctx(Some((1, 2)))),
+            [f / z, l / z, 1.0 / z],
+        );
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(32))]
         #[test]

@@ -369,6 +369,61 @@ mod tests {
     }
 
     #[test]
+    fn splits_a_three_valued_feature_by_hand() {
+        use crate::learn::features::tests::{close, foreign_ctx, foreign_data};
+        // Columns bump, none, some, lots; root fwd 3, turn_l 2, turn_r 1. Weighted Gini of the
+        // splits with 2 rows a side: bump 2 + 1 = 3, none 2.5 + 0, lots 0 + (3 - 5/3) = 4/3
+        // (some leaves one row on the right). `lots` wins; its right child {turn_l 2, turn_r 1}
+        // could split only on bump, leaving one row: a leaf.
+        let model = DecisionTreeParams::new(MemoryModel::MODEL1)
+            .fit(&foreign_data(), "robot")
+            .unwrap();
+        let nodes = &model.classifier().nodes;
+        assert_eq!(
+            nodes[0],
+            Node::Split {
+                feature: 3,
+                threshold: 0.5,
+                left: 1,
+                right: 2
+            }
+        );
+        assert_eq!(
+            nodes[1],
+            Node::Leaf {
+                counts: vec![3.0, 0.0, 0.0]
+            }
+        );
+        assert_eq!(
+            nodes[2],
+            Node::Leaf {
+                counts: vec![0.0, 2.0, 1.0]
+            }
+        );
+        close(
+            model.distribution(foreign_ctx(Some((1, 2)))),
+            [0.0, 2.0 / 3.0, 1.0 / 3.0],
+        );
+        close(
+            model.distribution(foreign_ctx(Some((1, 0)))),
+            [1.0, 0.0, 0.0],
+        );
+        // The unknown perception has 1/3 in `lots`: left of 0.5.
+        close(model.distribution(foreign_ctx(None)), [1.0, 0.0, 0.0]);
+        // One record a side: bump separates turn_l from turn_r.
+        let fine = DecisionTreeParams::new(MemoryModel::MODEL1)
+            .min_records(1)
+            .unwrap()
+            .fit(&foreign_data(), "robot")
+            .unwrap();
+        close(
+            fine.distribution(foreign_ctx(Some((1, 2)))),
+            [0.0, 0.0, 1.0],
+        );
+        assert_eq!(*fine.schema(), *crate::learn::features::tests::foreign());
+    }
+
+    #[test]
     fn gini_picks_the_purer_split_and_min_records_limits_it() {
         // Model 1 codes, rows (x, action): x=0: up x3; x=1: up x1, down x1; x=2: down x3.
         // Split at 0.5: left {up 3} gini 0, right {up 1, down 4}: 5 - (1 + 16)/5 = 1.6.
