@@ -240,6 +240,78 @@ fn slots(memory: MemoryModel) -> impl Iterator<Item = Slot> {
     })
 }
 
+/// The most perception codes whose one-hot columns an [`Encoder`] keeps precomputed (the thesis's
+/// 16 and the built-in sensors' 81 and 256 among them): above, a code is decoded on each call.
+const MAX_TABLED_PERCEPTIONS: u32 = 4096;
+
+/// [`Encoding::encode_into`] for one model, with what it can precompute: the slots in column order
+/// and, for a small schema, the one-hot columns of every perception field value (codes, padding,
+/// unknown), so a cloned agent's untabled contexts cost a few copies, not a mixed-radix decode.
+#[derive(Debug, Clone)]
+struct Encoder {
+    memory: MemoryModel,
+    encoding: Encoding,
+    slots: Vec<Slot>,
+    perception_width: usize,
+    action_width: usize,
+    /// `perception_width` columns for each field value `0..=|X| + 1`; empty when not precomputed.
+    perceptions: Vec<f64>,
+}
+
+impl Encoder {
+    fn new(memory: MemoryModel, schema: &Schema, encoding: Encoding) -> Encoder {
+        let coding = memory.coding();
+        let pw = encoding.perception_width(schema);
+        let mut perceptions = Vec::new();
+        if encoding == Encoding::OneHot && schema.perception_count() <= MAX_TABLED_PERCEPTIONS {
+            let values = coding.unknown_perception() as usize + 1;
+            perceptions = vec![0.0; values * pw];
+            for (code, cells) in perceptions.chunks_mut(pw).enumerate() {
+                onehot_perception(schema, coding, code as u32, cells);
+            }
+        }
+        Encoder {
+            memory,
+            encoding,
+            slots: slots(memory).collect(),
+            perception_width: pw,
+            action_width: encoding.action_width(schema),
+            perceptions,
+        }
+    }
+
+    /// Exactly [`Encoding::encode_into`] of this memory, schema and encoding.
+    #[inline]
+    fn encode_into(&self, schema: &Schema, ctx: Context, out: &mut [f64]) {
+        if self.perceptions.is_empty() {
+            return self.encoding.encode_into(self.memory, schema, ctx, out);
+        }
+        let coding = self.memory.coding();
+        let (pw, aw) = (self.perception_width, self.action_width);
+        let mut col = 0;
+        for &slot in &self.slots {
+            match slot {
+                Slot::Perception(i) => {
+                    let mut code = self.memory.perception_code(ctx, i);
+                    if code > coding.unknown_perception() {
+                        code = coding.no_perception();
+                    }
+                    let at = code as usize * pw;
+                    out[col..col + pw].copy_from_slice(&self.perceptions[at..at + pw]);
+                    col += pw;
+                }
+                Slot::Action(i) => {
+                    let code = usize::from(self.memory.action_code(ctx, i).min(coding.no_action()));
+                    for (a, cell) in out[col..col + aw].iter_mut().enumerate() {
+                        *cell = f64::from(u8::from(code == a));
+                    }
+                    col += aw;
+                }
+            }
+        }
+    }
+}
+
 /// Figure 1's rows, stored as distinct contexts (sorted by packed context) with per-action counts.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Dataset {
@@ -479,6 +551,7 @@ pub struct ClassifierModel<C> {
     memory: MemoryModel,
     schema: Arc<Schema>,
     encoding: Encoding,
+    encoder: Encoder,
     width: usize,
     classifier: C,
     /// The distribution of every packed context of a small memory; `None` for long memories.
@@ -508,6 +581,7 @@ impl<C: Classifier> ClassifierModel<C> {
         let mut model = ClassifierModel {
             label: label.into(),
             memory,
+            encoder: Encoder::new(memory, &schema, encoding),
             schema,
             encoding,
             width,
@@ -533,10 +607,11 @@ impl<C: Classifier> ClassifierModel<C> {
         if self.width <= MAX_FEATURES {
             let mut buf = [0.0; MAX_FEATURES];
             let x = &mut buf[..self.width];
-            self.encoding.encode_into(self.memory, &self.schema, ctx, x);
+            self.encoder.encode_into(&self.schema, ctx, x);
             self.classifier.classify(x, &mut out);
         } else {
-            let x = self.encoding.encode(self.memory, &self.schema, ctx);
+            let mut x = vec![0.0; self.width];
+            self.encoder.encode_into(&self.schema, ctx, &mut x);
             self.classifier.classify(&x, &mut out);
         }
         out
@@ -1145,6 +1220,26 @@ pub(crate) mod props {
         let model = learner.fit(traces, "p").unwrap();
         assert_eq!(*model.schema(), *schema);
         check_policy(&model, traces, keys);
+    }
+
+    proptest! {
+        /// The precomputed encoder writes exactly the encoding's columns, for any field values.
+        #[test]
+        fn encoder_matches_the_encoding(
+            schema in arb_schema(),
+            memory in arb_memory(),
+            encoding in arb_encoding(),
+            keys in prop::collection::vec(any::<u128>(), 16),
+        ) {
+            let memory = memory.for_schema(&schema).unwrap();
+            let encoder = Encoder::new(memory, &schema, encoding);
+            let width = encoding.width(memory, &schema);
+            for k in keys {
+                let mut out = vec![f64::NAN; width];
+                encoder.encode_into(&schema, Context(k), &mut out);
+                prop_assert_eq!(&out, &encoding.encode(memory, &schema, Context(k)));
+            }
+        }
     }
 
     proptest! {
