@@ -159,13 +159,7 @@ impl std::ops::Deref for PfaPolicy {
 /// The values (one per action of the schema) over their sum, zeros after; all zero (no evidence)
 /// gives the uniform distribution.
 fn normalised(values: &[f64]) -> ActionDist {
-    let sum: f64 = values.iter().sum();
-    if sum > 0.0 && sum.is_finite() {
-        let d: Vec<f64> = values.iter().map(|v| v / sum).collect();
-        dist_of(&d)
-    } else {
-        uniform_dist(values.len())
-    }
+    crate::learn::features::frequencies(values)
 }
 
 impl Policy for PfaPolicy {

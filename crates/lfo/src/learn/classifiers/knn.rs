@@ -16,7 +16,6 @@ use crate::error::{Error, Result};
 use crate::learn::features::{
     Classifier, ClassifierModel, Dataset, Encoding, check_rows, normalise, squared_distance,
 };
-use crate::world::Action;
 use serde::{Deserialize, Serialize};
 
 /// Settings of the k-nearest-neighbour learner.
@@ -76,7 +75,7 @@ pub struct Knn {
     /// Row-major features of the distinct training rows.
     pub features: Vec<f64>,
     /// Per-action counts of each distinct row.
-    pub counts: Vec<[u32; Action::GRID_COUNT]>,
+    pub counts: Vec<Vec<u32>>,
 }
 
 impl Knn {
@@ -85,7 +84,7 @@ impl Knn {
             k,
             width: data.width(),
             features: data.features().to_vec(),
-            counts: data.counts().to_vec(),
+            counts: data.counts(),
         }
     }
 
@@ -149,14 +148,21 @@ impl Classifier for Knn {
                 *o += vote * f64::from(c);
             }
         }
-        normalise(out);
+        normalise(out, self.counts[0].len());
     }
 
-    fn check(&self, width: usize) -> std::result::Result<(), String> {
+    fn check(&self, width: usize, actions: usize) -> std::result::Result<(), String> {
         if self.k == 0 {
             return Err("knn: k must be at least 1".into());
         }
-        check_rows("knn", self.width, &self.features, &self.counts, width)
+        check_rows(
+            "knn",
+            self.width,
+            &self.features,
+            &self.counts,
+            width,
+            actions,
+        )
     }
 }
 
@@ -173,6 +179,7 @@ mod tests {
     use crate::learn::features::props::{arb_encoding, arb_memory, arb_traces, check_policy};
     use crate::learn::features::tests::{close, ctx1, trace};
     use crate::trace::Trace;
+    use crate::world::Action;
     use crate::world::{Perception, training_maps};
     use proptest::prelude::*;
 
@@ -209,6 +216,32 @@ mod tests {
             m20.distribution(ctx1(2)),
             [1.0 / 9.0, 2.0 / 9.0, 1.0 / 9.0, 5.0 / 9.0, 0.0],
         );
+    }
+
+    #[test]
+    fn votes_on_a_three_valued_feature_by_hand() {
+        use crate::learn::features::tests::{foreign_ctx, foreign_data};
+        // Query (no, some) = [0, 0, 1, 0]: (yes, some) fwd x1 at d^2 = 1, then (no, none) fwd x2
+        // and (no, lots) turn_l x2 at d^2 = 2 share the 2 votes left: fwd 1 + 1, turn_l 1.
+        let m = KnnParams::new(MemoryModel::MODEL1)
+            .fit(&foreign_data(), "robot")
+            .unwrap();
+        close(
+            m.distribution(foreign_ctx(Some((0, 1)))),
+            [2.0 / 3.0, 1.0 / 3.0, 0.0],
+        );
+        // Query (yes, lots) itself (turn_r x1), then (no, lots) turn_l x2 at d^2 = 1.
+        close(
+            m.distribution(foreign_ctx(Some((1, 2)))),
+            [0.0, 2.0 / 3.0, 1.0 / 3.0],
+        );
+        // Codes: query code 4 = (yes, some); rows at codes 0 (fwd 2), 4 (fwd 1), 2 (turn_l 2),
+        // 5 (turn_r 1): d^2 = 0 and 1 give two votes, the two turn_l rows at 4 share the third.
+        let c = KnnParams::new(MemoryModel::MODEL1)
+            .encoding(Encoding::Codes)
+            .fit(&foreign_data(), "robot")
+            .unwrap();
+        close(c.distribution(foreign_ctx(Some((1, 1)))), [1.0 / 3.0; 3]);
     }
 
     #[test]
@@ -270,7 +303,7 @@ mod tests {
             probe.dedup();
             let rows: Vec<Vec<f64>> = probe
                 .iter()
-                .map(|&c| Encoding::OneHot.encode(memory, c))
+                .map(|&c| Encoding::OneHot.encode(memory, &crate::world::Schema::bits4(), c))
                 .collect();
             let theirs = sc
                 .predict(&DenseMatrix::from_2d_vec(&rows).unwrap())
@@ -303,7 +336,7 @@ mod tests {
             memory in arb_memory(),
             encoding in arb_encoding(),
             k in 1u32..8,
-            keys in prop::collection::vec(any::<u64>(), 8),
+            keys in prop::collection::vec(any::<u128>(), 8),
         ) {
             let model = KnnParams::new(memory).encoding(encoding).k(k).unwrap()
                 .fit(&traces, "p").unwrap();

@@ -21,7 +21,6 @@ use crate::learn::features::{
     Classifier, ClassifierModel, Dataset, Encoding, check_rows, normalise, positive,
     squared_distance,
 };
-use crate::world::Action;
 use serde::{Deserialize, Serialize};
 
 /// Settings of the probabilistic neural network.
@@ -77,7 +76,7 @@ pub struct Pnn {
     pub sigma: f64,
     pub width: usize,
     pub features: Vec<f64>,
-    pub counts: Vec<[u32; Action::GRID_COUNT]>,
+    pub counts: Vec<Vec<u32>>,
 }
 
 impl Pnn {
@@ -86,7 +85,7 @@ impl Pnn {
             sigma,
             width: data.width(),
             features: data.features().to_vec(),
-            counts: data.counts().to_vec(),
+            counts: data.counts(),
         }
     }
 
@@ -108,14 +107,21 @@ impl Classifier for Pnn {
                 *o += k * f64::from(c);
             }
         }
-        normalise(out);
+        normalise(out, self.counts[0].len());
     }
 
-    fn check(&self, width: usize) -> std::result::Result<(), String> {
+    fn check(&self, width: usize, actions: usize) -> std::result::Result<(), String> {
         if !(self.sigma.is_finite() && self.sigma > 0.0) {
             return Err("pnn: sigma must be a finite number > 0".into());
         }
-        check_rows("pnn", self.width, &self.features, &self.counts, width)
+        check_rows(
+            "pnn",
+            self.width,
+            &self.features,
+            &self.counts,
+            width,
+            actions,
+        )
     }
 }
 
@@ -131,6 +137,7 @@ mod tests {
     use crate::learn::Learner;
     use crate::learn::features::props::{arb_encoding, arb_memory, arb_traces, check_policy};
     use crate::learn::features::tests::{ctx1, trace};
+    use crate::world::Action;
     use proptest::prelude::*;
 
     #[test]
@@ -171,6 +178,25 @@ mod tests {
         assert!(serde_json::from_str::<PnnModel>(bad).is_err());
     }
 
+    #[test]
+    fn scores_on_a_three_valued_feature_by_hand() {
+        use crate::learn::features::tests::{close, foreign_ctx, foreign_data};
+        // sigma = 1: K = exp(-d^2 / 2). Query (yes, lots) = [1, 0, 0, 1]: (no, none) fwd x2 at
+        // d^2 = 3, (yes, some) fwd x1 at 2, (no, lots) turn_l x2 at 1, itself turn_r x1 at 0.
+        let m = PnnParams::new(MemoryModel::MODEL1)
+            .sigma(1.0)
+            .unwrap()
+            .fit(&foreign_data(), "robot")
+            .unwrap();
+        let f = 2.0 * (-1.5f64).exp() + (-1.0f64).exp();
+        let l = 2.0 * (-0.5f64).exp();
+        let z = f + l + 1.0;
+        close(
+            m.distribution(foreign_ctx(Some((1, 2)))),
+            [f / z, l / z, 1.0 / z],
+        );
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(32))]
         #[test]
@@ -179,7 +205,7 @@ mod tests {
             memory in arb_memory(),
             encoding in arb_encoding(),
             sigma in 0.05f64..3.0,
-            keys in prop::collection::vec(any::<u64>(), 8),
+            keys in prop::collection::vec(any::<u128>(), 8),
         ) {
             let model = PnnParams::new(memory).encoding(encoding).sigma(sigma).unwrap()
                 .fit(&traces, "p").unwrap();

@@ -15,7 +15,7 @@
 use crate::agents::{ActionDist, MemoryModel};
 use crate::error::{Error, Result};
 use crate::learn::features::{Classifier, ClassifierModel, Dataset, Encoding, frequencies};
-use crate::world::Action;
+use crate::world::MAX_ACTIONS;
 use serde::{Deserialize, Serialize};
 
 /// Settings of the decision tree learner.
@@ -87,8 +87,8 @@ impl DecisionTreeParams {
 #[serde(rename_all = "lowercase")]
 pub enum Node {
     Leaf {
-        /// Training rows per action in the leaf.
-        counts: [f64; Action::GRID_COUNT],
+        /// Training rows per action of the schema in the leaf.
+        counts: Vec<f64>,
     },
     Split {
         feature: usize,
@@ -109,9 +109,8 @@ impl DecisionTree {
     /// Grows the tree on a dataset's weighted distinct rows.
     pub fn grow(data: &Dataset, min_records: u32, max_depth: Option<u32>) -> DecisionTree {
         let min = f64::from(min_records);
-        let mut nodes = vec![Node::Leaf {
-            counts: [0.0; Action::GRID_COUNT],
-        }];
+        let actions = data.actions();
+        let mut nodes = vec![Node::Leaf { counts: Vec::new() }];
         // (node index, rows, depth)
         let mut work = vec![(0usize, (0..data.len()).collect::<Vec<_>>(), 0u32)];
         while let Some((at, rows, depth)) = work.pop() {
@@ -124,15 +123,17 @@ impl DecisionTree {
                 None
             };
             match split {
-                None => nodes[at] = Node::Leaf { counts },
+                None => {
+                    nodes[at] = Node::Leaf {
+                        counts: counts[..actions].to_vec(),
+                    }
+                }
                 Some((feature, threshold)) => {
                     let (l, r): (Vec<usize>, Vec<usize>) = rows
                         .iter()
                         .partition(|&&i| data.row(i).features[feature] <= threshold);
                     let (left, right) = (nodes.len(), nodes.len() + 1);
-                    let empty = Node::Leaf {
-                        counts: [0.0; Action::GRID_COUNT],
-                    };
+                    let empty = Node::Leaf { counts: Vec::new() };
                     nodes.push(empty.clone());
                     nodes.push(empty);
                     nodes[at] = Node::Split {
@@ -150,7 +151,7 @@ impl DecisionTree {
     }
 
     /// The leaf a feature vector falls in.
-    pub fn leaf(&self, features: &[f64]) -> &[f64; Action::GRID_COUNT] {
+    pub fn leaf(&self, features: &[f64]) -> &[f64] {
         let mut at = 0;
         loop {
             match &self.nodes[at] {
@@ -183,8 +184,10 @@ impl DecisionTree {
     }
 }
 
-fn class_sums(data: &Dataset, rows: &[usize]) -> [f64; Action::GRID_COUNT] {
-    let mut out = [0.0; Action::GRID_COUNT];
+/// Class sums in a fixed array (zeros past the schema's actions, which add nothing to a Gini
+/// index), so the split search does not allocate.
+fn class_sums(data: &Dataset, rows: &[usize]) -> [f64; MAX_ACTIONS] {
+    let mut out = [0.0; MAX_ACTIONS];
     for &i in rows {
         for (o, &c) in out.iter_mut().zip(data.row(i).counts) {
             *o += f64::from(c);
@@ -194,7 +197,7 @@ fn class_sums(data: &Dataset, rows: &[usize]) -> [f64; Action::GRID_COUNT] {
 }
 
 /// `weight * gini`: `w - sum(c^2) / w`, the impurity a child adds to a split.
-fn weighted_gini(counts: &[f64; Action::GRID_COUNT]) -> f64 {
+fn weighted_gini(counts: &[f64; MAX_ACTIONS]) -> f64 {
     let w: f64 = counts.iter().sum();
     if w == 0.0 {
         0.0
@@ -211,7 +214,7 @@ fn best_split(data: &Dataset, rows: &[usize], min: f64) -> Option<(usize, f64)> 
     let mut order = rows.to_vec();
     for f in 0..data.width() {
         order.sort_by(|&a, &b| data.row(a).features[f].total_cmp(&data.row(b).features[f]));
-        let mut left = [0.0; Action::GRID_COUNT];
+        let mut left = [0.0; MAX_ACTIONS];
         for (n, &i) in order.iter().enumerate() {
             let row = data.row(i);
             for (l, &c) in left.iter_mut().zip(row.counts) {
@@ -244,13 +247,19 @@ impl Classifier for DecisionTree {
         *out = frequencies(self.leaf(features));
     }
 
-    fn check(&self, width: usize) -> std::result::Result<(), String> {
+    fn check(&self, width: usize, actions: usize) -> std::result::Result<(), String> {
         if self.nodes.is_empty() {
             return Err("dt: the tree has no nodes".into());
         }
         for (i, node) in self.nodes.iter().enumerate() {
             match node {
                 Node::Leaf { counts } => {
+                    if counts.len() != actions {
+                        return Err(format!(
+                            "dt: leaf {i} counts {} actions, the schema has {actions}",
+                            counts.len()
+                        ));
+                    }
                     if counts.iter().any(|c| !c.is_finite() || *c < 0.0) {
                         return Err(format!("dt: leaf {i} has a negative or non-finite count"));
                     }
@@ -295,6 +304,7 @@ mod tests {
     use crate::learn::features::props::{arb_encoding, arb_memory, arb_traces, check_policy};
     use crate::learn::features::tests::{context_at, trace};
     use crate::trace::Trace;
+    use crate::world::Action;
     use crate::world::{RandomMapParams, training_maps};
     use proptest::prelude::*;
 
@@ -334,13 +344,13 @@ mod tests {
         assert_eq!(
             tree.nodes[1],
             Node::Leaf {
-                counts: [0.0, 8.0, 0.0, 0.0, 0.0]
+                counts: vec![0.0, 8.0, 0.0, 0.0, 0.0]
             }
         );
         assert_eq!(
             tree.nodes[2],
             Node::Leaf {
-                counts: [8.0, 0.0, 0.0, 0.0, 0.0]
+                counts: vec![8.0, 0.0, 0.0, 0.0, 0.0]
             }
         );
         // Codes: the code has `left` as bit 1, so no single threshold separates: a deeper tree,
@@ -356,6 +366,61 @@ mod tests {
             let want = if x & 2 != 0 { Action::UP } else { Action::DOWN };
             assert_eq!(d[want.index()], 1.0);
         }
+    }
+
+    #[test]
+    fn splits_a_three_valued_feature_by_hand() {
+        use crate::learn::features::tests::{close, foreign_ctx, foreign_data};
+        // Columns bump, none, some, lots; root fwd 3, turn_l 2, turn_r 1. Weighted Gini of the
+        // splits with 2 rows a side: bump 2 + 1 = 3, none 2.5 + 0, lots 0 + (3 - 5/3) = 4/3
+        // (some leaves one row on the right). `lots` wins; its right child {turn_l 2, turn_r 1}
+        // could split only on bump, leaving one row: a leaf.
+        let model = DecisionTreeParams::new(MemoryModel::MODEL1)
+            .fit(&foreign_data(), "robot")
+            .unwrap();
+        let nodes = &model.classifier().nodes;
+        assert_eq!(
+            nodes[0],
+            Node::Split {
+                feature: 3,
+                threshold: 0.5,
+                left: 1,
+                right: 2
+            }
+        );
+        assert_eq!(
+            nodes[1],
+            Node::Leaf {
+                counts: vec![3.0, 0.0, 0.0]
+            }
+        );
+        assert_eq!(
+            nodes[2],
+            Node::Leaf {
+                counts: vec![0.0, 2.0, 1.0]
+            }
+        );
+        close(
+            model.distribution(foreign_ctx(Some((1, 2)))),
+            [0.0, 2.0 / 3.0, 1.0 / 3.0],
+        );
+        close(
+            model.distribution(foreign_ctx(Some((1, 0)))),
+            [1.0, 0.0, 0.0],
+        );
+        // The unknown perception has 1/3 in `lots`: left of 0.5.
+        close(model.distribution(foreign_ctx(None)), [1.0, 0.0, 0.0]);
+        // One record a side: bump separates turn_l from turn_r.
+        let fine = DecisionTreeParams::new(MemoryModel::MODEL1)
+            .min_records(1)
+            .unwrap()
+            .fit(&foreign_data(), "robot")
+            .unwrap();
+        close(
+            fine.distribution(foreign_ctx(Some((1, 2)))),
+            [0.0, 0.0, 1.0],
+        );
+        assert_eq!(*fine.schema(), *crate::learn::features::tests::foreign());
     }
 
     #[test]
@@ -534,7 +599,7 @@ mod tests {
             traces in arb_traces(),
             memory in arb_memory(),
             encoding in arb_encoding(),
-            keys in prop::collection::vec(any::<u64>(), 8),
+            keys in prop::collection::vec(any::<u128>(), 8),
         ) {
             let model = DecisionTreeParams::new(memory).encoding(encoding).fit(&traces, "p").unwrap();
             check_policy(&model, &traces, &keys);
