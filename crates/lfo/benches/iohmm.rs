@@ -25,7 +25,7 @@ fn training_set(kind: StrategyKind) -> Vec<Trace> {
 fn setup() -> (Iohmm, EmData, Trace) {
     let kind = StrategyKind::RND_ZIGZAG;
     let traces = training_set(kind);
-    let data = EmData::new(&traces);
+    let data = EmData::new(&traces).expect("one schema");
     let params = IohmmParams::default();
     let states = guess::assignment(&data, STATES, Guess::Runs);
     let start = guess::from_assignment(

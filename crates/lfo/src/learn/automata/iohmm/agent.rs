@@ -1,7 +1,8 @@
 //! The IOHMM as a behaviour (a clone acting from its belief), a sequence model (recognition's
 //! score) and a model file.
 
-use super::model::{ACTIONS, Iohmm, PAIRS, PERCEPTIONS};
+use super::alphabet::Alphabet;
+use super::model::Iohmm;
 use crate::agents::{ActionDist, Behaviour, MemoryModel, Strategy, sample};
 use crate::learn::model_file::StoredModel;
 use crate::learn::{Score, SequenceModel, Structure};
@@ -55,11 +56,12 @@ impl Strategy for IohmmAgent<'_> {
     }
 
     fn action_probs(&self, x: Perception) -> ActionDist {
-        self.model.action_distribution(&self.belief, x.index())
+        self.model
+            .action_distribution(&self.belief, self.model.alphabet().row(x))
     }
 
     fn observe(&mut self, x: Perception, y: Action) {
-        let o = x.index() * ACTIONS + y.index();
+        let o = self.model.alphabet().code(x, y);
         self.model
             .update_belief(&mut self.belief, o, &mut self.scratch);
     }
@@ -83,10 +85,18 @@ impl Behaviour for Iohmm {
     fn agent(&self, seed: u64) -> Box<dyn Strategy + '_> {
         Box::new(IohmmAgent::new(self, seed))
     }
+
+    fn schema(&self) -> Arc<Schema> {
+        Iohmm::schema(self).clone()
+    }
 }
 
-fn codes(trace: &Trace) -> impl Iterator<Item = usize> + '_ {
-    trace.observations.iter().map(|o| o.code(ACTIONS))
+fn codes<'t>(model: &'t Iohmm, trace: &'t Trace) -> impl Iterator<Item = usize> + 't {
+    let alphabet = model.alphabet();
+    trace
+        .observations
+        .iter()
+        .map(|o| alphabet.code(o.perception, o.action))
 }
 
 /// `ln P(y_0 .. y_{m-1} | x_0 .. x_{m-1})`: one factor per observation, no next-perception term
@@ -94,14 +104,14 @@ fn codes(trace: &Trace) -> impl Iterator<Item = usize> + '_ {
 impl SequenceModel for Iohmm {
     fn score(&self, trace: &Trace) -> Score {
         Score {
-            log_prob: self.log_likelihood(codes(trace)),
+            log_prob: self.log_likelihood(codes(self, trace)),
             observations: trace.len(),
             transitions: trace.len(),
         }
     }
 
     fn step_log_probs(&self, trace: &Trace) -> Vec<f64> {
-        self.step_log_likelihoods(codes(trace))
+        self.step_log_likelihoods(codes(self, trace))
     }
 
     fn structure(&self) -> Structure {
@@ -125,14 +135,17 @@ pub(crate) struct IohmmFileParams {
     held_out: Vec<f64>,
 }
 
-/// `"counts"` (probabilities, despite the name the format gives the field): `initial` (K values),
-/// `emission` (one row of 5 per state and perception, state-major), `transition` (one row of K per
-/// state, perception and action, in that order).
+/// `"counts"` (probabilities, despite the name the format gives the field): `perceptions` (the
+/// codes that have rows, ascending; absent when every perception of the schema has one),
+/// `initial` (K values), `emission` (one row of `|Y|` per state and perception row, state-major),
+/// `transition` (one row of K per state, perception row and action, in that order).
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct IohmmFileCounts {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    perceptions: Option<Vec<u32>>,
     initial: Vec<f64>,
-    emission: Vec<[f64; ACTIONS]>,
+    emission: Vec<Vec<f64>>,
     transition: Vec<Vec<f64>>,
 }
 
@@ -151,11 +164,12 @@ impl StoredModel for Iohmm {
                 held_out: self.held_out().to_vec(),
             },
             IohmmFileCounts {
+                perceptions: self.alphabet().seen().map(<[u32]>::to_vec),
                 initial: self.initial().to_vec(),
                 emission: self
                     .emission()
-                    .chunks_exact(ACTIONS)
-                    .map(|r| r.try_into().expect("rows of 5"))
+                    .chunks_exact(self.alphabet().actions())
+                    .map(<[f64]>::to_vec)
                     .collect(),
                 transition: self
                     .transition()
@@ -169,10 +183,12 @@ impl StoredModel for Iohmm {
     fn from_parts(
         label: &str,
         memory: MemoryModel,
-        _schema: Arc<Schema>,
+        schema: Arc<Schema>,
         params: IohmmFileParams,
         counts: IohmmFileCounts,
     ) -> std::result::Result<Iohmm, String> {
+        let alphabet = Arc::new(Alphabet::from_file(schema, counts.perceptions)?);
+        let (rows, actions, pairs) = (alphabet.rows(), alphabet.actions(), alphabet.pairs());
         let k = params.states;
         if counts.initial.len() != k {
             return Err(format!(
@@ -180,18 +196,24 @@ impl StoredModel for Iohmm {
                 counts.initial.len()
             ));
         }
-        if counts.emission.len() != k * PERCEPTIONS {
+        if counts.emission.len() != k * rows {
             return Err(format!(
                 "{} emission rows; {k} states need {} (one per state and perception)",
                 counts.emission.len(),
-                k * PERCEPTIONS
+                k * rows
             ));
         }
-        if counts.transition.len() != k * PAIRS {
+        if let Some(r) = counts.emission.iter().position(|row| row.len() != actions) {
+            return Err(format!(
+                "emission row {r} has {} entries, not {actions} (one per action)",
+                counts.emission[r].len()
+            ));
+        }
+        if counts.transition.len() != k * pairs {
             return Err(format!(
                 "{} transition rows; {k} states need {} (one per state, perception and action)",
                 counts.transition.len(),
-                k * PAIRS
+                k * pairs
             ));
         }
         if let Some(r) = counts.transition.iter().position(|row| row.len() != k) {
@@ -203,6 +225,7 @@ impl StoredModel for Iohmm {
         Iohmm::new(
             label,
             memory,
+            alphabet,
             counts.initial,
             counts.emission.concat(),
             counts.transition.concat(),

@@ -1,6 +1,6 @@
 //! MAP-EM for the IOHMM: Baum-Welch with inputs, scaled, with Dirichlet priors.
 //!
-//! Notation: `o_t = 5 x_t + y_t`, `E_o(s) = P(y | s, x)`, `A_o(s, s') = P(s' | s, x, y)`,
+//! Notation: `o_t = r(x_t) |Y| + y_t` (`r` the perception's row in the [`Alphabet`]), `E_o(s) = P(y | s, x)`, `A_o(s, s') = P(s' | s, x, y)`,
 //! `M_o = diag(E_o) A_o` (the model's `step` matrices).
 //! - Forward (predictive, normalised): `a_0 = P(s_0)`; `c_t = sum_s a_t(s) E_{o_t}(s)`, the
 //!   probability of `y_t` given the past; `a_{t+1} = a_t M_{o_t} / c_t`.
@@ -21,17 +21,20 @@
 //! - The objective EM increases, iteration by iteration: the penalised log-likelihood
 //!   `sum_episodes ln P(y | x) + sum e m(y|x) ln P(y|s,x) + sum a ln P(s'|s,o) + sum a ln P(s_0)`.
 
-use super::model::{ACTIONS, Iohmm, PAIRS, PERCEPTIONS};
+use super::alphabet::Alphabet;
+use super::model::Iohmm;
 use super::width::{Width, biased_exponent, inverse_power, lane_sum};
+use crate::error::Result;
 use crate::trace::Trace;
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// What the next state is drawn from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum TransitionInputs {
     /// `P(s' | s, y)`: one row per state and action, shared by every perception (the rows of all
-    /// 16 perceptions are tied). A `(state, perception, action)` the training data never reached
+    /// perceptions are tied). A `(state, perception, action)` the training data never reached
     /// still moves the belief as that action does elsewhere.
     Action,
     /// `P(s' | s, x, y)`: one row per state, perception and action (Bengio and Frasconi's full
@@ -55,34 +58,50 @@ pub struct Priors {
 /// leans on.
 #[derive(Debug, Clone)]
 pub struct EmData {
-    pub(super) episodes: Vec<Vec<u8>>,
-    /// `m(y | x)` at `[5x + y]`: `(N(x, y) + 1) / (N(x) + 5)` over the training data.
+    pub(super) alphabet: Arc<Alphabet>,
+    pub(super) episodes: Vec<Vec<u32>>,
+    /// `m(y | x)` at `[r |Y| + y]`: `(N(x, y) + 1) / (N(x) + |Y|)` over the training data.
     pub(super) pooled: Vec<f64>,
     pub(super) observations: usize,
 }
 
 impl EmData {
-    /// The non-empty traces as episodes; the pooled distribution from the same traces.
-    pub fn new(traces: &[Trace]) -> EmData {
-        let episodes: Vec<Vec<u8>> = traces
+    /// The non-empty traces as episodes; the pooled distribution from the same traces. The traces
+    /// must share one schema (the error names the difference).
+    pub fn new(traces: &[Trace]) -> Result<EmData> {
+        let schema = crate::trace::common_schema(traces)?;
+        Ok(EmData::of_alphabet(
+            traces,
+            Arc::new(Alphabet::of_traces(schema, traces)),
+        ))
+    }
+
+    /// The traces as episodes of `alphabet`'s codes (every perception of the traces has a row).
+    pub(super) fn of_alphabet(traces: &[Trace], alphabet: Arc<Alphabet>) -> EmData {
+        let episodes: Vec<Vec<u32>> = traces
             .iter()
             .filter(|t| !t.is_empty())
             .map(|t| {
                 t.observations
                     .iter()
-                    .map(|o| o.code(ACTIONS) as u8)
+                    .map(|o| alphabet.code(o.perception, o.action) as u32)
                     .collect()
             })
             .collect();
-        let pooled = pooled_distribution(&episodes);
-        EmData::with_pooled(episodes, pooled)
+        let pooled = pooled_distribution(&alphabet, &episodes);
+        EmData::with_pooled(alphabet, episodes, pooled)
     }
 
     /// Episodes with a pooled distribution computed elsewhere (a held-out split keeps the pooled
     /// distribution of the data it was trained on).
-    pub(super) fn with_pooled(episodes: Vec<Vec<u8>>, pooled: Vec<f64>) -> EmData {
+    pub(super) fn with_pooled(
+        alphabet: Arc<Alphabet>,
+        episodes: Vec<Vec<u32>>,
+        pooled: Vec<f64>,
+    ) -> EmData {
         let observations = episodes.iter().map(Vec::len).sum();
         EmData {
+            alphabet,
             episodes,
             pooled,
             observations,
@@ -100,18 +119,18 @@ impl EmData {
     }
 }
 
-/// `(N(x, y) + 1) / (N(x) + 5)` at `[5x + y]`.
-pub(super) fn pooled_distribution(episodes: &[Vec<u8>]) -> Vec<f64> {
-    let mut counts = [0u64; PAIRS];
+/// `(N(x, y) + 1) / (N(x) + |Y|)` at `[r |Y| + y]`.
+pub(super) fn pooled_distribution(alphabet: &Alphabet, episodes: &[Vec<u32>]) -> Vec<f64> {
+    let actions = alphabet.actions();
+    let mut counts = vec![0u64; alphabet.pairs()];
     for &o in episodes.iter().flatten() {
-        counts[usize::from(o)] += 1;
+        counts[o as usize] += 1;
     }
-    let mut pooled = vec![0.0; PAIRS];
-    for x in 0..PERCEPTIONS {
-        let row = &counts[x * ACTIONS..(x + 1) * ACTIONS];
+    let mut pooled = vec![0.0; alphabet.pairs()];
+    for (x, row) in counts.chunks_exact(actions).enumerate() {
         let n: u64 = row.iter().sum();
-        for y in 0..ACTIONS {
-            pooled[x * ACTIONS + y] = (row[y] as f64 + 1.0) / (n as f64 + ACTIONS as f64);
+        for y in 0..actions {
+            pooled[x * actions + y] = (row[y] as f64 + 1.0) / (n as f64 + actions as f64);
         }
     }
     pooled
@@ -131,12 +150,12 @@ pub(super) struct Expected {
 }
 
 impl Expected {
-    pub(super) fn zeros(k: usize) -> Expected {
+    pub(super) fn zeros(k: usize, pairs: usize) -> Expected {
         Expected {
             states: k,
             initial: vec![0.0; k],
-            emission: vec![0.0; k * PAIRS],
-            pairs: vec![0.0; PAIRS * k * k],
+            emission: vec![0.0; k * pairs],
+            pairs: vec![0.0; pairs * k * k],
         }
     }
 
@@ -148,13 +167,13 @@ impl Expected {
 
     /// The counts of a hard state assignment (`states[e][t]` for step `t` of episode `e`).
     pub(super) fn counted(k: usize, data: &EmData, assignment: &[Vec<usize>]) -> Expected {
-        let mut n = Expected::zeros(k);
+        let mut n = Expected::zeros(k, data.alphabet.pairs());
         for (codes, states) in data.episodes.iter().zip(assignment) {
             if let Some(&s0) = states.first() {
                 n.initial[s0] += 1.0;
             }
             for (t, (&o, &s)) in codes.iter().zip(states).enumerate() {
-                let o = usize::from(o);
+                let o = o as usize;
                 n.emission[o * k + s] += 1.0;
                 if let Some(&next) = states.get(t + 1) {
                     n.pairs[(o * k + s) * k + next] += 1.0;
@@ -193,7 +212,7 @@ pub fn em_iteration(
     priors: Priors,
     workspace: &mut Workspace,
 ) -> (Iohmm, f64) {
-    let mut expected = Expected::zeros(model.states);
+    let mut expected = Expected::zeros(model.states, model.alphabet.pairs());
     let log_likelihood = e_step(model, data, workspace, &mut expected);
     let objective = log_likelihood + log_prior(model, priors, &data.pooled);
     (
@@ -207,7 +226,7 @@ pub fn objective(model: &Iohmm, data: &EmData, priors: Priors) -> f64 {
     let ll: f64 = data
         .episodes
         .iter()
-        .map(|e| model.log_likelihood(e.iter().map(|&o| usize::from(o))))
+        .map(|e| model.log_likelihood(e.iter().map(|&o| o as usize)))
         .sum();
     ll + log_prior(model, priors, &data.pooled)
 }
@@ -215,8 +234,9 @@ pub fn objective(model: &Iohmm, data: &EmData, priors: Priors) -> f64 {
 /// `sum e m(y|x) ln P(y|s,x) + sum a ln P(s'|s,o) + sum a ln P(s_0)`.
 pub(super) fn log_prior(model: &Iohmm, priors: Priors, pooled: &[f64]) -> f64 {
     let k = model.states;
+    let (actions, pairs) = (model.alphabet.actions(), model.alphabet.pairs());
     let mut total = 0.0;
-    for row in model.emission.chunks_exact(PAIRS) {
+    for row in model.emission.chunks_exact(pairs) {
         for (&m, &p) in pooled.iter().zip(row) {
             total += priors.emission * m * p.ln();
         }
@@ -226,7 +246,7 @@ pub(super) fn log_prior(model: &Iohmm, priors: Priors, pooled: &[f64]) -> f64 {
         TransitionInputs::PerceptionAndAction => ln_sum(&model.transition),
         // One prior per tied row: the rows of perception 0 stand for all.
         TransitionInputs::Action => (0..k)
-            .map(|s| ln_sum(&model.transition[s * PAIRS * k..][..ACTIONS * k]))
+            .map(|s| ln_sum(&model.transition[s * pairs * k..][..actions * k]))
             .sum(),
     };
     total + priors.transition * (transitions + ln_sum(&model.initial))
@@ -255,7 +275,7 @@ pub(super) fn e_step(
 fn episode<W: Width>(
     w: W,
     model: &Iohmm,
-    codes: &[u8],
+    codes: &[u32],
     ws: &mut Workspace,
     expected: &mut Expected,
 ) -> f64 {
@@ -271,7 +291,7 @@ fn episode<W: Width>(
     let (mut mantissa, mut exponent) = (1.0f64, 0i64);
     let mut impossible = false;
     for t in 0..m_len {
-        let o = usize::from(codes[t]);
+        let o = codes[t] as usize;
         let m = &model.step[o * k * k..][..k * k];
         let mut next_buf = w.zeros();
         let next = next_buf.as_mut();
@@ -313,17 +333,17 @@ fn episode<W: Width>(
     let beta = beta_buf.as_mut();
     {
         let t = m_len - 1;
-        let o = usize::from(codes[t]);
+        let o = codes[t] as usize;
         let inv = 1.0 / scale[t];
         let a = &forward[t * k..][..k];
         let acc = &mut expected.emission[o * k..][..k];
         for s in 0..k {
-            beta[s] = model.emission[s * PAIRS + o] * inv;
+            beta[s] = model.emission[s * model.alphabet.pairs() + o] * inv;
             acc[s] += a[s] * beta[s];
         }
     }
     for t in (0..m_len - 1).rev() {
-        let o = usize::from(codes[t]);
+        let o = codes[t] as usize;
         let inv = 1.0 / scale[t];
         let a = &forward[t * k..][..k];
         // The pair sums: the outer product `a_t (x) b_{t+1} / c_t`, row by row.
@@ -373,6 +393,7 @@ pub(super) fn m_step(
     estimate(
         &model.label,
         model.memory,
+        &model.alphabet,
         expected,
         priors,
         pooled,
@@ -385,6 +406,7 @@ pub(super) fn m_step(
 pub(super) fn estimate(
     label: &str,
     memory: crate::agents::MemoryModel,
+    alphabet: &Arc<Alphabet>,
     n: &Expected,
     priors: Priors,
     pooled: &[f64],
@@ -398,44 +420,55 @@ pub(super) fn estimate(
         .iter()
         .map(|&c| (c + a) / (total0 + k as f64 * a))
         .collect();
-    let mut emission = vec![0.0; k * PAIRS];
+    let (rows, actions, pairs) = (alphabet.rows(), alphabet.actions(), alphabet.pairs());
+    let mut emission = vec![0.0; k * pairs];
+    let mut row = [0.0; crate::world::MAX_ACTIONS];
     for s in 0..k {
-        for x in 0..PERCEPTIONS {
-            let base = s * PAIRS + x * ACTIONS;
-            let row: [f64; ACTIONS] =
-                std::array::from_fn(|y| n.emission[(x * ACTIONS + y) * k + s]);
-            let total: f64 = row.iter().sum::<f64>() + priors.emission;
-            for y in 0..ACTIONS {
-                emission[base + y] = (row[y] + priors.emission * pooled[x * ACTIONS + y]) / total;
+        for x in 0..rows {
+            let base = s * pairs + x * actions;
+            for (y, r) in row[..actions].iter_mut().enumerate() {
+                *r = n.emission[(x * actions + y) * k + s];
+            }
+            let total: f64 = row[..actions].iter().sum::<f64>() + priors.emission;
+            for y in 0..actions {
+                emission[base + y] = (row[y] + priors.emission * pooled[x * actions + y]) / total;
             }
         }
     }
-    let mut transition = vec![0.0; k * PAIRS * k];
+    let mut transition = vec![0.0; k * pairs * k];
     let mut pooled_row = vec![0.0; k];
     for s in 0..k {
-        for y in 0..ACTIONS {
+        for y in 0..actions {
             if priors.inputs == TransitionInputs::Action {
                 pooled_row.fill(0.0);
-                for x in 0..PERCEPTIONS {
-                    let o = x * ACTIONS + y;
+                for x in 0..rows {
+                    let o = x * actions + y;
                     for (p, &c) in pooled_row.iter_mut().zip(&n.pairs[(o * k + s) * k..][..k]) {
                         *p += c;
                     }
                 }
             }
-            for x in 0..PERCEPTIONS {
-                let o = x * ACTIONS + y;
+            for x in 0..rows {
+                let o = x * actions + y;
                 let row = match priors.inputs {
                     TransitionInputs::Action => &pooled_row[..],
                     TransitionInputs::PerceptionAndAction => &n.pairs[(o * k + s) * k..][..k],
                 };
                 let total: f64 = row.iter().sum::<f64>() + k as f64 * a;
-                let out = &mut transition[(s * PAIRS + o) * k..][..k];
+                let out = &mut transition[(s * pairs + o) * k..][..k];
                 for (d, &c) in out.iter_mut().zip(row) {
                     *d = (c + a) / total;
                 }
             }
         }
     }
-    Iohmm::from_checked(label, memory, initial, emission, transition, held_out)
+    Iohmm::from_checked(
+        label,
+        memory,
+        alphabet.clone(),
+        initial,
+        emission,
+        transition,
+        held_out,
+    )
 }

@@ -3,7 +3,7 @@
 //! rather than at random (local optima are the IOHMM's known weakness).
 
 use super::em::{EmData, Expected, Priors, estimate};
-use super::model::{ACTIONS, Iohmm};
+use super::model::Iohmm;
 use crate::agents::MemoryModel;
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
@@ -24,20 +24,17 @@ impl Guess {
     pub const ALL: [Guess; 2] = [Guess::Runs, Guess::LastAction];
 }
 
-/// "No action yet".
-const NONE: usize = ACTIONS;
-/// Keys are `last * 6 + before`.
-const KEYS: usize = (ACTIONS + 1) * (ACTIONS + 1);
-
-/// The key of every step of an episode: the history before the step.
-fn keys(codes: &[u8], guess: Guess) -> impl Iterator<Item = usize> + '_ {
-    let (mut last, mut before) = (NONE, NONE);
+/// The key of every step of an episode of `actions` actions: the history before the step,
+/// `last * (actions + 1) + before`, `actions` standing for "no action yet".
+fn keys(codes: &[u32], actions: usize, guess: Guess) -> impl Iterator<Item = usize> + '_ {
+    let none = actions;
+    let (mut last, mut before) = (none, none);
     codes.iter().map(move |&o| {
         let key = match guess {
-            Guess::Runs => last * (ACTIONS + 1) + before,
-            Guess::LastAction => last * (ACTIONS + 1) + NONE,
+            Guess::Runs => last * (actions + 1) + before,
+            Guess::LastAction => last * (actions + 1) + none,
         };
-        let y = usize::from(o) % ACTIONS;
+        let y = o as usize % actions;
         if y != last {
             before = last;
             last = y;
@@ -50,30 +47,36 @@ fn keys(codes: &[u8], guess: Guess) -> impl Iterator<Item = usize> + '_ {
 /// order of frequency; a step of a rarer key takes the state of the most frequent kept key with the
 /// same last action, else state 0.
 pub fn assignment(data: &EmData, k: usize, guess: Guess) -> Vec<Vec<usize>> {
-    let mut counts = [0usize; KEYS];
+    let actions = data.alphabet.actions();
+    let key_count = (actions + 1) * (actions + 1);
+    let mut counts = vec![0usize; key_count];
     for codes in &data.episodes {
-        for key in keys(codes, guess) {
+        for key in keys(codes, actions, guess) {
             counts[key] += 1;
         }
     }
-    let mut order: Vec<usize> = (0..KEYS).filter(|&key| counts[key] > 0).collect();
+    let mut order: Vec<usize> = (0..key_count).filter(|&key| counts[key] > 0).collect();
     order.sort_by_key(|&key| (std::cmp::Reverse(counts[key]), key));
     order.truncate(k);
-    let state_of: Vec<usize> = (0..KEYS)
+    let state_of: Vec<usize> = (0..key_count)
         .map(|key| {
             order
                 .iter()
                 .position(|&kept| kept == key)
                 .or_else(|| {
-                    let last = key / (ACTIONS + 1);
-                    order.iter().position(|&kept| kept / (ACTIONS + 1) == last)
+                    let last = key / (actions + 1);
+                    order.iter().position(|&kept| kept / (actions + 1) == last)
                 })
                 .unwrap_or(0)
         })
         .collect();
     data.episodes
         .iter()
-        .map(|codes| keys(codes, guess).map(|key| state_of[key]).collect())
+        .map(|codes| {
+            keys(codes, actions, guess)
+                .map(|key| state_of[key])
+                .collect()
+        })
         .collect()
 }
 
@@ -87,7 +90,16 @@ pub fn from_assignment(
     priors: Priors,
 ) -> Iohmm {
     let counts = Expected::counted(k, data, states);
-    estimate(label, memory, &counts, priors, &data.pooled, Vec::new(), k)
+    estimate(
+        label,
+        memory,
+        &data.alphabet,
+        &counts,
+        priors,
+        &data.pooled,
+        Vec::new(),
+        k,
+    )
 }
 
 /// The model with every distribution mixed with a random one, `(1 - w) p + w q`, `q` drawn from
@@ -108,11 +120,12 @@ pub fn perturb(model: &Iohmm, rng: &mut ChaCha8Rng, weight: f64) -> Iohmm {
         out
     };
     let initial = mix(&model.initial, k);
-    let emission = mix(&model.emission, ACTIONS);
+    let emission = mix(&model.emission, model.alphabet.actions());
     let transition = mix(&model.transition, k);
     Iohmm::from_checked(
         &model.label,
         model.memory,
+        model.alphabet.clone(),
         initial,
         emission,
         transition,

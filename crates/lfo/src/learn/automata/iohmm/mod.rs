@@ -32,11 +32,15 @@
 #[macro_use]
 mod width;
 pub mod agent;
+pub mod alphabet;
 pub mod em;
 pub mod guess;
 pub mod model;
+#[cfg(test)]
+pub(crate) mod test_schemas;
 
 pub use agent::IohmmAgent;
+pub use alphabet::Alphabet;
 pub use em::{EmData, Priors, TransitionInputs, Workspace, em_iteration, objective};
 pub use guess::Guess;
 pub use model::{Iohmm, MAX_STATES};
@@ -206,8 +210,11 @@ impl IohmmParams {
         Ok(self.run_em(start, &data).0)
     }
 
+    /// The episodes of the traces, on their common schema. Not through
+    /// [`training_schema`](crate::learn::training_schema): the IOHMM packs no context, so the
+    /// memory model (only recorded) must not refuse a schema whose contexts would be too wide.
     fn data(&self, traces: &[Trace], label: &str) -> Result<EmData> {
-        let data = EmData::new(traces);
+        let data = EmData::new(traces)?;
         if data.observations() == 0 {
             return Err(Error::Invalid(format!(
                 "cannot train iohmm '{label}': no observations"
@@ -328,7 +335,7 @@ fn best(fits: Vec<(Iohmm, f64)>) -> (Iohmm, f64) {
 /// The training part of the data: the first five sixths of every episode (the held-out part is
 /// the rest). `None` when nothing would be held out. The pooled distribution is the training part's.
 fn training_part(data: &EmData) -> Option<EmData> {
-    let prefixes: Vec<Vec<u8>> = data
+    let prefixes: Vec<Vec<u32>> = data
         .episodes
         .iter()
         .map(|e| e[..e.len() - e.len() / 6].to_vec())
@@ -337,15 +344,15 @@ fn training_part(data: &EmData) -> Option<EmData> {
     if kept == data.observations() {
         return None;
     }
-    let pooled = em::pooled_distribution(&prefixes);
-    Some(EmData::with_pooled(prefixes, pooled))
+    let pooled = em::pooled_distribution(&data.alphabet, &prefixes);
+    Some(EmData::with_pooled(data.alphabet.clone(), prefixes, pooled))
 }
 
 /// The held-out log-likelihood per observation: for each episode, `ln P(held part | training
 /// part)` = `ln P(whole episode) - ln P(training part)`, so the held-out steps are scored from the
 /// belief the training part leads to, not from a fresh start.
 fn held_out_score(model: &Iohmm, data: &EmData, train: &EmData) -> f64 {
-    let ll = |e: &[u8]| model.log_likelihood(e.iter().map(|&o| usize::from(o)));
+    let ll = |e: &[u32]| model.log_likelihood(e.iter().map(|&o| o as usize));
     let total: f64 = data
         .episodes
         .iter()

@@ -1,16 +1,11 @@
 //! The trained IOHMM: its parameters in flat arrays, the scaled forward algorithm, and the belief
 //! update a clone acts from.
 
+use super::alphabet::Alphabet;
 use super::width::{Width, biased_exponent, inverse_power, lane_sum};
 use crate::agents::{ActionDist, MemoryModel};
-use crate::world::Action;
-
-/// Perception codes (`x`): four obstacle bits.
-pub const PERCEPTIONS: usize = 16;
-/// Action codes (`y`).
-pub const ACTIONS: usize = Action::GRID_COUNT;
-/// Observation codes `o = 5x + y` ([`Observation::code`](crate::trace::Observation::code)).
-pub const PAIRS: usize = PERCEPTIONS * ACTIONS;
+use crate::world::{Action, Schema};
+use std::sync::Arc;
 /// The most hidden states a model may have: the forward pass keeps its belief on the stack.
 pub const MAX_STATES: usize = 32;
 
@@ -19,18 +14,21 @@ pub const SUM_TOLERANCE: f64 = 1e-6;
 
 /// A trained input-output HMM with `K` hidden states.
 ///
-/// Indexing (flat, row-major, `o = 5x + y`):
+/// Indexing (flat, row-major, `o = r |Y| + y` with `r` the perception's row in the
+/// [`Alphabet`], `P = rows |Y|` the observation codes with parameters):
 /// - `initial[s] = P(s_0 = s)`;
-/// - `emission[s * 80 + o] = P(y | s, x)` (each `(s, x)` row of five sums to 1);
-/// - `transition[(s * 80 + o) * K + s'] = P(s_{t+1} = s' | s_t = s, x_t = x, y_t = y)`;
+/// - `emission[s * P + o] = P(y | s, x)` (each `(s, x)` row of `|Y|` sums to 1);
+/// - `transition[(s * P + o) * K + s'] = P(s_{t+1} = s' | s_t = s, x_t = x, y_t = y)`;
 /// - derived, not stored: `step[(o * K + s) * K + s'] = P(y | s, x) P(s' | s, x, y)`, the one matrix
 ///   per observation the forward pass multiplies by (so a step is a `K x K` product, no lookup of
 ///   two tables), and its transpose `step_t[(o * K + s') * K + s]`, so that the backward pass
-///   (`M_o b`) also runs along contiguous rows.
+///   (`M_o b`) also runs along contiguous rows. Both hold `|Y|` more matrices past `P`, those of
+///   the unknown row: `I / |Y|` (no information on the action, the belief kept).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Iohmm {
     pub(super) label: String,
     pub(super) memory: MemoryModel,
+    pub(super) alphabet: Arc<Alphabet>,
     pub(super) states: usize,
     pub(super) initial: Vec<f64>,
     pub(super) emission: Vec<f64>,
@@ -55,9 +53,24 @@ fn check_distribution(what: &dyn Fn() -> String, row: &[f64]) -> Result<(), Stri
     Ok(())
 }
 
-fn pair_name(o: usize) -> String {
-    let y = Action::GRID[o % ACTIONS];
-    format!("perception {}, action {}", o / ACTIONS, y.name())
+fn pair_name(alphabet: &Alphabet, o: usize) -> String {
+    let schema = alphabet.schema();
+    let y = Action::new((o % alphabet.actions()) as u8);
+    format!(
+        "{}, action {}",
+        perception_name(alphabet, o / alphabet.actions()),
+        schema.action_name(y)
+    )
+}
+
+/// `perception <code> (<text>)` of row `r`.
+fn perception_name(alphabet: &Alphabet, r: usize) -> String {
+    let x = alphabet.perception(r);
+    format!(
+        "perception {} ({})",
+        x.code(),
+        alphabet.schema().perception_text(x)
+    )
 }
 
 impl Iohmm {
@@ -66,6 +79,7 @@ impl Iohmm {
     pub fn new(
         label: &str,
         memory: MemoryModel,
+        alphabet: Arc<Alphabet>,
         initial: Vec<f64>,
         emission: Vec<f64>,
         transition: Vec<f64>,
@@ -77,29 +91,39 @@ impl Iohmm {
                 "{k} hidden states (the initial distribution's length); expected 1 to {MAX_STATES}"
             ));
         }
-        if emission.len() != k * PAIRS {
+        let (rows, actions, pairs) = (alphabet.rows(), alphabet.actions(), alphabet.pairs());
+        if emission.len() != k * pairs {
             return Err(format!(
-                "{} emission rows for {k} states; expected {} (one per state and perception)",
-                emission.len() / ACTIONS,
-                k * PERCEPTIONS
+                "{} emission rows of {actions} for {k} states; expected {} (one per state and \
+                 perception)",
+                emission.len() / actions,
+                k * rows
             ));
         }
-        if transition.len() != k * PAIRS * k {
+        if transition.len() != k * pairs * k {
             return Err(format!(
                 "{} transition entries for {k} states; expected {} rows of {k}",
                 transition.len(),
-                k * PAIRS
+                k * pairs
             ));
         }
         check_distribution(&|| "the initial distribution".into(), &initial)?;
-        for (r, row) in emission.chunks_exact(ACTIONS).enumerate() {
-            let (s, x) = (r / PERCEPTIONS, r % PERCEPTIONS);
-            check_distribution(&|| format!("emission row (state {s}, perception {x})"), row)?;
+        for (r, row) in emission.chunks_exact(actions).enumerate() {
+            let (s, x) = (r / rows, r % rows);
+            check_distribution(
+                &|| {
+                    format!(
+                        "emission row (state {s}, {})",
+                        perception_name(&alphabet, x)
+                    )
+                },
+                row,
+            )?;
         }
         for (r, row) in transition.chunks_exact(k).enumerate() {
-            let (s, o) = (r / PAIRS, r % PAIRS);
+            let (s, o) = (r / pairs, r % pairs);
             check_distribution(
-                &|| format!("transition row (state {s}, {})", pair_name(o)),
+                &|| format!("transition row (state {s}, {})", pair_name(&alphabet, o)),
                 row,
             )?;
         }
@@ -109,7 +133,7 @@ impl Iohmm {
             ));
         }
         Ok(Iohmm::from_checked(
-            label, memory, initial, emission, transition, held_out,
+            label, memory, alphabet, initial, emission, transition, held_out,
         ))
     }
 
@@ -117,18 +141,22 @@ impl Iohmm {
     pub(super) fn from_checked(
         label: &str,
         memory: MemoryModel,
+        alphabet: Arc<Alphabet>,
         initial: Vec<f64>,
         emission: Vec<f64>,
         transition: Vec<f64>,
         held_out: Vec<f64>,
     ) -> Iohmm {
         let k = initial.len();
-        let mut step = vec![0.0; PAIRS * k * k];
-        let mut step_t = vec![0.0; PAIRS * k * k];
-        for o in 0..PAIRS {
+        let pairs = alphabet.pairs();
+        let actions = alphabet.actions();
+        let codes = pairs + actions;
+        let mut step = vec![0.0; codes * k * k];
+        let mut step_t = vec![0.0; codes * k * k];
+        for o in 0..pairs {
             for s in 0..k {
-                let e = emission[s * PAIRS + o];
-                let from = (s * PAIRS + o) * k;
+                let e = emission[s * pairs + o];
+                let from = (s * pairs + o) * k;
                 for u in 0..k {
                     let v = e * transition[from + u];
                     step[(o * k + s) * k + u] = v;
@@ -136,9 +164,17 @@ impl Iohmm {
                 }
             }
         }
+        let unknown = 1.0 / actions as f64;
+        for o in pairs..codes {
+            for s in 0..k {
+                step[(o * k + s) * k + s] = unknown;
+                step_t[(o * k + s) * k + s] = unknown;
+            }
+        }
         Iohmm {
             label: label.to_owned(),
             memory,
+            alphabet,
             states: k,
             initial,
             emission,
@@ -158,6 +194,16 @@ impl Iohmm {
         self.memory
     }
 
+    /// The perception rows it has parameters for.
+    pub fn alphabet(&self) -> &Arc<Alphabet> {
+        &self.alphabet
+    }
+
+    /// The schema it was trained on.
+    pub fn schema(&self) -> &Arc<Schema> {
+        self.alphabet.schema()
+    }
+
     /// `K`, the number of hidden states.
     pub fn states(&self) -> usize {
         self.states
@@ -168,12 +214,12 @@ impl Iohmm {
         &self.initial
     }
 
-    /// `P(y | s, x)` at `[s * 80 + 5x + y]`.
+    /// `P(y | s, x)` at `[s * P + r |Y| + y]`.
     pub fn emission(&self) -> &[f64] {
         &self.emission
     }
 
-    /// `P(s' | s, x, y)` at `[(s * 80 + 5x + y) * K + s']`.
+    /// `P(s' | s, x, y)` at `[(s * P + r |Y| + y) * K + s']`.
     pub fn transition(&self) -> &[f64] {
         &self.transition
     }
@@ -186,7 +232,7 @@ impl Iohmm {
 
     /// The natural-log likelihood of the actions of one episode given its perceptions,
     /// `ln P(y_0 .. y_{m-1} | x_0 .. x_{m-1})`, by the scaled forward algorithm; `codes` are the
-    /// observation codes `5x + y` (each below 80).
+    /// observation codes of the [`Alphabet`] (each below `P + |Y|`).
     pub fn log_likelihood(&self, codes: impl Iterator<Item = usize>) -> f64 {
         let k = self.states;
         with_width!(k, |w| forward_log_likelihood(
@@ -229,12 +275,17 @@ impl Iohmm {
         next.iter().sum()
     }
 
-    /// `P(y | belief, x) = sum_s belief(s) P(y | s, x)`.
+    /// `P(y | belief, x) = sum_s belief(s) P(y | s, x)` for perception row `x` (uniform for the
+    /// unknown row).
     pub fn action_distribution(&self, belief: &[f64], x: usize) -> ActionDist {
+        let (actions, pairs) = (self.alphabet.actions(), self.alphabet.pairs());
+        if x >= self.alphabet.rows() {
+            return crate::agents::uniform_dist(actions);
+        }
         let mut d = [0.0; crate::world::MAX_ACTIONS];
         for (s, &b) in belief.iter().enumerate() {
-            let row = &self.emission[s * PAIRS + x * ACTIONS..][..ACTIONS];
-            for (p, &e) in d[..ACTIONS].iter_mut().zip(row) {
+            let row = &self.emission[s * pairs + x * actions..][..actions];
+            for (p, &e) in d[..actions].iter_mut().zip(row) {
                 *p += b * e;
             }
         }
@@ -245,7 +296,7 @@ impl Iohmm {
         d
     }
 
-    /// The belief after observing `o = 5x + y`: Bayes on `y`, then the transition. A step the model
+    /// The belief after observing code `o`: Bayes on `y`, then the transition. A step the model
     /// gives probability 0 (possible only in a hand-written file) restarts from `P(s_0)`, so a
     /// clone keeps acting.
     pub fn update_belief(&self, belief: &mut [f64], o: usize, scratch: &mut [f64]) {

@@ -1,11 +1,21 @@
 use super::em::{Expected, e_step, log_prior, m_step};
-use super::model::{ACTIONS, PAIRS};
 use super::*;
+use crate::agents::Behaviour;
+use crate::learn::SequenceModel;
 use crate::trace::Observation;
 use crate::world::{Action, Perception};
 use proptest::prelude::*;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use std::sync::Arc;
+
+/// The thesis's actions and `(perception, action)` pairs: these tests are on its schema.
+const ACTIONS: usize = 5;
+const PAIRS: usize = 80;
+
+fn bits4() -> Arc<Alphabet> {
+    Arc::new(Alphabet::dense(crate::world::Schema::shared_bits4()))
+}
 
 fn obs(x: u8, y: Action) -> Observation {
     Observation::new(Perception::from_code(x).unwrap(), y)
@@ -45,6 +55,7 @@ fn random_model(k: usize, rng: &mut ChaCha8Rng) -> Iohmm {
     Iohmm::new(
         "r",
         MemoryModel::MODEL1,
+        bits4(),
         initial,
         emission,
         transition,
@@ -87,6 +98,7 @@ fn forward_by_hand() {
     let m = Iohmm::new(
         "h",
         MemoryModel::MODEL1,
+        bits4(),
         initial,
         emission,
         transition,
@@ -130,6 +142,7 @@ fn impossible_steps_score_minus_infinity() {
     let m = Iohmm::new(
         "z",
         MemoryModel::MODEL1,
+        bits4(),
         initial,
         emission,
         transition,
@@ -152,6 +165,7 @@ fn bad_parameters_are_named() {
     let err = Iohmm::new(
         "b",
         MemoryModel::MODEL1,
+        bits4(),
         initial.clone(),
         bad_row,
         transition.clone(),
@@ -159,7 +173,7 @@ fn bad_parameters_are_named() {
     )
     .unwrap_err();
     assert!(
-        err.contains("emission row (state 1, perception 3)"),
+        err.contains("emission row (state 1, perception 3 (0011))"),
         "{err}"
     );
     let mut t = transition.clone();
@@ -167,6 +181,7 @@ fn bad_parameters_are_named() {
     let err = Iohmm::new(
         "b",
         MemoryModel::MODEL1,
+        bits4(),
         initial.clone(),
         emission.clone(),
         t,
@@ -174,12 +189,13 @@ fn bad_parameters_are_named() {
     )
     .unwrap_err();
     assert!(
-        err.contains("transition row (state 1, perception 1, action"),
+        err.contains("transition row (state 1, perception 1 (0001), action"),
         "{err}"
     );
     let err = Iohmm::new(
         "b",
         MemoryModel::MODEL1,
+        bits4(),
         initial.clone(),
         emission[..10].to_vec(),
         transition.clone(),
@@ -187,7 +203,16 @@ fn bad_parameters_are_named() {
     )
     .unwrap_err();
     assert!(err.contains("emission rows"), "{err}");
-    let err = Iohmm::new("b", MemoryModel::MODEL1, vec![], vec![], vec![], vec![]).unwrap_err();
+    let err = Iohmm::new(
+        "b",
+        MemoryModel::MODEL1,
+        bits4(),
+        vec![],
+        vec![],
+        vec![],
+        vec![],
+    )
+    .unwrap_err();
     assert!(err.contains("0 hidden states"), "{err}");
 }
 
@@ -400,7 +425,7 @@ proptest! {
         tied in any::<bool>(),
     ) {
         let traces: Vec<Trace> = episodes.iter().map(|e| trace_of(e)).collect();
-        let data = EmData::new(&traces);
+        let data = EmData::new(&traces).unwrap();
         let inputs = if tied { TransitionInputs::Action } else { TransitionInputs::PerceptionAndAction };
         let priors = Priors { emission: emission_prior, transition: transition_prior, inputs };
         let mut model = random_model(k, &mut ChaCha8Rng::seed_from_u64(seed));
@@ -424,17 +449,17 @@ proptest! {
         seed in any::<u64>(),
     ) {
         let traces: Vec<Trace> = episodes.iter().map(|e| trace_of(e)).collect();
-        let data = EmData::new(&traces);
+        let data = EmData::new(&traces).unwrap();
         let priors = IohmmParams::default().priors();
         let start = random_model(k, &mut ChaCha8Rng::seed_from_u64(seed));
         let mut ws = Workspace::default();
-        let mut expected = Expected::zeros(k);
+        let mut expected = Expected::zeros(k, PAIRS);
         e_step(&start, &data, &mut ws, &mut expected);
         let _ = log_prior(&start, priors, &data.pooled);
         let m = m_step(&start, &mut expected, priors, &data.pooled);
         // The checked constructor accepts EM's output: every row sums to 1.
         let checked = Iohmm::new(
-            "c", m.memory(), m.initial().to_vec(), m.emission().to_vec(),
+            "c", m.memory(), bits4(), m.initial().to_vec(), m.emission().to_vec(),
             m.transition().to_vec(), vec![],
         );
         prop_assert!(checked.is_ok(), "{:?}", checked.err());
@@ -454,7 +479,7 @@ proptest! {
             let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 1);
             let p = guess::perturb(&s, &mut rng, 0.25);
             for m in [s, p] {
-                let ok = Iohmm::new("g", m.memory(), m.initial().to_vec(), m.emission().to_vec(),
+                let ok = Iohmm::new("g", m.memory(), bits4(), m.initial().to_vec(), m.emission().to_vec(),
                     m.transition().to_vec(), vec![]);
                 prop_assert!(ok.is_ok(), "{:?}", ok.err());
             }
@@ -736,11 +761,11 @@ fn model_files_round_trip_and_bad_files_are_named_errors() {
     for (bad, want) in [
         (
             format!("{}[0.5,0.5,0.5,0.0,0.0]{}", &text[..s], &text[e..]),
-            "emission row (state 0, perception 0) sums to 1.5",
+            "emission row (state 0, perception 0 (0000)) sums to 1.5",
         ),
         (
             format!("{}[0.5,0.5,0.0,0.0]{}", &text[..s], &text[e..]),
-            "invalid model file",
+            "emission row 0 has 4 entries, not 5",
         ),
         (
             text.replace(
@@ -756,5 +781,205 @@ fn model_files_round_trip_and_bad_files_are_named_errors() {
             .unwrap_err()
             .to_string();
         assert!(e.contains("bad.json") && e.contains(want), "{want}: {e}");
+    }
+}
+
+/// A schema of one feature `f` in `{a, b, c}` and actions `p, q, r`: the hand-computed cases.
+fn abc() -> Arc<crate::world::Schema> {
+    Arc::new(
+        crate::world::Schema::new(
+            "abc",
+            vec![crate::world::Feature::new("f", &["a", "b", "c"])],
+            vec!["p".into(), "q".into(), "r".into()],
+        )
+        .unwrap(),
+    )
+}
+
+fn abc_trace(schema: &Arc<crate::world::Schema>, steps: &[(u32, u8)]) -> Trace {
+    Trace {
+        observations: steps
+            .iter()
+            .map(|&(x, y)| Observation::new(Perception::new(x), Action::new(y)))
+            .collect(),
+        positions: None,
+        meta: Default::default(),
+        schema: schema.clone(),
+    }
+}
+
+#[test]
+fn one_state_em_step_by_hand_on_a_three_action_schema() {
+    // (a, p), (a, p), (b, q), (a, q). Pooled m(y | x) = (N(x, y) + 1) / (N(x) + 3):
+    // m(. | a) = (3, 2, 1) / 6, m(. | b) = (1, 2, 1) / 4, m(. | c) = 1/3 each. With K = 1 the
+    // posterior of the state is 1, so one EM step gives, with e = 1,
+    // P(y | a) = (N(a, y) + m(y | a)) / (3 + 1) = (2.5, 4/3, 1/6) / 4,
+    // P(y | b) = (N(b, y) + m(y | b)) / 2 = (0.25, 1.5, 0.25) / 2, P(. | c) = 1/3 each.
+    let schema = abc();
+    let t = abc_trace(&schema, &[(0, 0), (0, 0), (1, 1), (0, 1)]);
+    let params = IohmmParams {
+        states: Some(1),
+        restarts: 1,
+        ..IohmmParams::default()
+    };
+    let m = params.fit(&[t.clone()], "abc").unwrap();
+    assert_eq!(m.alphabet().rows(), 3);
+    assert_eq!(m.alphabet().actions(), 3);
+    assert!(m.alphabet().seen().is_none());
+    let want = [
+        2.5 / 4.0,
+        (4.0 / 3.0) / 4.0,
+        (1.0 / 6.0) / 4.0,
+        0.125,
+        0.75,
+        0.125,
+        1.0 / 3.0,
+        1.0 / 3.0,
+        1.0 / 3.0,
+    ];
+    for (i, (&got, &w)) in m.emission().iter().zip(&want).enumerate() {
+        assert!((got - w).abs() < 1e-12, "emission[{i}] = {got}, want {w}");
+    }
+    assert_eq!(m.emission().len(), 9);
+    assert_eq!(m.transition().len(), 9);
+    // The score is the sum of the step log-probabilities, each the row's entry.
+    let steps = m.step_log_probs(&t);
+    let by_hand = [want[0].ln(), want[0].ln(), want[4].ln(), want[1].ln()];
+    for (s, w) in steps.iter().zip(by_hand) {
+        assert!((s - w).abs() < 1e-12, "{s} {w}");
+    }
+    let score = m.score(&t).log_prob;
+    assert!((score - by_hand.iter().sum::<f64>()).abs() < 1e-12);
+    assert_eq!(*Behaviour::schema(&m), *schema);
+}
+
+#[test]
+fn the_unknown_perception_is_uniform_and_keeps_the_belief() {
+    let schema = abc();
+    let t = abc_trace(&schema, &[(0, 0), (1, 1), (0, 0), (1, 1), (2, 2), (0, 0)]);
+    let params = IohmmParams {
+        states: Some(2),
+        restarts: 1,
+        ..IohmmParams::default()
+    };
+    let m = params.fit(&[t], "abc").unwrap();
+    let unknown = schema.unknown();
+    let test = abc_trace(&schema, &[(0, 0), (unknown.code(), 2), (1, 1)]);
+    let steps = m.step_log_probs(&test);
+    assert!((steps[1] - (1.0f64 / 3.0).ln()).abs() < 1e-12, "{steps:?}");
+    let mut agent = m.agent(1);
+    agent.observe(Perception::new(0), Action::new(0));
+    let before = agent.action_probs(Perception::new(1));
+    let d = agent.action_probs(unknown);
+    assert!(
+        d[..3].iter().all(|&p| (p - 1.0 / 3.0).abs() < 1e-12) && d[3..].iter().all(|&p| p == 0.0)
+    );
+    agent.observe(unknown, Action::new(2));
+    let after = agent.action_probs(Perception::new(1));
+    assert!(
+        before
+            .iter()
+            .zip(&after)
+            .all(|(a, b)| (a - b).abs() < 1e-12),
+        "{before:?} {after:?}"
+    );
+}
+
+#[test]
+fn a_large_schema_keeps_rows_for_the_seen_perceptions_only() {
+    use super::test_schemas::{schema, trace};
+    use crate::learn::AnyModel;
+    // 6^6 = 46656 perceptions x 4 actions: far past DENSE_PAIRS.
+    let s = schema(&[6; 6], 4);
+    let traces = vec![trace(&s, 300, 1, false), trace(&s, 200, 2, false)];
+    let params = IohmmParams {
+        states: Some(3),
+        restarts: 1,
+        iterations: 5,
+        ..IohmmParams::default()
+    };
+    let m = params.fit(&traces, "big").unwrap();
+    let seen = m.alphabet().seen().expect("a sparse alphabet").to_vec();
+    // Two traces of eight perceptions each.
+    assert!(seen.len() <= 16 && !seen.is_empty(), "{seen:?}");
+    assert_eq!(m.emission().len(), 3 * seen.len() * 4);
+    // A perception of the schema never seen in training scores 1 / |Y|.
+    let never = (0..s.perception_count())
+        .find(|c| seen.binary_search(c).is_err())
+        .unwrap();
+    let t = Trace {
+        observations: vec![Observation::new(Perception::new(never), Action::new(3))],
+        ..traces[0].clone()
+    };
+    assert!((m.step_log_probs(&t)[0] - 0.25f64.ln()).abs() < 1e-12);
+    let text = String::from_utf8(AnyModel::from(m.clone()).to_json().unwrap()).unwrap();
+    assert!(text.contains("\"perceptions\""), "{text:.400}");
+    let back = AnyModel::from_json(&text, "big.json").unwrap();
+    assert_eq!(back.to_json().unwrap(), text.as_bytes());
+    let AnyModel::Iohmm(b) = back else {
+        panic!("not an iohmm")
+    };
+    assert_eq!(b.score(&traces[1]), m.score(&traces[1]));
+    // A listed code the schema does not have is a named error.
+    let bad = text.replacen(
+        &format!("{}", seen[0]),
+        &format!("{}", s.perception_count()),
+        1,
+    );
+    if bad != text {
+        let e = AnyModel::from_json(&bad, "big.json")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("big.json"), "{e}");
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(32))]
+
+    /// Any schema: training and scoring never panic, every distribution sums to one over the
+    /// schema's actions and is zero past them, the score is the sum of the step
+    /// log-probabilities, and the model file round-trips.
+    #[test]
+    fn any_schema_trains_scores_acts_and_round_trips(
+        schema in super::test_schemas::arb_schema(),
+        seed in 0u64..1_000,
+        select in any::<bool>(),
+    ) {
+        use super::test_schemas::{is_distribution, trace};
+        use crate::learn::AnyModel;
+        let traces = vec![trace(&schema, 60, seed, false), trace(&schema, 36, seed + 1, false)];
+        let params = IohmmParams {
+            states: if select { None } else { Some(2) },
+            max_states: 2,
+            restarts: 1,
+            iterations: 4,
+            ..IohmmParams::default()
+        };
+        let m = params.fit(&traces, "r").unwrap();
+        prop_assert_eq!(&*Behaviour::schema(&m), &*schema);
+        let test = trace(&schema, 40, seed + 2, true);
+        let steps = m.step_log_probs(&test);
+        prop_assert_eq!(steps.len(), test.len());
+        prop_assert!(steps.iter().all(|l| l.is_finite() && *l <= 0.0), "{:?}", steps);
+        let score = m.score(&test).log_prob;
+        let sum: f64 = steps.iter().sum();
+        prop_assert!((score - sum).abs() < 1e-9 * (1.0 + sum.abs()), "{} {}", score, sum);
+        let ny = schema.action_count();
+        let mut agent = m.agent(seed);
+        for o in &test.observations {
+            let d = agent.action_probs(o.perception);
+            prop_assert!(is_distribution(&d, ny), "{:?}", d);
+            agent.observe(o.perception, o.action);
+        }
+        let mut acting = m.agent(seed);
+        for o in &test.observations {
+            prop_assert!(acting.step(o.perception).index() < ny);
+        }
+        let text = AnyModel::from(m.clone()).to_json().unwrap();
+        let back = AnyModel::from_json(std::str::from_utf8(&text).unwrap(), "r.json").unwrap();
+        prop_assert_eq!(back.to_json().unwrap(), text);
+        let AnyModel::Iohmm(b) = back else { panic!("not an iohmm") };
+        prop_assert_eq!(b.score(&test), m.score(&test));
     }
 }
