@@ -12,10 +12,17 @@
 //!   through a long run is here, where no fixed window of a few steps can see it;
 //! - `len`: the current run's length binned 1, 2, 3-4, 5+;
 //! - `xrun`: the perception at the last action change (the step that began the current run);
-//! - `vert`, `horz`: the last vertical and the last horizontal move, however long ago.
+//! - `vert`, `horz`: the last vertical and the last horizontal move, however long ago (offered
+//!   when the schema's actions include `up` and `down`, `left` and `right`).
 //!
-//! Each takes at most 17 values (padding included: "before the trace's start"), 5 bits, so a shape
-//! of up to [`MAX_FEATURES`] features, tagged with one of its `2^8` sub-shapes, packs into a `u64`.
+//! **Any schema.** The values are the schema's codes: a perception feature takes `|X| + 2` values
+//! (the schema's perceptions, padding "before the trace's start" `|X|`, the unknown perception
+//! `|X| + 1`), an action feature `|Y| + 1`. Each feature gets the bits its values need (5 for the
+//! thesis's perceptions, 3 for its actions) and a shape's context, tagged with one of its `2^8`
+//! sub-shapes, packs into a `u64`: [`KEY_BITS`] bits for the values. The selection offers a feature
+//! only while the shape's key has room for it, so on a schema of `2^31` perceptions a shape holds
+//! one perception feature (32 bits) and the action features, not three perceptions: a stated
+//! limit of the search (such contexts would almost never repeat anyway), never a refusal.
 //!
 //! **Which shape: greedy forward selection by held-out likelihood.** Starting from the empty
 //! context, each round adds the candidate feature that most raises the cross-validated
@@ -58,14 +65,14 @@
 
 use super::counts::FxHashMap;
 use crate::agents::{
-    ActionDist, Behaviour, Context, ContextWindow, MemoryModel, NO_ACTION, NO_PERCEPTION, Strategy,
-    argmax, sample,
+    ActionDist, Behaviour, Context, ContextWindow, MemoryModel, Strategy, argmax, sample,
+    uniform_dist,
 };
 use crate::error::{Error, Result};
 use crate::learn::model_file::StoredModel;
 use crate::learn::{Learner, Score, SequenceModel, Structure, log_probs_of_steps, score_of_steps};
 use crate::trace::Trace;
-use crate::world::{Action, Perception, Schema};
+use crate::world::{Action, MAX_ACTIONS, Perception, Schema};
 use rand::{Rng, RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -77,15 +84,51 @@ use std::sync::Arc;
 /// The most distinct-action features (`d1 .. d8`).
 pub const MAX_RUNS: u8 = 8;
 /// The most features in a shape: the lattice of its sub-shapes has `2^8 = 256` members, and a
-/// context (8 fields of 5 bits) tagged with its sub-shape (8 bits) fits a `u64` key.
+/// context tagged with its sub-shape (8 bits) fits a `u64` key.
 pub const MAX_FEATURES: u8 = 8;
+/// The bits of a key that hold the values of a shape's context; the sub-shape tag follows them.
+pub const KEY_BITS: u32 = 64 - MAX_FEATURES as u32;
 /// Where a lattice key's sub-shape tag starts.
-const SUBSET_SHIFT: u32 = MAX_FEATURES as u32 * VALUE_BITS;
+const SUBSET_SHIFT: u32 = KEY_BITS;
 /// The most folds.
 pub const MAX_FOLDS: u8 = 64;
-const VALUE_BITS: u32 = 5;
 /// The padding of the run-length feature (no action yet).
-const NO_RUN: u8 = 4;
+const NO_RUN: u32 = 4;
+
+/// What the features' values range over, from the schema: `|X|`, `|Y|`, and which actions are
+/// vertical and horizontal moves (bit `a` set for action code `a`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Space {
+    perceptions: u32,
+    actions: u8,
+    vertical: u16,
+    horizontal: u16,
+}
+
+impl Space {
+    pub fn of(schema: &Schema) -> Space {
+        let axis = |a: &str, b: &str| match (schema.action(a), schema.action(b)) {
+            (Some(a), Some(b)) => 1u16 << a.code() | 1u16 << b.code(),
+            _ => 0,
+        };
+        Space {
+            perceptions: schema.perception_count(),
+            actions: schema.action_count() as u8,
+            vertical: axis("up", "down"),
+            horizontal: axis("left", "right"),
+        }
+    }
+
+    /// The padding perception value ("before the trace's start"): `|X|`.
+    fn no_perception(self) -> u32 {
+        self.perceptions
+    }
+
+    /// The padding action value: `|Y|`.
+    fn no_action(self) -> u8 {
+        self.actions
+    }
+}
 
 /// One history feature (see the module notes).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -107,28 +150,32 @@ pub enum Feature {
 }
 
 impl Feature {
-    /// The number of values it takes, padding included.
-    pub fn radix(self) -> u8 {
+    /// The number of values it takes in `space`, padding (and the unknown perception) included.
+    pub fn radix(self, space: Space) -> u64 {
         match self {
-            Feature::Perception(_) | Feature::RunStart => NO_PERCEPTION as u8 + 1,
+            Feature::Perception(_) | Feature::RunStart => u64::from(space.perceptions) + 2,
             Feature::Action(_)
             | Feature::Distinct(_)
             | Feature::LastVertical
-            | Feature::LastHorizontal => NO_ACTION + 1,
-            Feature::RunLength => NO_RUN + 1,
+            | Feature::LastHorizontal => u64::from(space.actions) + 1,
+            Feature::RunLength => u64::from(NO_RUN) + 1,
         }
     }
 
-    /// Whether a model of window `memory` and `runs` distinct actions can read it.
-    fn fits(self, memory: MemoryModel, runs: u8) -> bool {
+    /// The bits its values take in a key.
+    pub fn bits(self, space: Space) -> u32 {
+        64 - (self.radix(space) - 1).leading_zeros()
+    }
+
+    /// Whether a model of window `memory`, `runs` distinct actions and `space` can read it.
+    fn fits(self, memory: MemoryModel, runs: u8, space: Space) -> bool {
         match self {
             Feature::Perception(i) => i < memory.perceptions(),
             Feature::Action(i) => (1..=memory.actions()).contains(&i),
             Feature::Distinct(i) => (1..=runs).contains(&i),
-            Feature::RunLength
-            | Feature::RunStart
-            | Feature::LastVertical
-            | Feature::LastHorizontal => true,
+            Feature::RunLength | Feature::RunStart => true,
+            Feature::LastVertical => space.vertical != 0,
+            Feature::LastHorizontal => space.horizontal != 0,
         }
     }
 }
@@ -174,9 +221,9 @@ impl FromStr for Feature {
     }
 }
 
-/// The candidate features of a window `memory` with `runs` distinct actions, in a fixed order
-/// (window first), which also breaks ties in the selection.
-pub fn candidates(memory: MemoryModel, runs: u8) -> Vec<Feature> {
+/// The candidate features of a window `memory` with `runs` distinct actions in `space`, in a fixed
+/// order (window first), which also breaks ties in the selection.
+pub fn candidates(memory: MemoryModel, runs: u8, space: Space) -> Vec<Feature> {
     let mut c: Vec<Feature> = (0..memory.perceptions()).map(Feature::Perception).collect();
     c.extend((1..=memory.actions()).map(Feature::Action));
     // `d1` is `y_{t-1}`: offered only when the window lacks it.
@@ -186,7 +233,24 @@ pub fn candidates(memory: MemoryModel, runs: u8) -> Vec<Feature> {
     c.push(Feature::RunStart);
     c.push(Feature::LastVertical);
     c.push(Feature::LastHorizontal);
+    c.retain(|f| f.fits(memory, runs, space));
     c
+}
+
+/// Each shape position's shift in a key, checked to fit [`KEY_BITS`].
+fn shifts(shape: &[Feature], space: Space) -> std::result::Result<Vec<u32>, String> {
+    let mut out = Vec::with_capacity(shape.len());
+    let mut at = 0;
+    for f in shape {
+        out.push(at);
+        at += f.bits(space);
+    }
+    if at > KEY_BITS {
+        return Err(format!(
+            "the shape's values need {at} bits, at most {KEY_BITS} fit a key"
+        ));
+    }
+    Ok(out)
 }
 
 /// What an agent following a trace remembers for the features: the context window and the
@@ -194,50 +258,47 @@ pub fn candidates(memory: MemoryModel, runs: u8) -> Vec<Feature> {
 /// after.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct History {
+    space: Space,
     window: ContextWindow,
-    /// `x_t` once pushed, [`NO_PERCEPTION`] before the first.
-    current: u8,
+    /// `x_t` once pushed, the padding `|X|` before the first.
+    current: u32,
     /// `runs[0]` is the action of the current run (`y_{t-1}`), `runs[1]` that of the run before;
-    /// [`NO_ACTION`] where the history is shorter.
+    /// the padding `|Y|` where the history is shorter.
     runs: [u8; MAX_RUNS as usize],
     run_length: u32,
-    run_start: u8,
+    run_start: u32,
     last_vertical: u8,
     last_horizontal: u8,
 }
 
-impl Default for History {
-    fn default() -> Self {
-        History::new()
-    }
-}
-
 impl History {
-    pub fn new() -> History {
+    /// The empty history of a memory packed for the schema of `space`.
+    pub fn new(memory: MemoryModel, space: Space) -> History {
         History {
-            window: ContextWindow::new(),
-            current: NO_PERCEPTION as u8,
-            runs: [NO_ACTION; MAX_RUNS as usize],
+            space,
+            window: memory.window(),
+            current: space.no_perception(),
+            runs: [space.no_action(); MAX_RUNS as usize],
             run_length: 0,
-            run_start: NO_PERCEPTION as u8,
-            last_vertical: NO_ACTION,
-            last_horizontal: NO_ACTION,
+            run_start: space.no_perception(),
+            last_vertical: space.no_action(),
+            last_horizontal: space.no_action(),
         }
     }
 
     pub fn push_perception(&mut self, x: Perception) {
         self.window.push_perception(x);
-        // TODO(issue 9 helper): values wider than u8 for schemas of more than 254 perceptions.
-        self.current = x.code() as u8;
+        self.current = x.code();
     }
 
     pub fn push_action(&mut self, y: Action) {
         self.window.push_action(y);
         let a = y.code();
-        match y {
-            Action::UP | Action::DOWN => self.last_vertical = a,
-            Action::LEFT | Action::RIGHT => self.last_horizontal = a,
-            _ => {}
+        let bit = 1u16.checked_shl(u32::from(a)).unwrap_or(0);
+        if self.space.vertical & bit != 0 {
+            self.last_vertical = a;
+        } else if self.space.horizontal & bit != 0 {
+            self.last_horizontal = a;
         }
         if self.runs[0] == a {
             self.run_length = self.run_length.saturating_add(1);
@@ -252,11 +313,11 @@ impl History {
     /// The value of `f` at the current step; `window` is this history's context under `memory`,
     /// a memory that holds `f` if it is a window feature.
     #[inline]
-    fn value(&self, f: Feature, memory: MemoryModel, window: Context) -> u8 {
+    fn value(&self, f: Feature, memory: MemoryModel, window: Context) -> u32 {
         match f {
-            Feature::Perception(i) => memory.perception_code(window, i) as u8,
-            Feature::Action(i) => memory.action_code(window, i - 1),
-            Feature::Distinct(i) => self.runs[usize::from(i - 1)],
+            Feature::Perception(i) => memory.perception_code(window, i),
+            Feature::Action(i) => u32::from(memory.action_code(window, i - 1)),
+            Feature::Distinct(i) => u32::from(self.runs[usize::from(i - 1)]),
             Feature::RunLength => match self.run_length {
                 0 => NO_RUN,
                 1 => 0,
@@ -265,13 +326,13 @@ impl History {
                 _ => 3,
             },
             Feature::RunStart => self.run_start,
-            Feature::LastVertical => self.last_vertical,
-            Feature::LastHorizontal => self.last_horizontal,
+            Feature::LastVertical => u32::from(self.last_vertical),
+            Feature::LastHorizontal => u32::from(self.last_horizontal),
         }
     }
 
     /// The value of every feature of `features` at the current step.
-    pub fn values(&self, features: &[Feature], memory: MemoryModel) -> Vec<u8> {
+    pub fn values(&self, features: &[Feature], memory: MemoryModel) -> Vec<u32> {
         let window = memory.context(&self.window);
         features
             .iter()
@@ -279,13 +340,13 @@ impl History {
             .collect()
     }
 
-    /// The packed key of a shape's context at the current step.
+    /// The packed key of a shape's context at the current step (`shifts` its positions').
     #[inline]
-    fn key(&self, shape: &[Feature], memory: MemoryModel) -> u64 {
+    fn key(&self, shape: &[Feature], shifts: &[u32], memory: MemoryModel) -> u64 {
         let window = memory.context(&self.window);
         let mut key = 0u64;
-        for (i, &f) in shape.iter().enumerate() {
-            key |= u64::from(self.value(f, memory, window)) << (VALUE_BITS * i as u32);
+        for (&f, &at) in shape.iter().zip(shifts) {
+            key |= u64::from(self.value(f, memory, window)) << at;
         }
         key
     }
@@ -383,31 +444,41 @@ impl CtxParams {
     }
 }
 
-/// Action counts of one context.
-type Row = [u64; 5];
+/// Action counts of one context, the schema's `|Y|` first, zeros after.
+type Row = [u64; MAX_ACTIONS];
 
-/// Witten-Bell: `(C(c, y) + T(c) lower(y)) / (C(c) + T(c))`, `lower` itself when `C(c) = 0`.
+/// Witten-Bell: `(C(c, y) + T(c) lower(y)) / (C(c) + T(c))` over the first `counts.len()`
+/// actions, `lower` itself when `C(c) = 0`.
 #[inline]
-fn witten_bell(counts: &Row, lower: &Dist5) -> Dist5 {
+fn witten_bell(counts: &[u64], lower: &[f64], out: &mut [f64]) {
     let n: u64 = counts.iter().sum();
     if n == 0 {
-        return *lower;
+        out.copy_from_slice(lower);
+        return;
     }
     let t = counts.iter().filter(|&&c| c > 0).count() as f64;
     let denom = n as f64 + t;
-    std::array::from_fn(|y| (counts[y] as f64 + t * lower[y]) / denom)
+    for ((o, &c), &l) in out.iter_mut().zip(counts).zip(lower) {
+        *o = (c as f64 + t * l) / denom;
+    }
 }
 
-const UNIFORM: Dist5 = [0.2; 5];
-/// A distribution over the thesis's five actions, as the model computes it.
-type Dist5 = [f64; 5];
+/// [`witten_bell`] into a whole distribution (zeros past `ny`).
+fn witten_bell_dist(counts: &Row, lower: &ActionDist, ny: usize) -> ActionDist {
+    let mut d = [0.0; MAX_ACTIONS];
+    witten_bell(&counts[..ny], &lower[..ny], &mut d[..ny]);
+    d
+}
 
 /// The training data as columns: every candidate's value at every step, the action, the fold.
 struct Columns {
     n: usize,
     m: usize,
-    /// `values[t * m + c]`: candidate `c` at step `t`.
-    values: Vec<u8>,
+    /// `|Y|`.
+    ny: usize,
+    /// `values[c * n + t]`: candidate `c` at step `t` (a candidate's column is contiguous, as
+    /// the selection reads it).
+    values: Vec<u32>,
     actions: Vec<u8>,
     folds: Vec<u8>,
     fold_count: usize,
@@ -418,6 +489,7 @@ impl Columns {
         traces: &[Trace],
         features: &[Feature],
         memory: MemoryModel,
+        space: Space,
         folds: u8,
         seed: u64,
     ) -> Columns {
@@ -444,18 +516,21 @@ impl Columns {
         let mut c = Columns {
             n,
             m,
-            values: Vec::with_capacity(n * m),
+            ny: usize::from(space.actions),
+            values: vec![0; n * m],
             actions: Vec::with_capacity(n),
             folds: Vec::with_capacity(n),
             fold_count,
         };
+        let mut t = 0;
         for (i, trace) in traces.iter().enumerate() {
-            let mut h = History::new();
+            let mut h = History::new(memory, space);
             for o in &trace.observations {
                 h.push_perception(o.perception);
                 let window = memory.context(&h.window);
-                c.values
-                    .extend(features.iter().map(|&f| h.value(f, memory, window)));
+                for (j, &f) in features.iter().enumerate() {
+                    c.values[j * n + t] = h.value(f, memory, window);
+                }
                 c.actions.push(o.action.code());
                 let fold = match &trace_fold {
                     Some(of) => of[i],
@@ -464,9 +539,15 @@ impl Columns {
                 };
                 c.folds.push(fold);
                 h.push_action(o.action);
+                t += 1;
             }
         }
         c
+    }
+
+    /// Candidate `c`'s column.
+    fn column(&self, c: usize) -> &[u32] {
+        &self.values[c * self.n..][..self.n]
     }
 }
 
@@ -479,81 +560,99 @@ pub struct Selection {
     pub heldout: Vec<f64>,
 }
 
-/// Reused buffers of one candidate's counting pass.
+/// Reused buffers of one candidate's counting pass: counts flat, `|Y|` per context (and fold).
 #[derive(Default)]
 struct Scratch {
     index: FxHashMap<u64, u32>,
     ids: Vec<u32>,
-    total: Vec<Row>,
-    per_fold: Vec<Row>,
+    total: Vec<u64>,
+    per_fold: Vec<u64>,
 }
 
 /// The held-out log-likelihood of the shape whose step keys are `keys`, each step's
-/// distribution backing off to `lower[t]` (the held-out distribution of the shape one shorter).
-/// With `out`, also every step's held-out distribution.
+/// distribution backing off to `lower[t * |Y|..]` (the held-out distribution of the shape one
+/// shorter). With `out`, also every step's held-out distribution, `|Y|` entries each.
 fn heldout_pass(
     cols: &Columns,
     keys: &[u64],
-    lower: &[Dist5],
+    lower: &[f64],
     s: &mut Scratch,
-    mut out: Option<&mut Vec<Dist5>>,
+    mut out: Option<&mut Vec<f64>>,
 ) -> f64 {
-    let f = cols.fold_count;
+    let (f, ny) = (cols.fold_count, cols.ny);
     s.index.clear();
     s.ids.clear();
     s.total.clear();
     s.per_fold.clear();
     for (t, &key) in keys.iter().enumerate().take(cols.n) {
-        let next = s.total.len() as u32;
+        let next = (s.total.len() / ny) as u32;
         let id = *s.index.entry(key).or_insert(next);
         if id == next {
-            s.total.push([0; 5]);
-            s.per_fold.resize(s.per_fold.len() + f, [0; 5]);
+            s.total.resize(s.total.len() + ny, 0);
+            s.per_fold.resize(s.per_fold.len() + f * ny, 0);
         }
+        let id = id as usize;
         let y = usize::from(cols.actions[t]);
-        s.total[id as usize][y] += 1;
-        s.per_fold[id as usize * f + usize::from(cols.folds[t])][y] += 1;
-        s.ids.push(id);
+        s.total[id * ny + y] += 1;
+        s.per_fold[(id * f + usize::from(cols.folds[t])) * ny + y] += 1;
+        s.ids.push(id as u32);
     }
     let mut ll = 0.0;
+    let mut counts = [0u64; MAX_ACTIONS];
+    let mut d = [0.0; MAX_ACTIONS];
     for t in 0..cols.n {
         let id = s.ids[t] as usize;
-        let fold = &s.per_fold[id * f + usize::from(cols.folds[t])];
-        let counts: Row = std::array::from_fn(|y| s.total[id][y] - fold[y]);
-        let d = witten_bell(&counts, &lower[t]);
+        let fold = &s.per_fold[(id * f + usize::from(cols.folds[t])) * ny..][..ny];
+        let total = &s.total[id * ny..][..ny];
+        for y in 0..ny {
+            counts[y] = total[y] - fold[y];
+        }
+        witten_bell(&counts[..ny], &lower[t * ny..][..ny], &mut d[..ny]);
         ll += d[usize::from(cols.actions[t])].ln();
         if let Some(o) = out.as_deref_mut() {
-            o.push(d);
+            o.extend_from_slice(&d[..ny]);
         }
     }
     ll
 }
 
-/// Greedy forward selection of the shape by held-out log-likelihood (the module notes).
-fn select(cols: &Columns, features: &[Feature], max_features: u8, min_gain: f64) -> Selection {
+/// Greedy forward selection of the shape by held-out log-likelihood (the module notes); a
+/// candidate is offered only while the key has room for its bits.
+fn select(
+    cols: &Columns,
+    features: &[Feature],
+    space: Space,
+    max_features: u8,
+    min_gain: f64,
+) -> Selection {
     if cols.fold_count < 2 {
         return Selection {
             shape: Vec::new(),
             heldout: Vec::new(),
         };
     }
-    let n = cols.n;
-    let uniform = vec![UNIFORM; n];
+    let (n, ny) = (cols.n, cols.ny);
+    let uniform: Vec<f64> = (0..n)
+        .flat_map(|_| uniform_dist(ny).into_iter().take(ny))
+        .collect();
     let mut s = Scratch::default();
     // Level 0: the unigram, smoothed over the uniform, every step's key the empty context.
     let mut keys = vec![0u64; n];
-    let mut lower = Vec::with_capacity(n);
+    let mut lower = Vec::with_capacity(n * ny);
     let mut ll = heldout_pass(cols, &keys, &uniform, &mut s, Some(&mut lower));
     let mut heldout = vec![ll / n as f64];
     let mut shape: Vec<Feature> = Vec::new();
     let mut chosen = vec![false; cols.m];
     let mut trial = vec![0u64; n];
+    let mut shift = 0;
     while shape.len() < usize::from(max_features) {
-        let shift = VALUE_BITS * shape.len() as u32;
         let mut best: Option<(usize, f64)> = None;
         for c in (0..cols.m).filter(|&c| !chosen[c]) {
-            for t in 0..n {
-                trial[t] = keys[t] | u64::from(cols.values[t * cols.m + c]) << shift;
+            if shift + features[c].bits(space) > KEY_BITS {
+                continue;
+            }
+            for ((k, &key), &v) in trial.iter_mut().zip(&keys).zip(cols.column(c)) {
+                *k = key | u64::from(v) << shift;
             }
             let l = heldout_pass(cols, &trial, &lower, &mut s, None);
             if best.is_none_or(|(_, b)| l > b) {
@@ -569,14 +668,15 @@ fn select(cols: &Columns, features: &[Feature], max_features: u8, min_gain: f64)
         if (l - ll.max(repeated)) / n as f64 <= min_gain {
             break;
         }
-        for (t, key) in keys.iter_mut().enumerate() {
-            *key |= u64::from(cols.values[t * cols.m + c]) << shift;
+        for (key, &v) in keys.iter_mut().zip(cols.column(c)) {
+            *key |= u64::from(v) << shift;
         }
-        let mut next = Vec::with_capacity(n);
+        let mut next = Vec::with_capacity(n * ny);
         ll = heldout_pass(cols, &keys, &lower, &mut s, Some(&mut next));
         lower = next;
         chosen[c] = true;
         shape.push(features[c]);
+        shift += features[c].bits(space);
         heldout.push(ll / n as f64);
     }
     Selection { shape, heldout }
@@ -587,18 +687,23 @@ fn select(cols: &Columns, features: &[Feature], max_features: u8, min_gain: f64)
 #[derive(Debug, Clone)]
 pub struct CtxModel {
     label: String,
+    /// Packed for the schema.
     memory: MemoryModel,
+    schema: Arc<Schema>,
+    space: Space,
     params: CtxParams,
     selection: Selection,
+    /// Each shape position's shift in a key.
+    shifts: Vec<u32>,
     /// The full shape's counts, ascending by feature values in shape order (the model file's rows).
-    rows: Vec<(Vec<u8>, Row)>,
+    rows: Vec<(Vec<u32>, Row)>,
     /// `masks[a]`: the bits of a full key that sub-shape `a` (a set of shape positions) keeps.
     masks: Vec<u64>,
     /// Every seen context of every sub-shape, by lattice key ([`lattice_key`]): its entry in
     /// `dists`, `log_p` and `single`.
     index: FxHashMap<u64, u32>,
-    dists: Vec<Dist5>,
-    log_p: Vec<[f64; 5]>,
+    dists: Vec<ActionDist>,
+    log_p: Vec<ActionDist>,
     /// Whether the context was followed by a single action in training.
     single: Vec<bool>,
     deterministic: bool,
@@ -614,16 +719,20 @@ fn lattice_key(masks: &[u64], a: usize, key: u64) -> u64 {
 /// so a context unseen on a new map costs little as long as one of its sub-contexts knows the
 /// answer (a product of experts, tried first, was catastrophic whenever one parent was confidently
 /// wrong, such as `x_t` alone for Crash).
-fn combine(parents: &[Dist5]) -> Dist5 {
+fn combine(parents: &[ActionDist], ny: usize) -> ActionDist {
     let w = 1.0 / parents.len() as f64;
-    std::array::from_fn(|y| parents.iter().map(|d| d[y]).sum::<f64>() * w)
+    let mut d = [0.0; MAX_ACTIONS];
+    for (y, p) in d[..ny].iter_mut().enumerate() {
+        *p = parents.iter().map(|d| d[y]).sum::<f64>() * w;
+    }
+    d
 }
 
 /// Per-step working memory of the lattice walk for an unseen context: the distribution of each
 /// sub-shape computed at step `stamp`.
 struct Memo {
     stamp: Vec<u32>,
-    dist: Vec<Dist5>,
+    dist: Vec<ActionDist>,
     now: u32,
     stack: Vec<usize>,
 }
@@ -632,7 +741,7 @@ impl Memo {
     fn new(subsets: usize) -> Memo {
         Memo {
             stamp: vec![0; subsets],
-            dist: vec![UNIFORM; subsets],
+            dist: vec![[0.0; MAX_ACTIONS]; subsets],
             now: 0,
             stack: Vec::new(),
         }
@@ -643,15 +752,16 @@ impl Learner for CtxParams {
     type Model = CtxModel;
 
     fn fit(&self, traces: &[Trace], label: &str) -> Result<CtxModel> {
-        let memory = self.memory;
+        let (schema, memory) = crate::learn::training_schema(traces, self.memory, "ctx", 128)?;
         if traces.iter().all(Trace::is_empty) {
             return Err(Error::Invalid(format!(
                 "cannot train ctx '{label}' ({memory}): no observations"
             )));
         }
-        let features = candidates(memory, self.runs);
-        let cols = Columns::new(traces, &features, memory, self.folds, self.seed);
-        let selection = select(&cols, &features, self.max_features, self.min_gain);
+        let space = Space::of(&schema);
+        let features = candidates(memory, self.runs, space);
+        let cols = Columns::new(traces, &features, memory, space, self.folds, self.seed);
+        let selection = select(&cols, &features, space, self.max_features, self.min_gain);
         self.fit_selection(traces, label, selection)
     }
 }
@@ -664,28 +774,29 @@ impl CtxParams {
         label: &str,
         selection: Selection,
     ) -> Result<CtxModel> {
-        let memory = self.memory;
-        let mut counts: FxHashMap<Vec<u8>, Row> = FxHashMap::default();
+        let (schema, memory) = crate::learn::training_schema(traces, self.memory, "ctx", 128)?;
+        let space = Space::of(&schema);
+        let mut counts: FxHashMap<Vec<u32>, Row> = FxHashMap::default();
         for trace in traces {
-            let mut h = History::new();
+            let mut h = History::new(memory, space);
             for o in &trace.observations {
                 h.push_perception(o.perception);
                 let values = h.values(&selection.shape, memory);
-                counts.entry(values).or_insert([0; 5])[o.action.index()] += 1;
+                counts.entry(values).or_insert([0; MAX_ACTIONS])[o.action.index()] += 1;
                 h.push_action(o.action);
             }
         }
-        let mut rows: Vec<(Vec<u8>, Row)> = counts.into_iter().collect();
+        let mut rows: Vec<(Vec<u32>, Row)> = counts.into_iter().collect();
         rows.sort_unstable();
-        CtxModel::build(label, memory, *self, selection, rows).map_err(Error::Invalid)
+        CtxModel::build(label, memory, schema, *self, selection, rows).map_err(Error::Invalid)
     }
 }
 
-fn pack(values: &[u8]) -> u64 {
+fn pack(values: &[u32], shifts: &[u32]) -> u64 {
     values
         .iter()
-        .enumerate()
-        .fold(0, |k, (i, &v)| k | u64::from(v) << (VALUE_BITS * i as u32))
+        .zip(shifts)
+        .fold(0, |k, (&v, &at)| k | u64::from(v) << at)
 }
 
 impl CtxModel {
@@ -693,16 +804,21 @@ impl CtxModel {
     fn build(
         label: &str,
         memory: MemoryModel,
+        schema: Arc<Schema>,
         params: CtxParams,
         selection: Selection,
-        rows: Vec<(Vec<u8>, Row)>,
+        rows: Vec<(Vec<u32>, Row)>,
     ) -> std::result::Result<CtxModel, String> {
+        let space = Space::of(&schema);
+        let ny = usize::from(space.actions);
         let shape = &selection.shape;
         for (i, f) in shape.iter().enumerate() {
-            if !f.fits(memory, params.runs) {
+            if !f.fits(memory, params.runs, space) {
                 return Err(format!(
-                    "feature {f} is not in the candidates of memory {memory} with runs = {}",
-                    params.runs
+                    "feature {f} is not in the candidates of memory {memory} with runs = {} on \
+                     schema '{}'",
+                    params.runs,
+                    schema.name()
                 ));
             }
             if shape[..i].contains(f) {
@@ -724,6 +840,7 @@ impl CtxModel {
                 shape.len() + 1
             ));
         }
+        let shifts = shifts(shape, space)?;
         if rows.is_empty() {
             return Err("no contexts".into());
         }
@@ -735,13 +852,22 @@ impl CtxModel {
                     shape.len()
                 ));
             }
-            if let Some((f, v)) = shape.iter().zip(values).find(|(f, v)| **v >= f.radix()) {
+            if let Some((f, v)) = shape
+                .iter()
+                .zip(values)
+                .find(|(f, v)| u64::from(**v) >= f.radix(space))
+            {
                 return Err(format!(
                     "context {values:?}: value {v} out of range for {f}"
                 ));
             }
             if counts.iter().all(|&c| c == 0) {
                 return Err(format!("context {values:?} has no counts"));
+            }
+            if counts[ny..].iter().any(|&c| c != 0) {
+                return Err(format!(
+                    "context {values:?} counts actions past the schema's {ny}"
+                ));
             }
             if r > 0 && rows[r - 1].0 >= *values {
                 return Err(format!("contexts not in ascending order at {values:?}"));
@@ -759,15 +885,18 @@ impl CtxModel {
             .map(|a| {
                 (0..m)
                     .filter(|i| a >> i & 1 == 1)
-                    .map(|i| 31u64 << (VALUE_BITS * i as u32))
+                    .map(|i| ((1u64 << shape[i].bits(space)) - 1) << shifts[i])
                     .sum()
             })
             .collect();
         let mut model = CtxModel {
             label: label.to_owned(),
             memory,
+            schema,
+            space,
             params,
             selection,
+            shifts,
             rows,
             masks,
             index: FxHashMap::default(),
@@ -779,15 +908,20 @@ impl CtxModel {
         // Sub-shapes in ascending order: a parent (one position fewer) is a smaller number, so its
         // contexts are in place before its children need them; every projection of a seen context
         // is seen.
-        let keys: Vec<u64> = model.rows.iter().map(|(v, _)| pack(v)).collect();
+        let keys: Vec<u64> = model
+            .rows
+            .iter()
+            .map(|(v, _)| pack(v, &model.shifts))
+            .collect();
+        let uniform = uniform_dist(ny);
         let mut parents = Vec::with_capacity(m);
         for a in 0..subsets {
             let mut sums: FxHashMap<u64, Row> = FxHashMap::default();
             for (key, (_, c)) in keys.iter().zip(&model.rows) {
                 let row = sums
                     .entry(lattice_key(&model.masks, a, *key))
-                    .or_insert([0; 5]);
-                for y in 0..5 {
+                    .or_insert([0; MAX_ACTIONS]);
+                for y in 0..ny {
                     row[y] += c[y];
                 }
             }
@@ -795,16 +929,16 @@ impl CtxModel {
             seen.sort_unstable();
             for (lk, counts) in seen {
                 let lower = if a == 0 {
-                    UNIFORM
+                    uniform
                 } else {
                     parents.clear();
                     for i in (0..m).filter(|i| a >> i & 1 == 1) {
                         let p = lattice_key(&model.masks, a & !(1 << i), lk);
                         parents.push(model.dists[model.index[&p] as usize]);
                     }
-                    combine(&parents)
+                    combine(&parents, ny)
                 };
-                let d = witten_bell(&counts, &lower);
+                let d = witten_bell_dist(&counts, &lower, ny);
                 model.index.insert(lk, model.dists.len() as u32);
                 model.dists.push(d);
                 model.log_p.push(d.map(f64::ln));
@@ -846,7 +980,7 @@ impl CtxModel {
     /// `P(. | c)` of the full context of key `key`, and whether it was seen followed by a single
     /// action: a seen context's stored distribution, else the lattice walk down to the seen
     /// sub-contexts (iterative, each sub-shape computed once per step).
-    fn lookup(&self, key: u64, memo: &mut Memo) -> (Dist5, bool) {
+    fn lookup(&self, key: u64, memo: &mut Memo) -> (ActionDist, bool) {
         let full = self.masks.len() - 1;
         if let Some(&i) = self.index.get(&lattice_key(&self.masks, full, key)) {
             return (self.dists[i as usize], self.single[i as usize]);
@@ -885,7 +1019,7 @@ impl CtxModel {
                 for i in (0..self.selection.shape.len()).filter(|i| a >> i & 1 == 1) {
                     parents.push(memo.dist[a & !(1 << i)]);
                 }
-                memo.dist[a] = combine(&parents);
+                memo.dist[a] = combine(&parents, usize::from(self.space.actions));
                 memo.stamp[a] = now;
                 memo.stack.pop();
             }
@@ -899,14 +1033,22 @@ impl CtxModel {
 
     /// `P(. | c)` at the current step of a history.
     pub fn distribution(&self, history: &History) -> ActionDist {
-        crate::agents::dist_of(
-            &self
-                .lookup(
-                    history.key(&self.selection.shape, self.memory),
-                    &mut self.memo(),
-                )
-                .0,
-        )
+        self.lookup(self.key(history), &mut self.memo()).0
+    }
+
+    /// The empty history of this model's memory and schema.
+    pub fn history(&self) -> History {
+        History::new(self.memory, self.space)
+    }
+
+    /// The schema it was trained on.
+    pub fn schema(&self) -> &Arc<Schema> {
+        &self.schema
+    }
+
+    #[inline]
+    fn key(&self, h: &History) -> u64 {
+        h.key(&self.selection.shape, &self.shifts, self.memory)
     }
 
     fn for_each_log_prob(&self, trace: &Trace, mut f: impl FnMut(usize, f64)) {
@@ -914,11 +1056,11 @@ impl CtxModel {
         let mut memo = self.memo();
         // An unseen context recurs along a trace (the same stretch of wall on a new map): its
         // lattice walk is done once per trace.
-        let mut unseen: FxHashMap<u64, Dist5> = FxHashMap::default();
-        let mut h = History::new();
+        let mut unseen: FxHashMap<u64, ActionDist> = FxHashMap::default();
+        let mut h = self.history();
         for (t, o) in trace.observations.iter().enumerate() {
             h.push_perception(o.perception);
-            let key = h.key(&self.selection.shape, self.memory);
+            let key = self.key(&h);
             let y = o.action.index();
             let lp = match self.index.get(&lattice_key(&self.masks, full, key)) {
                 Some(&i) => self.log_p[i as usize][y],
@@ -961,9 +1103,9 @@ impl CtxAgent<'_> {
     /// The distribution it acts by after pushing `x` onto `h`: one-hot where training was
     /// deterministic.
     fn acting_dist(&self, h: &History) -> ActionDist {
-        let key = h.key(&self.model.selection.shape, self.model.memory);
-        let (d, single) = self.model.lookup(key, &mut self.memo.borrow_mut());
-        let d = crate::agents::dist_of(&d);
+        let (d, single) = self
+            .model
+            .lookup(self.model.key(h), &mut self.memo.borrow_mut());
         if single {
             let mut one = [0.0; crate::world::MAX_ACTIONS];
             one[argmax(&d).index()] = 1.0;
@@ -980,7 +1122,7 @@ impl Strategy for CtxAgent<'_> {
     }
 
     fn reset(&mut self, seed: u64) {
-        self.history = History::new();
+        self.history = self.model.history();
         self.rng = ChaCha8Rng::seed_from_u64(seed);
     }
 
@@ -1024,10 +1166,14 @@ impl Behaviour for CtxModel {
     fn agent(&self, seed: u64) -> Box<dyn Strategy + '_> {
         Box::new(CtxAgent {
             model: self,
-            history: History::new(),
+            history: self.history(),
             rng: ChaCha8Rng::seed_from_u64(seed),
             memo: RefCell::new(self.memo()),
         })
+    }
+
+    fn schema(&self) -> Arc<Schema> {
+        self.schema.clone()
     }
 }
 
@@ -1060,12 +1206,13 @@ pub(crate) struct CtxFileParams {
     heldout: Vec<f64>,
 }
 
-/// The model file's `counts`: `[[feature values in shape order], [C(c, up) .. C(c, stand)]]` per
-/// seen full context, ascending (the shorter levels are their sums, rebuilt on load).
+/// The model file's `counts`: `[[feature values in shape order], [C(c, y) per action of the
+/// schema]]` per seen full context, ascending (the shorter levels are their sums, rebuilt on
+/// load).
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct CtxFileCounts {
-    contexts: Vec<(Vec<u8>, Row)>,
+    contexts: Vec<(Vec<u32>, Vec<u64>)>,
 }
 
 impl StoredModel for CtxModel {
@@ -1092,7 +1239,11 @@ impl StoredModel for CtxModel {
                 heldout: self.selection.heldout.clone(),
             },
             CtxFileCounts {
-                contexts: self.rows.clone(),
+                contexts: self
+                    .rows
+                    .iter()
+                    .map(|(v, c)| (v.clone(), c[..usize::from(self.space.actions)].to_vec()))
+                    .collect(),
             },
         )
     }
@@ -1100,7 +1251,7 @@ impl StoredModel for CtxModel {
     fn from_parts(
         label: &str,
         memory: MemoryModel,
-        _schema: Arc<Schema>,
+        schema: Arc<Schema>,
         p: CtxFileParams,
         counts: CtxFileCounts,
     ) -> std::result::Result<CtxModel, String> {
@@ -1122,7 +1273,20 @@ impl StoredModel for CtxModel {
             shape,
             heldout: p.heldout,
         };
-        CtxModel::build(label, memory, params, selection, counts.contexts)
+        let ny = schema.action_count();
+        let mut rows = Vec::with_capacity(counts.contexts.len());
+        for (values, c) in counts.contexts {
+            if c.len() != ny {
+                return Err(format!(
+                    "context {values:?} has {} counts; the schema has {ny} actions",
+                    c.len()
+                ));
+            }
+            let mut row = [0; MAX_ACTIONS];
+            row[..ny].copy_from_slice(&c);
+            rows.push((values, row));
+        }
+        CtxModel::build(label, memory, schema, params, selection, rows)
     }
 
     fn as_sequence_model(&self) -> Option<&dyn SequenceModel> {

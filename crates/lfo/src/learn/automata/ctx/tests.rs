@@ -23,6 +23,11 @@ fn trace(obs: &[(u8, Action)]) -> Trace {
     }
 }
 
+/// The thesis's schema as the features see it.
+fn bits4() -> Space {
+    Space::of(&Schema::bits4())
+}
+
 fn close(a: f64, b: f64) {
     assert!((a - b).abs() < 1e-12, "{a} != {b}");
 }
@@ -42,16 +47,16 @@ fn features_print_and_parse() {
         assert!(bad.parse::<Feature>().is_err(), "{bad}");
     }
     assert_eq!(
-        candidates(MemoryModel::MODEL3, 3),
+        candidates(MemoryModel::MODEL3, 3, bits4()),
         ["x0", "x1", "y1", "d2", "d3", "len", "xrun", "vert", "horz"].map(f)
     );
     // Without an action in the window, `d1` (= y_{t-1}) is a candidate.
     assert_eq!(
-        candidates(MemoryModel::MODEL1, 2),
+        candidates(MemoryModel::MODEL1, 2, bits4()),
         ["x0", "d1", "d2", "len", "xrun", "vert", "horz"].map(f)
     );
     assert_eq!(
-        candidates(MemoryModel::new(1, 2).unwrap(), 0),
+        candidates(MemoryModel::new(1, 2).unwrap(), 0, bits4()),
         ["x0", "y1", "y2", "len", "xrun", "vert", "horz"].map(f)
     );
 }
@@ -80,7 +85,7 @@ fn every_feature_extracted_by_hand() {
     let memory = MemoryModel::MODEL3;
     // Padding: perception 16, action 5, run length 4. Run bins: 1 -> 0, 2 -> 1, 3-4 -> 2, 5+ -> 3.
     // Codes: up 0, down 1, left 2, right 3, stand 4.
-    let expected: [[u8; 10]; 12] = [
+    let expected: [[u32; 10]; 12] = [
         [3, 16, 5, 5, 5, 5, 4, 16, 5, 5],
         [0, 3, 3, 3, 5, 5, 0, 3, 5, 3],
         [5, 0, 3, 3, 5, 5, 1, 3, 5, 3],
@@ -94,7 +99,7 @@ fn every_feature_extracted_by_hand() {
         [0, 0, 3, 3, 2, 1, 2, 4, 1, 3],
         [7, 0, 3, 3, 2, 1, 3, 4, 1, 3],
     ];
-    let mut h = History::new();
+    let mut h = History::new(MemoryModel::MODEL3, bits4());
     for (t, &(x, y)) in steps.iter().enumerate() {
         h.push_perception(Perception::from_code(x).unwrap());
         assert_eq!(h.values(&shape, memory), expected[t], "step {t}");
@@ -153,7 +158,7 @@ fn witten_bell_over_the_lattice_by_hand() {
     close(steps[1], p1.ln());
     close(steps[2], p2.ln());
     // A context unseen in every sub-shape is the root.
-    let mut h = History::new();
+    let mut h = History::new(MemoryModel::MODEL3, bits4());
     h.push_perception(Perception::from_code(1).unwrap());
     h.push_action(R);
     h.push_perception(Perception::from_code(5).unwrap());
@@ -182,10 +187,10 @@ fn heldout_of_the_empty_shape_by_hand() {
     let a = trace(&[(0, U), (0, U), (0, D)]);
     let b = trace(&[(0, U), (0, L)]);
     let memory = MemoryModel::MODEL3;
-    let features = candidates(memory, 3);
-    let cols = Columns::new(&[a, b], &features, memory, 6, 0);
+    let features = candidates(memory, 3, bits4());
+    let cols = Columns::new(&[a, b], &features, memory, bits4(), 6, 0);
     assert_eq!(cols.fold_count, 2);
-    let sel = select(&cols, &features, 0, 0.0);
+    let sel = select(&cols, &features, bits4(), 0, 0.0);
     // A held out, trained on B (U 1, L 1; N 2, T 2): P(U) = 1.4/4, P(D) = 0.4/4.
     // B held out, trained on A (U 2, D 1; N 3, T 2): P(U) = 2.4/5, P(L) = 0.4/5.
     let ll = 2.0 * (1.4f64 / 4.0).ln() + (0.1f64).ln() + (2.4f64 / 5.0).ln() + (0.08f64).ln();
@@ -197,14 +202,15 @@ fn heldout_of_the_empty_shape_by_hand() {
         &[trace(&[(0, U), (0, U), (0, D), (0, U)])],
         &features,
         memory,
+        bits4(),
         2,
         0,
     );
     assert_eq!(one.folds, [0, 0, 1, 1]);
-    let single = Columns::new(&[trace(&[(0, U)])], &features, memory, 6, 0);
+    let single = Columns::new(&[trace(&[(0, U)])], &features, memory, bits4(), 6, 0);
     assert_eq!(single.fold_count, 1);
     assert_eq!(
-        select(&single, &features, 6, 0.0).heldout,
+        select(&single, &features, bits4(), 6, 0.0).heldout,
         Vec::<f64>::new()
     );
 }
@@ -377,7 +383,7 @@ fn check_consistent(m: &CtxModel, t: &Trace) -> std::result::Result<(), TestCase
     let steps = m.step_log_probs(t);
     prop_assert_eq!(steps.len(), t.len());
     let mut agent = m.agent(3);
-    let mut h = History::new();
+    let mut h = History::new(MemoryModel::MODEL3, bits4());
     let mut sum = 0.0;
     for (o, &lp) in t.observations.iter().zip(&steps) {
         h.push_perception(o.perception);
