@@ -779,3 +779,163 @@ fn model_files_round_trip_byte_identically_and_bad_files_are_errors() {
         assert!(e.contains("bad.json") && e.contains(want), "{want}: {e}");
     }
 }
+
+/// One feature `f` in `{a, b, c}`, actions `p, q, r`.
+fn abc() -> Arc<Schema> {
+    Arc::new(
+        Schema::new(
+            "abc",
+            vec![crate::world::Feature::new("f", &["a", "b", "c"])],
+            vec!["p".into(), "q".into(), "r".into()],
+        )
+        .unwrap(),
+    )
+}
+
+fn abc_trace(schema: &Arc<Schema>, steps: &[(u32, u8)]) -> Trace {
+    Trace {
+        observations: steps
+            .iter()
+            .map(|&(x, y)| Observation::new(Perception::new(x), Action::new(y)))
+            .collect(),
+        positions: None,
+        meta: Default::default(),
+        schema: schema.clone(),
+    }
+}
+
+#[test]
+fn counts_and_witten_bell_by_hand_on_a_three_action_schema() {
+    // (a, p), (a, p), (b, q), (a, q) with the shape `x0`: C(a) = (2, 1, 0), C(b) = (0, 1, 0).
+    // Unigram (2, 2, 0), T = 2, over 1/3: P{} = ((2 + 2/3) / 6, .., (2/3) / 6) = (4/9, 4/9, 1/9).
+    // P(. | a) = (C + 2 P{}) / 5 = (26, 17, 2) / 45; P(. | b) = (C + P{}) / 2 = (2/9, 13/18, 1/18).
+    // `c` and the unknown perception were never seen: P{}.
+    let schema = abc();
+    let t = abc_trace(&schema, &[(0, 0), (0, 0), (1, 1), (0, 1)]);
+    let sel = Selection {
+        shape: vec![f("x0")],
+        heldout: vec![],
+    };
+    let m = CtxParams::new(MemoryModel::MODEL1)
+        .fit_selection(std::slice::from_ref(&t), "abc", sel)
+        .unwrap();
+    assert_eq!(m.rows.len(), 2);
+    assert_eq!(m.rows[0].0, [0]);
+    assert_eq!(m.rows[0].1[..3], [2, 1, 0]);
+    assert_eq!(m.rows[1].0, [1]);
+    assert_eq!(m.rows[1].1[..3], [0, 1, 0]);
+    let dist_at = |x: Perception| {
+        let mut h = m.history();
+        h.push_perception(x);
+        m.distribution(&h)
+    };
+    let want = |d: ActionDist, w: [f64; 3]| {
+        for y in 0..3 {
+            close(d[y], w[y]);
+        }
+        assert!(d[3..].iter().all(|&p| p == 0.0), "{d:?}");
+    };
+    want(
+        dist_at(Perception::new(0)),
+        [26.0 / 45.0, 17.0 / 45.0, 2.0 / 45.0],
+    );
+    want(
+        dist_at(Perception::new(1)),
+        [2.0 / 9.0, 13.0 / 18.0, 1.0 / 18.0],
+    );
+    want(
+        dist_at(Perception::new(2)),
+        [4.0 / 9.0, 4.0 / 9.0, 1.0 / 9.0],
+    );
+    want(dist_at(schema.unknown()), [4.0 / 9.0, 4.0 / 9.0, 1.0 / 9.0]);
+    let by_hand = [
+        (26.0f64 / 45.0).ln(),
+        (26.0f64 / 45.0).ln(),
+        (13.0f64 / 18.0).ln(),
+        (17.0f64 / 45.0).ln(),
+    ];
+    for (s, w) in m.step_log_probs(&t).iter().zip(by_hand) {
+        close(*s, w);
+    }
+    close(m.score(&t).log_prob, by_hand.iter().sum());
+    assert_eq!(*Behaviour::schema(&m), *schema);
+    // No up/down/left/right among p, q, r: no `vert` or `horz`.
+    let c = candidates(MemoryModel::MODEL3, 3, Space::of(&schema));
+    assert!(!c.contains(&f("vert")) && !c.contains(&f("horz")), "{c:?}");
+    // The file names the three counts per context and reads back to the same model.
+    let text = crate::learn::AnyModel::from(m.clone()).to_json().unwrap();
+    let json = String::from_utf8(text.clone()).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(
+        v["counts"]["contexts"],
+        serde_json::json!([[[0], [2, 1, 0]], [[1], [0, 1, 0]]]),
+        "{json}"
+    );
+    let back = crate::learn::AnyModel::from_json(&json, "abc.json").unwrap();
+    assert_eq!(back.to_json().unwrap(), text);
+}
+
+#[test]
+fn a_wide_schema_keeps_the_shape_within_the_key() {
+    use crate::learn::automata::iohmm::test_schemas::{schema, trace};
+    // 6^12 perceptions: 32 bits per perception value, so at most one of x0, x1, xrun fits.
+    let s = schema(&[6; 12], 3);
+    let space = Space::of(&s);
+    assert_eq!(f("x0").bits(space), 32);
+    let traces: Vec<Trace> = (0..4).map(|i| trace(&s, 200, i, false)).collect();
+    let m = CtxParams::new(MemoryModel::MODEL3)
+        .fit(&traces, "wide")
+        .unwrap();
+    let bits: u32 = m.shape().iter().map(|x| x.bits(space)).sum();
+    assert!(bits <= KEY_BITS, "{:?}", m.shape());
+    let test = trace(&s, 100, 9, true);
+    let steps = m.step_log_probs(&test);
+    assert!(steps.iter().all(|l| l.is_finite() && *l < 0.0));
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(32))]
+
+    /// Any schema: training and scoring never panic, every distribution sums to one over the
+    /// schema's actions and is zero past them, the score is the sum of the step
+    /// log-probabilities, and the model file round-trips.
+    #[test]
+    fn any_schema_trains_scores_acts_and_round_trips(
+        schema in crate::learn::automata::iohmm::test_schemas::arb_schema(),
+        seed in 0u64..1_000,
+        memory in prop::sample::select(vec![
+            MemoryModel::MODEL1,
+            MemoryModel::MODEL3,
+            MemoryModel::new(1, 2).unwrap(),
+        ]),
+    ) {
+        use crate::learn::automata::iohmm::test_schemas::{is_distribution, trace};
+        use crate::learn::AnyModel;
+        let traces: Vec<Trace> = (0..3).map(|i| trace(&schema, 50, seed + i, false)).collect();
+        let m = CtxParams::new(memory).with_seed(seed).fit(&traces, "r").unwrap();
+        prop_assert_eq!(&*Behaviour::schema(&m), &*schema);
+        let test = trace(&schema, 40, seed + 7, true);
+        let steps = m.step_log_probs(&test);
+        prop_assert_eq!(steps.len(), test.len());
+        prop_assert!(steps.iter().all(|l| l.is_finite() && *l <= 0.0), "{:?}", steps);
+        let score = m.score(&test).log_prob;
+        let sum: f64 = steps.iter().sum();
+        prop_assert!((score - sum).abs() < 1e-9 * (1.0 + sum.abs()), "{} {}", score, sum);
+        let ny = schema.action_count();
+        let mut agent = m.agent(seed);
+        for o in &test.observations {
+            let d = agent.action_probs(o.perception);
+            prop_assert!(is_distribution(&d, ny), "{:?}", d);
+            agent.observe(o.perception, o.action);
+        }
+        let mut acting = m.agent(seed);
+        for o in &test.observations {
+            prop_assert!(acting.step(o.perception).index() < ny);
+        }
+        let text = AnyModel::from(m.clone()).to_json().unwrap();
+        let back = AnyModel::from_json(std::str::from_utf8(&text).unwrap(), "r.json").unwrap();
+        prop_assert_eq!(back.to_json().unwrap(), text);
+        let AnyModel::Ctx(b) = back else { panic!("not a ctx model") };
+        prop_assert_eq!(b.score(&test), m.score(&test));
+    }
+}
