@@ -163,6 +163,8 @@ fn pair(x: Perception, y: Action) -> usize {
 pub struct Smm {
     label: String,
     memory: MemoryModel,
+    /// Always the thesis's so far (`fit` and the file refuse others).
+    schema: Arc<Schema>,
     params: SmmParams,
     /// Per state, `delta(s, x, y)` by pair (`NONE`: undefined).
     next: Vec<[u32; PAIRS]>,
@@ -177,7 +179,15 @@ impl Learner for SmmParams {
     fn fit(&self, traces: &[Trace], label: &str) -> Result<Smm> {
         self.validate()
             .map_err(|e| Error::Invalid(format!("learner smm: {e}")))?;
-        let memory = self.memory;
+        let (schema, memory) = crate::learn::training_schema(traces, self.memory, "smm", 64)?;
+        if !schema.is_bits4() {
+            return Err(Error::Invalid(format!(
+                "cannot train smm '{label}' on schema '{}': the merged machine is built for the \
+                 thesis's schema (16 perceptions, 5 actions) only so far; train ctx or iohmm for \
+                 other schemas",
+                schema.name()
+            )));
+        }
         if traces.iter().all(Trace::is_empty) {
             return Err(Error::Invalid(format!(
                 "cannot train smm '{label}' ({memory}): no observations"
@@ -204,6 +214,7 @@ impl Learner for SmmParams {
         let mut smm = Smm {
             label: label.to_owned(),
             memory,
+            schema,
             params: *self,
             counts: vec![[0; PAIRS]; machine.next.len()],
             next: machine.next,
@@ -377,6 +388,10 @@ impl Behaviour for Smm {
     fn agent(&self, seed: u64) -> Box<dyn Strategy + '_> {
         Box::new(SmmAgent::new(self, seed))
     }
+
+    fn schema(&self) -> Arc<Schema> {
+        self.schema.clone()
+    }
 }
 
 /// An [`Smm`] acting: it tracks its state and context window through what it does and sees.
@@ -497,10 +512,16 @@ impl StoredModel for Smm {
     fn from_parts(
         label: &str,
         memory: MemoryModel,
-        _schema: Arc<Schema>,
+        schema: Arc<Schema>,
         params: SmmFileParams,
         counts: SmmFileCounts,
     ) -> std::result::Result<Smm, String> {
+        if !schema.is_bits4() {
+            return Err(format!(
+                "schema '{}': an smm model is of the thesis's schema only so far",
+                schema.name()
+            ));
+        }
         let params = SmmParams {
             memory,
             depth: params.depth,
@@ -554,6 +575,7 @@ impl StoredModel for Smm {
         Ok(Smm {
             label: label.to_owned(),
             memory,
+            schema,
             params,
             next,
             counts: table,
