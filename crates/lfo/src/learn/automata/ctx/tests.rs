@@ -23,6 +23,11 @@ fn trace(obs: &[(u8, Action)]) -> Trace {
     }
 }
 
+/// The thesis's schema as the features see it.
+fn bits4() -> Space {
+    Space::of(&Schema::bits4())
+}
+
 fn close(a: f64, b: f64) {
     assert!((a - b).abs() < 1e-12, "{a} != {b}");
 }
@@ -42,16 +47,16 @@ fn features_print_and_parse() {
         assert!(bad.parse::<Feature>().is_err(), "{bad}");
     }
     assert_eq!(
-        candidates(MemoryModel::MODEL3, 3),
+        candidates(MemoryModel::MODEL3, 3, bits4()),
         ["x0", "x1", "y1", "d2", "d3", "len", "xrun", "vert", "horz"].map(f)
     );
     // Without an action in the window, `d1` (= y_{t-1}) is a candidate.
     assert_eq!(
-        candidates(MemoryModel::MODEL1, 2),
+        candidates(MemoryModel::MODEL1, 2, bits4()),
         ["x0", "d1", "d2", "len", "xrun", "vert", "horz"].map(f)
     );
     assert_eq!(
-        candidates(MemoryModel::new(1, 2).unwrap(), 0),
+        candidates(MemoryModel::new(1, 2).unwrap(), 0, bits4()),
         ["x0", "y1", "y2", "len", "xrun", "vert", "horz"].map(f)
     );
 }
@@ -80,7 +85,7 @@ fn every_feature_extracted_by_hand() {
     let memory = MemoryModel::MODEL3;
     // Padding: perception 16, action 5, run length 4. Run bins: 1 -> 0, 2 -> 1, 3-4 -> 2, 5+ -> 3.
     // Codes: up 0, down 1, left 2, right 3, stand 4.
-    let expected: [[u8; 10]; 12] = [
+    let expected: [[u32; 10]; 12] = [
         [3, 16, 5, 5, 5, 5, 4, 16, 5, 5],
         [0, 3, 3, 3, 5, 5, 0, 3, 5, 3],
         [5, 0, 3, 3, 5, 5, 1, 3, 5, 3],
@@ -94,7 +99,7 @@ fn every_feature_extracted_by_hand() {
         [0, 0, 3, 3, 2, 1, 2, 4, 1, 3],
         [7, 0, 3, 3, 2, 1, 3, 4, 1, 3],
     ];
-    let mut h = History::new();
+    let mut h = History::new(MemoryModel::MODEL3, bits4());
     for (t, &(x, y)) in steps.iter().enumerate() {
         h.push_perception(Perception::from_code(x).unwrap());
         assert_eq!(h.values(&shape, memory), expected[t], "step {t}");
@@ -153,7 +158,7 @@ fn witten_bell_over_the_lattice_by_hand() {
     close(steps[1], p1.ln());
     close(steps[2], p2.ln());
     // A context unseen in every sub-shape is the root.
-    let mut h = History::new();
+    let mut h = History::new(MemoryModel::MODEL3, bits4());
     h.push_perception(Perception::from_code(1).unwrap());
     h.push_action(R);
     h.push_perception(Perception::from_code(5).unwrap());
@@ -182,10 +187,10 @@ fn heldout_of_the_empty_shape_by_hand() {
     let a = trace(&[(0, U), (0, U), (0, D)]);
     let b = trace(&[(0, U), (0, L)]);
     let memory = MemoryModel::MODEL3;
-    let features = candidates(memory, 3);
-    let cols = Columns::new(&[a, b], &features, memory, 6, 0);
+    let features = candidates(memory, 3, bits4());
+    let cols = Columns::new(&[a, b], &features, memory, bits4(), 6, 0);
     assert_eq!(cols.fold_count, 2);
-    let sel = select(&cols, &features, 0, 0.0);
+    let sel = select(&cols, &features, bits4(), 0, 0.0);
     // A held out, trained on B (U 1, L 1; N 2, T 2): P(U) = 1.4/4, P(D) = 0.4/4.
     // B held out, trained on A (U 2, D 1; N 3, T 2): P(U) = 2.4/5, P(L) = 0.4/5.
     let ll = 2.0 * (1.4f64 / 4.0).ln() + (0.1f64).ln() + (2.4f64 / 5.0).ln() + (0.08f64).ln();
@@ -197,14 +202,15 @@ fn heldout_of_the_empty_shape_by_hand() {
         &[trace(&[(0, U), (0, U), (0, D), (0, U)])],
         &features,
         memory,
+        bits4(),
         2,
         0,
     );
     assert_eq!(one.folds, [0, 0, 1, 1]);
-    let single = Columns::new(&[trace(&[(0, U)])], &features, memory, 6, 0);
+    let single = Columns::new(&[trace(&[(0, U)])], &features, memory, bits4(), 6, 0);
     assert_eq!(single.fold_count, 1);
     assert_eq!(
-        select(&single, &features, 6, 0.0).heldout,
+        select(&single, &features, bits4(), 6, 0.0).heldout,
         Vec::<f64>::new()
     );
 }
@@ -377,7 +383,7 @@ fn check_consistent(m: &CtxModel, t: &Trace) -> std::result::Result<(), TestCase
     let steps = m.step_log_probs(t);
     prop_assert_eq!(steps.len(), t.len());
     let mut agent = m.agent(3);
-    let mut h = History::new();
+    let mut h = History::new(MemoryModel::MODEL3, bits4());
     let mut sum = 0.0;
     for (o, &lp) in t.observations.iter().zip(&steps) {
         h.push_perception(o.perception);
@@ -771,5 +777,165 @@ fn model_files_round_trip_byte_identically_and_bad_files_are_errors() {
             .unwrap_err()
             .to_string();
         assert!(e.contains("bad.json") && e.contains(want), "{want}: {e}");
+    }
+}
+
+/// One feature `f` in `{a, b, c}`, actions `p, q, r`.
+fn abc() -> Arc<Schema> {
+    Arc::new(
+        Schema::new(
+            "abc",
+            vec![crate::world::Feature::new("f", &["a", "b", "c"])],
+            vec!["p".into(), "q".into(), "r".into()],
+        )
+        .unwrap(),
+    )
+}
+
+fn abc_trace(schema: &Arc<Schema>, steps: &[(u32, u8)]) -> Trace {
+    Trace {
+        observations: steps
+            .iter()
+            .map(|&(x, y)| Observation::new(Perception::new(x), Action::new(y)))
+            .collect(),
+        positions: None,
+        meta: Default::default(),
+        schema: schema.clone(),
+    }
+}
+
+#[test]
+fn counts_and_witten_bell_by_hand_on_a_three_action_schema() {
+    // (a, p), (a, p), (b, q), (a, q) with the shape `x0`: C(a) = (2, 1, 0), C(b) = (0, 1, 0).
+    // Unigram (2, 2, 0), T = 2, over 1/3: P{} = ((2 + 2/3) / 6, .., (2/3) / 6) = (4/9, 4/9, 1/9).
+    // P(. | a) = (C + 2 P{}) / 5 = (26, 17, 2) / 45; P(. | b) = (C + P{}) / 2 = (2/9, 13/18, 1/18).
+    // `c` and the unknown perception were never seen: P{}.
+    let schema = abc();
+    let t = abc_trace(&schema, &[(0, 0), (0, 0), (1, 1), (0, 1)]);
+    let sel = Selection {
+        shape: vec![f("x0")],
+        heldout: vec![],
+    };
+    let m = CtxParams::new(MemoryModel::MODEL1)
+        .fit_selection(std::slice::from_ref(&t), "abc", sel)
+        .unwrap();
+    assert_eq!(m.rows.len(), 2);
+    assert_eq!(m.rows[0].0, [0]);
+    assert_eq!(m.rows[0].1[..3], [2, 1, 0]);
+    assert_eq!(m.rows[1].0, [1]);
+    assert_eq!(m.rows[1].1[..3], [0, 1, 0]);
+    let dist_at = |x: Perception| {
+        let mut h = m.history();
+        h.push_perception(x);
+        m.distribution(&h)
+    };
+    let want = |d: ActionDist, w: [f64; 3]| {
+        for y in 0..3 {
+            close(d[y], w[y]);
+        }
+        assert!(d[3..].iter().all(|&p| p == 0.0), "{d:?}");
+    };
+    want(
+        dist_at(Perception::new(0)),
+        [26.0 / 45.0, 17.0 / 45.0, 2.0 / 45.0],
+    );
+    want(
+        dist_at(Perception::new(1)),
+        [2.0 / 9.0, 13.0 / 18.0, 1.0 / 18.0],
+    );
+    want(
+        dist_at(Perception::new(2)),
+        [4.0 / 9.0, 4.0 / 9.0, 1.0 / 9.0],
+    );
+    want(dist_at(schema.unknown()), [4.0 / 9.0, 4.0 / 9.0, 1.0 / 9.0]);
+    let by_hand = [
+        (26.0f64 / 45.0).ln(),
+        (26.0f64 / 45.0).ln(),
+        (13.0f64 / 18.0).ln(),
+        (17.0f64 / 45.0).ln(),
+    ];
+    for (s, w) in m.step_log_probs(&t).iter().zip(by_hand) {
+        close(*s, w);
+    }
+    close(m.score(&t).log_prob, by_hand.iter().sum());
+    assert_eq!(*Behaviour::schema(&m), *schema);
+    // No up/down/left/right among p, q, r: no `vert` or `horz`.
+    let c = candidates(MemoryModel::MODEL3, 3, Space::of(&schema));
+    assert!(!c.contains(&f("vert")) && !c.contains(&f("horz")), "{c:?}");
+    // The file names the three counts per context and reads back to the same model.
+    let text = crate::learn::AnyModel::from(m.clone()).to_json().unwrap();
+    let json = String::from_utf8(text.clone()).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(
+        v["counts"]["contexts"],
+        serde_json::json!([[[0], [2, 1, 0]], [[1], [0, 1, 0]]]),
+        "{json}"
+    );
+    let back = crate::learn::AnyModel::from_json(&json, "abc.json").unwrap();
+    assert_eq!(back.to_json().unwrap(), text);
+}
+
+#[test]
+fn a_wide_schema_keeps_the_shape_within_the_key() {
+    use crate::learn::automata::iohmm::test_schemas::{schema, trace};
+    // 6^12 perceptions: 32 bits per perception value, so at most one of x0, x1, xrun fits.
+    let s = schema(&[6; 12], 3);
+    let space = Space::of(&s);
+    assert_eq!(f("x0").bits(space), 32);
+    let traces: Vec<Trace> = (0..4).map(|i| trace(&s, 200, i, false)).collect();
+    let m = CtxParams::new(MemoryModel::MODEL3)
+        .fit(&traces, "wide")
+        .unwrap();
+    let bits: u32 = m.shape().iter().map(|x| x.bits(space)).sum();
+    assert!(bits <= KEY_BITS, "{:?}", m.shape());
+    let test = trace(&s, 100, 9, true);
+    let steps = m.step_log_probs(&test);
+    assert!(steps.iter().all(|l| l.is_finite() && *l < 0.0));
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(32))]
+
+    /// Any schema: training and scoring never panic, every distribution sums to one over the
+    /// schema's actions and is zero past them, the score is the sum of the step
+    /// log-probabilities, and the model file round-trips.
+    #[test]
+    fn any_schema_trains_scores_acts_and_round_trips(
+        schema in crate::learn::automata::iohmm::test_schemas::arb_schema(),
+        seed in 0u64..1_000,
+        memory in prop::sample::select(vec![
+            MemoryModel::MODEL1,
+            MemoryModel::MODEL3,
+            MemoryModel::new(1, 2).unwrap(),
+        ]),
+    ) {
+        use crate::learn::automata::iohmm::test_schemas::{is_distribution, trace};
+        use crate::learn::AnyModel;
+        let traces: Vec<Trace> = (0..3).map(|i| trace(&schema, 50, seed + i, false)).collect();
+        let m = CtxParams::new(memory).with_seed(seed).fit(&traces, "r").unwrap();
+        prop_assert_eq!(&*Behaviour::schema(&m), &*schema);
+        let test = trace(&schema, 40, seed + 7, true);
+        let steps = m.step_log_probs(&test);
+        prop_assert_eq!(steps.len(), test.len());
+        prop_assert!(steps.iter().all(|l| l.is_finite() && *l <= 0.0), "{:?}", steps);
+        let score = m.score(&test).log_prob;
+        let sum: f64 = steps.iter().sum();
+        prop_assert!((score - sum).abs() < 1e-9 * (1.0 + sum.abs()), "{} {}", score, sum);
+        let ny = schema.action_count();
+        let mut agent = m.agent(seed);
+        for o in &test.observations {
+            let d = agent.action_probs(o.perception);
+            prop_assert!(is_distribution(&d, ny), "{:?}", d);
+            agent.observe(o.perception, o.action);
+        }
+        let mut acting = m.agent(seed);
+        for o in &test.observations {
+            prop_assert!(acting.step(o.perception).index() < ny);
+        }
+        let text = AnyModel::from(m.clone()).to_json().unwrap();
+        let back = AnyModel::from_json(std::str::from_utf8(&text).unwrap(), "r.json").unwrap();
+        prop_assert_eq!(back.to_json().unwrap(), text);
+        let AnyModel::Ctx(b) = back else { panic!("not a ctx model") };
+        prop_assert_eq!(b.score(&test), m.score(&test));
     }
 }
