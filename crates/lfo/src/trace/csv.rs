@@ -1,20 +1,26 @@
 //! Trace CSV files (spec: "Trace files"): a header, then one line per step
-//! `step,row,col,up,down,left,right,action`, columns in any order, `row,col` optional as a pair, and
-//! the extra columns `strategy`, `map` and `episode`.
+//! `step,row,col,<features>,action`, columns in any order, `step` optional, `row,col` optional as a
+//! pair, and the label columns `strategy`, `map` and `episode`. The features are the thesis's four
+//! bits `up,down,left,right`, a built-in sensor's, or those of any schema (given, or inferred from the
+//! file); docs/formats.md gives the rules.
 //!
 //! The reader streams: [`TraceReader`] yields one episode at a time from any [`Read`], reusing one
 //! record buffer and parsing bytes in place, so a file of several gigabytes needs only the memory
 //! of its longest episode. The writer formats integers by hand into one buffer for the same reason.
 
-use super::{MapCheck, Observation, Trace, TraceMeta};
+use super::options::{ReadReport, TraceOptions};
+use super::{MapCheck, Observation, Sensing, Trace, TraceMeta, bits4_schema};
 use crate::agents::Strategy;
 use crate::error::{Error, Result};
 use crate::fsio;
-use crate::world::{Action, Map, Perception, Pos};
+use crate::world::{
+    Action, Feature, MAX_ACTIONS, Map, Perception, Pos, RESERVED_COLUMNS, Schema, Sensor,
+};
 use std::collections::HashMap;
 use std::fs::File;
 use std::io::{Read, Write};
 use std::path::Path;
+use std::sync::Arc;
 
 /// What the error for a missing required column says is expected.
 const EXPECTED_HEADER: &str = "expected a header with the columns step, up, down, left, right, \
@@ -23,12 +29,12 @@ const EXPECTED_HEADER: &str = "expected a header with the columns step, up, down
 /// Longest piece of a bad field quoted back in an error message.
 const QUOTE_MAX: usize = 40;
 
-/// Where each known column sits in a record.
+/// Where each known column sits in a record, and how its features are read.
 #[derive(Debug, Clone)]
 struct Columns {
     count: usize,
-    step: usize,
-    bits: [usize; 4],
+    step: Option<usize>,
+    features: Features,
     action: usize,
     position: Option<(usize, usize)>,
     strategy: Option<usize>,
@@ -36,58 +42,222 @@ struct Columns {
     episode: Option<usize>,
 }
 
+/// How a row's feature columns become a perception (and its action field an action).
+#[derive(Debug, Clone)]
+enum Features {
+    /// The thesis's four bits, parsed in place: the files of the thesis, read exactly as before.
+    Bits4([usize; 4]),
+    /// A known schema: each value looked up in its feature's list.
+    Given(Given),
+    /// No schema: every value is a symbol, interned per column in order of first appearance; the
+    /// schema is built, and the perceptions coded, once every row is read.
+    Infer(Infer),
+}
+
+#[derive(Debug, Clone)]
+struct Given {
+    schema: Arc<Schema>,
+    /// The column of each of the schema's features, in the schema's order.
+    columns: Vec<usize>,
+    values: Vec<HashMap<Vec<u8>, u32>>,
+    actions: HashMap<Vec<u8>, Action>,
+    /// A value the schema does not list is an error (a built-in sensor detected from the header),
+    /// not the unknown perception.
+    strict: bool,
+    unseen: usize,
+}
+
+#[derive(Debug, Clone)]
+struct Infer {
+    names: Vec<String>,
+    columns: Vec<usize>,
+    ids: Vec<HashMap<Vec<u8>, u32>>,
+    values: Vec<Vec<String>>,
+    action_ids: HashMap<Vec<u8>, u8>,
+    actions: Vec<String>,
+    /// The value ids of every row read so far, `names.len()` per row.
+    rows: Vec<u32>,
+}
+
 const BIT_NAMES: [&str; 4] = ["up", "down", "left", "right"];
 
+impl Given {
+    fn new(schema: Arc<Schema>, columns: Vec<usize>, strict: bool) -> Given {
+        let values = schema
+            .features()
+            .iter()
+            .map(|f| {
+                f.values
+                    .iter()
+                    .enumerate()
+                    .map(|(i, v)| (v.as_bytes().to_vec(), i as u32))
+                    .collect()
+            })
+            .collect();
+        let actions = schema
+            .actions()
+            .map(|a| (schema.action_name(a).as_bytes().to_vec(), a))
+            .collect();
+        Given {
+            schema,
+            columns,
+            values,
+            actions,
+            strict,
+            unseen: 0,
+        }
+    }
+}
+
+/// A feature column list for messages.
+fn names_list<'a>(names: impl IntoIterator<Item = &'a str>) -> String {
+    names.into_iter().collect::<Vec<_>>().join(", ")
+}
+
 impl Columns {
-    fn from_header(header: &csv::ByteRecord, file: &str, line: usize) -> Result<Columns> {
+    fn from_header(
+        header: &csv::ByteRecord,
+        file: &str,
+        line: usize,
+        options: &TraceOptions,
+    ) -> Result<Columns> {
+        let at = |message: String| Error::at(file, line, message);
         if header.is_empty() || (header.len() == 1 && header[0].trim_ascii().is_empty()) {
-            return Err(Error::at(
-                file,
-                line,
-                format!("empty file: {EXPECTED_HEADER}"),
-            ));
+            return Err(at(format!("empty file: {EXPECTED_HEADER}")));
         }
         if header[0].trim_ascii_start().starts_with(b"{") {
-            return Err(Error::at(
-                file,
-                line,
-                format!(
-                    "this starts like JSON (an lfo model file?), not a trace: {EXPECTED_HEADER}"
-                ),
-            ));
+            return Err(at(format!(
+                "this starts like JSON (an lfo model file?), not a trace: {EXPECTED_HEADER}"
+            )));
         }
         let mut found: HashMap<&[u8], usize> = HashMap::new();
+        // The columns that may be features, in the file's order.
+        let mut candidates: Vec<(String, usize)> = Vec::new();
         for (i, name) in header.iter().enumerate() {
             let name = name.trim_ascii();
             if name.is_empty() {
                 continue;
             }
             if found.insert(name, i).is_some() {
-                return Err(Error::at(
-                    file,
-                    line,
-                    format!(
-                        "column '{}' appears twice: expected each column once",
-                        quote(name)
-                    ),
-                ));
+                return Err(at(format!(
+                    "column '{}' appears twice: expected each column once",
+                    quote(name)
+                )));
+            }
+            let text = String::from_utf8_lossy(name).into_owned();
+            if !RESERVED_COLUMNS.contains(&text.as_str()) {
+                candidates.push((text, i));
             }
         }
         let get = |name: &str| found.get(name.as_bytes()).copied();
         let required = |name: &str| {
-            get(name).ok_or_else(|| {
-                Error::at(
-                    file,
-                    line,
-                    format!("required column '{name}' missing: {EXPECTED_HEADER}"),
-                )
-            })
+            get(name)
+                .ok_or_else(|| at(format!("required column '{name}' missing: {EXPECTED_HEADER}")))
         };
-        let step = required("step")?;
-        let mut bits = [0; 4];
-        for (slot, name) in bits.iter_mut().zip(BIT_NAMES) {
-            *slot = required(name)?;
+        if let Some(list) = &options.features {
+            if list.is_empty() {
+                return Err(at("--features names no column: expected at least one".into()));
+            }
+            let mut named = Vec::new();
+            for name in list {
+                let name = name.trim();
+                if RESERVED_COLUMNS.contains(&name) {
+                    return Err(at(format!(
+                        "--features names '{name}', which is not a feature column ({} are \
+                         positions and labels)",
+                        RESERVED_COLUMNS.join(", ")
+                    )));
+                }
+                if named.iter().any(|(n, _)| n == name) {
+                    return Err(at(format!("--features names '{name}' twice")));
+                }
+                let i = get(name).ok_or_else(|| {
+                    at(format!(
+                        "column '{name}' (named by --features) missing: the file has {}",
+                        names_list(candidates.iter().map(|(n, _)| n.as_str()))
+                    ))
+                })?;
+                named.push((name.to_owned(), i));
+            }
+            candidates = named;
         }
+        let has = |name: &str| candidates.iter().any(|(n, _)| n == name);
+        let ring8 = Sensor::Ring8.schema();
+        let is_ring8_header = candidates.len() == 8
+            && ring8.features().iter().all(|f| has(&f.name));
+        let bits4 = || -> Result<Features> {
+            let mut bits = [0; 4];
+            for (slot, name) in bits.iter_mut().zip(BIT_NAMES) {
+                *slot = required(name)?;
+            }
+            Ok(Features::Bits4(bits))
+        };
+        let given = |schema: Arc<Schema>, strict: bool| -> Result<Features> {
+            let features = schema.features();
+            let all = || names_list(features.iter().map(|f| f.name.as_str()));
+            let mut columns = Vec::with_capacity(features.len());
+            for f in features {
+                match candidates.iter().find(|(n, _)| *n == f.name) {
+                    Some(&(_, i)) => columns.push(i),
+                    None => {
+                        return Err(at(format!(
+                            "column '{}' missing: schema '{}' needs the feature columns {}",
+                            f.name,
+                            schema.name(),
+                            all()
+                        )));
+                    }
+                }
+            }
+            if let Some((extra, _)) = candidates
+                .iter()
+                .find(|(n, _)| !features.iter().any(|f| f.name == *n))
+            {
+                return Err(at(format!(
+                    "column '{extra}' is not a feature of schema '{}' (its features are {}): \
+                     remove the column, or name the feature columns with --features",
+                    schema.name(),
+                    all()
+                )));
+            }
+            Ok(Features::Given(Given::new(schema, columns, strict)))
+        };
+        let features = match (&options.schema, &options.features) {
+            // The thesis's layout, or ring8's (the thesis's four plus the diagonals).
+            (None, None) if BIT_NAMES.iter().any(|b| has(b)) => {
+                if is_ring8_header {
+                    given(Arc::new(ring8), true)?
+                } else {
+                    bits4()?
+                }
+            }
+            (Some(s), None) if s.is_bits4() => {
+                if is_ring8_header {
+                    let d = s.difference(&ring8).expect("ring8 is not bits4");
+                    return Err(at(d));
+                }
+                bits4()?
+            }
+            (Some(s), _) => given(s.clone(), false)?,
+            (None, _) => {
+                if candidates.is_empty() {
+                    return Err(at(format!(
+                        "no feature column: expected at least one column besides {}",
+                        RESERVED_COLUMNS.join(", ")
+                    )));
+                }
+                let n = candidates.len();
+                Features::Infer(Infer {
+                    names: candidates.iter().map(|(n, _)| n.clone()).collect(),
+                    columns: candidates.iter().map(|&(_, i)| i).collect(),
+                    ids: vec![HashMap::new(); n],
+                    values: vec![Vec::new(); n],
+                    action_ids: HashMap::new(),
+                    actions: Vec::new(),
+                    rows: Vec::new(),
+                })
+            }
+        };
         let action = required("action")?;
         let position = match (get("row"), get("col")) {
             (Some(r), Some(c)) => Some((r, c)),
@@ -98,20 +268,15 @@ impl Columns {
                 } else {
                     ("col", "row")
                 };
-                return Err(Error::at(
-                    file,
-                    line,
-                    format!(
-                        "column '{has}' without '{lacks}': positions need both row and col, \
-                         or neither"
-                    ),
-                ));
+                return Err(at(format!(
+                    "column '{has}' without '{lacks}': positions need both row and col, or neither"
+                )));
             }
         };
         Ok(Columns {
             count: header.len(),
-            step,
-            bits,
+            step: get("step"),
+            features,
             action,
             position,
             strategy: get("strategy"),
@@ -164,12 +329,18 @@ fn parse_action(field: &[u8]) -> Option<Action> {
 /// The header is read by [`TraceReader::new`]; each `next()` reads the rows of one episode (all rows
 /// when the file has no `episode` column) and checks them against the map, if one was given. After
 /// the first error the reader yields nothing more.
+///
+/// The reader streams files of the thesis's sensor, of a built-in sensor detected from the header
+/// (ring8) and of a given schema; a file whose schema must be inferred from its values is read
+/// whole, by [`read_traces_with`].
 pub struct TraceReader<'m, R: Read> {
     csv: csv::Reader<Utf8Checked<R>>,
     file: String,
     columns: Columns,
     record: csv::ByteRecord,
     check: Option<MapCheck<'m>>,
+    /// The built-in sensor whose perceptions a map check compares (bits4's are MapCheck's own).
+    sensor: Option<Sensor>,
     /// `record` holds the first row of the next episode, read but not yet used.
     pending: bool,
     done: bool,
@@ -177,13 +348,20 @@ pub struct TraceReader<'m, R: Read> {
     current_episode: Vec<u8>,
     /// Every episode id met so far, with the line it started on.
     episodes: HashMap<Vec<u8>, usize>,
+    /// A bit column held a range3 value ('2-3', '4+'): the file may be range3's.
+    range3_values: bool,
 }
 
 impl<'m> TraceReader<'m, File> {
     /// Opens a trace file; the file is named by its path in errors.
     pub fn open(path: &Path, map: Option<&'m Map>) -> Result<Self> {
+        TraceReader::open_with(path, &TraceOptions::map(map))
+    }
+
+    /// [`TraceReader::open`] with a schema or feature columns (see [`TraceReader::with_options`]).
+    pub fn open_with(path: &Path, options: &TraceOptions<'m>) -> Result<Self> {
         let file = fsio::open(path)?;
-        TraceReader::new(file, path.display().to_string(), map)
+        TraceReader::with_options(file, path.display().to_string(), options)
     }
 }
 
@@ -191,7 +369,34 @@ impl<'m, R: Read> TraceReader<'m, R> {
     /// A reader over `input`, named `file` in errors, checking against `map` when given. Reads and
     /// checks the header.
     pub fn new(input: R, file: impl Into<String>, map: Option<&'m Map>) -> Result<Self> {
-        let file = file.into();
+        TraceReader::with_options(input, file, &TraceOptions::map(map))
+    }
+
+    /// A reader with a schema or feature columns. Fails when the file's schema would have to be
+    /// inferred from its values (neither a schema nor the thesis's or ring8's columns): streaming
+    /// cannot know the value lists before the last row, so give the schema, or read the file whole
+    /// with [`read_traces_with`].
+    pub fn with_options(
+        input: R,
+        file: impl Into<String>,
+        options: &TraceOptions<'m>,
+    ) -> Result<Self> {
+        let reader = TraceReader::build(input, file.into(), options)?;
+        if let Features::Infer(i) = &reader.columns.features {
+            return Err(Error::at(
+                &reader.file,
+                1,
+                format!(
+                    "the features {} are not a built-in sensor's: reading this trace as a stream \
+                     needs its schema (--schema FILE)",
+                    names_list(i.names.iter().map(String::as_str))
+                ),
+            ));
+        }
+        Ok(reader)
+    }
+
+    fn build(input: R, file: String, options: &TraceOptions<'m>) -> Result<Self> {
         let mut csv = csv::ReaderBuilder::new()
             .has_headers(false)
             .flexible(true)
@@ -209,22 +414,35 @@ impl<'m, R: Read> TraceReader<'m, R> {
             ));
         }
         let line = record_line(&header);
-        let columns = Columns::from_header(&header, &file, line)?;
+        let columns = Columns::from_header(&header, &file, line, options)?;
         let with_positions = columns.position.is_some();
+        let schema = match &columns.features {
+            Features::Given(g) => g.schema.clone(),
+            Features::Bits4(_) | Features::Infer(_) => bits4_schema(),
+        };
+        let sensor = match &columns.features {
+            Features::Bits4(_) => None,
+            Features::Given(g) => Sensor::of_schema(&g.schema).filter(|&s| s != Sensor::Bits4),
+            // Perceptions are coded at the end; only positions are checked on the way.
+            Features::Infer(_) => None,
+        };
         Ok(TraceReader {
             csv,
             file,
             columns,
             record: csv::ByteRecord::new(),
-            check: map.filter(|_| with_positions).map(MapCheck::new),
+            check: options.map.filter(|_| with_positions).map(MapCheck::new),
+            sensor,
             pending: false,
             done: false,
             current: Trace {
                 positions: with_positions.then(Vec::new),
+                schema,
                 ..Trace::default()
             },
             current_episode: Vec::new(),
             episodes: HashMap::new(),
+            range3_values: false,
         })
     }
 
@@ -238,9 +456,24 @@ impl<'m, R: Read> TraceReader<'m, R> {
         &self.file
     }
 
+    /// The schema of the traces read (the thesis's, a detected sensor's, or the given one).
+    pub fn schema(&self) -> Arc<Schema> {
+        self.current.schema.clone()
+    }
+
+    /// Feature values so far that the given schema does not list (each read as
+    /// [`Schema::unknown`]).
+    pub fn unseen_values(&self) -> usize {
+        match &self.columns.features {
+            Features::Given(g) => g.unseen,
+            Features::Bits4(_) | Features::Infer(_) => 0,
+        }
+    }
+
     fn take_current(&mut self) -> Trace {
         let fresh = Trace {
             positions: self.current.positions.as_ref().map(|_| Vec::new()),
+            schema: self.current.schema.clone(),
             ..Trace::default()
         };
         std::mem::replace(&mut self.current, fresh)
@@ -317,45 +550,167 @@ impl<'m, R: Read> TraceReader<'m, R> {
         )
     }
 
-    /// Parses the row in `record` and appends it to the current trace.
-    fn push_row(&mut self, line: usize) -> Result<()> {
-        let c = &self.columns;
+    /// The perception and action of the row in `record`.
+    #[inline]
+    fn observation(&mut self, line: usize) -> Result<Observation> {
         let r = &self.record;
-        let step_field = r[c.step].trim_ascii();
-        let step =
-            parse_uint(step_field).ok_or_else(|| self.bad_number(line, "step", step_field))?;
-        let mut code = 0u8;
-        for (k, &i) in c.bits.iter().enumerate() {
-            let bit = match r[i].trim_ascii() {
-                b"0" => 0,
-                b"1" => 1,
-                other => {
-                    return Err(Error::at(
+        let action_field = r[self.columns.action].trim_ascii();
+        match &mut self.columns.features {
+            Features::Bits4(bits) => {
+                let mut code = 0u32;
+                for (k, &i) in bits.iter().enumerate() {
+                    let bit = match r[i].trim_ascii() {
+                        b"0" => 0,
+                        b"1" => 1,
+                        other => {
+                            self.range3_values |= matches!(other, b"2-3" | b"4+");
+                            return Err(Error::at(
+                                &self.file,
+                                line,
+                                format!(
+                                    "perception bit '{}' is '{}': expected 0 or 1",
+                                    BIT_NAMES[k],
+                                    quote(other)
+                                ),
+                            ));
+                        }
+                    };
+                    code |= bit << (3 - k);
+                }
+                let action = parse_action(action_field).ok_or_else(|| {
+                    Error::at(
                         &self.file,
                         line,
                         format!(
-                            "perception bit '{}' is '{}': expected 0 or 1",
-                            BIT_NAMES[k],
-                            quote(other)
+                            "action '{}' is not one of up, down, left, right, stand",
+                            quote(action_field)
                         ),
-                    ));
+                    )
+                })?;
+                Ok(Observation::new(Perception::new(code), action))
+            }
+            Features::Given(g) => {
+                let mut code = 0u32;
+                let mut unknown = false;
+                for (k, &i) in g.columns.iter().enumerate() {
+                    let field = r[i].trim_ascii();
+                    let radix = g.values[k].len() as u32;
+                    match g.values[k].get(field) {
+                        Some(&c) => code = code * radix + c,
+                        None if g.strict => {
+                            let f = &g.schema.features()[k];
+                            return Err(Error::at(
+                                &self.file,
+                                line,
+                                format!(
+                                    "feature '{}' is '{}': expected one of {}",
+                                    f.name,
+                                    quote(field),
+                                    f.values.join(", ")
+                                ),
+                            ));
+                        }
+                        None => {
+                            g.unseen += 1;
+                            unknown = true;
+                        }
+                    }
                 }
-            };
-            code |= bit << (3 - k);
+                let action = g.actions.get(action_field).copied().ok_or_else(|| {
+                    Error::at(
+                        &self.file,
+                        line,
+                        format!(
+                            "action '{}' is not one of {} (the actions of schema '{}')",
+                            quote(action_field),
+                            g.schema.action_names().join(", "),
+                            g.schema.name()
+                        ),
+                    )
+                })?;
+                let perception = if unknown {
+                    g.schema.unknown()
+                } else {
+                    Perception::new(code)
+                };
+                Ok(Observation::new(perception, action))
+            }
+            Features::Infer(inf) => {
+                for (k, &i) in inf.columns.iter().enumerate() {
+                    let field = r[i].trim_ascii();
+                    let id = match inf.ids[k].get(field) {
+                        Some(&id) => id,
+                        None => {
+                            if field.is_empty() {
+                                return Err(Error::at(
+                                    &self.file,
+                                    line,
+                                    format!(
+                                        "feature '{}' is empty: expected a value",
+                                        inf.names[k]
+                                    ),
+                                ));
+                            }
+                            let id = inf.values[k].len() as u32;
+                            let text = std::str::from_utf8(field)
+                                .expect("the input is checked UTF-8")
+                                .to_owned();
+                            inf.values[k].push(text);
+                            inf.ids[k].insert(field.to_vec(), id);
+                            id
+                        }
+                    };
+                    inf.rows.push(id);
+                }
+                let action = match inf.action_ids.get(action_field) {
+                    Some(&a) => a,
+                    None => {
+                        if action_field.is_empty() || inf.actions.len() == MAX_ACTIONS {
+                            let why = if action_field.is_empty() {
+                                "expected an action name".to_owned()
+                            } else {
+                                format!(
+                                    "a trace may have at most {MAX_ACTIONS} actions, and {} came \
+                                     before",
+                                    inf.actions.join(", ")
+                                )
+                            };
+                            inf.rows.truncate(inf.rows.len() - inf.columns.len());
+                            return Err(Error::at(
+                                &self.file,
+                                line,
+                                format!("action '{}': {why}", quote(action_field)),
+                            ));
+                        }
+                        let a = inf.actions.len() as u8;
+                        inf.actions.push(
+                            std::str::from_utf8(action_field)
+                                .expect("the input is checked UTF-8")
+                                .to_owned(),
+                        );
+                        inf.action_ids.insert(action_field.to_vec(), a);
+                        a
+                    }
+                };
+                // The perception is coded by `finish_inference`; the action is the id for now.
+                Ok(Observation::new(Perception::new(0), Action::new(action)))
+            }
         }
-        let action_field = r[c.action].trim_ascii();
-        let action = parse_action(action_field).ok_or_else(|| {
-            Error::at(
-                &self.file,
-                line,
-                format!(
-                    "action '{}' is not one of up, down, left, right, stand",
-                    quote(action_field)
-                ),
-            )
-        })?;
-        let position = match c.position {
+    }
+
+    /// Parses the row in `record` and appends it to the current trace.
+    fn push_row(&mut self, line: usize) -> Result<()> {
+        let step = match self.columns.step {
+            Some(i) => {
+                let field = self.record[i].trim_ascii();
+                Some(parse_uint(field).ok_or_else(|| self.bad_number(line, "step", field))?)
+            }
+            None => None,
+        };
+        let observation = self.observation(line)?;
+        let position = match self.columns.position {
             Some((ri, ci)) => {
+                let r = &self.record;
                 let coordinate = |i: usize, name: &str| {
                     let f = r[i].trim_ascii();
                     parse_uint(f)
@@ -368,13 +723,45 @@ impl<'m, R: Read> TraceReader<'m, R> {
         };
 
         let expected = self.current.observations.len() as u64;
-        if step != expected {
+        if let Some(step) = step
+            && step != expected
+        {
             return Err(self.step_error(line, step, expected));
         }
-        let perception = Perception::from_code(code).expect("four bits make a code below 16");
-        let observation = Observation::new(perception, action);
         if let (Some(check), Some(p)) = (&mut self.check, position) {
-            check.step(p, observation, &self.file, line)?;
+            match self.sensor {
+                None if matches!(self.columns.features, Features::Bits4(_)) => {
+                    check.step(p, observation, &self.file, line)?;
+                }
+                sensor => {
+                    // The moves are the grid's whatever the sensor: MapCheck checks them with the
+                    // thesis's perception of the cell, then the sensor's own is compared here.
+                    let map = check.map();
+                    let bits4 = if map.contains(p) {
+                        map.perceive(p)
+                    } else {
+                        Perception::new(0)
+                    };
+                    let moved = Observation::new(bits4, observation.action);
+                    check.step(p, moved, &self.file, line)?;
+                    if let Some(s) = sensor {
+                        let seen = s.perceive(map, p);
+                        if seen != observation.perception {
+                            let schema = &self.current.schema;
+                            return Err(Error::at(
+                                &self.file,
+                                line,
+                                format!(
+                                    "perception contradicts the map: at {p} {s} gives {}, the \
+                                     trace {}",
+                                    schema.perception_text(seen),
+                                    schema.perception_text(observation.perception)
+                                ),
+                            ));
+                        }
+                    }
+                }
+            }
         }
         self.current.observations.push(observation);
         if let (Some(positions), Some(p)) = (&mut self.current.positions, position) {
@@ -444,6 +831,87 @@ impl<'m, R: Read> TraceReader<'m, R> {
             }
             self.push_row(line)?;
         }
+    }
+
+    /// The schema of an inferring reader's rows, and `traces` coded in it (see docs/formats.md):
+    /// values sorted (numerically when all are integers), actions sorted, and a built-in sensor's
+    /// schema instead when the features are its features and every value and action is one of its.
+    fn finish_inference(&mut self, mut traces: Vec<Trace>) -> Result<(Arc<Schema>, Vec<Trace>)> {
+        let Features::Infer(inf) = &mut self.columns.features else {
+            unreachable!("only an inferring reader is finished");
+        };
+        let sorted = |values: &[String]| -> Vec<usize> {
+            let mut order: Vec<usize> = (0..values.len()).collect();
+            let numbers: Option<Vec<i128>> = values.iter().map(|v| v.parse().ok()).collect();
+            match numbers {
+                Some(n) => order.sort_by(|&a, &b| n[a].cmp(&n[b]).then(values[a].cmp(&values[b]))),
+                None => order.sort_by(|&a, &b| values[a].cmp(&values[b])),
+            }
+            order
+        };
+        let builtin = Sensor::ALL.into_iter().map(Sensor::schema).find(|s| {
+            s.features().len() == inf.names.len()
+                && s.features().iter().zip(&inf.names).zip(&inf.values).all(
+                    |((f, name), values)| {
+                        f.name == *name && values.iter().all(|v| f.value_code(v).is_some())
+                    },
+                )
+                && inf.actions.iter().all(|a| s.action(a).is_some())
+        });
+        let schema = match builtin {
+            Some(s) => s,
+            None => {
+                let features = inf
+                    .names
+                    .iter()
+                    .zip(&inf.values)
+                    .map(|(name, values)| Feature {
+                        name: name.clone(),
+                        values: sorted(values).into_iter().map(|i| values[i].clone()).collect(),
+                    })
+                    .collect();
+                let mut actions = inf.actions.clone();
+                actions.sort();
+                Schema::new("inferred", features, actions)
+                    .map_err(|e| Error::in_file(&self.file, format!("inferring the schema: {e}")))?
+            }
+        };
+        // Each feature's value ids and each action id as codes of the schema.
+        let codes: Vec<Vec<u32>> = schema
+            .features()
+            .iter()
+            .zip(&inf.values)
+            .map(|(f, values)| {
+                values
+                    .iter()
+                    .map(|v| f.value_code(v).expect("every value is listed"))
+                    .collect()
+            })
+            .collect();
+        let actions: Vec<Action> = inf
+            .actions
+            .iter()
+            .map(|a| schema.action(a).expect("every action is listed"))
+            .collect();
+        let radices: Vec<u32> = schema
+            .features()
+            .iter()
+            .map(|f| f.values.len() as u32)
+            .collect();
+        let schema = Arc::new(schema);
+        let mut rows = inf.rows.chunks_exact(inf.names.len());
+        for t in &mut traces {
+            t.schema = schema.clone();
+            for o in &mut t.observations {
+                let ids = rows.next().expect("one row of ids per observation");
+                let mut code = 0u32;
+                for ((&id, c), &r) in ids.iter().zip(&codes).zip(&radices) {
+                    code = code * r + c[id as usize];
+                }
+                *o = Observation::new(Perception::new(code), actions[o.action.index()]);
+            }
+        }
+        Ok((schema, traces))
     }
 }
 
@@ -594,6 +1062,86 @@ pub fn read_traces_str(text: &str, file: &str, map: Option<&Map>) -> Result<Vec<
     TraceReader::new(text.as_bytes(), file, map)?.collect()
 }
 
+/// Reads every trace of a file of any schema (docs/formats.md gives the rules): the one given, a
+/// built-in sensor's detected from the columns (and, for range3, its values), or one inferred from
+/// the file's values.
+pub fn read_traces_with(path: &Path, options: &TraceOptions) -> Result<ReadReport> {
+    let name = path.display().to_string();
+    read_report(|| fsio::open(path), name, options)
+}
+
+/// [`read_traces_with`] from text in memory; `file` names it in errors.
+pub fn read_traces_str_with(text: &str, file: &str, options: &TraceOptions) -> Result<ReadReport> {
+    read_report(|| Ok(text.as_bytes()), file.to_owned(), options)
+}
+
+/// Reads the input `open` gives; opens it a second time only for a file whose bit columns hold
+/// range3's values, to read it as range3.
+fn read_report<R: Read>(
+    open: impl Fn() -> Result<R>,
+    file: String,
+    options: &TraceOptions,
+) -> Result<ReadReport> {
+    let mut reader = TraceReader::build(open()?, file.clone(), options)?;
+    let mut traces = Vec::new();
+    let mut failed = None;
+    for t in reader.by_ref() {
+        match t {
+            Ok(t) => traces.push(t),
+            Err(e) => {
+                failed = Some(e);
+                break;
+            }
+        }
+    }
+    if let Some(e) = failed {
+        if reader.range3_values {
+            let range3 = TraceOptions {
+                map: options.map,
+                features: None,
+                schema: None,
+            };
+            if let Ok(again) = read_strict(open()?, file, &range3, Sensor::Range3) {
+                return Ok(again);
+            }
+        }
+        return Err(e);
+    }
+    if let Features::Infer(_) = reader.columns.features {
+        let (schema, traces) = reader.finish_inference(traces)?;
+        return Ok(ReadReport {
+            traces,
+            schema,
+            unseen_values: 0,
+        });
+    }
+    Ok(ReadReport {
+        schema: reader.schema(),
+        unseen_values: reader.unseen_values(),
+        traces,
+    })
+}
+
+/// Reads a file as a built-in sensor's, every value one of the sensor's.
+fn read_strict<R: Read>(
+    input: R,
+    file: String,
+    options: &TraceOptions,
+    sensor: Sensor,
+) -> Result<ReadReport> {
+    let schema = Arc::new(sensor.schema());
+    let mut reader = TraceReader::build(input, file, &options.clone().with_schema(Some(schema)))?;
+    if let Features::Given(g) = &mut reader.columns.features {
+        g.strict = true;
+    }
+    let traces = reader.by_ref().collect::<Result<Vec<_>>>()?;
+    Ok(ReadReport {
+        schema: reader.schema(),
+        unseen_values: 0,
+        traces,
+    })
+}
+
 /// Writes traces to a file, atomically (see [`write_traces_to`] for the layout).
 pub fn write_traces(path: &Path, traces: &[Trace]) -> Result<()> {
     stage_traces(path, traces)?.commit()
@@ -606,11 +1154,14 @@ pub fn stage_traces(path: &Path, traces: &[Trace]) -> Result<fsio::Staged> {
     fsio::stage(path, |w| write_traces_named(w, traces, &name))
 }
 
-/// Writes traces as one CSV: `step,row,col,up,down,left,right,action` (`row,col` only when every
-/// trace has positions), then `strategy` and `map` when any trace has that label, then `episode`
-/// when there are several traces or any has an episode id (its id, else its index). Steps restart
-/// at 0 in each episode; empty traces have no rows. Fails, writing nothing, when a trace's positions
-/// do not match its length or two traces would share an episode id.
+/// Writes traces as one CSV: `step,row,col`, the schema's feature columns (`up,down,left,right` for
+/// the thesis's), `action` (`row,col` only when every trace has positions), then `strategy` and
+/// `map` when any trace has that label, then `episode` when there are several traces or any has an
+/// episode id (its id, else its index). Values and actions are written by name. Steps restart at 0
+/// in each episode; empty traces have no rows. Fails, writing nothing, when the traces have
+/// different schemas, a trace's positions do not match its length, a perception or action is
+/// outside the schema (the unknown perception has no value to write), or two traces would share an
+/// episode id.
 pub fn write_traces_to(w: &mut dyn Write, traces: &[Trace]) -> Result<()> {
     write_traces_named(w, traces, "<output>")
 }
@@ -642,6 +1193,63 @@ struct Layout {
     episode: bool,
 }
 
+/// Perceptions of at most this many codes are formatted once, in a table.
+const FIELD_TABLE_MAX: u32 = 1 << 16;
+
+/// The fields of a schema other than the thesis's, by name.
+struct SchemaFields {
+    schema: Arc<Schema>,
+    /// `,v1,...,vn,` for each perception code, when there are at most [`FIELD_TABLE_MAX`].
+    table: Vec<Vec<u8>>,
+    actions: Vec<Vec<u8>>,
+}
+
+impl SchemaFields {
+    fn new(schema: Arc<Schema>) -> SchemaFields {
+        let count = schema.perception_count();
+        let table = if count <= FIELD_TABLE_MAX {
+            (0..count)
+                .map(|x| SchemaFields::format(&schema, Perception::new(x)))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let actions = schema
+            .action_names()
+            .iter()
+            .map(|a| {
+                let mut f = Vec::new();
+                push_field(&mut f, a);
+                f
+            })
+            .collect();
+        SchemaFields {
+            schema,
+            table,
+            actions,
+        }
+    }
+
+    fn format(schema: &Schema, x: Perception) -> Vec<u8> {
+        let codes = schema.decode(x).expect("the writer checks every perception");
+        let mut f = vec![b','];
+        for (feature, c) in schema.features().iter().zip(codes) {
+            push_field(&mut f, &feature.values[c as usize]);
+            f.push(b',');
+        }
+        f
+    }
+
+    #[inline]
+    fn push(&self, buf: &mut Vec<u8>, o: Observation) {
+        match self.table.get(o.perception.index()) {
+            Some(f) => buf.extend_from_slice(f),
+            None => buf.extend_from_slice(&SchemaFields::format(&self.schema, o.perception)),
+        }
+        buf.extend_from_slice(&self.actions[o.action.index()]);
+    }
+}
+
 /// Formats a trace file's rows into one buffer, handed to the writer in pieces of [`FLUSH_AT`]
 /// bytes: the one implementation of the layout, for traces in memory and for recordings streamed
 /// straight to a file.
@@ -649,20 +1257,27 @@ struct RowWriter<'w> {
     w: &'w mut dyn Write,
     file: String,
     layout: Layout,
+    /// `None` for the thesis's schema, written by the fixed tables.
+    fields: Option<SchemaFields>,
     buf: Vec<u8>,
     /// The label columns of the current episode, the same on each of its rows, with the newline.
     suffix: Vec<u8>,
 }
 
 impl<'w> RowWriter<'w> {
-    /// A writer that starts with the header of `layout`.
-    fn new(w: &'w mut dyn Write, file: &str, layout: Layout) -> Self {
+    /// A writer of traces of `schema` that starts with the header of `layout`.
+    fn new(w: &'w mut dyn Write, file: &str, layout: Layout, schema: Arc<Schema>) -> Self {
         let mut buf: Vec<u8> = Vec::with_capacity(FLUSH_AT + 1024);
         buf.extend_from_slice(b"step");
         if layout.positions {
             buf.extend_from_slice(b",row,col");
         }
-        buf.extend_from_slice(b",up,down,left,right,action");
+        let fields = (!schema.is_bits4()).then(|| SchemaFields::new(schema.clone()));
+        for f in schema.features() {
+            buf.push(b',');
+            push_field(&mut buf, &f.name);
+        }
+        buf.extend_from_slice(b",action");
         for (on, name) in [
             (layout.strategy, ",strategy"),
             (layout.map, ",map"),
@@ -677,6 +1292,7 @@ impl<'w> RowWriter<'w> {
             w,
             file: file.to_owned(),
             layout,
+            fields,
             buf,
             suffix: Vec::new(),
         }
@@ -716,8 +1332,13 @@ impl<'w> RowWriter<'w> {
             buf.push(b',');
             push_uint(buf, u64::from(p.col));
         }
-        buf.extend_from_slice(&BIT_FIELDS[o.perception.index()]);
-        buf.extend_from_slice(o.action.name().as_bytes());
+        match &self.fields {
+            None => {
+                buf.extend_from_slice(&BIT_FIELDS[o.perception.index()]);
+                buf.extend_from_slice(o.action.name().as_bytes());
+            }
+            Some(fields) => fields.push(buf, o),
+        }
         buf.extend_from_slice(&self.suffix);
         if buf.len() >= FLUSH_AT {
             self.w.write_all(buf).map_err(|e| self.io(e))?;
@@ -733,6 +1354,8 @@ impl<'w> RowWriter<'w> {
 }
 
 fn write_traces_named(w: &mut dyn Write, traces: &[Trace], file: &str) -> Result<()> {
+    let schema = super::common_schema(traces)?;
+    let (perceptions, actions) = (schema.perception_count(), schema.action_count());
     for (i, t) in traces.iter().enumerate() {
         if let Some(p) = &t.positions {
             if p.len() != t.observations.len() {
@@ -742,6 +1365,19 @@ fn write_traces_named(w: &mut dyn Write, traces: &[Trace], file: &str) -> Result
                     t.observations.len()
                 )));
             }
+        }
+        if let Some(step) = t
+            .observations
+            .iter()
+            .position(|o| o.perception.code() >= perceptions || o.action.index() >= actions)
+        {
+            let name = schema.name();
+            let what = if t.observations[step].perception.code() >= perceptions {
+                format!("a perception outside schema '{name}' (an unknown value has no name to write)")
+            } else {
+                format!("an action schema '{name}' does not list")
+            };
+            return Err(Error::Invalid(format!("trace {i}, step {step} has {what}")));
         }
     }
     let layout = Layout {
@@ -766,7 +1402,7 @@ fn write_traces_named(w: &mut dyn Write, traces: &[Trace], file: &str) -> Result
             }
         }
     }
-    let mut rows = RowWriter::new(w, file, layout);
+    let mut rows = RowWriter::new(w, file, layout, schema);
     for (t, id) in traces.iter().zip(&episode_ids) {
         rows.begin(t.meta.strategy.as_deref(), t.meta.map.as_deref(), id);
         match t.positions.as_deref().filter(|_| layout.positions) {
@@ -792,21 +1428,33 @@ pub struct RecordingWriter<'w> {
     rows: RowWriter<'w>,
     /// Every episode id written so far.
     episodes: HashMap<String, usize>,
+    sensing: Sensing,
 }
 
 impl<'w> RecordingWriter<'w> {
     /// A writer of recordings into `w` (named `file` in errors), with an `episode` column when
     /// `episodes` (several recordings in one file).
     pub fn new(w: &'w mut dyn Write, file: &str, episodes: bool) -> Self {
+        RecordingWriter::with_sensing(w, file, episodes, Sensing::default())
+    }
+
+    /// [`RecordingWriter::new`] for agents that act on `sensing.acts_on`, recorded with
+    /// `sensing.records` (the file's schema is the recording sensor's).
+    pub fn with_sensing(w: &'w mut dyn Write, file: &str, episodes: bool, sensing: Sensing) -> Self {
         let layout = Layout {
             positions: true,
             strategy: true,
             map: true,
             episode: episodes,
         };
+        let schema = match sensing.records {
+            Sensor::Bits4 => bits4_schema(),
+            other => Arc::new(other.schema()),
+        };
         RecordingWriter {
-            rows: RowWriter::new(w, file, layout),
+            rows: RowWriter::new(w, file, layout, schema),
             episodes: HashMap::new(),
+            sensing,
         }
     }
 
@@ -838,7 +1486,7 @@ impl<'w> RecordingWriter<'w> {
         self.rows.begin(Some(agent.name()), Some(map.name()), &id);
         let mut step = 0u64;
         let rows = &mut self.rows;
-        super::record_with(map, agent, start, steps, seed, |p, o| {
+        super::record_sensed(map, agent, self.sensing, start, steps, seed, |p, o| {
             visit(p);
             rows.row(step, Some(p), o)?;
             step += 1;
@@ -946,9 +1594,9 @@ mod tests {
             "required column 'right' missing: expected a header",
         );
         assert_err(
-            &err("up,down,left,right,action\n", None),
+            &err("step,up,down,left,right\n", None),
             1,
-            "required column 'step' missing",
+            "required column 'action' missing",
         );
         assert_err(
             &err("step,row,up,down,left,right,action\n", None),
