@@ -350,6 +350,8 @@ pub struct TraceReader<'m, R: Read> {
     episodes: HashMap<Vec<u8>, usize>,
     /// A bit column held a range3 value ('2-3', '4+'): the file may be range3's.
     range3_values: bool,
+    /// A strict read met a value its schema does not list.
+    value_refused: bool,
 }
 
 impl<'m> TraceReader<'m, File> {
@@ -443,6 +445,7 @@ impl<'m, R: Read> TraceReader<'m, R> {
             current_episode: Vec::new(),
             episodes: HashMap::new(),
             range3_values: false,
+            value_refused: false,
         })
     }
 
@@ -598,6 +601,7 @@ impl<'m, R: Read> TraceReader<'m, R> {
                     match g.values[k].get(field) {
                         Some(&c) => code = code * radix + c,
                         None if g.strict => {
+                            self.value_refused = true;
                             let f = &g.schema.features()[k];
                             return Err(Error::at(
                                 &self.file,
@@ -1101,8 +1105,11 @@ fn read_report<R: Read>(
                 features: None,
                 schema: None,
             };
-            if let Ok(again) = read_strict(open()?, file, &range3, Sensor::Range3) {
-                return Ok(again);
+            // Values all range3's make it a range3 file, whose own errors (steps, map) then count.
+            match read_strict(open()?, file, &range3, Sensor::Range3) {
+                Ok(again) => return Ok(again),
+                Err((e, false)) => return Err(e),
+                Err((_, true)) => {}
             }
         }
         return Err(e);
@@ -1122,19 +1129,24 @@ fn read_report<R: Read>(
     })
 }
 
-/// Reads a file as a built-in sensor's, every value one of the sensor's.
+/// Reads a file as a built-in sensor's, every value one of the sensor's; an error says whether a
+/// value was not.
 fn read_strict<R: Read>(
     input: R,
     file: String,
     options: &TraceOptions,
     sensor: Sensor,
-) -> Result<ReadReport> {
+) -> std::result::Result<ReadReport, (Error, bool)> {
     let schema = Arc::new(sensor.schema());
-    let mut reader = TraceReader::build(input, file, &options.clone().with_schema(Some(schema)))?;
+    let mut reader = TraceReader::build(input, file, &options.clone().with_schema(Some(schema)))
+        .map_err(|e| (e, true))?;
     if let Features::Given(g) = &mut reader.columns.features {
         g.strict = true;
     }
-    let traces = reader.by_ref().collect::<Result<Vec<_>>>()?;
+    let traces = reader
+        .by_ref()
+        .collect::<Result<Vec<_>>>()
+        .map_err(|e| (e, reader.value_refused))?;
     Ok(ReadReport {
         schema: reader.schema(),
         unseen_values: 0,
@@ -1994,5 +2006,225 @@ mod tests {
             1,
             "this starts like JSON (an lfo model file?), not a trace",
         );
+    }
+
+    /// The hand-written foreign trace of issue 9: three features of `yes/no`-like values.
+    const FOREIGN: &str = "step,bump,cliff,dirt,action,episode\n\
+                           0,no,no,none,fwd,a\n\
+                           1,yes,no,some,turn_l,a\n\
+                           2,no,yes,lots,turn_r,a\n\
+                           0,no,no,some,fwd,b\n";
+
+    const FOREIGN_SCHEMA: &str = "name = \"robot\"\nactions = [\"fwd\", \"turn_l\", \"turn_r\"]\n\
+                                  [[features]]\nname = \"bump\"\nvalues = [\"no\", \"yes\"]\n\
+                                  [[features]]\nname = \"cliff\"\nvalues = [\"no\", \"yes\"]\n\
+                                  [[features]]\nname = \"dirt\"\nvalues = [\"none\", \"some\", \"lots\"]\n";
+
+    fn robot() -> Arc<Schema> {
+        Arc::new(Schema::from_toml(FOREIGN_SCHEMA, "robot.toml").unwrap())
+    }
+
+    fn with(text: &str, options: &TraceOptions) -> Result<ReadReport> {
+        read_traces_str_with(text, "t.csv", options)
+    }
+
+    fn schema_opt(s: Arc<Schema>) -> TraceOptions<'static> {
+        TraceOptions::default().with_schema(Some(s))
+    }
+
+    fn codes(t: &Trace) -> Vec<(u32, u8)> {
+        t.observations
+            .iter()
+            .map(|o| (o.perception.code(), o.action.code()))
+            .collect()
+    }
+
+    #[test]
+    fn a_foreign_trace_infers_its_schema_with_values_and_actions_sorted() {
+        let r = with(FOREIGN, &TraceOptions::default()).unwrap();
+        let s = &r.schema;
+        let names: Vec<&str> = s.features().iter().map(|f| f.name.as_str()).collect();
+        assert_eq!(names, ["bump", "cliff", "dirt"]);
+        assert_eq!(s.features()[0].values, ["no", "yes"]);
+        assert_eq!(s.features()[2].values, ["lots", "none", "some"]);
+        assert_eq!(s.action_names(), ["fwd", "turn_l", "turn_r"]);
+        assert_eq!((r.traces.len(), r.unseen_values), (2, 0));
+        // Mixed radix 2 x 2 x 3, bump most significant: (no,no,none) = 0*6 + 0*3 + 1 = 1,
+        // (yes,no,some) = 6 + 0 + 2 = 8, (no,yes,lots) = 0 + 3 + 0 = 3, (no,no,some) = 2.
+        assert_eq!(codes(&r.traces[0]), [(1, 0), (8, 1), (3, 2)]);
+        assert_eq!(codes(&r.traces[1]), [(2, 0)]);
+        assert!(r.traces.iter().all(|t| Arc::ptr_eq(&t.schema, &r.schema)));
+        // Streaming cannot infer: it says what to give.
+        let e = TraceReader::new(FOREIGN.as_bytes(), "t.csv", None).err().unwrap();
+        assert_err(&e, 1, "needs its schema (--schema FILE)");
+    }
+
+    #[test]
+    fn integer_values_sort_numerically_and_step_is_optional() {
+        let text = "dist,action\n10,a\n9,b\n-1,a\n10,c\n";
+        let r = with(text, &TraceOptions::default()).unwrap();
+        assert_eq!(r.schema.features()[0].values, ["-1", "9", "10"]);
+        assert_eq!(codes(&r.traces[0]), [(2, 0), (1, 1), (0, 0), (2, 2)]);
+        // One integer-looking value among words: all are words, sorted as text.
+        let r = with("dist,action\n10,a\nfar,a\n9,a\n", &TraceOptions::default()).unwrap();
+        assert_eq!(r.schema.features()[0].values, ["10", "9", "far"]);
+    }
+
+    #[test]
+    fn a_foreign_trace_read_with_its_schema_counts_unseen_values() {
+        let r = with(FOREIGN, &schema_opt(robot())).unwrap();
+        assert_eq!(r.schema.name(), "robot");
+        // dirt none,some,lots: (no,no,none) = 0, (yes,no,some) = 7, (no,yes,lots) = 5.
+        assert_eq!(codes(&r.traces[0]), [(0, 0), (7, 1), (5, 2)]);
+        assert_eq!(r.unseen_values, 0);
+        let odd = FOREIGN.replace("1,yes,no,some", "1,maybe,no,mud");
+        let r = with(&odd, &schema_opt(robot())).unwrap();
+        assert_eq!(r.unseen_values, 2, "two values on one row count twice");
+        assert_eq!(r.traces[0].observations[1].perception, r.schema.unknown());
+        assert_eq!(r.traces[0].observations[1].action, Action::new(1));
+        // The streaming reader agrees.
+        let mut reader =
+            TraceReader::with_options(odd.as_bytes(), "t.csv", &schema_opt(robot())).unwrap();
+        let traces: Vec<Trace> = reader.by_ref().collect::<Result<_>>().unwrap();
+        assert_eq!((traces, reader.unseen_values()), (r.traces, 2));
+    }
+
+    #[test]
+    fn a_schema_refuses_unknown_actions_and_columns_it_lacks_or_does_not_know() {
+        let bad_action = FOREIGN.replace("2,no,yes,lots,turn_r", "2,no,yes,lots,jump");
+        let e = with(&bad_action, &schema_opt(robot())).unwrap_err();
+        assert_err(
+            &e,
+            4,
+            "action 'jump' is not one of fwd, turn_l, turn_r (the actions of schema 'robot')",
+        );
+        let lacking = "step,bump,cliff,action\n0,no,no,fwd\n";
+        let e = with(lacking, &schema_opt(robot())).unwrap_err();
+        assert_err(&e, 1, "column 'dirt' missing: schema 'robot' needs");
+        let extra = "step,bump,cliff,dirt,wheel,action\n0,no,no,none,1,fwd\n";
+        let e = with(extra, &schema_opt(robot())).unwrap_err();
+        assert_err(&e, 1, "column 'wheel' is not a feature of schema 'robot'");
+        // --features leaves the extra column out.
+        let names = ["bump", "cliff", "dirt"].map(String::from).to_vec();
+        let r = with(extra, &schema_opt(robot()).with_features(Some(names))).unwrap();
+        assert_eq!(codes(&r.traces[0]), [(0, 0)]);
+        // A bits4 model's schema refuses a ring8 file, naming the columns.
+        let ring8 = "up,down,left,right,up_left,up_right,down_left,down_right,action\n\
+                     0,0,0,0,0,0,0,0,up\n";
+        let e = with(ring8, &schema_opt(bits4_schema())).unwrap_err();
+        assert_err(&e, 1, "has features 'up_left', 'up_right'");
+    }
+
+    #[test]
+    fn features_name_the_columns() {
+        let text = "step,a,b,note,action\n0,x,1,hello,go\n1,y,2,bye,stop\n";
+        let all = with(text, &TraceOptions::default()).unwrap();
+        assert_eq!(all.schema.features().len(), 3, "every non-reserved column");
+        let picked = TraceOptions::default().with_features(Some(vec!["b".into(), "a".into()]));
+        let r = with(text, &picked).unwrap();
+        let names: Vec<&str> = r.schema.features().iter().map(|f| f.name.as_str()).collect();
+        assert_eq!(names, ["b", "a"], "in the order --features gives");
+        assert_eq!(codes(&r.traces[0]), [(0, 0), (3, 1)]);
+        let missing = TraceOptions::default().with_features(Some(vec!["c".into()]));
+        assert_err(
+            &with(text, &missing).unwrap_err(),
+            1,
+            "column 'c' (named by --features) missing: the file has a, b, note",
+        );
+        let reserved = TraceOptions::default().with_features(Some(vec!["step".into()]));
+        assert_err(&with(text, &reserved).unwrap_err(), 1, "names 'step'");
+        assert_err(
+            &with("step,action\n0,up\n", &TraceOptions::default()).unwrap_err(),
+            1,
+            "no feature column",
+        );
+        // The thesis's columns named explicitly are still the thesis's schema.
+        let bits = TraceOptions::default()
+            .with_features(Some(BIT_NAMES.iter().map(|b| b.to_string()).collect()));
+        let r = with(&format!("{HEADER}0,1,1,1,0,1,0,right\n"), &bits).unwrap();
+        assert!(r.schema.is_bits4());
+        assert_eq!(codes(&r.traces[0]), [(10, Action::RIGHT.code())]);
+    }
+
+    #[test]
+    fn inference_errors_name_their_line() {
+        let e = with("f,action\na,x\n,y\n", &TraceOptions::default()).unwrap_err();
+        assert_err(&e, 3, "feature 'f' is empty");
+        let many: String = (0..17).map(|i| format!("a,act{i}\n")).collect();
+        let e = with(&format!("f,action\n{many}"), &TraceOptions::default()).unwrap_err();
+        assert_err(&e, 18, "at most 16 actions");
+    }
+
+    #[test]
+    fn foreign_traces_round_trip() {
+        for options in [TraceOptions::default(), schema_opt(robot())] {
+            let r = with(FOREIGN, &options).unwrap();
+            let mut out = Vec::new();
+            write_traces_to(&mut out, &r.traces).unwrap();
+            let text = String::from_utf8(out).unwrap();
+            assert!(text.starts_with("step,bump,cliff,dirt,action,episode\n0,no,no,none,fwd,a\n"));
+            let back = with(&text, &options).unwrap();
+            assert_eq!(back.traces, r.traces);
+        }
+        // The unknown perception has no value to write.
+        let odd = FOREIGN.replace("1,yes,no,some", "1,maybe,no,some");
+        let r = with(&odd, &schema_opt(robot())).unwrap();
+        let mut out = Vec::new();
+        let e = write_traces_to(&mut out, &r.traces).unwrap_err();
+        assert!(e.to_string().contains("trace 0, step 1 has a perception outside"), "{e}");
+        assert!(out.is_empty());
+        // Two schemas in one file are refused.
+        let bits = Trace::default();
+        let e = write_traces_to(&mut out, &[r.traces[1].clone(), bits]).unwrap_err();
+        assert!(e.to_string().contains("differs"), "{e}");
+    }
+
+    #[test]
+    fn ring8_and_range3_recordings_read_back_as_their_sensor() {
+        let map = &crate::world::training_maps()[1];
+        for sensor in [Sensor::Ring8, Sensor::Range3] {
+            let mut agent = crate::agents::StrategyKind::RND_WALK.build(0);
+            let sensing = Sensing {
+                acts_on: Sensor::Bits4,
+                records: sensor,
+            };
+            let trace = super::super::record_sensing(map, &mut agent, sensing, None, 2000, 5)
+                .unwrap();
+            let mut text = Vec::new();
+            write_traces_to(&mut text, std::slice::from_ref(&trace)).unwrap();
+            let text = String::from_utf8(text).unwrap();
+            let r = with(&text, &TraceOptions::map(Some(map))).unwrap();
+            assert_eq!(*r.schema, sensor.schema(), "{sensor}");
+            assert_eq!(r.traces, vec![trace.clone()], "{sensor}");
+            // A recording streamed to a file is the same bytes.
+            let mut streamed = Vec::new();
+            let mut w = RecordingWriter::with_sensing(&mut streamed, "<out>", false, sensing);
+            w.record(map, &mut agent, None, 2000, 5, None, |_| {}).unwrap();
+            w.finish().unwrap();
+            assert!(streamed == text.as_bytes(), "{sensor}");
+            // A perception the map contradicts is found with the sensor's own view.
+            let first = text.lines().nth(1).unwrap();
+            let fields: Vec<&str> = first.split(',').collect();
+            let flipped = match (sensor, fields[3 + 4]) {
+                (Sensor::Ring8, "0") => "1",
+                (Sensor::Ring8, _) => "0",
+                (_, "1") => "4+",
+                _ => "1",
+            };
+            let mut changed = fields.clone();
+            changed[3 + 4] = if sensor == Sensor::Ring8 { flipped } else { fields[7] };
+            changed[6] = if sensor == Sensor::Range3 { flipped } else { fields[6] };
+            let broken = text.replacen(first, &changed.join(","), 1);
+            let e = with(&broken, &TraceOptions::map(Some(map))).unwrap_err();
+            assert_err(&e, 2, "perception contradicts the map");
+        }
+        // A range3 value among bits4's, and values neither sensor has, keep the thesis's error.
+        let mixed = format!("{HEADER}0,1,1,1,0,4+,0,right\n1,1,2,0,1,1,0,up\n");
+        let e = with(&mixed, &TraceOptions::default()).unwrap_err();
+        assert_err(&e, 2, "perception bit 'left' is '4+': expected 0 or 1");
+        let ring8_bad = "up,down,left,right,up_left,up_right,down_left,down_right,action\n\
+                         0,0,0,0,0,0,2,0,up\n";
+        let e = with(ring8_bad, &TraceOptions::default()).unwrap_err();
+        assert_err(&e, 2, "feature 'down_left' is '2': expected one of 0, 1");
     }
 }
