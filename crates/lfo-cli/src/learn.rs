@@ -8,11 +8,64 @@ use lfo::eval::{mc_distance, predictive_accuracy};
 use lfo::learn::{
     AnyModel, Encoding, LearnerKind, LearnerSettings, LearnerSpec, fast_agent, train,
 };
-use lfo::trace::{Trace, read_traces};
-use lfo::world::{Pos, load_map};
+use lfo::trace::{ReadReport, Sensing, Trace, TraceOptions, read_traces_with};
+use lfo::world::{Pos, Schema, Sensor, load_map};
 use rand::SeedableRng;
 use serde_json::json;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// How a command reads trace files of any schema (docs/formats.md, "Trace files").
+#[derive(Args, Clone, Default)]
+pub struct SchemaArgs {
+    /// The trace's feature columns, e.g. `--features bump,cliff,dirt` (other columns are ignored;
+    /// default: every column but step, episode, action, row, col, strategy, map, behaviour).
+    #[arg(long, value_delimiter = ',', value_name = "A,B,C")]
+    features: Option<Vec<String>>,
+    /// A schema file (TOML: name, actions, [[features]] name and values) the traces follow; a value
+    /// it does not list reads as "unknown" (counted in `unseen_values`).
+    #[arg(long, value_name = "FILE")]
+    schema: Option<PathBuf>,
+}
+
+impl SchemaArgs {
+    /// The options to read a trace with: `--schema`'s, else `model`'s schema (the one a model was
+    /// trained on), checked to agree when both are given.
+    pub fn options(&self, model: Option<(&Schema, &str)>) -> Result<TraceOptions<'static>> {
+        let file = match &self.schema {
+            Some(path) => Some(Arc::new(Schema::read(path)?)),
+            None => None,
+        };
+        let schema = match (file, model) {
+            (Some(f), Some((m, name))) => {
+                if let Some(d) = m.difference(&f) {
+                    bail!("--schema does not match model {name}: {d}");
+                }
+                Some(f)
+            }
+            (Some(f), None) => Some(f),
+            (None, Some((m, _))) => Some(Arc::new(m.clone())),
+            (None, None) => None,
+        };
+        Ok(TraceOptions::default()
+            .with_schema(schema)
+            .with_features(self.features.clone()))
+    }
+}
+
+/// Reads a trace file with `options`, noting on stderr values the schema does not list.
+pub fn read_trace_file(path: &Path, options: &TraceOptions) -> Result<ReadReport> {
+    let report = read_traces_with(path, options)?;
+    if report.unseen_values > 0 {
+        eprintln!(
+            "note: {}: {} feature values that schema '{}' does not list read as 'unknown'",
+            path.display(),
+            report.unseen_values,
+            report.schema.name()
+        );
+    }
+    Ok(report)
+}
 
 #[derive(Args)]
 pub struct TrainArgs {
@@ -36,6 +89,8 @@ pub struct TrainArgs {
     /// Where to write the model (JSON).
     #[arg(long)]
     out: PathBuf,
+    #[command(flatten)]
+    schema: SchemaArgs,
     /// Trace files in the spec's format, from any simulator or robot; every episode is used.
     #[arg(required = true)]
     traces: Vec<PathBuf>,
@@ -90,10 +145,32 @@ fn learner_settings(kind: LearnerKind, params: &[String]) -> Result<LearnerSetti
     })
 }
 
-fn read_all(paths: &[PathBuf]) -> Result<Vec<Trace>> {
-    let mut traces = Vec::new();
+/// Every trace of every file, all of one schema (the first file's when none is given).
+fn read_all(paths: &[PathBuf], schema: &SchemaArgs) -> Result<Vec<Trace>> {
+    let options = schema.options(None)?;
+    let mut traces: Vec<Trace> = Vec::new();
+    let mut first: Option<(Arc<Schema>, &Path)> = None;
     for p in paths {
-        traces.extend(read_traces(p, None)?);
+        let report = read_trace_file(p, &options)?;
+        match &first {
+            None => first = Some((report.schema.clone(), p)),
+            Some((s, f)) => {
+                if let Some(d) = s.difference(&report.schema) {
+                    bail!(
+                        "{} cannot be trained on with {}: {d} (give --schema FILE to fix the \
+                         features, values and actions of every file)",
+                        p.display(),
+                        f.display()
+                    );
+                }
+            }
+        }
+        // One shared schema, so that the traces agree by pointer as well as by value.
+        let shared = first.as_ref().map(|(s, _)| s.clone()).expect("set above");
+        traces.extend(report.traces.into_iter().map(|t| Trace {
+            schema: shared.clone(),
+            ..t
+        }));
     }
     if traces.iter().all(|t| t.is_empty()) {
         bail!(
@@ -115,7 +192,7 @@ pub fn train_cmd(a: TrainArgs) -> Result<()> {
     let settings = learner_settings(kind, &a.params)?;
     let mut outputs = Outputs::new(a.traces.iter().map(PathBuf::as_path));
     outputs.declare(&a.out)?;
-    let traces = read_all(&a.traces)?;
+    let traces = read_all(&a.traces, &a.schema)?;
     let label = a.label.clone().unwrap_or_else(|| {
         let mut labels: Vec<&str> = traces
             .iter()
@@ -179,17 +256,49 @@ pub fn run_cmd(a: RunArgs) -> Result<()> {
         outputs.declare(path)?;
         crate::check_drawable(&map, a.steps)?;
     }
+    let schema = model.schema();
+    let Some(sensor) = Sensor::of_schema(&schema) else {
+        bail!(
+            "lfo run needs a built-in sensor (bits4, ring8, range3): model '{}' was trained on \
+             schema '{}'",
+            model.label(),
+            schema.name()
+        );
+    };
     let mut agent = fast_agent(&model, a.seed);
-    let path = crate::simulate::stage_recording(
-        &mut outputs,
-        &a.out,
-        &map,
-        &mut agent,
-        a.start,
-        a.steps,
-        a.seed,
-        a.png.is_some(),
-    )?;
+    let path = if sensor == Sensor::Bits4 {
+        crate::simulate::stage_recording(
+            &mut outputs,
+            &a.out,
+            &map,
+            &mut agent,
+            a.start,
+            a.steps,
+            a.seed,
+            a.png.is_some(),
+        )?
+    } else {
+        // The clone acts on the sensor it was trained on, and the trace records that sensor.
+        let mut path = Vec::new();
+        let name = a.out.display().to_string();
+        let keep_path = a.png.is_some();
+        let staged = lfo::fsio::stage(&a.out, |w| {
+            let mut writer = lfo::trace::RecordingWriter::with_sensing(
+                w,
+                &name,
+                false,
+                Sensing::same(sensor),
+            );
+            writer.record(&map, &mut agent, a.start, a.steps, a.seed, None, |p| {
+                if keep_path {
+                    path.push(p);
+                }
+            })?;
+            writer.finish()
+        })?;
+        outputs.stage(staged);
+        path
+    };
     if let Some(png) = &a.png {
         let title = format!(
             "clone '{}' on {}, {} steps",
@@ -220,12 +329,15 @@ pub enum EvaluateCommand {
         /// A trained model.
         #[arg(long)]
         model: PathBuf,
-        /// The trace to predict (every episode; contexts restart in each).
+        /// The trace to predict (every episode; contexts restart in each), read with the model's
+        /// schema.
         trace: PathBuf,
+        #[command(flatten)]
+        schema: SchemaArgs,
         /// Seed of the samples of a stochastic model.
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        /// Print {"accuracy", "expected_accuracy", "n"} as JSON.
+        /// Print {"accuracy", "expected_accuracy", "n", "unseen_values"} as JSON.
         #[arg(long)]
         json: bool,
     },
@@ -235,6 +347,8 @@ pub enum EvaluateCommand {
         clone: PathBuf,
         /// The original agent's trace T'.
         agent: PathBuf,
+        #[command(flatten)]
+        schema: SchemaArgs,
         /// Print {"mc_distance", "n", "m"} as JSON.
         #[arg(long)]
         json: bool,
@@ -242,13 +356,16 @@ pub enum EvaluateCommand {
 }
 
 /// All episodes of a file as one trace (for the metrics that pool observations).
-fn pooled(path: &Path) -> Result<Trace> {
-    let observations: Vec<_> = read_traces(path, None)?
+fn pooled(path: &Path, options: &TraceOptions) -> Result<Trace> {
+    let report = read_trace_file(path, options)?;
+    let observations: Vec<_> = report
+        .traces
         .into_iter()
         .flat_map(|t| t.observations)
         .collect();
     Ok(Trace {
         observations,
+        schema: report.schema,
         ..Trace::default()
     })
 }
@@ -258,11 +375,16 @@ pub fn evaluate_cmd(cmd: EvaluateCommand) -> Result<()> {
         EvaluateCommand::Accuracy {
             model,
             trace,
+            schema,
             seed,
             json,
         } => {
-            let model = AnyModel::load(&model)?;
-            let traces = read_traces(&trace, None)?;
+            let path = model;
+            let model = AnyModel::load(&path)?;
+            let name = path.display().to_string();
+            let options = schema.options(Some((&model.schema(), &name)))?;
+            let report = read_trace_file(&trace, &options)?;
+            let traces = report.traces;
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
             let (mut hits, mut expected, mut n) = (0.0, 0.0, 0usize);
             let mut stochastic = false;
@@ -283,7 +405,12 @@ pub fn evaluate_cmd(cmd: EvaluateCommand) -> Result<()> {
             if json {
                 println!(
                     "{}",
-                    json!({ "accuracy": accuracy, "expected_accuracy": expected, "n": n })
+                    json!({
+                        "accuracy": accuracy,
+                        "expected_accuracy": expected,
+                        "n": n,
+                        "unseen_values": report.unseen_values
+                    })
                 );
             } else {
                 println!("accuracy {accuracy:.4} over {n} steps");
@@ -292,11 +419,25 @@ pub fn evaluate_cmd(cmd: EvaluateCommand) -> Result<()> {
                 }
             }
         }
-        EvaluateCommand::McDistance { clone, agent, json } => {
-            let t = pooled(&clone)?;
-            let t2 = pooled(&agent)?;
+        EvaluateCommand::McDistance {
+            clone,
+            agent,
+            schema,
+            json,
+        } => {
+            let options = schema.options(None)?;
+            let t = pooled(&clone, &options)?;
+            let t2 = pooled(&agent, &options)?;
             if t.is_empty() {
                 bail!("{}: no observations", clone.display());
+            }
+            if let Some(d) = t2.schema.difference(&t.schema) {
+                bail!(
+                    "{} and {} cannot be compared: {d} (give --schema FILE to read both with one \
+                     schema)",
+                    clone.display(),
+                    agent.display()
+                );
             }
             let h = mc_distance(&t, &t2);
             if json {

@@ -5,7 +5,7 @@ use clap::Args;
 use lfo::agents::Behaviour as _;
 use lfo::eval::{DistanceSetting, Divisor, LogBase, online_recognition, recognize};
 use lfo::learn::{AnyModel, LearnerKind, SequenceModel};
-use lfo::trace::read_traces;
+use crate::learn::{SchemaArgs, read_trace_file};
 use serde_json::{Map, Value, json};
 use std::path::PathBuf;
 
@@ -17,6 +17,8 @@ pub struct RecognizeArgs {
     /// The trace to recognise (any trace file in the spec's format). Each episode is recognised
     /// on its own.
     trace: PathBuf,
+    #[command(flatten)]
+    schema: SchemaArgs,
     /// Also compute the posterior over the candidates after every observation (uniform prior).
     #[arg(long)]
     online: bool,
@@ -30,7 +32,8 @@ pub struct RecognizeArgs {
     /// (`transitions`, what the thesis's tables imply).
     #[arg(long, default_value = "observations", value_parser = ["observations", "transitions"])]
     divisor: String,
-    /// Print one JSON object per episode: {"answer", "distances", "observations", ...}.
+    /// Print one JSON object per episode: {"answer", "distances", "observations", "unseen_values",
+    /// ...} (`unseen_values` counts the whole file's).
     #[arg(long)]
     json: bool,
 }
@@ -93,7 +96,23 @@ pub fn run(a: RecognizeArgs) -> Result<()> {
             Divisor::Observations
         },
     };
-    let traces = read_traces(&a.trace, None)?;
+    // Every candidate scores the trace in its own schema: they must share one.
+    let schema = loaded[0].schema();
+    for (m, path) in loaded.iter().zip(&a.models).skip(1) {
+        if let Some(d) = schema.difference(&m.schema()) {
+            bail!(
+                "{} and {} were trained on different schemas: {}",
+                a.models[0].display(),
+                path.display(),
+                d.replace("the trace's schema", "the second's schema")
+                    .replace("the model's", "the first's")
+            );
+        }
+    }
+    let name = a.models[0].display().to_string();
+    let options = a.schema.options(Some((&schema, &name)))?;
+    let report = read_trace_file(&a.trace, &options)?;
+    let traces = report.traces;
     if traces.is_empty() {
         bail!("{}: no observations to recognise", a.trace.display());
     }
@@ -112,6 +131,7 @@ pub fn run(a: RecognizeArgs) -> Result<()> {
                 "observations": r.observations,
                 "tied": r.tied,
                 "episode": trace.meta.episode,
+                "unseen_values": report.unseen_values,
             });
             if let Some(o) = &online {
                 let settles: Map<String, Value> = o
