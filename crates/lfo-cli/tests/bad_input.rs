@@ -515,3 +515,30 @@ fn outputs_get_the_permissions_of_the_umask() {
     run("022", &out);
     assert_eq!(mode(&out), 0o600);
 }
+
+#[test]
+fn bad_schema_files_and_feature_lists_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = |n: &str| dir.path().join(n).display().to_string();
+    std::fs::write(path("t.csv"), "step,bump,action\n0,no,fwd\n1,yes,fwd\n").unwrap();
+    std::fs::write(path("bad.toml"), "name = \"x\"\nactions = [\"fwd\"]\n").unwrap();
+    let e = refusal(
+        lfo()
+            .args(["evaluate", "mc-distance", "--schema", &path("bad.toml")])
+            .args([path("t.csv"), path("t.csv")]),
+    );
+    assert!(e.contains("bad.toml") && e.contains("bad schema"), "{e}");
+    let e = refusal(
+        lfo()
+            .args(["evaluate", "mc-distance", "--features", "bump,dirt"])
+            .args([path("t.csv"), path("t.csv")]),
+    );
+    assert!(e.contains("t.csv:1: column 'dirt' (named by --features) missing"), "{e}");
+    let e = refusal(
+        lfo()
+            .args(["train", "--out", &path("m.json"), "--features", "step"])
+            .arg(path("t.csv")),
+    );
+    assert!(e.contains("--features names 'step'"), "{e}");
+    assert!(!dir.path().join("m.json").exists());
+}

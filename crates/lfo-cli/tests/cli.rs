@@ -577,3 +577,83 @@ fn configs_round_trip_and_bad_ones_name_the_line() {
     assert!(e.contains("testing group"), "{e}");
     assert!(!dir.path().join("o").exists());
 }
+
+/// The hand-written foreign trace of issue 9 and its schema.
+const FOREIGN: &str = "step,bump,cliff,dirt,action\n0,no,no,none,fwd\n1,yes,no,some,turn_l\n\
+                       2,no,yes,lots,turn_r\n3,no,no,some,fwd\n4,yes,no,none,turn_l\n";
+const FOREIGN_SCHEMA: &str = "name = \"robot\"\nactions = [\"fwd\", \"turn_l\", \"turn_r\"]\n\
+                              [[features]]\nname = \"bump\"\nvalues = [\"no\", \"yes\"]\n\
+                              [[features]]\nname = \"cliff\"\nvalues = [\"no\", \"yes\"]\n\
+                              [[features]]\nname = \"dirt\"\nvalues = [\"none\", \"some\", \"lots\"]\n";
+
+// Training on the foreign trace end to end (train -> recognize -> evaluate with its model's schema)
+// needs the learners that state their schema; it is left to the merge of the learners' branches.
+#[test]
+fn foreign_traces_are_compared_and_refused_by_models_of_another_schema() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |n: &str| dir.path().join(n).display().to_string();
+    std::fs::write(d("f.csv"), FOREIGN).unwrap();
+    // The same robot on another day: one value the first file never shows.
+    std::fs::write(d("g.csv"), FOREIGN.replace("2,no,yes,lots", "2,no,yes,none")).unwrap();
+    std::fs::write(d("robot.toml"), FOREIGN_SCHEMA).unwrap();
+
+    // Monte Carlo distance of two foreign traces inferred alike.
+    let h = json_of(lfo().args(["evaluate", "mc-distance", "--json"]).args([d("f.csv"), d("f.csv")]));
+    assert_eq!((h["n"].as_u64(), h["m"].as_u64()), (Some(5), Some(5)));
+    // Inferred separately, the two files have different value lists: the message names them.
+    let e = stderr_of_failure(
+        lfo().args(["evaluate", "mc-distance"]).args([d("f.csv"), d("g.csv")]),
+    );
+    assert!(e.contains("feature 'dirt' has values"), "{e}");
+    assert!(e.contains("--schema FILE"), "{e}");
+    let h = json_of(
+        lfo()
+            .args(["evaluate", "mc-distance", "--json", "--schema", &d("robot.toml")])
+            .args([d("f.csv"), d("g.csv")]),
+    );
+    assert!(h["mc_distance"].as_f64().unwrap() > 0.0, "{h}");
+
+    // A model of the thesis's schema refuses the foreign trace, naming a column it needs.
+    let model = d("m.json");
+    lfo()
+        .args(["train", "--learner", "pfa", "--out", &model])
+        .arg(fixture("valid/three_episodes.csv"))
+        .assert()
+        .success();
+    for cmd in [
+        vec!["evaluate", "accuracy", "--model", &model],
+        vec!["recognize", "--model", &model],
+    ] {
+        let e = stderr_of_failure(lfo().args(&cmd).arg(d("f.csv")));
+        assert!(e.contains("f.csv:1: required column 'up' missing"), "{e}");
+        // A ring8 trace has the thesis's columns and more: the difference is named.
+        let ring8 = "up,down,left,right,up_left,up_right,down_left,down_right,action\n\
+                     1,0,1,0,1,1,1,0,down\n";
+        std::fs::write(d("r8.csv"), ring8).unwrap();
+        let e = stderr_of_failure(lfo().args(&cmd).arg(d("r8.csv")));
+        assert!(
+            e.contains("schema 'ring8' differs from the model's 'bits4'")
+                && e.contains("has features 'up_left'"),
+            "{e}"
+        );
+        // --schema must be the model's.
+        let e = stderr_of_failure(
+            lfo().args(&cmd).args(["--schema", &d("robot.toml"), &d("f.csv")]),
+        );
+        assert!(e.contains("--schema does not match model"), "{e}");
+    }
+    // The JSON of both commands counts values the model's schema does not list (none here).
+    let trace = fixture("valid/three_episodes.csv");
+    let acc = json_of(lfo().args(["evaluate", "accuracy", "--json", "--model", &model, &trace]));
+    assert_eq!(acc["unseen_values"], 0, "{acc}");
+    let out = stdout(lfo().args(["recognize", "--json", "--model", &model, &trace]));
+    let first: serde_json::Value = serde_json::from_str(out.lines().next().unwrap()).unwrap();
+    assert_eq!(first["unseen_values"], 0, "{first}");
+    // --features picks the feature columns of a thesis file too.
+    let acc2 = json_of(
+        lfo()
+            .args(["evaluate", "accuracy", "--json", "--model", &model])
+            .args(["--features", "up,down,left,right", &trace]),
+    );
+    assert_eq!(acc2["accuracy"], acc["accuracy"]);
+}
