@@ -157,3 +157,100 @@ proptest! {
         }
     }
 }
+
+/// A random schema: 1-12 features of 2-6 values each (words, integers, or both), 2-9 actions.
+fn schema() -> impl Strategy<Value = lfo::world::Schema> {
+    let values = prop::collection::btree_set("[a-z0-9]{1,3}", 2..=6);
+    (
+        prop::collection::vec(values, 1..=12),
+        prop::collection::btree_set("[a-z][a-z_0-9]{0,4}", 2..=9),
+    )
+        .prop_map(|(features, actions)| {
+            let features = features
+                .into_iter()
+                .enumerate()
+                .map(|(i, values)| lfo::world::Feature {
+                    name: format!("f{i}"),
+                    values: values.into_iter().collect(),
+                })
+                .collect();
+            lfo::world::Schema::new("random", features, actions.into_iter().collect()).unwrap()
+        })
+}
+
+/// A random schema and traces of it, with positions or not.
+fn schema_traces() -> impl Strategy<Value = (std::sync::Arc<lfo::world::Schema>, Vec<Trace>)> {
+    schema().prop_flat_map(|s| {
+        let s = std::sync::Arc::new(s);
+        let (xs, ys) = (s.perception_count(), s.action_count() as u8);
+        let observation = (0..xs, 0..ys)
+            .prop_map(|(x, y)| Observation::new(Perception::new(x), Action::new(y)));
+        let trace = prop::collection::vec(observation, 1..30);
+        let shared = s.clone();
+        (
+            Just(s),
+            prop::collection::vec(trace, 1..4).prop_map(move |traces| {
+                traces
+                    .into_iter()
+                    .map(|observations| Trace {
+                        schema: shared.clone(),
+                        observations,
+                        positions: None,
+                        meta: TraceMeta::default(),
+                    })
+                    .collect()
+            }),
+        )
+    })
+}
+
+/// Each observation by its names: what a file says, whatever the codes.
+fn named(ts: &[Trace]) -> Vec<Vec<(String, String)>> {
+    ts.iter()
+        .map(|t| {
+            t.observations
+                .iter()
+                .map(|o| {
+                    (
+                        t.schema.perception_text(o.perception),
+                        t.schema.action_name(o.action).to_owned(),
+                    )
+                })
+                .collect()
+        })
+        .collect()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(128))]
+
+    /// Traces of any schema written and read with that schema are the same traces; read without
+    /// it, the inferred schema names the same values and actions on every row.
+    #[test]
+    fn traces_of_random_schemas_round_trip((schema, ts) in schema_traces()) {
+        let mut text = Vec::new();
+        write_traces_to(&mut text, &ts).unwrap();
+        let text = String::from_utf8(text).unwrap();
+        let options = lfo::trace::TraceOptions::default().with_schema(Some(schema.clone()));
+        let r = lfo::trace::read_traces_str_with(&text, "t.csv", &options).unwrap();
+        prop_assert_eq!(r.unseen_values, 0);
+        let expected: Vec<Trace> = ts
+            .iter()
+            .enumerate()
+            .map(|(i, t)| t.clone().labelled(None, None, (ts.len() > 1).then(|| i.to_string()).as_deref()))
+            .collect();
+        prop_assert_eq!(&r.traces, &expected);
+        let streamed: Vec<Trace> = TraceReader::with_options(text.as_bytes(), "t.csv", &options)
+            .unwrap()
+            .collect::<lfo::Result<_>>()
+            .unwrap();
+        prop_assert_eq!(&streamed, &expected);
+
+        let inferred =
+            lfo::trace::read_traces_str_with(&text, "t.csv", &Default::default()).unwrap();
+        prop_assert_eq!(named(&inferred.traces), named(&ts));
+        for (f, g) in inferred.schema.features().iter().zip(schema.features()) {
+            prop_assert!(f.values.iter().all(|v| g.values.contains(v)));
+        }
+    }
+}
