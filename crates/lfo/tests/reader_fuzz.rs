@@ -2,7 +2,8 @@
 //! prints it), traces and maps (mutations of the conformance fixtures) and model files (mutations of
 //! small trained models). No reader may panic, and every refusal names the file.
 //!
-//! Inputs tried per run: 256 configs + 512 traces + 256 maps + 256 models = 1280.
+//! Inputs tried per run: 256 configs + 512 traces + 256 foreign traces + 256 maps + 256 models =
+//! 1536.
 
 use lfo::experiment::ReproduceConfig;
 use lfo::learn::AnyModel;
@@ -205,6 +206,46 @@ proptest! {
             Ok(traces) => {
                 for t in traces {
                     prop_assert!(t.positions.as_ref().is_none_or(|p| p.len() == t.len()));
+                }
+            }
+            Err(err) => names_the_file(&err, "t.csv")?,
+        }
+    }
+}
+
+/// A foreign trace (no thesis column): read by inference, or with its schema.
+const FOREIGN: &str = "step,bump,cliff,dirt,action,episode\n0,no,no,none,fwd,a\n\
+                       1,yes,no,some,turn_l,a\n2,no,yes,lots,turn_r,a\n0,no,no,some,fwd,b\n";
+
+fn foreign_schema() -> std::sync::Arc<lfo::world::Schema> {
+    let f = |n: &str, v: &[&str]| lfo::world::Feature::new(n, v);
+    let features = vec![
+        f("bump", &["no", "yes"]),
+        f("cliff", &["no", "yes"]),
+        f("dirt", &["none", "some", "lots"]),
+    ];
+    let actions = ["fwd", "turn_l", "turn_r"].map(String::from).to_vec();
+    std::sync::Arc::new(lfo::world::Schema::new("robot", features, actions).unwrap())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 256, failure_persistence: None, ..ProptestConfig::default() })]
+
+    #[test]
+    fn mutated_foreign_traces(e in edits(), with_schema in any::<bool>()) {
+        let bytes = mutate(FOREIGN.as_bytes(), &e);
+        let Ok(text) = std::str::from_utf8(&bytes) else { return Ok(()) };
+        let options = lfo::trace::TraceOptions::default()
+            .with_schema(with_schema.then(foreign_schema));
+        match lfo::trace::read_traces_str_with(text, "t.csv", &options) {
+            Ok(r) => {
+                for t in &r.traces {
+                    prop_assert!(std::sync::Arc::ptr_eq(&t.schema, &r.schema));
+                    for o in &t.observations {
+                        let x = o.perception.code();
+                        prop_assert!(x < r.schema.perception_count() || o.perception == r.schema.unknown());
+                        prop_assert!(o.action.index() < r.schema.action_count());
+                    }
                 }
             }
             Err(err) => names_the_file(&err, "t.csv")?,
