@@ -283,12 +283,8 @@ pub fn run_cmd(a: RunArgs) -> Result<()> {
         let name = a.out.display().to_string();
         let keep_path = a.png.is_some();
         let staged = lfo::fsio::stage(&a.out, |w| {
-            let mut writer = lfo::trace::RecordingWriter::with_sensing(
-                w,
-                &name,
-                false,
-                Sensing::same(sensor),
-            );
+            let mut writer =
+                lfo::trace::RecordingWriter::with_sensing(w, &name, false, Sensing::same(sensor));
             writer.record(&map, &mut agent, a.start, a.steps, a.seed, None, |p| {
                 if keep_path {
                     path.push(p);

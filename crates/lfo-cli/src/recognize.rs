@@ -1,11 +1,11 @@
 //! `lfo recognize`: which of the given behaviours made a trace.
 
+use crate::learn::{SchemaArgs, read_trace_file};
 use anyhow::{Result, bail};
 use clap::Args;
 use lfo::agents::Behaviour as _;
 use lfo::eval::{DistanceSetting, Divisor, LogBase, online_recognition, recognize};
 use lfo::learn::{AnyModel, LearnerKind, SequenceModel};
-use crate::learn::{SchemaArgs, read_trace_file};
 use serde_json::{Map, Value, json};
 use std::path::PathBuf;
 

@@ -533,7 +533,10 @@ fn bad_schema_files_and_feature_lists_are_named() {
             .args(["evaluate", "mc-distance", "--features", "bump,dirt"])
             .args([path("t.csv"), path("t.csv")]),
     );
-    assert!(e.contains("t.csv:1: column 'dirt' (named by --features) missing"), "{e}");
+    assert!(
+        e.contains("t.csv:1: column 'dirt' (named by --features) missing"),
+        "{e}"
+    );
     let e = refusal(
         lfo()
             .args(["train", "--out", &path("m.json"), "--features", "step"])

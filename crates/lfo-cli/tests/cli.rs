@@ -594,21 +594,37 @@ fn foreign_traces_are_compared_and_refused_by_models_of_another_schema() {
     let d = |n: &str| dir.path().join(n).display().to_string();
     std::fs::write(d("f.csv"), FOREIGN).unwrap();
     // The same robot on another day: one value the first file never shows.
-    std::fs::write(d("g.csv"), FOREIGN.replace("2,no,yes,lots", "2,no,yes,none")).unwrap();
+    std::fs::write(
+        d("g.csv"),
+        FOREIGN.replace("2,no,yes,lots", "2,no,yes,none"),
+    )
+    .unwrap();
     std::fs::write(d("robot.toml"), FOREIGN_SCHEMA).unwrap();
 
     // Monte Carlo distance of two foreign traces inferred alike.
-    let h = json_of(lfo().args(["evaluate", "mc-distance", "--json"]).args([d("f.csv"), d("f.csv")]));
+    let h = json_of(
+        lfo()
+            .args(["evaluate", "mc-distance", "--json"])
+            .args([d("f.csv"), d("f.csv")]),
+    );
     assert_eq!((h["n"].as_u64(), h["m"].as_u64()), (Some(5), Some(5)));
     // Inferred separately, the two files have different value lists: the message names them.
     let e = stderr_of_failure(
-        lfo().args(["evaluate", "mc-distance"]).args([d("f.csv"), d("g.csv")]),
+        lfo()
+            .args(["evaluate", "mc-distance"])
+            .args([d("f.csv"), d("g.csv")]),
     );
     assert!(e.contains("feature 'dirt' has values"), "{e}");
     assert!(e.contains("--schema FILE"), "{e}");
     let h = json_of(
         lfo()
-            .args(["evaluate", "mc-distance", "--json", "--schema", &d("robot.toml")])
+            .args([
+                "evaluate",
+                "mc-distance",
+                "--json",
+                "--schema",
+                &d("robot.toml"),
+            ])
             .args([d("f.csv"), d("g.csv")]),
     );
     assert!(h["mc_distance"].as_f64().unwrap() > 0.0, "{h}");
@@ -637,9 +653,12 @@ fn foreign_traces_are_compared_and_refused_by_models_of_another_schema() {
             "{e}"
         );
         // --schema must be the model's.
-        let e = stderr_of_failure(
-            lfo().args(&cmd).args(["--schema", &d("robot.toml"), &d("f.csv")]),
-        );
+        let e =
+            stderr_of_failure(
+                lfo()
+                    .args(&cmd)
+                    .args(["--schema", &d("robot.toml"), &d("f.csv")]),
+            );
         assert!(e.contains("--schema does not match model"), "{e}");
     }
     // The JSON of both commands counts values the model's schema does not list (none here).

@@ -183,8 +183,8 @@ fn schema_traces() -> impl Strategy<Value = (std::sync::Arc<lfo::world::Schema>,
     schema().prop_flat_map(|s| {
         let s = std::sync::Arc::new(s);
         let (xs, ys) = (s.perception_count(), s.action_count() as u8);
-        let observation = (0..xs, 0..ys)
-            .prop_map(|(x, y)| Observation::new(Perception::new(x), Action::new(y)));
+        let observation =
+            (0..xs, 0..ys).prop_map(|(x, y)| Observation::new(Perception::new(x), Action::new(y)));
         let trace = prop::collection::vec(observation, 1..30);
         let shared = s.clone();
         (

@@ -151,12 +151,17 @@ impl Columns {
         }
         let get = |name: &str| found.get(name.as_bytes()).copied();
         let required = |name: &str| {
-            get(name)
-                .ok_or_else(|| at(format!("required column '{name}' missing: {EXPECTED_HEADER}")))
+            get(name).ok_or_else(|| {
+                at(format!(
+                    "required column '{name}' missing: {EXPECTED_HEADER}"
+                ))
+            })
         };
         if let Some(list) = &options.features {
             if list.is_empty() {
-                return Err(at("--features names no column: expected at least one".into()));
+                return Err(at(
+                    "--features names no column: expected at least one".into()
+                ));
             }
             let mut named = Vec::new();
             for name in list {
@@ -183,8 +188,8 @@ impl Columns {
         }
         let has = |name: &str| candidates.iter().any(|(n, _)| n == name);
         let ring8 = Sensor::Ring8.schema();
-        let is_ring8_header = candidates.len() == 8
-            && ring8.features().iter().all(|f| has(&f.name));
+        let is_ring8_header =
+            candidates.len() == 8 && ring8.features().iter().all(|f| has(&f.name));
         let bits4 = || -> Result<Features> {
             let mut bits = [0; 4];
             for (slot, name) in bits.iter_mut().zip(BIT_NAMES) {
@@ -871,7 +876,10 @@ impl<'m, R: Read> TraceReader<'m, R> {
                     .zip(&inf.values)
                     .map(|(name, values)| Feature {
                         name: name.clone(),
-                        values: sorted(values).into_iter().map(|i| values[i].clone()).collect(),
+                        values: sorted(values)
+                            .into_iter()
+                            .map(|i| values[i].clone())
+                            .collect(),
                     })
                     .collect();
                 let mut actions = inf.actions.clone();
@@ -1243,7 +1251,9 @@ impl SchemaFields {
     }
 
     fn format(schema: &Schema, x: Perception) -> Vec<u8> {
-        let codes = schema.decode(x).expect("the writer checks every perception");
+        let codes = schema
+            .decode(x)
+            .expect("the writer checks every perception");
         let mut f = vec![b','];
         for (feature, c) in schema.features().iter().zip(codes) {
             push_field(&mut f, &feature.values[c as usize]);
@@ -1385,7 +1395,9 @@ fn write_traces_named(w: &mut dyn Write, traces: &[Trace], file: &str) -> Result
         {
             let name = schema.name();
             let what = if t.observations[step].perception.code() >= perceptions {
-                format!("a perception outside schema '{name}' (an unknown value has no name to write)")
+                format!(
+                    "a perception outside schema '{name}' (an unknown value has no name to write)"
+                )
             } else {
                 format!("an action schema '{name}' does not list")
             };
@@ -1452,7 +1464,12 @@ impl<'w> RecordingWriter<'w> {
 
     /// [`RecordingWriter::new`] for agents that act on `sensing.acts_on`, recorded with
     /// `sensing.records` (the file's schema is the recording sensor's).
-    pub fn with_sensing(w: &'w mut dyn Write, file: &str, episodes: bool, sensing: Sensing) -> Self {
+    pub fn with_sensing(
+        w: &'w mut dyn Write,
+        file: &str,
+        episodes: bool,
+        sensing: Sensing,
+    ) -> Self {
         let layout = Layout {
             positions: true,
             strategy: true,
@@ -2055,7 +2072,9 @@ mod tests {
         assert_eq!(codes(&r.traces[1]), [(2, 0)]);
         assert!(r.traces.iter().all(|t| Arc::ptr_eq(&t.schema, &r.schema)));
         // Streaming cannot infer: it says what to give.
-        let e = TraceReader::new(FOREIGN.as_bytes(), "t.csv", None).err().unwrap();
+        let e = TraceReader::new(FOREIGN.as_bytes(), "t.csv", None)
+            .err()
+            .unwrap();
         assert_err(&e, 1, "needs its schema (--schema FILE)");
     }
 
@@ -2122,7 +2141,12 @@ mod tests {
         assert_eq!(all.schema.features().len(), 3, "every non-reserved column");
         let picked = TraceOptions::default().with_features(Some(vec!["b".into(), "a".into()]));
         let r = with(text, &picked).unwrap();
-        let names: Vec<&str> = r.schema.features().iter().map(|f| f.name.as_str()).collect();
+        let names: Vec<&str> = r
+            .schema
+            .features()
+            .iter()
+            .map(|f| f.name.as_str())
+            .collect();
         assert_eq!(names, ["b", "a"], "in the order --features gives");
         assert_eq!(codes(&r.traces[0]), [(0, 0), (3, 1)]);
         let missing = TraceOptions::default().with_features(Some(vec!["c".into()]));
@@ -2171,7 +2195,11 @@ mod tests {
         let r = with(&odd, &schema_opt(robot())).unwrap();
         let mut out = Vec::new();
         let e = write_traces_to(&mut out, &r.traces).unwrap_err();
-        assert!(e.to_string().contains("trace 0, step 1 has a perception outside"), "{e}");
+        assert!(
+            e.to_string()
+                .contains("trace 0, step 1 has a perception outside"),
+            "{e}"
+        );
         assert!(out.is_empty());
         // Two schemas in one file are refused.
         let bits = Trace::default();
@@ -2188,8 +2216,8 @@ mod tests {
                 acts_on: Sensor::Bits4,
                 records: sensor,
             };
-            let trace = super::super::record_sensing(map, &mut agent, sensing, None, 2000, 5)
-                .unwrap();
+            let trace =
+                super::super::record_sensing(map, &mut agent, sensing, None, 2000, 5).unwrap();
             let mut text = Vec::new();
             write_traces_to(&mut text, std::slice::from_ref(&trace)).unwrap();
             let text = String::from_utf8(text).unwrap();
@@ -2199,7 +2227,8 @@ mod tests {
             // A recording streamed to a file is the same bytes.
             let mut streamed = Vec::new();
             let mut w = RecordingWriter::with_sensing(&mut streamed, "<out>", false, sensing);
-            w.record(map, &mut agent, None, 2000, 5, None, |_| {}).unwrap();
+            w.record(map, &mut agent, None, 2000, 5, None, |_| {})
+                .unwrap();
             w.finish().unwrap();
             assert!(streamed == text.as_bytes(), "{sensor}");
             // A perception the map contradicts is found with the sensor's own view.
@@ -2212,8 +2241,16 @@ mod tests {
                 _ => "1",
             };
             let mut changed = fields.clone();
-            changed[3 + 4] = if sensor == Sensor::Ring8 { flipped } else { fields[7] };
-            changed[6] = if sensor == Sensor::Range3 { flipped } else { fields[6] };
+            changed[3 + 4] = if sensor == Sensor::Ring8 {
+                flipped
+            } else {
+                fields[7]
+            };
+            changed[6] = if sensor == Sensor::Range3 {
+                flipped
+            } else {
+                fields[6]
+            };
             let broken = text.replacen(first, &changed.join(","), 1);
             let e = with(&broken, &TraceOptions::map(Some(map))).unwrap_err();
             assert_err(&e, 2, "perception contradicts the map");

@@ -10,8 +10,8 @@ pub use self::csv::{
     RecordingWriter, TraceReader, read_traces, read_traces_str, read_traces_str_with,
     read_traces_with, stage_traces, write_traces, write_traces_to,
 };
-pub use options::{ReadReport, TraceOptions};
 pub use files::{FileKind, file_kind, stage_training_traces, training_traces};
+pub use options::{ReadReport, TraceOptions};
 
 use crate::agents::Strategy;
 use crate::error::{Error, Result};
