@@ -3,6 +3,7 @@
 //! [`record`] runs an agent on a map; [`csv`](self::csv) reads and writes the spec's trace files.
 
 pub mod csv;
+pub mod parquet;
 mod files;
 
 pub use self::csv::{

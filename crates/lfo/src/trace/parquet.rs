@@ -1,0 +1,975 @@
+//! Trace Parquet files (docs/parquet.md): the traces of [`csv`](super::csv) in columns, about a
+//! tenth of the CSV's size and read in row batches, so that a file of any size needs the memory of
+//! one batch and of its longest trace.
+//!
+//! Columns, in this order: `step` (int64, 0 at each trace's first row), `episode` (string, optional),
+//! one int32 column per perception feature holding the value's code, `action` (int32 code), `row` and
+//! `col` (int32, optional, null for a trace without positions), `strategy` and `map` (strings,
+//! optional). A trace's labels (`episode`, `strategy`, `map`) are written on its first row only and
+//! are null on the others: a label is then decoded once per trace, not once per row. The file's
+//! key-value metadata holds the schema (`lfo.schema`, TOML), the built-in sensor it is
+//! (`lfo.sensor`), and the labels of the file (`lfo.labels`, JSON).
+
+use super::{Observation, Trace, TraceMeta, bits4_schema, common_schema};
+use crate::error::{Error, Result};
+use crate::fsio;
+use crate::world::{Action, Perception, Pos, Schema, Sensor};
+use parquet::basic::{Compression, Encoding, LogicalType, Repetition, Type as Physical};
+use parquet::column::reader::ColumnReader;
+use parquet::data_type::{ByteArray, ByteArrayType, Int32Type, Int64Type};
+use parquet::errors::ParquetError;
+use parquet::file::metadata::KeyValue;
+use parquet::file::properties::{EnabledStatistics, WriterProperties};
+use parquet::file::reader::FileReader;
+use parquet::file::serialized_reader::SerializedFileReader;
+use parquet::file::writer::{SerializedColumnWriter, SerializedFileWriter, SerializedRowGroupWriter};
+use parquet::schema::types::{ColumnPath, Type};
+use std::collections::{BTreeSet, VecDeque};
+use std::fs::File;
+use std::io::{Read, Write};
+use std::path::Path;
+use std::sync::Arc;
+
+/// The first four bytes (and the last four) of every Parquet file.
+pub const MAGIC: &[u8; 4] = b"PAR1";
+
+/// Metadata key of the schema, as [`Schema::to_toml`] writes it.
+pub const SCHEMA_KEY: &str = "lfo.schema";
+/// Metadata key of the built-in sensor's name, when the schema is one.
+pub const SENSOR_KEY: &str = "lfo.sensor";
+/// Metadata key of the file's labels: `{"traces": n, "rows": n, "strategies": [..], "maps": [..]}`.
+pub const LABELS_KEY: &str = "lfo.labels";
+
+/// Rows of one row group as [`write_traces`] writes them: a reader that reads a whole row group at
+/// once (most do) needs some 30 MB for a bits4 trace, and a group is large enough that the
+/// per-group metadata stays negligible.
+pub const ROW_GROUP_ROWS: usize = 1 << 20;
+
+/// Rows [`ParquetTraceReader`] decodes at a time, whatever the row groups: a few megabytes of
+/// buffers, small enough for the cache and large enough to amortise a call per column.
+pub const BATCH_ROWS: usize = 1 << 16;
+
+/// What a reader expects of a file, for error messages.
+const EXPECTED: &str = "expected an lfo trace Parquet file (written by `lfo convert`), with the \
+     columns step, the schema's features, action (and optionally episode, row, col, strategy, map)";
+
+/// Whether `path` starts with the Parquet magic `PAR1` (false when it cannot be read).
+pub fn is_parquet(path: &Path) -> bool {
+    let mut head = [0u8; 4];
+    File::open(path)
+        .and_then(|mut f| f.read_exact(&mut head))
+        .is_ok()
+        && &head == MAGIC
+}
+
+/// Reads every trace of a Parquet trace file.
+pub fn read_traces(path: &Path) -> Result<Vec<Trace>> {
+    ParquetTraceReader::open(path)?.collect()
+}
+
+/// Writes traces to a Parquet file, atomically (a temporary file renamed into place). The traces
+/// must share one schema; empty traces have no rows (as in CSV) and are not read back.
+pub fn write_traces(path: &Path, traces: &[Trace]) -> Result<()> {
+    write_traces_grouped(path, traces, ROW_GROUP_ROWS)
+}
+
+/// [`write_traces`] with row groups of `row_group_rows` rows (at least 1).
+pub fn write_traces_grouped(path: &Path, traces: &[Trace], row_group_rows: usize) -> Result<()> {
+    let name = path.display().to_string();
+    let schema = common_schema(traces)?;
+    for (i, t) in traces.iter().enumerate() {
+        if let Some(p) = &t.positions
+            && p.len() != t.observations.len()
+        {
+            return Err(Error::Invalid(format!(
+                "trace {i} has {} positions for {} observations",
+                p.len(),
+                t.observations.len()
+            )));
+        }
+    }
+    fsio::write_atomic(path, |w| {
+        write_to(w, traces, &schema, row_group_rows.max(1), &name)
+    })
+}
+
+/// Which optional columns a file has.
+#[derive(Debug, Clone, Copy)]
+struct Layout {
+    episode: bool,
+    positions: bool,
+    strategy: bool,
+    map: bool,
+}
+
+fn parquet_error(file: &str) -> impl Fn(ParquetError) -> Error + '_ {
+    move |e| Error::in_file(file, format!("Parquet: {e}"))
+}
+
+fn column(name: &str, physical: Physical, optional: bool) -> Arc<Type> {
+    let mut b = Type::primitive_type_builder(name, physical).with_repetition(if optional {
+        Repetition::OPTIONAL
+    } else {
+        Repetition::REQUIRED
+    });
+    if physical == Physical::BYTE_ARRAY {
+        b = b.with_logical_type(Some(LogicalType::String));
+    }
+    Arc::new(b.build().expect("a primitive column of a valid type"))
+}
+
+fn write_to(
+    w: &mut dyn Write,
+    traces: &[Trace],
+    schema: &Arc<Schema>,
+    row_group_rows: usize,
+    file: &str,
+) -> Result<()> {
+    let pq = parquet_error(file);
+    let layout = Layout {
+        episode: traces.iter().any(|t| t.meta.episode.is_some()),
+        positions: traces.iter().any(|t| t.positions.is_some()),
+        strategy: traces.iter().any(|t| t.meta.strategy.is_some()),
+        map: traces.iter().any(|t| t.meta.map.is_some()),
+    };
+    let mut fields = vec![column("step", Physical::INT64, false)];
+    if layout.episode {
+        fields.push(column("episode", Physical::BYTE_ARRAY, true));
+    }
+    for f in schema.features() {
+        fields.push(column(&f.name, Physical::INT32, false));
+    }
+    fields.push(column("action", Physical::INT32, false));
+    if layout.positions {
+        fields.push(column("row", Physical::INT32, true));
+        fields.push(column("col", Physical::INT32, true));
+    }
+    if layout.strategy {
+        fields.push(column("strategy", Physical::BYTE_ARRAY, true));
+    }
+    if layout.map {
+        fields.push(column("map", Physical::BYTE_ARRAY, true));
+    }
+    let message = Type::group_type_builder("lfo_trace")
+        .with_fields(fields)
+        .build()
+        .map_err(&pq)?;
+
+    let labels = |get: fn(&TraceMeta) -> &Option<String>| -> Vec<&str> {
+        let set: BTreeSet<&str> = traces.iter().filter_map(|t| get(&t.meta).as_deref()).collect();
+        set.into_iter().collect()
+    };
+    let rows: usize = traces.iter().map(Trace::len).sum();
+    let mut metadata = vec![
+        KeyValue::new(SCHEMA_KEY.to_owned(), schema.to_toml()),
+        KeyValue::new(
+            LABELS_KEY.to_owned(),
+            serde_json::json!({
+                "traces": traces.iter().filter(|t| !t.is_empty()).count(),
+                "rows": rows,
+                "strategies": labels(|m| &m.strategy),
+                "maps": labels(|m| &m.map),
+            })
+            .to_string(),
+        ),
+    ];
+    if let Some(sensor) = Sensor::of_schema(schema) {
+        metadata.push(KeyValue::new(SENSOR_KEY.to_owned(), sensor.name().to_owned()));
+    }
+    // Steps count up by one: delta encoding stores them in a few bits a row. Every other column
+    // is a small code or a sparse label, which dictionary and run-length encoding suit. Statistics
+    // would only help a query engine skip row groups, which no trace reader does.
+    let props = WriterProperties::builder()
+        .set_compression(Compression::SNAPPY)
+        .set_statistics_enabled(EnabledStatistics::None)
+        .set_column_dictionary_enabled(ColumnPath::from("step"), false)
+        .set_column_encoding(ColumnPath::from("step"), Encoding::DELTA_BINARY_PACKED)
+        .set_key_value_metadata(Some(metadata))
+        .set_created_by(format!("lfo {}", env!("CARGO_PKG_VERSION")))
+        .build();
+    let mut writer =
+        SerializedFileWriter::new(Vec::new(), Arc::new(message), Arc::new(props)).map_err(&pq)?;
+    let io = |e: std::io::Error| Error::io(Path::new(file), e);
+
+    let mut chunk = Chunk::new(schema, layout);
+    let mut segments: Vec<(usize, usize, usize)> = Vec::new();
+    let mut in_chunk = 0;
+    let flat = traces.iter().enumerate().filter(|(_, t)| !t.is_empty());
+    for (i, t) in flat {
+        let mut start = 0;
+        while start < t.len() {
+            let end = t.len().min(start + row_group_rows - in_chunk);
+            segments.push((i, start, end));
+            in_chunk += end - start;
+            start = end;
+            if in_chunk == row_group_rows {
+                chunk.fill(traces, &segments);
+                chunk.write(&mut writer).map_err(&pq)?;
+                // The group's bytes go to the file now: the buffer holds at most one group.
+                writer.flush().map_err(io)?;
+                w.write_all(&std::mem::take(writer.inner_mut()))
+                    .map_err(io)?;
+                segments.clear();
+                in_chunk = 0;
+            }
+        }
+    }
+    if in_chunk > 0 {
+        chunk.fill(traces, &segments);
+        chunk.write(&mut writer).map_err(&pq)?;
+    }
+    let rest = writer.into_inner().map_err(&pq)?;
+    w.write_all(&rest).map_err(io)
+}
+
+/// The columns of one row group being written.
+struct Chunk {
+    layout: Layout,
+    /// `(divisor, cardinality)` of each feature: its code is `x / divisor % cardinality`.
+    radix: Vec<(u32, u32)>,
+    step: Vec<i64>,
+    features: Vec<Vec<i32>>,
+    action: Vec<i32>,
+    position_defs: Vec<i16>,
+    rows: Vec<i32>,
+    cols: Vec<i32>,
+    /// Definition levels and values of `episode`, `strategy`, `map`.
+    labels: [(Vec<i16>, Vec<ByteArray>); 3],
+}
+
+/// Divisor and cardinality of each feature in the mixed radix code (first feature most significant).
+fn radix(schema: &Schema) -> Vec<(u32, u32)> {
+    let mut divisor = 1u32;
+    let mut out: Vec<(u32, u32)> = schema
+        .features()
+        .iter()
+        .rev()
+        .map(|f| {
+            let card = f.values.len() as u32;
+            let r = (divisor, card);
+            // The product of all cardinalities is |X| < 2^32, so only the last one may not fit.
+            divisor = divisor.saturating_mul(card);
+            r
+        })
+        .collect();
+    out.reverse();
+    out
+}
+
+impl Chunk {
+    fn new(schema: &Schema, layout: Layout) -> Chunk {
+        Chunk {
+            layout,
+            radix: radix(schema),
+            step: Vec::new(),
+            features: vec![Vec::new(); schema.features().len()],
+            action: Vec::new(),
+            position_defs: Vec::new(),
+            rows: Vec::new(),
+            cols: Vec::new(),
+            labels: Default::default(),
+        }
+    }
+
+    /// The rows `start..end` of trace `i`, for each `(i, start, end)` of `segments`.
+    fn fill(&mut self, traces: &[Trace], segments: &[(usize, usize, usize)]) {
+        self.step.clear();
+        self.features.iter_mut().for_each(Vec::clear);
+        self.action.clear();
+        self.position_defs.clear();
+        self.rows.clear();
+        self.cols.clear();
+        for (defs, values) in &mut self.labels {
+            defs.clear();
+            values.clear();
+        }
+        for &(i, start, end) in segments {
+            let t = &traces[i];
+            let obs = &t.observations[start..end];
+            self.step.extend((start..end).map(|s| s as i64));
+            for (column, &(divisor, card)) in self.features.iter_mut().zip(&self.radix) {
+                column.extend(obs.iter().map(|o| (o.perception.code() / divisor % card) as i32));
+            }
+            self.action
+                .extend(obs.iter().map(|o| i32::from(o.action.code())));
+            if self.layout.positions {
+                match &t.positions {
+                    Some(ps) => {
+                        let ps = &ps[start..end];
+                        self.position_defs.extend(std::iter::repeat_n(1, ps.len()));
+                        self.rows.extend(ps.iter().map(|p| p.row as i32));
+                        self.cols.extend(ps.iter().map(|p| p.col as i32));
+                    }
+                    None => self.position_defs.extend(std::iter::repeat_n(0, obs.len())),
+                }
+            }
+            let meta = [&t.meta.episode, &t.meta.strategy, &t.meta.map];
+            for ((defs, values), label) in self.labels.iter_mut().zip(meta) {
+                let first = match label {
+                    Some(v) if start == 0 => {
+                        values.push(ByteArray::from(v.as_str()));
+                        1
+                    }
+                    _ => 0,
+                };
+                defs.push(first);
+                defs.extend(std::iter::repeat_n(0, end - start - 1));
+            }
+        }
+    }
+
+    fn write<W: Write + Send>(
+        &self,
+        writer: &mut SerializedFileWriter<W>,
+    ) -> std::result::Result<(), ParquetError> {
+        let mut group = writer.next_row_group()?;
+        let mut c = next_column(&mut group)?;
+        c.typed::<Int64Type>().write_batch(&self.step, None, None)?;
+        c.close()?;
+        let [episode, strategy, map] = &self.labels;
+        if self.layout.episode {
+            write_labels(&mut group, episode)?;
+        }
+        for values in self.features.iter().chain([&self.action]) {
+            let mut c = next_column(&mut group)?;
+            c.typed::<Int32Type>().write_batch(values, None, None)?;
+            c.close()?;
+        }
+        if self.layout.positions {
+            for values in [&self.rows, &self.cols] {
+                let mut c = next_column(&mut group)?;
+                c.typed::<Int32Type>()
+                    .write_batch(values, Some(&self.position_defs), None)?;
+                c.close()?;
+            }
+        }
+        if self.layout.strategy {
+            write_labels(&mut group, strategy)?;
+        }
+        if self.layout.map {
+            write_labels(&mut group, map)?;
+        }
+        group.close()?;
+        Ok(())
+    }
+}
+
+fn next_column<'g, W: Write + Send>(
+    group: &'g mut SerializedRowGroupWriter<'_, W>,
+) -> std::result::Result<SerializedColumnWriter<'g>, ParquetError> {
+    group
+        .next_column()?
+        .ok_or_else(|| ParquetError::General("more columns written than declared".into()))
+}
+
+fn write_labels<W: Write + Send>(
+    group: &mut SerializedRowGroupWriter<'_, W>,
+    (defs, values): &(Vec<i16>, Vec<ByteArray>),
+) -> std::result::Result<(), ParquetError> {
+    let mut c = next_column(group)?;
+    c.typed::<ByteArrayType>()
+        .write_batch(values, Some(defs), None)?;
+    c.close()
+}
+
+/// Where each column sits in the file's schema.
+#[derive(Debug, Clone)]
+struct Columns {
+    step: usize,
+    episode: Option<usize>,
+    features: Vec<usize>,
+    action: usize,
+    position: Option<(usize, usize)>,
+    strategy: Option<usize>,
+    map: Option<usize>,
+}
+
+/// One batch of rows, decoded.
+#[derive(Default)]
+struct Batch {
+    step: Vec<i64>,
+    /// The perception code of each row, built feature by feature.
+    perception: Vec<u32>,
+    feature: Vec<i32>,
+    action: Vec<i32>,
+    row_defs: Vec<i16>,
+    rows: Vec<i32>,
+    col_defs: Vec<i16>,
+    cols: Vec<i32>,
+    /// Definition levels and values of `episode`, `strategy`, `map`.
+    labels: [(Vec<i16>, Vec<ByteArray>); 3],
+}
+
+/// The column readers of the row group being read.
+struct GroupReaders {
+    step: ColumnReader,
+    episode: Option<ColumnReader>,
+    features: Vec<ColumnReader>,
+    action: ColumnReader,
+    position: Option<(ColumnReader, ColumnReader)>,
+    strategy: Option<ColumnReader>,
+    map: Option<ColumnReader>,
+    /// Rows of the group not read yet.
+    left: usize,
+}
+
+/// The trace being read, until its last row.
+struct Open {
+    observations: Vec<Observation>,
+    positions: Option<Vec<Pos>>,
+    meta: TraceMeta,
+    /// The file row (1-based) of its first row.
+    first_row: u64,
+}
+
+/// Streams the traces of a Parquet trace file, decoding [`BATCH_ROWS`] rows at a time: the memory
+/// is that of one batch and of the longest trace, whatever the file's size.
+pub struct ParquetTraceReader {
+    file: String,
+    reader: SerializedFileReader<File>,
+    schema: Arc<Schema>,
+    columns: Columns,
+    /// `|Y|`, and each feature's cardinality.
+    actions: u32,
+    cards: Vec<u32>,
+    batch_rows: usize,
+    next_group: usize,
+    group: Option<GroupReaders>,
+    batch: Batch,
+    /// File rows (1-based) read before the current batch.
+    rows_before: u64,
+    open: Option<Open>,
+    ready: VecDeque<Trace>,
+    done: bool,
+}
+
+impl ParquetTraceReader {
+    /// Opens a Parquet trace file and checks its schema and columns.
+    pub fn open(path: &Path) -> Result<ParquetTraceReader> {
+        let file = path.display().to_string();
+        let handle = fsio::open(path)?;
+        let mut head = [0u8; 4];
+        let is_pq = (&handle).read_exact(&mut head).is_ok() && &head == MAGIC;
+        if !is_pq {
+            return Err(Error::in_file(
+                &file,
+                format!("not a Parquet file (it does not start with PAR1): {EXPECTED}"),
+            ));
+        }
+        let reader = SerializedFileReader::new(handle).map_err(|e| {
+            Error::in_file(
+                &file,
+                format!("not a readable Parquet file ({e}): truncated or corrupt? {EXPECTED}"),
+            )
+        })?;
+        let fm = reader.metadata().file_metadata();
+        let meta = |key: &str| {
+            fm.key_value_metadata()
+                .and_then(|kv| kv.iter().find(|k| k.key == key))
+                .and_then(|k| k.value.clone())
+        };
+        let Some(toml) = meta(SCHEMA_KEY) else {
+            return Err(Error::in_file(
+                &file,
+                format!(
+                    "no '{SCHEMA_KEY}' key in the file's metadata, so the schema of its traces is \
+                     unknown: {EXPECTED}"
+                ),
+            ));
+        };
+        let parsed = Schema::from_toml(&toml, &format!("{file} (metadata '{SCHEMA_KEY}')"))?;
+        if let Some(sensor) = meta(SENSOR_KEY) {
+            let named: Sensor = sensor.parse().map_err(|e| {
+                Error::in_file(&file, format!("metadata '{SENSOR_KEY}': {e}"))
+            })?;
+            if let Some(d) = named.schema().difference(&parsed) {
+                return Err(Error::in_file(
+                    &file,
+                    format!(
+                        "metadata '{SENSOR_KEY}' names sensor '{named}' but '{SCHEMA_KEY}' is \
+                         another schema: {d}"
+                    ),
+                ));
+            }
+        }
+        let schema = if parsed.is_bits4() {
+            bits4_schema()
+        } else {
+            Arc::new(parsed)
+        };
+        let columns = find_columns(&reader, &schema, &file)?;
+        Ok(ParquetTraceReader {
+            file,
+            cards: schema
+                .features()
+                .iter()
+                .map(|f| f.values.len() as u32)
+                .collect(),
+            actions: schema.action_count() as u32,
+            schema,
+            reader,
+            columns,
+            batch_rows: BATCH_ROWS,
+            next_group: 0,
+            group: None,
+            batch: Batch::default(),
+            rows_before: 0,
+            open: None,
+            ready: VecDeque::new(),
+            done: false,
+        })
+    }
+
+    /// The same reader decoding `rows` rows at a time (at least 1).
+    pub fn with_batch_rows(mut self, rows: usize) -> Self {
+        self.batch_rows = rows.max(1);
+        self
+    }
+
+    /// The schema of the file's traces (every trace read shares this `Arc`).
+    pub fn schema(&self) -> &Arc<Schema> {
+        &self.schema
+    }
+
+    /// Whether the file has position columns.
+    pub fn has_positions(&self) -> bool {
+        self.columns.position.is_some()
+    }
+
+    /// The file's name, as errors give it.
+    pub fn file(&self) -> &str {
+        &self.file
+    }
+
+    /// The largest number of rows any decoding buffer holds (never more than the batch size): what
+    /// the reader keeps of the file besides the trace being read.
+    pub fn buffered_rows(&self) -> usize {
+        let b = &self.batch;
+        [
+            b.step.capacity(),
+            b.perception.capacity(),
+            b.feature.capacity(),
+            b.action.capacity(),
+            b.row_defs.capacity(),
+            b.col_defs.capacity(),
+            b.labels[0].0.capacity(),
+            b.labels[1].0.capacity(),
+            b.labels[2].0.capacity(),
+        ]
+        .into_iter()
+        .max()
+        .unwrap_or(0)
+    }
+
+    /// Opens the column readers of the next row group; false when there is none.
+    fn open_group(&mut self) -> Result<bool> {
+        if self.next_group >= self.reader.num_row_groups() {
+            return Ok(false);
+        }
+        let i = self.next_group;
+        self.next_group += 1;
+        let group = self.reader.get_row_group(i).map_err(parquet_error(&self.file))?;
+        let left = usize::try_from(group.metadata().num_rows()).unwrap_or(0);
+        let get = |c: usize| {
+            group
+                .get_column_reader(c)
+                .map_err(|e| Error::in_file(&self.file, format!("row group {i}: Parquet: {e}")))
+        };
+        let opt = |c: Option<usize>| c.map(get).transpose();
+        let c = &self.columns;
+        self.group = Some(GroupReaders {
+            step: get(c.step)?,
+            episode: opt(c.episode)?,
+            features: c.features.iter().map(|&f| get(f)).collect::<Result<_>>()?,
+            action: get(c.action)?,
+            position: match c.position {
+                Some((r, k)) => Some((get(r)?, get(k)?)),
+                None => None,
+            },
+            strategy: opt(c.strategy)?,
+            map: opt(c.map)?,
+            left,
+        });
+        Ok(true)
+    }
+
+    /// Decodes the next batch of rows into `self.batch`; the number of rows (0 at the file's end).
+    fn read_batch(&mut self) -> Result<usize> {
+        loop {
+            if let Some(g) = &self.group
+                && g.left > 0
+            {
+                break;
+            }
+            self.group = None;
+            if !self.open_group()? {
+                return Ok(0);
+            }
+        }
+        let Some(g) = self.group.as_mut() else {
+            return Ok(0);
+        };
+        let n = g.left.min(self.batch_rows);
+        g.left -= n;
+        let (file, b) = (&self.file, &mut self.batch);
+        let short = |name: &str, got: usize| {
+            Error::in_file(
+                file,
+                format!(
+                    "column '{name}' ends early: {got} of {n} rows from row {} (truncated or \
+                     corrupt file)",
+                    self.rows_before + 1
+                ),
+            )
+        };
+        let pq = |name: &str| {
+            let name = name.to_owned();
+            move |e: ParquetError| Error::in_file(file, format!("column '{name}': Parquet: {e}"))
+        };
+        let got = read_i64(&mut g.step, n, &mut b.step).map_err(pq("step"))?;
+        if got != n {
+            return Err(short("step", got));
+        }
+        let names = self.schema.features();
+        b.perception.clear();
+        b.perception.resize(n, 0);
+        for ((reader, f), &card) in g.features.iter_mut().zip(names).zip(&self.cards) {
+            let got = read_i32(reader, n, None, &mut b.feature).map_err(pq(&f.name))?;
+            if got != n {
+                return Err(short(&f.name, got));
+            }
+            // Unsigned comparison: a negative code is out of range too.
+            if let Some(i) = b.feature.iter().position(|&v| v as u32 >= card) {
+                return Err(Error::in_file(
+                    file,
+                    format!(
+                        "row {}: column '{}' holds code {}: expected 0..{} (the codes of {})",
+                        self.rows_before + 1 + i as u64,
+                        f.name,
+                        b.feature[i],
+                        card - 1,
+                        f.values.join(", ")
+                    ),
+                ));
+            }
+            for (x, &v) in b.perception.iter_mut().zip(&b.feature) {
+                *x = *x * card + v as u32;
+            }
+        }
+        let got = read_i32(&mut g.action, n, None, &mut b.action).map_err(pq("action"))?;
+        if got != n {
+            return Err(short("action", got));
+        }
+        if let Some(i) = b.action.iter().position(|&v| v as u32 >= self.actions) {
+            return Err(Error::in_file(
+                file,
+                format!(
+                    "row {}: column 'action' holds code {}: expected 0..{} (the codes of {})",
+                    self.rows_before + 1 + i as u64,
+                    b.action[i],
+                    self.actions - 1,
+                    self.schema.action_names().join(", ")
+                ),
+            ));
+        }
+        if let Some((rows, cols)) = &mut g.position {
+            for (name, reader, defs, values) in [
+                ("row", rows, &mut b.row_defs, &mut b.rows),
+                ("col", cols, &mut b.col_defs, &mut b.cols),
+            ] {
+                let got = read_i32(reader, n, Some(defs), values).map_err(pq(name))?;
+                if got != n {
+                    return Err(short(name, got));
+                }
+            }
+        }
+        let [episode, strategy, map] = &mut b.labels;
+        for (name, reader, slot) in [
+            ("episode", &mut g.episode, episode),
+            ("strategy", &mut g.strategy, strategy),
+            ("map", &mut g.map, map),
+        ] {
+            slot.0.clear();
+            slot.1.clear();
+            if let Some(reader) = reader {
+                let got = read_bytes(reader, n, slot).map_err(pq(name))?;
+                if got != n {
+                    return Err(short(name, got));
+                }
+            }
+        }
+        Ok(n)
+    }
+
+    /// Splits the decoded batch of `n` rows into traces.
+    fn split_batch(&mut self, n: usize) -> Result<()> {
+        let b = &self.batch;
+        let mut label_at = [0usize; 3];
+        let has_labels = [
+            self.columns.episode.is_some(),
+            self.columns.strategy.is_some(),
+            self.columns.map.is_some(),
+        ];
+        let positioned = self.columns.position.is_some();
+        let (mut pos_at, mut col_at) = (0usize, 0usize);
+        for i in 0..n {
+            let row = self.rows_before + 1 + i as u64;
+            let step = b.step[i];
+            let labelled: [bool; 3] =
+                std::array::from_fn(|k| has_labels[k] && b.labels[k].0[i] == 1);
+            if step == 0 {
+                if let Some(t) = self.open.take() {
+                    self.ready.push_back(finish(t, &self.schema));
+                }
+                let mut values: [Option<String>; 3] = Default::default();
+                for k in 0..3 {
+                    if labelled[k] {
+                        let v = &b.labels[k].1[label_at[k]];
+                        label_at[k] += 1;
+                        let text = std::str::from_utf8(v.data()).map_err(|_| {
+                            Error::in_file(&self.file, format!(
+                                "row {row}: column '{}' is not UTF-8 text",
+                                ["episode", "strategy", "map"][k]
+                            ))
+                        })?;
+                        values[k] = Some(text.to_owned());
+                    }
+                }
+                let [episode, strategy, map] = values;
+                let has_pos = positioned && b.row_defs[i] == 1;
+                self.open = Some(Open {
+                    observations: Vec::new(),
+                    positions: has_pos.then(Vec::new),
+                    meta: TraceMeta {
+                        episode,
+                        strategy,
+                        map,
+                    },
+                    first_row: row,
+                });
+            } else {
+                let expected = self
+                    .open
+                    .as_ref()
+                    .map(|t| t.observations.len() as i64)
+                    .unwrap_or(0);
+                if step != expected {
+                    return Err(Error::in_file(&self.file, format!(
+                        "row {row}: step {step}: expected {expected} (the previous step + 1) or 0 \
+                         (the first row of a trace)"
+                    )));
+                }
+                if let Some(k) = (0..3).find(|&k| labelled[k]) {
+                    return Err(Error::in_file(&self.file, format!(
+                        "row {row}: column '{}' is set in the middle of a trace: a trace's labels \
+                         are on its first row (step 0) only",
+                        ["episode", "strategy", "map"][k]
+                    )));
+                }
+            }
+            let Some(open) = self.open.as_mut() else {
+                unreachable!("a trace is open after its first row");
+            };
+            open.observations.push(Observation::new(
+                Perception::new(b.perception[i]),
+                Action::new(b.action[i] as u8),
+            ));
+            if positioned {
+                let (r, c) = (b.row_defs[i] == 1, b.col_defs[i] == 1);
+                match (&mut open.positions, r && c) {
+                    (Some(ps), true) => {
+                        let (row_v, col_v) = (b.rows[pos_at], b.cols[col_at]);
+                        if row_v < 0 || col_v < 0 {
+                            return Err(Error::in_file(&self.file, format!(
+                                "row {row}: position ({row_v}, {col_v}) is negative: expected \
+                                 zero-based row and column"
+                            )));
+                        }
+                        ps.push(Pos::new(row_v as u32, col_v as u32));
+                    }
+                    (None, false) => {}
+                    _ => {
+                        return Err(Error::in_file(&self.file, format!(
+                            "row {row}: row and col must both be set on every row of a trace \
+                             with positions (trace from row {}) or null on every row of one \
+                             without",
+                            open.first_row
+                        )));
+                    }
+                }
+                pos_at += usize::from(r);
+                col_at += usize::from(c);
+            }
+        }
+        self.rows_before += n as u64;
+        Ok(())
+    }
+
+    fn advance(&mut self) -> Result<Option<Trace>> {
+        loop {
+            if let Some(t) = self.ready.pop_front() {
+                return Ok(Some(t));
+            }
+            if self.done {
+                return Ok(None);
+            }
+            let n = self.read_batch()?;
+            if n == 0 {
+                self.done = true;
+                if let Some(t) = self.open.take() {
+                    return Ok(Some(finish(t, &self.schema)));
+                }
+                return Ok(None);
+            }
+            self.split_batch(n)?;
+        }
+    }
+}
+
+impl Iterator for ParquetTraceReader {
+    type Item = Result<Trace>;
+
+    fn next(&mut self) -> Option<Result<Trace>> {
+        let r = self.advance();
+        if r.is_err() {
+            // After an error the reader stops: the rows after it cannot be placed in a trace.
+            self.done = true;
+            self.ready.clear();
+        }
+        r.transpose()
+    }
+}
+
+fn finish(t: Open, schema: &Arc<Schema>) -> Trace {
+    Trace {
+        observations: t.observations,
+        positions: t.positions,
+        meta: t.meta,
+        schema: schema.clone(),
+    }
+}
+
+fn find_columns(
+    reader: &SerializedFileReader<File>,
+    schema: &Schema,
+    file: &str,
+) -> Result<Columns> {
+    let descr = reader.metadata().file_metadata().schema_descr();
+    let find = |name: &str, physical: Physical, required: bool| -> Result<Option<usize>> {
+        let Some(i) = (0..descr.num_columns()).find(|&i| descr.column(i).path().string() == name)
+        else {
+            return Ok(None);
+        };
+        let c = descr.column(i);
+        if c.physical_type() != physical || c.max_rep_level() != 0 {
+            return Err(Error::in_file(
+                file,
+                format!(
+                    "column '{name}' is {}{}: expected {physical}",
+                    c.physical_type(),
+                    if c.max_rep_level() != 0 { " (repeated)" } else { "" }
+                ),
+            ));
+        }
+        if required && c.max_def_level() != 0 {
+            return Err(Error::in_file(
+                file,
+                format!("column '{name}' is optional: expected a value on every row"),
+            ));
+        }
+        Ok(Some(i))
+    };
+    let need = |name: &str, physical: Physical| -> Result<usize> {
+        find(name, physical, true)?.ok_or_else(|| {
+            Error::in_file(
+                file,
+                format!("no column '{name}' (schema '{}'): {EXPECTED}", schema.name()),
+            )
+        })
+    };
+    let features = schema
+        .features()
+        .iter()
+        .map(|f| need(&f.name, Physical::INT32))
+        .collect::<Result<_>>()?;
+    let position = match (
+        find("row", Physical::INT32, false)?,
+        find("col", Physical::INT32, false)?,
+    ) {
+        (Some(r), Some(c)) => Some((r, c)),
+        (None, None) => None,
+        _ => {
+            return Err(Error::in_file(
+                file,
+                "only one of the columns row and col: expected both or neither",
+            ));
+        }
+    };
+    Ok(Columns {
+        step: need("step", Physical::INT64)?,
+        episode: find("episode", Physical::BYTE_ARRAY, false)?,
+        features,
+        action: need("action", Physical::INT32)?,
+        position,
+        strategy: find("strategy", Physical::BYTE_ARRAY, false)?,
+        map: find("map", Physical::BYTE_ARRAY, false)?,
+    })
+}
+
+fn wrong_type() -> ParquetError {
+    ParquetError::General("the column's type changed between row groups".into())
+}
+
+/// Reads `n` rows of a required int64 column into `out` (cleared); the rows read.
+fn read_i64(
+    reader: &mut ColumnReader,
+    n: usize,
+    out: &mut Vec<i64>,
+) -> std::result::Result<usize, ParquetError> {
+    let ColumnReader::Int64ColumnReader(r) = reader else {
+        return Err(wrong_type());
+    };
+    out.clear();
+    let (records, _, _) = r.read_records(n, None, None, out)?;
+    Ok(records)
+}
+
+/// Reads `n` rows of an int32 column into `out` (cleared), with its definition levels into `defs`
+/// when it is optional; the rows read.
+fn read_i32(
+    reader: &mut ColumnReader,
+    n: usize,
+    defs: Option<&mut Vec<i16>>,
+    out: &mut Vec<i32>,
+) -> std::result::Result<usize, ParquetError> {
+    let ColumnReader::Int32ColumnReader(r) = reader else {
+        return Err(wrong_type());
+    };
+    out.clear();
+    let (records, _, _) = match defs {
+        Some(d) => {
+            d.clear();
+            r.read_records(n, Some(d), None, out)?
+        }
+        None => r.read_records(n, None, None, out)?,
+    };
+    Ok(records)
+}
+
+/// Reads `n` rows of an optional string column into `(defs, values)` (cleared); the rows read.
+fn read_bytes(
+    reader: &mut ColumnReader,
+    n: usize,
+    (defs, values): &mut (Vec<i16>, Vec<ByteArray>),
+) -> std::result::Result<usize, ParquetError> {
+    let ColumnReader::ByteArrayColumnReader(r) = reader else {
+        return Err(wrong_type());
+    };
+    defs.clear();
+    values.clear();
+    let (records, _, _) = r.read_records(n, Some(defs), None, values)?;
+    Ok(records)
+}
+
+#[cfg(test)]
+mod tests;
