@@ -20,6 +20,7 @@ macro_rules! println {
     };
 }
 
+mod convert;
 mod experiment;
 mod export;
 mod learn;
@@ -70,6 +71,8 @@ enum Command {
     /// Write a trained model in another format (dot: a state machine's graph).
     #[command(subcommand)]
     Export(export::ExportCommand),
+    /// Convert a trace file between CSV and Parquet (the output's extension says which).
+    Convert(convert::ConvertArgs),
 }
 
 /// How every command writes its files (`lfo --help`).
@@ -115,6 +118,7 @@ fn main() -> ExitCode {
         Command::Run(args) => learn::run_cmd(args),
         Command::Evaluate(cmd) => learn::evaluate_cmd(cmd),
         Command::Export(cmd) => export::run(cmd),
+        Command::Convert(args) => convert::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

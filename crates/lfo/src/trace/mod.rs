@@ -3,8 +3,8 @@
 //! [`record`] runs an agent on a map; [`csv`](self::csv) reads and writes the spec's trace files.
 
 pub mod csv;
-pub mod parquet;
 mod files;
+pub mod parquet;
 
 pub use self::csv::{
     RecordingWriter, TraceReader, read_traces, read_traces_str, stage_traces, write_traces,

@@ -22,7 +22,9 @@ use parquet::file::metadata::KeyValue;
 use parquet::file::properties::{EnabledStatistics, WriterProperties};
 use parquet::file::reader::FileReader;
 use parquet::file::serialized_reader::SerializedFileReader;
-use parquet::file::writer::{SerializedColumnWriter, SerializedFileWriter, SerializedRowGroupWriter};
+use parquet::file::writer::{
+    SerializedColumnWriter, SerializedFileWriter, SerializedRowGroupWriter,
+};
 use parquet::schema::types::{ColumnPath, Type};
 use std::collections::{BTreeSet, VecDeque};
 use std::fs::File;
@@ -70,11 +72,26 @@ pub fn read_traces(path: &Path) -> Result<Vec<Trace>> {
 /// Writes traces to a Parquet file, atomically (a temporary file renamed into place). The traces
 /// must share one schema; empty traces have no rows (as in CSV) and are not read back.
 pub fn write_traces(path: &Path, traces: &[Trace]) -> Result<()> {
-    write_traces_grouped(path, traces, ROW_GROUP_ROWS)
+    stage_traces(path, traces)?.commit()
 }
 
 /// [`write_traces`] with row groups of `row_group_rows` rows (at least 1).
 pub fn write_traces_grouped(path: &Path, traces: &[Trace], row_group_rows: usize) -> Result<()> {
+    stage_traces_grouped(path, traces, row_group_rows)?.commit()
+}
+
+/// [`write_traces`] up to the rename: the file is ready beside `path`, for a command that writes
+/// several files all or none (see [`fsio::commit_all`]).
+pub fn stage_traces(path: &Path, traces: &[Trace]) -> Result<fsio::Staged> {
+    stage_traces_grouped(path, traces, ROW_GROUP_ROWS)
+}
+
+/// [`stage_traces`] with row groups of `row_group_rows` rows (at least 1).
+pub fn stage_traces_grouped(
+    path: &Path,
+    traces: &[Trace],
+    row_group_rows: usize,
+) -> Result<fsio::Staged> {
     let name = path.display().to_string();
     let schema = common_schema(traces)?;
     for (i, t) in traces.iter().enumerate() {
@@ -88,7 +105,7 @@ pub fn write_traces_grouped(path: &Path, traces: &[Trace], row_group_rows: usize
             )));
         }
     }
-    fsio::write_atomic(path, |w| {
+    fsio::stage(path, |w| {
         write_to(w, traces, &schema, row_group_rows.max(1), &name)
     })
 }
@@ -156,7 +173,10 @@ fn write_to(
         .map_err(&pq)?;
 
     let labels = |get: fn(&TraceMeta) -> &Option<String>| -> Vec<&str> {
-        let set: BTreeSet<&str> = traces.iter().filter_map(|t| get(&t.meta).as_deref()).collect();
+        let set: BTreeSet<&str> = traces
+            .iter()
+            .filter_map(|t| get(&t.meta).as_deref())
+            .collect();
         set.into_iter().collect()
     };
     let rows: usize = traces.iter().map(Trace::len).sum();
@@ -174,7 +194,10 @@ fn write_to(
         ),
     ];
     if let Some(sensor) = Sensor::of_schema(schema) {
-        metadata.push(KeyValue::new(SENSOR_KEY.to_owned(), sensor.name().to_owned()));
+        metadata.push(KeyValue::new(
+            SENSOR_KEY.to_owned(),
+            sensor.name().to_owned(),
+        ));
     }
     // Steps count up by one: delta encoding stores them in a few bits a row. Every other column
     // is a small code or a sparse label, which dictionary and run-length encoding suit. Statistics
@@ -288,7 +311,10 @@ impl Chunk {
             let obs = &t.observations[start..end];
             self.step.extend((start..end).map(|s| s as i64));
             for (column, &(divisor, card)) in self.features.iter_mut().zip(&self.radix) {
-                column.extend(obs.iter().map(|o| (o.perception.code() / divisor % card) as i32));
+                column.extend(
+                    obs.iter()
+                        .map(|o| (o.perception.code() / divisor % card) as i32),
+                );
             }
             self.action
                 .extend(obs.iter().map(|o| i32::from(o.action.code())));
@@ -456,12 +482,13 @@ impl ParquetTraceReader {
                 format!("not a Parquet file (it does not start with PAR1): {EXPECTED}"),
             ));
         }
-        let reader = SerializedFileReader::new(handle).map_err(|e| {
+        let reader = guarded(&file, || SerializedFileReader::new(handle))?.map_err(|e| {
             Error::in_file(
                 &file,
                 format!("not a readable Parquet file ({e}): truncated or corrupt? {EXPECTED}"),
             )
         })?;
+        check_chunks(&reader, &file)?;
         let fm = reader.metadata().file_metadata();
         let meta = |key: &str| {
             fm.key_value_metadata()
@@ -479,9 +506,9 @@ impl ParquetTraceReader {
         };
         let parsed = Schema::from_toml(&toml, &format!("{file} (metadata '{SCHEMA_KEY}')"))?;
         if let Some(sensor) = meta(SENSOR_KEY) {
-            let named: Sensor = sensor.parse().map_err(|e| {
-                Error::in_file(&file, format!("metadata '{SENSOR_KEY}': {e}"))
-            })?;
+            let named: Sensor = sensor
+                .parse()
+                .map_err(|e| Error::in_file(&file, format!("metadata '{SENSOR_KEY}': {e}")))?;
             if let Some(d) = named.schema().difference(&parsed) {
                 return Err(Error::in_file(
                     &file,
@@ -568,7 +595,10 @@ impl ParquetTraceReader {
         }
         let i = self.next_group;
         self.next_group += 1;
-        let group = self.reader.get_row_group(i).map_err(parquet_error(&self.file))?;
+        let group = self
+            .reader
+            .get_row_group(i)
+            .map_err(parquet_error(&self.file))?;
         let left = usize::try_from(group.metadata().num_rows()).unwrap_or(0);
         let get = |c: usize| {
             group
@@ -727,10 +757,13 @@ impl ParquetTraceReader {
                         let v = &b.labels[k].1[label_at[k]];
                         label_at[k] += 1;
                         let text = std::str::from_utf8(v.data()).map_err(|_| {
-                            Error::in_file(&self.file, format!(
-                                "row {row}: column '{}' is not UTF-8 text",
-                                ["episode", "strategy", "map"][k]
-                            ))
+                            Error::in_file(
+                                &self.file,
+                                format!(
+                                    "row {row}: column '{}' is not UTF-8 text",
+                                    ["episode", "strategy", "map"][k]
+                                ),
+                            )
                         })?;
                         values[k] = Some(text.to_owned());
                     }
@@ -754,17 +787,23 @@ impl ParquetTraceReader {
                     .map(|t| t.observations.len() as i64)
                     .unwrap_or(0);
                 if step != expected {
-                    return Err(Error::in_file(&self.file, format!(
-                        "row {row}: step {step}: expected {expected} (the previous step + 1) or 0 \
+                    return Err(Error::in_file(
+                        &self.file,
+                        format!(
+                            "row {row}: step {step}: expected {expected} (the previous step + 1) or 0 \
                          (the first row of a trace)"
-                    )));
+                        ),
+                    ));
                 }
                 if let Some(k) = (0..3).find(|&k| labelled[k]) {
-                    return Err(Error::in_file(&self.file, format!(
-                        "row {row}: column '{}' is set in the middle of a trace: a trace's labels \
+                    return Err(Error::in_file(
+                        &self.file,
+                        format!(
+                            "row {row}: column '{}' is set in the middle of a trace: a trace's labels \
                          are on its first row (step 0) only",
-                        ["episode", "strategy", "map"][k]
-                    )));
+                            ["episode", "strategy", "map"][k]
+                        ),
+                    ));
                 }
             }
             let Some(open) = self.open.as_mut() else {
@@ -780,21 +819,27 @@ impl ParquetTraceReader {
                     (Some(ps), true) => {
                         let (row_v, col_v) = (b.rows[pos_at], b.cols[col_at]);
                         if row_v < 0 || col_v < 0 {
-                            return Err(Error::in_file(&self.file, format!(
-                                "row {row}: position ({row_v}, {col_v}) is negative: expected \
+                            return Err(Error::in_file(
+                                &self.file,
+                                format!(
+                                    "row {row}: position ({row_v}, {col_v}) is negative: expected \
                                  zero-based row and column"
-                            )));
+                                ),
+                            ));
                         }
                         ps.push(Pos::new(row_v as u32, col_v as u32));
                     }
                     (None, false) => {}
                     _ => {
-                        return Err(Error::in_file(&self.file, format!(
-                            "row {row}: row and col must both be set on every row of a trace \
+                        return Err(Error::in_file(
+                            &self.file,
+                            format!(
+                                "row {row}: row and col must both be set on every row of a trace \
                              with positions (trace from row {}) or null on every row of one \
                              without",
-                            open.first_row
-                        )));
+                                open.first_row
+                            ),
+                        ));
                     }
                 }
                 pos_at += usize::from(r);
@@ -813,7 +858,7 @@ impl ParquetTraceReader {
             if self.done {
                 return Ok(None);
             }
-            let n = self.read_batch()?;
+            let n = guarded(&self.file.clone(), || self.read_batch())??;
             if n == 0 {
                 self.done = true;
                 if let Some(t) = self.open.take() {
@@ -840,6 +885,24 @@ impl Iterator for ParquetTraceReader {
     }
 }
 
+/// Runs a Parquet decoding step, turning a panic into an error naming the file. The Parquet crate
+/// asserts on some corrupt pages and footers (a dictionary page missing, a bad offset) instead of
+/// returning an error; a trace reader must refuse such a file, not abort the program. The panic
+/// hook still prints the crate's message on standard error.
+fn guarded<T>(file: &str, step: impl FnOnce() -> T) -> Result<T> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(step)).map_err(|panic| {
+        let why = panic
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| panic.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "unknown cause".into());
+        Error::in_file(
+            file,
+            format!("corrupt Parquet data (the decoder failed: {why}): {EXPECTED}"),
+        )
+    })
+}
+
 fn finish(t: Open, schema: &Arc<Schema>) -> Trace {
     Trace {
         observations: t.observations,
@@ -847,6 +910,34 @@ fn finish(t: Open, schema: &Arc<Schema>) -> Trace {
         meta: t.meta,
         schema: schema.clone(),
     }
+}
+
+/// Refuses column chunks that lie outside the file: the Parquet crate asserts on them (a panic)
+/// where a corrupt footer points before the file's start.
+fn check_chunks(reader: &SerializedFileReader<File>, file: &str) -> Result<()> {
+    for (g, group) in reader.metadata().row_groups().iter().enumerate() {
+        if group.num_rows() < 0 {
+            return Err(Error::in_file(
+                file,
+                format!("row group {g} has {} rows: corrupt file", group.num_rows()),
+            ));
+        }
+        for c in group.columns() {
+            let start = c.dictionary_page_offset().unwrap_or(c.data_page_offset());
+            if start < 0 || c.compressed_size() < 0 {
+                return Err(Error::in_file(
+                    file,
+                    format!(
+                        "row group {g}, column '{}': chunk at byte {start} of {} bytes: corrupt \
+                         file",
+                        c.column_path(),
+                        c.compressed_size()
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
 }
 
 fn find_columns(
@@ -867,7 +958,11 @@ fn find_columns(
                 format!(
                     "column '{name}' is {}{}: expected {physical}",
                     c.physical_type(),
-                    if c.max_rep_level() != 0 { " (repeated)" } else { "" }
+                    if c.max_rep_level() != 0 {
+                        " (repeated)"
+                    } else {
+                        ""
+                    }
                 ),
             ));
         }
@@ -883,7 +978,10 @@ fn find_columns(
         find(name, physical, true)?.ok_or_else(|| {
             Error::in_file(
                 file,
-                format!("no column '{name}' (schema '{}'): {EXPECTED}", schema.name()),
+                format!(
+                    "no column '{name}' (schema '{}'): {EXPECTED}",
+                    schema.name()
+                ),
             )
         })
     };

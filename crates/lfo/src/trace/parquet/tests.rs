@@ -1,1 +1,485 @@
 use super::*;
+use crate::agents::StrategyKind;
+use crate::trace::{Sensing, record_sensing};
+use crate::world::{Feature, training_maps};
+use parquet::file::properties::WriterProperties;
+use parquet::schema::parser::parse_message_type;
+use proptest::prelude::*;
+
+/// Traces of every strategy on two training maps, recorded by `sensor`, labelled as a training set.
+fn recorded(sensor: Sensor, steps: usize) -> Vec<Trace> {
+    let maps = training_maps();
+    let mut out = Vec::new();
+    for (m, map) in maps.iter().take(2).enumerate() {
+        for (k, &kind) in StrategyKind::all().iter().enumerate() {
+            let sensing = Sensing {
+                acts_on: Sensor::Bits4,
+                records: sensor,
+            };
+            let t =
+                record_sensing(map, &mut kind.build(0), sensing, None, steps, m as u64).unwrap();
+            let episode = format!("{m}-{k}");
+            out.push(t.labelled(Some(kind.name()), Some(map.name()), Some(&episode)));
+        }
+    }
+    out
+}
+
+fn tmp() -> tempfile::TempDir {
+    tempfile::tempdir().unwrap()
+}
+
+#[test]
+fn every_built_in_sensor_round_trips() {
+    let dir = tmp();
+    for sensor in Sensor::ALL {
+        let traces = recorded(sensor, 700);
+        let path = dir.path().join(format!("{sensor}.parquet"));
+        write_traces(&path, &traces).unwrap();
+        assert!(is_parquet(&path));
+        let back = read_traces(&path).unwrap();
+        assert_eq!(back, traces, "{sensor}");
+        // One schema for the whole file, and the thesis's is the shared copy.
+        assert!(back.iter().all(|t| Arc::ptr_eq(&t.schema, &back[0].schema)));
+        assert_eq!(
+            Arc::ptr_eq(&back[0].schema, &bits4_schema()),
+            sensor == Sensor::Bits4
+        );
+    }
+}
+
+#[test]
+fn the_metadata_names_the_schema_sensor_and_labels() {
+    let dir = tmp();
+    let path = dir.path().join("t.parquet");
+    let traces = recorded(Sensor::Range3, 50);
+    write_traces(&path, &traces).unwrap();
+    let reader = SerializedFileReader::new(File::open(&path).unwrap()).unwrap();
+    let kv = reader
+        .metadata()
+        .file_metadata()
+        .key_value_metadata()
+        .unwrap();
+    let get = |k: &str| {
+        kv.iter()
+            .find(|e| e.key == k)
+            .unwrap()
+            .value
+            .clone()
+            .unwrap()
+    };
+    assert_eq!(
+        Schema::from_toml(&get(SCHEMA_KEY), "m").unwrap(),
+        Sensor::Range3.schema()
+    );
+    assert_eq!(get(SENSOR_KEY), "range3");
+    let labels: serde_json::Value = serde_json::from_str(&get(LABELS_KEY)).unwrap();
+    assert_eq!(labels["traces"], traces.len());
+    assert_eq!(labels["rows"], 50 * traces.len());
+    let mut names: Vec<&str> = StrategyKind::all().iter().map(|k| k.name()).collect();
+    names.sort();
+    assert_eq!(labels["strategies"], serde_json::json!(names));
+    assert_eq!(labels["maps"].as_array().unwrap().len(), 2);
+}
+
+fn foreign_schema() -> Arc<Schema> {
+    Arc::new(
+        Schema::new(
+            "robot",
+            vec![
+                Feature::new("bump", &["no", "yes"]),
+                Feature::new("dist", &["near", "mid", "far"]),
+            ],
+            vec!["fwd".into(), "turn_l".into(), "turn_r".into()],
+        )
+        .unwrap(),
+    )
+}
+
+/// Every value of one int32 column of a file, read with the plain Parquet API.
+fn raw_i32(path: &Path, name: &str) -> Vec<i32> {
+    let reader = SerializedFileReader::new(File::open(path).unwrap()).unwrap();
+    let descr = reader.metadata().file_metadata().schema_descr_ptr();
+    let c = (0..descr.num_columns())
+        .find(|&i| descr.column(i).name() == name)
+        .unwrap();
+    let mut out = Vec::new();
+    for g in 0..reader.num_row_groups() {
+        let mut col = reader
+            .get_row_group(g)
+            .unwrap()
+            .get_column_reader(c)
+            .unwrap();
+        let mut values = Vec::new();
+        let mut defs = Vec::new();
+        read_i32(&mut col, usize::MAX, Some(&mut defs), &mut values).unwrap();
+        out.extend(values);
+    }
+    out
+}
+
+#[test]
+fn features_are_stored_as_their_value_codes() {
+    // Perception codes of (bump, dist), first feature most significant: x = 3 * bump + dist.
+    let schema = foreign_schema();
+    let obs = [(5, 0), (0, 2), (3, 1), (2, 0)]
+        .map(|(x, y)| Observation::new(Perception::new(x), Action::new(y)));
+    let t = Trace {
+        observations: obs.to_vec(),
+        positions: None,
+        meta: TraceMeta::default(),
+        schema: schema.clone(),
+    };
+    let dir = tmp();
+    let path = dir.path().join("t.parquet");
+    write_traces(&path, std::slice::from_ref(&t)).unwrap();
+    assert_eq!(raw_i32(&path, "bump"), [1, 0, 1, 0]);
+    assert_eq!(raw_i32(&path, "dist"), [2, 0, 0, 2]);
+    assert_eq!(raw_i32(&path, "action"), [0, 2, 1, 0]);
+    let back = read_traces(&path).unwrap();
+    assert_eq!(back, [t]);
+    // No label and no position: those columns are left out.
+    let reader = ParquetTraceReader::open(&path).unwrap();
+    assert!(!reader.has_positions());
+    assert_eq!(reader.columns.episode, None);
+    assert_eq!(reader.columns.strategy, None);
+}
+
+#[test]
+fn labels_sit_on_the_first_row_of_each_trace() {
+    let dir = tmp();
+    let path = dir.path().join("t.parquet");
+    let traces = recorded(Sensor::Bits4, 4);
+    write_traces_grouped(&path, &traces[..2], 3).unwrap();
+    let reader = SerializedFileReader::new(File::open(&path).unwrap()).unwrap();
+    let descr = reader.metadata().file_metadata().schema_descr_ptr();
+    let c = (0..descr.num_columns())
+        .find(|&i| descr.column(i).name() == "strategy")
+        .unwrap();
+    let mut defs_all = Vec::new();
+    for g in 0..reader.num_row_groups() {
+        let mut col = reader
+            .get_row_group(g)
+            .unwrap()
+            .get_column_reader(c)
+            .unwrap();
+        let mut slot = (Vec::new(), Vec::new());
+        read_bytes(&mut col, usize::MAX, &mut slot).unwrap();
+        defs_all.extend(slot.0);
+    }
+    assert_eq!(reader.num_row_groups(), 3);
+    assert_eq!(defs_all, [1, 0, 0, 0, 1, 0, 0, 0]);
+}
+
+#[test]
+fn traces_across_row_groups_and_batches_round_trip() {
+    let dir = tmp();
+    let mut traces = recorded(Sensor::Ring8, 37);
+    // A trace without positions or labels among the others, and an empty one (which has no rows).
+    traces[3].positions = None;
+    traces[3].meta = TraceMeta::default();
+    let mut with_empty = traces.clone();
+    with_empty.insert(
+        1,
+        Trace {
+            schema: traces[0].schema.clone(),
+            ..Trace::default()
+        },
+    );
+    for (group, batch) in [(1, 1), (7, 5), (5, 7), (37, 37), (1000, 3)] {
+        let path = dir.path().join(format!("t{group}-{batch}.parquet"));
+        write_traces_grouped(&path, &with_empty, group).unwrap();
+        let reader = ParquetTraceReader::open(&path)
+            .unwrap()
+            .with_batch_rows(batch);
+        let back: Vec<Trace> = reader.collect::<Result<_>>().unwrap();
+        assert_eq!(back, traces, "row groups of {group}, batches of {batch}");
+    }
+}
+
+#[test]
+fn the_reader_holds_one_batch_not_the_file() {
+    let dir = tmp();
+    let path = dir.path().join("big.parquet");
+    // 12 traces of 20 000 rows in row groups of 16 384 rows.
+    let traces = recorded(Sensor::Bits4, 20_000);
+    write_traces_grouped(&path, &traces, 1 << 14).unwrap();
+    let rows: usize = traces.iter().map(Trace::len).sum();
+    let mut reader = ParquetTraceReader::open(&path)
+        .unwrap()
+        .with_batch_rows(1000);
+    assert!(reader.reader.num_row_groups() > 10);
+    let mut read = 0;
+    let mut largest = 0;
+    while let Some(t) = reader.next() {
+        read += t.unwrap().len();
+        largest = largest.max(reader.buffered_rows());
+    }
+    assert_eq!(read, rows);
+    assert!(largest > 0 && largest <= 1000, "{largest} rows buffered");
+}
+
+#[test]
+fn a_file_that_is_not_parquet_is_named() {
+    let dir = tmp();
+    let path = dir.path().join("t.csv");
+    std::fs::write(&path, "step,up,down,left,right,action\n0,0,0,0,0,up\n").unwrap();
+    assert!(!is_parquet(&path));
+    assert!(!is_parquet(&dir.path().join("missing")));
+    let e = read_traces(&path).unwrap_err().to_string();
+    assert!(
+        e.contains("t.csv") && e.contains("not a Parquet file"),
+        "{e}"
+    );
+}
+
+/// Every prefix and a set of byte flips of a good file: each is read to the end or refused with
+/// an error naming the file, never a panic.
+#[test]
+fn truncated_and_corrupted_files_are_errors_not_panics() {
+    let dir = tmp();
+    let good = dir.path().join("good.parquet");
+    let mut traces = recorded(Sensor::Range3, 60);
+    traces.truncate(4);
+    write_traces_grouped(&good, &traces, 50).unwrap();
+    let bytes = std::fs::read(&good).unwrap();
+    let bad = dir.path().join("bad.parquet");
+    let try_read = |data: &[u8]| {
+        std::fs::write(&bad, data).unwrap();
+        let outcome = std::panic::catch_unwind(|| {
+            ParquetTraceReader::open(&bad)?.collect::<Result<Vec<_>>>()
+        });
+        match outcome {
+            Err(_) => panic!("reading panicked"),
+            Ok(Err(e)) => {
+                let text = e.to_string();
+                assert!(text.contains("bad.parquet"), "{text}");
+                false
+            }
+            Ok(Ok(_)) => true,
+        }
+    };
+    for cut in (0..bytes.len()).step_by(7) {
+        assert!(
+            !try_read(&bytes[..cut]),
+            "a file cut at {cut} bytes was read"
+        );
+    }
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    for _ in 0..400 {
+        // A small xorshift: the corruptions are the same on every run.
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        let mut data = bytes.clone();
+        let at = (state % data.len() as u64) as usize;
+        data[at] ^= (state >> 32) as u8 | 1;
+        try_read(&data);
+    }
+}
+
+/// A Parquet file of the given message type, rows of int columns, and metadata.
+fn handmade(path: &Path, message: &str, columns: &[Vec<i64>], metadata: Vec<KeyValue>) {
+    let schema = Arc::new(parse_message_type(message).unwrap());
+    let props = Arc::new(
+        WriterProperties::builder()
+            .set_key_value_metadata(Some(metadata))
+            .build(),
+    );
+    let mut w = SerializedFileWriter::new(File::create(path).unwrap(), schema, props).unwrap();
+    let mut g = w.next_row_group().unwrap();
+    for values in columns {
+        let mut c = g.next_column().unwrap().unwrap();
+        match c.untyped() {
+            parquet::column::writer::ColumnWriter::Int64ColumnWriter(cw) => {
+                cw.write_batch(values, None, None).unwrap();
+            }
+            parquet::column::writer::ColumnWriter::Int32ColumnWriter(cw) => {
+                let v: Vec<i32> = values.iter().map(|&v| v as i32).collect();
+                cw.write_batch(&v, None, None).unwrap();
+            }
+            _ => unreachable!("int columns only"),
+        }
+        c.close().unwrap();
+    }
+    g.close().unwrap();
+    w.close().unwrap();
+}
+
+fn schema_kv(schema: &Schema) -> Vec<KeyValue> {
+    vec![KeyValue::new(SCHEMA_KEY.to_owned(), schema.to_toml())]
+}
+
+#[test]
+fn bad_contents_are_clear_errors() {
+    let dir = tmp();
+    let path = dir.path().join("h.parquet");
+    let schema = foreign_schema();
+    let full = "message m { required int64 step; required int32 bump; required int32 dist; \
+                required int32 action; }";
+    let err = |message: &str, columns: &[Vec<i64>], kv: Vec<KeyValue>| {
+        handmade(&path, message, columns, kv);
+        match ParquetTraceReader::open(&path) {
+            Err(e) => e.to_string(),
+            Ok(r) => r.collect::<Result<Vec<_>>>().unwrap_err().to_string(),
+        }
+    };
+    let good = || vec![vec![0, 1, 2], vec![0, 1, 0], vec![2, 1, 0], vec![0, 1, 2]];
+
+    // The good file reads: one trace of three steps.
+    handmade(&path, full, &good(), schema_kv(&schema));
+    let t = read_traces(&path).unwrap();
+    assert_eq!(t.len(), 1);
+    assert_eq!(
+        t[0].observations[0],
+        Observation::new(Perception::new(2), Action::new(0))
+    );
+
+    let e = err(full, &good(), vec![]);
+    assert!(
+        e.contains("h.parquet") && e.contains("no 'lfo.schema'"),
+        "{e}"
+    );
+
+    let e = err(
+        "message m { required int64 step; required int32 bump; required int32 dist; }",
+        &good()[..3],
+        schema_kv(&schema),
+    );
+    assert!(e.contains("no column 'action'"), "{e}");
+
+    let mut columns = good();
+    columns[2][1] = 3;
+    let e = err(full, &columns, schema_kv(&schema));
+    assert!(
+        e.contains("row 2") && e.contains("'dist' holds code 3") && e.contains("near, mid, far"),
+        "{e}"
+    );
+
+    let mut columns = good();
+    columns[3][2] = -1;
+    let e = err(full, &columns, schema_kv(&schema));
+    assert!(
+        e.contains("row 3") && e.contains("'action' holds code -1"),
+        "{e}"
+    );
+
+    let mut columns = good();
+    columns[0][2] = 5;
+    let e = err(full, &columns, schema_kv(&schema));
+    assert!(e.contains("row 3: step 5: expected 2"), "{e}");
+
+    let e = err(
+        "message m { required int64 step; required int32 bump; required int64 dist; \
+         required int32 action; }",
+        &good(),
+        schema_kv(&schema),
+    );
+    assert!(e.contains("column 'dist' is INT64: expected INT32"), "{e}");
+
+    let mut kv = schema_kv(&schema);
+    kv.push(KeyValue::new(SENSOR_KEY.to_owned(), "ring8".to_owned()));
+    let e = err(full, &good(), kv);
+    assert!(e.contains("names sensor 'ring8'"), "{e}");
+
+    let e = err(
+        full,
+        &good(),
+        vec![KeyValue::new(SCHEMA_KEY.to_owned(), "name = 3".to_owned())],
+    );
+    assert!(e.contains("h.parquet") && e.contains("lfo.schema"), "{e}");
+}
+
+#[test]
+fn traces_of_two_schemas_are_refused() {
+    let dir = tmp();
+    let mut traces = recorded(Sensor::Bits4, 10);
+    traces.extend(recorded(Sensor::Ring8, 10));
+    let e = write_traces(&dir.path().join("t.parquet"), &traces).unwrap_err();
+    assert!(e.to_string().contains("cannot be used with trace 1"), "{e}");
+    assert!(!dir.path().join("t.parquet").exists());
+}
+
+#[test]
+fn same_traces_same_bytes() {
+    let dir = tmp();
+    let traces = recorded(Sensor::Bits4, 300);
+    let (a, b) = (dir.path().join("a.parquet"), dir.path().join("b.parquet"));
+    write_traces(&a, &traces).unwrap();
+    write_traces(&b, &traces).unwrap();
+    assert_eq!(std::fs::read(a).unwrap(), std::fs::read(b).unwrap());
+}
+
+/// A random schema (1-12 features of 2-6 values, 2-9 actions) and 1-3 traces of it.
+fn random_traces() -> impl Strategy<Value = Vec<Trace>> {
+    (
+        prop::collection::vec(2usize..=6, 1..=12),
+        2usize..=9,
+        any::<u64>(),
+    )
+        .prop_flat_map(|(cards, actions, _)| {
+            let names: Vec<String> = (0..cards.len()).map(|i| format!("f{i}")).collect();
+            let features: Vec<Feature> = cards
+                .iter()
+                .zip(&names)
+                .map(|(&c, n)| {
+                    let values: Vec<String> = (0..c).map(|v| format!("v{v}")).collect();
+                    let refs: Vec<&str> = values.iter().map(String::as_str).collect();
+                    Feature::new(n.as_str(), &refs)
+                })
+                .collect();
+            let schema = Arc::new(
+                Schema::new(
+                    "random",
+                    features,
+                    (0..actions).map(|a| format!("a{a}")).collect(),
+                )
+                .unwrap(),
+            );
+            let x = schema.perception_count();
+            let one = (
+                prop::collection::vec((0..x, 0..actions as u8, 0u32..50, 0u32..50), 1..40),
+                any::<bool>(),
+                prop::option::of("[a-z]{0,6}"),
+                prop::option::of("[a-zé ]{0,6}"),
+            );
+            (Just(schema), prop::collection::vec(one, 1..=3))
+        })
+        .prop_map(|(schema, parts)| {
+            parts
+                .into_iter()
+                .enumerate()
+                .map(|(i, (rows, positioned, strategy, map))| Trace {
+                    observations: rows
+                        .iter()
+                        .map(|&(x, y, _, _)| Observation::new(Perception::new(x), Action::new(y)))
+                        .collect(),
+                    positions: positioned
+                        .then(|| rows.iter().map(|&(_, _, r, c)| Pos::new(r, c)).collect()),
+                    meta: TraceMeta {
+                        episode: (i % 2 == 0).then(|| format!("e{i}")),
+                        strategy,
+                        map,
+                    },
+                    schema: schema.clone(),
+                })
+                .collect()
+        })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    #[test]
+    fn random_schemas_round_trip(traces in random_traces(), group in 1usize..60, batch in 1usize..60) {
+        let dir = tmp();
+        let path = dir.path().join("r.parquet");
+        write_traces_grouped(&path, &traces, group).unwrap();
+        let back: Vec<Trace> = ParquetTraceReader::open(&path)
+            .unwrap()
+            .with_batch_rows(batch)
+            .collect::<Result<_>>()
+            .unwrap();
+        prop_assert_eq!(back, traces);
+    }
+}
