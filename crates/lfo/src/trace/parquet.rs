@@ -731,48 +731,46 @@ impl ParquetTraceReader {
         Ok(n)
     }
 
-    /// Splits the decoded batch of `n` rows into traces.
+    /// Splits the decoded batch of `n` rows into traces, a run of rows of one trace at a time: the
+    /// checks of a run are tight loops over its columns and its observations one `extend`.
     fn split_batch(&mut self, n: usize) -> Result<()> {
+        const LABELS: [&str; 3] = ["episode", "strategy", "map"];
+        let file = &self.file;
         let b = &self.batch;
-        let mut label_at = [0usize; 3];
         let has_labels = [
             self.columns.episode.is_some(),
             self.columns.strategy.is_some(),
             self.columns.map.is_some(),
         ];
         let positioned = self.columns.position.is_some();
-        let (mut pos_at, mut col_at) = (0usize, 0usize);
-        for i in 0..n {
+        let mut label_at = [0usize; 3];
+        let mut pos_at = 0usize;
+        let mut i = 0;
+        while i < n {
             let row = self.rows_before + 1 + i as u64;
-            let step = b.step[i];
-            let labelled: [bool; 3] =
-                std::array::from_fn(|k| has_labels[k] && b.labels[k].0[i] == 1);
-            if step == 0 {
+            let starts = b.step[i] == 0;
+            if starts {
                 if let Some(t) = self.open.take() {
                     self.ready.push_back(finish(t, &self.schema));
                 }
                 let mut values: [Option<String>; 3] = Default::default();
                 for k in 0..3 {
-                    if labelled[k] {
+                    if has_labels[k] && b.labels[k].0[i] == 1 {
                         let v = &b.labels[k].1[label_at[k]];
                         label_at[k] += 1;
                         let text = std::str::from_utf8(v.data()).map_err(|_| {
                             Error::in_file(
-                                &self.file,
-                                format!(
-                                    "row {row}: column '{}' is not UTF-8 text",
-                                    ["episode", "strategy", "map"][k]
-                                ),
+                                file,
+                                format!("row {row}: column '{}' is not UTF-8 text", LABELS[k]),
                             )
                         })?;
                         values[k] = Some(text.to_owned());
                     }
                 }
                 let [episode, strategy, map] = values;
-                let has_pos = positioned && b.row_defs[i] == 1;
                 self.open = Some(Open {
                     observations: Vec::new(),
-                    positions: has_pos.then(Vec::new),
+                    positions: (positioned && b.row_defs[i] == 1).then(Vec::new),
                     meta: TraceMeta {
                         episode,
                         strategy,
@@ -780,71 +778,96 @@ impl ParquetTraceReader {
                     },
                     first_row: row,
                 });
-            } else {
-                let expected = self
-                    .open
-                    .as_ref()
-                    .map(|t| t.observations.len() as i64)
-                    .unwrap_or(0);
-                if step != expected {
+            }
+            let open = match self.open.as_mut() {
+                Some(open) => open,
+                None => {
                     return Err(Error::in_file(
-                        &self.file,
+                        file,
                         format!(
-                            "row {row}: step {step}: expected {expected} (the previous step + 1) or 0 \
-                         (the first row of a trace)"
+                            "row {row}: step {}: expected 0 (the first row of a trace)",
+                            b.step[i]
                         ),
                     ));
                 }
-                if let Some(k) = (0..3).find(|&k| labelled[k]) {
+            };
+            // The run: rows whose step is the previous one's + 1, up to the next trace's step 0.
+            let base = open.observations.len() as i64 - i as i64;
+            let mut end = i;
+            while end < n && b.step[end] == base + end as i64 {
+                end += 1;
+            }
+            if end < n && b.step[end] != 0 {
+                return Err(Error::in_file(
+                    file,
+                    format!(
+                        "row {}: step {}: expected {} (the previous step + 1) or 0 (the first \
+                         row of a trace)",
+                        self.rows_before + 1 + end as u64,
+                        b.step[end],
+                        base + end as i64
+                    ),
+                ));
+            }
+            let rest = if starts { i + 1 } else { i };
+            for k in (0..3).filter(|&k| has_labels[k]) {
+                if let Some(at) = b.labels[k].0[rest..end].iter().position(|&d| d != 0) {
                     return Err(Error::in_file(
-                        &self.file,
+                        file,
                         format!(
-                            "row {row}: column '{}' is set in the middle of a trace: a trace's labels \
-                         are on its first row (step 0) only",
-                            ["episode", "strategy", "map"][k]
+                            "row {}: column '{}' is set in the middle of a trace: a trace's \
+                             labels are on its first row (step 0) only",
+                            self.rows_before + 1 + (rest + at) as u64,
+                            LABELS[k]
                         ),
                     ));
                 }
             }
-            let Some(open) = self.open.as_mut() else {
-                unreachable!("a trace is open after its first row");
-            };
-            open.observations.push(Observation::new(
-                Perception::new(b.perception[i]),
-                Action::new(b.action[i] as u8),
-            ));
+            open.observations.extend(
+                b.perception[i..end]
+                    .iter()
+                    .zip(&b.action[i..end])
+                    .map(|(&x, &y)| Observation::new(Perception::new(x), Action::new(y as u8))),
+            );
             if positioned {
-                let (r, c) = (b.row_defs[i] == 1, b.col_defs[i] == 1);
-                match (&mut open.positions, r && c) {
-                    (Some(ps), true) => {
-                        let (row_v, col_v) = (b.rows[pos_at], b.cols[col_at]);
-                        if row_v < 0 || col_v < 0 {
-                            return Err(Error::in_file(
-                                &self.file,
-                                format!(
-                                    "row {row}: position ({row_v}, {col_v}) is negative: expected \
-                                 zero-based row and column"
-                                ),
-                            ));
-                        }
-                        ps.push(Pos::new(row_v as u32, col_v as u32));
-                    }
-                    (None, false) => {}
-                    _ => {
+                let want = i16::from(open.positions.is_some());
+                let mismatch = (i..end).find(|&k| b.row_defs[k] != want || b.col_defs[k] != want);
+                if let Some(k) = mismatch {
+                    return Err(Error::in_file(
+                        file,
+                        format!(
+                            "row {}: row and col must both be set on every row of a trace with \
+                             positions or null on every row of one without (trace from row {})",
+                            self.rows_before + 1 + k as u64,
+                            open.first_row
+                        ),
+                    ));
+                }
+                if let Some(ps) = &mut open.positions {
+                    let len = end - i;
+                    let (rows, cols) =
+                        (&b.rows[pos_at..pos_at + len], &b.cols[pos_at..pos_at + len]);
+                    if let Some(k) = (0..len).find(|&k| rows[k] < 0 || cols[k] < 0) {
                         return Err(Error::in_file(
-                            &self.file,
+                            file,
                             format!(
-                                "row {row}: row and col must both be set on every row of a trace \
-                             with positions (trace from row {}) or null on every row of one \
-                             without",
-                                open.first_row
+                                "row {}: position ({}, {}) is negative: expected zero-based row \
+                                 and column",
+                                self.rows_before + 1 + (i + k) as u64,
+                                rows[k],
+                                cols[k]
                             ),
                         ));
                     }
+                    ps.extend(
+                        rows.iter()
+                            .zip(cols)
+                            .map(|(&r, &c)| Pos::new(r as u32, c as u32)),
+                    );
+                    pos_at += len;
                 }
-                pos_at += usize::from(r);
-                col_at += usize::from(c);
             }
+            i = end;
         }
         self.rows_before += n as u64;
         Ok(())
