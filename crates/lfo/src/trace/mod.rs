@@ -5,6 +5,7 @@
 pub mod csv;
 mod files;
 mod options;
+pub mod parquet;
 
 pub use self::csv::{
     RecordingWriter, TraceReader, read_traces, read_traces_str, read_traces_str_with,
