@@ -1,10 +1,10 @@
 //! What a file on disk holds, and the thesis's training set.
 
-use super::{RecordingWriter, Trace, record};
+use super::{RecordingWriter, Sensing, Trace, record_sensing, stage_traces};
 use crate::agents::StrategyKind;
 use crate::error::{Error, Result};
 use crate::fsio;
-use crate::world::{Map, MapFormat};
+use crate::world::{Map, MapFormat, Sensor};
 use std::io::{BufRead, BufReader};
 use std::path::Path;
 
@@ -64,10 +64,27 @@ pub fn training_traces(
     steps: usize,
     master_seed: u64,
 ) -> Result<Vec<Trace>> {
+    sensed_training_traces(kind, maps, steps, master_seed, Sensor::Bits4)
+}
+
+/// [`training_traces`] recorded by `sensor`: the strategy acts on its bumper (`bits4`) as in the
+/// thesis, so the runs (positions and actions) are the same for every sensor and only the recorded
+/// perceptions differ.
+pub fn sensed_training_traces(
+    kind: StrategyKind,
+    maps: &[Map],
+    steps: usize,
+    master_seed: u64,
+    sensor: Sensor,
+) -> Result<Vec<Trace>> {
+    let sensing = Sensing {
+        acts_on: Sensor::Bits4,
+        records: sensor,
+    };
     maps.iter()
         .map(|map| {
             let seed = episode_seed(master_seed, kind, map);
-            let trace = record(map, &mut kind.build(seed), None, steps, seed)?;
+            let trace = record_sensing(map, &mut kind.build(seed), sensing, None, steps, seed)?;
             Ok(trace.labelled(Some(kind.name()), Some(map.name()), Some(map.name())))
         })
         .collect()
@@ -82,6 +99,24 @@ pub fn stage_training_traces(
     steps: usize,
     master_seed: u64,
 ) -> Result<fsio::Staged> {
+    stage_sensed_training_traces(path, kind, maps, steps, master_seed, Sensor::Bits4)
+}
+
+/// [`sensed_training_traces`] staged as a trace file beside `path`: streamed in bounded memory for
+/// the thesis's sensor; for another, recorded in memory and written by
+/// [`stage_traces`](super::stage_traces) (the streaming writer has the thesis's columns only).
+pub fn stage_sensed_training_traces(
+    path: &Path,
+    kind: StrategyKind,
+    maps: &[Map],
+    steps: usize,
+    master_seed: u64,
+    sensor: Sensor,
+) -> Result<fsio::Staged> {
+    if sensor != Sensor::Bits4 {
+        let traces = sensed_training_traces(kind, maps, steps, master_seed, sensor)?;
+        return stage_traces(path, &traces);
+    }
     let name = path.display().to_string();
     fsio::stage(path, |w| {
         let mut out = RecordingWriter::new(w, &name, true);

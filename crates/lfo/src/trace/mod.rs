@@ -9,7 +9,10 @@ pub use self::csv::{
     RecordingWriter, TraceReader, read_traces, read_traces_str, stage_traces, write_traces,
     write_traces_to,
 };
-pub use files::{FileKind, file_kind, stage_training_traces, training_traces};
+pub use files::{
+    FileKind, file_kind, sensed_training_traces, stage_sensed_training_traces, stage_training_traces,
+    training_traces,
+};
 
 use crate::agents::Strategy;
 use crate::error::{Error, Result};
@@ -123,7 +126,7 @@ impl Trace {
         let Some(positions) = &self.positions else {
             return Ok(());
         };
-        let mut check = MapCheck::new(map);
+        let mut check = MapCheck::for_schema(map, &self.schema);
         for (t, (&p, &o)) in positions.iter().zip(&self.observations).enumerate() {
             check.step(p, o, file, first_line + t)?;
         }
@@ -133,17 +136,32 @@ impl Trace {
 
 /// The map rules for a trace with positions, one step at a time, so that a streaming reader and
 /// [`Trace::check_against`] share one implementation.
+///
+/// The perception is checked against the map when the trace's schema is a built-in sensor's (it is
+/// what [`Sensor::perceive`] gives at the position); a trace of another schema (a foreign robot's
+/// features) is checked for positions and moves only, since the map cannot say what it perceives.
 #[derive(Debug, Clone)]
 pub struct MapCheck<'m> {
     map: &'m Map,
+    /// The sensor the trace's perceptions are from, when its schema is a built-in one.
+    sensor: Option<Sensor>,
+    /// The trace's schema, to name the features an error is about.
+    schema: Arc<Schema>,
     previous: Option<(Pos, Action)>,
 }
 
 impl<'m> MapCheck<'m> {
-    /// A checker at the start of a trace.
+    /// A checker at the start of a trace of the thesis's sensor.
     pub fn new(map: &'m Map) -> Self {
+        MapCheck::for_schema(map, &bits4_schema())
+    }
+
+    /// A checker at the start of a trace of `schema`.
+    pub fn for_schema(map: &'m Map, schema: &Arc<Schema>) -> Self {
         MapCheck {
             map,
+            sensor: Sensor::of_schema(schema),
+            schema: schema.clone(),
             previous: None,
         }
     }
@@ -197,27 +215,61 @@ impl<'m> MapCheck<'m> {
                 ));
             }
         }
-        let seen = map.perceive(p);
-        if seen != o.perception {
-            let names = ["up", "down", "left", "right"];
-            let (bits_map, bits_trace) = (seen.bits(), o.perception.bits());
-            let which: Vec<&str> = (0..4)
-                .filter(|&i| bits_map[i] != bits_trace[i])
-                .map(|i| names[i])
-                .collect();
-            return Err(Error::at(
-                file,
-                line,
-                format!(
-                    "perception '{}' contradicts the map: at {p} the map gives {seen} \
-                     (up,down,left,right), the trace {}",
-                    which.join("', '"),
-                    o.perception
-                ),
-            ));
+        match self.sensor {
+            // The thesis's sensor reads the map's own table: the reader's hot path.
+            Some(Sensor::Bits4) => {
+                let seen = map.perceive(p);
+                if seen != o.perception {
+                    return Err(Error::at(file, line, self.contradiction(p, seen, o)));
+                }
+            }
+            Some(sensor) => {
+                let seen = sensor.perceive(map, p);
+                if seen != o.perception {
+                    return Err(Error::at(file, line, self.contradiction(p, seen, o)));
+                }
+            }
+            None => {}
         }
         self.previous = Some((p, o.action));
         Ok(())
+    }
+
+    /// The message for a perception `o` the map contradicts (it gives `seen` at `p`): the features
+    /// that differ by name, then both perceptions.
+    fn contradiction(&self, p: Pos, seen: Perception, o: Observation) -> String {
+        let schema = &self.schema;
+        let (Some(ours), Some(theirs)) = (schema.decode(seen), schema.decode(o.perception)) else {
+            return format!(
+                "perception code {} is not one of schema '{}': at {p} the map gives {}",
+                o.perception.code(),
+                schema.name(),
+                schema.perception_text(seen)
+            );
+        };
+        let which: Vec<&str> = schema
+            .features()
+            .iter()
+            .zip(ours.iter().zip(&theirs))
+            .filter(|(_, (a, b))| a != b)
+            .map(|(f, _)| f.name.as_str())
+            .collect();
+        if schema.is_bits4() {
+            // The thesis's message, as before the schemas.
+            return format!(
+                "perception '{}' contradicts the map: at {p} the map gives {seen} \
+                 (up,down,left,right), the trace {}",
+                which.join("', '"),
+                o.perception
+            );
+        }
+        format!(
+            "perception '{}' contradicts the map: at {p} the {} sensor gives {}, the trace {}",
+            which.join("', '"),
+            schema.name(),
+            schema.perception_text(seen),
+            schema.perception_text(o.perception)
+        )
     }
 }
 

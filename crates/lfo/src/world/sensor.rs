@@ -100,6 +100,27 @@ impl Sensor {
         }
     }
 
+    /// The thesis's bumper reading (`bits4`) contained in this sensor's perception `x`: what the
+    /// thesis's strategies act on. Every built-in sensor sees at least the four neighbours, so the
+    /// bumper is a function of its perception and a trace of any of them can be followed by the
+    /// true strategies without the map.
+    pub fn bits4_of(self, x: Perception) -> Perception {
+        match self {
+            Sensor::Bits4 => x,
+            Sensor::Ring8 => Perception::new(x.code() >> 4),
+            Sensor::Range3 => {
+                // Base-3 digits, `up` most significant; digit 0 is distance 1, a blocked move.
+                let mut code = x.code();
+                let mut bits = 0;
+                for d in 0..4 {
+                    bits |= u32::from(code % 3 == 0) << d;
+                    code /= 3;
+                }
+                Perception::new(bits)
+            }
+        }
+    }
+
     /// This sensor's perception of every cell, indexed like [`Map::index`] (obstacles included, so
     /// that the simulator reads it by cell index as it reads the map's own table).
     pub fn table(self, map: &Map) -> Vec<Perception> {
@@ -185,6 +206,21 @@ mod tests {
         assert_eq!(Sensor::of_schema(&Schema::bits4()), Some(Sensor::Bits4));
         assert_eq!("ring8".parse::<Sensor>().unwrap(), Sensor::Ring8);
         assert!("sonar".parse::<Sensor>().is_err());
+    }
+
+    /// Every sensor's perception of a cell contains the bumper's: `bits4_of` recovers it.
+    #[test]
+    fn bits4_of_recovers_the_bumper_everywhere() {
+        let m = room();
+        for s in Sensor::ALL {
+            for i in 0..m.rows() * m.cols() {
+                let p = m.pos_of(i);
+                assert_eq!(s.bits4_of(s.perceive(&m, p)), m.perceive(p), "{s} at {p}");
+            }
+        }
+        // range3 up=1, down=2-3, left=1, right=4+ (code 11): up and left blocked -> 1010.
+        assert_eq!(Sensor::Range3.bits4_of(Perception::new(11)).code(), 0b1010);
+        assert_eq!(Sensor::Ring8.bits4_of(Perception::new(0b0110_1001)).code(), 0b0110);
     }
 
     #[test]
