@@ -4,8 +4,11 @@ use crate::output::{Outputs, existing};
 use anyhow::{Result, bail};
 use clap::Args;
 use lfo::agents::{Behaviour as _, Strategy, StrategyKind};
-use lfo::trace::{FileKind, RecordingWriter, file_kind, read_traces, stage_training_traces};
-use lfo::world::{Map, Pos, load_map, read_map, training_maps};
+use lfo::trace::{
+    FileKind, RecordingWriter, Sensing, file_kind, read_traces, record_sensing,
+    stage_sensed_training_traces, stage_traces,
+};
+use lfo::world::{Map, Pos, Sensor, load_map, read_map, training_maps};
 use std::path::{Path, PathBuf};
 
 #[derive(Args)]
@@ -30,6 +33,11 @@ pub struct SimulateArgs {
     /// per strategy (<strategy>.csv in the --out folder) with an `episode` column.
     #[arg(long)]
     training_set: bool,
+    /// What the trace records: `bits4` (the thesis's four obstacle bits), `ring8` (the neighbours
+    /// and the diagonals) or `range3` (per direction the distance to the nearest obstacle: 1, 2-3,
+    /// 4+). The thesis's strategies act on bits4 whatever the sensor, so the run is the same.
+    #[arg(long, default_value = "bits4")]
+    sensor: Sensor,
     /// Output trace file (a folder with --training-set).
     #[arg(long)]
     out: PathBuf,
@@ -63,16 +71,28 @@ pub fn run(a: SimulateArgs) -> Result<()> {
         crate::check_drawable(&map, a.steps)?;
     }
     let mut agent = kind.build(a.seed);
-    let path = stage_recording(
-        &mut outputs,
-        &a.out,
-        &map,
-        &mut agent,
-        a.start,
-        a.steps,
-        a.seed,
-        a.png.is_some(),
-    )?;
+    let path = if a.sensor == Sensor::Bits4 {
+        stage_recording(
+            &mut outputs,
+            &a.out,
+            &map,
+            &mut agent,
+            a.start,
+            a.steps,
+            a.seed,
+            a.png.is_some(),
+        )?
+    } else {
+        // The streaming writer has the thesis's columns only: another sensor's trace is recorded
+        // in memory and written whole.
+        let sensing = Sensing {
+            acts_on: Sensor::Bits4,
+            records: a.sensor,
+        };
+        let trace = record_sensing(&map, &mut agent, sensing, a.start, a.steps, a.seed)?;
+        outputs.stage(stage_traces(&a.out, std::slice::from_ref(&trace))?);
+        trace.positions.unwrap_or_default()
+    };
     if let Some(png) = &a.png {
         let title = format!("{kind} on {}, {} steps", map.name(), a.steps);
         let figure = lfo::report::plot::map_figure(&map, Some(&path), &title)?;
@@ -83,10 +103,14 @@ pub fn run(a: SimulateArgs) -> Result<()> {
         eprintln!("wrote {}", png.display());
     }
     eprintln!(
-        "wrote {} ({} observations of {kind} on {})",
+        "wrote {} ({} observations of {kind} on {}{})",
         a.out.display(),
         a.steps,
-        map.name()
+        map.name(),
+        match a.sensor {
+            Sensor::Bits4 => String::new(),
+            s => format!(", sensor {s}"),
+        }
     );
     Ok(())
 }
@@ -132,7 +156,9 @@ fn training_set(a: &SimulateArgs) -> Result<()> {
         let mut outputs = Outputs::new(None);
         for (&kind, path) in StrategyKind::all().iter().zip(&paths) {
             outputs.declare(path)?;
-            outputs.stage(stage_training_traces(path, kind, &maps, a.steps, a.seed)?);
+            outputs.stage(stage_sensed_training_traces(
+                path, kind, &maps, a.steps, a.seed, a.sensor,
+            )?);
         }
         outputs.commit()
     })();
@@ -209,7 +235,15 @@ pub fn validate(a: ValidateArgs) -> Result<()> {
             let n: usize = traces.iter().map(|t| t.len()).sum();
             let checked = match &map {
                 Some(m) if traces.iter().all(|t| t.positions.is_some()) => {
-                    format!(", consistent with map '{}'", m.name())
+                    match traces.first().map(|t| &t.schema) {
+                        Some(s) if Sensor::of_schema(s).is_none() => format!(
+                            ", positions and moves consistent with map '{}' (schema '{}' is no \
+                             built-in sensor's: perceptions not checked)",
+                            m.name(),
+                            s.name()
+                        ),
+                        _ => format!(", consistent with map '{}'", m.name()),
+                    }
                 }
                 Some(_) => ", no positions to check against the map".to_owned(),
                 None => String::new(),

@@ -10,8 +10,8 @@ pub use self::csv::{
     write_traces_to,
 };
 pub use files::{
-    FileKind, file_kind, sensed_training_traces, stage_sensed_training_traces, stage_training_traces,
-    training_traces,
+    FileKind, file_kind, sensed_training_traces, stage_sensed_training_traces,
+    stage_training_traces, training_traces,
 };
 
 use crate::agents::Strategy;

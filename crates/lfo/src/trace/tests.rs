@@ -96,3 +96,105 @@ fn a_richer_sensor_records_the_same_run() {
         }
     }
 }
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(24))]
+
+    /// On random maps, every perception a sensor records is that sensor's at the recorded position,
+    /// the run is the bits4 run, and the map check accepts the trace.
+    #[test]
+    fn every_recorded_perception_is_the_sensors_at_its_position(
+        map_seed in 0u64..1_000_000,
+        seed in 0u64..1_000_000,
+        rows in 8usize..20,
+        cols in 8usize..20,
+        obstacles in 0usize..12,
+        strategy in 0usize..6,
+        sensor in 0usize..3,
+    ) {
+        let map = RandomMapParams { rows, cols, obstacles, rects: 1, rect_side: (1, 3), connected: true }
+            .generate(map_seed)
+            .unwrap();
+        let kind = StrategyKind::all()[strategy];
+        let sensor = Sensor::ALL[sensor];
+        let sensing = Sensing { acts_on: Sensor::Bits4, records: sensor };
+        let t = record_sensing(&map, &mut kind.build(seed), sensing, None, 300, seed).unwrap();
+        let plain = record(&map, &mut kind.build(seed), None, 300, seed).unwrap();
+        proptest::prop_assert_eq!(&t.positions, &plain.positions);
+        for (o, p) in t.observations.iter().zip(t.positions.as_ref().unwrap()) {
+            proptest::prop_assert_eq!(o.perception, sensor.perceive(&map, *p));
+            proptest::prop_assert!(o.perception.code() < t.schema.perception_count());
+        }
+        t.check_against(&map, "<memory>", 2).unwrap();
+    }
+}
+
+/// A ring8 or range3 trace that a feature of one step contradicts is refused at that step's line,
+/// naming the feature; a trace of a schema no sensor has is checked for its moves only.
+#[test]
+fn check_against_names_the_feature_of_any_sensor() {
+    let map = &training_maps()[0];
+    for (sensor, feature, flip) in [
+        (Sensor::Ring8, "down_right", 1u32),
+        (Sensor::Ring8, "up", 1 << 7),
+        (Sensor::Range3, "right", 1),
+        (Sensor::Range3, "up", 27),
+    ] {
+        let sensing = Sensing {
+            acts_on: Sensor::Bits4,
+            records: sensor,
+        };
+        let good = record_sensing(
+            map,
+            &mut StrategyKind::RND_WALK.build(1),
+            sensing,
+            None,
+            60,
+            1,
+        )
+        .unwrap();
+        good.check_against(map, "t.csv", 2).unwrap();
+        let mut bad = good.clone();
+        let s = &*good.schema;
+        // Move one feature's value to another of its values (range3: a digit of 0 or 1 up by one,
+        // a digit of 2 down by one), so that only that feature differs.
+        let o = &mut bad.observations[7];
+        let code = o.perception.code();
+        let changed = if sensor == Sensor::Ring8 {
+            code ^ flip
+        } else if (code / flip) % 3 == 2 {
+            code - flip
+        } else {
+            code + flip
+        };
+        o.perception = Perception::new(changed);
+        let e = bad.check_against(map, "t.csv", 2).unwrap_err();
+        assert_eq!(e.line(), Some(9), "{e}");
+        let text = e.to_string();
+        assert!(
+            text.contains(&format!("perception '{feature}' contradicts the map")),
+            "{text}"
+        );
+        assert!(text.contains(s.name()), "{text}");
+    }
+    // A foreign schema: moves are checked, perceptions are not.
+    let foreign = Arc::new(
+        Schema::new(
+            "robot",
+            vec![crate::world::Feature::new("dirt", &["no", "yes"])],
+            Action::GRID.iter().map(|a| a.name().to_owned()).collect(),
+        )
+        .unwrap(),
+    );
+    let mut t = record(map, &mut StrategyKind::WALK.build(0), None, 40, 0).unwrap();
+    for o in &mut t.observations {
+        o.perception = Perception::new(1);
+    }
+    t.schema = foreign;
+    t.check_against(map, "t.csv", 2).unwrap();
+    t.positions.as_mut().unwrap()[5] = t.positions.as_ref().unwrap()[30];
+    if t.positions.as_ref().unwrap()[5] != t.positions.as_ref().unwrap()[4] {
+        let e = t.check_against(map, "t.csv", 2).unwrap_err();
+        assert!(e.to_string().contains("does not follow"), "{e}");
+    }
+}

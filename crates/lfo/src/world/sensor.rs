@@ -220,7 +220,10 @@ mod tests {
         }
         // range3 up=1, down=2-3, left=1, right=4+ (code 11): up and left blocked -> 1010.
         assert_eq!(Sensor::Range3.bits4_of(Perception::new(11)).code(), 0b1010);
-        assert_eq!(Sensor::Ring8.bits4_of(Perception::new(0b0110_1001)).code(), 0b0110);
+        assert_eq!(
+            Sensor::Ring8.bits4_of(Perception::new(0b0110_1001)).code(),
+            0b0110
+        );
     }
 
     #[test]
