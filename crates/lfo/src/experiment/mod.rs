@@ -12,6 +12,7 @@ mod oracle;
 mod protocol;
 mod recognition;
 mod reproduce;
+mod sensors;
 mod thesis;
 
 pub use cloning::{
@@ -37,4 +38,5 @@ pub use recognition::{
     RecognitionSettings, run_recognition, sequence_learners, train_recognisers,
 };
 pub use reproduce::{Progress, ReproduceConfig, ReproduceResults, Silent, Timings, reproduce};
+pub use sensors::{SensorSettings, SensorStudy, run_sensor_study};
 pub use thesis::{CloningThesis, RecognitionThesis, ThesisFigure, ThesisTable};

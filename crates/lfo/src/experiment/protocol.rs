@@ -4,8 +4,8 @@ use super::check;
 use crate::agents::StrategyKind;
 use crate::error::{Error, Result};
 use crate::seed;
-use crate::trace::{Trace, record, training_traces};
-use crate::world::{Map, RandomMapParams};
+use crate::trace::{Sensing, Trace, record_sensing, sensed_training_traces};
+use crate::world::{Map, RandomMapParams, Sensor};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -105,10 +105,23 @@ impl Protocol {
     /// The training traces of every strategy: one episode per training map (9000 observations per
     /// strategy on the thesis's protocol).
     pub fn training_set(&self) -> Result<Vec<(StrategyKind, Vec<Trace>)>> {
+        self.sensed_training_set(Sensor::Bits4, self.steps)
+    }
+
+    /// [`Protocol::training_set`] recorded by `sensor`, with `steps` observations per map (the
+    /// strategies act on bits4, so every sensor records the same runs).
+    pub fn sensed_training_set(
+        &self,
+        sensor: Sensor,
+        steps: usize,
+    ) -> Result<Vec<(StrategyKind, Vec<Trace>)>> {
         let maps = self.training_maps()?;
         StrategyKind::all()
             .par_iter()
-            .map(|&k| Ok((k, training_traces(k, &maps, self.steps, self.seed)?)))
+            .map(|&k| {
+                let traces = sensed_training_traces(k, &maps, steps, self.seed, sensor)?;
+                Ok((k, traces))
+            })
             .collect()
     }
 
@@ -133,17 +146,29 @@ impl Protocol {
     /// Every strategy's trace on every map of the group, map-major (all six strategies on map 0,
     /// then on map 1, ...).
     pub fn test_traces(&self, group: Group, maps: &[Map]) -> Result<Vec<TestTrace>> {
+        self.sensed_test_traces(group, maps, Sensor::Bits4)
+    }
+
+    /// [`Protocol::test_traces`] recorded by `sensor` (the same runs, the sensor's perceptions).
+    pub fn sensed_test_traces(
+        &self,
+        group: Group,
+        maps: &[Map],
+        sensor: Sensor,
+    ) -> Result<Vec<TestTrace>> {
+        let sensing = Sensing {
+            acts_on: Sensor::Bits4,
+            records: sensor,
+        };
         let jobs: Vec<(usize, StrategyKind)> = (0..maps.len())
             .flat_map(|i| StrategyKind::all().iter().map(move |&k| (i, k)))
             .collect();
         jobs.par_iter()
             .map(|&(i, k)| {
                 let s = seed::derive(self.seed, &["test", group.name(), &i.to_string(), k.name()]);
-                let trace = record(&maps[i], &mut k.build(s), None, self.steps, s)?.labelled(
-                    Some(k.name()),
-                    Some(maps[i].name()),
-                    None,
-                );
+                let mut agent = k.build(s);
+                let trace = record_sensing(&maps[i], &mut agent, sensing, None, self.steps, s)?
+                    .labelled(Some(k.name()), Some(maps[i].name()), None);
                 Ok(TestTrace {
                     strategy: k,
                     map_index: i,

@@ -9,6 +9,7 @@ use super::findings::{Finding, findings};
 use super::goals::{GoalCheck, goals};
 use super::protocol::Protocol;
 use super::recognition::{RecognitionResults, RecognitionSettings, run_recognition};
+use super::sensors::{SensorSettings, SensorStudy, run_sensor_study};
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
@@ -20,6 +21,7 @@ pub struct ReproduceConfig {
     pub protocol: Protocol,
     pub recognition: RecognitionSettings,
     pub cloning: CloningSettings,
+    pub sensors: SensorSettings,
 }
 
 impl ReproduceConfig {
@@ -56,7 +58,8 @@ impl ReproduceConfig {
     pub fn validate(&self) -> Result<()> {
         self.protocol.validate()?;
         self.recognition.validate()?;
-        self.cloning.validate()
+        self.cloning.validate()?;
+        self.sensors.validate(&self.protocol)
     }
 
     /// The smaller run of `--quick`: fewer maps, shorter traces.
@@ -92,6 +95,8 @@ pub struct ReproduceResults {
     pub findings: Vec<Finding>,
     /// The goals of the hidden-state work (recognition, short traces, cloning), met or not.
     pub goals: Vec<GoalCheck>,
+    /// The sensor study: recognition and cloning with each built-in sensor.
+    pub sensors: SensorStudy,
 }
 
 /// Wall-clock seconds of each phase.
@@ -151,6 +156,18 @@ pub fn reproduce(
     phase("cloning", &mut timings, t);
     timings.cloning = Some(cloning.timings);
 
+    progress.start("sensors");
+    let t = Instant::now();
+    let sensors = run_sensor_study(
+        &config.sensors,
+        &config.recognition,
+        &config.cloning.learner,
+        p,
+        &data.group1_maps,
+        &data.group2_maps,
+    )?;
+    phase("sensors", &mut timings, t);
+
     let findings = findings(&recognition, &cloning.report);
     let goals = goals(&recognition, &cloning.report);
     Ok((
@@ -162,6 +179,7 @@ pub fn reproduce(
             cloning: cloning.report,
             findings,
             goals,
+            sensors,
         },
         timings,
     ))

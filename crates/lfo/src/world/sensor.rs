@@ -6,11 +6,15 @@
 
 use super::{Action, Feature, Map, Perception, Pos, Schema};
 use crate::error::{Error, Result};
+use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
 
 /// A built-in sensor.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Default)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Default, Serialize, Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
 pub enum Sensor {
     /// `up, down, left, right` obstacle bits (16 codes): the thesis's.
     #[default]
