@@ -175,6 +175,16 @@ fn print_summary(what: &str, results: &ReproduceResults, timings: &Timings, out:
             );
         }
     }
+    let sensors = &results.sensors.recognition;
+    for (r, sensor) in sensors.rows().iter().enumerate() {
+        let cells: Vec<String> = sensors
+            .cols()
+            .iter()
+            .zip(&sensors.cells()[r])
+            .map(|(c, v)| format!("{} {v:.3}", lfo::experiment::Key::label(c)))
+            .collect();
+        println!("  sensors, {sensor}: recognition {}", cells.join(", "));
+    }
     for f in &results.findings {
         println!("  [{}] {}", f.verdict, f.claim);
     }

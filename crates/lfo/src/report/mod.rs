@@ -7,6 +7,7 @@ pub mod document;
 pub mod plot;
 mod reproduction;
 mod results;
+mod sensors;
 mod study;
 mod table;
 
@@ -16,5 +17,6 @@ pub use plot::{
 };
 pub use reproduction::{reproduction_report, timings_section};
 pub use results::{named_tables, write_results};
+pub use sensors::{sensor_tables, sensors_section};
 pub use study::study_table;
 pub use table::Table;

@@ -234,6 +234,9 @@ pub fn reproduction_report(r: &ReproduceResults, timings: Option<&Timings>) -> R
          ours."
             .into(),
     )?;
+    report
+        .sections
+        .push(super::sensors::sensors_section(&r.sensors)?);
     if let Some(t) = timings {
         report.sections.push(timings_section(t));
     }

@@ -70,6 +70,7 @@ pub fn named_tables(r: &ReproduceResults) -> Vec<(String, Table)> {
         "cloning/study_encoding".into(),
         Table::from(&study.encoding),
     ));
+    out.extend(super::sensors::sensor_tables(&r.sensors));
     out
 }
 
