@@ -57,6 +57,9 @@ pub struct SensorSettings {
     pub memory: MemoryModel,
 }
 
+/// The training traces of each strategy, in the study's order.
+type TrainingSet = Vec<(StrategyKind, Vec<Trace>)>;
+
 impl SensorSettings {
     /// The learners the study is meant to run by default: two recognisers (the thesis's PFA, the
     /// transducer) and two classifiers, about half a second per sensor on the thesis's protocol
@@ -320,7 +323,7 @@ impl Study<'_> {
             .collect();
         sizes.push(recognition_steps);
         // One training set per distinct number of steps, shared by recognition and cloning.
-        let mut sets: Vec<(usize, Vec<(StrategyKind, Vec<Trace>)>)> = Vec::new();
+        let mut sets: Vec<(usize, TrainingSet)> = Vec::new();
         for steps in sizes {
             if !sets.iter().any(|(s, _)| *s == steps) {
                 sets.push((steps, p.sensed_training_set(sensor, steps)?));

@@ -968,7 +968,7 @@ mod tests {
         let timings = &md[md.find("## Timings").unwrap()..];
         assert!(timings.contains("- report: 0.50 s"), "{timings}");
         assert!(
-            timings.contains(" s (data + recognition + cloning + report)"),
+            timings.contains(" s (data + recognition + cloning + sensors + report)"),
             "{timings}"
         );
     }

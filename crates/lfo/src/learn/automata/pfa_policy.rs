@@ -31,7 +31,7 @@
 //! report prints the study beside the tables.
 
 use super::pfa::{Pfa, PfaParams};
-use crate::agents::{ActionDist, Context, MemoryModel, Policy, dist_of, uniform_dist};
+use crate::agents::{ActionDist, Context, MemoryModel, Policy, dist_of};
 use crate::error::{Error, Result};
 use crate::learn::{Encoding, Learner, LearnerParams};
 use crate::trace::Trace;

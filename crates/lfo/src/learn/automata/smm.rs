@@ -588,7 +588,7 @@ impl StoredModel for Smm {
         let context = Transducer::from_sorted(
             label,
             memory,
-            Arc::clone(&_schema),
+            Arc::clone(&schema),
             Smoothing::WittenBell,
             contexts,
         )

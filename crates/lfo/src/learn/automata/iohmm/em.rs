@@ -386,7 +386,6 @@ pub(super) fn m_step(
     priors: Priors,
     pooled: &[f64],
 ) -> Iohmm {
-    let k = expected.states;
     for (p, &m) in expected.pairs.iter_mut().zip(&model.step) {
         *p *= m;
     }
@@ -398,7 +397,6 @@ pub(super) fn m_step(
         priors,
         pooled,
         model.held_out.clone(),
-        k,
     )
 }
 
@@ -411,8 +409,8 @@ pub(super) fn estimate(
     priors: Priors,
     pooled: &[f64],
     held_out: Vec<f64>,
-    k: usize,
 ) -> Iohmm {
+    let k = n.states;
     let a = priors.transition;
     let total0: f64 = n.initial.iter().sum();
     let initial = n

@@ -98,7 +98,6 @@ pub fn from_assignment(
         priors,
         &data.pooled,
         Vec::new(),
-        k,
     )
 }
 

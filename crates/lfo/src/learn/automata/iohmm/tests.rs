@@ -822,7 +822,7 @@ fn one_state_em_step_by_hand_on_a_three_action_schema() {
         restarts: 1,
         ..IohmmParams::default()
     };
-    let m = params.fit(&[t.clone()], "abc").unwrap();
+    let m = params.fit(std::slice::from_ref(&t), "abc").unwrap();
     assert_eq!(m.alphabet().rows(), 3);
     assert_eq!(m.alphabet().actions(), 3);
     assert!(m.alphabet().seen().is_none());
