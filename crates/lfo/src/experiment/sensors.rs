@@ -60,26 +60,18 @@ pub struct SensorSettings {
 /// The training traces of each strategy, in the study's order.
 type TrainingSet = Vec<(StrategyKind, Vec<Trace>)>;
 
-impl SensorSettings {
-    /// The learners the study is meant to run by default: two recognisers (the thesis's PFA, the
-    /// transducer) and two classifiers, about half a second per sensor on the thesis's protocol
-    /// (every learner takes several seconds per sensor). They are not the default yet: until every
-    /// learner sizes its contexts from the schema (issue 9's learner work), a ring8 or range3
-    /// trace is out of their range, so the default runs the oracle alone. Set
-    /// `[sensors] learners = ["pfa", "transducer", "dt", "knn"]` to run them.
-    pub const STUDY_LEARNERS: [LearnerKind; 4] = [
-        LearnerKind::Pfa,
-        LearnerKind::Transducer,
-        LearnerKind::Dt,
-        LearnerKind::Knn,
-    ];
-}
-
 impl Default for SensorSettings {
     fn default() -> Self {
         SensorSettings {
             sensors: Sensor::ALL.to_vec(),
-            learners: Vec::new(),
+            // Two recognisers (the thesis's PFA, the transducer) and two classifiers: about half a
+            // second per sensor on the thesis's protocol (every learner would take several).
+            learners: vec![
+                LearnerKind::Pfa,
+                LearnerKind::Transducer,
+                LearnerKind::Dt,
+                LearnerKind::Knn,
+            ],
             sizes: vec![1500, 9000, 36000],
             memory: MemoryModel::MODEL2,
         }
