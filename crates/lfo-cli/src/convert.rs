@@ -13,6 +13,8 @@ pub struct ConvertArgs {
     input: PathBuf,
     /// The file to write: `.parquet` or `.csv`, by its extension.
     output: PathBuf,
+    #[command(flatten)]
+    schema: crate::learn::SchemaArgs,
 }
 
 /// The two trace formats.
@@ -39,20 +41,11 @@ impl Format {
     }
 }
 
-/// Reads a trace file of either format.
-fn read(path: &Path) -> Result<Vec<Trace>> {
-    Ok(if trace::parquet::is_parquet(path) {
-        trace::parquet::read_traces(path)?
-    } else {
-        trace::read_traces(path, None)?
-    })
-}
-
 pub fn run(a: ConvertArgs) -> Result<()> {
     let format = Format::of_output(&a.output)?;
     let mut outputs = Outputs::new([a.input.as_path()]);
     outputs.declare(&a.output)?;
-    let traces = read(&a.input)?;
+    let traces = trace::read_traces_with(&a.input, &a.schema.options(None)?)?.traces;
     outputs.stage(match format {
         Format::Csv => trace::stage_traces(&a.output, &traces)?,
         Format::Parquet => trace::parquet::stage_traces(&a.output, &traces)?,

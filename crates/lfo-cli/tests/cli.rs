@@ -586,8 +586,6 @@ const FOREIGN_SCHEMA: &str = "name = \"robot\"\nactions = [\"fwd\", \"turn_l\", 
                               [[features]]\nname = \"cliff\"\nvalues = [\"no\", \"yes\"]\n\
                               [[features]]\nname = \"dirt\"\nvalues = [\"none\", \"some\", \"lots\"]\n";
 
-// Training on the foreign trace end to end (train -> recognize -> evaluate with its model's schema)
-// needs the learners that state their schema; it is left to the merge of the learners' branches.
 #[test]
 fn foreign_traces_are_compared_and_refused_by_models_of_another_schema() {
     let dir = tempfile::tempdir().unwrap();
@@ -675,4 +673,180 @@ fn foreign_traces_are_compared_and_refused_by_models_of_another_schema() {
             .args(["--features", "up,down,left,right", &trace]),
     );
     assert_eq!(acc2["accuracy"], acc["accuracy"]);
+}
+
+/// A trace of the robot of [`FOREIGN_SCHEMA`] (header and `steps` rows): its sensors follow a fixed
+/// pseudo-random walk; `turns` says what it does on a bump (`fwd` otherwise), `dirt` the values the
+/// dirt sensor may read.
+fn robot_trace(steps: usize, seed: u64, turns: &[&str], dirt: &[&str]) -> String {
+    let mut s = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+    let mut next = move |n: usize| {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s % n as u64) as usize
+    };
+    let mut out = String::from("step,bump,cliff,dirt,action\n");
+    for t in 0..steps {
+        let bump = next(3) == 0;
+        let cliff = next(5) == 0;
+        let d = dirt[next(dirt.len())];
+        let action = if bump || cliff {
+            turns[t % turns.len()]
+        } else {
+            "fwd"
+        };
+        let yn = |b: bool| if b { "yes" } else { "no" };
+        out.push_str(&format!("{t},{},{},{d},{action}\n", yn(bump), yn(cliff)));
+    }
+    out
+}
+
+#[test]
+fn a_foreign_robot_trains_recognises_and_is_evaluated_in_csv_and_parquet() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |n: &str| dir.path().join(n).display().to_string();
+    std::fs::write(d("robot.toml"), FOREIGN_SCHEMA).unwrap();
+    let dirt = ["none", "some", "lots"];
+    // Two behaviours: one turns left on a bump or cliff, the other alternates right and left.
+    std::fs::write(d("left.csv"), robot_trace(600, 1, &["turn_l"], &dirt)).unwrap();
+    std::fs::write(
+        d("alt.csv"),
+        robot_trace(600, 2, &["turn_r", "turn_l"], &dirt),
+    )
+    .unwrap();
+    // Test traces of each, with a dirt value ("wet") the schema does not list.
+    let wet = ["none", "some", "lots", "wet"];
+    std::fs::write(d("left_test.csv"), robot_trace(300, 3, &["turn_l"], &wet)).unwrap();
+    std::fs::write(
+        d("alt_test.csv"),
+        robot_trace(300, 4, &["turn_r", "turn_l"], &wet),
+    )
+    .unwrap();
+    // Converted as they are: the Parquet files state the schema inferred from the CSV files.
+    for name in ["left_test", "alt_test"] {
+        lfo()
+            .args([
+                "convert",
+                &d(&format!("{name}.csv")),
+                &d(&format!("{name}.parquet")),
+            ])
+            .assert()
+            .success();
+    }
+    // Under a schema that does not list "wet", a value would be lost: convert refuses.
+    let e = stderr_of_failure(
+        lfo()
+            .args(["convert", &d("left_test.csv"), &d("lost.parquet")])
+            .args(["--schema", &d("robot.toml")]),
+    );
+    assert!(e.contains("an unknown value has no name to write"), "{e}");
+    assert!(!std::path::Path::new(&d("lost.parquet")).exists());
+    let recognisers = ["pfa", "transducer", "ctx", "iohmm"];
+    let classifiers = ["dt", "knn", "nb", "pnn", "rprop"];
+    for learner in recognisers.iter().chain(&classifiers) {
+        let mut models = Vec::new();
+        for behaviour in ["left", "alt"] {
+            let model = d(&format!("{learner}_{behaviour}.json"));
+            lfo()
+                .args([
+                    "train",
+                    "--learner",
+                    learner,
+                    "--memory",
+                    "1,1",
+                    "--label",
+                    behaviour,
+                ])
+                .args(["--schema", &d("robot.toml"), "--out", &model])
+                .arg(d(&format!("{behaviour}.csv")))
+                .assert()
+                .success();
+            models.push(model);
+        }
+        // The model file names the schema it was trained on.
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&models[0]).unwrap()).unwrap();
+        let text = json.to_string();
+        assert!(
+            text.contains("\"robot\"") && text.contains("turn_l") && text.contains("lots"),
+            "{learner}: {text:.300}"
+        );
+        // Each test trace, in either format, is recognised (by the automata) and evaluated with
+        // the model's schema; "wet" reads as unknown and is counted.
+        for (behaviour, model) in ["left", "alt"].iter().zip(&models) {
+            let mut seen = Vec::new();
+            for ext in ["csv", "parquet"] {
+                let trace = d(&format!("{behaviour}_test.{ext}"));
+                let acc = json_of(
+                    lfo()
+                        .args(["evaluate", "accuracy", "--json", "--model", model])
+                        .arg(&trace),
+                );
+                assert!(
+                    acc["unseen_values"].as_u64().unwrap() > 0,
+                    "{learner}: {acc}"
+                );
+                let a = acc["accuracy"].as_f64().unwrap();
+                assert!(a > 0.6, "{learner} on {trace}: accuracy {a}");
+                seen.push(acc["accuracy"].clone());
+                if recognisers.contains(learner) {
+                    let out = stdout(
+                        lfo()
+                            .args(["recognize", "--json", "--model", &models[0]])
+                            .args(["--model", &models[1], &trace]),
+                    );
+                    let first: serde_json::Value =
+                        serde_json::from_str(out.lines().next().unwrap()).unwrap();
+                    assert_eq!(first["answer"], *behaviour, "{learner} on {trace}: {first}");
+                }
+            }
+            assert_eq!(seen[0], seen[1], "{learner}: CSV and Parquet read alike");
+        }
+    }
+    // No simulator has the robot's sensor: `lfo run` says so.
+    let e = stderr_of_failure(
+        lfo()
+            .args([
+                "run",
+                "--model",
+                &d("pfa_left.json"),
+                "--out",
+                &d("run.csv"),
+            ])
+            .args(["--steps", "10"]),
+    );
+    assert!(e.contains("robot") && e.contains("sensor"), "{e}");
+    assert!(!std::path::Path::new(&d("run.csv")).exists());
+    // Training on the Parquet file gives the model training on the CSV file gives.
+    lfo()
+        .args([
+            "train",
+            "--learner",
+            "pfa",
+            "--memory",
+            "1,1",
+            "--label",
+            "left",
+        ])
+        .args(["--out", &d("from_pq.json"), &d("left_test.parquet")])
+        .assert()
+        .success();
+    lfo()
+        .args([
+            "train",
+            "--learner",
+            "pfa",
+            "--memory",
+            "1,1",
+            "--label",
+            "left",
+        ])
+        .args(["--out", &d("from_csv.json"), &d("left_test.csv")])
+        .assert()
+        .success();
+    assert_eq!(
+        std::fs::read(d("from_pq.json")).unwrap(),
+        std::fs::read(d("from_csv.json")).unwrap()
+    );
 }

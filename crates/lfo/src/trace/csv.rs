@@ -1376,34 +1376,7 @@ impl<'w> RowWriter<'w> {
 }
 
 fn write_traces_named(w: &mut dyn Write, traces: &[Trace], file: &str) -> Result<()> {
-    let schema = super::common_schema(traces)?;
-    let (perceptions, actions) = (schema.perception_count(), schema.action_count());
-    for (i, t) in traces.iter().enumerate() {
-        if let Some(p) = &t.positions {
-            if p.len() != t.observations.len() {
-                return Err(Error::Invalid(format!(
-                    "trace {i} has {} positions for {} observations",
-                    p.len(),
-                    t.observations.len()
-                )));
-            }
-        }
-        if let Some(step) = t
-            .observations
-            .iter()
-            .position(|o| o.perception.code() >= perceptions || o.action.index() >= actions)
-        {
-            let name = schema.name();
-            let what = if t.observations[step].perception.code() >= perceptions {
-                format!(
-                    "a perception outside schema '{name}' (an unknown value has no name to write)"
-                )
-            } else {
-                format!("an action schema '{name}' does not list")
-            };
-            return Err(Error::Invalid(format!("trace {i}, step {step} has {what}")));
-        }
-    }
+    let schema = super::writable_schema(traces)?;
     let layout = Layout {
         positions: traces.iter().all(|t| t.positions.is_some()),
         strategy: traces.iter().any(|t| t.meta.strategy.is_some()),

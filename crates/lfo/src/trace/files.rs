@@ -19,10 +19,13 @@ pub enum FileKind {
 
 /// Tells a map file from a trace file and a model file: `.txt`/`.map` are maps; a file whose first
 /// non-blank character is `{` is a model (JSON); a `.csv` is a map when its header has an
-/// `obstacle` column (the cell CSV), else a trace.
+/// `obstacle` column (the cell CSV), else a trace; a Parquet file (it starts with `PAR1`) is a trace.
 pub fn file_kind(path: &Path) -> Result<FileKind> {
     if matches!(MapFormat::for_path(path), Ok(MapFormat::Text)) {
         return Ok(FileKind::Map);
+    }
+    if super::parquet::is_parquet(path) {
+        return Ok(FileKind::Trace);
     }
     let mut input = BufReader::new(fsio::open(path)?);
     // Bytes, not text: a binary file is the trace reader's to refuse, with the offset to blame.

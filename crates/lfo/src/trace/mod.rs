@@ -8,14 +8,34 @@ mod options;
 pub mod parquet;
 
 pub use self::csv::{
-    RecordingWriter, TraceReader, read_traces, read_traces_str, read_traces_str_with,
-    read_traces_with, stage_traces, write_traces, write_traces_to,
+    RecordingWriter, TraceReader, read_traces_str, read_traces_str_with, stage_traces,
+    write_traces, write_traces_to,
 };
 pub use files::{
     FileKind, file_kind, sensed_training_traces, stage_sensed_training_traces,
     stage_training_traces, training_traces,
 };
 pub use options::{ReadReport, TraceOptions};
+
+/// Reads every trace of a trace file, CSV or Parquet (told by its first four bytes, `PAR1`, not
+/// by its name), checking each against `map` when given.
+pub fn read_traces(path: &std::path::Path, map: Option<&crate::world::Map>) -> Result<Vec<Trace>> {
+    if parquet::is_parquet(path) {
+        Ok(parquet::read_traces_with(path, &TraceOptions::map(map))?.traces)
+    } else {
+        csv::read_traces(path, map)
+    }
+}
+
+/// Reads every trace of a trace file of any schema, CSV or Parquet, with `options` (docs/formats.md
+/// gives the rules; a Parquet file states its schema, which `options` may project or recode).
+pub fn read_traces_with(path: &std::path::Path, options: &TraceOptions) -> Result<ReadReport> {
+    if parquet::is_parquet(path) {
+        parquet::read_traces_with(path, options)
+    } else {
+        csv::read_traces_with(path, options)
+    }
+}
 
 use crate::agents::Strategy;
 use crate::error::{Error, Result};
@@ -96,6 +116,41 @@ pub fn common_schema(traces: &[Trace]) -> Result<Arc<Schema>> {
         }
     }
     Ok(first.schema.clone())
+}
+
+/// The schema traces share, once they are checked to be writable in a trace file: every trace has
+/// a position per observation or none, and only the schema's perceptions and actions (the unknown
+/// perception has no feature values to write).
+pub fn writable_schema(traces: &[Trace]) -> Result<Arc<Schema>> {
+    let schema = common_schema(traces)?;
+    let (perceptions, actions) = (schema.perception_count(), schema.action_count());
+    for (i, t) in traces.iter().enumerate() {
+        if let Some(p) = &t.positions
+            && p.len() != t.observations.len()
+        {
+            return Err(Error::Invalid(format!(
+                "trace {i} has {} positions for {} observations",
+                p.len(),
+                t.observations.len()
+            )));
+        }
+        if let Some(step) = t
+            .observations
+            .iter()
+            .position(|o| o.perception.code() >= perceptions || o.action.index() >= actions)
+        {
+            let name = schema.name();
+            let what = if t.observations[step].perception.code() >= perceptions {
+                format!(
+                    "a perception outside schema '{name}' (an unknown value has no name to write)"
+                )
+            } else {
+                format!("an action schema '{name}' does not list")
+            };
+            return Err(Error::Invalid(format!("trace {i}, step {step} has {what}")));
+        }
+    }
+    Ok(schema)
 }
 
 impl Trace {

@@ -10,7 +10,9 @@
 //! key-value metadata holds the schema (`lfo.schema`, TOML), the built-in sensor it is
 //! (`lfo.sensor`), and the labels of the file (`lfo.labels`, JSON).
 
-use super::{Observation, Trace, TraceMeta, bits4_schema, common_schema};
+use super::{
+    Observation, ReadReport, Trace, TraceMeta, TraceOptions, bits4_schema, writable_schema,
+};
 use crate::error::{Error, Result};
 use crate::fsio;
 use crate::world::{Action, Perception, Pos, Schema, Sensor};
@@ -69,6 +71,26 @@ pub fn read_traces(path: &Path) -> Result<Vec<Trace>> {
     ParquetTraceReader::open(path)?.collect()
 }
 
+/// Reads every trace of a Parquet trace file with `options`, as [`super::csv::read_traces_with`] reads
+/// a CSV file: the file's schema (from its metadata) projected on `--features`, recoded to a given
+/// schema, positions checked against a map; errors name the file's rows.
+pub fn read_traces_with(path: &Path, options: &TraceOptions) -> Result<ReadReport> {
+    let reader = ParquetTraceReader::open(path)?;
+    let file = reader.file().to_owned();
+    let schema = reader.schema().clone();
+    let traces: Vec<Trace> = reader.collect::<Result<_>>()?;
+    // The reader yields the traces in file order, each a contiguous run of rows.
+    let first_rows: Vec<u64> = traces
+        .iter()
+        .scan(1u64, |row, t| {
+            let first = *row;
+            *row += t.len() as u64;
+            Some(first)
+        })
+        .collect();
+    options.conform(traces, &first_rows, schema, &file)
+}
+
 /// Writes traces to a Parquet file, atomically (a temporary file renamed into place). The traces
 /// must share one schema; empty traces have no rows (as in CSV) and are not read back.
 pub fn write_traces(path: &Path, traces: &[Trace]) -> Result<()> {
@@ -93,18 +115,7 @@ pub fn stage_traces_grouped(
     row_group_rows: usize,
 ) -> Result<fsio::Staged> {
     let name = path.display().to_string();
-    let schema = common_schema(traces)?;
-    for (i, t) in traces.iter().enumerate() {
-        if let Some(p) = &t.positions
-            && p.len() != t.observations.len()
-        {
-            return Err(Error::Invalid(format!(
-                "trace {i} has {} positions for {} observations",
-                p.len(),
-                t.observations.len()
-            )));
-        }
-    }
+    let schema = writable_schema(traces)?;
     fsio::stage(path, |w| {
         write_to(w, traces, &schema, row_group_rows.max(1), &name)
     })

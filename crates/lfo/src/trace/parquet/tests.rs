@@ -483,3 +483,147 @@ proptest! {
         prop_assert_eq!(back, traces);
     }
 }
+
+/// One trace of [`foreign_schema`]: `(bump, dist, action)` codes per step.
+fn foreign_trace(steps: &[(u32, u32, u8)]) -> Trace {
+    let schema = foreign_schema();
+    Trace {
+        observations: steps
+            .iter()
+            .map(|&(b, d, y)| Observation::new(schema.encode(&[b, d]), Action::new(y)))
+            .collect(),
+        schema,
+        ..Trace::default()
+    }
+}
+
+#[test]
+fn options_read_a_parquet_file_as_they_read_a_csv_file() {
+    let dir = tmp();
+    let pq = dir.path().join("t.parquet");
+    let csv = dir.path().join("t.csv");
+    let traces = vec![
+        foreign_trace(&[(0, 0, 0), (1, 2, 1), (0, 1, 2)]),
+        foreign_trace(&[(1, 1, 0), (0, 2, 0)]),
+    ];
+    write_traces(&pq, &traces).unwrap();
+    crate::trace::write_traces(&csv, &traces).unwrap();
+    // A model's schema lists dist's values in another order and lacks "far": codes follow the
+    // names, and each "far" reads as unknown, counted.
+    let model = Arc::new(
+        Schema::new(
+            "model",
+            vec![
+                Feature::new("dist", &["mid", "near"]),
+                Feature::new("bump", &["no", "yes"]),
+            ],
+            vec!["turn_r".into(), "fwd".into(), "turn_l".into()],
+        )
+        .unwrap(),
+    );
+    let options = TraceOptions::default().with_schema(Some(model.clone()));
+    let from_pq = crate::trace::read_traces_with(&pq, &options).unwrap();
+    let from_csv = crate::trace::read_traces_with(&csv, &options).unwrap();
+    // The CSV file numbers its episodes; the traces are otherwise the same.
+    let observed = |r: &ReadReport| -> Vec<Vec<Observation>> {
+        r.traces.iter().map(|t| t.observations.clone()).collect()
+    };
+    assert_eq!(from_pq.unseen_values, 2);
+    assert_eq!(from_pq.unseen_values, from_csv.unseen_values);
+    assert_eq!(observed(&from_pq), observed(&from_csv));
+    assert_eq!(from_pq.schema, from_csv.schema);
+    let first = &from_pq.traces[0].observations;
+    // (no, near, fwd) is (dist near = 1, bump no = 0) = 1 * 2 + 0, action fwd = 1.
+    assert_eq!(first[0].perception.code(), 2);
+    assert_eq!(first[0].action, Action::new(1));
+    assert_eq!(first[1].perception, model.unknown());
+    assert_eq!(first[2].perception.code(), 0);
+    assert_eq!(first[2].action, Action::new(0));
+    // --features keeps one feature, in both formats alike.
+    let only = TraceOptions::default().with_features(Some(vec!["dist".into()]));
+    let a = crate::trace::read_traces_with(&pq, &only).unwrap();
+    let b = crate::trace::read_traces_with(&csv, &only).unwrap();
+    // The CSV reader infers the value list, the Parquet file states it: the values read agree.
+    let named = |r: &ReadReport| -> Vec<String> {
+        let t = r.traces.iter().flat_map(|t| &t.observations);
+        t.map(|o| {
+            format!(
+                "{} {}",
+                r.schema.perception_text(o.perception),
+                r.schema.action_name(o.action)
+            )
+        })
+        .collect()
+    };
+    assert_eq!(named(&a), named(&b));
+    assert_eq!(a.schema.features().len(), 1);
+    assert_eq!(a.traces[1].observations[1].perception.code(), 2);
+}
+
+#[test]
+fn options_refuse_what_the_file_cannot_give() {
+    let dir = tmp();
+    let pq = dir.path().join("t.parquet");
+    write_traces(&pq, &[foreign_trace(&[(0, 0, 0), (1, 2, 1), (0, 1, 2)])]).unwrap();
+    let read = |schema: Schema| {
+        let options = TraceOptions::default().with_schema(Some(Arc::new(schema)));
+        crate::trace::read_traces_with(&pq, &options)
+            .unwrap_err()
+            .to_string()
+    };
+    let bump = Feature::new("bump", &["no", "yes"]);
+    let dist = Feature::new("dist", &["near", "mid", "far"]);
+    let acts = |names: &[&str]| names.iter().map(|n| n.to_string()).collect::<Vec<_>>();
+    let e = read(Schema::new("s", vec![bump.clone()], acts(&["fwd", "turn_l", "turn_r"])).unwrap());
+    assert!(
+        e.contains("column 'dist' is not a feature of schema 's'"),
+        "{e}"
+    );
+    let cliff = Feature::new("cliff", &["no", "yes"]);
+    let three = vec![bump.clone(), dist.clone(), cliff];
+    let e = read(Schema::new("s", three, acts(&["fwd", "turn_l", "turn_r"])).unwrap());
+    assert!(
+        e.contains("column 'cliff' missing: schema 's' needs"),
+        "{e}"
+    );
+    let e = read(Schema::new("s", vec![bump, dist], acts(&["fwd", "turn_l"])).unwrap());
+    assert!(
+        e.contains("t.parquet: row 3: action 'turn_r' is not one of fwd, turn_l"),
+        "{e}"
+    );
+    let only = TraceOptions::default().with_features(Some(vec!["wheel".into()]));
+    let e = crate::trace::read_traces_with(&pq, &only)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("column 'wheel' (named by --features) missing: the file has bump, dist"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_map_checks_the_positions_of_a_parquet_trace_naming_its_row() {
+    let dir = tmp();
+    let pq = dir.path().join("t.parquet");
+    let maps = training_maps();
+    let mut traces = recorded(Sensor::Ring8, 20);
+    traces.truncate(1);
+    let map = maps
+        .iter()
+        .find(|m| Some(m.name()) == traces[0].meta.map.as_deref())
+        .unwrap();
+    let options = TraceOptions::map(Some(map));
+    write_traces(&pq, &traces).unwrap();
+    let ok = crate::trace::read_traces_with(&pq, &options).unwrap();
+    assert_eq!(ok.traces, traces);
+    // A second trace, whose step 4 perceives what the map does not show there.
+    let mut bad = vec![traces[0].clone(), traces[0].clone()];
+    let o = &mut bad[1].observations[4];
+    o.perception = Perception::new(o.perception.code() ^ 1);
+    write_traces(&pq, &bad).unwrap();
+    let e = crate::trace::read_traces_with(&pq, &options)
+        .unwrap_err()
+        .to_string();
+    let row = traces[0].len() + 1 + 4;
+    assert!(e.contains(&format!("t.parquet:{row}:")), "{e}");
+}
