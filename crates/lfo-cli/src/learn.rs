@@ -91,7 +91,8 @@ pub struct TrainArgs {
     out: PathBuf,
     #[command(flatten)]
     schema: SchemaArgs,
-    /// Trace files in the spec's format, from any simulator or robot; every episode is used.
+    /// Trace files (CSV or Parquet) of any schema, from any simulator or robot; every episode is
+    /// used.
     #[arg(required = true)]
     traces: Vec<PathBuf>,
 }
@@ -99,8 +100,14 @@ pub struct TrainArgs {
 /// `--learner`'s help, from the registry.
 fn learner_help() -> String {
     format!(
-        "What to learn: {} (docs/learners.md); the automata pfa and transducer also recognise",
-        LearnerKind::names().collect::<Vec<_>>().join(", ")
+        "What to learn: {} (docs/learners.md); {} also recognise",
+        LearnerKind::names().collect::<Vec<_>>().join(", "),
+        LearnerKind::ALL
+            .into_iter()
+            .filter(|k| k.scores_traces())
+            .map(LearnerKind::name)
+            .collect::<Vec<_>>()
+            .join(", ")
     )
 }
 

@@ -56,7 +56,7 @@ enum Command {
     Simulate(simulate::SimulateArgs),
     /// Check a map or trace file and say what is wrong, with line numbers.
     Validate(simulate::ValidateArgs),
-    /// Learn a behaviour from traces: an automaton (pfa, transducer) or a classifier.
+    /// Learn a behaviour from traces of any schema: an automaton or a classifier.
     Train(learn::TrainArgs),
     /// Let a trained model act on a map and record its trace (a cloned agent).
     Run(learn::RunArgs),

@@ -11,10 +11,11 @@ use std::path::PathBuf;
 
 #[derive(Args)]
 pub struct RecognizeArgs {
-    /// A trained automaton (from `lfo train --learner pfa|transducer`); give one per candidate.
+    /// A trained model of a learner that scores traces (`lfo train --help` names them); give one
+    /// per candidate.
     #[arg(long = "model", required = true)]
     models: Vec<PathBuf>,
-    /// The trace to recognise (any trace file in the spec's format). Each episode is recognised
+    /// The trace to recognise (CSV or Parquet, read with the models' schema). Each episode is recognised
     /// on its own.
     trace: PathBuf,
     #[command(flatten)]

@@ -25,10 +25,7 @@ pub trait Policy: Send + Sync {
     /// Whether the policy acts by sampling its distribution (`true`) or by its argmax (`false`).
     fn is_stochastic(&self) -> bool;
     /// The schema of the perceptions and actions it reads and gives.
-    // TODO(issue 9): no default once every learned policy states its schema.
-    fn schema(&self) -> Arc<Schema> {
-        Schema::shared_bits4()
-    }
+    fn schema(&self) -> Arc<Schema>;
 }
 
 /// Anything that makes agents: a trained model, or a strategy.
@@ -45,10 +42,7 @@ pub trait Behaviour: Send + Sync {
         None
     }
     /// The schema of the perceptions its agents read and the actions they take.
-    // TODO(issue 9): no default once every model states its schema.
-    fn schema(&self) -> Arc<Schema> {
-        Schema::shared_bits4()
-    }
+    fn schema(&self) -> Arc<Schema>;
 }
 
 impl<P: Policy> Behaviour for P {
@@ -234,6 +228,9 @@ mod tests {
         }
         fn is_stochastic(&self) -> bool {
             false
+        }
+        fn schema(&self) -> std::sync::Arc<crate::world::Schema> {
+            crate::world::Schema::shared_bits4()
         }
     }
 

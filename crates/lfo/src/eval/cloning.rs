@@ -147,6 +147,9 @@ mod tests {
         fn is_stochastic(&self) -> bool {
             self.0
         }
+        fn schema(&self) -> std::sync::Arc<crate::world::Schema> {
+            crate::world::Schema::shared_bits4()
+        }
     }
 
     #[test]

@@ -202,6 +202,9 @@ mod tests {
         fn is_stochastic(&self) -> bool {
             true
         }
+        fn schema(&self) -> std::sync::Arc<crate::world::Schema> {
+            crate::world::Schema::shared_bits4()
+        }
     }
     impl SequenceModel for Biased {
         fn score(&self, trace: &Trace) -> Score {

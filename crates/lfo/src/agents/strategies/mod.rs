@@ -173,6 +173,10 @@ impl super::Behaviour for StrategyKind {
     fn agent(&self, seed: u64) -> Box<dyn Strategy + '_> {
         self.build(seed)
     }
+    /// The thesis's strategies read its four bumper bits and take its five actions.
+    fn schema(&self) -> std::sync::Arc<crate::world::Schema> {
+        crate::world::Schema::shared_bits4()
+    }
 }
 
 impl PartialEq for StrategyKind {
