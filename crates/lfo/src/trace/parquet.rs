@@ -1,4 +1,4 @@
-//! Trace Parquet files (docs/parquet.md): the traces of [`csv`](super::csv) in columns, about a
+//! Trace Parquet files (docs/formats.md, "Parquet trace files"): the traces of [`csv`](super::csv) in columns, about a
 //! tenth of the CSV's size and read in row batches, so that a file of any size needs the memory of
 //! one batch and of its longest trace.
 //!
