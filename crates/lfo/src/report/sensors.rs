@@ -26,38 +26,75 @@ pub fn sensor_tables(s: &SensorStudy) -> Vec<(String, Table)> {
     out
 }
 
-/// One sentence per recogniser: the sensor it recognises best with, against the bumper.
-fn answer(s: &SensorStudy) -> String {
-    let m = &s.recognition;
+/// Each learner's values by sensor and the sensor it does best with: `pfa bits4 0.675, ring8
+/// 0.587 (best bits4)`.
+fn by_sensor(m: &crate::experiment::Matrix<Sensor, LearnerColumn>) -> Vec<String> {
     let mut parts = Vec::new();
     for &c in m.cols() {
         if c == LearnerColumn::Oracle {
             continue;
         }
-        let Some(bits4) = m.get(Sensor::Bits4, c) else {
-            continue;
-        };
-        let best = m
+        let values: Vec<(Sensor, f64)> = m
             .rows()
             .iter()
             .filter_map(|&r| Some((r, m.get(r, c)?)))
             .filter(|(_, v)| !v.is_nan())
-            .max_by(|a, b| a.1.total_cmp(&b.1));
-        if let Some((sensor, v)) = best {
-            parts.push(format!(
-                "{}: best with {sensor} ({v:.3}, bits4 {bits4:.3})",
-                c.label()
-            ));
+            .collect();
+        let Some(&(best, _)) = values.iter().max_by(|a, b| a.1.total_cmp(&b.1)) else {
+            continue;
+        };
+        let listed: Vec<String> = values.iter().map(|(r, v)| format!("{r} {v:.3}")).collect();
+        parts.push(format!("{} {} (best {best})", c.label(), listed.join(", ")));
+    }
+    parts
+}
+
+/// The study's answer, from its numbers: recognition and accuracy per sensor, and what more data
+/// gives each sensor (the mean gain of the learners from the smallest training set to the largest).
+fn answer(s: &SensorStudy) -> String {
+    let mut out = Vec::new();
+    let recognition = by_sensor(&s.recognition);
+    if recognition.is_empty() {
+        out.push(
+            "No recogniser ran (`sensors.learners` has none whose models score traces).".into(),
+        );
+    } else {
+        out.push(format!(
+            "Recognition mean diagonal: {}.",
+            recognition.join("; ")
+        ));
+    }
+    let accuracy = by_sensor(&s.accuracy);
+    if !accuracy.is_empty() {
+        out.push(format!("Predictive accuracy: {}.", accuracy.join("; ")));
+    }
+    let mut gains = Vec::new();
+    for &sensor in &s.settings.sensors {
+        let per_learner: Vec<f64> = s
+            .accuracy_by_size
+            .iter()
+            .filter_map(|(_, m)| {
+                let (first, last) = (*m.cols().first()?, *m.cols().last()?);
+                Some(m.get(sensor, last)? - m.get(sensor, first)?)
+            })
+            .filter(|g| g.is_finite())
+            .collect();
+        if !per_learner.is_empty() {
+            let mean = per_learner.iter().sum::<f64>() / per_learner.len() as f64;
+            gains.push(format!("{sensor} {mean:+.3}"));
         }
     }
-    if parts.is_empty() {
-        "No recogniser ran (`sensors.learners` has none whose models score traces).".to_owned()
-    } else {
-        format!(
-            "Recognition mean diagonal by learner: {}.",
-            parts.join("; ")
-        )
+    if let (Some(first), Some(last)) = (s.settings.sizes.first(), s.settings.sizes.last())
+        && !gains.is_empty()
+        && first != last
+    {
+        out.push(format!(
+            "The cost in data: from {first} to {last} training observations per strategy the \
+             learners' accuracy gains, on average, {} (a richer sensor has more contexts to fill).",
+            gains.join(", ")
+        ));
     }
+    out.join(" ")
 }
 
 /// The report's section on the sensor study.
@@ -148,4 +185,61 @@ pub fn sensors_section(s: &SensorStudy) -> Result<Section> {
         title: "Sensor study: what a richer sensor buys".to_owned(),
         blocks,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::{Matrix, SensorSettings};
+    use crate::learn::LearnerKind;
+
+    #[test]
+    fn the_answer_reads_the_numbers() {
+        let sensors = vec![Sensor::Bits4, Sensor::Ring8];
+        let cols = vec![
+            LearnerColumn::Learner(LearnerKind::Pfa),
+            LearnerColumn::Oracle,
+        ];
+        let value = |r: Sensor, c: LearnerColumn| match (r, c) {
+            (_, LearnerColumn::Oracle) => 0.9,
+            (Sensor::Bits4, _) => 0.5,
+            _ => 0.625,
+        };
+        let m = Matrix::from_fn("m", "sensor", sensors.clone(), cols, value);
+        // pfa gains 0.1 on bits4 and 0.3 on ring8 from 1500 to 36000 observations.
+        let curve = Matrix::from_fn(
+            "c",
+            "sensor",
+            sensors.clone(),
+            vec![1500, 36000],
+            |r, n| match (r, n) {
+                (Sensor::Bits4, 1500) => 0.4,
+                (Sensor::Bits4, _) => 0.5,
+                (_, 1500) => 0.3,
+                _ => 0.6,
+            },
+        );
+        let study = SensorStudy {
+            settings: SensorSettings {
+                sensors,
+                learners: vec![LearnerKind::Pfa],
+                sizes: vec![1500, 36000],
+                ..SensorSettings::default()
+            },
+            recognition_size: 9000,
+            recognition: m.clone(),
+            twin_mistaken: Vec::new(),
+            accuracy: m,
+            accuracy_by_size: vec![(LearnerKind::Pfa, curve)],
+        };
+        let a = answer(&study);
+        assert!(
+            a.starts_with(
+                "Recognition mean diagonal: pfa bits4 0.500, ring8 0.625 (best ring8). \
+                 Predictive accuracy: pfa bits4 0.500, ring8 0.625 (best ring8)."
+            ),
+            "{a}"
+        );
+        assert!(a.contains("on average, bits4 +0.100, ring8 +0.300"), "{a}");
+    }
 }
