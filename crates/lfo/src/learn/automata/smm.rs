@@ -44,14 +44,24 @@
 //! `delta(start, x, y)`, or the start itself if that is undefined too. Scoring, acting and the
 //! training counts all use this one rule (`Smm::advance`).
 //!
+//! **Any schema.** The machine's columns are the `(x, y)` pairs the training traces hold
+//! ([`pairs`]), so its tables grow with the data, not with `|X| |Y|`. A pair or perception with no
+//! column (unseen in training, or the schema's unknown perception) is a missing transition and a
+//! never-seen `(s, x)`: the context model's distribution, then the start. In training, an
+//! observation of the unknown perception ends the windows of the tree like a trace's end: the
+//! machine knows nothing of where it leads, and scoring re-starts there too.
+//!
 //! **Model file** (`kind = "smm"`): `params` the four settings; `counts` the number of states,
 //! `rows` `[s, x, [C(s, x, y) per action], [delta(s, x, y) per action or null]]` ascending by
-//! `(s, x)`, and `contexts` the context model's counts as in a transducer's file. Loading checks
-//! the settings, the order, every state index and the contexts, naming the file.
+//! `(s, x)`, `|Y|` entries each, and `contexts` the context model's counts as in a transducer's
+//! file. Loading checks the settings, the order, every perception code against the schema, every
+//! state index and the contexts, naming the file and the row.
 
 mod merge;
+mod pairs;
 
-use self::merge::{MergeSettings, NONE, PAIRS, SEP};
+use self::merge::{MergeSettings, NONE, SEP};
+use self::pairs::{NO_PAIR, Pairs};
 use super::transducer::{Smoothing, Transducer, TransducerParams};
 use crate::agents::{ActionDist, Behaviour, ContextWindow, MemoryModel, Policy, Strategy, sample};
 use crate::error::{Error, Result};
@@ -60,7 +70,7 @@ use crate::learn::{
     Learner, Score, SequenceModel, Structure, Tabulated, log_probs_of_steps, score_of_steps,
 };
 use crate::trace::Trace;
-use crate::world::{Action, Perception, Schema};
+use crate::world::{Action, MAX_ACTIONS, Perception, Schema};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -152,24 +162,20 @@ impl crate::learn::LearnerParams for SmmParams {
     }
 }
 
-/// `5 x + y`, the pair's column in a state's row.
-#[inline]
-fn pair(x: Perception, y: Action) -> usize {
-    x.index() * 5 + y.index()
-}
-
 /// A trained stochastic Mealy machine (see the module docs). State 0 is the stationary start.
 #[derive(Debug, Clone)]
 pub struct Smm {
     label: String,
     memory: MemoryModel,
-    /// Always the thesis's so far (`fit` and the file refuse others).
     schema: Arc<Schema>,
     params: SmmParams,
-    /// Per state, `delta(s, x, y)` by pair (`NONE`: undefined).
-    next: Vec<[u32; PAIRS]>,
-    /// Per state, `C(s, x, y)` by pair: the visits of the training traces.
-    counts: Vec<[u32; PAIRS]>,
+    /// The columns: the pairs of the training traces.
+    pairs: Pairs,
+    states: usize,
+    /// `delta(s, x, y)` at `s P + pair` (`NONE`: undefined).
+    next: Vec<u32>,
+    /// `C(s, x, y)` at `s P + pair`: the visits of the training traces.
+    counts: Vec<u32>,
     context: Tabulated<Transducer>,
 }
 
@@ -179,15 +185,7 @@ impl Learner for SmmParams {
     fn fit(&self, traces: &[Trace], label: &str) -> Result<Smm> {
         self.validate()
             .map_err(|e| Error::Invalid(format!("learner smm: {e}")))?;
-        let (schema, memory) = crate::learn::training_schema(traces, self.memory, "smm", 64)?;
-        if !schema.is_bits4() {
-            return Err(Error::Invalid(format!(
-                "cannot train smm '{label}' on schema '{}': the merged machine is built for the \
-                 thesis's schema (16 perceptions, 5 actions) only so far; train ctx or iohmm for \
-                 other schemas",
-                schema.name()
-            )));
-        }
+        let (schema, memory) = crate::learn::training_schema(traces, self.memory, "smm", 128)?;
         if traces.iter().all(Trace::is_empty) {
             return Err(Error::Invalid(format!(
                 "cannot train smm '{label}' ({memory}): no observations"
@@ -200,32 +198,40 @@ impl Learner for SmmParams {
                 u32::MAX - 1
             )));
         }
+        let pairs = Pairs::of_traces(&schema, traces);
         let mut seq = Vec::with_capacity(n);
         for t in traces {
+            // NO_PAIR is SEP: an unknown perception ends the windows.
             seq.extend(
                 t.observations
                     .iter()
-                    .map(|o| pair(o.perception, o.action) as u8),
+                    .map(|o| pairs.pair(o.perception, o.action)),
             );
             seq.push(SEP);
         }
-        let machine = merge::learn(&seq, self.merge_settings());
+        let machine = merge::learn(&seq, &pairs, self.merge_settings());
+        drop(seq);
         let context = TransducerParams::new(memory).fit(traces, label)?;
         let mut smm = Smm {
             label: label.to_owned(),
             memory,
             schema,
             params: *self,
-            counts: vec![[0; PAIRS]; machine.next.len()],
+            counts: vec![0; machine.next.len()],
             next: machine.next,
+            states: machine.states,
+            pairs,
             context: Tabulated::new(context),
         };
+        let np = smm.pairs.len();
         for t in traces {
             let mut s = 0;
             for o in &t.observations {
-                let p = pair(o.perception, o.action);
-                let c = &mut smm.counts[s as usize][p];
-                *c = c.saturating_add(1);
+                let p = smm.pairs.pair(o.perception, o.action);
+                if p != NO_PAIR {
+                    let c = &mut smm.counts[s as usize * np + p as usize];
+                    *c = c.saturating_add(1);
+                }
                 s = smm.advance(s, p);
             }
         }
@@ -234,33 +240,49 @@ impl Learner for SmmParams {
 }
 
 impl Smm {
-    /// The state after pair `p` from state `s`: `delta(s, x, y)`; else re-synchronising at the
-    /// start, `delta(0, x, y)`; else the start.
+    /// The state after pair `p` (a column, or [`NO_PAIR`]) from state `s`: `delta(s, x, y)`;
+    /// else re-synchronising at the start, `delta(0, x, y)`; else the start.
     #[inline]
-    fn advance(&self, s: u32, p: usize) -> u32 {
-        let n = self.next[s as usize][p];
+    fn advance(&self, s: u32, p: u32) -> u32 {
+        if p == NO_PAIR {
+            return 0;
+        }
+        let np = self.pairs.len();
+        let n = self.next[s as usize * np + p as usize];
         if n != NONE {
             return n;
         }
-        match self.next[0][p] {
+        match self.next[p as usize] {
             NONE => 0,
             n => n,
         }
     }
 
-    /// `P(. | s, x)` given the context model's distribution in the current context.
+    /// `C(s, x, y)` per action of input `i` (zeros past `|Y|`).
     #[inline]
-    fn row(&self, s: u32, x: Perception, ctx: &ActionDist) -> ActionDist {
-        let base = x.index() * 5;
-        let c = &self.counts[s as usize][base..base + 5];
+    fn counts_of(&self, s: u32, i: usize) -> [u32; MAX_ACTIONS] {
+        let base = s as usize * self.pairs.len();
+        let mut c = [0; MAX_ACTIONS];
+        for p in self.pairs.range(i) {
+            c[self.pairs.action(p).index()] = self.counts[base + p];
+        }
+        c
+    }
+
+    /// `P(. | s, x)` for input `i` (`None`: a perception without pairs) given the context model's
+    /// distribution in the current context.
+    #[inline]
+    fn row(&self, s: u32, i: Option<usize>, ctx: &ActionDist) -> ActionDist {
+        let Some(i) = i else { return *ctx };
+        let c = self.counts_of(s, i);
         let n: u64 = c.iter().map(|&v| u64::from(v)).sum();
         if n == 0 {
             return *ctx;
         }
         let t = c.iter().filter(|&&v| v > 0).count() as f64;
         let denom = n as f64 + t;
-        let mut d = [0.0; crate::world::MAX_ACTIONS];
-        for y in 0..5 {
+        let mut d = [0.0; MAX_ACTIONS];
+        for y in 0..self.pairs.actions() {
             d[y] = (f64::from(c[y]) + t * ctx[y]) / denom;
         }
         d
@@ -277,11 +299,12 @@ impl Smm {
     /// Calls `f(t, ln P(y_t | s_t, x_t))` for every step, following the trace in one pass.
     fn for_each_log_prob(&self, trace: &Trace, mut f: impl FnMut(usize, f64)) {
         let mut s = 0;
-        let mut w = ContextWindow::new();
+        let mut w = self.memory.window();
         for (t, o) in trace.observations.iter().enumerate() {
-            let d = self.row(s, o.perception, &self.context_dist(&w, o.perception));
+            let i = self.pairs.input_of(o.perception);
+            let d = self.row(s, i, &self.context_dist(&w, o.perception));
             f(t, d[o.action.index()].ln());
-            s = self.advance(s, pair(o.perception, o.action));
+            s = self.advance(s, self.pairs.pair_at(i, o.action));
             w.push_perception(o.perception);
             w.push_action(o.action);
         }
@@ -289,7 +312,7 @@ impl Smm {
 
     /// The number of states, the start included.
     pub fn states(&self) -> usize {
-        self.next.len()
+        self.states
     }
 
     pub fn params(&self) -> SmmParams {
@@ -297,8 +320,9 @@ impl Smm {
     }
 
     /// The machine in Graphviz's dot language: one node per state (`s0`, the start, double
-    /// circled), one edge per pair of states listing its transitions `xxxx/action:probability`
-    /// (perception as its four bits up, down, left, right; the probability `C(s, x, y) / C(s, x)`,
+    /// circled), one edge per pair of states listing its transitions `x/action:probability`
+    /// (the schema's perception text, the thesis's four bits up, down, left, right; the
+    /// probability `C(s, x, y) / C(s, x)`,
     /// the machine's own estimate before the context model's share). Transitions never taken by
     /// the training traces are left out; a pair taken from a state without a transition of its own
     /// is drawn dashed to where re-synchronising leads. Deterministic: states and pairs in order.
@@ -315,21 +339,21 @@ impl Smm {
         for s in 0..self.states() {
             // (target, resynchronised) -> labels, in pair order.
             let mut edges: Vec<((u32, bool), Vec<String>)> = Vec::new();
-            for x in 0..16u8 {
-                let base = usize::from(x) * 5;
-                let row = &self.counts[s][base..base + 5];
+            let np = self.pairs.len();
+            for i in 0..self.pairs.inputs() {
+                let range = self.pairs.range(i);
+                let row = &self.counts[s * np + range.start..s * np + range.end];
                 let n: u64 = row.iter().map(|&v| u64::from(v)).sum();
-                for (y, &c) in row.iter().enumerate() {
+                for (p, &c) in range.zip(row) {
                     if c == 0 {
                         continue;
                     }
-                    let p = base + y;
-                    let defined = self.next[s][p] != NONE;
-                    let target = self.advance(s as u32, p);
+                    let defined = self.next[s * np + p] != NONE;
+                    let target = self.advance(s as u32, p as u32);
                     let label = format!(
                         "{}/{}:{:.2}",
-                        Perception::from_code(x).expect("a perception code"),
-                        Action::GRID[y].name(),
+                        self.schema.perception_text(self.pairs.perception(i)),
+                        self.schema.action_name(self.pairs.action(p)),
                         f64::from(c) / n as f64
                     );
                     let key = (target, !defined);
@@ -407,7 +431,7 @@ impl<'m> SmmAgent<'m> {
         SmmAgent {
             model,
             state: 0,
-            window: ContextWindow::new(),
+            window: model.memory.window(),
             rng: ChaCha8Rng::seed_from_u64(seed),
         }
     }
@@ -425,7 +449,7 @@ impl Strategy for SmmAgent<'_> {
 
     fn reset(&mut self, seed: u64) {
         self.state = 0;
-        self.window = ContextWindow::new();
+        self.window = self.model.memory.window();
         self.rng = ChaCha8Rng::seed_from_u64(seed);
     }
 
@@ -437,11 +461,12 @@ impl Strategy for SmmAgent<'_> {
 
     fn action_probs(&self, x: Perception) -> ActionDist {
         let ctx = self.model.context_dist(&self.window, x);
-        self.model.row(self.state, x, &ctx)
+        self.model
+            .row(self.state, self.model.pairs.input_of(x), &ctx)
     }
 
     fn observe(&mut self, x: Perception, y: Action) {
-        self.state = self.model.advance(self.state, pair(x, y));
+        self.state = self.model.advance(self.state, self.model.pairs.pair(x, y));
         self.window.push_perception(x);
         self.window.push_action(y);
     }
@@ -451,8 +476,9 @@ impl Strategy for SmmAgent<'_> {
     }
 }
 
-/// `[s, x, [C(s, x, y) per action], [delta(s, x, y) per action, null when undefined]]`.
-pub(crate) type SmmRowFile = (u32, u8, [u32; 5], [Option<u32>; 5]);
+/// `[s, x, [C(s, x, y) per action], [delta(s, x, y) per action, null when undefined]]`, `|Y|`
+/// actions each.
+pub(crate) type SmmRowFile = (u32, u32, Vec<u32>, Vec<Option<u32>>);
 
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -470,8 +496,12 @@ pub(crate) struct SmmFileCounts {
     /// The `(s, x)` rows with a count or a transition, ascending by `(s, x)`.
     rows: Vec<SmmRowFile>,
     /// The context model's counts (as the transducer's file).
-    contexts: Vec<(u64, [u64; 5])>,
+    contexts: Vec<(u128, Vec<u64>)>,
 }
+
+/// The most cells (`states x pairs`) a loaded machine's tables may have: a file cannot make the
+/// loader allocate without bound.
+const MAX_CELLS: u64 = 1 << 30;
 
 impl StoredModel for Smm {
     type Params = SmmFileParams;
@@ -482,15 +512,19 @@ impl StoredModel for Smm {
     }
 
     fn parts(&self) -> (SmmFileParams, SmmFileCounts) {
+        let ny = self.pairs.actions();
+        let np = self.pairs.len();
         let mut rows = Vec::new();
         for s in 0..self.states() {
-            for x in 0..16u8 {
-                let base = usize::from(x) * 5;
-                let c: [u32; 5] = std::array::from_fn(|y| self.counts[s][base + y]);
-                let t: [Option<u32>; 5] =
-                    std::array::from_fn(|y| Some(self.next[s][base + y]).filter(|&n| n != NONE));
+            for i in 0..self.pairs.inputs() {
+                let (mut c, mut t) = (vec![0; ny], vec![None; ny]);
+                for p in self.pairs.range(i) {
+                    let y = self.pairs.action(p).index();
+                    c[y] = self.counts[s * np + p];
+                    t[y] = Some(self.next[s * np + p]).filter(|&n| n != NONE);
+                }
                 if c.iter().any(|&v| v > 0) || t.iter().any(Option::is_some) {
-                    rows.push((s as u32, x, c, t));
+                    rows.push((s as u32, self.pairs.perception(i).code(), c, t));
                 }
             }
         }
@@ -504,13 +538,12 @@ impl StoredModel for Smm {
             SmmFileCounts {
                 states: self.states() as u32,
                 rows,
-                // TODO(issue 9): the SMM's file keeps the thesis's five actions and 64-bit contexts.
                 contexts: self
                     .context
                     .policy()
                     .sorted_counts()
                     .into_iter()
-                    .map(|(c, r)| (c as u64, std::array::from_fn(|y| r[y])))
+                    .map(|(c, r)| (c, r[..ny].to_vec()))
                     .collect(),
             },
         )
@@ -523,12 +556,6 @@ impl StoredModel for Smm {
         params: SmmFileParams,
         counts: SmmFileCounts,
     ) -> std::result::Result<Smm, String> {
-        if !schema.is_bits4() {
-            return Err(format!(
-                "schema '{}': an smm model is of the thesis's schema only so far",
-                schema.name()
-            ));
-        }
         let params = SmmParams {
             memory,
             depth: params.depth,
@@ -544,17 +571,27 @@ impl StoredModel for Smm {
         if states > 1 << 24 {
             return Err(format!("states: {states} is more than 2^24"));
         }
-        let mut next = vec![[NONE; PAIRS]; states];
-        let mut table = vec![[0u32; PAIRS]; states];
-        for (i, &(s, x, c, t)) in counts.rows.iter().enumerate() {
-            if s as usize >= states {
+        let ny = schema.action_count();
+        let known = schema.perception_count();
+        for (i, (s, x, c, t)) in counts.rows.iter().enumerate() {
+            if *s as usize >= states {
                 return Err(format!("row {i}: state {s} of {states}"));
             }
-            if x >= 16 {
-                return Err(format!("row {i}: perception {x} is not 0..15"));
+            if *x >= known {
+                return Err(format!(
+                    "row {i}: perception {x} is not a perception of schema '{}' (0..{known})",
+                    schema.name()
+                ));
+            }
+            if c.len() != ny || t.len() != ny {
+                return Err(format!(
+                    "row {i}: {} action counts and {} transitions, the schema has {ny} actions",
+                    c.len(),
+                    t.len()
+                ));
             }
             if i > 0 {
-                let (ps, px, _, _) = counts.rows[i - 1];
+                let (ps, px, _, _) = &counts.rows[i - 1];
                 if (ps, px) >= (s, x) {
                     return Err(format!(
                         "row {i}: not in strictly ascending (state, perception) order"
@@ -564,27 +601,56 @@ impl StoredModel for Smm {
             if c.iter().all(|&v| v == 0) && t.iter().all(Option::is_none) {
                 return Err(format!("row {i}: no count and no transition"));
             }
-            let base = usize::from(x) * 5;
-            for y in 0..5 {
-                table[s as usize][base + y] = c[y];
-                if let Some(n) = t[y] {
-                    if n as usize >= states {
-                        return Err(format!("row {i}: transition to state {n} of {states}"));
-                    }
-                    next[s as usize][base + y] = n;
+            if let Some(n) = t.iter().flatten().find(|&&n| n as usize >= states) {
+                return Err(format!("row {i}: transition to state {n} of {states}"));
+            }
+        }
+        // The columns are the pairs with a count or a transition: those of the training traces.
+        let pairs = Pairs::from_codes(
+            ny,
+            counts.rows.iter().flat_map(|(_, x, c, t)| {
+                (0..ny)
+                    .filter(|&y| c[y] > 0 || t[y].is_some())
+                    .map(move |y| u64::from(*x) * ny as u64 + y as u64)
+            }),
+        );
+        let np = pairs.len();
+        if states as u64 * np as u64 > MAX_CELLS {
+            return Err(format!(
+                "states: {states} states of {np} pairs each is more than 2^30 cells"
+            ));
+        }
+        let mut next = vec![NONE; states * np];
+        let mut table = vec![0u32; states * np];
+        for (s, x, c, t) in &counts.rows {
+            let i = pairs.input_of(Perception::new(*x));
+            for y in 0..ny {
+                let p = pairs.pair_at(i, Action::new(y as u8));
+                if p == NO_PAIR {
+                    continue;
                 }
+                let cell = *s as usize * np + p as usize;
+                table[cell] = c[y];
+                next[cell] = t[y].unwrap_or(NONE);
             }
         }
         // The fallback is trained with the transducer's defaults (Witten-Bell).
         let contexts = counts
             .contexts
             .into_iter()
-            .map(|(c, r)| {
-                let mut row = [0; crate::world::MAX_ACTIONS];
-                row[..5].copy_from_slice(&r);
-                (u128::from(c), row)
+            .enumerate()
+            .map(|(i, (c, r))| {
+                if r.len() != ny {
+                    return Err(format!(
+                        "contexts: context {i}: {} action counts, the schema has {ny} actions",
+                        r.len()
+                    ));
+                }
+                let mut row = [0; MAX_ACTIONS];
+                row[..ny].copy_from_slice(&r);
+                Ok((c, row))
             })
-            .collect();
+            .collect::<std::result::Result<Vec<_>, String>>()?;
         let context = Transducer::from_sorted(
             label,
             memory,
@@ -598,6 +664,8 @@ impl StoredModel for Smm {
             memory,
             schema,
             params,
+            pairs,
+            states,
             next,
             counts: table,
             context: Tabulated::new(context),

@@ -2,12 +2,14 @@
 //!
 //! **Tree.** Every position `t` of every trace starts a window `(x_t, y_t) (x_{t+1}, y_{t+1}) ...`
 //! of at most `depth` pairs (never across a trace's end); the windows are counted together in one
-//! tree whose root is the *stationary start*: a node is a sequence `w` of pairs, and its count of
+//! tree whose root is the *stationary start*: a node is a sequence `w` of pairs (columns of the
+//! machine's [`Pairs`], so a pair's code is its rank among the pairs seen), and its count of
 //! `(x, y)` is the number of windows that begin with `w` and continue with `(x, y)`. A node is made
 //! only when at least `min_count` windows reach it (FlexFringe's `STATE_COUNT`): a rarer pair is
 //! counted in its parent's row but gets no state of its own. The tree is built level by level,
 //! each node's windows a contiguous run of starts split by a counting sort on the next pair, so
-//! the work is the number of (window, depth) steps that reach a node, with no hashing.
+//! the work is the number of (window, depth) steps that reach a node, with no hashing (the sort's
+//! buckets are reset through the pairs a node saw, so a large alphabet costs nothing per node).
 //!
 //! **Merging.** Alergia's red-blue loop: the root is red; the blue nodes (children of red nodes
 //! that are not red) are taken by decreasing count, lowest node number first on ties; a blue node
@@ -17,7 +19,7 @@
 //!
 //! **Compatibility** is a likelihood-ratio (G) test over the whole pair walk of the two subtrees,
 //! not Alergia's per-frequency Hoeffding bound: for every input `x` seen at least `min_count`
-//! times on both sides, the two action rows form a 2 x K table, `G = 2 sum c ln(c / expected)`,
+//! times on both sides, the two action rows (over the schema's `|Y|` actions) form a 2 x K table, `G = 2 sum c ln(c / expected)`,
 //! `K - 1` degrees of freedom, where actions seen fewer than `symbol_count` times in the two rows
 //! together are pooled into one bin (FlexFringe's `SYMBOL_COUNT`). The merge is refused when the
 //! summed `G` exceeds the chi-square quantile of the summed degrees of freedom at level `alpha`.
@@ -28,15 +30,15 @@
 //! Everything is iterative (explicit stacks and a heap); ties are broken by node number, so the
 //! result depends on the data only.
 
+use super::pairs::Pairs;
+use crate::world::MAX_ACTIONS;
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
 /// No node (a pair counted without a state of its own).
 pub(super) const NONE: u32 = u32::MAX;
-/// The number of `(perception, action)` pairs: pair code `5 x + y`.
-pub(super) const PAIRS: usize = 80;
-/// The end of a trace in the concatenated pair codes.
-pub(super) const SEP: u8 = u8::MAX;
+/// The end of a trace (or a break, at an observation without a pair) in the concatenated pairs.
+pub(super) const SEP: u32 = u32::MAX;
 
 /// What the merging needs from the learner's settings.
 #[derive(Debug, Clone, Copy)]
@@ -49,29 +51,34 @@ pub(super) struct MergeSettings {
 
 #[derive(Debug, Clone, Copy)]
 struct Entry {
-    pair: u8,
+    pair: u32,
     count: u64,
     child: u32,
 }
 
 /// The tree, then the machine as its merged nodes.
-struct Tree {
+struct Tree<'a> {
+    pairs: &'a Pairs,
     /// Per node, its row: one entry per pair seen after it, ascending by pair.
     entries: Vec<Vec<Entry>>,
     /// Per node, the number of windows that reached it (after folds, of its merged nodes).
     total: Vec<u64>,
     parent: Vec<u32>,
     red: Vec<bool>,
+    /// The stratified test's accumulators, one per input a walk meets (reused across walks).
+    strata: Strata,
 }
 
 /// The learned structure: per state, the pairs that lead somewhere and where. State 0 is the
 /// stationary start.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub(super) struct Machine {
-    pub next: Vec<[u32; PAIRS]>,
+    /// `delta(s, p)` at `s P + p` (`NONE`: undefined).
+    pub next: Vec<u32>,
+    pub states: usize,
 }
 
-impl Tree {
+impl<'a> Tree<'a> {
     fn node(&mut self, total: u64) -> u32 {
         let id = u32::try_from(self.entries.len()).expect("fewer than 2^32 tree nodes");
         self.entries.push(Vec::new());
@@ -90,14 +97,21 @@ impl Tree {
         n
     }
 
-    /// The tree of windows of `seq` (pair codes, each trace followed by [`SEP`]).
-    fn build(seq: &[u8], s: MergeSettings) -> Tree {
+    /// The tree of windows of `seq` (pairs of `pairs`, each trace followed by [`SEP`]).
+    fn build(seq: &[u32], pairs: &'a Pairs, s: MergeSettings) -> Tree<'a> {
         let mut tree = Tree {
+            pairs,
             entries: Vec::new(),
             total: Vec::new(),
             parent: Vec::new(),
             red: Vec::new(),
+            strata: Strata::new(pairs.actions(), pairs.inputs()),
         };
+        // Per pair, its count at the current node and then its bucket's cursor; `seen` lists the
+        // pairs set, so resetting costs what the node saw.
+        let mut hist = vec![0u32; pairs.len()];
+        let mut fill = vec![u32::MAX; pairs.len()];
+        let mut seen: Vec<u32> = Vec::new();
         let mut level: Vec<u32> = (0..seq.len())
             .filter(|&t| seq[t] != SEP)
             .map(|t| t as u32)
@@ -111,20 +125,22 @@ impl Tree {
             next.clear();
             next_nodes.clear();
             for &(node, lo, hi) in &nodes {
-                let mut hist = [0u32; PAIRS];
+                seen.clear();
                 for &t in &level[lo..hi] {
                     let p = seq[t as usize + d];
                     if p != SEP {
-                        hist[usize::from(p)] += 1;
+                        if hist[p as usize] == 0 {
+                            seen.push(p);
+                        }
+                        hist[p as usize] += 1;
                     }
                 }
-                let mut fill = [u32::MAX; PAIRS];
-                let mut entries = Vec::new();
+                seen.sort_unstable();
+                let mut entries = Vec::with_capacity(seen.len());
                 let mut cursor = next.len();
-                for (p, &c) in hist.iter().enumerate() {
-                    if c == 0 {
-                        continue;
-                    }
+                for &p in &seen {
+                    let p = p as usize;
+                    let c = hist[p];
                     let child = if expand && c >= s.min_count {
                         let id = tree.node(u64::from(c));
                         fill[p] = cursor as u32;
@@ -135,18 +151,22 @@ impl Tree {
                         NONE
                     };
                     entries.push(Entry {
-                        pair: p as u8,
+                        pair: p as u32,
                         count: u64::from(c),
                         child,
                     });
                 }
                 next.resize(cursor, 0);
                 for &t in &level[lo..hi] {
-                    let p = usize::from(seq[t as usize + d]);
-                    if p != usize::from(SEP) && fill[p] != u32::MAX {
-                        next[fill[p] as usize] = t;
-                        fill[p] += 1;
+                    let p = seq[t as usize + d];
+                    if p != SEP && fill[p as usize] != u32::MAX {
+                        next[fill[p as usize] as usize] = t;
+                        fill[p as usize] += 1;
                     }
+                }
+                for &p in &seen {
+                    hist[p as usize] = 0;
+                    fill[p as usize] = u32::MAX;
                 }
                 tree.entries[node as usize] = entries;
             }
@@ -167,20 +187,40 @@ impl Tree {
     /// `bound` (the best score so far): that red node cannot win.
     fn compatible(&mut self, r: u32, b: u32, s: MergeSettings, bound: f64) -> Option<f64> {
         let (mut g, mut df) = (0.0, 0u64);
-        let mut cmh = [Stratified::default(); 16];
+        let ny = self.pairs.actions();
+        self.strata.clear();
         let mut stack = vec![(r, b, 0usize)];
         let mut children = Vec::new();
         while let Some((a, bb, d)) = stack.pop() {
-            let (ra, rb) = (self.rows(a), self.rows(bb));
-            let both = inputs(&self.entries[a as usize]) & inputs(&self.entries[bb as usize]);
-            let mut xs = both;
-            while xs != 0 {
-                let x = xs.trailing_zeros() as usize;
-                xs &= xs - 1;
-                let (gx, dfx) = g_test(&ra[x], &rb[x], s.min_count, s.symbol_count);
-                g += gx;
-                df += dfx;
-                cmh[x].add(&ra[x], &rb[x]);
+            {
+                let (ea, eb) = (&self.entries[a as usize], &self.entries[bb as usize]);
+                let (mut ga, mut gb) = (
+                    by_input(self.pairs, ea).peekable(),
+                    by_input(self.pairs, eb).peekable(),
+                );
+                while let (Some(&(xa, rows_a)), Some(&(xb, rows_b))) = (ga.peek(), gb.peek()) {
+                    match xa.cmp(&xb) {
+                        std::cmp::Ordering::Less => {
+                            ga.next();
+                        }
+                        std::cmp::Ordering::Greater => {
+                            gb.next();
+                        }
+                        std::cmp::Ordering::Equal => {
+                            let (ra, rb) = (
+                                action_row(self.pairs, rows_a),
+                                action_row(self.pairs, rows_b),
+                            );
+                            let (ra, rb) = (&ra[..ny], &rb[..ny]);
+                            let (gx, dfx) = g_test(ra, rb, s.min_count, s.symbol_count);
+                            g += gx;
+                            df += dfx;
+                            self.strata.add(xa, ra, rb);
+                            ga.next();
+                            gb.next();
+                        }
+                    }
+                }
             }
             if g > bound {
                 return None;
@@ -204,23 +244,11 @@ impl Tree {
         if g > chi_square_quantile(df, s.alpha) {
             return None;
         }
-        let (q, qdf) = cmh.iter().fold((0.0, 0), |(q, df), c| {
-            let (qx, dfx) = c.statistic();
-            (q + qx, df + dfx)
-        });
+        let (q, qdf) = self.strata.statistic();
         if q > chi_square_quantile(qdf, s.alpha) {
             return None;
         }
         Some(g + q)
-    }
-
-    /// A node's action counts per input.
-    fn rows(&self, n: u32) -> [[u64; 5]; 16] {
-        let mut r = [[0u64; 5]; 16];
-        for e in &self.entries[n as usize] {
-            r[usize::from(e.pair / 5)][usize::from(e.pair % 5)] += e.count;
-        }
-        r
     }
 
     /// Folds `b` into `r`; calls `blue(child, its count, the red node)` for every child a red node
@@ -342,9 +370,31 @@ impl Tree {
     }
 }
 
-/// The inputs a row has, as a bit mask.
-fn inputs(entries: &[Entry]) -> u32 {
-    entries.iter().fold(0, |m, e| m | 1 << (e.pair / 5))
+/// A row's entries one input at a time, ascending by input (pairs are sorted by input first).
+fn by_input<'e>(
+    pairs: &'e Pairs,
+    entries: &'e [Entry],
+) -> impl Iterator<Item = (usize, &'e [Entry])> {
+    let mut rest = entries;
+    std::iter::from_fn(move || {
+        let x = pairs.input(rest.first()?.pair as usize);
+        let n = rest
+            .iter()
+            .position(|e| pairs.input(e.pair as usize) != x)
+            .unwrap_or(rest.len());
+        let (group, tail) = rest.split_at(n);
+        rest = tail;
+        Some((x, group))
+    })
+}
+
+/// The action counts of one input's entries.
+fn action_row(pairs: &Pairs, group: &[Entry]) -> [u64; MAX_ACTIONS] {
+    let mut row = [0; MAX_ACTIONS];
+    for e in group {
+        row[pairs.action(e.pair as usize).index()] = e.count;
+    }
+    row
 }
 
 /// The children both rows have, pair by pair.
@@ -369,14 +419,14 @@ fn common_children(a: &[Entry], b: &[Entry], out: &mut Vec<(u32, u32)>) {
 /// degrees of freedom `K - 1`, after pooling the actions seen fewer than `symbol_count` times in
 /// both rows together into one bin. Rows of fewer than `min_count` observations on either side
 /// are not tested: `(0, 0)`.
-pub(super) fn g_test(a: &[u64; 5], b: &[u64; 5], min_count: u32, symbol_count: u32) -> (f64, u64) {
+pub(super) fn g_test(a: &[u64], b: &[u64], min_count: u32, symbol_count: u32) -> (f64, u64) {
     let (na, nb): (u64, u64) = (a.iter().sum(), b.iter().sum());
     if na < u64::from(min_count) || nb < u64::from(min_count) {
         return (0.0, 0);
     }
-    let mut bins: Vec<(u64, u64)> = Vec::with_capacity(6);
+    let mut bins: Vec<(u64, u64)> = Vec::with_capacity(a.len() + 1);
     let mut pooled = (0u64, 0u64);
-    for y in 0..5 {
+    for y in 0..a.len() {
         if a[y] + b[y] == 0 {
             continue;
         }
@@ -419,29 +469,51 @@ pub(super) fn g_test(a: &[u64; 5], b: &[u64; 5], min_count: u32, symbol_count: u
 /// It adds up a *consistent* shift seen a few times in each of many strata (a hidden mode shows in
 /// many rows of one or two observations), which no per-row test can see, and it compares like with
 /// like: a stratum weighs nothing unless both sides have it.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy)]
 pub(super) struct Stratified {
-    dev: [f64; 5],
-    cov: [[f64; 5]; 5],
+    /// `|Y|`: only the first `actions` entries are used.
+    actions: usize,
+    dev: [f64; MAX_ACTIONS],
+    cov: [[f64; MAX_ACTIONS]; MAX_ACTIONS],
 }
 
 impl Stratified {
-    /// Adds one stratum: the two sides' counts per action.
-    pub(super) fn add(&mut self, a: &[u64; 5], b: &[u64; 5]) {
-        let (na, nb): (u64, u64) = (a.iter().sum(), b.iter().sum());
+    pub(super) fn new(actions: usize) -> Stratified {
+        Stratified {
+            actions,
+            dev: [0.0; MAX_ACTIONS],
+            cov: [[0.0; MAX_ACTIONS]; MAX_ACTIONS],
+        }
+    }
+
+    fn clear(&mut self) {
+        let k = self.actions;
+        self.dev[..k].fill(0.0);
+        for row in &mut self.cov[..k] {
+            row[..k].fill(0.0);
+        }
+    }
+
+    /// Adds one stratum: the two sides' counts per action (`|Y|` each).
+    pub(super) fn add(&mut self, a: &[u64], b: &[u64]) {
+        let k = self.actions;
+        let (na, nb): (u64, u64) = (a[..k].iter().sum(), b[..k].iter().sum());
         let n = na + nb;
         if na == 0 || nb == 0 || n < 2 {
             return;
         }
         let (nf, na, nb) = (n as f64, na as f64, nb as f64);
-        let m: [f64; 5] = std::array::from_fn(|y| (a[y] + b[y]) as f64);
+        let mut m = [0.0; MAX_ACTIONS];
+        for (y, m) in m[..k].iter_mut().enumerate() {
+            *m = (a[y] + b[y]) as f64;
+        }
         let f = na * nb / (nf * nf * (nf - 1.0));
-        for y in 0..5 {
+        for y in 0..k {
             if m[y] == 0.0 {
                 continue;
             }
             self.dev[y] += b[y] as f64 - nb * m[y] / nf;
-            for z in 0..5 {
+            for z in 0..k {
                 let diag = if y == z { nf * m[y] } else { 0.0 };
                 self.cov[y][z] += f * (diag - m[y] * m[z]);
             }
@@ -452,13 +524,14 @@ impl Stratified {
     /// that skips the directions of no variance (the counts sum to their totals, so one always has
     /// none).
     pub(super) fn statistic(&self) -> (f64, u64) {
+        let k = self.actions;
         let (mut s, mut m) = (self.dev, self.cov);
-        let scale = (0..5).map(|y| m[y][y]).fold(0.0, f64::max);
+        let scale = (0..k).map(|y| m[y][y]).fold(0.0, f64::max);
         if scale <= 0.0 {
             return (0.0, 0);
         }
         let (mut q, mut df) = (0.0, 0);
-        for i in 0..5 {
+        for i in 0..k {
             let p = m[i][i];
             if p <= 1e-9 * scale {
                 continue;
@@ -466,15 +539,68 @@ impl Stratified {
             q += s[i] * s[i] / p;
             df += 1;
             let pivot_row = m[i];
-            for j in i + 1..5 {
+            for j in i + 1..k {
                 let f = m[j][i] / p;
                 s[j] -= f * s[i];
-                for (mjl, &mil) in m[j].iter_mut().zip(&pivot_row).skip(i + 1) {
+                for (mjl, &mil) in m[j][..k].iter_mut().zip(&pivot_row[..k]).skip(i + 1) {
                     *mjl -= f * mil;
                 }
             }
         }
         (q, df)
+    }
+}
+
+/// The stratified statistics of one walk, one per input met, summed in input order; the
+/// accumulators are reused from walk to walk, so a walk costs what it meets, not `|X|`.
+struct Strata {
+    actions: usize,
+    /// Per input, its accumulator in `pool` ([`NONE`]: not met in this walk).
+    slot: Vec<u32>,
+    /// The inputs met, in the order met.
+    met: Vec<u32>,
+    pool: Vec<Stratified>,
+}
+
+impl Strata {
+    fn new(actions: usize, inputs: usize) -> Strata {
+        Strata {
+            actions,
+            slot: vec![NONE; inputs],
+            met: Vec::new(),
+            pool: Vec::new(),
+        }
+    }
+
+    fn clear(&mut self) {
+        for &x in &self.met {
+            self.slot[x as usize] = NONE;
+        }
+        self.met.clear();
+    }
+
+    fn add(&mut self, x: usize, a: &[u64], b: &[u64]) {
+        if self.slot[x] == NONE {
+            let k = self.met.len();
+            if k == self.pool.len() {
+                self.pool.push(Stratified::new(self.actions));
+            } else {
+                self.pool[k].clear();
+            }
+            self.slot[x] = k as u32;
+            self.met.push(x as u32);
+        }
+        self.pool[self.slot[x] as usize].add(a, b);
+    }
+
+    /// The summed statistic and degrees of freedom, inputs ascending (an input not met adds
+    /// nothing).
+    fn statistic(&mut self) -> (f64, u64) {
+        self.met.sort_unstable();
+        self.met.iter().fold((0.0, 0), |(q, df), &x| {
+            let (qx, dfx) = self.pool[self.slot[x as usize] as usize].statistic();
+            (q + qx, df + dfx)
+        })
     }
 }
 
@@ -498,25 +624,29 @@ pub(super) fn chi_square_quantile(df: u64, alpha: f64) -> f64 {
     k * (1.0 - h + z * h.sqrt()).powi(3).max(0.0)
 }
 
-/// The merged machine of the windows of `seq` (pair codes, each trace followed by [`SEP`]).
-pub(super) fn learn(seq: &[u8], s: MergeSettings) -> Machine {
-    let mut tree = Tree::build(seq, s);
+/// The merged machine of the windows of `seq` (pairs of `pairs`, each trace followed by [`SEP`]).
+pub(super) fn learn(seq: &[u32], pairs: &Pairs, s: MergeSettings) -> Machine {
+    let mut tree = Tree::build(seq, pairs, s);
     let reds = tree.merge(s);
     let mut index = vec![NONE; tree.entries.len()];
     for (i, &r) in reds.iter().enumerate() {
         index[r as usize] = i as u32;
     }
-    let mut next = vec![[NONE; PAIRS]; reds.len()];
+    let np = pairs.len();
+    let mut next = vec![NONE; reds.len() * np];
     for (i, &r) in reds.iter().enumerate() {
         for k in 0..tree.entries[r as usize].len() {
             let e = tree.entries[r as usize][k];
             if e.child != NONE {
                 let c = tree.find(e.child);
-                next[i][usize::from(e.pair)] = index[c as usize];
+                next[i * np + e.pair as usize] = index[c as usize];
             }
         }
     }
-    Machine { next }
+    Machine {
+        next,
+        states: reds.len(),
+    }
 }
 
 #[cfg(test)]
@@ -559,7 +689,7 @@ mod tests {
         // One 2 x 2 stratum a = (6, 2), b = (2, 6): n = 16, m = (8, 8). The b side's `up` count
         // 2 against its expectation 8 * 8 / 16 = 4, variance 8 * 8 * 8 * 8 / (16^2 * 15):
         // Q = 4 / (4096 / 3840) = 3.75 on 1 degree of freedom.
-        let mut c = Stratified::default();
+        let mut c = Stratified::new(5);
         c.add(&[6, 2, 0, 0, 0], &[2, 6, 0, 0, 0]);
         let (q, df) = c.statistic();
         close(q, 3.75, 1e-12);
@@ -567,7 +697,7 @@ mod tests {
         // Strata of one observation per side add up: 20 strata a = (1, 1) [for its 1/2 share
         // of up], b = (1, 0). Each: n = 3, m = (2, 1), deviation 1 - 2/3 = 1/3, variance
         // 2 * 1 / (9 * 2) * (3 * 2 - 4) = 2/9. Q = (20/3)^2 / (40/9) = 10.
-        let mut c = Stratified::default();
+        let mut c = Stratified::new(5);
         for _ in 0..20 {
             c.add(&[1, 1, 0, 0, 0], &[1, 0, 0, 0, 0]);
         }
@@ -575,7 +705,7 @@ mod tests {
         close(q, 10.0, 1e-9);
         assert_eq!(df, 1);
         // A side alone, or one action only: no information.
-        let mut c = Stratified::default();
+        let mut c = Stratified::new(5);
         c.add(&[3, 0, 0, 0, 0], &[0, 0, 0, 0, 0]);
         c.add(&[3, 0, 0, 0, 0], &[2, 0, 0, 0, 0]);
         assert_eq!(c.statistic(), (0.0, 0));
@@ -594,6 +724,11 @@ mod tests {
         assert_eq!(chi_square_quantile(0, 0.01), 0.0);
     }
 
+    /// The thesis's 80 pairs: pair `p` is code `5 x + y`.
+    fn grid() -> Pairs {
+        Pairs::from_codes(5, 0..80)
+    }
+
     fn settings(depth: usize) -> MergeSettings {
         MergeSettings {
             depth,
@@ -607,7 +742,8 @@ mod tests {
     fn tree_counts_windows_by_hand() {
         // One trace of pairs 1 2 1 2 1, depth 2: windows (1 2) (2 1) (1 2) (2 1) (1).
         let seq = [1, 2, 1, 2, 1, SEP];
-        let tree = Tree::build(&seq, settings(2));
+        let pairs = grid();
+        let tree = Tree::build(&seq, &pairs, settings(2));
         let root = &tree.entries[0];
         assert_eq!(root.len(), 2);
         assert_eq!((root[0].pair, root[0].count), (1, 3));
@@ -619,7 +755,7 @@ mod tests {
         assert_eq!(after1[0].child, NONE, "depth 2 stops here");
         assert_eq!(tree.total[root[0].child as usize], 3);
         // Two traces: no window crosses the separator.
-        let tree = Tree::build(&[1, SEP, 2, SEP], settings(3));
+        let tree = Tree::build(&[1, SEP, 2, SEP], &pairs, settings(3));
         assert_eq!(tree.total[0], 2);
         assert!(tree.entries[1].is_empty() && tree.entries[2].is_empty());
     }
@@ -627,19 +763,23 @@ mod tests {
     #[test]
     fn a_periodic_sequence_folds_into_its_cycle() {
         // 1 2 3 1 2 3 ...: three states, each pair leading to the next one.
-        let seq: Vec<u8> = (0..300).map(|i| (i % 3 + 1) as u8).chain([SEP]).collect();
-        let m = learn(&seq, settings(6));
+        let seq: Vec<u32> = (0..300).map(|i| i % 3 + 1).chain([SEP]).collect();
+        let pairs = grid();
+        let m = learn(&seq, &pairs, settings(6));
+        let next = |s: u32, p: usize| m.next[s as usize * 80 + p];
         // The start, then the states after 1, after 2 and after 3.
         assert_eq!(
-            m.next.len(),
+            m.states,
             4,
             "{:?}",
-            m.next.iter().map(|r| r[1..4].to_vec()).collect::<Vec<_>>()
+            (0..m.states)
+                .map(|s| (1..4).map(|p| next(s as u32, p)).collect::<Vec<_>>())
+                .collect::<Vec<_>>()
         );
-        let s1 = m.next[0][1];
-        let s2 = m.next[s1 as usize][2];
-        let s3 = m.next[s2 as usize][3];
-        assert_eq!(m.next[s3 as usize][1], s1);
-        assert_eq!(m.next[s1 as usize][1], NONE, "1 never follows 1");
+        let s1 = next(0, 1);
+        let s2 = next(s1, 2);
+        let s3 = next(s2, 3);
+        assert_eq!(next(s3, 1), s1);
+        assert_eq!(next(s1, 1), NONE, "1 never follows 1");
     }
 }

@@ -18,6 +18,14 @@ fn trace(obs: &[(u8, Action)]) -> Trace {
     }
 }
 
+/// `delta(s, x, y)`: `NONE` when undefined, or when `(x, y)` has no column.
+fn delta(m: &Smm, s: u32, x: Perception, y: Action) -> u32 {
+    match m.pairs.pair(x, y) {
+        NO_PAIR => NONE,
+        p => m.next[s as usize * m.pairs.len() + p as usize],
+    }
+}
+
 fn fit(traces: &[Trace], label: &str) -> Smm {
     SmmParams::new(MemoryModel::MODEL3)
         .fit(traces, label)
@@ -171,8 +179,8 @@ fn states_with_different_action_distributions_are_not_merged() {
         }
     }
     let m = fit(&[trace(&obs[..2000])], "m");
-    let after_up = m.next[0][pair(x(1), Action::UP)];
-    let after_down = m.next[0][pair(x(1), Action::DOWN)];
+    let after_up = delta(&m, 0, x(1), Action::UP);
+    let after_down = delta(&m, 0, x(1), Action::DOWN);
     assert_ne!(after_up, NONE);
     assert_ne!(after_up, after_down, "{}", m.to_dot());
     // The report shows the machine through `SequenceModel::diagram`: the same graph, a state each.
@@ -530,5 +538,309 @@ fn measure_recognition_of_the_six() {
         let r = recognition(&kinds, models, &maps);
         let mean = r.iter().sum::<f64>() / r.len() as f64;
         eprintln!("{name}: mean {mean:.3} per strategy {r:.2?}");
+    }
+}
+
+// ---- Any schema ----
+
+use crate::learn::automata::iohmm::test_schemas::{arb_schema, is_distribution, schema};
+use crate::trace::{Sensing, record_sensing};
+use crate::world::Sensor;
+
+/// A trace of `schema` from `(perception code, action code)` steps.
+fn trace_of(schema: &Arc<Schema>, steps: &[(u32, u8)]) -> Trace {
+    Trace {
+        observations: steps
+            .iter()
+            .map(|&(p, y)| Observation::new(Perception::new(p), Action::new(y)))
+            .collect(),
+        positions: None,
+        meta: Default::default(),
+        schema: schema.clone(),
+    }
+}
+
+/// One feature of three values, three actions: the perception is always 1 and the action
+/// alternates a0, a2, a0, ... (200 steps), a hidden bit no perception shows.
+fn alternating() -> (Arc<Schema>, Trace) {
+    let s = schema(&[3], 3);
+    let steps: Vec<(u32, u8)> = (0..200)
+        .map(|t| (1, if t % 2 == 0 { 0 } else { 2 }))
+        .collect();
+    let t = trace_of(&s, &steps);
+    (s, t)
+}
+
+#[test]
+fn an_alternating_behaviour_of_a_foreign_schema_by_hand() {
+    let (s, tr) = alternating();
+    let m = fit(std::slice::from_ref(&tr), "alt");
+    // The machine: the start, "after a0" (a2 next) and "after a2" (a0 next), the two modes
+    // looping into each other. Nothing else: two columns, (1, a0) and (1, a2).
+    let (a0, a2) = (Action::new(0), Action::new(2));
+    assert_eq!(m.states(), 3, "{}", m.to_dot());
+    assert_eq!(m.pairs.len(), 2);
+    let (after0, after2) = (delta(&m, 0, x(1), a0), delta(&m, 0, x(1), a2));
+    assert!(after0 != 0 && after2 != 0 && after0 != after2);
+    assert_eq!(delta(&m, after0, x(1), a2), after2);
+    assert_eq!(delta(&m, after2, x(1), a0), after0);
+    assert_eq!(delta(&m, after0, x(1), a0), NONE);
+    // Following the trace: the first step from the start, then 100 a2 after a0, 99 a0 after a2.
+    let c = |st: u32, y: usize| m.counts_of(st, 0)[y];
+    assert_eq!(
+        (c(0, 0), c(0, 2), c(after0, 2), c(after2, 0)),
+        (1, 0, 100, 99)
+    );
+    assert_eq!((c(after0, 0), c(after2, 2)), (0, 0));
+    // P(y | s, x) = (C(s, x, y) + T P_ctx(y)) / (C(s, x) + T), T = 1 in every row here; P_ctx
+    // is the fallback transducer's, read off its own step probabilities.
+    let ctx = TransducerParams::new(MemoryModel::MODEL3)
+        .fit(std::slice::from_ref(&tr), "alt")
+        .unwrap();
+    let test = trace_of(&s, &[(1, 0), (1, 2), (1, 0)]);
+    let pc: Vec<f64> = ctx.step_log_probs(&test).iter().map(|l| l.exp()).collect();
+    let expected = [
+        ((1.0 + pc[0]) / 2.0f64).ln(),
+        ((100.0 + pc[1]) / 101.0f64).ln(),
+        ((99.0 + pc[2]) / 100.0f64).ln(),
+    ];
+    let steps = m.step_log_probs(&test);
+    for (got, want) in steps.iter().zip(&expected) {
+        assert!((got - want).abs() < 1e-12, "{steps:?} {expected:?}");
+    }
+    assert!((m.score(&test).log_prob - expected.iter().sum::<f64>()).abs() < 1e-12);
+    // The mode known, the machine is sure: after a0 comes a2.
+    assert!((1.0 - steps[1].exp()) < 0.01);
+    // Off the alphabet. The unknown perception (code 4) and the unseen perception 2 are the
+    // fallback's own probabilities and send the machine to the start; the unseen pair (1, a1)
+    // after a0 is the row's smoothing share, P_ctx(a1) / 101, and goes to the start too.
+    let test = trace_of(
+        &s,
+        &[(1, 0), (4, 1), (1, 2), (2, 0), (1, 0), (1, 1), (1, 0)],
+    );
+    assert_eq!(s.unknown(), Perception::new(4));
+    let lc = ctx.step_log_probs(&test);
+    let pc: Vec<f64> = lc.iter().map(|l| l.exp()).collect();
+    let steps = m.step_log_probs(&test);
+    assert!(steps.iter().all(|l| l.is_finite()), "{steps:?}");
+    let expected = [
+        ((1.0 + pc[0]) / 2.0f64).ln(),
+        lc[1],
+        (pc[2] / 2.0f64).ln(),
+        lc[3],
+        ((1.0 + pc[4]) / 2.0f64).ln(),
+        (pc[5] / 101.0f64).ln(),
+        ((1.0 + pc[6]) / 2.0f64).ln(),
+    ];
+    for (got, want) in steps.iter().zip(&expected) {
+        assert!((got - want).abs() < 1e-12, "{steps:?} {expected:?}");
+    }
+    // Acting agrees, and never leaves the schema's actions.
+    let mut agent = SmmAgent::new(&m, 3);
+    for o in &test.observations {
+        let d = agent.action_probs(o.perception);
+        assert!(is_distribution(&d, 3), "{d:?}");
+        agent.observe(o.perception, o.action);
+    }
+    assert_eq!(agent.state(), after0);
+}
+
+#[test]
+fn a_foreign_schema_model_file_round_trips_and_bad_rows_are_named() {
+    let (s, tr) = alternating();
+    let m = fit(std::slice::from_ref(&tr), "alt");
+    let (a, b) = round_trip(&m);
+    assert_eq!(a, b);
+    let text = String::from_utf8(a).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    // Rows of |Y| = 3 counts and transitions: (s0, x = 1) first.
+    let row0 = &v["counts"]["rows"][0];
+    assert_eq!(row0[1], 1);
+    assert_eq!(row0[2].as_array().unwrap().len(), 3);
+    assert_eq!(row0[3].as_array().unwrap().len(), 3);
+    assert_eq!(v["counts"]["contexts"][0][1].as_array().unwrap().len(), 3);
+    let back = AnyModel::from_json(&text, "alt.json").unwrap();
+    let test = trace_of(&s, &[(1, 0), (4, 1), (2, 2), (1, 2)]);
+    assert_eq!(
+        back.as_sequence_model().unwrap().score(&test),
+        m.score(&test)
+    );
+    let edit = |f: &dyn Fn(&mut serde_json::Value)| {
+        let mut v = v.clone();
+        f(&mut v);
+        AnyModel::from_json(&v.to_string(), "bad.json")
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default()
+    };
+    // Code 3 is the padding, 4 the unknown perception: neither is a perception of the schema.
+    for code in [3, 4, 99] {
+        let e = edit(&|v| v["counts"]["rows"][1][1] = code.into());
+        assert!(
+            e.contains("bad.json") && e.contains(&format!("row 1: perception {code}")),
+            "{e}"
+        );
+    }
+    let e = edit(&|v| v["counts"]["rows"][0][2] = serde_json::json!([1, 0]));
+    assert!(
+        e.contains("row 0: 2 action counts") && e.contains("3 actions"),
+        "{e}"
+    );
+    let e = edit(&|v| v["counts"]["rows"][0][3] = serde_json::json!([null, null, null, null]));
+    assert!(e.contains("row 0") && e.contains("4 transitions"), "{e}");
+    let e = edit(&|v| v["counts"]["contexts"][0][1] = serde_json::json!([1, 2, 3, 4, 5]));
+    assert!(e.contains("context 0: 5 action counts"), "{e}");
+}
+
+#[test]
+fn a_ring8_trace_trains_and_scores_in_tables_of_the_pairs_seen() {
+    let maps = training_maps();
+    let sensing = Sensing {
+        acts_on: Sensor::Bits4,
+        records: Sensor::Ring8,
+    };
+    let traces: Vec<Trace> = (0..3)
+        .map(|i| {
+            record_sensing(
+                &maps[i],
+                &mut StrategyKind::ZIGZAG.build(0),
+                sensing,
+                None,
+                1500,
+                1,
+            )
+            .unwrap()
+        })
+        .collect();
+    let m = fit(&traces, "zigzag8");
+    assert_eq!(*Behaviour::schema(&m), Sensor::Ring8.schema());
+    let ny = m.schema.action_count();
+    let seen = {
+        let mut v: Vec<_> = traces
+            .iter()
+            .flat_map(|t| &t.observations)
+            .map(|o| (o.perception, o.action))
+            .collect();
+        v.sort_unstable();
+        v.dedup();
+        v.len()
+    };
+    assert_eq!(m.pairs.len(), seen);
+    assert!(seen < 256 * ny / 4, "{seen} pairs");
+    assert_eq!(m.counts.len(), m.states() * seen);
+    assert_eq!(m.next.len(), m.states() * seen);
+    let test = record_sensing(
+        &maps[4],
+        &mut StrategyKind::ZIGZAG.build(1),
+        sensing,
+        None,
+        800,
+        2,
+    )
+    .unwrap();
+    let steps = m.step_log_probs(&test);
+    assert!(steps.iter().all(|l| l.is_finite() && *l <= 0.0));
+    let own = (m.score(&traces[0]).log_prob / traces[0].len() as f64).exp();
+    assert!(own > 0.8, "{own} per step on its own trace");
+    let (a, b) = round_trip(&m);
+    assert_eq!(a, b);
+}
+
+#[test]
+fn a_wide_schema_trains_in_tables_of_the_pairs_seen() {
+    use crate::learn::automata::iohmm::test_schemas::trace;
+    // 6^12 perceptions, 5 actions: |X| |Y| is 10^10 cells a state.
+    let s = schema(&[6; 12], 5);
+    let traces: Vec<Trace> = (0..4).map(|i| trace(&s, 300, i, true)).collect();
+    let m = fit(&traces, "wide");
+    assert!(m.pairs.len() <= 1200, "{}", m.pairs.len());
+    assert_eq!(m.counts.len(), m.states() * m.pairs.len());
+    let test = trace(&s, 200, 9, true);
+    assert!(m.step_log_probs(&test).iter().all(|l| l.is_finite()));
+    let (a, b) = round_trip(&m);
+    assert_eq!(a, b);
+}
+
+/// A model of today's thesis-schema learner, stored: training the same trace must give the same
+/// bytes, and the file must load and write back unchanged.
+#[test]
+fn a_stored_bits4_model_is_reproduced_and_loads() {
+    let stored = include_str!("../../../../tests/fixtures/models/smm_model3.json");
+    let t = record(
+        &training_maps()[0],
+        &mut StrategyKind::ZIGZAG.build(0),
+        None,
+        400,
+        5,
+    )
+    .unwrap();
+    let params = SmmParams {
+        depth: 6,
+        ..SmmParams::new(MemoryModel::MODEL3)
+    };
+    let m = params.fit(std::slice::from_ref(&t), "zigzag").unwrap();
+    let text = AnyModel::from(m.clone()).to_json().unwrap();
+    assert_eq!(std::str::from_utf8(&text).unwrap(), stored);
+    let back = AnyModel::from_json(stored, "smm_model3.json").unwrap();
+    assert_eq!(back.to_json().unwrap(), stored.as_bytes());
+    let test = record(
+        &training_maps()[1],
+        &mut StrategyKind::ZIGZAG.build(1),
+        None,
+        300,
+        6,
+    )
+    .unwrap();
+    assert_eq!(
+        back.as_sequence_model().unwrap().score(&test),
+        m.score(&test)
+    );
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(32))]
+
+    /// Any schema, unknown perceptions in training and in testing: fitting and scoring never
+    /// panic, every distribution is one over the schema's actions and zero past them, the score
+    /// is the sum of the step log-probabilities, and the model file round-trips.
+    #[test]
+    fn any_schema_trains_scores_acts_and_round_trips(
+        schema in arb_schema(),
+        seed in 0u64..1_000,
+        depth in 1usize..10,
+        min_count in 1u32..6,
+        memory in proptest::sample::select(vec![
+            MemoryModel::MODEL1,
+            MemoryModel::MODEL3,
+            MemoryModel::new(1, 2).unwrap(),
+        ]),
+    ) {
+        use crate::learn::automata::iohmm::test_schemas::trace;
+        let traces: Vec<Trace> = (0..3).map(|i| trace(&schema, 60, seed + i, i == 1)).collect();
+        let params = SmmParams { depth, min_count, ..SmmParams::new(memory) };
+        let m = params.fit(&traces, "r").unwrap();
+        prop_assert_eq!(&*Behaviour::schema(&m), &*schema);
+        let test = trace(&schema, 40, seed + 7, true);
+        let steps = m.step_log_probs(&test);
+        prop_assert_eq!(steps.len(), test.len());
+        prop_assert!(steps.iter().all(|l| l.is_finite() && *l <= 0.0), "{:?}", steps);
+        let score = m.score(&test).log_prob;
+        let sum: f64 = steps.iter().sum();
+        prop_assert!((score - sum).abs() < 1e-9 * (1.0 + sum.abs()), "{} {}", score, sum);
+        let ny = schema.action_count();
+        let mut agent = m.agent(seed);
+        for o in &test.observations {
+            let d = agent.action_probs(o.perception);
+            prop_assert!(is_distribution(&d, ny), "{:?}", d);
+            agent.observe(o.perception, o.action);
+        }
+        let mut acting = m.agent(seed);
+        for o in &test.observations {
+            prop_assert!(acting.step(o.perception).index() < ny);
+        }
+        let text = AnyModel::from(m.clone()).to_json().unwrap();
+        let back = AnyModel::from_json(std::str::from_utf8(&text).unwrap(), "r.json").unwrap();
+        prop_assert_eq!(back.to_json().unwrap(), text);
+        prop_assert_eq!(back.as_sequence_model().unwrap().score(&test), m.score(&test));
     }
 }
