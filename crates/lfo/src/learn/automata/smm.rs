@@ -169,9 +169,10 @@ pub struct Smm {
     memory: MemoryModel,
     schema: Arc<Schema>,
     params: SmmParams,
-    /// The columns: the pairs of the training traces.
-    pairs: Pairs,
-    states: usize,
+    /// The columns: the pairs of the training traces (boxed, so that the largest `AnyModel`
+    /// does not grow far past the others).
+    pairs: Box<Pairs>,
+    states: u32,
     /// `delta(s, x, y)` at `s P + pair` (`NONE`: undefined).
     next: Vec<u32>,
     /// `C(s, x, y)` at `s P + pair`: the visits of the training traces.
@@ -201,11 +202,14 @@ impl Learner for SmmParams {
         let pairs = Pairs::of_traces(&schema, traces);
         let mut seq = Vec::with_capacity(n);
         for t in traces {
-            // NO_PAIR is SEP: an unknown perception ends the windows.
+            // An observation without a pair (the unknown perception) ends the windows.
             seq.extend(
                 t.observations
                     .iter()
-                    .map(|o| pairs.pair(o.perception, o.action)),
+                    .map(|o| match pairs.pair(o.perception, o.action) {
+                        NO_PAIR => SEP,
+                        p => p,
+                    }),
             );
             seq.push(SEP);
         }
@@ -219,8 +223,8 @@ impl Learner for SmmParams {
             params: *self,
             counts: vec![0; machine.next.len()],
             next: machine.next,
-            states: machine.states,
-            pairs,
+            states: machine.states as u32,
+            pairs: Box::new(pairs),
             context: Tabulated::new(context),
         };
         let np = smm.pairs.len();
@@ -312,7 +316,7 @@ impl Smm {
 
     /// The number of states, the start included.
     pub fn states(&self) -> usize {
-        self.states
+        self.states as usize
     }
 
     pub fn params(&self) -> SmmParams {
@@ -664,8 +668,8 @@ impl StoredModel for Smm {
             memory,
             schema,
             params,
-            pairs,
-            states,
+            pairs: Box::new(pairs),
+            states: states as u32,
             next,
             counts: table,
             context: Tabulated::new(context),

@@ -187,41 +187,18 @@ impl<'a> Tree<'a> {
     /// `bound` (the best score so far): that red node cannot win.
     fn compatible(&mut self, r: u32, b: u32, s: MergeSettings, bound: f64) -> Option<f64> {
         let (mut g, mut df) = (0.0, 0u64);
-        let ny = self.pairs.actions();
         self.strata.clear();
         let mut stack = vec![(r, b, 0usize)];
         let mut children = Vec::new();
         while let Some((a, bb, d)) = stack.pop() {
-            {
-                let (ea, eb) = (&self.entries[a as usize], &self.entries[bb as usize]);
-                let (mut ga, mut gb) = (
-                    by_input(self.pairs, ea).peekable(),
-                    by_input(self.pairs, eb).peekable(),
-                );
-                while let (Some(&(xa, rows_a)), Some(&(xb, rows_b))) = (ga.peek(), gb.peek()) {
-                    match xa.cmp(&xb) {
-                        std::cmp::Ordering::Less => {
-                            ga.next();
-                        }
-                        std::cmp::Ordering::Greater => {
-                            gb.next();
-                        }
-                        std::cmp::Ordering::Equal => {
-                            let (ra, rb) = (
-                                action_row(self.pairs, rows_a),
-                                action_row(self.pairs, rows_b),
-                            );
-                            let (ra, rb) = (&ra[..ny], &rb[..ny]);
-                            let (gx, dfx) = g_test(ra, rb, s.min_count, s.symbol_count);
-                            g += gx;
-                            df += dfx;
-                            self.strata.add(xa, ra, rb);
-                            ga.next();
-                            gb.next();
-                        }
-                    }
-                }
-            }
+            let strata = &mut self.strata;
+            let (ea, eb) = (&self.entries[a as usize], &self.entries[bb as usize]);
+            common_inputs(self.pairs, ea, eb, |x, ra, rb| {
+                let (gx, dfx) = g_test(ra, rb, s.min_count, s.symbol_count);
+                g += gx;
+                df += dfx;
+                strata.add(x, ra, rb);
+            });
             if g > bound {
                 return None;
             }
@@ -395,6 +372,34 @@ fn action_row(pairs: &Pairs, group: &[Entry]) -> [u64; MAX_ACTIONS] {
         row[pairs.action(e.pair as usize).index()] = e.count;
     }
     row
+}
+
+/// Calls `f(input, a's action counts, b's)` (`|Y|` each) for every input both rows have,
+/// ascending by input.
+fn common_inputs(
+    pairs: &Pairs,
+    a: &[Entry],
+    b: &[Entry],
+    mut f: impl FnMut(usize, &[u64], &[u64]),
+) {
+    let ny = pairs.actions();
+    let (mut ga, mut gb) = (by_input(pairs, a).peekable(), by_input(pairs, b).peekable());
+    while let (Some(&(xa, ea)), Some(&(xb, eb))) = (ga.peek(), gb.peek()) {
+        match xa.cmp(&xb) {
+            std::cmp::Ordering::Less => {
+                ga.next();
+            }
+            std::cmp::Ordering::Greater => {
+                gb.next();
+            }
+            std::cmp::Ordering::Equal => {
+                let (ra, rb) = (action_row(pairs, ea), action_row(pairs, eb));
+                f(xa, &ra[..ny], &rb[..ny]);
+                ga.next();
+                gb.next();
+            }
+        }
+    }
 }
 
 /// The children both rows have, pair by pair.
