@@ -278,15 +278,16 @@ impl Smm {
     #[inline]
     fn row(&self, s: u32, i: Option<usize>, ctx: &ActionDist) -> ActionDist {
         let Some(i) = i else { return *ctx };
+        let ny = self.pairs.actions();
         let c = self.counts_of(s, i);
-        let n: u64 = c.iter().map(|&v| u64::from(v)).sum();
+        let n: u64 = c[..ny].iter().map(|&v| u64::from(v)).sum();
         if n == 0 {
             return *ctx;
         }
-        let t = c.iter().filter(|&&v| v > 0).count() as f64;
+        let t = c[..ny].iter().filter(|&&v| v > 0).count() as f64;
         let denom = n as f64 + t;
         let mut d = [0.0; MAX_ACTIONS];
-        for y in 0..self.pairs.actions() {
+        for y in 0..ny {
             d[y] = (f64::from(c[y]) + t * ctx[y]) / denom;
         }
         d
@@ -611,7 +612,7 @@ impl StoredModel for Smm {
         }
         // The columns are the pairs with a count or a transition: those of the training traces.
         let pairs = Pairs::from_codes(
-            ny,
+            &schema,
             counts.rows.iter().flat_map(|(_, x, c, t)| {
                 (0..ny)
                     .filter(|&y| c[y] > 0 || t[y].is_some())

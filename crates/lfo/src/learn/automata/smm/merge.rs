@@ -731,7 +731,7 @@ mod tests {
 
     /// The thesis's 80 pairs: pair `p` is code `5 x + y`.
     fn grid() -> Pairs {
-        Pairs::from_codes(5, 0..80)
+        Pairs::from_codes(&crate::world::Schema::bits4(), 0..80)
     }
 
     fn settings(depth: usize) -> MergeSettings {

@@ -17,6 +17,10 @@ use std::ops::Range;
 /// No column.
 pub(super) const NO_PAIR: u32 = u32::MAX;
 
+/// The most perception codes for which the lookup is a table by code rather than a search: a
+/// table of this size costs nothing beside a machine, and scoring looks up every step.
+const DENSE_CODES: u32 = 4096;
+
 /// The columns of a machine (see the module notes).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub(super) struct Pairs {
@@ -29,6 +33,11 @@ pub(super) struct Pairs {
     action: Vec<u8>,
     /// Per pair, its input.
     input: Vec<u32>,
+    /// Per input and action (`i |Y| + y`), its pair or [`NO_PAIR`]: at most `|Y|` per pair.
+    slots: Vec<u32>,
+    /// For a schema of at most [`DENSE_CODES`] perceptions, per perception code its input or
+    /// [`NO_PAIR`] (else a binary search in `perceptions`).
+    by_code: Option<Vec<u32>>,
 }
 
 impl Pairs {
@@ -42,12 +51,18 @@ impl Pairs {
             .flat_map(|t| &t.observations)
             .filter(|o| o.perception.code() < known && o.action.index() < ny as usize)
             .map(|o| u64::from(o.perception.code()) * ny + u64::from(o.action.code()));
-        Pairs::from_codes(schema.action_count(), codes)
+        Pairs::from_codes(schema, codes)
     }
 
-    /// The pairs of codes `x |Y| + y` (`actions` = `|Y|`, at most [`MAX_ACTIONS`]), in any order,
+    /// The pairs of codes `x |Y| + y` of `schema`'s perceptions and actions, in any order,
     /// repeats allowed.
-    pub(super) fn from_codes(actions: usize, codes: impl IntoIterator<Item = u64>) -> Pairs {
+    pub(super) fn from_codes(schema: &Schema, codes: impl IntoIterator<Item = u64>) -> Pairs {
+        Pairs::of_codes(schema.action_count(), schema.perception_count(), codes)
+    }
+
+    /// [`Pairs::from_codes`] for `actions` actions (at most [`MAX_ACTIONS`]) and `known`
+    /// perception codes.
+    fn of_codes(actions: usize, known: u32, codes: impl IntoIterator<Item = u64>) -> Pairs {
         debug_assert!((1..=MAX_ACTIONS).contains(&actions));
         let mut codes: Vec<u64> = codes.into_iter().collect();
         codes.sort_unstable();
@@ -59,6 +74,8 @@ impl Pairs {
             starts: Vec::new(),
             action: Vec::with_capacity(codes.len()),
             input: Vec::with_capacity(codes.len()),
+            slots: Vec::new(),
+            by_code: None,
         };
         for (i, &c) in codes.iter().enumerate() {
             let x = (c / ny) as u32;
@@ -70,6 +87,19 @@ impl Pairs {
             p.input.push(p.perceptions.len() as u32 - 1);
         }
         p.starts.push(codes.len() as u32);
+        p.slots = vec![NO_PAIR; p.perceptions.len() * actions];
+        for (k, (&i, &y)) in p.input.iter().zip(&p.action).enumerate() {
+            p.slots[i as usize * actions + usize::from(y)] = k as u32;
+        }
+        if known <= DENSE_CODES {
+            let mut by_code = vec![NO_PAIR; known as usize];
+            for (i, &x) in p.perceptions.iter().enumerate() {
+                if let Some(slot) = by_code.get_mut(x as usize) {
+                    *slot = i as u32;
+                }
+            }
+            p.by_code = Some(by_code);
+        }
         p
     }
 
@@ -93,7 +123,13 @@ impl Pairs {
     /// The input of perception `x`, if it has pairs.
     #[inline]
     pub(super) fn input_of(&self, x: Perception) -> Option<usize> {
-        self.perceptions.binary_search(&x.code()).ok()
+        match &self.by_code {
+            Some(t) => match t.get(x.index()) {
+                Some(&i) if i != NO_PAIR => Some(i as usize),
+                _ => None,
+            },
+            None => self.perceptions.binary_search(&x.code()).ok(),
+        }
     }
 
     /// The perception of input `i`.
@@ -122,13 +158,10 @@ impl Pairs {
     /// The pair of `y` at input `i` (`None`: an unknown perception), or [`NO_PAIR`].
     #[inline]
     pub(super) fn pair_at(&self, i: Option<usize>, y: Action) -> u32 {
-        let Some(i) = i else { return NO_PAIR };
-        let r = self.range(i);
-        // At most |Y| <= 16 actions per input, ascending.
-        self.action[r.clone()]
-            .iter()
-            .position(|&a| a == y.code())
-            .map_or(NO_PAIR, |k| (r.start + k) as u32)
+        match i {
+            Some(i) if y.index() < self.actions => self.slots[i * self.actions + y.index()],
+            _ => NO_PAIR,
+        }
     }
 
     /// The pair `(x, y)`, or [`NO_PAIR`].
@@ -145,20 +178,24 @@ mod tests {
     #[test]
     fn pairs_are_sorted_by_code_and_grouped_by_perception() {
         // |Y| = 3: codes 3 x + y of (7, 2), (1, 0), (7, 0), (1, 0) again.
-        let p = Pairs::from_codes(3, [23, 3, 21, 3]);
-        assert_eq!(p.len(), 3);
-        assert_eq!(p.inputs(), 2);
-        assert_eq!(p.perception(0), Perception::new(1));
-        assert_eq!(p.perception(1), Perception::new(7));
-        assert_eq!(p.range(0), 0..1);
-        assert_eq!(p.range(1), 1..3);
-        assert_eq!(p.pair(Perception::new(7), Action::new(0)), 1);
-        assert_eq!(p.pair(Perception::new(7), Action::new(2)), 2);
-        assert_eq!((p.input(2), p.action(2)), (1, Action::new(2)));
-        assert_eq!(p.pair(Perception::new(7), Action::new(1)), NO_PAIR);
-        assert_eq!(p.pair(Perception::new(2), Action::new(0)), NO_PAIR);
-        assert_eq!(p.input_of(Perception::new(2)), None);
-        let none = Pairs::from_codes(3, []);
+        for known in [8, DENSE_CODES + 1] {
+            let p = Pairs::of_codes(3, known, [23, 3, 21, 3]);
+            assert_eq!(p.len(), 3);
+            assert_eq!(p.inputs(), 2);
+            assert_eq!(p.perception(0), Perception::new(1));
+            assert_eq!(p.perception(1), Perception::new(7));
+            assert_eq!(p.range(0), 0..1);
+            assert_eq!(p.range(1), 1..3);
+            assert_eq!(p.pair(Perception::new(7), Action::new(0)), 1);
+            assert_eq!(p.pair(Perception::new(7), Action::new(2)), 2);
+            assert_eq!((p.input(2), p.action(2)), (1, Action::new(2)));
+            assert_eq!(p.pair(Perception::new(7), Action::new(1)), NO_PAIR);
+            assert_eq!(p.pair(Perception::new(2), Action::new(0)), NO_PAIR);
+            assert_eq!(p.input_of(Perception::new(2)), None);
+            assert_eq!(p.input_of(Perception::new(9)), None);
+            assert_eq!(p.pair(Perception::new(7), Action::new(5)), NO_PAIR);
+        }
+        let none = Pairs::of_codes(3, 8, []);
         assert_eq!((none.len(), none.inputs()), (0, 0));
         assert_eq!(none.pair(Perception::new(0), Action::new(0)), NO_PAIR);
     }
