@@ -263,7 +263,7 @@ impl Smm {
     }
 
     /// `C(s, x, y)` per action of input `i` (zeros past `|Y|`).
-    #[inline]
+    #[cfg(test)]
     fn counts_of(&self, s: u32, i: usize) -> [u32; MAX_ACTIONS] {
         let base = s as usize * self.pairs.len();
         let mut c = [0; MAX_ACTIONS];
@@ -278,17 +278,23 @@ impl Smm {
     #[inline]
     fn row(&self, s: u32, i: Option<usize>, ctx: &ActionDist) -> ActionDist {
         let Some(i) = i else { return *ctx };
-        let ny = self.pairs.actions();
-        let c = self.counts_of(s, i);
-        let n: u64 = c[..ny].iter().map(|&v| u64::from(v)).sum();
+        let r = self.pairs.range(i);
+        let base = s as usize * self.pairs.len();
+        let c = &self.counts[base + r.start..base + r.end];
+        let n: u64 = c.iter().map(|&v| u64::from(v)).sum();
         if n == 0 {
             return *ctx;
         }
-        let t = c[..ny].iter().filter(|&&v| v > 0).count() as f64;
+        let t = c.iter().filter(|&&v| v > 0).count() as f64;
         let denom = n as f64 + t;
+        // An action without a column has no count: `(0 + t P_ctx) / denom`.
         let mut d = [0.0; MAX_ACTIONS];
-        for y in 0..ny {
-            d[y] = (f64::from(c[y]) + t * ctx[y]) / denom;
+        for y in 0..self.pairs.actions() {
+            d[y] = t * ctx[y] / denom;
+        }
+        for (p, &c) in r.zip(c) {
+            let y = self.pairs.action(p).index();
+            d[y] = (f64::from(c) + t * ctx[y]) / denom;
         }
         d
     }
