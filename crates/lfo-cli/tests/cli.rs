@@ -742,7 +742,7 @@ fn a_foreign_robot_trains_recognises_and_is_evaluated_in_csv_and_parquet() {
     );
     assert!(e.contains("an unknown value has no name to write"), "{e}");
     assert!(!std::path::Path::new(&d("lost.parquet")).exists());
-    let recognisers = ["pfa", "transducer", "ctx", "iohmm"];
+    let recognisers = ["pfa", "transducer", "ctx", "smm", "iohmm"];
     let classifiers = ["dt", "knn", "nb", "pnn", "rprop"];
     for learner in recognisers.iter().chain(&classifiers) {
         let mut models = Vec::new();

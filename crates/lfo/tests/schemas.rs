@@ -98,7 +98,7 @@ proptest! {
     ) {
         let memory = if model3 { MemoryModel::MODEL3 } else { MemoryModel::MODEL1 };
         let settings = LearnerSettings::default();
-        for kind in LearnerKind::ALL.into_iter().filter(|k| k.name() != "smm") {
+        for kind in LearnerKind::ALL {
             let model = train(kind, &settings, memory, Encoding::OneHot, &traces, "b")
                 .map_err(|e| TestCaseError::fail(format!("{}: {e}", kind.name())))?;
             check(kind, &model, &traces)?;
