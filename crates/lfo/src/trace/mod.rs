@@ -433,7 +433,7 @@ pub fn record_sensed<S, F>(
     start: Option<Pos>,
     steps: usize,
     seed: u64,
-    mut visit: F,
+    visit: F,
 ) -> Result<()>
 where
     S: Strategy + ?Sized,
@@ -457,12 +457,47 @@ where
         None => map.start()?,
     };
     agent.reset(seed);
+    if acts_table.is_none() && records_table.is_none() {
+        // The thesis's run (every simulation of the experiments): one table read per step.
+        return walk(
+            map,
+            start,
+            steps,
+            |_, x| {
+                let y = agent.step(x);
+                Ok((y, Observation::new(x, y)))
+            },
+            visit,
+        );
+    }
+    walk(
+        map,
+        start,
+        steps,
+        |cell, _| {
+            let y = agent.step(sense(&acts_table, cell));
+            Ok((y, Observation::new(sense(&records_table, cell), y)))
+        },
+        visit,
+    )
+}
+
+/// The move loop of [`record_sensed`]: `decide` gives the action at a cell (with the map's bumper
+/// reading there) and the observation to record.
+#[inline(always)]
+fn walk(
+    map: &Map,
+    start: Pos,
+    steps: usize,
+    mut decide: impl FnMut(usize, Perception) -> Result<(Action, Observation)>,
+    mut visit: impl FnMut(Pos, Observation) -> Result<()>,
+) -> Result<()> {
     let (mut cell, mut pos) = (map.index(start), start);
     let cols = map.cols() as isize;
     for _ in 0..steps {
         let x = map.perceive_index(cell);
-        let y = agent.step(sense(&acts_table, cell));
-        visit(pos, Observation::new(sense(&records_table, cell), y))?;
+        let (y, o) = decide(cell, x)?;
+        visit(pos, o)?;
         // The position follows the cell without a division or a branch on the action: a blocked
         // move scales the offsets to zero.
         let moved = isize::from(!x.blocks(y));

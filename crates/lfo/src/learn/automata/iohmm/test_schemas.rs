@@ -79,3 +79,54 @@ pub(crate) fn is_distribution(d: &crate::agents::ActionDist, actions: usize) -> 
         && d[..actions].iter().all(|p| p.is_finite() && *p >= 0.0)
         && d[actions..].iter().all(|&p| p == 0.0)
 }
+
+/// The properties every sequence model must have on any schema, checked on `test` (a trace of
+/// `m`'s schema): the model states its schema; each step's log-probability is finite and at most
+/// 0 and they sum to the score; every distribution its agent gives (following the trace) is one
+/// over the schema's actions and zero past them; acting gives the schema's actions; the model file
+/// round-trips byte for byte and the model read back scores alike.
+pub(crate) fn check_sequence_model(
+    m: crate::learn::AnyModel,
+    schema: &Arc<Schema>,
+    test: &Trace,
+    seed: u64,
+) -> Result<(), TestCaseError> {
+    use crate::learn::AnyModel;
+    let b = m.as_behaviour();
+    prop_assert_eq!(&*b.schema(), &**schema);
+    let sm = m.as_sequence_model().expect("a sequence model");
+    let steps = sm.step_log_probs(test);
+    prop_assert_eq!(steps.len(), test.len());
+    prop_assert!(
+        steps.iter().all(|l| l.is_finite() && *l <= 0.0),
+        "{:?}",
+        steps
+    );
+    let score = sm.score(test).log_prob;
+    let sum: f64 = steps.iter().sum();
+    prop_assert!(
+        (score - sum).abs() < 1e-9 * (1.0 + sum.abs()),
+        "{} {}",
+        score,
+        sum
+    );
+    let ny = schema.action_count();
+    let mut agent = b.agent(seed);
+    for o in &test.observations {
+        let d = agent.action_probs(o.perception);
+        prop_assert!(is_distribution(&d, ny), "{:?}", d);
+        agent.observe(o.perception, o.action);
+    }
+    let mut acting = b.agent(seed);
+    for o in &test.observations {
+        prop_assert!(acting.step(o.perception).index() < ny);
+    }
+    let text = m.to_json().unwrap();
+    let back = AnyModel::from_json(std::str::from_utf8(&text).unwrap(), "r.json").unwrap();
+    prop_assert_eq!(back.to_json().unwrap(), text);
+    prop_assert_eq!(
+        back.as_sequence_model().unwrap().score(test),
+        sm.score(test)
+    );
+    Ok(())
+}

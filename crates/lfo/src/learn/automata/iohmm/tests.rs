@@ -946,8 +946,7 @@ proptest! {
         seed in 0u64..1_000,
         select in any::<bool>(),
     ) {
-        use super::test_schemas::{is_distribution, trace};
-        use crate::learn::AnyModel;
+        use super::test_schemas::trace;
         let traces = vec![trace(&schema, 60, seed, false), trace(&schema, 36, seed + 1, false)];
         let params = IohmmParams {
             states: if select { None } else { Some(2) },
@@ -957,29 +956,12 @@ proptest! {
             ..IohmmParams::default()
         };
         let m = params.fit(&traces, "r").unwrap();
-        prop_assert_eq!(&*Behaviour::schema(&m), &*schema);
         let test = trace(&schema, 40, seed + 2, true);
-        let steps = m.step_log_probs(&test);
-        prop_assert_eq!(steps.len(), test.len());
-        prop_assert!(steps.iter().all(|l| l.is_finite() && *l <= 0.0), "{:?}", steps);
-        let score = m.score(&test).log_prob;
-        let sum: f64 = steps.iter().sum();
-        prop_assert!((score - sum).abs() < 1e-9 * (1.0 + sum.abs()), "{} {}", score, sum);
-        let ny = schema.action_count();
-        let mut agent = m.agent(seed);
-        for o in &test.observations {
-            let d = agent.action_probs(o.perception);
-            prop_assert!(is_distribution(&d, ny), "{:?}", d);
-            agent.observe(o.perception, o.action);
-        }
-        let mut acting = m.agent(seed);
-        for o in &test.observations {
-            prop_assert!(acting.step(o.perception).index() < ny);
-        }
-        let text = AnyModel::from(m.clone()).to_json().unwrap();
-        let back = AnyModel::from_json(std::str::from_utf8(&text).unwrap(), "r.json").unwrap();
-        prop_assert_eq!(back.to_json().unwrap(), text);
-        let AnyModel::Iohmm(b) = back else { panic!("not an iohmm") };
-        prop_assert_eq!(b.score(&test), m.score(&test));
+        crate::learn::automata::iohmm::test_schemas::check_sequence_model(
+            m.into(),
+            &schema,
+            &test,
+            seed,
+        )?;
     }
 }

@@ -819,28 +819,12 @@ proptest! {
         let traces: Vec<Trace> = (0..3).map(|i| trace(&schema, 60, seed + i, i == 1)).collect();
         let params = SmmParams { depth, min_count, ..SmmParams::new(memory) };
         let m = params.fit(&traces, "r").unwrap();
-        prop_assert_eq!(&*Behaviour::schema(&m), &*schema);
         let test = trace(&schema, 40, seed + 7, true);
-        let steps = m.step_log_probs(&test);
-        prop_assert_eq!(steps.len(), test.len());
-        prop_assert!(steps.iter().all(|l| l.is_finite() && *l <= 0.0), "{:?}", steps);
-        let score = m.score(&test).log_prob;
-        let sum: f64 = steps.iter().sum();
-        prop_assert!((score - sum).abs() < 1e-9 * (1.0 + sum.abs()), "{} {}", score, sum);
-        let ny = schema.action_count();
-        let mut agent = m.agent(seed);
-        for o in &test.observations {
-            let d = agent.action_probs(o.perception);
-            prop_assert!(is_distribution(&d, ny), "{:?}", d);
-            agent.observe(o.perception, o.action);
-        }
-        let mut acting = m.agent(seed);
-        for o in &test.observations {
-            prop_assert!(acting.step(o.perception).index() < ny);
-        }
-        let text = AnyModel::from(m.clone()).to_json().unwrap();
-        let back = AnyModel::from_json(std::str::from_utf8(&text).unwrap(), "r.json").unwrap();
-        prop_assert_eq!(back.to_json().unwrap(), text);
-        prop_assert_eq!(back.as_sequence_model().unwrap().score(&test), m.score(&test));
+        crate::learn::automata::iohmm::test_schemas::check_sequence_model(
+            m.into(),
+            &schema,
+            &test,
+            seed,
+        )?;
     }
 }
