@@ -13,7 +13,7 @@ mod common;
 use common::schemas::schema_traces;
 
 /// Checks one trained model against the schema of its training traces on `test`, a trace of that
-/// schema with the unknown perception inserted (a value never seen in training).
+/// schema with the unknown perception inserted (once more).
 fn check(kind: LearnerKind, model: &AnyModel, training: &[Trace]) -> Result<(), TestCaseError> {
     let schema = training[0].schema.clone();
     let behaviour = model.as_behaviour();
@@ -97,6 +97,13 @@ proptest! {
         model3 in any::<bool>(),
     ) {
         let memory = if model3 { MemoryModel::MODEL3 } else { MemoryModel::MODEL1 };
+        // A value the schema does not list, in training too (a trace read with a given schema).
+        let mut traces = traces;
+        let schema = traces[0].schema.clone();
+        let mut unknown = traces[0].observations[0];
+        unknown.perception = schema.unknown();
+        let at = traces[0].len() / 2;
+        traces[0].observations.insert(at, unknown);
         let settings = LearnerSettings::default();
         for kind in LearnerKind::ALL {
             let model = train(kind, &settings, memory, Encoding::OneHot, &traces, "b")

@@ -36,9 +36,12 @@ impl Alphabet {
         if Alphabet::is_dense(&schema) {
             return Alphabet::dense(schema);
         }
+        // The unknown perception never gets a row: its parameters are fixed (see the module notes).
+        let known = schema.perception_count();
         let mut codes: Vec<u32> = traces
             .iter()
             .flat_map(|t| t.observations.iter().map(|o| o.perception.code()))
+            .filter(|&c| c < known)
             .collect();
         codes.sort_unstable();
         codes.dedup();

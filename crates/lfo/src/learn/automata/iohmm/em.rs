@@ -76,17 +76,23 @@ impl EmData {
         ))
     }
 
-    /// The traces as episodes of `alphabet`'s codes (every perception of the traces has a row).
+    /// The traces as episodes of `alphabet`'s codes. A step of a perception without a row (the
+    /// unknown perception, a value the schema does not list) is left out: the unknown row gives
+    /// every action `1 / |Y|` and keeps the belief, so the step is a constant factor of the
+    /// likelihood and the identity on the belief, and EM learns exactly the same without it.
     pub(super) fn of_alphabet(traces: &[Trace], alphabet: Arc<Alphabet>) -> EmData {
+        let pairs = alphabet.pairs();
         let episodes: Vec<Vec<u32>> = traces
             .iter()
-            .filter(|t| !t.is_empty())
             .map(|t| {
                 t.observations
                     .iter()
-                    .map(|o| alphabet.code(o.perception, o.action) as u32)
-                    .collect()
+                    .map(|o| alphabet.code(o.perception, o.action))
+                    .filter(|&c| c < pairs)
+                    .map(|c| c as u32)
+                    .collect::<Vec<u32>>()
             })
+            .filter(|e| !e.is_empty())
             .collect();
         let pooled = pooled_distribution(&alphabet, &episodes);
         EmData::with_pooled(alphabet, episodes, pooled)

@@ -947,7 +947,7 @@ proptest! {
         select in any::<bool>(),
     ) {
         use super::test_schemas::trace;
-        let traces = vec![trace(&schema, 60, seed, false), trace(&schema, 36, seed + 1, false)];
+        let traces = vec![trace(&schema, 60, seed, false), trace(&schema, 36, seed + 1, true)];
         let params = IohmmParams {
             states: if select { None } else { Some(2) },
             max_states: 2,
@@ -964,4 +964,31 @@ proptest! {
             seed,
         )?;
     }
+}
+
+/// A training step of the unknown perception is a constant factor and keeps the belief, so the
+/// model learned with it is the model learned without it (and it never crashes the training).
+#[test]
+fn unknown_perceptions_in_training_change_nothing() {
+    use super::test_schemas::{schema, trace};
+    let schema = schema(&[3, 2], 3);
+    let with = trace(&schema, 80, 5, true);
+    assert!(
+        with.observations
+            .iter()
+            .any(|o| o.perception == schema.unknown())
+    );
+    let mut without = with.clone();
+    without
+        .observations
+        .retain(|o| o.perception != schema.unknown());
+    let params = IohmmParams {
+        restarts: 1,
+        iterations: 5,
+        ..IohmmParams::default()
+    };
+    let a = params.fit(std::slice::from_ref(&with), "u").unwrap();
+    let b = params.fit(std::slice::from_ref(&without), "u").unwrap();
+    let json = |m: Iohmm| crate::learn::AnyModel::from(m).to_json().unwrap();
+    assert_eq!(json(a), json(b));
 }
