@@ -819,32 +819,24 @@ fn a_foreign_robot_trains_recognises_and_is_evaluated_in_csv_and_parquet() {
     assert!(e.contains("robot") && e.contains("sensor"), "{e}");
     assert!(!std::path::Path::new(&d("run.csv")).exists());
     // Training on the Parquet file gives the model training on the CSV file gives.
-    lfo()
-        .args([
-            "train",
-            "--learner",
-            "pfa",
-            "--memory",
-            "1,1",
-            "--label",
-            "left",
-        ])
-        .args(["--out", &d("from_pq.json"), &d("left_test.parquet")])
-        .assert()
-        .success();
-    lfo()
-        .args([
-            "train",
-            "--learner",
-            "pfa",
-            "--memory",
-            "1,1",
-            "--label",
-            "left",
-        ])
-        .args(["--out", &d("from_csv.json"), &d("left_test.csv")])
-        .assert()
-        .success();
+    for (trace, model) in [
+        ("left_test.parquet", "from_pq.json"),
+        ("left_test.csv", "from_csv.json"),
+    ] {
+        lfo()
+            .args([
+                "train",
+                "--learner",
+                "pfa",
+                "--memory",
+                "1,1",
+                "--label",
+                "left",
+            ])
+            .args(["--out", &d(model), &d(trace)])
+            .assert()
+            .success();
+    }
     assert_eq!(
         std::fs::read(d("from_pq.json")).unwrap(),
         std::fs::read(d("from_csv.json")).unwrap()

@@ -465,7 +465,7 @@ where
             steps,
             |_, x| {
                 let y = agent.step(x);
-                Ok((y, Observation::new(x, y)))
+                (y, Observation::new(x, y))
             },
             visit,
         );
@@ -476,7 +476,7 @@ where
         steps,
         |cell, _| {
             let y = agent.step(sense(&acts_table, cell));
-            Ok((y, Observation::new(sense(&records_table, cell), y)))
+            (y, Observation::new(sense(&records_table, cell), y))
         },
         visit,
     )
@@ -489,14 +489,14 @@ fn walk(
     map: &Map,
     start: Pos,
     steps: usize,
-    mut decide: impl FnMut(usize, Perception) -> Result<(Action, Observation)>,
+    mut decide: impl FnMut(usize, Perception) -> (Action, Observation),
     mut visit: impl FnMut(Pos, Observation) -> Result<()>,
 ) -> Result<()> {
     let (mut cell, mut pos) = (map.index(start), start);
     let cols = map.cols() as isize;
     for _ in 0..steps {
         let x = map.perceive_index(cell);
-        let (y, o) = decide(cell, x)?;
+        let (y, o) = decide(cell, x);
         visit(pos, o)?;
         // The position follows the cell without a division or a branch on the action: a blocked
         // move scales the offsets to zero.
