@@ -263,6 +263,26 @@ impl MemoryModel {
         ContextWindow::with_coding(self.coding)
     }
 
+    /// This memory's contexts at the start of a trace, followed in 64-bit arithmetic; `None` for a
+    /// memory wider than 64 bits.
+    #[inline]
+    pub fn cursor(self) -> Option<ContextCursor> {
+        (self.context_bits() <= 64).then(|| {
+            let (pb, ab) = (self.coding.perception_bits(), self.coding.action_bits());
+            let (k, j) = (u32::from(self.perceptions), u32::from(self.actions));
+            let fill = |code: u64, bits: u32, n: u32| (0..n).fold(0u64, |v, _| v << bits | code);
+            ContextCursor {
+                perceptions: fill(u64::from(self.coding.no_perception()), pb, k),
+                actions: fill(u64::from(self.coding.no_action()), ab, j),
+                perception_bits: pb,
+                action_bits: ab,
+                perception_mask: low_bits(pb * k),
+                action_mask: low_bits(ab * j),
+                action_shift: pb * k,
+            }
+        })
+    }
+
     /// `k`: the perceptions remembered, the current one included (at least 1).
     #[inline]
     pub fn perceptions(self) -> u8 {
@@ -512,6 +532,49 @@ impl FromStr for MemoryModel {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(transparent)]
 pub struct Context(pub u128);
+
+/// One memory's context along a trace: [`ContextWindow`] and [`MemoryModel::context`] in one, in
+/// 64-bit arithmetic, for the loops that follow a trace through a memory of at most 64 bits (every
+/// dense table, and every memory of the thesis's sensor up to 12 perceptions). Push `x_t` before
+/// asking for the context of step `t`, and `y_t` after, as with a window.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ContextCursor {
+    perceptions: u64,
+    actions: u64,
+    perception_bits: u32,
+    action_bits: u32,
+    perception_mask: u64,
+    action_mask: u64,
+    action_shift: u32,
+}
+
+impl ContextCursor {
+    #[inline]
+    pub fn push_perception(&mut self, x: Perception) {
+        self.perceptions =
+            (self.perceptions << self.perception_bits | u64::from(x.code())) & self.perception_mask;
+    }
+
+    #[inline]
+    pub fn push_action(&mut self, y: Action) {
+        self.actions = (self.actions << self.action_bits | u64::from(y.code())) & self.action_mask;
+    }
+
+    /// The context of the current step, as [`MemoryModel::context`] gives it.
+    #[inline]
+    pub fn context(&self) -> Context {
+        // The shift is 64 only for a memory of no action, whose field is 0 (a wrapped shift of 0
+        // by 0 is still 0).
+        Context(u128::from(
+            self.perceptions | self.actions.wrapping_shl(self.action_shift),
+        ))
+    }
+}
+
+/// The `bits` low bits set (all 64 from 64 up).
+fn low_bits(bits: u32) -> u64 {
+    1u64.checked_shl(bits).map_or(u64::MAX, |b| b - 1)
+}
 
 /// The recent past of a trace, as long as any memory model can use: push `x_t` before asking for
 /// the context of step `t`, and `y_t` after. Packed by one [`Coding`]; make it with

@@ -10,8 +10,8 @@ mod policy;
 mod strategies;
 
 pub use context::{
-    ACTION_BITS, CONTEXT_BITS, Coding, Context, ContextTable, ContextWindow, MAX_TABLE_BITS,
-    MemoryModel, NO_ACTION, NO_PERCEPTION, PERCEPTION_BITS,
+    ACTION_BITS, CONTEXT_BITS, Coding, Context, ContextCursor, ContextTable, ContextWindow,
+    MAX_TABLE_BITS, MemoryModel, NO_ACTION, NO_PERCEPTION, PERCEPTION_BITS,
 };
 pub use policy::{Behaviour, Policy, PolicyAgent, sample};
 pub use strategies::{

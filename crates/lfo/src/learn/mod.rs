@@ -88,14 +88,18 @@ pub struct Score {
     pub transitions: usize,
 }
 
-/// [`SequenceModel::score`] of a model that gives each observation one factor `ln P(y_t | ...)`,
-/// handed to `f` as `(t, log_prob)` by `for_each` (the transducer, `ctx`, `smm`).
-pub(crate) fn score_of_steps(
-    trace: &Trace,
-    for_each: impl FnOnce(&mut dyn FnMut(usize, f64)),
-) -> Score {
+/// A model that gives each observation one factor `ln P(y_t | ...)` (the transducer, `ctx`, `smm`):
+/// its score and its per-step log-probabilities come from the one loop it implements.
+pub(crate) trait StepFactors {
+    /// Calls `f(t, ln P(y_t | ...))` for every step of a trace, in order.
+    fn for_each_log_prob(&self, trace: &Trace, f: impl FnMut(usize, f64));
+}
+
+/// [`SequenceModel::score`] of a [`StepFactors`] model (generic, so that the sum is inlined in the
+/// model's loop).
+pub(crate) fn score_of_steps(model: &impl StepFactors, trace: &Trace) -> Score {
     let mut log_prob = 0.0;
-    for_each(&mut |_, lp| log_prob += lp);
+    model.for_each_log_prob(trace, |_, lp| log_prob += lp);
     Score {
         log_prob,
         observations: trace.len(),
@@ -103,13 +107,10 @@ pub(crate) fn score_of_steps(
     }
 }
 
-/// [`SequenceModel::step_log_probs`] of the same models.
-pub(crate) fn log_probs_of_steps(
-    trace: &Trace,
-    for_each: impl FnOnce(&mut dyn FnMut(usize, f64)),
-) -> Vec<f64> {
+/// [`SequenceModel::step_log_probs`] of a [`StepFactors`] model.
+pub(crate) fn log_probs_of_steps(model: &impl StepFactors, trace: &Trace) -> Vec<f64> {
     let mut out = vec![0.0; trace.len()];
-    for_each(&mut |t, lp| out[t] = lp);
+    model.for_each_log_prob(trace, |t, lp| out[t] = lp);
     out
 }
 

@@ -13,7 +13,7 @@ use crate::agents::{
     ActionDist, Behaviour, Context, ContextTable, MAX_TABLE_BITS, MemoryModel, Policy, PolicyAgent,
     Strategy,
 };
-use crate::world::Schema;
+use crate::world::{Action, Schema};
 use std::sync::Arc;
 
 /// The fastest agent of a behaviour: a context policy's agent reads a [`Tabulated`] copy of it (the
@@ -53,6 +53,15 @@ impl<P: Policy> Tabulated<P> {
     /// Whether the contexts of this memory are tabulated.
     pub fn has_table(&self) -> bool {
         self.table.is_some()
+    }
+
+    /// `P(y | ctx)`, the entry `y` of [`Policy::distribution`] without copying the others.
+    #[inline]
+    pub fn prob(&self, ctx: Context, y: Action) -> f64 {
+        match self.table.as_ref().and_then(|t| t.get(ctx)) {
+            Some(d) => d[y.index()],
+            None => self.policy.distribution(ctx)[y.index()],
+        }
     }
 }
 

@@ -37,7 +37,7 @@ pub fn read_traces_with(path: &std::path::Path, options: &TraceOptions) -> Resul
     }
 }
 
-use crate::agents::Strategy;
+use crate::agents::{Context, MemoryModel, Strategy};
 use crate::error::{Error, Result};
 use crate::world::{Action, Map, Perception, Pos, Schema, Sensor};
 use std::sync::Arc;
@@ -57,6 +57,34 @@ impl Observation {
     /// The pair as one code `x * |Y| + y` (`x * 5 + y`, 0..80, for the thesis's sensor).
     pub fn code(self, action_count: usize) -> usize {
         self.perception.index() * action_count + self.action.index()
+    }
+}
+
+/// Calls `f(t, c_t, o_t)` for every step of `observations`, `c_t` the context `memory` sees at step
+/// `t` (the perception `x_t` included, the action `y_t` not). The one loop over a trace's contexts:
+/// a memory of at most 64 bits is followed by a [`ContextCursor`], a wider one by a window.
+#[inline(always)]
+pub fn for_each_context(
+    memory: MemoryModel,
+    observations: &[Observation],
+    mut f: impl FnMut(usize, Context, Observation),
+) {
+    match memory.cursor() {
+        Some(mut cursor) => {
+            for (t, &o) in observations.iter().enumerate() {
+                cursor.push_perception(o.perception);
+                f(t, cursor.context(), o);
+                cursor.push_action(o.action);
+            }
+        }
+        None => {
+            let mut window = memory.window();
+            for (t, &o) in observations.iter().enumerate() {
+                window.push_perception(o.perception);
+                f(t, memory.context(&window), o);
+                window.push_action(o.action);
+            }
+        }
     }
 }
 
@@ -439,13 +467,6 @@ where
     S: Strategy + ?Sized,
     F: FnMut(Pos, Observation) -> Result<()>,
 {
-    // The thesis's sensor reads the map's own table; another is tabulated once per run.
-    let table = |s: Sensor| (s != Sensor::Bits4).then(|| s.table(map));
-    let (acts_table, records_table) = (table(sensing.acts_on), table(sensing.records));
-    let sense = |t: &Option<Vec<Perception>>, cell: usize| match t {
-        Some(t) => t[cell],
-        None => map.perceive_index(cell),
-    };
     let start = match start {
         Some(p) if map.is_obstacle(p) => {
             return Err(Error::Invalid(format!(
@@ -457,19 +478,43 @@ where
         None => map.start()?,
     };
     agent.reset(seed);
-    if acts_table.is_none() && records_table.is_none() {
-        // The thesis's run (every simulation of the experiments): one table read per step.
-        return walk(
-            map,
-            start,
-            steps,
-            |_, x| {
-                let y = agent.step(x);
-                (y, Observation::new(x, y))
-            },
-            visit,
-        );
+    if sensing != Sensing::default() {
+        return record_other_sensors(map, agent, sensing, start, steps, visit);
     }
+    // The thesis's run (every simulation of the experiments): one table read per step.
+    walk(
+        map,
+        start,
+        steps,
+        |_, x| {
+            let y = agent.step(x);
+            (y, Observation::new(x, y))
+        },
+        visit,
+    )
+}
+
+/// [`record_sensed`]'s loop for sensors other than the thesis's, each tabulated once per run. Kept
+/// out of line so that the thesis's loop stays small enough for the agent's step to be inlined in it.
+#[inline(never)]
+fn record_other_sensors<S, F>(
+    map: &Map,
+    agent: &mut S,
+    sensing: Sensing,
+    start: Pos,
+    steps: usize,
+    visit: F,
+) -> Result<()>
+where
+    S: Strategy + ?Sized,
+    F: FnMut(Pos, Observation) -> Result<()>,
+{
+    let table = |s: Sensor| (s != Sensor::Bits4).then(|| s.table(map));
+    let (acts_table, records_table) = (table(sensing.acts_on), table(sensing.records));
+    let sense = |t: &Option<Vec<Perception>>, cell: usize| match t {
+        Some(t) => t[cell],
+        None => map.perceive_index(cell),
+    };
     walk(
         map,
         start,

@@ -83,7 +83,7 @@ impl Action {
     /// The action of code `code` (below [`MAX_ACTIONS`]).
     #[inline]
     pub const fn new(code: u8) -> Action {
-        debug_assert!((code as usize) < MAX_ACTIONS);
+        assert!((code as usize) < MAX_ACTIONS, "an action code is below 16");
         Action(code)
     }
 
@@ -94,8 +94,10 @@ impl Action {
 
     /// The code as an index into an [`crate::agents::ActionDist`].
     #[inline]
-    pub fn index(self) -> usize {
-        usize::from(self.0)
+    pub const fn index(self) -> usize {
+        // Every code is below `MAX_ACTIONS` (`new` asserts it): the mask changes no value, and
+        // lets the compiler drop the bounds check of every table of `MAX_ACTIONS` entries.
+        self.0 as usize & (MAX_ACTIONS - 1)
     }
 
     /// The grid action with this code, if it is one of 0..4.
@@ -118,14 +120,23 @@ impl Action {
     }
 
     /// The opposite move (`stand` is its own opposite; so is any action outside the grid's).
+    #[inline]
     pub fn opposite(self) -> Action {
-        match self {
-            Action::UP => Action::DOWN,
-            Action::DOWN => Action::UP,
-            Action::LEFT => Action::RIGHT,
-            Action::RIGHT => Action::LEFT,
-            other => other,
-        }
+        // A table rather than a match: ZigZag asks this twice a step.
+        const OPPOSITE: [u8; MAX_ACTIONS] = {
+            let mut t = [0u8; MAX_ACTIONS];
+            let mut a = 0;
+            while a < MAX_ACTIONS {
+                t[a] = a as u8;
+                a += 1;
+            }
+            t[0] = 1;
+            t[1] = 0;
+            t[2] = 3;
+            t[3] = 2;
+            t
+        };
+        Action(OPPOSITE[self.index()])
     }
 
     pub fn is_vertical(self) -> bool {
@@ -192,11 +203,42 @@ impl<'de> Deserialize<'de> for Action {
 ///
 /// For the thesis's sensor the code is `8*up + 4*down + 2*left + right`, 0..15, a bit set when that
 /// neighbour is an obstacle; the bit accessors and [`Perception::blocks`] read that sensor's codes.
-#[derive(
-    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Default, Serialize, Deserialize,
-)]
-#[serde(transparent)]
-pub struct Perception(u32);
+///
+/// The code is held as four little-endian bytes, not a `u32`, so that the type is byte-aligned:
+/// an [`Observation`](crate::trace::Observation) (a perception and an action) is then five bytes
+/// rather than eight, and a trace is mostly observations. Reading it is one unaligned load.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub struct Perception([u8; 4]);
+
+// Ordered and serialised as its code, not as its bytes.
+impl Ord for Perception {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.code().cmp(&other.code())
+    }
+}
+
+impl PartialOrd for Perception {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Serialize for Perception {
+    fn serialize<S: serde::Serializer>(
+        &self,
+        serializer: S,
+    ) -> std::result::Result<S::Ok, S::Error> {
+        self.code().serialize(serializer)
+    }
+}
+
+impl<'de> Deserialize<'de> for Perception {
+    fn deserialize<D: serde::Deserializer<'de>>(
+        deserializer: D,
+    ) -> std::result::Result<Self, D::Error> {
+        u32::deserialize(deserializer).map(Perception::new)
+    }
+}
 
 impl Perception {
     /// Number of distinct perceptions of the thesis's sensor, `|X|`.
@@ -205,29 +247,29 @@ impl Perception {
     /// The perception of any schema's code.
     #[inline]
     pub const fn new(code: u32) -> Perception {
-        Perception(code)
+        Perception(code.to_le_bytes())
     }
 
     /// The thesis sensor's perception with this code, if it is one of 0..15.
     pub fn from_code(code: u8) -> Option<Perception> {
-        (code < 16).then_some(Perception(u32::from(code)))
+        (code < 16).then_some(Perception::new(u32::from(code)))
     }
 
     pub fn from_bits(up: bool, down: bool, left: bool, right: bool) -> Perception {
-        Perception(
+        Perception::new(
             u32::from(up) << 3 | u32::from(down) << 2 | u32::from(left) << 1 | u32::from(right),
         )
     }
 
     #[inline]
-    pub fn code(self) -> u32 {
-        self.0
+    pub const fn code(self) -> u32 {
+        u32::from_le_bytes(self.0)
     }
 
     /// The code as an index into a table.
     #[inline]
     pub fn index(self) -> usize {
-        self.0 as usize
+        self.code() as usize
     }
 
     /// The four bits in spec order `up, down, left, right`.
@@ -236,16 +278,16 @@ impl Perception {
     }
 
     pub fn up(self) -> bool {
-        self.0 & 8 != 0
+        self.code() & 8 != 0
     }
     pub fn down(self) -> bool {
-        self.0 & 4 != 0
+        self.code() & 4 != 0
     }
     pub fn left(self) -> bool {
-        self.0 & 2 != 0
+        self.code() & 2 != 0
     }
     pub fn right(self) -> bool {
-        self.0 & 1 != 0
+        self.code() & 1 != 0
     }
 
     /// Whether a move in direction `a` is blocked. `stand` is never blocked.
@@ -254,7 +296,7 @@ impl Perception {
         // A mask per action instead of a match: random strategies pick `a` at random, and a
         // branch on it would mispredict in the simulator's inner loop.
         const BIT: [u32; MAX_ACTIONS] = [8, 4, 2, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0];
-        self.0 & BIT[a.index()] != 0
+        self.code() & BIT[a.index()] != 0
     }
 
     /// The moves that are not blocked, in code order.
@@ -265,11 +307,11 @@ impl Perception {
 
 impl fmt::Display for Perception {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        if self.0 < 16 {
+        if self.code() < 16 {
             let [u, d, l, r] = self.bits().map(u8::from);
             write!(f, "{u}{d}{l}{r}")
         } else {
-            write!(f, "#{}", self.0)
+            write!(f, "#{}", self.code())
         }
     }
 }

@@ -20,6 +20,8 @@ use std::sync::Arc;
 /// ([`crate::agents::ActionDist`]), so that a policy's answer needs no allocation; 16 covers the
 /// thesis (5), the usual discrete-control sets and Atari's full set minus two.
 pub const MAX_ACTIONS: usize = 16;
+// `Action::index` masks by `MAX_ACTIONS - 1`.
+const _: () = assert!(MAX_ACTIONS.is_power_of_two());
 
 /// The most perception codes a schema may have: two less than `u32::MAX`, keeping room for the
 /// context padding and the unknown perception in a `u32`-wide field.

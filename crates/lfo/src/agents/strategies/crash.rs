@@ -1,7 +1,7 @@
 //! Crash and Rnd Crash: keep going until blocked (thesis type 3, the previous action matters).
 
 use super::{ActionSet, BehaviourType, Rule, StrategyInfo, StrategyKind};
-use crate::world::{Action, Perception};
+use crate::world::{Action, MAX_ACTIONS, Perception};
 
 pub static CRASH: StrategyInfo = StrategyInfo {
     name: "crash",
@@ -21,63 +21,91 @@ pub static RND_CRASH: StrategyInfo = StrategyInfo {
     build: |seed| RND_CRASH.agent(RndCrash::default(), seed),
 };
 
-/// The move after `a` turning clockwise (up, right, down, left).
+/// The move after `a` turning clockwise (up, right, down, left); `right` after any other action.
+#[inline]
 fn clockwise(a: Action) -> Action {
-    match a {
-        Action::UP => Action::RIGHT,
-        Action::RIGHT => Action::DOWN,
-        Action::DOWN => Action::LEFT,
-        Action::LEFT => Action::UP,
-        _ => Action::RIGHT,
-    }
+    // A table rather than a match, for the simulator's loop.
+    const NEXT: [Action; MAX_ACTIONS] = {
+        let mut t = [Action::RIGHT; MAX_ACTIONS];
+        t[Action::UP.index()] = Action::RIGHT;
+        t[Action::RIGHT.index()] = Action::DOWN;
+        t[Action::DOWN.index()] = Action::LEFT;
+        t[Action::LEFT.index()] = Action::UP;
+        t
+    };
+    NEXT[a.index()]
 }
 
 /// Crash: repeat the previous move while it is free; when blocked, turn clockwise to the first free
 /// move. With no previous move (the start, or after a stand) it starts from `right`.
-#[derive(Debug, Clone, Copy, Default)]
+///
+/// No previous move is held as `stand`, which the rule treats alike: one byte of state and no
+/// `Option` tag to test in the simulator's loop.
+#[derive(Debug, Clone, Copy)]
 pub struct Crash {
-    previous: Option<Action>,
+    previous: Action,
+}
+
+impl Default for Crash {
+    fn default() -> Self {
+        Crash {
+            previous: Action::STAND,
+        }
+    }
 }
 
 impl Rule for Crash {
     fn options(&self, x: Perception) -> ActionSet {
         match self.previous {
-            Some(p) if p != Action::STAND && !x.blocks(p) => ActionSet::only(p),
-            Some(p) if p != Action::STAND => {
+            Action::STAND => {
+                ActionSet::first_free(x, &[Action::RIGHT, Action::DOWN, Action::LEFT, Action::UP])
+            }
+            p if !x.blocks(p) => ActionSet::only(p),
+            p => {
                 let a1 = clockwise(p);
                 let a2 = clockwise(a1);
                 let a3 = clockwise(a2);
                 ActionSet::first_free(x, &[a1, a2, a3])
             }
-            _ => ActionSet::first_free(x, &[Action::RIGHT, Action::DOWN, Action::LEFT, Action::UP]),
         }
     }
     fn update(&mut self, _: Perception, y: Action) {
-        self.previous = Some(y);
+        self.previous = y;
     }
     fn reset(&mut self) {
-        self.previous = None;
+        *self = Crash::default();
     }
 }
 
 /// Rnd Crash: repeat the previous move while it is free; otherwise uniform over the free moves.
-#[derive(Debug, Clone, Copy, Default)]
+/// No previous move is held as `stand`, as in [`Crash`].
+#[derive(Debug, Clone, Copy)]
 pub struct RndCrash {
-    previous: Option<Action>,
+    previous: Action,
+}
+
+impl Default for RndCrash {
+    fn default() -> Self {
+        RndCrash {
+            previous: Action::STAND,
+        }
+    }
 }
 
 impl Rule for RndCrash {
     fn options(&self, x: Perception) -> ActionSet {
-        match self.previous {
-            Some(p) if p != Action::STAND && !x.blocks(p) => ActionSet::only(p),
-            _ => ActionSet::free_moves(x),
+        let p = self.previous;
+        if p != Action::STAND && !x.blocks(p) {
+            ActionSet::only(p)
+        } else {
+            ActionSet::free_moves(x)
         }
     }
     fn update(&mut self, _: Perception, y: Action) {
-        self.previous = Some(y);
+        self.previous = y;
     }
     fn reset(&mut self) {
-        self.previous = None;
+        *self = RndCrash::default();
     }
 }
 

@@ -181,7 +181,9 @@ impl<R: Rule> Strategy for RuleAgent<R> {
         self.rng = ChaCha8Rng::seed_from_u64(seed);
     }
 
-    #[inline]
+    // Always inlined: it is the simulator's inner loop, and the compiler's own estimate keeps it
+    // out of line since the loop became generic over sensors.
+    #[inline(always)]
     fn step(&mut self, x: Perception) -> Action {
         let options = self.rule.options(x);
         debug_assert!(!options.is_empty(), "{}: no action to choose", self.name);

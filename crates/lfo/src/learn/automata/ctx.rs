@@ -70,7 +70,9 @@ use crate::agents::{
 };
 use crate::error::{Error, Result};
 use crate::learn::model_file::StoredModel;
-use crate::learn::{Learner, Score, SequenceModel, Structure, log_probs_of_steps, score_of_steps};
+use crate::learn::{
+    Learner, Score, SequenceModel, StepFactors, Structure, log_probs_of_steps, score_of_steps,
+};
 use crate::trace::Trace;
 use crate::world::{Action, MAX_ACTIONS, Perception, Schema};
 use rand::{Rng, RngExt, SeedableRng};
@@ -799,6 +801,31 @@ fn pack(values: &[u32], shifts: &[u32]) -> u64 {
         .fold(0, |k, (&v, &at)| k | u64::from(v) << at)
 }
 
+impl StepFactors for CtxModel {
+    fn for_each_log_prob(&self, trace: &Trace, mut f: impl FnMut(usize, f64)) {
+        let full = self.masks.len() - 1;
+        let mut memo = self.memo();
+        // An unseen context recurs along a trace (the same stretch of wall on a new map): its
+        // lattice walk is done once per trace.
+        let mut unseen: FxHashMap<u64, ActionDist> = FxHashMap::default();
+        let mut h = self.history();
+        for (t, o) in trace.observations.iter().enumerate() {
+            h.push_perception(o.perception);
+            let key = self.key(&h);
+            let y = o.action.index();
+            let lp = match self.index.get(&lattice_key(&self.masks, full, key)) {
+                Some(&i) => self.log_p[i as usize][y],
+                None => unseen
+                    .entry(key)
+                    .or_insert_with(|| self.lookup(key, &mut memo).0)[y]
+                    .ln(),
+            };
+            f(t, lp);
+            h.push_action(o.action);
+        }
+    }
+}
+
 impl CtxModel {
     /// The model of a selection and its full-shape counts (checked: the model file's rows).
     fn build(
@@ -1051,29 +1078,6 @@ impl CtxModel {
         h.key(&self.selection.shape, &self.shifts, self.memory)
     }
 
-    fn for_each_log_prob(&self, trace: &Trace, mut f: impl FnMut(usize, f64)) {
-        let full = self.masks.len() - 1;
-        let mut memo = self.memo();
-        // An unseen context recurs along a trace (the same stretch of wall on a new map): its
-        // lattice walk is done once per trace.
-        let mut unseen: FxHashMap<u64, ActionDist> = FxHashMap::default();
-        let mut h = self.history();
-        for (t, o) in trace.observations.iter().enumerate() {
-            h.push_perception(o.perception);
-            let key = self.key(&h);
-            let y = o.action.index();
-            let lp = match self.index.get(&lattice_key(&self.masks, full, key)) {
-                Some(&i) => self.log_p[i as usize][y],
-                None => unseen
-                    .entry(key)
-                    .or_insert_with(|| self.lookup(key, &mut memo).0)[y]
-                    .ln(),
-            };
-            f(t, lp);
-            h.push_action(o.action);
-        }
-    }
-
     /// The shape as text, selection order: `y1 x0 d2`, or `unigram` for the empty shape.
     pub fn shape_text(&self) -> String {
         if self.selection.shape.is_empty() {
@@ -1179,11 +1183,11 @@ impl Behaviour for CtxModel {
 
 impl SequenceModel for CtxModel {
     fn score(&self, trace: &Trace) -> Score {
-        score_of_steps(trace, |f| self.for_each_log_prob(trace, f))
+        score_of_steps(self, trace)
     }
 
     fn step_log_probs(&self, trace: &Trace) -> Vec<f64> {
-        log_probs_of_steps(trace, |f| self.for_each_log_prob(trace, f))
+        log_probs_of_steps(self, trace)
     }
 
     fn structure(&self) -> Structure {

@@ -62,7 +62,7 @@ use super::counts::{FIND_BLOCK, Label, PackedKey, SparseCounts, mix};
 use crate::agents::{ActionDist, Context, MemoryModel, Policy, dist_of};
 use crate::error::{Error, Result};
 use crate::learn::{Learner, Score, SequenceModel, Structure, training_schema};
-use crate::trace::{Observation, Trace};
+use crate::trace::{Observation, Trace, for_each_context};
 use crate::world::{Action, MAX_ACTIONS, Perception, Schema};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
@@ -142,6 +142,9 @@ impl StateRow {
 
 /// One stored transition count: `(q, a, x', #(q, a, q'))`, `q'` following from `(q, a, x')`.
 pub type TransitionCount = (u128, u8, u32, u64);
+
+/// A PFA's counts: each state's row by its context, and the transitions, both sorted.
+pub(crate) type Counts = (Vec<(u128, StateRow)>, Vec<TransitionCount>);
 
 /// How a `(q, a, x')` count is labelled in its state's row: `a << pbits | x'`, with `x' = |X|` (the
 /// padding code, never a successor) for an occurrence of `(q, a)` without a successor.
@@ -358,10 +361,50 @@ impl DenseLayout {
         obs.iter().all(|o| (o.perception.code() as usize) < self.nx)
     }
 
-    #[inline]
-    fn next(self, p: &mut usize, a: &mut usize, y: usize, x1: usize) {
-        *p = (*p << self.pb | x1) & self.pmask;
-        *a = (*a << self.ab | y) & self.amask;
+    /// Follows a trace (of at least `t0 + 1` observations) from its first complete step `t0`:
+    /// calls `f(t, cell)` at each `t > t0` with the cell `state(t-1) * row_len + y(t-1) * |X| + x(t)`
+    /// of a dense table, and returns the index of the last step's state. Stops with `None` at the
+    /// first perception the layout does not take (the unknown one), `f` having seen the steps
+    /// before it. The one loop that counting and scoring share.
+    #[inline(always)]
+    fn walk(
+        self,
+        memory: MemoryModel,
+        obs: &[Observation],
+        f: impl FnMut(usize, usize),
+    ) -> Option<usize> {
+        if (self.nx, self.ny) == (Bits4Sizes.nx(), Bits4Sizes.ny()) {
+            self.walk_sized(Bits4Sizes, memory, obs, f)
+        } else {
+            self.walk_sized(self, memory, obs, f)
+        }
+    }
+
+    #[inline(always)]
+    fn walk_sized(
+        self,
+        sizes: impl Sizes,
+        memory: MemoryModel,
+        obs: &[Observation],
+        mut f: impl FnMut(usize, usize),
+    ) -> Option<usize> {
+        let t0 = memory.first_complete_step();
+        let (nx, row) = (sizes.nx(), sizes.nx() * sizes.ny());
+        let first = self.index_of(memory, first_context(memory, obs))?;
+        let (pb, ab, pmask, amask, pbits) =
+            (sizes.pb(), sizes.ab(), self.pmask, self.amask, self.pbits);
+        let (mut p, mut a) = (first & pmask, first >> pbits);
+        for (t, pair) in obs[t0..].windows(2).enumerate() {
+            let y = pair[0].action.index();
+            let x1 = pair[1].perception.index();
+            if x1 >= nx {
+                return None;
+            }
+            f(t0 + t + 1, (p | a << pbits) * row + y * nx + x1);
+            p = (p << pb | x1) & pmask;
+            a = (a << ab | y) & amask;
+        }
+        Some(p | a << pbits)
     }
 }
 
@@ -406,17 +449,15 @@ impl Learner for PfaParams {
             )));
         }
         let internal = |e: String| Error::Invalid(format!("internal count error: {e}"));
-        let layout =
-            DenseLayout::new(memory).filter(|l| traces.iter().all(|t| l.takes(&t.observations)));
+        let dense = DenseLayout::new(memory).and_then(|l| count_dense(l, memory, traces));
         let shape = Shape {
             memory,
             schema,
             alphabet: self.alphabet,
             sigma,
         };
-        match layout {
-            Some(layout) => {
-                let (states, transitions) = count_dense(layout, memory, traces);
+        match dense {
+            Some((states, transitions)) => {
                 Pfa::from_shape(label, shape, states, transitions).map_err(internal)
             }
             None => {
@@ -508,11 +549,65 @@ fn hashed_contexts(memory: MemoryModel, traces: &[Trace]) -> Vec<(u64, u128)> {
     v
 }
 
+/// `|X|` and `|Y|` as the dense count loop reads them: the thesis's sensor's as constants, so that
+/// its loop (the experiments' hot path) indexes by shifts and immediates; any other schema's from
+/// the layout.
+trait Sizes: Copy {
+    fn nx(self) -> usize;
+    fn ny(self) -> usize;
+    /// Bits of one perception and of one action in a dense index.
+    fn pb(self) -> u32;
+    fn ab(self) -> u32;
+}
+
+#[derive(Clone, Copy)]
+struct Bits4Sizes;
+
+impl Sizes for Bits4Sizes {
+    #[inline(always)]
+    fn nx(self) -> usize {
+        Perception::COUNT
+    }
+    #[inline(always)]
+    fn ny(self) -> usize {
+        Action::GRID_COUNT
+    }
+    #[inline(always)]
+    fn pb(self) -> u32 {
+        4
+    }
+    #[inline(always)]
+    fn ab(self) -> u32 {
+        3
+    }
+}
+
+impl Sizes for DenseLayout {
+    #[inline(always)]
+    fn nx(self) -> usize {
+        self.nx
+    }
+    #[inline(always)]
+    fn ny(self) -> usize {
+        self.ny
+    }
+    #[inline(always)]
+    fn pb(self) -> u32 {
+        self.pb
+    }
+    #[inline(always)]
+    fn ab(self) -> u32 {
+        self.ab
+    }
+}
+
+/// The counts of `traces` in the dense layout; `None` when a trace holds the unknown perception,
+/// which only the sparse store counts.
 fn count_dense(
     layout: DenseLayout,
     memory: MemoryModel,
     traces: &[Trace],
-) -> (Vec<(u128, StateRow)>, Vec<TransitionCount>) {
+) -> Option<Counts> {
     let t0 = memory.first_complete_step();
     let n = layout.size();
     let (nx, ny, row) = (layout.nx, layout.ny, layout.row_len());
@@ -523,18 +618,9 @@ fn count_dense(
         if obs.len() <= t0 {
             continue;
         }
-        let first = layout
-            .index_of(memory, first_context(memory, obs))
-            .expect("the layout takes the trace");
-        let (mut p, mut a) = (first & layout.pmask, first >> layout.pbits);
-        for w in obs[t0..].windows(2) {
-            let y = w[0].action.index();
-            let x1 = w[1].perception.index();
-            trans[(p | a << layout.pbits) * row + y * nx + x1] += 1;
-            layout.next(&mut p, &mut a, y, x1);
-        }
+        let last = layout.walk(memory, obs, |_, cell| trans[cell] += 1)?;
         let y = obs[obs.len() - 1].action.index();
-        ends[(p | a << layout.pbits) * ny + y] += 1;
+        ends[last * ny + y] += 1;
     }
     let mut found: Vec<(u128, usize)> = Vec::new();
     for s in 0..n {
@@ -565,7 +651,7 @@ fn count_dense(
         }
         states.push((ctx, r));
     }
-    (states, transitions)
+    Some((states, transitions))
 }
 
 /// One packed `(mix(key(q_t)), y_t, x_{t+1} or END)` per step with a state, to be sorted and
@@ -577,22 +663,18 @@ fn sparse_events<K: PackedKey>(memory: MemoryModel, labels: Labels, traces: &[Tr
     let mut keys = Vec::with_capacity(n);
     for trace in traces {
         let obs = &trace.observations;
-        let mut w = memory.window();
-        for (t, o) in obs.iter().enumerate() {
-            w.push_perception(o.perception);
+        for_each_context(memory, obs, |t, c, o| {
             if t >= t0 {
-                let y = o.action.index();
                 let x = obs
                     .get(t + 1)
                     .map_or(labels.end, |n| u64::from(n.perception.code()));
                 keys.push(K::pack(
-                    mix(memory.key(memory.context(&w)), bits),
-                    labels.label(y, x),
+                    mix(memory.key(c), bits),
+                    labels.label(o.action.index(), x),
                     labels.bits,
                 ));
             }
-            w.push_action(o.action);
-        }
+        });
     }
     keys
 }
@@ -843,7 +925,7 @@ impl Pfa {
     }
 
     /// The counts, sorted as [`Pfa::from_sorted`] takes them.
-    pub(crate) fn sorted_counts(&self) -> (Vec<(u128, StateRow)>, Vec<TransitionCount>) {
+    pub(crate) fn sorted_counts(&self) -> Counts {
         let order = self.sorted_rows();
         let states = order.iter().map(|&(k, r)| (k, self.state_row(r))).collect();
         let labels = self.labels;
@@ -1012,21 +1094,9 @@ impl Pfa {
         f(t0, self.iota(first).ln());
         if let Some(DenseTable { layout, log_phi }) = &self.dense {
             let layout = *layout;
+            // Checked first: a walk stopped at an unknown perception would leave `f` half fed.
             if layout.takes(obs) {
-                let (nx, row) = (layout.nx, layout.row_len());
-                let s0 = layout
-                    .index_of(self.memory, first)
-                    .expect("the layout takes the trace");
-                let (mut p, mut a) = (s0 & layout.pmask, s0 >> layout.pbits);
-                for (t, pair) in obs[t0..].windows(2).enumerate() {
-                    let y = pair[0].action.index();
-                    let x1 = pair[1].perception.index();
-                    f(
-                        t0 + t + 1,
-                        log_phi[(p | a << layout.pbits) * row + y * nx + x1],
-                    );
-                    layout.next(&mut p, &mut a, y, x1);
-                }
+                layout.walk(self.memory, obs, |t, cell| f(t, log_phi[cell]));
                 return;
             }
         }

@@ -67,14 +67,16 @@ use crate::agents::{ActionDist, Behaviour, ContextWindow, MemoryModel, Policy, S
 use crate::error::{Error, Result};
 use crate::learn::model_file::StoredModel;
 use crate::learn::{
-    Learner, Score, SequenceModel, Structure, Tabulated, log_probs_of_steps, score_of_steps,
+    Learner, Score, SequenceModel, StepFactors, Structure, Tabulated, log_probs_of_steps,
+    score_of_steps,
 };
-use crate::trace::Trace;
+use crate::trace::{Trace, for_each_context};
 use crate::world::{Action, MAX_ACTIONS, Perception, Schema};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
+use std::ops::Range;
 use std::sync::Arc;
 
 /// Hyperparameters of an [`Smm`].
@@ -243,6 +245,19 @@ impl Learner for SmmParams {
     }
 }
 
+impl StepFactors for Smm {
+    /// Calls `f(t, ln P(y_t | s_t, x_t))` for every step, following the trace in one pass.
+    fn for_each_log_prob(&self, trace: &Trace, mut f: impl FnMut(usize, f64)) {
+        let mut s = 0;
+        for_each_context(self.memory, &trace.observations, |t, c, o| {
+            let i = self.pairs.input_of(o.perception);
+            let p = self.prob(s, i, self.context.prob(c, o.action), o.action);
+            f(t, p.ln());
+            s = self.advance(s, self.pairs.pair_at(i, o.action));
+        });
+    }
+}
+
 impl Smm {
     /// The state after pair `p` (a column, or [`NO_PAIR`]) from state `s`: `delta(s, x, y)`;
     /// else re-synchronising at the start, `delta(0, x, y)`; else the start.
@@ -273,30 +288,49 @@ impl Smm {
         c
     }
 
-    /// `P(. | s, x)` for input `i` (`None`: a perception without pairs) given the context model's
-    /// distribution in the current context.
+    /// The counts of input `i`'s pairs at state `s` (the pairs `range`, in order), their total `n`
+    /// and the number `t` of pairs seen; `None` for a perception without pairs or a state that
+    /// never read it, where the context model answers alone.
     #[inline]
-    fn row(&self, s: u32, i: Option<usize>, ctx: &ActionDist) -> ActionDist {
-        let Some(i) = i else { return *ctx };
-        let r = self.pairs.range(i);
+    fn seen(&self, s: u32, i: Option<usize>) -> Option<(Range<usize>, &[u32], f64, f64)> {
+        let r = self.pairs.range(i?);
         let base = s as usize * self.pairs.len();
         let c = &self.counts[base + r.start..base + r.end];
         let n: u64 = c.iter().map(|&v| u64::from(v)).sum();
-        if n == 0 {
+        let t = c.iter().filter(|&&v| v > 0).count();
+        (n > 0).then_some((r, c, n as f64, t as f64))
+    }
+
+    /// `P(. | s, x)` for input `i` (`None`: a perception without pairs) given the context model's
+    /// distribution in the current context: Witten-Bell, `(c(y) + t P_ctx(y)) / (n + t)`.
+    fn row(&self, s: u32, i: Option<usize>, ctx: &ActionDist) -> ActionDist {
+        let Some((r, c, n, t)) = self.seen(s, i) else {
             return *ctx;
-        }
-        let t = c.iter().filter(|&&v| v > 0).count() as f64;
-        let denom = n as f64 + t;
+        };
         // An action without a column has no count: `(0 + t P_ctx) / denom`.
         let mut d = [0.0; MAX_ACTIONS];
         for y in 0..self.pairs.actions() {
-            d[y] = t * ctx[y] / denom;
+            d[y] = t * ctx[y] / (n + t);
         }
         for (p, &c) in r.zip(c) {
             let y = self.pairs.action(p).index();
-            d[y] = (f64::from(c) + t * ctx[y]) / denom;
+            d[y] = (f64::from(c) + t * ctx[y]) / (n + t);
         }
         d
+    }
+
+    /// The entry `y` of [`Smm::row`] without the others (scoring needs one per step), `p_ctx` the
+    /// context model's `P(y | c)`.
+    #[inline]
+    fn prob(&self, s: u32, i: Option<usize>, p_ctx: f64, y: Action) -> f64 {
+        let Some((r, c, n, t)) = self.seen(s, i) else {
+            return p_ctx;
+        };
+        let count = r
+            .zip(c)
+            .find(|&(p, _)| self.pairs.action(p) == y)
+            .map_or(0, |(_, &c)| c);
+        (f64::from(count) + t * p_ctx) / (n + t)
     }
 
     /// The context model's distribution for perception `x` after `window`.
@@ -305,20 +339,6 @@ impl Smm {
         let mut w = *window;
         w.push_perception(x);
         self.context.distribution(self.memory.context(&w))
-    }
-
-    /// Calls `f(t, ln P(y_t | s_t, x_t))` for every step, following the trace in one pass.
-    fn for_each_log_prob(&self, trace: &Trace, mut f: impl FnMut(usize, f64)) {
-        let mut s = 0;
-        let mut w = self.memory.window();
-        for (t, o) in trace.observations.iter().enumerate() {
-            let i = self.pairs.input_of(o.perception);
-            let d = self.row(s, i, &self.context_dist(&w, o.perception));
-            f(t, d[o.action.index()].ln());
-            s = self.advance(s, self.pairs.pair_at(i, o.action));
-            w.push_perception(o.perception);
-            w.push_action(o.action);
-        }
     }
 
     /// The number of states, the start included.
@@ -391,11 +411,11 @@ impl Smm {
 
 impl SequenceModel for Smm {
     fn score(&self, trace: &Trace) -> Score {
-        score_of_steps(trace, |f| self.for_each_log_prob(trace, f))
+        score_of_steps(self, trace)
     }
 
     fn step_log_probs(&self, trace: &Trace) -> Vec<f64> {
-        log_probs_of_steps(trace, |f| self.for_each_log_prob(trace, f))
+        log_probs_of_steps(self, trace)
     }
 
     fn structure(&self) -> Structure {

@@ -49,9 +49,10 @@ use super::counts::prefetch;
 use crate::agents::{ActionDist, Context, MemoryModel, Policy, uniform_dist};
 use crate::error::{Error, Result};
 use crate::learn::{
-    Learner, Score, SequenceModel, Structure, log_probs_of_steps, score_of_steps, training_schema,
+    Learner, Score, SequenceModel, StepFactors, Structure, log_probs_of_steps, score_of_steps,
+    training_schema,
 };
-use crate::trace::Trace;
+use crate::trace::{Trace, for_each_context};
 use crate::world::{MAX_ACTIONS, Schema};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
@@ -365,16 +366,9 @@ fn events<K: Event>(memory: MemoryModel, layout: &KeyLayout, traces: &[Trace]) -
     let label_bits = memory.coding().action_bits();
     let mut keys = Vec::with_capacity(traces.iter().map(Trace::len).sum());
     for trace in traces {
-        let mut w = memory.window();
-        for o in &trace.observations {
-            w.push_perception(o.perception);
-            keys.push(K::pack(
-                layout.key(memory.context(&w).0),
-                o.action.code(),
-                label_bits,
-            ));
-            w.push_action(o.action);
-        }
+        for_each_context(memory, &trace.observations, |_, c, o| {
+            keys.push(K::pack(layout.key(c.0), o.action.code(), label_bits));
+        });
     }
     keys
 }
@@ -466,13 +460,9 @@ impl Learner for TransducerParams {
             Some(bits) => {
                 let mut counts = vec![0u64; ny << bits];
                 for trace in traces {
-                    let mut w = memory.window();
-                    for o in &trace.observations {
-                        w.push_perception(o.perception);
-                        let c = memory.context(&w).0 as usize;
-                        counts[c * ny + o.action.index()] += 1;
-                        w.push_action(o.action);
-                    }
+                    for_each_context(memory, &trace.observations, |_, c, o| {
+                        counts[c.0 as usize * ny + o.action.index()] += 1;
+                    });
                 }
                 counts
                     .chunks_exact(ny)
@@ -601,6 +591,78 @@ fn witten_bell(counts: &Row, lower: ActionDist, ny: usize) -> ActionDist {
         d[y] = (counts[y] as f64 + t * lower[y]) / denom;
     }
     d
+}
+
+impl StepFactors for Transducer {
+    /// Calls `f(t, log P(y_t | c_t))` for every step of a trace, in order.
+    fn for_each_log_prob(&self, trace: &Trace, mut f: impl FnMut(usize, f64)) {
+        if let Some(table) = &self.dense {
+            let ny = self.ny;
+            for_each_context(self.memory, &trace.observations, |t, c, o| {
+                f(t, table[c.0 as usize * ny + o.action.index()]);
+            });
+            return;
+        }
+        let mut w = self.memory.window();
+        // A lookup is a chain of dependent cache misses (bucket, key, row start, labels, log_p) on
+        // a large store: a block of steps takes each link in its own pass, so that the misses of
+        // different steps overlap instead of queueing.
+        const BLOCK: usize = 32;
+        let n = self.keys.len();
+        let mut keys = [0 as Key; BLOCK];
+        let mut ys = [0u8; BLOCK];
+        let mut row = [0usize; BLOCK];
+        let (mut lo, mut hi) = ([0usize; BLOCK], [0usize; BLOCK]);
+        let mut lp = [0f64; BLOCK];
+        for (block, chunk) in trace.observations.chunks(BLOCK).enumerate() {
+            let m = chunk.len();
+            for (s, o) in chunk.iter().enumerate() {
+                w.push_perception(o.perception);
+                keys[s] = self.layout.key(self.memory.context(&w).0);
+                ys[s] = o.action.code();
+                w.push_action(o.action);
+                row[s] = (self.layout.rank(keys[s]) >> self.bucket_shift) as usize;
+                prefetch(&self.buckets, row[s]);
+            }
+            for s in 0..m {
+                let b = row[s];
+                (lo[s], hi[s]) = (self.buckets[b] as usize, self.buckets[b + 1] as usize);
+                prefetch(&self.keys, lo[s]);
+            }
+            for s in 0..m {
+                row[s] = lo[s] + self.keys[lo[s]..hi[s]].partition_point(|&k| k < keys[s]);
+                prefetch(&self.starts, row[s]);
+            }
+            // `lo .. hi` becomes the labels of the row, empty for an unseen context.
+            for s in 0..m {
+                let r = row[s];
+                (lo[s], hi[s]) = if r < n && self.keys[r] == keys[s] {
+                    let start = self.starts[r] as usize;
+                    prefetch(&self.labels, start);
+                    prefetch(&self.log_p, start);
+                    (start, self.starts[r + 1] as usize)
+                } else {
+                    (0, 0)
+                };
+            }
+            // `lo` becomes the entry of `(c, y)`, `usize::MAX` for an unseen pair.
+            for s in 0..m {
+                lo[s] = self.labels[lo[s]..hi[s]]
+                    .iter()
+                    .position(|&l| l == ys[s])
+                    .map_or(usize::MAX, |i| lo[s] + i);
+            }
+            for s in 0..m {
+                lp[s] = match lo[s] {
+                    usize::MAX => self.dist_of_key(keys[s], row[s])[usize::from(ys[s])].ln(),
+                    e => self.log_p[e],
+                };
+            }
+            for (s, &v) in lp[..m].iter().enumerate() {
+                f(block * BLOCK + s, v);
+            }
+        }
+    }
 }
 
 impl Transducer {
@@ -969,79 +1031,6 @@ impl Transducer {
         p
     }
 
-    /// Calls `f(t, log P(y_t | c_t))` for every step of a trace, in order.
-    fn for_each_log_prob(&self, trace: &Trace, mut f: impl FnMut(usize, f64)) {
-        let mut w = self.memory.window();
-        if let Some(table) = &self.dense {
-            let ny = self.ny;
-            for (t, o) in trace.observations.iter().enumerate() {
-                w.push_perception(o.perception);
-                let c = self.memory.context(&w).0 as usize;
-                f(t, table[c * ny + o.action.index()]);
-                w.push_action(o.action);
-            }
-            return;
-        }
-        // A lookup is a chain of dependent cache misses (bucket, key, row start, labels, log_p) on
-        // a large store: a block of steps takes each link in its own pass, so that the misses of
-        // different steps overlap instead of queueing.
-        const BLOCK: usize = 32;
-        let n = self.keys.len();
-        let mut keys = [0 as Key; BLOCK];
-        let mut ys = [0u8; BLOCK];
-        let mut row = [0usize; BLOCK];
-        let (mut lo, mut hi) = ([0usize; BLOCK], [0usize; BLOCK]);
-        let mut lp = [0f64; BLOCK];
-        for (block, chunk) in trace.observations.chunks(BLOCK).enumerate() {
-            let m = chunk.len();
-            for (s, o) in chunk.iter().enumerate() {
-                w.push_perception(o.perception);
-                keys[s] = self.layout.key(self.memory.context(&w).0);
-                ys[s] = o.action.code();
-                w.push_action(o.action);
-                row[s] = (self.layout.rank(keys[s]) >> self.bucket_shift) as usize;
-                prefetch(&self.buckets, row[s]);
-            }
-            for s in 0..m {
-                let b = row[s];
-                (lo[s], hi[s]) = (self.buckets[b] as usize, self.buckets[b + 1] as usize);
-                prefetch(&self.keys, lo[s]);
-            }
-            for s in 0..m {
-                row[s] = lo[s] + self.keys[lo[s]..hi[s]].partition_point(|&k| k < keys[s]);
-                prefetch(&self.starts, row[s]);
-            }
-            // `lo .. hi` becomes the labels of the row, empty for an unseen context.
-            for s in 0..m {
-                let r = row[s];
-                (lo[s], hi[s]) = if r < n && self.keys[r] == keys[s] {
-                    let start = self.starts[r] as usize;
-                    prefetch(&self.labels, start);
-                    prefetch(&self.log_p, start);
-                    (start, self.starts[r + 1] as usize)
-                } else {
-                    (0, 0)
-                };
-            }
-            // `lo` becomes the entry of `(c, y)`, `usize::MAX` for an unseen pair.
-            for s in 0..m {
-                lo[s] = self.labels[lo[s]..hi[s]]
-                    .iter()
-                    .position(|&l| l == ys[s])
-                    .map_or(usize::MAX, |i| lo[s] + i);
-            }
-            for s in 0..m {
-                lp[s] = match lo[s] {
-                    usize::MAX => self.dist_of_key(keys[s], row[s])[usize::from(ys[s])].ln(),
-                    e => self.log_p[e],
-                };
-            }
-            for (s, &v) in lp[..m].iter().enumerate() {
-                f(block * BLOCK + s, v);
-            }
-        }
-    }
-
     /// The full memory's counts in ascending context order.
     pub(crate) fn sorted_counts(&self) -> Vec<(u128, Row)> {
         let mut v: Vec<(u128, Row)> = self
@@ -1142,11 +1131,11 @@ impl Policy for Transducer {
 
 impl SequenceModel for Transducer {
     fn score(&self, trace: &Trace) -> Score {
-        score_of_steps(trace, |f| self.for_each_log_prob(trace, f))
+        score_of_steps(self, trace)
     }
 
     fn step_log_probs(&self, trace: &Trace) -> Vec<f64> {
-        log_probs_of_steps(trace, |f| self.for_each_log_prob(trace, f))
+        log_probs_of_steps(self, trace)
     }
 
     fn structure(&self) -> Structure {
