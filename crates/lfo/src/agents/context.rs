@@ -53,8 +53,11 @@ impl Coding {
 
     /// The coding of a schema.
     pub fn of(schema: &Schema) -> Coding {
-        let no_perception = schema.perception_count();
-        let no_action = schema.action_count() as u8;
+        Coding::for_counts(schema.perception_count(), schema.action_count() as u8)
+    }
+
+    /// The coding of `|X|` perceptions and `|Y|` actions.
+    pub fn for_counts(no_perception: u32, no_action: u8) -> Coding {
         Coding {
             perception_bits: (u32::BITS - (no_perception + 1).leading_zeros()) as u8,
             action_bits: (u8::BITS - no_action.leading_zeros()) as u8,
@@ -718,6 +721,44 @@ impl<T> ContextTable<T> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(200))]
+
+        /// The cursor and the window agree on every context of every memory of at most 64 bits, on
+        /// any coding, the unknown perception included; a wider memory has no cursor.
+        #[test]
+        fn the_cursor_follows_the_window(
+            perceptions in 1u32..5000,
+            actions in 1u8..=16,
+            k in 1u8..12,
+            j in 0u8..12,
+            steps in proptest::collection::vec((0u32..=5001, 0u8..16), 0..40),
+        ) {
+            let coding = Coding::for_counts(perceptions, actions);
+            let Ok(memory) = MemoryModel::with_coding(k, j, coding) else {
+                return Ok(());
+            };
+            let Some(mut cursor) = memory.cursor() else {
+                prop_assert!(memory.context_bits() > 64);
+                return Ok(());
+            };
+            prop_assert!(memory.context_bits() <= 64);
+            let mut window = memory.window();
+            for (x, y) in steps {
+                // Codes of the schema, or its unknown perception.
+                let x = Perception::new(x.min(coding.unknown_perception()));
+                let y = Action::new(y % actions);
+                window.push_perception(x);
+                cursor.push_perception(x);
+                prop_assert_eq!(cursor.context(), memory.context(&window));
+                window.push_action(y);
+                cursor.push_action(y);
+            }
+            prop_assert_eq!(cursor.context(), memory.context(&window));
+        }
+    }
 
     fn p(code: u8) -> Perception {
         Perception::from_code(code).unwrap()

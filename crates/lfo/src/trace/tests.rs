@@ -1,5 +1,5 @@
 use super::*;
-use crate::agents::StrategyKind;
+use crate::agents::{MemoryModel, StrategyKind};
 use crate::world::{RandomMapParams, training_maps};
 
 #[test]
@@ -197,4 +197,31 @@ fn check_against_names_the_feature_of_any_sensor() {
         let e = t.check_against(map, "t.csv", 2).unwrap_err();
         assert!(e.to_string().contains("does not follow"), "{e}");
     }
+}
+
+#[test]
+fn an_observation_is_five_bytes() {
+    // What a recorded step writes (see `Perception`): a padded eight would be 60% more.
+    assert_eq!(std::mem::size_of::<Observation>(), 5);
+}
+
+#[test]
+fn for_each_context_gives_the_windows_contexts_narrow_and_wide() {
+    let map = &training_maps()[0];
+    let trace = record(map, &mut StrategyKind::RND_ZIGZAG.build(3), None, 500, 3).unwrap();
+    let wide = MemoryModel::new(12, 12).unwrap();
+    for memory in [MemoryModel::MODEL1, MemoryModel::MODEL3, wide] {
+        assert_eq!(memory.cursor().is_some(), memory.context_bits() <= 64);
+        let mut window = memory.window();
+        let mut steps = 0;
+        for_each_context(memory, &trace.observations, |t, c, o| {
+            assert_eq!(o, trace.observations[t]);
+            window.push_perception(o.perception);
+            assert_eq!(c, memory.context(&window), "{memory} step {t}");
+            window.push_action(o.action);
+            steps += 1;
+        });
+        assert_eq!(steps, trace.len());
+    }
+    assert!(wide.context_bits() > 64);
 }

@@ -576,6 +576,19 @@ impl Map {
 mod tests {
     use super::*;
 
+    #[test]
+    fn perceptions_order_and_serialise_as_their_codes() {
+        // Stored as little-endian bytes: a byte-wise order would put 256 before 1.
+        let (one, big) = (Perception::new(1), Perception::new(256));
+        assert!(one < big);
+        assert_eq!(big.code(), 256);
+        assert_eq!(serde_json::to_string(&big).unwrap(), "256");
+        assert_eq!(serde_json::from_str::<Perception>("256").unwrap(), big);
+        let mut v = vec![Perception::new(70_000), big, one];
+        v.sort();
+        assert_eq!(v, [one, big, Perception::new(70_000)]);
+    }
+
     fn tiny() -> Map {
         // #####
         // #..##

@@ -603,11 +603,7 @@ impl Sizes for DenseLayout {
 
 /// The counts of `traces` in the dense layout; `None` when a trace holds the unknown perception,
 /// which only the sparse store counts.
-fn count_dense(
-    layout: DenseLayout,
-    memory: MemoryModel,
-    traces: &[Trace],
-) -> Option<Counts> {
+fn count_dense(layout: DenseLayout, memory: MemoryModel, traces: &[Trace]) -> Option<Counts> {
     let t0 = memory.first_complete_step();
     let n = layout.size();
     let (nx, ny, row) = (layout.nx, layout.ny, layout.row_len());
@@ -1403,6 +1399,22 @@ mod tests {
                 .with_alphabet(3)
                 .is_err()
         );
+    }
+
+    #[test]
+    fn an_unknown_perception_leaves_the_dense_count_for_the_sparse_one() {
+        let m = MemoryModel::MODEL2;
+        let layout = DenseLayout::new(m).unwrap();
+        let known = trace(&[(1, U), (2, D), (1, U), (2, L)]);
+        let mut unknown = known.clone();
+        unknown.observations[2].perception = Perception::new(m.coding().unknown_perception());
+        assert!(count_dense(layout, m, std::slice::from_ref(&known)).is_some());
+        assert!(count_dense(layout, m, &[known.clone(), unknown.clone()]).is_none());
+        // Trained through the sparse store instead, with the counts of both traces.
+        let pfa = PfaParams::new(m).fit(&[known, unknown], "t").unwrap();
+        let (states, _) = pfa.sorted_counts();
+        let steps: u64 = states.iter().map(|(_, r)| r.total()).sum();
+        assert_eq!(steps, 2 * 3);
     }
 
     #[test]

@@ -336,6 +336,26 @@ proptest! {
         let (a, b) = round_trip(&m);
         prop_assert_eq!(a, b);
     }
+
+    #[test]
+    fn the_scored_probability_is_the_row_entry(
+        obs in proptest::collection::vec((0u8..16, 0u8..5), 1..300),
+        ctx in proptest::collection::vec(0.01f64..1.0, 5),
+    ) {
+        let tr = trace(&obs.iter().map(|&(p, y)| (p, Action::GRID[usize::from(y)])).collect::<Vec<_>>());
+        let m = fit(std::slice::from_ref(&tr), "p");
+        let mut dist = [0.0; MAX_ACTIONS];
+        dist[..5].copy_from_slice(&ctx);
+        for s in 0..m.states() as u32 {
+            for q in 0..16 {
+                let i = m.pairs.input_of(x(q));
+                let row = m.row(s, i, &dist);
+                for y in Action::GRID {
+                    prop_assert_eq!(m.prob(s, i, dist[y.index()], y), row[y.index()]);
+                }
+            }
+        }
+    }
 }
 
 // ---- Learned from strategies on maps ----
