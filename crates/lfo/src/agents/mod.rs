@@ -84,13 +84,14 @@ impl<S: Strategy + ?Sized> Strategy for Box<S> {
 }
 
 /// The action of highest probability; ties go to the lowest action code, so the choice is stable.
+#[inline]
 pub fn argmax(dist: &ActionDist) -> Action {
     // The entries past `|Y|` are zero, so they never beat a real action (some real action has a
     // positive probability).
-    let mut best = 0;
-    for i in 1..MAX_ACTIONS {
-        if dist[i] > dist[best] {
-            best = i;
+    let (mut best, mut top) = (0, dist[0]);
+    for (i, &p) in dist.iter().enumerate().skip(1) {
+        if p > top {
+            (best, top) = (i, p);
         }
     }
     Action::new(best as u8)

@@ -172,10 +172,12 @@ impl Classifier for NaiveBayes {
             }
         }
         // Subtracting the largest log-posterior keeps exp from underflowing on long memories.
+        let log_post = &log_post[..actions];
         let top = log_post.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-        for (o, l) in out.iter_mut().zip(&log_post) {
+        for (o, l) in out.iter_mut().zip(log_post) {
             *o = (l - top).exp();
         }
+        out[actions..].fill(0.0);
         normalise(out, actions);
     }
 
