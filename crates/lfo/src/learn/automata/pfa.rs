@@ -374,6 +374,7 @@ impl DenseLayout {
         f: impl FnMut(usize, usize),
     ) -> Option<usize> {
         if (self.nx, self.ny) == (Bits4Sizes.nx(), Bits4Sizes.ny()) {
+            debug_assert_eq!((self.pb, self.ab), (Bits4Sizes.pb(), Bits4Sizes.ab()));
             self.walk_sized(Bits4Sizes, memory, obs, f)
         } else {
             self.walk_sized(self, memory, obs, f)
@@ -549,9 +550,9 @@ fn hashed_contexts(memory: MemoryModel, traces: &[Trace]) -> Vec<(u64, u128)> {
     v
 }
 
-/// `|X|` and `|Y|` as the dense count loop reads them: the thesis's sensor's as constants, so that
-/// its loop (the experiments' hot path) indexes by shifts and immediates; any other schema's from
-/// the layout.
+/// `|X|`, `|Y|` and their field widths as [`DenseLayout::walk`] reads them: the thesis's sensor's
+/// as constants, so that its loop (the experiments' hot path) indexes by shifts and immediates;
+/// any other schema's from the layout.
 trait Sizes: Copy {
     fn nx(self) -> usize;
     fn ny(self) -> usize;
