@@ -5,7 +5,6 @@ use anyhow::Result;
 use clap::{Args, Subcommand};
 use lfo::experiment::{
     CloningSettings, Group, Protocol, RecognitionSettings, run_cloning, run_recognition,
-    sequence_learners,
 };
 use lfo::learn::{LearnerKind, LearnerSettings};
 use lfo::report::Table;
@@ -76,10 +75,9 @@ pub struct RecognitionArgs {
 fn parse_kind(s: &str) -> Result<LearnerKind> {
     let k: LearnerKind = s.parse()?;
     if !k.scores_traces() {
-        let names: Vec<&str> = sequence_learners().iter().map(|k| k.name()).collect();
         anyhow::bail!(
             "learner '{k}' does not score traces: expected one of {}",
-            names.join(", ")
+            LearnerKind::sequence_learner_names()
         );
     }
     Ok(k)

@@ -102,12 +102,7 @@ fn learner_help() -> String {
     format!(
         "What to learn: {} (docs/learners.md); {} also recognise",
         LearnerKind::names().collect::<Vec<_>>().join(", "),
-        LearnerKind::ALL
-            .into_iter()
-            .filter(|k| k.scores_traces())
-            .map(LearnerKind::name)
-            .collect::<Vec<_>>()
-            .join(", ")
+        LearnerKind::sequence_learner_names()
     )
 }
 

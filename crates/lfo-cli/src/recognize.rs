@@ -76,12 +76,7 @@ pub fn run(a: RecognizeArgs) -> Result<()> {
                  of one of {}",
                 path.display(),
                 m.kind(),
-                LearnerKind::ALL
-                    .into_iter()
-                    .filter(|k| k.scores_traces())
-                    .map(LearnerKind::name)
-                    .collect::<Vec<_>>()
-                    .join(", ")
+                LearnerKind::sequence_learner_names()
             ),
         }
     }

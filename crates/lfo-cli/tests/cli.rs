@@ -484,10 +484,7 @@ fn quick_reproduction_is_complete_and_thread_count_free() {
     let runs = r["recognition"]["runs"].as_array().unwrap();
     let strategies = lfo::agents::StrategyKind::all().len();
     // Every sequence learner on Models 1-3, plus the thesis-compatible PFA on each.
-    let learners = lfo::learn::LearnerKind::ALL
-        .into_iter()
-        .filter(|k| k.scores_traces())
-        .count();
+    let learners = lfo::learn::LearnerKind::sequence_learners().count();
     assert_eq!(runs.len(), 3 * learners + 3);
     for run in runs {
         for t in ["distance", "confusion", "online", "online_curve"] {

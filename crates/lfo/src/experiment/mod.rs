@@ -35,7 +35,7 @@ pub use oracle::{OracleConfusion, OracleRecognition};
 pub use protocol::{Group, Protocol, ProtocolData, TestTrace, quick};
 pub use recognition::{
     ModelStudy, OnlineStat, RecognitionResults, RecognitionRun, RecognitionSetting,
-    RecognitionSettings, run_recognition, sequence_learners, train_recognisers,
+    RecognitionSettings, run_recognition, train_recognisers,
 };
 pub use reproduce::{Progress, ReproduceConfig, ReproduceResults, Silent, Timings, reproduce};
 pub use sensors::{SensorSettings, SensorStudy, run_sensor_study};

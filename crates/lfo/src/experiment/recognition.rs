@@ -31,15 +31,6 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fmt;
 
-/// Every registered learner whose models score traces, in the registry's order: the default of
-/// `recognition.kinds`, so a new sequence learner joins recognition as soon as it is registered.
-pub fn sequence_learners() -> Vec<LearnerKind> {
-    LearnerKind::ALL
-        .into_iter()
-        .filter(|k| k.scores_traces())
-        .collect()
-}
-
 /// How recognition scores: which learners, memories and logarithm.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -71,7 +62,7 @@ impl Default for RecognitionSettings {
     fn default() -> Self {
         RecognitionSettings {
             memories: MemoryModel::THESIS.to_vec(),
-            kinds: sequence_learners(),
+            kinds: LearnerKind::sequence_learners().collect(),
             distance: DistanceSetting::default(),
             alphabet: 5,
             thesis_compatible: true,
@@ -88,10 +79,9 @@ impl RecognitionSettings {
         check::distinct_non_empty("recognition.memories", &self.memories)?;
         check::distinct_non_empty("recognition.kinds", &self.kinds)?;
         if let Some(k) = self.kinds.iter().find(|k| !k.scores_traces()) {
-            let names: Vec<&str> = sequence_learners().iter().map(|k| k.name()).collect();
             return Err(Error::Invalid(format!(
                 "recognition.kinds: {k}'s models do not score traces; expected learners among {}",
-                names.join(", ")
+                LearnerKind::sequence_learner_names()
             )));
         }
         check::keyed(

@@ -238,6 +238,21 @@ impl LearnerKind {
     pub fn names() -> impl Iterator<Item = &'static str> {
         LearnerKind::ALL.into_iter().map(LearnerKind::name)
     }
+
+    /// The learners whose models score traces (the recognisers), in the registry's order: the
+    /// default of `recognition.kinds`, so a new sequence learner joins recognition as soon as it
+    /// is registered.
+    pub fn sequence_learners() -> impl Iterator<Item = LearnerKind> {
+        LearnerKind::ALL.into_iter().filter(|k| k.scores_traces())
+    }
+
+    /// Their names, comma-separated, for help and error messages.
+    pub fn sequence_learner_names() -> String {
+        LearnerKind::sequence_learners()
+            .map(LearnerKind::name)
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
 }
 
 fn names_list() -> String {
