@@ -34,13 +34,13 @@ const MEMORIES: [MemoryModel; 3] = [
 /// The least mean diagonal each sequence learner must reach at Model 3 on the eight strategies
 /// (a learner of the registry that scores traces and has no line here fails the suite).
 ///
-/// Measured (seed 1010, 30 maps) at Model 3: pfa 0.629, transducer 0.700, ctx 0.787, smm 0.688,
-/// iohmm 0.683 (the oracle 0.971); the floors sit a few traces below, so a change that loses
-/// recognition on strategies nobody tuned for shows.
+/// Measured (seed 1010, 30 maps) at Model 3: pfa 0.629, transducer 0.700, ctx 0.817 (0.787 before
+/// its prequential scoring), smm 0.688, iohmm 0.683 (the oracle 0.971); the floors sit a few
+/// traces below, so a change that loses recognition on strategies nobody tuned for shows.
 const EXPECTED: &[(&str, f64)] = &[
     ("pfa", 0.60),
     ("transducer", 0.65),
-    ("ctx", 0.75),
+    ("ctx", 0.79),
     ("smm", 0.65),
     ("iohmm", 0.65),
 ];

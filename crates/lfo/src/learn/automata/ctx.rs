@@ -59,6 +59,20 @@
 //!
 //! **Scores.** `log P(y_t | c_t)` over every step (the features' padding at the trace's start is a
 //! value like any other), natural logs, no next-perception term: comparable with the transducer's.
+//! With `adaptive` (the default) the score is *prequential*: step `t`'s probability is the
+//! model's predictive given the training data and the trace's own steps before `t`. The full
+//! context's training counts and the trace's counts so far are added and smoothed by the same
+//! Witten-Bell over the same back-off, the mean of its sub-contexts' training distributions, which
+//! stays fixed. A context the trace has not met yet scores as without `adaptive`. Why: a test trace
+//! comes from a map never seen, and a deterministic strategy meets contexts its training never
+//! showed (it ran its few cycles on six maps). Scored statically, each recurrence of such a context
+//! costs the back-off again, and the random twin, whose training saw those contexts, wins. Scored
+//! prequentially, a strategy that repeats itself in a new context pays for the context about once
+//! (Witten-Bell with one distinct action gives `(n + L) / (n + 1)` to the `n+1`-th repeat), while a
+//! model whose training saw the context many times barely moves. This is the posterior predictive
+//! of the counts, the quantity recognition by likelihood asks for. Measured on the default
+//! reproduction (Testing Group 2, model1): mean diagonal 0.850 static, 0.945 adaptive; Crash 0.79
+//! to 0.96 (details in the docs).
 //! **Acting.** The clone keeps the history it needs ([`History`]) as it acts and observes. Where its
 //! context was seen in training always followed by the same action it takes that action (the data
 //! say the behaviour is deterministic there); elsewhere it samples the distribution.
@@ -372,6 +386,9 @@ pub struct CtxParams {
     /// The least gain in held-out log-likelihood, in nats per observation, for which a feature
     /// is added (finite, >= 0).
     pub min_gain: f64,
+    /// Score a trace prequentially, each step's context counts adding the trace's own earlier
+    /// steps (see the module notes); `false` scores every step by the training counts alone.
+    pub adaptive: bool,
 }
 
 impl Default for CtxParams {
@@ -383,6 +400,7 @@ impl Default for CtxParams {
             folds: 6,
             max_features: 6,
             min_gain: 0.0,
+            adaptive: true,
         }
     }
 }
@@ -706,6 +724,8 @@ pub struct CtxModel {
     index: FxHashMap<u64, u32>,
     dists: Vec<ActionDist>,
     log_p: Vec<ActionDist>,
+    /// Its training counts (a sub-shape's are the sums over the full contexts it holds).
+    counts: Vec<Row>,
     /// Whether the context was followed by a single action in training.
     single: Vec<bool>,
     deterministic: bool,
@@ -802,7 +822,25 @@ fn pack(values: &[u32], shifts: &[u32]) -> u64 {
 }
 
 impl StepFactors for CtxModel {
-    fn for_each_log_prob(&self, trace: &Trace, mut f: impl FnMut(usize, f64)) {
+    fn for_each_log_prob(&self, trace: &Trace, f: impl FnMut(usize, f64)) {
+        if self.params.adaptive {
+            self.for_each_adaptive_log_prob(trace, f);
+        } else {
+            self.for_each_static_log_prob(trace, f);
+        }
+    }
+}
+
+/// A full context met while scoring a trace prequentially: its training counts plus the trace's
+/// counts so far, and the distribution its Witten-Bell backs off to (fixed: the training lattice).
+struct Met {
+    counts: Row,
+    lower: ActionDist,
+}
+
+impl CtxModel {
+    /// Every step by the training counts alone.
+    fn for_each_static_log_prob(&self, trace: &Trace, mut f: impl FnMut(usize, f64)) {
         let full = self.masks.len() - 1;
         let mut memo = self.memo();
         // An unseen context recurs along a trace (the same stretch of wall on a new map): its
@@ -822,6 +860,60 @@ impl StepFactors for CtxModel {
             };
             f(t, lp);
             h.push_action(o.action);
+        }
+    }
+
+    /// Every step by its context's training counts plus the trace's own earlier steps in that
+    /// context (the module notes).
+    fn for_each_adaptive_log_prob(&self, trace: &Trace, mut f: impl FnMut(usize, f64)) {
+        self.for_each_adaptive_dist(trace, |t, d, y| f(t, d[y].ln()));
+    }
+
+    /// Each step's prequential distribution (its first `|Y|` entries) and the observed action.
+    fn for_each_adaptive_dist(&self, trace: &Trace, mut f: impl FnMut(usize, &[f64], usize)) {
+        let ny = usize::from(self.space.actions);
+        let mut memo = self.memo();
+        let mut met: FxHashMap<u64, Met> = FxHashMap::default();
+        let mut h = self.history();
+        let mut d = [0.0; MAX_ACTIONS];
+        for (t, o) in trace.observations.iter().enumerate() {
+            h.push_perception(o.perception);
+            let key = self.key(&h);
+            let y = o.action.index();
+            let m = met.entry(key).or_insert_with(|| self.met(key, &mut memo));
+            witten_bell(&m.counts[..ny], &m.lower[..ny], &mut d[..ny]);
+            f(t, &d[..ny], y);
+            m.counts[y] += 1;
+            h.push_action(o.action);
+        }
+    }
+
+    /// A full context's training counts and back-off: for a seen context the mean of its
+    /// sub-contexts' distributions (as [`CtxModel::build`] smoothed it), for an unseen one its
+    /// lattice walk with no counts.
+    fn met(&self, key: u64, memo: &mut Memo) -> Met {
+        let full = self.masks.len() - 1;
+        let ny = usize::from(self.space.actions);
+        let Some(&i) = self.index.get(&lattice_key(&self.masks, full, key)) else {
+            return Met {
+                counts: [0; MAX_ACTIONS],
+                lower: self.lookup(key, memo).0,
+            };
+        };
+        let lower = if full == 0 {
+            uniform_dist(ny)
+        } else {
+            let parents: Vec<ActionDist> = (0..self.selection.shape.len())
+                .map(|b| {
+                    self.dists
+                        [self.index[&lattice_key(&self.masks, full & !(1 << b), key)] as usize]
+                })
+                .collect();
+            combine(&parents, ny)
+        };
+        Met {
+            counts: self.counts[i as usize],
+            lower,
         }
     }
 }
@@ -929,6 +1021,7 @@ impl CtxModel {
             index: FxHashMap::default(),
             dists: Vec::new(),
             log_p: Vec::new(),
+            counts: Vec::new(),
             single: Vec::new(),
             deterministic: false,
         };
@@ -969,6 +1062,7 @@ impl CtxModel {
                 model.index.insert(lk, model.dists.len() as u32);
                 model.dists.push(d);
                 model.log_p.push(d.map(f64::ln));
+                model.counts.push(counts);
                 model
                     .single
                     .push(counts.iter().filter(|&&n| n > 0).count() == 1);
@@ -1206,8 +1300,16 @@ pub(crate) struct CtxFileParams {
     folds: u8,
     max_features: u8,
     min_gain: f64,
+    /// Absent in files written before prequential scoring: those read as `true`, the default (the
+    /// counts are the same; only the scoring differs).
+    #[serde(default = "adaptive_default")]
+    adaptive: bool,
     shape: Vec<String>,
     heldout: Vec<f64>,
+}
+
+fn adaptive_default() -> bool {
+    CtxParams::default().adaptive
 }
 
 /// The model file's `counts`: `[[feature values in shape order], [C(c, y) per action of the
@@ -1234,6 +1336,7 @@ impl StoredModel for CtxModel {
                 folds: self.params.folds,
                 max_features: self.params.max_features,
                 min_gain: self.params.min_gain,
+                adaptive: self.params.adaptive,
                 shape: self
                     .selection
                     .shape
@@ -1266,6 +1369,7 @@ impl StoredModel for CtxModel {
             folds: p.folds,
             max_features: p.max_features,
             min_gain: p.min_gain,
+            adaptive: p.adaptive,
         };
         params.check_settings().map_err(|e| e.to_string())?;
         let shape = p

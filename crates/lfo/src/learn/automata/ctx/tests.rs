@@ -182,6 +182,73 @@ fn witten_bell_over_the_lattice_by_hand() {
 }
 
 #[test]
+fn prequential_scoring_by_hand() {
+    // The training of `witten_bell_over_the_lattice_by_hand`: (1,U) (1,U) (1,D) (2,L), shape
+    // (y1, x0); the test trace meets contexts again.
+    let sel = Selection {
+        shape: vec![f("y1"), f("x0")],
+        heldout: vec![],
+    };
+    let train = [trace(&[(1, U), (1, U), (1, D), (2, L)])];
+    let fit = |adaptive| {
+        CtxParams {
+            adaptive,
+            ..CtxParams::new(MemoryModel::MODEL3)
+        }
+        .fit_selection(&train, "t", sel.clone())
+        .unwrap()
+    };
+    let (adaptive, fixed) = (fit(true), fit(false));
+    let wb = |c: [f64; 5], lower: [f64; 5]| -> [f64; 5] {
+        let n: f64 = c.iter().sum();
+        let t = c.iter().filter(|&&v| v > 0.0).count() as f64;
+        std::array::from_fn(|y| (c[y] + t * lower[y]) / (n + t))
+    };
+    let root = [2.6 / 7.0, 1.6 / 7.0, 1.6 / 7.0, 0.6 / 7.0, 0.6 / 7.0];
+    let y_pad = wb([1.0, 0.0, 0.0, 0.0, 0.0], root);
+    let y_up = wb([1.0, 1.0, 0.0, 0.0, 0.0], root);
+    let y_down = wb([0.0, 0.0, 1.0, 0.0, 0.0], root);
+    let x_1 = wb([2.0, 1.0, 0.0, 0.0, 0.0], root);
+    let lower_u1 = mean_of(&[y_up, x_1]);
+    let test = trace(&[(1, U), (1, U), (1, D), (3, R), (3, R), (3, R), (3, L)]);
+    // (y1, x0) per step: (-,1) (U,1) (U,1) (D,3) (R,3) (R,3) (R,3).
+    let want = [
+        // Seen in training, first time here: as scored statically.
+        wb([1.0, 0.0, 0.0, 0.0, 0.0], mean_of(&[y_pad, x_1]))[0],
+        wb([1.0, 1.0, 0.0, 0.0, 0.0], lower_u1)[0],
+        // (U,1) again: training's U 1, D 1 plus this trace's U 1.
+        wb([2.0, 1.0, 0.0, 0.0, 0.0], lower_u1)[1],
+        // (D,3): x0 = 3 unseen, so its back-off; first time here.
+        mean_of(&[y_down, root])[3],
+        // (R,3): unseen in every sub-shape, the root; then this trace's own R 1, R 2.
+        root[3],
+        wb([0.0, 0.0, 0.0, 1.0, 0.0], root)[3],
+        wb([0.0, 0.0, 0.0, 2.0, 0.0], root)[2],
+    ];
+    let steps = adaptive.step_log_probs(&test);
+    for (t, (&got, &p)) in steps.iter().zip(&want).enumerate() {
+        assert!((got - p.ln()).abs() < 1e-12, "step {t}: {got} != ln {p}");
+    }
+    close(
+        adaptive.score(&test).log_prob,
+        want.iter().map(|p| p.ln()).sum(),
+    );
+    // Without `adaptive`, a repeat scores as its first time.
+    let fixed_steps = fixed.step_log_probs(&test);
+    close(
+        fixed_steps[2],
+        wb([1.0, 1.0, 0.0, 0.0, 0.0], lower_u1)[1].ln(),
+    );
+    close(fixed_steps[5], root[3].ln());
+    for t in [0, 1, 3, 4] {
+        close(fixed_steps[t], steps[t]);
+    }
+    // A repeat in a context training saw many times barely moves; in one it never saw, the
+    // trace's own evidence takes over: the third R in (R,3) is already (2 + 1/5-ish) / 3.
+    assert!(steps[5] > fixed_steps[5]);
+}
+
+#[test]
 fn heldout_of_the_empty_shape_by_hand() {
     // Two traces, so two folds, each trace its own. A: U U D; B: U L.
     let a = trace(&[(0, U), (0, U), (0, D)]);
@@ -245,7 +312,12 @@ fn cross_validation_equals_refitting_without_each_fold() {
             )
         })
         .collect();
-    let p = CtxParams::new(MemoryModel::MODEL3);
+    // The selection's criterion scores a held-out step by the other folds' counts alone: the
+    // static scoring, not the prequential one.
+    let p = CtxParams {
+        adaptive: false,
+        ..CtxParams::new(MemoryModel::MODEL3)
+    };
     let model = p.fit(&traces, "rc").unwrap();
     let n: usize = traces.iter().map(Trace::len).sum();
     assert!(!model.shape().is_empty());
@@ -408,6 +480,44 @@ fn check_consistent(m: &CtxModel, t: &Trace) -> std::result::Result<(), TestCase
     Ok(())
 }
 
+/// Checks the prequential scoring of `t` under `m` against the static scoring of the same
+/// counts (`fixed`): every step's distribution sums to 1 with every action positive, the first
+/// step in each context scores as statically, and the score is the sum of the step terms.
+fn check_prequential(
+    m: &CtxModel,
+    fixed: &CtxModel,
+    t: &Trace,
+) -> std::result::Result<(), TestCaseError> {
+    let steps = m.step_log_probs(t);
+    let statics = fixed.step_log_probs(t);
+    let mut h = m.history();
+    let mut met = std::collections::HashSet::new();
+    let mut firsts = Vec::new();
+    for o in &t.observations {
+        h.push_perception(o.perception);
+        firsts.push(met.insert(m.key(&h)));
+        h.push_action(o.action);
+    }
+    let mut checked = Ok(());
+    m.for_each_adaptive_dist(t, |i, d, y| {
+        let total: f64 = d.iter().sum();
+        if (total - 1.0).abs() > 1e-9 || d.iter().any(|&p| p <= 0.0) {
+            checked = Err(TestCaseError::fail(format!("step {i}: {d:?}")));
+        } else if (d[y].ln() - steps[i]).abs() > 1e-12 {
+            checked = Err(TestCaseError::fail(format!("step {i}: not its score")));
+        } else if firsts[i] && (steps[i] - statics[i]).abs() > 1e-9 {
+            checked = Err(TestCaseError::fail(format!(
+                "step {i}: first in its context, {} != static {}",
+                steps[i], statics[i]
+            )));
+        }
+    });
+    checked?;
+    let sum: f64 = steps.iter().sum();
+    prop_assert!((m.score(t).log_prob - sum).abs() < 1e-9 * (1.0 + sum.abs()));
+    Ok(())
+}
+
 fn traces() -> impl proptest::strategy::Strategy<Value = Vec<Trace>> {
     prop::collection::vec(
         prop::collection::vec((0u8..4, 0u8..5), 0..60).prop_map(|v| {
@@ -444,8 +554,11 @@ proptest! {
         };
         prop_assert!(m.shape().len() <= usize::from(p.max_features));
         prop_assert!(m.heldout().windows(2).all(|w| w[1] > w[0]));
+        let fixed = CtxParams { adaptive: false, ..p }.fit(&ts, "p").unwrap();
+        prop_assert_eq!(fixed.shape(), m.shape());
         for t in ts.iter().chain(&test) {
-            check_consistent(&m, t)?;
+            check_consistent(&fixed, t)?;
+            check_prequential(&m, &fixed, t)?;
         }
         // Same data, same seed: the same model.
         let again = p.fit(&ts, "p").unwrap();
@@ -652,8 +765,9 @@ fn own_hidden_state_twins_are_told_apart_on_new_maps() {
         1500,
     );
     eprintln!("own strategies {names:?}: ctx {ctx:?}, transducer {tr:?}");
-    // Measured on these 12 maps: ctx [0.75, 1, 0.92, 1], transducer [0.5, 1, 0.67, 1].
-    assert!(mean(&ctx) >= 0.85, "ctx {ctx:?}");
+    // Measured on these 12 maps: ctx [1, 1, 1, 1] (scored statically [0.75, 1, 0.92, 1]),
+    // transducer [0.5, 1, 0.67, 1].
+    assert!(mean(&ctx) >= 0.95, "ctx {ctx:?}");
     assert!(mean(&ctx) > mean(&tr), "ctx {ctx:?} transducer {tr:?}");
 }
 
@@ -675,13 +789,14 @@ fn thesis_strategies_are_told_apart_on_new_maps() {
         1500,
     );
     eprintln!("thesis six: ctx {ctx:?}, transducer {tr:?}");
-    // Measured on these 12 maps: ctx 0.875 (ZigZag 0.50), transducer 0.78 (ZigZag 0.08).
+    // Measured on these 12 maps: ctx 0.90 (Crash 1.00, ZigZag 0.42; scored statically 0.875,
+    // Crash about 0.75, ZigZag 0.50), transducer 0.78 (Crash 0.58, ZigZag 0.08). Crash is the
+    // prequential scoring's case: a deterministic strategy meeting contexts its training never
+    // showed.
     assert!(mean(&ctx) >= mean(&tr), "ctx {ctx:?} transducer {tr:?}");
     assert!(ctx[4] > tr[4], "zigzag: ctx {ctx:?} transducer {tr:?}");
     assert!(
-        ctx.iter()
-            .enumerate()
-            .all(|(i, &c)| i == 2 || i == 4 || c >= 0.9),
+        ctx.iter().enumerate().all(|(i, &c)| i == 4 || c >= 0.9),
         "{ctx:?}"
     );
 }
@@ -725,6 +840,20 @@ fn model_files_round_trip_byte_identically_and_bad_files_are_errors() {
     .unwrap();
     let text = String::from_utf8(m.to_json().unwrap()).unwrap();
     assert!(text.contains("\"kind\": \"ctx\""), "{text:.400}");
+    // `adaptive` is stored; a file written before it existed reads as the default, `true`.
+    assert!(text.contains("\"adaptive\": true"), "{text:.400}");
+    let as_of = |t: &str| match AnyModel::from_json(t, "m.json").unwrap() {
+        AnyModel::Ctx(c) => c.params().adaptive,
+        _ => panic!("not a ctx model"),
+    };
+    assert!(as_of(&text.replace("\"adaptive\": true,", "")));
+    let fixed_text = text.replace("\"adaptive\": true", "\"adaptive\": false");
+    assert!(!as_of(&fixed_text));
+    let fixed = AnyModel::from_json(&fixed_text, "m.json").unwrap();
+    assert_eq!(
+        String::from_utf8(fixed.to_json().unwrap()).unwrap(),
+        fixed_text
+    );
     let AnyModel::Ctx(model) = &m else {
         panic!("not a ctx model")
     };
@@ -816,9 +945,12 @@ fn counts_and_witten_bell_by_hand_on_a_three_action_schema() {
         shape: vec![f("x0")],
         heldout: vec![],
     };
-    let m = CtxParams::new(MemoryModel::MODEL1)
-        .fit_selection(std::slice::from_ref(&t), "abc", sel)
-        .unwrap();
+    let m = CtxParams {
+        adaptive: false,
+        ..CtxParams::new(MemoryModel::MODEL1)
+    }
+    .fit_selection(std::slice::from_ref(&t), "abc", sel)
+    .unwrap();
     assert_eq!(m.rows.len(), 2);
     assert_eq!(m.rows[0].0, [0]);
     assert_eq!(m.rows[0].1[..3], [2, 1, 0]);
