@@ -835,7 +835,39 @@ impl StepFactors for CtxModel {
 /// counts so far, and the distribution its Witten-Bell backs off to (fixed: the training lattice).
 struct Met {
     counts: Row,
+    /// The sum of `counts` and how many of them are positive (Witten-Bell's `N` and `T`), kept as
+    /// the trace adds to them.
+    total: u64,
+    distinct: u64,
     lower: ActionDist,
+}
+
+impl Met {
+    fn new(counts: Row, lower: ActionDist) -> Met {
+        Met {
+            counts,
+            total: counts.iter().sum(),
+            distinct: counts.iter().filter(|&&c| c > 0).count() as u64,
+            lower,
+        }
+    }
+
+    /// Witten-Bell's `P(y)` over `lower`: the one entry of [`witten_bell`] the step needs.
+    #[inline]
+    fn prob(&self, y: usize) -> f64 {
+        if self.total == 0 {
+            return self.lower[y];
+        }
+        let t = self.distinct as f64;
+        (self.counts[y] as f64 + t * self.lower[y]) / (self.total as f64 + t)
+    }
+
+    #[inline]
+    fn add(&mut self, y: usize) {
+        self.distinct += u64::from(self.counts[y] == 0);
+        self.counts[y] += 1;
+        self.total += 1;
+    }
 }
 
 impl CtxModel {
@@ -866,10 +898,30 @@ impl CtxModel {
     /// Every step by its context's training counts plus the trace's own earlier steps in that
     /// context (the module notes).
     fn for_each_adaptive_log_prob(&self, trace: &Trace, mut f: impl FnMut(usize, f64)) {
-        self.for_each_adaptive_dist(trace, |t, d, y| f(t, d[y].ln()));
+        let mut memo = self.memo();
+        // The contexts met, by key: their entries in `met` (small values keep the map's probes in
+        // cache).
+        let mut index: FxHashMap<u64, u32> = FxHashMap::default();
+        let mut met: Vec<Met> = Vec::new();
+        let mut h = self.history();
+        for (t, o) in trace.observations.iter().enumerate() {
+            h.push_perception(o.perception);
+            let key = self.key(&h);
+            let y = o.action.index();
+            let i = *index.entry(key).or_insert_with(|| {
+                met.push(self.met(key, &mut memo));
+                (met.len() - 1) as u32
+            });
+            let m = &mut met[i as usize];
+            f(t, m.prob(y).ln());
+            m.add(y);
+            h.push_action(o.action);
+        }
     }
 
-    /// Each step's prequential distribution (its first `|Y|` entries) and the observed action.
+    /// Each step's whole prequential distribution (its first `|Y|` entries) and the observed
+    /// action: what the tests hold the one-entry scoring above to.
+    #[cfg(test)]
     fn for_each_adaptive_dist(&self, trace: &Trace, mut f: impl FnMut(usize, &[f64], usize)) {
         let ny = usize::from(self.space.actions);
         let mut memo = self.memo();
@@ -883,7 +935,7 @@ impl CtxModel {
             let m = met.entry(key).or_insert_with(|| self.met(key, &mut memo));
             witten_bell(&m.counts[..ny], &m.lower[..ny], &mut d[..ny]);
             f(t, &d[..ny], y);
-            m.counts[y] += 1;
+            m.add(y);
             h.push_action(o.action);
         }
     }
@@ -895,10 +947,7 @@ impl CtxModel {
         let full = self.masks.len() - 1;
         let ny = usize::from(self.space.actions);
         let Some(&i) = self.index.get(&lattice_key(&self.masks, full, key)) else {
-            return Met {
-                counts: [0; MAX_ACTIONS],
-                lower: self.lookup(key, memo).0,
-            };
+            return Met::new([0; MAX_ACTIONS], self.lookup(key, memo).0);
         };
         let lower = if full == 0 {
             uniform_dist(ny)
@@ -911,10 +960,7 @@ impl CtxModel {
                 .collect();
             combine(&parents, ny)
         };
-        Met {
-            counts: self.counts[i as usize],
-            lower,
-        }
+        Met::new(self.counts[i as usize], lower)
     }
 }
 
