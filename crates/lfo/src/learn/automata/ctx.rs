@@ -898,6 +898,12 @@ impl CtxModel {
     /// Every step by its context's training counts plus the trace's own earlier steps in that
     /// context (the module notes).
     fn for_each_adaptive_log_prob(&self, trace: &Trace, mut f: impl FnMut(usize, f64)) {
+        self.walk_prequential(trace, |t, m, y| f(t, m.prob(y).ln()));
+    }
+
+    /// Follows `trace`, handing `f` each step's context as met so far (training counts plus the
+    /// trace's earlier steps) and the observed action, then adding the step.
+    fn walk_prequential(&self, trace: &Trace, mut f: impl FnMut(usize, &Met, usize)) {
         let mut memo = self.memo();
         // The contexts met, by key: their entries in `met` (small values keep the map's probes in
         // cache).
@@ -913,31 +919,22 @@ impl CtxModel {
                 (met.len() - 1) as u32
             });
             let m = &mut met[i as usize];
-            f(t, m.prob(y).ln());
+            f(t, m, y);
             m.add(y);
             h.push_action(o.action);
         }
     }
 
-    /// Each step's whole prequential distribution (its first `|Y|` entries) and the observed
-    /// action: what the tests hold the one-entry scoring above to.
+    /// Each step's whole prequential distribution (its first `|Y|` entries, by [`witten_bell`])
+    /// and the observed action: what the tests hold the one-entry [`Met::prob`] to.
     #[cfg(test)]
     fn for_each_adaptive_dist(&self, trace: &Trace, mut f: impl FnMut(usize, &[f64], usize)) {
         let ny = usize::from(self.space.actions);
-        let mut memo = self.memo();
-        let mut met: FxHashMap<u64, Met> = FxHashMap::default();
-        let mut h = self.history();
         let mut d = [0.0; MAX_ACTIONS];
-        for (t, o) in trace.observations.iter().enumerate() {
-            h.push_perception(o.perception);
-            let key = self.key(&h);
-            let y = o.action.index();
-            let m = met.entry(key).or_insert_with(|| self.met(key, &mut memo));
+        self.walk_prequential(trace, |t, m, y| {
             witten_bell(&m.counts[..ny], &m.lower[..ny], &mut d[..ny]);
             f(t, &d[..ny], y);
-            m.add(y);
-            h.push_action(o.action);
-        }
+        });
     }
 
     /// A full context's training counts and back-off: for a seen context the mean of its
