@@ -942,22 +942,25 @@ impl CtxModel {
     /// lattice walk with no counts.
     fn met(&self, key: u64, memo: &mut Memo) -> Met {
         let full = self.masks.len() - 1;
+        match self.index.get(&lattice_key(&self.masks, full, key)) {
+            Some(&i) => Met::new(self.counts[i as usize], self.back_off(full, key)),
+            None => Met::new([0; MAX_ACTIONS], self.lookup(key, memo).0),
+        }
+    }
+
+    /// What a seen context of sub-shape `a` (its key, or any full key holding it) backs off to:
+    /// the uniform for the empty sub-shape, else the mean of its parents' stored distributions
+    /// (each parent drops one feature, and is seen since the context is).
+    fn back_off(&self, a: usize, key: u64) -> ActionDist {
         let ny = usize::from(self.space.actions);
-        let Some(&i) = self.index.get(&lattice_key(&self.masks, full, key)) else {
-            return Met::new([0; MAX_ACTIONS], self.lookup(key, memo).0);
-        };
-        let lower = if full == 0 {
-            uniform_dist(ny)
-        } else {
-            let parents: Vec<ActionDist> = (0..self.selection.shape.len())
-                .map(|b| {
-                    self.dists
-                        [self.index[&lattice_key(&self.masks, full & !(1 << b), key)] as usize]
-                })
-                .collect();
-            combine(&parents, ny)
-        };
-        Met::new(self.counts[i as usize], lower)
+        if a == 0 {
+            return uniform_dist(ny);
+        }
+        let parents: Vec<ActionDist> = (0..self.selection.shape.len())
+            .filter(|i| a >> i & 1 == 1)
+            .map(|i| self.dists[self.index[&lattice_key(&self.masks, a & !(1 << i), key)] as usize])
+            .collect();
+        combine(&parents, ny)
     }
 }
 
@@ -1076,8 +1079,6 @@ impl CtxModel {
             .iter()
             .map(|(v, _)| pack(v, &model.shifts))
             .collect();
-        let uniform = uniform_dist(ny);
-        let mut parents = Vec::with_capacity(m);
         for a in 0..subsets {
             let mut sums: FxHashMap<u64, Row> = FxHashMap::default();
             for (key, (_, c)) in keys.iter().zip(&model.rows) {
@@ -1091,16 +1092,7 @@ impl CtxModel {
             let mut seen: Vec<(u64, Row)> = sums.into_iter().collect();
             seen.sort_unstable();
             for (lk, counts) in seen {
-                let lower = if a == 0 {
-                    uniform
-                } else {
-                    parents.clear();
-                    for i in (0..m).filter(|i| a >> i & 1 == 1) {
-                        let p = lattice_key(&model.masks, a & !(1 << i), lk);
-                        parents.push(model.dists[model.index[&p] as usize]);
-                    }
-                    combine(&parents, ny)
-                };
+                let lower = model.back_off(a, lk);
                 let d = witten_bell_dist(&counts, &lower, ny);
                 model.index.insert(lk, model.dists.len() as u32);
                 model.dists.push(d);

@@ -243,8 +243,8 @@ fn prequential_scoring_by_hand() {
     for t in [0, 1, 3, 4] {
         close(fixed_steps[t], steps[t]);
     }
-    // A repeat in a context training saw many times barely moves; in one it never saw, the
-    // trace's own evidence takes over: the third R in (R,3) is already (2 + 1/5-ish) / 3.
+    // In a context training never saw, the trace's own evidence takes over: the second R in
+    // (R,3) scores (1 + root(R)) / 2 where the static scoring keeps the root's R.
     assert!(steps[5] > fixed_steps[5]);
 }
 
