@@ -29,6 +29,7 @@ mod output;
 mod print;
 mod recognize;
 mod reproduce;
+mod segment;
 mod simulate;
 mod stdout;
 
@@ -65,6 +66,8 @@ enum Command {
     Evaluate(learn::EvaluateCommand),
     /// Tell which of several trained automata a trace is closest to (behaviour recognition).
     Recognize(recognize::RecognizeArgs),
+    /// Tell which of several trained behaviours was active when (segmentation of a switching agent).
+    Segment(segment::SegmentArgs),
     /// Run one of the thesis's experiments and print its tables beside the thesis's.
     #[command(subcommand)]
     Experiment(experiment::ExperimentCommand),
@@ -114,6 +117,7 @@ fn main() -> ExitCode {
         Command::Validate(args) => simulate::validate(args),
         Command::Experiment(cmd) => experiment::run(cmd),
         Command::Recognize(args) => recognize::run(args),
+        Command::Segment(args) => segment::run(args),
         Command::Train(args) => learn::train_cmd(args),
         Command::Run(args) => learn::run_cmd(args),
         Command::Evaluate(cmd) => learn::evaluate_cmd(cmd),

@@ -48,14 +48,15 @@ fn parse_threshold(s: &str) -> Result<f64, String> {
     }
 }
 
-pub fn run(a: RecognizeArgs) -> Result<()> {
-    let loaded: Vec<AnyModel> = a
-        .models
+/// Loads the candidate models of `recognize` and `segment`: one per behaviour label, each a model
+/// that scores traces, all of one schema.
+pub fn load_candidates(paths: &[PathBuf]) -> Result<Vec<AnyModel>> {
+    let loaded: Vec<AnyModel> = paths
         .iter()
         .map(|p| AnyModel::load(p))
         .collect::<lfo::Result<_>>()?;
     let mut labels: Vec<(&str, &PathBuf)> = Vec::new();
-    for (m, path) in loaded.iter().zip(&a.models) {
+    for (m, path) in loaded.iter().zip(paths) {
         let label = m.label();
         if let Some((_, first)) = labels.iter().find(|(l, _)| *l == label) {
             bail!(
@@ -67,19 +68,45 @@ pub fn run(a: RecognizeArgs) -> Result<()> {
         }
         labels.push((label, path));
     }
-    let mut models: Vec<&dyn SequenceModel> = Vec::new();
-    for (m, path) in loaded.iter().zip(&a.models) {
-        match m.as_sequence_model() {
-            Some(s) => models.push(s),
-            None => bail!(
+    for (m, path) in loaded.iter().zip(paths) {
+        if m.as_sequence_model().is_none() {
+            bail!(
                 "{}: a '{}' model gives no probability to whole traces; recognition needs a model \
                  of one of {}",
                 path.display(),
                 m.kind(),
                 LearnerKind::sequence_learner_names()
-            ),
+            );
         }
     }
+    // Every candidate scores the trace in its own schema: they must share one.
+    let schema = loaded[0].schema();
+    for (m, path) in loaded.iter().zip(paths).skip(1) {
+        if let Some(d) = schema.difference(&m.schema()) {
+            bail!(
+                "{} and {} were trained on different schemas: {}",
+                paths[0].display(),
+                path.display(),
+                d.replace("the trace's schema", "the second's schema")
+                    .replace("the model's", "the first's")
+            );
+        }
+    }
+    Ok(loaded)
+}
+
+/// The candidates as sequence models ([`load_candidates`] checked that each is one).
+pub fn sequence_models(loaded: &[AnyModel]) -> Vec<&dyn SequenceModel> {
+    loaded
+        .iter()
+        .map(|m| m.as_sequence_model().expect("checked on loading"))
+        .collect()
+}
+
+pub fn run(a: RecognizeArgs) -> Result<()> {
+    let loaded = load_candidates(&a.models)?;
+    let models = sequence_models(&loaded);
+    let schema = loaded[0].schema();
     let setting = DistanceSetting {
         log_base: if a.log_base == "2" {
             LogBase::Two
@@ -92,19 +119,6 @@ pub fn run(a: RecognizeArgs) -> Result<()> {
             Divisor::Observations
         },
     };
-    // Every candidate scores the trace in its own schema: they must share one.
-    let schema = loaded[0].schema();
-    for (m, path) in loaded.iter().zip(&a.models).skip(1) {
-        if let Some(d) = schema.difference(&m.schema()) {
-            bail!(
-                "{} and {} were trained on different schemas: {}",
-                a.models[0].display(),
-                path.display(),
-                d.replace("the trace's schema", "the second's schema")
-                    .replace("the model's", "the first's")
-            );
-        }
-    }
     let name = a.models[0].display().to_string();
     let options = a.schema.options(Some((&schema, &name)))?;
     let report = read_trace_file(&a.trace, &options)?;

@@ -25,6 +25,10 @@ pub struct ReproduceArgs {
     /// A quick first look: 2 + 12 random maps, 500 observations per trace.
     #[arg(long)]
     quick: bool,
+    /// Override the config's strategies: `all` (every registered one), `thesis` (its six, the
+    /// default) or names separated by commas (`walk,spiral,roomba`).
+    #[arg(long)]
+    strategies: Option<String>,
     /// Override the config's master seed.
     #[arg(long)]
     seed: Option<u64>,
@@ -81,6 +85,10 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
         }
         None => ReproduceConfig::default(),
     };
+    if let Some(list) = &a.strategies {
+        config.protocol.strategies = lfo::agents::StrategyKind::parse_list(list)
+            .with_context(|| format!("--strategies '{list}'"))?;
+    }
     let what = describe(&config, a.config.as_deref(), a.quick);
     if a.quick {
         config = config.quick();

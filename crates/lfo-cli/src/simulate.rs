@@ -19,6 +19,11 @@ pub struct SimulateArgs {
     /// Strategy, by name (docs/strategies.md describes them; an unknown name prints the list).
     #[arg(long, default_value = "rnd_walk", conflicts_with = "training_set")]
     strategy: String,
+    /// A behaviour that switches, instead of one strategy: `spiral:300,wall_follow:400,rnd_crash:500`
+    /// runs each strategy (fresh) for its steps in turn, and the trace gets a `behaviour` column
+    /// with the true label of each row (for `lfo segment`). The steps are the schedule's.
+    #[arg(long, conflicts_with_all = ["strategy", "steps", "training_set"])]
+    schedule: Option<String>,
     /// Number of observations to record (written as they are made: any number fits; at most
     /// 10000000 with --png).
     #[arg(long, default_value_t = 1500)]
@@ -63,6 +68,9 @@ pub fn run(a: SimulateArgs) -> Result<()> {
         return training_set(&a);
     }
     let map = load_map(&a.map)?;
+    if let Some(text) = &a.schedule {
+        return scheduled(&a, &map, &lfo::agents::Schedule::parse(text)?);
+    }
     let kind: StrategyKind = a.strategy.parse()?;
     let mut outputs = Outputs::new(existing(&a.map));
     outputs.declare(&a.out)?;
@@ -111,6 +119,45 @@ pub fn run(a: SimulateArgs) -> Result<()> {
             Sensor::Bits4 => String::new(),
             s => format!(", sensor {s}"),
         }
+    );
+    Ok(())
+}
+
+/// `simulate --schedule`: the switching agent's trace, in memory (a schedule is as long as its parts),
+/// labelled row by row.
+fn scheduled(a: &SimulateArgs, map: &Map, schedule: &lfo::agents::Schedule) -> Result<()> {
+    let mut outputs = Outputs::new(existing(&a.map));
+    outputs.declare(&a.out)?;
+    if let Some(path) = &a.png {
+        outputs.declare(path)?;
+        crate::check_drawable(map, schedule.steps())?;
+    }
+    let sensing = Sensing {
+        acts_on: Sensor::Bits4,
+        records: a.sensor,
+    };
+    let mut agent = schedule.agent(a.seed);
+    let trace = record_sensing(map, &mut agent, sensing, a.start, schedule.steps(), a.seed)?
+        .scheduled(schedule);
+    outputs.stage(stage_traces(&a.out, std::slice::from_ref(&trace))?);
+    if let Some(png) = &a.png {
+        let title = format!("schedule on {}, {} steps", map.name(), trace.len());
+        let path = trace.positions.as_deref();
+        let figure = lfo::report::plot::map_figure(map, path, &title)?;
+        outputs.stage_bytes(png, &figure.png)?;
+    }
+    outputs.commit()?;
+    eprintln!(
+        "wrote {} ({} observations on {}: {})",
+        a.out.display(),
+        trace.len(),
+        map.name(),
+        schedule
+            .parts()
+            .iter()
+            .map(|(k, n)| format!("{k} {n}"))
+            .collect::<Vec<_>>()
+            .join(", ")
     );
     Ok(())
 }

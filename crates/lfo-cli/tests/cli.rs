@@ -482,7 +482,7 @@ fn quick_reproduction_is_complete_and_thread_count_free() {
     }
     let r: serde_json::Value = serde_json::from_slice(&a).unwrap();
     let runs = r["recognition"]["runs"].as_array().unwrap();
-    let strategies = lfo::agents::StrategyKind::all().len();
+    let strategies = lfo::agents::StrategyKind::thesis().len();
     // Every sequence learner on Models 1-3, plus the thesis-compatible PFA on each.
     let learners = lfo::learn::LearnerKind::sequence_learners().count();
     assert_eq!(runs.len(), 3 * learners + 3);

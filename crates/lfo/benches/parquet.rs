@@ -15,7 +15,7 @@ const TRACE_ROWS: usize = 250_000;
 
 fn traces() -> Vec<Trace> {
     let maps = training_maps();
-    let kinds = StrategyKind::all();
+    let kinds = StrategyKind::thesis();
     (0..ROWS / TRACE_ROWS)
         .map(|i| {
             let map = &maps[i % maps.len()];

@@ -55,7 +55,7 @@ fn big_memory() {
     let maps = training_maps();
     let traces: Vec<Trace> = (0..10)
         .map(|i| {
-            let kind = StrategyKind::all()[i % StrategyKind::all().len()];
+            let kind = StrategyKind::thesis()[i % StrategyKind::thesis().len()];
             let map = &maps[i % maps.len()];
             record(map, &mut kind.build(i as u64), None, STEPS, 100 + i as u64).expect("record")
         })

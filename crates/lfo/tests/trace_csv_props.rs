@@ -45,6 +45,7 @@ fn trace(with_positions: bool) -> impl Strategy<Value = Trace> {
                     episode,
                     strategy,
                     map,
+                    behaviour: Vec::new(),
                 },
             },
         )

@@ -7,6 +7,7 @@
 
 mod context;
 mod policy;
+mod schedule;
 mod strategies;
 
 pub use context::{
@@ -14,9 +15,10 @@ pub use context::{
     MAX_TABLE_BITS, MemoryModel, NO_ACTION, NO_PERCEPTION, PERCEPTION_BITS,
 };
 pub use policy::{Behaviour, Policy, PolicyAgent, sample};
+pub use schedule::{Schedule, ScheduledAgent};
 pub use strategies::{
-    ActionSet, BehaviourType, Crash, RndCrash, RndWalk, Rule, RuleAgent, StrategyInfo,
-    StrategyKind, Walk, ZigZag,
+    ActionSet, BehaviourType, Crash, Drift, Hand, RndCrash, RndWalk, Roomba, RoombaMode, Rule,
+    RuleAgent, Spiral, StrategyInfo, StrategyKind, Walk, WallFollow, ZigZag,
 };
 
 use crate::world::{Action, MAX_ACTIONS, Perception};

@@ -4,9 +4,14 @@
 
 mod cloning;
 mod recognition;
+mod segment;
 
 pub use cloning::{Accuracy, follow_log_probs, mc_distance, predictive_accuracy};
 pub use recognition::{
     DistanceSetting, Divisor, LogBase, OnlineRecognition, Recognition, distance,
     for_each_posterior, online_recognition, recognize,
+};
+pub use segment::{
+    Segment, SegmentSettings, Segmentation, Switch, boundary_f1, frame_accuracy, segment,
+    segment_emissions,
 };

@@ -859,7 +859,7 @@ mod tests {
             assert_eq!(acc.rows().last(), Some(&StrategyRow::Mean));
             assert_eq!(acc.cols().last(), Some(&LearnerColumn::Oracle));
             assert_eq!(acc.cols().len(), LearnerKind::ALL.len() + 1);
-            for &k in StrategyKind::all() {
+            for &k in StrategyKind::thesis() {
                 let row = StrategyRow::Strategy(k);
                 let oracle = acc.get(row, LearnerColumn::Oracle).unwrap();
                 if !k.is_stochastic() {

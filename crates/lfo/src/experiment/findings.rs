@@ -425,7 +425,7 @@ mod tests {
         memory: MemoryModel,
         shares: &[(StrategyKind, StrategyKind, f64)],
     ) -> RecognitionRun {
-        let all = StrategyKind::all().to_vec();
+        let all = StrategyKind::thesis().to_vec();
         let confusion: StrategyMatrix = Matrix::from_fn(
             "confusion",
             "classified_as",
@@ -458,7 +458,7 @@ mod tests {
     }
 
     fn results(runs: Vec<RecognitionRun>) -> RecognitionResults {
-        let all = StrategyKind::all().to_vec();
+        let all = StrategyKind::thesis().to_vec();
         let oracle = |name: &str| crate::experiment::OracleConfusion {
             confusion: Matrix::zeros(name, "classified_as", all.clone(), all.clone()),
             confusion_diagonal: 0.0,
@@ -479,7 +479,7 @@ mod tests {
 
     /// A strategy x learner table from `(strategy or None for avg, learner, value)`; NaN elsewhere.
     fn table(cells: &[(Option<StrategyKind>, LearnerKind, f64)]) -> LearnerMatrix {
-        let mut rows: Vec<StrategyRow> = StrategyKind::all()
+        let mut rows: Vec<StrategyRow> = StrategyKind::thesis()
             .iter()
             .copied()
             .map(StrategyRow::Strategy)
@@ -609,7 +609,7 @@ mod tests {
             .iter()
             .enumerate()
             .map(|(i, &m)| {
-                let cells: Vec<_> = StrategyKind::all()
+                let cells: Vec<_> = StrategyKind::thesis()
                     .iter()
                     .zip(&values)
                     .map(|(&k, v)| (Some(k), LearnerKind::Dt, v[i]))

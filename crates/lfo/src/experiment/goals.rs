@@ -9,7 +9,7 @@
 use super::cloning::CloningReport;
 use super::findings::{and_list, pct, two_numbers};
 use super::length::{LearnerSummary, SHORT_TRACE, best_run};
-use super::matrix::{LearnerColumn, LearnerMatrix, StrategyRow};
+use super::matrix::{Key, LearnerColumn, LearnerMatrix, StrategyRow};
 use super::oracle::OracleConfusion;
 use super::recognition::{RecognitionResults, RecognitionRun};
 use crate::agents::MemoryModel;
@@ -26,6 +26,12 @@ pub const SHORT_TRACE_MEAN: f64 = 0.90;
 pub const ACCURACY_GAP: f64 = 0.02;
 /// The best clone's mean Monte Carlo distance may exceed the oracle's by at most this share.
 pub const MC_EXCESS: f64 = 0.10;
+
+/// The best learner's mean diagonal on every registered strategy must reach this (beyond the thesis).
+pub const EXTENDED_RECOGNITION_MEAN: f64 = 0.95;
+/// Segmentation of segments of 200 steps or more: frame accuracy and boundary F1 of the best learner.
+pub const SEGMENT_FRAMES: f64 = 0.95;
+pub const SEGMENT_BOUNDARY_F1: f64 = 0.90;
 
 /// One goal, met or not, with the numbers behind the answer.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -45,6 +51,73 @@ pub fn goals(rec: &RecognitionResults, clo: &CloningReport) -> Vec<GoalCheck> {
         cloning_accuracy(clo),
         cloning_mc_distance(clo),
     ]
+}
+
+/// The goals of the section beyond the thesis (the Roomba's behaviours and segmentation).
+pub fn beyond_goals(b: &super::beyond::BeyondResults) -> Vec<GoalCheck> {
+    let rec = &b.recognition;
+    let text = "Beyond the thesis: the best learner's Testing Group 2 mean diagonal on every \
+                registered strategy is at least 0.95.";
+    let recognition = match best_summary(&rec.summary) {
+        Some((best, tied)) => goal(
+            text,
+            best.confusion_diagonal >= EXTENDED_RECOGNITION_MEAN,
+            format!(
+                "best {} {:.3} ({} strategies); worst {} {}; every learner: {}; the oracle {:.3}",
+                and_list(&tied),
+                best.confusion_diagonal,
+                b.settings.strategies.len(),
+                best.worst_strategy,
+                pct(best.worst_diagonal),
+                all_learners(&rec.summary),
+                rec.oracle.group2.confusion_diagonal
+            ),
+        ),
+        None => goal(text, false, "no learner was run".into()),
+    };
+    let text = "Segmentation: with segments of 200 steps or more, the best learner's frame accuracy \
+                is at least 0.95 and its boundary F1 at least 0.9.";
+    let learners: Vec<&super::beyond::SegmentationRow> = b
+        .segmentation
+        .iter()
+        .filter(|r| r.learner != LearnerColumn::Oracle.label())
+        .collect();
+    let best =
+        learners
+            .iter()
+            .copied()
+            .fold(
+                None,
+                |best: Option<&super::beyond::SegmentationRow>, r| match best {
+                    Some(b) if b.long.frame_accuracy >= r.long.frame_accuracy => Some(b),
+                    _ => Some(r),
+                },
+            );
+    let oracle = b
+        .segmentation
+        .iter()
+        .find(|r| r.learner == LearnerColumn::Oracle.label());
+    let segmentation = match best {
+        Some(r) => goal(
+            text,
+            r.long.frame_accuracy >= SEGMENT_FRAMES && r.long.boundary_f1 >= SEGMENT_BOUNDARY_F1,
+            format!(
+                "best {}: frame accuracy {:.3}, boundary F1 {:.3} (segments of 100 steps or more: \
+                 {:.3}, {:.3}); the oracle {}",
+                r.learner,
+                r.long.frame_accuracy,
+                r.long.boundary_f1,
+                r.mixed.frame_accuracy,
+                r.mixed.boundary_f1,
+                oracle.map_or("not run".into(), |o| format!(
+                    "{:.3}, {:.3}",
+                    o.long.frame_accuracy, o.long.boundary_f1
+                ))
+            ),
+        ),
+        None => goal(text, false, "no learner was run".into()),
+    };
+    vec![recognition, segmentation]
 }
 
 impl RecognitionResults {
@@ -359,7 +432,7 @@ mod tests {
 
     /// An oracle whose diagonal is 1 but for ZigZag's `zigzag`.
     fn oracle(zigzag: f64) -> OracleConfusion {
-        let all = StrategyKind::all().to_vec();
+        let all = StrategyKind::thesis().to_vec();
         let confusion: StrategyMatrix =
             Matrix::from_fn("o", "classified_as", all.clone(), all, |r, c| {
                 match (r == c, c == StrategyKind::ZIGZAG) {
@@ -441,7 +514,7 @@ mod tests {
     /// A default-setting run whose confusion diagonal is `diag` per strategy (the rest off the
     /// diagonal).
     fn run(kind: LearnerKind, diag: &[(StrategyKind, f64)]) -> RecognitionRun {
-        let all = StrategyKind::all().to_vec();
+        let all = StrategyKind::thesis().to_vec();
         let confusion: StrategyMatrix =
             Matrix::from_fn("c", "classified_as", all.clone(), all.clone(), |r, c| {
                 if r == c {

@@ -2,6 +2,7 @@
 //! test sets, train, evaluate, and return typed results (matrices indexed by strategy, learner,
 //! reading...) beside the thesis's; the report and the CLI render them as tables.
 
+mod beyond;
 mod check;
 mod cloning;
 mod findings;
@@ -15,6 +16,10 @@ mod reproduce;
 mod sensors;
 mod thesis;
 
+pub use beyond::{
+    BOUNDARY_TOLERANCE, BeyondResults, BeyondSettings, SegmentationRow, SegmentationScores,
+    run_beyond,
+};
 pub use cloning::{
     CloningReport, CloningResults, CloningRun, CloningSettings, CloningStudy, CloningTimings,
     relative_means, run_cloning,

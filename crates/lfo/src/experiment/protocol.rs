@@ -22,6 +22,10 @@ pub struct Protocol {
     /// Random maps of Testing Group 1 (the thesis: 3) and Group 2 (the thesis: 100).
     pub group1: usize,
     pub group2: usize,
+    /// The strategies trained and tested, in table order (the thesis: its six). A config gives a
+    /// list of names, or one string as `--strategies` takes it: `all`, `thesis`, `walk,spiral`.
+    #[serde(deserialize_with = "strategy_list")]
+    pub strategies: Vec<StrategyKind>,
     /// How the random test maps are drawn. The thesis does not say how many obstacles; we use 300
     /// single cells and 4 rectangles with every free cell reachable (the conformance files' generator).
     pub test_maps: RandomMapParams,
@@ -38,6 +42,7 @@ impl Default for Protocol {
                 .collect(),
             group1: 3,
             group2: 100,
+            strategies: StrategyKind::thesis().to_vec(),
             test_maps: RandomMapParams {
                 obstacles: 300,
                 rects: 4,
@@ -46,6 +51,33 @@ impl Default for Protocol {
             },
         }
     }
+}
+
+/// [`Protocol::strategies`] from a list of names or one string ([`StrategyKind::parse_list`]).
+pub(super) fn strategy_list<'de, D: serde::Deserializer<'de>>(
+    deserializer: D,
+) -> std::result::Result<Vec<StrategyKind>, D::Error> {
+    struct Names;
+    impl<'de> serde::de::Visitor<'de> for Names {
+        type Value = Vec<StrategyKind>;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("a list of strategy names, or \"all\", \"thesis\" or \"a,b,c\"")
+        }
+        fn visit_str<E: serde::de::Error>(self, s: &str) -> std::result::Result<Self::Value, E> {
+            StrategyKind::parse_list(s).map_err(E::custom)
+        }
+        fn visit_seq<A: serde::de::SeqAccess<'de>>(
+            self,
+            mut seq: A,
+        ) -> std::result::Result<Self::Value, A::Error> {
+            let mut out = Vec::new();
+            while let Some(k) = seq.next_element()? {
+                out.push(k);
+            }
+            Ok(out)
+        }
+    }
+    deserializer.deserialize_any(Names)
 }
 
 /// A testing group of random maps.
@@ -77,6 +109,8 @@ impl Protocol {
     pub fn validate(&self) -> Result<()> {
         check::at_least("protocol.steps", self.steps as u64, 2)?;
         check::distinct_non_empty("protocol.training_maps", &self.training_maps)?;
+        let names: Vec<&str> = self.strategies.iter().map(|k| k.name()).collect();
+        check::distinct_non_empty("protocol.strategies", &names)?;
         for name in &self.training_maps {
             check::keyed("protocol.training_maps", crate::world::load_map(name))?;
         }
@@ -116,7 +150,7 @@ impl Protocol {
         steps: usize,
     ) -> Result<Vec<(StrategyKind, Vec<Trace>)>> {
         let maps = self.training_maps()?;
-        StrategyKind::all()
+        self.strategies
             .par_iter()
             .map(|&k| {
                 let traces = sensed_training_traces(k, &maps, steps, self.seed, sensor)?;
@@ -161,7 +195,7 @@ impl Protocol {
             records: sensor,
         };
         let jobs: Vec<(usize, StrategyKind)> = (0..maps.len())
-            .flat_map(|i| StrategyKind::all().iter().map(move |&k| (i, k)))
+            .flat_map(|i| self.strategies.iter().map(move |&k| (i, k)))
             .collect();
         jobs.par_iter()
             .map(|&(i, k)| {

@@ -4,6 +4,7 @@
 //! An experiment is data: [`ReproduceConfig`] (TOML) holds the protocol (maps, seeds, steps), the
 //! recognition settings and the cloning settings. The defaults are the thesis's protocol.
 
+use super::beyond::{BeyondResults, BeyondSettings, run_beyond};
 use super::cloning::{CloningReport, CloningSettings, CloningTimings, run_cloning};
 use super::findings::{Finding, findings};
 use super::goals::{GoalCheck, goals};
@@ -22,6 +23,8 @@ pub struct ReproduceConfig {
     pub recognition: RecognitionSettings,
     pub cloning: CloningSettings,
     pub sensors: SensorSettings,
+    /// Beyond the thesis: every registered strategy, segmentation, the Roomba's modes.
+    pub beyond: BeyondSettings,
 }
 
 impl ReproduceConfig {
@@ -59,12 +62,14 @@ impl ReproduceConfig {
         self.protocol.validate()?;
         self.recognition.validate()?;
         self.cloning.validate()?;
-        self.sensors.validate(&self.protocol)
+        self.sensors.validate(&self.protocol)?;
+        self.beyond.validate()
     }
 
     /// The smaller run of `--quick`: fewer maps, shorter traces.
     pub fn quick(mut self) -> ReproduceConfig {
         self.protocol = super::protocol::quick(self.protocol);
+        self.beyond.traces = self.beyond.traces.min(12);
         self
     }
 }
@@ -97,6 +102,9 @@ pub struct ReproduceResults {
     pub goals: Vec<GoalCheck>,
     /// The sensor study: recognition and cloning with each built-in sensor.
     pub sensors: SensorStudy,
+    /// Beyond the thesis (when enabled).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub beyond: Option<BeyondResults>,
 }
 
 /// Wall-clock seconds of each phase.
@@ -168,8 +176,21 @@ pub fn reproduce(
     )?;
     phase("sensors", &mut timings, t);
 
+    progress.start("beyond");
+    let t = Instant::now();
+    let beyond = run_beyond(
+        &config.beyond,
+        &config.recognition,
+        &config.cloning.learner,
+        p,
+    )?;
+    phase("beyond", &mut timings, t);
+
     let findings = findings(&recognition, &cloning.report);
-    let goals = goals(&recognition, &cloning.report);
+    let mut goals = goals(&recognition, &cloning.report);
+    if let Some(b) = &beyond {
+        goals.extend(super::goals::beyond_goals(b));
+    }
     Ok((
         ReproduceResults {
             tool: "lfo".into(),
@@ -180,6 +201,7 @@ pub fn reproduce(
             findings,
             goals,
             sensors,
+            beyond,
         },
         timings,
     ))

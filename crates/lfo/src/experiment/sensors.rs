@@ -383,7 +383,7 @@ pub fn run_sensor_study(
         recognition,
         learners,
         protocol,
-        strategies: StrategyKind::all().to_vec(),
+        strategies: protocol.strategies.clone(),
     };
     let recognition_steps = protocol.steps;
     let recognition_size = recognition_steps * protocol.training_maps.len();

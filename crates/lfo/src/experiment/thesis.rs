@@ -195,13 +195,13 @@ mod tests {
         for memory in MemoryModel::THESIS {
             for figure in [ThesisFigure::Distance, ThesisFigure::Confusion] {
                 let t = RecognitionThesis::recognition(figure, memory).unwrap();
-                assert_eq!(t.matrix().rows(), StrategyKind::all(), "{t:?}");
+                assert_eq!(t.matrix().rows(), StrategyKind::thesis(), "{t:?}");
                 parsed += 1;
             }
             for figure in [ThesisFigure::Accuracy, ThesisFigure::McDistance] {
                 if let Some(t) = CloningThesis::cloning(figure, memory) {
                     let m = t.matrix();
-                    for &k in StrategyKind::all() {
+                    for &k in StrategyKind::thesis() {
                         assert!(m.row_index(StrategyRow::Strategy(k)).is_some(), "{t:?} {k}");
                     }
                     parsed += 1;

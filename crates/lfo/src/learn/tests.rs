@@ -290,7 +290,7 @@ proptest! {
 fn misrecognised<M: SequenceModel>(fit: impl Fn(&[Trace], &str) -> M) -> Vec<String> {
     let maps = training_maps();
     let map = &maps[1];
-    let models: Vec<M> = StrategyKind::all()
+    let models: Vec<M> = StrategyKind::thesis()
         .iter()
         .map(|k| {
             let tr = record(map, &mut k.build(1), None, 20_000, 11).unwrap();
@@ -298,7 +298,7 @@ fn misrecognised<M: SequenceModel>(fit: impl Fn(&[Trace], &str) -> M) -> Vec<Str
         })
         .collect();
     let mut wrong = Vec::new();
-    for k in StrategyKind::all().iter().filter(|k| k.is_stochastic()) {
+    for k in StrategyKind::thesis().iter().filter(|k| k.is_stochastic()) {
         let fresh = record(map, &mut k.build(2), None, 5_000, 99).unwrap();
         let per_obs: Vec<f64> = models
             .iter()

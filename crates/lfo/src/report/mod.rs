@@ -3,6 +3,7 @@
 //! ([`document`]), the reproduction's report and its result files. It knows tables, maps and the
 //! experiments' results.
 
+mod beyond;
 pub mod document;
 pub mod plot;
 mod reproduction;
@@ -11,9 +12,11 @@ mod sensors;
 mod study;
 mod table;
 
+pub use beyond::{beyond_section, beyond_tables};
 pub use document::{Block, Report, Section, escape_html, to_html, to_markdown, write_report};
 pub use plot::{
     BarSeries, Figure, bar_figure, bars_from_tables, heatmap_figure, line_figure, map_figure,
+    segment_figure,
 };
 pub use reproduction::{reproduction_report, timings_section};
 pub use results::{named_tables, write_results};

@@ -237,6 +237,9 @@ pub fn reproduction_report(r: &ReproduceResults, timings: Option<&Timings>) -> R
     report
         .sections
         .push(super::sensors::sensors_section(&r.sensors)?);
+    if let Some(beyond) = &r.beyond {
+        report.sections.push(super::beyond::beyond_section(beyond));
+    }
     if let Some(t) = timings {
         report.sections.push(timings_section(t));
     }
@@ -328,7 +331,7 @@ fn world_section(b: &mut Builder, r: &ReproduceResults) -> Result<()> {
         p.steps,
         shown.name()
     ));
-    for &k in StrategyKind::all() {
+    for &k in &p.strategies {
         let s = seed::derive(p.seed, &["report", "trajectory", k.name()]);
         let t = record(&shown, &mut k.build(s), None, p.steps, s)?;
         let title = format!("{} on {}", k.title(), shown.name());
@@ -854,7 +857,7 @@ mod tests {
         let (r, md) = quick();
         let v = serde_json::to_value(r).unwrap();
         let rec = &v["recognition"];
-        let strategies = StrategyKind::all().len();
+        let strategies = StrategyKind::thesis().len();
         for g in ["group1", "group2"] {
             let c = &rec["oracle"][g]["confusion"];
             assert_eq!(c["cells"].as_array().unwrap().len(), strategies, "{g}");
@@ -888,7 +891,11 @@ mod tests {
             }
         }
         let goals = v["goals"].as_array().unwrap();
-        assert_eq!(goals.len(), 6);
+        assert_eq!(
+            goals.len(),
+            8,
+            "six of issue 10, two of the section beyond the thesis"
+        );
         assert!(goals.iter().all(|g| g["met"].is_boolean()));
         // Each goal is in the report, with its verdict.
         for g in &r.goals {
@@ -968,7 +975,7 @@ mod tests {
         let timings = &md[md.find("## Timings").unwrap()..];
         assert!(timings.contains("- report: 0.50 s"), "{timings}");
         assert!(
-            timings.contains(" s (data + recognition + cloning + sensors + report)"),
+            timings.contains(" s (data + recognition + cloning + sensors + beyond + report)"),
             "{timings}"
         );
     }

@@ -71,6 +71,9 @@ pub fn named_tables(r: &ReproduceResults) -> Vec<(String, Table)> {
         Table::from(&study.encoding),
     ));
     out.extend(super::sensors::sensor_tables(&r.sensors));
+    if let Some(b) = &r.beyond {
+        out.extend(super::beyond::beyond_tables(b));
+    }
     out
 }
 

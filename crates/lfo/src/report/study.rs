@@ -51,7 +51,7 @@ mod tests {
 
     #[test]
     fn the_study_table_has_a_row_per_strategy_and_the_margin() {
-        let all = StrategyKind::all().to_vec();
+        let all = StrategyKind::thesis().to_vec();
         let study = vec![
             ModelStudy {
                 strategy: StrategyKind::ZIGZAG,

@@ -9,7 +9,7 @@
 //! of its longest episode. The writer formats integers by hand into one buffer for the same reason.
 
 use super::options::{ReadReport, TraceOptions};
-use super::{MapCheck, Observation, Sensing, Trace, TraceMeta, bits4_schema};
+use super::{MapCheck, Observation, Sensing, Span, Trace, TraceMeta, bits4_schema};
 use crate::agents::Strategy;
 use crate::error::{Error, Result};
 use crate::fsio;
@@ -40,6 +40,7 @@ struct Columns {
     strategy: Option<usize>,
     map: Option<usize>,
     episode: Option<usize>,
+    behaviour: Option<usize>,
 }
 
 /// How a row's feature columns become a perception (and its action field an action).
@@ -287,6 +288,7 @@ impl Columns {
             strategy: get("strategy"),
             map: get("map"),
             episode: get("episode"),
+            behaviour: get("behaviour"),
         })
     }
 }
@@ -543,6 +545,7 @@ impl<'m, R: Read> TraceReader<'m, R> {
             episode,
             strategy,
             map,
+            behaviour: Vec::new(),
         };
         if let Some(check) = &mut self.check {
             check.restart();
@@ -772,10 +775,30 @@ impl<'m, R: Read> TraceReader<'m, R> {
                 }
             }
         }
+        if self.columns.behaviour.is_some() {
+            self.push_behaviour(line)?;
+        }
         self.current.observations.push(observation);
         if let (Some(positions), Some(p)) = (&mut self.current.positions, position) {
             positions.push(p);
         }
+        Ok(())
+    }
+
+    /// The row's `behaviour` label: a new span where it differs from the row before. An empty
+    /// field continues the span before it.
+    fn push_behaviour(&mut self, line: usize) -> Result<()> {
+        let i = self.columns.behaviour.expect("asked only with the column");
+        let field = self.record[i].trim_ascii();
+        let spans = &self.current.meta.behaviour;
+        if field.is_empty() || spans.last().is_some_and(|s| s.label.as_bytes() == field) {
+            return Ok(());
+        }
+        let label = self
+            .label(Some(i), "behaviour", line)?
+            .expect("a non-empty field");
+        let start = self.current.observations.len();
+        self.current.meta.behaviour.push(Span { start, label });
         Ok(())
     }
 
@@ -1211,6 +1234,9 @@ struct Layout {
     strategy: bool,
     map: bool,
     episode: bool,
+    /// A `behaviour` label per row, the last column (the others' labels are the same on every row
+    /// of an episode).
+    behaviour: bool,
 }
 
 /// Perceptions of at most this many codes are formatted once, in a table.
@@ -1304,6 +1330,7 @@ impl<'w> RowWriter<'w> {
             (layout.strategy, ",strategy"),
             (layout.map, ",map"),
             (layout.episode, ",episode"),
+            (layout.behaviour, ",behaviour"),
         ] {
             if on {
                 buf.extend_from_slice(name.as_bytes());
@@ -1333,7 +1360,9 @@ impl<'w> RowWriter<'w> {
                 push_field(&mut self.suffix, value);
             }
         }
-        self.suffix.push(b'\n');
+        if !self.layout.behaviour {
+            self.suffix.push(b'\n');
+        }
     }
 
     fn io(&self, cause: std::io::Error) -> Error {
@@ -1345,7 +1374,13 @@ impl<'w> RowWriter<'w> {
 
     /// One row of the current episode; `position` is written when the layout has positions.
     #[inline]
-    fn row(&mut self, step: u64, position: Option<Pos>, o: Observation) -> Result<()> {
+    fn row(
+        &mut self,
+        step: u64,
+        position: Option<Pos>,
+        o: Observation,
+        behaviour: Option<&str>,
+    ) -> Result<()> {
         let buf = &mut self.buf;
         push_uint(buf, step);
         if let (true, Some(p)) = (self.layout.positions, position) {
@@ -1362,6 +1397,11 @@ impl<'w> RowWriter<'w> {
             Some(fields) => fields.push(buf, o),
         }
         buf.extend_from_slice(&self.suffix);
+        if self.layout.behaviour {
+            buf.push(b',');
+            push_field(buf, behaviour.unwrap_or(""));
+            buf.push(b'\n');
+        }
         if buf.len() >= FLUSH_AT {
             self.w.write_all(buf).map_err(|e| self.io(e))?;
             self.buf.clear();
@@ -1382,6 +1422,7 @@ fn write_traces_named(w: &mut dyn Write, traces: &[Trace], file: &str) -> Result
         strategy: traces.iter().any(|t| t.meta.strategy.is_some()),
         map: traces.iter().any(|t| t.meta.map.is_some()),
         episode: traces.len() > 1 || traces.iter().any(|t| t.meta.episode.is_some()),
+        behaviour: traces.iter().any(|t| !t.meta.behaviour.is_empty()),
     };
     let episode_ids: Vec<String> = traces
         .iter()
@@ -1402,15 +1443,28 @@ fn write_traces_named(w: &mut dyn Write, traces: &[Trace], file: &str) -> Result
     let mut rows = RowWriter::new(w, file, layout, schema);
     for (t, id) in traces.iter().zip(&episode_ids) {
         rows.begin(t.meta.strategy.as_deref(), t.meta.map.as_deref(), id);
-        match t.positions.as_deref().filter(|_| layout.positions) {
+        let positions = t.positions.as_deref().filter(|_| layout.positions);
+        if layout.behaviour {
+            let mut span = 0;
+            for (step, o) in t.observations.iter().enumerate() {
+                let spans = &t.meta.behaviour;
+                while span < spans.len() && spans[span].start <= step {
+                    span += 1;
+                }
+                let label = span.checked_sub(1).map(|i| spans[i].label.as_str());
+                rows.row(step as u64, positions.map(|ps| ps[step]), *o, label)?;
+            }
+            continue;
+        }
+        match positions {
             Some(ps) => {
                 for (step, (o, p)) in t.observations.iter().zip(ps).enumerate() {
-                    rows.row(step as u64, Some(*p), *o)?;
+                    rows.row(step as u64, Some(*p), *o, None)?;
                 }
             }
             None => {
                 for (step, o) in t.observations.iter().enumerate() {
-                    rows.row(step as u64, None, *o)?;
+                    rows.row(step as u64, None, *o, None)?;
                 }
             }
         }
@@ -1448,6 +1502,7 @@ impl<'w> RecordingWriter<'w> {
             strategy: true,
             map: true,
             episode: episodes,
+            behaviour: false,
         };
         let schema = match sensing.records {
             Sensor::Bits4 => bits4_schema(),
@@ -1490,7 +1545,7 @@ impl<'w> RecordingWriter<'w> {
         let rows = &mut self.rows;
         super::record_sensed(map, agent, self.sensing, start, steps, seed, |p, o| {
             visit(p);
-            rows.row(step, Some(p), o)?;
+            rows.row(step, Some(p), o, None)?;
             step += 1;
             Ok(())
         })?;

@@ -97,6 +97,25 @@ pub struct TraceMeta {
     pub strategy: Option<String>,
     /// The `map` column's value.
     pub map: Option<String>,
+    /// The `behaviour` column, one label per row, as runs: which behaviour was active when (a
+    /// trace whose agent switched, from `lfo simulate --schedule`). Empty without the column.
+    pub behaviour: Vec<Span>,
+}
+
+/// A run of rows with one `behaviour` label: from step `start` to the next span's start (or the
+/// trace's end).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Span {
+    pub start: usize,
+    pub label: String,
+}
+
+impl TraceMeta {
+    /// The `behaviour` label of step `t`, if the trace has them.
+    pub fn behaviour_at(&self, t: usize) -> Option<&str> {
+        let i = self.behaviour.partition_point(|s| s.start <= t);
+        i.checked_sub(1).map(|i| self.behaviour[i].label.as_str())
+    }
 }
 
 /// A sequence of observations `o_1 .. o_m` of one schema, and the positions they were made at when
@@ -201,7 +220,24 @@ impl Trace {
             episode: episode.map(str::to_owned),
             strategy: strategy.map(str::to_owned),
             map: map.map(str::to_owned),
+            behaviour: std::mem::take(&mut self.meta.behaviour),
         };
+        self
+    }
+
+    /// The same trace with its steps labelled by the schedule that made it (the `behaviour`
+    /// column).
+    pub fn scheduled(mut self, schedule: &crate::agents::Schedule) -> Self {
+        self.meta.behaviour = schedule
+            .starts()
+            .filter(|&(_, start)| start < self.len())
+            .map(|(k, start)| Span {
+                start,
+                label: k.name().to_owned(),
+            })
+            .collect();
+        // Two parts of one strategy in a row are one span.
+        self.meta.behaviour.dedup_by(|b, a| a.label == b.label);
         self
     }
 
@@ -409,6 +445,7 @@ pub fn record_sensing<S: Strategy + ?Sized>(
             episode: None,
             strategy: Some(agent.name().to_owned()),
             map: Some(map.name().to_owned()),
+            behaviour: Vec::new(),
         },
         schema,
     })

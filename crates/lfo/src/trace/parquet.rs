@@ -128,6 +128,7 @@ struct Layout {
     positions: bool,
     strategy: bool,
     map: bool,
+    behaviour: bool,
 }
 
 fn parquet_error(file: &str) -> impl Fn(ParquetError) -> Error + '_ {
@@ -159,6 +160,7 @@ fn write_to(
         positions: traces.iter().any(|t| t.positions.is_some()),
         strategy: traces.iter().any(|t| t.meta.strategy.is_some()),
         map: traces.iter().any(|t| t.meta.map.is_some()),
+        behaviour: traces.iter().any(|t| !t.meta.behaviour.is_empty()),
     };
     let mut fields = vec![column("step", Physical::INT64, false)];
     if layout.episode {
@@ -177,6 +179,10 @@ fn write_to(
     }
     if layout.map {
         fields.push(column("map", Physical::BYTE_ARRAY, true));
+    }
+    if layout.behaviour {
+        // Set on the first row of each span only, null on the rows that continue it.
+        fields.push(column("behaviour", Physical::BYTE_ARRAY, true));
     }
     let message = Type::group_type_builder("lfo_trace")
         .with_fields(fields)
@@ -269,6 +275,8 @@ struct Chunk {
     cols: Vec<i32>,
     /// Definition levels and values of `episode`, `strategy`, `map`.
     labels: [(Vec<i16>, Vec<ByteArray>); 3],
+    /// Definition levels and values of `behaviour`.
+    behaviour: (Vec<i16>, Vec<ByteArray>),
 }
 
 /// Divisor and cardinality of each feature in the mixed radix code (first feature most significant).
@@ -302,6 +310,7 @@ impl Chunk {
             rows: Vec::new(),
             cols: Vec::new(),
             labels: Default::default(),
+            behaviour: Default::default(),
         }
     }
 
@@ -313,7 +322,7 @@ impl Chunk {
         self.position_defs.clear();
         self.rows.clear();
         self.cols.clear();
-        for (defs, values) in &mut self.labels {
+        for (defs, values) in self.labels.iter_mut().chain([&mut self.behaviour]) {
             defs.clear();
             values.clear();
         }
@@ -352,6 +361,20 @@ impl Chunk {
                 defs.push(first);
                 defs.extend(std::iter::repeat_n(0, end - start - 1));
             }
+            if self.layout.behaviour {
+                let (defs, values) = &mut self.behaviour;
+                let spans = &t.meta.behaviour;
+                let mut next = spans.partition_point(|s| s.start < start);
+                for step in start..end {
+                    if next < spans.len() && spans[next].start == step {
+                        values.push(ByteArray::from(spans[next].label.as_str()));
+                        defs.push(1);
+                        next += 1;
+                    } else {
+                        defs.push(0);
+                    }
+                }
+            }
         }
     }
 
@@ -386,6 +409,9 @@ impl Chunk {
         if self.layout.map {
             write_labels(&mut group, map)?;
         }
+        if self.layout.behaviour {
+            write_labels(&mut group, &self.behaviour)?;
+        }
         group.close()?;
         Ok(())
     }
@@ -419,6 +445,7 @@ struct Columns {
     position: Option<(usize, usize)>,
     strategy: Option<usize>,
     map: Option<usize>,
+    behaviour: Option<usize>,
 }
 
 /// One batch of rows, decoded.
@@ -435,6 +462,8 @@ struct Batch {
     cols: Vec<i32>,
     /// Definition levels and values of `episode`, `strategy`, `map`.
     labels: [(Vec<i16>, Vec<ByteArray>); 3],
+    /// Definition levels and values of `behaviour`.
+    behaviour: (Vec<i16>, Vec<ByteArray>),
 }
 
 /// The column readers of the row group being read.
@@ -446,6 +475,7 @@ struct GroupReaders {
     position: Option<(ColumnReader, ColumnReader)>,
     strategy: Option<ColumnReader>,
     map: Option<ColumnReader>,
+    behaviour: Option<ColumnReader>,
     /// Rows of the group not read yet.
     left: usize,
 }
@@ -629,6 +659,7 @@ impl ParquetTraceReader {
             },
             strategy: opt(c.strategy)?,
             map: opt(c.map)?,
+            behaviour: opt(c.behaviour)?,
             left,
         });
         Ok(true)
@@ -739,6 +770,15 @@ impl ParquetTraceReader {
                 }
             }
         }
+        let slot = &mut b.behaviour;
+        slot.0.clear();
+        slot.1.clear();
+        if let Some(reader) = &mut g.behaviour {
+            let got = read_bytes(reader, n, slot).map_err(pq("behaviour"))?;
+            if got != n {
+                return Err(short("behaviour", got));
+            }
+        }
         Ok(n)
     }
 
@@ -755,6 +795,7 @@ impl ParquetTraceReader {
         ];
         let positioned = self.columns.position.is_some();
         let mut label_at = [0usize; 3];
+        let mut behaviour_at = 0usize;
         let mut pos_at = 0usize;
         let mut i = 0;
         while i < n {
@@ -786,6 +827,7 @@ impl ParquetTraceReader {
                         episode,
                         strategy,
                         map,
+                        behaviour: Vec::new(),
                     },
                     first_row: row,
                 });
@@ -832,6 +874,32 @@ impl ParquetTraceReader {
                             LABELS[k]
                         ),
                     ));
+                }
+            }
+            if self.columns.behaviour.is_some() {
+                for k in i..end {
+                    if b.behaviour.0[k] == 0 {
+                        continue;
+                    }
+                    let v = &b.behaviour.1[behaviour_at];
+                    behaviour_at += 1;
+                    let label = std::str::from_utf8(v.data()).map_err(|_| {
+                        Error::in_file(
+                            file,
+                            format!(
+                                "row {}: column 'behaviour' is not UTF-8 text",
+                                self.rows_before + 1 + k as u64
+                            ),
+                        )
+                    })?;
+                    let spans = &mut open.meta.behaviour;
+                    if spans.last().is_none_or(|s| s.label != label) {
+                        let start = open.observations.len() + (k - i);
+                        spans.push(super::Span {
+                            start,
+                            label: label.to_owned(),
+                        });
+                    }
                 }
             }
             open.observations.extend(
@@ -1045,6 +1113,7 @@ fn find_columns(
         position,
         strategy: find("strategy", Physical::BYTE_ARRAY, false)?,
         map: find("map", Physical::BYTE_ARRAY, false)?,
+        behaviour: find("behaviour", Physical::BYTE_ARRAY, false)?,
     })
 }
 

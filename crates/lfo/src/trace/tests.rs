@@ -225,3 +225,48 @@ fn for_each_context_gives_the_windows_contexts_narrow_and_wide() {
     }
     assert!(wide.context_bits() > 64);
 }
+
+/// The `behaviour` column: read as runs (an empty field continues the run before it), written on
+/// every row as the last column, and read back the same, in CSV and in Parquet with row groups that
+/// cut a run.
+#[test]
+fn behaviour_labels_are_runs_and_round_trip() {
+    let text = "step,up,down,left,right,action,behaviour\n\
+                0,1,0,1,0,right,a\n\
+                1,1,0,0,0,right,a\n\
+                2,1,0,0,0,down,\n\
+                3,0,0,0,0,down,b\n\
+                4,0,0,0,0,down,a\n";
+    let t = &read_traces_str(text, "b.csv", None).unwrap()[0];
+    let spans: Vec<(usize, &str)> = t
+        .meta
+        .behaviour
+        .iter()
+        .map(|s| (s.start, s.label.as_str()))
+        .collect();
+    assert_eq!(spans, [(0, "a"), (3, "b"), (4, "a")]);
+    assert_eq!(t.meta.behaviour_at(2), Some("a"));
+    assert_eq!(t.meta.behaviour_at(3), Some("b"));
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("b.csv");
+    write_traces(&csv, std::slice::from_ref(t)).unwrap();
+    let written = std::fs::read_to_string(&csv).unwrap();
+    assert!(written.lines().nth(3).unwrap().ends_with(",a"), "{written}");
+    assert_eq!(&read_traces(&csv, None).unwrap()[0], t);
+    let pq = dir.path().join("b.parquet");
+    super::parquet::write_traces_grouped(&pq, std::slice::from_ref(t), 2).unwrap();
+    assert_eq!(&super::parquet::read_traces(&pq).unwrap()[0], t);
+    // A schedule labels a recording with its parts' strategies.
+    let schedule = crate::agents::Schedule::parse("walk:3,walk:2,crash:4").unwrap();
+    let map = &training_maps()[0];
+    let r = record(map, &mut schedule.agent(1), None, 9, 1)
+        .unwrap()
+        .scheduled(&schedule);
+    let spans: Vec<(usize, &str)> = r
+        .meta
+        .behaviour
+        .iter()
+        .map(|s| (s.start, s.label.as_str()))
+        .collect();
+    assert_eq!(spans, [(0, "walk"), (5, "crash")]);
+}

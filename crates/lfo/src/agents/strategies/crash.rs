@@ -1,7 +1,8 @@
 //! Crash and Rnd Crash: keep going until blocked (thesis type 3, the previous action matters).
 
+use super::rule::clockwise;
 use super::{ActionSet, BehaviourType, Rule, StrategyInfo, StrategyKind};
-use crate::world::{Action, MAX_ACTIONS, Perception};
+use crate::world::{Action, Perception};
 
 pub static CRASH: StrategyInfo = StrategyInfo {
     name: "crash",
@@ -20,21 +21,6 @@ pub static RND_CRASH: StrategyInfo = StrategyInfo {
     twin: Some(StrategyKind::new(&CRASH)),
     build: |seed| RND_CRASH.agent(RndCrash::default(), seed),
 };
-
-/// The move after `a` turning clockwise (up, right, down, left); `right` after any other action.
-#[inline]
-fn clockwise(a: Action) -> Action {
-    // A table rather than a match, for the simulator's loop.
-    const NEXT: [Action; MAX_ACTIONS] = {
-        let mut t = [Action::RIGHT; MAX_ACTIONS];
-        t[Action::UP.index()] = Action::RIGHT;
-        t[Action::RIGHT.index()] = Action::DOWN;
-        t[Action::DOWN.index()] = Action::LEFT;
-        t[Action::LEFT.index()] = Action::UP;
-        t
-    };
-    NEXT[a.index()]
-}
 
 /// Crash: repeat the previous move while it is free; when blocked, turn clockwise to the first free
 /// move. With no previous move (the start, or after a stand) it starts from `right`.
@@ -89,6 +75,13 @@ impl Default for RndCrash {
         RndCrash {
             previous: Action::STAND,
         }
+    }
+}
+
+impl RndCrash {
+    /// Rnd Crash as if its last move was `previous` (the Roomba's bounce mode starts so).
+    pub fn after(previous: Action) -> RndCrash {
+        RndCrash { previous }
     }
 }
 

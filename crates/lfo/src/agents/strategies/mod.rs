@@ -18,13 +18,21 @@
 //! still run through every experiment by making a handle of it with [`StrategyKind::new`].
 
 mod crash;
+mod drift;
+mod roomba;
 mod rule;
+mod spiral;
 mod walk;
+mod wall_follow;
 mod zigzag;
 
 pub use crash::{Crash, RndCrash};
+pub use drift::Drift;
+pub use roomba::{Roomba, RoombaMode};
 pub use rule::{ActionSet, Rule, RuleAgent};
+pub use spiral::Spiral;
 pub use walk::{RndWalk, Walk};
+pub use wall_follow::{Hand, WallFollow};
 pub use zigzag::ZigZag;
 
 use super::Strategy;
@@ -42,7 +50,16 @@ static REGISTRY: &[StrategyKind] = &[
     StrategyKind::RND_CRASH,
     StrategyKind::ZIGZAG,
     StrategyKind::RND_ZIGZAG,
+    StrategyKind::SPIRAL,
+    StrategyKind::RND_SPIRAL,
+    StrategyKind::WALL_FOLLOW,
+    StrategyKind::RND_WALL_FOLLOW,
+    StrategyKind::ROOMBA,
+    StrategyKind::DRIFT,
 ];
+
+/// How many of the registry's first entries are the thesis's strategies.
+const THESIS_COUNT: usize = 6;
 
 /// What the actions of a strategy depend on, in the thesis's terms (Section 2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -104,6 +121,12 @@ impl StrategyKind {
     pub const RND_CRASH: StrategyKind = StrategyKind(&crash::RND_CRASH);
     pub const ZIGZAG: StrategyKind = StrategyKind(&zigzag::ZIGZAG);
     pub const RND_ZIGZAG: StrategyKind = StrategyKind(&zigzag::RND_ZIGZAG);
+    pub const SPIRAL: StrategyKind = StrategyKind(&spiral::SPIRAL);
+    pub const RND_SPIRAL: StrategyKind = StrategyKind(&spiral::RND_SPIRAL);
+    pub const WALL_FOLLOW: StrategyKind = StrategyKind(&wall_follow::WALL_FOLLOW);
+    pub const RND_WALL_FOLLOW: StrategyKind = StrategyKind(&wall_follow::RND_WALL_FOLLOW);
+    pub const ROOMBA: StrategyKind = StrategyKind(&roomba::ROOMBA);
+    pub const DRIFT: StrategyKind = StrategyKind(&drift::DRIFT);
 
     /// A handle on any entry, registered or not (a strategy of a test or of another crate).
     pub const fn new(info: &'static StrategyInfo) -> StrategyKind {
@@ -113,6 +136,21 @@ impl StrategyKind {
     /// Every registered strategy, the thesis's six first in the thesis's order.
     pub fn all() -> &'static [StrategyKind] {
         REGISTRY
+    }
+
+    /// The thesis's six, in the thesis's order: what its protocol trains and tests on.
+    pub fn thesis() -> &'static [StrategyKind] {
+        &REGISTRY[..THESIS_COUNT]
+    }
+
+    /// A set of strategies as the CLI and configs spell it: `all` (the registry), `thesis` (its
+    /// six), or names separated by commas.
+    pub fn parse_list(text: &str) -> Result<Vec<StrategyKind>> {
+        match text.trim() {
+            "all" => Ok(REGISTRY.to_vec()),
+            "thesis" => Ok(StrategyKind::thesis().to_vec()),
+            list => list.split(',').map(|name| name.trim().parse()).collect(),
+        }
     }
 
     /// The registered strategy of that name.

@@ -5,7 +5,7 @@
 //! need it) and lets a strategy follow someone else's trace, because the state update only looks at
 //! the observed `(x, y)`. The simulator's hot path is here too, so it stays table look-ups.
 
-use crate::agents::{ActionDist, Strategy};
+use crate::agents::{ActionDist, Strategy, sample};
 use crate::world::{Action, MAX_ACTIONS, Perception};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -125,12 +125,44 @@ impl ActionSet {
     }
 }
 
-/// A strategy's decision rule: the actions it picks uniformly among, and its state update.
+/// The move after `a` turning clockwise (up, right, down, left); `right` after any other action.
+#[inline]
+pub(super) fn clockwise(a: Action) -> Action {
+    // A table rather than a match, for the simulator's loop.
+    const NEXT: [Action; MAX_ACTIONS] = {
+        let mut t = [Action::RIGHT; MAX_ACTIONS];
+        t[Action::UP.index()] = Action::RIGHT;
+        t[Action::RIGHT.index()] = Action::DOWN;
+        t[Action::DOWN.index()] = Action::LEFT;
+        t[Action::LEFT.index()] = Action::UP;
+        t
+    };
+    NEXT[a.index()]
+}
+
+/// The move after `a` turning counter-clockwise (up, left, down, right); `left` after any other
+/// action.
+#[inline]
+pub(super) fn counter_clockwise(a: Action) -> Action {
+    clockwise(a).opposite()
+}
+
+/// A strategy's decision rule: the actions it picks among (uniformly, unless it says otherwise),
+/// and its state update.
 pub trait Rule: Clone + Send {
-    /// The actions the strategy picks among, uniformly, for perception `x` in the current state.
-    /// Never empty (`stand` alone is the way to do nothing); the registry's tests hold every
-    /// registered rule to this and to never choosing a blocked move.
+    /// The actions the strategy picks among for perception `x` in the current state: uniformly,
+    /// unless [`Rule::weights`] says otherwise. Never empty (`stand` alone is the way to do
+    /// nothing); the registry's tests hold every registered rule to this and to never choosing a
+    /// blocked move.
     fn options(&self, x: Perception) -> ActionSet;
+    /// The probability of each action, for a rule that does not pick uniformly among its
+    /// `options` (one whose randomness changes with time); positive exactly on `options`.
+    /// `None`, the default, means uniform: the thesis's strategies never override it, so their
+    /// inner loop stays the uniform draw.
+    #[inline(always)]
+    fn weights(&self, _x: Perception) -> Option<ActionDist> {
+        None
+    }
     /// The state update after step `(x, y)`.
     fn update(&mut self, x: Perception, y: Action);
     /// Back to the initial state.
@@ -185,6 +217,13 @@ impl<R: Rule> Strategy for RuleAgent<R> {
     // out of line since the loop became generic over sensors.
     #[inline(always)]
     fn step(&mut self, x: Perception) -> Action {
+        if let Some(dist) = self.rule.weights(x) {
+            // One 53-bit uniform number, as `sample` wants it.
+            let u = (self.rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
+            let a = sample(&dist, u);
+            self.rule.update(x, a);
+            return a;
+        }
         let options = self.rule.options(x);
         debug_assert!(!options.is_empty(), "{}: no action to choose", self.name);
         let n = options.len();
@@ -198,7 +237,9 @@ impl<R: Rule> Strategy for RuleAgent<R> {
     }
 
     fn action_probs(&self, x: Perception) -> ActionDist {
-        self.rule.options(x).uniform()
+        self.rule
+            .weights(x)
+            .unwrap_or_else(|| self.rule.options(x).uniform())
     }
 
     fn observe(&mut self, x: Perception, y: Action) {

@@ -460,6 +460,7 @@ fn random_traces() -> impl Strategy<Value = Vec<Trace>> {
                         episode: (i % 2 == 0).then(|| format!("e{i}")),
                         strategy,
                         map,
+                        behaviour: Vec::new(),
                     },
                     schema: schema.clone(),
                 })

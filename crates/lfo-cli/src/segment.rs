@@ -1,0 +1,189 @@
+//! `lfo segment`: which of the given behaviours was active when.
+
+use crate::learn::{SchemaArgs, read_trace_file};
+use crate::recognize::{load_candidates, sequence_models};
+use anyhow::{Result, bail};
+use clap::Args;
+use lfo::agents::Behaviour as _;
+use lfo::eval::{Segment, SegmentSettings, Switch, boundary_f1, frame_accuracy, segment};
+use lfo::trace::Trace;
+use serde_json::json;
+use std::path::PathBuf;
+
+/// Steps a found boundary may be off a true one and still count (boundary F1).
+const TOLERANCE: usize = 10;
+
+#[derive(Args)]
+pub struct SegmentArgs {
+    /// A trained model of a behaviour the agent may switch to (a learner that scores traces);
+    /// give one per behaviour.
+    #[arg(long = "model", required = true)]
+    models: Vec<PathBuf>,
+    /// The trace to segment (CSV or Parquet). Each episode is segmented on its own; a trace with a
+    /// `behaviour` column (`lfo simulate --schedule`) is also scored against it.
+    trace: PathBuf,
+    #[command(flatten)]
+    schema: SchemaArgs,
+    /// Per-step probability that the agent switches behaviour, in (0, 1), or `learn` to fit it to
+    /// the trace (expectation-maximisation).
+    #[arg(long, default_value = "0.001", value_parser = parse_switch)]
+    switch: Switch,
+    /// Weight of a uniform over the actions mixed into each step's probability, in [0, 1): one
+    /// step a model would never take does not rule it out for the rest of the trace.
+    #[arg(long, default_value_t = 0.01)]
+    floor: f64,
+    /// Print one JSON object per episode: {"segments": [{"start", "end", "label", "confidence"}],
+    /// "labels", "posterior" (one row per step), "switch", and with a behaviour column "truth",
+    /// "frame_accuracy", "boundary_f1"}. `end` is exclusive.
+    #[arg(long)]
+    json: bool,
+    /// Draw the trace on its map, coloured by segment, with the labels and the posterior against
+    /// time below, into this PNG file (the trace needs `row,col` positions; one episode).
+    #[arg(long, requires = "map")]
+    png: Option<PathBuf>,
+    /// The map the trace was recorded on (a built-in name or a map file), for --png; the
+    /// positions are checked against it.
+    #[arg(long)]
+    map: Option<String>,
+}
+
+fn parse_switch(s: &str) -> Result<Switch, String> {
+    if s == "learn" {
+        return Ok(Switch::Learned);
+    }
+    match s.parse::<f64>() {
+        Ok(p) if p > 0.0 && p < 1.0 => Ok(Switch::Fixed(p)),
+        _ => Err(format!(
+            "'{s}': expected a probability in (0, 1), e.g. 0.001, or `learn`"
+        )),
+    }
+}
+
+/// The true segments of a trace with a `behaviour` column.
+fn truth(trace: &Trace) -> Option<Vec<Segment>> {
+    let spans = &trace.meta.behaviour;
+    if spans.is_empty() {
+        return None;
+    }
+    Some(
+        spans
+            .iter()
+            .enumerate()
+            .map(|(i, s)| Segment {
+                start: s.start,
+                end: spans.get(i + 1).map_or(trace.len(), |n| n.start),
+                label: s.label.clone(),
+                confidence: 1.0,
+            })
+            .collect(),
+    )
+}
+
+pub fn run(a: SegmentArgs) -> Result<()> {
+    let settings = SegmentSettings {
+        switch: a.switch,
+        floor: a.floor,
+    };
+    settings.validate()?;
+    let loaded = load_candidates(&a.models)?;
+    let models = sequence_models(&loaded);
+    let schema = loaded[0].schema();
+    let name = a.models[0].display().to_string();
+    let mut options = a.schema.options(Some((&schema, &name)))?;
+    let map = a.map.as_deref().map(lfo::world::load_map).transpose()?;
+    let mut outputs = crate::output::Outputs::new(
+        std::iter::once(a.trace.as_path())
+            .chain(a.models.iter().map(PathBuf::as_path))
+            .chain(a.map.as_deref().and_then(crate::output::existing)),
+    );
+    if let (Some(png), Some(map)) = (&a.png, &map) {
+        outputs.declare(png)?;
+        options.map = Some(map);
+    }
+    let traces = read_trace_file(&a.trace, &options)?.traces;
+    if traces.is_empty() {
+        bail!("{}: no observations to segment", a.trace.display());
+    }
+    if a.png.is_some() {
+        if traces.len() != 1 {
+            bail!(
+                "--png draws one trace; {} has {} episodes",
+                a.trace.display(),
+                traces.len()
+            );
+        }
+        if traces[0].positions.is_none() {
+            bail!(
+                "--png: {} has no row,col positions to draw",
+                a.trace.display()
+            );
+        }
+    }
+    for trace in &traces {
+        let s = segment(&models, trace, &settings)?;
+        if let (Some(png), Some(map), Some(positions)) = (&a.png, &map, &trace.positions) {
+            crate::check_drawable(map, trace.len())?;
+            let title = format!("{} segmented on {}", a.trace.display(), map.name());
+            let figure = lfo::report::segment_figure(
+                map,
+                positions,
+                &s.labels,
+                &s.path(),
+                &s.posterior,
+                &title,
+            )?;
+            outputs.stage_bytes(png, &figure.png)?;
+        }
+        let truth = truth(trace);
+        let scores = truth.as_ref().map(|t| {
+            (
+                frame_accuracy(t, &s.segments),
+                boundary_f1(t, &s.segments, TOLERANCE),
+            )
+        });
+        if a.json {
+            let posterior: Vec<&[f64]> = (0..trace.len()).map(|t| s.posterior_at(t)).collect();
+            let mut doc = json!({
+                "segments": s.segments,
+                "labels": s.labels,
+                "posterior": posterior,
+                "switch": s.switch,
+                "observations": trace.len(),
+                "episode": trace.meta.episode,
+            });
+            if let (Some(t), Some((frames, f1))) = (&truth, scores) {
+                doc["truth"] = json!(t);
+                doc["frame_accuracy"] = json!(frames);
+                doc["boundary_f1"] = json!(f1);
+            }
+            println!("{doc}");
+            continue;
+        }
+        if let Some(e) = &trace.meta.episode {
+            println!("episode {e}:");
+        }
+        println!(
+            "{} segments in {} observations (switch probability {:.3e}):",
+            s.segments.len(),
+            trace.len(),
+            s.switch
+        );
+        for seg in &s.segments {
+            println!(
+                "  {:>8} .. {:<8} {:<16} confidence {:.3}",
+                seg.start, seg.end, seg.label, seg.confidence
+            );
+        }
+        if let Some((frames, f1)) = scores {
+            println!(
+                "against the trace's behaviour column: frame accuracy {frames:.3}, boundary F1 \
+                 {f1:.3} (within {TOLERANCE} steps)"
+            );
+        }
+    }
+    outputs.commit()?;
+    if let Some(png) = &a.png {
+        eprintln!("wrote {}", png.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,562 @@
+//! Segmentation: which of several known behaviours was active at each step of a trace.
+//!
+//! A hidden Markov model over the behaviour labels: at each step the agent keeps its behaviour with
+//! probability `1 - switch` and moves to each other one with `switch / (K - 1)`; the emission of a
+//! step under behaviour `k` is `k`'s probability of the observed step in its own context or state
+//! (any [`SequenceModel`]'s [`step_log_probs`](SequenceModel::step_log_probs), or a true strategy
+//! following the trace). Viterbi gives the segments, forward-backward each step's posterior. Both are
+//! `O(T K)`: a switch goes to the other behaviours uniformly, so the best (or the total) over the
+//! predecessors is the stay term against the best (or the sum) of the others, not a `K x K` product.
+//!
+//! Each emission is mixed with a uniform over the actions (weight `floor`): one step a deterministic
+//! behaviour would never take then costs `ln(floor / |Y|)` instead of ruling the behaviour out for the
+//! whole trace, which the true strategies need when a segment starts from another behaviour's state.
+
+use crate::error::{Error, Result};
+use crate::learn::SequenceModel;
+use crate::trace::Trace;
+use serde::{Deserialize, Serialize};
+
+/// How the switch probability is set.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Switch {
+    /// A fixed per-step probability, in (0, 1).
+    Fixed(f64),
+    /// Learned from the trace by expectation-maximisation (Baum-Welch on the one parameter),
+    /// starting from 0.001.
+    Learned,
+}
+
+/// The settings of the segmentation model.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SegmentSettings {
+    pub switch: Switch,
+    /// The weight of the uniform over the actions mixed into each emission, in [0, 1).
+    pub floor: f64,
+}
+
+impl Default for SegmentSettings {
+    fn default() -> Self {
+        SegmentSettings {
+            switch: Switch::Fixed(0.001),
+            floor: 0.01,
+        }
+    }
+}
+
+impl SegmentSettings {
+    pub fn validate(&self) -> Result<()> {
+        if let Switch::Fixed(s) = self.switch
+            && !(s > 0.0 && s < 1.0)
+        {
+            return Err(Error::Invalid(format!(
+                "segment switch: expected a probability in (0, 1), got {s}"
+            )));
+        }
+        if !(self.floor >= 0.0 && self.floor < 1.0) {
+            return Err(Error::Invalid(format!(
+                "segment floor: expected a weight in [0, 1), got {}",
+                self.floor
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// Steps `start..end` (end exclusive) labelled `label`; `confidence` is the mean posterior of the
+/// label over those steps (1 for a true segment).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Segment {
+    pub start: usize,
+    pub end: usize,
+    pub label: String,
+    pub confidence: f64,
+}
+
+/// The answer of [`segment`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Segmentation {
+    /// The behaviours, in the order of the posterior's columns.
+    pub labels: Vec<String>,
+    /// The Viterbi path's runs, in order, covering the trace.
+    pub segments: Vec<Segment>,
+    /// `posterior[t * K + k]`: the probability that behaviour `k` was active at step `t`.
+    pub posterior: Vec<f64>,
+    /// The switch probability used (the learned one with [`Switch::Learned`]).
+    pub switch: f64,
+}
+
+impl Segmentation {
+    /// The posterior over the behaviours at step `t`.
+    pub fn posterior_at(&self, t: usize) -> &[f64] {
+        let k = self.labels.len();
+        &self.posterior[t * k..(t + 1) * k]
+    }
+
+    /// The label index of every step (from the segments).
+    pub fn path(&self) -> Vec<usize> {
+        let mut out = Vec::new();
+        for s in &self.segments {
+            let k = self
+                .labels
+                .iter()
+                .position(|l| *l == s.label)
+                .expect("a segment's label is a behaviour");
+            out.resize(s.end, k);
+        }
+        out
+    }
+}
+
+/// Segments `trace` by the behaviours `models`, each scoring the trace step by step.
+pub fn segment(
+    models: &[&dyn SequenceModel],
+    trace: &Trace,
+    settings: &SegmentSettings,
+) -> Result<Segmentation> {
+    let labels: Vec<String> = models.iter().map(|m| m.label().to_owned()).collect();
+    let emissions: Vec<Vec<f64>> = models.iter().map(|m| m.step_log_probs(trace)).collect();
+    segment_emissions(labels, &emissions, trace.schema.action_count(), settings)
+}
+
+/// The most EM iterations for a learned switch probability, and the change that ends them sooner.
+const EM_ROUNDS: usize = 50;
+const EM_TOLERANCE: f64 = 1e-7;
+/// The range a learned switch probability is kept in: a switch every step at most, and never
+/// exactly 0 (which would forbid every switch).
+const SWITCH_RANGE: (f64, f64) = (1e-9, 0.5);
+
+/// Segments from each behaviour's per-step log-probabilities: `log_probs[k][t]` is
+/// `ln P(o_t | behaviour k)`, `actions` the schema's `|Y|` (the floor's uniform).
+pub fn segment_emissions(
+    labels: Vec<String>,
+    log_probs: &[Vec<f64>],
+    actions: usize,
+    settings: &SegmentSettings,
+) -> Result<Segmentation> {
+    settings.validate()?;
+    let k = labels.len();
+    if k == 0 || k != log_probs.len() {
+        return Err(Error::Invalid(format!(
+            "segmentation needs at least one behaviour and one score row per behaviour, got {k} \
+             labels and {} rows",
+            log_probs.len()
+        )));
+    }
+    if k > usize::from(u16::MAX) {
+        return Err(Error::Invalid(format!(
+            "segmentation takes at most {} behaviours, got {k}",
+            u16::MAX
+        )));
+    }
+    let n = log_probs[0].len();
+    if let Some(row) = log_probs.iter().find(|r| r.len() != n) {
+        return Err(Error::Invalid(format!(
+            "every behaviour scores the same steps: {n} and {} scores",
+            row.len()
+        )));
+    }
+    let log_e = mixed_emissions(log_probs, n, actions.max(1), settings.floor);
+    let scaled = scaled_emissions(&log_e, k);
+    let switch = match settings.switch {
+        Switch::Fixed(s) => s,
+        Switch::Learned => learn_switch(&scaled, k, n),
+    };
+    let path = viterbi(&log_e, k, n, switch);
+    let posterior = forward_backward(&scaled, k, n, switch).0;
+    let mut segments: Vec<Segment> = Vec::new();
+    for (t, &state) in path.iter().enumerate() {
+        match segments.last_mut() {
+            Some(s) if s.label == labels[state] => s.end = t + 1,
+            _ => segments.push(Segment {
+                start: t,
+                end: t + 1,
+                label: labels[state].clone(),
+                confidence: 0.0,
+            }),
+        }
+    }
+    for s in &mut segments {
+        let state = labels.iter().position(|l| *l == s.label).expect("a label");
+        let sum: f64 = (s.start..s.end).map(|t| posterior[t * k + state]).sum();
+        s.confidence = sum / (s.end - s.start) as f64;
+    }
+    Ok(Segmentation {
+        labels,
+        segments,
+        posterior,
+        switch,
+    })
+}
+
+/// `ln((1 - floor) P + floor / |Y|)` per step and behaviour, step-major (`[t * K + k]`). A step no
+/// behaviour gives any probability (possible only with `floor = 0`) tells nothing: all zeros.
+fn mixed_emissions(log_probs: &[Vec<f64>], n: usize, actions: usize, floor: f64) -> Vec<f64> {
+    let k = log_probs.len();
+    let uniform = floor / actions as f64;
+    let mut out = vec![0.0; n * k];
+    for (j, row) in log_probs.iter().enumerate() {
+        for (t, &lp) in row.iter().enumerate() {
+            out[t * k + j] = if floor > 0.0 {
+                ((1.0 - floor) * lp.exp() + uniform).ln()
+            } else {
+                lp
+            };
+        }
+    }
+    for step in out.chunks_exact_mut(k) {
+        if step.iter().all(|v| *v == f64::NEG_INFINITY) {
+            step.fill(0.0);
+        }
+    }
+    out
+}
+
+/// `exp(log_e - max_k log_e)` per step: each step's emissions up to a factor, in (0, 1].
+fn scaled_emissions(log_e: &[f64], k: usize) -> Vec<f64> {
+    let mut out = log_e.to_vec();
+    for step in out.chunks_exact_mut(k) {
+        let max = step.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        for v in step.iter_mut() {
+            *v = (*v - max).exp();
+        }
+    }
+    out
+}
+
+/// The most likely label of every step. Ties keep the behaviour (staying wins over switching) and
+/// then go to the lower index, so the answer is stable.
+fn viterbi(log_e: &[f64], k: usize, n: usize, switch: f64) -> Vec<usize> {
+    if n == 0 {
+        return Vec::new();
+    }
+    let (stay, go) = if k == 1 {
+        (0.0, f64::NEG_INFINITY)
+    } else {
+        ((1.0 - switch).ln(), (switch / (k - 1) as f64).ln())
+    };
+    let mut delta: Vec<f64> = (0..k).map(|j| log_e[j] - (k as f64).ln()).collect();
+    let mut next = vec![0.0; k];
+    let mut back = vec![0u16; n * k];
+    for t in 1..n {
+        // The best and second best of the previous step, for "the best other than j".
+        let (mut b1, mut b2) = (0usize, usize::MAX);
+        for j in 1..k {
+            if delta[j] > delta[b1] {
+                (b2, b1) = (b1, j);
+            } else if b2 == usize::MAX || delta[j] > delta[b2] {
+                b2 = j;
+            }
+        }
+        for j in 0..k {
+            let other = if j == b1 { b2 } else { b1 };
+            let kept = delta[j] + stay;
+            let (score, from) = if other != usize::MAX && delta[other] + go > kept {
+                (delta[other] + go, other)
+            } else {
+                (kept, j)
+            };
+            next[j] = score + log_e[t * k + j];
+            back[t * k + j] = from as u16;
+        }
+        std::mem::swap(&mut delta, &mut next);
+    }
+    let mut state = (0..k).fold(0, |b, j| if delta[j] > delta[b] { j } else { b });
+    let mut path = vec![0; n];
+    for t in (0..n).rev() {
+        path[t] = state;
+        state = usize::from(back[t * k + state]);
+    }
+    path
+}
+
+/// The posterior of every step (`[t * K + k]`), and the expected number of switches (for EM).
+fn forward_backward(scaled: &[f64], k: usize, n: usize, switch: f64) -> (Vec<f64>, f64) {
+    if n == 0 {
+        return (Vec::new(), 0.0);
+    }
+    let (stay, go) = if k == 1 {
+        (1.0, 0.0)
+    } else {
+        (1.0 - switch, switch / (k - 1) as f64)
+    };
+    // Forward, each step normalised to sum 1.
+    let mut alpha = vec![0.0; n * k];
+    alpha[..k].copy_from_slice(&scaled[..k]);
+    normalise(&mut alpha[..k]);
+    for t in 1..n {
+        let (before, now) = alpha.split_at_mut(t * k);
+        let prev = &before[(t - 1) * k..];
+        for j in 0..k {
+            // The previous step sums to 1: the others' share is 1 - prev[j].
+            now[j] = scaled[t * k + j] * (stay * prev[j] + go * (1.0 - prev[j]));
+        }
+        normalise(&mut now[..k]);
+    }
+    // Backward, normalised likewise; the posterior is alpha * beta, normalised. The expected
+    // switches at step t are 1 - P(stay at t), from the same quantities.
+    let mut beta = vec![1.0; k];
+    let mut weighted = vec![0.0; k];
+    let mut switches = 0.0;
+    let mut posterior = alpha.clone();
+    for t in (0..n).rev() {
+        let step = &mut posterior[t * k..(t + 1) * k];
+        for j in 0..k {
+            step[j] *= beta[j];
+        }
+        normalise(step);
+        if t == 0 {
+            break;
+        }
+        for j in 0..k {
+            weighted[j] = scaled[t * k + j] * beta[j];
+        }
+        let total: f64 = weighted.iter().sum();
+        let prev = &alpha[(t - 1) * k..t * k];
+        let (mut kept, mut all) = (0.0, 0.0);
+        for j in 0..k {
+            kept += prev[j] * stay * weighted[j];
+            all += (stay * prev[j] + go * (1.0 - prev[j])) * weighted[j];
+            beta[j] = stay * weighted[j] + go * (total - weighted[j]);
+        }
+        if all > 0.0 {
+            switches += 1.0 - kept / all;
+        }
+        normalise(&mut beta);
+    }
+    (posterior, switches)
+}
+
+/// Baum-Welch on the switch probability alone: the expected switches over the steps, until it
+/// settles.
+fn learn_switch(scaled: &[f64], k: usize, n: usize) -> f64 {
+    if k == 1 || n < 2 {
+        return SWITCH_RANGE.0;
+    }
+    let mut s = 0.001;
+    for _ in 0..EM_ROUNDS {
+        let switches = forward_backward(scaled, k, n, s).1;
+        let next = (switches / (n - 1) as f64).clamp(SWITCH_RANGE.0, SWITCH_RANGE.1);
+        let done = (next - s).abs() < EM_TOLERANCE;
+        s = next;
+        if done {
+            break;
+        }
+    }
+    s
+}
+
+/// Scales `v` to sum 1; a vector of zeros (every behaviour impossible) becomes uniform.
+fn normalise(v: &mut [f64]) {
+    let total: f64 = v.iter().sum();
+    if total > 0.0 && total.is_finite() {
+        for x in v.iter_mut() {
+            *x /= total;
+        }
+    } else {
+        let u = 1.0 / v.len() as f64;
+        v.fill(u);
+    }
+}
+
+/// The share of steps whose label in `found` is the one in `truth` (both cover the same steps).
+pub fn frame_accuracy(truth: &[Segment], found: &[Segment]) -> f64 {
+    let (a, b) = (step_labels(truth), step_labels(found));
+    let n = a.len().min(b.len());
+    if n == 0 {
+        return 1.0;
+    }
+    let right = a.iter().zip(&b).filter(|(x, y)| x == y).count();
+    right as f64 / a.len().max(b.len()) as f64
+}
+
+/// The label of every step covered by `segments`.
+fn step_labels(segments: &[Segment]) -> Vec<&str> {
+    let mut out = Vec::new();
+    for s in segments {
+        out.resize(s.end, s.label.as_str());
+    }
+    out
+}
+
+/// Boundary F1: a found boundary (the start of every segment after the first) matches a true one
+/// within `tolerance` steps, each matched at most once (in order along the trace). 1 when neither
+/// has a boundary.
+pub fn boundary_f1(truth: &[Segment], found: &[Segment], tolerance: usize) -> f64 {
+    let starts = |s: &[Segment]| -> Vec<usize> { s.iter().skip(1).map(|s| s.start).collect() };
+    let (a, b) = (starts(truth), starts(found));
+    if a.is_empty() && b.is_empty() {
+        return 1.0;
+    }
+    let (mut i, mut j, mut matched) = (0, 0, 0usize);
+    while i < a.len() && j < b.len() {
+        if a[i].abs_diff(b[j]) <= tolerance {
+            matched += 1;
+            i += 1;
+            j += 1;
+        } else if a[i] < b[j] {
+            i += 1;
+        } else {
+            j += 1;
+        }
+    }
+    if matched == 0 {
+        return 0.0;
+    }
+    let precision = matched as f64 / b.len() as f64;
+    let recall = matched as f64 / a.len() as f64;
+    2.0 * precision * recall / (precision + recall)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn seg(start: usize, end: usize, label: &str) -> Segment {
+        Segment {
+            start,
+            end,
+            label: label.into(),
+            confidence: 1.0,
+        }
+    }
+
+    /// Two behaviours, `a` (always `up`) and `b` (always `down`), each deterministic; the trace is
+    /// 6 ups then 4 downs. Each model gives its action probability 1 and the other 0.
+    fn two_behaviours() -> Vec<Vec<f64>> {
+        let ups = |up: bool| -> Vec<f64> {
+            (0..10)
+                .map(|t| {
+                    if (t < 6) == up {
+                        0.0
+                    } else {
+                        f64::NEG_INFINITY
+                    }
+                })
+                .collect()
+        };
+        vec![ups(true), ups(false)]
+    }
+
+    #[test]
+    fn a_hand_made_switch_is_found_exactly() {
+        let labels = vec!["a".to_owned(), "b".to_owned()];
+        let s =
+            segment_emissions(labels, &two_behaviours(), 5, &SegmentSettings::default()).unwrap();
+        assert_eq!(s.segments.len(), 2, "{:?}", s.segments);
+        assert_eq!((s.segments[0].start, s.segments[0].end), (0, 6));
+        assert_eq!((s.segments[1].start, s.segments[1].end), (6, 10));
+        assert_eq!(s.segments[1].label, "b");
+        for t in 0..10 {
+            let p = s.posterior_at(t);
+            assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+            assert!(p[usize::from(t >= 6)] > 0.9, "step {t}: {p:?}");
+        }
+        assert_eq!(s.path(), [0, 0, 0, 0, 0, 0, 1, 1, 1, 1]);
+    }
+
+    /// The posterior by hand: two behaviours, two steps, emissions (0.5, 0.25) then (0.5, 0.5),
+    /// switch 0.1, no floor. Forward: a0 = (2/3, 1/3); a1 ∝ (0.5 (0.9 * 2/3 + 0.1 / 3),
+    /// 0.5 (0.9 / 3 + 0.1 * 2/3)) = (19/60, 11/60) / ... = (19/30, 11/30). Backward: b1 = (1, 1),
+    /// b0 = (0.9 * 0.5 + 0.1 * 0.5, same) = equal, so gamma0 = a0. Viterbi: a, a.
+    #[test]
+    fn the_posterior_by_hand() {
+        let lp = vec![
+            vec![0.5f64.ln(), 0.5f64.ln()],
+            vec![0.25f64.ln(), 0.5f64.ln()],
+        ];
+        let settings = SegmentSettings {
+            switch: Switch::Fixed(0.1),
+            floor: 0.0,
+        };
+        let s = segment_emissions(vec!["a".into(), "b".into()], &lp, 5, &settings).unwrap();
+        let close = |x: f64, y: f64| (x - y).abs() < 1e-12;
+        assert!(close(s.posterior_at(0)[0], 2.0 / 3.0), "{:?}", s.posterior);
+        assert!(
+            close(s.posterior_at(1)[0], 19.0 / 30.0),
+            "{:?}",
+            s.posterior
+        );
+        assert_eq!(s.segments.len(), 1);
+        assert_eq!((s.segments[0].start, s.segments[0].end), (0, 2));
+        assert!(close(
+            s.segments[0].confidence,
+            (2.0 / 3.0 + 19.0 / 30.0) / 2.0
+        ));
+    }
+
+    #[test]
+    fn one_behaviour_is_one_segment() {
+        let lp = vec![vec![-1.0, -3.0, f64::NEG_INFINITY, -0.5]];
+        let s =
+            segment_emissions(vec!["only".into()], &lp, 5, &SegmentSettings::default()).unwrap();
+        assert_eq!(s.segments, vec![seg(0, 4, "only")]);
+        assert!(s.posterior.iter().all(|&p| p == 1.0));
+    }
+
+    #[test]
+    fn a_learned_switch_matches_the_number_of_switches() {
+        // Three switches over 4000 steps of two clearly different behaviours.
+        let n = 4000;
+        let side = |t: usize| (t / 1000) % 2;
+        let lp: Vec<Vec<f64>> = (0..2)
+            .map(|k| {
+                (0..n)
+                    .map(|t| {
+                        if side(t) == k {
+                            0.8f64.ln()
+                        } else {
+                            0.2f64.ln()
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let settings = SegmentSettings {
+            switch: Switch::Learned,
+            ..SegmentSettings::default()
+        };
+        let s = segment_emissions(vec!["a".into(), "b".into()], &lp, 5, &settings).unwrap();
+        let expected = 3.0 / (n - 1) as f64;
+        assert!(
+            s.switch > expected / 2.0 && s.switch < expected * 2.0,
+            "{} vs {expected}",
+            s.switch
+        );
+        assert_eq!(s.segments.len(), 4, "{:?}", s.segments);
+    }
+
+    #[test]
+    fn bad_settings_and_shapes_are_refused() {
+        let lp = two_behaviours();
+        let labels = || vec!["a".to_owned(), "b".to_owned()];
+        for (switch, floor) in [(0.0, 0.01), (1.0, 0.01), (0.1, 1.0), (0.1, -0.1)] {
+            let settings = SegmentSettings {
+                switch: Switch::Fixed(switch),
+                floor,
+            };
+            assert!(segment_emissions(labels(), &lp, 5, &settings).is_err());
+        }
+        let short = vec![lp[0].clone(), lp[1][..5].to_vec()];
+        let err = segment_emissions(labels(), &short, 5, &SegmentSettings::default())
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("10 and 5"), "{err}");
+        assert!(segment_emissions(vec![], &[], 5, &SegmentSettings::default()).is_err());
+    }
+
+    #[test]
+    fn frame_accuracy_and_boundary_f1_by_hand() {
+        let truth = [seg(0, 100, "a"), seg(100, 250, "b"), seg(250, 300, "a")];
+        let found = [seg(0, 105, "a"), seg(105, 300, "b")];
+        // steps 100..105 and 250..300 wrong: 55 of 300
+        assert!((frame_accuracy(&truth, &found) - 245.0 / 300.0).abs() < 1e-12);
+        // one of two true boundaries found (100 ~ 105), and the one found is right: P 1, R 1/2
+        assert!((boundary_f1(&truth, &found, 10) - 2.0 / 3.0).abs() < 1e-12);
+        assert_eq!(boundary_f1(&truth, &found, 4), 0.0);
+        assert_eq!(boundary_f1(&truth[..1], &found[..1], 10), 1.0);
+        assert_eq!(frame_accuracy(&truth, &truth), 1.0);
+    }
+}

@@ -1,0 +1,390 @@
+//! Beyond the thesis: its recognition protocol on every registered strategy (the Roomba's
+//! behaviours with the thesis's six), segmentation of agents that switch behaviour, and the
+//! Roomba's own modes recovered by segmentation.
+
+use super::check;
+use super::matrix::{Key, LearnerColumn};
+use super::protocol::Protocol;
+use super::recognition::{
+    RecognitionResults, RecognitionSettings, run_recognition, train_recognisers,
+};
+use crate::agents::{Behaviour, MemoryModel, Roomba, RoombaMode, Rule, Schedule, StrategyKind};
+use crate::error::{Error, Result};
+use crate::eval::{
+    Segment, SegmentSettings, Switch, boundary_f1, follow_log_probs, frame_accuracy, segment,
+    segment_emissions,
+};
+use crate::learn::{AnyModel, LearnerSettings, SequenceModel};
+use crate::seed;
+use crate::trace::{Trace, record};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// Steps a found boundary may be off a true one and still count.
+pub const BOUNDARY_TOLERANCE: usize = 10;
+
+/// What the section runs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BeyondSettings {
+    pub enabled: bool,
+    /// The strategies of the extended recognition: every registered one by default.
+    #[serde(deserialize_with = "super::protocol::strategy_list")]
+    pub strategies: Vec<StrategyKind>,
+    /// The one memory model every learner runs with here (Model 3: two perceptions, one action).
+    pub memory: MemoryModel,
+    /// The behaviours a segmentation schedule draws from: the stationary ones (every registered
+    /// strategy but `roomba` and `drift`, whose rules change with time).
+    #[serde(deserialize_with = "super::protocol::strategy_list")]
+    pub behaviours: Vec<StrategyKind>,
+    /// Switching traces per condition, each on its own random map.
+    pub traces: usize,
+    /// Segments per schedule, drawn uniformly from this range (inclusive).
+    pub segments: (usize, usize),
+    /// Segment lengths of the first condition, drawn uniformly (inclusive).
+    pub lengths: (usize, usize),
+    /// The shortest segment of the second condition ("segments of 200 steps or more"), whose lengths
+    /// are drawn from `long..=lengths.1`.
+    pub long: usize,
+    /// The segmentation model's switch probability and emission floor.
+    pub segment: SegmentSettings,
+}
+
+impl Default for BeyondSettings {
+    fn default() -> Self {
+        let stationary =
+            |k: &&StrategyKind| **k != StrategyKind::ROOMBA && **k != StrategyKind::DRIFT;
+        BeyondSettings {
+            enabled: true,
+            strategies: StrategyKind::all().to_vec(),
+            memory: MemoryModel::MODEL3,
+            behaviours: StrategyKind::all()
+                .iter()
+                .filter(stationary)
+                .copied()
+                .collect(),
+            traces: 100,
+            segments: (3, 6),
+            lengths: (100, 600),
+            long: 200,
+            segment: SegmentSettings {
+                // About one switch per mean segment length (350 steps).
+                switch: Switch::Fixed(0.003),
+                floor: 0.01,
+            },
+        }
+    }
+}
+
+impl BeyondSettings {
+    pub fn validate(&self) -> Result<()> {
+        if !self.enabled {
+            return Ok(());
+        }
+        let names = |v: &[StrategyKind]| v.iter().map(|k| k.name()).collect::<Vec<_>>();
+        check::distinct_non_empty("beyond.strategies", &names(&self.strategies))?;
+        check::distinct_non_empty("beyond.behaviours", &names(&self.behaviours))?;
+        if self.behaviours.len() < 2 {
+            return Err(Error::Invalid(
+                "beyond.behaviours: expected at least 2 behaviours to switch between".into(),
+            ));
+        }
+        check::at_least("beyond.traces", self.traces as u64, 1)?;
+        let (a, b) = self.segments;
+        if a < 1 || a > b {
+            return Err(Error::Invalid(format!(
+                "beyond.segments: expected 1 <= low <= high, got ({a}, {b})"
+            )));
+        }
+        let (a, b) = self.lengths;
+        if a < 1 || a > b || self.long < a || self.long > b {
+            return Err(Error::Invalid(format!(
+                "beyond.lengths and beyond.long: expected 1 <= low <= long <= high, got ({a}, {b}) \
+                 and {}",
+                self.long
+            )));
+        }
+        self.segment
+            .validate()
+            .map_err(|e| Error::Invalid(format!("beyond.{e}")))
+    }
+}
+
+/// The scores of one recogniser on one condition, each the mean over the traces.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SegmentationScores {
+    pub frame_accuracy: f64,
+    pub boundary_f1: f64,
+}
+
+/// One recogniser (a learner's models, or the true strategies) on every condition.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SegmentationRow {
+    /// The learner's name, or `oracle`.
+    pub learner: String,
+    /// Segment lengths from `lengths`.
+    pub mixed: SegmentationScores,
+    /// Segment lengths from `long` up.
+    pub long: SegmentationScores,
+    /// The Roomba's modes (spiral, wall following, bouncing) told apart by the models of
+    /// `spiral`, `wall_follow` and `rnd_crash`, over the Testing Group 2 Roomba traces.
+    pub roomba_frame_accuracy: Option<f64>,
+}
+
+/// Everything the section computed.
+#[derive(Debug, Clone, Serialize)]
+pub struct BeyondResults {
+    pub settings: BeyondSettings,
+    pub recognition: RecognitionResults,
+    pub segmentation: Vec<SegmentationRow>,
+}
+
+/// A switching trace and its true segments.
+struct Switching {
+    trace: Trace,
+    truth: Vec<Segment>,
+}
+
+/// Runs the section on `protocol`'s maps and seed, with `protocol`'s strategies replaced.
+pub fn run_beyond(
+    settings: &BeyondSettings,
+    recognition: &RecognitionSettings,
+    learners: &LearnerSettings,
+    protocol: &Protocol,
+) -> Result<Option<BeyondResults>> {
+    settings.validate()?;
+    if !settings.enabled {
+        return Ok(None);
+    }
+    let mut all = settings.strategies.clone();
+    for &k in &settings.behaviours {
+        if !all.contains(&k) {
+            all.push(k);
+        }
+    }
+    let extended = Protocol {
+        strategies: settings.strategies.clone(),
+        ..protocol.clone()
+    };
+    let data = extended.prepare()?;
+    let rec_settings = RecognitionSettings {
+        memories: vec![settings.memory],
+        thesis_compatible: false,
+        memories_of: Default::default(),
+        ..recognition.clone()
+    };
+    let rec = run_recognition(
+        &rec_settings,
+        learners,
+        &extended,
+        &data.training,
+        &data.group1,
+        &data.group2,
+    )?;
+
+    // The behaviours' training traces (those outside the extended set recorded now).
+    let training = Protocol {
+        strategies: settings.behaviours.clone(),
+        ..protocol.clone()
+    }
+    .training_set()?;
+    let conditions = [
+        switching_traces(settings, protocol, settings.lengths, "mixed")?,
+        switching_traces(
+            settings,
+            protocol,
+            (settings.long, settings.lengths.1),
+            "long",
+        )?,
+    ];
+    let roomba: Vec<(&Trace, Vec<Segment>)> = data
+        .group2
+        .iter()
+        .filter(|t| t.strategy == StrategyKind::ROOMBA)
+        .map(|t| (&t.trace, roomba_modes(&t.trace)))
+        .collect();
+    let roomba_parts = [
+        StrategyKind::SPIRAL,
+        StrategyKind::WALL_FOLLOW,
+        StrategyKind::RND_CRASH,
+    ];
+    let mut rows = Vec::new();
+    for &kind in &rec_settings.kinds {
+        let models = train_recognisers(
+            kind,
+            settings.memory,
+            recognition.alphabet,
+            learners,
+            protocol.seed,
+            &training,
+        )?;
+        let scorers: Vec<&dyn SequenceModel> = sequence(&models);
+        let [mixed, long] = conditions
+            .each_ref()
+            .map(|c| scores(c, |t| segment(&scorers, t, &settings.segment)));
+        let parts: Option<Vec<&dyn SequenceModel>> = roomba_parts
+            .iter()
+            .map(|k| {
+                models
+                    .iter()
+                    .find(|m| m.label() == k.name())
+                    .and_then(AnyModel::as_sequence_model)
+            })
+            .collect();
+        let roomba_frame_accuracy = match parts {
+            Some(parts) if !roomba.is_empty() => Some(roomba_accuracy(&roomba, |t| {
+                segment(&parts, t, &settings.segment)
+            })?),
+            _ => None,
+        };
+        rows.push(SegmentationRow {
+            learner: LearnerColumn::Learner(kind).label(),
+            mixed: mixed?,
+            long: long?,
+            roomba_frame_accuracy,
+        });
+    }
+    // The oracle: the true strategies following the trace, exactly.
+    let oracle = |kinds: &[StrategyKind], t: &Trace| {
+        let labels = kinds.iter().map(|k| k.name().to_owned()).collect();
+        let lp: Vec<Vec<f64>> = kinds
+            .iter()
+            .map(|k| follow_log_probs(&mut *k.build(0), t))
+            .collect();
+        segment_emissions(labels, &lp, t.schema.action_count(), &settings.segment)
+    };
+    let [mixed, long] = conditions
+        .each_ref()
+        .map(|c| scores(c, |t| oracle(&settings.behaviours, t)));
+    let roomba_frame_accuracy = if roomba.is_empty() {
+        None
+    } else {
+        Some(roomba_accuracy(&roomba, |t| oracle(&roomba_parts, t))?)
+    };
+    rows.push(SegmentationRow {
+        learner: LearnerColumn::Oracle.label(),
+        mixed: mixed?,
+        long: long?,
+        roomba_frame_accuracy,
+    });
+    Ok(Some(BeyondResults {
+        settings: settings.clone(),
+        recognition: rec,
+        segmentation: rows,
+    }))
+}
+
+fn sequence(models: &[AnyModel]) -> Vec<&dyn SequenceModel> {
+    models
+        .iter()
+        .map(|m| m.as_sequence_model().expect("checked when trained"))
+        .collect()
+}
+
+/// The traces of one condition: each a schedule of `settings.segments` parts drawn from the
+/// behaviours (never the same twice in a row), lengths from `lengths`, on its own random map.
+fn switching_traces(
+    settings: &BeyondSettings,
+    protocol: &Protocol,
+    lengths: (usize, usize),
+    condition: &str,
+) -> Result<Vec<Switching>> {
+    (0..settings.traces)
+        .into_par_iter()
+        .map(|i| {
+            let id = i.to_string();
+            let s = seed::derive(protocol.seed, &["beyond", "schedule", condition, &id]);
+            let mut rng = ChaCha8Rng::seed_from_u64(s);
+            let n = rng.random_range(settings.segments.0..=settings.segments.1);
+            let mut parts: Vec<(StrategyKind, usize)> = Vec::with_capacity(n);
+            let b = &settings.behaviours;
+            for _ in 0..n {
+                let mut k = b[rng.random_range(0..b.len())];
+                while parts.last().is_some_and(|(p, _)| *p == k) {
+                    k = b[rng.random_range(0..b.len())];
+                }
+                parts.push((k, rng.random_range(lengths.0..=lengths.1)));
+            }
+            let schedule = Schedule::new(parts)?;
+            let map = protocol.test_maps.generate(seed::derive(
+                protocol.seed,
+                &["beyond", "map", condition, &id],
+            ))?;
+            let trace = record(&map, &mut schedule.agent(s), None, schedule.steps(), s)?;
+            let mut truth: Vec<Segment> = Vec::new();
+            for (k, start) in schedule.starts() {
+                if let Some(last) = truth.last_mut() {
+                    last.end = start;
+                }
+                truth.push(Segment {
+                    start,
+                    end: schedule.steps(),
+                    label: k.name().to_owned(),
+                    confidence: 1.0,
+                });
+            }
+            Ok(Switching { trace, truth })
+        })
+        .collect()
+}
+
+/// The mean frame accuracy and boundary F1 of `segmenter` over the traces.
+fn scores(
+    traces: &[Switching],
+    segmenter: impl Fn(&Trace) -> Result<crate::eval::Segmentation> + Sync,
+) -> Result<SegmentationScores> {
+    let each: Vec<(f64, f64)> = traces
+        .par_iter()
+        .map(|s| {
+            let found = segmenter(&s.trace)?.segments;
+            Ok((
+                frame_accuracy(&s.truth, &found),
+                boundary_f1(&s.truth, &found, BOUNDARY_TOLERANCE),
+            ))
+        })
+        .collect::<Result<_>>()?;
+    let n = each.len().max(1) as f64;
+    Ok(SegmentationScores {
+        frame_accuracy: each.iter().map(|e| e.0).sum::<f64>() / n,
+        boundary_f1: each.iter().map(|e| e.1).sum::<f64>() / n,
+    })
+}
+
+/// The Roomba's acting mode at every step of its trace, as segments labelled by the mode's
+/// strategy.
+fn roomba_modes(trace: &Trace) -> Vec<Segment> {
+    let label = |m: RoombaMode| match m {
+        RoombaMode::Spiral => StrategyKind::SPIRAL.name(),
+        RoombaMode::Follow => StrategyKind::WALL_FOLLOW.name(),
+        RoombaMode::Bounce => StrategyKind::RND_CRASH.name(),
+    };
+    let mut rule = Roomba::default();
+    let mut out: Vec<Segment> = Vec::new();
+    for (t, o) in trace.observations.iter().enumerate() {
+        let l = label(rule.acting(o.perception));
+        rule.update(o.perception, o.action);
+        match out.last_mut() {
+            Some(s) if s.label == l => s.end = t + 1,
+            _ => out.push(Segment {
+                start: t,
+                end: t + 1,
+                label: l.to_owned(),
+                confidence: 1.0,
+            }),
+        }
+    }
+    out
+}
+
+fn roomba_accuracy(
+    traces: &[(&Trace, Vec<Segment>)],
+    segmenter: impl Fn(&Trace) -> Result<crate::eval::Segmentation> + Sync,
+) -> Result<f64> {
+    let each: Vec<f64> = traces
+        .par_iter()
+        .map(|(t, truth)| Ok(frame_accuracy(truth, &segmenter(t)?.segments)))
+        .collect::<Result<_>>()?;
+    Ok(each.iter().sum::<f64>() / each.len().max(1) as f64)
+}

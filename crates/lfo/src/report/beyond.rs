@@ -1,0 +1,161 @@
+//! The report's section beyond the thesis: recognition on every registered strategy, segmentation
+//! of switching agents, the Roomba's modes.
+
+use super::Table;
+use super::document::{Block, Section};
+use crate::experiment::{BOUNDARY_TOLERANCE, BeyondResults, Key, LearnerColumn};
+
+/// The section's tables with a file stem for each (`beyond/segmentation`), in a fixed order.
+pub fn beyond_tables(b: &BeyondResults) -> Vec<(String, Table)> {
+    let mut out = vec![
+        ("beyond/recognition".to_owned(), recognition_table(b)),
+        ("beyond/segmentation".to_owned(), segmentation_table(b)),
+        (
+            "beyond/oracle_confusion".to_owned(),
+            Table::from(&b.recognition.oracle.group2.confusion),
+        ),
+    ];
+    if let Some(run) = best_run(b) {
+        out.push((
+            format!("beyond/confusion_{}", run.kind.name()),
+            Table::from(&run.confusion),
+        ));
+    }
+    out
+}
+
+/// Each learner's Group 2 mean diagonal and worst strategy, and the oracle's.
+fn recognition_table(b: &BeyondResults) -> Table {
+    let rec = &b.recognition;
+    let mut rows: Vec<String> = rec
+        .summary
+        .iter()
+        .map(|s| s.learner.name().to_owned())
+        .collect();
+    rows.push(LearnerColumn::Oracle.label());
+    let cells: Vec<Vec<f64>> = rec
+        .summary
+        .iter()
+        .map(|s| vec![s.confusion_diagonal, s.worst_diagonal])
+        .chain(std::iter::once(vec![
+            rec.oracle.group2.confusion_diagonal,
+            f64::NAN,
+        ]))
+        .collect();
+    Table {
+        name: "beyond_recognition".into(),
+        row_title: "learner".into(),
+        rows,
+        cols: vec!["mean diagonal".into(), "worst strategy's share".into()],
+        cells,
+    }
+}
+
+fn segmentation_table(b: &BeyondResults) -> Table {
+    let cells = b
+        .segmentation
+        .iter()
+        .map(|r| {
+            vec![
+                r.mixed.frame_accuracy,
+                r.mixed.boundary_f1,
+                r.long.frame_accuracy,
+                r.long.boundary_f1,
+                r.roomba_frame_accuracy.unwrap_or(f64::NAN),
+            ]
+        })
+        .collect();
+    let (low, high) = b.settings.lengths;
+    Table {
+        name: "beyond_segmentation".into(),
+        row_title: "learner".into(),
+        rows: b.segmentation.iter().map(|r| r.learner.clone()).collect(),
+        cols: vec![
+            format!("frames {low}-{high}"),
+            format!("boundary F1 {low}-{high}"),
+            format!("frames {}-{high}", b.settings.long),
+            format!("boundary F1 {}-{high}", b.settings.long),
+            "Roomba modes, frames".into(),
+        ],
+        cells,
+    }
+}
+
+/// The recognition run of the learner of highest mean diagonal.
+fn best_run(b: &BeyondResults) -> Option<&crate::experiment::RecognitionRun> {
+    let best = b
+        .recognition
+        .summary
+        .iter()
+        .max_by(|x, y| x.confusion_diagonal.total_cmp(&y.confusion_diagonal))?;
+    b.recognition.runs.iter().find(|r| r.kind == best.learner)
+}
+
+pub fn beyond_section(b: &BeyondResults) -> Section {
+    let s = &b.settings;
+    let names: Vec<&str> = s.strategies.iter().map(|k| k.name()).collect();
+    let behaviours: Vec<&str> = s.behaviours.iter().map(|k| k.name()).collect();
+    let mut blocks = vec![Block::Paragraph(format!(
+        "The thesis's future work: the Roomba's own behaviours (docs/strategies.md: the spiral, the \
+         wall follower, their random twins, the mode-switching `roomba`, and `drift`, whose turns \
+         grow random with time) beside the thesis's six, recognised by the thesis's protocol (its \
+         training maps, Testing Group 2), every sequence learner at memory {}: {}.",
+        s.memory,
+        names.join(", ")
+    ))];
+    blocks.push(Block::Table {
+        table: recognition_table(b),
+        digits: 3,
+        caption: "Recognition on every registered strategy: Testing Group 2 mean diagonal".into(),
+    });
+    if let Some(run) = best_run(b) {
+        blocks.push(Block::Table {
+            table: Table::from(&run.confusion),
+            digits: 2,
+            caption: format!(
+                "{}'s confusion on Testing Group 2 (columns: true strategy; rows: answer)",
+                run.kind
+            ),
+        });
+    }
+    blocks.push(Block::Table {
+        table: Table::from(&b.recognition.oracle.group2.confusion),
+        digits: 2,
+        caption:
+            "The oracle's confusion on Testing Group 2 (the true strategies' exact likelihoods)"
+                .into(),
+    });
+    blocks.push(Block::Paragraph(format!(
+        "Segmentation (`lfo segment`): {} traces per condition, each on its own random map, a \
+         schedule of {} to {} segments drawn from {} (never the same twice in a row), segment \
+         lengths {} to {} steps, and a second condition with lengths from {}. Every behaviour has \
+         followed the whole trace, so a segment starts from the state the trace put its strategy \
+         in. A hidden Markov model over the behaviours (switch probability {:?}, emission floor \
+         {}) labels each step; frame accuracy is the share of steps labelled right, boundary F1 \
+         counts a found boundary within {BOUNDARY_TOLERANCE} steps of a true one. The oracle \
+         segments with the true strategies' exact probabilities. The last column: the Roomba's \
+         Testing Group 2 traces segmented by the models of spiral, wall_follow and rnd_crash, \
+         scored against its modes (the bump step belongs to wall following). The oracle is not \
+         exact there: the Roomba's wall following starts at the bump, the registered follower's \
+         state is the one the whole trace gave it.",
+        s.traces,
+        s.segments.0,
+        s.segments.1,
+        behaviours.join(", "),
+        s.lengths.0,
+        s.lengths.1,
+        s.long,
+        s.segment.switch,
+        s.segment.floor,
+    )));
+    blocks.push(Block::Table {
+        table: segmentation_table(b),
+        digits: 3,
+        caption: "Segmentation: mean frame accuracy and boundary F1 per learner (memory as above)"
+            .into(),
+    });
+    Section {
+        title: "Beyond the thesis: the Roomba's behaviours and segmentation".into(),
+        blocks,
+    }
+}
