@@ -49,6 +49,14 @@ fn main() {
     g.bench_function("ctx_scoring_and_hmm_10_behaviours_100k", |b| {
         b.iter(|| black_box(segment(&scorers, &trace, &settings).unwrap()))
     });
+    // The same per observation on a tenth of the trace: its arrays (the emissions, the posterior,
+    // the back-pointers; 18 bytes per step and behaviour) stay in the allocator's reused memory,
+    // where the 100k trace's fresh pages cost page faults on every call.
+    let short: Vec<Vec<f64>> = log_probs.iter().map(|r| r[..STEPS / 10].to_vec()).collect();
+    g.throughput(Throughput::Elements(STEPS as u64 / 10));
+    g.bench_function("hmm_10_behaviours_10k", |b| {
+        b.iter(|| black_box(segment_emissions(labels.clone(), &short, 5, &settings).unwrap()))
+    });
     g.finish();
     c.final_summary();
 }

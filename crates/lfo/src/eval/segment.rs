@@ -158,13 +158,12 @@ pub fn segment_emissions(
             row.len()
         )));
     }
-    let log_e = mixed_emissions(log_probs, n, actions.max(1), settings.floor);
-    let scaled = scaled_emissions(&log_e, k);
+    let scaled = scaled_emissions(log_probs, n, actions.max(1), settings.floor);
     let switch = match settings.switch {
         Switch::Fixed(s) => s,
         Switch::Learned => learn_switch(&scaled, k, n),
     };
-    let path = viterbi(&log_e, k, n, switch);
+    let path = viterbi(&scaled, k, n, switch);
     let posterior = forward_backward(&scaled, k, n, switch).0;
     let mut segments: Vec<Segment> = Vec::new();
     for (t, &state) in path.iter().enumerate() {
@@ -191,75 +190,100 @@ pub fn segment_emissions(
     })
 }
 
-/// `ln((1 - floor) P + floor / |Y|)` per step and behaviour, step-major (`[t * K + k]`). A step no
-/// behaviour gives any probability (possible only with `floor = 0`) tells nothing: all zeros.
-fn mixed_emissions(log_probs: &[Vec<f64>], n: usize, actions: usize, floor: f64) -> Vec<f64> {
+/// Each step's emissions `(1 - floor) P + floor / |Y|`, divided by the step's largest so that they
+/// lie in (0, 1], step-major (`[t * K + k]`). Only ratios within a step matter to the segments and
+/// the posterior, and scaled values let Viterbi and forward-backward run on products with one
+/// `exp` per entry and no logarithm. With `floor = 0` the exponent is shifted by the step's largest
+/// log-probability first, so that steps every behaviour finds unlikely do not underflow; a step no
+/// behaviour gives any probability tells nothing (all ones).
+fn scaled_emissions(log_probs: &[Vec<f64>], n: usize, actions: usize, floor: f64) -> Vec<f64> {
     let k = log_probs.len();
-    let uniform = floor / actions as f64;
-    let mut out = vec![0.0; n * k];
-    for (j, row) in log_probs.iter().enumerate() {
-        for (t, &lp) in row.iter().enumerate() {
-            out[t * k + j] = if floor > 0.0 {
-                ((1.0 - floor) * lp.exp() + uniform).ln()
+    let mut out = Vec::with_capacity(n * k);
+    let mut step = vec![0.0; k];
+    let (keep, uniform) = (1.0 - floor, floor / actions as f64);
+    for t in 0..n {
+        for (v, row) in step.iter_mut().zip(log_probs) {
+            *v = row[t];
+        }
+        if floor > 0.0 {
+            for v in step.iter_mut() {
+                *v = keep * v.exp() + uniform;
+            }
+        } else {
+            let max = step.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            if max == f64::NEG_INFINITY {
+                step.fill(1.0);
             } else {
-                lp
-            };
+                for v in step.iter_mut() {
+                    *v = (*v - max).exp();
+                }
+            }
         }
-    }
-    for step in out.chunks_exact_mut(k) {
-        if step.iter().all(|v| *v == f64::NEG_INFINITY) {
-            step.fill(0.0);
-        }
-    }
-    out
-}
-
-/// `exp(log_e - max_k log_e)` per step: each step's emissions up to a factor, in (0, 1].
-fn scaled_emissions(log_e: &[f64], k: usize) -> Vec<f64> {
-    let mut out = log_e.to_vec();
-    for step in out.chunks_exact_mut(k) {
-        let max = step.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        for v in step.iter_mut() {
-            *v = (*v - max).exp();
-        }
+        let inv = 1.0 / step.iter().copied().fold(0.0, f64::max);
+        out.extend(step.iter().map(|v| v * inv));
     }
     out
 }
 
-/// The most likely label of every step. Ties keep the behaviour (staying wins over switching) and
-/// then go to the lower index, so the answer is stable.
-fn viterbi(log_e: &[f64], k: usize, n: usize, switch: f64) -> Vec<usize> {
+/// The most likely label of every step: max-product on the scaled emissions, each step's scores
+/// divided by their largest (the path does not change, and nothing underflows that could still win).
+/// Ties keep the behaviour (staying wins over switching) and then go to the lower index, so the
+/// answer is stable.
+fn viterbi(scaled: &[f64], k: usize, n: usize, switch: f64) -> Vec<usize> {
     if n == 0 {
         return Vec::new();
     }
     let (stay, go) = if k == 1 {
-        (0.0, f64::NEG_INFINITY)
+        (1.0, 0.0)
     } else {
-        ((1.0 - switch).ln(), (switch / (k - 1) as f64).ln())
+        (1.0 - switch, switch / (k - 1) as f64)
     };
-    let mut delta: Vec<f64> = (0..k).map(|j| log_e[j] - (k as f64).ln()).collect();
+    let mut delta: Vec<f64> = scaled[..k].to_vec();
     let mut next = vec![0.0; k];
     let mut back = vec![0u16; n * k];
     for t in 1..n {
-        // The best and second best of the previous step, for "the best other than j".
-        let (mut b1, mut b2) = (0usize, usize::MAX);
-        for j in 1..k {
-            if delta[j] > delta[b1] {
-                (b2, b1) = (b1, j);
-            } else if b2 == usize::MAX || delta[j] > delta[b2] {
-                b2 = j;
-            }
-        }
-        for j in 0..k {
-            let other = if j == b1 { b2 } else { b1 };
-            let kept = delta[j] + stay;
-            let (score, from) = if other != usize::MAX && delta[other] + go > kept {
-                (delta[other] + go, other)
+        // The best and second best of the previous step, for "the best other than j" (selects
+        // rather than branches: which one wins is noise the branch predictor cannot learn). With
+        // one behaviour the second is never used (`go` is 0).
+        let (mut b1, mut m1, mut b2, mut m2) = (0usize, delta[0], 0usize, f64::NEG_INFINITY);
+        for (j, &v) in delta.iter().enumerate().skip(1) {
+            let better = v > m1;
+            let second = !better && v > m2;
+            b2 = if better {
+                b1
+            } else if second {
+                j
             } else {
-                (kept, j)
+                b2
             };
-            next[j] = score + log_e[t * k + j];
-            back[t * k + j] = from as u16;
+            m2 = if better {
+                m1
+            } else if second {
+                v
+            } else {
+                m2
+            };
+            b1 = if better { j } else { b1 };
+            m1 = if better { v } else { m1 };
+        }
+        let e = &scaled[t * k..(t + 1) * k];
+        let from = &mut back[t * k..(t + 1) * k];
+        let mut top = 0.0f64;
+        for j in 0..k {
+            let (other, best_other) = if j == b1 { (b2, m2) } else { (b1, m1) };
+            let kept = delta[j] * stay;
+            let switched = best_other * go;
+            let switch_wins = switched > kept;
+            let score = if switch_wins { switched } else { kept };
+            next[j] = score * e[j];
+            from[j] = if switch_wins { other } else { j } as u16;
+            top = top.max(next[j]);
+        }
+        if top > 0.0 {
+            let inv = 1.0 / top;
+            for v in next.iter_mut() {
+                *v *= inv;
+            }
         }
         std::mem::swap(&mut delta, &mut next);
     }
@@ -283,24 +307,25 @@ fn forward_backward(scaled: &[f64], k: usize, n: usize, switch: f64) -> (Vec<f64
         (1.0 - switch, switch / (k - 1) as f64)
     };
     // Forward, each step normalised to sum 1.
-    let mut alpha = vec![0.0; n * k];
-    alpha[..k].copy_from_slice(&scaled[..k]);
+    let mut alpha = Vec::with_capacity(n * k);
+    alpha.extend_from_slice(&scaled[..k]);
     normalise(&mut alpha[..k]);
     for t in 1..n {
-        let (before, now) = alpha.split_at_mut(t * k);
-        let prev = &before[(t - 1) * k..];
+        let prev = (t - 1) * k;
         for j in 0..k {
             // The previous step sums to 1: the others' share is 1 - prev[j].
-            now[j] = scaled[t * k + j] * (stay * prev[j] + go * (1.0 - prev[j]));
+            let p = alpha[prev + j];
+            alpha.push(scaled[t * k + j] * (stay * p + go * (1.0 - p)));
         }
-        normalise(&mut now[..k]);
+        normalise(&mut alpha[t * k..]);
     }
-    // Backward, normalised likewise; the posterior is alpha * beta, normalised. The expected
-    // switches at step t are 1 - P(stay at t), from the same quantities.
+    // Backward, normalised likewise; the posterior is alpha * beta, normalised, written over alpha
+    // from the end (step t's alpha is not read again once step t is done). The expected switches
+    // at step t are 1 - P(stay at t), from the same quantities.
     let mut beta = vec![1.0; k];
     let mut weighted = vec![0.0; k];
     let mut switches = 0.0;
-    let mut posterior = alpha.clone();
+    let mut posterior = alpha;
     for t in (0..n).rev() {
         let step = &mut posterior[t * k..(t + 1) * k];
         for j in 0..k {
@@ -314,7 +339,7 @@ fn forward_backward(scaled: &[f64], k: usize, n: usize, switch: f64) -> (Vec<f64
             weighted[j] = scaled[t * k + j] * beta[j];
         }
         let total: f64 = weighted.iter().sum();
-        let prev = &alpha[(t - 1) * k..t * k];
+        let prev = &posterior[(t - 1) * k..t * k];
         let (mut kept, mut all) = (0.0, 0.0);
         for j in 0..k {
             kept += prev[j] * stay * weighted[j];
@@ -352,8 +377,9 @@ fn learn_switch(scaled: &[f64], k: usize, n: usize) -> f64 {
 fn normalise(v: &mut [f64]) {
     let total: f64 = v.iter().sum();
     if total > 0.0 && total.is_finite() {
+        let inv = 1.0 / total;
         for x in v.iter_mut() {
-            *x /= total;
+            *x *= inv;
         }
     } else {
         let u = 1.0 / v.len() as f64;
