@@ -16,7 +16,7 @@ use crate::eval::{
 };
 use crate::learn::{AnyModel, LearnerSettings, SequenceModel};
 use crate::seed;
-use crate::trace::{Trace, record};
+use crate::trace::{Trace, record, training_traces};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -158,12 +158,6 @@ pub fn run_beyond(
     if !settings.enabled {
         return Ok(None);
     }
-    let mut all = settings.strategies.clone();
-    for &k in &settings.behaviours {
-        if !all.contains(&k) {
-            all.push(k);
-        }
-    }
     let extended = Protocol {
         strategies: settings.strategies.clone(),
         ..protocol.clone()
@@ -184,12 +178,17 @@ pub fn run_beyond(
         &data.group2,
     )?;
 
-    // The behaviours' training traces (those outside the extended set recorded now).
-    let training = Protocol {
-        strategies: settings.behaviours.clone(),
-        ..protocol.clone()
-    }
-    .training_set()?;
+    // The behaviours' training traces: the recognition's, and those outside its strategies recorded
+    // now, as the protocol records them.
+    let maps = protocol.training_maps()?;
+    let training: Vec<(StrategyKind, Vec<Trace>)> = settings
+        .behaviours
+        .iter()
+        .map(|&k| match data.training.iter().find(|(s, _)| *s == k) {
+            Some(t) => Ok(t.clone()),
+            None => Ok((k, training_traces(k, &maps, protocol.steps, protocol.seed)?)),
+        })
+        .collect::<Result<_>>()?;
     let conditions = [
         switching_traces(settings, protocol, settings.lengths, "mixed")?,
         switching_traces(
