@@ -5,13 +5,12 @@ use crate::recognize::{load_candidates, sequence_models};
 use anyhow::{Result, bail};
 use clap::Args;
 use lfo::agents::Behaviour as _;
-use lfo::eval::{Segment, SegmentSettings, Switch, boundary_f1, frame_accuracy, segment};
-use lfo::trace::Trace;
+use lfo::eval::{
+    BOUNDARY_TOLERANCE, SegmentSettings, Switch, boundary_f1, frame_accuracy, segment,
+    true_segments,
+};
 use serde_json::json;
 use std::path::PathBuf;
-
-/// Steps a found boundary may be off a true one and still count (boundary F1).
-const TOLERANCE: usize = 10;
 
 #[derive(Args)]
 pub struct SegmentArgs {
@@ -41,8 +40,8 @@ pub struct SegmentArgs {
     /// time below, into this PNG file (the trace needs `row,col` positions; one episode).
     #[arg(long, requires = "map")]
     png: Option<PathBuf>,
-    /// The map the trace was recorded on (a built-in name or a map file), for --png; the
-    /// positions are checked against it.
+    /// The map the trace was recorded on (a built-in name or a map file): its positions are
+    /// checked against it, and --png draws on it.
     #[arg(long)]
     map: Option<String>,
 }
@@ -57,26 +56,6 @@ fn parse_switch(s: &str) -> Result<Switch, String> {
             "'{s}': expected a probability in (0, 1), e.g. 0.001, or `learn`"
         )),
     }
-}
-
-/// The true segments of a trace with a `behaviour` column.
-fn truth(trace: &Trace) -> Option<Vec<Segment>> {
-    let spans = &trace.meta.behaviour;
-    if spans.is_empty() {
-        return None;
-    }
-    Some(
-        spans
-            .iter()
-            .enumerate()
-            .map(|(i, s)| Segment {
-                start: s.start,
-                end: spans.get(i + 1).map_or(trace.len(), |n| n.start),
-                label: s.label.clone(),
-                confidence: 1.0,
-            })
-            .collect(),
-    )
 }
 
 pub fn run(a: SegmentArgs) -> Result<()> {
@@ -96,10 +75,10 @@ pub fn run(a: SegmentArgs) -> Result<()> {
             .chain(a.models.iter().map(PathBuf::as_path))
             .chain(a.map.as_deref().and_then(crate::output::existing)),
     );
-    if let (Some(png), Some(map)) = (&a.png, &map) {
+    if let Some(png) = &a.png {
         outputs.declare(png)?;
-        options.map = Some(map);
     }
+    options.map = map.as_ref();
     let traces = read_trace_file(&a.trace, &options)?.traces;
     if traces.is_empty() {
         bail!("{}: no observations to segment", a.trace.display());
@@ -134,11 +113,11 @@ pub fn run(a: SegmentArgs) -> Result<()> {
             )?;
             outputs.stage_bytes(png, &figure.png)?;
         }
-        let truth = truth(trace);
+        let truth = true_segments(trace);
         let scores = truth.as_ref().map(|t| {
             (
                 frame_accuracy(t, &s.segments),
-                boundary_f1(t, &s.segments, TOLERANCE),
+                boundary_f1(t, &s.segments, BOUNDARY_TOLERANCE),
             )
         });
         if a.json {
@@ -177,7 +156,7 @@ pub fn run(a: SegmentArgs) -> Result<()> {
         if let Some((frames, f1)) = scores {
             println!(
                 "against the trace's behaviour column: frame accuracy {frames:.3}, boundary F1 \
-                 {f1:.3} (within {TOLERANCE} steps)"
+                 {f1:.3} (within {BOUNDARY_TOLERANCE} steps)"
             );
         }
     }

@@ -165,20 +165,9 @@ pub fn segment_emissions(
     };
     let path = viterbi(&scaled, k, n, switch);
     let posterior = forward_backward(&scaled, k, n, switch).0;
-    let mut segments: Vec<Segment> = Vec::new();
-    for (t, &state) in path.iter().enumerate() {
-        match segments.last_mut() {
-            Some(s) if s.label == labels[state] => s.end = t + 1,
-            _ => segments.push(Segment {
-                start: t,
-                end: t + 1,
-                label: labels[state].clone(),
-                confidence: 0.0,
-            }),
-        }
-    }
+    let mut segments = label_runs(path.iter().map(|&state| labels[state].as_str()));
     for s in &mut segments {
-        let state = labels.iter().position(|l| *l == s.label).expect("a label");
+        let state = path[s.start];
         let sum: f64 = (s.start..s.end).map(|t| posterior[t * k + state]).sum();
         s.confidence = sum / (s.end - s.start) as f64;
     }
@@ -188,6 +177,45 @@ pub fn segment_emissions(
         posterior,
         switch,
     })
+}
+
+/// The runs of equal labels in `labels` (one per step, in order), as segments of confidence 1.
+pub fn label_runs<'a>(labels: impl IntoIterator<Item = &'a str>) -> Vec<Segment> {
+    let mut out: Vec<Segment> = Vec::new();
+    for (t, label) in labels.into_iter().enumerate() {
+        match out.last_mut() {
+            Some(s) if s.label == label => s.end = t + 1,
+            _ => out.push(Segment {
+                start: t,
+                end: t + 1,
+                label: label.to_owned(),
+                confidence: 1.0,
+            }),
+        }
+    }
+    out
+}
+
+/// A trace's true segments, from its `behaviour` column (`None` without one): each span runs to the
+/// next one's start, the last to the trace's end.
+pub fn true_segments(trace: &Trace) -> Option<Vec<Segment>> {
+    let spans = &trace.meta.behaviour;
+    if spans.is_empty() {
+        return None;
+    }
+    let ends = spans.iter().skip(1).map(|s| s.start).chain([trace.len()]);
+    Some(
+        spans
+            .iter()
+            .zip(ends)
+            .map(|(s, end)| Segment {
+                start: s.start,
+                end,
+                label: s.label.clone(),
+                confidence: 1.0,
+            })
+            .collect(),
+    )
 }
 
 /// Each step's emissions `(1 - floor) P + floor / |Y|`, divided by the step's largest so that they
@@ -242,29 +270,16 @@ fn viterbi(scaled: &[f64], k: usize, n: usize, switch: f64) -> Vec<usize> {
     let mut next = vec![0.0; k];
     let mut back = vec![0u16; n * k];
     for t in 1..n {
-        // The best and second best of the previous step, for "the best other than j" (selects
-        // rather than branches: which one wins is noise the branch predictor cannot learn). With
-        // one behaviour the second is never used (`go` is 0).
-        let (mut b1, mut m1, mut b2, mut m2) = (0usize, delta[0], 0usize, f64::NEG_INFINITY);
+        // The best and second best of the previous step, for "the best other than j" (the first
+        // of equals). With one behaviour the second is never used (`go` is 0).
+        let (mut b1, mut b2) = (0usize, 0usize);
+        let (mut m1, mut m2) = (delta[0], f64::NEG_INFINITY);
         for (j, &v) in delta.iter().enumerate().skip(1) {
-            let better = v > m1;
-            let second = !better && v > m2;
-            b2 = if better {
-                b1
-            } else if second {
-                j
-            } else {
-                b2
-            };
-            m2 = if better {
-                m1
-            } else if second {
-                v
-            } else {
-                m2
-            };
-            b1 = if better { j } else { b1 };
-            m1 = if better { v } else { m1 };
+            if v > m1 {
+                (b2, m2, b1, m1) = (b1, m1, j, v);
+            } else if v > m2 {
+                (b2, m2) = (j, v);
+            }
         }
         let e = &scaled[t * k..(t + 1) * k];
         let from = &mut back[t * k..(t + 1) * k];
@@ -272,11 +287,13 @@ fn viterbi(scaled: &[f64], k: usize, n: usize, switch: f64) -> Vec<usize> {
         for j in 0..k {
             let (other, best_other) = if j == b1 { (b2, m2) } else { (b1, m1) };
             let kept = delta[j] * stay;
-            let switched = best_other * go;
-            let switch_wins = switched > kept;
-            let score = if switch_wins { switched } else { kept };
+            let (score, src) = if best_other * go > kept {
+                (best_other * go, other)
+            } else {
+                (kept, j)
+            };
             next[j] = score * e[j];
-            from[j] = if switch_wins { other } else { j } as u16;
+            from[j] = src as u16;
             top = top.max(next[j]);
         }
         if top > 0.0 {
@@ -390,8 +407,7 @@ fn normalise(v: &mut [f64]) {
 /// The share of steps whose label in `found` is the one in `truth` (both cover the same steps).
 pub fn frame_accuracy(truth: &[Segment], found: &[Segment]) -> f64 {
     let (a, b) = (step_labels(truth), step_labels(found));
-    let n = a.len().min(b.len());
-    if n == 0 {
+    if a.is_empty() && b.is_empty() {
         return 1.0;
     }
     let right = a.iter().zip(&b).filter(|(x, y)| x == y).count();
@@ -406,6 +422,10 @@ fn step_labels(segments: &[Segment]) -> Vec<&str> {
     }
     out
 }
+
+/// Steps a found boundary may be off a true one and still count in [`boundary_f1`], for `lfo
+/// segment` and the experiments.
+pub const BOUNDARY_TOLERANCE: usize = 10;
 
 /// Boundary F1: a found boundary (the start of every segment after the first) matches a true one
 /// within `tolerance` steps, each matched at most once (in order along the trace). 1 when neither
@@ -584,5 +604,34 @@ mod tests {
         assert_eq!(boundary_f1(&truth, &found, 4), 0.0);
         assert_eq!(boundary_f1(&truth[..1], &found[..1], 10), 1.0);
         assert_eq!(frame_accuracy(&truth, &truth), 1.0);
+        // Nothing found for a trace of 300 steps is all wrong, not vacuously right.
+        assert_eq!(frame_accuracy(&truth, &[]), 0.0);
+        assert_eq!(frame_accuracy(&[], &[]), 1.0);
+        // The runs of per-step labels, and a trace's `behaviour` column, as segments.
+        let labels = ["a", "a", "b", "a"];
+        let runs = label_runs(labels);
+        assert_eq!(runs, [seg(0, 2, "a"), seg(2, 3, "b"), seg(3, 4, "a")]);
+        let mut t = Trace {
+            observations: vec![
+                crate::trace::Observation::new(
+                    crate::world::Perception::new(0),
+                    crate::world::Action::UP
+                );
+                4
+            ],
+            ..Trace::default()
+        };
+        assert_eq!(true_segments(&t), None);
+        t.meta.behaviour = vec![
+            crate::trace::Span {
+                start: 0,
+                label: "a".into(),
+            },
+            crate::trace::Span {
+                start: 2,
+                label: "b".into(),
+            },
+        ];
+        assert_eq!(true_segments(&t).unwrap(), [seg(0, 2, "a"), seg(2, 4, "b")]);
     }
 }

@@ -11,8 +11,8 @@ use super::recognition::{
 use crate::agents::{Behaviour, MemoryModel, Roomba, RoombaMode, Rule, Schedule, StrategyKind};
 use crate::error::{Error, Result};
 use crate::eval::{
-    Segment, SegmentSettings, Switch, boundary_f1, follow_log_probs, frame_accuracy, segment,
-    segment_emissions,
+    BOUNDARY_TOLERANCE, Segment, SegmentSettings, Switch, boundary_f1, follow_log_probs,
+    frame_accuracy, label_runs, segment, segment_emissions, true_segments,
 };
 use crate::learn::{AnyModel, LearnerSettings, SequenceModel};
 use crate::seed;
@@ -21,9 +21,6 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-
-/// Steps a found boundary may be off a true one and still count.
-pub const BOUNDARY_TOLERANCE: usize = 10;
 
 /// What the section runs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -198,11 +195,11 @@ pub fn run_beyond(
             "long",
         )?,
     ];
-    let roomba: Vec<(&Trace, Vec<Segment>)> = data
+    let roomba: Vec<Switching> = data
         .group2
         .iter()
         .filter(|t| t.strategy == StrategyKind::ROOMBA)
-        .map(|t| (&t.trace, roomba_modes(&t.trace)))
+        .map(|t| roomba_modes(&t.trace))
         .collect();
     let roomba_parts = [
         StrategyKind::SPIRAL,
@@ -233,9 +230,9 @@ pub fn run_beyond(
             })
             .collect();
         let roomba_frame_accuracy = match parts {
-            Some(parts) if !roomba.is_empty() => Some(roomba_accuracy(&roomba, |t| {
-                segment(&parts, t, &settings.segment)
-            })?),
+            Some(parts) if !roomba.is_empty() => {
+                Some(scores(&roomba, |t| segment(&parts, t, &settings.segment))?.frame_accuracy)
+            }
             _ => None,
         };
         rows.push(SegmentationRow {
@@ -260,7 +257,7 @@ pub fn run_beyond(
     let roomba_frame_accuracy = if roomba.is_empty() {
         None
     } else {
-        Some(roomba_accuracy(&roomba, |t| oracle(&roomba_parts, t))?)
+        Some(scores(&roomba, |t| oracle(&roomba_parts, t))?.frame_accuracy)
     };
     rows.push(SegmentationRow {
         learner: LearnerColumn::Oracle.label(),
@@ -311,19 +308,9 @@ fn switching_traces(
                 protocol.seed,
                 &["beyond", "map", condition, &id],
             ))?;
-            let trace = record(&map, &mut schedule.agent(s), None, schedule.steps(), s)?;
-            let mut truth: Vec<Segment> = Vec::new();
-            for (k, start) in schedule.starts() {
-                if let Some(last) = truth.last_mut() {
-                    last.end = start;
-                }
-                truth.push(Segment {
-                    start,
-                    end: schedule.steps(),
-                    label: k.name().to_owned(),
-                    confidence: 1.0,
-                });
-            }
+            let trace = record(&map, &mut schedule.agent(s), None, schedule.steps(), s)?
+                .scheduled(&schedule);
+            let truth = true_segments(&trace).expect("a schedule labels its trace");
             Ok(Switching { trace, truth })
         })
         .collect()
@@ -351,39 +338,22 @@ fn scores(
     })
 }
 
-/// The Roomba's acting mode at every step of its trace, as segments labelled by the mode's
+/// A Roomba trace with its acting mode at every step as the truth, each mode labelled by its
 /// strategy.
-fn roomba_modes(trace: &Trace) -> Vec<Segment> {
+fn roomba_modes(trace: &Trace) -> Switching {
     let label = |m: RoombaMode| match m {
         RoombaMode::Spiral => StrategyKind::SPIRAL.name(),
         RoombaMode::Follow => StrategyKind::WALL_FOLLOW.name(),
         RoombaMode::Bounce => StrategyKind::RND_CRASH.name(),
     };
     let mut rule = Roomba::default();
-    let mut out: Vec<Segment> = Vec::new();
-    for (t, o) in trace.observations.iter().enumerate() {
+    let truth = label_runs(trace.observations.iter().map(|o| {
         let l = label(rule.acting(o.perception));
         rule.update(o.perception, o.action);
-        match out.last_mut() {
-            Some(s) if s.label == l => s.end = t + 1,
-            _ => out.push(Segment {
-                start: t,
-                end: t + 1,
-                label: l.to_owned(),
-                confidence: 1.0,
-            }),
-        }
+        l
+    }));
+    Switching {
+        trace: trace.clone(),
+        truth,
     }
-    out
-}
-
-fn roomba_accuracy(
-    traces: &[(&Trace, Vec<Segment>)],
-    segmenter: impl Fn(&Trace) -> Result<crate::eval::Segmentation> + Sync,
-) -> Result<f64> {
-    let each: Vec<f64> = traces
-        .par_iter()
-        .map(|(t, truth)| Ok(frame_accuracy(truth, &segmenter(t)?.segments)))
-        .collect::<Result<_>>()?;
-    Ok(each.iter().sum::<f64>() / each.len().max(1) as f64)
 }

@@ -16,10 +16,7 @@ mod reproduce;
 mod sensors;
 mod thesis;
 
-pub use beyond::{
-    BOUNDARY_TOLERANCE, BeyondResults, BeyondSettings, SegmentationRow, SegmentationScores,
-    run_beyond,
-};
+pub use beyond::{BeyondResults, BeyondSettings, SegmentationRow, SegmentationScores, run_beyond};
 pub use cloning::{
     CloningReport, CloningResults, CloningRun, CloningSettings, CloningStudy, CloningTimings,
     relative_means, run_cloning,

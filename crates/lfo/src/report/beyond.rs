@@ -3,7 +3,8 @@
 
 use super::Table;
 use super::document::{Block, Section};
-use crate::experiment::{BOUNDARY_TOLERANCE, BeyondResults, Key, LearnerColumn};
+use crate::eval::BOUNDARY_TOLERANCE;
+use crate::experiment::{BeyondResults, Key, LearnerColumn};
 
 /// The section's tables with a file stem for each (`beyond/segmentation`), in a fixed order.
 pub fn beyond_tables(b: &BeyondResults) -> Vec<(String, Table)> {
@@ -83,11 +84,14 @@ fn segmentation_table(b: &BeyondResults) -> Table {
 
 /// The recognition run of the learner of highest mean diagonal.
 fn best_run(b: &BeyondResults) -> Option<&crate::experiment::RecognitionRun> {
-    let best = b
-        .recognition
-        .summary
-        .iter()
-        .max_by(|x, y| x.confusion_diagonal.total_cmp(&y.confusion_diagonal))?;
+    let best = b.recognition.summary.iter().reduce(|best, s| {
+        // The first among equals, as the goals name the best learner.
+        if s.confusion_diagonal > best.confusion_diagonal {
+            s
+        } else {
+            best
+        }
+    })?;
     b.recognition.runs.iter().find(|r| r.kind == best.learner)
 }
 
