@@ -19,7 +19,8 @@ use std::sync::Arc;
 #[derive(Args, Clone, Default)]
 pub struct SchemaArgs {
     /// The trace's feature columns, e.g. `--features bump,cliff,dirt` (other columns are ignored;
-    /// default: every column but step, episode, action, row, col, strategy, map, behaviour).
+    /// default: every column but step, episode, action, row, col, x, y, heading, strategy, map,
+    /// behaviour).
     #[arg(long, value_delimiter = ',', value_name = "A,B,C")]
     features: Option<Vec<String>>,
     /// A schema file (TOML: name, actions, [[features]] name and values) the traces follow; a value

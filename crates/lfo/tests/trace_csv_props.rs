@@ -41,6 +41,7 @@ fn trace(with_positions: bool) -> impl Strategy<Value = Trace> {
                 observations,
                 positions: (with_positions || keep)
                     .then(|| cells.into_iter().map(|(r, c)| Pos::new(r, c)).collect()),
+                poses: None,
                 meta: TraceMeta {
                     episode,
                     strategy,
@@ -82,6 +83,7 @@ fn as_read_back(ts: &[Trace]) -> Vec<Trace> {
             schema: lfo::trace::bits4_schema(),
             observations: t.observations.clone(),
             positions: t.positions.clone().filter(|_| all_positions),
+            poses: None,
             meta: TraceMeta {
                 episode: with_episode.then_some(id),
                 ..t.meta.clone()

@@ -6,6 +6,7 @@
 //! observed trace, updating its internal state from what another agent did.
 
 mod context;
+pub mod plane;
 mod policy;
 mod schedule;
 mod strategies;

@@ -27,15 +27,16 @@ pub const LENGTHS: [usize; 8] = [10, 20, 50, 100, 200, 500, 1000, 1500];
 pub const SHORT_TRACE: usize = 200;
 
 /// The first `n` observations of a trace (the whole trace when it is shorter), with their
-/// positions; the labels are kept.
+/// positions and poses; the labels are kept.
 pub fn first_observations(trace: &Trace, n: usize) -> Trace {
+    fn first<T: Clone>(steps: &Option<Vec<T>>, n: usize) -> Option<Vec<T>> {
+        steps.as_ref().map(|s| s[..n.min(s.len())].to_vec())
+    }
     let n = n.min(trace.len());
     Trace {
         observations: trace.observations[..n].to_vec(),
-        positions: trace
-            .positions
-            .as_ref()
-            .map(|p| p[..n.min(p.len())].to_vec()),
+        positions: first(&trace.positions, n),
+        poses: first(&trace.poses, n),
         meta: trace.meta.clone(),
         schema: trace.schema.clone(),
     }
@@ -159,18 +160,25 @@ mod tests {
 
     #[test]
     fn the_cut_keeps_the_first_observations_and_their_positions() {
+        use crate::world::plane::{Heading, Pose};
         let obs: Vec<Observation> = (0..5u8)
             .map(|i| Observation::new(Perception::from_code(i).unwrap(), Action::GRID[i as usize]))
             .collect();
         let t = Trace {
             observations: obs.clone(),
             positions: Some((0..5).map(|i| Pos::new(1, i + 1)).collect()),
+            poses: Some(
+                (0..5)
+                    .map(|i| Pose::new(f64::from(i) + 1.5, 1.5, Heading::UP))
+                    .collect(),
+            ),
             ..Trace::default()
         };
         let c = first_observations(&t, 3);
         assert_eq!(c.observations, obs[..3]);
         assert_eq!(c.positions.as_ref().unwrap().len(), 3);
         assert_eq!(c.positions.unwrap()[2], Pos::new(1, 3));
+        assert_eq!(c.poses.unwrap(), t.poses.as_ref().unwrap()[..3]);
         // Longer than the trace: all of it; zero: nothing.
         assert_eq!(first_observations(&t, 99), t);
         assert!(first_observations(&t, 0).is_empty());

@@ -1,18 +1,23 @@
 //! Trace CSV files (spec: "Trace files"): a header, then one line per step
-//! `step,row,col,<features>,action`, columns in any order, `step` optional, `row,col` optional as a
-//! pair, and the label columns `strategy`, `map` and `episode`. The features are the thesis's four
-//! bits `up,down,left,right`, a built-in sensor's, or those of any schema (given, or inferred from the
-//! file); docs/formats.md gives the rules.
+//! `step,row,col,x,y,heading,<features>,action`, columns in any order, `step` optional, `row,col`
+//! optional as a pair, `x,y,heading` (a pose) optional as a triple, and the label columns
+//! `strategy`, `map` and `episode`. The features are the thesis's four bits `up,down,left,right`, a
+//! built-in sensor's, or those of any schema (given, or inferred from the file); docs/formats.md
+//! gives the rules.
 //!
 //! The reader streams: [`TraceReader`] yields one episode at a time from any [`Read`], reusing one
 //! record buffer and parsing bytes in place, so a file of several gigabytes needs only the memory
 //! of its longest episode. The writer formats integers by hand into one buffer for the same reason.
 
 use super::options::{ReadReport, TraceOptions};
-use super::{MapCheck, Observation, Sensing, Span, Trace, TraceMeta, bits4_schema};
+use super::{
+    EXPECTED_COORDINATE, EXPECTED_HEADING, MapCheck, Observation, POSE_COLUMNS, POSITION_COLUMNS,
+    Sensing, Span, Trace, TraceMeta, bits4_schema, file_heading,
+};
 use crate::agents::Strategy;
 use crate::error::{Error, Result};
 use crate::fsio;
+use crate::world::plane::Pose;
 use crate::world::{
     Action, Feature, MAX_ACTIONS, Map, Perception, Pos, RESERVED_COLUMNS, Schema, Sensor,
 };
@@ -24,7 +29,8 @@ use std::sync::Arc;
 
 /// What the error for a missing required column says is expected.
 const EXPECTED_HEADER: &str = "expected a header with the columns step, up, down, left, right, \
-     action (and optionally row and col together, strategy, map, episode), in any order";
+     action (and optionally row and col together, x, y and heading together, strategy, map, \
+     episode), in any order";
 
 /// Longest piece of a bad field quoted back in an error message.
 const QUOTE_MAX: usize = 40;
@@ -36,7 +42,9 @@ struct Columns {
     step: Option<usize>,
     features: Features,
     action: usize,
-    position: Option<(usize, usize)>,
+    position: Option<[usize; 2]>,
+    /// `x`, `y`, `heading`.
+    pose: Option<[usize; 3]>,
     strategy: Option<usize>,
     map: Option<usize>,
     episode: Option<usize>,
@@ -265,26 +273,19 @@ impl Columns {
             }
         };
         let action = required("action")?;
-        let position = match (get("row"), get("col")) {
-            (Some(r), Some(c)) => Some((r, c)),
-            (None, None) => None,
-            (Some(_), None) | (None, Some(_)) => {
-                let (has, lacks) = if get("row").is_some() {
-                    ("row", "col")
-                } else {
-                    ("col", "row")
-                };
-                return Err(at(format!(
-                    "column '{has}' without '{lacks}': positions need both row and col, or neither"
-                )));
-            }
-        };
+        let position = POSITION_COLUMNS
+            .all_or_none(POSITION_COLUMNS.names.map(get))
+            .map_err(at)?;
+        let pose = POSE_COLUMNS
+            .all_or_none(POSE_COLUMNS.names.map(get))
+            .map_err(at)?;
         Ok(Columns {
             count: header.len(),
             step: get("step"),
             features,
             action,
             position,
+            pose,
             strategy: get("strategy"),
             map: get("map"),
             episode: get("episode"),
@@ -425,6 +426,7 @@ impl<'m, R: Read> TraceReader<'m, R> {
         let line = record_line(&header);
         let columns = Columns::from_header(&header, &file, line, options)?;
         let with_positions = columns.position.is_some();
+        let with_poses = columns.pose.is_some();
         let schema = match &columns.features {
             Features::Given(g) => g.schema.clone(),
             Features::Bits4(_) | Features::Infer(_) => bits4_schema(),
@@ -446,6 +448,7 @@ impl<'m, R: Read> TraceReader<'m, R> {
             done: false,
             current: Trace {
                 positions: with_positions.then(Vec::new),
+                poses: with_poses.then(Vec::new),
                 schema,
                 ..Trace::default()
             },
@@ -459,6 +462,11 @@ impl<'m, R: Read> TraceReader<'m, R> {
     /// Whether the file has `row,col` columns.
     pub fn has_positions(&self) -> bool {
         self.columns.position.is_some()
+    }
+
+    /// Whether the file has `x,y,heading` columns.
+    pub fn has_poses(&self) -> bool {
+        self.columns.pose.is_some()
     }
 
     /// The name the reader gives the file in errors.
@@ -483,6 +491,7 @@ impl<'m, R: Read> TraceReader<'m, R> {
     fn take_current(&mut self) -> Trace {
         let fresh = Trace {
             positions: self.current.positions.as_ref().map(|_| Vec::new()),
+            poses: self.current.poses.as_ref().map(|_| Vec::new()),
             schema: self.current.schema.clone(),
             ..Trace::default()
         };
@@ -553,12 +562,17 @@ impl<'m, R: Read> TraceReader<'m, R> {
         Ok(())
     }
 
-    fn bad_number(&self, line: usize, name: &str, field: &[u8]) -> Error {
+    /// The error for a bad value of column `name`: the field, and what was `expected`.
+    fn bad_value(&self, line: usize, name: &str, field: &[u8], expected: &str) -> Error {
         Error::at(
             &self.file,
             line,
-            format!("{name} '{}': expected a whole number >= 0", quote(field)),
+            format!("{name} '{}': expected {expected}", quote(field)),
         )
+    }
+
+    fn bad_number(&self, line: usize, name: &str, field: &[u8]) -> Error {
+        self.bad_value(line, name, field, "a whole number >= 0")
     }
 
     /// The perception and action of the row in `record`.
@@ -721,7 +735,7 @@ impl<'m, R: Read> TraceReader<'m, R> {
         };
         let observation = self.observation(line)?;
         let position = match self.columns.position {
-            Some((ri, ci)) => {
+            Some([ri, ci]) => {
                 let r = &self.record;
                 let coordinate = |i: usize, name: &str| {
                     let f = r[i].trim_ascii();
@@ -730,6 +744,28 @@ impl<'m, R: Read> TraceReader<'m, R> {
                         .ok_or_else(|| self.bad_number(line, name, f))
                 };
                 Some(Pos::new(coordinate(ri, "row")?, coordinate(ci, "col")?))
+            }
+            None => None,
+        };
+        let pose = match self.columns.pose {
+            Some([xi, yi, hi]) => {
+                let r = &self.record;
+                let coordinate = |i: usize, name: &str| {
+                    let f = r[i].trim_ascii();
+                    // The input is checked UTF-8; `parse` takes `inf` and `NaN`, which are refused.
+                    std::str::from_utf8(f)
+                        .ok()
+                        .and_then(|s| s.parse::<f64>().ok())
+                        .filter(|v| v.is_finite())
+                        .ok_or_else(|| self.bad_value(line, name, f, EXPECTED_COORDINATE))
+                };
+                let (x, y) = (coordinate(xi, "x")?, coordinate(yi, "y")?);
+                let h = r[hi].trim_ascii();
+                let heading = parse_uint(h)
+                    .and_then(|d| i64::try_from(d).ok())
+                    .and_then(file_heading)
+                    .ok_or_else(|| self.bad_value(line, "heading", h, EXPECTED_HEADING))?;
+                Some(Pose::new(x, y, heading))
             }
             None => None,
         };
@@ -781,6 +817,9 @@ impl<'m, R: Read> TraceReader<'m, R> {
         self.current.observations.push(observation);
         if let (Some(positions), Some(p)) = (&mut self.current.positions, position) {
             positions.push(p);
+        }
+        if let (Some(poses), Some(p)) = (&mut self.current.poses, pose) {
+            poses.push(p);
         }
         Ok(())
     }
@@ -1197,14 +1236,16 @@ pub fn stage_traces(path: &Path, traces: &[Trace]) -> Result<fsio::Staged> {
     fsio::stage(path, |w| write_traces_named(w, traces, &name))
 }
 
-/// Writes traces as one CSV: `step,row,col`, the schema's feature columns (`up,down,left,right` for
-/// the thesis's), `action` (`row,col` only when every trace has positions), then `strategy` and
-/// `map` when any trace has that label, then `episode` when there are several traces or any has an
-/// episode id (its id, else its index). Values and actions are written by name. Steps restart at 0
-/// in each episode; empty traces have no rows. Fails, writing nothing, when the traces have
-/// different schemas, a trace's positions do not match its length, a perception or action is
-/// outside the schema (the unknown perception has no value to write), or two traces would share an
-/// episode id.
+/// Writes traces as one CSV: `step,row,col,x,y,heading`, the schema's feature columns
+/// (`up,down,left,right` for the thesis's), `action` (`row,col` only when every trace has
+/// positions, `x,y,heading` only when every trace has poses), then `strategy` and `map` when any
+/// trace has that label, then `episode` when there are several traces or any has an episode id
+/// (its id, else its index). Values and actions are written by name, a pose's coordinates in
+/// Rust's shortest round-trip form and its heading in whole degrees. Steps restart at 0 in each
+/// episode; empty traces have no rows. Fails, writing nothing, when the traces have different
+/// schemas, a trace's positions or poses do not match its length, a pose is not finite, a
+/// perception or action is outside the schema (the unknown perception has no value to write), or
+/// two traces would share an episode id.
 pub fn write_traces_to(w: &mut dyn Write, traces: &[Trace]) -> Result<()> {
     write_traces_named(w, traces, "<output>")
 }
@@ -1231,6 +1272,7 @@ const FLUSH_AT: usize = 1 << 16;
 #[derive(Debug, Clone, Copy)]
 struct Layout {
     positions: bool,
+    poses: bool,
     strategy: bool,
     map: bool,
     episode: bool,
@@ -1320,6 +1362,9 @@ impl<'w> RowWriter<'w> {
         if layout.positions {
             buf.extend_from_slice(b",row,col");
         }
+        if layout.poses {
+            buf.extend_from_slice(b",x,y,heading");
+        }
         let fields = (!schema.is_bits4()).then(|| SchemaFields::new(schema.clone()));
         for f in schema.features() {
             buf.push(b',');
@@ -1372,12 +1417,14 @@ impl<'w> RowWriter<'w> {
         }
     }
 
-    /// One row of the current episode; `position` is written when the layout has positions.
+    /// One row of the current episode; `position` and `pose` are written when the layout has
+    /// them.
     #[inline]
     fn row(
         &mut self,
         step: u64,
         position: Option<Pos>,
+        pose: Option<Pose>,
         o: Observation,
         behaviour: Option<&str>,
     ) -> Result<()> {
@@ -1388,6 +1435,11 @@ impl<'w> RowWriter<'w> {
             push_uint(buf, u64::from(p.row));
             buf.push(b',');
             push_uint(buf, u64::from(p.col));
+        }
+        if let (true, Some(p)) = (self.layout.poses, pose) {
+            // `{}` writes the fewest digits that parse back to the same bits.
+            write!(buf, ",{},{},", p.x, p.y).expect("a Vec takes every byte");
+            push_uint(buf, u64::from(p.heading.degrees()));
         }
         match &self.fields {
             None => {
@@ -1419,6 +1471,7 @@ fn write_traces_named(w: &mut dyn Write, traces: &[Trace], file: &str) -> Result
     let schema = super::writable_schema(traces)?;
     let layout = Layout {
         positions: traces.iter().all(|t| t.positions.is_some()),
+        poses: super::writes_poses(traces),
         strategy: traces.iter().any(|t| t.meta.strategy.is_some()),
         map: traces.iter().any(|t| t.meta.map.is_some()),
         episode: traces.len() > 1 || traces.iter().any(|t| t.meta.episode.is_some()),
@@ -1444,7 +1497,10 @@ fn write_traces_named(w: &mut dyn Write, traces: &[Trace], file: &str) -> Result
     for (t, id) in traces.iter().zip(&episode_ids) {
         rows.begin(t.meta.strategy.as_deref(), t.meta.map.as_deref(), id);
         let positions = t.positions.as_deref().filter(|_| layout.positions);
-        if layout.behaviour {
+        let poses = t.poses.as_deref().filter(|_| layout.poses);
+        // Behaviour labels and poses take the general loop; the grid's plain traces (every file
+        // of the experiments) the tight loops below.
+        if layout.behaviour || poses.is_some() {
             let mut span = 0;
             for (step, o) in t.observations.iter().enumerate() {
                 let spans = &t.meta.behaviour;
@@ -1452,19 +1508,20 @@ fn write_traces_named(w: &mut dyn Write, traces: &[Trace], file: &str) -> Result
                     span += 1;
                 }
                 let label = span.checked_sub(1).map(|i| spans[i].label.as_str());
-                rows.row(step as u64, positions.map(|ps| ps[step]), *o, label)?;
+                let (p, q) = (positions.map(|ps| ps[step]), poses.map(|qs| qs[step]));
+                rows.row(step as u64, p, q, *o, label)?;
             }
             continue;
         }
         match positions {
             Some(ps) => {
                 for (step, (o, p)) in t.observations.iter().zip(ps).enumerate() {
-                    rows.row(step as u64, Some(*p), *o, None)?;
+                    rows.row(step as u64, Some(*p), None, *o, None)?;
                 }
             }
             None => {
                 for (step, o) in t.observations.iter().enumerate() {
-                    rows.row(step as u64, None, *o, None)?;
+                    rows.row(step as u64, None, None, *o, None)?;
                 }
             }
         }
@@ -1499,6 +1556,7 @@ impl<'w> RecordingWriter<'w> {
     ) -> Self {
         let layout = Layout {
             positions: true,
+            poses: false,
             strategy: true,
             map: true,
             episode: episodes,
@@ -1545,7 +1603,7 @@ impl<'w> RecordingWriter<'w> {
         let rows = &mut self.rows;
         super::record_sensed(map, agent, self.sensing, start, steps, seed, |p, o| {
             visit(p);
-            rows.row(step, Some(p), o, None)?;
+            rows.row(step, Some(p), None, o, None)?;
             step += 1;
             Ok(())
         })?;
@@ -1594,6 +1652,7 @@ fn push_field(buf: &mut Vec<u8>, value: &str) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::world::plane::Heading;
     use crate::world::read_map_str;
 
     const HEADER: &str = "step,row,col,up,down,left,right,action\n";
@@ -1899,6 +1958,7 @@ mod tests {
             schema: crate::trace::bits4_schema(),
             observations: vec![o(10, Action::RIGHT), o(12, Action::STAND)],
             positions: Some(vec![Pos::new(1, 1), Pos::new(1, 12)]),
+            poses: None,
             meta: TraceMeta::default(),
         };
         let mut out = Vec::new();
@@ -1912,6 +1972,7 @@ mod tests {
             schema: crate::trace::bits4_schema(),
             observations: vec![o(1, Action::LEFT)],
             positions: None,
+            poses: None,
             meta: TraceMeta::default(),
         }
         .labelled(Some("a,\"b\""), None, None);
@@ -2291,5 +2352,121 @@ mod tests {
                          0,0,0,0,0,0,2,0,up\n";
         let e = with(ring8_bad, &TraceOptions::default()).unwrap_err();
         assert_err(&e, 2, "feature 'down_left' is '2': expected one of 0, 1");
+    }
+    #[test]
+    fn poses_round_trip_bit_for_bit() {
+        use crate::trace::tests::{pose_bits, posed_trace};
+        for positioned in [true, false] {
+            let t = posed_trace(positioned);
+            let mut out = Vec::new();
+            write_traces_to(&mut out, std::slice::from_ref(&t)).unwrap();
+            let text = String::from_utf8(out).unwrap();
+            let header = if positioned {
+                "step,row,col,x,y,heading,up,down,left,right,action\n"
+            } else {
+                "step,x,y,heading,up,down,left,right,action\n"
+            };
+            assert!(text.starts_with(header), "{text}");
+            // 0.1 + 0.2 in the shortest text that reads back to it; -0 keeps its sign.
+            assert!(text.contains(",0.30000000000000004,"), "{text}");
+            assert!(text.contains(",-0,"), "{text}");
+            let back = read_traces_str(&text, "t.csv", None).unwrap();
+            assert_eq!(pose_bits(&back[0]), pose_bits(&t));
+            assert_eq!(back[0].positions, t.positions);
+            assert_eq!(back[0].observations, t.observations);
+        }
+        // Columns in any order, with spaces, as for the other columns.
+        let text = "heading, action,up,down,left,right,y ,x\n90,up,1,0,1,0, 2.5,1e-3\n";
+        let t = &read_traces_str(text, "t.csv", None).unwrap()[0];
+        assert_eq!(t.poses, Some(vec![Pose::new(0.001, 2.5, Heading::UP)]));
+        assert!(
+            TraceReader::new(text.as_bytes(), "t.csv", None)
+                .unwrap()
+                .has_poses()
+        );
+    }
+
+    #[test]
+    fn a_file_without_pose_columns_reads_without_poses() {
+        let r = TraceReader::new(HEADER.as_bytes(), "t.csv", None).unwrap();
+        assert!(!r.has_poses());
+        for text in [
+            format!("{HEADER}0,1,1,1,0,1,0,right\n"),
+            "step,up,down,left,right,action\n0,1,0,1,0,up\n".to_owned(),
+        ] {
+            let t = &read_traces_str(&text, "t.csv", None).unwrap()[0];
+            assert_eq!(t.poses, None, "{text}");
+        }
+        // Traces without poses are written as before: no pose column, even beside one with them.
+        let mut out = Vec::new();
+        let plain = Trace {
+            observations: vec![Observation::new(Perception::default(), Action::UP)],
+            ..Trace::default()
+        };
+        write_traces_to(&mut out, &[crate::trace::tests::posed_trace(false), plain]).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        assert!(
+            text.starts_with("step,up,down,left,right,action,episode\n"),
+            "{text}"
+        );
+        let mut out = Vec::new();
+        write_traces_to(&mut out, &[]).unwrap();
+        assert_eq!(out, HEADER.as_bytes(), "no trace: the header it always had");
+    }
+
+    #[test]
+    fn pose_errors_name_their_line_and_column() {
+        let h = "step,x,y,heading,up,down,left,right,action\n";
+        let good = "0,1.5,2.5,90,1,0,1,0,up\n";
+        let bad = |row: &str| err(&format!("{h}{good}{row}"), None);
+        for (row, words) in [
+            (
+                "1,abc,2.5,90,1,0,1,0,up",
+                "x 'abc': expected a finite number",
+            ),
+            (
+                "1,NaN,2.5,90,1,0,1,0,up",
+                "x 'NaN': expected a finite number",
+            ),
+            (
+                "1,1.5,inf,90,1,0,1,0,up",
+                "y 'inf': expected a finite number",
+            ),
+            ("1,1.5,,90,1,0,1,0,up", "y '': expected a finite number"),
+            (
+                "1,1.5,2.5,360,1,0,1,0,up",
+                "heading '360': expected whole degrees 0 to 359",
+            ),
+            (
+                "1,1.5,2.5,-1,1,0,1,0,up",
+                "heading '-1': expected whole degrees 0 to 359",
+            ),
+            (
+                "1,1.5,2.5,1.5,1,0,1,0,up",
+                "heading '1.5': expected whole degrees 0 to 359",
+            ),
+        ] {
+            assert_err(&bad(row), 3, words);
+        }
+        assert_err(
+            &err(
+                "step,x,y,up,down,left,right,action\n0,1,2,1,0,1,0,up\n",
+                None,
+            ),
+            1,
+            "column 'x' without 'heading': poses need x, y and heading together",
+        );
+        assert_err(
+            &err("step,heading,up,down,left,right,action\n", None),
+            1,
+            "column 'heading' without 'x'",
+        );
+        // The pose columns are never features.
+        let e = with(
+            "x,y,heading,action\n0,0,0,a\n",
+            &TraceOptions::default().with_features(Some(vec!["x".into()])),
+        )
+        .unwrap_err();
+        assert_err(&e, 1, "--features names 'x', which is not a feature column");
     }
 }

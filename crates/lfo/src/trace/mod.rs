@@ -1,4 +1,5 @@
-//! Traces: the observations `(x_t, y_t)` of one run, with positions when they are known.
+//! Traces: the observations `(x_t, y_t)` of one run, with positions (grid cells) or poses (the
+//! continuous world's) when they are known.
 //!
 //! [`record`] runs an agent on a map; [`csv`](self::csv) reads and writes the spec's trace files.
 
@@ -6,6 +7,7 @@ pub mod csv;
 mod files;
 mod options;
 pub mod parquet;
+mod plane;
 
 pub use self::csv::{
     RecordingWriter, TraceReader, read_traces_str, read_traces_str_with, stage_traces,
@@ -16,6 +18,7 @@ pub use files::{
     stage_training_traces, training_traces,
 };
 pub use options::{ReadReport, TraceOptions};
+pub use plane::{POSE_TOLERANCE, PlaneSensing, check_poses, record_plane, record_plane_with};
 
 /// Reads every trace of a trace file, CSV or Parquet (told by its first four bytes, `PAR1`, not
 /// by its name), checking each against `map` when given.
@@ -39,6 +42,7 @@ pub fn read_traces_with(path: &std::path::Path, options: &TraceOptions) -> Resul
 
 use crate::agents::{Context, MemoryModel, Strategy};
 use crate::error::{Error, Result};
+use crate::world::plane::{Heading, Pose};
 use crate::world::{Action, Map, Perception, Pos, Schema, Sensor};
 use std::sync::Arc;
 
@@ -118,13 +122,18 @@ impl TraceMeta {
     }
 }
 
-/// A sequence of observations `o_1 .. o_m` of one schema, and the positions they were made at when
-/// known.
-#[derive(Debug, Clone, PartialEq, Eq)]
+/// A sequence of observations `o_1 .. o_m` of one schema, and the positions or poses they were
+/// made at when known.
+///
+/// Not `Eq`: a pose's coordinates are floating-point numbers.
+#[derive(Debug, Clone, PartialEq)]
 pub struct Trace {
     pub observations: Vec<Observation>,
     /// `positions[t]` is `p_t`, where `x_t` was perceived; as long as `observations` when present.
     pub positions: Option<Vec<Pos>>,
+    /// `poses[t]` is the robot's pose when `x_t` was perceived (continuous world); as long as
+    /// `observations` when present.
+    pub poses: Option<Vec<Pose>>,
     pub meta: TraceMeta,
     /// What the perceptions and actions are (shared by every trace of a file).
     pub schema: Arc<Schema>,
@@ -135,6 +144,7 @@ impl Default for Trace {
         Trace {
             observations: Vec::new(),
             positions: None,
+            poses: None,
             meta: TraceMeta::default(),
             schema: bits4_schema(),
         }
@@ -166,19 +176,36 @@ pub fn common_schema(traces: &[Trace]) -> Result<Arc<Schema>> {
 }
 
 /// The schema traces share, once they are checked to be writable in a trace file: every trace has
-/// a position per observation or none, and only the schema's perceptions and actions (the unknown
-/// perception has no feature values to write).
+/// a position and a pose per observation or none, poses of finite coordinates (what a reader
+/// takes back), and only the schema's perceptions and actions (the unknown perception has no
+/// feature values to write).
 pub fn writable_schema(traces: &[Trace]) -> Result<Arc<Schema>> {
     let schema = common_schema(traces)?;
     let (perceptions, actions) = (schema.perception_count(), schema.action_count());
     for (i, t) in traces.iter().enumerate() {
-        if let Some(p) = &t.positions
-            && p.len() != t.observations.len()
+        let lengths = [
+            ("positions", t.positions.as_ref().map(Vec::len)),
+            ("poses", t.poses.as_ref().map(Vec::len)),
+        ];
+        for (what, len) in lengths {
+            if let Some(n) = len
+                && n != t.observations.len()
+            {
+                return Err(Error::Invalid(format!(
+                    "trace {i} has {n} {what} for {} observations",
+                    t.observations.len()
+                )));
+            }
+        }
+        if let Some((step, pose)) = t
+            .poses
+            .iter()
+            .flatten()
+            .enumerate()
+            .find(|(_, p)| !(p.x.is_finite() && p.y.is_finite()))
         {
             return Err(Error::Invalid(format!(
-                "trace {i} has {} positions for {} observations",
-                p.len(),
-                t.observations.len()
+                "trace {i}, step {step} has pose {pose}: expected finite coordinates"
             )));
         }
         if let Some(step) = t
@@ -198,6 +225,62 @@ pub fn writable_schema(traces: &[Trace]) -> Result<Arc<Schema>> {
         }
     }
     Ok(schema)
+}
+
+/// Columns a trace file has all of or none: a position's, a pose's.
+struct ColumnGroup<const N: usize> {
+    names: [&'static str; N],
+    /// Why, for the error on a file with some of them.
+    rule: &'static str,
+}
+
+const POSITION_COLUMNS: ColumnGroup<2> = ColumnGroup {
+    names: ["row", "col"],
+    rule: "positions need both row and col, or neither",
+};
+
+const POSE_COLUMNS: ColumnGroup<3> = ColumnGroup {
+    names: ["x", "y", "heading"],
+    rule: "poses need x, y and heading together, or none of them",
+};
+
+impl<const N: usize> ColumnGroup<N> {
+    /// The group's columns from where each was `found` in a file (in the order of `names`):
+    /// `None` when none was; for some, the message naming the first found and the first missing.
+    fn all_or_none(
+        &self,
+        found: [Option<usize>; N],
+    ) -> std::result::Result<Option<[usize; N]>, String> {
+        let first = |present: bool| {
+            let i = found.iter().position(|f| f.is_some() == present)?;
+            Some(self.names[i])
+        };
+        match (first(true), first(false)) {
+            (None, _) => Ok(None),
+            (Some(_), None) => Ok(Some(found.map(|f| f.expect("every column found")))),
+            (Some(has), Some(lacks)) => {
+                Err(format!("column '{has}' without '{lacks}': {}", self.rule))
+            }
+        }
+    }
+}
+
+/// What a trace file's `x` and `y` must hold, for the errors of both readers.
+const EXPECTED_COORDINATE: &str = "a finite number";
+/// What a trace file's `heading` must hold.
+const EXPECTED_HEADING: &str = "whole degrees 0 to 359";
+
+/// The heading of a trace file's `heading` value, `None` outside `0..360`. Not taken modulo 360 as
+/// [`Heading::new`] does: the writers never write 360 or -90, so such a value is a mistake, not a
+/// turn.
+fn file_heading(degrees: i64) -> Option<Heading> {
+    (0..360).contains(&degrees).then(|| Heading::new(degrees))
+}
+
+/// Whether a trace file of `traces` has the pose columns: when every trace has poses, and there is
+/// a trace (a file of no trace keeps the header it always had).
+fn writes_poses(traces: &[Trace]) -> bool {
+    !traces.is_empty() && traces.iter().all(|t| t.poses.is_some())
 }
 
 impl Trace {
@@ -441,6 +524,7 @@ pub fn record_sensing<S: Strategy + ?Sized>(
     Ok(Trace {
         observations,
         positions: Some(positions),
+        poses: None,
         meta: TraceMeta {
             episode: None,
             strategy: Some(agent.name().to_owned()),

@@ -41,7 +41,7 @@ impl<'m> TraceOptions<'m> {
 }
 
 /// The traces of one file and what reading them found.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct ReadReport {
     /// One per episode, all pointing at [`ReadReport::schema`].
     pub traces: Vec<Trace>,

@@ -4,21 +4,24 @@
 //!
 //! Columns, in this order: `step` (int64, 0 at each trace's first row), `episode` (string, optional),
 //! one int32 column per perception feature holding the value's code, `action` (int32 code), `row` and
-//! `col` (int32, optional, null for a trace without positions), `strategy` and `map` (strings,
-//! optional). A trace's labels (`episode`, `strategy`, `map`) are written on its first row only and
-//! are null on the others: a label is then decoded once per trace, not once per row. The file's
+//! `col` (int32, optional, null for a trace without positions), `x` and `y` (double) and `heading`
+//! (int32, whole degrees; optional, written when every trace has poses, null on every row of a
+//! trace without them), `strategy` and `map` (strings, optional). A trace's labels (`episode`,
+//! `strategy`, `map`) are written on its first row only and are null on the others: a label is then decoded once per trace, not once per row. The file's
 //! key-value metadata holds the schema (`lfo.schema`, TOML), the built-in sensor it is
 //! (`lfo.sensor`), and the labels of the file (`lfo.labels`, JSON).
 
 use super::{
-    Observation, ReadReport, Trace, TraceMeta, TraceOptions, bits4_schema, writable_schema,
+    EXPECTED_COORDINATE, EXPECTED_HEADING, Observation, POSE_COLUMNS, POSITION_COLUMNS, ReadReport,
+    Trace, TraceMeta, TraceOptions, bits4_schema, file_heading, writable_schema, writes_poses,
 };
 use crate::error::{Error, Result};
 use crate::fsio;
+use crate::world::plane::Pose;
 use crate::world::{Action, Perception, Pos, Schema, Sensor};
 use parquet::basic::{Compression, Encoding, LogicalType, Repetition, Type as Physical};
-use parquet::column::reader::ColumnReader;
-use parquet::data_type::{ByteArray, ByteArrayType, Int32Type, Int64Type};
+use parquet::column::reader::{ColumnReader, ColumnReaderImpl};
+use parquet::data_type::{ByteArray, ByteArrayType, DataType, DoubleType, Int32Type, Int64Type};
 use parquet::errors::ParquetError;
 use parquet::file::metadata::KeyValue;
 use parquet::file::properties::{EnabledStatistics, WriterProperties};
@@ -55,7 +58,8 @@ pub const BATCH_ROWS: usize = 1 << 16;
 
 /// What a reader expects of a file, for error messages.
 const EXPECTED: &str = "expected an lfo trace Parquet file (written by `lfo convert`), with the \
-     columns step, the schema's features, action (and optionally episode, row, col, strategy, map)";
+     columns step, the schema's features, action (and optionally episode, row, col, x, y, heading, \
+     strategy, map)";
 
 /// Whether `path` starts with the Parquet magic `PAR1` (false when it cannot be read).
 pub fn is_parquet(path: &Path) -> bool {
@@ -126,6 +130,7 @@ pub fn stage_traces_grouped(
 struct Layout {
     episode: bool,
     positions: bool,
+    poses: bool,
     strategy: bool,
     map: bool,
     behaviour: bool,
@@ -158,6 +163,7 @@ fn write_to(
     let layout = Layout {
         episode: traces.iter().any(|t| t.meta.episode.is_some()),
         positions: traces.iter().any(|t| t.positions.is_some()),
+        poses: writes_poses(traces),
         strategy: traces.iter().any(|t| t.meta.strategy.is_some()),
         map: traces.iter().any(|t| t.meta.map.is_some()),
         behaviour: traces.iter().any(|t| !t.meta.behaviour.is_empty()),
@@ -173,6 +179,11 @@ fn write_to(
     if layout.positions {
         fields.push(column("row", Physical::INT32, true));
         fields.push(column("col", Physical::INT32, true));
+    }
+    if layout.poses {
+        fields.push(column("x", Physical::DOUBLE, true));
+        fields.push(column("y", Physical::DOUBLE, true));
+        fields.push(column("heading", Physical::INT32, true));
     }
     if layout.strategy {
         fields.push(column("strategy", Physical::BYTE_ARRAY, true));
@@ -217,7 +228,8 @@ fn write_to(
         ));
     }
     // Steps count up by one: delta encoding stores them in a few bits a row. Every other column
-    // is a small code or a sparse label, which dictionary and run-length encoding suit. Statistics
+    // is a small code or a sparse label, which dictionary and run-length encoding suit, but for a
+    // pose's coordinates, whose dictionary falls back to plain values once it is full. Statistics
     // would only help a query engine skip row groups, which no trace reader does.
     let props = WriterProperties::builder()
         .set_compression(Compression::SNAPPY)
@@ -273,6 +285,11 @@ struct Chunk {
     position_defs: Vec<i16>,
     rows: Vec<i32>,
     cols: Vec<i32>,
+    /// Definition levels of `x`, `y` and `heading`, and their values.
+    pose_defs: Vec<i16>,
+    xs: Vec<f64>,
+    ys: Vec<f64>,
+    headings: Vec<i32>,
     /// Definition levels and values of `episode`, `strategy`, `map`.
     labels: [(Vec<i16>, Vec<ByteArray>); 3],
     /// Definition levels and values of `behaviour`.
@@ -309,6 +326,10 @@ impl Chunk {
             position_defs: Vec::new(),
             rows: Vec::new(),
             cols: Vec::new(),
+            pose_defs: Vec::new(),
+            xs: Vec::new(),
+            ys: Vec::new(),
+            headings: Vec::new(),
             labels: Default::default(),
             behaviour: Default::default(),
         }
@@ -322,6 +343,10 @@ impl Chunk {
         self.position_defs.clear();
         self.rows.clear();
         self.cols.clear();
+        self.pose_defs.clear();
+        self.xs.clear();
+        self.ys.clear();
+        self.headings.clear();
         for (defs, values) in self.labels.iter_mut().chain([&mut self.behaviour]) {
             defs.clear();
             values.clear();
@@ -347,6 +372,19 @@ impl Chunk {
                         self.cols.extend(ps.iter().map(|p| p.col as i32));
                     }
                     None => self.position_defs.extend(std::iter::repeat_n(0, obs.len())),
+                }
+            }
+            if self.layout.poses {
+                match &t.poses {
+                    Some(qs) => {
+                        let qs = &qs[start..end];
+                        self.pose_defs.extend(std::iter::repeat_n(1, qs.len()));
+                        self.xs.extend(qs.iter().map(|q| q.x));
+                        self.ys.extend(qs.iter().map(|q| q.y));
+                        self.headings
+                            .extend(qs.iter().map(|q| i32::from(q.heading.degrees())));
+                    }
+                    None => self.pose_defs.extend(std::iter::repeat_n(0, obs.len())),
                 }
             }
             let meta = [&t.meta.episode, &t.meta.strategy, &t.meta.map];
@@ -403,6 +441,18 @@ impl Chunk {
                 c.close()?;
             }
         }
+        if self.layout.poses {
+            for values in [&self.xs, &self.ys] {
+                let mut c = next_column(&mut group)?;
+                c.typed::<DoubleType>()
+                    .write_batch(values, Some(&self.pose_defs), None)?;
+                c.close()?;
+            }
+            let mut c = next_column(&mut group)?;
+            c.typed::<Int32Type>()
+                .write_batch(&self.headings, Some(&self.pose_defs), None)?;
+            c.close()?;
+        }
         if self.layout.strategy {
             write_labels(&mut group, strategy)?;
         }
@@ -442,7 +492,9 @@ struct Columns {
     episode: Option<usize>,
     features: Vec<usize>,
     action: usize,
-    position: Option<(usize, usize)>,
+    position: Option<[usize; 2]>,
+    /// `x`, `y`, `heading`.
+    pose: Option<[usize; 3]>,
     strategy: Option<usize>,
     map: Option<usize>,
     behaviour: Option<usize>,
@@ -460,6 +512,11 @@ struct Batch {
     rows: Vec<i32>,
     col_defs: Vec<i16>,
     cols: Vec<i32>,
+    /// Definition levels of `x`, `y`, `heading`, and their values.
+    pose_defs: [Vec<i16>; 3],
+    xs: Vec<f64>,
+    ys: Vec<f64>,
+    headings: Vec<i32>,
     /// Definition levels and values of `episode`, `strategy`, `map`.
     labels: [(Vec<i16>, Vec<ByteArray>); 3],
     /// Definition levels and values of `behaviour`.
@@ -472,7 +529,8 @@ struct GroupReaders {
     episode: Option<ColumnReader>,
     features: Vec<ColumnReader>,
     action: ColumnReader,
-    position: Option<(ColumnReader, ColumnReader)>,
+    position: Option<[ColumnReader; 2]>,
+    pose: Option<[ColumnReader; 3]>,
     strategy: Option<ColumnReader>,
     map: Option<ColumnReader>,
     behaviour: Option<ColumnReader>,
@@ -484,6 +542,7 @@ struct GroupReaders {
 struct Open {
     observations: Vec<Observation>,
     positions: Option<Vec<Pos>>,
+    poses: Option<Vec<Pose>>,
     meta: TraceMeta,
     /// The file row (1-based) of its first row.
     first_row: u64,
@@ -604,6 +663,11 @@ impl ParquetTraceReader {
         self.columns.position.is_some()
     }
 
+    /// Whether the file has pose columns.
+    pub fn has_poses(&self) -> bool {
+        self.columns.pose.is_some()
+    }
+
     /// The file's name, as errors give it.
     pub fn file(&self) -> &str {
         &self.file
@@ -620,6 +684,9 @@ impl ParquetTraceReader {
             b.action.capacity(),
             b.row_defs.capacity(),
             b.col_defs.capacity(),
+            b.pose_defs[0].capacity(),
+            b.pose_defs[1].capacity(),
+            b.pose_defs[2].capacity(),
             b.labels[0].0.capacity(),
             b.labels[1].0.capacity(),
             b.labels[2].0.capacity(),
@@ -654,7 +721,11 @@ impl ParquetTraceReader {
             features: c.features.iter().map(|&f| get(f)).collect::<Result<_>>()?,
             action: get(c.action)?,
             position: match c.position {
-                Some((r, k)) => Some((get(r)?, get(k)?)),
+                Some([r, k]) => Some([get(r)?, get(k)?]),
+                None => None,
+            },
+            pose: match c.pose {
+                Some([x, y, h]) => Some([get(x)?, get(y)?, get(h)?]),
                 None => None,
             },
             strategy: opt(c.strategy)?,
@@ -698,7 +769,8 @@ impl ParquetTraceReader {
             let name = name.to_owned();
             move |e: ParquetError| Error::in_file(file, format!("column '{name}': Parquet: {e}"))
         };
-        let got = read_i64(&mut g.step, n, &mut b.step).map_err(pq("step"))?;
+        let got =
+            read_values::<Int64Type>(&mut g.step, n, None, &mut b.step).map_err(pq("step"))?;
         if got != n {
             return Err(short("step", got));
         }
@@ -706,7 +778,8 @@ impl ParquetTraceReader {
         b.perception.clear();
         b.perception.resize(n, 0);
         for ((reader, f), &card) in g.features.iter_mut().zip(names).zip(&self.cards) {
-            let got = read_i32(reader, n, None, &mut b.feature).map_err(pq(&f.name))?;
+            let got =
+                read_values::<Int32Type>(reader, n, None, &mut b.feature).map_err(pq(&f.name))?;
             if got != n {
                 return Err(short(&f.name, got));
             }
@@ -728,7 +801,8 @@ impl ParquetTraceReader {
                 *x = *x * card + v as u32;
             }
         }
-        let got = read_i32(&mut g.action, n, None, &mut b.action).map_err(pq("action"))?;
+        let got = read_values::<Int32Type>(&mut g.action, n, None, &mut b.action)
+            .map_err(pq("action"))?;
         if got != n {
             return Err(short("action", got));
         }
@@ -744,15 +818,33 @@ impl ParquetTraceReader {
                 ),
             ));
         }
-        if let Some((rows, cols)) = &mut g.position {
+        if let Some([rows, cols]) = &mut g.position {
             for (name, reader, defs, values) in [
                 ("row", rows, &mut b.row_defs, &mut b.rows),
                 ("col", cols, &mut b.col_defs, &mut b.cols),
             ] {
-                let got = read_i32(reader, n, Some(defs), values).map_err(pq(name))?;
+                let got =
+                    read_values::<Int32Type>(reader, n, Some(defs), values).map_err(pq(name))?;
                 if got != n {
                     return Err(short(name, got));
                 }
+            }
+        }
+        if let Some([x, y, heading]) = &mut g.pose {
+            let [x_defs, y_defs, heading_defs] = &mut b.pose_defs;
+            for (name, reader, defs, values) in
+                [("x", x, x_defs, &mut b.xs), ("y", y, y_defs, &mut b.ys)]
+            {
+                let got =
+                    read_values::<DoubleType>(reader, n, Some(defs), values).map_err(pq(name))?;
+                if got != n {
+                    return Err(short(name, got));
+                }
+            }
+            let got = read_values::<Int32Type>(heading, n, Some(heading_defs), &mut b.headings)
+                .map_err(pq("heading"))?;
+            if got != n {
+                return Err(short("heading", got));
             }
         }
         let [episode, strategy, map] = &mut b.labels;
@@ -794,9 +886,11 @@ impl ParquetTraceReader {
             self.columns.map.is_some(),
         ];
         let positioned = self.columns.position.is_some();
+        let posed = self.columns.pose.is_some();
         let mut label_at = [0usize; 3];
         let mut behaviour_at = 0usize;
         let mut pos_at = 0usize;
+        let mut pose_at = 0usize;
         let mut i = 0;
         while i < n {
             let row = self.rows_before + 1 + i as u64;
@@ -823,6 +917,7 @@ impl ParquetTraceReader {
                 self.open = Some(Open {
                     observations: Vec::new(),
                     positions: (positioned && b.row_defs[i] == 1).then(Vec::new),
+                    poses: (posed && b.pose_defs[0][i] == 1).then(Vec::new),
                     meta: TraceMeta {
                         episode,
                         strategy,
@@ -909,9 +1004,8 @@ impl ParquetTraceReader {
                     .map(|(&x, &y)| Observation::new(Perception::new(x), Action::new(y as u8))),
             );
             if positioned {
-                let want = i16::from(open.positions.is_some());
-                let mismatch = (i..end).find(|&k| b.row_defs[k] != want || b.col_defs[k] != want);
-                if let Some(k) = mismatch {
+                let defs = [&b.row_defs, &b.col_defs];
+                if let Some(k) = first_unlike(&defs, i..end, open.positions.is_some()) {
                     return Err(Error::in_file(
                         file,
                         format!(
@@ -944,6 +1038,45 @@ impl ParquetTraceReader {
                             .map(|(&r, &c)| Pos::new(r as u32, c as u32)),
                     );
                     pos_at += len;
+                }
+            }
+            if posed {
+                let defs = b.pose_defs.each_ref();
+                if let Some(k) = first_unlike(&defs, i..end, open.poses.is_some()) {
+                    return Err(Error::in_file(
+                        file,
+                        format!(
+                            "row {}: x, y and heading must all be set on every row of a trace \
+                             with poses or null on every row of one without (trace from row {})",
+                            self.rows_before + 1 + k as u64,
+                            open.first_row
+                        ),
+                    ));
+                }
+                if let Some(qs) = &mut open.poses {
+                    let at = pose_at..pose_at + (end - i);
+                    let (xs, ys, hs) = (&b.xs[at.clone()], &b.ys[at.clone()], &b.headings[at]);
+                    for (k, ((&x, &y), &h)) in xs.iter().zip(ys).zip(hs).enumerate() {
+                        let bad = |name: &str, value: String, expected: &str| {
+                            Error::in_file(
+                                file,
+                                format!(
+                                    "row {}: column '{name}' holds {value}: expected {expected}",
+                                    self.rows_before + 1 + (i + k) as u64
+                                ),
+                            )
+                        };
+                        if let Some((name, v)) = [("x", x), ("y", y)]
+                            .into_iter()
+                            .find(|(_, v)| !v.is_finite())
+                        {
+                            return Err(bad(name, v.to_string(), EXPECTED_COORDINATE));
+                        }
+                        let heading = file_heading(i64::from(h))
+                            .ok_or_else(|| bad("heading", h.to_string(), EXPECTED_HEADING))?;
+                        qs.push(Pose::new(x, y, heading));
+                    }
+                    pose_at += xs.len();
                 }
             }
             i = end;
@@ -1005,10 +1138,20 @@ fn guarded<T>(file: &str, step: impl FnOnce() -> T) -> Result<T> {
     })
 }
 
+/// The first row of `rows` where a group of columns (`defs`, their definition levels) is not as a
+/// trace needs: set on every row of a trace with their values (`set`), null on every row of one
+/// without.
+fn first_unlike(defs: &[&Vec<i16>], rows: std::ops::Range<usize>, set: bool) -> Option<usize> {
+    let want = i16::from(set);
+    rows.into_iter()
+        .find(|&k| defs.iter().any(|d| d[k] != want))
+}
+
 fn finish(t: Open, schema: &Arc<Schema>) -> Trace {
     Trace {
         observations: t.observations,
         positions: t.positions,
+        poses: t.poses,
         meta: t.meta,
         schema: schema.clone(),
     }
@@ -1092,25 +1235,27 @@ fn find_columns(
         .iter()
         .map(|f| need(&f.name, Physical::INT32))
         .collect::<Result<_>>()?;
-    let position = match (
-        find("row", Physical::INT32, false)?,
-        find("col", Physical::INT32, false)?,
-    ) {
-        (Some(r), Some(c)) => Some((r, c)),
-        (None, None) => None,
-        _ => {
-            return Err(Error::in_file(
-                file,
-                "only one of the columns row and col: expected both or neither",
-            ));
-        }
-    };
+    let in_file = |message: String| Error::in_file(file, message);
+    let position = POSITION_COLUMNS
+        .all_or_none([
+            find("row", Physical::INT32, false)?,
+            find("col", Physical::INT32, false)?,
+        ])
+        .map_err(in_file)?;
+    let pose = POSE_COLUMNS
+        .all_or_none([
+            find("x", Physical::DOUBLE, false)?,
+            find("y", Physical::DOUBLE, false)?,
+            find("heading", Physical::INT32, false)?,
+        ])
+        .map_err(in_file)?;
     Ok(Columns {
         step: need("step", Physical::INT64)?,
         episode: find("episode", Physical::BYTE_ARRAY, false)?,
         features,
         action: need("action", Physical::INT32)?,
         position,
+        pose,
         strategy: find("strategy", Physical::BYTE_ARRAY, false)?,
         map: find("map", Physical::BYTE_ARRAY, false)?,
         behaviour: find("behaviour", Physical::BYTE_ARRAY, false)?,
@@ -1121,36 +1266,48 @@ fn wrong_type() -> ParquetError {
     ParquetError::General("the column's type changed between row groups".into())
 }
 
-/// Reads `n` rows of a required int64 column into `out` (cleared); the rows read.
-fn read_i64(
-    reader: &mut ColumnReader,
-    n: usize,
-    out: &mut Vec<i64>,
-) -> std::result::Result<usize, ParquetError> {
-    let ColumnReader::Int64ColumnReader(r) = reader else {
-        return Err(wrong_type());
-    };
-    out.clear();
-    let (records, _, _) = r.read_records(n, None, None, out)?;
-    Ok(records)
+/// A Parquet type a trace column is stored as: its reader inside a [`ColumnReader`].
+trait Stored: DataType + Sized {
+    fn reader(column: &mut ColumnReader) -> Option<&mut ColumnReaderImpl<Self>>;
 }
 
-/// Reads `n` rows of an int32 column into `out` (cleared), with its definition levels into `defs`
-/// when it is optional; the rows read.
-fn read_i32(
+macro_rules! stored {
+    ($($type:ty => $variant:ident),*) => {$(
+        impl Stored for $type {
+            fn reader(column: &mut ColumnReader) -> Option<&mut ColumnReaderImpl<Self>> {
+                match column {
+                    ColumnReader::$variant(r) => Some(r),
+                    _ => None,
+                }
+            }
+        }
+    )*};
+}
+
+stored!(
+    Int32Type => Int32ColumnReader,
+    Int64Type => Int64ColumnReader,
+    DoubleType => DoubleColumnReader,
+    ByteArrayType => ByteArrayColumnReader
+);
+
+/// Reads `n` rows of a column of type `T` into `out` (cleared), with its definition levels into
+/// `defs` when given (a column read as optional: a null row has no value in `out`); the rows read.
+fn read_values<T: Stored>(
     reader: &mut ColumnReader,
     n: usize,
     defs: Option<&mut Vec<i16>>,
-    out: &mut Vec<i32>,
+    out: &mut Vec<T::T>,
 ) -> std::result::Result<usize, ParquetError> {
-    let ColumnReader::Int32ColumnReader(r) = reader else {
-        return Err(wrong_type());
-    };
+    let r = T::reader(reader).ok_or_else(wrong_type)?;
     out.clear();
     let (records, _, _) = match defs {
         Some(d) => {
             d.clear();
-            r.read_records(n, Some(d), None, out)?
+            let read = r.read_records(n, Some(d), None, out)?;
+            // A required column has no definition levels to read: every one of its rows is set.
+            d.resize(read.0, 1);
+            read
         }
         None => r.read_records(n, None, None, out)?,
     };
@@ -1163,13 +1320,7 @@ fn read_bytes(
     n: usize,
     (defs, values): &mut (Vec<i16>, Vec<ByteArray>),
 ) -> std::result::Result<usize, ParquetError> {
-    let ColumnReader::ByteArrayColumnReader(r) = reader else {
-        return Err(wrong_type());
-    };
-    defs.clear();
-    values.clear();
-    let (records, _, _) = r.read_records(n, Some(defs), None, values)?;
-    Ok(records)
+    read_values::<ByteArrayType>(reader, n, Some(defs), values)
 }
 
 #[cfg(test)]

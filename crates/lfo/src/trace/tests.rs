@@ -270,3 +270,78 @@ fn behaviour_labels_are_runs_and_round_trip() {
         .collect();
     assert_eq!(spans, [(0, "walk"), (5, "crash")]);
 }
+
+/// Coordinates whose text a writer could get a bit wrong: a sum that is not the decimal it
+/// looks like, the extremes of magnitude (subnormal included), a negative zero, and a literal
+/// with more digits than a double holds.
+#[allow(clippy::excessive_precision)]
+pub(super) const AWKWARD: [f64; 8] = [
+    0.1 + 0.2,
+    1e-300,
+    39.649999999999999,
+    -0.0,
+    5e-324,
+    1e300,
+    f64::MAX,
+    -12.5,
+];
+
+/// A thesis-sensor trace of eight steps with a pose per step, of [`AWKWARD`] coordinates and
+/// headings from 0 to 359, and positions when `positioned`.
+pub(super) fn posed_trace(positioned: bool) -> Trace {
+    let headings = [0, 1, 90, 179, 180, 270, 358, 359];
+    Trace {
+        observations: (0..8u8)
+            .map(|i| {
+                Observation::new(
+                    Perception::from_code(i).unwrap(),
+                    Action::GRID[i as usize % 5],
+                )
+            })
+            .collect(),
+        positions: positioned.then(|| (0..8).map(|i| Pos::new(1, i + 1)).collect()),
+        poses: Some(
+            (0..8)
+                .map(|i| Pose::new(AWKWARD[i], AWKWARD[7 - i], Heading::new(headings[i])))
+                .collect(),
+        ),
+        ..Trace::default()
+    }
+}
+
+/// The bits of each pose: `==` on poses takes -0 for 0.
+pub(super) fn pose_bits(t: &Trace) -> Option<Vec<(u64, u64, u16)>> {
+    let poses = t.poses.as_ref()?;
+    Some(
+        poses
+            .iter()
+            .map(|p| (p.x.to_bits(), p.y.to_bits(), p.heading.degrees()))
+            .collect(),
+    )
+}
+
+#[test]
+fn labels_and_schedules_keep_the_poses() {
+    let t = posed_trace(false);
+    let labelled = t.clone().labelled(Some("s"), Some("m"), Some("e"));
+    assert_eq!(pose_bits(&labelled), pose_bits(&t));
+    let schedule = crate::agents::Schedule::parse("walk:3,crash:5").unwrap();
+    assert_eq!(pose_bits(&t.clone().scheduled(&schedule)), pose_bits(&t));
+}
+
+#[test]
+fn the_writers_refuse_poses_a_file_cannot_hold() {
+    let mut short = posed_trace(true);
+    short.poses.as_mut().unwrap().pop();
+    let e = writable_schema(&[short]).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("trace 0 has 7 poses for 8 observations"),
+        "{e}"
+    );
+    let mut nan = posed_trace(false);
+    nan.poses.as_mut().unwrap()[3].y = f64::NAN;
+    let e = writable_schema(&[posed_trace(false), nan]).unwrap_err();
+    assert!(e.to_string().contains("trace 1, step 3 has pose"), "{e}");
+    assert!(e.to_string().contains("expected finite coordinates"), "{e}");
+}

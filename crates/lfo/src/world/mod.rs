@@ -5,6 +5,7 @@
 
 mod builtin;
 mod map_io;
+pub mod plane;
 mod random;
 mod schema;
 mod sensor;

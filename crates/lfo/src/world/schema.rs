@@ -96,13 +96,17 @@ impl Default for Schema {
     }
 }
 
-/// Column names a trace file uses for positions and labels, never for features.
-pub const RESERVED_COLUMNS: [&str; 8] = [
+/// Column names a trace file uses for positions (`row`, `col`), poses (`x`, `y`, `heading`) and
+/// labels, never for features.
+pub const RESERVED_COLUMNS: [&str; 11] = [
     "step",
     "episode",
     "action",
     "row",
     "col",
+    "x",
+    "y",
+    "heading",
     "strategy",
     "map",
     "behaviour",
@@ -460,17 +464,22 @@ mod tests {
         let s = foreign();
         let back = Schema::from_toml(&s.to_toml(), "<mem>").unwrap();
         assert_eq!(back, s);
-        let text = "actions = [\"a\"]\n[[features]]\nname = \"x\"\nvalues = []\n";
+        let text = "actions = [\"a\"]\n[[features]]\nname = \"f\"\nvalues = []\n";
         let err = Schema::from_toml(text, "s.toml").unwrap_err().to_string();
         assert!(
             err.contains("s.toml") && err.contains("has no value"),
             "{err}"
         );
-        let dup = "actions = [\"a\", \"a\"]\n[[features]]\nname = \"x\"\nvalues = [\"0\"]\n";
+        let dup = "actions = [\"a\", \"a\"]\n[[features]]\nname = \"f\"\nvalues = [\"0\"]\n";
         let err = Schema::from_toml(dup, "s.toml").unwrap_err().to_string();
         assert!(err.contains("listed twice"), "{err}");
-        let reserved = Schema::new("r", vec![Feature::new("step", &["0"])], vec!["a".into()]);
-        assert!(reserved.unwrap_err().to_string().contains("reserved"));
+        for name in ["step", "heading"] {
+            let reserved = Schema::new("r", vec![Feature::new(name, &["0"])], vec!["a".into()]);
+            assert!(
+                reserved.unwrap_err().to_string().contains("reserved"),
+                "{name}"
+            );
+        }
         let many = vec![Feature::new("f", &["0", "1"]); 1];
         let acts = (0..=MAX_ACTIONS).map(|i| format!("a{i}")).collect();
         assert!(Schema::new("m", many, acts).is_err());

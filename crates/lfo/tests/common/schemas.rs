@@ -42,6 +42,7 @@ pub fn schema_traces() -> impl Strategy<Value = (std::sync::Arc<lfo::world::Sche
                         schema: shared.clone(),
                         observations,
                         positions: None,
+                        poses: None,
                         meta: TraceMeta::default(),
                     })
                     .collect()

@@ -29,6 +29,7 @@ mod zigzag;
 pub use crash::{Crash, RndCrash};
 pub use drift::Drift;
 pub use roomba::{Roomba, RoombaMode};
+pub(crate) use rule::uniform_below;
 pub use rule::{ActionSet, Rule, RuleAgent};
 pub use spiral::Spiral;
 pub use walk::{RndWalk, Walk};

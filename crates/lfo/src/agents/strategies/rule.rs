@@ -172,7 +172,7 @@ pub trait Rule: Clone + Send {
 /// A uniform integer in `0..n` from one 32-bit draw (Lemire's multiply-shift with rejection, so
 /// exactly uniform). The simulator's hot path: cheaper than a general range sampler.
 #[inline]
-fn uniform_below(rng: &mut ChaCha8Rng, n: u32) -> u32 {
+pub(crate) fn uniform_below(rng: &mut ChaCha8Rng, n: u32) -> u32 {
     let mut m = u64::from(rng.next_u32()) * u64::from(n);
     if (m as u32) < n {
         let threshold = n.wrapping_neg() % n;

@@ -102,31 +102,13 @@ impl Drawing for MapDrawing<'_> {
             let (x, y) = corner(p);
             (x + cell / 2, y + cell / 2)
         };
-        for i in 0..rows * cols {
-            let p = self.map.pos_of(i);
-            let fill = if self.map.is_obstacle(p) {
-                OBSTACLE
-            } else if self.visits[i] > 0 {
+        draw_cells(root, self.map, (x0, y0), cell, |i| {
+            if self.visits[i] > 0 {
                 scale_colour(VISIT_SCALE, visit_t(self.visits[i], max_visits))
             } else {
                 FREE
-            };
-            let (x, y) = corner(p);
-            root.draw(&Rectangle::new(
-                [(x, y), (x + cell, y + cell)],
-                fill.filled(),
-            ))?;
-            if cell >= 6 && !self.map.is_obstacle(p) {
-                root.draw(&Rectangle::new(
-                    [(x, y), (x + cell, y + cell)],
-                    GRID_LINE.stroke_width(1),
-                ))?;
             }
-        }
-        root.draw(&Rectangle::new(
-            [(x0, y0), (x0 + grid_w, y0 + grid_h)],
-            INK.stroke_width(1),
-        ))?;
+        })?;
 
         let line = PATH.mix(0.85).stroke_width(((cell as u32) / 8).clamp(1, 3));
         let mut segment: Vec<(i32, i32)> = Vec::new();
@@ -175,6 +157,39 @@ impl Drawing for MapDrawing<'_> {
             &self.legend,
         )
     }
+}
+
+/// The map's cells at `origin` (top-left), `cell` pixels each: obstacles dark, a free cell in
+/// `free(index)`, grid lines on free cells when there is room, and a border.
+pub(super) fn draw_cells<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    map: &Map,
+    (x0, y0): (i32, i32),
+    cell: i32,
+    free: impl Fn(usize) -> RGBColor,
+) -> DrawResult<DB> {
+    for i in 0..map.rows() * map.cols() {
+        let p = map.pos_of(i);
+        let obstacle = map.is_obstacle(p);
+        let fill = if obstacle { OBSTACLE } else { free(i) };
+        let (x, y) = (x0 + p.col as i32 * cell, y0 + p.row as i32 * cell);
+        root.draw(&Rectangle::new(
+            [(x, y), (x + cell, y + cell)],
+            fill.filled(),
+        ))?;
+        if cell >= 6 && !obstacle {
+            root.draw(&Rectangle::new(
+                [(x, y), (x + cell, y + cell)],
+                GRID_LINE.stroke_width(1),
+            ))?;
+        }
+    }
+    let (w, h) = (cell * map.cols() as i32, cell * map.rows() as i32);
+    root.draw(&Rectangle::new(
+        [(x0, y0), (x0 + w, y0 + h)],
+        INK.stroke_width(1),
+    ))?;
+    Ok(())
 }
 
 /// Position of a visit count on the scale from 1 visit (0) to the most visits (1).

@@ -14,6 +14,7 @@ mod colour;
 mod heatmap;
 mod lines;
 mod map;
+mod plane;
 mod segments;
 #[cfg(test)]
 mod testing;
@@ -22,6 +23,7 @@ pub use bars::{BarSeries, bar_figure, bars_from_tables};
 pub use heatmap::heatmap_figure;
 pub use lines::line_figure;
 pub use map::map_figure;
+pub use plane::plane_figure;
 pub use segments::segment_figure;
 
 /// A picture in both formats, drawn once per backend from the same routine.

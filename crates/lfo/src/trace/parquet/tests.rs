@@ -112,7 +112,7 @@ fn raw_i32(path: &Path, name: &str) -> Vec<i32> {
             .unwrap();
         let mut values = Vec::new();
         let mut defs = Vec::new();
-        read_i32(&mut col, usize::MAX, Some(&mut defs), &mut values).unwrap();
+        read_values::<Int32Type>(&mut col, usize::MAX, Some(&mut defs), &mut values).unwrap();
         out.extend(values);
     }
     out
@@ -127,6 +127,7 @@ fn features_are_stored_as_their_value_codes() {
     let t = Trace {
         observations: obs.to_vec(),
         positions: None,
+        poses: None,
         meta: TraceMeta::default(),
         schema: schema.clone(),
     };
@@ -138,9 +139,11 @@ fn features_are_stored_as_their_value_codes() {
     assert_eq!(raw_i32(&path, "action"), [0, 2, 1, 0]);
     let back = read_traces(&path).unwrap();
     assert_eq!(back, [t]);
-    // No label and no position: those columns are left out.
+    assert_eq!(back[0].poses, None);
+    // No label, no position and no pose: those columns are left out.
     let reader = ParquetTraceReader::open(&path).unwrap();
     assert!(!reader.has_positions());
+    assert!(!reader.has_poses());
     assert_eq!(reader.columns.episode, None);
     assert_eq!(reader.columns.strategy, None);
 }
@@ -280,6 +283,18 @@ fn truncated_and_corrupted_files_are_errors_not_panics() {
 
 /// A Parquet file of the given message type, rows of int columns, and metadata.
 fn handmade(path: &Path, message: &str, columns: &[Vec<i64>], metadata: Vec<KeyValue>) {
+    let columns: Vec<Values> = columns.iter().cloned().map(Values::Ints).collect();
+    handmade_mixed(path, message, &columns, metadata);
+}
+
+/// The values of a column of [`handmade_mixed`].
+enum Values {
+    Ints(Vec<i64>),
+    Floats(Vec<f64>),
+}
+
+/// [`handmade`] with double columns too.
+fn handmade_mixed(path: &Path, message: &str, columns: &[Values], metadata: Vec<KeyValue>) {
     let schema = Arc::new(parse_message_type(message).unwrap());
     let props = Arc::new(
         WriterProperties::builder()
@@ -290,15 +305,19 @@ fn handmade(path: &Path, message: &str, columns: &[Vec<i64>], metadata: Vec<KeyV
     let mut g = w.next_row_group().unwrap();
     for values in columns {
         let mut c = g.next_column().unwrap().unwrap();
-        match c.untyped() {
-            parquet::column::writer::ColumnWriter::Int64ColumnWriter(cw) => {
+        use parquet::column::writer::ColumnWriter;
+        match (c.untyped(), values) {
+            (ColumnWriter::Int64ColumnWriter(cw), Values::Ints(values)) => {
                 cw.write_batch(values, None, None).unwrap();
             }
-            parquet::column::writer::ColumnWriter::Int32ColumnWriter(cw) => {
+            (ColumnWriter::Int32ColumnWriter(cw), Values::Ints(values)) => {
                 let v: Vec<i32> = values.iter().map(|&v| v as i32).collect();
                 cw.write_batch(&v, None, None).unwrap();
             }
-            _ => unreachable!("int columns only"),
+            (ColumnWriter::DoubleColumnWriter(cw), Values::Floats(values)) => {
+                cw.write_batch(values, None, None).unwrap();
+            }
+            _ => unreachable!("int and double columns, as the message declares them"),
         }
         c.close().unwrap();
     }
@@ -410,7 +429,16 @@ fn same_traces_same_bytes() {
     assert_eq!(std::fs::read(a).unwrap(), std::fs::read(b).unwrap());
 }
 
-/// A random schema (1-12 features of 2-6 values, 2-9 actions) and 1-3 traces of it.
+/// A pose of any finite coordinates and any heading.
+fn any_pose() -> impl Strategy<Value = Pose> {
+    use prop::num::f64::{NEGATIVE, NORMAL, POSITIVE, SUBNORMAL, ZERO};
+    let finite = || POSITIVE | NEGATIVE | NORMAL | SUBNORMAL | ZERO;
+    (finite(), finite(), 0i64..360)
+        .prop_map(|(x, y, h)| Pose::new(x, y, crate::world::plane::Heading::new(h)))
+}
+
+/// A random schema (1-12 features of 2-6 values, 2-9 actions) and 1-3 traces of it, all with poses
+/// or none.
 fn random_traces() -> impl Strategy<Value = Vec<Trace>> {
     (
         prop::collection::vec(2usize..=6, 1..=12),
@@ -437,25 +465,31 @@ fn random_traces() -> impl Strategy<Value = Vec<Trace>> {
                 .unwrap(),
             );
             let x = schema.perception_count();
+            let row = (0..x, 0..actions as u8, 0u32..50, 0u32..50, any_pose());
             let one = (
-                prop::collection::vec((0..x, 0..actions as u8, 0u32..50, 0u32..50), 1..40),
+                prop::collection::vec(row, 1..40),
                 any::<bool>(),
                 prop::option::of("[a-z]{0,6}"),
                 prop::option::of("[a-zé ]{0,6}"),
             );
-            (Just(schema), prop::collection::vec(one, 1..=3))
+            (
+                Just(schema),
+                prop::collection::vec(one, 1..=3),
+                any::<bool>(),
+            )
         })
-        .prop_map(|(schema, parts)| {
+        .prop_map(|(schema, parts, posed)| {
             parts
                 .into_iter()
                 .enumerate()
                 .map(|(i, (rows, positioned, strategy, map))| Trace {
                     observations: rows
                         .iter()
-                        .map(|&(x, y, _, _)| Observation::new(Perception::new(x), Action::new(y)))
+                        .map(|&(x, y, ..)| Observation::new(Perception::new(x), Action::new(y)))
                         .collect(),
                     positions: positioned
-                        .then(|| rows.iter().map(|&(_, _, r, c)| Pos::new(r, c)).collect()),
+                        .then(|| rows.iter().map(|&(_, _, r, c, _)| Pos::new(r, c)).collect()),
+                    poses: posed.then(|| rows.iter().map(|r| r.4).collect()),
                     meta: TraceMeta {
                         episode: (i % 2 == 0).then(|| format!("e{i}")),
                         strategy,
@@ -481,6 +515,8 @@ proptest! {
             .with_batch_rows(batch)
             .collect::<Result<_>>()
             .unwrap();
+        let bits = |ts: &[Trace]| ts.iter().map(crate::trace::tests::pose_bits).collect::<Vec<_>>();
+        prop_assert_eq!(bits(&back), bits(&traces));
         prop_assert_eq!(back, traces);
     }
 }
@@ -627,4 +663,148 @@ fn a_map_checks_the_positions_of_a_parquet_trace_naming_its_row() {
         .to_string();
     let row = traces[0].len() + 1 + 4;
     assert!(e.contains(&format!("t.parquet:{row}:")), "{e}");
+}
+
+#[test]
+fn poses_round_trip_bit_for_bit_across_row_groups_and_batches() {
+    use crate::trace::tests::{pose_bits, posed_trace};
+    let dir = tmp();
+    let path = dir.path().join("p.parquet");
+    let mut traces = vec![posed_trace(true), posed_trace(false), posed_trace(true)];
+    for (i, t) in traces.iter_mut().enumerate() {
+        t.meta.episode = Some(format!("e{i}"));
+    }
+    for (group, batch) in [(3, 2), (5, 7), (100, 100)] {
+        write_traces_grouped(&path, &traces, group).unwrap();
+        let reader = ParquetTraceReader::open(&path)
+            .unwrap()
+            .with_batch_rows(batch);
+        assert!(reader.has_poses());
+        let back: Vec<Trace> = reader.collect::<Result<_>>().unwrap();
+        assert_eq!(back.len(), 3);
+        for (a, b) in back.iter().zip(&traces) {
+            assert_eq!(
+                pose_bits(a),
+                pose_bits(b),
+                "groups of {group}, batches of {batch}"
+            );
+            assert_eq!(
+                (&a.positions, &a.observations),
+                (&b.positions, &b.observations)
+            );
+        }
+    }
+    let reader = SerializedFileReader::new(File::open(&path).unwrap()).unwrap();
+    let descr = reader.metadata().file_metadata().schema_descr_ptr();
+    let types: Vec<(String, Physical)> = (0..descr.num_columns())
+        .map(|i| {
+            (
+                descr.column(i).name().to_owned(),
+                descr.column(i).physical_type(),
+            )
+        })
+        .filter(|(n, _)| ["row", "col", "x", "y", "heading"].contains(&n.as_str()))
+        .collect();
+    let expected = [
+        ("row", Physical::INT32),
+        ("col", Physical::INT32),
+        ("x", Physical::DOUBLE),
+        ("y", Physical::DOUBLE),
+        ("heading", Physical::INT32),
+    ]
+    .map(|(n, t)| (n.to_owned(), t));
+    assert_eq!(types, expected, "x, y, heading right after row, col");
+    assert_eq!(raw_i32(&path, "heading")[..3], [0, 1, 90]);
+    // A trace without poses among them: the file has no pose columns, as a CSV file would not.
+    let mut mixed = traces.clone();
+    mixed[1].poses = None;
+    write_traces(&path, &mixed).unwrap();
+    let reader = ParquetTraceReader::open(&path).unwrap();
+    assert!(!reader.has_poses());
+    assert!(
+        reader
+            .collect::<Result<Vec<_>>>()
+            .unwrap()
+            .iter()
+            .all(|t| t.poses.is_none())
+    );
+}
+
+#[test]
+fn bad_poses_are_clear_errors() {
+    let dir = tmp();
+    let path = dir.path().join("h.parquet");
+    let schema = foreign_schema();
+    let message = |x: &str| {
+        format!(
+            "message m {{ required int64 step; required int32 bump; required int32 dist; \
+             required int32 action; required {x} x; required double y; required int32 heading; }}"
+        )
+    };
+    let columns = |xs: Vec<f64>, headings: Vec<i64>| {
+        vec![
+            Values::Ints(vec![0, 1, 2]),
+            Values::Ints(vec![0, 1, 0]),
+            Values::Ints(vec![2, 1, 0]),
+            Values::Ints(vec![0, 1, 2]),
+            Values::Floats(xs),
+            Values::Floats(vec![0.5, 0.5, 0.5]),
+            Values::Ints(headings),
+        ]
+    };
+    let read = |message: &str, columns: &[Values]| {
+        handmade_mixed(&path, message, columns, schema_kv(&schema));
+        ParquetTraceReader::open(&path).and_then(|r| r.collect::<Result<Vec<_>>>())
+    };
+    // Required pose columns (another writer's) read as poses on every row.
+    let t = read(
+        &message("double"),
+        &columns(vec![0.5, 1.5, 2.5], vec![0, 90, 359]),
+    )
+    .unwrap();
+    let poses = t[0].poses.as_ref().unwrap();
+    assert_eq!(
+        poses[2],
+        Pose::new(2.5, 0.5, crate::world::plane::Heading::new(359))
+    );
+    let e = read(
+        &message("double"),
+        &columns(vec![0.5, f64::NAN, 2.5], vec![0, 90, 0]),
+    );
+    let e = e.unwrap_err().to_string();
+    assert!(
+        e.contains("h.parquet: row 2: column 'x' holds NaN: expected a finite number"),
+        "{e}"
+    );
+    let e = read(
+        &message("double"),
+        &columns(vec![0.5, 1.5, 2.5], vec![0, 90, 360]),
+    );
+    let e = e.unwrap_err().to_string();
+    assert!(
+        e.contains("row 3: column 'heading' holds 360: expected whole degrees 0 to 359"),
+        "{e}"
+    );
+    let e = read(
+        &message("double"),
+        &columns(vec![0.5, 1.5, 2.5], vec![-1, 90, 0]),
+    );
+    assert!(
+        e.unwrap_err()
+            .to_string()
+            .contains("row 1: column 'heading' holds -1")
+    );
+    let mut ints = columns(vec![], vec![0, 90, 0]);
+    ints[4] = Values::Ints(vec![0, 1, 2]);
+    let e = read(&message("int32"), &ints).unwrap_err().to_string();
+    assert!(e.contains("column 'x' is INT32: expected DOUBLE"), "{e}");
+    let no_heading = "message m { required int64 step; required int32 bump; required int32 dist; \
+                      required int32 action; required double x; required double y; }";
+    let mut some = columns(vec![0.5, 1.5, 2.5], vec![]);
+    some.pop();
+    let e = read(no_heading, &some).unwrap_err().to_string();
+    assert!(
+        e.contains("h.parquet") && e.contains("column 'x' without 'heading'"),
+        "{e}"
+    );
 }

@@ -928,6 +928,7 @@ fn abc_trace(schema: &Arc<Schema>, steps: &[(u32, u8)]) -> Trace {
             .map(|&(x, y)| Observation::new(Perception::new(x), Action::new(y)))
             .collect(),
         positions: None,
+        poses: None,
         meta: Default::default(),
         schema: schema.clone(),
     }

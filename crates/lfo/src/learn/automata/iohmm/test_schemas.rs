@@ -66,6 +66,7 @@ pub(crate) fn trace(schema: &Arc<Schema>, len: usize, seed: u64, unknown: bool) 
     Trace {
         observations,
         positions: None,
+        poses: None,
         meta: Default::default(),
         schema: schema.clone(),
     }

@@ -575,6 +575,7 @@ fn trace_of(schema: &Arc<Schema>, steps: &[(u32, u8)]) -> Trace {
             .map(|&(p, y)| Observation::new(Perception::new(p), Action::new(y)))
             .collect(),
         positions: None,
+        poses: None,
         meta: Default::default(),
         schema: schema.clone(),
     }
