@@ -129,6 +129,122 @@ fn simulate_then_validate_against_the_map() {
 }
 
 #[test]
+fn a_continuous_run_writes_poses_validates_trains_and_draws() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("c.csv");
+    let png = dir.path().join("c.png");
+    let run = |out: &std::path::Path| {
+        lfo()
+            .args(["simulate", "--world", "continuous", "--map", "office"])
+            .args(["--strategy", "wall_follow", "--steps", "400", "--seed", "2"])
+            .arg("--out")
+            .arg(out)
+            .arg("--png")
+            .arg(&png)
+            .assert()
+            .success();
+    };
+    run(&out);
+    let text = std::fs::read_to_string(&out).unwrap();
+    assert_eq!(text.lines().count(), 401);
+    assert!(
+        text.starts_with(
+            "step,x,y,heading,bump_left,bump_front,bump_right,ray_right90,ray_right45,ray_front,\
+             ray_left45,ray_left90,action,strategy,map"
+        ),
+        "{text}"
+    );
+    assert!(std::fs::read(&png).unwrap().starts_with(b"\x89PNG"));
+    // The same seed, the same bytes.
+    let again = dir.path().join("again.csv");
+    run(&again);
+    assert_eq!(std::fs::read(&again).unwrap(), text.as_bytes());
+    let v = stdout(lfo().arg("validate").arg(&out).args(["--map", "office"]));
+    assert!(v.contains("poses consistent with the motion rule"), "{v}");
+    // A pose moved by a hundredth of a cell: named with its line.
+    let mut rows: Vec<String> = text.lines().map(String::from).collect();
+    let mut fields: Vec<String> = rows[11].split(',').map(String::from).collect();
+    let x: f64 = fields[1].parse().unwrap();
+    fields[1] = (x + 0.01).to_string();
+    rows[11] = fields.join(",");
+    let bad = dir.path().join("bad.csv");
+    std::fs::write(&bad, rows.join("\n") + "\n").unwrap();
+    let e = stderr_of_failure(lfo().arg("validate").arg(&bad).args(["--map", "office"]));
+    assert!(
+        e.contains("bad.csv:12:") && e.contains("does not follow"),
+        "{e}"
+    );
+    // A robot of another size does not make these moves.
+    let e = stderr_of_failure(
+        lfo()
+            .arg("validate")
+            .arg(&out)
+            .args(["--map", "office", "--radius", "0.2"]),
+    );
+    assert!(e.contains("does not follow"), "{e}");
+    // Any learner trains on it.
+    let model = dir.path().join("m.json");
+    lfo()
+        .args(["train", "--learner", "transducer", "--out"])
+        .arg(&model)
+        .arg(&out)
+        .assert()
+        .success();
+}
+
+#[test]
+fn continuous_options_are_checked() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("c.csv");
+    let e = stderr_of_failure(
+        lfo()
+            .args([
+                "simulate",
+                "--world",
+                "continuous",
+                "--sensor",
+                "sonar",
+                "--out",
+            ])
+            .arg(&out),
+    );
+    assert!(e.contains("unknown continuous sensor part 'sonar'"), "{e}");
+    let e = stderr_of_failure(
+        lfo()
+            .args([
+                "simulate",
+                "--world",
+                "continuous",
+                "--strategy",
+                "drift",
+                "--out",
+            ])
+            .arg(&out),
+    );
+    assert!(e.contains("no continuous strategy 'drift'"), "{e}");
+    let e = stderr_of_failure(
+        lfo()
+            .args([
+                "simulate",
+                "--world",
+                "continuous",
+                "--radius",
+                "0.6",
+                "--out",
+            ])
+            .arg(&out),
+    );
+    assert!(e.contains("radius 0.6"), "{e}");
+    let e = stderr_of_failure(
+        lfo()
+            .args(["simulate", "--radius", "0.3", "--out"])
+            .arg(&out),
+    );
+    assert!(e.contains("--world continuous"), "{e}");
+    assert!(!out.exists());
+}
+
+#[test]
 fn training_set_has_nine_thousand_observations_per_strategy() {
     let dir = tempfile::tempdir().unwrap();
     lfo()

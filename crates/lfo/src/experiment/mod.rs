@@ -5,6 +5,7 @@
 mod beyond;
 mod check;
 mod cloning;
+mod continuous;
 mod findings;
 mod goals;
 mod length;
@@ -20,6 +21,9 @@ pub use beyond::{BeyondResults, BeyondSettings, SegmentationRow, SegmentationSco
 pub use cloning::{
     CloningReport, CloningResults, CloningRun, CloningSettings, CloningStudy, CloningTimings,
     relative_means, run_cloning,
+};
+pub use continuous::{
+    ContinuousSettings, ContinuousStudy, StrategyOrMean, coverage, run_continuous,
 };
 pub use findings::{Finding, Verdict, findings};
 pub use goals::{

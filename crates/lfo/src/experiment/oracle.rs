@@ -54,9 +54,14 @@ impl Followed {
             m => c[m - 1],
         };
         let scores: Vec<f64> = self.cumulative.iter().map(at).collect();
-        let top = scores.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        (0..scores.len()).filter(|&i| scores[i] == top).collect()
+        best_of(&scores)
     }
+}
+
+/// The positions of the highest score (every position when all are `-inf`).
+pub(crate) fn best_of(scores: &[f64]) -> Vec<usize> {
+    let top = scores.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    (0..scores.len()).filter(|&i| scores[i] == top).collect()
 }
 
 /// Each strategy follows the trace from a seed derived for it (the thesis's strategies draw only

@@ -263,13 +263,13 @@ pub struct RecognitionResults {
 
 /// Trains one model of learner `kind` per strategy, with its `learners` settings (the PFA with the
 /// run's `alphabet`) and a seed derived from `master_seed`, the learner, memory and strategy.
-pub fn train_recognisers(
+pub fn train_recognisers<K: Key + Sync>(
     kind: LearnerKind,
     memory: MemoryModel,
     alphabet: u8,
     learners: &LearnerSettings,
     master_seed: u64,
-    training: &[(StrategyKind, Vec<Trace>)],
+    training: &[(K, Vec<Trace>)],
 ) -> Result<Vec<AnyModel>> {
     let learners = if kind == LearnerKind::Pfa {
         let pfa = PfaPolicyParams {
@@ -284,9 +284,10 @@ pub fn train_recognisers(
     training
         .par_iter()
         .map(|(k, traces)| -> Result<AnyModel> {
+            let name = k.label();
             let s = seed::derive(
                 master_seed,
-                &["recognition", "train", kind.name(), &m, k.name()],
+                &["recognition", "train", kind.name(), &m, &name],
             );
             let model = train(
                 kind,
@@ -294,7 +295,7 @@ pub fn train_recognisers(
                 memory,
                 Encoding::default(),
                 traces,
-                k.name(),
+                &name,
             )?;
             if model.as_sequence_model().is_none() {
                 return Err(Error::Invalid(format!(

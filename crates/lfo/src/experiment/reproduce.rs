@@ -6,6 +6,7 @@
 
 use super::beyond::{BeyondResults, BeyondSettings, run_beyond};
 use super::cloning::{CloningReport, CloningSettings, CloningTimings, run_cloning};
+use super::continuous::{ContinuousSettings, ContinuousStudy, run_continuous};
 use super::findings::{Finding, findings};
 use super::goals::{GoalCheck, goals};
 use super::protocol::Protocol;
@@ -25,6 +26,8 @@ pub struct ReproduceConfig {
     pub sensors: SensorSettings,
     /// Beyond the thesis: every registered strategy, segmentation, the Roomba's modes.
     pub beyond: BeyondSettings,
+    /// The continuous world: the protocols with a disc robot of real pose (`docs/continuous.md`).
+    pub continuous: ContinuousSettings,
 }
 
 impl ReproduceConfig {
@@ -63,7 +66,8 @@ impl ReproduceConfig {
         self.recognition.validate()?;
         self.cloning.validate()?;
         self.sensors.validate(&self.protocol)?;
-        self.beyond.validate()
+        self.beyond.validate()?;
+        self.continuous.validate()
     }
 
     /// The smaller run of `--quick`: fewer maps, shorter traces.
@@ -105,6 +109,9 @@ pub struct ReproduceResults {
     /// Beyond the thesis (when enabled).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub beyond: Option<BeyondResults>,
+    /// The continuous world (when enabled).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub continuous: Option<ContinuousStudy>,
 }
 
 /// Wall-clock seconds of each phase.
@@ -186,6 +193,16 @@ pub fn reproduce(
     )?;
     phase("beyond", &mut timings, t);
 
+    progress.start("continuous");
+    let t = Instant::now();
+    let continuous = run_continuous(
+        &config.continuous,
+        &config.recognition,
+        &config.cloning.learner,
+        p,
+    )?;
+    phase("continuous", &mut timings, t);
+
     let findings = findings(&recognition, &cloning.report);
     let mut goals = goals(&recognition, &cloning.report);
     if let Some(b) = &beyond {
@@ -202,6 +219,7 @@ pub fn reproduce(
             goals,
             sensors,
             beyond,
+            continuous,
         },
         timings,
     ))

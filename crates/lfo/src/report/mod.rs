@@ -4,6 +4,7 @@
 //! experiments' results.
 
 mod beyond;
+mod continuous;
 pub mod document;
 pub mod plot;
 mod reproduction;
@@ -13,6 +14,7 @@ mod study;
 mod table;
 
 pub use beyond::{beyond_section, beyond_tables};
+pub use continuous::{continuous_section, continuous_tables};
 pub use document::{Block, Report, Section, escape_html, to_html, to_markdown, write_report};
 pub use plot::{
     BarSeries, Figure, bar_figure, bars_from_tables, heatmap_figure, line_figure, map_figure,

@@ -240,6 +240,11 @@ pub fn reproduction_report(r: &ReproduceResults, timings: Option<&Timings>) -> R
     if let Some(beyond) = &r.beyond {
         report.sections.push(super::beyond::beyond_section(beyond));
     }
+    if let Some(c) = &r.continuous {
+        report
+            .sections
+            .push(super::continuous::continuous_section(c)?);
+    }
     if let Some(t) = timings {
         report.sections.push(timings_section(t));
     }

@@ -74,6 +74,9 @@ pub fn named_tables(r: &ReproduceResults) -> Vec<(String, Table)> {
     if let Some(b) = &r.beyond {
         out.extend(super::beyond::beyond_tables(b));
     }
+    if let Some(c) = &r.continuous {
+        out.extend(super::continuous::continuous_tables(c));
+    }
     out
 }
 

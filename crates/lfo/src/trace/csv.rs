@@ -196,6 +196,8 @@ impl Columns {
             candidates = named;
         }
         let has = |name: &str| candidates.iter().any(|(n, _)| n == name);
+        let names: Vec<&str> = candidates.iter().map(|(n, _)| n.as_str()).collect();
+        let plane_sensor = crate::world::plane::PlaneSensor::from_feature_names(&names);
         let ring8 = Sensor::Ring8.schema();
         let is_ring8_header =
             candidates.len() == 8 && ring8.features().iter().all(|f| has(&f.name));
@@ -253,6 +255,13 @@ impl Columns {
                 bits4()?
             }
             (Some(s), _) => given(s.clone(), false)?,
+            // A continuous sensor's columns: its schema with the default actions (another angle
+            // set needs --schema).
+            (None, None) if plane_sensor.is_some() => {
+                let actions = crate::world::plane::PlaneSettings::default().actions();
+                let sensor = plane_sensor.as_ref().expect("matched");
+                given(Arc::new(sensor.schema(&actions)?), true)?
+            }
             (None, _) => {
                 if candidates.is_empty() {
                     return Err(at(format!(

@@ -233,6 +233,37 @@ mod tests {
         }
     }
 
+    /// A continuous trace written as CSV and as Parquet reads back as it was: the schema told by
+    /// its feature columns (values in the sensor's order, the world's actions), poses bit for bit.
+    #[test]
+    fn continuous_traces_read_back_with_their_schema() {
+        let map = &training_maps()[1];
+        let plane = Plane::new(map, PlaneSettings::default()).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        for sensor in ["bump,rays", "bump,rays,compass", "rays"] {
+            let sensing = PlaneSensing {
+                records: sensor.parse().unwrap(),
+                ..PlaneSensing::default()
+            };
+            let schema = sensing.acts_on.schema(plane.actions()).unwrap();
+            let mut agent = PlaneStrategyKind::all()[9].build_for(&schema, 4).unwrap();
+            let trace = record_plane(&plane, &mut agent, &sensing, None, 300, 4).unwrap();
+            let csv = dir.path().join("t.csv");
+            crate::trace::csv::write_traces(&csv, std::slice::from_ref(&trace)).unwrap();
+            let pq = dir.path().join("t.parquet");
+            crate::trace::parquet::write_traces(&pq, std::slice::from_ref(&trace)).unwrap();
+            for back in [
+                crate::trace::read_traces(&csv, None).unwrap(),
+                crate::trace::read_traces(&pq, None).unwrap(),
+            ] {
+                assert_eq!(back.len(), 1);
+                assert_eq!(*back[0].schema, *trace.schema, "{sensor}");
+                assert_eq!(back[0].observations, trace.observations);
+                assert_eq!(back[0].poses, trace.poses);
+            }
+        }
+    }
+
     #[test]
     fn a_move_that_does_not_follow_the_rule_is_reported_with_its_line() {
         let map = &training_maps()[0];

@@ -44,7 +44,18 @@ impl Heading {
     /// The heading turned by `degrees` (positive: counter-clockwise, to the robot's left).
     #[inline]
     pub fn turned(self, degrees: i32) -> Heading {
-        Heading((i32::from(self.0) + degrees).rem_euclid(360) as u16)
+        let d = i32::from(self.0) + degrees;
+        // The simulator turns every ray by its offset each step: skip the division when one
+        // wrap does.
+        Heading(if (0..360).contains(&d) {
+            d
+        } else if (-360..0).contains(&d) {
+            d + 360
+        } else if (360..720).contains(&d) {
+            d - 360
+        } else {
+            d.rem_euclid(360)
+        } as u16)
     }
 
     /// The unit vector of the heading in map coordinates `(dx, dy)` (`y` grows downwards).

@@ -233,18 +233,74 @@ pub struct Plane<'m> {
     actions: PlaneActions,
     /// The unit vector of every whole-degree heading, computed once: a step casts several rays.
     units: Vec<(f64, f64)>,
+    /// The reciprocals of each unit vector's components (infinite for a zero component).
+    inverses: Vec<(f64, f64)>,
+    /// Per cell, the Chebyshev distance in cells to the nearest obstacle cell (0 on an obstacle,
+    /// 1 beside one, capped at 255): a move or a ray that cannot reach an obstacle from where it
+    /// starts (see [`Plane::free_around`]) needs no geometry.
+    clear: Vec<u8>,
+}
+
+/// The Chebyshev distance transform of the map's obstacles (off the grid counts as obstacle): two
+/// passes of the 8-neighbour chamfer, exact for the Chebyshev metric.
+fn clearance_cells(map: &Map) -> Vec<u8> {
+    let (rows, cols) = (map.rows(), map.cols());
+    let mut d: Vec<u8> = (0..rows * cols)
+        .map(|i| {
+            let (r, c) = (i / cols, i % cols);
+            let edge = r.min(c).min(rows - 1 - r).min(cols - 1 - c) + 1;
+            if map.obstacles()[i] {
+                0
+            } else {
+                edge.min(255) as u8
+            }
+        })
+        .collect();
+    let at = |d: &[u8], r: isize, c: isize| -> u8 {
+        if r < 0 || c < 0 || r >= rows as isize || c >= cols as isize {
+            0
+        } else {
+            d[r as usize * cols + c as usize]
+        }
+    };
+    for r in 0..rows as isize {
+        for c in 0..cols as isize {
+            let n = [(-1, -1), (-1, 0), (-1, 1), (0, -1)]
+                .iter()
+                .map(|&(dr, dc)| at(&d, r + dr, c + dc))
+                .min()
+                .unwrap_or(255);
+            let i = r as usize * cols + c as usize;
+            d[i] = d[i].min(n.saturating_add(1));
+        }
+    }
+    for r in (0..rows as isize).rev() {
+        for c in (0..cols as isize).rev() {
+            let n = [(1, 1), (1, 0), (1, -1), (0, 1)]
+                .iter()
+                .map(|&(dr, dc)| at(&d, r + dr, c + dc))
+                .min()
+                .unwrap_or(255);
+            let i = r as usize * cols + c as usize;
+            d[i] = d[i].min(n.saturating_add(1));
+        }
+    }
+    d
 }
 
 impl<'m> Plane<'m> {
     pub fn new(map: &'m Map, settings: PlaneSettings) -> Result<Plane<'m>> {
         settings.check()?;
         let actions = settings.actions();
-        let units = (0..360).map(|d| Heading::new(d).unit()).collect();
+        let units: Vec<(f64, f64)> = (0..360).map(|d| Heading::new(d).unit()).collect();
+        let inverses = units.iter().map(|&(dx, dy)| (1.0 / dx, 1.0 / dy)).collect();
         Ok(Plane {
             map,
             settings,
             actions,
             units,
+            inverses,
+            clear: clearance_cells(map),
         })
     }
 
@@ -343,22 +399,43 @@ impl<'m> Plane<'m> {
         let s = self.settings.step;
         let r = self.settings.radius + CONTACT_SKIN;
         let (bx, by) = (pose.x + dx * s, pose.y + dy * s);
-        // The squares met first (a move can touch two at once); at most 9 are in reach of a
-        // step of under a cell, but a long step sees more.
-        let mut first = f64::INFINITY;
-        let mut met: Vec<(f64, f64)> = Vec::new();
+        if self.free_around(pose.x, pose.y) >= s + r {
+            return Moved {
+                pose: Pose::new(bx, by, pose.heading),
+                bump: Bump::NONE,
+            };
+        }
+        // The squares met first within the step (a move can touch a few at once: a corner of
+        // two walls, a wall of two squares; more than `MET` at one instant only at a point where
+        // more squares meet than the bumpers tell apart).
+        const MET: usize = 8;
+        let (inv_x, inv_y) = self.inverses[usize::from(pose.heading.degrees())];
+        let ray = Ray {
+            x: pose.x,
+            y: pose.y,
+            dx,
+            dy,
+            inv_x,
+            inv_y,
+        };
+        let mut first = s;
+        let mut met = [(0.0, 0.0); MET];
+        let mut n = 0;
         self.for_obstacles_near(pose.x, pose.y, bx, by, r, |x0, y0| {
-            if let Some(t) = contact_time(pose.x, pose.y, dx, dy, x0, y0, r) {
+            if let Some(t) = contact_time(&ray, x0, y0, r) {
                 if t < first - 1e-12 {
-                    met.clear();
+                    n = 0;
                 }
                 if t <= first + 1e-12 {
-                    met.push((x0, y0));
+                    if n < MET {
+                        met[n] = (x0, y0);
+                        n += 1;
+                    }
                     first = first.min(t);
                 }
             }
         });
-        if first > s {
+        if n == 0 {
             return Moved {
                 pose: Pose::new(bx, by, pose.heading),
                 bump: Bump::NONE,
@@ -367,7 +444,7 @@ impl<'m> Plane<'m> {
         let (x, y) = (pose.x + dx * first, pose.y + dy * first);
         // The bumpers: each square met, by the bearing of its nearest point.
         let mut bump = Bump::NONE;
-        for (x0, y0) in met {
+        for &(x0, y0) in &met[..n] {
             let (qx, qy) = (x.clamp(x0, x0 + 1.0), y.clamp(y0, y0 + 1.0));
             let (ex, ey) = (qx - x, qy - y);
             // Forward is (dx, dy); the robot's left is (dy, -dx) in map coordinates.
@@ -388,25 +465,47 @@ impl<'m> Plane<'m> {
         }
     }
 
+    /// How far from `(x, y)` the nearest obstacle is at least. With clearance `c` at its cell,
+    /// every cell within Chebyshev distance `c - 1` is free: the point is at least its distance to
+    /// the edge of that block of cells from any obstacle.
+    #[inline]
+    pub fn free_around(&self, x: f64, y: f64) -> f64 {
+        let (r, c) = (y.floor(), x.floor());
+        if r < 0.0 || c < 0.0 || r >= self.map.rows() as f64 || c >= self.map.cols() as f64 {
+            return 0.0;
+        }
+        let clear = f64::from(self.clear[r as usize * self.map.cols() + c as usize]);
+        let (fx, fy) = (x - c, y - r);
+        (fx + clear - 1.0)
+            .min(clear - fx)
+            .min(fy + clear - 1.0)
+            .min(clear - fy)
+            .max(0.0)
+    }
+
     /// The distance from the disc's centre along heading `h` to the first obstacle, looking at
     /// most `max` cells (`max` when nothing is closer). Exact: the ray visits the cells it crosses
     /// in order.
     pub fn ray(&self, x: f64, y: f64, h: Heading, max: f64) -> f64 {
+        if self.free_around(x, y) >= max {
+            return max;
+        }
         let (dx, dy) = self.unit(h);
+        let (inv_x, inv_y) = self.inverses[usize::from(h.degrees())];
         let (mut col, mut row) = (x.floor() as isize, y.floor() as isize);
         // The ray parameter at the next vertical and horizontal grid line, and the step between
-        // lines, per axis.
-        let axis = |p: f64, d: f64, cell: isize| -> (isize, f64, f64) {
+        // lines, per axis (the reciprocals are tabled: a step casts several rays).
+        let axis = |p: f64, d: f64, inv: f64, cell: isize| -> (isize, f64, f64) {
             if d > 0.0 {
-                (1, ((cell + 1) as f64 - p) / d, 1.0 / d)
+                (1, ((cell + 1) as f64 - p) * inv, inv)
             } else if d < 0.0 {
-                (-1, (cell as f64 - p) / d, -1.0 / d)
+                (-1, (cell as f64 - p) * inv, -inv)
             } else {
                 (0, f64::INFINITY, f64::INFINITY)
             }
         };
-        let (step_c, mut next_x, delta_x) = axis(x, dx, col);
-        let (step_r, mut next_y, delta_y) = axis(y, dy, row);
+        let (step_c, mut next_x, delta_x) = axis(x, dx, inv_x, col);
+        let (step_r, mut next_y, delta_y) = axis(y, dy, inv_y, row);
         loop {
             let t = if next_x < next_y {
                 col += step_c;
@@ -437,6 +536,17 @@ fn distance_to_square(x: f64, y: f64, x0: f64, y0: f64) -> f64 {
     ex.hypot(ey)
 }
 
+/// A move's ray: from the disc's centre along its unit heading, with the components' reciprocals.
+#[derive(Debug, Clone, Copy)]
+struct Ray {
+    x: f64,
+    y: f64,
+    dx: f64,
+    dy: f64,
+    inv_x: f64,
+    inv_y: f64,
+}
+
 /// How close to tangent a move may be and still slide, rather than touch: far above rounding
 /// (1e-14 on a 40 x 60 map), far below a real approach or the contact skin.
 const GRAZE: f64 = 1e-12;
@@ -453,7 +563,15 @@ const GRAZE: f64 = 1e-12;
 /// corner's circle: leaving the corner region into a side region crosses a segment within `r` of
 /// the corner, inside the circle.
 #[inline]
-fn contact_time(x: f64, y: f64, dx: f64, dy: f64, x0: f64, y0: f64, r: f64) -> Option<f64> {
+fn contact_time(ray: &Ray, x0: f64, y0: f64, r: f64) -> Option<f64> {
+    let Ray {
+        x,
+        y,
+        dx,
+        dy,
+        inv_x,
+        inv_y,
+    } = *ray;
     let (x1, y1) = (x0 + 1.0, y0 + 1.0);
     let (qx, qy) = (x.clamp(x0, x1), y.clamp(y0, y1));
     let (ex, ey) = (x - qx, y - qy);
@@ -465,16 +583,16 @@ fn contact_time(x: f64, y: f64, dx: f64, dy: f64, x0: f64, y0: f64, r: f64) -> O
     }
     // The slab test against the grown box. Sliding along a face at distance `r` (the disc
     // touching a wall of several squares) is no contact, nor with the next square's corner.
-    let slab = |p: f64, d: f64, lo: f64, hi: f64| -> Option<(f64, f64)> {
+    let slab = |p: f64, d: f64, inv: f64, lo: f64, hi: f64| -> Option<(f64, f64)> {
         if d == 0.0 {
             return (p > lo + GRAZE && p < hi - GRAZE)
                 .then_some((f64::NEG_INFINITY, f64::INFINITY));
         }
-        let (a, b) = ((lo - p) / d, (hi - p) / d);
+        let (a, b) = ((lo - p) * inv, (hi - p) * inv);
         Some((a.min(b), a.max(b)))
     };
-    let (ax, bx) = slab(x, dx, x0 - r, x1 + r)?;
-    let (ay, by) = slab(y, dy, y0 - r, y1 + r)?;
+    let (ax, bx) = slab(x, dx, inv_x, x0 - r, x1 + r)?;
+    let (ay, by) = slab(y, dy, inv_y, y0 - r, y1 + r)?;
     let (enter, exit) = (ax.max(ay).max(0.0), bx.min(by));
     // A ray that only touches the box's boundary (leaving it, or along it) meets nothing.
     if exit - enter < GRAZE {
@@ -688,6 +806,31 @@ mod tests {
     }
 
     #[test]
+    fn clearance_is_the_chebyshev_distance_to_the_nearest_obstacle() {
+        let map = room();
+        let c = clearance_cells(&map);
+        let at = |r: usize, col: usize| c[r * 8 + col];
+        assert_eq!(at(0, 0), 0);
+        assert_eq!(at(1, 1), 1);
+        // (2, 2): the wall is 2 away, the pillar at (2, 4) 2 away.
+        assert_eq!(at(2, 2), 2);
+        assert_eq!(at(2, 4), 0);
+        assert_eq!(at(3, 4), 1);
+        // Brute force over every cell.
+        for r in 0..6 {
+            for col in 0..8 {
+                let brute = (0..6isize)
+                    .flat_map(|rr| (0..8isize).map(move |cc| (rr, cc)))
+                    .filter(|&(rr, cc)| map.is_obstacle_at(rr, cc))
+                    .map(|(rr, cc)| (rr - r as isize).abs().max((cc - col as isize).abs()))
+                    .min()
+                    .unwrap() as u8;
+                assert_eq!(at(r, col), brute, "({r}, {col})");
+            }
+        }
+    }
+
+    #[test]
     fn rays_measure_to_the_first_obstacle_by_hand() {
         let map = room();
         let p = plane(&map);
@@ -737,6 +880,10 @@ mod tests {
             let exact = p.ray(x, y, Heading::new(deg), 6.0);
             let brute = brute_ray(&map, x, y, Heading::new(deg), 6.0, 1e-4);
             prop_assert!(exact <= brute + 1e-9 && brute - exact <= 1e-4 + 1e-9, "exact {exact}, brute {brute}");
+            // The fast paths' bound never exceeds the true distance to the nearest obstacle.
+            let bound = p.free_around(x, y);
+            let nearest = p.clearance(Pose::new(x, y, Heading::RIGHT));
+            prop_assert!(bound <= nearest + 1e-12, "bound {bound}, nearest {nearest}");
         }
     }
 

@@ -166,6 +166,47 @@ impl PlaneSensor {
         )
     }
 
+    /// The sensor whose schema has exactly these feature names, in this order (ray count and
+    /// spread read from the ray names; the bins, which the names do not tell, the default ones).
+    pub fn from_feature_names(names: &[&str]) -> Option<PlaneSensor> {
+        let mut rest = names;
+        let bump = rest.starts_with(&BUMPERS);
+        if bump {
+            rest = &rest[3..];
+        }
+        let compass = rest.last() == Some(&"compass");
+        if compass {
+            rest = &rest[..rest.len() - 1];
+        }
+        let rays = if rest.is_empty() {
+            None
+        } else {
+            let offsets: Vec<i32> = rest
+                .iter()
+                .map(|n| match n.strip_prefix("ray_")? {
+                    "front" => Some(0),
+                    o => match (o.strip_prefix("left"), o.strip_prefix("right")) {
+                        (Some(a), _) => a.parse::<i32>().ok().filter(|&a| a > 0),
+                        (_, Some(a)) => a.parse::<i32>().ok().filter(|&a| a > 0).map(|a| -a),
+                        _ => None,
+                    },
+                })
+                .collect::<Option<_>>()?;
+            let rays = Rays {
+                count: offsets.len(),
+                spread: u16::try_from(offsets.iter().map(|o| o.abs()).max()?).ok()?,
+                ..Rays::default()
+            };
+            (rays.check().is_ok() && rays.offsets() == offsets).then_some(rays)
+        };
+        let sensor = PlaneSensor {
+            bump,
+            rays,
+            compass,
+        };
+        sensor.check().is_ok().then_some(sensor)
+    }
+
     /// The compass sector of a heading: 0 (`e`) for headings within 22.5 degrees of `right`, then
     /// counter-clockwise (a heading of exactly 22.5 is not whole, so no heading is on a border).
     #[inline]
@@ -317,6 +358,49 @@ mod tests {
         assert!("bump,bump".parse::<PlaneSensor>().is_err());
         assert!("sonar".parse::<PlaneSensor>().is_err());
         assert!("".parse::<PlaneSensor>().is_err());
+    }
+
+    #[test]
+    fn a_sensor_is_told_by_its_feature_names() {
+        let actions = PlaneSettings::default().actions();
+        for text in [
+            "bump",
+            "rays",
+            "compass",
+            "bump,rays",
+            "bump,compass",
+            "bump,rays,compass",
+        ] {
+            let sensor: PlaneSensor = text.parse().unwrap();
+            let schema = sensor.schema(&actions).unwrap();
+            let names: Vec<&str> = schema.features().iter().map(|f| f.name.as_str()).collect();
+            assert_eq!(
+                PlaneSensor::from_feature_names(&names),
+                Some(sensor),
+                "{text}"
+            );
+        }
+        let seven = PlaneSensor {
+            rays: Some(Rays {
+                count: 7,
+                spread: 60,
+                ..Rays::default()
+            }),
+            ..PlaneSensor::default()
+        };
+        let schema = seven.schema(&actions).unwrap();
+        let names: Vec<&str> = schema.features().iter().map(|f| f.name.as_str()).collect();
+        assert_eq!(PlaneSensor::from_feature_names(&names), Some(seven));
+        for bad in [
+            &["up", "down"][..],
+            &["ray_front", "ray_front"],
+            &["ray_left45", "ray_front"],
+            &["bump_left", "bump_front"],
+            &["ray_right0"],
+            &[],
+        ] {
+            assert_eq!(PlaneSensor::from_feature_names(bad), None, "{bad:?}");
+        }
     }
 
     #[test]
