@@ -980,7 +980,9 @@ mod tests {
         let timings = &md[md.find("## Timings").unwrap()..];
         assert!(timings.contains("- report: 0.50 s"), "{timings}");
         assert!(
-            timings.contains(" s (data + recognition + cloning + sensors + beyond + report)"),
+            timings.contains(
+                " s (data + recognition + cloning + sensors + beyond + continuous + report)"
+            ),
             "{timings}"
         );
     }

@@ -358,10 +358,10 @@ impl<'m> Plane<'m> {
     ) {
         // A little wider than asked: a square exactly `margin` away (touching) must be in.
         let margin = margin + 1e-6;
-        let c0 = (xa.min(xb) - margin).floor() as isize;
-        let c1 = (xa.max(xb) + margin).floor() as isize;
-        let r0 = (ya.min(yb) - margin).floor() as isize;
-        let r1 = (ya.max(yb) + margin).floor() as isize;
+        let c0 = floor(xa.min(xb) - margin);
+        let c1 = floor(xa.max(xb) + margin);
+        let r0 = floor(ya.min(yb) - margin);
+        let r1 = floor(ya.max(yb) + margin);
         for r in r0..=r1 {
             for c in c0..=c1 {
                 if self.map.is_obstacle_at(r, c) {
@@ -470,12 +470,12 @@ impl<'m> Plane<'m> {
     /// the edge of that block of cells from any obstacle.
     #[inline]
     pub fn free_around(&self, x: f64, y: f64) -> f64 {
-        let (r, c) = (y.floor(), x.floor());
-        if r < 0.0 || c < 0.0 || r >= self.map.rows() as f64 || c >= self.map.cols() as f64 {
+        let (r, c) = (floor(y), floor(x));
+        if r < 0 || c < 0 || r >= self.map.rows() as isize || c >= self.map.cols() as isize {
             return 0.0;
         }
         let clear = f64::from(self.clear[r as usize * self.map.cols() + c as usize]);
-        let (fx, fy) = (x - c, y - r);
+        let (fx, fy) = (x - c as f64, y - r as f64);
         (fx + clear - 1.0)
             .min(clear - fx)
             .min(fy + clear - 1.0)
@@ -492,7 +492,7 @@ impl<'m> Plane<'m> {
         }
         let (dx, dy) = self.unit(h);
         let (inv_x, inv_y) = self.inverses[usize::from(h.degrees())];
-        let (mut col, mut row) = (x.floor() as isize, y.floor() as isize);
+        let (mut col, mut row) = (floor(x), floor(y));
         // The ray parameter at the next vertical and horizontal grid line, and the step between
         // lines, per axis (the reciprocals are tabled: a step casts several rays).
         let axis = |p: f64, d: f64, inv: f64, cell: isize| -> (isize, f64, f64) {
@@ -526,6 +526,15 @@ impl<'m> Plane<'m> {
             }
         }
     }
+}
+
+/// `x.floor()` as an integer, without the library call `floor` is on the x86-64 baseline (no
+/// SSE4.1 rounding instruction): the simulator floors a coordinate several times a step. Exact for
+/// every value that fits an `isize`.
+#[inline]
+fn floor(x: f64) -> isize {
+    let i = x as isize;
+    i - isize::from((i as f64) > x)
 }
 
 /// The distance from point `(x, y)` to the unit square with top-left corner `(x0, y0)`.
@@ -803,6 +812,25 @@ mod tests {
         let m = p.apply(Pose::new(1.5, 1.5, Heading::RIGHT), PlaneActions::FORWARD);
         assert!((m.pose.x - (4.0 - 0.35 - CONTACT_SKIN)).abs() < 1e-12);
         assert!(m.bump.front);
+    }
+
+    #[test]
+    fn floor_matches_the_library_floor() {
+        for x in [
+            0.0,
+            -0.0,
+            0.5,
+            1.0,
+            1.5,
+            -0.5,
+            -1.0,
+            -1.5,
+            39.999999999,
+            1e-300,
+            -1e-300,
+        ] {
+            assert_eq!(floor(x), x.floor() as isize, "{x}");
+        }
     }
 
     #[test]
