@@ -249,12 +249,7 @@ impl Study<'_> {
     }
 
     /// A table column: `f` of each run averaged per strategy, with the mean over them last.
-    fn column(
-        &self,
-        cells: &[RunCells],
-        f: fn(&RunCells) -> f64,
-        with_mean: impl Fn(Vec<f64>) -> Vec<f64>,
-    ) -> Vec<f64> {
+    fn column(&self, cells: &[RunCells], f: fn(&RunCells) -> f64) -> Vec<f64> {
         let pairs: Vec<(usize, f64)> = cells.iter().map(|c| (c.strategy, f(c))).collect();
         with_mean(self.per_strategy_mean(&pairs))
     }
@@ -364,11 +359,6 @@ pub fn run_continuous(
         .map(|&k| StrategyOrMean::Strategy(k))
         .collect();
     rows.push(StrategyOrMean::Mean);
-    let with_mean = |mut v: Vec<f64>| {
-        let mean = v.iter().sum::<f64>() / v.len().max(1) as f64;
-        v.push(mean);
-        v
-    };
 
     // Recognition.
     let recognisers: Vec<LearnerKind> = settings
@@ -484,7 +474,7 @@ pub fn run_continuous(
                 })
             })
             .collect::<Result<_>>()?;
-        let column = |f: fn(&RunCells) -> f64| study.column(&cells, f, with_mean);
+        let column = |f: fn(&RunCells) -> f64| study.column(&cells, f);
         let mut path = vec![Vec::new(); study.strategies.len()];
         for c in &cells {
             if let Some(p) = &c.path {
@@ -532,7 +522,7 @@ pub fn run_continuous(
             })
         })
         .collect::<Result<_>>()?;
-    let oracle_column = |f: fn(&RunCells) -> f64| study.column(&oracle_cells, f, with_mean);
+    let oracle_column = |f: fn(&RunCells) -> f64| study.column(&oracle_cells, f);
     let mut cols: Vec<LearnerColumn> = settings
         .learners
         .iter()
@@ -597,6 +587,13 @@ pub fn run_continuous(
         figure_learner: best.map(|b| settings.learners[b]),
         figure_map: maps1.first().cloned(),
     }))
+}
+
+/// The per-strategy values `v` with their mean appended (the table's `avg` row).
+fn with_mean(mut v: Vec<f64>) -> Vec<f64> {
+    let mean = v.iter().sum::<f64>() / v.len().max(1) as f64;
+    v.push(mean);
+    v
 }
 
 fn index_of(rows: &[StrategyOrMean], r: StrategyOrMean) -> usize {

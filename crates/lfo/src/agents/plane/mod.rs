@@ -188,7 +188,6 @@ pub struct PlaneAgent<R> {
     name: &'static str,
     stochastic: bool,
     rule: R,
-    initial: R,
     table: Arc<ViewTable>,
     rng: ChaCha8Rng,
 }
@@ -204,7 +203,6 @@ impl<R: PlaneRule> PlaneAgent<R> {
         PlaneAgent {
             name,
             stochastic,
-            initial: rule.clone(),
             rule,
             table,
             rng: ChaCha8Rng::seed_from_u64(seed),
@@ -218,7 +216,6 @@ impl<R: PlaneRule> Strategy for PlaneAgent<R> {
     }
 
     fn reset(&mut self, seed: u64) {
-        self.rule = self.initial.clone();
         self.rule.reset();
         self.rng = ChaCha8Rng::seed_from_u64(seed);
     }
