@@ -13,7 +13,10 @@
 //! - `len`: the current run's length binned 1, 2, 3-4, 5+;
 //! - `xrun`: the perception at the last action change (the step that began the current run);
 //! - `vert`, `horz`: the last vertical and the last horizontal move, however long ago (offered
-//!   when the schema's actions include `up` and `down`, `left` and `right`).
+//!   when the schema's actions include `up` and `down`, `left` and `right`);
+//! - `hpar`, `vpar`: the parity of the horizontal moves since the last vertical one, and of the
+//!   vertical moves since the last horizontal one (2 before any move): a sweep that turns round
+//!   at every sideways step has its direction in `vert` and `hpar` (offered with both axes).
 //!
 //! **Any schema.** The values are the schema's codes: a perception feature takes `|X| + 2` values
 //! (the schema's perceptions, padding "before the trace's start" `|X|`, the unknown perception
@@ -36,6 +39,11 @@
 //! current shape with its last level repeated (a feature that splits nothing), because under
 //! Witten-Bell each extra level moves a deterministic context's mass further toward its action and
 //! any feature would otherwise "gain" on a deterministic strategy.
+//!
+//! **Occam's step** ([`simplest_deterministic`]): when some shape makes the training data
+//! deterministic, the shape kept is the one with the fewest contexts that does, since held-out
+//! likelihood on the training maps cannot tell an aliased shape from a deterministic behaviour's
+//! state.
 //!
 //! Why this and not Context Tree Weighting: CTW mixes the trees of one fixed variable order (it can
 //! drop `x_{t-1}` only after every variable ordered after it), and the point here is that the order
@@ -71,7 +79,7 @@
 //! (Witten-Bell with one distinct action gives `(n + L) / (n + 1)` to the `n+1`-th repeat), while a
 //! model whose training saw the context many times barely moves. This is the posterior predictive
 //! of the counts, the quantity recognition by likelihood asks for. Measured on the default
-//! reproduction (Testing Group 2, model1): mean diagonal 0.850 static, 0.945 adaptive; Crash 0.79
+//! reproduction (Testing Group 2, model1): mean diagonal 0.900 static, 0.978 adaptive; Crash 0.79
 //! to 0.96 (details in the docs).
 //! **Acting.** The clone keeps the history it needs ([`History`]) as it acts and observes. Where its
 //! context was seen in training always followed by the same action it takes that action (the data
@@ -163,6 +171,10 @@ pub enum Feature {
     LastVertical,
     /// The last horizontal move (left or right), whenever it was.
     LastHorizontal,
+    /// The parity of the horizontal moves since the last vertical move.
+    HorizontalParity,
+    /// The parity of the vertical moves since the last horizontal move.
+    VerticalParity,
 }
 
 impl Feature {
@@ -175,6 +187,7 @@ impl Feature {
             | Feature::LastVertical
             | Feature::LastHorizontal => u64::from(space.actions) + 1,
             Feature::RunLength => u64::from(NO_RUN) + 1,
+            Feature::HorizontalParity | Feature::VerticalParity => 3,
         }
     }
 
@@ -192,6 +205,9 @@ impl Feature {
             Feature::RunLength | Feature::RunStart => true,
             Feature::LastVertical => space.vertical != 0,
             Feature::LastHorizontal => space.horizontal != 0,
+            Feature::HorizontalParity | Feature::VerticalParity => {
+                space.horizontal != 0 && space.vertical != 0
+            }
         }
     }
 }
@@ -206,6 +222,8 @@ impl fmt::Display for Feature {
             Feature::RunStart => f.write_str("xrun"),
             Feature::LastVertical => f.write_str("vert"),
             Feature::LastHorizontal => f.write_str("horz"),
+            Feature::HorizontalParity => f.write_str("hpar"),
+            Feature::VerticalParity => f.write_str("vpar"),
         }
     }
 }
@@ -224,6 +242,8 @@ impl FromStr for Feature {
             "xrun" => return Ok(Feature::RunStart),
             "vert" => return Ok(Feature::LastVertical),
             "horz" => return Ok(Feature::LastHorizontal),
+            "hpar" => return Ok(Feature::HorizontalParity),
+            "vpar" => return Ok(Feature::VerticalParity),
             _ => {}
         }
         let (head, digits) = s.split_at(s.len().min(1));
@@ -249,6 +269,8 @@ pub fn candidates(memory: MemoryModel, runs: u8, space: Space) -> Vec<Feature> {
     c.push(Feature::RunStart);
     c.push(Feature::LastVertical);
     c.push(Feature::LastHorizontal);
+    c.push(Feature::HorizontalParity);
+    c.push(Feature::VerticalParity);
     c.retain(|f| f.fits(memory, runs, space));
     c
 }
@@ -285,6 +307,9 @@ pub struct History {
     run_start: u32,
     last_vertical: u8,
     last_horizontal: u8,
+    /// The parity of the moves along each axis since the last move along the other, 2 before any.
+    horizontal_parity: u8,
+    vertical_parity: u8,
 }
 
 impl History {
@@ -299,6 +324,8 @@ impl History {
             run_start: space.no_perception(),
             last_vertical: space.no_action(),
             last_horizontal: space.no_action(),
+            horizontal_parity: 2,
+            vertical_parity: 2,
         }
     }
 
@@ -313,8 +340,12 @@ impl History {
         let bit = 1u16.checked_shl(u32::from(a)).unwrap_or(0);
         if self.space.vertical & bit != 0 {
             self.last_vertical = a;
+            self.vertical_parity = if self.vertical_parity == 1 { 0 } else { 1 };
+            self.horizontal_parity = 0;
         } else if self.space.horizontal & bit != 0 {
             self.last_horizontal = a;
+            self.horizontal_parity = if self.horizontal_parity == 1 { 0 } else { 1 };
+            self.vertical_parity = 0;
         }
         if self.runs[0] == a {
             self.run_length = self.run_length.saturating_add(1);
@@ -344,6 +375,8 @@ impl History {
             Feature::RunStart => self.run_start,
             Feature::LastVertical => u32::from(self.last_vertical),
             Feature::LastHorizontal => u32::from(self.last_horizontal),
+            Feature::HorizontalParity => u32::from(self.horizontal_parity),
+            Feature::VerticalParity => u32::from(self.vertical_parity),
         }
     }
 
@@ -702,6 +735,141 @@ fn select(
     Selection { shape, heldout }
 }
 
+/// The most candidate subsets [`simplest_deterministic`] examines (`C(11, <= 6)` is 1485 for the
+/// default memory's candidates); past it the best found so far stands.
+const MAX_SUBSETS: usize = 1 << 13;
+/// The least mean number of training observations per context for [`simplest_deterministic`] to
+/// take a shape's determinism as the behaviour's, not chance.
+const MIN_MEAN_COUNT: usize = 10;
+
+/// The number of distinct contexts of the shape of candidates `subset` (ascending) on the
+/// training steps, or `None` as soon as one context is followed by two actions.
+fn deterministic_contexts(
+    cols: &Columns,
+    subset: &[usize],
+    shifts: &[u32],
+    seen: &mut FxHashMap<u64, u8>,
+) -> Option<usize> {
+    seen.clear();
+    for t in 0..cols.n {
+        let key = subset.iter().zip(shifts).fold(0u64, |k, (&c, &at)| {
+            k | u64::from(cols.values[c * cols.n + t]) << at
+        });
+        let y = cols.actions[t];
+        if *seen.entry(key).or_insert(y) != y {
+            return None;
+        }
+    }
+    Some(seen.len())
+}
+
+/// Occam's step after the greedy search. When some shape of at most `max_features` candidates
+/// makes the training data deterministic (every context always followed by one action, the
+/// contexts averaging at least [`MIN_MEAN_COUNT`] observations, so that chance cannot explain
+/// it), the behaviour is taken to be deterministic, and the shape kept is the one with the fewest
+/// contexts that does (ties: fewer features, then the earlier candidates), its features in the
+/// candidates' order. Why: held-out likelihood on the training maps cannot see the test maps.
+/// Greedy search adds one feature at a time, so it misses state that shows only in features taken
+/// together, and the training maps' cycles can make an aliased shape predict their held-out map
+/// well. The fewest contexts that explain a deterministic behaviour exactly are its state, read
+/// off the history, and they generalise to maps the training never saw: for ZigZag
+/// `x0 vert horz hpar` (48 contexts, its exact `side` and `sweep`) against the greedy
+/// `x0 d1 d2 hpar` (55). Data random under every shape keep the greedy shape, and so do data of a
+/// single action (the empty shape explains them). Supersets of a deterministic subset are skipped
+/// (they have at least its contexts), and a conflict ends a subset's pass, so most subsets cost a
+/// few steps; the search stops after [`MAX_SUBSETS`].
+fn simplest_deterministic(
+    cols: &Columns,
+    features: &[Feature],
+    space: Space,
+    max_features: u8,
+    selection: Selection,
+) -> Selection {
+    let index = |f: &Feature| features.iter().position(|c| c == f);
+    let greedy: Option<Vec<usize>> = selection.shape.iter().map(index).collect();
+    let m = cols.m;
+    let Some(mut greedy) = greedy else {
+        return selection;
+    };
+    let mut seen = FxHashMap::default();
+    if m > 62
+        || selection.heldout.is_empty()
+        || deterministic_contexts(cols, &[], &[], &mut seen).is_some()
+    {
+        return selection;
+    }
+    let shifts_of = |subset: &[usize]| -> Option<Vec<u32>> {
+        shifts(
+            &subset.iter().map(|&c| features[c]).collect::<Vec<_>>(),
+            space,
+        )
+        .ok()
+    };
+    let most_contexts = cols.n / MIN_MEAN_COUNT;
+    let mut best: Option<(usize, Vec<usize>)> = None;
+    let mut found: Vec<u64> = Vec::new();
+    let mut examined = 0;
+    'sizes: for size in 1..=usize::from(max_features).min(m) {
+        // Every `size`-subset of the `m` candidates, as bit masks in increasing order (Gosper).
+        let mut mask: u64 = (1 << size) - 1;
+        while mask < 1 << m {
+            examined += 1;
+            if examined > MAX_SUBSETS {
+                break 'sizes;
+            }
+            // A superset of a deterministic subset has at least its contexts.
+            if !found.iter().any(|&f| f & !mask == 0) {
+                let subset: Vec<usize> = (0..m).filter(|&c| mask >> c & 1 == 1).collect();
+                if let Some(at) = shifts_of(&subset)
+                    && let Some(n) = deterministic_contexts(cols, &subset, &at, &mut seen)
+                {
+                    found.push(mask);
+                    if n <= most_contexts && best.as_ref().is_none_or(|(b, _)| n < *b) {
+                        best = Some((n, subset));
+                    }
+                }
+            }
+            let low = mask & mask.wrapping_neg();
+            let ripple = mask + low;
+            mask = (((ripple ^ mask) >> 2) / low) | ripple;
+        }
+    }
+    let Some((_, best)) = best else {
+        return selection;
+    };
+    greedy.sort_unstable();
+    if best == greedy {
+        return selection;
+    }
+    let shape: Vec<Feature> = best.iter().map(|&c| features[c]).collect();
+    let heldout = heldout_chain(cols, &best, features, space);
+    Selection { shape, heldout }
+}
+
+/// The held-out log-likelihood per observation of the empty shape and of each prefix of the
+/// candidates `subset`, each level backing off to the one before (the selection's criterion).
+fn heldout_chain(cols: &Columns, subset: &[usize], features: &[Feature], space: Space) -> Vec<f64> {
+    let (n, ny) = (cols.n, cols.ny);
+    let mut s = Scratch::default();
+    let mut keys = vec![0u64; n];
+    let mut lower = Vec::with_capacity(n * ny);
+    let uniform: Vec<f64> = (0..n)
+        .flat_map(|_| uniform_dist(ny).into_iter().take(ny))
+        .collect();
+    let mut out = vec![heldout_pass(cols, &keys, &uniform, &mut s, Some(&mut lower)) / n as f64];
+    let mut shift = 0;
+    for &c in subset {
+        for (key, &v) in keys.iter_mut().zip(cols.column(c)) {
+            *key |= u64::from(v) << shift;
+        }
+        shift += features[c].bits(space);
+        let mut next = Vec::with_capacity(n * ny);
+        out.push(heldout_pass(cols, &keys, &lower, &mut s, Some(&mut next)) / n as f64);
+        lower = next;
+    }
+    out
+}
+
 /// A trained context model: the chosen shape and the smoothed distributions of every seen
 /// context of every sub-shape (the lattice).
 #[derive(Debug, Clone)]
@@ -783,7 +951,8 @@ impl Learner for CtxParams {
         let space = Space::of(&schema);
         let features = candidates(memory, self.runs, space);
         let cols = Columns::new(traces, &features, memory, space, self.folds, self.seed);
-        let selection = select(&cols, &features, space, self.max_features, self.min_gain);
+        let greedy = select(&cols, &features, space, self.max_features, self.min_gain);
+        let selection = simplest_deterministic(&cols, &features, space, self.max_features, greedy);
         self.fit_selection(traces, label, selection)
     }
 }

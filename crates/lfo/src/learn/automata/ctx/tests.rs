@@ -39,7 +39,7 @@ fn f(name: &str) -> Feature {
 #[test]
 fn features_print_and_parse() {
     for s in [
-        "x0", "x3", "y1", "y2", "d1", "d4", "len", "xrun", "vert", "horz",
+        "x0", "x3", "y1", "y2", "d1", "d4", "len", "xrun", "vert", "horz", "hpar", "vpar",
     ] {
         assert_eq!(f(s).to_string(), s);
     }
@@ -48,16 +48,25 @@ fn features_print_and_parse() {
     }
     assert_eq!(
         candidates(MemoryModel::MODEL3, 3, bits4()),
-        ["x0", "x1", "y1", "d2", "d3", "len", "xrun", "vert", "horz"].map(f)
+        [
+            "x0", "x1", "y1", "d2", "d3", "len", "xrun", "vert", "horz", "hpar", "vpar"
+        ]
+        .map(f)
     );
     // Without an action in the window, `d1` (= y_{t-1}) is a candidate.
     assert_eq!(
         candidates(MemoryModel::MODEL1, 2, bits4()),
-        ["x0", "d1", "d2", "len", "xrun", "vert", "horz"].map(f)
+        [
+            "x0", "d1", "d2", "len", "xrun", "vert", "horz", "hpar", "vpar"
+        ]
+        .map(f)
     );
     assert_eq!(
         candidates(MemoryModel::new(1, 2).unwrap(), 0, bits4()),
-        ["x0", "y1", "y2", "len", "xrun", "vert", "horz"].map(f)
+        [
+            "x0", "y1", "y2", "len", "xrun", "vert", "horz", "hpar", "vpar"
+        ]
+        .map(f)
     );
 }
 
@@ -79,25 +88,26 @@ fn every_feature_extracted_by_hand() {
         (7, S),
     ];
     let shape = [
-        "x0", "x1", "y1", "d1", "d2", "d3", "len", "xrun", "vert", "horz",
+        "x0", "x1", "y1", "d1", "d2", "d3", "len", "xrun", "vert", "horz", "hpar", "vpar",
     ]
     .map(f);
     let memory = MemoryModel::MODEL3;
-    // Padding: perception 16, action 5, run length 4. Run bins: 1 -> 0, 2 -> 1, 3-4 -> 2, 5+ -> 3.
+    // Padding: perception 16, action 5, run length 4, parity 2. Run bins: 1 -> 0, 2 -> 1,
+    // 3-4 -> 2, 5+ -> 3. `hpar`: the horizontal moves since the last vertical one, mod 2.
     // Codes: up 0, down 1, left 2, right 3, stand 4.
-    let expected: [[u32; 10]; 12] = [
-        [3, 16, 5, 5, 5, 5, 4, 16, 5, 5],
-        [0, 3, 3, 3, 5, 5, 0, 3, 5, 3],
-        [5, 0, 3, 3, 5, 5, 1, 3, 5, 3],
-        [0, 5, 1, 1, 3, 5, 0, 5, 1, 3],
-        [9, 0, 1, 1, 3, 5, 1, 5, 1, 3],
-        [2, 9, 1, 1, 3, 5, 2, 5, 1, 3],
-        [4, 2, 2, 2, 1, 3, 0, 2, 1, 2],
-        [0, 4, 3, 3, 2, 1, 0, 4, 1, 3],
-        [0, 0, 3, 3, 2, 1, 1, 4, 1, 3],
-        [0, 0, 3, 3, 2, 1, 2, 4, 1, 3],
-        [0, 0, 3, 3, 2, 1, 2, 4, 1, 3],
-        [7, 0, 3, 3, 2, 1, 3, 4, 1, 3],
+    let expected: [[u32; 12]; 12] = [
+        [3, 16, 5, 5, 5, 5, 4, 16, 5, 5, 2, 2],
+        [0, 3, 3, 3, 5, 5, 0, 3, 5, 3, 1, 0],
+        [5, 0, 3, 3, 5, 5, 1, 3, 5, 3, 0, 0],
+        [0, 5, 1, 1, 3, 5, 0, 5, 1, 3, 0, 1],
+        [9, 0, 1, 1, 3, 5, 1, 5, 1, 3, 0, 0],
+        [2, 9, 1, 1, 3, 5, 2, 5, 1, 3, 0, 1],
+        [4, 2, 2, 2, 1, 3, 0, 2, 1, 2, 1, 0],
+        [0, 4, 3, 3, 2, 1, 0, 4, 1, 3, 0, 0],
+        [0, 0, 3, 3, 2, 1, 1, 4, 1, 3, 1, 0],
+        [0, 0, 3, 3, 2, 1, 2, 4, 1, 3, 0, 0],
+        [0, 0, 3, 3, 2, 1, 2, 4, 1, 3, 1, 0],
+        [7, 0, 3, 3, 2, 1, 3, 4, 1, 3, 0, 0],
     ];
     let mut h = History::new(MemoryModel::MODEL3, bits4());
     for (t, &(x, y)) in steps.iter().enumerate() {
@@ -105,10 +115,14 @@ fn every_feature_extracted_by_hand() {
         assert_eq!(h.values(&shape, memory), expected[t], "step {t}");
         h.push_action(y);
     }
-    // The stand is a new run, and moves neither the last vertical nor the last horizontal move.
+    // The stand is a new run, and moves neither the last vertical nor the last horizontal move,
+    // nor either parity.
     assert_eq!(h.runs[..4], [4, 3, 2, 1]);
     h.push_perception(Perception::from_code(0).unwrap());
-    assert_eq!(h.values(&shape, memory), [0, 7, 4, 4, 3, 2, 0, 7, 1, 3]);
+    assert_eq!(
+        h.values(&shape, memory),
+        [0, 7, 4, 4, 3, 2, 0, 7, 1, 3, 0, 0]
+    );
 }
 
 /// The mean of distributions, written out.
@@ -1052,5 +1066,122 @@ proptest! {
             &test,
             seed,
         )?;
+    }
+}
+
+/// The shape [`simplest_deterministic`] must find, by brute force: over every subset of the
+/// candidates of at most `max_features` (by size, then in the candidates' order), the first with
+/// the fewest contexts under which every context is followed by one action, contexts averaging
+/// at least [`MIN_MEAN_COUNT`] observations; `None` when there is none.
+fn simplest_by_brute_force(
+    traces: &[Trace],
+    features: &[Feature],
+    memory: MemoryModel,
+    max_features: usize,
+) -> Option<Vec<Feature>> {
+    let n: usize = traces.iter().map(Trace::len).sum();
+    let m = features.len();
+    let mut subsets: Vec<Vec<usize>> = (1u32..1 << m)
+        .map(|mask| (0..m).filter(|&c| mask >> c & 1 == 1).collect::<Vec<_>>())
+        .filter(|s| s.len() <= max_features)
+        .collect();
+    // By size, then as Gosper's hack visits them: increasing masks.
+    subsets.sort_by_key(|s| (s.len(), s.iter().map(|&c| 1u32 << c).sum::<u32>()));
+    let mut best: Option<(usize, Vec<Feature>)> = None;
+    for subset in subsets {
+        let shape: Vec<Feature> = subset.iter().map(|&c| features[c]).collect();
+        let mut seen: std::collections::HashMap<Vec<u32>, Action> = Default::default();
+        let deterministic = traces.iter().all(|t| {
+            let mut h = History::new(memory, bits4());
+            t.observations.iter().all(|o| {
+                h.push_perception(o.perception);
+                let same = *seen.entry(h.values(&shape, memory)).or_insert(o.action) == o.action;
+                h.push_action(o.action);
+                same
+            })
+        });
+        let contexts = seen.len();
+        if deterministic
+            && contexts * MIN_MEAN_COUNT <= n
+            && best.as_ref().is_none_or(|(b, _)| contexts < *b)
+        {
+            best = Some((contexts, shape));
+        }
+    }
+    best.map(|(_, s)| s)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    /// Occam's step agrees with the brute force: on traces whose actions are a fixed function
+    /// of some features (a random table, so several shapes may explain them), or random, it
+    /// keeps the simplest deterministic shape, and the greedy one where there is none.
+    #[test]
+    fn the_simplest_deterministic_shape_is_the_brute_forces(
+        table in prop::collection::vec(0u8..5, 64),
+        xs in prop::collection::vec(prop::collection::vec(0u8..4, 20..300), 2..4),
+        random in prop::bool::ANY,
+        noise in prop::collection::vec(0u8..5, 600),
+    ) {
+        let memory = MemoryModel::MODEL1;
+        // The action reads the perception and the previous action (`d1`), as Crash does.
+        let traces: Vec<Trace> = xs.iter().map(|xs| {
+            let mut prev = 0usize;
+            let obs: Vec<(u8, Action)> = xs.iter().enumerate().map(|(t, &x)| {
+                let a = if random { noise[t % noise.len()] } else { table[usize::from(x) * 5 + prev] % 5 };
+                prev = usize::from(a);
+                (x, Action::from_code(a).unwrap())
+            }).collect();
+            trace(&obs)
+        }).collect();
+        let features = candidates(memory, 2, bits4());
+        let cols = Columns::new(&traces, &features, memory, bits4(), 6, 0);
+        // Any shape may come in (here `x0` alone, or the greedy one): the outcome is the same.
+        let x0 = Selection { shape: vec![features[0]], heldout: heldout_chain(&cols, &[0], &features, bits4()) };
+        let greedy = select(&cols, &features, bits4(), 4, 0.0);
+        let expected = simplest_by_brute_force(&traces, &features, memory, 4);
+        for given in [x0, greedy] {
+            let kept = simplest_deterministic(&cols, &features, bits4(), 4, given.clone());
+            match &expected {
+                Some(shape) if shape.iter().collect::<std::collections::BTreeSet<_>>()
+                    != given.shape.iter().collect() => {
+                    prop_assert_eq!(&kept.shape, shape);
+                    prop_assert_eq!(kept.heldout.len(), shape.len() + 1);
+                    prop_assert!(kept.heldout.iter().all(|&l| l.is_finite() && l <= 0.0));
+                }
+                _ => prop_assert_eq!(kept, given),
+            }
+        }
+    }
+}
+
+/// The hidden state of a deterministic sweep is found: ZigZag's `side` and `sweep` are the last
+/// horizontal and vertical moves and the parity of the sideways steps since the last vertical
+/// one, and the tests' own lawn mower, the same sweep turned a quarter, needs the other parity.
+/// The random twins keep the greedy shape (their data are random somewhere under every shape).
+#[test]
+fn occam_finds_the_sweeps_state_and_leaves_the_random_twins() {
+    let fit = |build: &dyn Fn(u64) -> Box<dyn Strategy>| {
+        CtxParams::new(MemoryModel::MODEL1)
+            .fit(&on_training_maps(build, 1500), "s")
+            .unwrap()
+    };
+    let zigzag = fit(&|s| StrategyKind::ZIGZAG.build(s));
+    assert_eq!(zigzag.shape(), ["x0", "vert", "horz", "hpar"].map(f));
+    let mower = fit(&|s| own_strategy("mower", s));
+    assert_eq!(mower.shape(), ["x0", "vert", "horz", "vpar"].map(f));
+    for twin in ["rnd_mower", "rnd_zigzag"] {
+        let build = |s| match twin {
+            "rnd_zigzag" => StrategyKind::RND_ZIGZAG.build(s),
+            _ => own_strategy(twin, s),
+        };
+        let traces = on_training_maps(&build, 1500);
+        let memory = MemoryModel::MODEL1;
+        let features = candidates(memory, 3, bits4());
+        let cols = Columns::new(&traces, &features, memory, bits4(), 6, 0);
+        let greedy = select(&cols, &features, bits4(), 6, 0.0);
+        let kept = simplest_deterministic(&cols, &features, bits4(), 6, greedy.clone());
+        assert_eq!(kept, greedy, "{twin}");
     }
 }
