@@ -10,6 +10,10 @@
 //!   run-length-compressed action history (`d1` is `y_{t-1}`, offered only when the window has no
 //!   action; `d2` is the action before the last change, ...): a heading or side that persists
 //!   through a long run is here, where no fixed window of a few steps can see it;
+//! - `p0 .. p<n-1>`: the value of each of the schema's `n` perception features in `x_t`, when it
+//!   has 2 to [`MAX_PARTS`] (the thesis's up, down, left and right bits): a behaviour that reads
+//!   one sensor of several needs no guess at perceptions its training never showed. Offered to
+//!   Occam's step only, not to the greedy search (see [`select`]);
 //! - `len`: the current run's length binned 1, 2, 3-4, 5+;
 //! - `xrun`: the perception at the last action change (the step that began the current run);
 //! - `vert`, `horz`: the last vertical and the last horizontal move, however long ago (offered
@@ -105,6 +109,8 @@ use std::fmt;
 use std::str::FromStr;
 use std::sync::Arc;
 
+/// The most perception features a schema may have for each to be a history feature of its own.
+pub const MAX_PARTS: u8 = 8;
 /// The most distinct-action features (`d1 .. d8`).
 pub const MAX_RUNS: u8 = 8;
 /// The most features in a shape: the lattice of its sub-shapes has `2^8 = 256` members, and a
@@ -127,6 +133,11 @@ pub struct Space {
     actions: u8,
     vertical: u16,
     horizontal: u16,
+    /// The schema's perception features, when there are 2 to [`MAX_PARTS`] (0 otherwise), and
+    /// each one's number of values and stride in the perception's code.
+    parts: u8,
+    part_radix: [u32; MAX_PARTS as usize],
+    part_stride: [u32; MAX_PARTS as usize],
 }
 
 impl Space {
@@ -135,11 +146,29 @@ impl Space {
             (Some(a), Some(b)) => 1u16 << a.code() | 1u16 << b.code(),
             _ => 0,
         };
+        let features = schema.features();
+        let mut part_radix = [0; MAX_PARTS as usize];
+        let mut part_stride = [0; MAX_PARTS as usize];
+        let parts = if (2..=usize::from(MAX_PARTS)).contains(&features.len()) {
+            // The code is mixed radix, the first feature most significant.
+            let mut stride = 1u32;
+            for (i, f) in features.iter().enumerate().rev() {
+                part_radix[i] = f.values.len() as u32;
+                part_stride[i] = stride;
+                stride = stride.saturating_mul(part_radix[i]);
+            }
+            features.len() as u8
+        } else {
+            0
+        };
         Space {
             perceptions: schema.perception_count(),
             actions: schema.action_count() as u8,
             vertical: axis("up", "down"),
             horizontal: axis("left", "right"),
+            parts,
+            part_radix,
+            part_stride,
         }
     }
 
@@ -171,6 +200,10 @@ pub enum Feature {
     LastVertical,
     /// The last horizontal move (left or right), whenever it was.
     LastHorizontal,
+    /// The value of the schema's perception feature `i` in `x_t` (`p0` is the first feature),
+    /// offered when the schema has 2 to [`MAX_PARTS`] features: a behaviour that reads one sensor
+    /// of several generalises to perceptions its training never showed.
+    PerceptionPart(u8),
     /// The parity of the horizontal moves since the last vertical move.
     HorizontalParity,
     /// The parity of the vertical moves since the last horizontal move.
@@ -188,6 +221,8 @@ impl Feature {
             | Feature::LastHorizontal => u64::from(space.actions) + 1,
             Feature::RunLength => u64::from(NO_RUN) + 1,
             Feature::HorizontalParity | Feature::VerticalParity => 3,
+            // The padding and the unknown perception, as for a whole perception.
+            Feature::PerceptionPart(i) => u64::from(space.part_radix[usize::from(i)]) + 2,
         }
     }
 
@@ -208,6 +243,7 @@ impl Feature {
             Feature::HorizontalParity | Feature::VerticalParity => {
                 space.horizontal != 0 && space.vertical != 0
             }
+            Feature::PerceptionPart(i) => i < space.parts,
         }
     }
 }
@@ -222,6 +258,7 @@ impl fmt::Display for Feature {
             Feature::RunStart => f.write_str("xrun"),
             Feature::LastVertical => f.write_str("vert"),
             Feature::LastHorizontal => f.write_str("horz"),
+            Feature::PerceptionPart(i) => write!(f, "p{i}"),
             Feature::HorizontalParity => f.write_str("hpar"),
             Feature::VerticalParity => f.write_str("vpar"),
         }
@@ -234,7 +271,7 @@ impl FromStr for Feature {
     fn from_str(s: &str) -> std::result::Result<Feature, String> {
         let bad = || {
             format!(
-                "unknown history feature '{s}' (expected x<i>, y<i>, d<i>, len, xrun, vert or horz)"
+                "unknown history feature '{s}' (expected x<i>, y<i>, d<i>, p<i>, len, xrun, vert, horz, hpar or vpar)"
             )
         };
         match s {
@@ -252,6 +289,7 @@ impl FromStr for Feature {
             "x" => Ok(Feature::Perception(i)),
             "y" if i >= 1 => Ok(Feature::Action(i)),
             "d" if i >= 1 => Ok(Feature::Distinct(i)),
+            "p" if i < MAX_PARTS => Ok(Feature::PerceptionPart(i)),
             _ => Err(bad()),
         }
     }
@@ -265,6 +303,7 @@ pub fn candidates(memory: MemoryModel, runs: u8, space: Space) -> Vec<Feature> {
     // `d1` is `y_{t-1}`: offered only when the window lacks it.
     let first_run = if memory.actions() >= 1 { 2 } else { 1 };
     c.extend((first_run..=runs).map(Feature::Distinct));
+    c.extend((0..space.parts).map(Feature::PerceptionPart));
     c.push(Feature::RunLength);
     c.push(Feature::RunStart);
     c.push(Feature::LastVertical);
@@ -375,6 +414,14 @@ impl History {
             Feature::RunStart => self.run_start,
             Feature::LastVertical => u32::from(self.last_vertical),
             Feature::LastHorizontal => u32::from(self.last_horizontal),
+            Feature::PerceptionPart(i) => {
+                let (x, s) = (self.current, self.space);
+                let r = s.part_radix[usize::from(i)];
+                match x.checked_sub(s.perceptions) {
+                    Some(beyond) => r + beyond.min(1),
+                    None => x / s.part_stride[usize::from(i)] % r,
+                }
+            }
             Feature::HorizontalParity => u32::from(self.horizontal_parity),
             Feature::VerticalParity => u32::from(self.vertical_parity),
         }
@@ -670,7 +717,7 @@ fn heldout_pass(
 }
 
 /// Greedy forward selection of the shape by held-out log-likelihood (the module notes); a
-/// candidate is offered only while the key has room for its bits.
+/// candidate is offered only while the key has room for its bits, and never a perception part.
 fn select(
     cols: &Columns,
     features: &[Feature],
@@ -701,7 +748,12 @@ fn select(
     while shape.len() < usize::from(max_features) {
         let mut best: Option<(usize, f64)> = None;
         for c in (0..cols.m).filter(|&c| !chosen[c]) {
-            if shift + features[c].bits(space) > KEY_BITS {
+            // The perception's parts serve Occam's step alone: offered here, on the continuous
+            // robot's eight sensors, they cost ZigZag its recognition (0.70 to 0.10 of Group 2),
+            // the held-out training maps rewarding a few rays that alias it elsewhere.
+            if matches!(features[c], Feature::PerceptionPart(_))
+                || shift + features[c].bits(space) > KEY_BITS
+            {
                 continue;
             }
             for ((k, &key), &v) in trial.iter_mut().zip(&keys).zip(cols.column(c)) {
@@ -735,8 +787,9 @@ fn select(
     Selection { shape, heldout }
 }
 
-/// The most candidate subsets [`simplest_deterministic`] examines (`C(11, <= 6)` is 1485 for the
-/// default memory's candidates); past it the best found so far stands.
+/// The most candidate subsets [`simplest_deterministic`] examines (`C(15, <= 6)` is 9948 for the
+/// default memory's candidates on the thesis's sensor, so the last size is searched in part);
+/// past it the best found so far stands.
 const MAX_SUBSETS: usize = 1 << 13;
 /// The least mean number of training observations per context for [`simplest_deterministic`] to
 /// take a shape's determinism as the behaviour's, not chance.

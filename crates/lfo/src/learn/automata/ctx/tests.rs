@@ -39,17 +39,19 @@ fn f(name: &str) -> Feature {
 #[test]
 fn features_print_and_parse() {
     for s in [
-        "x0", "x3", "y1", "y2", "d1", "d4", "len", "xrun", "vert", "horz", "hpar", "vpar",
+        "x0", "x3", "y1", "y2", "d1", "d4", "p0", "p7", "len", "xrun", "vert", "horz", "hpar",
+        "vpar",
     ] {
         assert_eq!(f(s).to_string(), s);
     }
-    for bad in ["", "y0", "d0", "z1", "x", "xx", "len2", "x-1"] {
+    for bad in ["", "y0", "d0", "z1", "x", "xx", "len2", "x-1", "p8", "p"] {
         assert!(bad.parse::<Feature>().is_err(), "{bad}");
     }
     assert_eq!(
         candidates(MemoryModel::MODEL3, 3, bits4()),
         [
-            "x0", "x1", "y1", "d2", "d3", "len", "xrun", "vert", "horz", "hpar", "vpar"
+            "x0", "x1", "y1", "d2", "d3", "p0", "p1", "p2", "p3", "len", "xrun", "vert", "horz",
+            "hpar", "vpar"
         ]
         .map(f)
     );
@@ -57,14 +59,14 @@ fn features_print_and_parse() {
     assert_eq!(
         candidates(MemoryModel::MODEL1, 2, bits4()),
         [
-            "x0", "d1", "d2", "len", "xrun", "vert", "horz", "hpar", "vpar"
+            "x0", "d1", "d2", "p0", "p1", "p2", "p3", "len", "xrun", "vert", "horz", "hpar", "vpar"
         ]
         .map(f)
     );
     assert_eq!(
         candidates(MemoryModel::new(1, 2).unwrap(), 0, bits4()),
         [
-            "x0", "y1", "y2", "len", "xrun", "vert", "horz", "hpar", "vpar"
+            "x0", "y1", "y2", "p0", "p1", "p2", "p3", "len", "xrun", "vert", "horz", "hpar", "vpar"
         ]
         .map(f)
     );
@@ -88,26 +90,29 @@ fn every_feature_extracted_by_hand() {
         (7, S),
     ];
     let shape = [
-        "x0", "x1", "y1", "d1", "d2", "d3", "len", "xrun", "vert", "horz", "hpar", "vpar",
+        "x0", "x1", "y1", "d1", "d2", "d3", "len", "xrun", "vert", "horz", "hpar", "vpar", "p0",
+        "p1", "p2", "p3",
     ]
     .map(f);
     let memory = MemoryModel::MODEL3;
     // Padding: perception 16, action 5, run length 4, parity 2. Run bins: 1 -> 0, 2 -> 1,
     // 3-4 -> 2, 5+ -> 3. `hpar`: the horizontal moves since the last vertical one, mod 2.
+    // `p0 .. p3`: the up, down, left and right bits of `x_t` (8, 4, 2, 1 in its code); the
+    // padding before the first perception is 2 (the bit's two values, then padding, unknown).
     // Codes: up 0, down 1, left 2, right 3, stand 4.
-    let expected: [[u32; 12]; 12] = [
-        [3, 16, 5, 5, 5, 5, 4, 16, 5, 5, 2, 2],
-        [0, 3, 3, 3, 5, 5, 0, 3, 5, 3, 1, 0],
-        [5, 0, 3, 3, 5, 5, 1, 3, 5, 3, 0, 0],
-        [0, 5, 1, 1, 3, 5, 0, 5, 1, 3, 0, 1],
-        [9, 0, 1, 1, 3, 5, 1, 5, 1, 3, 0, 0],
-        [2, 9, 1, 1, 3, 5, 2, 5, 1, 3, 0, 1],
-        [4, 2, 2, 2, 1, 3, 0, 2, 1, 2, 1, 0],
-        [0, 4, 3, 3, 2, 1, 0, 4, 1, 3, 0, 0],
-        [0, 0, 3, 3, 2, 1, 1, 4, 1, 3, 1, 0],
-        [0, 0, 3, 3, 2, 1, 2, 4, 1, 3, 0, 0],
-        [0, 0, 3, 3, 2, 1, 2, 4, 1, 3, 1, 0],
-        [7, 0, 3, 3, 2, 1, 3, 4, 1, 3, 0, 0],
+    let expected: [[u32; 16]; 12] = [
+        [3, 16, 5, 5, 5, 5, 4, 16, 5, 5, 2, 2, 0, 0, 1, 1],
+        [0, 3, 3, 3, 5, 5, 0, 3, 5, 3, 1, 0, 0, 0, 0, 0],
+        [5, 0, 3, 3, 5, 5, 1, 3, 5, 3, 0, 0, 0, 1, 0, 1],
+        [0, 5, 1, 1, 3, 5, 0, 5, 1, 3, 0, 1, 0, 0, 0, 0],
+        [9, 0, 1, 1, 3, 5, 1, 5, 1, 3, 0, 0, 1, 0, 0, 1],
+        [2, 9, 1, 1, 3, 5, 2, 5, 1, 3, 0, 1, 0, 0, 1, 0],
+        [4, 2, 2, 2, 1, 3, 0, 2, 1, 2, 1, 0, 0, 1, 0, 0],
+        [0, 4, 3, 3, 2, 1, 0, 4, 1, 3, 0, 0, 0, 0, 0, 0],
+        [0, 0, 3, 3, 2, 1, 1, 4, 1, 3, 1, 0, 0, 0, 0, 0],
+        [0, 0, 3, 3, 2, 1, 2, 4, 1, 3, 0, 0, 0, 0, 0, 0],
+        [0, 0, 3, 3, 2, 1, 2, 4, 1, 3, 1, 0, 0, 0, 0, 0],
+        [7, 0, 3, 3, 2, 1, 3, 4, 1, 3, 0, 0, 0, 1, 1, 1],
     ];
     let mut h = History::new(MemoryModel::MODEL3, bits4());
     for (t, &(x, y)) in steps.iter().enumerate() {
@@ -121,8 +126,12 @@ fn every_feature_extracted_by_hand() {
     h.push_perception(Perception::from_code(0).unwrap());
     assert_eq!(
         h.values(&shape, memory),
-        [0, 7, 4, 4, 3, 2, 0, 7, 1, 3, 0, 0]
+        [0, 7, 4, 4, 3, 2, 0, 7, 1, 3, 0, 0, 0, 0, 0, 0]
     );
+    // The unknown perception's bits are the unknown value, 3.
+    h.push_action(U);
+    h.push_perception(Schema::bits4().unknown());
+    assert_eq!(h.values(&shape[12..], memory), [3, 3, 3, 3]);
 }
 
 /// The mean of distributions, written out.
@@ -414,12 +423,14 @@ fn selection_finds_the_feature_the_action_depends_on() {
         m.shape_text()
     );
     assert!(m.is_deterministic(), "{}", m.shape_text());
-    // Walk is a function of x_t alone.
+    // Walk is a function of x_t alone: of its up, left and right bits (the first free of right,
+    // up, left, down; where those three are blocked, down is free on every connected map), which
+    // Occam's step finds in place of the greedy `x0`, so unseen perceptions are no guess.
     let walk = on_training_maps(&|s| StrategyKind::WALK.build(s), 1500);
     let m = CtxParams::new(MemoryModel::MODEL3)
         .fit(&walk, "walk")
         .unwrap();
-    assert_eq!(m.shape(), [f("x0")], "{}", m.shape_text());
+    assert_eq!(m.shape(), ["p0", "p2", "p3"].map(f), "{}", m.shape_text());
 }
 
 #[test]
@@ -1139,10 +1150,10 @@ proptest! {
         let cols = Columns::new(&traces, &features, memory, bits4(), 6, 0);
         // Any shape may come in (here `x0` alone, or the greedy one): the outcome is the same.
         let x0 = Selection { shape: vec![features[0]], heldout: heldout_chain(&cols, &[0], &features, bits4()) };
-        let greedy = select(&cols, &features, bits4(), 4, 0.0);
-        let expected = simplest_by_brute_force(&traces, &features, memory, 4);
+        let greedy = select(&cols, &features, bits4(), 3, 0.0);
+        let expected = simplest_by_brute_force(&traces, &features, memory, 3);
         for given in [x0, greedy] {
-            let kept = simplest_deterministic(&cols, &features, bits4(), 4, given.clone());
+            let kept = simplest_deterministic(&cols, &features, bits4(), 3, given.clone());
             match &expected {
                 Some(shape) if shape.iter().collect::<std::collections::BTreeSet<_>>()
                     != given.shape.iter().collect() => {
