@@ -196,45 +196,21 @@ fn a_continuous_run_writes_poses_validates_trains_and_draws() {
 fn continuous_options_are_checked() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("c.csv");
-    let e = stderr_of_failure(
-        lfo()
-            .args([
-                "simulate",
-                "--world",
-                "continuous",
-                "--sensor",
-                "sonar",
-                "--out",
-            ])
-            .arg(&out),
-    );
-    assert!(e.contains("unknown continuous sensor part 'sonar'"), "{e}");
-    let e = stderr_of_failure(
-        lfo()
-            .args([
-                "simulate",
-                "--world",
-                "continuous",
-                "--strategy",
-                "drift",
-                "--out",
-            ])
-            .arg(&out),
-    );
-    assert!(e.contains("no continuous strategy 'drift'"), "{e}");
-    let e = stderr_of_failure(
-        lfo()
-            .args([
-                "simulate",
-                "--world",
-                "continuous",
-                "--radius",
-                "0.6",
-                "--out",
-            ])
-            .arg(&out),
-    );
-    assert!(e.contains("radius 0.6"), "{e}");
+    let continuous = ["simulate", "--world", "continuous"];
+    for (args, expected) in [
+        (
+            &["--sensor", "sonar"][..],
+            "unknown continuous sensor part 'sonar'",
+        ),
+        (
+            &["--strategy", "drift"][..],
+            "no continuous strategy 'drift'",
+        ),
+        (&["--radius", "0.6"][..], "radius 0.6"),
+    ] {
+        let e = stderr_of_failure(lfo().args(continuous).args(args).arg("--out").arg(&out));
+        assert!(e.contains(expected), "{args:?}: {e}");
+    }
     let e = stderr_of_failure(
         lfo()
             .args(["simulate", "--radius", "0.3", "--out"])

@@ -743,17 +743,18 @@ fn select(
     let mut heldout = vec![ll / n as f64];
     let mut shape: Vec<Feature> = Vec::new();
     let mut chosen = vec![false; cols.m];
+    // The perception's parts serve Occam's step alone: offered here, on the continuous robot's
+    // eight sensors, they cost ZigZag its recognition (0.70 to 0.10 of Group 2), the held-out
+    // training maps rewarding a few rays that alias it elsewhere.
+    let greedy_candidates: Vec<usize> = (0..cols.m)
+        .filter(|&c| !matches!(features[c], Feature::PerceptionPart(_)))
+        .collect();
     let mut trial = vec![0u64; n];
     let mut shift = 0;
     while shape.len() < usize::from(max_features) {
         let mut best: Option<(usize, f64)> = None;
-        for c in (0..cols.m).filter(|&c| !chosen[c]) {
-            // The perception's parts serve Occam's step alone: offered here, on the continuous
-            // robot's eight sensors, they cost ZigZag its recognition (0.70 to 0.10 of Group 2),
-            // the held-out training maps rewarding a few rays that alias it elsewhere.
-            if matches!(features[c], Feature::PerceptionPart(_))
-                || shift + features[c].bits(space) > KEY_BITS
-            {
+        for &c in greedy_candidates.iter().filter(|&&c| !chosen[c]) {
+            if shift + features[c].bits(space) > KEY_BITS {
                 continue;
             }
             for ((k, &key), &v) in trial.iter_mut().zip(&keys).zip(cols.column(c)) {
