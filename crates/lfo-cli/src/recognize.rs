@@ -5,8 +5,7 @@ use anyhow::{Result, bail};
 use clap::Args;
 use lfo::agents::Behaviour as _;
 use lfo::eval::{DistanceSetting, Divisor, LogBase, online_recognition, recognize};
-use lfo::learn::{AnyModel, LearnerKind, SequenceModel};
-use serde_json::{Map, Value, json};
+use lfo::learn::{AnyModel, SequenceModel, sequence_candidates};
 use std::path::PathBuf;
 
 #[derive(Args)]
@@ -48,50 +47,14 @@ fn parse_threshold(s: &str) -> Result<f64, String> {
     }
 }
 
-/// Loads the candidate models of `recognize` and `segment`: one per behaviour label, each a model
-/// that scores traces, all of one schema.
+/// Loads the candidate models of `recognize` and `segment` ([`sequence_candidates`] checks them).
 pub fn load_candidates(paths: &[PathBuf]) -> Result<Vec<AnyModel>> {
     let loaded: Vec<AnyModel> = paths
         .iter()
         .map(|p| AnyModel::load(p))
         .collect::<lfo::Result<_>>()?;
-    let mut labels: Vec<(&str, &PathBuf)> = Vec::new();
-    for (m, path) in loaded.iter().zip(paths) {
-        let label = m.label();
-        if let Some((_, first)) = labels.iter().find(|(l, _)| *l == label) {
-            bail!(
-                "{} and {} are both labelled '{label}': expected one model per behaviour (retrain \
-                 one with `lfo train --label NAME`)",
-                first.display(),
-                path.display()
-            );
-        }
-        labels.push((label, path));
-    }
-    for (m, path) in loaded.iter().zip(paths) {
-        if m.as_sequence_model().is_none() {
-            bail!(
-                "{}: a '{}' model gives no probability to whole traces; recognition needs a model \
-                 of one of {}",
-                path.display(),
-                m.kind(),
-                LearnerKind::sequence_learner_names()
-            );
-        }
-    }
-    // Every candidate scores the trace in its own schema: they must share one.
-    let schema = loaded[0].schema();
-    for (m, path) in loaded.iter().zip(paths).skip(1) {
-        if let Some(d) = schema.difference(&m.schema()) {
-            bail!(
-                "{} and {} were trained on different schemas: {}",
-                paths[0].display(),
-                path.display(),
-                d.replace("the trace's schema", "the second's schema")
-                    .replace("the model's", "the first's")
-            );
-        }
-    }
+    let names: Vec<String> = paths.iter().map(|p| p.display().to_string()).collect();
+    sequence_candidates(&loaded.iter().collect::<Vec<_>>(), &names)?;
     Ok(loaded)
 }
 
@@ -130,28 +93,8 @@ pub fn run(a: RecognizeArgs) -> Result<()> {
         let r = recognize(&models, trace, setting);
         let online = a.online.then(|| online_recognition(&models, trace));
         if a.json {
-            let distances: Map<String, Value> = r
-                .distances
-                .iter()
-                .map(|(l, d)| (l.clone(), json!(d)))
-                .collect();
-            let mut doc = json!({
-                "answer": r.answer,
-                "distances": distances,
-                "observations": r.observations,
-                "tied": r.tied,
-                "episode": trace.meta.episode,
-                "unseen_values": report.unseen_values,
-            });
-            if let Some(o) = &online {
-                let settles: Map<String, Value> = o
-                    .labels
-                    .iter()
-                    .enumerate()
-                    .map(|(k, l)| (l.clone(), json!(o.settles_after(k, a.threshold))))
-                    .collect();
-                doc["online"] = json!({ "labels": o.labels, "posterior": o.posterior, "settles_after": settles });
-            }
+            let online = online.as_ref().map(|o| (o, a.threshold));
+            let doc = r.to_json(online, trace.meta.episode.as_deref(), report.unseen_values);
             println!("{doc}");
             continue;
         }

@@ -7,12 +7,12 @@ use lfo::experiment::{
     LearnerColumn, Progress, ReproduceConfig, ReproduceResults, StrategyRow, Timings, reproduce,
 };
 use lfo::learn::{Encoding, LearnerKind};
-use lfo::report::{reproduction_report, timings_section, write_report, write_results};
+use lfo::report::write_reproduction;
 use std::io::IsTerminal;
 use std::path::Path;
 use std::path::PathBuf;
 use std::sync::Mutex;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 #[derive(Args)]
 pub struct ReproduceArgs {
@@ -115,16 +115,8 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
     let (results, mut timings) = reproduce(&config, &bars)?;
 
     bars.start("report");
-    let t = Instant::now();
-    lfo::fsio::create_output_dir(&a.out)?;
-    let mut report = reproduction_report(&results, None)?;
-    // The report's own phase is measured once its figures are drawn, then listed with the others.
-    let report_seconds = t.elapsed().as_secs_f64();
+    let report_seconds = write_reproduction(&a.out, &results, &mut timings)?;
     bars.finish("report", report_seconds);
-    timings.phases.push(("report".into(), report_seconds));
-    report.sections.push(timings_section(&timings));
-    write_report(&a.out, &report)?;
-    write_results(&a.out, &results, &timings)?;
     print_summary(&what, &results, &timings, &a.out);
     Ok(())
 }

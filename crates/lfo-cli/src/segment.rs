@@ -9,7 +9,6 @@ use lfo::eval::{
     BOUNDARY_TOLERANCE, SegmentSettings, Switch, boundary_f1, frame_accuracy, segment,
     true_segments,
 };
-use serde_json::json;
 use std::path::PathBuf;
 
 #[derive(Args)]
@@ -113,28 +112,8 @@ pub fn run(a: SegmentArgs) -> Result<()> {
             )?;
             outputs.stage_bytes(png, &figure.png)?;
         }
-        let truth = true_segments(trace);
-        let scores = truth.as_ref().map(|t| {
-            (
-                frame_accuracy(t, &s.segments),
-                boundary_f1(t, &s.segments, BOUNDARY_TOLERANCE),
-            )
-        });
         if a.json {
-            let posterior: Vec<&[f64]> = (0..trace.len()).map(|t| s.posterior_at(t)).collect();
-            let mut doc = json!({
-                "segments": s.segments,
-                "labels": s.labels,
-                "posterior": posterior,
-                "switch": s.switch,
-                "observations": trace.len(),
-                "episode": trace.meta.episode,
-            });
-            if let (Some(t), Some((frames, f1))) = (&truth, scores) {
-                doc["truth"] = json!(t);
-                doc["frame_accuracy"] = json!(frames);
-                doc["boundary_f1"] = json!(f1);
-            }
+            let doc = s.to_json(trace);
             println!("{doc}");
             continue;
         }
@@ -153,6 +132,12 @@ pub fn run(a: SegmentArgs) -> Result<()> {
                 seg.start, seg.end, seg.label, seg.confidence
             );
         }
+        let scores = true_segments(trace).map(|t| {
+            (
+                frame_accuracy(&t, &s.segments),
+                boundary_f1(&t, &s.segments, BOUNDARY_TOLERANCE),
+            )
+        });
         if let Some((frames, f1)) = scores {
             println!(
                 "against the trace's behaviour column: frame accuracy {frames:.3}, boundary F1 \

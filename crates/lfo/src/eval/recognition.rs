@@ -111,6 +111,45 @@ pub fn recognize(
     }
 }
 
+impl Recognition {
+    /// The answer as `lfo recognize --json` prints it (one object per episode): `answer`,
+    /// `distances` (label to distance), `observations`, `tied`, `episode`, `unseen_values` (values
+    /// of the file the schema does not list), and with `online` (its posteriors and the threshold)
+    /// `online: {labels, posterior, settles_after}`. The CLI and the Python package both print it.
+    pub fn to_json(
+        &self,
+        online: Option<(&OnlineRecognition, f64)>,
+        episode: Option<&str>,
+        unseen_values: usize,
+    ) -> serde_json::Value {
+        use serde_json::{Map, Value, json};
+        let distances: Map<String, Value> = self
+            .distances
+            .iter()
+            .map(|(l, d)| (l.clone(), json!(d)))
+            .collect();
+        let mut doc = json!({
+            "answer": self.answer,
+            "distances": distances,
+            "observations": self.observations,
+            "tied": self.tied,
+            "episode": episode,
+            "unseen_values": unseen_values,
+        });
+        if let Some((o, threshold)) = online {
+            let settles: Map<String, Value> = o
+                .labels
+                .iter()
+                .enumerate()
+                .map(|(k, l)| (l.clone(), json!(o.settles_after(k, threshold))))
+                .collect();
+            doc["online"] =
+                json!({ "labels": o.labels, "posterior": o.posterior, "settles_after": settles });
+        }
+        doc
+    }
+}
+
 /// Online recognition: the posterior over the candidates after each observation (uniform prior).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct OnlineRecognition {

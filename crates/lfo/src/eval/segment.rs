@@ -108,6 +108,29 @@ impl Segmentation {
         }
         out
     }
+
+    /// The answer as `lfo segment --json` prints it for `trace` (one object per episode):
+    /// `segments`, `labels`, `posterior` (one row per step), `switch`, `observations`, `episode`,
+    /// and when the trace has a `behaviour` column `truth`, `frame_accuracy` and `boundary_f1`
+    /// (within [`BOUNDARY_TOLERANCE`] steps). The CLI and the Python package both print it.
+    pub fn to_json(&self, trace: &Trace) -> serde_json::Value {
+        use serde_json::json;
+        let posterior: Vec<&[f64]> = (0..trace.len()).map(|t| self.posterior_at(t)).collect();
+        let mut doc = json!({
+            "segments": self.segments,
+            "labels": self.labels,
+            "posterior": posterior,
+            "switch": self.switch,
+            "observations": trace.len(),
+            "episode": trace.meta.episode,
+        });
+        if let Some(truth) = true_segments(trace) {
+            doc["frame_accuracy"] = json!(frame_accuracy(&truth, &self.segments));
+            doc["boundary_f1"] = json!(boundary_f1(&truth, &self.segments, BOUNDARY_TOLERANCE));
+            doc["truth"] = json!(truth);
+        }
+        doc
+    }
 }
 
 /// Segments `trace` by the behaviours `models`, each scoring the trace step by step.

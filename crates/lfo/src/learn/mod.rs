@@ -31,7 +31,8 @@ pub use pfa::{Pfa, PfaParams, StateRow};
 pub use pfa_policy::{PfaPolicy, PfaPolicyParams, PfaReading};
 pub use pnn::{Pnn, PnnModel, PnnParams};
 pub use registry::{
-    AnyModel, LearnerKind, LearnerParams, LearnerSettings, LearnerSpec, Registered, train,
+    AnyModel, LearnerKind, LearnerParams, LearnerSettings, LearnerSpec, Registered,
+    sequence_candidates, train,
 };
 pub use smm::{Smm, SmmAgent, SmmParams};
 pub use tabulated::{Tabulated, fast_agent};

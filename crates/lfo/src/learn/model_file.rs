@@ -426,6 +426,172 @@ impl StoredModel for Transducer {
     }
 }
 
+/// Counts that add up: a model trained on two sets of traces has the sum of their counts (every
+/// count is of events inside one episode, and episodes never share a context).
+pub(crate) trait AdditiveCounts: Sized {
+    fn add(self, other: Self) -> std::result::Result<Self, String>;
+}
+
+/// Two ascending `(key, value)` lists as one, the values of a key in both added by `add`.
+fn merge_sorted<K: Ord, V>(
+    a: Vec<(K, V)>,
+    b: Vec<(K, V)>,
+    mut add: impl FnMut(&mut V, V) -> std::result::Result<(), String>,
+) -> std::result::Result<Vec<(K, V)>, String> {
+    let mut out = Vec::with_capacity(a.len().max(b.len()));
+    let mut b = b.into_iter().peekable();
+    for (k, mut v) in a {
+        while let Some(next) = b.next_if(|(kb, _)| *kb < k) {
+            out.push(next);
+        }
+        if let Some((_, w)) = b.next_if(|(kb, _)| *kb == k) {
+            add(&mut v, w)?;
+        }
+        out.push((k, v));
+    }
+    out.extend(b);
+    Ok(out)
+}
+
+fn add_count(a: &mut u64, b: u64) -> std::result::Result<(), String> {
+    *a = a
+        .checked_add(b)
+        .ok_or_else(|| "a merged count exceeds 2^64 - 1".to_owned())?;
+    Ok(())
+}
+
+fn add_counts(a: &mut [u64], b: &[u64]) -> std::result::Result<(), String> {
+    if a.len() != b.len() {
+        return Err(format!("rows of {} and {} actions", a.len(), b.len()));
+    }
+    a.iter_mut().zip(b).try_for_each(|(x, &y)| add_count(x, y))
+}
+
+impl AdditiveCounts for PfaFileCounts {
+    fn add(self, other: Self) -> std::result::Result<Self, String> {
+        let states = merge_sorted(
+            self.states
+                .into_iter()
+                .map(|(q, a, o)| (q, (a, o)))
+                .collect(),
+            other
+                .states
+                .into_iter()
+                .map(|(q, a, o)| (q, (a, o)))
+                .collect(),
+            |(a, o), (b, p)| {
+                add_counts(a, &b)?;
+                add_count(o, p)
+            },
+        )?;
+        let transitions = merge_sorted(
+            self.transitions
+                .into_iter()
+                .map(|(q, a, x, n)| ((q, a, x), n))
+                .collect(),
+            other
+                .transitions
+                .into_iter()
+                .map(|(q, a, x, n)| ((q, a, x), n))
+                .collect(),
+            add_count,
+        )?;
+        Ok(PfaFileCounts {
+            states: states.into_iter().map(|(q, (a, o))| (q, a, o)).collect(),
+            transitions: transitions
+                .into_iter()
+                .map(|((q, a, x), n)| (q, a, x, n))
+                .collect(),
+        })
+    }
+}
+
+impl AdditiveCounts for TransducerFileCounts {
+    fn add(self, other: Self) -> std::result::Result<Self, String> {
+        Ok(TransducerFileCounts {
+            contexts: merge_sorted(self.contexts, other.contexts, |a, b| add_counts(a, &b))?,
+        })
+    }
+}
+
+/// `a` and `b` as one model of their summed counts: what training on the traces of both gives,
+/// to the byte in the model file. They must agree on everything but the counts.
+fn merged<M>(a: &M, b: &M, kind: &str) -> Result<M>
+where
+    M: StoredModel,
+    M::Counts: AdditiveCounts,
+{
+    let refuse = |what: String| {
+        Err(Error::Invalid(format!(
+            "cannot merge the {kind} models: {what}"
+        )))
+    };
+    if Behaviour::label(a) != Behaviour::label(b) {
+        return refuse(format!(
+            "labelled '{}' and '{}' (merging adds counts of one behaviour)",
+            Behaviour::label(a),
+            Behaviour::label(b)
+        ));
+    }
+    if a.memory() != b.memory() {
+        return refuse(format!("memories {} and {}", a.memory(), b.memory()));
+    }
+    let schema = Behaviour::schema(a);
+    if let Some(d) = schema.difference(&Behaviour::schema(b)) {
+        return refuse(d);
+    }
+    let ((pa, ca), (pb, cb)) = (a.parts(), b.parts());
+    let (ja, jb) = (serde_json::to_value(&pa), serde_json::to_value(&pb));
+    if ja.as_ref().ok() != jb.as_ref().ok() {
+        return refuse(format!(
+            "settings {} and {}",
+            ja.map_or_else(|e| e.to_string(), |v| v.to_string()),
+            jb.map_or_else(|e| e.to_string(), |v| v.to_string())
+        ));
+    }
+    let counts = ca
+        .add(cb)
+        .map_err(|e| Error::Invalid(format!("merging {kind} counts: {e}")))?;
+    M::from_parts(Behaviour::label(a), a.memory(), schema, pa, counts)
+        .map_err(|e| Error::Invalid(format!("merging {kind} counts: {e}")))
+}
+
+impl AnyModel {
+    /// Whether models of this learner add up ([`AnyModel::merge`]): those that are their counts
+    /// (`pfa`, `transducer`). The others choose a structure from all of their data (`ctx` its
+    /// history features, `smm` its state merges, `iohmm` and the classifiers their fitted
+    /// parameters), which no sum of per-shard results gives.
+    pub fn is_mergeable(&self) -> bool {
+        matches!(self, AnyModel::Pfa(_) | AnyModel::Transducer(_))
+    }
+
+    /// The model trained on the traces of both `self` and `other`, from their counts alone: for
+    /// training on shards of data (each shard fitted apart, the fitted models merged), exact: the
+    /// merged model's file is byte for byte the file of one model trained on every shard's traces.
+    /// Both must be of one mergeable learner ([`AnyModel::is_mergeable`]) with one label, memory,
+    /// schema and settings.
+    pub fn merge(&self, other: &AnyModel) -> Result<AnyModel> {
+        match (self, other) {
+            (AnyModel::Pfa(a), AnyModel::Pfa(b)) => merged(a, b, "pfa").map(AnyModel::Pfa),
+            (AnyModel::Transducer(a), AnyModel::Transducer(b)) => {
+                merged(a, b, "transducer").map(AnyModel::Transducer)
+            }
+            (a, b) if a.kind() != b.kind() => Err(Error::Invalid(format!(
+                "cannot merge a '{}' model with a '{}' model",
+                a.kind(),
+                b.kind()
+            ))),
+            (a, _) => Err(Error::Invalid(format!(
+                "'{}' models do not merge: only {} models are sums of counts",
+                a.kind(),
+                [LearnerKind::Pfa, LearnerKind::Transducer]
+                    .map(LearnerKind::name)
+                    .join(" and ")
+            ))),
+        }
+    }
+}
+
 #[derive(Deserialize)]
 struct Header {
     format: String,
@@ -732,5 +898,133 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("svm") && e.contains("rprop"), "{e}");
+    }
+
+    /// Shards of training traces: the thesis's strategies on the training maps, and one trace of a
+    /// ring8 sensor (another schema, 256 perceptions) to check the sums there too.
+    fn shard_traces(sensor: crate::world::Sensor) -> Vec<Trace> {
+        let maps = training_maps();
+        let sensing = crate::trace::Sensing {
+            acts_on: crate::world::Sensor::Bits4,
+            records: sensor,
+        };
+        (0..6)
+            .map(|i| {
+                let mut agent = StrategyKind::RND_CRASH.build(i);
+                crate::trace::record_sensing(
+                    &maps[i as usize],
+                    &mut agent,
+                    sensing,
+                    None,
+                    200 + 37 * i as usize,
+                    i,
+                )
+                .unwrap()
+            })
+            .collect()
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(24))]
+
+        /// Merging the models of shards gives, byte for byte, the model file of one model trained
+        /// on every shard's traces, whatever the split, the memory and the smoothing.
+        #[test]
+        fn merged_shards_equal_the_model_of_their_union(
+            cuts in proptest::collection::vec(0usize..=6, 0..4),
+            memory in proptest::sample::select(vec!["1", "2", "3", "1,0", "4,3"]),
+            kind in proptest::sample::select(vec![LearnerKind::Pfa, LearnerKind::Transducer]),
+            kneser_ney in proptest::bool::ANY,
+            ring8 in proptest::bool::ANY,
+        ) {
+            use crate::learn::{Encoding, LearnerSpec, TransducerParams};
+            use crate::learn::transducer::Smoothing;
+            let sensor = if ring8 { crate::world::Sensor::Ring8 } else { crate::world::Sensor::Bits4 };
+            let traces = shard_traces(sensor);
+            let memory: MemoryModel = memory.parse().unwrap();
+            let spec = match kind {
+                LearnerKind::Transducer if kneser_ney => LearnerSpec::Transducer(
+                    TransducerParams::default().with_smoothing(Smoothing::KneserNey),
+                ),
+                k => LearnerSpec::default_of(k),
+            };
+            let fit = |ts: &[Trace]| spec.train(memory, Encoding::Codes, 0, ts, "rnd_crash").unwrap();
+            let mut cuts = cuts;
+            cuts.extend([0, traces.len()]);
+            cuts.sort_unstable();
+            cuts.dedup();
+            let mut merged: Option<AnyModel> = None;
+            for w in cuts.windows(2) {
+                let part = fit(&traces[w[0]..w[1]]);
+                merged = Some(match merged {
+                    None => part,
+                    Some(m) => m.merge(&part).unwrap(),
+                });
+            }
+            let merged = merged.unwrap();
+            let whole = fit(&traces);
+            proptest::prop_assert!(merged.is_mergeable());
+            proptest::prop_assert_eq!(
+                String::from_utf8(merged.to_json().unwrap()).unwrap(),
+                String::from_utf8(whole.to_json().unwrap()).unwrap()
+            );
+        }
+    }
+
+    #[test]
+    fn models_that_do_not_add_up_are_refused_by_name() {
+        let traces = shard_traces(crate::world::Sensor::Bits4);
+        let s = LearnerSettings::default();
+        let m = MemoryModel::MODEL2;
+        let fit = |k: LearnerKind, ts: &[Trace], label: &str| {
+            train(k, &s, m, crate::learn::Encoding::Codes, ts, label).unwrap()
+        };
+        let (a, b) = (&traces[..3], &traces[3..]);
+        let pfa = fit(LearnerKind::Pfa, a, "x");
+        let e = |r: Result<AnyModel>| r.unwrap_err().to_string();
+        let msg = e(pfa.merge(&fit(LearnerKind::Pfa, b, "y")));
+        assert!(msg.contains("labelled 'x' and 'y'"), "{msg}");
+        let msg = e(pfa.merge(&fit(LearnerKind::Transducer, b, "x")));
+        assert!(
+            msg.contains("a 'pfa' model with a 'transducer' model"),
+            "{msg}"
+        );
+        let other_memory = train(
+            LearnerKind::Pfa,
+            &s,
+            MemoryModel::MODEL1,
+            crate::learn::Encoding::Codes,
+            b,
+            "x",
+        )
+        .unwrap();
+        let msg = e(pfa.merge(&other_memory));
+        assert!(msg.contains("memories"), "{msg}");
+        let argmax = LearnerSettings::default()
+            .with(PfaPolicyParams {
+                reading: crate::learn::PfaReading::Argmax,
+                ..PfaPolicyParams::default()
+            })
+            .unwrap();
+        let other_reading = train(
+            LearnerKind::Pfa,
+            &argmax,
+            m,
+            crate::learn::Encoding::Codes,
+            b,
+            "x",
+        )
+        .unwrap();
+        let msg = e(pfa.merge(&other_reading));
+        assert!(msg.contains("settings"), "{msg}");
+        for k in [LearnerKind::Ctx, LearnerKind::Smm, LearnerKind::Knn] {
+            let model = fit(k, a, "x");
+            assert!(!model.is_mergeable());
+            let msg = e(model.merge(&fit(k, b, "x")));
+            assert!(
+                msg.contains("do not merge") && msg.contains("pfa and transducer"),
+                "{msg}"
+            );
+        }
     }
 }

@@ -435,6 +435,54 @@ pub fn train(
         .train(memory, encoding, settings.seed, traces, label)
 }
 
+/// The candidates of recognition and segmentation: models that score traces, one per behaviour
+/// label, all of one schema. `names[i]` is how messages call `models[i]` (its file, or its place
+/// in a list); the first problem found is the error.
+pub fn sequence_candidates<'m>(
+    models: &[&'m AnyModel],
+    names: &[String],
+) -> Result<Vec<&'m dyn SequenceModel>> {
+    assert_eq!(models.len(), names.len(), "one name per model");
+    let Some(first) = models.first() else {
+        return Err(Error::Invalid(
+            "no candidate model: expected at least one".into(),
+        ));
+    };
+    for (i, m) in models.iter().enumerate() {
+        if let Some(j) = models[..i].iter().position(|o| o.label() == m.label()) {
+            return Err(Error::Invalid(format!(
+                "{} and {} are both labelled '{}': expected one model per behaviour (retrain one \
+                 with another label)",
+                names[j],
+                names[i],
+                m.label()
+            )));
+        }
+    }
+    let schema = first.schema();
+    let mut out = Vec::with_capacity(models.len());
+    for (&m, name) in models.iter().zip(names) {
+        let Some(scorer) = m.as_sequence_model() else {
+            return Err(Error::Invalid(format!(
+                "{name}: a '{}' model gives no probability to whole traces; recognition needs a \
+                 model of one of {}",
+                m.kind(),
+                LearnerKind::sequence_learner_names()
+            )));
+        };
+        if let Some(d) = schema.difference(&m.schema()) {
+            return Err(Error::Invalid(format!(
+                "{} and {name} were trained on different schemas: {}",
+                names[0],
+                d.replace("the trace's schema", "the second's schema")
+                    .replace("the model's", "the first's")
+            )));
+        }
+        out.push(scorer);
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

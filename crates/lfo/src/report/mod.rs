@@ -21,7 +21,7 @@ pub use plot::{
     segment_figure,
 };
 pub use reproduction::{reproduction_report, timings_section};
-pub use results::{named_tables, write_results};
+pub use results::{named_tables, write_reproduction, write_results};
 pub use sensors::{sensor_tables, sensors_section};
 pub use study::study_table;
 pub use table::Table;

@@ -80,6 +80,27 @@ pub fn named_tables(r: &ReproduceResults) -> Vec<(String, Table)> {
     out
 }
 
+/// Writes a whole reproduction into `dir` (created if missing): the report (`index.html`,
+/// `report.md`, figures), then `results.json`, `timings.json` and the tables. The report's own
+/// drawing time joins `timings` as the phase `report`, so the timings section lists it; the seconds
+/// it took are returned for a progress display. The one way the CLI and the Python package write
+/// a run.
+pub fn write_reproduction(
+    dir: &Path,
+    results: &ReproduceResults,
+    timings: &mut Timings,
+) -> Result<f64> {
+    let start = std::time::Instant::now();
+    fsio::create_output_dir(dir)?;
+    let mut report = super::reproduction_report(results, None)?;
+    let seconds = start.elapsed().as_secs_f64();
+    timings.phases.push(("report".into(), seconds));
+    report.sections.push(super::timings_section(timings));
+    super::write_report(dir, &report)?;
+    write_results(dir, results, timings)?;
+    Ok(seconds)
+}
+
 /// Writes `results.json`, `timings.json` and one CSV per table under `tables/`, each file atomically.
 pub fn write_results(dir: &Path, results: &ReproduceResults, timings: &Timings) -> Result<()> {
     write_text(&dir.join("results.json"), &pretty_json(results))?;

@@ -1083,13 +1083,22 @@ proptest! {
 /// The shape [`simplest_deterministic`] must find, by brute force: over every subset of the
 /// candidates of at most `max_features` (by size, then in the candidates' order), the first with
 /// the fewest contexts under which every context is followed by one action, contexts averaging
-/// at least [`MIN_MEAN_COUNT`] observations; `None` when there is none.
+/// at least [`MIN_MEAN_COUNT`] observations; `None` when there is none, and when the data are of
+/// a single action (the empty shape is deterministic: no feature is needed).
 fn simplest_by_brute_force(
     traces: &[Trace],
     features: &[Feature],
     memory: MemoryModel,
     max_features: usize,
 ) -> Option<Vec<Feature>> {
+    let mut actions = traces
+        .iter()
+        .flat_map(|t| t.observations.iter().map(|o| o.action));
+    if let Some(first) = actions.next()
+        && actions.all(|a| a == first)
+    {
+        return None;
+    }
     let n: usize = traces.iter().map(Trace::len).sum();
     let m = features.len();
     let mut subsets: Vec<Vec<usize>> = (1u32..1 << m)
