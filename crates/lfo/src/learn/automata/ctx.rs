@@ -87,7 +87,11 @@
 //! to 0.96 (details in the docs).
 //! **Acting.** The clone keeps the history it needs ([`History`]) as it acts and observes. Where its
 //! context was seen in training always followed by the same action it takes that action (the data
-//! say the behaviour is deterministic there); elsewhere it samples the distribution.
+//! say the behaviour is deterministic there); elsewhere it samples the distribution, even when
+//! every training context was deterministic: an unseen context's argmax is a guess, and a
+//! deterministic guess that leaves the robot where it was (a blocked move) repeats forever, where a
+//! sample leaves after a few steps. So the clone is always stochastic for predictive accuracy,
+//! whose expectation it reports (1 at its deterministic contexts).
 
 use super::counts::FxHashMap;
 use crate::agents::{
@@ -1485,11 +1489,7 @@ impl Strategy for CtxAgent<'_> {
     fn step(&mut self, x: Perception) -> Action {
         self.history.push_perception(x);
         let d = self.acting_dist(&self.history);
-        let y = if self.model.deterministic {
-            argmax(&d)
-        } else {
-            sample(&d, self.rng.random::<f64>())
-        };
+        let y = sample(&d, self.rng.random::<f64>());
         self.history.push_action(y);
         y
     }
@@ -1506,7 +1506,7 @@ impl Strategy for CtxAgent<'_> {
     }
 
     fn is_stochastic(&self) -> bool {
-        !self.model.deterministic
+        true
     }
 }
 
@@ -1516,7 +1516,7 @@ impl Behaviour for CtxModel {
     }
 
     fn is_stochastic(&self) -> bool {
-        !self.deterministic
+        true
     }
 
     fn agent(&self, seed: u64) -> Box<dyn Strategy + '_> {
