@@ -76,9 +76,10 @@ def simulate(
     strategy: str = "rnd_walk",
     steps: int = 1500,
     seed: int = 0,
-    sensor: str = "bits4",
+    sensor: str | None = None,
     start: tuple[int, int] | None = None,
     schedule: str | None = None,
+    world: str = "grid",
 ) -> Trace: ...
 def mc_distance(clone: Trace, agent: Trace) -> float: ...
 

@@ -515,8 +515,10 @@ fn read_traces(
 
 /// Runs a built-in strategy (or a `schedule` of them, `"spiral:300,rnd_crash:500"`) on a map and
 /// records its trace, as `lfo simulate` does: the same seed gives the same trace as the CLI.
+/// `world="continuous"` runs the continuous world's strategy of that name (docs/continuous.md;
+/// sensor default `bump,rays`, the trace with `poses`), with the default robot.
 #[pyfunction]
-#[pyo3(signature = (map = "empty", strategy = "rnd_walk", steps = 1500, seed = 0, sensor = "bits4", start = None, schedule = None))]
+#[pyo3(signature = (map = "empty", strategy = "rnd_walk", steps = 1500, seed = 0, sensor = None, start = None, schedule = None, world = "grid"))]
 #[allow(clippy::too_many_arguments)]
 fn simulate(
     py: Python<'_>,
@@ -524,17 +526,34 @@ fn simulate(
     strategy: &str,
     steps: usize,
     seed: u64,
-    sensor: &str,
+    sensor: Option<&str>,
     start: Option<(u32, u32)>,
     schedule: Option<&str>,
+    world: &str,
 ) -> PyResult<PyTrace> {
     if steps == 0 && schedule.is_none() {
         return Err(PyValueError::new_err("steps must be at least 1"));
     }
     let map = load_map(map).map_err(py_err)?;
+    match world {
+        "grid" => {}
+        "continuous" => {
+            if schedule.is_some() {
+                return Err(PyValueError::new_err(
+                    "schedule is the grid world's; world=\"continuous\" runs one strategy",
+                ));
+            }
+            return simulate_plane(py, &map, strategy, steps, seed, sensor, start);
+        }
+        _ => {
+            return Err(PyValueError::new_err(format!(
+                "world '{world}': expected \"grid\" or \"continuous\""
+            )));
+        }
+    }
     let sensing = Sensing {
         acts_on: Sensor::Bits4,
-        records: sensor.parse().map_err(py_err)?,
+        records: sensor.unwrap_or("bits4").parse().map_err(py_err)?,
     };
     let start = start.map(|(r, c)| Pos::new(r, c));
     let trace = match schedule {
@@ -555,6 +574,34 @@ fn simulate(
             })?
         }
     };
+    Ok(PyTrace(Arc::new(trace)))
+}
+
+/// `simulate(world="continuous")`, as `lfo simulate --world continuous` runs it.
+fn simulate_plane(
+    py: Python<'_>,
+    map: &lfo::world::Map,
+    strategy: &str,
+    steps: usize,
+    seed: u64,
+    sensor: Option<&str>,
+    start: Option<(u32, u32)>,
+) -> PyResult<PyTrace> {
+    use lfo::agents::plane::PlaneStrategyKind;
+    use lfo::trace::{PlaneSensing, record_plane};
+    use lfo::world::plane::{Heading, Plane, PlaneSensor, PlaneSettings, Pose};
+    let plane = Plane::new(map, PlaneSettings::default()).map_err(py_err)?;
+    let sensing = PlaneSensing {
+        acts_on: PlaneSensor::default(),
+        records: sensor.unwrap_or("bump,rays").parse().map_err(py_err)?,
+    };
+    let kind = PlaneStrategyKind::by_name(strategy).map_err(py_err)?;
+    let schema = sensing.acts_on.schema(plane.actions()).map_err(py_err)?;
+    let mut agent = kind.build_for(&schema, seed).map_err(py_err)?;
+    let start = start.map(|(r, c)| Pose::at_cell(Pos::new(r, c), Heading::RIGHT));
+    let trace = detached(py, || {
+        record_plane(&plane, &mut agent, &sensing, start, steps, seed)
+    })?;
     Ok(PyTrace(Arc::new(trace)))
 }
 

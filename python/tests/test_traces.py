@@ -120,3 +120,20 @@ def test_monte_carlo_distance_is_equation_10():
     counts = {c: int((codes == c).sum()) for c in codes.tolist()}
     expected = -np.mean([np.log((counts[c] + 1) / (10 + 80)) for c in codes.tolist()])
     assert lfo.mc_distance(t, t) == pytest.approx(expected, rel=1e-12)
+
+
+def test_the_continuous_world_matches_the_cli(cli, tmp_path):
+    path = tmp_path / "c.csv"
+    cli("simulate", "--world", "continuous", "--map", "office", "--strategy", "wall_follow", "--steps", "400", "--seed", "2", "--out", path)
+    ours = lfo.simulate(world="continuous", map="office", strategy="wall_follow", steps=400, seed=2)
+    theirs = lfo.read_trace(path)
+    assert ours.positions is None and ours.poses.shape == (400, 3)
+    assert theirs.schema == ours.schema
+    assert (theirs.perceptions == ours.perceptions).all() and (theirs.actions == ours.actions).all()
+    assert np.allclose(theirs.poses, ours.poses)
+    ours.write(tmp_path / "ours.csv")
+    assert (tmp_path / "ours.csv").read_bytes() == path.read_bytes()
+    with pytest.raises(ValueError, match="world 'moon'"):
+        lfo.simulate(world="moon")
+    with pytest.raises(ValueError, match="schedule is the grid world's"):
+        lfo.simulate(world="continuous", schedule="spiral:10")
