@@ -115,7 +115,10 @@ def recognize(
     """Which model a trace is closest to (least distance ``-log P / m``): the object
     ``lfo recognize --json`` prints, as a dict: ``answer``, ``distances`` (label to distance),
     ``tied``, ``observations``, ``episode``, ``unseen_values``, and with ``online=True``
-    ``online`` (``labels``, ``posterior`` after each step, ``settles_after``)."""
+    ``online`` (``labels``, ``posterior`` after each step, ``settles_after``). ``unseen_values``
+    counts a file's values that the schema does not list, so it is 0 for a trace in memory (a
+    file read with a schema has already turned those values into the unknown perception,
+    ``perception_count + 1`` in ``Trace.perception_codes``)."""
     return _native.recognize(list(models), trace, online, threshold, log_base, divisor)
 
 
