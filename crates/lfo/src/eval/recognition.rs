@@ -186,6 +186,10 @@ pub fn online_recognition(models: &[&dyn SequenceModel], trace: &Trace) -> Onlin
     }
 }
 
+/// A little below `ln(2^-1074)` = -744.44, `ln` of the least subnormal: `exp` of anything lower
+/// rounds to 0 (`exp(-745.2)` already does).
+const UNDERFLOW: f64 = -746.0;
+
 /// The posteriors of [`online_recognition`] one observation at a time, without keeping them:
 /// `visit(t, posterior)` after observation `t` (from 0). The same arithmetic, so the same numbers
 /// to the last bit; an experiment that needs a few readings of each trace's posteriors saves the
@@ -204,7 +208,10 @@ pub fn for_each_posterior(
         }
         let max = cumulative.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         for (w, c) in posterior.iter_mut().zip(&cumulative) {
-            *w = (c - max).exp();
+            // Below `ln` of the least subnormal `exp` is exactly 0: on a long trace most candidates
+            // fall that far behind within a few hundred observations, and `exp` is most of the pass.
+            let gap = c - max;
+            *w = if gap < UNDERFLOW { 0.0 } else { gap.exp() };
         }
         let total: f64 = posterior.iter().sum();
         for w in posterior.iter_mut() {
@@ -217,6 +224,14 @@ pub fn for_each_posterior(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn exp_is_exactly_zero_below_the_underflow_bound() {
+        // The posterior pass writes 0 below it in place of `exp`: the same number.
+        assert_eq!(UNDERFLOW.exp(), 0.0);
+        assert_eq!((UNDERFLOW - 1e6).exp(), 0.0);
+        assert!((-744.4f64).exp() > 0.0);
+    }
     use crate::agents::{ActionDist, Context, MemoryModel, Policy};
     use crate::learn::{Score, Structure};
     use crate::trace::Observation;

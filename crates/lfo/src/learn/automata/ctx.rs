@@ -13,7 +13,8 @@
 //! - `p0 .. p<n-1>`: the value of each of the schema's `n` perception features in `x_t`, when it
 //!   has 2 to [`MAX_PARTS`] (the thesis's up, down, left and right bits): a behaviour that reads
 //!   one sensor of several needs no guess at perceptions its training never showed. Offered to
-//!   Occam's step only, not to the greedy search (see [`select`]);
+//!   the evidence step only, in shapes that make the data deterministic (see [`select`] and
+//!   [`shortest_code`]);
 //! - `len`: the current run's length binned 1, 2, 3-4, 5+;
 //! - `xrun`: the perception at the last action change (the step that began the current run);
 //! - `vert`, `horz`: the last vertical and the last horizontal move, however long ago (offered
@@ -44,10 +45,15 @@
 //! Witten-Bell each extra level moves a deterministic context's mass further toward its action and
 //! any feature would otherwise "gain" on a deterministic strategy.
 //!
-//! **Occam's step** ([`simplest_deterministic`]): when some shape makes the training data
-//! deterministic, the shape kept is the one with the fewest contexts that does, since held-out
-//! likelihood on the training maps cannot tell an aliased shape from a deterministic behaviour's
-//! state.
+//! **The evidence step** ([`shortest_code`]): every shape of at most `max_features` candidates
+//! with enough observations per context is coded, and the one under which the training actions
+//! have the shortest code (the Bayesian evidence, a uniform prior on which actions a context uses
+//! and the Jeffreys prior on their proportions) replaces the greedy one, since held-out
+//! likelihood on the training maps cannot tell an aliased shape from a behaviour's state: a
+//! deterministic behaviour's shortest code is its fewest contexts that explain it exactly, and a
+//! behaviour deterministic but for a coin at a few decision points gets the same state. A shape
+//! still mixed somewhere replaces the greedy one only if it predicts the held-out folds at least
+//! as well.
 //!
 //! Why this and not Context Tree Weighting: CTW mixes the trees of one fixed variable order (it can
 //! drop `x_{t-1}` only after every variable ordered after it), and the point here is that the order
@@ -747,7 +753,7 @@ fn select(
     let mut heldout = vec![ll / n as f64];
     let mut shape: Vec<Feature> = Vec::new();
     let mut chosen = vec![false; cols.m];
-    // The perception's parts serve Occam's step alone: offered here, on the continuous robot's
+    // The perception's parts serve the evidence step alone: offered here, on the continuous robot's
     // eight sensors, they cost ZigZag its recognition (0.70 to 0.10 of Group 2), the held-out
     // training maps rewarding a few rays that alias it elsewhere.
     let greedy_candidates: Vec<usize> = (0..cols.m)
@@ -792,51 +798,419 @@ fn select(
     Selection { shape, heldout }
 }
 
-/// The most candidate subsets [`simplest_deterministic`] examines (`C(15, <= 6)` is 9948 for the
-/// default memory's candidates on the thesis's sensor, so the last size is searched in part);
-/// past it the best found so far stands.
+/// The most candidate subsets [`shortest_code`] evaluates; past it the best found so far (or the
+/// greedy shape, if shorter) stands. The search prunes so much that the thesis's strategies stay
+/// far below it (see the docs).
 const MAX_SUBSETS: usize = 1 << 13;
-/// The least mean number of training observations per context for [`simplest_deterministic`] to
-/// take a shape's determinism as the behaviour's, not chance.
+/// The least mean number of training observations per context for [`shortest_code`] to consider
+/// a shape: finer shapes are not evidence of anything.
 const MIN_MEAN_COUNT: usize = 10;
+/// The largest `contexts x radix` table a refinement indexes directly; past it, a hash map.
+const DENSE_REFINE: u64 = 1 << 20;
 
-/// The number of distinct contexts of the shape of candidates `subset` (ascending) on the
-/// training steps, or `None` as soon as one context is followed by two actions.
-fn deterministic_contexts(
-    cols: &Columns,
-    subset: &[usize],
-    shifts: &[u32],
-    seen: &mut FxHashMap<u64, u8>,
-) -> Option<usize> {
-    seen.clear();
-    for t in 0..cols.n {
-        let key = subset.iter().zip(shifts).fold(0u64, |k, (&c, &at)| {
-            k | u64::from(cols.values[c * cols.n + t]) << at
-        });
-        let y = cols.actions[t];
-        if *seen.entry(key).or_insert(y) != y {
-            return None;
-        }
+/// `ln Γ(x)` for `x > 0`: Lanczos' approximation (g = 7, nine coefficients), relative error
+/// below `1e-13` over the arguments used here (halves and integers up to the observations).
+fn ln_gamma(x: f64) -> f64 {
+    const G: f64 = 7.0;
+    const C: [f64; 9] = [
+        0.999_999_999_999_809_9,
+        676.520_368_121_885_1,
+        -1_259.139_216_722_402_8,
+        771.323_428_777_653_1,
+        -176.615_029_162_140_6,
+        12.507_343_278_686_905,
+        -0.138_571_095_265_720_12,
+        9.984_369_578_019_572e-6,
+        1.505_632_735_149_311_6e-7,
+    ];
+    if x < 0.5 {
+        // Reflection: Γ(x) Γ(1 - x) = π / sin(π x).
+        return (std::f64::consts::PI / (std::f64::consts::PI * x).sin()).ln() - ln_gamma(1.0 - x);
     }
-    Some(seen.len())
+    let x = x - 1.0;
+    let t = x + G + 0.5;
+    let sum = C[1..]
+        .iter()
+        .enumerate()
+        .fold(C[0], |s, (i, &c)| s + c / (x + i as f64 + 1.0));
+    0.5 * (2.0 * std::f64::consts::PI).ln() + (x + 0.5) * t.ln() - t + sum.ln()
 }
 
-/// Occam's step after the greedy search. When some shape of at most `max_features` candidates
-/// makes the training data deterministic (every context always followed by one action, the
-/// contexts averaging at least [`MIN_MEAN_COUNT`] observations, so that chance cannot explain
-/// it), the behaviour is taken to be deterministic, and the shape kept is the one with the fewest
-/// contexts that does (ties: fewer features, then the earlier candidates), its features in the
-/// candidates' order. Why: held-out likelihood on the training maps cannot see the test maps.
-/// Greedy search adds one feature at a time, so it misses state that shows only in features taken
-/// together, and the training maps' cycles can make an aliased shape predict their held-out map
-/// well. The fewest contexts that explain a deterministic behaviour exactly are its state, read
-/// off the history, and they generalise to maps the training never saw: for ZigZag
-/// `x0 vert horz hpar` (48 contexts, its exact `side` and `sweep`) against the greedy
-/// `x0 d1 d2 hpar` (55). Data random under every shape keep the greedy shape, and so do data of a
-/// single action (the empty shape explains them). Supersets of a deterministic subset are skipped
-/// (they have at least its contexts), and a conflict ends a subset's pass, so most subsets cost a
-/// few steps; the search stops after [`MAX_SUBSETS`].
-fn simplest_deterministic(
+/// The code length of a context's actions under the evidence criterion (see [`shortest_code`]).
+struct ContextCode {
+    /// `ln |Y| + ln C(|Y|, k)` for `k = 0..=|Y|`: which `k` actions the context uses.
+    support: Vec<f64>,
+    /// `ln Γ(c + k/2) - ln Γ(k/2)` at `[(k - 1) * (most + 1) + c]` for `k = 1..=|Y|` and
+    /// `c = 0..=most`: the search codes thousands of shapes, each context costing a few of
+    /// these, so they are tabled once (by `ln Γ(x + 1) = ln Γ(x) + ln x`) rather than computed.
+    rising: Vec<f64>,
+    /// The largest count tabled: the training steps, at most [`MAX_TABLED`].
+    most: usize,
+}
+
+/// The largest count [`ContextCode`] tables; beyond it (a context seen more often) the gamma
+/// function is computed.
+const MAX_TABLED: usize = 1 << 16;
+
+impl ContextCode {
+    fn new(ny: usize, n: usize) -> ContextCode {
+        let ln_factorial = |k: usize| (1..=k).map(|i| (i as f64).ln()).sum::<f64>();
+        let ln_ny = (ny as f64).ln();
+        let most = n.min(MAX_TABLED);
+        let mut rising = Vec::with_capacity(ny * (most + 1));
+        for k in 1..=ny {
+            let half = k as f64 / 2.0;
+            let mut acc = 0.0;
+            rising.extend((0..=most).map(|c| {
+                let here = acc;
+                acc += (c as f64 + half).ln();
+                here
+            }));
+        }
+        ContextCode {
+            support: (0..=ny)
+                .map(|k| ln_ny + ln_factorial(ny) - ln_factorial(k) - ln_factorial(ny - k))
+                .collect(),
+            rising,
+            most,
+        }
+    }
+
+    /// `ln Γ(c + k/2) - ln Γ(k/2)`, `k >= 1`.
+    fn ln_rising(&self, c: u64, k: usize) -> f64 {
+        match usize::try_from(c) {
+            Ok(c) if c <= self.most => self.rising[(k - 1) * (self.most + 1) + c],
+            _ => ln_gamma(c as f64 + k as f64 / 2.0) - ln_gamma(k as f64 / 2.0),
+        }
+    }
+
+    /// `-ln` of the probability of a context's actions (counts `row`, at least one) under a
+    /// uniform prior on how many and which actions it uses and the Krichevsky-Trofimov (Jeffreys,
+    /// Dirichlet 1/2) prior on their probabilities. A deterministic context costs
+    /// `2 ln |Y|` whatever its count; a mixed one also pays for its proportions, about
+    /// `(k - 1)/2 ln n` beyond `n` times its entropy.
+    fn cost(&self, row: &[u32]) -> f64 {
+        let (mut k, mut n, mut halves) = (0usize, 0u64, 0.0);
+        for &c in row.iter().filter(|&&c| c > 0) {
+            k += 1;
+            n += u64::from(c);
+            halves += self.ln_rising(u64::from(c), 1);
+        }
+        if k <= 1 {
+            return self.support[k];
+        }
+        self.support[k] + self.ln_rising(n, k) - halves
+    }
+}
+
+/// The training steps as the evidence search reads them: each distinct row (every candidate's
+/// value and the action) once, with its number of steps. A shape's contexts are a function of the
+/// row, so its code is the same, and a refinement costs a pass over the distinct rows, a few times
+/// fewer than the steps (the robot meets the same situations again and again).
+struct Rows {
+    /// The number of distinct rows.
+    n: usize,
+    ny: usize,
+    /// `values[c * n + r]`: candidate `c` in row `r`.
+    values: Vec<u32>,
+    actions: Vec<u8>,
+    weights: Vec<u32>,
+    /// The number of steps.
+    steps: usize,
+}
+
+impl Rows {
+    /// The distinct rows of `cols` in order of first appearance.
+    fn new(cols: &Columns) -> Rows {
+        let (n, m) = (cols.n, cols.m);
+        let mut index: FxHashMap<Vec<u32>, u32> = FxHashMap::default();
+        let (mut order, mut weights, mut actions) = (Vec::new(), Vec::new(), Vec::new());
+        let mut row = Vec::with_capacity(m + 1);
+        for t in 0..n {
+            row.clear();
+            row.extend((0..m).map(|c| cols.values[c * n + t]));
+            row.push(u32::from(cols.actions[t]));
+            let next = weights.len() as u32;
+            let r = *index.entry(row.clone()).or_insert(next);
+            if r == next {
+                order.push(t);
+                weights.push(0);
+                actions.push(cols.actions[t]);
+            }
+            weights[r as usize] += 1;
+        }
+        let rows = order.len();
+        let values = (0..m)
+            .flat_map(|c| order.iter().map(move |&t| cols.values[c * n + t]))
+            .collect();
+        Rows {
+            n: rows,
+            ny: cols.ny,
+            values,
+            actions,
+            weights,
+            steps: n,
+        }
+    }
+
+    fn column(&self, c: usize) -> &[u32] {
+        &self.values[c * self.n..][..self.n]
+    }
+}
+
+/// Reused buffers of the evidence search's refinements.
+#[derive(Default)]
+struct Refiner {
+    /// `(stamp, id)` per `parent context x radix + value`, for the dense refinements.
+    dense: Vec<(u32, u32)>,
+    stamp: u32,
+    sparse: FxHashMap<u64, u32>,
+    counts: Vec<u32>,
+}
+
+impl Refiner {
+    /// The contexts of a shape one feature longer: each row's context id in order of first
+    /// appearance (so two shapes with the same contexts get the same ids), their number and the
+    /// shape's code length, or `None` as soon as there are more than `limit` contexts. `parent`
+    /// is the shorter shape's ids and count.
+    #[allow(clippy::too_many_arguments)]
+    fn refine(
+        &mut self,
+        rows: &Rows,
+        parent: (&[u32], usize),
+        column: &[u32],
+        radix: u64,
+        code: &ContextCode,
+        limit: usize,
+        ids: &mut Vec<u32>,
+    ) -> Option<Coded> {
+        ids.clear();
+        let ny = rows.ny;
+        self.counts.clear();
+        let (parent_ids, parent_contexts) = parent;
+        let mut next = 0u32;
+        let table = parent_contexts as u64 * radix;
+        let steps = parent_ids
+            .iter()
+            .zip(column)
+            .zip(rows.actions.iter().zip(&rows.weights));
+        if table <= DENSE_REFINE {
+            if self.dense.len() < table as usize {
+                self.dense.resize(table as usize, (0, 0));
+            }
+            self.stamp = self.stamp.wrapping_add(1);
+            if self.stamp == 0 {
+                self.dense.fill((0, 0));
+                self.stamp = 1;
+            }
+            for ((&p, &v), (&y, &w)) in steps {
+                let slot = &mut self.dense[(u64::from(p) * radix + u64::from(v)) as usize];
+                if slot.0 != self.stamp {
+                    if next as usize == limit {
+                        return None;
+                    }
+                    *slot = (self.stamp, next);
+                    next += 1;
+                    self.counts.resize(next as usize * ny, 0);
+                }
+                ids.push(slot.1);
+                self.counts[slot.1 as usize * ny + usize::from(y)] += w;
+            }
+        } else {
+            self.sparse.clear();
+            for ((&p, &v), (&y, &w)) in steps {
+                let id = *self
+                    .sparse
+                    .entry(u64::from(p) * radix + u64::from(v))
+                    .or_insert(next);
+                if id == next {
+                    if next as usize == limit {
+                        return None;
+                    }
+                    next += 1;
+                    self.counts.resize(next as usize * ny, 0);
+                }
+                ids.push(id);
+                self.counts[id as usize * ny + usize::from(y)] += w;
+            }
+        }
+        Some(self.coded(next as usize, code))
+    }
+
+    /// The code length of the training actions given each row's context id.
+    fn code_length(
+        &mut self,
+        rows: &Rows,
+        ids: &[u32],
+        contexts: usize,
+        code: &ContextCode,
+    ) -> Coded {
+        let ny = rows.ny;
+        self.counts.clear();
+        self.counts.resize(contexts * ny, 0);
+        for ((&id, &y), &w) in ids.iter().zip(&rows.actions).zip(&rows.weights) {
+            self.counts[id as usize * ny + usize::from(y)] += w;
+        }
+        self.coded(contexts, code)
+    }
+
+    /// The code of the contexts counted in `counts`.
+    fn coded(&self, contexts: usize, code: &ContextCode) -> Coded {
+        let rows = self.counts.chunks_exact(code.support.len() - 1);
+        Coded {
+            contexts,
+            length: rows.clone().map(|row| code.cost(row)).sum(),
+            deterministic: rows
+                .into_iter()
+                .all(|row| row.iter().filter(|&&c| c > 0).count() <= 1),
+        }
+    }
+}
+
+/// A shape's contexts on the training steps and the code of its actions.
+struct Coded {
+    contexts: usize,
+    /// In nats ([`ContextCode`]).
+    length: f64,
+    /// Every context followed by one action.
+    deterministic: bool,
+}
+
+/// The best shape found so far: its code length, its candidates (ascending).
+struct Shortest {
+    length: f64,
+    subset: Vec<usize>,
+    deterministic: bool,
+}
+
+impl Shortest {
+    /// Whether a shape of `length` and `size` features beats it: shorter, or as short with fewer
+    /// features (the search visits subsets in lexicographic order, so earlier candidates win the
+    /// rest of the ties).
+    fn beaten_by(&self, length: f64, size: usize) -> bool {
+        let tie = self.tie();
+        length < self.length - tie || (length <= self.length + tie && size < self.subset.len())
+    }
+
+    /// Lengths this close are a tie: the same contexts summed in another order differ in the
+    /// last bits.
+    fn tie(&self) -> f64 {
+        1e-9 * self.length.abs().max(1.0)
+    }
+}
+
+/// The state of the evidence search.
+struct Search<'a> {
+    rows: &'a Rows,
+    features: &'a [Feature],
+    space: Space,
+    code: ContextCode,
+    max_features: usize,
+    most_contexts: usize,
+    /// The least cost of any context of a refinement, per context of the shape refined.
+    floor: f64,
+    refiner: Refiner,
+    evaluated: usize,
+    best: Shortest,
+}
+
+impl Search<'_> {
+    /// Visits the supersets of `subset` (ids `ids`, `contexts` contexts, `bits` key bits) that add
+    /// candidates after its last, depth first; the depth is at most `max_features`.
+    fn extend(&mut self, subset: &mut Vec<usize>, ids: &[u32], contexts: usize, bits: u32) {
+        if subset.len() >= self.max_features || contexts > self.limit() {
+            return;
+        }
+        let first = subset.last().map_or(0, |&c| c + 1);
+        let mut child = Vec::with_capacity(ids.len());
+        for c in first..self.features.len() {
+            let f = self.features[c];
+            if bits + f.bits(self.space) > KEY_BITS || self.evaluated >= MAX_SUBSETS {
+                continue;
+            }
+            self.evaluated += 1;
+            // Too many contexts: so have its supersets.
+            let Some(coded) = self.refiner.refine(
+                self.rows,
+                (ids, contexts),
+                self.rows.column(c),
+                f.radix(self.space),
+                &self.code,
+                self.limit(),
+                &mut child,
+            ) else {
+                continue;
+            };
+            // The same contexts as without the feature: this shape and its supersets lose the
+            // ties to the ones without it, visited elsewhere.
+            if coded.contexts == contexts {
+                continue;
+            }
+            subset.push(c);
+            self.offer(subset, &coded);
+            self.extend(subset, &child, coded.contexts, bits + f.bits(self.space));
+            subset.pop();
+        }
+    }
+
+    /// The most contexts a shape may have and still win, or have a superset that does: at most
+    /// [`MIN_MEAN_COUNT`]'s share of the steps, and not so many that at the least a context can
+    /// cost (`floor`) they outweigh the best code (a superset has at least its shape's contexts).
+    fn limit(&self) -> usize {
+        let affordable = (self.best.length + self.best.tie()) / self.floor;
+        self.most_contexts.min(affordable as usize)
+    }
+
+    /// Keeps `subset` if its code is the shortest so far and it qualifies: a shape reading a
+    /// perception's parts only where it makes the data deterministic (see [`shortest_code`]).
+    fn offer(&mut self, subset: &[usize], coded: &Coded) {
+        let reads_parts = subset
+            .iter()
+            .any(|&c| matches!(self.features[c], Feature::PerceptionPart(_)));
+        if (coded.deterministic || !reads_parts)
+            && coded.contexts <= self.most_contexts
+            && self.best.beaten_by(coded.length, subset.len())
+        {
+            self.best = Shortest {
+                length: coded.length,
+                subset: subset.to_vec(),
+                deterministic: coded.deterministic,
+            };
+        }
+    }
+}
+
+/// The evidence step after the greedy search: among the shapes of at most `max_features`
+/// candidates whose contexts average at least [`MIN_MEAN_COUNT`] observations, the one under
+/// which the training actions have the shortest code, the greedy shape included: the Bayesian
+/// evidence of the shape, each context's actions coded under a uniform prior on which actions it
+/// uses and the Jeffreys prior on their proportions ([`ContextCode`]). Ties go to fewer features,
+/// then to the earlier candidates; the features keep the candidates' order.
+///
+/// Why: held-out likelihood on the training maps cannot see the test maps, and greedy search adds
+/// one feature at a time, so it misses state that shows only in features taken together, and the
+/// training maps' cycles can make an aliased shape predict their held-out map well. The evidence
+/// prices every context: a deterministic behaviour's shortest code is its fewest contexts that
+/// explain it exactly (for ZigZag `x0 vert horz hpar`, 48 contexts, its exact `side` and `sweep`,
+/// against the greedy `x0 d1 d2 hpar`, 55), and a behaviour deterministic but for a coin at a few
+/// decision points gets the same state, its coin in the few mixed contexts (Rnd ZigZag: 66
+/// contexts, 4 of them mixed, against the greedy shape's 103 and 17).
+///
+/// Two guards keep the evidence to what it is good at, finding state. A shape may read single
+/// parts of a perception (obstacle bits) only if it makes the data deterministic, as Walk's
+/// `p0 p2 p3` does: for a random behaviour a few bits code the training data in fewer contexts
+/// than the whole perception, but they pool perceptions the behaviour treats apart (on the
+/// continuous robot, ZigZag's recognition fell from 0.70 to 0.20 with them). And a shape that
+/// leaves some context mixed replaces the greedy one only if it predicts the held-out folds at
+/// least as well: for a random behaviour the evidence's prior on proportions decides between
+/// close shapes, and the held-out likelihood measured what the prior assumes.
+///
+/// The search is depth first over subsets in the candidates' order, each shape's contexts refined
+/// from its parent's in one pass (no hashing below [`DENSE_REFINE`]). It skips a feature that
+/// splits no context (its shapes tie with the ones without it, and lose), the supersets of a shape
+/// with too many contexts, and those of a shape whose contexts alone, at the least a context can
+/// cost, already outweigh the best code; it stops after [`MAX_SUBSETS`] evaluations.
+fn shortest_code(
     cols: &Columns,
     features: &[Feature],
     space: Space,
@@ -845,62 +1219,63 @@ fn simplest_deterministic(
 ) -> Selection {
     let index = |f: &Feature| features.iter().position(|c| c == f);
     let greedy: Option<Vec<usize>> = selection.shape.iter().map(index).collect();
-    let m = cols.m;
-    let Some(mut greedy) = greedy else {
-        return selection;
-    };
-    let mut seen = FxHashMap::default();
-    if m > 62
-        || selection.heldout.is_empty()
-        || deterministic_contexts(cols, &[], &[], &mut seen).is_some()
-    {
-        return selection;
-    }
-    let shifts_of = |subset: &[usize]| -> Option<Vec<u32>> {
-        shifts(
-            &subset.iter().map(|&c| features[c]).collect::<Vec<_>>(),
-            space,
-        )
-        .ok()
-    };
-    let most_contexts = cols.n / MIN_MEAN_COUNT;
-    let mut best: Option<(usize, Vec<usize>)> = None;
-    let mut found: Vec<u64> = Vec::new();
-    let mut examined = 0;
-    'sizes: for size in 1..=usize::from(max_features).min(m) {
-        // Every `size`-subset of the `m` candidates, as bit masks in increasing order (Gosper).
-        let mut mask: u64 = (1 << size) - 1;
-        while mask < 1 << m {
-            examined += 1;
-            if examined > MAX_SUBSETS {
-                break 'sizes;
-            }
-            // A superset of a deterministic subset has at least its contexts.
-            if !found.iter().any(|&f| f & !mask == 0) {
-                let subset: Vec<usize> = (0..m).filter(|&c| mask >> c & 1 == 1).collect();
-                if let Some(at) = shifts_of(&subset)
-                    && let Some(n) = deterministic_contexts(cols, &subset, &at, &mut seen)
-                {
-                    found.push(mask);
-                    if n <= most_contexts && best.as_ref().is_none_or(|(b, _)| n < *b) {
-                        best = Some((n, subset));
-                    }
-                }
-            }
-            let low = mask & mask.wrapping_neg();
-            let ripple = mask + low;
-            mask = (((ripple ^ mask) >> 2) / low) | ripple;
-        }
-    }
-    let Some((_, best)) = best else {
+    let (Some(mut greedy), true) = (greedy, !selection.heldout.is_empty()) else {
         return selection;
     };
     greedy.sort_unstable();
+    let rows = Rows::new(cols);
+    let code = ContextCode::new(rows.ny, rows.steps);
+    let mut refiner = Refiner::default();
+    let root = vec![0u32; rows.n];
+    let empty = refiner.code_length(&rows, &root, 1, &code);
+    // The greedy shape's own code, refined feature by feature in the candidates' order.
+    let (mut ids, mut coded) = (root.clone(), refiner.code_length(&rows, &root, 1, &code));
+    let mut next = Vec::new();
+    for &c in &greedy {
+        let radix = features[c].radix(space);
+        let parent = (ids.as_slice(), coded.contexts);
+        let Some(longer) = refiner.refine(
+            &rows,
+            parent,
+            rows.column(c),
+            radix,
+            &code,
+            usize::MAX,
+            &mut next,
+        ) else {
+            return selection;
+        };
+        coded = longer;
+        std::mem::swap(&mut ids, &mut next);
+    }
+    let mut search = Search {
+        rows: &rows,
+        features,
+        space,
+        code,
+        max_features: usize::from(max_features),
+        most_contexts: (rows.steps / MIN_MEAN_COUNT).max(1),
+        // A context of a refinement: `ln |Y|` for how many actions, `ln C(|Y|, k) >= 0` for which.
+        floor: (rows.ny as f64).ln(),
+        refiner,
+        evaluated: 0,
+        best: Shortest {
+            length: empty.length,
+            subset: Vec::new(),
+            deterministic: empty.deterministic,
+        },
+    };
+    search.offer(&greedy, &coded);
+    search.extend(&mut Vec::new(), &root, 1, 0);
+    let best = search.best.subset;
     if best == greedy {
         return selection;
     }
     let shape: Vec<Feature> = best.iter().map(|&c| features[c]).collect();
     let heldout = heldout_chain(cols, &best, features, space);
+    if !search.best.deterministic && heldout.last() < selection.heldout.last() {
+        return selection;
+    }
     Selection { shape, heldout }
 }
 
@@ -1010,7 +1385,7 @@ impl Learner for CtxParams {
         let features = candidates(memory, self.runs, space);
         let cols = Columns::new(traces, &features, memory, space, self.folds, self.seed);
         let greedy = select(&cols, &features, space, self.max_features, self.min_gain);
-        let selection = simplest_deterministic(&cols, &features, space, self.max_features, greedy);
+        let selection = shortest_code(&cols, &features, space, self.max_features, greedy);
         self.fit_selection(traces, label, selection)
     }
 }

@@ -409,8 +409,13 @@ fn selection_finds_the_feature_the_action_depends_on() {
     };
     let traces = on_training_maps(&build, 1500);
     for memory in [MemoryModel::MODEL1, MemoryModel::MODEL3] {
+        // The greedy search takes it first; the fitted shape (in the candidates' order) has it.
+        let features = candidates(memory, 3, bits4());
+        let cols = Columns::new(&traces, &features, memory, bits4(), 6, 0);
+        let greedy = select(&cols, &features, bits4(), 6, 0.0);
+        assert_eq!(greedy.shape[0], f("d2"), "{memory}: {:?}", greedy.shape);
         let m = CtxParams::new(memory).fit(&traces, "sl").unwrap();
-        assert_eq!(m.shape()[0], f("d2"), "{memory}: {}", m.shape_text());
+        assert!(m.shape().contains(&f("d2")), "{memory}: {}", m.shape_text());
     }
     // Crash is a function of (x_t, y_{t-1}): both are chosen, and x_{t-1} is not needed first.
     let crash = on_training_maps(&|s| StrategyKind::CRASH.build(s), 1500);
@@ -425,7 +430,7 @@ fn selection_finds_the_feature_the_action_depends_on() {
     assert!(m.is_deterministic(), "{}", m.shape_text());
     // Walk is a function of x_t alone: of its up, left and right bits (the first free of right,
     // up, left, down; where those three are blocked, down is free on every connected map), which
-    // Occam's step finds in place of the greedy `x0`, so unseen perceptions are no guess.
+    // the evidence step finds in place of the greedy `x0`, so unseen perceptions are no guess.
     let walk = on_training_maps(&|s| StrategyKind::WALK.build(s), 1500);
     let m = CtxParams::new(MemoryModel::MODEL3)
         .fit(&walk, "walk")
@@ -1080,68 +1085,118 @@ proptest! {
     }
 }
 
-/// The shape [`simplest_deterministic`] must find, by brute force: over every subset of the
-/// candidates of at most `max_features` (by size, then in the candidates' order), the first with
-/// the fewest contexts under which every context is followed by one action, contexts averaging
-/// at least [`MIN_MEAN_COUNT`] observations; `None` when there is none, and when the data are of
-/// a single action (the empty shape is deterministic: no feature is needed).
-fn simplest_by_brute_force(
+/// The shape [`shortest_code`] must find, by brute force: over every subset of the candidates
+/// of at most `max_features` (by size, then in lexicographic order), whose contexts average at
+/// least [`MIN_MEAN_COUNT`] observations and which read the perception's parts only if they make
+/// the data deterministic, the first with the shortest code. Each context's code
+/// is computed here as the Krichevsky-Trofimov estimator predicts its actions one by one
+/// (`(c_y + 1/2) / (n + k/2)` over the `k` actions it uses), not by the gamma function.
+fn shortest_by_brute_force(
     traces: &[Trace],
     features: &[Feature],
     memory: MemoryModel,
     max_features: usize,
-) -> Option<Vec<Feature>> {
-    let mut actions = traces
-        .iter()
-        .flat_map(|t| t.observations.iter().map(|o| o.action));
-    if let Some(first) = actions.next()
-        && actions.all(|a| a == first)
-    {
-        return None;
-    }
+) -> (Vec<Feature>, bool) {
     let n: usize = traces.iter().map(Trace::len).sum();
     let m = features.len();
-    let mut subsets: Vec<Vec<usize>> = (1u32..1 << m)
+    let mut subsets: Vec<Vec<usize>> = (0u32..1 << m)
         .map(|mask| (0..m).filter(|&c| mask >> c & 1 == 1).collect::<Vec<_>>())
         .filter(|s| s.len() <= max_features)
         .collect();
-    // By size, then as Gosper's hack visits them: increasing masks.
-    subsets.sort_by_key(|s| (s.len(), s.iter().map(|&c| 1u32 << c).sum::<u32>()));
-    let mut best: Option<(usize, Vec<Feature>)> = None;
+    subsets.sort_by(|a, b| a.len().cmp(&b.len()).then_with(|| a.cmp(b)));
+    let ny = 5.0f64;
+    let ln_choose = |k: usize| -> f64 {
+        let lf = |k: usize| (1..=k).map(|i| (i as f64).ln()).sum::<f64>();
+        lf(5) - lf(k) - lf(5 - k)
+    };
+    let mut best: Option<(f64, Vec<Feature>, bool)> = None;
     for subset in subsets {
         let shape: Vec<Feature> = subset.iter().map(|&c| features[c]).collect();
-        let mut seen: std::collections::HashMap<Vec<u32>, Action> = Default::default();
-        let deterministic = traces.iter().all(|t| {
+        let mut seen: std::collections::BTreeMap<Vec<u32>, Vec<usize>> = Default::default();
+        for t in traces {
             let mut h = History::new(memory, bits4());
-            t.observations.iter().all(|o| {
+            for o in &t.observations {
                 h.push_perception(o.perception);
-                let same = *seen.entry(h.values(&shape, memory)).or_insert(o.action) == o.action;
+                seen.entry(h.values(&shape, memory))
+                    .or_default()
+                    .push(o.action.index());
                 h.push_action(o.action);
-                same
-            })
-        });
-        let contexts = seen.len();
-        if deterministic
-            && contexts * MIN_MEAN_COUNT <= n
-            && best.as_ref().is_none_or(|(b, _)| contexts < *b)
+            }
+        }
+        let deterministic = seen.values().all(|ys| ys.iter().all(|&y| y == ys[0]));
+        let reads_parts = shape
+            .iter()
+            .any(|f| matches!(f, Feature::PerceptionPart(_)));
+        if seen.len() * MIN_MEAN_COUNT > n || (reads_parts && !deterministic) {
+            continue;
+        }
+        let mut length = 0.0;
+        for actions in seen.values() {
+            let k = actions
+                .iter()
+                .collect::<std::collections::BTreeSet<_>>()
+                .len();
+            let mut counts = [0usize; 5];
+            length += ny.ln() + ln_choose(k);
+            for (i, &y) in actions.iter().enumerate() {
+                length -= ((counts[y] as f64 + 0.5) / (i as f64 + k as f64 / 2.0)).ln();
+                counts[y] += 1;
+            }
+        }
+        if best
+            .as_ref()
+            .is_none_or(|(b, ..)| length < b - 1e-9 * b.abs().max(1.0))
         {
-            best = Some((contexts, shape));
+            best = Some((length, shape, deterministic));
         }
     }
-    best.map(|(_, s)| s)
+    let (_, shape, deterministic) = best.expect("the empty shape always qualifies");
+    (shape, deterministic)
+}
+
+#[test]
+fn ln_gamma_and_context_codes_by_hand() {
+    // Γ(1/2) = √π, Γ(5) = 24, Γ(10.5) = 1133278.3889487855.
+    close(ln_gamma(0.5), std::f64::consts::PI.sqrt().ln());
+    close(ln_gamma(5.0), 24f64.ln());
+    close(ln_gamma(10.5), 1_133_278.388_948_785_5f64.ln());
+    close(ln_gamma(1.0), 0.0);
+    let code = ContextCode::new(5, 100);
+    // A deterministic context: how many actions (1 of 5) and which (1 of 5), whatever its count.
+    close(code.cost(&[0, 7, 0, 0, 0]), 25f64.ln());
+    close(code.cost(&[0, 1, 0, 0, 0]), 25f64.ln());
+    // Actions a, a, b: KT gives 1/2 * 3/4 * 1/6 = 1/16; 5 sizes and C(5, 2) = 10 pairs.
+    close(code.cost(&[2, 1, 0, 0, 0]), (5.0f64 * 10.0 * 16.0).ln());
+    // Actions a, b, c: KT over three actions gives (1/2)/(3/2) * (1/2)/(5/2) * (1/2)/(7/2) =
+    // 1/105; C(5, 3) = 10 triples.
+    close(code.cost(&[0, 0, 1, 1, 1]), (5.0f64 * 10.0 * 105.0).ln());
+    // The tabled rising factorials are the gamma function's, within the table and past it.
+    for (c, k) in [(0, 1), (1, 1), (7, 2), (100, 5), (101, 3), (5000, 4)] {
+        let direct = ln_gamma(c as f64 + k as f64 / 2.0) - ln_gamma(k as f64 / 2.0);
+        let tabled = code.ln_rising(c, k);
+        assert!(
+            (tabled - direct).abs() <= 1e-9 * direct.abs().max(1.0),
+            "{c} {k}"
+        );
+    }
+    let big = ContextCode::new(3, 1 << 20);
+    let direct = ln_gamma(60_001.5) - ln_gamma(1.5);
+    assert!((big.ln_rising(60_000, 3) - direct).abs() <= 1e-9 * direct);
 }
 
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(48))]
 
-    /// Occam's step agrees with the brute force: on traces whose actions are a fixed function
-    /// of some features (a random table, so several shapes may explain them), or random, it
-    /// keeps the simplest deterministic shape, and the greedy one where there is none.
+    /// The evidence search agrees with the brute force: on traces whose actions are a fixed
+    /// function of some features (a random table, so several shapes may explain them), that
+    /// function with a coin at some contexts, or random, it keeps the shape of the shortest code,
+    /// and the given one (in its order) when that is it, or when the shortest leaves a context
+    /// mixed and predicts the held-out folds worse.
     #[test]
-    fn the_simplest_deterministic_shape_is_the_brute_forces(
+    fn the_shortest_code_is_the_brute_forces(
         table in prop::collection::vec(0u8..5, 64),
         xs in prop::collection::vec(prop::collection::vec(0u8..4, 20..300), 2..4),
-        random in prop::bool::ANY,
+        mode in 0u8..3,
         noise in prop::collection::vec(0u8..5, 600),
     ) {
         let memory = MemoryModel::MODEL1;
@@ -1149,7 +1204,14 @@ proptest! {
         let traces: Vec<Trace> = xs.iter().map(|xs| {
             let mut prev = 0usize;
             let obs: Vec<(u8, Action)> = xs.iter().enumerate().map(|(t, &x)| {
-                let a = if random { noise[t % noise.len()] } else { table[usize::from(x) * 5 + prev] % 5 };
+                let cell = usize::from(x) * 5 + prev;
+                let a = match mode {
+                    0 => noise[t % noise.len()],
+                    1 => table[cell] % 5,
+                    // A coin where the table says 0.
+                    _ if table[cell] == 0 => noise[t % noise.len()] % 2,
+                    _ => table[cell] % 5,
+                };
                 prev = usize::from(a);
                 (x, Action::from_code(a).unwrap())
             }).collect();
@@ -1160,48 +1222,57 @@ proptest! {
         // Any shape may come in (here `x0` alone, or the greedy one): the outcome is the same.
         let x0 = Selection { shape: vec![features[0]], heldout: heldout_chain(&cols, &[0], &features, bits4()) };
         let greedy = select(&cols, &features, bits4(), 3, 0.0);
-        let expected = simplest_by_brute_force(&traces, &features, memory, 3);
+        let (expected, deterministic) = shortest_by_brute_force(&traces, &features, memory, 3);
+        let at: Vec<usize> = expected.iter().map(|e| features.iter().position(|c| c == e).unwrap()).collect();
+        let predicts = heldout_chain(&cols, &at, &features, bits4());
         for given in [x0, greedy] {
-            let kept = simplest_deterministic(&cols, &features, bits4(), 3, given.clone());
-            match &expected {
-                Some(shape) if shape.iter().collect::<std::collections::BTreeSet<_>>()
-                    != given.shape.iter().collect() => {
-                    prop_assert_eq!(&kept.shape, shape);
-                    prop_assert_eq!(kept.heldout.len(), shape.len() + 1);
-                    prop_assert!(kept.heldout.iter().all(|&l| l.is_finite() && l <= 0.0));
-                }
-                _ => prop_assert_eq!(kept, given),
+            let kept = shortest_code(&cols, &features, bits4(), 3, given.clone());
+            let same = expected.iter().collect::<std::collections::BTreeSet<_>>() == given.shape.iter().collect();
+            if same || (!deterministic && predicts.last() < given.heldout.last()) {
+                prop_assert_eq!(kept, given);
+            } else {
+                prop_assert_eq!(&kept.shape, &expected);
+                prop_assert_eq!(kept.heldout.len(), expected.len() + 1);
+                prop_assert!(kept.heldout.iter().all(|&l| l.is_finite() && l <= 0.0));
             }
         }
     }
 }
 
-/// The hidden state of a deterministic sweep is found: ZigZag's `side` and `sweep` are the last
-/// horizontal and vertical moves and the parity of the sideways steps since the last vertical
-/// one, and the tests' own lawn mower, the same sweep turned a quarter, needs the other parity.
-/// The random twins keep the greedy shape (their data are random somewhere under every shape).
+/// The hidden state of a sweep is found: ZigZag's `side` and `sweep` are the last horizontal and
+/// vertical moves and the parity of the sideways steps since the last vertical one, and the tests'
+/// own lawn mower, the same sweep turned a quarter, needs the other parity. Their random twins,
+/// the same but for a coin at corners, get the same state (the greedy search alone gives them
+/// an aliased one).
 #[test]
-fn occam_finds_the_sweeps_state_and_leaves_the_random_twins() {
-    let fit = |build: &dyn Fn(u64) -> Box<dyn Strategy>| {
-        CtxParams::new(MemoryModel::MODEL1)
-            .fit(&on_training_maps(build, 1500), "s")
-            .unwrap()
-    };
-    let zigzag = fit(&|s| StrategyKind::ZIGZAG.build(s));
-    assert_eq!(zigzag.shape(), ["x0", "vert", "horz", "hpar"].map(f));
-    let mower = fit(&|s| own_strategy("mower", s));
-    assert_eq!(mower.shape(), ["x0", "vert", "horz", "vpar"].map(f));
-    for twin in ["rnd_mower", "rnd_zigzag"] {
-        let build = |s| match twin {
+fn the_evidence_finds_the_sweeps_state_with_or_without_a_coin() {
+    for (name, state) in [
+        ("zigzag", ["x0", "vert", "horz", "hpar"]),
+        ("rnd_zigzag", ["x0", "vert", "horz", "hpar"]),
+        ("mower", ["x0", "vert", "horz", "vpar"]),
+        ("rnd_mower", ["x0", "vert", "horz", "vpar"]),
+    ] {
+        let build = |s| match name {
+            "zigzag" => StrategyKind::ZIGZAG.build(s),
             "rnd_zigzag" => StrategyKind::RND_ZIGZAG.build(s),
-            _ => own_strategy(twin, s),
+            _ => own_strategy(name, s),
         };
         let traces = on_training_maps(&build, 1500);
         let memory = MemoryModel::MODEL1;
         let features = candidates(memory, 3, bits4());
         let cols = Columns::new(&traces, &features, memory, bits4(), 6, 0);
         let greedy = select(&cols, &features, bits4(), 6, 0.0);
-        let kept = simplest_deterministic(&cols, &features, bits4(), 6, greedy.clone());
-        assert_eq!(kept, greedy, "{twin}");
+        assert_ne!(
+            greedy.shape,
+            state.map(f),
+            "{name}: the greedy search alone finds it"
+        );
+        let model = CtxParams::new(memory).fit(&traces, name).unwrap();
+        assert_eq!(model.shape(), state.map(f), "{name}");
+        assert_eq!(
+            model.is_deterministic(),
+            !name.starts_with("rnd_"),
+            "{name}"
+        );
     }
 }
