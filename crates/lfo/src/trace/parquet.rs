@@ -18,7 +18,7 @@ use super::{
 use crate::error::{Error, Result};
 use crate::fsio;
 use crate::world::plane::Pose;
-use crate::world::{Action, Perception, Pos, Schema, Sensor};
+use crate::world::{Action, MAX_ACTIONS, Perception, Pos, Schema, Sensor};
 use parquet::basic::{Compression, Encoding, LogicalType, Repetition, Type as Physical};
 use parquet::column::reader::{ColumnReader, ColumnReaderImpl};
 use parquet::data_type::{ByteArray, ByteArrayType, DataType, DoubleType, Int32Type, Int64Type};
@@ -230,12 +230,15 @@ fn write_to(
     // Steps count up by one: delta encoding stores them in a few bits a row. Every other column
     // is a small code or a sparse label, which dictionary and run-length encoding suit, but for a
     // pose's coordinates, whose dictionary falls back to plain values once it is full. Statistics
-    // would only help a query engine skip row groups, which no trace reader does.
+    // would only help a query engine skip row groups, which no trace reader does. A page ends at
+    // the crate's 1 MB only, not also at its 20,000 rows: a reader pays a header, a read and a
+    // decoder reset per page, and a group's column of small codes fits in one page of some 100 KB.
     let props = WriterProperties::builder()
         .set_compression(Compression::SNAPPY)
         .set_statistics_enabled(EnabledStatistics::None)
         .set_column_dictionary_enabled(ColumnPath::from("step"), false)
         .set_column_encoding(ColumnPath::from("step"), Encoding::DELTA_BINARY_PACKED)
+        .set_data_page_row_count_limit(ROW_GROUP_ROWS)
         .set_key_value_metadata(Some(metadata))
         .set_created_by(format!("lfo {}", env!("CARGO_PKG_VERSION")))
         .build();
@@ -565,6 +568,11 @@ pub struct ParquetTraceReader {
     /// File rows (1-based) read before the current batch.
     rows_before: u64,
     open: Option<Open>,
+    /// Rows of the last trace finished, which a new trace reserves: a file's traces are mostly of
+    /// one length (a recording runs a set number of steps), and a trace that grew by doubling
+    /// instead would copy its rows so far at each step (a tenth of the time a file of long traces
+    /// takes to read).
+    last_rows: usize,
     ready: VecDeque<Trace>,
     done: bool,
 }
@@ -642,6 +650,7 @@ impl ParquetTraceReader {
             batch: Batch::default(),
             rows_before: 0,
             open: None,
+            last_rows: 0,
             ready: VecDeque::new(),
             done: false,
         })
@@ -784,7 +793,7 @@ impl ParquetTraceReader {
                 return Err(short(&f.name, got));
             }
             // Unsigned comparison: a negative code is out of range too.
-            if let Some(i) = b.feature.iter().position(|&v| v as u32 >= card) {
+            if let Some(i) = first_where(&b.feature, |_, v| v as u32 >= card) {
                 return Err(Error::in_file(
                     file,
                     format!(
@@ -806,7 +815,7 @@ impl ParquetTraceReader {
         if got != n {
             return Err(short("action", got));
         }
-        if let Some(i) = b.action.iter().position(|&v| v as u32 >= self.actions) {
+        if let Some(i) = first_where(&b.action, |_, v| v as u32 >= self.actions) {
             return Err(Error::in_file(
                 file,
                 format!(
@@ -897,7 +906,8 @@ impl ParquetTraceReader {
             let starts = b.step[i] == 0;
             if starts {
                 if let Some(t) = self.open.take() {
-                    self.ready.push_back(finish(t, &self.schema));
+                    self.ready
+                        .push_back(finish(t, &self.schema, &mut self.last_rows));
                 }
                 let mut values: [Option<String>; 3] = Default::default();
                 for k in 0..3 {
@@ -914,10 +924,11 @@ impl ParquetTraceReader {
                     }
                 }
                 let [episode, strategy, map] = values;
+                let rows = self.last_rows;
                 self.open = Some(Open {
-                    observations: Vec::new(),
-                    positions: (positioned && b.row_defs[i] == 1).then(Vec::new),
-                    poses: (posed && b.pose_defs[0][i] == 1).then(Vec::new),
+                    observations: Vec::with_capacity(rows),
+                    positions: (positioned && b.row_defs[i] == 1).then(|| Vec::with_capacity(rows)),
+                    poses: (posed && b.pose_defs[0][i] == 1).then(|| Vec::with_capacity(rows)),
                     meta: TraceMeta {
                         episode,
                         strategy,
@@ -941,10 +952,8 @@ impl ParquetTraceReader {
             };
             // The run: rows whose step is the previous one's + 1, up to the next trace's step 0.
             let base = open.observations.len() as i64 - i as i64;
-            let mut end = i;
-            while end < n && b.step[end] == base + end as i64 {
-                end += 1;
-            }
+            let end = i + first_where(&b.step[i..n], |k, step| step != base + (i + k) as i64)
+                .unwrap_or(n - i);
             if end < n && b.step[end] != 0 {
                 return Err(Error::in_file(
                     file,
@@ -959,7 +968,7 @@ impl ParquetTraceReader {
             }
             let rest = if starts { i + 1 } else { i };
             for k in (0..3).filter(|&k| has_labels[k]) {
-                if let Some(at) = b.labels[k].0[rest..end].iter().position(|&d| d != 0) {
+                if let Some(at) = first_where(&b.labels[k].0[rest..end], |_, d| d != 0) {
                     return Err(Error::in_file(
                         file,
                         format!(
@@ -997,11 +1006,15 @@ impl ParquetTraceReader {
                     }
                 }
             }
+            // Every action code is below the schema's count, at most `MAX_ACTIONS` (checked as the
+            // batch was read): the mask changes no value, and lets the compiler drop the range
+            // check `Action::new` makes of every row.
+            let action = |y: i32| Action::new(y as u8 & (MAX_ACTIONS as u8 - 1));
             open.observations.extend(
                 b.perception[i..end]
                     .iter()
                     .zip(&b.action[i..end])
-                    .map(|(&x, &y)| Observation::new(Perception::new(x), Action::new(y as u8))),
+                    .map(|(&x, &y)| Observation::new(Perception::new(x), action(y))),
             );
             if positioned {
                 let defs = [&b.row_defs, &b.col_defs];
@@ -1020,7 +1033,8 @@ impl ParquetTraceReader {
                     let len = end - i;
                     let (rows, cols) =
                         (&b.rows[pos_at..pos_at + len], &b.cols[pos_at..pos_at + len]);
-                    if let Some(k) = (0..len).find(|&k| rows[k] < 0 || cols[k] < 0) {
+                    let negative = |xs: &[i32]| first_where(xs, |_, v| v < 0);
+                    if let Some(k) = negative(rows).into_iter().chain(negative(cols)).min() {
                         return Err(Error::in_file(
                             file,
                             format!(
@@ -1097,7 +1111,7 @@ impl ParquetTraceReader {
             if n == 0 {
                 self.done = true;
                 if let Some(t) = self.open.take() {
-                    return Ok(Some(finish(t, &self.schema)));
+                    return Ok(Some(finish(t, &self.schema, &mut self.last_rows)));
                 }
                 return Ok(None);
             }
@@ -1143,11 +1157,47 @@ fn guarded<T>(file: &str, step: impl FnOnce() -> T) -> Result<T> {
 /// without.
 fn first_unlike(defs: &[&Vec<i16>], rows: std::ops::Range<usize>, set: bool) -> Option<usize> {
     let want = i16::from(set);
-    rows.into_iter()
-        .find(|&k| defs.iter().any(|d| d[k] != want))
+    defs.iter()
+        .filter_map(|d| first_where(&d[rows.clone()], |_, level| level != want))
+        .min()
+        .map(|k| rows.start + k)
 }
 
-fn finish(t: Open, schema: &Arc<Schema>) -> Trace {
+/// The index of the first of `values` for which `bad(index, value)` holds. Every row of a batch is
+/// checked this way, so the scan goes a block at a time without stopping inside one: such a loop
+/// the compiler turns into vector instructions, which it does not for a loop that stops at the first
+/// match (as [`Iterator::position`] does), and the checks of a row then cost a fraction of a
+/// nanosecond.
+fn first_where<T: Copy>(values: &[T], bad: impl Fn(usize, T) -> bool) -> Option<usize> {
+    const BLOCK: usize = 64;
+    values.chunks(BLOCK).enumerate().find_map(|(b, block)| {
+        let start = b * BLOCK;
+        let any = block
+            .iter()
+            .enumerate()
+            .fold(false, |any, (k, &v)| any | bad(start + k, v));
+        if !any {
+            return None;
+        }
+        let k = block
+            .iter()
+            .enumerate()
+            .position(|(k, &v)| bad(start + k, v))?;
+        Some(start + k)
+    })
+}
+
+/// The trace `t` read to its last row; its length becomes `last_rows`.
+fn finish(mut t: Open, schema: &Arc<Schema>, last_rows: &mut usize) -> Trace {
+    *last_rows = t.observations.len();
+    // A trace shorter than the one before it gives back the rest of its reservation.
+    t.observations.shrink_to_fit();
+    if let Some(ps) = &mut t.positions {
+        ps.shrink_to_fit();
+    }
+    if let Some(qs) = &mut t.poses {
+        qs.shrink_to_fit();
+    }
     Trace {
         observations: t.observations,
         positions: t.positions,

@@ -291,9 +291,13 @@ fn handmade(path: &Path, message: &str, columns: &[Vec<i64>], metadata: Vec<KeyV
 enum Values {
     Ints(Vec<i64>),
     Floats(Vec<f64>),
+    /// An optional int32 column: `None` is a null row.
+    NullableInts(Vec<Option<i32>>),
+    /// An optional string column.
+    Texts(Vec<Option<&'static str>>),
 }
 
-/// [`handmade`] with double columns too.
+/// [`handmade`] with double, optional int32 and string columns too.
 fn handmade_mixed(path: &Path, message: &str, columns: &[Values], metadata: Vec<KeyValue>) {
     let schema = Arc::new(parse_message_type(message).unwrap());
     let props = Arc::new(
@@ -317,7 +321,17 @@ fn handmade_mixed(path: &Path, message: &str, columns: &[Values], metadata: Vec<
             (ColumnWriter::DoubleColumnWriter(cw), Values::Floats(values)) => {
                 cw.write_batch(values, None, None).unwrap();
             }
-            _ => unreachable!("int and double columns, as the message declares them"),
+            (ColumnWriter::Int32ColumnWriter(cw), Values::NullableInts(values)) => {
+                let defs: Vec<i16> = values.iter().map(|v| i16::from(v.is_some())).collect();
+                let set: Vec<i32> = values.iter().flatten().copied().collect();
+                cw.write_batch(&set, Some(&defs), None).unwrap();
+            }
+            (ColumnWriter::ByteArrayColumnWriter(cw), Values::Texts(values)) => {
+                let defs: Vec<i16> = values.iter().map(|v| i16::from(v.is_some())).collect();
+                let set: Vec<ByteArray> = values.iter().flatten().map(|&v| v.into()).collect();
+                cw.write_batch(&set, Some(&defs), None).unwrap();
+            }
+            _ => unreachable!("columns of the types the message declares"),
         }
         c.close().unwrap();
     }
@@ -407,6 +421,117 @@ fn bad_contents_are_clear_errors() {
         vec![KeyValue::new(SCHEMA_KEY.to_owned(), "name = 3".to_owned())],
     );
     assert!(e.contains("h.parquet") && e.contains("lfo.schema"), "{e}");
+}
+
+#[test]
+fn errors_deep_in_a_batch_name_their_row() {
+    let dir = tmp();
+    let path = dir.path().join("deep.parquet");
+    // One trace of 200 rows with a label and positions: every check scans rows by blocks, so the
+    // bad rows sit past the first block, on a block's first row, and in a later batch.
+    let message = "message m { required int64 step; optional binary episode (UTF8); \
+                   required int32 bump; required int32 dist; required int32 action; \
+                   optional int32 row; optional int32 col; }";
+    struct Rows {
+        step: Vec<i64>,
+        episode: Vec<Option<&'static str>>,
+        bump: Vec<i64>,
+        dist: Vec<i64>,
+        action: Vec<i64>,
+        row: Vec<Option<i32>>,
+        col: Vec<Option<i32>>,
+    }
+    let good = || Rows {
+        step: (0..200).collect(),
+        episode: (0..200).map(|k| (k == 0).then_some("e")).collect(),
+        bump: (0..200).map(|k| k % 2).collect(),
+        dist: (0..200).map(|k| k % 3).collect(),
+        action: (0..200).map(|k| k % 3).collect(),
+        row: (0..200).map(|k| Some(k % 5)).collect(),
+        col: (0..200).map(|k| Some(k % 7)).collect(),
+    };
+    let read = |rows: Rows, batch: usize| {
+        let columns = [
+            Values::Ints(rows.step),
+            Values::Texts(rows.episode),
+            Values::Ints(rows.bump),
+            Values::Ints(rows.dist),
+            Values::Ints(rows.action),
+            Values::NullableInts(rows.row),
+            Values::NullableInts(rows.col),
+        ];
+        handmade_mixed(&path, message, &columns, schema_kv(&foreign_schema()));
+        ParquetTraceReader::open(&path)
+            .unwrap()
+            .with_batch_rows(batch)
+            .collect::<Result<Vec<_>>>()
+    };
+    for batch in [BATCH_ROWS, 150, 7] {
+        let traces = read(good(), batch).unwrap();
+        assert_eq!(traces.len(), 1);
+        assert_eq!(traces[0].len(), 200);
+        assert_eq!(traces[0].positions.as_ref().unwrap()[199], Pos::new(4, 3));
+
+        let err = |change: &dyn Fn(&mut Rows)| {
+            let mut rows = good();
+            change(&mut rows);
+            read(rows, batch).unwrap_err().to_string()
+        };
+        let e = err(&|r| r.dist[129] = 3);
+        assert!(e.contains("row 130: column 'dist' holds code 3"), "{e}");
+        let e = err(&|r| r.action[64] = -1);
+        assert!(e.contains("row 65: column 'action' holds code -1"), "{e}");
+        let e = err(&|r| r.step[100] = 5);
+        assert!(e.contains("row 101: step 5: expected 100"), "{e}");
+        let e = err(&|r| r.episode[70] = Some("f"));
+        assert!(
+            e.contains("row 71: column 'episode' is set in the middle of a trace"),
+            "{e}"
+        );
+        let e = err(&|r| {
+            r.row[150] = Some(-1);
+            r.col[140] = Some(-2);
+        });
+        assert!(e.contains("row 141: position (0, -2) is negative"), "{e}");
+        let e = err(&|r| r.row[90] = None);
+        assert!(e.contains("row 91: row and col must both be set"), "{e}");
+    }
+}
+
+#[test]
+fn first_where_finds_what_position_finds() {
+    for len in [0, 1, 63, 64, 65, 128, 200] {
+        let values: Vec<usize> = (0..len).collect();
+        for bad in [0, 1, 62, 63, 64, 65, 127, 128, 150, 199] {
+            let at = |_, v: usize| v >= bad && v % 2 == bad % 2;
+            let want = values.iter().position(|&v| at(0, v));
+            assert_eq!(
+                first_where(&values, at),
+                want,
+                "{len} values, bad from {bad}"
+            );
+            let by_index = |k: usize, _| k == bad;
+            assert_eq!(
+                first_where(&values, by_index),
+                (bad < len).then_some(bad),
+                "{len} values, index {bad}"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_short_trace_after_a_long_one_holds_only_its_rows() {
+    let dir = tmp();
+    let path = dir.path().join("t.parquet");
+    let long = foreign_trace(&[(1, 2, 0); 5000]);
+    let short = foreign_trace(&[(0, 1, 2); 10]);
+    let traces = [long.clone(), short.clone(), long];
+    write_traces(&path, &traces).unwrap();
+    let back = read_traces(&path).unwrap();
+    assert_eq!(back, traces);
+    // A trace reserves the rows of the one before it, and gives back what it did not use.
+    assert!(back[1].observations.capacity() < 100);
 }
 
 #[test]
