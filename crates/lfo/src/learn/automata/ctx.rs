@@ -799,8 +799,8 @@ fn select(
 }
 
 /// The most candidate subsets [`shortest_code`] evaluates; past it the best found so far (or the
-/// greedy shape, if shorter) stands. The search prunes so much that the thesis's strategies stay
-/// far below it (see the docs).
+/// greedy shape, if shorter) stands. The thesis's strategies need 1597 to 7177 on the thesis's
+/// sensor (see the docs).
 const MAX_SUBSETS: usize = 1 << 13;
 /// The least mean number of training observations per context for [`shortest_code`] to consider
 /// a shape: finer shapes are not evidence of anything.
