@@ -235,57 +235,96 @@ pub struct Plane<'m> {
     units: Vec<(f64, f64)>,
     /// The reciprocals of each unit vector's components (infinite for a zero component).
     inverses: Vec<(f64, f64)>,
-    /// Per cell, the Chebyshev distance in cells to the nearest obstacle cell (0 on an obstacle,
-    /// 1 beside one, capped at 255): a move or a ray that cannot reach an obstacle from where it
-    /// starts (see [`Plane::free_around`]) needs no geometry.
-    clear: Vec<u8>,
+    /// Per cell, the Chebyshev distance to the nearest obstacle: what the fast paths of a move
+    /// and a ray look up (see [`Plane::free_around`]), and the obstacle test of a ray (an
+    /// obstacle's clearance is 0).
+    clear: Clearance,
 }
 
-/// The Chebyshev distance transform of the map's obstacles (off the grid counts as obstacle): two
-/// passes of the 8-neighbour chamfer, exact for the Chebyshev metric.
-fn clearance_cells(map: &Map) -> Vec<u8> {
-    let (rows, cols) = (map.rows(), map.cols());
-    let mut d: Vec<u8> = (0..rows * cols)
-        .map(|i| {
-            let (r, c) = (i / cols, i % cols);
-            let edge = r.min(c).min(rows - 1 - r).min(cols - 1 - c) + 1;
-            if map.obstacles()[i] {
-                0
-            } else {
-                edge.min(255) as u8
+/// Per cell, the Chebyshev distance in cells to the nearest obstacle cell (0 on an obstacle, 1
+/// beside one, capped at 255), the grid padded with a ring of obstacle cells (off the grid counts
+/// as obstacle): a ray that starts on the grid stops at the ring at the latest, so the cells it
+/// visits are all in the table, found by one index that moves by one cell or one row per step.
+#[derive(Debug, Clone)]
+struct Clearance {
+    /// Row-major, `(rows + 2) x width`; the first and last row and column are the ring.
+    cells: Vec<u8>,
+    /// The padded row length, `cols + 2`.
+    width: usize,
+    rows: isize,
+    cols: isize,
+}
+
+impl Clearance {
+    /// The index of any cell beyond the ring: past the table, and so is any index a ray's first
+    /// step (a cell or a row) makes of it, so the ray stops at once, as off the grid it must
+    /// (see [`Clearance::at`]).
+    const OFF: usize = usize::MAX / 2;
+
+    /// The Chebyshev distance transform of the map's obstacles: two passes of the 8-neighbour
+    /// chamfer over the grid inside the ring, exact for the Chebyshev metric.
+    fn new(map: &Map) -> Clearance {
+        let (rows, cols) = (map.rows(), map.cols());
+        let width = cols + 2;
+        let mut cells = vec![0u8; (rows + 2) * width];
+        for (i, &obstacle) in map.obstacles().iter().enumerate() {
+            if !obstacle {
+                cells[(i / cols + 1) * width + i % cols + 1] = 255;
             }
-        })
-        .collect();
-    let at = |d: &[u8], r: isize, c: isize| -> u8 {
-        if r < 0 || c < 0 || r >= rows as isize || c >= cols as isize {
-            0
+        }
+        // The four neighbours a row-major pass has already seen, as index offsets back (and,
+        // for the backward pass, forward).
+        let seen = [width + 1, width, width - 1, 1];
+        for r in 1..=rows {
+            for i in r * width + 1..=r * width + cols {
+                let n = seen.iter().map(|&d| cells[i - d]).min().unwrap_or(255);
+                cells[i] = cells[i].min(n.saturating_add(1));
+            }
+        }
+        for r in (1..=rows).rev() {
+            for i in (r * width + 1..=r * width + cols).rev() {
+                let n = seen.iter().map(|&d| cells[i + d]).min().unwrap_or(255);
+                cells[i] = cells[i].min(n.saturating_add(1));
+            }
+        }
+        Clearance {
+            cells,
+            width,
+            rows: rows as isize,
+            cols: cols as isize,
+        }
+    }
+
+    /// The table index of cell `(row, col)` of the map (the ring is row and column -1 and
+    /// `rows`, `cols`), [`Clearance::OFF`] beyond the ring.
+    #[inline]
+    fn index(&self, row: isize, col: isize) -> usize {
+        if (-1..=self.rows).contains(&row) && (-1..=self.cols).contains(&col) {
+            (row + 1) as usize * self.width + (col + 1) as usize
         } else {
-            d[r as usize * cols + c as usize]
-        }
-    };
-    for r in 0..rows as isize {
-        for c in 0..cols as isize {
-            let n = [(-1, -1), (-1, 0), (-1, 1), (0, -1)]
-                .iter()
-                .map(|&(dr, dc)| at(&d, r + dr, c + dc))
-                .min()
-                .unwrap_or(255);
-            let i = r as usize * cols + c as usize;
-            d[i] = d[i].min(n.saturating_add(1));
+            Self::OFF
         }
     }
-    for r in (0..rows as isize).rev() {
-        for c in (0..cols as isize).rev() {
-            let n = [(1, 1), (1, 0), (1, -1), (0, 1)]
-                .iter()
-                .map(|&(dr, dc)| at(&d, r + dr, c + dc))
-                .min()
-                .unwrap_or(255);
-            let i = r as usize * cols + c as usize;
-            d[i] = d[i].min(n.saturating_add(1));
-        }
+
+    /// The clearance of the cell at table index `cell`; 0 (an obstacle) past the table.
+    #[inline]
+    fn at(&self, cell: usize) -> u8 {
+        self.cells.get(cell).copied().unwrap_or(0)
     }
-    d
+}
+
+/// A point located on the grid once, for the several rays cast from it at a step: its cell, and
+/// how far around it is free.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Spot {
+    x: f64,
+    y: f64,
+    row: isize,
+    col: isize,
+    /// The cell's index in the clearance table.
+    cell: usize,
+    /// [`Plane::free_around`] the point.
+    free: f64,
 }
 
 impl<'m> Plane<'m> {
@@ -300,7 +339,7 @@ impl<'m> Plane<'m> {
             actions,
             units,
             inverses,
-            clear: clearance_cells(map),
+            clear: Clearance::new(map),
         })
     }
 
@@ -470,50 +509,71 @@ impl<'m> Plane<'m> {
     /// the edge of that block of cells from any obstacle.
     #[inline]
     pub fn free_around(&self, x: f64, y: f64) -> f64 {
-        let (r, c) = (floor(y), floor(x));
-        if r < 0 || c < 0 || r >= self.map.rows() as isize || c >= self.map.cols() as isize {
-            return 0.0;
-        }
-        let clear = f64::from(self.clear[r as usize * self.map.cols() + c as usize]);
-        let (fx, fy) = (x - c as f64, y - r as f64);
-        (fx + clear - 1.0)
+        self.spot(x, y).free
+    }
+
+    /// The point `(x, y)` located on the grid, for several rays from it.
+    #[inline]
+    pub(super) fn spot(&self, x: f64, y: f64) -> Spot {
+        let (row, col) = (floor(y), floor(x));
+        let cell = self.clear.index(row, col);
+        let clear = f64::from(self.clear.at(cell));
+        let (fx, fy) = (x - col as f64, y - row as f64);
+        // Off the grid (clearance 0) every term but a NaN's is negative: 0.
+        let free = (fx + clear - 1.0)
             .min(clear - fx)
             .min(fy + clear - 1.0)
             .min(clear - fy)
-            .max(0.0)
+            .max(0.0);
+        Spot {
+            x,
+            y,
+            row,
+            col,
+            cell,
+            free,
+        }
     }
 
     /// The distance from the disc's centre along heading `h` to the first obstacle, looking at
     /// most `max` cells (`max` when nothing is closer). Exact: the ray visits the cells it crosses
     /// in order.
     pub fn ray(&self, x: f64, y: f64, h: Heading, max: f64) -> f64 {
-        if self.free_around(x, y) >= max {
+        self.ray_from(&self.spot(x, y), h, max)
+    }
+
+    /// [`Plane::ray`] from a located point.
+    #[inline]
+    pub(super) fn ray_from(&self, spot: &Spot, h: Heading, max: f64) -> f64 {
+        if spot.free >= max {
             return max;
         }
         let (dx, dy) = self.unit(h);
         let (inv_x, inv_y) = self.inverses[usize::from(h.degrees())];
-        let (mut col, mut row) = (floor(x), floor(y));
-        // The ray parameter at the next vertical and horizontal grid line, and the step between
-        // lines, per axis (the reciprocals are tabled: a step casts several rays).
-        let axis = |p: f64, d: f64, inv: f64, cell: isize| -> (isize, f64, f64) {
+        // The ray parameter at the next vertical and horizontal grid line, the step between
+        // lines, and the step of the table index, per axis (the reciprocals are tabled: a step
+        // casts several rays).
+        let axis = |p: f64, d: f64, inv: f64, cell: isize, stride: usize| -> (isize, f64, f64) {
+            let stride = stride as isize;
             if d > 0.0 {
-                (1, ((cell + 1) as f64 - p) * inv, inv)
+                (stride, ((cell + 1) as f64 - p) * inv, inv)
             } else if d < 0.0 {
-                (-1, (cell as f64 - p) * inv, -inv)
+                (-stride, (cell as f64 - p) * inv, -inv)
             } else {
                 (0, f64::INFINITY, f64::INFINITY)
             }
         };
-        let (step_c, mut next_x, delta_x) = axis(x, dx, inv_x, col);
-        let (step_r, mut next_y, delta_y) = axis(y, dy, inv_y, row);
+        let (step_c, mut next_x, delta_x) = axis(spot.x, dx, inv_x, spot.col, 1);
+        let (step_r, mut next_y, delta_y) = axis(spot.y, dy, inv_y, spot.row, self.clear.width);
+        let mut cell = spot.cell;
         loop {
             let t = if next_x < next_y {
-                col += step_c;
+                cell = cell.wrapping_add_signed(step_c);
                 let t = next_x;
                 next_x += delta_x;
                 t
             } else {
-                row += step_r;
+                cell = cell.wrapping_add_signed(step_r);
                 let t = next_y;
                 next_y += delta_y;
                 t
@@ -521,7 +581,7 @@ impl<'m> Plane<'m> {
             if t >= max {
                 return max;
             }
-            if self.map.is_obstacle_at(row, col) {
+            if self.clear.at(cell) == 0 {
                 return t;
             }
         }
@@ -836,24 +896,34 @@ mod tests {
     #[test]
     fn clearance_is_the_chebyshev_distance_to_the_nearest_obstacle() {
         let map = room();
-        let c = clearance_cells(&map);
-        let at = |r: usize, col: usize| c[r * 8 + col];
+        let c = Clearance::new(&map);
+        let at = |r: isize, col: isize| c.at(c.index(r, col));
         assert_eq!(at(0, 0), 0);
         assert_eq!(at(1, 1), 1);
         // (2, 2): the wall is 2 away, the pillar at (2, 4) 2 away.
         assert_eq!(at(2, 2), 2);
         assert_eq!(at(2, 4), 0);
         assert_eq!(at(3, 4), 1);
-        // Brute force over every cell.
-        for r in 0..6 {
-            for col in 0..8 {
-                let brute = (0..6isize)
-                    .flat_map(|rr| (0..8isize).map(move |cc| (rr, cc)))
-                    .filter(|&(rr, cc)| map.is_obstacle_at(rr, cc))
-                    .map(|(rr, cc)| (rr - r as isize).abs().max((cc - col as isize).abs()))
-                    .min()
-                    .unwrap() as u8;
-                assert_eq!(at(r, col), brute, "({r}, {col})");
+        // Off the grid is obstacle: the ring, and past it.
+        for (r, col) in [(-1, -1), (-1, 3), (6, 8), (2, 8), (-2, 0), (9, 9)] {
+            assert_eq!(at(r, col), 0, "({r}, {col})");
+        }
+        // Brute force over every cell, with and without border walls (then the nearest
+        // obstacle can be off the grid).
+        let open = Map::new("open", 5, 7, (0..35).map(|i| i == 17).collect(), None).unwrap();
+        for map in [room(), open] {
+            let c = Clearance::new(&map);
+            let (rows, cols) = (map.rows() as isize, map.cols() as isize);
+            for r in 0..rows {
+                for col in 0..cols {
+                    let brute = (-1..=rows)
+                        .flat_map(|rr| (-1..=cols).map(move |cc| (rr, cc)))
+                        .filter(|&(rr, cc)| map.is_obstacle_at(rr, cc))
+                        .map(|(rr, cc)| (rr - r).abs().max((cc - col).abs()))
+                        .min()
+                        .unwrap() as u8;
+                    assert_eq!(c.at(c.index(r, col)), brute, "{} ({r}, {col})", map.name());
+                }
             }
         }
     }
@@ -870,6 +940,22 @@ mod tests {
         // 0.5 * sqrt(2).
         let d = p.ray(1.5, 1.5, Heading::new(45), 10.0);
         assert!((d - 0.5 * 2f64.sqrt()).abs() < 1e-12, "{d}");
+    }
+
+    /// A ray never looks at the cell it starts in, and every cell off the grid is an obstacle:
+    /// from the ring round the grid it can enter the grid, from beyond it stops at its first line.
+    #[test]
+    fn rays_from_off_the_grid_stop_at_the_first_cell_off_it() {
+        // 5 x 7, no border walls, one obstacle at (2, 3).
+        let open = Map::new("open", 5, 7, (0..35).map(|i| i == 17).collect(), None).unwrap();
+        let p = plane(&open);
+        assert_eq!(p.ray(-0.5, 2.5, Heading::RIGHT, 10.0), 3.5);
+        assert_eq!(p.ray(7.5, 2.5, Heading::LEFT, 10.0), 3.5);
+        assert_eq!(p.ray(-1.5, 2.5, Heading::RIGHT, 10.0), 0.5);
+        assert_eq!(p.ray(-40.5, 2.5, Heading::RIGHT, 10.0), 0.5);
+        assert_eq!(p.ray(-40.5, 2.5, Heading::RIGHT, 0.25), 0.25);
+        assert_eq!(p.ray(3.5, 1e9 + 0.5, Heading::UP, 10.0), 0.5);
+        assert_eq!(p.ray(0.5, 0.5, Heading::UP, 10.0), 0.5);
     }
 
     /// Marches along the ray in steps of `h`: the first sample inside an obstacle square.

@@ -254,8 +254,9 @@ impl Perceiver {
             let radius = plane.settings().radius;
             let (near, far) = self.bins;
             let reach = radius + far;
+            let spot = plane.spot(pose.x, pose.y);
             for &o in &self.offsets {
-                let gap = plane.ray(pose.x, pose.y, pose.heading.turned(o), reach) - radius;
+                let gap = plane.ray_from(&spot, pose.heading.turned(o), reach) - radius;
                 code = code * 3 + u32::from(gap >= near) + u32::from(gap >= far);
             }
         }
