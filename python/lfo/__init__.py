@@ -122,13 +122,20 @@ def recognize(
     return _native.recognize(list(models), trace, online, threshold, log_base, divisor)
 
 
-def segment(models: Iterable[Model], trace: Trace, switch: float | str = 0.001, floor: float = 0.01) -> dict[str, Any]:
+def segment(
+    models: Iterable[Model],
+    trace: Trace,
+    switch: float | str = 0.001,
+    floor: float = 0.01,
+    rounds: int = 10,
+) -> dict[str, Any]:
     """Which behaviour was active when: the object ``lfo segment --json`` prints, as a dict:
     ``segments`` (``start``, ``end`` exclusive, ``label``, ``confidence``), ``labels``,
     ``posterior`` (one row per step), ``switch``, and for a trace with a ``behaviour`` column
     ``truth``, ``frame_accuracy``, ``boundary_f1``. ``switch`` is the per-step switch probability,
-    or ``"learn"`` to fit it."""
-    return _native.segment(list(models), trace, switch, floor)
+    or ``"learn"`` to fit it. ``rounds``: the most passes in which a model that adapts to the trace
+    (``ctx``) adapts only to the steps the last pass's posterior gives it (0: one pass)."""
+    return _native.segment(list(models), trace, switch, floor, rounds)
 
 
 def reproduce(

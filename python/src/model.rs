@@ -685,15 +685,18 @@ fn recognize<'py>(
 
 /// Which behaviour was active when: the object `lfo segment --json` prints for the trace, as a
 /// dict.
-/// `switch` is a probability in (0, 1) or `"learn"`.
+/// `switch` is a probability in (0, 1) or `"learn"`; `rounds` the most passes in which a model
+/// that adapts to the trace (`ctx`) adapts only to the steps the last posterior gives it (default
+/// 10; 0 for one pass).
 #[pyfunction]
-#[pyo3(signature = (models, trace, switch = None, floor = 0.01))]
+#[pyo3(signature = (models, trace, switch = None, floor = 0.01, rounds = None))]
 fn segment<'py>(
     py: Python<'py>,
     models: Vec<PyModel>,
     trace: PyTrace,
     switch: Option<&Bound<'_, PyAny>>,
     floor: f64,
+    rounds: Option<usize>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let switch = match switch {
         None => SegmentSettings::default().switch,
@@ -702,7 +705,11 @@ fn segment<'py>(
             PyTypeError::new_err("switch: expected a probability in (0, 1) or \"learn\"")
         })?),
     };
-    let settings = SegmentSettings { switch, floor };
+    let settings = SegmentSettings {
+        switch,
+        floor,
+        rounds: rounds.unwrap_or(lfo::eval::ADAPT_ROUNDS),
+    };
     settings.validate().map_err(py_err)?;
     let scorers = candidates(&models, &trace)?;
     let t = &trace.0;

@@ -107,6 +107,13 @@ def test_models_train_and_recognise_as_the_cli_does(cli, tmp_path, crash):
     assert ours["frame_accuracy"] > 0.8
     learned = lfo.segment(models, switching, switch="learn")
     assert 0 < learned["switch"] < 0.5
+    # ctx adapts to the trace it scores: its rounds of adaptation, as the CLI runs them.
+    ctx = [lfo.learner("ctx", memory=3).fit(training(s, steps=300)) for s in ("rnd_walk", "rnd_crash")]
+    for i, m in enumerate(ctx):
+        m.save(tmp_path / f"ctx{i}.json")
+    for rounds in (0, 10):
+        theirs = json.loads(cli("segment", "--model", tmp_path / "ctx0.json", "--model", tmp_path / "ctx1.json", "--rounds", str(rounds), "--json", tmp_path / "switching.csv"))
+        assert lfo.segment(ctx, switching, rounds=rounds) == theirs
 
 
 def test_recognition_and_segmentation_refuse_bad_candidates(crash, test_trace):

@@ -30,6 +30,11 @@ pub struct SegmentArgs {
     /// step a model would never take does not rule it out for the rest of the trace.
     #[arg(long, default_value_t = 0.01)]
     floor: f64,
+    /// The most passes in which a model that adapts to the trace it scores (`ctx`) is scored
+    /// again, adapting only to the steps the last pass's posterior gives it, so that it does not
+    /// learn the other behaviours' steps as its own; 0 for one pass.
+    #[arg(long, default_value_t = lfo::eval::ADAPT_ROUNDS)]
+    rounds: usize,
     /// Print one JSON object per episode: {"segments": [{"start", "end", "label", "confidence"}],
     /// "labels", "posterior" (one row per step), "switch", and with a behaviour column "truth",
     /// "frame_accuracy", "boundary_f1"}. `end` is exclusive.
@@ -61,6 +66,7 @@ pub fn run(a: SegmentArgs) -> Result<()> {
     let settings = SegmentSettings {
         switch: a.switch,
         floor: a.floor,
+        rounds: a.rounds,
     };
     settings.validate()?;
     let loaded = load_candidates(&a.models)?;

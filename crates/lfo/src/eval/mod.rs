@@ -12,6 +12,6 @@ pub use recognition::{
     for_each_posterior, online_recognition, recognize,
 };
 pub use segment::{
-    BOUNDARY_TOLERANCE, Segment, SegmentSettings, Segmentation, Switch, boundary_f1,
+    ADAPT_ROUNDS, BOUNDARY_TOLERANCE, Segment, SegmentSettings, Segmentation, Switch, boundary_f1,
     frame_accuracy, label_runs, segment, segment_emissions, true_segments,
 };

@@ -11,6 +11,11 @@
 //! Each emission is mixed with a uniform over the actions (weight `floor`): one step a deterministic
 //! behaviour would never take then costs `ln(floor / |Y|)` instead of ruling the behaviour out for the
 //! whole trace, which the true strategies need when a segment starts from another behaviour's state.
+//!
+//! A model that adapts to the trace it scores ([`SequenceModel::adapts`]: `ctx`'s prequential
+//! score) is scored again in rounds, each time adapting only to the steps the last posterior gives
+//! it (the expected counts of expectation-maximisation), until the segments stop changing: else it
+//! learns the other behaviours' steps as its own (docs/experiments.md has the measurements).
 
 use crate::error::{Error, Result};
 use crate::learn::SequenceModel;
@@ -35,6 +40,9 @@ pub struct SegmentSettings {
     pub switch: Switch,
     /// The weight of the uniform over the actions mixed into each emission, in [0, 1).
     pub floor: f64,
+    /// The most rounds in which a model that adapts to the trace is scored again on the steps the
+    /// last posterior gives it (0: one pass, every model adapting to every step).
+    pub rounds: usize,
 }
 
 impl Default for SegmentSettings {
@@ -42,6 +50,7 @@ impl Default for SegmentSettings {
         SegmentSettings {
             switch: Switch::Fixed(0.001),
             floor: 0.01,
+            rounds: ADAPT_ROUNDS,
         }
     }
 }
@@ -140,9 +149,47 @@ pub fn segment(
     settings: &SegmentSettings,
 ) -> Result<Segmentation> {
     let labels: Vec<String> = models.iter().map(|m| m.label().to_owned()).collect();
-    let emissions: Vec<Vec<f64>> = models.iter().map(|m| m.step_log_probs(trace)).collect();
-    segment_emissions(labels, &emissions, trace.schema.action_count(), settings)
+    let actions = trace.schema.action_count();
+    let mut emissions: Vec<Vec<f64>> = models.iter().map(|m| m.step_log_probs(trace)).collect();
+    let mut answer = segment_emissions(labels.clone(), &emissions, actions, settings)?;
+    if settings.rounds == 0 || !models.iter().any(|m| m.adapts()) {
+        return Ok(answer);
+    }
+    // A model that adapts to the trace it scores learns every behaviour's steps as its own. Each
+    // round it adapts only to the steps the last posterior gives it, the expected counts of
+    // expectation-maximisation, until the segments stop changing.
+    let k = models.len();
+    let mut path = answer.path();
+    for _ in 0..settings.rounds {
+        for (j, m) in models.iter().enumerate() {
+            if m.adapts() {
+                let own: Vec<f64> = answer
+                    .posterior
+                    .iter()
+                    .skip(j)
+                    .step_by(k)
+                    .copied()
+                    .collect();
+                emissions[j] = m.weighted_step_log_probs(trace, &own);
+            }
+        }
+        answer = segment_emissions(labels.clone(), &emissions, actions, settings)?;
+        let next = answer.path();
+        let changed = next.iter().zip(&path).filter(|(a, b)| a != b).count();
+        if changed * SETTLED <= path.len() {
+            break;
+        }
+        path = next;
+    }
+    Ok(answer)
 }
+
+/// The default most rounds of adaptation when a model adapts to the trace, and when the segments
+/// count as settled: at most one step in `SETTLED` relabelled by the last round. The default
+/// reproduction's 300 segmentations by `ctx` all settle within ten rounds, 213 within two; the
+/// benchmark's 100 000 steps of 200 segments take eight.
+pub const ADAPT_ROUNDS: usize = 10;
+const SETTLED: usize = 1000;
 
 /// The most EM iterations for a learned switch probability, and the change that ends them sooner.
 const EM_ROUNDS: usize = 50;
@@ -539,6 +586,7 @@ mod tests {
         let settings = SegmentSettings {
             switch: Switch::Fixed(0.1),
             floor: 0.0,
+            ..SegmentSettings::default()
         };
         let s = segment_emissions(vec!["a".into(), "b".into()], &lp, 5, &settings).unwrap();
         let close = |x: f64, y: f64| (x - y).abs() < 1e-12;
@@ -605,6 +653,7 @@ mod tests {
             let settings = SegmentSettings {
                 switch: Switch::Fixed(switch),
                 floor,
+                ..SegmentSettings::default()
             };
             assert!(segment_emissions(labels(), &lp, 5, &settings).is_err());
         }
@@ -656,5 +705,147 @@ mod tests {
             },
         ];
         assert_eq!(true_segments(&t).unwrap(), [seg(0, 2, "a"), seg(2, 4, "b")]);
+    }
+
+    use crate::agents::{ActionDist, Context, MemoryModel, Policy, dist_of};
+    use crate::learn::{Score, Structure};
+    use crate::trace::Observation;
+    use crate::world::{Action, Perception, Schema};
+
+    /// `Fixed`: the same distribution over the actions at every step. `Learns`: `P(up)` by
+    /// Laplace's rule over the weighted earlier steps, the rest shared evenly by the other four
+    /// actions.
+    enum Coin {
+        Fixed([f64; 5]),
+        Learns,
+    }
+    struct Mock {
+        label: &'static str,
+        coin: Coin,
+    }
+    impl Policy for Mock {
+        fn label(&self) -> &str {
+            self.label
+        }
+        fn memory(&self) -> MemoryModel {
+            MemoryModel::MODEL1
+        }
+        fn distribution(&self, _: Context) -> ActionDist {
+            match self.coin {
+                Coin::Fixed(p) => dist_of(&p),
+                Coin::Learns => dist_of(&[0.5, 0.125, 0.125, 0.125, 0.125]),
+            }
+        }
+        fn is_stochastic(&self) -> bool {
+            true
+        }
+        fn schema(&self) -> std::sync::Arc<Schema> {
+            Schema::shared_bits4()
+        }
+    }
+    impl SequenceModel for Mock {
+        fn score(&self, trace: &Trace) -> Score {
+            Score {
+                log_prob: self.step_log_probs(trace).iter().sum(),
+                observations: trace.len(),
+                transitions: trace.len(),
+            }
+        }
+        fn step_log_probs(&self, trace: &Trace) -> Vec<f64> {
+            self.weighted_step_log_probs(trace, &vec![1.0; trace.len()])
+        }
+        fn weighted_step_log_probs(&self, trace: &Trace, weights: &[f64]) -> Vec<f64> {
+            let (mut ups, mut all) = (0.0, 0.0);
+            trace
+                .observations
+                .iter()
+                .zip(weights)
+                .map(|(o, &w)| {
+                    let is_up = o.action == Action::UP;
+                    let p = match self.coin {
+                        Coin::Fixed(p) => p[o.action.code() as usize],
+                        Coin::Learns => {
+                            let up = (1.0 + ups) / (2.0 + all);
+                            if is_up { up } else { (1.0 - up) / 4.0 }
+                        }
+                    };
+                    ups += if is_up { w } else { 0.0 };
+                    all += w;
+                    p.ln()
+                })
+                .collect()
+        }
+        fn adapts(&self) -> bool {
+            matches!(self.coin, Coin::Learns)
+        }
+        fn structure(&self) -> Structure {
+            Structure {
+                states: None,
+                shape: String::new(),
+            }
+        }
+    }
+
+    /// 60 `down`s by a behaviour that moves down (`P(down) = 0.9`, 0.025 each other action), then
+    /// 60 `up`s by one that learns. Scored over the whole trace, the learner has learned the downs
+    /// as its own and loses the first up to the down mover, whose `P(up) = 0.025` beats its
+    /// `1/62`: the switch is found late. Adapting only to the steps the posterior gives it, it
+    /// meets the ups nearly fresh and the switch is found exactly.
+    #[test]
+    fn a_model_that_adapts_learns_only_its_own_steps() {
+        let act = |a: Action| Observation::new(Perception::default(), a);
+        let mut observations = vec![act(Action::DOWN); 60];
+        observations.extend(vec![act(Action::UP); 60]);
+        let trace = Trace {
+            observations,
+            ..Trace::default()
+        };
+        let down = Mock {
+            label: "down",
+            coin: Coin::Fixed([0.025, 0.9, 0.025, 0.025, 0.025]),
+        };
+        let learns = Mock {
+            label: "learns",
+            coin: Coin::Learns,
+        };
+        let models: [&dyn SequenceModel; 2] = [&down, &learns];
+        let settings = SegmentSettings::default();
+        let once: Vec<Vec<f64>> = models.iter().map(|m| m.step_log_probs(&trace)).collect();
+        let late =
+            segment_emissions(vec!["down".into(), "learns".into()], &once, 5, &settings).unwrap();
+        assert_eq!(late.segments.len(), 2, "{:?}", late.segments);
+        assert!(late.segments[1].start > 60, "{:?}", late.segments);
+        let s = segment(&models, &trace, &settings).unwrap();
+        assert_eq!(s.segments, {
+            let mut exact = vec![seg(0, 60, "down"), seg(60, 120, "learns")];
+            for (e, got) in exact.iter_mut().zip(&s.segments) {
+                e.confidence = got.confidence;
+            }
+            exact
+        });
+        assert!(s.posterior_at(59)[0] > 0.5 && s.posterior_at(60)[1] > 0.5);
+        // No rounds: the one pass, every step counted.
+        let one = SegmentSettings {
+            rounds: 0,
+            ..settings
+        };
+        assert_eq!(
+            segment(&models, &trace, &one).unwrap().segments,
+            late.segments
+        );
+        // Without a model that adapts, `segment` is one pass over the models' scores.
+        let fixed = Mock {
+            label: "up",
+            coin: Coin::Fixed([0.6, 0.1, 0.1, 0.1, 0.1]),
+        };
+        let models: [&dyn SequenceModel; 2] = [&down, &fixed];
+        let once: Vec<Vec<f64>> = models.iter().map(|m| m.step_log_probs(&trace)).collect();
+        let direct =
+            segment_emissions(vec!["down".into(), "up".into()], &once, 5, &settings).unwrap();
+        let s = segment(&models, &trace, &settings).unwrap();
+        assert_eq!(
+            (s.segments, s.posterior),
+            (direct.segments, direct.posterior)
+        );
     }
 }

@@ -69,7 +69,7 @@ impl Default for BeyondSettings {
             segment: SegmentSettings {
                 // About one switch per mean segment length (350 steps).
                 switch: Switch::Fixed(0.003),
-                floor: 0.01,
+                ..SegmentSettings::default()
             },
         }
     }

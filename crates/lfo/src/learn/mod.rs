@@ -137,6 +137,23 @@ pub trait SequenceModel: Behaviour {
     /// `score(trace).log_prob`. Online recognition reads the posterior off these prefix sums.
     fn step_log_probs(&self, trace: &Trace) -> Vec<f64>;
 
+    /// [`step_log_probs`](SequenceModel::step_log_probs) of a model that adapts to the trace it
+    /// scores, with step `s` of the trace counted `weights[s]` times (in [0, 1]) as it adapts:
+    /// segmentation gives each behaviour the steps in proportion to the probability that it
+    /// produced them, so that a model does not learn another behaviour's steps. All ones is
+    /// `step_log_probs`, all zeros the model's training alone. A model that does not adapt (see
+    /// [`adapts`](SequenceModel::adapts)) ignores the weights.
+    fn weighted_step_log_probs(&self, trace: &Trace, weights: &[f64]) -> Vec<f64> {
+        let _ = weights;
+        self.step_log_probs(trace)
+    }
+
+    /// Whether the model's score of a step depends on the trace's earlier steps beyond its
+    /// context or state (the `ctx` learner's prequential scoring).
+    fn adapts(&self) -> bool {
+        false
+    }
+
     /// What the model learned (states, memory shape).
     fn structure(&self) -> Structure;
 

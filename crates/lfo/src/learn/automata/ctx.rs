@@ -1435,21 +1435,26 @@ impl StepFactors for CtxModel {
 
 /// A full context met while scoring a trace prequentially: its training counts plus the trace's
 /// counts so far, and the distribution its Witten-Bell backs off to (fixed: the training lattice).
+/// The trace's counts are real numbers, since segmentation counts a step by the probability that
+/// this behaviour produced it ([`CtxModel::walk_prequential`]); recognition adds whole steps, and
+/// whole counts add up exactly in `f64`.
 struct Met {
-    counts: Row,
-    /// The sum of `counts` and how many of them are positive (Witten-Bell's `N` and `T`), kept as
-    /// the trace adds to them.
-    total: u64,
-    distinct: u64,
+    counts: [f64; MAX_ACTIONS],
+    /// The sum of `counts` and Witten-Bell's `T`, kept as the trace adds to them. `T` is
+    /// `sum_y min(1, C(y))`: the number of distinct actions for whole counts, and for a fraction of
+    /// a step the fraction, so that a step 1e-9 likely does not count as a new action seen.
+    total: f64,
+    distinct: f64,
     lower: ActionDist,
 }
 
 impl Met {
-    fn new(counts: Row, lower: ActionDist) -> Met {
+    fn new(counts: &Row, lower: ActionDist) -> Met {
+        let counts = counts.map(|c| c as f64);
         Met {
             counts,
             total: counts.iter().sum(),
-            distinct: counts.iter().filter(|&&c| c > 0).count() as u64,
+            distinct: counts.iter().map(|&c| c.min(1.0)).sum(),
             lower,
         }
     }
@@ -1457,18 +1462,19 @@ impl Met {
     /// Witten-Bell's `P(y)` over `lower`: the one entry of [`witten_bell`] the step needs.
     #[inline]
     fn prob(&self, y: usize) -> f64 {
-        if self.total == 0 {
+        if self.total == 0.0 {
             return self.lower[y];
         }
-        let t = self.distinct as f64;
-        (self.counts[y] as f64 + t * self.lower[y]) / (self.total as f64 + t)
+        (self.counts[y] + self.distinct * self.lower[y]) / (self.total + self.distinct)
     }
 
+    /// Adds `w` (in [0, 1]) of a step that took action `y`.
     #[inline]
-    fn add(&mut self, y: usize) {
-        self.distinct += u64::from(self.counts[y] == 0);
-        self.counts[y] += 1;
-        self.total += 1;
+    fn add(&mut self, y: usize, w: f64) {
+        let before = self.counts[y];
+        self.counts[y] += w;
+        self.distinct += self.counts[y].min(1.0) - before.min(1.0);
+        self.total += w;
     }
 }
 
@@ -1500,12 +1506,18 @@ impl CtxModel {
     /// Every step by its context's training counts plus the trace's own earlier steps in that
     /// context (the module notes).
     fn for_each_adaptive_log_prob(&self, trace: &Trace, mut f: impl FnMut(usize, f64)) {
-        self.walk_prequential(trace, |t, m, y| f(t, m.prob(y).ln()));
+        self.walk_prequential(trace, |_| 1.0, |t, m, y| f(t, m.prob(y).ln()));
     }
 
     /// Follows `trace`, handing `f` each step's context as met so far (training counts plus the
-    /// trace's earlier steps) and the observed action, then adding the step.
-    fn walk_prequential(&self, trace: &Trace, mut f: impl FnMut(usize, &Met, usize)) {
+    /// trace's earlier steps, step `s` counted `weight(s)` times) and the observed action, then
+    /// adding the step.
+    fn walk_prequential(
+        &self,
+        trace: &Trace,
+        weight: impl Fn(usize) -> f64,
+        mut f: impl FnMut(usize, &Met, usize),
+    ) {
         let mut memo = self.memo();
         // The contexts met, by key: their entries in `met` (small values keep the map's probes in
         // cache).
@@ -1522,7 +1534,7 @@ impl CtxModel {
             });
             let m = &mut met[i as usize];
             f(t, m, y);
-            m.add(y);
+            m.add(y, weight(t));
             h.push_action(o.action);
         }
     }
@@ -1533,10 +1545,15 @@ impl CtxModel {
     fn for_each_adaptive_dist(&self, trace: &Trace, mut f: impl FnMut(usize, &[f64], usize)) {
         let ny = usize::from(self.space.actions);
         let mut d = [0.0; MAX_ACTIONS];
-        self.walk_prequential(trace, |t, m, y| {
-            witten_bell(&m.counts[..ny], &m.lower[..ny], &mut d[..ny]);
-            f(t, &d[..ny], y);
-        });
+        self.walk_prequential(
+            trace,
+            |_| 1.0,
+            |t, m, y| {
+                let counts = m.counts.map(|c| c as u64);
+                witten_bell(&counts[..ny], &m.lower[..ny], &mut d[..ny]);
+                f(t, &d[..ny], y);
+            },
+        );
     }
 
     /// A full context's training counts and back-off: for a seen context the mean of its
@@ -1545,8 +1562,8 @@ impl CtxModel {
     fn met(&self, key: u64, memo: &mut Memo) -> Met {
         let full = self.masks.len() - 1;
         match self.index.get(&lattice_key(&self.masks, full, key)) {
-            Some(&i) => Met::new(self.counts[i as usize], self.back_off(full, key)),
-            None => Met::new([0; MAX_ACTIONS], self.lookup(key, memo).0),
+            Some(&i) => Met::new(&self.counts[i as usize], self.back_off(full, key)),
+            None => Met::new(&[0; MAX_ACTIONS], self.lookup(key, memo).0),
         }
     }
 
@@ -1915,6 +1932,23 @@ impl SequenceModel for CtxModel {
 
     fn step_log_probs(&self, trace: &Trace) -> Vec<f64> {
         log_probs_of_steps(self, trace)
+    }
+
+    fn weighted_step_log_probs(&self, trace: &Trace, weights: &[f64]) -> Vec<f64> {
+        if !self.params.adaptive {
+            return self.step_log_probs(trace);
+        }
+        let mut out = vec![0.0; trace.len()];
+        self.walk_prequential(
+            trace,
+            |s| weights.get(s).copied().unwrap_or(1.0),
+            |t, m, y| out[t] = m.prob(y).ln(),
+        );
+        out
+    }
+
+    fn adapts(&self) -> bool {
+        self.params.adaptive
     }
 
     fn structure(&self) -> Structure {

@@ -269,6 +269,34 @@ fn prequential_scoring_by_hand() {
     // In a context training never saw, the trace's own evidence takes over: the second R in
     // (R,3) scores (1 + root(R)) / 2 where the static scoring keeps the root's R.
     assert!(steps[5] > fixed_steps[5]);
+
+    // Weighted (segmentation's): all ones is the prequential score, all zeros the static one.
+    assert!(adaptive.adapts() && !fixed.adapts());
+    assert_eq!(adaptive.weighted_step_log_probs(&test, &[1.0; 7]), steps);
+    assert_eq!(
+        adaptive.weighted_step_log_probs(&test, &[0.0; 7]),
+        fixed_steps
+    );
+    assert_eq!(fixed.weighted_step_log_probs(&test, &[1.0; 7]), fixed_steps);
+    // Fractions: Witten-Bell's T is sum_y min(1, C(y)). Step 1 counts half, step 4 a quarter.
+    let soft = |c: [f64; 5], lower: [f64; 5]| -> [f64; 5] {
+        let n: f64 = c.iter().sum();
+        let t: f64 = c.iter().map(|&v| v.min(1.0)).sum();
+        std::array::from_fn(|y| (c[y] + t * lower[y]) / (n + t))
+    };
+    let w = [1.0, 0.5, 1.0, 1.0, 0.25, 1.0, 1.0];
+    let got = adaptive.weighted_step_log_probs(&test, &w);
+    // (U,1) again: U 1 + 0.5, D 1, so T = 2: (1 + 2 L(D)) / 4.5.
+    close(got[2], soft([1.5, 1.0, 0.0, 0.0, 0.0], lower_u1)[1].ln());
+    close(got[2], ((1.0 + 2.0 * lower_u1[1]) / 4.5).ln());
+    // (R,3) after a quarter of an R: one action seen, so (0.25 + 0.25 root(R)) / 0.5, the same
+    // as after a whole one; after 1.25 R's, L gets root(L) / 2.25 (a whole 2 R's: root(L) / 3).
+    close(got[5], steps[5]);
+    close(got[6], (root[2] / 2.25).ln());
+    close(steps[6], (root[2] / 3.0).ln());
+    for t in [0, 1, 3, 4] {
+        close(got[t], steps[t]);
+    }
 }
 
 #[test]
