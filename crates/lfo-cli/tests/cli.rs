@@ -1064,7 +1064,8 @@ fn bad_schedules_and_settings_are_refused() {
     let err =
         stderr_of_failure(lfo().args(["segment", "--model", "m.json", "--switch", "2", "t.csv"]));
     assert!(err.contains("expected a probability in (0, 1)"), "{err}");
-    let err =
-        stderr_of_failure(lfo().args(["segment", "--model", "m.json", "--rounds", "-1", "t.csv"]));
+    let err = stderr_of_failure(
+        lfo().args(["segment", "--model", "m.json", "--rounds", "many", "t.csv"]),
+    );
     assert!(err.contains("--rounds"), "{err}");
 }
