@@ -186,8 +186,8 @@ pub fn segment(
 
 /// The default most rounds of adaptation when a model adapts to the trace, and when the segments
 /// count as settled: at most one step in `SETTLED` relabelled by the last round. The default
-/// reproduction's 300 segmentations by `ctx` all settle within ten rounds, 213 within two; the
-/// benchmark's 100 000 steps of 200 segments take eight.
+/// reproduction's 300 segmentations by `ctx` all settle within ten rounds (all of them even with
+/// no step relabelled); the benchmark's 100 000 steps of 200 segments take eight.
 pub const ADAPT_ROUNDS: usize = 10;
 const SETTLED: usize = 1000;
 
