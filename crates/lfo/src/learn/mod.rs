@@ -138,9 +138,10 @@ pub trait SequenceModel: Behaviour {
     fn step_log_probs(&self, trace: &Trace) -> Vec<f64>;
 
     /// [`step_log_probs`](SequenceModel::step_log_probs) of a model that adapts to the trace it
-    /// scores, with step `s` of the trace counted `weights[s]` times (in [0, 1]) as it adapts:
-    /// segmentation gives each behaviour the steps in proportion to the probability that it
-    /// produced them, so that a model does not learn another behaviour's steps. All ones is
+    /// scores, with step `s` of the trace counted `weights[s]` times (in [0, 1], one weight per
+    /// step) as it adapts: segmentation gives each behaviour the steps in proportion to the
+    /// probability that it produced them, so that a model does not learn another behaviour's
+    /// steps. All ones is
     /// `step_log_probs`, all zeros the model's training alone. A model that does not adapt (see
     /// [`adapts`](SequenceModel::adapts)) ignores the weights.
     fn weighted_step_log_probs(&self, trace: &Trace, weights: &[f64]) -> Vec<f64> {

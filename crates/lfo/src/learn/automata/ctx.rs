@@ -1939,11 +1939,7 @@ impl SequenceModel for CtxModel {
             return self.step_log_probs(trace);
         }
         let mut out = vec![0.0; trace.len()];
-        self.walk_prequential(
-            trace,
-            |s| weights.get(s).copied().unwrap_or(1.0),
-            |t, m, y| out[t] = m.prob(y).ln(),
-        );
+        self.walk_prequential(trace, |s| weights[s], |t, m, y| out[t] = m.prob(y).ln());
         out
     }
 
