@@ -261,6 +261,24 @@ pub struct RecognitionResults {
     pub by_length: Matrix<LearnerColumn, usize>,
 }
 
+/// The learner settings recognition trains `kind` with: the PFA reads the recognition's
+/// alphabet, every other learner its own settings.
+pub fn recognition_learners(
+    kind: LearnerKind,
+    alphabet: u8,
+    learners: &LearnerSettings,
+) -> Result<LearnerSettings> {
+    if kind == LearnerKind::Pfa {
+        let pfa = PfaPolicyParams {
+            alphabet,
+            ..learners.get::<PfaPolicyParams>().clone()
+        };
+        learners.clone().with(pfa)
+    } else {
+        Ok(learners.clone())
+    }
+}
+
 /// Trains one model of learner `kind` per strategy, with its `learners` settings (the PFA with the
 /// run's `alphabet`) and a seed derived from `master_seed`, the learner, memory and strategy.
 pub fn train_recognisers<K: Key + Sync>(
@@ -271,15 +289,7 @@ pub fn train_recognisers<K: Key + Sync>(
     master_seed: u64,
     training: &[(K, Vec<Trace>)],
 ) -> Result<Vec<AnyModel>> {
-    let learners = if kind == LearnerKind::Pfa {
-        let pfa = PfaPolicyParams {
-            alphabet,
-            ..learners.get::<PfaPolicyParams>().clone()
-        };
-        learners.clone().with(pfa)?
-    } else {
-        learners.clone()
-    };
+    let learners = recognition_learners(kind, alphabet, learners)?;
     let m = memory.to_string();
     training
         .par_iter()

@@ -69,6 +69,13 @@ pub trait LearnerParams:
 
     /// Every hyperparameter in its range; the message names the learner and the setting.
     fn check(&self) -> Result<()>;
+
+    /// Whether the seed can change the model trained on `traces`: when it cannot, one model
+    /// serves every seed and an experiment may train it once. A learner that draws random
+    /// numbers says `true` (the default), one that draws none `false`.
+    fn seed_matters(&self, _traces: &[Trace]) -> bool {
+        true
+    }
 }
 
 macro_rules! learners {
@@ -128,6 +135,12 @@ macro_rules! learners {
 
             pub fn check(&self) -> Result<()> {
                 match self { $(LearnerSpec::$variant(p) => p.check(),)* }
+            }
+
+            /// Whether the seed can change the model trained on `traces`
+            /// ([`LearnerParams::seed_matters`]).
+            pub fn seed_matters(&self, traces: &[Trace]) -> bool {
+                match self { $(LearnerSpec::$variant(p) => p.seed_matters(traces),)* }
             }
 
             /// Trains on traces (each an episode); bad settings and empty data are errors.
@@ -525,6 +538,30 @@ mod tests {
             if m.as_sequence_model().is_some() {
                 assert!(!k.uses_encoding(), "{k}");
             }
+        }
+    }
+
+    #[test]
+    fn a_learner_whose_seed_does_not_matter_trains_one_model_under_every_seed() {
+        let maps = training_maps();
+        let ts: Vec<Trace> = (0..2)
+            .map(|i| record(&maps[i], &mut StrategyKind::RND_WALK.build(1), None, 300, 2).unwrap())
+            .collect();
+        let json = |k: LearnerKind, seed: u64| {
+            let s = LearnerSettings::default().with_seed(seed);
+            let m = train(k, &s, MemoryModel::MODEL2, Encoding::OneHot, &ts, "r").unwrap();
+            let mut out = Vec::new();
+            m.write_json(&mut out).unwrap();
+            out
+        };
+        for k in LearnerKind::ALL {
+            if !LearnerSettings::default().spec(k).seed_matters(&ts) {
+                assert!(json(k, 1) == json(k, 2), "{k}: another seed, another model");
+            }
+        }
+        // The learners that draw random numbers say so.
+        for k in [LearnerKind::Rprop, LearnerKind::Iohmm] {
+            assert!(LearnerSettings::default().spec(k).seed_matters(&ts), "{k}");
         }
     }
 

@@ -526,6 +526,10 @@ impl crate::learn::LearnerParams for CtxParams {
     fn check(&self) -> Result<()> {
         self.check_settings()
     }
+
+    fn seed_matters(&self, traces: &[Trace]) -> bool {
+        traces.iter().filter(|t| !t.is_empty()).count() > usize::from(self.folds)
+    }
 }
 
 impl CtxParams {
@@ -609,12 +613,19 @@ impl Columns {
             .filter(|&i| !traces[i].is_empty())
             .collect();
         // Fold of each non-empty trace (several traces), or `None` for blocks of one trace.
+        // With no more traces than folds each trace is a fold of its own, in the traces' order,
+        // so that the seed cannot change the model (`seed_matters`).
         let (fold_count, trace_fold) = if filled.len() >= 2 {
             let f = usize::from(folds).min(filled.len());
-            let mut rng = ChaCha8Rng::seed_from_u64(crate::seed::derive(seed, &["ctx", "folds"]));
-            let mut order: Vec<(u64, usize)> =
-                filled.iter().map(|&i| (rng.next_u64(), i)).collect();
-            order.sort_unstable();
+            let mut order: Vec<(u64, usize)> = filled.iter().map(|&i| (0, i)).collect();
+            if filled.len() > f {
+                let mut rng =
+                    ChaCha8Rng::seed_from_u64(crate::seed::derive(seed, &["ctx", "folds"]));
+                for o in &mut order {
+                    o.0 = rng.next_u64();
+                }
+                order.sort_unstable();
+            }
             let mut of = vec![0u8; traces.len()];
             for (rank, &(_, i)) in order.iter().enumerate() {
                 of[i] = (rank % f) as u8;

@@ -268,6 +268,10 @@ impl LearnerParams for PfaPolicyParams {
         self.automaton()?;
         check_alpha(self.alpha)
     }
+
+    fn seed_matters(&self, _traces: &[Trace]) -> bool {
+        false
+    }
 }
 
 fn check_alpha(alpha: f64) -> Result<()> {

@@ -162,6 +162,10 @@ impl crate::learn::LearnerParams for SmmParams {
         self.validate()
             .map_err(|e| Error::Invalid(format!("learner smm: {e}")))
     }
+
+    fn seed_matters(&self, _traces: &[Trace]) -> bool {
+        false
+    }
 }
 
 /// A trained stochastic Mealy machine (see the module docs). State 0 is the stationary start.

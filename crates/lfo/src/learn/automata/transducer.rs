@@ -113,6 +113,10 @@ impl crate::learn::LearnerParams for TransducerParams {
     fn check(&self) -> Result<()> {
         Ok(())
     }
+
+    fn seed_matters(&self, _traces: &[Trace]) -> bool {
+        false
+    }
 }
 
 impl TransducerParams {

@@ -824,6 +824,10 @@ macro_rules! feature_learner {
             fn check(&self) -> $crate::error::Result<()> {
                 <$params>::check(self)
             }
+
+            fn seed_matters(&self, _traces: &[$crate::trace::Trace]) -> bool {
+                false
+            }
         }
     };
 }

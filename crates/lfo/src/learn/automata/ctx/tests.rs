@@ -621,7 +621,30 @@ proptest! {
         // Same data, same seed: the same model.
         let again = p.fit(&ts, "p").unwrap();
         prop_assert_eq!(again.parts().1.contexts, m.parts().1.contexts);
+        // No more traces than folds: another seed, the same model too (an experiment trains it
+        // once for every seed).
+        let filled = ts.iter().filter(|t| !t.is_empty()).count();
+        prop_assert_eq!(p.seed_matters(&ts), filled > usize::from(folds));
+        if !p.seed_matters(&ts) {
+            let other = p.with_seed(seed + 1000).fit(&ts, "p").unwrap();
+            prop_assert_eq!(other.shape(), m.shape());
+            prop_assert_eq!(other.heldout(), m.heldout());
+            prop_assert_eq!(other.parts().1.contexts, m.parts().1.contexts);
+        }
     }
+}
+
+#[test]
+fn the_seed_matters_only_with_more_traces_than_folds() {
+    let t = trace(&[(0, U), (1, D)]);
+    let empty = trace(&[]);
+    let p = CtxParams {
+        folds: 3,
+        ..CtxParams::default()
+    };
+    assert!(!p.seed_matters(&[t.clone(), t.clone(), empty.clone(), t.clone()]));
+    assert!(p.seed_matters(&[t.clone(), t.clone(), t.clone(), t]));
+    assert!(!p.seed_matters(&[empty]));
 }
 
 /// Our own hidden-state strategies, written only here (issue 10: do not tune to the six).
