@@ -144,8 +144,10 @@ def reproduce(
     quick: bool = False,
     seed: int | None = None,
     strategies: str | None = None,
+    continuous: bool = False,
 ) -> dict[str, Any]:
     """Runs every experiment of the thesis as ``lfo reproduce`` does, writes the report into
     ``out`` (index.html, report.md, results.json, tables, figures) and returns ``results.json``
-    as a dict. ``config`` is a config file (``lfo reproduce --print-config`` writes the default)."""
-    return _native.reproduce(config, out, quick, seed, strategies)
+    as a dict. ``config`` is a config file (``lfo reproduce --print-config`` writes the default).
+    ``continuous``: the continuous world's study with every learner (``--continuous``)."""
+    return _native.reproduce(config, out, quick, seed, strategies, continuous)

@@ -722,7 +722,7 @@ fn segment<'py>(
 /// Runs the whole reproduction as `lfo reproduce` does and writes its report into `out`; returns
 /// `results.json` as a dict. `config` is a config file (TOML, `lfo reproduce --print-config`).
 #[pyfunction]
-#[pyo3(signature = (config = None, out = PathBuf::from("out"), quick = false, seed = None, strategies = None))]
+#[pyo3(signature = (config = None, out = PathBuf::from("out"), quick = false, seed = None, strategies = None, continuous = false))]
 fn reproduce<'py>(
     py: Python<'py>,
     config: Option<PathBuf>,
@@ -730,6 +730,7 @@ fn reproduce<'py>(
     quick: bool,
     seed: Option<u64>,
     strategies: Option<&str>,
+    continuous: bool,
 ) -> PyResult<Bound<'py, PyAny>> {
     use lfo::experiment::{ReproduceConfig, Silent};
     let mut c = match &config {
@@ -747,6 +748,9 @@ fn reproduce<'py>(
     }
     if let Some(seed) = seed {
         c.protocol.seed = seed;
+    }
+    if continuous {
+        c = c.every_continuous_learner();
     }
     lfo::fsio::check_output_dir(&out).map_err(py_err)?;
     let doc = detached(py, || {

@@ -37,3 +37,14 @@ def test_reproduce_refuses_a_bad_config(tmp_path):
     bad.write_text("[protocol]\nseed = -1\n")
     with pytest.raises(ValueError, match="bad.toml"):
         lfo.reproduce(config=bad, out=tmp_path / "out")
+
+
+def test_continuous_runs_the_continuous_world_with_every_learner(cli, tmp_path):
+    config = small_config(cli, tmp_path)
+    cli("reproduce", "--config", config, "--continuous", "--quiet", "--out", tmp_path / "cli")
+    results = lfo.reproduce(config=config, out=tmp_path / "py", continuous=True)
+    assert results == json.loads((tmp_path / "cli" / "results.json").read_text())
+    every = ["pfa", "dt", "pnn", "knn", "rprop", "nb", "transducer", "ctx", "smm", "iohmm"]
+    assert results["config"]["continuous"]["enabled"] is True
+    assert results["config"]["continuous"]["learners"] == every
+    assert results["continuous"] is not None

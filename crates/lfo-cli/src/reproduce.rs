@@ -29,6 +29,10 @@ pub struct ReproduceArgs {
     /// default) or names separated by commas (`walk,spiral,roomba`).
     #[arg(long)]
     strategies: Option<String>,
+    /// Run the continuous world's study with every learner (about 10 s more on 2 cores; by
+    /// default it runs pfa, transducer, ctx and dt, within 3 s).
+    #[arg(long)]
+    continuous: bool,
     /// Override the config's master seed.
     #[arg(long)]
     seed: Option<u64>,
@@ -89,7 +93,11 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
         config.protocol.strategies = lfo::agents::StrategyKind::parse_list(list)
             .with_context(|| format!("--strategies '{list}'"))?;
     }
-    let what = describe(&config, a.config.as_deref(), a.quick);
+    let mut what = describe(&config, a.config.as_deref(), a.quick);
+    if a.continuous {
+        config = config.every_continuous_learner();
+        what.push_str(", the continuous world with every learner");
+    }
     if a.quick {
         config = config.quick();
     }

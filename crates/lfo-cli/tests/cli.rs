@@ -647,6 +647,23 @@ fn configs_round_trip_and_bad_ones_name_the_line() {
             .arg(&path),
     );
     assert_eq!(printed, again);
+    // --continuous: the continuous study with every learner (four by default).
+    let learners = |toml_text: &str| -> Vec<String> {
+        let v: toml::Value = toml::from_str(toml_text).unwrap();
+        v["continuous"]["learners"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|l| l.as_str().unwrap().to_owned())
+            .collect()
+    };
+    assert_eq!(learners(&printed), ["pfa", "transducer", "ctx", "dt"]);
+    let every = stdout(lfo().args(["reproduce", "--print-config", "--continuous"]));
+    let all: Vec<String> = lfo::learn::LearnerKind::ALL
+        .iter()
+        .map(|k| k.name().to_owned())
+        .collect();
+    assert_eq!(learners(&every), all);
     let bad = printed.replace("steps = 1500", "steps = \"many\"");
     std::fs::write(&path, bad).unwrap();
     let e = stderr_of_failure(

@@ -228,13 +228,14 @@ pub fn segment_emissions(
             row.len()
         )));
     }
-    let scaled = scaled_emissions(log_probs, n, actions.max(1), settings.floor);
+    let emissions = Emissions::new(log_probs, actions.max(1), settings.floor);
     let switch = match settings.switch {
         Switch::Fixed(s) => s,
-        Switch::Learned => learn_switch(&scaled, k, n),
+        Switch::Learned => learn_switch(&emissions),
     };
-    let path = viterbi(&scaled, k, n, switch);
-    let posterior = forward_backward(&scaled, k, n, switch).0;
+    let mut forward = Forward::run(&emissions, switch, true, false);
+    let path = forward.path.take().unwrap_or_default();
+    let posterior = forward.backward(&emissions).0;
     let mut segments = label_runs(path.iter().map(|&state| labels[state].as_str()));
     for s in &mut segments {
         let state = path[s.start];
@@ -288,168 +289,385 @@ pub fn true_segments(trace: &Trace) -> Option<Vec<Segment>> {
     )
 }
 
-/// Each step's emissions `(1 - floor) P + floor / |Y|`, divided by the step's largest so that they
-/// lie in (0, 1], step-major (`[t * K + k]`). Only ratios within a step matter to the segments and
-/// the posterior, and scaled values let Viterbi and forward-backward run on products with one
-/// `exp` per entry and no logarithm. With `floor = 0` the exponent is shifted by the step's largest
-/// log-probability first, so that steps every behaviour finds unlikely do not underflow; a step no
-/// behaviour gives any probability tells nothing (all ones).
-fn scaled_emissions(log_probs: &[Vec<f64>], n: usize, actions: usize, floor: f64) -> Vec<f64> {
-    let k = log_probs.len();
-    let mut out = Vec::with_capacity(n * k);
-    let mut step = vec![0.0; k];
-    let (keep, uniform) = (1.0 - floor, floor / actions as f64);
-    for t in 0..n {
-        for (v, row) in step.iter_mut().zip(log_probs) {
-            *v = row[t];
+/// Each step's emissions `(1 - floor) P + floor / |Y|`, computed a block of steps at a time as
+/// the passes need them (twice, forward and backward: at 100 000 steps of 10 behaviours the pages
+/// of a stored copy cost more than its exponentials), step-major in the block (`[i * K + k]`).
+/// With `floor = 0` the exponent is shifted by the step's largest log-probability first, so that
+/// steps every behaviour finds unlikely do not underflow; a step no behaviour gives any
+/// probability tells nothing (all ones). Only ratios within a step matter to the segments and the
+/// posterior, and products of emissions need no logarithm.
+struct Emissions<'a> {
+    log_probs: &'a [Vec<f64>],
+    k: usize,
+    n: usize,
+    keep: f64,
+    uniform: f64,
+}
+
+/// The steps of a block of [`Emissions`].
+const BLOCK: usize = 256;
+
+impl<'a> Emissions<'a> {
+    fn new(log_probs: &'a [Vec<f64>], actions: usize, floor: f64) -> Emissions<'a> {
+        Emissions {
+            log_probs,
+            k: log_probs.len(),
+            n: log_probs.first().map_or(0, Vec::len),
+            keep: 1.0 - floor,
+            uniform: floor / actions as f64,
         }
-        if floor > 0.0 {
-            for v in step.iter_mut() {
-                *v = keep * v.exp() + uniform;
-            }
-        } else {
-            let max = step.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            if max == f64::NEG_INFINITY {
-                step.fill(1.0);
-            } else {
-                for v in step.iter_mut() {
-                    *v = (*v - max).exp();
+    }
+
+    /// A buffer for one block.
+    fn buffer(&self) -> Vec<f64> {
+        vec![0.0; BLOCK * self.k]
+    }
+
+    /// The emissions of steps `t0..t0 + len` (`len <= BLOCK`) into `out`, each behaviour's row
+    /// in turn, so that the exponentials run over contiguous values.
+    fn block(&self, t0: usize, len: usize, out: &mut [f64]) {
+        let k = self.k;
+        let mut shift = [0.0f64; BLOCK];
+        let mut values = [0.0f64; BLOCK];
+        let (shift, values) = (&mut shift[..len], &mut values[..len]);
+        let floored = self.uniform > 0.0;
+        if !floored {
+            shift.fill(f64::NEG_INFINITY);
+            for row in self.log_probs {
+                for (m, &v) in shift.iter_mut().zip(&row[t0..t0 + len]) {
+                    *m = m.max(v);
                 }
             }
         }
-        let inv = 1.0 / step.iter().copied().fold(0.0, f64::max);
-        out.extend(step.iter().map(|v| v * inv));
-    }
-    out
-}
-
-/// The most likely label of every step: max-product on the scaled emissions, each step's scores
-/// divided by their largest (the path does not change, and nothing underflows that could still win).
-/// Ties keep the behaviour (staying wins over switching) and then go to the lower index, so the
-/// answer is stable.
-fn viterbi(scaled: &[f64], k: usize, n: usize, switch: f64) -> Vec<usize> {
-    if n == 0 {
-        return Vec::new();
-    }
-    let (stay, go) = if k == 1 {
-        (1.0, 0.0)
-    } else {
-        (1.0 - switch, switch / (k - 1) as f64)
-    };
-    let mut delta: Vec<f64> = scaled[..k].to_vec();
-    let mut next = vec![0.0; k];
-    let mut back = vec![0u16; n * k];
-    for t in 1..n {
-        // The best and second best of the previous step, for "the best other than j" (the first
-        // of equals). With one behaviour the second is never used (`go` is 0).
-        let (mut b1, mut b2) = (0usize, 0usize);
-        let (mut m1, mut m2) = (delta[0], f64::NEG_INFINITY);
-        for (j, &v) in delta.iter().enumerate().skip(1) {
-            if v > m1 {
-                (b2, m2, b1, m1) = (b1, m1, j, v);
-            } else if v > m2 {
-                (b2, m2) = (j, v);
-            }
-        }
-        let e = &scaled[t * k..(t + 1) * k];
-        let from = &mut back[t * k..(t + 1) * k];
-        let mut top = 0.0f64;
-        for j in 0..k {
-            let (other, best_other) = if j == b1 { (b2, m2) } else { (b1, m1) };
-            let kept = delta[j] * stay;
-            let (score, src) = if best_other * go > kept {
-                (best_other * go, other)
+        for (j, row) in self.log_probs.iter().enumerate() {
+            let row = &row[t0..t0 + len];
+            if floored {
+                for (d, &v) in values.iter_mut().zip(row) {
+                    *d = self.keep * exp(v) + self.uniform;
+                }
             } else {
-                (kept, j)
-            };
-            next[j] = score * e[j];
-            from[j] = src as u16;
-            top = top.max(next[j]);
-        }
-        if top > 0.0 {
-            let inv = 1.0 / top;
-            for v in next.iter_mut() {
-                *v *= inv;
+                for ((d, &v), &m) in values.iter_mut().zip(row).zip(shift.iter()) {
+                    *d = if m == f64::NEG_INFINITY {
+                        1.0
+                    } else {
+                        exp(v - m)
+                    };
+                }
+            }
+            for (i, &d) in values.iter().enumerate() {
+                out[i * k + j] = d;
             }
         }
-        std::mem::swap(&mut delta, &mut next);
     }
-    let mut state = (0..k).fold(0, |b, j| if delta[j] > delta[b] { j } else { b });
-    let mut path = vec![0; n];
-    for t in (0..n).rev() {
-        path[t] = state;
-        state = usize::from(back[t * k + state]);
-    }
-    path
 }
 
-/// The posterior of every step (`[t * K + k]`), and the expected number of switches (for EM).
-fn forward_backward(scaled: &[f64], k: usize, n: usize, switch: f64) -> (Vec<f64>, f64) {
-    if n == 0 {
-        return (Vec::new(), 0.0);
+/// `e^x` to within a few units in the last place (4.3e-16 relative measured over [-700, 0]),
+/// 0 below -708 (where `e^x` is subnormal), written without branches or calls so that a loop
+/// over a row of emissions runs on vector registers: faster than the library's `exp` there, which
+/// segmentation would call twice per step and behaviour. The reduction `x = k ln 2 + r`,
+/// `|r| <= ln 2 / 2`, then `e^r` by its Taylor series to `r^13 / 13!` (remainder under 2e-16),
+/// summed by Estrin's scheme (a short chain of dependent operations), and `2^k` built in the
+/// exponent bits.
+#[inline(always)]
+fn exp(x: f64) -> f64 {
+    // 1.5 * 2^52: adding it rounds to an integer, which its low bits then hold.
+    const SHIFT: f64 = 6_755_399_441_055_744.0;
+    // ln 2 in two parts: `k * LN2_HI` is exact for every `k` reached here.
+    const LN2_HI: f64 = 6.931_471_803_691_238e-1;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+    // 1 / i!, exact in its integers up to 13! < 2^53.
+    const fn inverse_factorial(i: u32) -> f64 {
+        let (mut f, mut j) = (1.0, 2);
+        while j <= i {
+            f *= j as f64;
+            j += 1;
+        }
+        1.0 / f
     }
-    let (stay, go) = if k == 1 {
-        (1.0, 0.0)
-    } else {
-        (1.0 - switch, switch / (k - 1) as f64)
-    };
-    // Forward, each step normalised to sum 1.
-    let mut alpha = Vec::with_capacity(n * k);
-    alpha.extend_from_slice(&scaled[..k]);
-    normalise(&mut alpha[..k]);
-    for t in 1..n {
-        let prev = (t - 1) * k;
-        for j in 0..k {
-            // The previous step sums to 1: the others' share is 1 - prev[j].
-            let p = alpha[prev + j];
-            alpha.push(scaled[t * k + j] * (stay * p + go * (1.0 - p)));
-        }
-        normalise(&mut alpha[t * k..]);
+    let xc = x.clamp(-708.0, 709.0);
+    let kd = xc * std::f64::consts::LOG2_E + SHIFT;
+    let k = kd.to_bits().wrapping_sub(SHIFT.to_bits()) as i64;
+    let kf = kd - SHIFT;
+    let r = (xc - kf * LN2_HI) - kf * LN2_LO;
+    let (r2, r4) = (r * r, r * r * (r * r));
+    macro_rules! pair {
+        ($i:literal) => {{
+            const LOW: f64 = inverse_factorial($i);
+            const HIGH: f64 = inverse_factorial($i + 1);
+            LOW + r * HIGH
+        }};
     }
-    // Backward, normalised likewise; the posterior is alpha * beta, normalised, written over alpha
-    // from the end (step t's alpha is not read again once step t is done). The expected switches
-    // at step t are 1 - P(stay at t), from the same quantities.
-    let mut beta = vec![1.0; k];
-    let mut weighted = vec![0.0; k];
-    let mut switches = 0.0;
-    let mut posterior = alpha;
-    for t in (0..n).rev() {
-        let step = &mut posterior[t * k..(t + 1) * k];
-        for j in 0..k {
-            step[j] *= beta[j];
+    let low = (pair!(0) + r2 * pair!(2)) + r4 * (pair!(4) + r2 * pair!(6));
+    let high = (pair!(8) + r2 * pair!(10)) + r4 * pair!(12);
+    let scale = f64::from_bits(((k + 1023) as u64) << 52);
+    let y = (low + (r4 * r4) * high) * scale;
+    if x < -708.0 { 0.0 } else { y }
+}
+
+/// Below this power of two (2^-300) a row of scores is scaled up by its inverse, exactly: the
+/// passes keep each step's scores as they come and rescale only before they could underflow.
+const TINY: f64 = 1.0 / (1u128 << 100) as f64 / (1u128 << 100) as f64 / (1u128 << 100) as f64;
+const HUGE: f64 = 1.0 / TINY;
+
+/// The forward pass, with Viterbi beside it (two independent chains of dependent operations in
+/// one loop, which the processor overlaps).
+struct Forward {
+    stay: f64,
+    go: f64,
+    /// `alpha[t * K + k]`, each step's row up to a factor.
+    alpha: Vec<f64>,
+    /// Each row's sum, kept when the expected switches are asked for.
+    sums: Option<Vec<f64>>,
+    /// The most likely label of every step, when asked for.
+    path: Option<Vec<usize>>,
+}
+
+impl Forward {
+    /// Viterbi's ties keep the behaviour (staying wins over switching) and then go to the lower
+    /// index, so the answer is stable.
+    fn run(emissions: &Emissions, switch: f64, viterbi: bool, switches: bool) -> Forward {
+        let (k, n) = (emissions.k, emissions.n);
+        let (stay, go) = if k == 1 {
+            (1.0, 0.0)
+        } else {
+            (1.0 - switch, switch / (k - 1) as f64)
+        };
+        let mut alpha = vec![0.0; n * k];
+        let mut sums = Vec::with_capacity(if switches { n } else { 0 });
+        let mut delta = vec![0.0; k];
+        let mut back = BackPointers::new(if viterbi { n } else { 0 }, k);
+        let mut buffer = emissions.buffer();
+        let mut total = 0.0;
+        for t0 in (0..n).step_by(BLOCK) {
+            let len = BLOCK.min(n - t0);
+            emissions.block(t0, len, &mut buffer);
+            for i in 0..len {
+                let (t, e) = (t0 + i, &buffer[i * k..(i + 1) * k]);
+                let (done, rest) = alpha.split_at_mut(t * k);
+                let row = &mut rest[..k];
+                if t == 0 {
+                    row.copy_from_slice(e);
+                    delta.copy_from_slice(e);
+                } else {
+                    // The previous row's others' share is its sum less its own entry.
+                    let prev = &done[(t - 1) * k..];
+                    let scale = if total < TINY { HUGE } else { 1.0 };
+                    total *= scale;
+                    for j in 0..k {
+                        let p = prev[j] * scale;
+                        row[j] = e[j] * (stay * p + go * (total - p));
+                    }
+                    if viterbi {
+                        viterbi_step(&mut delta, e, back.step(t), stay, go);
+                    }
+                }
+                total = sum(row);
+                if switches {
+                    sums.push(total);
+                }
+            }
         }
-        normalise(step);
-        if t == 0 {
-            break;
+        let path = viterbi.then(|| {
+            let top = max(&delta);
+            let mut state = delta.iter().position(|&v| v == top).unwrap_or(0);
+            let mut path = vec![0; n];
+            for t in (0..n).rev() {
+                path[t] = state;
+                state = back.from(t, state);
+            }
+            path
+        });
+        Forward {
+            stay,
+            go,
+            alpha,
+            sums: switches.then_some(sums),
+            path,
         }
-        for j in 0..k {
-            weighted[j] = scaled[t * k + j] * beta[j];
-        }
-        let total: f64 = weighted.iter().sum();
-        let prev = &posterior[(t - 1) * k..t * k];
-        let (mut kept, mut all) = (0.0, 0.0);
-        for j in 0..k {
-            kept += prev[j] * stay * weighted[j];
-            all += (stay * prev[j] + go * (1.0 - prev[j])) * weighted[j];
-            beta[j] = stay * weighted[j] + go * (total - weighted[j]);
-        }
-        if all > 0.0 {
-            switches += 1.0 - kept / all;
-        }
-        normalise(&mut beta);
     }
-    (posterior, switches)
+
+    /// The posterior of every step (`[t * K + k]`, written over alpha), and the expected number
+    /// of switches (for EM; 0 unless the forward pass kept its sums).
+    fn backward(self, emissions: &Emissions) -> (Vec<f64>, f64) {
+        let (k, n) = (emissions.k, emissions.n);
+        let Forward {
+            stay,
+            go,
+            mut alpha,
+            sums,
+            ..
+        } = self;
+        let mut beta = vec![1.0; k];
+        let mut weighted = vec![0.0; k];
+        let mut expected = 0.0;
+        let mut buffer = emissions.buffer();
+        for t0 in (0..n).step_by(BLOCK).rev() {
+            let len = BLOCK.min(n - t0);
+            emissions.block(t0, len, &mut buffer);
+            for i in (0..len).rev() {
+                let (t, e) = (t0 + i, &buffer[i * k..(i + 1) * k]);
+                for j in 0..k {
+                    weighted[j] = e[j] * beta[j];
+                }
+                let step = &mut alpha[t * k..(t + 1) * k];
+                for j in 0..k {
+                    step[j] *= beta[j];
+                }
+                normalise(step);
+                if t == 0 {
+                    break;
+                }
+                let mut total = sum(&weighted);
+                if total < TINY {
+                    for w in weighted.iter_mut() {
+                        *w *= HUGE;
+                    }
+                    total *= HUGE;
+                }
+                if let Some(sums) = &sums {
+                    // 1 - P(stay at t): the ratio is the same for rows up to a factor.
+                    let (prev, s) = (&alpha[(t - 1) * k..t * k], sums[t - 1]);
+                    let (mut kept, mut all) = (0.0, 0.0);
+                    for j in 0..k {
+                        kept += prev[j] * stay * weighted[j];
+                        all += (stay * prev[j] + go * (s - prev[j])) * weighted[j];
+                    }
+                    if all > 0.0 {
+                        expected += 1.0 - kept / all;
+                    }
+                }
+                for j in 0..k {
+                    beta[j] = stay * weighted[j] + go * (total - weighted[j]);
+                }
+            }
+        }
+        (alpha, expected)
+    }
+}
+
+/// Viterbi's predecessors, in less memory than an index per step and behaviour (at 100 000 steps
+/// of 10 behaviours its pages cost more than its arithmetic): each behaviour's best predecessor
+/// is itself or the step's best other one, so a step keeps its best and second best and one bit
+/// per behaviour, "switched".
+struct BackPointers {
+    words: usize,
+    /// `best[t]`: the previous step's best and second best (the best other than the best).
+    best: Vec<(u16, u16)>,
+    switched: Vec<u64>,
+}
+
+/// One step's part of [`BackPointers`].
+struct StepPointers<'a> {
+    best: &'a mut (u16, u16),
+    switched: &'a mut [u64],
+}
+
+impl BackPointers {
+    fn new(n: usize, k: usize) -> BackPointers {
+        let words = k.div_ceil(64);
+        BackPointers {
+            words,
+            best: vec![(0, 0); n],
+            switched: vec![0; n * words],
+        }
+    }
+
+    fn step(&mut self, t: usize) -> StepPointers<'_> {
+        StepPointers {
+            best: &mut self.best[t],
+            switched: &mut self.switched[t * self.words..(t + 1) * self.words],
+        }
+    }
+
+    /// The predecessor of behaviour `j` at step `t`.
+    fn from(&self, t: usize, j: usize) -> usize {
+        if self.switched[t * self.words + j / 64] >> (j % 64) & 1 == 0 {
+            return j;
+        }
+        let (b1, b2) = self.best[t];
+        usize::from(if usize::from(b1) == j { b2 } else { b1 })
+    }
+}
+
+/// One step of max-product: `delta` (the previous step's best path scores, up to a factor)
+/// becomes this step's, `back` gets each behaviour's predecessor. A switch goes to the others
+/// uniformly, so each behaviour's best predecessor is itself or the best other one.
+fn viterbi_step(delta: &mut [f64], e: &[f64], back: StepPointers<'_>, stay: f64, go: f64) {
+    let mut m1 = max(delta);
+    if m1 < TINY && m1 > 0.0 {
+        for v in delta.iter_mut() {
+            *v *= HUGE;
+        }
+        m1 *= HUGE;
+    }
+    // The first of equals.
+    let b1 = delta.iter().position(|&v| v == m1).unwrap_or(0);
+    let c1 = m1 * go;
+    let (mut c2, mut b2) = (f64::NEG_INFINITY, b1);
+    if go > stay {
+        // Else the best cannot gain by switching: m2 go <= m1 stay, and rounding keeps the
+        // order, so its second best is never read.
+        let mut m2 = f64::NEG_INFINITY;
+        for (j, &v) in delta.iter().enumerate() {
+            if j != b1 && v > m2 {
+                (m2, b2) = (v, j);
+            }
+        }
+        c2 = m2 * go;
+    }
+    *back.best = (b1 as u16, b2 as u16);
+    for (w, word) in back.switched.iter_mut().enumerate() {
+        let mut bits = 0u64;
+        let lo = w * 64;
+        for j in lo..delta.len().min(lo + 64) {
+            let cand = if j == b1 { c2 } else { c1 };
+            let kept = delta[j] * stay;
+            let switched = cand > kept;
+            bits |= u64::from(switched) << (j - lo);
+            delta[j] = if switched { cand } else { kept } * e[j];
+        }
+        *word = bits;
+    }
+}
+
+/// The sum and the largest of a row, with four accumulators: the passes are chains of dependent
+/// steps, and one accumulator would make each row's reduction the longest link.
+#[inline(always)]
+fn sum(v: &[f64]) -> f64 {
+    reduce(v, 0.0, |a, b| a + b)
+}
+
+#[inline(always)]
+fn max(v: &[f64]) -> f64 {
+    reduce(v, f64::NEG_INFINITY, f64::max)
+}
+
+#[inline(always)]
+fn reduce(v: &[f64], zero: f64, op: impl Fn(f64, f64) -> f64) -> f64 {
+    let mut acc = [zero; 4];
+    let chunks = v.chunks_exact(4);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for i in 0..4 {
+            acc[i] = op(acc[i], c[i]);
+        }
+    }
+    rest.iter()
+        .fold(op(op(acc[0], acc[2]), op(acc[1], acc[3])), |a, &b| op(a, b))
 }
 
 /// Baum-Welch on the switch probability alone: the expected switches over the steps, until it
 /// settles.
-fn learn_switch(scaled: &[f64], k: usize, n: usize) -> f64 {
+fn learn_switch(emissions: &Emissions) -> f64 {
+    let (k, n) = (emissions.k, emissions.n);
     if k == 1 || n < 2 {
         return SWITCH_RANGE.0;
     }
     let mut s = 0.001;
     for _ in 0..EM_ROUNDS {
-        let switches = forward_backward(scaled, k, n, s).1;
+        let switches = Forward::run(emissions, s, false, true)
+            .backward(emissions)
+            .1;
         let next = (switches / (n - 1) as f64).clamp(SWITCH_RANGE.0, SWITCH_RANGE.1);
         let done = (next - s).abs() < EM_TOLERANCE;
         s = next;
@@ -462,7 +680,7 @@ fn learn_switch(scaled: &[f64], k: usize, n: usize) -> f64 {
 
 /// Scales `v` to sum 1; a vector of zeros (every behaviour impossible) becomes uniform.
 fn normalise(v: &mut [f64]) {
-    let total: f64 = v.iter().sum();
+    let total = sum(v);
     if total > 0.0 && total.is_finite() {
         let inv = 1.0 / total;
         for x in v.iter_mut() {
@@ -529,6 +747,192 @@ pub fn boundary_f1(truth: &[Segment], found: &[Segment], tolerance: usize) -> f6
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    #[test]
+    fn exp_is_the_librarys_to_a_few_units_in_the_last_place() {
+        assert_eq!(exp(0.0), 1.0);
+        assert_eq!(exp(f64::NEG_INFINITY), 0.0);
+        assert_eq!(exp(-709.0), 0.0);
+        for i in 0..=1_400_000 {
+            let x = -(i as f64) * 0.0005;
+            let (ours, std) = (exp(x), x.exp());
+            assert!((ours - std).abs() <= 1e-15 * std, "{x}: {ours} vs {std}");
+        }
+        for x in [0.5, 1.0, 10.0, 700.0] {
+            assert!((exp(x) - x.exp()).abs() <= 1e-15 * x.exp(), "{x}");
+        }
+    }
+
+    /// Every label path of `n` steps over `k` behaviours, with its probability under the model
+    /// (uniform start, `switch` spread over the others) and its number of switches.
+    fn every_path(e: &[Vec<f64>], switch: f64) -> Vec<(Vec<usize>, f64, usize)> {
+        let (k, n) = (e.len(), e[0].len());
+        let (stay, go) = if k == 1 {
+            (1.0, 0.0)
+        } else {
+            (1.0 - switch, switch / (k - 1) as f64)
+        };
+        (0..k.pow(n as u32))
+            .map(|mut code| {
+                let path: Vec<usize> = (0..n)
+                    .map(|_| {
+                        let j = code % k;
+                        code /= k;
+                        j
+                    })
+                    .collect();
+                let mut p = e[path[0]][0];
+                let mut switches = 0;
+                for t in 1..n {
+                    let same = path[t] == path[t - 1];
+                    switches += usize::from(!same);
+                    p *= if same { stay } else { go } * e[path[t]][t];
+                }
+                (path, p, switches)
+            })
+            .collect()
+    }
+
+    /// On long traces, where the passes rescale their rows before they underflow: the same
+    /// answers as Viterbi and forward-backward in the log domain over the full K x K transitions.
+    #[test]
+    fn long_traces_agree_with_the_log_domain() {
+        let (k, n) = (3, 3000);
+        let mut x = 7u64;
+        let mut next = || {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let log_probs: Vec<Vec<f64>> = (0..k)
+            .map(|_| (0..n).map(|_| -40.0 * next() * next()).collect())
+            .collect();
+        for (switch, floor) in [(0.001f64, 0.0), (0.001, 0.01), (0.9, 0.0), (0.3, 0.01)] {
+            let emissions = Emissions::new(&log_probs, 5, floor);
+            let mut le = vec![vec![0.0; n]; k];
+            let mut buffer = emissions.buffer();
+            for t0 in (0..n).step_by(BLOCK) {
+                let len = BLOCK.min(n - t0);
+                emissions.block(t0, len, &mut buffer);
+                for i in 0..len {
+                    for (j, row) in le.iter_mut().enumerate() {
+                        row[t0 + i] = buffer[i * k + j].ln();
+                    }
+                }
+            }
+            let trans = |i: usize, j: usize| {
+                if i == j {
+                    (1.0 - switch).ln()
+                } else {
+                    (switch / (k - 1) as f64).ln()
+                }
+            };
+            let lse = |v: &[f64]| {
+                let m = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                m + v.iter().map(|x| (x - m).exp()).sum::<f64>().ln()
+            };
+            // Log-domain Viterbi score and forward-backward.
+            let mut best: Vec<f64> = (0..k).map(|j| le[j][0]).collect();
+            let mut fwd = vec![best.clone()];
+            for t in 1..n {
+                let prev = fwd[t - 1].clone();
+                best = (0..k)
+                    .map(|j| {
+                        (0..k)
+                            .map(|i| best[i] + trans(i, j))
+                            .fold(f64::NEG_INFINITY, f64::max)
+                            + le[j][t]
+                    })
+                    .collect();
+                let row: Vec<f64> = (0..k)
+                    .map(|j| {
+                        lse(&(0..k).map(|i| prev[i] + trans(i, j)).collect::<Vec<_>>()) + le[j][t]
+                    })
+                    .collect();
+                fwd.push(row);
+            }
+            let mut bwd = vec![vec![0.0; k]; n];
+            for t in (0..n - 1).rev() {
+                bwd[t] = (0..k)
+                    .map(|i| {
+                        lse(&(0..k)
+                            .map(|j| trans(i, j) + le[j][t + 1] + bwd[t + 1][j])
+                            .collect::<Vec<_>>())
+                    })
+                    .collect();
+            }
+            let mut forward = Forward::run(&emissions, switch, true, false);
+            let path = forward.path.take().unwrap();
+            let mut score = le[path[0]][0];
+            for t in 1..n {
+                score += trans(path[t - 1], path[t]) + le[path[t]][t];
+            }
+            let top = best.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            assert!(
+                score >= top - 1e-9 * top.abs(),
+                "{switch} {floor}: {score} < {top}"
+            );
+            let (posterior, _) = forward.backward(&emissions);
+            for t in 0..n {
+                let z = lse(&(0..k).map(|j| fwd[t][j] + bwd[t][j]).collect::<Vec<_>>());
+                for j in 0..k {
+                    let want = (fwd[t][j] + bwd[t][j] - z).exp();
+                    let got = posterior[t * k + j];
+                    assert!(
+                        (got - want).abs() < 1e-9,
+                        "{switch} {floor} t {t}: {got} vs {want}"
+                    );
+                }
+            }
+        }
+    }
+
+    proptest! {
+        /// Viterbi and forward-backward against enumerating every path on short traces: the path
+        /// found is a most probable one, the posterior each step's marginal, the expected
+        /// switches their mean (switch probabilities above (K-1)/K included, where the best
+        /// behaviour may do better by switching).
+        #[test]
+        fn the_passes_agree_with_enumerating_every_path(
+            k in 1usize..4,
+            n in 1usize..7,
+            switch in prop::sample::select(vec![0.001, 0.2, 0.5, 0.9, 0.99]),
+            floor in prop::sample::select(vec![0.0, 0.01]),
+            raw in prop::collection::vec(prop::sample::select(vec![
+                0.0, -0.1, -0.7, -2.0, -30.0, f64::NEG_INFINITY,
+            ]), 18),
+        ) {
+            let log_probs: Vec<Vec<f64>> =
+                (0..k).map(|j| (0..n).map(|t| raw[j * 6 + t]).collect()).collect();
+            let emissions = Emissions::new(&log_probs, 5, floor);
+            let mut buffer = emissions.buffer();
+            emissions.block(0, n, &mut buffer);
+            let e: Vec<Vec<f64>> =
+                (0..k).map(|j| (0..n).map(|t| buffer[t * k + j]).collect()).collect();
+            let paths = every_path(&e, switch);
+            let total: f64 = paths.iter().map(|p| p.1).sum();
+            prop_assume!(total > 0.0);
+            let best = paths.iter().map(|p| p.1).fold(0.0, f64::max);
+            let mut forward = Forward::run(&emissions, switch, true, true);
+            let path = forward.path.take().unwrap();
+            let found = paths.iter().find(|p| p.0 == path).unwrap().1;
+            prop_assert!(found >= best * (1.0 - 1e-12), "{path:?}: {found} < {best}");
+            let (posterior, switches) = forward.backward(&emissions);
+            for t in 0..n {
+                let row = &posterior[t * k..(t + 1) * k];
+                prop_assert!((row.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+                for (j, &p) in row.iter().enumerate() {
+                    let marginal: f64 =
+                        paths.iter().filter(|q| q.0[t] == j).map(|q| q.1).sum::<f64>() / total;
+                    prop_assert!((p - marginal).abs() < 1e-9, "t {t} k {j}: {p} vs {marginal}");
+                }
+            }
+            let mean: f64 = paths.iter().map(|q| q.1 * q.2 as f64).sum::<f64>() / total;
+            prop_assert!((switches - mean).abs() < 1e-9 * n as f64, "{switches} vs {mean}");
+        }
+    }
 
     fn seg(start: usize, end: usize, label: &str) -> Segment {
         Segment {

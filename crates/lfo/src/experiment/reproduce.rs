@@ -76,6 +76,14 @@ impl ReproduceConfig {
         self.beyond.traces = self.beyond.traces.min(12);
         self
     }
+
+    /// The continuous world's study on, with every learner (`--continuous`; its default four
+    /// keep the default run's continuous section within 3 s).
+    pub fn every_continuous_learner(mut self) -> ReproduceConfig {
+        self.continuous.enabled = true;
+        self.continuous.learners = crate::learn::LearnerKind::ALL.to_vec();
+        self
+    }
 }
 
 /// Reports the phases of a long run (the CLI draws progress bars; the library stays silent).
