@@ -435,7 +435,7 @@ impl Forward {
         let mut alpha = vec![0.0; n * k];
         let mut sums = Vec::with_capacity(if switches { n } else { 0 });
         let mut delta = vec![0.0; k];
-        let mut back = BackPointers::new(if viterbi { n } else { 0 }, k);
+        let mut back = vec![0u16; if viterbi { n * k } else { 0 }];
         let mut buffer = emissions.buffer();
         let mut total = 0.0;
         for t0 in (0..n).step_by(BLOCK) {
@@ -458,7 +458,7 @@ impl Forward {
                         row[j] = e[j] * (stay * p + go * (total - p));
                     }
                     if viterbi {
-                        viterbi_step(&mut delta, e, back.step(t), stay, go);
+                        viterbi_step(&mut delta, e, &mut back[t * k..(t + 1) * k], stay, go);
                     }
                 }
                 total = sum(row);
@@ -473,7 +473,7 @@ impl Forward {
             let mut path = vec![0; n];
             for t in (0..n).rev() {
                 path[t] = state;
-                state = back.from(t, state);
+                state = usize::from(back[t * k + state]);
             }
             path
         });
@@ -545,54 +545,10 @@ impl Forward {
     }
 }
 
-/// Viterbi's predecessors, in less memory than an index per step and behaviour (at 100 000 steps
-/// of 10 behaviours its pages cost more than its arithmetic): each behaviour's best predecessor
-/// is itself or the step's best other one, so a step keeps its best and second best and one bit
-/// per behaviour, "switched".
-struct BackPointers {
-    words: usize,
-    /// `best[t]`: the previous step's best and second best (the best other than the best).
-    best: Vec<(u16, u16)>,
-    switched: Vec<u64>,
-}
-
-/// One step's part of [`BackPointers`].
-struct StepPointers<'a> {
-    best: &'a mut (u16, u16),
-    switched: &'a mut [u64],
-}
-
-impl BackPointers {
-    fn new(n: usize, k: usize) -> BackPointers {
-        let words = k.div_ceil(64);
-        BackPointers {
-            words,
-            best: vec![(0, 0); n],
-            switched: vec![0; n * words],
-        }
-    }
-
-    fn step(&mut self, t: usize) -> StepPointers<'_> {
-        StepPointers {
-            best: &mut self.best[t],
-            switched: &mut self.switched[t * self.words..(t + 1) * self.words],
-        }
-    }
-
-    /// The predecessor of behaviour `j` at step `t`.
-    fn from(&self, t: usize, j: usize) -> usize {
-        if self.switched[t * self.words + j / 64] >> (j % 64) & 1 == 0 {
-            return j;
-        }
-        let (b1, b2) = self.best[t];
-        usize::from(if usize::from(b1) == j { b2 } else { b1 })
-    }
-}
-
 /// One step of max-product: `delta` (the previous step's best path scores, up to a factor)
-/// becomes this step's, `back` gets each behaviour's predecessor. A switch goes to the others
+/// becomes this step's, `from` gets each behaviour's predecessor. A switch goes to the others
 /// uniformly, so each behaviour's best predecessor is itself or the best other one.
-fn viterbi_step(delta: &mut [f64], e: &[f64], back: StepPointers<'_>, stay: f64, go: f64) {
+fn viterbi_step(delta: &mut [f64], e: &[f64], from: &mut [u16], stay: f64, go: f64) {
     let mut m1 = max(delta);
     if m1 < TINY && m1 > 0.0 {
         for v in delta.iter_mut() {
@@ -606,7 +562,7 @@ fn viterbi_step(delta: &mut [f64], e: &[f64], back: StepPointers<'_>, stay: f64,
     let (mut c2, mut b2) = (f64::NEG_INFINITY, b1);
     if go > stay {
         // Else the best cannot gain by switching: m2 go <= m1 stay, and rounding keeps the
-        // order, so its second best is never read.
+        // order, so its second best is never needed.
         let mut m2 = f64::NEG_INFINITY;
         for (j, &v) in delta.iter().enumerate() {
             if j != b1 && v > m2 {
@@ -615,18 +571,12 @@ fn viterbi_step(delta: &mut [f64], e: &[f64], back: StepPointers<'_>, stay: f64,
         }
         c2 = m2 * go;
     }
-    *back.best = (b1 as u16, b2 as u16);
-    for (w, word) in back.switched.iter_mut().enumerate() {
-        let mut bits = 0u64;
-        let lo = w * 64;
-        for j in lo..delta.len().min(lo + 64) {
-            let cand = if j == b1 { c2 } else { c1 };
-            let kept = delta[j] * stay;
-            let switched = cand > kept;
-            bits |= u64::from(switched) << (j - lo);
-            delta[j] = if switched { cand } else { kept } * e[j];
-        }
-        *word = bits;
+    for j in 0..delta.len() {
+        let (cand, other) = if j == b1 { (c2, b2) } else { (c1, b1) };
+        let kept = delta[j] * stay;
+        let switched = cand > kept;
+        from[j] = if switched { other } else { j } as u16;
+        delta[j] = if switched { cand } else { kept } * e[j];
     }
 }
 
