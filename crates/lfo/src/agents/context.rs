@@ -338,29 +338,44 @@ impl MemoryModel {
     /// above the fields.
     pub fn check_context(self, ctx: u128) -> std::result::Result<(), String> {
         let c = self.coding;
-        for i in 0..self.perceptions {
-            if self.perception_code(Context(ctx), i) > c.unknown_perception() {
-                return Err(format!(
-                    "context {ctx}: perception field {i} is not 0..{}",
-                    c.unknown_perception()
-                ));
-            }
+        match self.fault(ctx) {
+            None => Ok(()),
+            Some(Fault::Perception(i)) => Err(format!(
+                "context {ctx}: perception field {i} is not 0..{}",
+                c.unknown_perception()
+            )),
+            Some(Fault::Action(i)) => Err(format!(
+                "context {ctx}: action field {i} is not 0..{}",
+                c.no_action()
+            )),
+            Some(Fault::HighBits(bits)) => Err(format!(
+                "context {ctx}: bits set above the {bits} bits of {self}"
+            )),
         }
-        for i in 0..self.actions {
-            if self.action_code(Context(ctx), i) > c.no_action() {
-                return Err(format!(
-                    "context {ctx}: action field {i} is not 0..{}",
-                    c.no_action()
-                ));
-            }
+    }
+
+    /// Whether [`MemoryModel::check_context`] accepts a context, without writing its message (a
+    /// table over every key asks this of thousands of invalid ones).
+    #[inline]
+    pub fn is_valid_context(self, ctx: u128) -> bool {
+        self.fault(ctx).is_none()
+    }
+
+    /// The first thing wrong with a packed context, if any.
+    fn fault(self, ctx: u128) -> Option<Fault> {
+        let c = self.coding;
+        if let Some(i) = (0..self.perceptions)
+            .find(|&i| self.perception_code(Context(ctx), i) > c.unknown_perception())
+        {
+            return Some(Fault::Perception(i));
+        }
+        if let Some(i) =
+            (0..self.actions).find(|&i| self.action_code(Context(ctx), i) > c.no_action())
+        {
+            return Some(Fault::Action(i));
         }
         let bits = self.context_bits();
-        if bits < CONTEXT_BITS && ctx >> bits != 0 {
-            return Err(format!(
-                "context {ctx}: bits set above the {bits} bits of {self}"
-            ));
-        }
-        Ok(())
+        (bits < CONTEXT_BITS && ctx >> bits != 0).then_some(Fault::HighBits(bits))
     }
 
     /// The same context with every invalid field read as padding and the bits above the memory
@@ -531,6 +546,15 @@ impl FromStr for MemoryModel {
     }
 }
 
+/// What [`MemoryModel::check_context`] found wrong: a perception or action field out of range (its
+/// index), or bits set above the memory's.
+#[derive(Debug, Clone, Copy)]
+enum Fault {
+    Perception(u8),
+    Action(u8),
+    HighBits(u32),
+}
+
 /// A packed context; decode it with its [`MemoryModel`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(transparent)]
@@ -571,6 +595,50 @@ impl ContextCursor {
         Context(u128::from(
             self.perceptions | self.actions.wrapping_shl(self.action_shift),
         ))
+    }
+}
+
+/// One memory's contexts followed step by step, for an agent that acts as it goes: a
+/// [`ContextCursor`] when the memory fits 64 bits, a window and the memory otherwise. Push `x_t`
+/// before asking for the context of step `t`, and `y_t` after.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ContextTracker {
+    Cursor(ContextCursor),
+    Window(MemoryModel, ContextWindow),
+}
+
+impl ContextTracker {
+    /// The tracker at the start of a trace.
+    pub fn new(memory: MemoryModel) -> Self {
+        match memory.cursor() {
+            Some(cursor) => ContextTracker::Cursor(cursor),
+            None => ContextTracker::Window(memory, memory.window()),
+        }
+    }
+
+    #[inline]
+    pub fn push_perception(&mut self, x: Perception) {
+        match self {
+            ContextTracker::Cursor(c) => c.push_perception(x),
+            ContextTracker::Window(_, w) => w.push_perception(x),
+        }
+    }
+
+    #[inline]
+    pub fn push_action(&mut self, y: Action) {
+        match self {
+            ContextTracker::Cursor(c) => c.push_action(y),
+            ContextTracker::Window(_, w) => w.push_action(y),
+        }
+    }
+
+    /// The context of the current step, as [`MemoryModel::context`] gives it.
+    #[inline]
+    pub fn context(&self) -> Context {
+        match self {
+            ContextTracker::Cursor(c) => c.context(),
+            ContextTracker::Window(m, w) => m.context(w),
+        }
     }
 }
 
@@ -701,6 +769,11 @@ impl<T> ContextTable<T> {
     #[inline]
     pub fn get(&self, ctx: Context) -> Option<&T> {
         usize::try_from(ctx.0).ok().and_then(|i| self.values.get(i))
+    }
+
+    /// Every entry, in key order.
+    pub fn values(&self) -> &[T] {
+        &self.values
     }
 
     /// The number of entries, `2^(5k + 3j)`.
@@ -906,6 +979,46 @@ mod tests {
                 .unwrap_err()
                 .contains("action field 0")
         );
+    }
+
+    #[test]
+    fn validity_is_what_the_check_accepts() {
+        // Every 13-bit key of Model 3 and keys above it: the quiet test and the check agree.
+        let m3 = MemoryModel::MODEL3;
+        let mut invalid = 0;
+        for key in (0..1u128 << 13).chain([1 << 13, 1 << 40, u128::MAX]) {
+            assert_eq!(
+                m3.is_valid_context(key),
+                m3.check_context(key).is_ok(),
+                "{key}"
+            );
+            invalid += usize::from(!m3.is_valid_context(key));
+        }
+        // 32 * 32 * 8 keys, of which 18 * 18 * 6 hold codes (a perception, padding or unknown).
+        assert_eq!(invalid, 32 * 32 * 8 - 18 * 18 * 6 + 3);
+    }
+
+    #[test]
+    fn trackers_follow_the_contexts_of_their_memory() {
+        // A cursor for a memory of at most 64 bits, a window beyond (12 perceptions and 12
+        // actions of the thesis's sensor take 96 bits): both give what the window gives.
+        for m in [MemoryModel::MODEL3, MemoryModel::new(12, 12).unwrap()] {
+            let mut tracker = ContextTracker::new(m);
+            assert_eq!(
+                matches!(tracker, ContextTracker::Cursor(_)),
+                m.context_bits() <= 64
+            );
+            let mut w = m.window();
+            for t in 0..40usize {
+                let x = p(((t * 7 + t / 3) % 16) as u8);
+                tracker.push_perception(x);
+                w.push_perception(x);
+                assert_eq!(tracker.context(), m.context(&w), "{m} step {t}");
+                let y = Action::GRID[(t * 3) % 5];
+                tracker.push_action(y);
+                w.push_action(y);
+            }
+        }
     }
 
     #[test]

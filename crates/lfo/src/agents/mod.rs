@@ -12,10 +12,10 @@ mod schedule;
 mod strategies;
 
 pub use context::{
-    ACTION_BITS, CONTEXT_BITS, Coding, Context, ContextCursor, ContextTable, ContextWindow,
-    MAX_TABLE_BITS, MemoryModel, NO_ACTION, NO_PERCEPTION, PERCEPTION_BITS,
+    ACTION_BITS, CONTEXT_BITS, Coding, Context, ContextCursor, ContextTable, ContextTracker,
+    ContextWindow, MAX_TABLE_BITS, MemoryModel, NO_ACTION, NO_PERCEPTION, PERCEPTION_BITS,
 };
-pub use policy::{Behaviour, Policy, PolicyAgent, sample};
+pub use policy::{Behaviour, Policy, PolicyAgent, choose, pick, sample, weight};
 pub use schedule::{Schedule, ScheduledAgent};
 pub use strategies::{
     ActionSet, BehaviourType, Crash, Drift, Hand, RndCrash, RndWalk, Roomba, RoombaMode, Rule,
@@ -88,7 +88,7 @@ impl<S: Strategy + ?Sized> Strategy for Box<S> {
 
 /// The action of highest probability; ties go to the lowest action code, so the choice is stable.
 #[inline]
-pub fn argmax(dist: &ActionDist) -> Action {
+pub fn argmax(dist: &[f64]) -> Action {
     // The entries past `|Y|` are zero, so they never beat a real action (some real action has a
     // positive probability).
     let (mut best, mut top) = (0, dist[0]);

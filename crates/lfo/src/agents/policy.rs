@@ -8,7 +8,7 @@
 //! predicting a trace and the likelihood of a trace all go through the agent
 //! ([`Strategy::action_probs`] then [`Strategy::observe`]), so they mean the same for every kind.
 
-use super::{ActionDist, Context, ContextWindow, MemoryModel, Strategy, argmax};
+use super::{ActionDist, Context, ContextTracker, MemoryModel, Strategy, argmax};
 use crate::world::{Action, MAX_ACTIONS, Perception, Schema};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -26,6 +26,17 @@ pub trait Policy: Send + Sync {
     fn is_stochastic(&self) -> bool;
     /// The schema of the perceptions and actions it reads and gives.
     fn schema(&self) -> Arc<Schema>;
+    /// The action it takes in a context: drawn with `rng` when stochastic, its argmax otherwise,
+    /// reading the first `actions` entries of its distribution (the schema's actions; the rest
+    /// are zero, and skipping them keeps a cloned agent's step short). A policy holding its
+    /// distributions answers without copying one.
+    fn act(&self, ctx: Context, actions: usize, rng: &mut ChaCha8Rng) -> Action {
+        choose(
+            &self.distribution(ctx)[..actions],
+            self.is_stochastic(),
+            rng,
+        )
+    }
 }
 
 /// Anything that makes agents: a trained model, or a strategy.
@@ -79,6 +90,9 @@ impl<P: Policy + ?Sized> Policy for &P {
     fn schema(&self) -> Arc<Schema> {
         (**self).schema()
     }
+    fn act(&self, ctx: Context, actions: usize, rng: &mut ChaCha8Rng) -> Action {
+        (**self).act(ctx, actions, rng)
+    }
 }
 
 impl<P: Policy + ?Sized> Policy for Box<P> {
@@ -97,13 +111,29 @@ impl<P: Policy + ?Sized> Policy for Box<P> {
     fn schema(&self) -> Arc<Schema> {
         (**self).schema()
     }
+    fn act(&self, ctx: Context, actions: usize, rng: &mut ChaCha8Rng) -> Action {
+        (**self).act(ctx, actions, rng)
+    }
 }
 
 /// Draws an action from a distribution with one uniform number `u` in `[0, 1)` (inverse CDF, in
 /// action-code order; rounding leftovers go to the last action with positive probability).
-pub fn sample(dist: &ActionDist, u: f64) -> Action {
-    let total: f64 = dist.iter().sum();
-    let mut threshold = u * total;
+#[inline]
+pub fn sample(dist: &[f64], u: f64) -> Action {
+    pick(dist, u * weight(dist))
+}
+
+/// The total weight [`sample`] scales its number by (so that a table can hold it, the same to the
+/// last bit).
+#[inline]
+pub fn weight(dist: &[f64]) -> f64 {
+    dist.iter().sum()
+}
+
+/// The first action whose cumulative weight exceeds `threshold` (`u` times the total weight), or
+/// the last action with positive weight.
+#[inline]
+pub fn pick(dist: &[f64], mut threshold: f64) -> Action {
     let mut last = Action::new(0);
     for (i, &p) in dist.iter().enumerate() {
         let a = Action::new(i as u8);
@@ -118,18 +148,32 @@ pub fn sample(dist: &ActionDist, u: f64) -> Action {
     last
 }
 
+/// A policy's action from its distribution: a [`sample`] with a number from `rng` when it is
+/// stochastic (none is drawn otherwise), its [`argmax`] when it is not.
+#[inline]
+pub fn choose(dist: &[f64], stochastic: bool, rng: &mut ChaCha8Rng) -> Action {
+    if stochastic {
+        sample(dist, rng.random::<f64>())
+    } else {
+        argmax(dist)
+    }
+}
+
 /// A policy acting as an agent: it keeps the context window and its own random stream.
 #[derive(Debug, Clone)]
 pub struct PolicyAgent<P> {
     policy: P,
-    window: ContextWindow,
+    past: ContextTracker,
     rng: ChaCha8Rng,
+    /// The schema's number of actions, read once (see [`Policy::act`]).
+    actions: usize,
 }
 
 impl<P: Policy> PolicyAgent<P> {
     pub fn new(policy: P, seed: u64) -> Self {
         PolicyAgent {
-            window: policy.memory().window(),
+            past: ContextTracker::new(policy.memory()),
+            actions: policy.schema().action_count(),
             policy,
             rng: ChaCha8Rng::seed_from_u64(seed),
         }
@@ -140,9 +184,9 @@ impl<P: Policy> PolicyAgent<P> {
     }
 
     fn context_with(&self, x: Perception) -> Context {
-        let mut w = self.window;
-        w.push_perception(x);
-        self.policy.memory().context(&w)
+        let mut past = self.past;
+        past.push_perception(x);
+        past.context()
     }
 }
 
@@ -152,21 +196,16 @@ impl<P: Policy> Strategy for PolicyAgent<P> {
     }
 
     fn reset(&mut self, seed: u64) {
-        self.window = self.policy.memory().window();
+        self.past = ContextTracker::new(self.policy.memory());
         self.rng = ChaCha8Rng::seed_from_u64(seed);
     }
 
     fn step(&mut self, x: Perception) -> Action {
-        self.window.push_perception(x);
-        let dist = self
+        self.past.push_perception(x);
+        let y = self
             .policy
-            .distribution(self.policy.memory().context(&self.window));
-        let y = if self.policy.is_stochastic() {
-            sample(&dist, self.rng.random::<f64>())
-        } else {
-            argmax(&dist)
-        };
-        self.window.push_action(y);
+            .act(self.past.context(), self.actions, &mut self.rng);
+        self.past.push_action(y);
         y
     }
 
@@ -182,8 +221,8 @@ impl<P: Policy> Strategy for PolicyAgent<P> {
     }
 
     fn observe(&mut self, x: Perception, y: Action) {
-        self.window.push_perception(x);
-        self.window.push_action(y);
+        self.past.push_perception(x);
+        self.past.push_action(y);
     }
 
     fn is_stochastic(&self) -> bool {

@@ -11,9 +11,11 @@
 
 use crate::agents::{
     ActionDist, Behaviour, Context, ContextTable, MAX_TABLE_BITS, MemoryModel, Policy, PolicyAgent,
-    Strategy,
+    Strategy, argmax, pick, weight,
 };
-use crate::world::{Action, Schema};
+use crate::world::{Action, MAX_ACTIONS, Schema};
+use rand::RngExt;
+use rand_chacha::ChaCha8Rng;
 use std::sync::Arc;
 
 /// The fastest agent of a behaviour: a context policy's agent reads a [`Tabulated`] copy of it (the
@@ -31,19 +33,46 @@ pub struct Tabulated<P> {
     policy: P,
     memory: MemoryModel,
     stochastic: bool,
-    table: Option<ContextTable<ActionDist>>,
+    /// The schema's number of actions, `|Y|`.
+    actions: usize,
+    /// Context `c`'s entry at `c * (|Y| + 1)`: the probabilities of the schema's actions (the rest
+    /// are zero), then their [`weight`], so that an agent's draw reads 48 bytes and adds nothing
+    /// up (a thesis Model 3 table is 390 KB; with [`MAX_ACTIONS`] entries it would be 1 MB).
+    table: Option<Vec<f64>>,
 }
 
 impl<P: Policy> Tabulated<P> {
     pub fn new(policy: P) -> Self {
         let memory = policy.memory();
-        let table = ContextTable::new(memory, MAX_TABLE_BITS, |c| policy.distribution(c));
+        let actions = policy.schema().action_count();
+        let table =
+            ContextTable::new(memory, MAX_TABLE_BITS, |c| policy.distribution(c)).map(|t| {
+                t.values()
+                    .iter()
+                    .flat_map(|d| {
+                        debug_assert!(d[actions..].iter().all(|&p| p == 0.0), "mass past |Y|");
+                        let d = &d[..actions];
+                        d.iter().copied().chain([weight(d)])
+                    })
+                    .collect()
+            });
         Tabulated {
             stochastic: policy.is_stochastic(),
             policy,
             memory,
+            actions,
             table,
         }
+    }
+
+    /// The table's entry of a context, when it has one: its probabilities and their weight.
+    #[inline]
+    fn entry(&self, ctx: Context) -> Option<(&[f64], f64)> {
+        let table = self.table.as_deref()?;
+        let stride = self.actions + 1;
+        let start = usize::try_from(ctx.0).ok()?.checked_mul(stride)?;
+        let (weight, probs) = table.get(start..start + stride)?.split_last()?;
+        Some((probs, *weight))
     }
 
     pub fn policy(&self) -> &P {
@@ -58,8 +87,8 @@ impl<P: Policy> Tabulated<P> {
     /// `P(y | ctx)`, the entry `y` of [`Policy::distribution`] without copying the others.
     #[inline]
     pub fn prob(&self, ctx: Context, y: Action) -> f64 {
-        match self.table.as_ref().and_then(|t| t.get(ctx)) {
-            Some(d) => d[y.index()],
+        match self.entry(ctx) {
+            Some((d, _)) => d.get(y.index()).copied().unwrap_or(0.0),
             None => self.policy.distribution(ctx)[y.index()],
         }
     }
@@ -76,9 +105,23 @@ impl<P: Policy> Policy for Tabulated<P> {
 
     #[inline]
     fn distribution(&self, ctx: Context) -> ActionDist {
-        match self.table.as_ref().and_then(|t| t.get(ctx)) {
-            Some(d) => *d,
+        match self.entry(ctx) {
+            Some((d, _)) => {
+                let mut dist = [0.0; MAX_ACTIONS];
+                dist[..d.len()].copy_from_slice(d);
+                dist
+            }
             None => self.policy.distribution(ctx),
+        }
+    }
+
+    #[inline]
+    fn act(&self, ctx: Context, actions: usize, rng: &mut ChaCha8Rng) -> Action {
+        match self.entry(ctx) {
+            // What `choose` does, with the weight read instead of summed.
+            Some((d, w)) if self.stochastic => pick(d, rng.random::<f64>() * w),
+            Some((d, _)) => argmax(d),
+            None => self.policy.act(ctx, actions, rng),
         }
     }
 

@@ -31,11 +31,11 @@
 //! report prints the study beside the tables.
 
 use super::pfa::{Pfa, PfaParams};
-use crate::agents::{ActionDist, Context, MemoryModel, Policy, dist_of};
+use crate::agents::{ActionDist, Context, MemoryModel, Policy};
 use crate::error::{Error, Result};
 use crate::learn::{Encoding, Learner, LearnerParams};
 use crate::trace::Trace;
-use crate::world::Schema;
+use crate::world::{MAX_ACTIONS, Schema};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
@@ -158,6 +158,17 @@ impl std::ops::Deref for PfaPolicy {
 
 /// The values (one per action of the schema) over their sum, zeros after; all zero (no evidence)
 /// gives the uniform distribution.
+/// `f` of each count, in a distribution's entries (the rest zero): no allocation, as a raw
+/// model's agent asks once per step.
+#[inline]
+fn each(counts: &[u64], f: impl Fn(u64) -> f64) -> ActionDist {
+    let mut d = [0.0; MAX_ACTIONS];
+    for (p, &c) in d.iter_mut().zip(counts) {
+        *p = f(c);
+    }
+    d
+}
+
 fn normalised(values: &[f64]) -> ActionDist {
     crate::learn::features::frequencies(values)
 }
@@ -183,21 +194,13 @@ impl Policy for PfaPolicy {
                 // |Q| over the automaton's own alphabet, as its phi is smoothed.
                 let q = self.pfa.state_count();
                 let out = self.pfa.out_counts(ctx);
-                let d: Vec<f64> = out[..ny].iter().map(|&c| c as f64 + q).collect();
-                normalised(&d)
+                normalised(&each(&out[..ny], |c| c as f64 + q)[..ny])
             }
             PfaReading::Smoothed => {
                 let denom = n as f64 + ny as f64 * self.alpha;
-                let d: Vec<f64> = counts
-                    .iter()
-                    .map(|&c| (c as f64 + self.alpha) / denom)
-                    .collect();
-                dist_of(&d)
+                each(counts, |c| (c as f64 + self.alpha) / denom)
             }
-            PfaReading::Argmax => {
-                let d: Vec<f64> = counts.iter().map(|&c| c as f64).collect();
-                normalised(&d)
-            }
+            PfaReading::Argmax => normalised(&each(counts, |c| c as f64)[..ny]),
         }
     }
 

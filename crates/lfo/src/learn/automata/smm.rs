@@ -60,7 +60,7 @@
 mod merge;
 mod pairs;
 
-use self::merge::{MergeSettings, NONE, SEP};
+use self::merge::{MergeSettings, NONE, Symbol};
 use self::pairs::{NO_PAIR, Pairs};
 use super::transducer::{Smoothing, Transducer, TransducerParams};
 use crate::agents::{ActionDist, Behaviour, ContextWindow, MemoryModel, Policy, Strategy, sample};
@@ -180,10 +180,34 @@ pub struct Smm {
     pairs: Box<Pairs>,
     states: u32,
     /// `delta(s, x, y)` at `s P + pair` (`NONE`: undefined).
-    next: Vec<u32>,
+    /// (The tables are boxed slices, their sizes fixed once built: the registry's model enum
+    /// holds the largest model inline, and this is it.)
+    next: Box<[u32]>,
     /// `C(s, x, y)` at `s P + pair`: the visits of the training traces.
-    counts: Vec<u32>,
+    counts: Box<[u32]>,
+    /// Per state and input, at `s X + i`: the total `n` of its counts and the number `t` of its
+    /// pairs seen, which every scored step needs ([`Smm::with_totals`] derives them).
+    totals: Box<[[u64; 2]]>,
     context: Tabulated<Transducer>,
+}
+
+/// The traces' pairs one after another, each trace followed by the break, as is an observation
+/// without a pair (the unknown perception), which ends the windows through it.
+fn pair_sequence<S: Symbol>(traces: &[Trace], pairs: &Pairs) -> Vec<S> {
+    let n: usize = traces.iter().map(|t| t.len() + 1).sum();
+    let mut seq = Vec::with_capacity(n);
+    for t in traces {
+        seq.extend(
+            t.observations
+                .iter()
+                .map(|o| match pairs.pair(o.perception, o.action) {
+                    NO_PAIR => S::SEP,
+                    p => S::of(p),
+                }),
+        );
+        seq.push(S::SEP);
+    }
+    seq
 }
 
 impl Learner for SmmParams {
@@ -206,29 +230,34 @@ impl Learner for SmmParams {
             )));
         }
         let pairs = Pairs::of_traces(&schema, traces);
-        let mut seq = Vec::with_capacity(n);
-        for t in traces {
-            // An observation without a pair (the unknown perception) ends the windows.
-            seq.extend(
-                t.observations
-                    .iter()
-                    .map(|o| match pairs.pair(o.perception, o.action) {
-                        NO_PAIR => SEP,
-                        p => p,
-                    }),
-            );
-            seq.push(SEP);
-        }
-        let machine = merge::learn(&seq, &pairs, self.merge_settings());
-        drop(seq);
+        let machine = if pairs.len() <= u8::PAIRS {
+            merge::learn(
+                &pair_sequence::<u8>(traces, &pairs),
+                &pairs,
+                self.merge_settings(),
+            )
+        } else if pairs.len() <= u16::PAIRS {
+            merge::learn(
+                &pair_sequence::<u16>(traces, &pairs),
+                &pairs,
+                self.merge_settings(),
+            )
+        } else {
+            merge::learn(
+                &pair_sequence::<u32>(traces, &pairs),
+                &pairs,
+                self.merge_settings(),
+            )
+        };
         let context = TransducerParams::new(memory).fit(traces, label)?;
         let mut smm = Smm {
             label: label.to_owned(),
             memory,
             schema,
             params: *self,
-            counts: vec![0; machine.next.len()],
-            next: machine.next,
+            counts: vec![0; machine.next.len()].into_boxed_slice(),
+            totals: Box::default(),
+            next: machine.next.into_boxed_slice(),
             states: machine.states as u32,
             pairs: Box::new(pairs),
             context: Tabulated::new(context),
@@ -245,7 +274,7 @@ impl Learner for SmmParams {
                 s = smm.advance(s, p);
             }
         }
-        Ok(smm)
+        Ok(smm.with_totals())
     }
 }
 
@@ -292,17 +321,35 @@ impl Smm {
         c
     }
 
+    /// The model with [`Smm::totals`] computed from its counts.
+    fn with_totals(mut self) -> Smm {
+        let (np, nx) = (self.pairs.len(), self.pairs.inputs());
+        self.totals = (0..self.states as usize * nx)
+            .map(|k| {
+                let (s, i) = (k / nx, k % nx);
+                let r = self.pairs.range(i);
+                let c = &self.counts[s * np + r.start..s * np + r.end];
+                let n: u64 = c.iter().map(|&v| u64::from(v)).sum();
+                [n, c.iter().filter(|&&v| v > 0).count() as u64]
+            })
+            .collect();
+        self
+    }
+
     /// The counts of input `i`'s pairs at state `s` (the pairs `range`, in order), their total `n`
     /// and the number `t` of pairs seen; `None` for a perception without pairs or a state that
     /// never read it, where the context model answers alone.
     #[inline]
     fn seen(&self, s: u32, i: Option<usize>) -> Option<(Range<usize>, &[u32], f64, f64)> {
-        let r = self.pairs.range(i?);
+        let i = i?;
+        let [n, t] = self.totals[s as usize * self.pairs.inputs() + i];
+        if n == 0 {
+            return None;
+        }
+        let r = self.pairs.range(i);
         let base = s as usize * self.pairs.len();
         let c = &self.counts[base + r.start..base + r.end];
-        let n: u64 = c.iter().map(|&v| u64::from(v)).sum();
-        let t = c.iter().filter(|&&v| v > 0).count();
-        (n > 0).then_some((r, c, n as f64, t as f64))
+        Some((r, c, n as f64, t as f64))
     }
 
     /// `P(. | s, x)` for input `i` (`None`: a perception without pairs) given the context model's
@@ -701,10 +748,12 @@ impl StoredModel for Smm {
             params,
             pairs: Box::new(pairs),
             states: states as u32,
-            next,
-            counts: table,
+            next: next.into_boxed_slice(),
+            counts: table.into_boxed_slice(),
+            totals: Box::default(),
             context: Tabulated::new(context),
-        })
+        }
+        .with_totals())
     }
 
     fn as_sequence_model(&self) -> Option<&dyn SequenceModel> {

@@ -568,6 +568,7 @@ fn discount(d: &[f64; 3], c: u64) -> f64 {
 /// `C(c) = 0`. `counts` are raw counts for the full memory and continuation counts below it.
 /// Only the first `ny` entries are computed: the others stay zero.
 fn kneser_ney(counts: &Row, lower: ActionDist, d: &[f64; 3], ny: usize) -> ActionDist {
+    let counts = &counts[..ny];
     let n: u64 = counts.iter().sum();
     if n == 0 {
         return lower;
@@ -584,6 +585,8 @@ fn kneser_ney(counts: &Row, lower: ActionDist, d: &[f64; 3], ny: usize) -> Actio
 /// Witten-Bell: `(C(c, y) + T(c) lower(y)) / (C(c) + T(c))`, `lower` itself when `C(c) = 0`; the
 /// first `ny` entries, zeros after.
 fn witten_bell(counts: &Row, lower: ActionDist, ny: usize) -> ActionDist {
+    // The counts past `ny` are zero: reading only the schema's actions keeps a query short.
+    let counts = &counts[..ny];
     let n: u64 = counts.iter().sum();
     if n == 0 {
         return lower;
@@ -782,7 +785,7 @@ impl Transducer {
         t.dense = dense_bits(memory).map(|bits| {
             let mut table = Vec::with_capacity(ny << bits);
             for c in 0..1u128 << bits {
-                if memory.check_context(c).is_ok() {
+                if memory.is_valid_context(c) {
                     let d = t.distribution(Context(c));
                     table.extend(d[..ny].iter().map(|p| p.ln()));
                 } else {
@@ -1117,9 +1120,10 @@ impl Policy for Transducer {
     fn distribution(&self, ctx: Context) -> ActionDist {
         let key = self.layout.key(ctx.0);
         // A field code out of range breaks the rank's order (not the key's): search all keys.
-        let at = match self.memory.check_context(ctx.0) {
-            Ok(()) => self.lower_bound(key),
-            Err(_) => self.keys.partition_point(|&k| k < key),
+        let at = if self.memory.is_valid_context(ctx.0) {
+            self.lower_bound(key)
+        } else {
+            self.keys.partition_point(|&k| k < key)
         };
         self.dist_of_key(key, at)
     }

@@ -109,7 +109,10 @@ impl NbColumn {
 /// (the unknown perception's), which training and classifying both treat as missing.
 #[inline]
 fn category(value: f64, categories: u64) -> Option<u64> {
-    (value >= 0.0 && value.fract() == 0.0 && value < categories as f64).then_some(value as u64)
+    // The round trip through an integer tests wholeness without `fract`, a library call on
+    // baseline x86-64 (a NaN or a negative value fails the comparisons).
+    let v = value as u64;
+    (value >= 0.0 && v as f64 == value && v < categories).then_some(v)
 }
 
 impl NaiveBayes {

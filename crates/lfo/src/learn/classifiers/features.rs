@@ -22,7 +22,7 @@ use crate::agents::{
     ActionDist, Context, ContextTable, MAX_TABLE_BITS, MemoryModel, Policy, dist_of, uniform_dist,
 };
 use crate::error::{Error, Result};
-use crate::trace::Trace;
+use crate::trace::{Trace, for_each_context};
 use crate::world::{MAX_ACTIONS, Schema};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::collections::BTreeMap;
@@ -343,6 +343,57 @@ impl Row<'_> {
     }
 }
 
+/// Action counts per context, for [`Dataset::from_traces`]: a slot per packed key for a memory
+/// that has a table ([`MAX_TABLE_BITS`]; one index per step, the thesis's sizes), else a sorted
+/// map.
+enum Grouping {
+    Dense {
+        slot: Vec<u32>,
+        rows: Vec<(Context, [u32; MAX_ACTIONS])>,
+    },
+    Sparse(BTreeMap<Context, [u32; MAX_ACTIONS]>),
+}
+
+impl Grouping {
+    fn new(memory: MemoryModel) -> Grouping {
+        let bits = memory.context_bits();
+        if bits <= MAX_TABLE_BITS {
+            Grouping::Dense {
+                slot: vec![u32::MAX; 1 << bits],
+                rows: Vec::new(),
+            }
+        } else {
+            Grouping::Sparse(BTreeMap::new())
+        }
+    }
+
+    #[inline]
+    fn add(&mut self, ctx: Context, action: usize) {
+        match self {
+            Grouping::Dense { slot, rows } => {
+                let s = &mut slot[ctx.0 as usize];
+                if *s == u32::MAX {
+                    *s = rows.len() as u32;
+                    rows.push((ctx, [0; MAX_ACTIONS]));
+                }
+                rows[*s as usize].1[action] += 1;
+            }
+            Grouping::Sparse(map) => map.entry(ctx).or_default()[action] += 1,
+        }
+    }
+
+    /// The contexts met, ascending, with their counts.
+    fn into_sorted(self) -> Vec<(Context, [u32; MAX_ACTIONS])> {
+        match self {
+            Grouping::Dense { mut rows, .. } => {
+                rows.sort_unstable_by_key(|r| r.0);
+                rows
+            }
+            Grouping::Sparse(map) => map.into_iter().collect(),
+        }
+    }
+}
+
 impl Dataset {
     /// One row per step of every trace (each trace an episode, its first steps padded), grouped by
     /// context, with `memory` packed for the traces' common schema. Fails when the traces hold no
@@ -355,35 +406,37 @@ impl Dataset {
             crate::agents::CONTEXT_BITS,
         )?;
         let actions = schema.action_count();
-        let mut grouped: BTreeMap<Context, [u32; MAX_ACTIONS]> = BTreeMap::new();
+        let mut grouped = Grouping::new(memory);
         let mut total = 0u64;
         let unknown = memory.coding().unknown_perception();
         for (n, trace) in traces.iter().enumerate() {
-            let mut window = memory.window();
-            for (t, o) in trace.observations.iter().enumerate() {
-                // A trace built by hand may hold codes its schema has not: refuse, never mis-pack.
-                if o.action.index() >= actions || o.perception.code() > unknown {
-                    return Err(Error::Invalid(format!(
-                        "trace {n} step {t}: perception {} or action {} is not a code of schema \
-                         '{}' ({} perceptions, {actions} actions)",
-                        o.perception.code(),
-                        o.action.code(),
-                        schema.name(),
-                        schema.perception_count()
-                    )));
-                }
-                window.push_perception(o.perception);
-                let ctx = memory.context(&window);
-                grouped.entry(ctx).or_default()[o.action.index()] += 1;
-                total += 1;
-                window.push_action(o.action);
+            // A trace built by hand may hold codes its schema has not: refuse, never mis-pack.
+            if let Some((t, o)) = trace
+                .observations
+                .iter()
+                .enumerate()
+                .find(|(_, o)| o.action.index() >= actions || o.perception.code() > unknown)
+            {
+                return Err(Error::Invalid(format!(
+                    "trace {n} step {t}: perception {} or action {} is not a code of schema \
+                     '{}' ({} perceptions, {actions} actions)",
+                    o.perception.code(),
+                    o.action.code(),
+                    schema.name(),
+                    schema.perception_count()
+                )));
             }
+            for_each_context(memory, &trace.observations, |_, ctx, o| {
+                grouped.add(ctx, o.action.index());
+            });
+            total += trace.len() as u64;
         }
         if total == 0 {
             return Err(Error::Invalid(
                 "no observations to train on: every trace is empty".into(),
             ));
         }
+        let grouped = grouped.into_sorted();
         let width = encoding.width(memory, &schema);
         let mut features = vec![0.0; width * grouped.len()];
         let mut contexts = Vec::with_capacity(grouped.len());
@@ -516,9 +569,11 @@ impl Dataset {
 /// Divides `scores` by their sum; a zero or non-finite sum (no evidence at all) gives the uniform
 /// distribution over the `actions` of the schema, so a model always answers with a distribution.
 pub fn normalise(scores: &mut ActionDist, actions: usize) {
-    let sum: f64 = scores.iter().sum();
+    // The scores past `actions` are zero (and stay so): only the schema's actions are read.
+    let head = &mut scores[..actions];
+    let sum: f64 = head.iter().sum();
     if sum > 0.0 && sum.is_finite() {
-        for s in scores.iter_mut() {
+        for s in head.iter_mut() {
             *s /= sum;
         }
     } else {
@@ -842,6 +897,33 @@ pub(crate) mod tests {
 
     pub(crate) fn p(code: u8) -> Perception {
         Perception::from_code(code).unwrap()
+    }
+
+    #[test]
+    fn dense_and_sparse_grouping_agree() {
+        // The same contexts and actions, counted by a slot per key and by the sorted map.
+        let m = MemoryModel::MODEL3;
+        let mut dense = Grouping::new(m);
+        let mut sparse = Grouping::Sparse(BTreeMap::new());
+        assert!(matches!(dense, Grouping::Dense { .. }));
+        let mut w = ContextWindow::new();
+        for t in 0..500u32 {
+            w.push_perception(p(((t * 11 + t / 7) % 16) as u8));
+            let ctx = m.context(&w);
+            let y = ((t * 5 + t / 3) % 5) as usize;
+            dense.add(ctx, y);
+            sparse.add(ctx, y);
+            w.push_action(Action::GRID[y]);
+        }
+        let (d, s) = (dense.into_sorted(), sparse.into_sorted());
+        assert!(d.windows(2).all(|w| w[0].0 < w[1].0), "ascending");
+        assert_eq!(d, s);
+        assert_eq!(d.iter().map(|r| r.1.iter().sum::<u32>()).sum::<u32>(), 500);
+        // A memory past the tables' bits is grouped by the map.
+        assert!(matches!(
+            Grouping::new(MemoryModel::new(4, 0).unwrap()),
+            Grouping::Sparse(_)
+        ));
     }
 
     /// A trace from (perception code, action) pairs.

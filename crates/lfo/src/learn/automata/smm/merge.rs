@@ -37,8 +37,37 @@ use std::collections::BinaryHeap;
 
 /// No node (a pair counted without a state of its own).
 pub(super) const NONE: u32 = u32::MAX;
-/// The end of a trace (or a break, at an observation without a pair) in the concatenated pairs.
-pub(super) const SEP: u32 = u32::MAX;
+/// A pair's code in the concatenated sequence, or the break that ends a trace (or a window, at an
+/// observation without a pair); in the narrowest width that holds every pair and the break: the tree's build reads the sequence at random, and for a million steps of the
+/// thesis's 80 pairs one byte per step keeps it in cache where four would not.
+pub(super) trait Symbol: Copy + Eq {
+    /// The break, the width's largest value.
+    const SEP: Self;
+    /// The pairs the width holds, the break excluded.
+    const PAIRS: usize;
+    /// The pair's code (`p < PAIRS`).
+    fn of(p: u32) -> Self;
+    fn index(self) -> usize;
+}
+
+macro_rules! symbol {
+    ($($t:ty),*) => {$(
+        impl Symbol for $t {
+            const SEP: Self = <$t>::MAX;
+            const PAIRS: usize = <$t>::MAX as usize;
+            #[inline]
+            fn of(p: u32) -> Self {
+                debug_assert!((p as usize) < Self::PAIRS);
+                p as $t
+            }
+            #[inline]
+            fn index(self) -> usize {
+                self as usize
+            }
+        }
+    )*};
+}
+symbol!(u8, u16, u32);
 
 /// What the merging needs from the learner's settings.
 #[derive(Debug, Clone, Copy)]
@@ -97,8 +126,8 @@ impl<'a> Tree<'a> {
         n
     }
 
-    /// The tree of windows of `seq` (pairs of `pairs`, each trace followed by [`SEP`]).
-    fn build(seq: &[u32], pairs: &'a Pairs, s: MergeSettings) -> Tree<'a> {
+    /// The tree of windows of `seq` (pairs of `pairs`, each trace followed by [`Symbol::SEP`]).
+    fn build<S: Symbol>(seq: &[S], pairs: &'a Pairs, s: MergeSettings) -> Tree<'a> {
         let mut tree = Tree {
             pairs,
             entries: Vec::new(),
@@ -113,7 +142,7 @@ impl<'a> Tree<'a> {
         let mut fill = vec![u32::MAX; pairs.len()];
         let mut seen: Vec<u32> = Vec::new();
         let mut level: Vec<u32> = (0..seq.len())
-            .filter(|&t| seq[t] != SEP)
+            .filter(|&t| seq[t] != S::SEP)
             .map(|t| t as u32)
             .collect();
         let root = tree.node(level.len() as u64);
@@ -128,11 +157,12 @@ impl<'a> Tree<'a> {
                 seen.clear();
                 for &t in &level[lo..hi] {
                     let p = seq[t as usize + d];
-                    if p != SEP {
-                        if hist[p as usize] == 0 {
-                            seen.push(p);
+                    if p != S::SEP {
+                        let p = p.index();
+                        if hist[p] == 0 {
+                            seen.push(p as u32);
                         }
-                        hist[p as usize] += 1;
+                        hist[p] += 1;
                     }
                 }
                 seen.sort_unstable();
@@ -159,9 +189,9 @@ impl<'a> Tree<'a> {
                 next.resize(cursor, 0);
                 for &t in &level[lo..hi] {
                     let p = seq[t as usize + d];
-                    if p != SEP && fill[p as usize] != u32::MAX {
-                        next[fill[p as usize] as usize] = t;
-                        fill[p as usize] += 1;
+                    if p != S::SEP && fill[p.index()] != u32::MAX {
+                        next[fill[p.index()] as usize] = t;
+                        fill[p.index()] += 1;
                     }
                 }
                 for &p in &seen {
@@ -629,8 +659,9 @@ pub(super) fn chi_square_quantile(df: u64, alpha: f64) -> f64 {
     k * (1.0 - h + z * h.sqrt()).powi(3).max(0.0)
 }
 
-/// The merged machine of the windows of `seq` (pairs of `pairs`, each trace followed by [`SEP`]).
-pub(super) fn learn(seq: &[u32], pairs: &Pairs, s: MergeSettings) -> Machine {
+/// The merged machine of the windows of `seq` (pairs of `pairs`, each trace followed by
+/// [`Symbol::SEP`]).
+pub(super) fn learn<S: Symbol>(seq: &[S], pairs: &Pairs, s: MergeSettings) -> Machine {
     let mut tree = Tree::build(seq, pairs, s);
     let reds = tree.merge(s);
     let mut index = vec![NONE; tree.entries.len()];
@@ -746,7 +777,7 @@ mod tests {
     #[test]
     fn tree_counts_windows_by_hand() {
         // One trace of pairs 1 2 1 2 1, depth 2: windows (1 2) (2 1) (1 2) (2 1) (1).
-        let seq = [1, 2, 1, 2, 1, SEP];
+        let seq = [1u8, 2, 1, 2, 1, u8::SEP];
         let pairs = grid();
         let tree = Tree::build(&seq, &pairs, settings(2));
         let root = &tree.entries[0];
@@ -760,7 +791,7 @@ mod tests {
         assert_eq!(after1[0].child, NONE, "depth 2 stops here");
         assert_eq!(tree.total[root[0].child as usize], 3);
         // Two traces: no window crosses the separator.
-        let tree = Tree::build(&[1, SEP, 2, SEP], &pairs, settings(3));
+        let tree = Tree::build(&[1u16, u16::SEP, 2, u16::SEP], &pairs, settings(3));
         assert_eq!(tree.total[0], 2);
         assert!(tree.entries[1].is_empty() && tree.entries[2].is_empty());
     }
@@ -768,7 +799,7 @@ mod tests {
     #[test]
     fn a_periodic_sequence_folds_into_its_cycle() {
         // 1 2 3 1 2 3 ...: three states, each pair leading to the next one.
-        let seq: Vec<u32> = (0..300).map(|i| i % 3 + 1).chain([SEP]).collect();
+        let seq: Vec<u32> = (0..300).map(|i| i % 3 + 1).chain([u32::SEP]).collect();
         let pairs = grid();
         let m = learn(&seq, &pairs, settings(6));
         let next = |s: u32, p: usize| m.next[s as usize * 80 + p];
@@ -786,5 +817,39 @@ mod tests {
         let s3 = next(s2, 3);
         assert_eq!(next(s3, 1), s1);
         assert_eq!(next(s1, 1), NONE, "1 never follows 1");
+    }
+
+    #[test]
+    fn every_symbol_width_learns_the_same_machine() {
+        // A sequence with breaks and a few dozen pairs, from a fixed linear congruence.
+        let mut v = 7u32;
+        let codes: Vec<u32> = (0..3000)
+            .map(|_| {
+                v = v.wrapping_mul(1_103_515_245).wrapping_add(12_345);
+                v >> 16 & 31
+            })
+            .collect();
+        let breaking = |sep: u32| -> Vec<u32> {
+            codes
+                .iter()
+                .enumerate()
+                .map(|(t, &c)| if t % 700 == 699 { sep } else { c })
+                .chain([sep])
+                .collect()
+        };
+        let pairs = grid();
+        let wide = learn(&breaking(u32::SEP), &pairs, settings(5));
+        let seq16: Vec<u16> = breaking(u16::SEP.into())
+            .iter()
+            .map(|&c| c as u16)
+            .collect();
+        let seq8: Vec<u8> = breaking(u8::SEP.into()).iter().map(|&c| c as u8).collect();
+        for m in [
+            learn(&seq16, &pairs, settings(5)),
+            learn(&seq8, &pairs, settings(5)),
+        ] {
+            assert_eq!((m.states, &m.next), (wide.states, &wide.next));
+        }
+        assert!(wide.states > 1);
     }
 }
