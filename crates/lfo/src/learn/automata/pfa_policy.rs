@@ -156,8 +156,6 @@ impl std::ops::Deref for PfaPolicy {
     }
 }
 
-/// The values (one per action of the schema) over their sum, zeros after; all zero (no evidence)
-/// gives the uniform distribution.
 /// `f` of each count, in a distribution's entries (the rest zero): no allocation, as a raw
 /// model's agent asks once per step.
 #[inline]
@@ -169,6 +167,8 @@ fn each(counts: &[u64], f: impl Fn(u64) -> f64) -> ActionDist {
     d
 }
 
+/// The values (one per action of the schema) over their sum, zeros after; all zero (no evidence)
+/// gives the uniform distribution.
 fn normalised(values: &[f64]) -> ActionDist {
     crate::learn::features::frequencies(values)
 }

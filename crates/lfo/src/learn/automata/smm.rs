@@ -230,24 +230,13 @@ impl Learner for SmmParams {
             )));
         }
         let pairs = Pairs::of_traces(&schema, traces);
+        let settings = self.merge_settings();
         let machine = if pairs.len() <= u8::PAIRS {
-            merge::learn(
-                &pair_sequence::<u8>(traces, &pairs),
-                &pairs,
-                self.merge_settings(),
-            )
+            merge::learn(&pair_sequence::<u8>(traces, &pairs), &pairs, settings)
         } else if pairs.len() <= u16::PAIRS {
-            merge::learn(
-                &pair_sequence::<u16>(traces, &pairs),
-                &pairs,
-                self.merge_settings(),
-            )
+            merge::learn(&pair_sequence::<u16>(traces, &pairs), &pairs, settings)
         } else {
-            merge::learn(
-                &pair_sequence::<u32>(traces, &pairs),
-                &pairs,
-                self.merge_settings(),
-            )
+            merge::learn(&pair_sequence::<u32>(traces, &pairs), &pairs, settings)
         };
         let context = TransducerParams::new(memory).fit(traces, label)?;
         let mut smm = Smm {
