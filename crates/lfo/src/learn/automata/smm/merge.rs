@@ -38,8 +38,9 @@ use std::collections::BinaryHeap;
 /// No node (a pair counted without a state of its own).
 pub(super) const NONE: u32 = u32::MAX;
 /// A pair's code in the concatenated sequence, or the break that ends a trace (or a window, at an
-/// observation without a pair); in the narrowest width that holds every pair and the break: the tree's build reads the sequence at random, and for a million steps of the
-/// thesis's 80 pairs one byte per step keeps it in cache where four would not.
+/// observation without a pair); in the narrowest width that holds every pair and the break: the
+/// tree's build reads the sequence at random, and for a million steps of the thesis's 80 pairs
+/// one byte per step keeps it in cache where four would not.
 pub(super) trait Symbol: Copy + Eq {
     /// The break, the width's largest value.
     const SEP: Self;
