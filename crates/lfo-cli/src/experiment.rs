@@ -4,7 +4,7 @@ use crate::print;
 use anyhow::Result;
 use clap::{Args, Subcommand};
 use lfo::experiment::{
-    CloningSettings, Group, Protocol, RecognitionSettings, run_cloning, run_recognition,
+    CloningSettings, Group, Protocol, RecognitionSettings, Trained, run_cloning, run_recognition,
 };
 use lfo::learn::{LearnerKind, LearnerSettings};
 use lfo::report::Table;
@@ -97,6 +97,7 @@ fn cloning(a: CloningArgs) -> Result<()> {
     let maps1 = protocol.test_maps(Group::One)?;
     let group1 = protocol.test_traces(Group::One, &maps1)?;
     let results = run_cloning(
+        &Trained::default(),
         &CloningSettings::default(),
         &protocol,
         &training,
@@ -172,6 +173,7 @@ fn recognition(a: RecognitionArgs) -> Result<()> {
     }
     let data = protocol.prepare()?;
     let results = run_recognition(
+        &Trained::default(),
         &settings,
         &LearnerSettings::default(),
         &protocol,

@@ -74,7 +74,15 @@ fn experiment(c: &mut Criterion) {
     let group1 = protocol.test_traces(Group::One, &maps).unwrap();
     let settings = CloningSettings::default();
     if std::env::var_os("LFO_CLONING_TABLES").is_some() {
-        let r = run_cloning(&settings, &protocol, &training, &maps, &group1).unwrap();
+        let r = run_cloning(
+            &lfo::experiment::Trained::default(),
+            &settings,
+            &protocol,
+            &training,
+            &maps,
+            &group1,
+        )
+        .unwrap();
         for run in &r.report.runs {
             for (t, thesis, mad) in [
                 (&run.accuracy, &run.thesis_accuracy, run.accuracy_mad),
@@ -113,7 +121,17 @@ fn experiment(c: &mut Criterion) {
     let mut g = c.benchmark_group("cloning_experiment");
     g.sample_size(10);
     g.bench_function("default_protocol", |b| {
-        b.iter(|| run_cloning(&settings, &protocol, &training, &maps, &group1).unwrap())
+        b.iter(|| {
+            run_cloning(
+                &lfo::experiment::Trained::default(),
+                &settings,
+                &protocol,
+                &training,
+                &maps,
+                &group1,
+            )
+            .unwrap()
+        })
     });
     g.finish();
 }

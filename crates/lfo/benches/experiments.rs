@@ -29,6 +29,7 @@ fn recognition(c: &mut Criterion) {
                 let d = protocol.prepare().unwrap();
                 black_box(
                     run_recognition(
+                        &lfo::experiment::Trained::default(),
                         &settings,
                         &lfo::learn::LearnerSettings::default(),
                         &protocol,
@@ -56,7 +57,15 @@ fn cloning(c: &mut Criterion) {
             let m1 = protocol.test_maps(Group::One).unwrap();
             let g1 = protocol.test_traces(Group::One, &m1).unwrap();
             black_box(
-                run_cloning(&CloningSettings::default(), &protocol, &training, &m1, &g1).unwrap(),
+                run_cloning(
+                    &lfo::experiment::Trained::default(),
+                    &CloningSettings::default(),
+                    &protocol,
+                    &training,
+                    &m1,
+                    &g1,
+                )
+                .unwrap(),
             )
         })
     });

@@ -5,7 +5,7 @@
 use lfo::agents::{ActionSet, BehaviourType, Rule, Strategy, StrategyInfo, StrategyKind};
 use lfo::experiment::{
     CloningSettings, Group, LearnerColumn, Protocol, RecognitionSettings, StrategyRow, TestTrace,
-    run_cloning, run_recognition,
+    Trained, run_cloning, run_recognition,
 };
 use lfo::learn::LearnerSettings;
 use lfo::trace::{Trace, record, training_traces};
@@ -300,6 +300,7 @@ fn more_than_six_strategies_run_through_the_experiments() {
     let group2 = test_group(&p, Group::Two, &kinds);
 
     let recognition = run_recognition(
+        &Trained::default(),
         &RecognitionSettings::default(),
         &LearnerSettings::default(),
         &p,
@@ -340,7 +341,15 @@ fn more_than_six_strategies_run_through_the_experiments() {
         reading_study: false,
         ..CloningSettings::default()
     };
-    let cloning = run_cloning(&settings, &p, &training, &maps1, &group1).unwrap();
+    let cloning = run_cloning(
+        &Trained::default(),
+        &settings,
+        &p,
+        &training,
+        &maps1,
+        &group1,
+    )
+    .unwrap();
     let accuracy = cloning.report.runs[0].accuracy.as_ref().unwrap();
     let oracle = |k| accuracy.get(StrategyRow::Strategy(k), LearnerColumn::Oracle);
     for &k in &kinds {
@@ -368,6 +377,7 @@ fn recognition_refuses_a_test_strategy_it_was_not_trained_on() {
     let group1 = test_group(&p, Group::One, &kinds);
     let group2 = test_group(&p, Group::Two, &kinds);
     let err = run_recognition(
+        &Trained::default(),
         &RecognitionSettings::default(),
         &LearnerSettings::default(),
         &p,

@@ -9,7 +9,7 @@ mod segment;
 pub use cloning::{Accuracy, follow_log_probs, mc_distance, predictive_accuracy};
 pub use recognition::{
     DistanceSetting, Divisor, LogBase, OnlineRecognition, Recognition, distance,
-    for_each_posterior, online_recognition, recognize,
+    for_each_posterior, online_recognition, recognize, recognize_online,
 };
 pub use segment::{
     ADAPT_ROUNDS, BOUNDARY_TOLERANCE, Segment, SegmentSettings, Segmentation, Switch, boundary_f1,

@@ -1,6 +1,6 @@
 //! Recognition: score a trace against one automaton per candidate behaviour and name the closest.
 
-use crate::learn::SequenceModel;
+use crate::learn::{Score, SequenceModel};
 use crate::trace::Trace;
 use serde::{Deserialize, Serialize};
 
@@ -56,7 +56,11 @@ impl DistanceSetting {
 /// Equation (6): `R = -(1/m) log P(trace)`, the per-observation negative log-likelihood (with the
 /// base and divisor of `setting`). Lower is closer. A trace with nothing to divide by has distance 0.
 pub fn distance(model: &dyn SequenceModel, trace: &Trace, setting: DistanceSetting) -> f64 {
-    let score = model.score(trace);
+    distance_of(&model.score(trace), setting)
+}
+
+/// [`distance`] of a score already computed.
+fn distance_of(score: &Score, setting: DistanceSetting) -> f64 {
     let n = match setting.divisor {
         Divisor::Observations => score.observations,
         Divisor::Transitions => score.transitions,
@@ -97,6 +101,37 @@ pub fn recognize(
         .iter()
         .map(|m| (m.label().to_owned(), distance(*m, trace, setting)))
         .collect();
+    closest(distances, trace.len())
+}
+
+/// [`recognize`] and [`for_each_posterior`] of the same trace, each model scoring it once
+/// ([`SequenceModel::score_and_steps`]): the same answer and posteriors, to the bit.
+///
+/// # Panics
+/// If `models` is empty.
+pub fn recognize_online(
+    models: &[&dyn SequenceModel],
+    trace: &Trace,
+    setting: DistanceSetting,
+    visit: impl FnMut(usize, &[f64]),
+) -> Recognition {
+    assert!(
+        !models.is_empty(),
+        "recognition needs at least one candidate model"
+    );
+    let (scores, steps): (Vec<Score>, Vec<Vec<f64>>) =
+        models.iter().map(|m| m.score_and_steps(trace)).unzip();
+    posteriors(&steps, trace.len(), visit);
+    let distances = models
+        .iter()
+        .zip(&scores)
+        .map(|(m, s)| (m.label().to_owned(), distance_of(s, setting)))
+        .collect();
+    closest(distances, trace.len())
+}
+
+/// The candidate of least distance, and every one tied with it.
+fn closest(distances: Vec<(String, f64)>, observations: usize) -> Recognition {
     let best = distances.iter().map(|d| d.1).fold(f64::INFINITY, f64::min);
     let tied: Vec<String> = distances
         .iter()
@@ -107,7 +142,7 @@ pub fn recognize(
         answer: tied[0].clone(),
         distances,
         tied,
-        observations: trace.len(),
+        observations,
     }
 }
 
@@ -186,9 +221,14 @@ pub fn online_recognition(models: &[&dyn SequenceModel], trace: &Trace) -> Onlin
     }
 }
 
-/// A little below `ln(2^-1074)` = -744.44, `ln` of the least subnormal: `exp` of anything lower
-/// rounds to 0 (`exp(-745.2)` already does).
-const UNDERFLOW: f64 = -746.0;
+/// A little below `ln(2^-1022)` = -708.396, `ln` of the least normal number: `exp` of anything
+/// lower is subnormal or 0, and the posterior pass writes 0 there instead. The leader's weight is
+/// `exp(0) = 1`, so the total the weights are divided by is at least 1 and a subnormal adds
+/// nothing to it: only a posterior that would itself be below `2^-1022` reads 0. Why: the
+/// library's `exp` takes a slow path (it sets `errno`) for a subnormal result, and on a long trace
+/// each candidate falling behind passes through that range (measured: a fifth of the posterior
+/// pass went to it).
+const UNDERFLOW: f64 = -708.4;
 
 /// The posteriors of [`online_recognition`] one observation at a time, without keeping them:
 /// `visit(t, posterior)` after observation `t` (from 0). The same arithmetic, so the same numbers
@@ -197,13 +237,18 @@ const UNDERFLOW: f64 = -746.0;
 pub fn for_each_posterior(
     models: &[&dyn SequenceModel],
     trace: &Trace,
-    mut visit: impl FnMut(usize, &[f64]),
+    visit: impl FnMut(usize, &[f64]),
 ) {
     let steps: Vec<Vec<f64>> = models.iter().map(|m| m.step_log_probs(trace)).collect();
-    let mut cumulative = vec![0.0; models.len()];
-    let mut posterior = vec![0.0; models.len()];
-    for t in 0..trace.len() {
-        for (c, s) in cumulative.iter_mut().zip(&steps) {
+    posteriors(&steps, trace.len(), visit);
+}
+
+/// The posterior pass over each candidate's step log-probabilities (`steps[k][t]`, `n` steps).
+fn posteriors(steps: &[Vec<f64>], n: usize, mut visit: impl FnMut(usize, &[f64])) {
+    let mut cumulative = vec![0.0; steps.len()];
+    let mut posterior = vec![0.0; steps.len()];
+    for t in 0..n {
+        for (c, s) in cumulative.iter_mut().zip(steps) {
             *c += s[t];
         }
         let max = cumulative.iter().copied().fold(f64::NEG_INFINITY, f64::max);
@@ -226,14 +271,50 @@ mod tests {
     use super::*;
 
     #[test]
-    fn exp_is_exactly_zero_below_the_underflow_bound() {
-        // The posterior pass writes 0 below it in place of `exp`: the same number.
-        assert_eq!(UNDERFLOW.exp(), 0.0);
-        assert_eq!((UNDERFLOW - 1e6).exp(), 0.0);
-        assert!((-744.4f64).exp() > 0.0);
+    fn exp_is_subnormal_below_the_underflow_bound() {
+        // The posterior pass writes 0 below it in place of `exp`, a number that adds nothing to a
+        // total of at least 1; just above it `exp` is a normal number.
+        assert!(UNDERFLOW.exp() < f64::MIN_POSITIVE);
+        assert_eq!(1.0 + UNDERFLOW.exp(), 1.0);
+        assert!((UNDERFLOW + 0.01).exp() >= f64::MIN_POSITIVE);
+    }
+
+    /// One pass gives what the two calls give: the same distances, answer and ties, and the same
+    /// posteriors at every step.
+    #[test]
+    fn online_recognition_in_one_pass_is_recognition_and_the_posteriors() {
+        let a = Biased {
+            label: "a",
+            p_up: 0.6,
+        };
+        let b = Biased {
+            label: "b",
+            p_up: 0.3,
+        };
+        let a2 = Biased {
+            label: "a2",
+            p_up: 0.6,
+        };
+        let models: [&dyn SequenceModel; 3] = [&b, &a, &a2];
+        let mut trace = ups(50);
+        for (t, o) in trace.observations.iter_mut().enumerate() {
+            if t % 3 == 0 {
+                o.action = Action::LEFT;
+            }
+        }
+        for setting in [DistanceSetting::default(), DistanceSetting::THESIS] {
+            let mut want = Vec::new();
+            for_each_posterior(&models, &trace, |t, p| want.push((t, p.to_vec())));
+            let mut got = Vec::new();
+            let r = recognize_online(&models, &trace, setting, |t, p| got.push((t, p.to_vec())));
+            assert_eq!(r, recognize(&models, &trace, setting));
+            assert_eq!(r.tied, vec!["a".to_owned(), "a2".to_owned()]);
+            assert_eq!(got, want);
+            assert_eq!(got.len(), 50);
+        }
     }
     use crate::agents::{ActionDist, Context, MemoryModel, Policy};
-    use crate::learn::{Score, Structure};
+    use crate::learn::Structure;
     use crate::trace::Observation;
     use crate::world::{Action, Perception};
 

@@ -8,6 +8,7 @@ use super::protocol::Protocol;
 use super::recognition::{
     RecognitionResults, RecognitionSettings, run_recognition, train_recognisers,
 };
+use super::trained::Trained;
 use crate::agents::{Behaviour, MemoryModel, Roomba, RoombaMode, Rule, Schedule, StrategyKind};
 use crate::error::{Error, Result};
 use crate::eval::{
@@ -146,6 +147,7 @@ struct Switching {
 
 /// Runs the section on `protocol`'s maps and seed, with `protocol`'s strategies replaced.
 pub fn run_beyond(
+    trained: &Trained,
     settings: &BeyondSettings,
     recognition: &RecognitionSettings,
     learners: &LearnerSettings,
@@ -167,6 +169,7 @@ pub fn run_beyond(
         ..recognition.clone()
     };
     let rec = run_recognition(
+        trained,
         &rec_settings,
         learners,
         &extended,
@@ -209,6 +212,7 @@ pub fn run_beyond(
     let mut rows = Vec::new();
     for &kind in &rec_settings.kinds {
         let models = train_recognisers(
+            trained,
             kind,
             settings.memory,
             recognition.alphabet,

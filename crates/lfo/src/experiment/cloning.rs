@@ -27,12 +27,11 @@ use super::check;
 use super::matrix::{Key, LearnerColumn, LearnerMatrix, Matrix, StrategyRow, mean_abs_difference};
 use super::protocol::{Protocol, TestTrace};
 use super::thesis::{CloningThesis, ThesisFigure};
+use super::trained::Trained;
 use crate::agents::{Behaviour, MemoryModel, StrategyKind};
 use crate::error::{Error, Result};
 use crate::eval::{mc_distance, predictive_accuracy};
-use crate::learn::{
-    AnyModel, Encoding, LearnerKind, LearnerSettings, PfaPolicyParams, PfaReading, train,
-};
+use crate::learn::{AnyModel, Encoding, LearnerKind, LearnerSettings, PfaPolicyParams, PfaReading};
 use crate::seed;
 use crate::trace::{Trace, record};
 use crate::world::Map;
@@ -207,8 +206,10 @@ fn mean(xs: impl Iterator<Item = f64>) -> f64 {
 
 /// Runs the cloning experiment on the protocol's data: `training` from
 /// [`Protocol::training_set`], `group1_maps` and `group1` from [`Protocol::test_maps`] and
-/// [`Protocol::test_traces`] of Testing Group 1.
+/// [`Protocol::test_traces`] of Testing Group 1. A model `trained` holds (the recognition
+/// experiment's automata, when they are the models cloning would train) is taken from it.
 pub fn run_cloning(
+    trained: &Trained,
     settings: &CloningSettings,
     protocol: &Protocol,
     training: &[(StrategyKind, Vec<Trace>)],
@@ -221,6 +222,7 @@ pub fn run_cloning(
     let memories = settings.all_memories();
     let jobs = make_jobs(settings, &memories, &strategies);
     let ctx = JobContext {
+        trained,
         settings,
         protocol,
         training,
@@ -621,6 +623,7 @@ fn best_row<R: Key, C: Key>(t: &Matrix<R, C>) -> Option<R> {
 }
 
 struct JobContext<'a> {
+    trained: &'a Trained,
     settings: &'a CloningSettings,
     protocol: &'a Protocol,
     training: &'a [(StrategyKind, Vec<Trace>)],
@@ -678,7 +681,7 @@ impl JobContext<'_> {
                 strategy,
             ],
         ));
-        train(
+        self.trained.train(
             job.learner,
             &learner_settings,
             job.memory,
@@ -815,6 +818,7 @@ mod tests {
         RESULTS.get_or_init(|| {
             let d = data();
             run_cloning(
+                &Trained::default(),
                 &CloningSettings::default(),
                 &d.protocol,
                 &d.training,
@@ -993,7 +997,16 @@ mod tests {
                 .num_threads(n)
                 .build()
                 .unwrap()
-                .install(|| run_cloning(&settings, &d.protocol, &d.training, &d.maps, &d.group1))
+                .install(|| {
+                    run_cloning(
+                        &Trained::default(),
+                        &settings,
+                        &d.protocol,
+                        &d.training,
+                        &d.maps,
+                        &d.group1,
+                    )
+                })
                 .unwrap()
         };
         let one = serde_json::to_string(&run(1).report).unwrap();
@@ -1010,9 +1023,27 @@ mod tests {
             learners: vec![],
             ..CloningSettings::default()
         };
-        assert!(run_cloning(&empty, &d.protocol, &d.training, &d.maps, &d.group1).is_err());
+        assert!(
+            run_cloning(
+                &Trained::default(),
+                &empty,
+                &d.protocol,
+                &d.training,
+                &d.maps,
+                &d.group1
+            )
+            .is_err()
+        );
         let s = CloningSettings::default();
-        let e = run_cloning(&s, &d.protocol, &d.training, &d.maps, &d.group1[..1]).unwrap_err();
+        let e = run_cloning(
+            &Trained::default(),
+            &s,
+            &d.protocol,
+            &d.training,
+            &d.maps,
+            &d.group1[..1],
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("Group 1"), "{e}");
         let json = serde_json::to_string(&s).unwrap();
         let back: CloningSettings = serde_json::from_str(&json).unwrap();

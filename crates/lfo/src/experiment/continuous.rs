@@ -15,12 +15,13 @@
 use super::check;
 use super::matrix::{Key, LearnerColumn, Matrix};
 use super::protocol::{Group, Protocol};
-use super::recognition::{RecognitionSettings, recognition_learners, train_recognisers};
+use super::recognition::{RecognitionSettings, train_recognisers};
+use super::trained::Trained;
 use crate::agents::plane::{PlaneStrategyKind, ViewTable};
 use crate::agents::{Behaviour, MemoryModel};
 use crate::error::Result;
 use crate::eval::{follow_log_probs, mc_distance, predictive_accuracy, recognize};
-use crate::learn::{AnyModel, Encoding, LearnerKind, LearnerSettings, train};
+use crate::learn::{AnyModel, Encoding, LearnerKind, LearnerSettings};
 use crate::seed;
 use crate::trace::{PlaneSensing, Trace, record_plane};
 use crate::world::Map;
@@ -368,9 +369,11 @@ pub fn run_continuous(
         .filter(|k| k.scores_traces())
         .collect();
     let mut rec_columns = Vec::new();
-    let mut rec_models: Vec<Vec<AnyModel>> = Vec::new();
+    // Cloning takes the recognisers' models where they are the models it would train.
+    let trained = Trained::default();
     for &kind in &recognisers {
         let models = train_recognisers(
+            &trained,
             kind,
             settings.memory,
             recognition.alphabet,
@@ -386,7 +389,6 @@ pub fn run_continuous(
             let answer = recognize(&scorers, &r.trace, recognition.distance).answer;
             f64::from(u8::from(answer == r.strategy.name()))
         })));
-        rec_models.push(models);
     }
     let oracle: Vec<(usize, f64, bool)> = group2
         .par_iter()
@@ -424,47 +426,26 @@ pub fn run_continuous(
         path: Vec<Vec<Pose>>,
     }
     let radius = settings.world.radius;
-    // Recognition's models serve cloning too when they are the same models: the same settings
-    // (recognition's PFA reads another alphabet), the same traces and labels, no encoding (which
-    // recognition fixes at its default), and a seed that cannot change them.
-    let recognised = |kind: LearnerKind| -> Result<Option<&Vec<AnyModel>>> {
-        let Some(i) = recognisers.iter().position(|&k| k == kind) else {
-            return Ok(None);
-        };
-        let spec = learners.spec(kind);
-        let same = !kind.uses_encoding()
-            && recognition_learners(kind, recognition.alphabet, learners)?.spec(kind) == spec
-            && training
-                .iter()
-                .all(|(_, traces)| !spec.seed_matters(traces));
-        Ok(same.then_some(&rec_models[i]))
-    };
     let clone_cells = |kind: LearnerKind| -> Result<CloneCells> {
         let encoding = kind.uses_encoding().then(Encoding::default);
         let enc = encoding.map_or("-", Encoding::name);
-        let trained;
-        let models: &[AnyModel] = if let Some(models) = recognised(kind)? {
-            models
-        } else {
-            trained = training
-                .par_iter()
-                .map(|(k, traces)| {
-                    let s = seed::derive(
-                        protocol.seed,
-                        &["continuous", "clone", kind.name(), &m, enc, k.name()],
-                    );
-                    train(
-                        kind,
-                        &learners.with_seed(s),
-                        settings.memory,
-                        encoding.unwrap_or_default(),
-                        traces,
-                        k.name(),
-                    )
-                })
-                .collect::<Result<Vec<AnyModel>>>()?;
-            &trained
-        };
+        let models = training
+            .par_iter()
+            .map(|(k, traces)| {
+                let s = seed::derive(
+                    protocol.seed,
+                    &["continuous", "clone", kind.name(), &m, enc, k.name()],
+                );
+                trained.train(
+                    kind,
+                    &learners.with_seed(s),
+                    settings.memory,
+                    encoding.unwrap_or_default(),
+                    traces,
+                    k.name(),
+                )
+            })
+            .collect::<Result<Vec<AnyModel>>>()?;
         let cells: Vec<RunCells> = group1
             .par_iter()
             .map(|r| {

@@ -16,6 +16,7 @@ mod recognition;
 mod reproduce;
 mod sensors;
 mod thesis;
+mod trained;
 
 pub use beyond::{BeyondResults, BeyondSettings, SegmentationRow, SegmentationScores, run_beyond};
 pub use cloning::{
@@ -46,3 +47,4 @@ pub use recognition::{
 pub use reproduce::{Progress, ReproduceConfig, ReproduceResults, Silent, Timings, reproduce};
 pub use sensors::{SensorSettings, SensorStudy, run_sensor_study};
 pub use thesis::{CloningThesis, RecognitionThesis, ThesisFigure, ThesisTable};
+pub use trained::Trained;

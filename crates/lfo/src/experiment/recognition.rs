@@ -17,12 +17,12 @@ use super::matrix::{Key, LearnerColumn, Matrix, StrategyMatrix, mean_abs_differe
 use super::oracle::{OracleRecognition, oracle_recognition};
 use super::protocol::{Protocol, TestTrace};
 use super::thesis::{RecognitionThesis, ThesisFigure};
+use super::trained::Trained;
 use crate::agents::{MemoryModel, StrategyKind};
 use crate::error::{Error, Result};
-use crate::eval::{DistanceSetting, distance, for_each_posterior, recognize};
+use crate::eval::{DistanceSetting, distance, recognize_online};
 use crate::learn::{
     AnyModel, Encoding, LearnerKind, LearnerSettings, PfaParams, PfaPolicyParams, SequenceModel,
-    train,
 };
 use crate::seed;
 use crate::trace::Trace;
@@ -280,8 +280,10 @@ pub fn recognition_learners(
 }
 
 /// Trains one model of learner `kind` per strategy, with its `learners` settings (the PFA with the
-/// run's `alphabet`) and a seed derived from `master_seed`, the learner, memory and strategy.
+/// run's `alphabet`) and a seed derived from `master_seed`, the learner, memory and strategy; a
+/// model `trained` already holds is taken from it.
 pub fn train_recognisers<K: Key + Sync>(
+    trained: &Trained,
     kind: LearnerKind,
     memory: MemoryModel,
     alphabet: u8,
@@ -299,7 +301,7 @@ pub fn train_recognisers<K: Key + Sync>(
                 master_seed,
                 &["recognition", "train", kind.name(), &m, &name],
             );
-            let model = train(
+            let model = trained.train(
                 kind,
                 &learners.with_seed(s),
                 memory,
@@ -386,6 +388,7 @@ struct Scored {
 /// What every run of the experiment shares: the settings and the data.
 struct Inputs<'a> {
     settings: &'a RecognitionSettings,
+    trained: &'a Trained,
     learners: &'a LearnerSettings,
     master_seed: u64,
     training: &'a [(StrategyKind, Vec<Trace>)],
@@ -415,6 +418,7 @@ impl Inputs<'_> {
     ) -> Result<RecognitionRun> {
         let (distance_setting, alphabet) = setting.scoring(self.settings);
         let trained = train_recognisers(
+            self.trained,
             kind,
             memory,
             alphabet,
@@ -581,7 +585,6 @@ impl Inputs<'_> {
         lengths: &[usize],
     ) -> Scored {
         let truth = self.position(t.strategy);
-        let r = recognize(models, &t.trace, setting);
         // One pass over the posteriors, reading what the tables need at the steps they need it:
         // the true strategy's posterior at each curve point, the answer at each cut point, and
         // the last step at which the true strategy is not above the threshold.
@@ -592,7 +595,7 @@ impl Inputs<'_> {
         let mut by_length = vec![false; lengths.len()];
         let threshold = self.settings.online_threshold;
         let mut last_not_above: Option<usize> = None;
-        for_each_posterior(models, &t.trace, |i, p| {
+        let r = recognize_online(models, &t.trace, setting, |i, p| {
             if p[truth] <= threshold || p[truth].is_nan() {
                 last_not_above = Some(i);
             }
@@ -708,8 +711,10 @@ impl Inputs<'_> {
 /// Runs the recognition experiment on prepared data (see [`Protocol::prepare`]): every learner x
 /// memory model under the default setting, then the thesis-compatible PFA per memory model, the
 /// oracle, and each learner's summary at its best memory. Each learner is trained with its
-/// `learners` settings; the protocol gives the master seed and the trace length.
+/// `learners` settings (or taken from `trained`, which keeps the models for the rest of the run);
+/// the protocol gives the master seed and the trace length.
 pub fn run_recognition(
+    trained: &Trained,
     settings: &RecognitionSettings,
     learners: &LearnerSettings,
     protocol: &Protocol,
@@ -746,6 +751,7 @@ pub fn run_recognition(
     let strategies: Vec<StrategyKind> = training.iter().map(|(k, _)| *k).collect();
     let inputs = Inputs {
         settings,
+        trained,
         learners,
         master_seed: protocol.seed,
         training,
@@ -780,6 +786,7 @@ pub fn run_recognition(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::eval::recognize;
     use crate::learn::Learner;
     use crate::trace::Observation;
     use crate::world::{Action, Perception};
@@ -789,6 +796,92 @@ mod tests {
             observations: vec![Observation::new(Perception::from_code(x).unwrap(), y); n],
             ..Trace::default()
         }
+    }
+
+    /// A model is taken from `Trained` only when training would give it: the same learner,
+    /// memory, settings, seed (where it matters) and traces; anything else trains anew.
+    #[test]
+    fn trained_models_are_reused_only_for_the_same_request() {
+        let p = Protocol {
+            steps: 200,
+            group1: 1,
+            group2: 1,
+            ..Protocol::default()
+        };
+        let d = p.prepare().unwrap();
+        let learners = LearnerSettings::default();
+        let trained = Trained::default();
+        let n = d.training.len();
+        let recognisers =
+            |kind, memory, alphabet, seed, training: &[(StrategyKind, Vec<Trace>)]| {
+                train_recognisers(&trained, kind, memory, alphabet, &learners, seed, training)
+                    .unwrap()
+            };
+        let scores = |models: &[AnyModel]| -> Vec<f64> {
+            models
+                .iter()
+                .map(|m| {
+                    m.as_sequence_model()
+                        .unwrap()
+                        .score(&d.group2[0].trace)
+                        .log_prob
+                })
+                .collect()
+        };
+        let (pfa, m2) = (LearnerKind::Pfa, MemoryModel::MODEL2);
+        let first = recognisers(pfa, m2, 5, p.seed, &d.training);
+        assert_eq!(trained.len(), n);
+        let again = recognisers(pfa, m2, 5, p.seed, &d.training);
+        assert_eq!(trained.len(), n, "the same request trains nothing");
+        let fresh = train_recognisers(
+            &Trained::default(),
+            pfa,
+            m2,
+            5,
+            &learners,
+            p.seed,
+            &d.training,
+        )
+        .unwrap();
+        assert_eq!(scores(&again), scores(&first));
+        assert_eq!(scores(&again), scores(&fresh));
+        // Another memory, alphabet or training set: new models.
+        recognisers(pfa, MemoryModel::MODEL1, 5, p.seed, &d.training);
+        assert_eq!(trained.len(), 2 * n);
+        let coarse = recognisers(pfa, m2, 4, p.seed, &d.training);
+        assert_eq!(trained.len(), 3 * n);
+        assert_ne!(scores(&coarse), scores(&first));
+        let mut shorter = d.training.clone();
+        shorter[0].1[0].observations.pop();
+        recognisers(pfa, m2, 5, p.seed, &shorter);
+        assert_eq!(
+            trained.len(),
+            3 * n + 1,
+            "only the strategy whose traces changed"
+        );
+        // The PFA draws no random numbers: another seed gives the same models. The alphabet is
+        // the PFA's setting: the transducer's models are the same for any.
+        recognisers(pfa, m2, 5, p.seed + 1, &d.training);
+        assert_eq!(trained.len(), 3 * n + 1);
+        let five = recognisers(LearnerKind::Transducer, m2, 5, p.seed, &d.training);
+        assert_eq!(trained.len(), 4 * n + 1);
+        let four = recognisers(LearnerKind::Transducer, m2, 4, p.seed, &d.training);
+        assert_eq!(scores(&four), scores(&five));
+        assert_eq!(trained.len(), 4 * n + 1);
+        // The IOHMM's restarts draw from the seed: another seed trains anew; a classifier is
+        // never kept.
+        let iohmm = LearnerKind::Iohmm;
+        recognisers(iohmm, MemoryModel::MODEL1, 5, p.seed, &d.training[..1]);
+        recognisers(iohmm, MemoryModel::MODEL1, 5, p.seed, &d.training[..1]);
+        assert_eq!(trained.len(), 4 * n + 2);
+        recognisers(iohmm, MemoryModel::MODEL1, 5, p.seed + 1, &d.training[..1]);
+        assert_eq!(trained.len(), 4 * n + 3);
+        let dt = LearnerKind::Dt;
+        let traces = &d.training[0].1;
+        trained
+            .train(dt, &learners, m2, Encoding::default(), traces, "dt")
+            .unwrap();
+        assert_eq!(trained.len(), 4 * n + 3);
     }
 
     /// The answer on the first `n` observations, read off the online posteriors, is the answer
@@ -806,8 +899,16 @@ mod tests {
         let learners = LearnerSettings::default();
         for kind in [LearnerKind::Pfa, LearnerKind::Transducer] {
             for memory in [MemoryModel::MODEL1, MemoryModel::MODEL3] {
-                let trained =
-                    train_recognisers(kind, memory, 5, &learners, p.seed, &d.training).unwrap();
+                let trained = train_recognisers(
+                    &Trained::default(),
+                    kind,
+                    memory,
+                    5,
+                    &learners,
+                    p.seed,
+                    &d.training,
+                )
+                .unwrap();
                 let models: Vec<&dyn SequenceModel> = trained
                     .iter()
                     .map(|m| m.as_sequence_model().unwrap())
@@ -849,6 +950,7 @@ mod tests {
         let learners = LearnerSettings::default();
         let inputs = Inputs {
             settings: &settings,
+            trained: &Trained::default(),
             learners: &learners,
             master_seed: p.seed,
             training: &d.training,
@@ -859,6 +961,7 @@ mod tests {
             strategies: d.training.iter().map(|(k, _)| *k).collect(),
         };
         let trained = train_recognisers(
+            &Trained::default(),
             LearnerKind::Transducer,
             MemoryModel::MODEL2,
             5,

@@ -12,6 +12,7 @@ use super::goals::{GoalCheck, goals};
 use super::protocol::Protocol;
 use super::recognition::{RecognitionResults, RecognitionSettings, run_recognition};
 use super::sensors::{SensorSettings, SensorStudy, run_sensor_study};
+use super::trained::Trained;
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
@@ -157,7 +158,10 @@ pub fn reproduce(
 
     progress.start("recognition");
     let t = Instant::now();
+    // The beyond section reuses the recognition's models where it trains the same ones.
+    let trained = Trained::default();
     let recognition = run_recognition(
+        &trained,
         &config.recognition,
         &config.cloning.learner,
         p,
@@ -170,6 +174,7 @@ pub fn reproduce(
     progress.start("cloning");
     let t = Instant::now();
     let cloning = run_cloning(
+        &trained,
         &config.cloning,
         p,
         &data.training,
@@ -194,6 +199,7 @@ pub fn reproduce(
     progress.start("beyond");
     let t = Instant::now();
     let beyond = run_beyond(
+        &trained,
         &config.beyond,
         &config.recognition,
         &config.cloning.learner,

@@ -24,6 +24,7 @@ use super::matrix::{Key, LearnerColumn, Matrix};
 use super::oracle::oracle_recognition;
 use super::protocol::{Group, Protocol, TestTrace};
 use super::recognition::{RecognitionSettings, train_recognisers};
+use super::trained::Trained;
 use crate::agents::{Behaviour, MemoryModel, StrategyKind};
 use crate::error::{Error, Result};
 use crate::eval::{predictive_accuracy, recognize};
@@ -198,6 +199,7 @@ impl Study<'_> {
         group2: &[TestTrace],
     ) -> Result<Vec<(StrategyKind, StrategyKind)>> {
         let models = train_recognisers(
+            &Trained::default(),
             kind,
             self.settings.memory,
             self.recognition.alphabet,
@@ -562,6 +564,7 @@ mod tests {
         .unwrap();
         assert_eq!(study.recognition_size, 480);
         let rec = run_recognition(
+            &Trained::default(),
             &recognition,
             &learners,
             &p,
@@ -592,7 +595,15 @@ mod tests {
             reading_study: false,
             ..CloningSettings::default()
         };
-        let c = run_cloning(&cloning, &p, &d.training, &d.group1_maps, &d.group1).unwrap();
+        let c = run_cloning(
+            &Trained::default(),
+            &cloning,
+            &p,
+            &d.training,
+            &d.group1_maps,
+            &d.group1,
+        )
+        .unwrap();
         let table = c.report.runs[0].accuracy.as_ref().unwrap();
         for col in [
             pfa,

@@ -115,6 +115,26 @@ pub(crate) fn log_probs_of_steps(model: &impl StepFactors, trace: &Trace) -> Vec
     out
 }
 
+/// [`SequenceModel::score_and_steps`] of a [`StepFactors`] model: one pass, the score summed in the
+/// order [`score_of_steps`] sums it, so both are the same to the bit.
+pub(crate) fn score_and_log_probs_of_steps(
+    model: &impl StepFactors,
+    trace: &Trace,
+) -> (Score, Vec<f64>) {
+    let mut out = vec![0.0; trace.len()];
+    let mut log_prob = 0.0;
+    model.for_each_log_prob(trace, |t, lp| {
+        out[t] = lp;
+        log_prob += lp;
+    });
+    let score = Score {
+        log_prob,
+        observations: trace.len(),
+        transitions: trace.len(),
+    };
+    (score, out)
+}
+
 /// What a sequence model learned, for the study table: its hidden states, if it has them, and the
 /// memory shape it reads (`k=2 j=1`, or the history features it chose).
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
@@ -136,6 +156,13 @@ pub trait SequenceModel: Behaviour {
     /// `t + 1` entries is the log-likelihood of the prefix `o_0 .. o_t`, and the sum of all of them is
     /// `score(trace).log_prob`. Online recognition reads the posterior off these prefix sums.
     fn step_log_probs(&self, trace: &Trace) -> Vec<f64>;
+
+    /// [`score`](SequenceModel::score) and [`step_log_probs`](SequenceModel::step_log_probs)
+    /// together, the same numbers to the bit: recognition with its online posteriors needs both,
+    /// and a model that computes them in one pass over the trace saves the second.
+    fn score_and_steps(&self, trace: &Trace) -> (Score, Vec<f64>) {
+        (self.score(trace), self.step_log_probs(trace))
+    }
 
     /// [`step_log_probs`](SequenceModel::step_log_probs) of a model that adapts to the trace it
     /// scores, with step `s` of the trace counted `weights[s]` times (in [0, 1], one weight per

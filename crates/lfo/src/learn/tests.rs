@@ -558,6 +558,40 @@ fn step_log_probs_add_up_to_the_score() {
     }
 }
 
+/// Every learner that scores traces gives, in one call, its score and its step log-probabilities
+/// exactly as the two calls do (recognition takes both from the one call).
+#[test]
+fn score_and_steps_are_score_and_step_log_probs_to_the_bit() {
+    use crate::learn::{Encoding, LearnerKind, LearnerSettings, train};
+    let maps = crate::world::training_maps();
+    let training = crate::trace::training_traces(StrategyKind::RND_CRASH, &maps, 300, 1).unwrap();
+    let test = record(&maps[2], &mut StrategyKind::ZIGZAG.build(0), None, 400, 8).unwrap();
+    let learners = LearnerSettings::default();
+    let kinds: Vec<LearnerKind> = LearnerKind::ALL
+        .into_iter()
+        .filter(|k| k.scores_traces())
+        .collect();
+    assert!(kinds.len() >= 5, "{kinds:?}");
+    for kind in kinds {
+        for memory in [MemoryModel::MODEL1, MemoryModel::MODEL3] {
+            let model =
+                train(kind, &learners, memory, Encoding::default(), &training, "m").unwrap();
+            let m = model.as_sequence_model().unwrap();
+            let (score, steps) = m.score_and_steps(&test);
+            assert_eq!(score, m.score(&test), "{kind} {memory}");
+            let want = m.step_log_probs(&test);
+            assert_eq!(steps.len(), want.len());
+            for (t, (a, b)) in steps.iter().zip(&want).enumerate() {
+                assert_eq!(
+                    a.to_bits(),
+                    b.to_bits(),
+                    "{kind} {memory} step {t}: {a} vs {b}"
+                );
+            }
+        }
+    }
+}
+
 /// Witten-Bell as the transducer's module notes define it, for the reference below.
 fn reference_witten_bell(counts: &[u64; 5], lower: [f64; 5]) -> [f64; 5] {
     let n: u64 = counts.iter().sum();

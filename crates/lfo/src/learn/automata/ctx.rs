@@ -107,7 +107,8 @@ use crate::agents::{
 use crate::error::{Error, Result};
 use crate::learn::model_file::StoredModel;
 use crate::learn::{
-    Learner, Score, SequenceModel, StepFactors, Structure, log_probs_of_steps, score_of_steps,
+    Learner, Score, SequenceModel, StepFactors, Structure, log_probs_of_steps,
+    score_and_log_probs_of_steps, score_of_steps,
 };
 use crate::trace::Trace;
 use crate::world::{Action, MAX_ACTIONS, Perception, Schema};
@@ -818,6 +819,9 @@ const MAX_SUBSETS: usize = 1 << 13;
 const MIN_MEAN_COUNT: usize = 10;
 /// The largest `contexts x radix` table a refinement indexes directly; past it, a hash map.
 const DENSE_REFINE: u64 = 1 << 20;
+/// An empty slot of [`Refiner`]'s dense table (ids stay below the rows' count, at most `u32::MAX`
+/// steps).
+const NO_ID: u32 = u32::MAX;
 
 /// `ln Γ(x)` for `x > 0`: Lanczos' approximation (g = 7, nine coefficients), relative error
 /// below `1e-13` over the arguments used here (halves and integers up to the observations).
@@ -972,9 +976,11 @@ impl Rows {
 /// Reused buffers of the evidence search's refinements.
 #[derive(Default)]
 struct Refiner {
-    /// `(stamp, id)` per `parent context x radix + value`, for the dense refinements.
-    dense: Vec<(u32, u32)>,
-    stamp: u32,
+    /// The id per `parent context x radix + value` for the dense refinements, [`NO_ID`] where
+    /// none: 4 bytes a slot, so that more of the table stays in cache.
+    dense: Vec<u32>,
+    /// The slots a refinement filled, emptied again when it ends.
+    filled: Vec<u32>,
     sparse: FxHashMap<u64, u32>,
     counts: Vec<u32>,
 }
@@ -1007,25 +1013,31 @@ impl Refiner {
             .zip(rows.actions.iter().zip(&rows.weights));
         if table <= DENSE_REFINE {
             if self.dense.len() < table as usize {
-                self.dense.resize(table as usize, (0, 0));
+                self.dense.resize(table as usize, NO_ID);
             }
-            self.stamp = self.stamp.wrapping_add(1);
-            if self.stamp == 0 {
-                self.dense.fill((0, 0));
-                self.stamp = 1;
-            }
+            let mut full = false;
             for ((&p, &v), (&y, &w)) in steps {
-                let slot = &mut self.dense[(u64::from(p) * radix + u64::from(v)) as usize];
-                if slot.0 != self.stamp {
+                let at = (u64::from(p) * radix + u64::from(v)) as usize;
+                let slot = &mut self.dense[at];
+                if *slot == NO_ID {
                     if next as usize == limit {
-                        return None;
+                        full = true;
+                        break;
                     }
-                    *slot = (self.stamp, next);
+                    *slot = next;
+                    self.filled.push(at as u32);
                     next += 1;
                     self.counts.resize(next as usize * ny, 0);
                 }
-                ids.push(slot.1);
-                self.counts[slot.1 as usize * ny + usize::from(y)] += w;
+                ids.push(*slot);
+                self.counts[*slot as usize * ny + usize::from(y)] += w;
+            }
+            for &at in &self.filled {
+                self.dense[at as usize] = NO_ID;
+            }
+            self.filled.clear();
+            if full {
+                return None;
             }
         } else {
             self.sparse.clear();
@@ -1943,6 +1955,10 @@ impl SequenceModel for CtxModel {
 
     fn step_log_probs(&self, trace: &Trace) -> Vec<f64> {
         log_probs_of_steps(self, trace)
+    }
+
+    fn score_and_steps(&self, trace: &Trace) -> (Score, Vec<f64>) {
+        score_and_log_probs_of_steps(self, trace)
     }
 
     fn weighted_step_log_probs(&self, trace: &Trace, weights: &[f64]) -> Vec<f64> {

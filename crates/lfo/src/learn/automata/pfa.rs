@@ -1194,8 +1194,10 @@ impl Policy for Pfa {
     }
 }
 
-impl SequenceModel for Pfa {
-    fn score(&self, trace: &Trace) -> Score {
+impl Pfa {
+    /// The score of `trace`, handing each step's factor to `visit` as it goes (the factors of
+    /// [`SequenceModel::step_log_probs`]).
+    fn score_visiting(&self, trace: &Trace, mut visit: impl FnMut(usize, f64)) -> Score {
         let m = trace.len();
         let t0 = self.memory.first_complete_step();
         // The dense path adds the transitions up on their own before adding them to `log iota`,
@@ -1203,6 +1205,7 @@ impl SequenceModel for Pfa {
         let dense = self.dense.is_some();
         let (mut log_prob, mut transitions) = (0.0, 0.0);
         self.for_each_factor(&trace.observations, |t, v| {
+            visit(t, v);
             if t == t0 {
                 log_prob = v;
             } else if dense {
@@ -1220,13 +1223,23 @@ impl SequenceModel for Pfa {
             transitions: m.saturating_sub(t0 + 1),
         }
     }
+}
+
+impl SequenceModel for Pfa {
+    fn score(&self, trace: &Trace) -> Score {
+        self.score_visiting(trace, |_, _| {})
+    }
 
     /// Step `t0` carries `log iota(q_{t0})`; step `t + 1` carries `log phi(q_t, y_t, q_{t+1})`, the
     /// factor that observing `x_{t+1}` completes; steps before `t0` carry 0.
     fn step_log_probs(&self, trace: &Trace) -> Vec<f64> {
+        self.score_and_steps(trace).1
+    }
+
+    fn score_and_steps(&self, trace: &Trace) -> (Score, Vec<f64>) {
         let mut out = vec![0.0; trace.len()];
-        self.for_each_factor(&trace.observations, |t, v| out[t] = v);
-        out
+        let score = self.score_visiting(trace, |t, v| out[t] = v);
+        (score, out)
     }
 
     fn structure(&self) -> Structure {

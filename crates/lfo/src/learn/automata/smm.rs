@@ -68,7 +68,7 @@ use crate::error::{Error, Result};
 use crate::learn::model_file::StoredModel;
 use crate::learn::{
     Learner, Score, SequenceModel, StepFactors, Structure, Tabulated, log_probs_of_steps,
-    score_of_steps,
+    score_and_log_probs_of_steps, score_of_steps,
 };
 use crate::trace::{Trace, for_each_context};
 use crate::world::{Action, MAX_ACTIONS, Perception, Schema};
@@ -456,6 +456,10 @@ impl SequenceModel for Smm {
 
     fn step_log_probs(&self, trace: &Trace) -> Vec<f64> {
         log_probs_of_steps(self, trace)
+    }
+
+    fn score_and_steps(&self, trace: &Trace) -> (Score, Vec<f64>) {
+        score_and_log_probs_of_steps(self, trace)
     }
 
     fn structure(&self) -> Structure {

@@ -49,8 +49,8 @@ use super::counts::prefetch;
 use crate::agents::{ActionDist, Context, MemoryModel, Policy, uniform_dist};
 use crate::error::{Error, Result};
 use crate::learn::{
-    Learner, Score, SequenceModel, StepFactors, Structure, log_probs_of_steps, score_of_steps,
-    training_schema,
+    Learner, Score, SequenceModel, StepFactors, Structure, log_probs_of_steps,
+    score_and_log_probs_of_steps, score_of_steps, training_schema,
 };
 use crate::trace::{Trace, for_each_context};
 use crate::world::{MAX_ACTIONS, Schema};
@@ -1144,6 +1144,10 @@ impl SequenceModel for Transducer {
 
     fn step_log_probs(&self, trace: &Trace) -> Vec<f64> {
         log_probs_of_steps(self, trace)
+    }
+
+    fn score_and_steps(&self, trace: &Trace) -> (Score, Vec<f64>) {
+        score_and_log_probs_of_steps(self, trace)
     }
 
     fn structure(&self) -> Structure {

@@ -100,20 +100,24 @@ impl Knn {
 impl Classifier for Knn {
     fn classify(&self, x: &[f64], out: &mut ActionDist) {
         let k = f64::from(self.k);
-        // Walk the distinct distances upwards (one pass each, no allocation) until k rows are
-        // covered: `level` is then d_k, `closer` the weight strictly inside it.
+        // Each row's distance once (with a one-hot encoding a distance reads the whole width,
+        // and the walk below makes a pass per distinct distance).
+        let distances: Vec<f64> = (0..self.counts.len())
+            .map(|r| self.squared_distance(r, x))
+            .collect();
+        // Walk the distinct distances upwards (one pass each) until k rows are covered: `level`
+        // is then d_k, `closer` the weight strictly inside it.
         let mut closer = 0.0;
         let mut level = f64::NEG_INFINITY;
         let mut at_level = 0.0;
         loop {
             let mut next = f64::INFINITY;
             let mut weight = 0.0;
-            for r in 0..self.counts.len() {
+            for (r, &d) in distances.iter().enumerate() {
                 let w = self.weight(r);
                 if w == 0.0 {
                     continue;
                 }
-                let d = self.squared_distance(r, x);
                 if d > level {
                     if d < next {
                         next = d;
@@ -135,8 +139,7 @@ impl Classifier for Knn {
         }
         let share = ((k - closer) / at_level).min(1.0);
         *out = [0.0; crate::world::MAX_ACTIONS];
-        for r in 0..self.counts.len() {
-            let d = self.squared_distance(r, x);
+        for (r, &d) in distances.iter().enumerate() {
             let vote = if d < level {
                 1.0
             } else if d == level {
