@@ -55,6 +55,12 @@ fn hot_loops(c: &mut Criterion) {
     g.bench_function("forward_score_k8_1m", |b| {
         b.iter(|| model.log_likelihood(black_box(&long).observations.iter().map(|o| o.code(5))))
     });
+    // Each step's log-likelihood, as online recognition and segmentation read it.
+    g.bench_function("step_log_likelihoods_k8_1m", |b| {
+        b.iter(|| {
+            model.step_log_likelihoods(black_box(&long).observations.iter().map(|o| o.code(5)))
+        })
+    });
     g.finish();
 }
 

@@ -246,24 +246,17 @@ impl Iohmm {
     /// Each step's `ln P(y_t | y_<t, x_<=t)`, normalising the forward belief every step.
     pub fn step_log_likelihoods(&self, codes: impl Iterator<Item = usize>) -> Vec<f64> {
         let k = self.states;
-        let mut belief = self.initial.clone();
-        let mut next = vec![0.0; k];
-        codes
-            .map(|o| {
-                let total = self.advance(&belief, o, &mut next);
-                if total > 0.0 {
-                    for (b, &v) in belief.iter_mut().zip(&next) {
-                        *b = v / total;
-                    }
-                }
-                total.ln()
-            })
-            .collect()
+        with_width!(k, |w| forward_step_log_likelihoods(
+            w,
+            &self.initial,
+            &self.step,
+            codes
+        ))
     }
 
     /// The unnormalised next belief `next(s') = sum_s belief(s) P(y|s,x) P(s'|s,x,y)` and its sum
     /// (the probability of `y` given the belief and `x`).
-    fn advance(&self, belief: &[f64], o: usize, next: &mut [f64]) -> f64 {
+    pub(super) fn advance(&self, belief: &[f64], o: usize, next: &mut [f64]) -> f64 {
         let k = self.states;
         next.fill(0.0);
         let m = &self.step[o * k * k..(o + 1) * k * k];
@@ -309,6 +302,43 @@ impl Iohmm {
             belief.copy_from_slice(&self.initial);
         }
     }
+}
+
+/// [`Iohmm::step_log_likelihoods`] with `K` known at compile time: the arithmetic of
+/// [`Iohmm::advance`] and [`Iohmm::update_belief`] in the same order (each `next(s')` summed over
+/// `s` from 0, the total summed from the first state), so the same numbers to the bit.
+#[inline(always)]
+fn forward_step_log_likelihoods<W: Width>(
+    w: W,
+    initial: &[f64],
+    step: &[f64],
+    codes: impl Iterator<Item = usize>,
+) -> Vec<f64> {
+    let k = w.get();
+    let mut belief_buf = w.zeros();
+    let belief = belief_buf.as_mut();
+    belief[..k].copy_from_slice(&initial[..k]);
+    codes
+        .map(|o| {
+            let m = &step[o * k * k..][..k * k];
+            let mut next_buf = w.zeros();
+            let next = next_buf.as_mut();
+            for s in 0..k {
+                let b = belief[s];
+                let row = &m[s * k..][..k];
+                for t in 0..k {
+                    next[t] += b * row[t];
+                }
+            }
+            let total: f64 = next[..k].iter().sum();
+            if total > 0.0 {
+                for t in 0..k {
+                    belief[t] = next[t] / total;
+                }
+            }
+            total.ln()
+        })
+        .collect()
 }
 
 /// The scaled forward algorithm without a logarithm or a division per step: the belief is

@@ -135,6 +135,36 @@ fn long_traces_do_not_underflow() {
     assert!((ll - steps).abs() < 1e-7 * ll.abs(), "{ll} {steps}");
 }
 
+/// The per-step pass, unrolled for each compile-time width, is the general step (`advance`, then
+/// the belief normalised) to the bit, at every width and past them.
+#[test]
+fn per_step_likelihoods_are_the_general_steps_to_the_bit() {
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    for k in 1..=11 {
+        let m = random_model(k, &mut rng);
+        let codes: Vec<usize> = (0..3000).map(|_| rng.random_range(0..PAIRS)).collect();
+        let mut belief = m.initial().to_vec();
+        let mut next = vec![0.0; k];
+        let want: Vec<f64> = codes
+            .iter()
+            .map(|&o| {
+                let total = m.advance(&belief, o, &mut next);
+                if total > 0.0 {
+                    for (b, &v) in belief.iter_mut().zip(&next) {
+                        *b = v / total;
+                    }
+                }
+                total.ln()
+            })
+            .collect();
+        let got = m.step_log_likelihoods(codes.iter().copied());
+        assert_eq!(got.len(), want.len());
+        for (t, (a, b)) in got.iter().zip(&want).enumerate() {
+            assert_eq!(a.to_bits(), b.to_bits(), "K = {k}, step {t}: {a} vs {b}");
+        }
+    }
+}
+
 #[test]
 fn impossible_steps_score_minus_infinity() {
     let (initial, mut emission, transition) = uniform(1);
