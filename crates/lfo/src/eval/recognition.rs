@@ -226,8 +226,8 @@ pub fn online_recognition(models: &[&dyn SequenceModel], trace: &Trace) -> Onlin
 /// `exp(0) = 1`, so the total the weights are divided by is at least 1 and a subnormal adds
 /// nothing to it: only a posterior that would itself be below `2^-1022` reads 0. Why: the
 /// library's `exp` takes a slow path (it sets `errno`) for a subnormal result, and on a long trace
-/// each candidate falling behind passes through that range (measured: a fifth of the posterior
-/// pass went to it).
+/// each candidate falling behind passes through that range (measured: `lfo experiment
+/// recognition` 3.34 s with the old bound of -746, 3.11 s with this one).
 const UNDERFLOW: f64 = -708.4;
 
 /// The posteriors of [`online_recognition`] one observation at a time, without keeping them:
@@ -283,18 +283,7 @@ mod tests {
     /// posteriors at every step.
     #[test]
     fn online_recognition_in_one_pass_is_recognition_and_the_posteriors() {
-        let a = Biased {
-            label: "a",
-            p_up: 0.6,
-        };
-        let b = Biased {
-            label: "b",
-            p_up: 0.3,
-        };
-        let a2 = Biased {
-            label: "a2",
-            p_up: 0.6,
-        };
+        let (a, b, a2) = (biased("a", 0.6), biased("b", 0.3), biased("a2", 0.6));
         let models: [&dyn SequenceModel; 3] = [&b, &a, &a2];
         let mut trace = ups(50);
         for (t, o) in trace.observations.iter_mut().enumerate() {
@@ -364,6 +353,10 @@ mod tests {
         }
     }
 
+    fn biased(label: &'static str, p_up: f64) -> Biased {
+        Biased { label, p_up }
+    }
+
     fn ups(n: usize) -> Trace {
         let o = Observation::new(Perception::default(), Action::UP);
         Trace {
@@ -374,10 +367,7 @@ mod tests {
 
     #[test]
     fn distance_is_mean_negative_log_likelihood() {
-        let m = Biased {
-            label: "b",
-            p_up: 0.5,
-        };
+        let m = biased("b", 0.5);
         let e = DistanceSetting::default();
         let two = DistanceSetting {
             log_base: LogBase::Two,
@@ -390,18 +380,7 @@ mod tests {
 
     #[test]
     fn the_likeliest_model_wins_and_ties_are_reported() {
-        let a = Biased {
-            label: "a",
-            p_up: 0.9,
-        };
-        let b = Biased {
-            label: "b",
-            p_up: 0.2,
-        };
-        let a2 = Biased {
-            label: "a2",
-            p_up: 0.9,
-        };
+        let (a, b, a2) = (biased("a", 0.9), biased("b", 0.2), biased("a2", 0.9));
         let r = recognize(&[&b, &a], &ups(5), DistanceSetting::default());
         assert_eq!(r.answer, "a");
         assert_eq!(r.tied, vec!["a".to_owned()]);
@@ -412,14 +391,7 @@ mod tests {
 
     #[test]
     fn online_posterior_by_hand() {
-        let a = Biased {
-            label: "a",
-            p_up: 0.8,
-        };
-        let b = Biased {
-            label: "b",
-            p_up: 0.2,
-        };
+        let (a, b) = (biased("a", 0.8), biased("b", 0.2));
         let online = online_recognition(&[&a, &b], &ups(4));
         // after t ups: P(a) = 0.8^t / (0.8^t + 0.2^t) = 4^t / (4^t + 1)
         for (t, p) in online.posterior.iter().enumerate() {

@@ -23,7 +23,7 @@
 
 use super::alphabet::Alphabet;
 use super::model::Iohmm;
-use super::width::{Width, biased_exponent, inverse_power, lane_sum};
+use super::width::{Width, biased_exponent, forward_product, inverse_power, lane_sum};
 use crate::error::Result;
 use crate::trace::Trace;
 use serde::{Deserialize, Serialize};
@@ -298,19 +298,9 @@ fn episode<W: Width>(
     let mut impossible = false;
     for t in 0..m_len {
         let o = codes[t] as usize;
-        let m = &model.step[o * k * k..][..k * k];
-        let mut next_buf = w.zeros();
+        let mut next_buf =
+            forward_product(w, &forward[t * k..][..k], &model.step[o * k * k..][..k * k]);
         let next = next_buf.as_mut();
-        {
-            let a = &forward[t * k..][..k];
-            for s in 0..k {
-                let b = a[s];
-                let row = &m[s * k..][..k];
-                for u in 0..k {
-                    next[u] += b * row[u];
-                }
-            }
-        }
         let c = lane_sum(&next[..k]);
         if !(c > 0.0 && c.is_finite()) {
             // Only a model with zero probabilities (never EM's: its priors are positive) gets

@@ -2,7 +2,7 @@
 //! update a clone acts from.
 
 use super::alphabet::Alphabet;
-use super::width::{Width, biased_exponent, inverse_power, lane_sum};
+use super::width::{Width, biased_exponent, forward_product, inverse_power, lane_sum};
 use crate::agents::{ActionDist, MemoryModel};
 use crate::world::{Action, Schema};
 use std::sync::Arc;
@@ -320,16 +320,8 @@ fn forward_step_log_likelihoods<W: Width>(
     belief[..k].copy_from_slice(&initial[..k]);
     codes
         .map(|o| {
-            let m = &step[o * k * k..][..k * k];
-            let mut next_buf = w.zeros();
+            let mut next_buf = forward_product(w, belief, &step[o * k * k..][..k * k]);
             let next = next_buf.as_mut();
-            for s in 0..k {
-                let b = belief[s];
-                let row = &m[s * k..][..k];
-                for t in 0..k {
-                    next[t] += b * row[t];
-                }
-            }
             let total: f64 = next[..k].iter().sum();
             if total > 0.0 {
                 for t in 0..k {
@@ -359,16 +351,8 @@ fn forward_log_likelihood<W: Width>(
     let mut exponent: i64 = 0;
     let mut extra = 0.0;
     for o in codes {
-        let m = &step[o * k * k..][..k * k];
-        let mut next_buf = w.zeros();
+        let mut next_buf = forward_product(w, belief, &step[o * k * k..][..k * k]);
         let next = next_buf.as_mut();
-        for s in 0..k {
-            let b = belief[s];
-            let row = &m[s * k..][..k];
-            for t in 0..k {
-                next[t] += b * row[t];
-            }
-        }
         let total = lane_sum(&next[..k]);
         let e = biased_exponent(total);
         if e == 0 || e == 0x7ff {

@@ -116,3 +116,21 @@ pub(crate) fn lane_sum(v: &[f64]) -> f64 {
     }
     (lanes[0] + lanes[1]) + (lanes[2] + lanes[3])
 }
+
+/// The forward step's product `next(t) = sum_s belief(s) m(s, t)` for a `K x K` step matrix `m`,
+/// each `next(t)` summed over `s` from the first state: the one product of every forward pass
+/// (scoring, the per-step likelihoods, EM), so that they agree to the bit.
+#[inline(always)]
+pub(crate) fn forward_product<W: Width>(w: W, belief: &[f64], m: &[f64]) -> W::Buf {
+    let k = w.get();
+    let mut next_buf = w.zeros();
+    let next = next_buf.as_mut();
+    for s in 0..k {
+        let b = belief[s];
+        let row = &m[s * k..][..k];
+        for t in 0..k {
+            next[t] += b * row[t];
+        }
+    }
+    next_buf
+}
