@@ -351,17 +351,10 @@ fn episode<W: Width>(
                 acc[u] += weight * beta[u];
             }
         }
-        // `b_t = M_o b_{t+1} / c_t`, along the rows of the transpose.
-        let mt = &model.step_t[o * k * k..][..k * k];
-        let mut previous_buf = w.zeros();
+        // `b_t = M_o b_{t+1} / c_t`: the forward product along the rows of the transpose (a
+        // product's factors commute exactly, so the order of the old `column * b` is kept).
+        let mut previous_buf = forward_product(w, beta, &model.step_t[o * k * k..][..k * k]);
         let previous = previous_buf.as_mut();
-        for u in 0..k {
-            let b = beta[u];
-            let column = &mt[u * k..][..k];
-            for s in 0..k {
-                previous[s] += column[s] * b;
-            }
-        }
         let acc = &mut expected.emission[o * k..][..k];
         for s in 0..k {
             beta[s] = previous[s] * inv;
