@@ -66,22 +66,26 @@
 //! **Smoothing: Witten-Bell over the lattice of sub-shapes.** Every subset `A` of the chosen
 //! features is a sub-shape; `P_{} = WB(unigram, uniform 1/5)` and, for `A` non-empty,
 //! `P_A(y | c) = (C_A(c, y) + T_A(c) L_A(y | c)) / (C_A(c) + T_A(c))`, with `T` the number of
-//! distinct actions seen after the context and `L_A` the mean of `P_{A - {f}}` over the features
-//! `f` of `A` (each parent drops one feature); a context never seen uses `L_A` unchanged. So a
+//! distinct actions seen after the context and `L_A = sum_f w_{A,f} P_{A - {f}}` a mixture of its
+//! parents (each drops one feature `f` of `A`); a context never seen uses `L_A` unchanged. So a
 //! context unseen on a new map backs off along every axis at once, not along one fixed order, and
-//! is never much worse than its best-informed sub-context: for Crash an unseen `(y_{t-1}, x_t)`
-//! keeps both the previous move's and the perception's evidence. (A chain along the selection
-//! order, and a product of the parents instead of their mean, were measured: the product was
-//! catastrophic where one parent is confidently wrong; the chain was close to the lattice.) Every
-//! probability is positive.
+//! is never much worse than its best-weighted sub-context: for Crash an unseen `(y_{t-1}, x_t)`
+//! keeps both the previous move's and the perception's evidence. The weights `w` are learned
+//! ([`Backoff`]: held-out likelihood over the training maps' folds, bottom-up over the lattice),
+//! since which feature is harmless to drop differs per behaviour; the mean of the parents, used
+//! before, paid for the useless ones at every level (Spiral's model scored new maps at 0.43 nats
+//! per step statically, the transducer's chain at 0.08). (A chain along the selection order, and a
+//! product of the parents, were measured too: the product was catastrophic where one parent is
+//! confidently wrong; the chain helped Spiral and cost Crash and Walk.) Every probability is
+//! positive.
 //!
 //! **Scores.** `log P(y_t | c_t)` over every step (the features' padding at the trace's start is a
 //! value like any other), natural logs, no next-perception term: comparable with the transducer's.
 //! With `adaptive` (the default) the score is *prequential*: step `t`'s probability is the
 //! model's predictive given the training data and the trace's own steps before `t`. The full
 //! context's training counts and the trace's counts so far are added and smoothed by the same
-//! Witten-Bell over the same back-off, the mean of its sub-contexts' training distributions, which
-//! stays fixed. A context the trace has not met yet scores as without `adaptive`. Why: a test trace
+//! Witten-Bell over the same back-off, the weighted mixture of its sub-contexts' training
+//! distributions, which stays fixed. A context the trace has not met yet scores as without `adaptive`. Why: a test trace
 //! comes from a map never seen, and a deterministic strategy meets contexts its training never
 //! showed (it ran its few cycles on six maps). Scored statically, each recurrence of such a context
 //! costs the back-off again, and the random twin, whose training saw those contexts, wins. Scored
@@ -98,6 +102,9 @@
 //! deterministic guess that leaves the robot where it was (a blocked move) repeats forever, where a
 //! sample leaves after a few steps. So the clone is always stochastic for predictive accuracy,
 //! whose expectation it reports (1 at its deterministic contexts).
+
+mod backoff;
+pub use backoff::Backoff;
 
 use super::counts::FxHashMap;
 use crate::agents::{
@@ -1337,6 +1344,8 @@ pub struct CtxModel {
     space: Space,
     params: CtxParams,
     selection: Selection,
+    /// Each sub-shape's weights on its parents.
+    backoff: Backoff,
     /// Each shape position's shift in a key.
     shifts: Vec<u32>,
     /// The full shape's counts, ascending by feature values in shape order (the model file's rows).
@@ -1361,15 +1370,18 @@ fn lattice_key(masks: &[u64], a: usize, key: u64) -> u64 {
     (a as u64) << SUBSET_SHIFT | key & masks[a]
 }
 
-/// The mean of the parents' distributions: a mixture is never much worse than its best member,
-/// so a context unseen on a new map costs little as long as one of its sub-contexts knows the
-/// answer (a product of experts, tried first, was catastrophic whenever one parent was confidently
-/// wrong, such as `x_t` alone for Crash).
-fn combine(parents: &[ActionDist], ny: usize) -> ActionDist {
-    let w = 1.0 / parents.len() as f64;
+/// The mixture of the parents' distributions by their weights ([`Backoff`]): a mixture is never
+/// much worse than its best-weighted member, so a context unseen on a new map costs little as long
+/// as a sub-context the weights trust knows the answer (a product of experts, tried first, was
+/// catastrophic whenever one parent was confidently wrong, such as `x_t` alone for Crash).
+fn combine(parents: &[ActionDist], weights: &[f64], ny: usize) -> ActionDist {
     let mut d = [0.0; MAX_ACTIONS];
     for (y, p) in d[..ny].iter_mut().enumerate() {
-        *p = parents.iter().map(|d| d[y]).sum::<f64>() * w;
+        *p = parents
+            .iter()
+            .zip(weights)
+            .map(|(d, w)| d[y] * w)
+            .sum::<f64>();
     }
     d
 }
@@ -1409,17 +1421,28 @@ impl Learner for CtxParams {
         let cols = Columns::new(traces, &features, memory, space, self.folds, self.seed);
         let greedy = select(&cols, &features, space, self.max_features, self.min_gain);
         let selection = shortest_code(&cols, &features, space, self.max_features, greedy);
-        self.fit_selection(traces, label, selection)
+        let subset: Option<Vec<usize>> = selection
+            .shape
+            .iter()
+            .map(|f| features.iter().position(|c| c == f))
+            .collect();
+        let weights = match subset {
+            Some(subset) => backoff::learn(&cols, &subset, &features, space),
+            None => Backoff::uniform(selection.shape.len()),
+        };
+        self.fit_selection(traces, label, selection, weights)
     }
 }
 
 impl CtxParams {
-    /// The model of a given selection (its shape counted on `traces`), as `fit` ends.
+    /// The model of a given selection and back-off weights (its shape counted on `traces`), as
+    /// `fit` ends.
     pub(crate) fn fit_selection(
         &self,
         traces: &[Trace],
         label: &str,
         selection: Selection,
+        backoff: Backoff,
     ) -> Result<CtxModel> {
         let (schema, memory) = crate::learn::training_schema(traces, self.memory, "ctx", 128)?;
         let space = Space::of(&schema);
@@ -1435,7 +1458,8 @@ impl CtxParams {
         }
         let mut rows: Vec<(Vec<u32>, Row)> = counts.into_iter().collect();
         rows.sort_unstable();
-        CtxModel::build(label, memory, schema, *self, selection, rows).map_err(Error::Invalid)
+        CtxModel::build(label, memory, schema, *self, selection, backoff, rows)
+            .map_err(Error::Invalid)
     }
 }
 
@@ -1579,7 +1603,7 @@ impl CtxModel {
         );
     }
 
-    /// A full context's training counts and back-off: for a seen context the mean of its
+    /// A full context's training counts and back-off: for a seen context the mixture of its
     /// sub-contexts' distributions (as [`CtxModel::build`] smoothed it), for an unseen one its
     /// lattice walk with no counts.
     fn met(&self, key: u64, memo: &mut Memo) -> Met {
@@ -1591,18 +1615,20 @@ impl CtxModel {
     }
 
     /// What a seen context of sub-shape `a` (its key, or any full key holding it) backs off to:
-    /// the uniform for the empty sub-shape, else the mean of its parents' stored distributions
-    /// (each parent drops one feature, and is seen since the context is).
+    /// the uniform for the empty sub-shape, else the mixture of its parents' stored distributions
+    /// by the learned weights (each parent drops one feature, and is seen since the context is).
     fn back_off(&self, a: usize, key: u64) -> ActionDist {
         let ny = usize::from(self.space.actions);
         if a == 0 {
             return uniform_dist(ny);
         }
-        let parents: Vec<ActionDist> = (0..self.selection.shape.len())
-            .filter(|i| a >> i & 1 == 1)
+        let members = (0..self.selection.shape.len()).filter(|i| a >> i & 1 == 1);
+        let parents: Vec<ActionDist> = members
+            .clone()
             .map(|i| self.dists[self.index[&lattice_key(&self.masks, a & !(1 << i), key)] as usize])
             .collect();
-        combine(&parents, ny)
+        let weights: Vec<f64> = members.map(|i| self.backoff.of(a)[i]).collect();
+        combine(&parents, &weights, ny)
     }
 }
 
@@ -1614,6 +1640,7 @@ impl CtxModel {
         schema: Arc<Schema>,
         params: CtxParams,
         selection: Selection,
+        backoff: Backoff,
         rows: Vec<(Vec<u32>, Row)>,
     ) -> std::result::Result<CtxModel, String> {
         let space = Space::of(&schema);
@@ -1645,6 +1672,13 @@ impl CtxModel {
             return Err(format!(
                 "heldout must be empty or {} finite log-likelihoods <= 0",
                 shape.len() + 1
+            ));
+        }
+        if backoff.len() != shape.len() {
+            return Err(format!(
+                "backoff weights for a shape of {} features, the shape has {}",
+                backoff.len(),
+                shape.len()
             ));
         }
         let shifts = shifts(shape, space)?;
@@ -1703,6 +1737,7 @@ impl CtxModel {
             space,
             params,
             selection,
+            backoff,
             shifts,
             rows,
             masks,
@@ -1762,6 +1797,11 @@ impl CtxModel {
         &self.selection.heldout
     }
 
+    /// Each sub-shape's weights on its parents.
+    pub fn backoff(&self) -> &Backoff {
+        &self.backoff
+    }
+
     pub fn params(&self) -> CtxParams {
         self.params
     }
@@ -1792,6 +1832,7 @@ impl CtxModel {
         memo.stack.clear();
         memo.stack.push(full);
         let mut parents = Vec::with_capacity(self.selection.shape.len());
+        let mut weights = Vec::with_capacity(self.selection.shape.len());
         while let Some(&a) = memo.stack.last() {
             if memo.stamp[a] == now {
                 memo.stack.pop();
@@ -1814,10 +1855,12 @@ impl CtxModel {
             }
             if ready {
                 parents.clear();
+                weights.clear();
                 for i in (0..self.selection.shape.len()).filter(|i| a >> i & 1 == 1) {
                     parents.push(memo.dist[a & !(1 << i)]);
+                    weights.push(self.backoff.of(a)[i]);
                 }
-                memo.dist[a] = combine(&parents, usize::from(self.space.actions));
+                memo.dist[a] = combine(&parents, &weights, usize::from(self.space.actions));
                 memo.stamp[a] = now;
                 memo.stack.pop();
             }
@@ -1996,6 +2039,11 @@ pub(crate) struct CtxFileParams {
     adaptive: bool,
     shape: Vec<String>,
     heldout: Vec<f64>,
+    /// Each sub-shape's weights on its parents, sub-shape-major (`2^m` rows of `m`, see
+    /// [`Backoff`]). Absent in files written before learned weights: those read as the mean of the
+    /// parents, the back-off they were scored with.
+    #[serde(default)]
+    backoff: Vec<f64>,
 }
 
 fn adaptive_default() -> bool {
@@ -2034,6 +2082,7 @@ impl StoredModel for CtxModel {
                     .map(Feature::to_string)
                     .collect(),
                 heldout: self.selection.heldout.clone(),
+                backoff: self.backoff.values().to_vec(),
             },
             CtxFileCounts {
                 contexts: self
@@ -2067,6 +2116,11 @@ impl StoredModel for CtxModel {
             .iter()
             .map(|s| s.parse::<Feature>())
             .collect::<std::result::Result<Vec<_>, _>>()?;
+        let backoff = if p.backoff.is_empty() {
+            Backoff::uniform(shape.len())
+        } else {
+            Backoff::from_values(shape.len(), p.backoff)?
+        };
         let selection = Selection {
             shape,
             heldout: p.heldout,
@@ -2084,7 +2138,7 @@ impl StoredModel for CtxModel {
             row[..ny].copy_from_slice(&c);
             rows.push((values, row));
         }
-        CtxModel::build(label, memory, schema, params, selection, rows)
+        CtxModel::build(label, memory, schema, params, selection, backoff, rows)
     }
 
     fn as_sequence_model(&self) -> Option<&dyn SequenceModel> {

@@ -12,6 +12,8 @@ use proptest::prelude::{
     ProptestConfig, TestCaseError, prop, prop_assert, prop_assert_eq, proptest,
 };
 use proptest::strategy::Strategy as _;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
 fn trace(obs: &[(u8, Action)]) -> Trace {
     Trace {
@@ -148,7 +150,12 @@ fn witten_bell_over_the_lattice_by_hand() {
         heldout: vec![],
     };
     let m = p
-        .fit_selection(&[trace(&[(1, U), (1, U), (1, D), (2, L)])], "t", sel)
+        .fit_selection(
+            &[trace(&[(1, U), (1, U), (1, D), (2, L)])],
+            "t",
+            sel,
+            Backoff::uniform(2),
+        )
         .unwrap();
     // (y1, x0) per step: (-,1) U; (U,1) U; (U,1) D; (D,2) L.
     // {}: U 2, D 1, L 1: N = 4, T = 3 over the uniform: (c + 3/5)/7.
@@ -204,6 +211,106 @@ fn witten_bell_over_the_lattice_by_hand() {
     close(probs[1], p1);
 }
 
+/// Twenty-four short traces (one fold each) of 16 perceptions drawn at random, whose action is a
+/// function of `x_t` alone (`by_x`) or of `y_{t-1}` alone (the next of U, D, L, R, S).
+fn one_variable_traces(by_x: bool, seed: u64) -> Vec<Trace> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let actions = [U, D, L, R, S];
+    (0..24)
+        .map(|_| {
+            let mut y = 0;
+            let obs: Vec<(u8, Action)> = (0..30)
+                .map(|_| {
+                    let x = rng.random_range(0..16u8);
+                    y = if by_x {
+                        usize::from(x % 5)
+                    } else {
+                        (y + 1) % 5
+                    };
+                    (x, actions[y])
+                })
+                .collect();
+            trace(&obs)
+        })
+        .collect()
+}
+
+#[test]
+fn learned_backoff_trusts_the_parent_that_predicts_held_out_steps() {
+    // Shape (y1, x0): its contexts are too many for 29 steps per fold, so held-out steps back off.
+    // Where the action follows x_t, the parent without y1 (position 0) predicts them and the one
+    // without x_t does not; where it follows y_{t-1}, the other way round. The mean weighs both
+    // 1/2 and a model with it scores a new trace worse.
+    let memory = MemoryModel::MODEL3;
+    let space = bits4();
+    let features = candidates(memory, 3, space);
+    let at = |name: &str| features.iter().position(|c| *c == f(name)).unwrap();
+    let subset = [at("y1"), at("x0")];
+    let sel = Selection {
+        shape: vec![f("y1"), f("x0")],
+        heldout: vec![],
+    };
+    let p = CtxParams {
+        adaptive: false,
+        ..CtxParams::new(memory)
+    };
+    for (by_x, trusted) in [(true, 0), (false, 1)] {
+        let traces = one_variable_traces(by_x, 5);
+        let cols = Columns::new(&traces, &features, memory, space, 24, 0);
+        assert_eq!(cols.fold_count, 24);
+        let learned = backoff::learn(&cols, &subset, &features, space);
+        let w = learned.of(3);
+        assert!(w[trusted] > 0.7, "by_x {by_x}: {w:?}");
+        assert!((w[0] + w[1] - 1.0).abs() < 1e-12, "{w:?}");
+        // The one-parent sub-shapes back off to the root alone.
+        assert_eq!(
+            (learned.of(1), learned.of(2)),
+            (&[1.0, 0.0][..], &[0.0, 1.0][..])
+        );
+        assert_eq!(learned.of(0), &[0.0, 0.0]);
+        // Stored and read back, the weights are valid.
+        assert_eq!(
+            Backoff::from_values(2, learned.values().to_vec()).unwrap(),
+            learned
+        );
+        let tests = one_variable_traces(by_x, 6);
+        let score = |b: Backoff| {
+            let m = p.fit_selection(&traces, "t", sel.clone(), b).unwrap();
+            tests.iter().map(|t| m.score(t).log_prob).sum::<f64>()
+        };
+        let (with_learned, with_mean) = (score(learned.clone()), score(Backoff::uniform(2)));
+        assert!(
+            with_learned > with_mean + 5.0,
+            "{with_learned} vs {with_mean}"
+        );
+    }
+}
+
+#[test]
+fn backoff_weights_are_checked() {
+    assert_eq!(
+        Backoff::uniform(2).values(),
+        &[0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.5, 0.5]
+    );
+    assert_eq!(Backoff::uniform(0).values(), &[] as &[f64]);
+    for (values, want) in [
+        (vec![0.0; 7], "expected 8 weights"),
+        (vec![0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.6, 0.6], "sum to 1.2"),
+        (
+            vec![0.0, 0.0, 1.0, 0.5, 0.0, 1.0, 0.5, 0.5],
+            "does not have",
+        ),
+        (vec![0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 1.5, -0.5], "negative"),
+        (
+            vec![0.0, 0.0, 1.0, 0.0, 0.0, 1.0, f64::NAN, 0.5],
+            "not finite",
+        ),
+    ] {
+        let e = Backoff::from_values(2, values).unwrap_err();
+        assert!(e.contains(want), "{want}: {e}");
+    }
+}
+
 #[test]
 fn prequential_scoring_by_hand() {
     // The training of `witten_bell_over_the_lattice_by_hand`: (1,U) (1,U) (1,D) (2,L), shape
@@ -218,7 +325,7 @@ fn prequential_scoring_by_hand() {
             adaptive,
             ..CtxParams::new(MemoryModel::MODEL3)
         }
-        .fit_selection(&train, "t", sel.clone())
+        .fit_selection(&train, "t", sel.clone(), Backoff::uniform(2))
         .unwrap()
     };
     let (adaptive, fixed) = (fit(true), fit(false));
@@ -385,7 +492,7 @@ fn cross_validation_equals_refitting_without_each_fold() {
                 heldout: vec![],
             };
             ll += p
-                .fit_selection(&rest, "rc", sel)
+                .fit_selection(&rest, "rc", sel, Backoff::uniform(l))
                 .unwrap()
                 .score(&traces[held])
                 .log_prob;
@@ -938,6 +1045,21 @@ fn model_files_round_trip_byte_identically_and_bad_files_are_errors() {
     let AnyModel::Ctx(model) = &m else {
         panic!("not a ctx model")
     };
+    // The back-off weights are stored; a file written before them reads as the mean.
+    assert_ne!(*model.backoff(), Backoff::uniform(model.shape().len()));
+    let mut doc: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let params = doc
+        .as_object_mut()
+        .unwrap()
+        .values_mut()
+        .find_map(|v| v.as_object_mut().filter(|o| o.contains_key("heldout")))
+        .expect("the parameters hold heldout");
+    assert!(params.remove("backoff").is_some());
+    let old = serde_json::to_string(&doc).unwrap();
+    match AnyModel::from_json(&old, "old.json").unwrap() {
+        AnyModel::Ctx(c) => assert_eq!(*c.backoff(), Backoff::uniform(c.shape().len())),
+        _ => panic!("not a ctx model"),
+    }
     let first = format!("\"{}\"", model.shape()[0]);
     let shape_at = text.find("\"shape\": [").unwrap();
     let feature_at = shape_at + text[shape_at..].find(&first).unwrap();
@@ -980,6 +1102,10 @@ fn model_files_round_trip_byte_identically_and_bad_files_are_errors() {
                 &text[rows_start..]
             ),
             "ascending",
+        ),
+        (
+            text.replace("\"backoff\": [", "\"backoff\": [0.5,"),
+            "backoff",
         ),
         (text[..text.len() / 2].to_owned(), "truncated"),
     ] {
@@ -1031,7 +1157,7 @@ fn counts_and_witten_bell_by_hand_on_a_three_action_schema() {
         adaptive: false,
         ..CtxParams::new(MemoryModel::MODEL1)
     }
-    .fit_selection(std::slice::from_ref(&t), "abc", sel)
+    .fit_selection(std::slice::from_ref(&t), "abc", sel, Backoff::uniform(1))
     .unwrap();
     assert_eq!(m.rows.len(), 2);
     assert_eq!(m.rows[0].0, [0]);

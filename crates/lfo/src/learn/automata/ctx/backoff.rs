@@ -1,0 +1,283 @@
+//! How much each sub-shape leans on each of its parents when it backs off: weights learned by
+//! held-out likelihood over the lattice (deleted interpolation, Jelinek and Mercer 1980, on the
+//! lattice of sub-shapes instead of one chain).
+//!
+//! A context of sub-shape `A` backs off to `L_A = sum_f w_{A,f} P_{A - {f}}`, a mixture of its
+//! parents, each dropping one feature. Which feature is harmless to drop depends on the behaviour:
+//! for Crash dropping `y_{t-1}` is fatal and dropping `x_{t-1}` harmless, and for Spiral the current
+//! perception and heading must stay while a run length or an older perception may go. The uniform
+//! mean (every `w = 1/|A|`) pays for the bad parents at every level of the lattice, and a new map
+//! meets many contexts the training never saw: on Spiral's Testing Group 2 traces it cost 0.43 nats
+//! per step against the transducer's chain at 0.08. So the weights are fitted the way the shape is
+//! chosen, by the held-out likelihood of the training maps: each fold is predicted by the other
+//! folds' counts, bottom-up over the lattice (a sub-shape's held-out distribution needs its
+//! parents'), and each sub-shape's weights are the maximum a posteriori mixture weights of its
+//! held-out steps (expectation-maximisation, Dirichlet pseudo-count [`PRIOR`] per parent), the
+//! Witten-Bell mass of the counts fixed.
+
+use super::{Columns, Feature, Row, Space, shifts, witten_bell};
+use crate::agents::uniform_dist;
+use crate::learn::automata::counts::FxHashMap;
+use crate::world::MAX_ACTIONS;
+
+/// Each sub-shape's weights on its parents.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Backoff {
+    /// The shape's length `m`.
+    m: usize,
+    /// `weights[a * m + i]`: sub-shape `a`'s weight on its parent without shape position `i`
+    /// (zero when `i` is not in `a`); each non-empty `a`'s weights sum to 1.
+    weights: Vec<f64>,
+}
+
+/// The most steps whose held-out predictions the weights are fitted to, evenly spaced (the counts
+/// that predict them are every step's).
+const MAX_FIT_STEPS: usize = 1 << 13;
+/// Dirichlet pseudo-count per parent: a sub-shape leaves the mean only on the evidence of a few
+/// dozen held-out steps that back off to it. The held-out maps are six training maps, unlike the
+/// random maps of the tests, so the weights should not follow a handful of their steps: measured
+/// on the default reproduction, 1, 10, 30 and 300 give the same segmentation gain up to 30 (frame
+/// accuracy 0.896-0.897 against 0.876 at 300 and 0.860 with the mean), and ZigZag's Group 2
+/// recognition 87%, 89%, 90% and 92% (92% with the mean; 100 traces, so within two standard
+/// errors). Chosen on that reproduction: a tuned constant, stated as such in the docs.
+pub const PRIOR: f64 = 30.0;
+const EM_ROUNDS: usize = 200;
+const EM_TOLERANCE: f64 = 1e-7;
+/// How far a stored node's weights may sum from 1.
+const SUM_TOLERANCE: f64 = 1e-6;
+
+impl Backoff {
+    /// Every parent alike: the mean (what models before learned weights used).
+    pub fn uniform(m: usize) -> Backoff {
+        let mut weights = vec![0.0; (1 << m) * m];
+        for a in 1..1usize << m {
+            let share = 1.0 / f64::from(a.count_ones());
+            for i in members(a, m) {
+                weights[a * m + i] = share;
+            }
+        }
+        Backoff { m, weights }
+    }
+
+    /// Weights read back (a model file's), checked: `2^m` nodes of `m` each, non-negative, zero
+    /// off the node's positions, summing to 1 on every non-empty node.
+    pub fn from_values(m: usize, weights: Vec<f64>) -> std::result::Result<Backoff, String> {
+        let subsets = 1usize << m;
+        if weights.len() != subsets * m {
+            return Err(format!(
+                "backoff: expected {} weights ({subsets} sub-shapes of {m} positions), got {}",
+                subsets * m,
+                weights.len()
+            ));
+        }
+        for a in 0..subsets {
+            let node = &weights[a * m..][..m];
+            if node.iter().any(|w| !w.is_finite() || *w < 0.0) {
+                return Err(format!(
+                    "backoff: sub-shape {a} has a weight that is negative or not finite"
+                ));
+            }
+            if (0..m).any(|i| a >> i & 1 == 0 && node[i] != 0.0) {
+                return Err(format!(
+                    "backoff: sub-shape {a} weighs a parent it does not have"
+                ));
+            }
+            let sum: f64 = node.iter().sum();
+            if a > 0 && (sum - 1.0).abs() > SUM_TOLERANCE {
+                return Err(format!(
+                    "backoff: sub-shape {a}'s weights sum to {sum}, expected 1"
+                ));
+            }
+        }
+        Ok(Backoff { m, weights })
+    }
+
+    /// The shape's length.
+    pub fn len(&self) -> usize {
+        self.m
+    }
+
+    /// Whether the shape is empty (no sub-shape backs off to a parent).
+    pub fn is_empty(&self) -> bool {
+        self.m == 0
+    }
+
+    /// Sub-shape `a`'s weight on its parent without each shape position.
+    #[inline]
+    pub fn of(&self, a: usize) -> &[f64] {
+        &self.weights[a * self.m..][..self.m]
+    }
+
+    /// Every weight, sub-shape-major (a model file's `backoff`).
+    pub fn values(&self) -> &[f64] {
+        &self.weights
+    }
+}
+
+/// The shape positions in sub-shape `a`.
+fn members(a: usize, m: usize) -> impl Iterator<Item = usize> {
+    (0..m).filter(move |i| a >> i & 1 == 1)
+}
+
+/// The weights of the shape made of the candidates `subset` (in shape order), fitted on `cols`'s
+/// folds; the mean when there are fewer than two folds or two features.
+pub(super) fn learn(
+    cols: &Columns,
+    subset: &[usize],
+    features: &[Feature],
+    space: Space,
+) -> Backoff {
+    let m = subset.len();
+    let shape: Vec<Feature> = subset.iter().map(|&c| features[c]).collect();
+    let (true, Ok(shift)) = (m >= 2 && cols.fold_count >= 2, shifts(&shape, space)) else {
+        return Backoff::uniform(m);
+    };
+    let (n, ny, folds) = (cols.n, cols.ny, cols.fold_count);
+    let fitted = n.min(MAX_FIT_STEPS);
+    let steps: Vec<usize> = (0..fitted).map(|j| j * n / fitted).collect();
+    let full: Vec<u64> = (0..n)
+        .map(|t| {
+            (0..m)
+                .map(|i| u64::from(cols.column(subset[i])[t]) << shift[i])
+                .fold(0, |k, v| k | v)
+        })
+        .collect();
+    let mask = |a: usize| -> u64 {
+        members(a, m)
+            .map(|i| ((1u64 << shape[i].bits(space)) - 1) << shift[i])
+            .fold(0, |k, v| k | v)
+    };
+    let mut backoff = Backoff::uniform(m);
+    // `held[a][j * ny..]`: sub-shape `a`'s held-out distribution at fitted step `j`.
+    let mut held: Vec<Vec<f64>> = Vec::with_capacity(1 << m);
+    let uniform = uniform_dist(ny);
+    let mut lower = [0.0; MAX_ACTIONS];
+    for a in 0..1usize << m {
+        let rest = heldout_counts(cols, &full, mask(a), &steps, folds);
+        if a.count_ones() >= 2 {
+            fit_node(&mut backoff, a, &rest, &held, cols, &steps);
+        }
+        let w = backoff.of(a).to_vec();
+        let mut out = vec![0.0; fitted * ny];
+        for (j, r) in rest.iter().enumerate() {
+            if a == 0 {
+                lower = uniform;
+            } else {
+                lower[..ny].fill(0.0);
+                for i in members(a, m) {
+                    let p = &held[a & !(1 << i)][j * ny..][..ny];
+                    for (l, &q) in lower[..ny].iter_mut().zip(p) {
+                        *l += w[i] * q;
+                    }
+                }
+            }
+            witten_bell(&r[..ny], &lower[..ny], &mut out[j * ny..][..ny]);
+        }
+        held.push(out);
+    }
+    backoff
+}
+
+/// At each fitted step, the counts of its context (the full keys masked by `mask`) over the steps
+/// of the other folds.
+fn heldout_counts(
+    cols: &Columns,
+    full: &[u64],
+    mask: u64,
+    steps: &[usize],
+    folds: usize,
+) -> Vec<Row> {
+    let ny = cols.ny;
+    let mut index: FxHashMap<u64, u32> = FxHashMap::default();
+    let ids: Vec<u32> = steps
+        .iter()
+        .map(|&t| {
+            let next = index.len() as u32;
+            *index.entry(full[t] & mask).or_insert(next)
+        })
+        .collect();
+    let mut per_fold = vec![0u64; index.len() * folds * ny];
+    for (t, &key) in full.iter().enumerate() {
+        if let Some(&id) = index.get(&(key & mask)) {
+            let fold = usize::from(cols.folds[t]);
+            per_fold[(id as usize * folds + fold) * ny + usize::from(cols.actions[t])] += 1;
+        }
+    }
+    steps
+        .iter()
+        .zip(&ids)
+        .map(|(&t, &id)| {
+            let own = usize::from(cols.folds[t]);
+            let mut row = [0u64; MAX_ACTIONS];
+            for fold in (0..folds).filter(|&f| f != own) {
+                let c = &per_fold[(id as usize * folds + fold) * ny..][..ny];
+                for (r, &n) in row.iter_mut().zip(c) {
+                    *r += n;
+                }
+            }
+            row
+        })
+        .collect()
+}
+
+/// Sub-shape `a`'s weights: the MAP mixture weights of its parents' held-out probabilities of the
+/// fitted steps' actions, each step's Witten-Bell mass on its own counts held fixed.
+fn fit_node(
+    backoff: &mut Backoff,
+    a: usize,
+    rest: &[Row],
+    held: &[Vec<f64>],
+    cols: &Columns,
+    steps: &[usize],
+) {
+    let (m, ny) = (backoff.m, cols.ny);
+    let parents: Vec<usize> = members(a, m).collect();
+    // Per fitted step: the counts' own probability of the action and the back-off's mass.
+    let mut own = Vec::with_capacity(steps.len());
+    let mut mass = Vec::with_capacity(steps.len());
+    let mut q = Vec::with_capacity(steps.len() * parents.len());
+    for (j, (&t, r)) in steps.iter().zip(rest).enumerate() {
+        let y = usize::from(cols.actions[t]);
+        let total: u64 = r[..ny].iter().sum();
+        let distinct = r[..ny].iter().filter(|&&c| c > 0).count() as f64;
+        if total == 0 {
+            own.push(0.0);
+            mass.push(1.0);
+        } else {
+            let denom = total as f64 + distinct;
+            own.push(r[y] as f64 / denom);
+            mass.push(distinct / denom);
+        }
+        q.extend(parents.iter().map(|&i| held[a & !(1 << i)][j * ny + y]));
+    }
+    let k = parents.len();
+    let mut w = vec![1.0 / k as f64; k];
+    let mut acc = vec![0.0; k];
+    for _ in 0..EM_ROUNDS {
+        acc.fill(0.0);
+        for (j, (&o, &b)) in own.iter().zip(&mass).enumerate() {
+            let qj = &q[j * k..][..k];
+            let mix: f64 = w.iter().zip(qj).map(|(w, q)| w * q).sum();
+            let p = o + b * mix;
+            if p <= 0.0 || b == 0.0 {
+                continue;
+            }
+            for ((a, &w), &q) in acc.iter_mut().zip(&w).zip(qj) {
+                *a += b * w * q / p;
+            }
+        }
+        let total: f64 = acc.iter().sum::<f64>() + PRIOR * k as f64;
+        let mut change = 0.0f64;
+        for (w, &a) in w.iter_mut().zip(&acc) {
+            let next = (a + PRIOR) / total;
+            change = change.max((next - *w).abs());
+            *w = next;
+        }
+        if change < EM_TOLERANCE {
+            break;
+        }
+    }
+    for (&i, &wi) in parents.iter().zip(&w) {
+        backoff.weights[a * m + i] = wi;
+    }
+}
