@@ -132,7 +132,7 @@ pub(super) fn learn(
     let (true, Ok(shift)) = (m >= 2 && cols.fold_count >= 2, shifts(&shape, space)) else {
         return Backoff::uniform(m);
     };
-    let (n, ny, folds) = (cols.n, cols.ny, cols.fold_count);
+    let n = cols.n;
     let fitted = n.min(MAX_FIT_STEPS);
     let steps: Vec<usize> = (0..fitted).map(|j| j * n / fitted).collect();
     let full: Vec<u64> = (0..n)
@@ -148,122 +148,167 @@ pub(super) fn learn(
             .fold(0, |k, v| k | v)
     };
     let mut backoff = Backoff::uniform(m);
-    // `held[a][j * ny..]`: sub-shape `a`'s held-out distribution at fitted step `j`.
-    let mut held: Vec<Vec<f64>> = Vec::with_capacity(1 << m);
-    let uniform = uniform_dist(ny);
-    let mut lower = [0.0; MAX_ACTIONS];
+    let mut nodes: Vec<Node> = Vec::with_capacity(1 << m);
     for a in 0..1usize << m {
-        let rest = heldout_counts(cols, &full, mask(a), &steps, folds);
-        if a.count_ones() >= 2 {
-            fit_node(&mut backoff, a, &rest, &held, cols, &steps);
+        let mut node = Node::count(cols, &full, mask(a), &steps);
+        let parents: Vec<&Node> = members(a, m).map(|i| &nodes[a & !(1 << i)]).collect();
+        if parents.len() >= 2 {
+            fit_node(&mut backoff, a, &node, &parents, cols, &steps);
         }
-        let w = backoff.of(a).to_vec();
-        let mut out = vec![0.0; fitted * ny];
-        for (j, r) in rest.iter().enumerate() {
-            if a == 0 {
-                lower = uniform;
-            } else {
-                lower[..ny].fill(0.0);
-                for i in members(a, m) {
-                    let p = &held[a & !(1 << i)][j * ny..][..ny];
-                    for (l, &q) in lower[..ny].iter_mut().zip(p) {
-                        *l += w[i] * q;
-                    }
-                }
-            }
-            witten_bell(&r[..ny], &lower[..ny], &mut out[j * ny..][..ny]);
-        }
-        held.push(out);
+        node.predict(
+            cols.ny,
+            &parents,
+            backoff.of(a),
+            &members(a, m).collect::<Vec<_>>(),
+        );
+        nodes.push(node);
     }
     backoff
 }
 
-/// At each fitted step, the counts of its context (the full keys masked by `mask`) over the steps
-/// of the other folds.
-fn heldout_counts(
-    cols: &Columns,
-    full: &[u64],
-    mask: u64,
-    steps: &[usize],
-    folds: usize,
-) -> Vec<Row> {
-    let ny = cols.ny;
-    let mut index: FxHashMap<u64, u32> = FxHashMap::default();
-    let ids: Vec<u32> = steps
-        .iter()
-        .map(|&t| {
-            let next = index.len() as u32;
-            *index.entry(full[t] & mask).or_insert(next)
-        })
-        .collect();
-    let mut per_fold = vec![0u64; index.len() * folds * ny];
-    for (t, &key) in full.iter().enumerate() {
-        if let Some(&id) = index.get(&(key & mask)) {
-            let fold = usize::from(cols.folds[t]);
-            per_fold[(id as usize * folds + fold) * ny + usize::from(cols.actions[t])] += 1;
+/// One sub-shape's held-out view of the fitted steps. A fitted step's prediction depends only on
+/// its context and its fold (the other folds' counts), so steps are grouped into those pairs.
+struct Node {
+    /// Per fitted step, its (context, fold) pair.
+    pair_of_step: Vec<u32>,
+    /// Per pair: the counts of its context over the other folds' steps, and a fitted step of it.
+    rest: Vec<Row>,
+    first_step: Vec<u32>,
+    /// Per pair: the held-out distribution, `|Y|` entries.
+    held: Vec<f64>,
+}
+
+impl Node {
+    fn count(cols: &Columns, full: &[u64], mask: u64, steps: &[usize]) -> Node {
+        let (ny, folds) = (cols.ny, cols.fold_count);
+        let mut contexts: FxHashMap<u64, u32> = FxHashMap::default();
+        let mut pairs: FxHashMap<(u32, u8), u32> = FxHashMap::default();
+        let mut first_step = Vec::new();
+        let pair_of_step: Vec<u32> = steps
+            .iter()
+            .enumerate()
+            .map(|(j, &t)| {
+                let next = contexts.len() as u32;
+                let c = *contexts.entry(full[t] & mask).or_insert(next);
+                let next = pairs.len() as u32;
+                let p = *pairs.entry((c, cols.folds[t])).or_insert(next);
+                if p == next {
+                    first_step.push(j as u32);
+                }
+                p
+            })
+            .collect();
+        let mut per_fold = vec![0u64; contexts.len() * folds * ny];
+        for (t, &key) in full.iter().enumerate() {
+            if let Some(&c) = contexts.get(&(key & mask)) {
+                let at = (c as usize * folds + usize::from(cols.folds[t])) * ny;
+                per_fold[at + usize::from(cols.actions[t])] += 1;
+            }
         }
-    }
-    steps
-        .iter()
-        .zip(&ids)
-        .map(|(&t, &id)| {
-            let own = usize::from(cols.folds[t]);
-            let mut row = [0u64; MAX_ACTIONS];
-            for fold in (0..folds).filter(|&f| f != own) {
-                let c = &per_fold[(id as usize * folds + fold) * ny..][..ny];
-                for (r, &n) in row.iter_mut().zip(c) {
+        let mut rest = vec![[0u64; MAX_ACTIONS]; pairs.len()];
+        for (&(c, own), &p) in &pairs {
+            let row = &mut rest[p as usize];
+            for fold in (0..folds).filter(|&f| f != usize::from(own)) {
+                let counts = &per_fold[(c as usize * folds + fold) * ny..][..ny];
+                for (r, &n) in row.iter_mut().zip(counts) {
                     *r += n;
                 }
             }
-            row
-        })
-        .collect()
+        }
+        Node {
+            pair_of_step,
+            rest,
+            first_step,
+            held: Vec::new(),
+        }
+    }
+
+    /// The parents' pairs of pair `p` (the same steps, each in its parent's context).
+    fn parent_pair(&self, parent: &Node, p: usize) -> usize {
+        parent.pair_of_step[self.first_step[p] as usize] as usize
+    }
+
+    /// Each pair's held-out distribution: Witten-Bell over the other folds' counts, backing off
+    /// to the parents' held-out distributions mixed by `weights` (the uniform for the root).
+    fn predict(&mut self, ny: usize, parents: &[&Node], weights: &[f64], positions: &[usize]) {
+        let uniform = uniform_dist(ny);
+        let mut lower = [0.0; MAX_ACTIONS];
+        self.held = vec![0.0; self.rest.len() * ny];
+        for p in 0..self.rest.len() {
+            if parents.is_empty() {
+                lower = uniform;
+            } else {
+                lower[..ny].fill(0.0);
+                for (parent, &i) in parents.iter().zip(positions) {
+                    let q = &parent.held[self.parent_pair(parent, p) * ny..][..ny];
+                    for (l, &q) in lower[..ny].iter_mut().zip(q) {
+                        *l += weights[i] * q;
+                    }
+                }
+            }
+            witten_bell(
+                &self.rest[p][..ny],
+                &lower[..ny],
+                &mut self.held[p * ny..][..ny],
+            );
+        }
+    }
 }
 
 /// Sub-shape `a`'s weights: the MAP mixture weights of its parents' held-out probabilities of the
-/// fitted steps' actions, each step's Witten-Bell mass on its own counts held fixed.
+/// fitted steps' actions, each step's Witten-Bell mass on its own counts held fixed. Steps of the
+/// same pair and action count once, with their number.
 fn fit_node(
     backoff: &mut Backoff,
     a: usize,
-    rest: &[Row],
-    held: &[Vec<f64>],
+    node: &Node,
+    parents: &[&Node],
     cols: &Columns,
     steps: &[usize],
 ) {
-    let (m, ny) = (backoff.m, cols.ny);
-    let parents: Vec<usize> = members(a, m).collect();
-    // Per fitted step: the counts' own probability of the action and the back-off's mass.
-    let mut own = Vec::with_capacity(steps.len());
-    let mut mass = Vec::with_capacity(steps.len());
-    let mut q = Vec::with_capacity(steps.len() * parents.len());
-    for (j, (&t, r)) in steps.iter().zip(rest).enumerate() {
-        let y = usize::from(cols.actions[t]);
+    let (m, ny, k) = (backoff.m, cols.ny, parents.len());
+    let mut events: FxHashMap<(u32, u8), f64> = FxHashMap::default();
+    for (&p, &t) in node.pair_of_step.iter().zip(steps) {
+        *events.entry((p, cols.actions[t])).or_insert(0.0) += 1.0;
+    }
+    let mut events: Vec<((u32, u8), f64)> = events.into_iter().collect();
+    events.sort_unstable_by_key(|e| e.0);
+    // Per event: its number of steps, the counts' own probability of the action, the back-off's
+    // mass, and each parent's held-out probability of the action.
+    let mut number = Vec::with_capacity(events.len());
+    let mut own = Vec::with_capacity(events.len());
+    let mut mass = Vec::with_capacity(events.len());
+    let mut q = Vec::with_capacity(events.len() * k);
+    for &((p, y), count) in &events {
+        let (p, y) = (p as usize, usize::from(y));
+        let r = &node.rest[p];
         let total: u64 = r[..ny].iter().sum();
         let distinct = r[..ny].iter().filter(|&&c| c > 0).count() as f64;
-        if total == 0 {
-            own.push(0.0);
-            mass.push(1.0);
+        let (o, b) = if total == 0 {
+            (0.0, 1.0)
         } else {
             let denom = total as f64 + distinct;
-            own.push(r[y] as f64 / denom);
-            mass.push(distinct / denom);
-        }
-        q.extend(parents.iter().map(|&i| held[a & !(1 << i)][j * ny + y]));
+            (r[y] as f64 / denom, distinct / denom)
+        };
+        number.push(count);
+        own.push(o);
+        mass.push(b);
+        q.extend(
+            parents
+                .iter()
+                .map(|parent| parent.held[node.parent_pair(parent, p) * ny + y]),
+        );
     }
-    let k = parents.len();
     let mut w = vec![1.0 / k as f64; k];
     let mut acc = vec![0.0; k];
     for _ in 0..EM_ROUNDS {
         acc.fill(0.0);
-        for (j, (&o, &b)) in own.iter().zip(&mass).enumerate() {
-            let qj = &q[j * k..][..k];
+        for (((&c, &o), &b), qj) in number.iter().zip(&own).zip(&mass).zip(q.chunks_exact(k)) {
             let mix: f64 = w.iter().zip(qj).map(|(w, q)| w * q).sum();
-            let p = o + b * mix;
-            if p <= 0.0 || b == 0.0 {
-                continue;
-            }
+            // Every parent's probability is positive and `b > 0`, so the total is too.
+            let scale = c * b / (o + b * mix);
             for ((a, &w), &q) in acc.iter_mut().zip(&w).zip(qj) {
-                *a += b * w * q / p;
+                *a += scale * w * q;
             }
         }
         let total: f64 = acc.iter().sum::<f64>() + PRIOR * k as f64;
@@ -277,7 +322,7 @@ fn fit_node(
             break;
         }
     }
-    for (&i, &wi) in parents.iter().zip(&w) {
+    for (i, wi) in members(a, m).zip(w) {
         backoff.weights[a * m + i] = wi;
     }
 }
