@@ -1364,6 +1364,16 @@ pub struct CtxModel {
     deterministic: bool,
 }
 
+/// A shape holds at most `max_features` features (itself at most [`MAX_FEATURES`]).
+fn check_shape_length(len: usize, max_features: u8) -> std::result::Result<(), String> {
+    if len > usize::from(max_features) {
+        return Err(format!(
+            "a shape of {len} features exceeds max_features = {max_features}"
+        ));
+    }
+    Ok(())
+}
+
 /// The key of sub-shape `a`'s context in a full key (its masked fields, tagged with `a`).
 #[inline]
 fn lattice_key(masks: &[u64], a: usize, key: u64) -> u64 {
@@ -1659,13 +1669,7 @@ impl CtxModel {
                 return Err(format!("feature {f} appears twice in the shape"));
             }
         }
-        if shape.len() > usize::from(params.max_features) {
-            return Err(format!(
-                "a shape of {} features exceeds max_features = {}",
-                shape.len(),
-                params.max_features
-            ));
-        }
+        check_shape_length(shape.len(), params.max_features)?;
         if !(selection.heldout.is_empty() || selection.heldout.len() == shape.len() + 1)
             || selection.heldout.iter().any(|v| !v.is_finite() || *v > 0.0)
         {
@@ -2116,6 +2120,8 @@ impl StoredModel for CtxModel {
             .iter()
             .map(|s| s.parse::<Feature>())
             .collect::<std::result::Result<Vec<_>, _>>()?;
+        // Before the weights, whose number grows as `2^m`.
+        check_shape_length(shape.len(), params.max_features)?;
         let backoff = if p.backoff.is_empty() {
             Backoff::uniform(shape.len())
         } else {

@@ -15,7 +15,7 @@
 //! held-out steps (expectation-maximisation, Dirichlet pseudo-count [`PRIOR`] per parent), the
 //! Witten-Bell mass of the counts fixed.
 
-use super::{Columns, Feature, Row, Space, shifts, witten_bell};
+use super::{Columns, Feature, MAX_FEATURES, Row, Space, shifts, witten_bell};
 use crate::agents::uniform_dist;
 use crate::learn::automata::counts::FxHashMap;
 use crate::world::MAX_ACTIONS;
@@ -47,7 +47,8 @@ const EM_TOLERANCE: f64 = 1e-7;
 const SUM_TOLERANCE: f64 = 1e-6;
 
 impl Backoff {
-    /// Every parent alike: the mean (what models before learned weights used).
+    /// Every parent alike: the mean (what models before learned weights used). `m` is a shape's
+    /// length, at most [`MAX_FEATURES`].
     pub fn uniform(m: usize) -> Backoff {
         let mut weights = vec![0.0; (1 << m) * m];
         for a in 1..1usize << m {
@@ -62,6 +63,11 @@ impl Backoff {
     /// Weights read back (a model file's), checked: `2^m` nodes of `m` each, non-negative, zero
     /// off the node's positions, summing to 1 on every non-empty node.
     pub fn from_values(m: usize, weights: Vec<f64>) -> std::result::Result<Backoff, String> {
+        if m > usize::from(MAX_FEATURES) {
+            return Err(format!(
+                "backoff: a shape of {m} features, at most {MAX_FEATURES}"
+            ));
+        }
         let subsets = 1usize << m;
         if weights.len() != subsets * m {
             return Err(format!(

@@ -309,6 +309,8 @@ fn backoff_weights_are_checked() {
         let e = Backoff::from_values(2, values).unwrap_err();
         assert!(e.contains(want), "{want}: {e}");
     }
+    let e = Backoff::from_values(70, vec![]).unwrap_err();
+    assert!(e.contains("at most 8"), "{e}");
 }
 
 #[test]
@@ -1106,6 +1108,13 @@ fn model_files_round_trip_byte_identically_and_bad_files_are_errors() {
         (
             text.replace("\"backoff\": [", "\"backoff\": [0.5,"),
             "backoff",
+        ),
+        (
+            text.replace(
+                "\"shape\": [",
+                &format!("\"shape\": [{}", "\"y1\", ".repeat(70)),
+            ),
+            "exceeds max_features",
         ),
         (text[..text.len() / 2].to_owned(), "truncated"),
     ] {
