@@ -85,13 +85,13 @@
 //! model's predictive given the training data and the trace's own steps before `t`. The full
 //! context's training counts and the trace's counts so far are added and smoothed by the same
 //! Witten-Bell over the same back-off, the weighted mixture of its sub-contexts' training
-//! distributions, which stays fixed. A context the trace has not met yet scores as without `adaptive`. Why: a test trace
-//! comes from a map never seen, and a deterministic strategy meets contexts its training never
-//! showed (it ran its few cycles on six maps). Scored statically, each recurrence of such a context
-//! costs the back-off again, and the random twin, whose training saw those contexts, wins. Scored
-//! prequentially, a strategy that repeats itself in a new context pays for the context about once
-//! (Witten-Bell with one distinct action gives `(n + L) / (n + 1)` to the `n+1`-th repeat), while a
-//! model whose training saw the context many times barely moves. This is the posterior predictive
+//! distributions, which stays fixed. A context the trace has not met yet scores as without
+//! `adaptive`. Why: a test trace comes from a map never seen, and a deterministic strategy meets
+//! contexts its training never showed (it ran its few cycles on six maps). Scored statically, each
+//! recurrence of such a context costs the back-off again, and the random twin, whose training saw
+//! those contexts, wins. Scored prequentially, a strategy that repeats itself in a new context
+//! pays for the context about once (Witten-Bell with one distinct action gives `(n + L) / (n + 1)`
+//! to the `n+1`-th repeat), while a model whose training saw the context many times barely moves. This is the posterior predictive
 //! of the counts, the quantity recognition by likelihood asks for. Measured on the default
 //! reproduction (Testing Group 2, model1): mean diagonal 0.900 static, 0.978 adaptive; Crash 0.79
 //! to 0.96 (details in the docs).

@@ -4,8 +4,8 @@
 //!
 //! A context of sub-shape `A` backs off to `L_A = sum_f w_{A,f} P_{A - {f}}`, a mixture of its
 //! parents, each dropping one feature. Which feature is harmless to drop depends on the behaviour:
-//! for Crash dropping `y_{t-1}` is fatal and dropping `x_{t-1}` harmless, and for Spiral the current
-//! perception and heading must stay while a run length or an older perception may go. The uniform
+//! for Crash dropping `y_{t-1}` is fatal and dropping `x_{t-1}` harmless, and for Spiral the
+//! current perception and heading must stay while a run length or an older perception may go. The uniform
 //! mean (every `w = 1/|A|`) pays for the bad parents at every level of the lattice, and a new map
 //! meets many contexts the training never saw: on Spiral's Testing Group 2 traces it cost 0.43 nats
 //! per step against the transducer's chain at 0.08. So the weights are fitted the way the shape is
