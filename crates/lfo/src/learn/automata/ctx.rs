@@ -1374,6 +1374,19 @@ fn check_shape_length(len: usize, max_features: u8) -> std::result::Result<(), S
     Ok(())
 }
 
+/// `masks[a]`: the bits of a full key (each shape position at its shift) that sub-shape `a`, a set
+/// of shape positions, keeps.
+fn sub_shape_masks(shape: &[Feature], shifts: &[u32], space: Space) -> Vec<u64> {
+    (0..1usize << shape.len())
+        .map(|a| {
+            (0..shape.len())
+                .filter(|i| a >> i & 1 == 1)
+                .map(|i| ((1u64 << shape[i].bits(space)) - 1) << shifts[i])
+                .sum()
+        })
+        .collect()
+}
+
 /// The key of sub-shape `a`'s context in a full key (its masked fields, tagged with `a`).
 #[inline]
 fn lattice_key(masks: &[u64], a: usize, key: u64) -> u64 {
@@ -1726,14 +1739,7 @@ impl CtxModel {
         }
         let m = shape.len();
         let subsets = 1usize << m;
-        let masks: Vec<u64> = (0..subsets)
-            .map(|a| {
-                (0..m)
-                    .filter(|i| a >> i & 1 == 1)
-                    .map(|i| ((1u64 << shape[i].bits(space)) - 1) << shifts[i])
-                    .sum()
-            })
-            .collect();
+        let masks = sub_shape_masks(shape, &shifts, space);
         let mut model = CtxModel {
             label: label.to_owned(),
             memory,

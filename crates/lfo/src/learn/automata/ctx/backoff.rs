@@ -15,7 +15,7 @@
 //! held-out steps (expectation-maximisation, Dirichlet pseudo-count [`PRIOR`] per parent), the
 //! Witten-Bell mass of the counts fixed.
 
-use super::{Columns, Feature, MAX_FEATURES, Row, Space, shifts, witten_bell};
+use super::{Columns, Feature, MAX_FEATURES, Row, Space, shifts, sub_shape_masks, witten_bell};
 use crate::agents::uniform_dist;
 use crate::learn::automata::counts::FxHashMap;
 use crate::world::MAX_ACTIONS;
@@ -148,25 +148,17 @@ pub(super) fn learn(
                 .fold(0, |k, v| k | v)
         })
         .collect();
-    let mask = |a: usize| -> u64 {
-        members(a, m)
-            .map(|i| ((1u64 << shape[i].bits(space)) - 1) << shift[i])
-            .fold(0, |k, v| k | v)
-    };
+    let masks = sub_shape_masks(&shape, &shift, space);
     let mut backoff = Backoff::uniform(m);
     let mut nodes: Vec<Node> = Vec::with_capacity(1 << m);
     for a in 0..1usize << m {
-        let mut node = Node::count(cols, &full, mask(a), &steps);
+        let mut node = Node::count(cols, &full, masks[a], &steps);
         let parents: Vec<&Node> = members(a, m).map(|i| &nodes[a & !(1 << i)]).collect();
         if parents.len() >= 2 {
             fit_node(&mut backoff, a, &node, &parents, cols, &steps);
         }
-        node.predict(
-            cols.ny,
-            &parents,
-            backoff.of(a),
-            &members(a, m).collect::<Vec<_>>(),
-        );
+        let weights: Vec<f64> = members(a, m).map(|i| backoff.of(a)[i]).collect();
+        node.predict(cols.ny, &parents, &weights);
         nodes.push(node);
     }
     backoff
@@ -235,8 +227,9 @@ impl Node {
     }
 
     /// Each pair's held-out distribution: Witten-Bell over the other folds' counts, backing off
-    /// to the parents' held-out distributions mixed by `weights` (the uniform for the root).
-    fn predict(&mut self, ny: usize, parents: &[&Node], weights: &[f64], positions: &[usize]) {
+    /// to the parents' held-out distributions mixed by `weights`, one per parent (the uniform for
+    /// the root).
+    fn predict(&mut self, ny: usize, parents: &[&Node], weights: &[f64]) {
         let uniform = uniform_dist(ny);
         let mut lower = [0.0; MAX_ACTIONS];
         self.held = vec![0.0; self.rest.len() * ny];
@@ -245,10 +238,10 @@ impl Node {
                 lower = uniform;
             } else {
                 lower[..ny].fill(0.0);
-                for (parent, &i) in parents.iter().zip(positions) {
+                for (parent, &w) in parents.iter().zip(weights) {
                     let q = &parent.held[self.parent_pair(parent, p) * ny..][..ny];
                     for (l, &q) in lower[..ny].iter_mut().zip(q) {
-                        *l += weights[i] * q;
+                        *l += w * q;
                     }
                 }
             }
