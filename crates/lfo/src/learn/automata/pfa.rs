@@ -356,11 +356,6 @@ impl DenseLayout {
         Some(memory.context(&w))
     }
 
-    /// Whether every perception of `obs` is a code the layout packs (none unknown).
-    fn takes(self, obs: &[Observation]) -> bool {
-        obs.iter().all(|o| (o.perception.code() as usize) < self.nx)
-    }
-
     /// Follows a trace (of at least `t0 + 1` observations) from its first complete step `t0`:
     /// calls `f(t, cell)` at each `t > t0` with the cell `state(t-1) * row_len + y(t-1) * |X| + x(t)`
     /// of a dense table, and returns the index of the last step's state. Stops with `None` at the
@@ -958,6 +953,11 @@ impl Pfa {
         self.q
     }
 
+    /// The schema's `|Y|`, read without cloning the schema's `Arc` (an agent asks every step).
+    pub fn action_count(&self) -> usize {
+        self.schema.action_count()
+    }
+
     pub fn params(&self) -> PfaParams {
         PfaParams {
             memory: self.memory,
@@ -985,13 +985,28 @@ impl Pfa {
     /// `#(q, a)` per action (the schema's `|Y|`, zeros after) and `#q` (zeros for an unseen or
     /// incomplete context).
     pub fn action_counts(&self, ctx: Context) -> ([u64; MAX_ACTIONS], u64) {
-        match self.find(ctx) {
-            Some(r) => {
-                let row = self.state_row(r);
-                (row.actions, row.total())
+        let mut counts = [0; MAX_ACTIONS];
+        let n = self.add_action_counts(ctx, &mut counts);
+        (counts, n)
+    }
+
+    /// Adds `#(q, a)` to `counts[a]` for each action `a` below `counts.len()` and returns `#q`
+    /// ([`Pfa::action_counts`] in the caller's array: a raw clone asks every step, and the copies
+    /// of a returned array cost more than the counting).
+    #[inline]
+    pub fn add_action_counts(&self, ctx: Context, counts: &mut [u64]) -> u64 {
+        let Some(r) = self.find(ctx) else {
+            return 0;
+        };
+        let labels = self.labels;
+        let mut n = 0;
+        self.store.for_row(r, |l, c| {
+            if let Some(k) = counts.get_mut(labels.action(l)) {
+                *k += u64::from(c);
             }
-            None => ([0; MAX_ACTIONS], 0),
-        }
+            n += u64::from(c);
+        });
+        n
     }
 
     /// `#(q, a, q')` for the successor reached with `a` and next perception `x`.
@@ -1080,22 +1095,26 @@ impl Pfa {
 
     /// Calls `f(t, factor)` for the factors of Equation (2) along a trace, in order: `log iota(q_t0)`
     /// at `t = t0`, then `log phi(q_{t-1}, y_{t-1}, q_t)` at each `t > t0` (nothing for a trace
-    /// without a state).
+    /// without a state). A pass may start again: `f` then sees `t0` again and every step after it
+    /// (the dense table's walk stopped at an unknown perception, and the store, which takes it,
+    /// answers the whole trace). Restarting is cheaper than checking every perception first, a
+    /// pass over the trace as long as the walk.
     fn for_each_factor(&self, obs: &[Observation], mut f: impl FnMut(usize, f64)) {
         let m = obs.len();
         let t0 = self.memory.first_complete_step();
         if m < t0 + 1 {
             return;
         }
-        let first = first_context(self.memory, obs);
-        f(t0, self.iota(first).ln());
+        let iota = self.iota(first_context(self.memory, obs)).ln();
+        f(t0, iota);
         if let Some(DenseTable { layout, log_phi }) = &self.dense {
-            let layout = *layout;
-            // Checked first: a walk stopped at an unknown perception would leave `f` half fed.
-            if layout.takes(obs) {
-                layout.walk(self.memory, obs, |t, cell| f(t, log_phi[cell]));
+            if layout
+                .walk(self.memory, obs, |t, cell| f(t, log_phi[cell]))
+                .is_some()
+            {
                 return;
             }
+            f(t0, iota);
         }
         with_store!(&self.store, s => self.sparse_factors(s, obs, f))
     }
@@ -1207,7 +1226,8 @@ impl Pfa {
         self.for_each_factor(&trace.observations, |t, v| {
             visit(t, v);
             if t == t0 {
-                log_prob = v;
+                // The start of a pass (see `for_each_factor`: it may start again).
+                (log_prob, transitions) = (v, 0.0);
             } else if dense {
                 transitions += v;
             } else {
@@ -1429,6 +1449,28 @@ mod tests {
         let (states, _) = pfa.sorted_counts();
         let steps: u64 = states.iter().map(|(_, r)| r.total()).sum();
         assert_eq!(steps, 2 * 3);
+    }
+
+    #[test]
+    fn a_scored_unknown_perception_restarts_the_pass_and_counts_each_factor_once() {
+        let m = MemoryModel::MODEL1;
+        let train = trace(&[(1, U), (2, D), (1, U), (2, L), (1, U), (2, D)]);
+        let pfa = PfaParams::new(m)
+            .fit(std::slice::from_ref(&train), "t")
+            .unwrap();
+        assert!(pfa.dense.is_some());
+        let mut test = train.clone();
+        test.observations[3].perception = Perception::new(m.coding().unknown_perception());
+        let (score, steps) = pfa.score_and_steps(&test);
+        // The dense walk stops at step 3 and the store answers the whole trace again: the score is
+        // `log iota` plus each factor once, added as the dense path adds them.
+        let transitions: f64 = steps[1..].iter().sum();
+        assert_eq!(score.log_prob, steps[0] + transitions);
+        assert_eq!(score.log_prob, pfa.score(&test).log_prob);
+        // The steps before the unknown perception are the dense table's.
+        let prefix = trace(&[(1, U), (2, D), (1, U)]);
+        assert_eq!(steps[..3], pfa.step_log_probs(&prefix)[..]);
+        assert!(steps.iter().all(|v| v.is_finite() && *v <= 0.0));
     }
 
     #[test]

@@ -183,8 +183,9 @@ impl Policy for PfaPolicy {
     }
 
     fn distribution(&self, ctx: Context) -> ActionDist {
-        let ny = self.pfa.schema().action_count();
-        let (counts, n) = self.pfa.action_counts(ctx);
+        let ny = self.pfa.action_count();
+        let mut counts = [0u64; MAX_ACTIONS];
+        let n = self.pfa.add_action_counts(ctx, &mut counts[..ny]);
         let counts = &counts[..ny];
         match self.reading {
             PfaReading::Printed => self.pfa.distribution(ctx),

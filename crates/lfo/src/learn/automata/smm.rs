@@ -186,8 +186,9 @@ pub struct Smm {
     /// `C(s, x, y)` at `s P + pair`: the visits of the training traces.
     counts: Box<[u32]>,
     /// Per state and input, at `s X + i`: the total `n` of its counts and the number `t` of its
-    /// pairs seen, which every scored step needs ([`Smm::with_totals`] derives them).
-    totals: Box<[[u64; 2]]>,
+    /// pairs seen, which every scored step needs ([`Smm::with_totals`] derives them); as floats,
+    /// which they are used as (exact: below 2^53).
+    totals: Box<[[f64; 2]]>,
     context: Tabulated<Transducer>,
 }
 
@@ -273,9 +274,10 @@ impl StepFactors for Smm {
         let mut s = 0;
         for_each_context(self.memory, &trace.observations, |t, c, o| {
             let i = self.pairs.input_of(o.perception);
-            let p = self.prob(s, i, self.context.prob(c, o.action), o.action);
+            let pair = self.pairs.pair_at(i, o.action);
+            let p = self.prob(s, i, self.context.prob(c, o.action), pair);
             f(t, p.ln());
-            s = self.advance(s, self.pairs.pair_at(i, o.action));
+            s = self.advance(s, pair);
         });
     }
 }
@@ -319,7 +321,7 @@ impl Smm {
                 let r = self.pairs.range(i);
                 let c = &self.counts[s * np + r.start..s * np + r.end];
                 let n: u64 = c.iter().map(|&v| u64::from(v)).sum();
-                [n, c.iter().filter(|&&v| v > 0).count() as u64]
+                [n as f64, c.iter().filter(|&&v| v > 0).count() as f64]
             })
             .collect();
         self
@@ -330,15 +332,19 @@ impl Smm {
     /// never read it, where the context model answers alone.
     #[inline]
     fn seen(&self, s: u32, i: Option<usize>) -> Option<(Range<usize>, &[u32], f64, f64)> {
+        let (n, t) = self.totals_of(s, i)?;
         let i = i?;
-        let [n, t] = self.totals[s as usize * self.pairs.inputs() + i];
-        if n == 0 {
-            return None;
-        }
         let r = self.pairs.range(i);
         let base = s as usize * self.pairs.len();
         let c = &self.counts[base + r.start..base + r.end];
-        Some((r, c, n as f64, t as f64))
+        Some((r, c, n, t))
+    }
+
+    /// The `n` and `t` of [`Smm::seen`] alone.
+    #[inline(always)]
+    fn totals_of(&self, s: u32, i: Option<usize>) -> Option<(f64, f64)> {
+        let [n, t] = self.totals[s as usize * self.pairs.inputs() + i?];
+        (n > 0.0).then_some((n, t))
     }
 
     /// `P(. | s, x)` for input `i` (`None`: a perception without pairs) given the context model's
@@ -360,16 +366,18 @@ impl Smm {
     }
 
     /// The entry `y` of [`Smm::row`] without the others (scoring needs one per step), `p_ctx` the
-    /// context model's `P(y | c)`.
-    #[inline]
-    fn prob(&self, s: u32, i: Option<usize>, p_ctx: f64, y: Action) -> f64 {
-        let Some((r, c, n, t)) = self.seen(s, i) else {
+    /// context model's `P(y | c)`, `pair` the pair of `y` at input `i` ([`Pairs::pair_at`]), read
+    /// directly rather than searched for among the input's pairs. Always inlined: called out of
+    /// line, each step's division ended in a return the next step waited for (scoring 1.4x slower).
+    #[inline(always)]
+    fn prob(&self, s: u32, i: Option<usize>, p_ctx: f64, pair: u32) -> f64 {
+        let Some((n, t)) = self.totals_of(s, i) else {
             return p_ctx;
         };
-        let count = r
-            .zip(c)
-            .find(|&(p, _)| self.pairs.action(p) == y)
-            .map_or(0, |(_, &c)| c);
+        let count = match pair {
+            NO_PAIR => 0,
+            p => self.counts[s as usize * self.pairs.len() + p as usize],
+        };
         (f64::from(count) + t * p_ctx) / (n + t)
     }
 

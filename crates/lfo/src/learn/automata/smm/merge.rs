@@ -99,6 +99,49 @@ struct Tree<'a> {
     strata: Strata,
 }
 
+/// Adds one to `hist` for each step of `level` at its pair in `seq` (the break not counted). Out
+/// of line, as [`scatter`], so that the loop keeps its slices in registers.
+#[inline(never)]
+fn count<S: Symbol>(seq: &[S], level: &[u32], hist: &mut [u32]) {
+    for &t in level {
+        let p = seq[t as usize];
+        if p != S::SEP {
+            hist[p.index()] += 1;
+        }
+    }
+}
+
+/// [`count`], noting in `seen` each pair the first time it is counted.
+#[inline(never)]
+fn count_noting<S: Symbol>(seq: &[S], level: &[u32], hist: &mut [u32], seen: &mut Vec<u32>) {
+    for &t in level {
+        let p = seq[t as usize];
+        if p != S::SEP {
+            let c = &mut hist[p.index()];
+            if *c == 0 {
+                seen.push(p.index() as u32);
+            }
+            *c += 1;
+        }
+    }
+}
+
+/// Writes each step of `level` whose pair has a bucket (`fill[p]`, its cursor) into `next`, in
+/// order.
+#[inline(never)]
+fn scatter<S: Symbol>(seq: &[S], level: &[u32], fill: &mut [u32], next: &mut [u32]) {
+    for &t in level {
+        let p = seq[t as usize];
+        if p != S::SEP {
+            let f = &mut fill[p.index()];
+            if *f != u32::MAX {
+                next[*f as usize] = t;
+                *f += 1;
+            }
+        }
+    }
+}
+
 /// The learned structure: per state, the pairs that lead somewhere and where. State 0 is the
 /// stationary start.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -156,17 +199,15 @@ impl<'a> Tree<'a> {
             next_nodes.clear();
             for &(node, lo, hi) in &nodes {
                 seen.clear();
-                for &t in &level[lo..hi] {
-                    let p = seq[t as usize + d];
-                    if p != S::SEP {
-                        let p = p.index();
-                        if hist[p] == 0 {
-                            seen.push(p as u32);
-                        }
-                        hist[p] += 1;
-                    }
+                if hi - lo >= hist.len() {
+                    // A node of more steps than pairs: count without noting first sightings (a
+                    // branch on every step's count) and scan the histogram once.
+                    count(&seq[d..], &level[lo..hi], &mut hist);
+                    seen.extend((0..hist.len() as u32).filter(|&p| hist[p as usize] > 0));
+                } else {
+                    count_noting(&seq[d..], &level[lo..hi], &mut hist, &mut seen);
+                    seen.sort_unstable();
                 }
-                seen.sort_unstable();
                 let mut entries = Vec::with_capacity(seen.len());
                 let mut cursor = next.len();
                 for &p in &seen {
@@ -188,13 +229,7 @@ impl<'a> Tree<'a> {
                     });
                 }
                 next.resize(cursor, 0);
-                for &t in &level[lo..hi] {
-                    let p = seq[t as usize + d];
-                    if p != S::SEP && fill[p.index()] != u32::MAX {
-                        next[fill[p.index()] as usize] = t;
-                        fill[p.index()] += 1;
-                    }
-                }
+                scatter(&seq[d..], &level[lo..hi], &mut fill, &mut next);
                 for &p in &seen {
                     hist[p as usize] = 0;
                     fill[p as usize] = u32::MAX;
@@ -692,6 +727,30 @@ mod tests {
 
     fn close(a: f64, b: f64, tol: f64) {
         assert!((a - b).abs() < tol, "{a} != {b}");
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn both_counts_give_the_same_histogram_and_pairs(
+            seq in proptest::collection::vec(0u8..12, 1..200),
+            picks in proptest::collection::vec(0usize..200, 0..100),
+        ) {
+            // Pair 11 plays the break.
+            let seq: Vec<u8> = seq.iter().map(|&p| if p == 11 { u8::SEP } else { p }).collect();
+            let mut level: Vec<u32> = picks.iter().map(|&t| (t % seq.len()) as u32).collect();
+            level.sort_unstable();
+            let (mut a, mut b) = (vec![0u32; 11], vec![0u32; 11]);
+            count(&seq, &level, &mut a);
+            let mut seen = Vec::new();
+            count_noting(&seq, &level, &mut b, &mut seen);
+            seen.sort_unstable();
+            proptest::prop_assert_eq!(&a, &b);
+            let nonzero: Vec<u32> = (0..11).filter(|&p| a[p as usize] > 0).collect();
+            proptest::prop_assert_eq!(seen, nonzero);
+            let total: u32 = a.iter().sum();
+            let expected = level.iter().filter(|&&t| seq[t as usize] != u8::SEP).count();
+            proptest::prop_assert_eq!(total as usize, expected);
+        }
     }
 
     #[test]

@@ -351,7 +351,10 @@ proptest! {
                 let i = m.pairs.input_of(x(q));
                 let row = m.row(s, i, &dist);
                 for y in Action::GRID {
-                    prop_assert_eq!(m.prob(s, i, dist[y.index()], y), row[y.index()]);
+                    prop_assert_eq!(
+                        m.prob(s, i, dist[y.index()], m.pairs.pair_at(i, y)),
+                        row[y.index()]
+                    );
                 }
             }
         }
