@@ -332,8 +332,8 @@ impl Smm {
     /// never read it, where the context model answers alone.
     #[inline]
     fn seen(&self, s: u32, i: Option<usize>) -> Option<(Range<usize>, &[u32], f64, f64)> {
-        let (n, t) = self.totals_of(s, i)?;
         let i = i?;
+        let (n, t) = self.totals_of(s, i)?;
         let r = self.pairs.range(i);
         let base = s as usize * self.pairs.len();
         let c = &self.counts[base + r.start..base + r.end];
@@ -342,8 +342,8 @@ impl Smm {
 
     /// The `n` and `t` of [`Smm::seen`] alone.
     #[inline(always)]
-    fn totals_of(&self, s: u32, i: Option<usize>) -> Option<(f64, f64)> {
-        let [n, t] = self.totals[s as usize * self.pairs.inputs() + i?];
+    fn totals_of(&self, s: u32, i: usize) -> Option<(f64, f64)> {
+        let [n, t] = self.totals[s as usize * self.pairs.inputs() + i];
         (n > 0.0).then_some((n, t))
     }
 
@@ -371,7 +371,7 @@ impl Smm {
     /// line, each step's division ended in a return the next step waited for (scoring 1.4x slower).
     #[inline(always)]
     fn prob(&self, s: u32, i: Option<usize>, p_ctx: f64, pair: u32) -> f64 {
-        let Some((n, t)) = self.totals_of(s, i) else {
+        let Some((n, t)) = i.and_then(|i| self.totals_of(s, i)) else {
             return p_ctx;
         };
         let count = match pair {
