@@ -8,7 +8,7 @@ mod segment;
 
 pub use cloning::{Accuracy, follow_log_probs, mc_distance, predictive_accuracy};
 pub use recognition::{
-    DistanceSetting, Divisor, LogBase, OnlineRecognition, Recognition, distance,
+    DistanceSetting, Divisor, LogBase, OnlineReading, OnlineRecognition, Recognition, distance,
     for_each_posterior, online_recognition, recognize, recognize_online,
 };
 pub use segment::{

@@ -104,8 +104,11 @@ pub fn recognize(
     closest(distances, trace.len())
 }
 
-/// [`recognize`] and [`for_each_posterior`] of the same trace, each model scoring it once
-/// ([`SequenceModel::score_and_steps`]): the same answer and posteriors, to the bit.
+/// [`recognize`] and what an experiment reads of the trace's posteriors ([`OnlineReading`]), each
+/// model scoring the trace once ([`SequenceModel::score_and_steps`]): the same answer as
+/// [`recognize`], `visit(t, posterior)` at the reading's steps with the posteriors of
+/// [`for_each_posterior`] to the bit, and the followed candidate's
+/// [`settles_after`](OnlineRecognition::settles_after).
 ///
 /// # Panics
 /// If `models` is empty.
@@ -113,21 +116,34 @@ pub fn recognize_online(
     models: &[&dyn SequenceModel],
     trace: &Trace,
     setting: DistanceSetting,
+    reading: &OnlineReading,
     visit: impl FnMut(usize, &[f64]),
-) -> Recognition {
+) -> (Recognition, Option<usize>) {
     assert!(
         !models.is_empty(),
         "recognition needs at least one candidate model"
     );
     let (scores, steps): (Vec<Score>, Vec<Vec<f64>>) =
         models.iter().map(|m| m.score_and_steps(trace)).unzip();
-    posteriors(&steps, trace.len(), visit);
+    let settles = read_posteriors(&steps, trace.len(), reading, visit);
     let distances = models
         .iter()
         .zip(&scores)
         .map(|(m, s)| (m.label().to_owned(), distance_of(s, setting)))
         .collect();
-    closest(distances, trace.len())
+    (closest(distances, trace.len()), settles)
+}
+
+/// What [`recognize_online`] reads of a trace's posteriors: the whole posterior at a few steps,
+/// and when one candidate's posterior settles above a threshold.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OnlineReading {
+    /// The steps (from 0, ascending) after which the whole posterior is visited.
+    pub at: Vec<usize>,
+    /// The candidate whose posterior is followed.
+    pub candidate: usize,
+    /// The posterior it must keep to count as settled, in (0, 1).
+    pub threshold: f64,
 }
 
 /// The candidate of least distance, and every one tied with it.
@@ -251,18 +267,98 @@ fn posteriors(steps: &[Vec<f64>], n: usize, mut visit: impl FnMut(usize, &[f64])
         for (c, s) in cumulative.iter_mut().zip(steps) {
             *c += s[t];
         }
-        let max = cumulative.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        for (w, c) in posterior.iter_mut().zip(&cumulative) {
-            // Below `ln` of the least subnormal `exp` is exactly 0: on a long trace most candidates
-            // fall that far behind within a few hundred observations, and `exp` is most of the pass.
-            let gap = c - max;
-            *w = if gap < UNDERFLOW { 0.0 } else { gap.exp() };
-        }
-        let total: f64 = posterior.iter().sum();
-        for w in posterior.iter_mut() {
-            *w /= total;
-        }
+        posterior_of(&cumulative, &mut posterior);
         visit(t, &posterior);
+    }
+}
+
+/// The posterior of candidates whose log-likelihoods so far are `cumulative` (uniform prior).
+fn posterior_of(cumulative: &[f64], posterior: &mut [f64]) {
+    let max = cumulative.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    for (w, c) in posterior.iter_mut().zip(cumulative) {
+        // Below `ln` of the least subnormal `exp` is exactly 0: on a long trace most candidates
+        // fall that far behind within a few hundred observations, and `exp` is most of the pass.
+        let gap = c - max;
+        *w = if gap < UNDERFLOW { 0.0 } else { gap.exp() };
+    }
+    let total: f64 = posterior.iter().sum();
+    for w in posterior.iter_mut() {
+        *w /= total;
+    }
+}
+
+/// A posterior that is not above the threshold (a NaN one is not).
+fn not_above(p: f64, threshold: f64) -> bool {
+    p <= threshold || p.is_nan()
+}
+
+/// Nats of slack in [`read_posteriors`]' bounds, far above the rounding of the posterior's few
+/// operations, so that a step the bounds decide is one the posterior decides the same way.
+const BOUND_SLACK: f64 = 0.5;
+
+/// The pass of [`posteriors`] for an [`OnlineReading`]: the whole posterior at the reading's steps
+/// only, and the followed candidate's settling point. Between the readings the posterior is not
+/// needed, only whether the candidate's is above the threshold, and that is mostly decided by its
+/// lead `l` over the best other candidate: with `K` candidates its posterior is at least
+/// `1 / (1 + (K - 1) e^-l)` and at most `1 / (1 + e^-l)`, so it is above the threshold `h` when
+/// `l > ln(h / (1 - h)) + ln(K - 1)` and not above it when `l < ln(h / (1 - h))`. Only in between
+/// (or when a score is not finite) is the posterior computed, by [`posterior_of`] as everywhere
+/// else, so the answer is the full pass's. Why: the `exp` of every candidate at every step cost
+/// about a tenth of the default reproduction's recognition phase (5.6 s to 5.0 s on one thread).
+fn read_posteriors(
+    steps: &[Vec<f64>],
+    n: usize,
+    reading: &OnlineReading,
+    mut visit: impl FnMut(usize, &[f64]),
+) -> Option<usize> {
+    let k = reading.candidate;
+    let h = reading.threshold;
+    let odds = (h / (1.0 - h)).ln();
+    let surely_not_above = odds - BOUND_SLACK;
+    let surely_above = odds + (steps.len().saturating_sub(1).max(1) as f64).ln() + BOUND_SLACK;
+    let mut cumulative = vec![0.0; steps.len()];
+    let mut posterior = vec![0.0; steps.len()];
+    let mut at = reading.at.iter().copied().peekable();
+    let mut last_not_above = None;
+    for t in 0..n {
+        let mut other = f64::NEG_INFINITY;
+        let mut nan = false;
+        for (j, (c, s)) in cumulative.iter_mut().zip(steps).enumerate() {
+            *c += s[t];
+            nan |= c.is_nan();
+            if j != k {
+                other = other.max(*c);
+            }
+        }
+        let read = at.peek() == Some(&t);
+        let lead = cumulative[k] - other;
+        let not_above = if read || nan || !lead.is_finite() {
+            posterior_of(&cumulative, &mut posterior);
+            if read {
+                visit(t, &posterior);
+                while at.peek() == Some(&t) {
+                    at.next();
+                }
+            }
+            not_above(posterior[k], h)
+        } else if lead > surely_above {
+            false
+        } else if lead < surely_not_above {
+            true
+        } else {
+            posterior_of(&cumulative, &mut posterior);
+            not_above(posterior[k], h)
+        };
+        if not_above {
+            last_not_above = Some(t);
+        }
+    }
+    // As `OnlineRecognition::settles_after`: the observations after which the posterior stays
+    // above the threshold to the end; none when it is not above it at the end.
+    match last_not_above {
+        _ if n == 0 => None,
+        Some(b) if b + 1 == n => None,
+        b => Some(b.map_or(1, |b| b + 2)),
     }
 }
 
@@ -279,8 +375,8 @@ mod tests {
         assert!((UNDERFLOW + 0.01).exp() >= f64::MIN_POSITIVE);
     }
 
-    /// One pass gives what the two calls give: the same distances, answer and ties, and the same
-    /// posteriors at every step.
+    /// One pass gives what the two calls give: the same distances, answer and ties, the same
+    /// posteriors at the steps read, and the followed candidate's settling point.
     #[test]
     fn online_recognition_in_one_pass_is_recognition_and_the_posteriors() {
         let (a, b, a2) = (biased("a", 0.6), biased("b", 0.3), biased("a2", 0.6));
@@ -291,16 +387,105 @@ mod tests {
                 o.action = Action::LEFT;
             }
         }
+        let online = online_recognition(&models, &trace);
+        let at = vec![0, 7, 8, 49];
         for setting in [DistanceSetting::default(), DistanceSetting::THESIS] {
-            let mut want = Vec::new();
-            for_each_posterior(&models, &trace, |t, p| want.push((t, p.to_vec())));
-            let mut got = Vec::new();
-            let r = recognize_online(&models, &trace, setting, |t, p| got.push((t, p.to_vec())));
-            assert_eq!(r, recognize(&models, &trace, setting));
-            assert_eq!(r.tied, vec!["a".to_owned(), "a2".to_owned()]);
-            assert_eq!(got, want);
-            assert_eq!(got.len(), 50);
+            for (candidate, threshold) in [(1, 0.4), (0, 0.2), (2, 0.2), (0, 0.9)] {
+                let reading = OnlineReading {
+                    at: at.clone(),
+                    candidate,
+                    threshold,
+                };
+                let mut got = Vec::new();
+                let (r, settles) = recognize_online(&models, &trace, setting, &reading, |t, p| {
+                    got.push((t, p.to_vec()))
+                });
+                assert_eq!(r, recognize(&models, &trace, setting));
+                assert_eq!(r.tied, vec!["a".to_owned(), "a2".to_owned()]);
+                let want: Vec<(usize, Vec<f64>)> = at
+                    .iter()
+                    .map(|&t| (t, online.posterior[t].clone()))
+                    .collect();
+                assert_eq!(got, want);
+                assert_eq!(settles, online.settles_after(candidate, threshold));
+            }
         }
+        // `a` and `a2` share the lead and settle just below 1/2; `b` falls away.
+        let reading = |candidate, threshold| OnlineReading {
+            at: Vec::new(),
+            candidate,
+            threshold,
+        };
+        let settles = |c, h| {
+            recognize_online(
+                &models,
+                &trace,
+                DistanceSetting::default(),
+                &reading(c, h),
+                |_, _| {},
+            )
+            .1
+        };
+        assert!(settles(1, 0.4).is_some());
+        assert_eq!(settles(1, 0.5), None);
+        assert_eq!(settles(0, 0.2), None);
+    }
+
+    /// Random step log-probabilities, the impossible step (`-inf`), leads far past the underflow
+    /// bound, thresholds near 0 and 1: the bounded pass visits the full pass's posteriors at the
+    /// steps asked for and settles where [`OnlineRecognition::settles_after`] does.
+    #[test]
+    fn the_bounded_posterior_pass_reads_what_the_full_pass_computes() {
+        use proptest::prelude::*;
+        use proptest::test_runner::{Config, TestRunner};
+        let step = prop_oneof![
+            8 => -6.0f64..0.0,
+            1 => Just(0.0),
+            1 => Just(f64::NEG_INFINITY),
+            1 => -900.0f64..-700.0,
+        ];
+        let case = (1usize..6, 0usize..40).prop_flat_map(move |(k, n)| {
+            (
+                proptest::collection::vec(proptest::collection::vec(step.clone(), n), k),
+                0..k,
+                prop_oneof![0.0f64..1.0, Just(1e-9), Just(1.0 - 1e-9), Just(0.5)],
+                proptest::collection::btree_set(0..n.max(1), 0..4),
+            )
+        });
+        let mut runner = TestRunner::new(Config::with_cases(512));
+        runner
+            .run(&case, |(steps, candidate, threshold, at)| {
+                let threshold = threshold.clamp(1e-12, 1.0 - 1e-12);
+                let n = steps[0].len();
+                let mut full = Vec::new();
+                posteriors(&steps, n, |_, p| full.push(p.to_vec()));
+                let want_settles = OnlineRecognition {
+                    labels: Vec::new(),
+                    posterior: full.clone(),
+                }
+                .settles_after(candidate, threshold);
+                let at: Vec<usize> = at.into_iter().filter(|&t| t < n).collect();
+                let reading = OnlineReading {
+                    at: at.clone(),
+                    candidate,
+                    threshold,
+                };
+                let mut got = Vec::new();
+                let settles =
+                    read_posteriors(&steps, n, &reading, |t, p| got.push((t, p.to_vec())));
+                let want: Vec<(usize, Vec<f64>)> =
+                    at.iter().map(|&t| (t, full[t].clone())).collect();
+                // Bitwise, NaN included.
+                let bits = |v: &[(usize, Vec<f64>)]| -> Vec<(usize, Vec<u64>)> {
+                    v.iter()
+                        .map(|(t, p)| (*t, p.iter().map(|x| x.to_bits()).collect()))
+                        .collect()
+                };
+                prop_assert_eq!(bits(&got), bits(&want));
+                prop_assert_eq!(settles, want_settles);
+                Ok(())
+            })
+            .unwrap();
     }
     use crate::agents::{ActionDist, Context, MemoryModel, Policy};
     use crate::learn::Structure;

@@ -20,7 +20,7 @@ use super::thesis::{RecognitionThesis, ThesisFigure};
 use super::trained::Trained;
 use crate::agents::{MemoryModel, StrategyKind};
 use crate::error::{Error, Result};
-use crate::eval::{DistanceSetting, distance, recognize_online};
+use crate::eval::{DistanceSetting, OnlineReading, distance, recognize_online};
 use crate::learn::{
     AnyModel, Encoding, LearnerKind, LearnerSettings, PfaParams, PfaPolicyParams, SequenceModel,
 };
@@ -348,6 +348,11 @@ impl Readings {
         Readings { at, next: 0 }
     }
 
+    /// The steps to read at, ascending.
+    fn steps(&self) -> impl Iterator<Item = usize> + '_ {
+        self.at.iter().map(|&(step, _)| step)
+    }
+
     /// Calls `fill(slot)` for every slot to be read at step `t` (steps come in increasing order).
     fn read(&mut self, t: usize, mut fill: impl FnMut(usize)) {
         while let Some(&(step, slot)) = self.at.get(self.next) {
@@ -587,28 +592,24 @@ impl Inputs<'_> {
         let truth = self.position(t.strategy);
         // One pass over the posteriors, reading what the tables need at the steps they need it:
         // the true strategy's posterior at each curve point, the answer at each cut point, and
-        // the last step at which the true strategy is not above the threshold.
+        // when the true strategy's posterior settles above the threshold.
         let at = |n: usize| n.min(t.trace.len()).saturating_sub(1);
         let mut curve_at = Readings::new(points.iter().map(|&p| at(p)));
         let mut length_at = Readings::new(lengths.iter().map(|&n| at(n)));
         let mut curve = vec![f64::NAN; points.len()];
         let mut by_length = vec![false; lengths.len()];
-        let threshold = self.settings.online_threshold;
-        let mut last_not_above: Option<usize> = None;
-        let r = recognize_online(models, &t.trace, setting, |i, p| {
-            if p[truth] <= threshold || p[truth].is_nan() {
-                last_not_above = Some(i);
-            }
+        let mut steps: Vec<usize> = curve_at.steps().chain(length_at.steps()).collect();
+        steps.sort_unstable();
+        steps.dedup();
+        let reading = OnlineReading {
+            at: steps,
+            candidate: truth,
+            threshold: self.settings.online_threshold,
+        };
+        let (r, settles) = recognize_online(models, &t.trace, setting, &reading, |i, p| {
             curve_at.read(i, |j| curve[j] = p[truth]);
             length_at.read(i, |j| by_length[j] = best_index(p) == truth);
         });
-        // As `OnlineRecognition::settles_after`: the observations after which the posterior stays
-        // above the threshold to the end; none when it is not above it at the end.
-        let settles = match (t.trace.len(), last_not_above) {
-            (0, _) => None,
-            (n, Some(b)) if b + 1 == n => None,
-            (_, b) => Some(b.map_or(1, |b| b + 2)),
-        };
         Scored {
             truth,
             answer: r

@@ -14,6 +14,7 @@
 
 pub mod automata;
 pub mod classifiers;
+mod memo;
 pub mod model_file;
 pub mod registry;
 pub mod tabulated;

@@ -112,6 +112,7 @@ use crate::agents::{
     uniform_dist,
 };
 use crate::error::{Error, Result};
+use crate::learn::memo::SharedMemo;
 use crate::learn::model_file::StoredModel;
 use crate::learn::{
     Learner, Score, SequenceModel, StepFactors, Structure, log_probs_of_steps,
@@ -986,9 +987,10 @@ struct Refiner {
     /// The id per `parent context x radix + value` for the dense refinements, [`NO_ID`] where
     /// none: 4 bytes a slot, so that more of the table stays in cache.
     dense: Vec<u32>,
-    /// The slots a refinement filled, emptied again when it ends.
+    /// The slot of each id of a dense refinement, emptied again when it ends.
     filled: Vec<u32>,
     sparse: FxHashMap<u64, u32>,
+    /// Per id, the count of each action; only the ids of the last refinement are meaningful.
     counts: Vec<u32>,
 }
 
@@ -997,6 +999,10 @@ impl Refiner {
     /// appearance (so two shapes with the same contexts get the same ids), their number and the
     /// shape's code length, or `None` as soon as there are more than `limit` contexts. `parent`
     /// is the shorter shape's ids and count.
+    ///
+    /// The loops run over slices sized before them (a refinement has at most as many contexts as
+    /// rows, and at most `limit`), with each new id's counts zeroed as it is made: growing vectors
+    /// inside the loop kept their lengths in memory, reloaded at every row.
     #[allow(clippy::too_many_arguments)]
     fn refine(
         &mut self,
@@ -1008,63 +1014,77 @@ impl Refiner {
         limit: usize,
         ids: &mut Vec<u32>,
     ) -> Option<Coded> {
-        ids.clear();
         let ny = rows.ny;
-        self.counts.clear();
         let (parent_ids, parent_contexts) = parent;
-        let mut next = 0u32;
         let table = parent_contexts as u64 * radix;
+        let most = limit
+            .min(rows.n)
+            .min(usize::try_from(table).unwrap_or(usize::MAX));
+        if self.counts.len() < most * ny {
+            self.counts.resize(most * ny, 0);
+        }
+        ids.clear();
+        ids.resize(rows.n, 0);
+        let counts = &mut self.counts[..most * ny];
         let steps = parent_ids
             .iter()
             .zip(column)
-            .zip(rows.actions.iter().zip(&rows.weights));
+            .zip(rows.actions.iter().zip(&rows.weights))
+            .zip(ids.iter_mut());
+        let mut next = 0usize;
         if table <= DENSE_REFINE {
-            if self.dense.len() < table as usize {
-                self.dense.resize(table as usize, NO_ID);
+            let table = table as usize;
+            if self.dense.len() < table {
+                self.dense.resize(table, NO_ID);
             }
+            if self.filled.len() < most {
+                self.filled.resize(most, 0);
+            }
+            let dense = &mut self.dense[..table];
+            let filled = &mut self.filled[..most];
             let mut full = false;
-            for ((&p, &v), (&y, &w)) in steps {
+            for (((&p, &v), (&y, &w)), id) in steps {
                 let at = (u64::from(p) * radix + u64::from(v)) as usize;
-                let slot = &mut self.dense[at];
-                if *slot == NO_ID {
-                    if next as usize == limit {
+                let mut slot = dense[at];
+                if slot == NO_ID {
+                    if next == limit {
                         full = true;
                         break;
                     }
-                    *slot = next;
-                    self.filled.push(at as u32);
+                    slot = next as u32;
+                    dense[at] = slot;
+                    filled[next] = at as u32;
+                    counts[next * ny..][..ny].fill(0);
                     next += 1;
-                    self.counts.resize(next as usize * ny, 0);
                 }
-                ids.push(*slot);
-                self.counts[*slot as usize * ny + usize::from(y)] += w;
+                *id = slot;
+                counts[slot as usize * ny + usize::from(y)] += w;
             }
-            for &at in &self.filled {
-                self.dense[at as usize] = NO_ID;
+            for &at in &filled[..next] {
+                dense[at as usize] = NO_ID;
             }
-            self.filled.clear();
             if full {
                 return None;
             }
         } else {
             self.sparse.clear();
-            for ((&p, &v), (&y, &w)) in steps {
-                let id = *self
+            for (((&p, &v), (&y, &w)), id) in steps {
+                let slot = *self
                     .sparse
                     .entry(u64::from(p) * radix + u64::from(v))
-                    .or_insert(next);
-                if id == next {
-                    if next as usize == limit {
+                    .or_insert(next as u32);
+                if slot as usize == next {
+                    if next == limit {
                         return None;
                     }
+                    counts[next * ny..][..ny].fill(0);
                     next += 1;
-                    self.counts.resize(next as usize * ny, 0);
                 }
-                ids.push(id);
-                self.counts[id as usize * ny + usize::from(y)] += w;
+                *id = slot;
+                counts[slot as usize * ny + usize::from(y)] += w;
             }
         }
-        Some(self.coded(next as usize, code))
+        Some(self.coded(next, code))
     }
 
     /// The code length of the training actions given each row's context id.
@@ -1084,9 +1104,10 @@ impl Refiner {
         self.coded(contexts, code)
     }
 
-    /// The code of the contexts counted in `counts`.
+    /// The code of the first `contexts` contexts counted in `counts`.
     fn coded(&self, contexts: usize, code: &ContextCode) -> Coded {
-        let rows = self.counts.chunks_exact(code.support.len() - 1);
+        let ny = code.support.len() - 1;
+        let rows = self.counts[..contexts * ny].chunks_exact(ny);
         Coded {
             contexts,
             length: rows.clone().map(|row| code.cost(row)).sum(),
@@ -1362,7 +1383,12 @@ pub struct CtxModel {
     /// Whether the context was followed by a single action in training.
     single: Vec<bool>,
     deterministic: bool,
+    /// The back-off of every unseen full context looked up so far, by key ([`CtxModel::lookup`]).
+    unseen: SharedMemo<u64, ActionDist>,
 }
+
+/// The most unseen contexts a model remembers (144 bytes each with the key: about 9 MB).
+const UNSEEN_ENTRIES: usize = 1 << 16;
 
 /// A shape holds at most `max_features` features (itself at most [`MAX_FEATURES`]).
 fn check_shape_length(len: usize, max_features: u8) -> std::result::Result<(), String> {
@@ -1553,9 +1579,6 @@ impl CtxModel {
     fn for_each_static_log_prob(&self, trace: &Trace, mut f: impl FnMut(usize, f64)) {
         let full = self.masks.len() - 1;
         let mut memo = self.memo();
-        // An unseen context recurs along a trace (the same stretch of wall on a new map): its
-        // lattice walk is done once per trace.
-        let mut unseen: FxHashMap<u64, ActionDist> = FxHashMap::default();
         let mut h = self.history();
         for (t, o) in trace.observations.iter().enumerate() {
             h.push_perception(o.perception);
@@ -1563,10 +1586,7 @@ impl CtxModel {
             let y = o.action.index();
             let lp = match self.index.get(&lattice_key(&self.masks, full, key)) {
                 Some(&i) => self.log_p[i as usize][y],
-                None => unseen
-                    .entry(key)
-                    .or_insert_with(|| self.lookup(key, &mut memo).0)[y]
-                    .ln(),
+                None => self.lookup(key, &mut memo).0[y].ln(),
             };
             f(t, lp);
             h.push_action(o.action);
@@ -1757,6 +1777,7 @@ impl CtxModel {
             counts: Vec::new(),
             single: Vec::new(),
             deterministic: false,
+            unseen: SharedMemo::new(UNSEEN_ENTRIES),
         };
         // Sub-shapes in ascending order: a parent (one position fewer) is a smaller number, so its
         // contexts are in place before its children need them; every projection of a seen context
@@ -1826,13 +1847,21 @@ impl CtxModel {
     }
 
     /// `P(. | c)` of the full context of key `key`, and whether it was seen followed by a single
-    /// action: a seen context's stored distribution, else the lattice walk down to the seen
-    /// sub-contexts (iterative, each sub-shape computed once per step).
+    /// action: a seen context's stored distribution, else its lattice walk ([`CtxModel::walk`]),
+    /// remembered across calls ([`SharedMemo`]): a clone on a new map, and every trace scored on
+    /// one, meets the same unseen contexts over and over.
     fn lookup(&self, key: u64, memo: &mut Memo) -> (ActionDist, bool) {
         let full = self.masks.len() - 1;
         if let Some(&i) = self.index.get(&lattice_key(&self.masks, full, key)) {
             return (self.dists[i as usize], self.single[i as usize]);
         }
+        (self.unseen.get_or(key, || self.walk(key, memo)), false)
+    }
+
+    /// The back-off of an unseen full context: the lattice walk down to the seen sub-contexts
+    /// (iterative, each sub-shape computed once).
+    fn walk(&self, key: u64, memo: &mut Memo) -> ActionDist {
+        let full = self.masks.len() - 1;
         memo.now = memo.now.wrapping_add(1);
         if memo.now == 0 {
             memo.stamp.fill(0);
@@ -1875,7 +1904,7 @@ impl CtxModel {
                 memo.stack.pop();
             }
         }
-        (memo.dist[full], false)
+        memo.dist[full]
     }
 
     fn memo(&self) -> Memo {

@@ -22,6 +22,7 @@ use crate::agents::{
     ActionDist, Context, ContextTable, MAX_TABLE_BITS, MemoryModel, Policy, dist_of, uniform_dist,
 };
 use crate::error::{Error, Result};
+use crate::learn::memo::SharedMemo;
 use crate::trace::{Trace, for_each_context};
 use crate::world::{MAX_ACTIONS, Schema};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
@@ -611,7 +612,13 @@ pub struct ClassifierModel<C> {
     classifier: C,
     /// The distribution of every packed context of a small memory; `None` for long memories.
     table: Option<ContextTable<ActionDist>>,
+    /// Without a table, the distributions computed so far.
+    memo: SharedMemo<Context, ActionDist>,
 }
+
+/// The most distributions a classifier without a table remembers ([`SharedMemo`]: 144 bytes with
+/// its key, at most about 9 MB).
+const MEMO_ENTRIES: usize = 1 << 16;
 
 impl<C: Classifier> ClassifierModel<C> {
     /// Wraps a classifier, checking it takes this encoding's features of `schema` (`memory`
@@ -642,6 +649,7 @@ impl<C: Classifier> ClassifierModel<C> {
             width,
             classifier,
             table: None,
+            memo: SharedMemo::new(MEMO_ENTRIES),
         };
         // Fields that hold no code read as padding, so only canonical contexts are computed.
         model.table = ContextTable::canonical(memory, MAX_TABLE_BITS, |c| model.compute(c));
@@ -684,9 +692,12 @@ impl<C: Classifier> Policy for ClassifierModel<C> {
 
     #[inline]
     fn distribution(&self, ctx: Context) -> ActionDist {
-        match self.table.as_ref().and_then(|t| t.get(ctx)) {
-            Some(d) => *d,
-            None => self.compute(ctx),
+        match &self.table {
+            Some(t) => match t.get(ctx) {
+                Some(d) => *d,
+                None => self.compute(ctx),
+            },
+            None => self.memo.get_or(ctx, || self.compute(ctx)),
         }
     }
 

@@ -1462,3 +1462,68 @@ fn the_evidence_finds_the_sweeps_state_with_or_without_a_coin() {
         );
     }
 }
+
+/// The unseen contexts a model remembers are what it would compute: on new maps, scoring (static
+/// and prequential) and acting with a model that met the maps' unseen contexts before give, to
+/// the bit, what a fresh copy of the model (an empty memory) gives.
+#[test]
+fn remembered_unseen_contexts_change_no_number() {
+    // A shape of several features learned from little data, and another behaviour's traces: many
+    // of the contexts met are unseen.
+    let train = on_training_maps(&|s| StrategyKind::ZIGZAG.build(s), 300);
+    let warm = CtxParams::new(MemoryModel::MODEL3)
+        .fit(&train, "zigzag")
+        .unwrap();
+    let tests: Vec<Trace> = random_maps(3, 5)
+        .iter()
+        .enumerate()
+        .map(|(i, m)| {
+            run(
+                m,
+                &mut *StrategyKind::RND_WALK.build(i as u64),
+                300,
+                i as u64,
+            )
+        })
+        .collect();
+    let statically = CtxModel {
+        params: CtxParams {
+            adaptive: false,
+            ..warm.params
+        },
+        ..warm.clone()
+    };
+    let numbers = |m: &CtxModel| -> Vec<u64> {
+        let mut v = Vec::new();
+        for t in &tests {
+            v.extend(m.step_log_probs(t).iter().map(|x| x.to_bits()));
+            let mut agent = m.agent(3);
+            for o in &t.observations {
+                v.extend(agent.action_probs(o.perception).iter().map(|x| x.to_bits()));
+                agent.observe(o.perception, o.action);
+            }
+        }
+        v
+    };
+    for m in [&warm, &statically] {
+        let first = numbers(m);
+        assert!(m.unseen.len() > 0, "the test maps hold unseen contexts");
+        assert_eq!(numbers(m), first);
+        assert_eq!(numbers(&m.clone()), first);
+        // Every remembered back-off is its context's own walk.
+        let full = m.masks.len() - 1;
+        let mut memo = m.memo();
+        for t in &tests {
+            let mut h = m.history();
+            for o in &t.observations {
+                h.push_perception(o.perception);
+                let key = m.key(&h);
+                if !m.index.contains_key(&lattice_key(&m.masks, full, key)) {
+                    let walked = m.walk(key, &mut memo).map(f64::to_bits);
+                    assert_eq!(m.lookup(key, &mut memo).0.map(f64::to_bits), walked);
+                }
+                h.push_action(o.action);
+            }
+        }
+    }
+}
