@@ -22,7 +22,8 @@ pub struct ReproduceArgs {
     /// Print the config that would run (the defaults, or --config's) as TOML, and stop.
     #[arg(long)]
     print_config: bool,
-    /// A quick first look: 2 + 12 random maps, 500 observations per trace.
+    /// A quick first look: 2 + 12 random maps, 500 observations per trace (the sensor study's
+    /// training sizes shrunk with them).
     #[arg(long)]
     quick: bool,
     /// Override the config's strategies: `all` (every registered one), `thesis` (its six, the

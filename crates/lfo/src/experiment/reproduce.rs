@@ -71,10 +71,23 @@ impl ReproduceConfig {
         self.continuous.validate()
     }
 
-    /// The smaller run of `--quick`: fewer maps, shorter traces.
+    /// The smaller run of `--quick`: fewer maps, shorter traces, and the sensor study's training
+    /// sizes shrunk with the traces (by default a sixth, once and four times the quick protocol's
+    /// data, as they are of the full one's; at least two observations per training map).
     pub fn quick(mut self) -> ReproduceConfig {
+        let steps = self.protocol.steps;
         self.protocol = super::protocol::quick(self.protocol);
         self.beyond.traces = self.beyond.traces.min(12);
+        let least = 2 * self.protocol.training_maps.len().max(1);
+        let mut sizes: Vec<usize> = Vec::new();
+        for &n in &self.sensors.sizes {
+            let shrunk = (n as u128 * self.protocol.steps as u128 / steps.max(1) as u128) as usize;
+            let shrunk = shrunk.max(least);
+            if !sizes.contains(&shrunk) {
+                sizes.push(shrunk);
+            }
+        }
+        self.sensors.sizes = sizes;
         self
     }
 
@@ -370,6 +383,26 @@ mod tests {
             assert!(e.starts_with("c.toml"), "{e}");
             assert!(e.contains(what), "{e}");
         }
+    }
+
+    /// `--quick` shrinks the sensor study's sizes with the traces, keeping them valid.
+    #[test]
+    fn quick_shrinks_the_sensor_sizes_with_the_traces() {
+        let quick = ReproduceConfig::default().quick();
+        assert_eq!(quick.protocol.steps, 500);
+        assert_eq!(quick.sensors.sizes, vec![500, 3000, 12000]);
+        quick.validate().unwrap();
+        // Sizes that would fall below two observations per training map, or onto each other,
+        // become one size at the least.
+        let mut c = ReproduceConfig::default();
+        c.sensors.sizes = vec![12, 20, 36000];
+        let quick = c.quick();
+        assert_eq!(quick.sensors.sizes, vec![12, 12000]);
+        quick.validate().unwrap();
+        // A protocol already as short as the quick one keeps its sizes.
+        let mut c = ReproduceConfig::default();
+        c.protocol.steps = 300;
+        assert_eq!(c.clone().quick().sensors.sizes, c.sensors.sizes);
     }
 
     #[test]
