@@ -10,15 +10,24 @@ use std::sync::{Mutex, MutexGuard, PoisonError};
 /// (k-NN's distribution is a pass over every training row, the context learner's back-off a walk
 /// of its lattice) costs far more than a lookup. The value must be a pure function of the key and
 /// the model, so that what is remembered is what would be computed, whatever the thread or the
-/// order of the calls. At most `capacity` values are kept (the rest are computed each time), and a
-/// copy of the model starts with an empty memory.
+/// order of the calls. At most [`CAPACITY`] values are kept (the rest are computed each time;
+/// with keys and values of a few hundred bytes, a few MB), and a copy of the model starts with an
+/// empty memory.
 pub(crate) struct SharedMemo<K, V> {
     values: Mutex<FxHashMap<K, V>>,
     capacity: usize,
 }
 
+/// The most values a [`SharedMemo`] keeps.
+pub(crate) const CAPACITY: usize = 1 << 16;
+
 impl<K: Hash + Eq, V: Clone> SharedMemo<K, V> {
-    pub(crate) fn new(capacity: usize) -> Self {
+    /// An empty memory of [`CAPACITY`] values.
+    pub(crate) fn new() -> Self {
+        Self::with_capacity(CAPACITY)
+    }
+
+    pub(crate) fn with_capacity(capacity: usize) -> Self {
         SharedMemo {
             values: Mutex::default(),
             capacity,
@@ -53,7 +62,7 @@ impl<K: Hash + Eq, V: Clone> SharedMemo<K, V> {
 
 impl<K: Hash + Eq, V: Clone> Clone for SharedMemo<K, V> {
     fn clone(&self) -> Self {
-        SharedMemo::new(self.capacity)
+        SharedMemo::with_capacity(self.capacity)
     }
 }
 
@@ -72,7 +81,7 @@ mod tests {
 
     #[test]
     fn a_value_is_computed_once_up_to_the_capacity() {
-        let memo: SharedMemo<u32, u64> = SharedMemo::new(2);
+        let memo: SharedMemo<u32, u64> = SharedMemo::with_capacity(2);
         let calls = Cell::new(0);
         let square = |k: u32| {
             calls.set(calls.get() + 1);

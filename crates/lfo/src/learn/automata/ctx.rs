@@ -1387,9 +1387,6 @@ pub struct CtxModel {
     unseen: SharedMemo<u64, ActionDist>,
 }
 
-/// The most unseen contexts a model remembers (144 bytes each with the key: about 9 MB).
-const UNSEEN_ENTRIES: usize = 1 << 16;
-
 /// A shape holds at most `max_features` features (itself at most [`MAX_FEATURES`]).
 fn check_shape_length(len: usize, max_features: u8) -> std::result::Result<(), String> {
     if len > usize::from(max_features) {
@@ -1777,7 +1774,7 @@ impl CtxModel {
             counts: Vec::new(),
             single: Vec::new(),
             deterministic: false,
-            unseen: SharedMemo::new(UNSEEN_ENTRIES),
+            unseen: SharedMemo::new(),
         };
         // Sub-shapes in ascending order: a parent (one position fewer) is a smaller number, so its
         // contexts are in place before its children need them; every projection of a seen context

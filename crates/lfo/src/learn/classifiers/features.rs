@@ -616,10 +616,6 @@ pub struct ClassifierModel<C> {
     memo: SharedMemo<Context, ActionDist>,
 }
 
-/// The most distributions a classifier without a table remembers ([`SharedMemo`]: 144 bytes with
-/// its key, at most about 9 MB).
-const MEMO_ENTRIES: usize = 1 << 16;
-
 impl<C: Classifier> ClassifierModel<C> {
     /// Wraps a classifier, checking it takes this encoding's features of `schema` (`memory`
     /// packed for it), and precomputes the distribution of every context when the memory is small.
@@ -649,7 +645,7 @@ impl<C: Classifier> ClassifierModel<C> {
             width,
             classifier,
             table: None,
-            memo: SharedMemo::new(MEMO_ENTRIES),
+            memo: SharedMemo::new(),
         };
         // Fields that hold no code read as padding, so only canonical contexts are computed.
         model.table = ContextTable::canonical(memory, MAX_TABLE_BITS, |c| model.compute(c));
