@@ -635,7 +635,9 @@ fn transducer_matches_per_level_counts_bit_for_bit() {
     for (memory, perceptions) in [
         (MemoryModel::new(6, 5).unwrap(), 3),
         (MemoryModel::new(3, 2).unwrap(), 4),
+        // 64 bits, the widest key a query computes in `u64`, and 69, the narrowest in `u128`.
         (MemoryModel::new(2, 18).unwrap(), 2),
+        (MemoryModel::new(3, 18).unwrap(), 2),
         (MemoryModel::new(4, 0).unwrap(), 16),
         (MemoryModel::MODEL3, 16),
     ] {
@@ -643,16 +645,14 @@ fn transducer_matches_per_level_counts_bit_for_bit() {
         let test = random_traces(99, &[400, 33], (perceptions + 1).min(16));
         let t = TransducerParams::new(memory).fit(&train, "t").unwrap();
         let chain = backoff_chain(memory);
-        let mut levels: Vec<HashMap<u64, [u64; 5]>> = vec![HashMap::new(); chain.len()];
+        let mut levels: Vec<HashMap<u128, [u64; 5]>> = vec![HashMap::new(); chain.len()];
         let mut unigram = [0u64; 5];
         for tr in &train {
             for (ctx, o) in contexts(memory, tr).into_iter().zip(&tr.observations) {
                 let y = o.action.index();
                 unigram[y] += 1;
                 for (l, &short) in chain.iter().enumerate() {
-                    levels[l]
-                        .entry(memory.shorten(ctx, short).0 as u64)
-                        .or_default()[y] += 1;
+                    levels[l].entry(memory.shorten(ctx, short).0).or_default()[y] += 1;
                 }
             }
         }
@@ -674,10 +674,7 @@ fn transducer_matches_per_level_counts_bit_for_bit() {
                 let mut p = reference_witten_bell(&unigram, [0.2; 5]);
                 for l in (0..chain.len()).rev() {
                     let short = memory.shorten(ctx, chain[l]);
-                    let row = levels[l]
-                        .get(&(short.0 as u64))
-                        .copied()
-                        .unwrap_or_default();
+                    let row = levels[l].get(&short.0).copied().unwrap_or_default();
                     assert_eq!(t.counts_at(l, short)[..5], row, "{memory} level {l}");
                     if row == [0; 5] {
                         break;

@@ -148,10 +148,43 @@ type Row = [u64; MAX_ACTIONS];
 /// A back-off key: a full context's fields re-packed (see the module notes).
 type Key = u128;
 
+/// The integer a query computes a key in: `u64` when every key of the layout fits, else [`Key`].
+trait Word: Copy + Eq + std::ops::Shr<u32, Output = Self> {
+    /// The low bits of a stored key.
+    fn of(key: Key) -> Self;
+    fn widen(self) -> Key;
+}
+
+impl Word for u64 {
+    #[inline]
+    fn of(key: Key) -> u64 {
+        key as u64
+    }
+    #[inline]
+    fn widen(self) -> Key {
+        Key::from(self)
+    }
+}
+
+impl Word for u128 {
+    #[inline]
+    fn of(key: Key) -> u128 {
+        key
+    }
+    #[inline]
+    fn widen(self) -> Key {
+        self
+    }
+}
+
 const DENSE_MAX_BITS: u32 = 13;
 
-/// Runs of more than this many rows keep their distribution (see the module notes).
-pub const BIG_RUN: usize = 8;
+/// Runs of more than this many rows keep their distribution (see the module notes). A clone's
+/// query smooths every level below the first stored run: at 2 instead of 8 a raw clone's 1M steps
+/// took about 0.8x the time (`cargo bench --bench cloned`, Models 2 and 3), for about 40% more
+/// heap on a (6,5) memory (2.3 -> 3.3 MB on 1.2M observations). The distributions are the same
+/// to the bit: a stored one is the same smoothing steps taken at training.
+pub const BIG_RUN: usize = 2;
 
 /// A sortable `(back-off key, action)` event: packed into a `u64` or `u128` when the key's and the
 /// action's bits fit, a pair otherwise.
@@ -237,6 +270,9 @@ struct KeyLayout {
     elements: Vec<Element>,
     /// `drop[l]`: the key bits below the prefix of chain level `l` (0 for the full memory).
     drop: Vec<u32>,
+    /// Every key fits 64 bits (the thesis's memories and most others): a query then computes in
+    /// `u64`, which the hot paths of a clone's queries measured markedly faster than `u128`.
+    narrow: bool,
 }
 
 impl KeyLayout {
@@ -265,16 +301,26 @@ impl KeyLayout {
             bits += e.width(full);
             drop.push(bits);
         }
+        let narrow = fields.iter().map(|f| f.2).sum::<u32>() <= u64::BITS;
         KeyLayout {
             fields,
             elements,
             drop,
+            narrow,
         }
     }
 
     /// The back-off key of a full context.
     #[inline]
     fn key(&self, ctx: u128) -> Key {
+        if self.narrow {
+            // Every field lies below bit 64 of the context and of the key.
+            let (ctx, mut k) = (ctx as u64, 0u64);
+            for &(from, to, width, _) in &self.fields {
+                k |= ((ctx >> from) & ((1 << width) - 1)) << to;
+            }
+            return Key::from(k);
+        }
         let mut k = 0;
         for &(from, to, width, _) in &self.fields {
             k |= ((ctx >> from) & ((1 << width) - 1)) << to;
@@ -306,6 +352,14 @@ impl KeyLayout {
     /// over the bucket index.
     #[inline]
     fn rank(&self, key: Key) -> u128 {
+        if self.narrow {
+            // Each radix is at most its field's `2^width`, so the rank fits 64 bits too.
+            let (key, mut r) = (key as u64, 0u64);
+            for &(_, to, width, radix) in &self.fields {
+                r = r * radix as u64 + ((key >> to) & ((1 << width) - 1));
+            }
+            return u128::from(r);
+        }
         let mut r = 0u128;
         for &(_, to, width, radix) in &self.fields {
             r = r * radix + ((key >> to) & ((1 << width) - 1));
@@ -566,38 +620,35 @@ fn discount(d: &[f64; 3], c: u64) -> f64 {
 /// `gamma(c) = (D1 N1(c) + D2 N2(c) + D3+ N3+(c)) / C(c)` (`N_r(c)` the number of actions of count
 /// `r`), so the mass taken by the discounts is exactly the back-off's; `lower` itself when
 /// `C(c) = 0`. `counts` are raw counts for the full memory and continuation counts below it.
-/// Only the first `ny` entries are computed: the others stay zero.
-fn kneser_ney(counts: &Row, lower: ActionDist, d: &[f64; 3], ny: usize) -> ActionDist {
+/// It turns `p` from `lower` into the smoothed distribution in place, on the first `ny` entries
+/// (the others stay zero; in place, a query copies no distribution).
+fn kneser_ney(counts: &Row, p: &mut ActionDist, d: &[f64; 3], ny: usize) {
     let counts = &counts[..ny];
     let n: u64 = counts.iter().sum();
     if n == 0 {
-        return lower;
+        return;
     }
     let n = n as f64;
     let gamma = counts.iter().map(|&c| discount(d, c)).sum::<f64>() / n;
-    let mut p = [0.0; MAX_ACTIONS];
-    for y in 0..ny {
-        p[y] = (counts[y] as f64 - discount(d, counts[y])) / n + gamma * lower[y];
+    for (p, &c) in p.iter_mut().zip(counts) {
+        *p = (c as f64 - discount(d, c)) / n + gamma * *p;
     }
-    p
 }
 
-/// Witten-Bell: `(C(c, y) + T(c) lower(y)) / (C(c) + T(c))`, `lower` itself when `C(c) = 0`; the
-/// first `ny` entries, zeros after.
-fn witten_bell(counts: &Row, lower: ActionDist, ny: usize) -> ActionDist {
+/// Witten-Bell: `(C(c, y) + T(c) lower(y)) / (C(c) + T(c))`, `lower` itself when `C(c) = 0`;
+/// in place, from `lower` in `p`, on the first `ny` entries as [`kneser_ney`].
+fn witten_bell(counts: &Row, p: &mut ActionDist, ny: usize) {
     // The counts past `ny` are zero: reading only the schema's actions keeps a query short.
     let counts = &counts[..ny];
     let n: u64 = counts.iter().sum();
     if n == 0 {
-        return lower;
+        return;
     }
     let t = counts.iter().filter(|&&c| c > 0).count() as f64;
     let denom = n as f64 + t;
-    let mut d = [0.0; MAX_ACTIONS];
-    for y in 0..ny {
-        d[y] = (counts[y] as f64 + t * lower[y]) / denom;
+    for (p, &c) in p.iter_mut().zip(counts) {
+        *p = (c as f64 + t * *p) / denom;
     }
-    d
 }
 
 impl StepFactors for Transducer {
@@ -771,15 +822,15 @@ impl Transducer {
             root: uniform,
             dense: None,
         };
-        t.root = match smoothing {
-            Smoothing::WittenBell => witten_bell(&unigram, uniform, ny),
+        match smoothing {
+            Smoothing::WittenBell => witten_bell(&unigram, &mut t.root, ny),
             Smoothing::KneserNey => {
                 t.discounts = t.kneser_ney_levels();
                 let top = levels - 1;
                 let counts = t.continuation_counts(0, t.keys.len(), top);
-                kneser_ney(&counts, uniform, &t.discounts[levels], ny)
+                kneser_ney(&counts, &mut t.root, &t.discounts[levels], ny);
             }
-        };
+        }
         t.walk_trie();
         t.build_index();
         t.dense = dense_bits(memory).map(|bits| {
@@ -850,9 +901,9 @@ impl Transducer {
             let seen = raw.map(|c| u64::from(c > 0));
             let mut p = *lower;
             for l in (1..=level).rev() {
-                p = kneser_ney(&seen, p, &self.discounts[l], self.ny);
+                kneser_ney(&seen, &mut p, &self.discounts[l], self.ny);
             }
-            p = kneser_ney(&raw, p, &self.discounts[0], self.ny);
+            kneser_ney(&raw, &mut p, &self.discounts[0], self.ny);
             for i in s..e {
                 log_p[i] = p[usize::from(self.labels[i])].ln();
             }
@@ -876,7 +927,8 @@ impl Transducer {
             }
             return;
         }
-        let d = self.smooth(lo, hi, level, *lower);
+        let mut d = *lower;
+        self.smooth(lo, hi, level, &mut d);
         if hi - lo > BIG_RUN {
             big[level]
                 .prefixes
@@ -910,16 +962,21 @@ impl Transducer {
     fn lower_bound(&self, key: Key) -> usize {
         let b = (self.layout.rank(key) >> self.bucket_shift) as usize;
         let (lo, hi) = (self.buckets[b] as usize, self.buckets[b + 1] as usize);
-        lo + self.keys[lo..hi].partition_point(|&k| k < key)
+        lo + if self.layout.narrow {
+            let key = key as u64;
+            self.keys[lo..hi].partition_point(|&k| (k as u64) < key)
+        } else {
+            self.keys[lo..hi].partition_point(|&k| k < key)
+        }
     }
 
-    /// The smoothed distribution of the run `lo .. hi` of level `level` over its back-off `lower`.
-    fn smooth(&self, lo: usize, hi: usize, level: usize, lower: ActionDist) -> ActionDist {
+    /// Smooths the run `lo .. hi` of level `level` over its back-off, in `p`, in place.
+    fn smooth(&self, lo: usize, hi: usize, level: usize, p: &mut ActionDist) {
         match self.smoothing {
-            Smoothing::WittenBell => witten_bell(&self.sum_rows(lo, hi), lower, self.ny),
+            Smoothing::WittenBell => witten_bell(&self.sum_rows(lo, hi), p, self.ny),
             Smoothing::KneserNey => kneser_ney(
                 &self.kn_counts(lo, hi, level),
-                lower,
+                p,
                 &self.discounts[level],
                 self.ny,
             ),
@@ -998,30 +1055,42 @@ impl Transducer {
     /// the longest level whose run is stored (or the empty context), up through the shorter runs
     /// around `at`, stopping below the first unseen level.
     fn dist_of_key(&self, key: Key, at: usize) -> ActionDist {
+        if self.layout.narrow {
+            self.dist_of_word(key as u64, at)
+        } else {
+            self.dist_of_word(key, at)
+        }
+    }
+
+    /// [`Self::dist_of_key`] computing on keys as `W` (`u64` when every key fits).
+    #[inline]
+    fn dist_of_word<W: Word>(&self, key: W, at: usize) -> ActionDist {
+        // The runs of the levels are nested around `at`: grow outwards to the first level whose
+        // run is stored, then shrink back inwards, level by level, smoothing as it goes (no array
+        // of runs: zeroing one per query cost more than the walk).
         let levels = self.chain.len();
-        let mut runs = [(0usize, 0usize); 64];
+        let row = |i: usize| W::of(self.keys[i]);
         let (mut lo, mut hi) = (at, at);
         let mut stored = levels;
-        for (l, run) in runs.iter_mut().enumerate().take(levels) {
+        for l in 0..levels {
             let shift = self.layout.drop[l];
             let prefix = key >> shift;
-            while lo > 0 && self.keys[lo - 1] >> shift == prefix && hi - lo <= BIG_RUN {
+            while lo > 0 && row(lo - 1) >> shift == prefix && hi - lo <= BIG_RUN {
                 lo -= 1;
             }
-            while hi < self.keys.len() && self.keys[hi] >> shift == prefix && hi - lo <= BIG_RUN {
+            while hi < self.keys.len() && row(hi) >> shift == prefix && hi - lo <= BIG_RUN {
                 hi += 1;
             }
             if hi - lo > BIG_RUN {
                 stored = l;
                 break;
             }
-            *run = (lo, hi);
         }
         let mut p = match self.big.get(stored) {
             Some(big) => {
                 let i = big
                     .prefixes
-                    .binary_search(&(key >> self.layout.drop[stored]))
+                    .binary_search(&(key.widen() >> self.layout.drop[stored]))
                     .expect("every run of more than BIG_RUN rows has a stored distribution");
                 let mut d = [0.0; MAX_ACTIONS];
                 d[..self.ny].copy_from_slice(&big.dists[i * self.ny..(i + 1) * self.ny]);
@@ -1029,11 +1098,20 @@ impl Transducer {
             }
             None => self.root,
         };
-        for (level, &(lo, hi)) in runs[..stored].iter().enumerate().rev() {
+        for level in (0..stored).rev() {
+            // `lo .. hi` holds this level's run, which is contiguous: trim what lies outside it.
+            let shift = self.layout.drop[level];
+            let prefix = key >> shift;
+            while lo < hi && row(lo) >> shift != prefix {
+                lo += 1;
+            }
+            while hi > lo && row(hi - 1) >> shift != prefix {
+                hi -= 1;
+            }
             if lo == hi {
                 break;
             }
-            p = self.smooth(lo, hi, level, p);
+            self.smooth(lo, hi, level, &mut p);
         }
         p
     }
@@ -1435,19 +1513,15 @@ mod tests {
             .iter()
             .map(|m| hist(&mut m.values().copied()))
             .collect();
-        let root = kneser_ney(
-            &empty,
-            uniform_dist(ny),
-            &hist(&mut std::iter::once(empty)),
-            ny,
-        );
+        let mut root = uniform_dist(ny);
+        kneser_ney(&empty, &mut root, &hist(&mut std::iter::once(empty)), ny);
         move |ctx: Context| {
             let mut p = root;
             for l in (0..chain.len()).rev() {
                 let Some(row) = used[l].get(&memory.shorten(ctx, chain[l]).0) else {
                     break;
                 };
-                p = kneser_ney(row, p, &discounts[l], ny);
+                kneser_ney(row, &mut p, &discounts[l], ny);
             }
             p
         }
