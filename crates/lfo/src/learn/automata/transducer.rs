@@ -516,19 +516,22 @@ impl Learner for TransducerParams {
         let ny = schema.action_count();
         let full = match dense_bits(memory) {
             Some(bits) => {
-                let mut counts = vec![0u64; ny << bits];
+                // A context's row is a power of two wide: a shift, not a multiply by `|Y|`, in
+                // the one loop over every observation (measured 0.1 ms of 1.9 per 1M).
+                let ab = memory.coding().action_bits();
+                let mut counts = vec![0u64; 1 << (bits + ab)];
                 for trace in traces {
                     for_each_context(memory, &trace.observations, |_, c, o| {
-                        counts[c.0 as usize * ny + o.action.index()] += 1;
+                        counts[(c.0 as usize) << ab | o.action.index()] += 1;
                     });
                 }
                 counts
-                    .chunks_exact(ny)
+                    .chunks_exact(1 << ab)
                     .enumerate()
                     .filter(|(_, r)| r.iter().any(|&n| n > 0))
                     .map(|(c, r)| {
                         let mut row = [0; MAX_ACTIONS];
-                        row[..ny].copy_from_slice(r);
+                        row[..ny].copy_from_slice(&r[..ny]);
                         (c as u128, row)
                     })
                     .collect()
