@@ -149,7 +149,7 @@ type Row = [u64; MAX_ACTIONS];
 type Key = u128;
 
 /// The integer a query computes a key in: `u64` when every key of the layout fits, else [`Key`].
-trait Word: Copy + Eq + std::ops::Shr<u32, Output = Self> {
+trait Word: Copy + Ord + std::ops::Shr<u32, Output = Self> {
     /// The low bits of a stored key.
     fn of(key: Key) -> Self;
     fn widen(self) -> Key;
@@ -962,15 +962,10 @@ impl Transducer {
 
     /// The first row whose key is not below `key`, the key of a valid context.
     #[inline]
-    fn lower_bound(&self, key: Key) -> usize {
-        let b = (self.layout.rank(key) >> self.bucket_shift) as usize;
+    fn lower_bound<W: Word>(&self, key: W) -> usize {
+        let b = (self.layout.rank(key.widen()) >> self.bucket_shift) as usize;
         let (lo, hi) = (self.buckets[b] as usize, self.buckets[b + 1] as usize);
-        lo + if self.layout.narrow {
-            let key = key as u64;
-            self.keys[lo..hi].partition_point(|&k| (k as u64) < key)
-        } else {
-            self.keys[lo..hi].partition_point(|&k| k < key)
-        }
+        lo + self.keys[lo..hi].partition_point(|&k| W::of(k) < key)
     }
 
     /// Smooths the run `lo .. hi` of level `level` over its back-off, in `p`, in place.
@@ -1063,6 +1058,18 @@ impl Transducer {
         } else {
             self.dist_of_word(key, at)
         }
+    }
+
+    /// `P(. | c)` for the full context of back-off key `key`, computing on keys as `W`.
+    #[inline]
+    fn query<W: Word>(&self, key: W, valid: bool) -> ActionDist {
+        // A field code out of range breaks the rank's order (not the key's): search all keys.
+        let at = if valid {
+            self.lower_bound(key)
+        } else {
+            self.keys.partition_point(|&k| W::of(k) < key)
+        };
+        self.dist_of_word(key, at)
     }
 
     /// [`Self::dist_of_key`] computing on keys as `W` (`u64` when every key fits).
@@ -1200,13 +1207,12 @@ impl Policy for Transducer {
 
     fn distribution(&self, ctx: Context) -> ActionDist {
         let key = self.layout.key(ctx.0);
-        // A field code out of range breaks the rank's order (not the key's): search all keys.
-        let at = if self.memory.is_valid_context(ctx.0) {
-            self.lower_bound(key)
+        let valid = self.memory.is_valid_context(ctx.0);
+        if self.layout.narrow {
+            self.query(key as u64, valid)
         } else {
-            self.keys.partition_point(|&k| k < key)
-        };
-        self.dist_of_key(key, at)
+            self.query(key, valid)
+        }
     }
 
     fn is_stochastic(&self) -> bool {
