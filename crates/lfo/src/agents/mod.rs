@@ -13,7 +13,7 @@ mod strategies;
 
 pub use context::{
     ACTION_BITS, CONTEXT_BITS, Coding, Context, ContextCursor, ContextTable, ContextTracker,
-    ContextWindow, MAX_TABLE_BITS, MemoryModel, NO_ACTION, NO_PERCEPTION, PERCEPTION_BITS,
+    ContextWindow, Cursor, MAX_TABLE_BITS, MemoryModel, NO_ACTION, NO_PERCEPTION, PERCEPTION_BITS,
 };
 pub use policy::{Behaviour, Policy, PolicyAgent, choose, pick, sample, weight};
 pub use schedule::{Schedule, ScheduledAgent};
@@ -31,9 +31,12 @@ pub type ActionDist = [f64; MAX_ACTIONS];
 /// The distribution whose first entries are `p` (at most [`MAX_ACTIONS`]), zeros after them.
 #[inline]
 pub fn dist_of(p: &[f64]) -> ActionDist {
-    let mut d = [0.0; MAX_ACTIONS];
-    d[..p.len()].copy_from_slice(p);
-    d
+    debug_assert!(p.len() <= MAX_ACTIONS, "{} actions", p.len());
+    // Entry by entry rather than one copy of `p.len()` numbers: a caller that reads a few entries
+    // of the result (a table lookup's `P(y | c)`) keeps only their loads, where the copy went
+    // through memory and stalled the load after it (9000 lookups in a decision tree's table took
+    // 130 µs by a copy, 25 µs so).
+    std::array::from_fn(|i| p.get(i).copied().unwrap_or(0.0))
 }
 
 /// The uniform distribution over `n` actions.

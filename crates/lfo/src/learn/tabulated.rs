@@ -11,9 +11,9 @@
 
 use crate::agents::{
     ActionDist, Behaviour, Context, ContextTable, MAX_TABLE_BITS, MemoryModel, Policy, PolicyAgent,
-    Strategy, argmax, pick, weight,
+    Strategy, argmax, dist_of, pick, weight,
 };
-use crate::world::{Action, MAX_ACTIONS, Schema};
+use crate::world::{Action, Schema};
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 use std::sync::Arc;
@@ -33,34 +33,27 @@ pub struct Tabulated<P> {
     policy: P,
     memory: MemoryModel,
     stochastic: bool,
-    /// The schema's number of actions, `|Y|`.
-    actions: usize,
-    /// Context `c`'s entry at `c * (|Y| + 1)`: the probabilities of the schema's actions (the rest
-    /// are zero), then their [`weight`], so that an agent's draw reads 48 bytes and adds nothing
-    /// up (a thesis Model 3 table is 390 KB; with [`MAX_ACTIONS`] entries it would be 1 MB).
-    table: Option<Vec<f64>>,
+    /// Context `c`'s row: the probabilities of the schema's actions (the rest are zero), then
+    /// their [`weight`], so that an agent's draw reads 48 bytes and adds nothing up (a thesis
+    /// Model 3 table is 390 KB; with [`MAX_ACTIONS`] entries it would be 1 MB).
+    table: Option<ContextTable>,
 }
 
 impl<P: Policy> Tabulated<P> {
     pub fn new(policy: P) -> Self {
         let memory = policy.memory();
         let actions = policy.schema().action_count();
-        let table =
-            ContextTable::new(memory, MAX_TABLE_BITS, |c| policy.distribution(c)).map(|t| {
-                t.values()
-                    .iter()
-                    .flat_map(|d| {
-                        debug_assert!(d[actions..].iter().all(|&p| p == 0.0), "mass past |Y|");
-                        let d = &d[..actions];
-                        d.iter().copied().chain([weight(d)])
-                    })
-                    .collect()
-            });
+        let table = ContextTable::new(memory, MAX_TABLE_BITS, actions + 1, |c, row| {
+            let d = policy.distribution(c);
+            debug_assert!(d[actions..].iter().all(|&p| p == 0.0), "mass past |Y|");
+            let d = &d[..actions];
+            row[..actions].copy_from_slice(d);
+            row[actions] = weight(d);
+        });
         Tabulated {
             stochastic: policy.is_stochastic(),
             policy,
             memory,
-            actions,
             table,
         }
     }
@@ -68,10 +61,7 @@ impl<P: Policy> Tabulated<P> {
     /// The table's entry of a context, when it has one: its probabilities and their weight.
     #[inline]
     fn entry(&self, ctx: Context) -> Option<(&[f64], f64)> {
-        let table = self.table.as_deref()?;
-        let stride = self.actions + 1;
-        let start = usize::try_from(ctx.0).ok()?.checked_mul(stride)?;
-        let (weight, probs) = table.get(start..start + stride)?.split_last()?;
+        let (weight, probs) = self.table.as_ref()?.get(ctx)?.split_last()?;
         Some((probs, *weight))
     }
 
@@ -106,11 +96,7 @@ impl<P: Policy> Policy for Tabulated<P> {
     #[inline]
     fn distribution(&self, ctx: Context) -> ActionDist {
         match self.entry(ctx) {
-            Some((d, _)) => {
-                let mut dist = [0.0; MAX_ACTIONS];
-                dist[..d.len()].copy_from_slice(d);
-                dist
-            }
+            Some((d, _)) => dist_of(d),
             None => self.policy.distribution(ctx),
         }
     }

@@ -1687,6 +1687,30 @@ mod tests {
     }
 
     #[test]
+    fn whole_numbers_parse_up_to_u64_max_and_refuse_the_rest() {
+        assert_eq!(parse_uint(b"0"), Some(0));
+        assert_eq!(parse_uint(b"007"), Some(7));
+        assert_eq!(parse_uint(b"1234567"), Some(1_234_567));
+        assert_eq!(
+            parse_uint(b"9999999999999999999"),
+            Some(9_999_999_999_999_999_999)
+        );
+        assert_eq!(parse_uint(b"18446744073709551615"), Some(u64::MAX));
+        assert_eq!(parse_uint(b"00000000000000000000042"), Some(42));
+        for bad in [
+            &b""[..],
+            b"18446744073709551616",
+            b"99999999999999999999",
+            b"-1",
+            b"1.5",
+            b"12a",
+            b" 1",
+        ] {
+            assert_eq!(parse_uint(bad), None, "{}", String::from_utf8_lossy(bad));
+        }
+    }
+
+    #[test]
     fn reads_columns_in_any_order_with_spaces() {
         let text = " action , right,left,down,up,step ,strategy\nright,0,1,0,1,0, walk \n\
                     stand, 1,1,1,1,1,other\n";

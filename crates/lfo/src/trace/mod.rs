@@ -40,10 +40,10 @@ pub fn read_traces_with(path: &std::path::Path, options: &TraceOptions) -> Resul
     }
 }
 
-use crate::agents::{Context, MemoryModel, Strategy};
+use crate::agents::{Context, Cursor, MemoryModel, Strategy};
 use crate::error::{Error, Result};
 use crate::world::plane::{Heading, Pose};
-use crate::world::{Action, Map, Perception, Pos, Schema, Sensor};
+use crate::world::{Action, MAX_ACTIONS, Map, Perception, Pos, Schema, Sensor};
 use std::sync::Arc;
 
 /// One step of a trace: what the agent perceived and what it did.
@@ -74,11 +74,16 @@ pub fn for_each_context(
     mut f: impl FnMut(usize, Context, Observation),
 ) {
     match memory.cursor() {
-        Some(mut cursor) => {
-            for (t, &o) in observations.iter().enumerate() {
-                cursor.push_perception(o.perception);
-                f(t, cursor.context(), o);
-                cursor.push_action(o.action);
+        // The thesis's sensor (5 bits a perception, 3 an action) at its three memories.
+        Some(cursor) => {
+            if let Some(c) = cursor.shaped::<5, 3, 1, 0>() {
+                follow(c, observations, f)
+            } else if let Some(c) = cursor.shaped::<5, 3, 2, 0>() {
+                follow(c, observations, f)
+            } else if let Some(c) = cursor.shaped::<5, 3, 2, 1>() {
+                follow(c, observations, f)
+            } else {
+                follow(cursor, observations, f)
             }
         }
         None => {
@@ -89,6 +94,20 @@ pub fn for_each_context(
                 window.push_action(o.action);
             }
         }
+    }
+}
+
+/// [`for_each_context`]'s loop, over one kind of cursor.
+#[inline(always)]
+fn follow(
+    mut cursor: impl Cursor,
+    observations: &[Observation],
+    mut f: impl FnMut(usize, Context, Observation),
+) {
+    for (t, &o) in observations.iter().enumerate() {
+        cursor.push_perception(o.perception);
+        f(t, cursor.context(), o);
+        cursor.push_action(o.action);
     }
 }
 
@@ -659,7 +678,14 @@ fn walk(
     mut visit: impl FnMut(Pos, Observation) -> Result<()>,
 ) -> Result<()> {
     let (mut cell, mut pos) = (map.index(start), start);
+    // Each action's offset of the cell index, once per map: the step is a chain of dependent
+    // loads and arithmetic from one cell's perception to the next cell, and this takes a
+    // multiply out of it.
     let cols = map.cols() as isize;
+    let cell_step: [isize; MAX_ACTIONS] = std::array::from_fn(|i| {
+        let (dr, dc) = Action::new(i as u8).delta();
+        dr * cols + dc
+    });
     for _ in 0..steps {
         let x = map.perceive_index(cell);
         let (y, o) = decide(cell, x);
@@ -672,7 +698,7 @@ fn walk(
             pos.row.wrapping_add_signed((dr * moved) as i32),
             pos.col.wrapping_add_signed((dc * moved) as i32),
         );
-        cell = cell.wrapping_add_signed((dr * cols + dc) * moved);
+        cell = cell.wrapping_add_signed(cell_step[y.index()] * moved);
     }
     Ok(())
 }

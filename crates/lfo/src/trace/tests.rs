@@ -210,7 +210,24 @@ fn for_each_context_gives_the_windows_contexts_narrow_and_wide() {
     let map = &training_maps()[0];
     let trace = record(map, &mut StrategyKind::RND_ZIGZAG.build(3), None, 500, 3).unwrap();
     let wide = MemoryModel::new(12, 12).unwrap();
-    for memory in [MemoryModel::MODEL1, MemoryModel::MODEL3, wide] {
+    // The thesis's three memories take the shaped cursors, (3, 2) the general one, (12, 12) the
+    // window.
+    let general = MemoryModel::new(3, 2).unwrap();
+    assert!(general.cursor().unwrap().shaped::<5, 3, 2, 1>().is_none());
+    assert!(
+        MemoryModel::MODEL3
+            .cursor()
+            .unwrap()
+            .shaped::<5, 3, 2, 0>()
+            .is_none()
+    );
+    for memory in [
+        MemoryModel::MODEL1,
+        MemoryModel::MODEL2,
+        MemoryModel::MODEL3,
+        general,
+        wide,
+    ] {
         assert_eq!(memory.cursor().is_some(), memory.context_bits() <= 64);
         let mut window = memory.window();
         let mut steps = 0;

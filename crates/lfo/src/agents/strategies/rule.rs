@@ -10,15 +10,16 @@ use crate::world::{Action, MAX_ACTIONS, Perception};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-/// `NTH[mask][n]`: the code of the `n`-th set bit of `mask` (masks of 5 bits, so `n < 5`). Rows of
-/// 8 so that `n & 7` indexes without a bounds check and a set of all five actions still works.
-const NTH: [[u8; 8]; 32] = {
-    let mut t = [[0u8; 8]; 32];
+/// `NTH[mask][n]`: the action of the `n`-th set bit of `mask` (masks of 5 bits, so `n < 5`). Rows
+/// of 8 so that `n & 7` indexes without a bounds check and a set of all five actions still works.
+/// Actions rather than codes: the simulator's step is a chain of dependent loads, and this saves one.
+const NTH: [[Action; 8]; 32] = {
+    let mut t = [[Action::UP; 8]; 32];
     let mut mask = 0;
     while mask < 32 {
         let (mut bits, mut n) = (mask as u8, 0);
         while bits != 0 {
-            t[mask][n] = bits.trailing_zeros() as u8;
+            t[mask][n] = Action::new(bits.trailing_zeros() as u8);
             bits &= bits - 1;
             n += 1;
         }
@@ -109,7 +110,7 @@ impl ActionSet {
     #[inline]
     pub fn nth(self, n: u32) -> Action {
         debug_assert!(n < self.len());
-        Action::GRID[usize::from(NTH[usize::from(self.0 & 31)][n as usize & 7])]
+        NTH[usize::from(self.0 & 31)][n as usize & 7]
     }
 
     /// The uniform distribution over the set.

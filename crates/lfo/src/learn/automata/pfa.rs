@@ -368,11 +368,12 @@ impl DenseLayout {
         obs: &[Observation],
         f: impl FnMut(usize, usize),
     ) -> Option<usize> {
-        if (self.nx, self.ny) == (Bits4Sizes.nx(), Bits4Sizes.ny()) {
-            debug_assert_eq!((self.pb, self.ab), (Bits4Sizes.pb(), Bits4Sizes.ab()));
-            self.walk_sized(Bits4Sizes, memory, obs, f)
-        } else {
-            self.walk_sized(self, memory, obs, f)
+        let bits4 = (self.nx, self.ny) == (Perception::COUNT, Action::GRID_COUNT);
+        match (self.k, self.j) {
+            (1, 0) if bits4 => self.walk_sized(Bits4::<1, 0>, memory, obs, f),
+            (2, 0) if bits4 => self.walk_sized(Bits4::<2, 0>, memory, obs, f),
+            (2, 1) if bits4 => self.walk_sized(Bits4::<2, 1>, memory, obs, f),
+            _ => self.walk_sized(self, memory, obs, f),
         }
     }
 
@@ -387,8 +388,23 @@ impl DenseLayout {
         let t0 = memory.first_complete_step();
         let (nx, row) = (sizes.nx(), sizes.nx() * sizes.ny());
         let first = self.index_of(memory, first_context(memory, obs))?;
-        let (pb, ab, pmask, amask, pbits) =
-            (sizes.pb(), sizes.ab(), self.pmask, self.amask, self.pbits);
+        debug_assert_eq!(
+            (
+                sizes.pb(),
+                sizes.ab(),
+                sizes.pbits(),
+                sizes.pmask(),
+                sizes.amask()
+            ),
+            (self.pb, self.ab, self.pbits, self.pmask, self.amask)
+        );
+        let (pb, ab, pmask, amask, pbits) = (
+            sizes.pb(),
+            sizes.ab(),
+            sizes.pmask(),
+            sizes.amask(),
+            sizes.pbits(),
+        );
         let (mut p, mut a) = (first & pmask, first >> pbits);
         for (t, pair) in obs[t0..].windows(2).enumerate() {
             let y = pair[0].action.index();
@@ -545,21 +561,28 @@ fn hashed_contexts(memory: MemoryModel, traces: &[Trace]) -> Vec<(u64, u128)> {
     v
 }
 
-/// `|X|`, `|Y|` and their field widths as [`DenseLayout::walk`] reads them: the thesis's sensor's
-/// as constants, so that its loop (the experiments' hot path) indexes by shifts and immediates;
-/// any other schema's from the layout.
+/// `|X|`, `|Y|`, their field widths and the index's masks as [`DenseLayout::walk`] reads them: the
+/// thesis's sensor's at its three memories as constants, so that its loop (the experiments' hot
+/// path) indexes by shifts and immediates (with the masks and shifts in registers they were spilled
+/// to the stack: a fit of 1M observations took 2.0 ms instead of 1.5); any other schema's and
+/// memory's from the layout.
 trait Sizes: Copy {
     fn nx(self) -> usize;
     fn ny(self) -> usize;
     /// Bits of one perception and of one action in a dense index.
     fn pb(self) -> u32;
     fn ab(self) -> u32;
+    /// Bits of all `k` perceptions, and the masks of the perception and action fields.
+    fn pbits(self) -> u32;
+    fn pmask(self) -> usize;
+    fn amask(self) -> usize;
 }
 
+/// The thesis's sensor at memory `(K, J)`.
 #[derive(Clone, Copy)]
-struct Bits4Sizes;
+struct Bits4<const K: u32, const J: u32>;
 
-impl Sizes for Bits4Sizes {
+impl<const K: u32, const J: u32> Sizes for Bits4<K, J> {
     #[inline(always)]
     fn nx(self) -> usize {
         Perception::COUNT
@@ -575,6 +598,18 @@ impl Sizes for Bits4Sizes {
     #[inline(always)]
     fn ab(self) -> u32 {
         3
+    }
+    #[inline(always)]
+    fn pbits(self) -> u32 {
+        4 * K
+    }
+    #[inline(always)]
+    fn pmask(self) -> usize {
+        (1 << (4 * K)) - 1
+    }
+    #[inline(always)]
+    fn amask(self) -> usize {
+        (1 << (3 * J)) - 1
     }
 }
 
@@ -595,6 +630,18 @@ impl Sizes for DenseLayout {
     fn ab(self) -> u32 {
         self.ab
     }
+    #[inline(always)]
+    fn pbits(self) -> u32 {
+        self.pbits
+    }
+    #[inline(always)]
+    fn pmask(self) -> usize {
+        self.pmask
+    }
+    #[inline(always)]
+    fn amask(self) -> usize {
+        self.amask
+    }
 }
 
 /// The counts of `traces` in the dense layout; `None` when a trace holds the unknown perception,
@@ -603,7 +650,8 @@ fn count_dense(layout: DenseLayout, memory: MemoryModel, traces: &[Trace]) -> Op
     let t0 = memory.first_complete_step();
     let n = layout.size();
     let (nx, ny, row) = (layout.nx, layout.ny, layout.row_len());
-    let mut trans = vec![0u64; n * row];
+    // `u32`: `fit` refuses more than `u32::MAX` observations; half the table to clear and scan.
+    let mut trans = vec![0u32; n * row];
     let mut ends = vec![0u64; n * ny];
     for trace in traces {
         let obs = &trace.observations;
@@ -633,7 +681,7 @@ fn count_dense(layout: DenseLayout, memory: MemoryModel, traces: &[Trace]) -> Op
         for y in 0..ny {
             r.actions[y] = ends[s * ny + y];
             for x in 0..nx {
-                let c = trans[s * row + y * nx + x];
+                let c = u64::from(trans[s * row + y * nx + x]);
                 if c > 0 {
                     r.actions[y] += c;
                     r.out += c;

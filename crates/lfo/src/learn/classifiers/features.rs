@@ -610,8 +610,9 @@ pub struct ClassifierModel<C> {
     encoder: Encoder,
     width: usize,
     classifier: C,
-    /// The distribution of every packed context of a small memory; `None` for long memories.
-    table: Option<ContextTable<ActionDist>>,
+    /// The distribution of every packed context of a small memory over the schema's actions;
+    /// `None` for long memories.
+    table: Option<ContextTable>,
     /// Without a table, the distributions computed so far.
     memo: SharedMemo<Context, ActionDist>,
 }
@@ -648,7 +649,12 @@ impl<C: Classifier> ClassifierModel<C> {
             memo: SharedMemo::new(),
         };
         // Fields that hold no code read as padding, so only canonical contexts are computed.
-        model.table = ContextTable::canonical(memory, MAX_TABLE_BITS, |c| model.compute(c));
+        let ny = model.schema.action_count();
+        model.table = ContextTable::canonical(memory, MAX_TABLE_BITS, ny, |c, row| {
+            let d = model.compute(c);
+            debug_assert!(d[ny..].iter().all(|&p| p == 0.0), "mass past |Y|");
+            row.copy_from_slice(&d[..ny]);
+        });
         Ok(model)
     }
 
@@ -690,7 +696,7 @@ impl<C: Classifier> Policy for ClassifierModel<C> {
     fn distribution(&self, ctx: Context) -> ActionDist {
         match &self.table {
             Some(t) => match t.get(ctx) {
-                Some(d) => *d,
+                Some(row) => dist_of(row),
                 None => self.compute(ctx),
             },
             None => self.memo.get_or(ctx, || self.compute(ctx)),
