@@ -626,7 +626,7 @@ pub struct ShapedCursor<const PB: u32, const AB: u32, const K: u32, const J: u32
     actions: u64,
 }
 
-/// One step of a context along a trace, by [`ContextCursor`] or its shaped form (`ShapedCursor`).
+/// One step of a context along a trace, by [`ContextCursor`] or [`ShapedCursor`].
 pub trait Cursor: Copy {
     fn push_perception(&mut self, x: Perception);
     fn push_action(&mut self, y: Action);

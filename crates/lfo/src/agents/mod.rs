@@ -14,6 +14,7 @@ mod strategies;
 pub use context::{
     ACTION_BITS, CONTEXT_BITS, Coding, Context, ContextCursor, ContextTable, ContextTracker,
     ContextWindow, Cursor, MAX_TABLE_BITS, MemoryModel, NO_ACTION, NO_PERCEPTION, PERCEPTION_BITS,
+    ShapedCursor,
 };
 pub use policy::{Behaviour, Policy, PolicyAgent, choose, pick, sample, weight};
 pub use schedule::{Schedule, ScheduledAgent};
