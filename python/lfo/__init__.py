@@ -128,14 +128,17 @@ def segment(
     switch: float | str = 0.001,
     floor: float = 0.01,
     rounds: int = 10,
+    min_length: int = 1,
 ) -> dict[str, Any]:
     """Which behaviour was active when: the object ``lfo segment --json`` prints, as a dict:
     ``segments`` (``start``, ``end`` exclusive, ``label``, ``confidence``), ``labels``,
     ``posterior`` (one row per step), ``switch``, and for a trace with a ``behaviour`` column
     ``truth``, ``frame_accuracy``, ``boundary_f1``. ``switch`` is the per-step switch probability,
     or ``"learn"`` to fit it. ``rounds``: the most passes in which a model that adapts to the trace
-    (``ctx``) adapts only to the steps the last pass's posterior gives it (0: one pass)."""
-    return _native.segment(list(models), trace, switch, floor, rounds)
+    (``ctx``) adapts only to the steps the last pass's posterior gives it (0: one pass).
+    ``min_length``: the fewest steps a segment lasts (1: no minimum; the last may be cut short by
+    the trace's end); the posterior stays the chain's without the minimum."""
+    return _native.segment(list(models), trace, switch, floor, rounds, min_length)
 
 
 def reproduce(

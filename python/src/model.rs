@@ -687,9 +687,10 @@ fn recognize<'py>(
 /// dict.
 /// `switch` is a probability in (0, 1) or `"learn"`; `rounds` the most passes in which a model
 /// that adapts to the trace (`ctx`) adapts only to the steps the last posterior gives it (default
-/// 10; 0 for one pass).
+/// 10; 0 for one pass); `min_length` the fewest steps a segment lasts (1: no minimum; the last may
+/// be cut short by the trace's end).
 #[pyfunction]
-#[pyo3(signature = (models, trace, switch = None, floor = 0.01, rounds = None))]
+#[pyo3(signature = (models, trace, switch = None, floor = 0.01, rounds = None, min_length = 1))]
 fn segment<'py>(
     py: Python<'py>,
     models: Vec<PyModel>,
@@ -697,6 +698,7 @@ fn segment<'py>(
     switch: Option<&Bound<'_, PyAny>>,
     floor: f64,
     rounds: Option<usize>,
+    min_length: usize,
 ) -> PyResult<Bound<'py, PyAny>> {
     let switch = match switch {
         None => SegmentSettings::default().switch,
@@ -709,6 +711,7 @@ fn segment<'py>(
         switch,
         floor,
         rounds: rounds.unwrap_or(lfo::eval::ADAPT_ROUNDS),
+        min_length,
     };
     settings.validate().map_err(py_err)?;
     let scorers = candidates(&models, &trace)?;

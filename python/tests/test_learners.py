@@ -107,6 +107,10 @@ def test_models_train_and_recognise_as_the_cli_does(cli, tmp_path, crash):
     assert ours["frame_accuracy"] > 0.8
     learned = lfo.segment(models, switching, switch="learn")
     assert 0 < learned["switch"] < 0.5
+    theirs = json.loads(cli("segment", "--model", tmp_path / "transducer_crash.json", "--model", tmp_path / "walk.json", "--min-length", "250", "--json", tmp_path / "switching.csv"))
+    bounded = lfo.segment(models, switching, min_length=250)
+    assert bounded == theirs
+    assert all(s["end"] - s["start"] >= 250 for s in bounded["segments"][:-1])
     # ctx adapts to the trace it scores: its rounds of adaptation, as the CLI runs them.
     ctx = [lfo.learner("ctx", memory=3).fit(training(s, steps=300)) for s in ("rnd_walk", "rnd_crash")]
     for i, m in enumerate(ctx):
@@ -129,6 +133,8 @@ def test_recognition_and_segmentation_refuse_bad_candidates(crash, test_trace):
         lfo.recognize([], test_trace)
     with pytest.raises(ValueError, match="switch"):
         lfo.segment([t], test_trace, switch=2.0)
+    with pytest.raises(ValueError, match="min_length"):
+        lfo.segment([t], test_trace, min_length=0)
 
 
 def test_files_and_pickles_round_trip(tmp_path, crash, test_trace):

@@ -35,6 +35,11 @@ pub struct SegmentArgs {
     /// learn the other behaviours' steps as its own; 0 for one pass.
     #[arg(long, default_value_t = lfo::eval::ADAPT_ROUNDS)]
     rounds: usize,
+    /// The fewest steps a segment lasts (the last may be cut short by the trace's end), when the
+    /// agent is known to keep a behaviour that long: the segments are then the most likely ones
+    /// that long (the posterior stays the chain's without the minimum); 1 for no minimum.
+    #[arg(long, default_value_t = 1)]
+    min_length: usize,
     /// Print one JSON object per episode: {"segments": [{"start", "end", "label", "confidence"}],
     /// "labels", "posterior" (one row per step), "switch", and with a behaviour column "truth",
     /// "frame_accuracy", "boundary_f1"}. `end` is exclusive.
@@ -67,6 +72,7 @@ pub fn run(a: SegmentArgs) -> Result<()> {
         switch: a.switch,
         floor: a.floor,
         rounds: a.rounds,
+        min_length: a.min_length,
     };
     settings.validate()?;
     let loaded = load_candidates(&a.models)?;

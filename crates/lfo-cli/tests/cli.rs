@@ -993,14 +993,21 @@ fn a_scheduled_trace_is_labelled_and_segmented_back() {
         args.push("--model".into());
         args.push(model.display().to_string());
     }
+    // The answer of `segment --json`, and its segments' labels.
+    let found = |out: &str| -> (serde_json::Value, Vec<String>) {
+        let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+        let labels = v["segments"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|s| s["label"].as_str().unwrap().to_owned())
+            .collect();
+        (v, labels)
+    };
     for input in [&trace, &pq] {
         let out = stdout(lfo().args(&args).arg("--json").arg(input));
-        let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+        let (v, labels) = found(&out);
         let segments = v["segments"].as_array().unwrap();
-        let labels: Vec<&str> = segments
-            .iter()
-            .map(|s| s["label"].as_str().unwrap())
-            .collect();
         assert_eq!(labels, ["spiral", "wall_follow", "rnd_crash"], "{out}");
         let ends: Vec<u64> = segments
             .iter()
@@ -1032,6 +1039,21 @@ fn a_scheduled_trace_is_labelled_and_segmented_back() {
                 .sum();
             assert!((sum - 1.0).abs() < 1e-9);
         }
+    }
+    // Told that segments last 250 steps or more: the same three, each that long.
+    let out = stdout(
+        lfo()
+            .args(&args)
+            .args(["--min-length", "250", "--json"])
+            .arg(&trace),
+    );
+    let (v, labels) = found(&out);
+    assert_eq!(labels, ["spiral", "wall_follow", "rnd_crash"], "{out}");
+    for s in v["segments"].as_array().unwrap() {
+        assert!(
+            s["end"].as_u64().unwrap() - s["start"].as_u64().unwrap() >= 250,
+            "{out}"
+        );
     }
     let text = stdout(lfo().args(&args).args(["--switch", "learn"]).arg(&trace));
     assert!(text.contains("3 segments in 1200 observations"), "{text}");
@@ -1085,4 +1107,13 @@ fn bad_schedules_and_settings_are_refused() {
         lfo().args(["segment", "--model", "m.json", "--rounds", "many", "t.csv"]),
     );
     assert!(err.contains("--rounds"), "{err}");
+    let err = stderr_of_failure(lfo().args([
+        "segment",
+        "--model",
+        "m.json",
+        "--min-length",
+        "0",
+        "t.csv",
+    ]));
+    assert!(err.contains("min_length"), "{err}");
 }

@@ -1,7 +1,7 @@
 //! Segmentation throughput (issue 11 asks for at least 5 million observations per second per core
 //! with 10 behaviours): the hidden Markov model alone (Viterbi and forward-backward, given each
-//! behaviour's per-step log-probabilities), and the whole of `segment` with ten `ctx` models
-//! scoring the trace first.
+//! behaviour's per-step log-probabilities), the same with a shortest segment, and the whole of
+//! `segment` with ten `ctx` models scoring the trace first.
 
 use criterion::{Criterion, Throughput};
 use lfo::agents::{MemoryModel, Schedule, StrategyKind};
@@ -45,6 +45,14 @@ fn main() {
     g.throughput(Throughput::Elements(STEPS as u64));
     g.bench_function("hmm_10_behaviours_100k", |b| {
         b.iter(|| black_box(segment_emissions(labels.clone(), &log_probs, 5, &settings).unwrap()))
+    });
+    // With a shortest segment of 200 steps: the bounded Viterbi beside the plain chain's passes.
+    let bounded = SegmentSettings {
+        min_length: 200,
+        ..settings
+    };
+    g.bench_function("hmm_min_length_200_10_behaviours_100k", |b| {
+        b.iter(|| black_box(segment_emissions(labels.clone(), &log_probs, 5, &bounded).unwrap()))
     });
     g.bench_function("ctx_scoring_and_hmm_10_behaviours_100k", |b| {
         b.iter(|| black_box(segment(&scorers, &trace, &settings).unwrap()))

@@ -12,6 +12,16 @@
 //! behaviour would never take then costs `ln(floor / |Y|)` instead of ruling the behaviour out for the
 //! whole trace, which the true strategies need when a segment starts from another behaviour's state.
 //!
+//! With `min_length` above 1 the segments are the most likely labelling in which every segment
+//! lasts at least that many steps (the last may be cut short by the trace's end): the chain of an
+//! explicit-duration model whose segment keeps its behaviour for `min_length` steps and then ends
+//! with probability `switch` at each step (a shifted geometric duration). Its Viterbi is `O(T K)`
+//! too, in the log domain: a segment entering at `s` reaches its free part at `s + min_length - 1`
+//! through its own emissions alone, a window sum of prefix sums. The posterior and each segment's
+//! confidence stay the plain chain's marginals (a stated limit: the duration model's
+//! forward-backward is not computed); a minimum no labelling can meet leaves the plain chain's
+//! segments.
+//!
 //! A model that adapts to the trace it scores ([`SequenceModel::adapts`]: `ctx`'s prequential
 //! score) is scored again in rounds, each time adapting only to the steps the last posterior gives
 //! it (the expected counts of expectation-maximisation), until the segments stop changing: else it
@@ -43,6 +53,9 @@ pub struct SegmentSettings {
     /// The most rounds in which a model that adapts to the trace is scored again on the steps the
     /// last posterior gives it (0: one pass, every model adapting to every step).
     pub rounds: usize,
+    /// The fewest steps a segment lasts (the last may be shorter, cut by the trace's end); 1 for
+    /// no minimum.
+    pub min_length: usize,
 }
 
 impl Default for SegmentSettings {
@@ -51,6 +64,7 @@ impl Default for SegmentSettings {
             switch: Switch::Fixed(0.001),
             floor: 0.01,
             rounds: ADAPT_ROUNDS,
+            min_length: 1,
         }
     }
 }
@@ -69,6 +83,11 @@ impl SegmentSettings {
                 "segment floor: expected a weight in [0, 1), got {}",
                 self.floor
             )));
+        }
+        if self.min_length == 0 {
+            return Err(Error::Invalid(
+                "segment min_length: expected at least 1 step (1 for no minimum)".into(),
+            ));
         }
         Ok(())
     }
@@ -234,7 +253,12 @@ pub fn segment_emissions(
         Switch::Learned => learn_switch(&emissions),
     };
     let mut forward = Forward::run(&emissions, switch, true, false);
-    let path = forward.path.take().unwrap_or_default();
+    let mut path = forward.path.take().unwrap_or_default();
+    if settings.min_length > 1
+        && let Some(bounded) = bounded_path(&emissions, switch, settings.min_length)
+    {
+        path = bounded;
+    }
     let posterior = forward.backward(&emissions).0;
     let mut segments = label_runs(path.iter().map(|&state| labels[state].as_str()));
     for s in &mut segments {
@@ -358,6 +382,159 @@ impl<'a> Emissions<'a> {
                 out[i * k + j] = d;
             }
         }
+    }
+    /// Every step's emissions as logarithms, one row per behaviour (`[k][t]`), with the same
+    /// floor and the same "a step no behaviour gives any probability tells nothing" as the blocks.
+    fn log_rows(&self) -> Vec<Vec<f64>> {
+        let mut rows: Vec<Vec<f64>> = if self.uniform > 0.0 {
+            self.log_probs
+                .iter()
+                .map(|r| {
+                    r.iter()
+                        .map(|&v| (self.keep * exp(v) + self.uniform).ln())
+                        .collect()
+                })
+                .collect()
+        } else {
+            self.log_probs.to_vec()
+        };
+        for t in 0..self.n {
+            if rows.iter().all(|r| r[t] == f64::NEG_INFINITY) {
+                rows.iter_mut().for_each(|r| r[t] = 0.0);
+            }
+        }
+        rows
+    }
+}
+
+/// The most likely labelling in which every segment but the last lasts at least `min` steps,
+/// under the explicit-duration chain of the module docs; `None` when no labelling of positive
+/// probability has segments that long. Ties keep the behaviour, then go to the lower index.
+///
+/// `free[k]` is the best log score of the steps up to `t` with behaviour `k` in the free part of
+/// its segment at `t`; `enter[(t % min) K + k]` that of the steps before `t` with a segment of `k`
+/// entering at `t` (kept for the `min` steps that can read it). The free part at `t` is either the
+/// free part at `t - 1` kept, or the end of the bound part of a segment that entered at
+/// `t + 1 - min`, scored by its emissions' window sum. Only the choices are kept for every step.
+fn bounded_path(emissions: &Emissions, switch: f64, min: usize) -> Option<Vec<usize>> {
+    let (k, n) = (emissions.k, emissions.n);
+    if n == 0 {
+        return Some(Vec::new());
+    }
+    let (stay, go) = if k == 1 {
+        (0.0, f64::NEG_INFINITY)
+    } else {
+        ((1.0 - switch).ln(), (switch / (k - 1) as f64).ln())
+    };
+    let rows = emissions.log_rows();
+    // Prefix sums of the finite log emissions, and counts of the impossible ones, so that a
+    // window holding an impossible step sums to minus infinity.
+    let prefix: Vec<(Vec<f64>, Vec<u32>)> = rows
+        .iter()
+        .map(|r| {
+            let (mut sums, mut nones) = (vec![0.0; n + 1], vec![0u32; n + 1]);
+            for (t, &v) in r.iter().enumerate() {
+                let finite = v != f64::NEG_INFINITY;
+                sums[t + 1] = sums[t] + if finite { v } else { 0.0 };
+                nones[t + 1] = nones[t] + u32::from(!finite);
+            }
+            (sums, nones)
+        })
+        .collect();
+    let window = |j: usize, a: usize, b: usize| {
+        let (sums, nones) = &prefix[j];
+        if nones[b] > nones[a] {
+            f64::NEG_INFINITY
+        } else {
+            sums[b] - sums[a]
+        }
+    };
+    let neg = f64::NEG_INFINITY;
+    let mut free = vec![neg; k];
+    let mut next = vec![neg; k];
+    let mut enter = vec![neg; min * k];
+    let mut kept = vec![false; n * k];
+    let mut from = vec![0u16; n * k];
+    for t in 0..n {
+        let slot = (t % min) * k;
+        if t == 0 {
+            enter[..k].fill(0.0);
+        } else {
+            // Each behaviour's best other predecessor: the best free score, or the second best
+            // for the best itself (the first of equals).
+            let prev = &free;
+            let top = |skip: Option<usize>| {
+                let mut best = (neg, 0);
+                for (j, &v) in prev.iter().enumerate() {
+                    if Some(j) != skip && v > best.0 {
+                        best = (v, j);
+                    }
+                }
+                best
+            };
+            let first = top(None);
+            let second = top(Some(first.1));
+            for j in 0..k {
+                let (v, i) = if j == first.1 { second } else { first };
+                enter[slot + j] = v + go;
+                from[t * k + j] = i as u16;
+            }
+        }
+        for j in 0..k {
+            let held = if t > 0 {
+                free[j] + stay + rows[j][t]
+            } else {
+                neg
+            };
+            let entered = if t + 1 >= min {
+                let s = t + 1 - min;
+                enter[(s % min) * k + j] + window(j, s, t + 1)
+            } else {
+                neg
+            };
+            kept[t * k + j] = held >= entered;
+            next[j] = held.max(entered);
+        }
+        std::mem::swap(&mut free, &mut next);
+    }
+    // The last segment is free at the end, or still bound (entered within `min - 1` steps of it).
+    let mut best = (neg, 0, None);
+    for j in 0..k {
+        let v = free[j];
+        if v > best.0 {
+            best = (v, j, None);
+        }
+        for s in (n + 1).saturating_sub(min)..n {
+            let v = enter[(s % min) * k + j] + window(j, s, n);
+            if v > best.0 {
+                best = (v, j, Some(s));
+            }
+        }
+    }
+    if best.0 == neg {
+        return None;
+    }
+    let (_, mut j, mut bound) = best;
+    let mut path = vec![0; n];
+    let mut end = n;
+    loop {
+        let start = match bound {
+            Some(s) => s,
+            None => {
+                let mut t = end - 1;
+                while kept[t * k + j] {
+                    t -= 1;
+                }
+                t + 1 - min
+            }
+        };
+        path[start..end].fill(j);
+        if start == 0 {
+            return Some(path);
+        }
+        j = usize::from(from[start * k + j]);
+        end = start;
+        bound = None;
     }
 }
 
@@ -843,11 +1020,12 @@ mod tests {
         /// Viterbi and forward-backward against enumerating every path on short traces: the path
         /// found is a most probable one, the posterior each step's marginal, the expected
         /// switches their mean (switch probabilities above (K-1)/K included, where the best
-        /// behaviour may do better by switching).
+        /// behaviour may do better by switching), and the same of the bounded Viterbi.
         #[test]
         fn the_passes_agree_with_enumerating_every_path(
             k in 1usize..4,
             n in 1usize..7,
+            min in 1usize..5,
             switch in prop::sample::select(vec![0.001, 0.2, 0.5, 0.9, 0.99]),
             floor in prop::sample::select(vec![0.0, 0.01]),
             raw in prop::collection::vec(prop::sample::select(vec![
@@ -857,11 +1035,22 @@ mod tests {
             let log_probs: Vec<Vec<f64>> =
                 (0..k).map(|j| (0..n).map(|t| raw[j * 6 + t]).collect()).collect();
             let emissions = Emissions::new(&log_probs, 5, floor);
-            let mut buffer = emissions.buffer();
-            emissions.block(0, n, &mut buffer);
-            let e: Vec<Vec<f64>> =
-                (0..k).map(|j| (0..n).map(|t| buffer[t * k + j]).collect()).collect();
+            let e = emission_rows(&emissions);
             let paths = every_path(&e, switch);
+            // The bounded Viterbi: a most probable path under the explicit-duration chain of
+            // minimum `min`, `None` exactly when no path of positive probability meets it.
+            let best = paths
+                .iter()
+                .map(|(path, _, _)| bounded_probability(&e, switch, min, path))
+                .fold(0.0, f64::max);
+            match bounded_path(&emissions, switch, min) {
+                None => prop_assert!(best == 0.0, "no path, but one of {best}"),
+                Some(path) => {
+                    let found = bounded_probability(&e, switch, min, &path);
+                    prop_assert!(found >= best * (1.0 - 1e-9), "{path:?}: {found} < {best}");
+                    prop_assert!(found > 0.0);
+                }
+            }
             let total: f64 = paths.iter().map(|p| p.1).sum();
             prop_assume!(total > 0.0);
             let best = paths.iter().map(|p| p.1).fold(0.0, f64::max);
@@ -882,6 +1071,105 @@ mod tests {
             let mean: f64 = paths.iter().map(|q| q.1 * q.2 as f64).sum::<f64>() / total;
             prop_assert!((switches - mean).abs() < 1e-9 * n as f64, "{switches} vs {mean}");
         }
+    }
+
+    /// Every step's emissions of a short trace (one block), one row per behaviour.
+    fn emission_rows(emissions: &Emissions) -> Vec<Vec<f64>> {
+        let (k, n) = (emissions.k, emissions.n);
+        let mut buffer = emissions.buffer();
+        emissions.block(0, n, &mut buffer);
+        (0..k)
+            .map(|j| (0..n).map(|t| buffer[t * k + j]).collect())
+            .collect()
+    }
+
+    /// The probability of `path` under the explicit-duration chain with minimum `min`: 0 when a
+    /// segment other than the last is shorter.
+    fn bounded_probability(e: &[Vec<f64>], switch: f64, min: usize, path: &[usize]) -> f64 {
+        let k = e.len();
+        let (stay, go) = if k == 1 {
+            (1.0, 0.0)
+        } else {
+            (1.0 - switch, switch / (k - 1) as f64)
+        };
+        let mut p = e[path[0]][0];
+        let mut run = 1;
+        for t in 1..path.len() {
+            p *= if path[t] == path[t - 1] {
+                run += 1;
+                if run <= min { 1.0 } else { stay }
+            } else if run < min {
+                0.0
+            } else {
+                run = 1;
+                go
+            } * e[path[t]][t];
+        }
+        p
+    }
+
+    #[test]
+    fn a_minimum_length_removes_a_blip_and_keeps_a_switch() {
+        // `a` is the likelier behaviour for 40 steps but for three in the middle, then `b`.
+        let lp = favouring(
+            60,
+            |t| usize::from((20..23).contains(&t) || t >= 40),
+            0.9,
+            0.01,
+        );
+        let labels = || vec!["a".to_owned(), "b".to_owned()];
+        let plain = SegmentSettings {
+            switch: Switch::Fixed(0.01),
+            ..SegmentSettings::default()
+        };
+        let s = segment_emissions(labels(), &lp, 5, &plain).unwrap();
+        let runs = |s: &Segmentation| -> Vec<(usize, usize)> {
+            s.segments.iter().map(|x| (x.start, x.end)).collect()
+        };
+        assert_eq!(runs(&s), [(0, 20), (20, 23), (23, 40), (40, 60)]);
+        let bounded = SegmentSettings {
+            min_length: 10,
+            ..plain
+        };
+        let b = segment_emissions(labels(), &lp, 5, &bounded).unwrap();
+        assert_eq!(runs(&b), [(0, 40), (40, 60)]);
+        assert_eq!(b.segments[1].label, "b");
+        // The posterior is the plain chain's.
+        assert_eq!(b.posterior, s.posterior);
+        // A minimum longer than the trace: one segment, the likelier one over the whole trace.
+        let whole = SegmentSettings {
+            min_length: 100,
+            ..plain
+        };
+        let w = segment_emissions(labels(), &lp, 5, &whole).unwrap();
+        assert_eq!(runs(&w), [(0, 60)]);
+        assert_eq!(w.segments[0].label, "a");
+    }
+
+    /// Deterministic behaviours that forbid any labelling with segments of 6 steps (`a` only
+    /// possible on steps 0..3, `b` only on 3..10): the plain chain's segments are kept.
+    #[test]
+    fn an_impossible_minimum_keeps_the_plain_segments() {
+        let lp = favouring(10, |t| usize::from(t >= 3), 1.0, 0.0);
+        let settings = SegmentSettings {
+            floor: 0.0,
+            min_length: 6,
+            ..SegmentSettings::default()
+        };
+        let s = segment_emissions(vec!["a".into(), "b".into()], &lp, 5, &settings).unwrap();
+        assert_eq!(s.path(), [0, 0, 0, 1, 1, 1, 1, 1, 1, 1]);
+    }
+
+    /// Two behaviours' log-probabilities over `n` steps: `yes` for the one `which(t)` names at
+    /// step `t`, `no` for the other.
+    fn favouring(n: usize, which: impl Fn(usize) -> usize, yes: f64, no: f64) -> Vec<Vec<f64>> {
+        (0..2)
+            .map(|k| {
+                (0..n)
+                    .map(|t| (if which(t) == k { yes } else { no }).ln())
+                    .collect()
+            })
+            .collect()
     }
 
     fn seg(start: usize, end: usize, label: &str) -> Segment {
@@ -971,20 +1259,7 @@ mod tests {
     fn a_learned_switch_matches_the_number_of_switches() {
         // Three switches over 4000 steps of two clearly different behaviours.
         let n = 4000;
-        let side = |t: usize| (t / 1000) % 2;
-        let lp: Vec<Vec<f64>> = (0..2)
-            .map(|k| {
-                (0..n)
-                    .map(|t| {
-                        if side(t) == k {
-                            0.8f64.ln()
-                        } else {
-                            0.2f64.ln()
-                        }
-                    })
-                    .collect()
-            })
-            .collect();
+        let lp = favouring(n, |t| (t / 1000) % 2, 0.8, 0.2);
         let settings = SegmentSettings {
             switch: Switch::Learned,
             ..SegmentSettings::default()
@@ -1011,6 +1286,14 @@ mod tests {
             };
             assert!(segment_emissions(labels(), &lp, 5, &settings).is_err());
         }
+        let unbounded = SegmentSettings {
+            min_length: 0,
+            ..SegmentSettings::default()
+        };
+        let err = segment_emissions(labels(), &lp, 5, &unbounded)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("min_length"), "{err}");
         let short = vec![lp[0].clone(), lp[1][..5].to_vec()];
         let err = segment_emissions(labels(), &short, 5, &SegmentSettings::default())
             .unwrap_err()

@@ -48,6 +48,11 @@ pub struct BeyondSettings {
     pub long: usize,
     /// The segmentation model's switch probability and emission floor.
     pub segment: SegmentSettings,
+    /// Whether each condition's segmentation is told its schedules' shortest segment
+    /// (`segment.min_length` set to `lengths.0` for the first condition and to `long` for the
+    /// second); the Roomba's modes never are (its spiral may end at the first step), nor is
+    /// anything when this is off (then `segment.min_length` holds everywhere).
+    pub bounded: bool,
 }
 
 impl Default for BeyondSettings {
@@ -72,6 +77,7 @@ impl Default for BeyondSettings {
                 switch: Switch::Fixed(0.003),
                 ..SegmentSettings::default()
             },
+            bounded: true,
         }
     }
 }
@@ -198,6 +204,20 @@ pub fn run_beyond(
             "long",
         )?,
     ];
+    let bounded = |min_length| SegmentSettings {
+        min_length,
+        ..settings.segment
+    };
+    let condition_settings = if settings.bounded {
+        [bounded(settings.lengths.0), bounded(settings.long)]
+    } else {
+        [settings.segment; 2]
+    };
+    let roomba_settings = if settings.bounded {
+        bounded(1)
+    } else {
+        settings.segment
+    };
     let roomba: Vec<Switching> = data
         .group2
         .iter()
@@ -221,9 +241,11 @@ pub fn run_beyond(
             &training,
         )?;
         let scorers: Vec<&dyn SequenceModel> = sequence(&models);
-        let [mixed, long] = conditions
-            .each_ref()
-            .map(|c| scores(c, |t| segment(&scorers, t, &settings.segment)));
+        let [mixed, long] = [0, 1].map(|i| {
+            scores(&conditions[i], |t| {
+                segment(&scorers, t, &condition_settings[i])
+            })
+        });
         let parts: Option<Vec<&dyn SequenceModel>> = roomba_parts
             .iter()
             .map(|k| {
@@ -235,7 +257,7 @@ pub fn run_beyond(
             .collect();
         let roomba_frame_accuracy = match parts {
             Some(parts) if !roomba.is_empty() => {
-                Some(scores(&roomba, |t| segment(&parts, t, &settings.segment))?.frame_accuracy)
+                Some(scores(&roomba, |t| segment(&parts, t, &roomba_settings))?.frame_accuracy)
             }
             _ => None,
         };
@@ -247,21 +269,23 @@ pub fn run_beyond(
         });
     }
     // The oracle: the true strategies following the trace, exactly.
-    let oracle = |kinds: &[StrategyKind], t: &Trace| {
+    let oracle = |kinds: &[StrategyKind], t: &Trace, s: &SegmentSettings| {
         let labels = kinds.iter().map(|k| k.name().to_owned()).collect();
         let lp: Vec<Vec<f64>> = kinds
             .iter()
             .map(|k| follow_log_probs(&mut *k.build(0), t))
             .collect();
-        segment_emissions(labels, &lp, t.schema.action_count(), &settings.segment)
+        segment_emissions(labels, &lp, t.schema.action_count(), s)
     };
-    let [mixed, long] = conditions
-        .each_ref()
-        .map(|c| scores(c, |t| oracle(&settings.behaviours, t)));
+    let [mixed, long] = [0, 1].map(|i| {
+        scores(&conditions[i], |t| {
+            oracle(&settings.behaviours, t, &condition_settings[i])
+        })
+    });
     let roomba_frame_accuracy = if roomba.is_empty() {
         None
     } else {
-        Some(scores(&roomba, |t| oracle(&roomba_parts, t))?.frame_accuracy)
+        Some(scores(&roomba, |t| oracle(&roomba_parts, t, &roomba_settings))?.frame_accuracy)
     };
     rows.push(SegmentationRow {
         learner: LearnerColumn::Oracle.label(),

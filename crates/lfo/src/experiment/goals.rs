@@ -103,7 +103,7 @@ pub fn beyond_goals(b: &super::beyond::BeyondResults) -> Vec<GoalCheck> {
             r.long.frame_accuracy >= SEGMENT_FRAMES && r.long.boundary_f1 >= SEGMENT_BOUNDARY_F1,
             format!(
                 "best {}: frame accuracy {:.3}, boundary F1 {:.3} (segments of 100 steps or more: \
-                 {:.3}, {:.3}); the oracle {}",
+                 {:.3}, {:.3}); the oracle {}{}",
                 r.learner,
                 r.long.frame_accuracy,
                 r.long.boundary_f1,
@@ -112,7 +112,16 @@ pub fn beyond_goals(b: &super::beyond::BeyondResults) -> Vec<GoalCheck> {
                 oracle.map_or("not run".into(), |o| format!(
                     "{:.3}, {:.3}",
                     o.long.frame_accuracy, o.long.boundary_f1
-                ))
+                )),
+                if b.settings.bounded {
+                    format!(
+                        "; each condition's segmentation told its shortest segment ({} and {} \
+                         steps)",
+                        b.settings.lengths.0, b.settings.long
+                    )
+                } else {
+                    String::new()
+                }
             ),
         ),
         None => goal(text, false, "no learner was run".into()),

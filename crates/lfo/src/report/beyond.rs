@@ -135,7 +135,7 @@ pub fn beyond_section(b: &BeyondResults) -> Section {
          lengths {} to {} steps, and a second condition with lengths from {}. Every behaviour has \
          followed the whole trace, so a segment starts from the state the trace put its strategy \
          in. A hidden Markov model over the behaviours (switch probability {:?}, emission floor \
-         {}) labels each step; frame accuracy is the share of steps labelled right, boundary F1 \
+         {}) labels each step{}; frame accuracy is the share of steps labelled right, boundary F1 \
          counts a found boundary within {BOUNDARY_TOLERANCE} steps of a true one. The oracle \
          segments with the true strategies' exact probabilities. The last column: the Roomba's \
          Testing Group 2 traces segmented by the models of spiral, wall_follow and rnd_crash, \
@@ -151,6 +151,21 @@ pub fn beyond_section(b: &BeyondResults) -> Section {
         s.long,
         s.segment.switch,
         s.segment.floor,
+        if s.bounded {
+            format!(
+                ", told each condition's shortest segment ({} and {} steps: the segments are the \
+                 likeliest that long, the last one free to be cut by the trace's end; the Roomba's \
+                 modes are not)",
+                s.lengths.0, s.long
+            )
+        } else if s.segment.min_length > 1 {
+            format!(
+                ", every segment at least {} steps long",
+                s.segment.min_length
+            )
+        } else {
+            String::new()
+        },
     )));
     blocks.push(Block::Table {
         table: segmentation_table(b),

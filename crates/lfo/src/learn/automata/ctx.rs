@@ -16,6 +16,9 @@
 //!   the evidence step only, in shapes that make the data deterministic (see [`select`] and
 //!   [`shortest_code`]);
 //! - `len`: the current run's length binned 1, 2, 3-4, 5+;
+//! - `rcmp`: the current run's length against the last run's (shorter, as long, longer) and
+//!   whether the two runs before it were as long as each other: legs that repeat or grow (a
+//!   spiral's 1, 1, 2, 2, 3, 3) turn where it changes, at any length;
 //! - `xrun`: the perception at the last action change (the step that began the current run);
 //! - `vert`, `horz`: the last vertical and the last horizontal move, however long ago (offered
 //!   when the schema's actions include `up` and `down`, `left` and `right`);
@@ -143,6 +146,8 @@ const SUBSET_SHIFT: u32 = KEY_BITS;
 pub const MAX_FOLDS: u8 = 64;
 /// The padding of the run-length feature (no action yet).
 const NO_RUN: u32 = 4;
+/// [`Feature::RunRhythm`]'s value before two runs: after its six (3 orders x 2).
+const NO_RHYTHM: u32 = 6;
 
 /// What the features' values range over, from the schema: `|X|`, `|Y|`, and which actions are
 /// vertical and horizontal moves (bit `a` set for action code `a`).
@@ -227,6 +232,11 @@ pub enum Feature {
     HorizontalParity,
     /// The parity of the vertical moves since the last horizontal move.
     VerticalParity,
+    /// The current run's length against the last run's (shorter, as long, longer), and whether
+    /// the two runs before it were as long as each other: the rhythm of legs that repeat or grow
+    /// (a spiral's 1, 1, 2, 2, 3, 3, a mower's equal stripes), which no bin of one run's length
+    /// carries.
+    RunRhythm,
 }
 
 impl Feature {
@@ -240,6 +250,7 @@ impl Feature {
             | Feature::LastHorizontal => u64::from(space.actions) + 1,
             Feature::RunLength => u64::from(NO_RUN) + 1,
             Feature::HorizontalParity | Feature::VerticalParity => 3,
+            Feature::RunRhythm => u64::from(NO_RHYTHM) + 1,
             // The padding and the unknown perception, as for a whole perception.
             Feature::PerceptionPart(i) => u64::from(space.part_radix[usize::from(i)]) + 2,
         }
@@ -256,7 +267,7 @@ impl Feature {
             Feature::Perception(i) => i < memory.perceptions(),
             Feature::Action(i) => (1..=memory.actions()).contains(&i),
             Feature::Distinct(i) => (1..=runs).contains(&i),
-            Feature::RunLength | Feature::RunStart => true,
+            Feature::RunLength | Feature::RunStart | Feature::RunRhythm => true,
             Feature::LastVertical => space.vertical != 0,
             Feature::LastHorizontal => space.horizontal != 0,
             Feature::HorizontalParity | Feature::VerticalParity => {
@@ -280,6 +291,7 @@ impl fmt::Display for Feature {
             Feature::PerceptionPart(i) => write!(f, "p{i}"),
             Feature::HorizontalParity => f.write_str("hpar"),
             Feature::VerticalParity => f.write_str("vpar"),
+            Feature::RunRhythm => f.write_str("rcmp"),
         }
     }
 }
@@ -290,7 +302,7 @@ impl FromStr for Feature {
     fn from_str(s: &str) -> std::result::Result<Feature, String> {
         let bad = || {
             format!(
-                "unknown history feature '{s}' (expected x<i>, y<i>, d<i>, p<i>, len, xrun, vert, horz, hpar or vpar)"
+                "unknown history feature '{s}' (expected x<i>, y<i>, d<i>, p<i>, len, xrun, vert, horz, hpar, vpar or rcmp)"
             )
         };
         match s {
@@ -300,6 +312,7 @@ impl FromStr for Feature {
             "horz" => return Ok(Feature::LastHorizontal),
             "hpar" => return Ok(Feature::HorizontalParity),
             "vpar" => return Ok(Feature::VerticalParity),
+            "rcmp" => return Ok(Feature::RunRhythm),
             _ => {}
         }
         let (head, digits) = s.split_at(s.len().min(1));
@@ -324,6 +337,7 @@ pub fn candidates(memory: MemoryModel, runs: u8, space: Space) -> Vec<Feature> {
     c.extend((first_run..=runs).map(Feature::Distinct));
     c.extend((0..space.parts).map(Feature::PerceptionPart));
     c.push(Feature::RunLength);
+    c.push(Feature::RunRhythm);
     c.push(Feature::RunStart);
     c.push(Feature::LastVertical);
     c.push(Feature::LastHorizontal);
@@ -362,6 +376,8 @@ pub struct History {
     /// the padding `|Y|` where the history is shorter.
     runs: [u8; MAX_RUNS as usize],
     run_length: u32,
+    /// The lengths of the last two runs before the current one, 0 where there is none.
+    last_lengths: [u32; 2],
     run_start: u32,
     last_vertical: u8,
     last_horizontal: u8,
@@ -379,6 +395,7 @@ impl History {
             current: space.no_perception(),
             runs: [space.no_action(); MAX_RUNS as usize],
             run_length: 0,
+            last_lengths: [0; 2],
             run_start: space.no_perception(),
             last_vertical: space.no_action(),
             last_horizontal: space.no_action(),
@@ -410,6 +427,7 @@ impl History {
         } else {
             self.runs.copy_within(..MAX_RUNS as usize - 1, 1);
             self.runs[0] = a;
+            self.last_lengths = [self.run_length, self.last_lengths[0]];
             self.run_length = 1;
             self.run_start = self.current;
         }
@@ -443,6 +461,15 @@ impl History {
             }
             Feature::HorizontalParity => u32::from(self.horizontal_parity),
             Feature::VerticalParity => u32::from(self.vertical_parity),
+            Feature::RunRhythm => {
+                let [last, before] = self.last_lengths;
+                if self.run_length == 0 || last == 0 {
+                    NO_RHYTHM
+                } else {
+                    let order = self.run_length.cmp(&last) as i32 + 1;
+                    order as u32 * 2 + u32::from(before == last)
+                }
+            }
         }
     }
 

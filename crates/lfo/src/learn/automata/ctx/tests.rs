@@ -42,7 +42,7 @@ fn f(name: &str) -> Feature {
 fn features_print_and_parse() {
     for s in [
         "x0", "x3", "y1", "y2", "d1", "d4", "p0", "p7", "len", "xrun", "vert", "horz", "hpar",
-        "vpar",
+        "vpar", "rcmp",
     ] {
         assert_eq!(f(s).to_string(), s);
     }
@@ -52,8 +52,8 @@ fn features_print_and_parse() {
     assert_eq!(
         candidates(MemoryModel::MODEL3, 3, bits4()),
         [
-            "x0", "x1", "y1", "d2", "d3", "p0", "p1", "p2", "p3", "len", "xrun", "vert", "horz",
-            "hpar", "vpar"
+            "x0", "x1", "y1", "d2", "d3", "p0", "p1", "p2", "p3", "len", "rcmp", "xrun", "vert",
+            "horz", "hpar", "vpar"
         ]
         .map(f)
     );
@@ -61,17 +61,37 @@ fn features_print_and_parse() {
     assert_eq!(
         candidates(MemoryModel::MODEL1, 2, bits4()),
         [
-            "x0", "d1", "d2", "p0", "p1", "p2", "p3", "len", "xrun", "vert", "horz", "hpar", "vpar"
+            "x0", "d1", "d2", "p0", "p1", "p2", "p3", "len", "rcmp", "xrun", "vert", "horz",
+            "hpar", "vpar"
         ]
         .map(f)
     );
     assert_eq!(
         candidates(MemoryModel::new(1, 2).unwrap(), 0, bits4()),
         [
-            "x0", "y1", "y2", "p0", "p1", "p2", "p3", "len", "xrun", "vert", "horz", "hpar", "vpar"
+            "x0", "y1", "y2", "p0", "p1", "p2", "p3", "len", "rcmp", "xrun", "vert", "horz",
+            "hpar", "vpar"
         ]
         .map(f)
     );
+}
+
+/// `rcmp` by hand over runs R | D | L | U U | R: the current run's length against the last
+/// run's (0 shorter, 1 as long, 2 longer), times two, plus 1 when the two runs before were as long
+/// as each other; 6 before the current run has a run before it.
+#[test]
+fn the_run_rhythm_by_hand() {
+    let actions = [R, D, L, U, U, R];
+    let expected = [6, 6, 2, 3, 3, 5, 0];
+    let shape = [f("rcmp")];
+    let mut h = History::new(MemoryModel::MODEL1, bits4());
+    for (t, &want) in expected.iter().enumerate() {
+        h.push_perception(Perception::from_code(0).unwrap());
+        assert_eq!(h.values(&shape, MemoryModel::MODEL1), [want], "step {t}");
+        if let Some(&y) = actions.get(t) {
+            h.push_action(y);
+        }
+    }
 }
 
 #[test]
@@ -573,6 +593,13 @@ fn selection_finds_the_feature_the_action_depends_on() {
         .fit(&walk, "walk")
         .unwrap();
     assert_eq!(m.shape(), ["p0", "p2", "p3"].map(f), "{}", m.shape_text());
+    // Spiral turns when its leg is as long as the last one, or one longer after a pair of equal
+    // legs: the run rhythm is its leg counter, which no bin of the run's length holds.
+    let spiral = on_training_maps(&|s| StrategyKind::SPIRAL.build(s), 1500);
+    let m = CtxParams::new(MemoryModel::MODEL3)
+        .fit(&spiral, "spiral")
+        .unwrap();
+    assert!(m.shape().contains(&f("rcmp")), "{}", m.shape_text());
 }
 
 #[test]
