@@ -252,13 +252,12 @@ pub fn segment_emissions(
         Switch::Fixed(s) => s,
         Switch::Learned => learn_switch(&emissions),
     };
-    let mut forward = Forward::run(&emissions, switch, true, false);
-    let mut path = forward.path.take().unwrap_or_default();
-    if settings.min_length > 1
-        && let Some(bounded) = bounded_path(&emissions, switch, settings.min_length)
-    {
-        path = bounded;
-    }
+    // The plain chain's Viterbi runs beside its forward pass, unless the bounded one replaces it.
+    let bounded = (settings.min_length > 1)
+        .then(|| bounded_path(&emissions, switch, settings.min_length))
+        .flatten();
+    let mut forward = Forward::run(&emissions, switch, bounded.is_none(), false);
+    let path = bounded.unwrap_or_else(|| forward.path.take().unwrap_or_default());
     let posterior = forward.backward(&emissions).0;
     let mut segments = label_runs(path.iter().map(|&state| labels[state].as_str()));
     for s in &mut segments {
@@ -383,6 +382,7 @@ impl<'a> Emissions<'a> {
             }
         }
     }
+
     /// Every step's emissions as logarithms, one row per behaviour (`[k][t]`), with the same
     /// floor and the same "a step no behaviour gives any probability tells nothing" as the blocks.
     fn log_rows(&self) -> Vec<Vec<f64>> {
