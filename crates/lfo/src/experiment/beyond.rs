@@ -46,7 +46,7 @@ pub struct BeyondSettings {
     /// The shortest segment of the second condition ("segments of 200 steps or more"), whose lengths
     /// are drawn from `long..=lengths.1`.
     pub long: usize,
-    /// The segmentation model's switch probability and emission floor.
+    /// The segmentation model's switch probability, emission floor, rounds and shortest segment.
     pub segment: SegmentSettings,
     /// Whether each condition's segmentation is told its schedules' shortest segment
     /// (`segment.min_length` set to `lengths.0` for the first condition and to `long` for the
@@ -83,6 +83,28 @@ impl Default for BeyondSettings {
 }
 
 impl BeyondSettings {
+    /// The segmentation settings of the two conditions (`mixed`, `long`) and of the Roomba's
+    /// modes: `segment`, with each condition's shortest segment when `bounded`.
+    pub fn segment_settings(&self) -> ([SegmentSettings; 2], SegmentSettings) {
+        let bounded = |min_length| SegmentSettings {
+            min_length,
+            ..self.segment
+        };
+        if self.bounded {
+            ([bounded(self.lengths.0), bounded(self.long)], bounded(1))
+        } else {
+            ([self.segment; 2], self.segment)
+        }
+    }
+
+    /// The shortest segments the segmentations are told (`mixed`, `long`, the Roomba's), when any
+    /// is more than one step: what the report and the goals say of [`Self::segment_settings`].
+    pub fn shortest_segments(&self) -> Option<(usize, usize, usize)> {
+        let ([mixed, long], roomba) = self.segment_settings();
+        let m = (mixed.min_length, long.min_length, roomba.min_length);
+        (m.0.max(m.1).max(m.2) > 1).then_some(m)
+    }
+
     pub fn validate(&self) -> Result<()> {
         if !self.enabled {
             return Ok(());
@@ -204,20 +226,7 @@ pub fn run_beyond(
             "long",
         )?,
     ];
-    let bounded = |min_length| SegmentSettings {
-        min_length,
-        ..settings.segment
-    };
-    let condition_settings = if settings.bounded {
-        [bounded(settings.lengths.0), bounded(settings.long)]
-    } else {
-        [settings.segment; 2]
-    };
-    let roomba_settings = if settings.bounded {
-        bounded(1)
-    } else {
-        settings.segment
-    };
+    let (condition_settings, roomba_settings) = settings.segment_settings();
     let roomba: Vec<Switching> = data
         .group2
         .iter()
@@ -383,5 +392,36 @@ fn roomba_modes(trace: &Trace) -> Switching {
     Switching {
         trace: trace.clone(),
         truth,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_conditions_are_told_their_shortest_segment() {
+        let on = BeyondSettings::default();
+        let ([mixed, long], roomba) = on.segment_settings();
+        assert_eq!(
+            (mixed.min_length, long.min_length, roomba.min_length),
+            (100, 200, 1)
+        );
+        assert_eq!(mixed.switch, on.segment.switch);
+        assert_eq!(on.shortest_segments(), Some((100, 200, 1)));
+        let off = BeyondSettings {
+            bounded: false,
+            ..BeyondSettings::default()
+        };
+        assert_eq!(off.segment_settings(), ([off.segment; 2], off.segment));
+        assert_eq!(off.shortest_segments(), None);
+        let fixed = BeyondSettings {
+            segment: SegmentSettings {
+                min_length: 50,
+                ..off.segment
+            },
+            ..off
+        };
+        assert_eq!(fixed.shortest_segments(), Some((50, 50, 50)));
     }
 }

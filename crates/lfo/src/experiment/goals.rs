@@ -113,15 +113,13 @@ pub fn beyond_goals(b: &super::beyond::BeyondResults) -> Vec<GoalCheck> {
                     "{:.3}, {:.3}",
                     o.long.frame_accuracy, o.long.boundary_f1
                 )),
-                if b.settings.bounded {
-                    format!(
-                        "; each condition's segmentation told its shortest segment ({} and {} \
-                         steps)",
-                        b.settings.lengths.0, b.settings.long
-                    )
-                } else {
-                    String::new()
-                }
+                b.settings
+                    .shortest_segments()
+                    .map(|(mixed, long, _)| format!(
+                        "; segments of at least {mixed} and {long} steps asked of the two \
+                         conditions"
+                    ))
+                    .unwrap_or_default()
             ),
         ),
         None => goal(text, false, "no learner was run".into()),

@@ -151,21 +151,20 @@ pub fn beyond_section(b: &BeyondResults) -> Section {
         s.long,
         s.segment.switch,
         s.segment.floor,
-        if s.bounded {
-            format!(
-                ", told each condition's shortest segment ({} and {} steps: the segments are the \
-                 likeliest that long, the last one free to be cut by the trace's end; the Roomba's \
-                 modes are not)",
-                s.lengths.0, s.long
-            )
-        } else if s.segment.min_length > 1 {
-            format!(
-                ", every segment at least {} steps long",
-                s.segment.min_length
-            )
-        } else {
-            String::new()
-        },
+        s.shortest_segments()
+            .map(|(mixed, long, roomba)| {
+                let roomba = if roomba > 1 {
+                    format!("{roomba} steps")
+                } else {
+                    "no minimum".to_owned()
+                };
+                format!(
+                    ", segments of at least {mixed} steps in the first condition and {long} in \
+                     the second, {roomba} for the Roomba's modes (the likeliest labelling whose \
+                     segments last that long, the last one free to be cut by the trace's end)"
+                )
+            })
+            .unwrap_or_default(),
     )));
     blocks.push(Block::Table {
         table: segmentation_table(b),
