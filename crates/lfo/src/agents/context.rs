@@ -78,6 +78,23 @@ impl Coding {
         u32::from(self.action_bits)
     }
 
+    /// A raw perception field as [`MemoryModel::canonical`] reads it: above the unknown
+    /// perception (no window writes it), the padding.
+    #[inline]
+    fn canonical_perception(self, code: u32) -> u32 {
+        if code > self.unknown_perception() {
+            self.no_perception()
+        } else {
+            code
+        }
+    }
+
+    /// A raw action field as [`MemoryModel::canonical`] reads it: above the padding, the padding.
+    #[inline]
+    fn canonical_action(self, code: u8) -> u8 {
+        code.min(self.no_action())
+    }
+
     /// `|X|`, the perception padding code ("before the start").
     #[inline]
     pub fn no_perception(self) -> u32 {
@@ -384,17 +401,24 @@ impl MemoryModel {
         let c = self.coding;
         let mut out = 0u128;
         for i in 0..self.perceptions {
-            let mut code = self.perception_code(ctx, i);
-            if code > c.unknown_perception() {
-                code = c.no_perception();
-            }
+            let code = c.canonical_perception(self.perception_code(ctx, i));
             out |= u128::from(code) << self.perception_shift(i);
         }
         for i in 0..self.actions {
-            let code = self.action_code(ctx, i).min(c.no_action());
+            let code = c.canonical_action(self.action_code(ctx, i));
             out |= u128::from(code) << self.action_shift(i);
         }
         Context(out)
+    }
+
+    /// Every field of the memory: its offset, its bits, and whether it holds a perception.
+    fn fields(self) -> impl Iterator<Item = (u32, u32, bool)> {
+        let c = self.coding;
+        let perceptions = (0..self.perceptions)
+            .map(move |i| (self.perception_shift(i), c.perception_bits(), true));
+        let actions =
+            (0..self.actions).map(move |i| (self.action_shift(i), c.action_bits(), false));
+        perceptions.chain(actions)
     }
 
     /// The memory one element shorter, for back-off: the oldest action while there are at least
@@ -831,16 +855,56 @@ impl ContextTable {
         mut f: impl FnMut(Context, &mut [f64]),
     ) -> Option<ContextTable> {
         let mut table = ContextTable::new(memory, max_bits, width, |_, _| {})?;
-        for key in 0..table.len() {
-            let canon = memory.canonical(Context(key as u128)).0 as usize;
-            let row = key * width..(key + 1) * width;
-            // Canonicalising only lowers fields, so the canonical key's row is already filled.
-            if canon == key {
-                f(Context(key as u128), &mut table.values[row]);
-            } else {
-                table
-                    .values
-                    .copy_within(canon * width..(canon + 1) * width, row.start);
+        // A key's canonical form field by field, each field's canonical value looked up by its
+        // raw value and placed at its offset (a table's keys are at most 16 bits), where
+        // `MemoryModel::canonical` decodes and re-packs a `u128`. The newest perception holds the
+        // lowest bits: the keys go in blocks of its values, and a block whose other fields are
+        // not all valid is its canonical block's copy, made in one move.
+        let c = memory.coding;
+        let placed: Vec<(u32, usize, Vec<usize>)> = memory
+            .fields()
+            .map(|(shift, bits, perception)| {
+                let placed = (0..1u32 << bits)
+                    .map(|v| {
+                        let code = if perception {
+                            c.canonical_perception(v)
+                        } else {
+                            u32::from(c.canonical_action(v as u8))
+                        };
+                        (code as usize) << shift
+                    })
+                    .collect();
+                (shift, (1 << bits) - 1, placed)
+            })
+            .collect();
+        let Some(((0, _, lowest), upper)) = placed.split_first() else {
+            unreachable!("a memory has a perception, the lowest field");
+        };
+        let block = lowest.len();
+        for start in (0..table.len()).step_by(block) {
+            let canon_start = upper.iter().fold(0, |k, (shift, mask, placed)| {
+                k | placed[(start >> shift) & mask]
+            });
+            // Canonicalising only lowers fields, so a canonical row is filled before it is read.
+            if canon_start != start {
+                table.values.copy_within(
+                    canon_start * width..(canon_start + block) * width,
+                    start * width,
+                );
+                continue;
+            }
+            for (v, &low) in lowest.iter().enumerate() {
+                let (key, canon) = (start + v, start + low);
+                debug_assert_eq!(canon, memory.canonical(Context(key as u128)).0 as usize);
+                let row = key * width..(key + 1) * width;
+                if canon == key {
+                    f(Context(key as u128), &mut table.values[row]);
+                } else {
+                    // Entry by entry: a row is a few numbers, and `copy_within` calls `memmove`.
+                    for i in 0..width {
+                        table.values[row.start + i] = table.values[canon * width + i];
+                    }
+                }
             }
         }
         Some(table)
@@ -1133,11 +1197,31 @@ mod tests {
             key(c, row)
         })
         .unwrap();
-        assert!(asked < 1 << 13);
+        // Each canonical context once: 16 codes, the padding and the unknown per perception, 5
+        // codes and the padding per action.
+        assert_eq!(asked, 18 * 18 * 6);
         for k in 0..1u128 << 13 {
             let c = m.canonical(Context(k)).0 as f64;
             assert_eq!(all.get(Context(k)), Some(&[c, -c][..]));
             assert_eq!(canon.get(Context(k)), all.get(Context(k)));
+        }
+        // Other shapes: every key's row is its canonical context's, each asked once.
+        for (m, canonical) in [
+            (MemoryModel::MODEL1, 18),
+            (MemoryModel::new(2, 2).unwrap(), 18 * 18 * 6 * 6),
+        ] {
+            let mut asked = 0;
+            let t = ContextTable::canonical(m, MAX_TABLE_BITS, 2, |c, row| {
+                assert_eq!(m.canonical(c), c);
+                asked += 1;
+                key(c, row)
+            })
+            .unwrap();
+            assert_eq!(asked, canonical);
+            for k in 0..1u128 << m.context_bits() {
+                let c = m.canonical(Context(k)).0 as f64;
+                assert_eq!(t.get(Context(k)), Some(&[c, -c][..]));
+            }
         }
         assert_eq!(all.get(Context(1 << 13)), None);
         assert_eq!(all.get(Context(u128::MAX)), None);

@@ -103,3 +103,37 @@ pub fn argmax(dist: &[f64]) -> Action {
     }
     Action::new(best as u8)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+    // The agents' own `Strategy` is in scope by name; proptest's is needed for `prop_map`.
+    use proptest::strategy::Strategy as _;
+
+    #[test]
+    fn argmax_by_hand() {
+        assert_eq!(argmax(&[0.1, 0.5, 0.2, 0.2]), Action::new(1));
+        // Ties go to the lowest code, in the same lane and across lanes.
+        assert_eq!(argmax(&[0.2, 0.4, 0.0, 0.0, 0.0, 0.4]), Action::new(1));
+        assert_eq!(argmax(&[0.0, 0.0, 0.3, 0.3, 0.0, 0.0, 0.3]), Action::new(2));
+        let mut d = [0.0; MAX_ACTIONS];
+        d[15] = 1.0;
+        assert_eq!(argmax(&d), Action::new(15));
+        assert_eq!(argmax(&[0.0; MAX_ACTIONS]), Action::new(0));
+        assert_eq!(argmax(&[0.3, 0.0, 0.3]), Action::new(0));
+    }
+
+    proptest! {
+        /// The first entry of the largest value, as one scan finds it; values drawn from a few so
+        /// that ties are common.
+        #[test]
+        fn argmax_is_the_first_best(
+            d in proptest::collection::vec((0u8..4).prop_map(|v| f64::from(v) / 4.0), 1..=MAX_ACTIONS),
+        ) {
+            let top = d.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            let first = d.iter().position(|&p| p == top).unwrap();
+            prop_assert_eq!(argmax(&d), Action::new(first as u8));
+        }
+    }
+}

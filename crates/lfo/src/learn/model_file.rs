@@ -289,11 +289,11 @@ impl ClassifierKind for NaiveBayes {
     fn to_file(&self) -> NaiveBayesFile {
         NaiveBayesFile {
             log_prior: self
-                .log_prior
+                .log_prior()
                 .iter()
                 .map(|p| p.is_finite().then_some(*p))
                 .collect(),
-            columns: Some(self.columns.clone()),
+            columns: Some(self.columns().to_vec()),
             log_likelihood: None,
         }
     }
@@ -317,7 +317,7 @@ impl ClassifierKind for NaiveBayes {
             (None, Some(l)) => l.into_iter().map(dense).collect(),
             (None, None) => Vec::new(),
         };
-        NaiveBayes { log_prior, columns }
+        NaiveBayes::new(log_prior, columns)
     }
 }
 

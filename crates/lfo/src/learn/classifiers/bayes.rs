@@ -70,11 +70,76 @@ impl NaiveBayesParams {
 
 /// The trained log-probabilities.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(from = "NbParts")]
 pub struct NaiveBayes {
     /// `ln P(c)` per action of the schema, `-inf` for an action never seen.
-    pub log_prior: Vec<f64>,
+    log_prior: Vec<f64>,
     /// One per feature column.
-    pub columns: Vec<NbColumn>,
+    columns: Vec<NbColumn>,
+    /// The columns' log-likelihoods as [`classify`](Classifier::classify) reads them, derived
+    /// from `columns` (never stored).
+    #[serde(skip)]
+    lookup: Lookup,
+}
+
+/// The stored part of a [`NaiveBayes`].
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct NbParts {
+    log_prior: Vec<f64>,
+    columns: Vec<NbColumn>,
+}
+
+impl From<NbParts> for NaiveBayes {
+    fn from(p: NbParts) -> NaiveBayes {
+        NaiveBayes::new(p.log_prior, p.columns)
+    }
+}
+
+/// Every column's `ln P(v | c)` of every category in one flat table, `|Y|` numbers a category,
+/// when the categories are few (the thesis's 2 of a one-hot column, 17 or 6 of a code): a
+/// category is an index, not a search among the seen values, and the columns are one block
+/// instead of a vector each. A column of more categories (a rich schema's joint perception code)
+/// keeps its seen values only and is searched.
+#[derive(Debug, Clone, PartialEq, Default)]
+struct Lookup {
+    /// Per column, where its rows start in `rows` and its categories, or `None` for a searched
+    /// column.
+    starts: Vec<Option<(usize, f64)>>,
+    rows: Vec<f64>,
+}
+
+/// The most categories a column of [`Lookup`] has a row for each.
+const MAX_LOOKUP_CATEGORIES: u64 = 1 << 12;
+
+impl Lookup {
+    /// A column is tabled only if it is well formed (the model's check refuses the rest, which
+    /// must not panic here first).
+    fn new(columns: &[NbColumn], actions: usize) -> Lookup {
+        let mut lookup = Lookup::default();
+        for column in columns {
+            let well_formed = column.values.len() == column.log_likelihood.len()
+                && column.values.windows(2).all(|w| w[0] < w[1])
+                && column.values.last().is_none_or(|&v| v < column.categories)
+                && column.log_likelihood.iter().all(|r| r.len() == actions)
+                && column.unseen.len() == actions;
+            if !well_formed || column.categories > MAX_LOOKUP_CATEGORIES {
+                lookup.starts.push(None);
+                continue;
+            }
+            lookup
+                .starts
+                .push(Some((lookup.rows.len(), column.categories as f64)));
+            for v in 0..column.categories {
+                let row = match column.values.binary_search(&v) {
+                    Ok(i) => &column.log_likelihood[i],
+                    Err(_) => &column.unseen,
+                };
+                lookup.rows.extend_from_slice(row);
+            }
+        }
+        lookup
+    }
 }
 
 /// One column's `ln P(v | c)`, kept for the values seen in training only: a joint perception code
@@ -92,19 +157,6 @@ pub struct NbColumn {
     pub unseen: Vec<f64>,
 }
 
-impl NbColumn {
-    /// The log-likelihoods of a feature value; `None` for a value that is no category (the
-    /// unknown perception's): a missing value, which gives no evidence.
-    #[inline]
-    fn of(&self, value: f64) -> Option<&[f64]> {
-        let v = category(value, self.categories)?;
-        Some(match self.values.binary_search(&v) {
-            Ok(i) => &self.log_likelihood[i],
-            Err(_) => &self.unseen,
-        })
-    }
-}
-
 /// A feature value as a category of a column of `categories`; `None` for a value that is none
 /// (the unknown perception's), which training and classifying both treat as missing.
 #[inline]
@@ -116,6 +168,23 @@ fn category(value: f64, categories: u64) -> Option<u64> {
 }
 
 impl NaiveBayes {
+    pub fn new(log_prior: Vec<f64>, columns: Vec<NbColumn>) -> NaiveBayes {
+        let lookup = Lookup::new(&columns, log_prior.len());
+        NaiveBayes {
+            log_prior,
+            columns,
+            lookup,
+        }
+    }
+
+    pub fn log_prior(&self) -> &[f64] {
+        &self.log_prior
+    }
+
+    pub fn columns(&self) -> &[NbColumn] {
+        &self.columns
+    }
+
     pub fn from_dataset(data: &Dataset, alpha: f64) -> NaiveBayes {
         let actions = data.actions();
         let categories = data.categories();
@@ -158,7 +227,69 @@ impl NaiveBayes {
                 }
             })
             .collect();
-        NaiveBayes { log_prior, columns }
+        NaiveBayes::new(log_prior, columns)
+    }
+
+    /// The log-posterior of each action given the features `x`, up to a constant: the log-prior
+    /// and each column's log-likelihoods of its value; a value that is no category of its column
+    /// (the unknown perception's) is missing and adds nothing. `N` is `|Y|`, a constant so that
+    /// the thesis's five actions are five adds a column.
+    fn log_posterior<const N: usize>(&self, x: &[f64]) -> [f64; N] {
+        // Rows of another length than `N` (a model its check refuses) are skipped, not a panic.
+        let mut log_post = self
+            .log_prior
+            .first_chunk::<N>()
+            .copied()
+            .unwrap_or([0.0; N]);
+        let add = |log_post: &mut [f64; N], row: &[f64]| {
+            if let Some(row) = row.first_chunk::<N>() {
+                for (p, l) in log_post.iter_mut().zip(row) {
+                    *p += l;
+                }
+            }
+        };
+        for ((column, start), &value) in self.columns.iter().zip(&self.lookup.starts).zip(x) {
+            if let Some((start, categories)) = *start {
+                // `category` for a tabled column: below 2^12 the conversions are one
+                // instruction each, where `u64`'s take a dozen.
+                let v = value as i64;
+                if value >= 0.0 && value < categories && v as f64 == value {
+                    let row = self.lookup.rows.get(start + v as usize * N..);
+                    add(&mut log_post, row.unwrap_or_default());
+                }
+            } else if let Some(v) = category(value, column.categories) {
+                match column.values.binary_search(&v) {
+                    Ok(i) => add(&mut log_post, &column.log_likelihood[i]),
+                    Err(_) => add(&mut log_post, &column.unseen),
+                }
+            }
+        }
+        log_post
+    }
+
+    /// [`Self::log_posterior`] for this model's `|Y|`, into the first `|Y|` entries of `out`.
+    fn log_posterior_into(&self, x: &[f64], out: &mut ActionDist) {
+        fn put<const N: usize>(out: &mut ActionDist, p: [f64; N]) {
+            out[..N].copy_from_slice(&p);
+        }
+        match self.log_prior.len() {
+            1 => put(out, self.log_posterior::<1>(x)),
+            2 => put(out, self.log_posterior::<2>(x)),
+            3 => put(out, self.log_posterior::<3>(x)),
+            4 => put(out, self.log_posterior::<4>(x)),
+            5 => put(out, self.log_posterior::<5>(x)),
+            6 => put(out, self.log_posterior::<6>(x)),
+            7 => put(out, self.log_posterior::<7>(x)),
+            8 => put(out, self.log_posterior::<8>(x)),
+            9 => put(out, self.log_posterior::<9>(x)),
+            10 => put(out, self.log_posterior::<10>(x)),
+            11 => put(out, self.log_posterior::<11>(x)),
+            12 => put(out, self.log_posterior::<12>(x)),
+            13 => put(out, self.log_posterior::<13>(x)),
+            14 => put(out, self.log_posterior::<14>(x)),
+            15 => put(out, self.log_posterior::<15>(x)),
+            _ => put(out, self.log_posterior::<MAX_ACTIONS>(x)),
+        }
     }
 }
 
@@ -166,14 +297,7 @@ impl Classifier for NaiveBayes {
     fn classify(&self, x: &[f64], out: &mut ActionDist) {
         let actions = self.log_prior.len();
         let mut log_post = [f64::NEG_INFINITY; MAX_ACTIONS];
-        log_post[..actions].copy_from_slice(&self.log_prior);
-        for (column, &value) in self.columns.iter().zip(x) {
-            if let Some(l) = column.of(value) {
-                for (p, l) in log_post.iter_mut().zip(l) {
-                    *p += l;
-                }
-            }
-        }
+        self.log_posterior_into(x, &mut log_post);
         // Subtracting the largest log-posterior keeps exp from underflowing on long memories.
         let log_post = &log_post[..actions];
         let top = log_post.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
@@ -246,6 +370,7 @@ mod tests {
     use super::*;
     use crate::agents::Policy;
     use crate::learn::Learner;
+    use crate::learn::features::Dataset;
     use crate::learn::features::props::{arb_encoding, arb_memory, arb_traces, check_policy};
     use crate::learn::features::tests::{context_at, trace};
     use crate::world::Action;
@@ -353,6 +478,41 @@ mod tests {
 
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(48))]
+        /// The flat table gives, bit for bit, the posterior the columns' own seen values and
+        /// unseen rows give when searched; and a model file reads back with the same table.
+        #[test]
+        fn the_table_is_the_columns(
+            traces in arb_traces(),
+            memory in arb_memory(),
+            encoding in arb_encoding(),
+            probes in prop::collection::vec(prop::collection::vec(0u8..20, 16), 1..12),
+        ) {
+            let data = Dataset::from_traces(&traces, memory, encoding).unwrap();
+            let tabled = NaiveBayes::from_dataset(&data, 1.0);
+            prop_assert!(tabled.lookup.starts.iter().all(Option::is_some));
+            let searched = NaiveBayes {
+                lookup: Lookup {
+                    starts: vec![None; tabled.columns.len()],
+                    rows: Vec::new(),
+                },
+                ..tabled.clone()
+            };
+            use crate::learn::model_file::ClassifierKind;
+            let file = serde_json::to_value(tabled.to_file()).unwrap();
+            let stored = NaiveBayes::from_file(serde_json::from_value(file).unwrap());
+            prop_assert_eq!(&stored, &tabled);
+            let width = tabled.columns.len();
+            // Feature values on and off the categories: codes, halves, past the last category.
+            let rows = data.rows().map(|r| r.features.to_vec());
+            let odd = probes.iter().map(|p| p.iter().take(width).map(|&v| f64::from(v) / 2.0).collect());
+            for x in rows.chain(odd) {
+                let (mut a, mut b) = ([0.0; MAX_ACTIONS], [0.0; MAX_ACTIONS]);
+                tabled.classify(&x, &mut a);
+                searched.classify(&x, &mut b);
+                prop_assert_eq!(a, b);
+            }
+        }
+
         #[test]
         fn distributions_sum_to_one(
             traces in arb_traces(),

@@ -610,12 +610,15 @@ pub struct ClassifierModel<C> {
     encoder: Encoder,
     width: usize,
     classifier: C,
-    /// The distribution of every packed context of a small memory over the schema's actions;
-    /// `None` for long memories.
+    /// The distribution of every packed context of a small memory over the schema's actions
+    /// (but those of the unknown perception, [`NOT_TABLED`]); `None` for long memories.
     table: Option<ContextTable>,
-    /// Without a table, the distributions computed so far.
+    /// The distributions computed so far of the contexts the table does not hold.
     memo: SharedMemo<Context, ActionDist>,
 }
+
+/// A table row's first entry when the row was not computed: no probability is negative.
+const NOT_TABLED: f64 = -1.0;
 
 impl<C: Classifier> ClassifierModel<C> {
     /// Wraps a classifier, checking it takes this encoding's features of `schema` (`memory`
@@ -648,10 +651,21 @@ impl<C: Classifier> ClassifierModel<C> {
             table: None,
             memo: SharedMemo::new(),
         };
-        // Fields that hold no code read as padding, so only canonical contexts are computed.
+        // Fields that hold no code read as padding, so only canonical contexts are computed. A
+        // context holding the unknown perception (a value outside the schema, which only a
+        // foreign trace shows) is left to be computed when asked: 210 of the 1944 canonical
+        // contexts of the thesis's Model 3, and no simulated trace asks for one.
         let ny = model.schema.action_count();
+        let unknown = memory.coding().unknown_perception();
+        let mut features = vec![0.0; width];
         model.table = ContextTable::canonical(memory, MAX_TABLE_BITS, ny, |c, row| {
-            let d = model.compute(c);
+            if (0..memory.perceptions()).any(|i| memory.perception_code(c, i) == unknown) {
+                if let Some(first) = row.first_mut() {
+                    *first = NOT_TABLED;
+                }
+                return;
+            }
+            let d = model.compute_with(c, &mut features);
             debug_assert!(d[ny..].iter().all(|&p| p == 0.0), "mass past |Y|");
             row.copy_from_slice(&d[..ny]);
         });
@@ -668,17 +682,19 @@ impl<C: Classifier> ClassifierModel<C> {
 
     /// The distribution computed from the classifier, bypassing the table.
     pub fn compute(&self, ctx: Context) -> ActionDist {
-        let mut out = [0.0; MAX_ACTIONS];
         if self.width <= MAX_FEATURES {
-            let mut buf = [0.0; MAX_FEATURES];
-            let x = &mut buf[..self.width];
-            self.encoder.encode_into(&self.schema, ctx, x);
-            self.classifier.classify(x, &mut out);
+            self.compute_with(ctx, &mut [0.0; MAX_FEATURES][..self.width])
         } else {
-            let mut x = vec![0.0; self.width];
-            self.encoder.encode_into(&self.schema, ctx, &mut x);
-            self.classifier.classify(&x, &mut out);
+            self.compute_with(ctx, &mut vec![0.0; self.width])
         }
+    }
+
+    /// [`Self::compute`] with the features encoded into `x` (`width` numbers): the table's
+    /// thousands of contexts reuse one buffer instead of clearing a new one each.
+    fn compute_with(&self, ctx: Context, x: &mut [f64]) -> ActionDist {
+        let mut out = [0.0; MAX_ACTIONS];
+        self.encoder.encode_into(&self.schema, ctx, x);
+        self.classifier.classify(x, &mut out);
         out
     }
 }
@@ -694,13 +710,18 @@ impl<C: Classifier> Policy for ClassifierModel<C> {
 
     #[inline]
     fn distribution(&self, ctx: Context) -> ActionDist {
-        match &self.table {
-            Some(t) => match t.get(ctx) {
-                Some(row) => dist_of(row),
-                None => self.compute(ctx),
-            },
-            None => self.memo.get_or(ctx, || self.compute(ctx)),
-        }
+        // One `dist_of` of a row that is the table's or the one computed: a caller reading a few
+        // entries loads only those from the table, where returning either of two arrays joined
+        // them through a copy on the stack (the table's row written out whole at every lookup).
+        let computed: ActionDist;
+        let row = match self.table.as_ref().and_then(|t| t.get(ctx)) {
+            Some(row) if row.first() != Some(&NOT_TABLED) => row,
+            _ => {
+                computed = self.memo.get_or(ctx, || self.compute(ctx));
+                &computed[..]
+            }
+        };
+        dist_of(row)
     }
 
     fn is_stochastic(&self) -> bool {
@@ -1303,6 +1324,16 @@ pub(crate) mod props {
         for &k in keys {
             let d = model.distribution(Context(k));
             assert_distribution(&d, actions);
+            assert_eq!(d, model.compute(Context(k)));
+        }
+        // Contexts of the unknown perception, newest and oldest, which the table leaves to be
+        // computed when asked.
+        let unknown = u128::from(memory.coding().unknown_perception());
+        let oldest = memory.perception_shift(memory.perceptions() - 1);
+        for ctx in [Context(unknown), Context(unknown << oldest)] {
+            let d = model.distribution(ctx);
+            assert_distribution(&d, actions);
+            assert_eq!(d, model.compute(ctx));
         }
     }
 
