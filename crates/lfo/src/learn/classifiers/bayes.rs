@@ -16,7 +16,9 @@
 
 use crate::agents::{ActionDist, MemoryModel};
 use crate::error::Result;
-use crate::learn::features::{Classifier, ClassifierModel, Dataset, Encoding, normalise, positive};
+use crate::learn::features::{
+    Classifier, ClassifierModel, Dataset, Encoding, normalise, positive, with_action_count,
+};
 use crate::world::MAX_ACTIONS;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -272,24 +274,7 @@ impl NaiveBayes {
         fn put<const N: usize>(out: &mut ActionDist, p: [f64; N]) {
             out[..N].copy_from_slice(&p);
         }
-        match self.log_prior.len() {
-            1 => put(out, self.log_posterior::<1>(x)),
-            2 => put(out, self.log_posterior::<2>(x)),
-            3 => put(out, self.log_posterior::<3>(x)),
-            4 => put(out, self.log_posterior::<4>(x)),
-            5 => put(out, self.log_posterior::<5>(x)),
-            6 => put(out, self.log_posterior::<6>(x)),
-            7 => put(out, self.log_posterior::<7>(x)),
-            8 => put(out, self.log_posterior::<8>(x)),
-            9 => put(out, self.log_posterior::<9>(x)),
-            10 => put(out, self.log_posterior::<10>(x)),
-            11 => put(out, self.log_posterior::<11>(x)),
-            12 => put(out, self.log_posterior::<12>(x)),
-            13 => put(out, self.log_posterior::<13>(x)),
-            14 => put(out, self.log_posterior::<14>(x)),
-            15 => put(out, self.log_posterior::<15>(x)),
-            _ => put(out, self.log_posterior::<MAX_ACTIONS>(x)),
-        }
+        with_action_count!(self.log_prior.len(), N => put(out, self.log_posterior::<N>(x)))
     }
 }
 

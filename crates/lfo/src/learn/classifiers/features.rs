@@ -922,6 +922,82 @@ macro_rules! feature_learner {
 }
 pub(crate) use feature_learner;
 
+/// `$body` with the constant `$N` equal to the number of actions `$n` (1 to [`MAX_ACTIONS`]; any
+/// other `$n` gets [`MAX_ACTIONS`]), so that a classifier's loops over the actions have a constant
+/// trip count, as the thesis's five once made them, instead of running over 16 entries or a
+/// runtime length.
+macro_rules! with_action_count {
+    ($n:expr, $N:ident => $body:expr) => {
+        match $n {
+            1 => {
+                const $N: usize = 1;
+                $body
+            }
+            2 => {
+                const $N: usize = 2;
+                $body
+            }
+            3 => {
+                const $N: usize = 3;
+                $body
+            }
+            4 => {
+                const $N: usize = 4;
+                $body
+            }
+            5 => {
+                const $N: usize = 5;
+                $body
+            }
+            6 => {
+                const $N: usize = 6;
+                $body
+            }
+            7 => {
+                const $N: usize = 7;
+                $body
+            }
+            8 => {
+                const $N: usize = 8;
+                $body
+            }
+            9 => {
+                const $N: usize = 9;
+                $body
+            }
+            10 => {
+                const $N: usize = 10;
+                $body
+            }
+            11 => {
+                const $N: usize = 11;
+                $body
+            }
+            12 => {
+                const $N: usize = 12;
+                $body
+            }
+            13 => {
+                const $N: usize = 13;
+                $body
+            }
+            14 => {
+                const $N: usize = 14;
+                $body
+            }
+            15 => {
+                const $N: usize = 15;
+                $body
+            }
+            _ => {
+                const $N: usize = $crate::world::MAX_ACTIONS;
+                $body
+            }
+        }
+    };
+}
+pub(crate) use with_action_count;
+
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;

@@ -14,7 +14,9 @@
 
 use crate::agents::{ActionDist, MemoryModel};
 use crate::error::{Error, Result};
-use crate::learn::features::{Classifier, ClassifierModel, Dataset, Encoding, frequencies};
+use crate::learn::features::{
+    Classifier, ClassifierModel, Dataset, Encoding, frequencies, with_action_count,
+};
 use crate::world::MAX_ACTIONS;
 use serde::{Deserialize, Serialize};
 
@@ -118,7 +120,7 @@ impl DecisionTree {
             let impure = counts.iter().filter(|&&c| c > 0.0).count() > 1;
             let may_grow = max_depth.is_none_or(|d| depth < d);
             let split = if impure && may_grow {
-                best_split(data, &rows, min)
+                with_action_count!(actions, N => best_split::<N>(data, &rows, min))
             } else {
                 None
             };
@@ -197,7 +199,7 @@ fn class_sums(data: &Dataset, rows: &[usize]) -> [f64; MAX_ACTIONS] {
 }
 
 /// `weight * gini`: `w - sum(c^2) / w`, the impurity a child adds to a split.
-fn weighted_gini(counts: &[f64; MAX_ACTIONS]) -> f64 {
+fn weighted_gini<const N: usize>(counts: &[f64; N]) -> f64 {
     let w: f64 = counts.iter().sum();
     if w == 0.0 {
         0.0
@@ -206,15 +208,18 @@ fn weighted_gini(counts: &[f64; MAX_ACTIONS]) -> f64 {
     }
 }
 
-/// The (feature, threshold) of lowest weighted Gini with at least `min` rows on each side.
-fn best_split(data: &Dataset, rows: &[usize], min: f64) -> Option<(usize, f64)> {
-    let total = class_sums(data, rows);
+/// The (feature, threshold) of lowest weighted Gini with at least `min` rows on each side, for
+/// `N` actions (the counts past them are zero, and adding zeros changes no sum: the split is the
+/// one of any `N` at least the schema's actions).
+fn best_split<const N: usize>(data: &Dataset, rows: &[usize], min: f64) -> Option<(usize, f64)> {
+    let mut total = [0.0; N];
+    total.copy_from_slice(&class_sums(data, rows)[..N]);
     let weight: f64 = total.iter().sum();
     let mut best: Option<(f64, usize, f64)> = None;
     let mut order = rows.to_vec();
     for f in 0..data.width() {
         order.sort_by(|&a, &b| data.row(a).features[f].total_cmp(&data.row(b).features[f]));
-        let mut left = [0.0; MAX_ACTIONS];
+        let mut left = [0.0; N];
         for (n, &i) in order.iter().enumerate() {
             let row = data.row(i);
             for (l, &c) in left.iter_mut().zip(row.counts) {
