@@ -114,7 +114,7 @@ mod tests {
     #[test]
     fn argmax_by_hand() {
         assert_eq!(argmax(&[0.1, 0.5, 0.2, 0.2]), Action::new(1));
-        // Ties go to the lowest code, in the same lane and across lanes.
+        // Ties go to the lowest code, next to each other or far apart.
         assert_eq!(argmax(&[0.2, 0.4, 0.0, 0.0, 0.0, 0.4]), Action::new(1));
         assert_eq!(argmax(&[0.0, 0.0, 0.3, 0.3, 0.0, 0.0, 0.3]), Action::new(2));
         let mut d = [0.0; MAX_ACTIONS];

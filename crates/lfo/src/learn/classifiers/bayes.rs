@@ -120,12 +120,7 @@ impl Lookup {
     fn new(columns: &[NbColumn], actions: usize) -> Lookup {
         let mut lookup = Lookup::default();
         for column in columns {
-            let well_formed = column.values.len() == column.log_likelihood.len()
-                && column.values.windows(2).all(|w| w[0] < w[1])
-                && column.values.last().is_none_or(|&v| v < column.categories)
-                && column.log_likelihood.iter().all(|r| r.len() == actions)
-                && column.unseen.len() == actions;
-            if !well_formed || column.categories > MAX_LOOKUP_CATEGORIES {
+            if column.shape_error(actions).is_some() || column.categories > MAX_LOOKUP_CATEGORIES {
                 lookup.starts.push(None);
                 continue;
             }
@@ -157,6 +152,24 @@ pub struct NbColumn {
     pub log_likelihood: Vec<Vec<f64>>,
     /// `ln P(v | c)` of a known value never seen in training: `ln(alpha / (n_c + alpha V_f))`.
     pub unseen: Vec<f64>,
+}
+
+impl NbColumn {
+    /// What is wrong with the column's layout, if anything: values not ascending categories with a
+    /// row each, or a row (the unseen one included) not `actions` long. The model's check reports
+    /// it; [`Lookup`] tables only columns without one.
+    fn shape_error(&self, actions: usize) -> Option<String> {
+        if self.values.len() != self.log_likelihood.len()
+            || !self.values.windows(2).all(|w| w[0] < w[1])
+            || self.values.last().is_some_and(|&v| v >= self.categories)
+        {
+            return Some("its values are not ascending categories, one row each".into());
+        }
+        let rows = self.log_likelihood.iter().chain([&self.unseen]);
+        rows.map(Vec::len)
+            .find(|&n| n != actions)
+            .map(|n| format!("{n} log-likelihoods a row, the schema has {actions} actions"))
+    }
 }
 
 /// A feature value as a category of a column of `categories`; `None` for a value that is none
@@ -316,26 +329,11 @@ impl Classifier for NaiveBayes {
             if column.categories == 0 {
                 return Err(format!("nb: column {f} has no categories"));
             }
-            if column.values.len() != column.log_likelihood.len()
-                || !column.values.windows(2).all(|w| w[0] < w[1])
-                || column
-                    .values
-                    .last()
-                    .is_some_and(|&v| v >= column.categories)
-            {
-                return Err(format!(
-                    "nb: column {f}'s values are not ascending categories, one row each"
-                ));
+            if let Some(e) = column.shape_error(actions) {
+                return Err(format!("nb: column {f}: {e}"));
             }
             let rows = column.log_likelihood.iter().chain([&column.unseen]);
             for row in rows {
-                if row.len() != actions {
-                    return Err(format!(
-                        "nb: column {f} has {} log-likelihoods a row, the schema has {actions} \
-                         actions",
-                        row.len()
-                    ));
-                }
                 if row.iter().any(|l| !l.is_finite() || *l > 0.0) {
                     return Err(format!("nb: column {f} has an invalid log-likelihood"));
                 }
@@ -452,6 +450,33 @@ mod tests {
             codes.distribution(foreign_ctx(Some((1, 2)))),
             [f / z, l / z, r / z],
         );
+    }
+
+    #[test]
+    fn malformed_columns_are_refused_and_not_tabled() {
+        let column = |values: Vec<u64>, log_likelihood: Vec<Vec<f64>>| NbColumn {
+            categories: 2,
+            values,
+            log_likelihood,
+            unseen: vec![-1.0, -1.0],
+        };
+        let model = |c: NbColumn| NaiveBayes::new(vec![-0.5, -1.0], vec![c]);
+        let good = model(column(vec![0, 1], vec![vec![-1.0, -2.0], vec![-2.0, -1.0]]));
+        assert!(good.check(1, 2).is_ok());
+        assert!(good.lookup.starts[0].is_some());
+        let short = model(column(vec![0, 1], vec![vec![-1.0, -2.0], vec![-2.0]]));
+        let e = short.check(1, 2).unwrap_err();
+        assert!(e.contains("column 0: 1 log-likelihoods a row"), "{e}");
+        let unsorted = model(column(vec![1, 0], vec![vec![-1.0, -2.0], vec![-2.0, -1.0]]));
+        let e = unsorted.check(1, 2).unwrap_err();
+        assert!(e.contains("column 0: its values are not ascending"), "{e}");
+        // Neither is tabled, and classifying them (which the model's check would prevent) does not
+        // panic.
+        for bad in [short, unsorted] {
+            assert_eq!(bad.lookup.starts, vec![None]);
+            let mut out = [0.0; MAX_ACTIONS];
+            bad.classify(&[1.0], &mut out);
+        }
     }
 
     #[test]

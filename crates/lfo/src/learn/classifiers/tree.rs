@@ -120,7 +120,7 @@ impl DecisionTree {
             let impure = counts.iter().filter(|&&c| c > 0.0).count() > 1;
             let may_grow = max_depth.is_none_or(|d| depth < d);
             let split = if impure && may_grow {
-                with_action_count!(actions, N => best_split::<N>(data, &rows, min))
+                with_action_count!(actions, N => best_split::<N>(data, &rows, &counts, min))
             } else {
                 None
             };
@@ -209,11 +209,16 @@ fn weighted_gini<const N: usize>(counts: &[f64; N]) -> f64 {
 }
 
 /// The (feature, threshold) of lowest weighted Gini with at least `min` rows on each side, for
-/// `N` actions (the counts past them are zero, and adding zeros changes no sum: the split is the
-/// one of any `N` at least the schema's actions).
-fn best_split<const N: usize>(data: &Dataset, rows: &[usize], min: f64) -> Option<(usize, f64)> {
+/// `N` actions and the rows' class sums `sums` (the counts past `N` are zero, and adding zeros
+/// changes no sum: the split is the one of any `N` at least the schema's actions).
+fn best_split<const N: usize>(
+    data: &Dataset,
+    rows: &[usize],
+    sums: &[f64; MAX_ACTIONS],
+    min: f64,
+) -> Option<(usize, f64)> {
     let mut total = [0.0; N];
-    total.copy_from_slice(&class_sums(data, rows)[..N]);
+    total.copy_from_slice(&sums[..N]);
     let weight: f64 = total.iter().sum();
     let mut best: Option<(f64, usize, f64)> = None;
     let mut order = rows.to_vec();
