@@ -809,13 +809,120 @@ pub(crate) fn fit_classifier<C: Classifier>(
     )
 }
 
-/// Squared Euclidean distance from `x` to row `row` of row-major `features` (`width` a row).
-pub(crate) fn squared_distance(features: &[f64], width: usize, row: usize, x: &[f64]) -> f64 {
-    features[row * width..(row + 1) * width]
-        .iter()
-        .zip(x)
-        .map(|(a, b)| (a - b) * (a - b))
-        .sum()
+/// The squared Euclidean distances from `x` to each of the `rows` rows of row-major `features`
+/// (`width` a row), into `out`, read from `ones` (the rows' [`Ones`]) when both the rows and `x`
+/// are 0/1.
+pub(crate) fn squared_distances(
+    features: &[f64],
+    (rows, width): (usize, usize),
+    ones: Option<&Ones>,
+    x: &[f64],
+    out: &mut Vec<f64>,
+) {
+    out.clear();
+    let binary = |v: &f64| *v == 0.0 || *v == 1.0;
+    match ones {
+        Some(ones) if x.iter().all(binary) => {
+            // |x - r|^2 = |x| + |r| - 2 x.r for 0/1 vectors: every term a small integer, so the
+            // same number the full sum gives, exactly.
+            let in_x: f64 = x.iter().sum();
+            out.extend(ones.starts.windows(2).map(|w| {
+                let row = &ones.positions[w[0] as usize..w[1] as usize];
+                let common: f64 = row.iter().map(|&p| x[p as usize]).sum();
+                in_x + row.len() as f64 - 2.0 * common
+            }));
+        }
+        _ => out.extend((0..rows).map(|r| {
+            features[r * width..(r + 1) * width]
+                .iter()
+                .zip(x)
+                .map(|(a, b)| (a - b) * (a - b))
+                .sum::<f64>()
+        })),
+    }
+}
+
+/// Where each row of row-major features holds a 1, when every value is 0 or 1 (a one-hot
+/// encoding; a thesis Model 3 row holds two perceptions' obstacle bits and an action's among 13
+/// features): a distance then reads a row's ones, not its whole width. Derived from the rows,
+/// never stored.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub(crate) struct Ones {
+    /// Row `r`'s positions are `positions[starts[r]..starts[r + 1]]`.
+    starts: Vec<u32>,
+    positions: Vec<u32>,
+}
+
+impl Ones {
+    /// `None` when a value is not 0 or 1, or `features` is not `rows` rows of `width`.
+    pub(crate) fn of(features: &[f64], (rows, width): (usize, usize)) -> Option<Ones> {
+        if width == 0
+            || rows.checked_mul(width) != Some(features.len())
+            || u32::try_from(features.len()).is_err()
+            || features.iter().any(|&v| v != 0.0 && v != 1.0)
+        {
+            return None;
+        }
+        let mut ones = Ones {
+            starts: vec![0],
+            positions: Vec::new(),
+        };
+        for row in features.chunks_exact(width) {
+            ones.positions.extend(
+                row.iter()
+                    .enumerate()
+                    .filter(|(_, v)| **v == 1.0)
+                    .map(|(i, _)| i as u32),
+            );
+            ones.starts.push(ones.positions.len() as u32);
+        }
+        Some(ones)
+    }
+}
+
+/// What a distance-based classifier (knn, pnn) derives from its training rows on first use, never
+/// stored: the rows' [`Ones`] and each row's number of steps.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct RowIndex(std::sync::OnceLock<DerivedRows>);
+
+#[derive(Debug, Clone)]
+pub(crate) struct DerivedRows {
+    pub(crate) ones: Option<Ones>,
+    pub(crate) weights: Vec<f64>,
+}
+
+/// Derived from the rows, so two classifiers whose rows are equal have equal indexes.
+impl PartialEq for RowIndex {
+    fn eq(&self, _: &RowIndex) -> bool {
+        true
+    }
+}
+
+impl RowIndex {
+    /// The index of `features` (row-major, `width` a row) with per-action `counts`.
+    pub(crate) fn get(&self, features: &[f64], width: usize, counts: &[Vec<u32>]) -> &DerivedRows {
+        self.0.get_or_init(|| DerivedRows {
+            ones: Ones::of(features, (counts.len(), width)),
+            weights: counts
+                .iter()
+                .map(|c| c.iter().map(|&c| f64::from(c)).sum())
+                .collect(),
+        })
+    }
+
+    /// [`squared_distances`] from `x` to every row, read from the rows' ones where it can.
+    pub(crate) fn distances(
+        &self,
+        features: &[f64],
+        width: usize,
+        counts: &[Vec<u32>],
+        x: &[f64],
+    ) -> Vec<f64> {
+        let mut out = Vec::with_capacity(counts.len());
+        let ones = self.get(features, width, counts).ones.as_ref();
+        squared_distances(features, (counts.len(), width), ones, x, &mut out);
+        out
+    }
 }
 
 /// Checks a value is finite and positive, for the learners' settings.
@@ -1446,6 +1553,54 @@ pub(crate) mod props {
                 prop_assert_eq!(&out, &encoding.encode(memory, &schema, Context(k)));
             }
         }
+    }
+
+    proptest! {
+        /// The distances read from the rows' ones are the full sums, bit for bit, for 0/1 rows and
+        /// queries; rows or a query with another value are summed in full (no ones).
+        #[test]
+        fn distances_from_the_ones_are_the_full_sums(
+            width in 1usize..12,
+            cells in prop::collection::vec(0u8..3, 0..120),
+            query in prop::collection::vec(0u8..3, 12),
+            binary in any::<bool>(),
+        ) {
+            let value = |v: u8| if binary { f64::from(v.min(1)) } else { f64::from(v) * 0.5 };
+            let rows = cells.len() / width;
+            let features: Vec<f64> = cells[..rows * width].iter().map(|&v| value(v)).collect();
+            let x: Vec<f64> = query[..width].iter().map(|&v| value(v)).collect();
+            let ones = Ones::of(&features, (rows, width));
+            let all_binary = features.iter().all(|&v| v == 0.0 || v == 1.0);
+            prop_assert_eq!(ones.is_some(), all_binary);
+            let mut got = Vec::new();
+            squared_distances(&features, (rows, width), ones.as_ref(), &x, &mut got);
+            let full: Vec<f64> = features
+                .chunks_exact(width)
+                .map(|r| r.iter().zip(&x).map(|(a, b)| (a - b) * (a - b)).sum())
+                .collect();
+            prop_assert_eq!(got, full);
+            // A count of rows that does not match the features gets no ones.
+            prop_assert!(Ones::of(&features, (rows + 1, width)).is_none());
+        }
+    }
+
+    #[test]
+    fn distances_by_hand() {
+        // Rows [1 0 1 0], [0 0 0 1]; query [1 1 0 0]: 2 differ, then 3.
+        let features = [1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0];
+        let ones = Ones::of(&features, (2, 4)).unwrap();
+        assert_eq!(
+            (ones.starts.as_slice(), ones.positions.as_slice()),
+            (&[0, 2, 3][..], &[0, 2, 3][..])
+        );
+        let distances = |x: &[f64]| {
+            let mut d = Vec::new();
+            squared_distances(&features, (2, 4), Some(&ones), x, &mut d);
+            d
+        };
+        assert_eq!(distances(&[1.0, 1.0, 0.0, 0.0]), [2.0, 3.0]);
+        // A query of another value is summed in full: (1 - 0.5)^2 + 1 + 1 = 2.25, 0.25 + 1 + 1.
+        assert_eq!(distances(&[0.5, 1.0, 0.0, 0.0]), [2.25, 2.25]);
     }
 
     proptest! {

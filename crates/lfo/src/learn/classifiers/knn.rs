@@ -14,7 +14,7 @@
 use crate::agents::{ActionDist, MemoryModel};
 use crate::error::{Error, Result};
 use crate::learn::features::{
-    Classifier, ClassifierModel, Dataset, Encoding, check_rows, normalise, squared_distance,
+    Classifier, ClassifierModel, Dataset, Encoding, RowIndex, check_rows, normalise,
 };
 use serde::{Deserialize, Serialize};
 
@@ -70,41 +70,46 @@ impl KnnParams {
 /// The stored training rows.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Knn {
-    pub k: u32,
-    pub width: usize,
+    k: u32,
+    width: usize,
     /// Row-major features of the distinct training rows.
-    pub features: Vec<f64>,
+    features: Vec<f64>,
     /// Per-action counts of each distinct row.
-    pub counts: Vec<Vec<u32>>,
+    counts: Vec<Vec<u32>>,
+    #[serde(skip)]
+    index: RowIndex,
 }
 
 impl Knn {
-    pub fn from_dataset(data: &Dataset, k: u32) -> Knn {
+    /// `k` neighbours among the rows `features` (row-major, `width` each) with their per-action
+    /// `counts`.
+    pub fn new(k: u32, width: usize, features: Vec<f64>, counts: Vec<Vec<u32>>) -> Knn {
         Knn {
             k,
-            width: data.width(),
-            features: data.features().to_vec(),
-            counts: data.counts(),
+            width,
+            features,
+            counts,
+            index: RowIndex::default(),
         }
     }
 
-    fn squared_distance(&self, row: usize, x: &[f64]) -> f64 {
-        squared_distance(&self.features, self.width, row, x)
+    pub fn from_dataset(data: &Dataset, k: u32) -> Knn {
+        Knn::new(k, data.width(), data.features().to_vec(), data.counts())
     }
 
-    fn weight(&self, row: usize) -> f64 {
-        self.counts[row].iter().map(|&c| f64::from(c)).sum()
+    pub fn k(&self) -> u32 {
+        self.k
     }
 }
 
 impl Classifier for Knn {
     fn classify(&self, x: &[f64], out: &mut ActionDist) {
         let k = f64::from(self.k);
-        // Each row's distance once (with a one-hot encoding a distance reads the whole width,
-        // and the walk below makes a pass per distinct distance).
-        let distances: Vec<f64> = (0..self.counts.len())
-            .map(|r| self.squared_distance(r, x))
-            .collect();
+        // Each row's distance once (the walk below makes a pass per distinct distance).
+        let distances = self
+            .index
+            .distances(&self.features, self.width, &self.counts, x);
+        let rows = self.index.get(&self.features, self.width, &self.counts);
         // Walk the distinct distances upwards (one pass each) until k rows are covered: `level`
         // is then d_k, `closer` the weight strictly inside it.
         let mut closer = 0.0;
@@ -113,8 +118,7 @@ impl Classifier for Knn {
         loop {
             let mut next = f64::INFINITY;
             let mut weight = 0.0;
-            for (r, &d) in distances.iter().enumerate() {
-                let w = self.weight(r);
+            for (&d, &w) in distances.iter().zip(&rows.weights) {
                 if w == 0.0 {
                     continue;
                 }

@@ -18,8 +18,7 @@
 use crate::agents::{ActionDist, MemoryModel};
 use crate::error::Result;
 use crate::learn::features::{
-    Classifier, ClassifierModel, Dataset, Encoding, check_rows, normalise, positive,
-    squared_distance,
+    Classifier, ClassifierModel, Dataset, Encoding, RowIndex, check_rows, normalise, positive,
 };
 use serde::{Deserialize, Serialize};
 
@@ -73,37 +72,47 @@ impl PnnParams {
 /// The pattern units: distinct training rows with their per-action counts.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Pnn {
-    pub sigma: f64,
-    pub width: usize,
-    pub features: Vec<f64>,
-    pub counts: Vec<Vec<u32>>,
+    sigma: f64,
+    width: usize,
+    features: Vec<f64>,
+    counts: Vec<Vec<u32>>,
+    #[serde(skip)]
+    index: RowIndex,
 }
 
 impl Pnn {
-    pub fn from_dataset(data: &Dataset, sigma: f64) -> Pnn {
+    /// Kernels of width `sigma` on the rows `features` (row-major, `width` each) with their
+    /// per-action `counts`.
+    pub fn new(sigma: f64, width: usize, features: Vec<f64>, counts: Vec<Vec<u32>>) -> Pnn {
         Pnn {
             sigma,
-            width: data.width(),
-            features: data.features().to_vec(),
-            counts: data.counts(),
+            width,
+            features,
+            counts,
+            index: RowIndex::default(),
         }
     }
 
-    fn squared_distance(&self, row: usize, x: &[f64]) -> f64 {
-        squared_distance(&self.features, self.width, row, x)
+    pub fn from_dataset(data: &Dataset, sigma: f64) -> Pnn {
+        Pnn::new(sigma, data.width(), data.features().to_vec(), data.counts())
+    }
+
+    pub fn sigma(&self) -> f64 {
+        self.sigma
     }
 }
 
 impl Classifier for Pnn {
     fn classify(&self, x: &[f64], out: &mut ActionDist) {
-        let nearest = (0..self.counts.len())
-            .map(|r| self.squared_distance(r, x))
-            .fold(f64::INFINITY, f64::min);
+        let distances = self
+            .index
+            .distances(&self.features, self.width, &self.counts, x);
+        let nearest = distances.iter().copied().fold(f64::INFINITY, f64::min);
         let scale = 2.0 * self.sigma * self.sigma;
         *out = [0.0; crate::world::MAX_ACTIONS];
-        for r in 0..self.counts.len() {
-            let k = (-(self.squared_distance(r, x) - nearest) / scale).exp();
-            for (o, &c) in out.iter_mut().zip(&self.counts[r]) {
+        for (&d, counts) in distances.iter().zip(&self.counts) {
+            let k = (-(d - nearest) / scale).exp();
+            for (o, &c) in out.iter_mut().zip(counts) {
                 *o += k * f64::from(c);
             }
         }
