@@ -569,6 +569,7 @@ impl Dataset {
 
 /// Divides `scores` by their sum; a zero or non-finite sum (no evidence at all) gives the uniform
 /// distribution over the `actions` of the schema, so a model always answers with a distribution.
+#[inline]
 pub fn normalise(scores: &mut ActionDist, actions: usize) {
     // The scores past `actions` are zero (and stay so): only the schema's actions are read.
     let head = &mut scores[..actions];
@@ -583,6 +584,7 @@ pub fn normalise(scores: &mut ActionDist, actions: usize) {
 }
 
 /// Turns class counts (one per action of the schema) into frequencies.
+#[inline]
 pub fn frequencies(counts: &[f64]) -> ActionDist {
     let mut d = dist_of(counts);
     normalise(&mut d, counts.len());
