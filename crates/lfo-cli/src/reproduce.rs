@@ -30,7 +30,7 @@ pub struct ReproduceArgs {
     /// default) or names separated by commas (`walk,spiral,roomba`).
     #[arg(long)]
     strategies: Option<String>,
-    /// Run the continuous world's study with every learner (about 10 s more on 2 cores; by
+    /// Run the continuous world's study with every learner (about 3 s more on 2 cores; by
     /// default it runs pfa, transducer, ctx and dt, within 3 s).
     #[arg(long)]
     continuous: bool,

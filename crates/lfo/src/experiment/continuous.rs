@@ -64,7 +64,7 @@ impl Default for ContinuousSettings {
             world: PlaneSettings::default(),
             sensor: PlaneSensor::default(),
             // The thesis's PFA, the best recognisers on the grid (transducer, ctx) and its best
-            // classifier (dt): about 2 s. Every learner (knn alone takes 7 s here) is a config away.
+            // classifier (dt): about 2 s. Every learner (about 3 s more) is a config away.
             learners: vec![
                 LearnerKind::Pfa,
                 LearnerKind::Transducer,
