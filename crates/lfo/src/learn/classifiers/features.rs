@@ -812,35 +812,37 @@ pub(crate) fn fit_classifier<C: Classifier>(
 }
 
 /// The squared Euclidean distances from `x` to each of the `rows` rows of row-major `features`
-/// (`width` a row), into `out`, read from `ones` (the rows' [`Ones`]) when both the rows and `x`
-/// are 0/1.
+/// (`width` a row), read from `ones` (the rows' [`Ones`]) when both the rows and `x` are 0/1.
 pub(crate) fn squared_distances(
     features: &[f64],
     (rows, width): (usize, usize),
     ones: Option<&Ones>,
     x: &[f64],
-    out: &mut Vec<f64>,
-) {
-    out.clear();
+) -> Vec<f64> {
     let binary = |v: &f64| *v == 0.0 || *v == 1.0;
     match ones {
         Some(ones) if x.iter().all(binary) => {
             // |x - r|^2 = |x| + |r| - 2 x.r for 0/1 vectors: every term a small integer, so the
             // same number the full sum gives, exactly.
             let in_x: f64 = x.iter().sum();
-            out.extend(ones.starts.windows(2).map(|w| {
-                let row = &ones.positions[w[0] as usize..w[1] as usize];
-                let common: f64 = row.iter().map(|&p| x[p as usize]).sum();
-                in_x + row.len() as f64 - 2.0 * common
-            }));
+            ones.starts
+                .windows(2)
+                .map(|w| {
+                    let row = &ones.positions[w[0] as usize..w[1] as usize];
+                    let common: f64 = row.iter().map(|&p| x[p as usize]).sum();
+                    in_x + row.len() as f64 - 2.0 * common
+                })
+                .collect()
         }
-        _ => out.extend((0..rows).map(|r| {
-            features[r * width..(r + 1) * width]
-                .iter()
-                .zip(x)
-                .map(|(a, b)| (a - b) * (a - b))
-                .sum::<f64>()
-        })),
+        _ => (0..rows)
+            .map(|r| {
+                features[r * width..(r + 1) * width]
+                    .iter()
+                    .zip(x)
+                    .map(|(a, b)| (a - b) * (a - b))
+                    .sum::<f64>()
+            })
+            .collect(),
     }
 }
 
@@ -920,10 +922,8 @@ impl RowIndex {
         counts: &[Vec<u32>],
         x: &[f64],
     ) -> Vec<f64> {
-        let mut out = Vec::with_capacity(counts.len());
         let ones = self.get(features, width, counts).ones.as_ref();
-        squared_distances(features, (counts.len(), width), ones, x, &mut out);
-        out
+        squared_distances(features, (counts.len(), width), ones, x)
     }
 }
 
@@ -1574,8 +1574,7 @@ pub(crate) mod props {
             let ones = Ones::of(&features, (rows, width));
             let all_binary = features.iter().all(|&v| v == 0.0 || v == 1.0);
             prop_assert_eq!(ones.is_some(), all_binary);
-            let mut got = Vec::new();
-            squared_distances(&features, (rows, width), ones.as_ref(), &x, &mut got);
+            let got = squared_distances(&features, (rows, width), ones.as_ref(), &x);
             let full: Vec<f64> = features
                 .chunks_exact(width)
                 .map(|r| r.iter().zip(&x).map(|(a, b)| (a - b) * (a - b)).sum())
@@ -1595,11 +1594,7 @@ pub(crate) mod props {
             (ones.starts.as_slice(), ones.positions.as_slice()),
             (&[0, 2, 3][..], &[0, 2, 3][..])
         );
-        let distances = |x: &[f64]| {
-            let mut d = Vec::new();
-            squared_distances(&features, (2, 4), Some(&ones), x, &mut d);
-            d
-        };
+        let distances = |x: &[f64]| squared_distances(&features, (2, 4), Some(&ones), x);
         assert_eq!(distances(&[1.0, 1.0, 0.0, 0.0]), [2.0, 3.0]);
         // A query of another value is summed in full: (1 - 0.5)^2 + 1 + 1 = 2.25, 0.25 + 1 + 1.
         assert_eq!(distances(&[0.5, 1.0, 0.0, 0.0]), [2.25, 2.25]);
