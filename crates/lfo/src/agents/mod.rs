@@ -95,6 +95,9 @@ impl<S: Strategy + ?Sized> Strategy for Box<S> {
 pub fn argmax(dist: &[f64]) -> Action {
     // The entries past `|Y|` are zero, so they never beat a real action (some real action has a
     // positive probability).
+    if let Ok(dist) = <&ActionDist>::try_from(dist) {
+        return argmax_of_dist(dist);
+    }
     let (mut best, mut top) = (0, dist[0]);
     for (i, &p) in dist.iter().enumerate().skip(1) {
         if p > top {
@@ -102,6 +105,29 @@ pub fn argmax(dist: &[f64]) -> Action {
         }
     }
     Action::new(best as u8)
+}
+
+/// [`argmax`] of a whole distribution as a tournament: neighbours are compared in pairs, the
+/// winners again, four rounds deep, where the scan is fifteen dependent compares and branches
+/// that guess wrong on the data (predicting 9000 contexts spent half its time in them). The
+/// right one of a pair holds the higher codes and wins only when strictly higher, so ties still
+/// go to the lowest code.
+#[inline]
+fn argmax_of_dist(dist: &ActionDist) -> Action {
+    const { assert!(MAX_ACTIONS.is_power_of_two()) };
+    let mut top = *dist;
+    let mut best: [u8; MAX_ACTIONS] = std::array::from_fn(|i| i as u8);
+    let mut width = MAX_ACTIONS;
+    while width > 1 {
+        width /= 2;
+        for i in 0..width {
+            let (l, r) = (2 * i, 2 * i + 1);
+            let right = top[r] > top[l];
+            top[i] = if right { top[r] } else { top[l] };
+            best[i] = if right { best[r] } else { best[l] };
+        }
+    }
+    Action::new(best[0])
 }
 
 #[cfg(test)]
@@ -121,6 +147,13 @@ mod tests {
         d[15] = 1.0;
         assert_eq!(argmax(&d), Action::new(15));
         assert_eq!(argmax(&[0.0; MAX_ACTIONS]), Action::new(0));
+        // A whole distribution goes through the tournament: a tie across its halves, and one
+        // inside a pair's right half that a pairing of distant entries would get wrong.
+        let mut d = [0.0; MAX_ACTIONS];
+        (d[8], d[4]) = (0.5, 0.5);
+        assert_eq!(argmax(&d), Action::new(4));
+        (d[9], d[13]) = (0.7, 0.7);
+        assert_eq!(argmax(&d), Action::new(9));
         assert_eq!(argmax(&[0.3, 0.0, 0.3]), Action::new(0));
     }
 
@@ -130,6 +163,16 @@ mod tests {
         #[test]
         fn argmax_is_the_first_best(
             d in proptest::collection::vec((0u8..4).prop_map(|v| f64::from(v) / 4.0), 1..=MAX_ACTIONS),
+        ) {
+            let top = d.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            let first = d.iter().position(|&p| p == top).unwrap();
+            prop_assert_eq!(argmax(&d), Action::new(first as u8));
+        }
+
+        /// The same of whole distributions, which take the tournament rather than the scan.
+        #[test]
+        fn argmax_of_a_whole_distribution_is_the_first_best(
+            d in proptest::array::uniform16((0u8..4).prop_map(|v| f64::from(v) / 4.0)),
         ) {
             let top = d.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
             let first = d.iter().position(|&p| p == top).unwrap();

@@ -282,28 +282,23 @@ impl NaiveBayes {
         log_post
     }
 
-    /// [`Self::log_posterior`] for this model's `|Y|`, into the first `|Y|` entries of `out`.
-    fn log_posterior_into(&self, x: &[f64], out: &mut ActionDist) {
-        fn put<const N: usize>(out: &mut ActionDist, p: [f64; N]) {
-            out[..N].copy_from_slice(&p);
+    /// [`Classifier::classify`] with `|Y|` a constant `N`, so that the thesis's five actions are
+    /// five exponentials and five divisions in a row, not a loop over a slice of unknown length.
+    fn classify_n<const N: usize>(&self, x: &[f64], out: &mut ActionDist) {
+        let log_post = self.log_posterior::<N>(x);
+        // Subtracting the largest log-posterior keeps exp from underflowing on long memories.
+        let top = log_post.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        *out = [0.0; MAX_ACTIONS];
+        for (o, l) in out.iter_mut().zip(log_post) {
+            *o = (l - top).exp();
         }
-        with_action_count!(self.log_prior.len(), N => put(out, self.log_posterior::<N>(x)))
+        normalise(out, N);
     }
 }
 
 impl Classifier for NaiveBayes {
     fn classify(&self, x: &[f64], out: &mut ActionDist) {
-        let actions = self.log_prior.len();
-        let mut log_post = [f64::NEG_INFINITY; MAX_ACTIONS];
-        self.log_posterior_into(x, &mut log_post);
-        // Subtracting the largest log-posterior keeps exp from underflowing on long memories.
-        let log_post = &log_post[..actions];
-        let top = log_post.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-        for (o, l) in out.iter_mut().zip(log_post) {
-            *o = (l - top).exp();
-        }
-        out[actions..].fill(0.0);
-        normalise(out, actions);
+        with_action_count!(self.log_prior.len(), N => self.classify_n::<N>(x, out))
     }
 
     fn check(&self, width: usize, actions: usize) -> std::result::Result<(), String> {

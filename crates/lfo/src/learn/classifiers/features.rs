@@ -298,7 +298,11 @@ impl Encoder {
                         code = coding.no_perception();
                     }
                     let at = code as usize * pw;
-                    out[col..col + pw].copy_from_slice(&self.perceptions[at..at + pw]);
+                    // Entry by entry: a perception is a few numbers, and a copy of a length
+                    // known only at run time calls `memmove`.
+                    for (o, &v) in out[col..col + pw].iter_mut().zip(&self.perceptions[at..]) {
+                        *o = v;
+                    }
                     col += pw;
                 }
                 Slot::Action(i) => {
@@ -584,11 +588,23 @@ pub fn normalise(scores: &mut ActionDist, actions: usize) {
 }
 
 /// Turns class counts (one per action of the schema) into frequencies.
-#[inline]
+#[inline(always)]
 pub fn frequencies(counts: &[f64]) -> ActionDist {
-    let mut d = dist_of(counts);
-    normalise(&mut d, counts.len());
-    d
+    // `|Y|` a constant, so the thesis's five counts are five divisions in a row (a decision
+    // tree's leaf read when its table does not hold the context).
+    #[inline]
+    fn of<const N: usize>(counts: &[f64]) -> ActionDist {
+        let mut d = dist_of(counts);
+        normalise(&mut d, N);
+        d
+    }
+    with_action_count!(counts.len(), N => if counts.len() == N {
+        of::<N>(counts)
+    } else {
+        let mut d = dist_of(counts);
+        normalise(&mut d, counts.len());
+        d
+    })
 }
 
 /// A trained classifier over encoded features.
@@ -684,7 +700,12 @@ impl<C: Classifier> ClassifierModel<C> {
 
     /// The distribution computed from the classifier, bypassing the table.
     pub fn compute(&self, ctx: Context) -> ActionDist {
-        if self.width <= MAX_FEATURES {
+        // The buffer must be initialised, and clearing all `MAX_FEATURES` for the thesis's 13
+        // features was a tenth of an untabled lookup.
+        const SMALL: usize = 32;
+        if self.width <= SMALL {
+            self.compute_with(ctx, &mut [0.0; SMALL][..self.width])
+        } else if self.width <= MAX_FEATURES {
             self.compute_with(ctx, &mut [0.0; MAX_FEATURES][..self.width])
         } else {
             self.compute_with(ctx, &mut vec![0.0; self.width])
