@@ -298,11 +298,7 @@ impl Encoder {
                         code = coding.no_perception();
                     }
                     let at = code as usize * pw;
-                    // Entry by entry: a perception is a few numbers, and a copy of a length
-                    // known only at run time calls `memmove`.
-                    for (o, &v) in out[col..col + pw].iter_mut().zip(&self.perceptions[at..]) {
-                        *o = v;
-                    }
+                    out[col..col + pw].copy_from_slice(&self.perceptions[at..at + pw]);
                     col += pw;
                 }
                 Slot::Action(i) => {
@@ -700,8 +696,8 @@ impl<C: Classifier> ClassifierModel<C> {
 
     /// The distribution computed from the classifier, bypassing the table.
     pub fn compute(&self, ctx: Context) -> ActionDist {
-        // The buffer must be initialised, and clearing all `MAX_FEATURES` for the thesis's 13
-        // features was a tenth of an untabled lookup.
+        // The buffer must be initialised, and clearing all `MAX_FEATURES` numbers for the
+        // thesis's 13 features was about 6% of an untabled lookup's time (perf).
         const SMALL: usize = 32;
         if self.width <= SMALL {
             self.compute_with(ctx, &mut [0.0; SMALL][..self.width])
