@@ -918,9 +918,24 @@ impl ContextTable {
     /// The row of a context of this memory (`None` for a key wider than the memory's bits).
     #[inline]
     pub fn get(&self, ctx: Context) -> Option<&[f64]> {
-        let key = usize::try_from(ctx.0).ok().filter(|&k| k < self.len())?;
-        let start = key * self.width;
-        self.values.get(start..start + self.width)
+        if ctx.0 >= self.rows as u128 {
+            return None;
+        }
+        let start = ctx.0 as usize * self.width;
+        debug_assert!(start + self.width <= self.values.len());
+        // SAFETY: `values` holds `rows * width` numbers (made so and never resized), and the key
+        // is below `rows`. The slice's own bounds check and its overflow test were two thirds of a
+        // decision tree's lookup in a cloned agent's loop.
+        Some(unsafe { self.values.get_unchecked(start..start + self.width) })
+    }
+
+    /// A table of no rows: every key is outside it.
+    pub fn empty() -> ContextTable {
+        ContextTable {
+            rows: 0,
+            width: 0,
+            values: Vec::new(),
+        }
     }
 
     /// The number of rows, `2^(5k + 3j)` for the thesis's sensor.
@@ -1225,6 +1240,12 @@ mod tests {
         }
         assert_eq!(all.get(Context(1 << 13)), None);
         assert_eq!(all.get(Context(u128::MAX)), None);
+        // A key whose low 64 bits are in range is still outside when a higher bit is set.
+        assert_eq!(all.get(Context((1 << 64) | 5)), None);
+        assert_eq!(ContextTable::empty().get(Context(0)), None);
+        let narrow = ContextTable::new(MemoryModel::MODEL1, MAX_TABLE_BITS, 0, key).unwrap();
+        assert_eq!(narrow.get(Context(31)), Some(&[][..]));
+        assert_eq!(narrow.get(Context(32)), None);
         assert_eq!(all.heap_bytes(), (2 * 8) << 13);
         assert!(ContextTable::new(m, 12, 2, key).is_none());
         assert!(ContextTable::new(MemoryModel::new(3, 1).unwrap(), 64, 2, key).is_none());

@@ -35,8 +35,9 @@ pub struct Tabulated<P> {
     stochastic: bool,
     /// Context `c`'s row: the probabilities of the schema's actions (the rest are zero), then
     /// their [`weight`], so that an agent's draw reads 48 bytes and adds nothing up (a thesis
-    /// Model 3 table is 390 KB; with [`MAX_ACTIONS`] entries it would be 1 MB).
-    table: Option<ContextTable>,
+    /// Model 3 table is 390 KB; with [`MAX_ACTIONS`] entries it would be 1 MB). Empty for long
+    /// memories.
+    table: ContextTable,
 }
 
 impl<P: Policy> Tabulated<P> {
@@ -49,7 +50,8 @@ impl<P: Policy> Tabulated<P> {
             let d = &d[..actions];
             row[..actions].copy_from_slice(d);
             row[actions] = weight(d);
-        });
+        })
+        .unwrap_or_else(ContextTable::empty);
         Tabulated {
             stochastic: policy.is_stochastic(),
             policy,
@@ -61,7 +63,7 @@ impl<P: Policy> Tabulated<P> {
     /// The table's entry of a context, when it has one: its probabilities and their weight.
     #[inline]
     fn entry(&self, ctx: Context) -> Option<(&[f64], f64)> {
-        let (weight, probs) = self.table.as_ref()?.get(ctx)?.split_last()?;
+        let (weight, probs) = self.table.get(ctx)?.split_last()?;
         Some((probs, *weight))
     }
 
@@ -71,7 +73,7 @@ impl<P: Policy> Tabulated<P> {
 
     /// Whether the contexts of this memory are tabulated.
     pub fn has_table(&self) -> bool {
-        self.table.is_some()
+        !self.table.is_empty()
     }
 
     /// `P(y | ctx)`, the entry `y` of [`Policy::distribution`] without copying the others.

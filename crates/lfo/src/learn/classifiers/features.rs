@@ -624,15 +624,13 @@ pub struct ClassifierModel<C> {
     encoder: Encoder,
     width: usize,
     classifier: C,
-    /// The distribution of every packed context of a small memory over the schema's actions
-    /// (but those of the unknown perception, [`NOT_TABLED`]); `None` for long memories.
-    table: Option<ContextTable>,
+    /// The distribution of every packed context of a small memory over the schema's actions; empty
+    /// for long memories (not an `Option`: its test was one more compare and branch in every
+    /// lookup).
+    table: ContextTable,
     /// The distributions computed so far of the contexts the table does not hold.
     memo: SharedMemo<Context, ActionDist>,
 }
-
-/// A table row's first entry when the row was not computed: no probability is negative.
-const NOT_TABLED: f64 = -1.0;
 
 impl<C: Classifier> ClassifierModel<C> {
     /// Wraps a classifier, checking it takes this encoding's features of `schema` (`memory`
@@ -662,27 +660,21 @@ impl<C: Classifier> ClassifierModel<C> {
             encoding,
             width,
             classifier,
-            table: None,
+            table: ContextTable::empty(),
             memo: SharedMemo::new(),
         };
-        // Fields that hold no code read as padding, so only canonical contexts are computed. A
-        // context holding the unknown perception (a value outside the schema, which only a
-        // foreign trace shows) is left to be computed when asked: 210 of the 1944 canonical
-        // contexts of the thesis's Model 3, and no simulated trace asks for one.
+        // Fields that hold no code read as padding, so only canonical contexts are computed, the
+        // unknown perception's included (a value outside the schema, which only a foreign trace
+        // shows: 210 of the 1944 canonical contexts of the thesis's Model 3). Leaving those to be
+        // computed when asked marked their rows, and testing the mark was a sixth of a lookup.
         let ny = model.schema.action_count();
-        let unknown = memory.coding().unknown_perception();
         let mut features = vec![0.0; width];
-        model.table = ContextTable::canonical(memory, MAX_TABLE_BITS, ny, |c, row| {
-            if (0..memory.perceptions()).any(|i| memory.perception_code(c, i) == unknown) {
-                if let Some(first) = row.first_mut() {
-                    *first = NOT_TABLED;
-                }
-                return;
-            }
+        let table = ContextTable::canonical(memory, MAX_TABLE_BITS, ny, |c, row| {
             let d = model.compute_with(c, &mut features);
             debug_assert!(d[ny..].iter().all(|&p| p == 0.0), "mass past |Y|");
             row.copy_from_slice(&d[..ny]);
         });
+        model.table = table.unwrap_or_else(ContextTable::empty);
         Ok(model)
     }
 
@@ -716,6 +708,15 @@ impl<C: Classifier> ClassifierModel<C> {
         self.classifier.classify(x, &mut out);
         out
     }
+
+    /// The distribution of a context the table does not hold, memoised. Out of line, so that a
+    /// table lookup inlined in a caller's loop is a few instructions (the memo's call kept the
+    /// context spilled to the stack at every lookup).
+    #[cold]
+    #[inline(never)]
+    fn untabled(&self, ctx: Context) -> ActionDist {
+        self.memo.get_or(ctx, || self.compute(ctx))
+    }
 }
 
 impl<C: Classifier> Policy for ClassifierModel<C> {
@@ -733,10 +734,10 @@ impl<C: Classifier> Policy for ClassifierModel<C> {
         // entries loads only those from the table, where returning either of two arrays joined
         // them through a copy on the stack (the table's row written out whole at every lookup).
         let computed: ActionDist;
-        let row = match self.table.as_ref().and_then(|t| t.get(ctx)) {
-            Some(row) if row.first() != Some(&NOT_TABLED) => row,
-            _ => {
-                computed = self.memo.get_or(ctx, || self.compute(ctx));
+        let row = match self.table.get(ctx) {
+            Some(row) => row,
+            None => {
+                computed = self.untabled(ctx);
                 &computed[..]
             }
         };
@@ -1528,8 +1529,8 @@ pub(crate) mod props {
             assert_distribution(&d, actions);
             assert_eq!(d, model.compute(Context(k)));
         }
-        // Contexts of the unknown perception, newest and oldest, which the table leaves to be
-        // computed when asked.
+        // Contexts of the unknown perception, newest and oldest, which a small memory's table
+        // holds too.
         let unknown = u128::from(memory.coding().unknown_perception());
         let oldest = memory.perception_shift(memory.perceptions() - 1);
         for ctx in [Context(unknown), Context(unknown << oldest)] {
