@@ -814,7 +814,12 @@ pub struct ContextTable {
     /// `2^bits`.
     rows: usize,
     width: usize,
-    values: Vec<f64>,
+    /// `width` numbers in bytes, the step from one row to the next (a multiply by it is one
+    /// instruction less than by `width` and a shift to bytes).
+    row_bytes: usize,
+    /// A boxed slice, not a `Vec`: the rows are never resized, and the table stays 40 bytes inside
+    /// the models that hold one.
+    values: Box<[f64]>,
 }
 
 /// The widest memory, in context bits, that gets a [`ContextTable`] (the thesis's Models 1-3 need 5,
@@ -832,16 +837,20 @@ impl ContextTable {
     ) -> Option<ContextTable> {
         let bits = memory.context_bits();
         (bits <= max_bits.min(MAX_TABLE_BITS)).then(|| {
+            if width == 0 {
+                // Rows of nothing answer nothing: every key is outside, so a table with rows has
+                // rows of at least one number (what `get` tells the compiler).
+                return ContextTable::empty();
+            }
             let mut values = vec![0.0; width << bits];
-            if width > 0 {
-                for (key, row) in values.chunks_exact_mut(width).enumerate() {
-                    f(Context(key as u128), row);
-                }
+            for (key, row) in values.chunks_exact_mut(width).enumerate() {
+                f(Context(key as u128), row);
             }
             ContextTable {
                 rows: 1 << bits,
                 width,
-                values,
+                row_bytes: width * std::mem::size_of::<f64>(),
+                values: values.into_boxed_slice(),
             }
         })
     }
@@ -915,18 +924,31 @@ impl ContextTable {
         self.width
     }
 
-    /// The row of a context of this memory (`None` for a key wider than the memory's bits).
+    /// The row of a context of this memory (`None` for a key wider than the memory's bits). The
+    /// bits above a key's lowest 64 are not read: no memory with a table has contexts that wide,
+    /// and the memory's decoding never reads bits above its own fields (a field is a shift and a
+    /// mask), so a key in range there is answered with the row its fields give. Testing the high
+    /// half was a third of a decision tree's lookup in a cloned agent's loop (a `u128` compare is
+    /// a load, a move and a subtract with borrow more than a `u64` one).
     #[inline]
     pub fn get(&self, ctx: Context) -> Option<&[f64]> {
-        if ctx.0 >= self.rows as u128 {
+        let key = ctx.0 as u64;
+        if key >= self.rows as u64 {
             return None;
         }
-        let start = ctx.0 as usize * self.width;
-        debug_assert!(start + self.width <= self.values.len());
-        // SAFETY: `values` holds `rows * width` numbers (made so and never resized), and the key
-        // is below `rows`. The slice's own bounds check and its overflow test were two thirds of a
-        // decision tree's lookup in a cloned agent's loop.
-        Some(unsafe { self.values.get_unchecked(start..start + self.width) })
+        debug_assert!(self.width > 0 && (key as usize + 1) * self.width <= self.values.len());
+        // SAFETY: `values` holds `rows * width` numbers (made so, and a boxed slice) and
+        // `row_bytes` is `width` numbers' bytes, so with the key below `rows` the row starts at
+        // number `key * width` and its `width` numbers are inside `values`; a table with rows has
+        // `width >= 1` (`new` makes a width of 0 the empty table). Measured on a decision tree's
+        // lookups in a cloned agent's loop: the slice's own bounds check and its overflow test
+        // were two thirds of a lookup; the test of the row's first entry in every `dist_of` of
+        // it, which `width >= 1` drops, a sixth of what remained.
+        unsafe {
+            std::hint::assert_unchecked(self.width > 0);
+            let row = self.values.as_ptr().byte_add(key as usize * self.row_bytes);
+            Some(std::slice::from_raw_parts(row, self.width))
+        }
     }
 
     /// A table of no rows: every key is outside it.
@@ -934,7 +956,8 @@ impl ContextTable {
         ContextTable {
             rows: 0,
             width: 0,
-            values: Vec::new(),
+            row_bytes: 0,
+            values: Box::default(),
         }
     }
 
@@ -949,7 +972,7 @@ impl ContextTable {
 
     /// The bytes the rows occupy.
     pub fn heap_bytes(&self) -> usize {
-        self.values.capacity() * std::mem::size_of::<f64>()
+        std::mem::size_of_val(&*self.values)
     }
 }
 
@@ -1240,12 +1263,26 @@ mod tests {
         }
         assert_eq!(all.get(Context(1 << 13)), None);
         assert_eq!(all.get(Context(u128::MAX)), None);
-        // A key whose low 64 bits are in range is still outside when a higher bit is set.
-        assert_eq!(all.get(Context((1 << 64) | 5)), None);
+        // Bits above the lowest 64 are not read: the key's fields give its row, as its decoding.
+        assert_eq!(all.get(Context((1 << 64) | 5)), all.get(Context(5)));
+        assert_eq!(all.get(Context((1 << 64) | (1 << 13))), None);
+        assert_eq!(
+            m.canonical(Context((1 << 64) | 5)),
+            m.canonical(Context(5)),
+            "the memory's decoding does not read them either"
+        );
         assert_eq!(ContextTable::empty().get(Context(0)), None);
+        // A width of 0 is the empty table: no key has a row of nothing.
         let narrow = ContextTable::new(MemoryModel::MODEL1, MAX_TABLE_BITS, 0, key).unwrap();
-        assert_eq!(narrow.get(Context(31)), Some(&[][..]));
-        assert_eq!(narrow.get(Context(32)), None);
+        assert!(narrow.is_empty());
+        assert_eq!(narrow.get(Context(0)), None);
+        assert_eq!(narrow.get(Context(31)), None);
+        let one = ContextTable::new(MemoryModel::MODEL1, MAX_TABLE_BITS, 1, |c, row| {
+            row[0] = c.0 as f64
+        })
+        .unwrap();
+        assert_eq!(one.get(Context(31)), Some(&[31.0][..]));
+        assert_eq!(one.get(Context(32)), None);
         assert_eq!(all.heap_bytes(), (2 * 8) << 13);
         assert!(ContextTable::new(m, 12, 2, key).is_none());
         assert!(ContextTable::new(MemoryModel::new(3, 1).unwrap(), 64, 2, key).is_none());

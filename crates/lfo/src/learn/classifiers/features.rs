@@ -1521,6 +1521,10 @@ pub(crate) mod props {
                 let d = model.distribution(ctx);
                 assert_distribution(&d, actions);
                 assert_eq!(d, model.compute(ctx));
+                // A bit above the key's lowest 64 is read by neither the table nor the encoding.
+                let high = Context(ctx.0 | 1 << 100);
+                assert_eq!(model.distribution(high), d);
+                assert_eq!(model.compute(high), d);
                 w.push_action(o.action);
             }
         }
