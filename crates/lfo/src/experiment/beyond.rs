@@ -3,7 +3,7 @@
 //! Roomba's own modes recovered by segmentation.
 
 use super::check;
-use super::matrix::{Key, LearnerColumn};
+use super::matrix::{Key, LearnerColumn, StrategyMatrix};
 use super::protocol::Protocol;
 use super::recognition::{
     RecognitionResults, RecognitionSettings, run_recognition, train_recognisers,
@@ -143,6 +143,11 @@ impl BeyondSettings {
 pub struct SegmentationScores {
     pub frame_accuracy: f64,
     pub boundary_f1: f64,
+    /// Which behaviour each step was labelled with: the share of each true behaviour's steps
+    /// (columns) given each label (rows), over every trace of the condition. Its diagonal weighted
+    /// by the behaviours' steps is the frame accuracy pooled over the traces (the mean above
+    /// weighs each trace alike); off it, which behaviour is taken for which.
+    pub frames: StrategyMatrix,
 }
 
 /// One recogniser (a learner's models, or the true strategies) on every condition.
@@ -165,6 +170,27 @@ pub struct BeyondResults {
     pub settings: BeyondSettings,
     pub recognition: RecognitionResults,
     pub segmentation: Vec<SegmentationRow>,
+}
+
+impl BeyondResults {
+    /// The learner of highest frame accuracy on the segments from `long` steps (the first among
+    /// equals), the oracle left out: the learner the goals name.
+    pub fn best_segmenter(&self) -> Option<&SegmentationRow> {
+        self.segmentation
+            .iter()
+            .filter(|r| r.learner != LearnerColumn::Oracle.label())
+            .fold(None, |best: Option<&SegmentationRow>, r| match best {
+                Some(b) if b.long.frame_accuracy >= r.long.frame_accuracy => Some(b),
+                _ => Some(r),
+            })
+    }
+
+    /// The true strategies' row, when the oracle was run.
+    pub fn oracle_segmenter(&self) -> Option<&SegmentationRow> {
+        self.segmentation
+            .iter()
+            .find(|r| r.learner == LearnerColumn::Oracle.label())
+    }
 }
 
 /// A switching trace and its true segments.
@@ -227,6 +253,11 @@ pub fn run_beyond(
         )?,
     ];
     let (condition_settings, roomba_settings) = settings.segment_settings();
+    // The behaviours each condition's labels and truths are drawn from, and its name.
+    let frames = [
+        (&settings.behaviours[..], "mixed"),
+        (&settings.behaviours[..], "long"),
+    ];
     let roomba: Vec<Switching> = data
         .group2
         .iter()
@@ -250,8 +281,9 @@ pub fn run_beyond(
             &training,
         )?;
         let scorers: Vec<&dyn SequenceModel> = sequence(&models);
+        let learner = LearnerColumn::Learner(kind).label();
         let [mixed, long] = [0, 1].map(|i| {
-            scores(&conditions[i], |t| {
+            scores(&conditions[i], &frames[i], &learner, |t| {
                 segment(&scorers, t, &condition_settings[i])
             })
         });
@@ -266,12 +298,16 @@ pub fn run_beyond(
             .collect();
         let roomba_frame_accuracy = match parts {
             Some(parts) if !roomba.is_empty() => {
-                Some(scores(&roomba, |t| segment(&parts, t, &roomba_settings))?.frame_accuracy)
+                let frames = (&roomba_parts[..], "roomba");
+                let found = scores(&roomba, &frames, &learner, |t| {
+                    segment(&parts, t, &roomba_settings)
+                })?;
+                Some(found.frame_accuracy)
             }
             _ => None,
         };
         rows.push(SegmentationRow {
-            learner: LearnerColumn::Learner(kind).label(),
+            learner,
             mixed: mixed?,
             long: long?,
             roomba_frame_accuracy,
@@ -286,18 +322,23 @@ pub fn run_beyond(
             .collect();
         segment_emissions(labels, &lp, t.schema.action_count(), s)
     };
+    let learner = LearnerColumn::Oracle.label();
     let [mixed, long] = [0, 1].map(|i| {
-        scores(&conditions[i], |t| {
+        scores(&conditions[i], &frames[i], &learner, |t| {
             oracle(&settings.behaviours, t, &condition_settings[i])
         })
     });
     let roomba_frame_accuracy = if roomba.is_empty() {
         None
     } else {
-        Some(scores(&roomba, |t| oracle(&roomba_parts, t, &roomba_settings))?.frame_accuracy)
+        let frames = (&roomba_parts[..], "roomba");
+        let found = scores(&roomba, &frames, &learner, |t| {
+            oracle(&roomba_parts, t, &roomba_settings)
+        })?;
+        Some(found.frame_accuracy)
     };
     rows.push(SegmentationRow {
-        learner: LearnerColumn::Oracle.label(),
+        learner,
         mixed: mixed?,
         long: long?,
         roomba_frame_accuracy,
@@ -353,25 +394,71 @@ fn switching_traces(
         .collect()
 }
 
-/// The mean frame accuracy and boundary F1 of `segmenter` over the traces.
+/// The mean frame accuracy and boundary F1 of `segmenter` over the traces, and its frames
+/// (`frames`: the behaviours the labels and the truths are drawn from, and the condition's name;
+/// `learner` names the matrix with it).
 fn scores(
     traces: &[Switching],
+    frames: &(&[StrategyKind], &str),
+    learner: &str,
     segmenter: impl Fn(&Trace) -> Result<crate::eval::Segmentation> + Sync,
 ) -> Result<SegmentationScores> {
-    let each: Vec<(f64, f64)> = traces
+    let (kinds, condition) = *frames;
+    let k = kinds.len();
+    let index = |label: &str| {
+        kinds.iter().position(|b| b.name() == label).ok_or_else(|| {
+            Error::Invalid(format!(
+                "segmentation: the label '{label}' is none of the condition's behaviours"
+            ))
+        })
+    };
+    let each: Vec<(f64, f64, Vec<usize>)> = traces
         .par_iter()
         .map(|s| {
             let found = segmenter(&s.trace)?.segments;
+            // counts[given * k + true]: the steps of each pair of labels.
+            let mut counts = vec![0usize; k * k];
+            for truth in &s.truth {
+                let t = index(&truth.label)?;
+                for f in found
+                    .iter()
+                    .filter(|f| f.start < truth.end && truth.start < f.end)
+                {
+                    let overlap = f.end.min(truth.end) - f.start.max(truth.start);
+                    counts[index(&f.label)? * k + t] += overlap;
+                }
+            }
             Ok((
                 frame_accuracy(&s.truth, &found),
                 boundary_f1(&s.truth, &found, BOUNDARY_TOLERANCE),
+                counts,
             ))
         })
         .collect::<Result<_>>()?;
     let n = each.len().max(1) as f64;
+    let mut counts = vec![0usize; k * k];
+    for (_, _, c) in &each {
+        counts.iter_mut().zip(c).for_each(|(a, b)| *a += b);
+    }
+    let steps: Vec<usize> = (0..k)
+        .map(|t| (0..k).map(|g| counts[g * k + t]).sum())
+        .collect();
+    let at = |b: StrategyKind| kinds.iter().position(|&x| x == b).expect("a row or column");
+    let frames = StrategyMatrix::from_fn(
+        format!("segmentation_frames_{learner}_{condition}"),
+        "labelled_as",
+        kinds.to_vec(),
+        kinds.to_vec(),
+        |given, truth| {
+            let (g, t) = (at(given), at(truth));
+            // A behaviour no schedule drew has no steps: NaN, not a share.
+            counts[g * k + t] as f64 / steps[t] as f64
+        },
+    );
     Ok(SegmentationScores {
         frame_accuracy: each.iter().map(|e| e.0).sum::<f64>() / n,
         boundary_f1: each.iter().map(|e| e.1).sum::<f64>() / n,
+        frames,
     })
 }
 
@@ -398,6 +485,71 @@ fn roomba_modes(trace: &Trace) -> Switching {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn seg(start: usize, end: usize, label: &str) -> Segment {
+        Segment {
+            start,
+            end,
+            label: label.into(),
+            confidence: 1.0,
+        }
+    }
+
+    #[test]
+    fn frames_count_each_true_behaviours_steps_by_label() {
+        let (w, c, z) = (
+            StrategyKind::WALK,
+            StrategyKind::CRASH,
+            StrategyKind::ZIGZAG,
+        );
+        let named = |episode: &str| {
+            let mut t = Trace::default();
+            t.meta.episode = Some(episode.into());
+            t
+        };
+        // Two traces of 10 steps. The first: walk 0..6, crash 6..10, found walk 0..4, crash
+        // 4..10. The second: crash 0..10, found crash 0..3, walk 3..10. Zigzag is never drawn.
+        let traces = vec![
+            Switching {
+                trace: named("a"),
+                truth: vec![seg(0, 6, "walk"), seg(6, 10, "crash")],
+            },
+            Switching {
+                trace: named("b"),
+                truth: vec![seg(0, 10, "crash")],
+            },
+        ];
+        let found = |t: &Trace| crate::eval::Segmentation {
+            labels: vec!["walk".into(), "crash".into(), "zigzag".into()],
+            segments: match t.meta.episode.as_deref() {
+                Some("a") => vec![seg(0, 4, "walk"), seg(4, 10, "crash")],
+                _ => vec![seg(0, 3, "crash"), seg(3, 10, "walk")],
+            },
+            posterior: Vec::new(),
+            switch: 0.5,
+        };
+        let kinds = [w, c, z];
+        let s = scores(&traces, &(&kinds[..], "long"), "test", |t| Ok(found(t))).unwrap();
+        // Walk's 6 steps: 4 as walk, 2 as crash. Crash's 14 steps: 4 + 3 as crash, 7 as walk.
+        let f = &s.frames;
+        assert_eq!(f.name(), "segmentation_frames_test_long");
+        assert_eq!(f.get(w, w), Some(4.0 / 6.0));
+        assert_eq!(f.get(c, w), Some(2.0 / 6.0));
+        assert_eq!(f.get(z, w), Some(0.0));
+        assert_eq!(f.get(c, c), Some(7.0 / 14.0));
+        assert_eq!(f.get(w, c), Some(7.0 / 14.0));
+        assert!(f.get(w, z).unwrap().is_nan(), "no zigzag steps: no share");
+        // The mean over the traces weighs each alike: (8/10 + 3/10) / 2.
+        assert!((s.frame_accuracy - 0.55).abs() < 1e-12);
+        // A label none of the behaviours is an error naming it, not a panic.
+        let odd = |_: &Trace| {
+            let mut s = found(&named("a"));
+            s.segments[1].label = "spiral".into();
+            Ok(s)
+        };
+        let err = scores(&traces, &(&kinds[..], "long"), "test", odd).unwrap_err();
+        assert!(err.to_string().contains("'spiral'"), "{err}");
+    }
 
     #[test]
     fn the_conditions_are_told_their_shortest_segment() {

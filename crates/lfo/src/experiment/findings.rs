@@ -110,7 +110,8 @@ pub fn findings(rec: &RecognitionResults, clo: &CloningReport) -> Vec<Finding> {
     out
 }
 
-pub(super) fn pct(x: f64) -> String {
+/// A share as a whole percentage (`0.213` is `21%`), as the findings, goals and report say them.
+pub fn pct(x: f64) -> String {
     format!("{:.0}%", 100.0 * x)
 }
 

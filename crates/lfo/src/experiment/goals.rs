@@ -9,7 +9,7 @@
 use super::cloning::CloningReport;
 use super::findings::{and_list, pct, two_numbers};
 use super::length::{LearnerSummary, SHORT_TRACE, best_run};
-use super::matrix::{Key, LearnerColumn, LearnerMatrix, StrategyRow};
+use super::matrix::{LearnerColumn, LearnerMatrix, StrategyRow};
 use super::oracle::OracleConfusion;
 use super::recognition::{RecognitionResults, RecognitionRun};
 use crate::agents::MemoryModel;
@@ -77,26 +77,8 @@ pub fn beyond_goals(b: &super::beyond::BeyondResults) -> Vec<GoalCheck> {
     };
     let text = "Segmentation: with segments of 200 steps or more, the best learner's frame accuracy \
                 is at least 0.95 and its boundary F1 at least 0.9.";
-    let learners: Vec<&super::beyond::SegmentationRow> = b
-        .segmentation
-        .iter()
-        .filter(|r| r.learner != LearnerColumn::Oracle.label())
-        .collect();
-    let best =
-        learners
-            .iter()
-            .copied()
-            .fold(
-                None,
-                |best: Option<&super::beyond::SegmentationRow>, r| match best {
-                    Some(b) if b.long.frame_accuracy >= r.long.frame_accuracy => Some(b),
-                    _ => Some(r),
-                },
-            );
-    let oracle = b
-        .segmentation
-        .iter()
-        .find(|r| r.learner == LearnerColumn::Oracle.label());
+    let best = b.best_segmenter();
+    let oracle = b.oracle_segmenter();
     let segmentation = match best {
         Some(r) => goal(
             text,

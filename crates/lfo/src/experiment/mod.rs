@@ -26,7 +26,7 @@ pub use cloning::{
 pub use continuous::{
     ContinuousSettings, ContinuousStudy, StrategyOrMean, coverage, run_continuous,
 };
-pub use findings::{Finding, Verdict, findings};
+pub use findings::{Finding, Verdict, findings, pct};
 pub use goals::{
     ACCURACY_GAP, GoalCheck, MC_EXCESS, RECOGNITION_MEAN, RECOGNITION_WORST, SHORT_TRACE_MEAN,
     goals,

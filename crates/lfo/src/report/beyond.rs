@@ -4,7 +4,7 @@
 use super::Table;
 use super::document::{Block, Section};
 use crate::eval::BOUNDARY_TOLERANCE;
-use crate::experiment::{BeyondResults, Key, LearnerColumn};
+use crate::experiment::{BeyondResults, Key, LearnerColumn, SegmentationRow, StrategyMatrix, pct};
 
 /// The section's tables with a file stem for each (`beyond/segmentation`), in a fixed order.
 pub fn beyond_tables(b: &BeyondResults) -> Vec<(String, Table)> {
@@ -22,7 +22,41 @@ pub fn beyond_tables(b: &BeyondResults) -> Vec<(String, Table)> {
             Table::from(&run.confusion),
         ));
     }
+    for r in frame_rows(b) {
+        out.push((
+            format!("beyond/segmentation_frames_{}", r.learner),
+            Table::from(&r.long.frames),
+        ));
+    }
     out
+}
+
+/// The rows whose frames the report shows: the best learner's and the oracle's.
+fn frame_rows(b: &BeyondResults) -> Vec<&SegmentationRow> {
+    b.best_segmenter()
+        .into_iter()
+        .chain(b.oracle_segmenter())
+        .collect()
+}
+
+/// The largest shares of a behaviour's steps given another's label, largest first (at most
+/// `most`, each above 1%): `rnd_wall_follow as wall_follow 21%`.
+fn largest_confusions(frames: &StrategyMatrix, most: usize) -> Vec<String> {
+    let mut off: Vec<(f64, &str, &str)> = Vec::new();
+    for (g, given) in frames.rows().iter().enumerate() {
+        for (t, truth) in frames.cols().iter().enumerate() {
+            let share = frames.cells()[g][t];
+            if g != t && share > 0.01 {
+                off.push((share, truth.name(), given.name()));
+            }
+        }
+    }
+    // Largest first; ties in the matrix's order, so the text is the same on every run.
+    off.sort_by(|a, b| b.0.total_cmp(&a.0));
+    off.into_iter()
+        .take(most)
+        .map(|(share, truth, given)| format!("{truth} as {given} {}", pct(share)))
+        .collect()
 }
 
 /// Each learner's Group 2 mean diagonal and worst strategy, and the oracle's.
@@ -172,6 +206,38 @@ pub fn beyond_section(b: &BeyondResults) -> Section {
         caption: "Segmentation: mean frame accuracy and boundary F1 per learner (memory as above)"
             .into(),
     });
+    let rows = frame_rows(b);
+    if !rows.is_empty() {
+        let said: Vec<String> = rows
+            .iter()
+            .map(|r| {
+                let largest = largest_confusions(&r.long.frames, 4);
+                if largest.is_empty() {
+                    format!("{}: none above 1%", r.learner)
+                } else {
+                    format!("{}: {}", r.learner, largest.join(", "))
+                }
+            })
+            .collect();
+        blocks.push(Block::Paragraph(format!(
+            "Which behaviour is taken for which, on the segments of {} steps or more: the share of \
+             each true behaviour's steps given each label, pooled over the traces, for the best \
+             learner and the oracle. The largest confusions (true behaviour as label): {}.",
+            s.long,
+            said.join("; ")
+        )));
+        for r in rows {
+            blocks.push(Block::Table {
+                table: Table::from(&r.long.frames),
+                digits: 2,
+                caption: format!(
+                    "{}'s segmentation frames, segments of {} steps or more (columns: true \
+                     behaviour; rows: label given)",
+                    r.learner, s.long
+                ),
+            });
+        }
+    }
     Section {
         title: "Beyond the thesis: the Roomba's behaviours and segmentation".into(),
         blocks,
