@@ -103,6 +103,18 @@ pub struct Segment {
     pub confidence: f64,
 }
 
+impl Segment {
+    /// Steps `start..end` labelled `label`, of confidence 1 (a true segment, or a run of labels).
+    pub fn new(start: usize, end: usize, label: impl Into<String>) -> Segment {
+        Segment {
+            start,
+            end,
+            label: label.into(),
+            confidence: 1.0,
+        }
+    }
+}
+
 /// The answer of [`segment`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct Segmentation {
@@ -279,12 +291,7 @@ pub fn label_runs<'a>(labels: impl IntoIterator<Item = &'a str>) -> Vec<Segment>
     for (t, label) in labels.into_iter().enumerate() {
         match out.last_mut() {
             Some(s) if s.label == label => s.end = t + 1,
-            _ => out.push(Segment {
-                start: t,
-                end: t + 1,
-                label: label.to_owned(),
-                confidence: 1.0,
-            }),
+            _ => out.push(Segment::new(t, t + 1, label)),
         }
     }
     out
@@ -302,12 +309,7 @@ pub fn true_segments(trace: &Trace) -> Option<Vec<Segment>> {
         spans
             .iter()
             .zip(ends)
-            .map(|(s, end)| Segment {
-                start: s.start,
-                end,
-                label: s.label.clone(),
-                confidence: 1.0,
-            })
+            .map(|(s, end)| Segment::new(s.start, end, s.label.clone()))
             .collect(),
     )
 }
@@ -1173,12 +1175,7 @@ mod tests {
     }
 
     fn seg(start: usize, end: usize, label: &str) -> Segment {
-        Segment {
-            start,
-            end,
-            label: label.into(),
-            confidence: 1.0,
-        }
+        Segment::new(start, end, label)
     }
 
     /// Two behaviours, `a` (always `up`) and `b` (always `down`), each deterministic; the trace is

@@ -486,17 +486,9 @@ fn roomba_modes(trace: &Trace) -> Switching {
 mod tests {
     use super::*;
 
-    fn seg(start: usize, end: usize, label: &str) -> Segment {
-        Segment {
-            start,
-            end,
-            label: label.into(),
-            confidence: 1.0,
-        }
-    }
-
     #[test]
     fn frames_count_each_true_behaviours_steps_by_label() {
+        let seg = |start, end, label: &str| Segment::new(start, end, label);
         let (w, c, z) = (
             StrategyKind::WALK,
             StrategyKind::CRASH,

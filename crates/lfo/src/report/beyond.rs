@@ -243,3 +243,33 @@ pub fn beyond_section(b: &BeyondResults) -> Section {
         blocks,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::agents::StrategyKind;
+
+    #[test]
+    fn largest_confusions_are_named_largest_first() {
+        let (w, c, z) = (
+            StrategyKind::WALK,
+            StrategyKind::CRASH,
+            StrategyKind::ZIGZAG,
+        );
+        // Columns are the true behaviours: walk 0.7 right, 0.3 as crash; crash 0.9 right, 0.1
+        // as zigzag; zigzag 0.995 right, 0.005 as walk (under 1%: left out).
+        let share = |given: StrategyKind, truth: StrategyKind| match (given, truth) {
+            (g, t) if g == t => [0.7, 0.9, 0.995][[w, c, z].iter().position(|&k| k == t).unwrap()],
+            (g, t) if g == c && t == w => 0.3,
+            (g, t) if g == z && t == c => 0.1,
+            (g, t) if g == w && t == z => 0.005,
+            _ => 0.0,
+        };
+        let m = StrategyMatrix::from_fn("f", "labelled_as", vec![w, c, z], vec![w, c, z], share);
+        assert_eq!(
+            largest_confusions(&m, 4),
+            ["walk as crash 30%", "crash as zigzag 10%"]
+        );
+        assert_eq!(largest_confusions(&m, 1), ["walk as crash 30%"]);
+    }
+}
