@@ -811,14 +811,14 @@ impl ContextWindow {
 /// 1 MB, more than a core's L2 cache (a decision tree's 9000 lookups: 42 µs then, 25 µs now).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ContextTable {
-    /// `2^bits`.
-    rows: usize,
-    width: usize,
-    /// `width` numbers in bytes, the step from one row to the next (a multiply by it is one
+    /// The number of rows (`2^bits`) in the low 32 bits, the step from one row to the next in
+    /// bytes (`width` numbers) in the high 32: one load for both in a lookup, whose loads of the
+    /// table's fields were as many as its other work (a multiply by the stride is also one
     /// instruction less than by `width` and a shift to bytes).
-    row_bytes: usize,
-    /// A boxed slice, not a `Vec`: the rows are never resized, and the table stays 40 bytes inside
-    /// the models that hold one.
+    geometry: u64,
+    width: usize,
+    /// A boxed slice, not a `Vec`: the rows are never resized, and the table stays small (32
+    /// bytes) inside the models that hold one.
     values: Box<[f64]>,
 }
 
@@ -847,9 +847,8 @@ impl ContextTable {
                 f(Context(key as u128), row);
             }
             ContextTable {
-                rows: 1 << bits,
+                geometry: Self::geometry(1 << bits, width),
                 width,
-                row_bytes: width * std::mem::size_of::<f64>(),
                 values: values.into_boxed_slice(),
             }
         })
@@ -933,12 +932,12 @@ impl ContextTable {
     #[inline]
     pub fn get(&self, ctx: Context) -> Option<&[f64]> {
         let key = ctx.0 as u64;
-        if key >= self.rows as u64 {
+        if key >= self.geometry & u64::from(u32::MAX) {
             return None;
         }
         debug_assert!(self.width > 0 && (key as usize + 1) * self.width <= self.values.len());
         // SAFETY: `values` holds `rows * width` numbers (made so, and a boxed slice) and
-        // `row_bytes` is `width` numbers' bytes, so with the key below `rows` the row starts at
+        // the stride is `width` numbers' bytes, so with the key below `rows` the row starts at
         // number `key * width` and its `width` numbers are inside `values`; a table with rows has
         // `width >= 1` (`new` makes a width of 0 the empty table). Measured on a decision tree's
         // lookups in a cloned agent's loop: the slice's own bounds check and its overflow test
@@ -946,28 +945,38 @@ impl ContextTable {
         // it, which `width >= 1` drops, a sixth of what remained.
         unsafe {
             std::hint::assert_unchecked(self.width > 0);
-            let row = self.values.as_ptr().byte_add(key as usize * self.row_bytes);
+            let row = self
+                .values
+                .as_ptr()
+                .byte_add((key * (self.geometry >> 32)) as usize);
             Some(std::slice::from_raw_parts(row, self.width))
         }
+    }
+
+    /// `rows` and the stride of rows of `width` numbers, packed (see the field). A table has at
+    /// most `2^MAX_TABLE_BITS` rows of at most `MAX_ACTIONS + 1` numbers: both fit 32 bits.
+    fn geometry(rows: usize, width: usize) -> u64 {
+        let stride = width * std::mem::size_of::<f64>();
+        debug_assert!(rows <= 1 << MAX_TABLE_BITS && u32::try_from(stride).is_ok());
+        (stride as u64) << 32 | rows as u64
     }
 
     /// A table of no rows: every key is outside it.
     pub fn empty() -> ContextTable {
         ContextTable {
-            rows: 0,
+            geometry: 0,
             width: 0,
-            row_bytes: 0,
             values: Box::default(),
         }
     }
 
     /// The number of rows, `2^(5k + 3j)` for the thesis's sensor.
     pub fn len(&self) -> usize {
-        self.rows
+        (self.geometry & u64::from(u32::MAX)) as usize
     }
 
     pub fn is_empty(&self) -> bool {
-        self.rows == 0
+        self.len() == 0
     }
 
     /// The bytes the rows occupy.
