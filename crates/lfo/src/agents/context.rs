@@ -816,8 +816,7 @@ pub struct ContextTable {
     /// table's fields were as many as its other work (a multiply by the stride is also one
     /// instruction less than by `width` and a shift to bytes).
     geometry: u64,
-    width: usize,
-    /// A boxed slice, not a `Vec`: the rows are never resized, and the table stays small (32
+    /// A boxed slice, not a `Vec`: the rows are never resized, and the table stays small (24
     /// bytes) inside the models that hold one.
     values: Box<[f64]>,
 }
@@ -848,7 +847,6 @@ impl ContextTable {
             }
             ContextTable {
                 geometry: Self::geometry(1 << bits, width),
-                width,
                 values: values.into_boxed_slice(),
             }
         })
@@ -920,7 +918,7 @@ impl ContextTable {
 
     /// The numbers of each row.
     pub fn width(&self) -> usize {
-        self.width
+        (self.geometry >> 32) as usize / std::mem::size_of::<f64>()
     }
 
     /// The row of a context of this memory (`None` for a key wider than the memory's bits). The
@@ -935,7 +933,8 @@ impl ContextTable {
         if key >= self.geometry & u64::from(u32::MAX) {
             return None;
         }
-        debug_assert!(self.width > 0 && (key as usize + 1) * self.width <= self.values.len());
+        let width = self.width();
+        debug_assert!(width > 0 && (key as usize + 1) * width <= self.values.len());
         // SAFETY: `values` holds `rows * width` numbers (made so, and a boxed slice) and
         // the stride is `width` numbers' bytes, so with the key below `rows` the row starts at
         // number `key * width` and its `width` numbers are inside `values`; a table with rows has
@@ -944,12 +943,12 @@ impl ContextTable {
         // were two thirds of a lookup; the test of the row's first entry in every `dist_of` of
         // it, which `width >= 1` drops, a sixth of what remained.
         unsafe {
-            std::hint::assert_unchecked(self.width > 0);
+            std::hint::assert_unchecked(width > 0);
             let row = self
                 .values
                 .as_ptr()
                 .byte_add((key * (self.geometry >> 32)) as usize);
-            Some(std::slice::from_raw_parts(row, self.width))
+            Some(std::slice::from_raw_parts(row, width))
         }
     }
 
@@ -965,7 +964,6 @@ impl ContextTable {
     pub fn empty() -> ContextTable {
         ContextTable {
             geometry: 0,
-            width: 0,
             values: Box::default(),
         }
     }
