@@ -1061,6 +1061,8 @@ impl std::error::Error for NotUtf8 {}
 /// A reader that hands out only UTF-8 text: a binary file is refused with the offset of its first
 /// bad byte (as maps and models are), while the bytes before it are read, so that an earlier
 /// error still comes first. A character split between two reads is held back until it is whole.
+/// While nothing is held back, a read goes straight into the caller's buffer; `buf` serves the
+/// held-back bytes and reads into buffers too small for a character.
 struct Utf8Checked<R> {
     inner: R,
     buf: Box<[u8]>,
@@ -1096,6 +1098,38 @@ impl<R: Read> Read for Utf8Checked<R> {
     fn read(&mut self, out: &mut [u8]) -> std::io::Result<usize> {
         let not_utf8 =
             |offset| std::io::Error::new(std::io::ErrorKind::InvalidData, NotUtf8 { offset });
+        if self.pos == self.len && self.bad.is_none() && !self.eof && out.len() >= 4 {
+            // Nothing held back: the input is read straight into the caller's buffer and checked
+            // there, so the text is copied once (into the CSV reader's buffer), not twice.
+            self.offset += self.len as u64;
+            (self.pos, self.checked, self.len) = (0, 0, 0);
+            let n = self.inner.read(out)?;
+            if n == 0 {
+                self.eof = true;
+                return Ok(0);
+            }
+            let valid = match std::str::from_utf8(&out[..n]) {
+                Ok(_) => n,
+                Err(e) if e.error_len().is_some() => {
+                    self.bad = Some(self.offset + e.valid_up_to() as u64);
+                    e.valid_up_to()
+                }
+                Err(e) => {
+                    // A character cut by the read: held back (at most three bytes) until whole.
+                    let tail = n - e.valid_up_to();
+                    self.buf[..tail].copy_from_slice(&out[e.valid_up_to()..n]);
+                    self.len = tail;
+                    e.valid_up_to()
+                }
+            };
+            self.offset += valid as u64;
+            if valid > 0 {
+                return Ok(valid);
+            }
+            if let Some(offset) = self.bad.filter(|_| self.len == 0) {
+                return Err(not_utf8(offset));
+            }
+        }
         while self.pos == self.checked {
             if let Some(offset) = self.bad {
                 return Err(not_utf8(offset));
@@ -2090,6 +2124,71 @@ mod tests {
             .record(&map, &mut agent, None, 2, 0, Some("x"), |_| {})
             .unwrap_err();
         assert!(e.to_string().contains("same episode id 'x'"), "{e}");
+    }
+
+    /// An input that hands out at most the next of `sizes` bytes per call (cycling).
+    struct Chunked<'a> {
+        bytes: &'a [u8],
+        sizes: Vec<usize>,
+        call: usize,
+    }
+
+    impl Read for Chunked<'_> {
+        fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+            let most = self.sizes[self.call % self.sizes.len()];
+            self.call += 1;
+            let n = most.min(buf.len()).min(self.bytes.len());
+            buf[..n].copy_from_slice(&self.bytes[..n]);
+            self.bytes = &self.bytes[n..];
+            Ok(n)
+        }
+    }
+
+    proptest::proptest! {
+        /// Whatever the pieces the input comes in and the buffers it is read into, the checked
+        /// reader hands out exactly the input's valid UTF-8 prefix, then ends (valid input) or
+        /// fails with the offset of the first bad byte, as `str::from_utf8` of the whole says.
+        #[test]
+        fn the_utf8_check_hands_out_the_valid_prefix_in_any_pieces(
+            text in proptest::collection::vec(
+                proptest::prop_oneof![
+                    proptest::strategy::Strategy::prop_map(proptest::char::any(), |c| {
+                        c.to_string().into_bytes()
+                    }),
+                    proptest::collection::vec(proptest::num::u8::ANY, 1..3),
+                ],
+                0..40,
+            ),
+            sizes in proptest::collection::vec(1usize..9, 1..5),
+            outs in proptest::collection::vec(1usize..12, 1..5),
+        ) {
+            let bytes: Vec<u8> = text.concat();
+            let mut reader = Utf8Checked::new(Chunked { bytes: &bytes, sizes, call: 0 });
+            let mut got = Vec::new();
+            let mut call = 0;
+            let end = loop {
+                let mut out = vec![0u8; outs[call % outs.len()]];
+                call += 1;
+                match reader.read(&mut out) {
+                    Ok(0) => break None,
+                    Ok(n) => got.extend_from_slice(&out[..n]),
+                    Err(e) => {
+                        let inner = e.get_ref().and_then(|c| c.downcast_ref::<NotUtf8>());
+                        break Some(inner.expect("only a UTF-8 error").offset);
+                    }
+                }
+            };
+            match std::str::from_utf8(&bytes) {
+                Ok(_) => {
+                    proptest::prop_assert_eq!(end, None);
+                    proptest::prop_assert_eq!(&got, &bytes);
+                }
+                Err(e) => {
+                    proptest::prop_assert_eq!(end, Some(e.valid_up_to() as u64));
+                    proptest::prop_assert_eq!(&got[..], &bytes[..e.valid_up_to()]);
+                }
+            }
+        }
     }
 
     #[test]
