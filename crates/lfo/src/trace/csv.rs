@@ -504,7 +504,19 @@ impl<'m, R: Read> TraceReader<'m, R> {
             schema: self.current.schema.clone(),
             ..Trace::default()
         };
-        std::mem::replace(&mut self.current, fresh)
+        // A trace is kept (trained on, scored) long after it is read: the spare room its vectors
+        // grew by, up to as much again as they hold, goes back now. It also keeps a run that reads
+        // file after file from holding the heap so high that the allocator returns it to the
+        // system between reads, and faults every page in again at the next.
+        let mut trace = std::mem::replace(&mut self.current, fresh);
+        trace.observations.shrink_to_fit();
+        if let Some(p) = &mut trace.positions {
+            p.shrink_to_fit();
+        }
+        if let Some(p) = &mut trace.poses {
+            p.shrink_to_fit();
+        }
+        trace
     }
 
     fn label(&self, column: Option<usize>, name: &str, line: usize) -> Result<Option<String>> {
@@ -2124,6 +2136,29 @@ mod tests {
             .record(&map, &mut agent, None, 2, 0, Some("x"), |_| {})
             .unwrap_err();
         assert!(e.to_string().contains("same episode id 'x'"), "{e}");
+    }
+
+    #[test]
+    fn a_trace_read_holds_no_spare_room() {
+        let map = small_map();
+        let mut agent = crate::agents::StrategyKind::RND_WALK.build(0);
+        let traces: Vec<Trace> = (0..2)
+            .map(|seed| super::super::record(&map, &mut agent, None, 1000 + seed as usize, seed))
+            .collect::<Result<_>>()
+            .unwrap();
+        let mut text = Vec::new();
+        write_traces_to(&mut text, &traces).unwrap();
+        let read: Vec<Trace> = TraceReader::new(&text[..], "t.csv", Some(&map))
+            .unwrap()
+            .collect::<Result<_>>()
+            .unwrap();
+        assert_eq!(read.len(), 2);
+        for (t, original) in read.iter().zip(&traces) {
+            assert_eq!(t.observations, original.observations);
+            assert_eq!(t.observations.capacity(), t.len());
+            let positions = t.positions.as_ref().expect("the file has cells");
+            assert_eq!(positions.capacity(), t.len());
+        }
     }
 
     /// An input that hands out at most the next of `sizes` bytes per call (cycling).
