@@ -504,18 +504,11 @@ impl<'m, R: Read> TraceReader<'m, R> {
             schema: self.current.schema.clone(),
             ..Trace::default()
         };
-        // A trace is kept (trained on, scored) long after it is read: the spare room its vectors
-        // grew by, up to as much again as they hold, goes back now. It also keeps a run that reads
-        // file after file from holding the heap so high that the allocator returns it to the
-        // system between reads, and faults every page in again at the next.
+        // The doubling's spare room, up to as much again as the trace holds, goes back. It also
+        // keeps a run that reads file after file from holding the heap so high that the allocator
+        // returns it to the system between reads, and faults every page in again at the next.
         let mut trace = std::mem::replace(&mut self.current, fresh);
-        trace.observations.shrink_to_fit();
-        if let Some(p) = &mut trace.positions {
-            p.shrink_to_fit();
-        }
-        if let Some(p) = &mut trace.poses {
-            p.shrink_to_fit();
-        }
+        trace.shrink_to_fit();
         trace
     }
 
@@ -1138,9 +1131,8 @@ impl<R: Read> Read for Utf8Checked<R> {
             if valid > 0 {
                 return Ok(valid);
             }
-            if let Some(offset) = self.bad.filter(|_| self.len == 0) {
-                return Err(not_utf8(offset));
-            }
+            // Nothing valid: the loop below reports the bad byte, or reads on after the held-back
+            // start of a character.
         }
         while self.pos == self.checked {
             if let Some(offset) = self.bad {

@@ -303,6 +303,18 @@ fn writes_poses(traces: &[Trace]) -> bool {
 }
 
 impl Trace {
+    /// Gives back the spare room the trace's vectors grew by (a reader's, when the trace ends: a
+    /// trace is kept, trained on and scored, long after it is read).
+    pub fn shrink_to_fit(&mut self) {
+        self.observations.shrink_to_fit();
+        if let Some(p) = &mut self.positions {
+            p.shrink_to_fit();
+        }
+        if let Some(p) = &mut self.poses {
+            p.shrink_to_fit();
+        }
+    }
+
     pub fn len(&self) -> usize {
         self.observations.len()
     }

@@ -1188,23 +1188,18 @@ fn first_where<T: Copy>(values: &[T], bad: impl Fn(usize, T) -> bool) -> Option<
 }
 
 /// The trace `t` read to its last row; its length becomes `last_rows`.
-fn finish(mut t: Open, schema: &Arc<Schema>, last_rows: &mut usize) -> Trace {
+fn finish(t: Open, schema: &Arc<Schema>, last_rows: &mut usize) -> Trace {
     *last_rows = t.observations.len();
-    // A trace shorter than the one before it gives back the rest of its reservation.
-    t.observations.shrink_to_fit();
-    if let Some(ps) = &mut t.positions {
-        ps.shrink_to_fit();
-    }
-    if let Some(qs) = &mut t.poses {
-        qs.shrink_to_fit();
-    }
-    Trace {
+    let mut trace = Trace {
         observations: t.observations,
         positions: t.positions,
         poses: t.poses,
         meta: t.meta,
         schema: schema.clone(),
-    }
+    };
+    // A trace shorter than the one before it gives back the rest of its reservation.
+    trace.shrink_to_fit();
+    trace
 }
 
 /// Refuses column chunks that lie outside the file: the Parquet crate asserts on them (a panic)
