@@ -686,8 +686,9 @@ fn recognize<'py>(
 /// Which behaviour was active when: the object `lfo segment --json` prints for the trace, as a
 /// dict.
 /// `switch` is a probability in (0, 1) or `"learn"`; `rounds` the most passes in which a model
-/// that adapts to the trace (`ctx`) adapts only to the steps the last posterior gives it (default
-/// 10; 0 for one pass); `min_length` the fewest steps a segment lasts (1: no minimum; the last may
+/// that adapts to the trace (`ctx`) adapts only to the steps the last posterior gives it, and
+/// then of relabelling whole segments where that raises the labelling's likelihood (default 10;
+/// 0 for one pass); `min_length` the fewest steps a segment lasts (1: no minimum; the last may
 /// be cut short by the trace's end).
 #[pyfunction]
 #[pyo3(signature = (models, trace, switch = None, floor = 0.01, rounds = None, min_length = 1))]

@@ -32,7 +32,8 @@ pub struct SegmentArgs {
     floor: f64,
     /// The most passes in which a model that adapts to the trace it scores (`ctx`) is scored
     /// again, adapting only to the steps the last pass's posterior gives it, so that it does not
-    /// learn the other behaviours' steps as its own; 0 for one pass.
+    /// learn the other behaviours' steps as its own, and then the most rounds in which whole
+    /// segments are relabelled where that raises the labelling's likelihood; 0 for one pass.
     #[arg(long, default_value_t = lfo::eval::ADAPT_ROUNDS)]
     rounds: usize,
     /// The fewest steps a segment lasts (the last may be cut short by the trace's end), when the

@@ -25,11 +25,16 @@
 //! A model that adapts to the trace it scores ([`SequenceModel::adapts`]: `ctx`'s prequential
 //! score) is scored again in rounds, each time adapting only to the steps the last posterior gives
 //! it (the expected counts of expectation-maximisation), until the segments stop changing: else it
-//! learns the other behaviours' steps as its own (docs/experiments.md has the measurements).
+//! learns the other behaviours' steps as its own (docs/experiments.md has the measurements). The
+//! rounds settle at a fixed point, not at the best labelling: [`relabel`] then ascends the
+//! labelling's own likelihood (each behaviour adapted to exactly its steps), relabelling whole
+//! segments and finding the segments again, keeping each change that raises it.
 
 use crate::error::{Error, Result};
-use crate::learn::SequenceModel;
+use crate::learn::{FixedSteps, Reweighable, SequenceModel};
 use crate::trace::Trace;
+
+mod relabel;
 use serde::{Deserialize, Serialize};
 
 /// How the switch probability is set.
@@ -51,7 +56,8 @@ pub struct SegmentSettings {
     /// The weight of the uniform over the actions mixed into each emission, in [0, 1).
     pub floor: f64,
     /// The most rounds in which a model that adapts to the trace is scored again on the steps the
-    /// last posterior gives it (0: one pass, every model adapting to every step).
+    /// last posterior gives it, and then the most rounds of relabelling (0: one pass, every model
+    /// adapting to every step).
     pub rounds: usize,
     /// The fewest steps a segment lasts (the last may be shorter, cut by the trace's end); 1 for
     /// no minimum.
@@ -181,11 +187,28 @@ pub fn segment(
 ) -> Result<Segmentation> {
     let labels: Vec<String> = models.iter().map(|m| m.label().to_owned()).collect();
     let actions = trace.schema.action_count();
-    let mut emissions: Vec<Vec<f64>> = models.iter().map(|m| m.step_log_probs(trace)).collect();
-    let mut answer = segment_emissions(labels.clone(), &emissions, actions, settings)?;
     if settings.rounds == 0 || !models.iter().any(|m| m.adapts()) {
-        return Ok(answer);
+        let emissions: Vec<Vec<f64>> = models.iter().map(|m| m.step_log_probs(trace)).collect();
+        return segment_emissions(labels, &emissions, actions, settings);
     }
+    let n = trace.len();
+    let mut steps: Vec<Box<dyn Reweighable + '_>> = models
+        .iter()
+        .map(|m| match m.adapts() {
+            true => m.reweighable(trace),
+            false => Box::new(FixedSteps(m.step_log_probs(trace))),
+        })
+        .collect();
+    let ones = vec![1.0; n];
+    let mut emissions: Vec<Vec<f64>> = steps
+        .iter_mut()
+        .map(|s| {
+            let mut row = vec![0.0; n];
+            s.log_probs(0..n, &ones, &mut row);
+            row
+        })
+        .collect();
+    let mut answer = segment_emissions(labels.clone(), &emissions, actions, settings)?;
     // A model that adapts to the trace it scores learns every behaviour's steps as its own. Each
     // round it adapts only to the steps the last posterior gives it, the expected counts of
     // expectation-maximisation, until the segments stop changing.
@@ -201,7 +224,7 @@ pub fn segment(
                     .step_by(k)
                     .copied()
                     .collect();
-                emissions[j] = m.weighted_step_log_probs(trace, &own);
+                steps[j].log_probs(0..n, &own, &mut emissions[j]);
             }
         }
         answer = segment_emissions(labels.clone(), &emissions, actions, settings)?;
@@ -212,7 +235,7 @@ pub fn segment(
         }
         path = next;
     }
-    Ok(answer)
+    relabel::relabel(steps, trace, settings, answer)
 }
 
 /// The default most rounds of adaptation when a model adapts to the trace, and when the segments
@@ -271,18 +294,26 @@ pub fn segment_emissions(
     let mut forward = Forward::run(&emissions, switch, bounded.is_none(), false);
     let path = bounded.unwrap_or_else(|| forward.path.take().unwrap_or_default());
     let posterior = forward.backward(&emissions).0;
-    let mut segments = label_runs(path.iter().map(|&state| labels[state].as_str()));
-    for s in &mut segments {
-        let state = path[s.start];
-        let sum: f64 = (s.start..s.end).map(|t| posterior[t * k + state]).sum();
-        s.confidence = sum / (s.end - s.start) as f64;
-    }
+    let segments = segments_of(&path, &labels, &posterior);
     Ok(Segmentation {
         labels,
         segments,
         posterior,
         switch,
     })
+}
+
+/// The runs of `path` (a behaviour index per step) as segments of `labels`, each of confidence
+/// the mean posterior of its behaviour over its steps.
+fn segments_of(path: &[usize], labels: &[String], posterior: &[f64]) -> Vec<Segment> {
+    let k = labels.len();
+    let mut segments = label_runs(path.iter().map(|&state| labels[state].as_str()));
+    for s in &mut segments {
+        let state = path[s.start];
+        let sum: f64 = (s.start..s.end).map(|t| posterior[t * k + state]).sum();
+        s.confidence = sum / (s.end - s.start) as f64;
+    }
+    segments
 }
 
 /// The runs of equal labels in `labels` (one per step, in order), as segments of confidence 1.
@@ -1377,6 +1408,29 @@ mod tests {
             Schema::shared_bits4()
         }
     }
+    struct MockSteps<'a> {
+        mock: &'a Mock,
+        trace: &'a Trace,
+    }
+    impl Reweighable for MockSteps<'_> {
+        fn log_probs(&mut self, range: std::ops::Range<usize>, weights: &[f64], out: &mut [f64]) {
+            let (mut ups, mut all) = (0.0, 0.0);
+            let steps = self.trace.observations[range].iter().zip(weights);
+            for ((o, &w), lp) in steps.zip(out) {
+                let is_up = o.action == Action::UP;
+                let p = match self.mock.coin {
+                    Coin::Fixed(p) => p[o.action.code() as usize],
+                    Coin::Learns => {
+                        let up = (1.0 + ups) / (2.0 + all);
+                        if is_up { up } else { (1.0 - up) / 4.0 }
+                    }
+                };
+                ups += if is_up { w } else { 0.0 };
+                all += w;
+                *lp = p.ln();
+            }
+        }
+    }
     impl SequenceModel for Mock {
         fn score(&self, trace: &Trace) -> Score {
             Score {
@@ -1388,26 +1442,8 @@ mod tests {
         fn step_log_probs(&self, trace: &Trace) -> Vec<f64> {
             self.weighted_step_log_probs(trace, &vec![1.0; trace.len()])
         }
-        fn weighted_step_log_probs(&self, trace: &Trace, weights: &[f64]) -> Vec<f64> {
-            let (mut ups, mut all) = (0.0, 0.0);
-            trace
-                .observations
-                .iter()
-                .zip(weights)
-                .map(|(o, &w)| {
-                    let is_up = o.action == Action::UP;
-                    let p = match self.coin {
-                        Coin::Fixed(p) => p[o.action.code() as usize],
-                        Coin::Learns => {
-                            let up = (1.0 + ups) / (2.0 + all);
-                            if is_up { up } else { (1.0 - up) / 4.0 }
-                        }
-                    };
-                    ups += if is_up { w } else { 0.0 };
-                    all += w;
-                    p.ln()
-                })
-                .collect()
+        fn reweighable<'a>(&'a self, trace: &'a Trace) -> Box<dyn Reweighable + 'a> {
+            Box::new(MockSteps { mock: self, trace })
         }
         fn adapts(&self) -> bool {
             matches!(self.coin, Coin::Learns)

@@ -44,6 +44,7 @@ use crate::agents::{Behaviour, MemoryModel};
 use crate::error::{Error, Result};
 use crate::trace::Trace;
 use crate::world::Schema;
+use std::ops::Range;
 use std::sync::Arc;
 
 /// The schema the training traces share and the memory packed for it: every learner's first step.
@@ -144,6 +145,24 @@ pub struct Structure {
     pub shape: String,
 }
 
+/// A trace prepared by [`SequenceModel::reweighable`].
+pub trait Reweighable {
+    /// Into `out` (one entry per step of `range`): each step's log-probability, the model adapted
+    /// to the steps of `range` before it, step `range.start + i` counted `weights[i]` times (in
+    /// [0, 1]); steps outside `range` are not counted (their contexts still are what they were).
+    /// A model that does not adapt ignores the weights.
+    fn log_probs(&mut self, range: Range<usize>, weights: &[f64], out: &mut [f64]);
+}
+
+/// The [`Reweighable`] of a model that does not adapt: its step scores, computed once.
+pub(crate) struct FixedSteps(pub(crate) Vec<f64>);
+
+impl Reweighable for FixedSteps {
+    fn log_probs(&mut self, range: Range<usize>, _weights: &[f64], out: &mut [f64]) {
+        out.copy_from_slice(&self.0[range]);
+    }
+}
+
 /// A model that gives a probability to a whole trace.
 ///
 /// Scores of different models are comparable as long as they are log-likelihoods of the same
@@ -171,10 +190,21 @@ pub trait SequenceModel: Behaviour {
     /// probability that it produced them, so that a model does not learn another behaviour's
     /// steps. All ones is
     /// `step_log_probs`, all zeros the model's training alone. A model that does not adapt (see
-    /// [`adapts`](SequenceModel::adapts)) ignores the weights.
+    /// [`adapts`](SequenceModel::adapts)) ignores the weights. One pass of
+    /// [`reweighable`](SequenceModel::reweighable) over the whole trace.
     fn weighted_step_log_probs(&self, trace: &Trace, weights: &[f64]) -> Vec<f64> {
-        let _ = weights;
-        self.step_log_probs(trace)
+        let mut out = vec![0.0; trace.len()];
+        self.reweighable(trace)
+            .log_probs(0..trace.len(), weights, &mut out);
+        out
+    }
+
+    /// The trace made ready to be scored again and again with other weights (segmentation's
+    /// rounds and its relabelling score each behaviour dozens of times): what does not depend on
+    /// the weights (for `ctx`, each step's context and its training counts) is done once. A model
+    /// that does not adapt scores the trace once here and hands out those scores.
+    fn reweighable<'a>(&'a self, trace: &'a Trace) -> Box<dyn Reweighable + 'a> {
+        Box::new(FixedSteps(self.step_log_probs(trace)))
     }
 
     /// Whether the model's score of a step depends on the trace's earlier steps beyond its

@@ -118,8 +118,8 @@ use crate::error::{Error, Result};
 use crate::learn::memo::SharedMemo;
 use crate::learn::model_file::StoredModel;
 use crate::learn::{
-    Learner, Score, SequenceModel, StepFactors, Structure, log_probs_of_steps,
-    score_and_log_probs_of_steps, score_of_steps,
+    FixedSteps, Learner, Reweighable, Score, SequenceModel, StepFactors, Structure,
+    log_probs_of_steps, score_and_log_probs_of_steps, score_of_steps,
 };
 use crate::trace::Trace;
 use crate::world::{Action, MAX_ACTIONS, Perception, Schema};
@@ -128,6 +128,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::cell::RefCell;
 use std::fmt;
+use std::ops::Range;
 use std::str::FromStr;
 use std::sync::Arc;
 
@@ -1558,6 +1559,7 @@ impl StepFactors for CtxModel {
 /// The trace's counts are real numbers, since segmentation counts a step by the probability that
 /// this behaviour produced it ([`CtxModel::walk_prequential`]); recognition adds whole steps, and
 /// whole counts add up exactly in `f64`.
+#[derive(Clone)]
 struct Met {
     counts: [f64; MAX_ACTIONS],
     /// The sum of `counts` and Witten-Bell's `T`, kept as the trace adds to them. `T` is
@@ -1598,6 +1600,40 @@ impl Met {
     }
 }
 
+/// A trace as the prequential score meets it ([`SequenceModel::reweighable`]): each step's slot
+/// (its full context, numbered as first met) and action, and each slot's training counts and
+/// back-off; a pass copies a slot's counts when it first touches it (`stamp`), so a pass over a
+/// few steps costs those steps alone.
+struct CtxSteps {
+    slots: Vec<u32>,
+    actions: Vec<u8>,
+    initial: Vec<Met>,
+    scratch: Vec<Met>,
+    stamp: Vec<u32>,
+    now: u32,
+}
+
+impl Reweighable for CtxSteps {
+    fn log_probs(&mut self, range: Range<usize>, weights: &[f64], out: &mut [f64]) {
+        self.now = self.now.wrapping_add(1);
+        if self.now == 0 {
+            self.stamp.fill(0);
+            self.now = 1;
+        }
+        let steps = self.slots[range.clone()].iter().zip(&self.actions[range]);
+        for ((&slot, &y), (o, &w)) in steps.zip(out.iter_mut().zip(weights)) {
+            let s = slot as usize;
+            if self.stamp[s] != self.now {
+                self.scratch[s].clone_from(&self.initial[s]);
+                self.stamp[s] = self.now;
+            }
+            let m = &mut self.scratch[s];
+            *o = m.prob(usize::from(y)).ln();
+            m.add(usize::from(y), w);
+        }
+    }
+}
+
 impl CtxModel {
     /// Every step by the training counts alone.
     fn for_each_static_log_prob(&self, trace: &Trace, mut f: impl FnMut(usize, f64)) {
@@ -1632,23 +1668,33 @@ impl CtxModel {
         weight: impl Fn(usize) -> f64,
         mut f: impl FnMut(usize, &Met, usize),
     ) {
-        let mut memo = self.memo();
-        // The contexts met, by key: their entries in `met` (small values keep the map's probes in
-        // cache).
-        let mut index: FxHashMap<u64, u32> = FxHashMap::default();
         let mut met: Vec<Met> = Vec::new();
+        self.walk_slots(trace, |t, slot, new, y| {
+            if let Some(m) = new {
+                met.push(m);
+            }
+            let m = &mut met[slot as usize];
+            f(t, m, y);
+            m.add(y, weight(t));
+        });
+    }
+
+    /// Follows `trace`, handing `f` each step, the slot of its full context (numbered in the
+    /// order first met), the context's [`Met`] when the slot is new (its training counts and
+    /// back-off), and the observed action.
+    fn walk_slots(&self, trace: &Trace, mut f: impl FnMut(usize, u32, Option<Met>, usize)) {
+        let mut memo = self.memo();
+        // The contexts met, by key: their slots (small values keep the map's probes in cache).
+        let mut index: FxHashMap<u64, u32> = FxHashMap::default();
         let mut h = self.history();
         for (t, o) in trace.observations.iter().enumerate() {
             h.push_perception(o.perception);
             let key = self.key(&h);
             let y = o.action.index();
-            let i = *index.entry(key).or_insert_with(|| {
-                met.push(self.met(key, &mut memo));
-                (met.len() - 1) as u32
-            });
-            let m = &mut met[i as usize];
-            f(t, m, y);
-            m.add(y, weight(t));
+            let next = index.len() as u32;
+            let slot = *index.entry(key).or_insert(next);
+            let new = (slot == next).then(|| self.met(key, &mut memo));
+            f(t, slot, new, y);
             h.push_action(o.action);
         }
     }
@@ -2067,13 +2113,28 @@ impl SequenceModel for CtxModel {
         score_and_log_probs_of_steps(self, trace)
     }
 
-    fn weighted_step_log_probs(&self, trace: &Trace, weights: &[f64]) -> Vec<f64> {
+    fn reweighable<'a>(&'a self, trace: &'a Trace) -> Box<dyn Reweighable + 'a> {
         if !self.params.adaptive {
-            return self.step_log_probs(trace);
+            return Box::new(FixedSteps(self.step_log_probs(trace)));
         }
-        let mut out = vec![0.0; trace.len()];
-        self.walk_prequential(trace, |s| weights[s], |t, m, y| out[t] = m.prob(y).ln());
-        out
+        let mut steps = CtxSteps {
+            slots: Vec::with_capacity(trace.len()),
+            actions: Vec::with_capacity(trace.len()),
+            initial: Vec::new(),
+            scratch: Vec::new(),
+            stamp: Vec::new(),
+            now: 0,
+        };
+        self.walk_slots(trace, |_, slot, new, y| {
+            if let Some(m) = new {
+                steps.initial.push(m);
+            }
+            steps.slots.push(slot);
+            steps.actions.push(y as u8);
+        });
+        steps.scratch = steps.initial.clone();
+        steps.stamp = vec![0; steps.initial.len()];
+        Box::new(steps)
     }
 
     fn adapts(&self) -> bool {
