@@ -33,9 +33,9 @@
 use crate::error::{Error, Result};
 use crate::learn::{FixedSteps, Reweighable, SequenceModel};
 use crate::trace::Trace;
+use serde::{Deserialize, Serialize};
 
 mod relabel;
-use serde::{Deserialize, Serialize};
 
 /// How the switch probability is set.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -1557,7 +1557,7 @@ impl StepFactors for CtxModel {
 /// A full context met while scoring a trace prequentially: its training counts plus the trace's
 /// counts so far, and the distribution its Witten-Bell backs off to (fixed: the training lattice).
 /// The trace's counts are real numbers, since segmentation counts a step by the probability that
-/// this behaviour produced it ([`CtxModel::walk_prequential`]); recognition adds whole steps, and
+/// this behaviour produced it ([`CtxSteps`]); recognition adds whole steps, and
 /// whole counts add up exactly in `f64`.
 #[derive(Clone)]
 struct Met {
@@ -1656,18 +1656,12 @@ impl CtxModel {
     /// Every step by its context's training counts plus the trace's own earlier steps in that
     /// context (the module notes).
     fn for_each_adaptive_log_prob(&self, trace: &Trace, mut f: impl FnMut(usize, f64)) {
-        self.walk_prequential(trace, |_| 1.0, |t, m, y| f(t, m.prob(y).ln()));
+        self.walk_prequential(trace, |t, m, y| f(t, m.prob(y).ln()));
     }
 
     /// Follows `trace`, handing `f` each step's context as met so far (training counts plus the
-    /// trace's earlier steps, step `s` counted `weight(s)` times) and the observed action, then
-    /// adding the step.
-    fn walk_prequential(
-        &self,
-        trace: &Trace,
-        weight: impl Fn(usize) -> f64,
-        mut f: impl FnMut(usize, &Met, usize),
-    ) {
+    /// trace's earlier steps) and the observed action, then adding the step.
+    fn walk_prequential(&self, trace: &Trace, mut f: impl FnMut(usize, &Met, usize)) {
         let mut met: Vec<Met> = Vec::new();
         self.walk_slots(trace, |t, slot, new, y| {
             if let Some(m) = new {
@@ -1675,7 +1669,7 @@ impl CtxModel {
             }
             let m = &mut met[slot as usize];
             f(t, m, y);
-            m.add(y, weight(t));
+            m.add(y, 1.0);
         });
     }
 
@@ -1705,15 +1699,11 @@ impl CtxModel {
     fn for_each_adaptive_dist(&self, trace: &Trace, mut f: impl FnMut(usize, &[f64], usize)) {
         let ny = usize::from(self.space.actions);
         let mut d = [0.0; MAX_ACTIONS];
-        self.walk_prequential(
-            trace,
-            |_| 1.0,
-            |t, m, y| {
-                let counts = m.counts.map(|c| c as u64);
-                witten_bell(&counts[..ny], &m.lower[..ny], &mut d[..ny]);
-                f(t, &d[..ny], y);
-            },
-        );
+        self.walk_prequential(trace, |t, m, y| {
+            let counts = m.counts.map(|c| c as u64);
+            witten_bell(&counts[..ny], &m.lower[..ny], &mut d[..ny]);
+            f(t, &d[..ny], y);
+        });
     }
 
     /// A full context's training counts and back-off: for a seen context the mixture of its
