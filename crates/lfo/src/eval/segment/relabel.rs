@@ -91,10 +91,7 @@ impl<'m> Labelling<'m> {
         if !labels.contains(&b) {
             return 0.0;
         }
-        let n = labels.len();
-        for (w, &l) in self.weights.iter_mut().zip(labels) {
-            *w = if l == b { 1.0 } else { 0.0 };
-        }
+        let n = self.mask(labels, b);
         let range: Range<usize> = start..start + n;
         self.steps[b].log_probs(range, &self.weights[..n], &mut self.scores[..n]);
         let floored = |lp: f64| {
@@ -133,19 +130,34 @@ impl<'m> Labelling<'m> {
         free as f64 * self.stay + lengths.len().saturating_sub(1) as f64 * self.go
     }
 
-    /// Every behaviour's log emissions over the whole trace, adapted to its steps in `path`.
-    fn rows(&mut self, path: &[usize], k: usize) -> Vec<Vec<f64>> {
+    /// The weights of behaviour `b` over `labels` (1 where it is the label), in `weights`; their
+    /// number.
+    fn mask(&mut self, labels: &[usize], b: usize) -> usize {
+        for (w, &l) in self.weights.iter_mut().zip(labels) {
+            *w = if l == b { 1.0 } else { 0.0 };
+        }
+        labels.len()
+    }
+
+    /// The plain chain of `labels` over every behaviour's log emissions on the whole trace,
+    /// each adapted to its steps in `path`.
+    fn chain(
+        &mut self,
+        path: &[usize],
+        labels: &[String],
+        actions: usize,
+        settings: &SegmentSettings,
+    ) -> Result<Segmentation> {
         let n = path.len();
-        (0..k)
+        let rows: Vec<Vec<f64>> = (0..labels.len())
             .map(|b| {
-                for (w, &l) in self.weights.iter_mut().zip(path) {
-                    *w = if l == b { 1.0 } else { 0.0 };
-                }
+                self.mask(path, b);
                 let mut row = vec![0.0; n];
                 self.steps[b].log_probs(0..n, &self.weights[..n], &mut row);
                 row
             })
-            .collect()
+            .collect();
+        segment_emissions(labels.to_vec(), &rows, actions, settings)
     }
 
     /// One sweep of moves (module docs); whether any was kept. A move the whole trace refused
@@ -252,6 +264,7 @@ pub(super) fn relabel(
         ..*settings
     };
     let mut lab = Labelling::new(steps, trace, settings, answer.switch);
+    let actions = trace.schema.action_count();
     let likelihood = |lab: &Labelling, path: &[usize], parts: &[f64]| {
         parts.iter().sum::<f64>() + lab.prior(runs(path))
     };
@@ -263,9 +276,7 @@ pub(super) fn relabel(
     let mut refused = HashSet::new();
     for _ in 0..settings.rounds {
         let moved = lab.sweep(&mut path, &mut parts, k, &mut refused);
-        let rows = lab.rows(&path, k);
-        let actions = trace.schema.action_count();
-        let again = segment_emissions(answer.labels.clone(), &rows, actions, &fixed)?;
+        let again = lab.chain(&path, &answer.labels, actions, &fixed)?;
         let other = again.path();
         let other_parts = lab.parts(&other, k);
         if likelihood(&lab, &other, &other_parts) > likelihood(&lab, &path, &parts) + 1e-9 {
@@ -281,15 +292,7 @@ pub(super) fn relabel(
     }
     let chain = match chain {
         Some(chain) => chain,
-        None => {
-            let rows = lab.rows(&path, k);
-            segment_emissions(
-                answer.labels.clone(),
-                &rows,
-                trace.schema.action_count(),
-                &fixed,
-            )?
-        }
+        None => lab.chain(&path, &answer.labels, actions, &fixed)?,
     };
     let segments = segments_of(&path, &chain.labels, &chain.posterior);
     Ok(Segmentation { segments, ..chain })
