@@ -897,6 +897,9 @@ struct ContextCode {
     rising: Vec<f64>,
     /// The largest count tabled: the training steps, at most [`MAX_TABLED`].
     most: usize,
+    /// `least[k]`: the least `support[j]` for `j = 1..=k`, the least a part of a context with `k`
+    /// distinct actions can cost (see [`ContextCode::least_refined`]).
+    least: Vec<f64>,
 }
 
 /// The largest count [`ContextCode`] tables; beyond it (a context seen more often) the gamma
@@ -918,13 +921,27 @@ impl ContextCode {
                 here
             }));
         }
+        let support: Vec<f64> = (0..=ny)
+            .map(|k| ln_ny + ln_factorial(ny) - ln_factorial(k) - ln_factorial(ny - k))
+            .collect();
+        let least = (0..=ny)
+            .map(|k| support[1..=k.max(1)].iter().copied().fold(f64::INFINITY, f64::min))
+            .collect();
         ContextCode {
-            support: (0..=ny)
-                .map(|k| ln_ny + ln_factorial(ny) - ln_factorial(k) - ln_factorial(ny - k))
-                .collect(),
+            support,
             rising,
             most,
+            least,
         }
+    }
+
+    /// The least code a context with `k >= 1` distinct actions and code `cost` can have in any
+    /// shape refining the one it belongs to: a refinement leaves it whole (its code, `cost`) or
+    /// splits its steps into two parts or more, each using `j <= k` of its actions and costing at
+    /// least `support[j]` (the rest of a part's code is `-ln` of a probability, never negative).
+    /// The evidence search prunes with the sum over a shape's contexts.
+    fn least_refined(&self, k: usize, cost: f64) -> f64 {
+        cost.min(2.0 * self.least[k])
     }
 
     /// `ln Γ(c + k/2) - ln Γ(k/2)`, `k >= 1`.
@@ -1136,12 +1153,19 @@ impl Refiner {
     fn coded(&self, contexts: usize, code: &ContextCode) -> Coded {
         let ny = code.support.len() - 1;
         let rows = self.counts[..contexts * ny].chunks_exact(ny);
+        let (mut length, mut bound, mut deterministic) = (0.0, 0.0, true);
+        for row in rows {
+            let k = row.iter().filter(|&&c| c > 0).count();
+            let cost = code.cost(row);
+            length += cost;
+            deterministic &= k <= 1;
+            bound += code.least_refined(k, cost);
+        }
         Coded {
             contexts,
-            length: rows.clone().map(|row| code.cost(row)).sum(),
-            deterministic: rows
-                .into_iter()
-                .all(|row| row.iter().filter(|&&c| c > 0).count() <= 1),
+            length,
+            deterministic,
+            bound,
         }
     }
 }
@@ -1153,6 +1177,9 @@ struct Coded {
     length: f64,
     /// Every context followed by one action.
     deterministic: bool,
+    /// The least code this shape or any shape refining it can have: the sum of its contexts'
+    /// [`ContextCode::least_refined`].
+    bound: f64,
 }
 
 /// The best shape found so far: its code length, its candidates (ascending).
@@ -1225,6 +1252,10 @@ impl Search<'_> {
             if coded.contexts == contexts {
                 continue;
             }
+            // No shape from here on can win: neither can its supersets.
+            if coded.bound > self.best.length + self.best.tie() {
+                continue;
+            }
             subset.push(c);
             self.offer(subset, &coded);
             self.extend(subset, &child, coded.contexts, bits + f.bits(self.space));
@@ -1287,8 +1318,11 @@ impl Search<'_> {
 /// The search is depth first over subsets in the candidates' order, each shape's contexts refined
 /// from its parent's in one pass (no hashing below [`DENSE_REFINE`]). It skips a feature that
 /// splits no context (its shapes tie with the ones without it, and lose), the supersets of a shape
-/// with too many contexts, and those of a shape whose contexts alone, at the least a context can
-/// cost, already outweigh the best code; it stops after [`MAX_SUBSETS`] evaluations.
+/// with too many contexts, and a shape and its supersets when no refinement of it can code
+/// shorter than the best so far (each context costs at least its own code left whole, or twice the
+/// least support of its actions split: [`ContextCode::least_refined`]); it stops after
+/// [`MAX_SUBSETS`] evaluations, pruned shapes counted, so that where the cap binds the pruning
+/// lets the search reach further.
 fn shortest_code(
     cols: &Columns,
     features: &[Feature],

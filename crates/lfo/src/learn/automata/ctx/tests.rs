@@ -1397,6 +1397,59 @@ fn ln_gamma_and_context_codes_by_hand() {
     assert!((big.ln_rising(60_000, 3) - direct).abs() <= 1e-9 * direct);
 }
 
+/// The least code a refinement can give a context, by hand: with five actions a part using `j` of
+/// them costs at least `ln 5 + ln C(5, j)`, least at `j = 1` and `j = 4` (`ln 25`), and at `j = 5`
+/// (`ln 5`) only for a context that uses all five.
+#[test]
+fn the_least_refined_code_by_hand() {
+    let code = ContextCode::new(5, 100);
+    let ln = f64::ln;
+    for (k, least) in [(1, ln(25.0)), (2, ln(25.0)), (3, ln(25.0)), (4, ln(25.0)), (5, ln(5.0))] {
+        close(code.least[k], least);
+    }
+    // A deterministic context: its own code, split or not.
+    let one = code.cost(&[0, 7, 0, 0, 0]);
+    close(code.least_refined(1, one), ln(25.0));
+    // a, a, b costs ln 800 whole (see above); split, at least twice ln 25 = ln 625.
+    close(code.least_refined(2, code.cost(&[2, 1, 0, 0, 0])), ln(625.0));
+    // A small mixed context can cost less whole than any split: then its own code. Over three
+    // actions, a then b: ln 3 for the size, ln 3 for the pair, KT 1/2 * 1/4 = 1/8; a part costs at
+    // least ln 3 + ln C(3, 1) = ln 9, two parts ln 81.
+    let three = ContextCode::new(3, 100);
+    close(three.cost(&[1, 1, 0]), ln(72.0));
+    close(three.least[2], ln(9.0));
+    close(three.least_refined(2, three.cost(&[1, 1, 0])), ln(72.0));
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    /// No split of a context's steps into parts codes them in less than the bound the evidence
+    /// search prunes with.
+    #[test]
+    fn no_refinement_codes_below_the_least_refined_code(
+        ny in 2usize..6,
+        steps in prop::collection::vec((0usize..6, 0usize..4), 1..60),
+        by_action in prop::bool::ANY,
+    ) {
+        let code = ContextCode::new(ny, 100);
+        // Step (y, part): its action and the part of the refinement it falls in, drawn at random
+        // or (the cheapest splits) the action's own part, each part deterministic.
+        let mut whole = vec![0u32; ny];
+        let mut parts = vec![vec![0u32; ny]; 6];
+        for &(y, p) in &steps {
+            let y = y % ny;
+            whole[y] += 1;
+            parts[if by_action { y } else { p }][y] += 1;
+        }
+        let k = whole.iter().filter(|&&c| c > 0).count();
+        let bound = code.least_refined(k, code.cost(&whole));
+        let split: f64 = parts.iter().filter(|p| p.iter().any(|&c| c > 0)).map(|p| code.cost(p)).sum();
+        prop_assert!(split >= bound - 1e-9, "{split} < {bound}");
+        prop_assert!(code.cost(&whole) >= bound - 1e-9);
+    }
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(48))]
 
