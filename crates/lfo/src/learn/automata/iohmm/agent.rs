@@ -5,7 +5,10 @@ use super::alphabet::Alphabet;
 use super::model::Iohmm;
 use crate::agents::{ActionDist, Behaviour, MemoryModel, Strategy, sample};
 use crate::learn::model_file::StoredModel;
-use crate::learn::{Score, SequenceModel, Structure};
+use crate::learn::{
+    Score, SequenceModel, StepFactors, Structure, log_probs_of_steps, score_and_log_probs_of_steps,
+    score_of_steps,
+};
 use crate::trace::Trace;
 use crate::world::{Action, Perception, Schema};
 use rand::{RngExt, SeedableRng};
@@ -99,19 +102,28 @@ fn codes<'t>(model: &'t Iohmm, trace: &'t Trace) -> impl Iterator<Item = usize> 
         .map(|o| alphabet.code(o.perception, o.action))
 }
 
-/// `ln P(y_0 .. y_{m-1} | x_0 .. x_{m-1})`: one factor per observation, no next-perception term
-/// (the map gives the perception, as for the transducer).
+/// `ln P(y_t | y_<t, x_<=t)` per observation, no next-perception term (the map gives the
+/// perception, as for the transducer).
+impl StepFactors for Iohmm {
+    fn for_each_log_prob(&self, trace: &Trace, f: impl FnMut(usize, f64)) {
+        self.for_each_step_log_likelihood(codes(self, trace), f);
+    }
+}
+
+/// The score is the sum of the step factors, in order (one pass gives recognition both; the
+/// same likelihood without a logarithm per step is [`Iohmm::log_likelihood`], which training's
+/// held-out choice of `K` uses).
 impl SequenceModel for Iohmm {
     fn score(&self, trace: &Trace) -> Score {
-        Score {
-            log_prob: self.log_likelihood(codes(self, trace)),
-            observations: trace.len(),
-            transitions: trace.len(),
-        }
+        score_of_steps(self, trace)
     }
 
     fn step_log_probs(&self, trace: &Trace) -> Vec<f64> {
-        self.step_log_likelihoods(codes(self, trace))
+        log_probs_of_steps(self, trace)
+    }
+
+    fn score_and_steps(&self, trace: &Trace) -> (Score, Vec<f64>) {
+        score_and_log_probs_of_steps(self, trace)
     }
 
     fn structure(&self) -> Structure {

@@ -245,13 +245,21 @@ impl Iohmm {
 
     /// Each step's `ln P(y_t | y_<t, x_<=t)`, normalising the forward belief every step.
     pub fn step_log_likelihoods(&self, codes: impl Iterator<Item = usize>) -> Vec<f64> {
+        let mut out = Vec::with_capacity(codes.size_hint().0);
+        self.for_each_step_log_likelihood(codes, |_, lp| out.push(lp));
+        out
+    }
+
+    /// Calls `f(t, ln P(y_t | y_<t, x_<=t))` for every step `t`, in order: the forward algorithm
+    /// with the belief normalised every step (recognition wants every step's factor; the sum of
+    /// all, without a logarithm per step, is [`Iohmm::log_likelihood`]).
+    pub fn for_each_step_log_likelihood(
+        &self,
+        codes: impl Iterator<Item = usize>,
+        f: impl FnMut(usize, f64),
+    ) {
         let k = self.states;
-        with_width!(k, |w| forward_step_log_likelihoods(
-            w,
-            &self.initial,
-            &self.step,
-            codes
-        ))
+        with_width!(k, |w| forward_steps(w, &self.initial, &self.step, codes, f))
     }
 
     /// The unnormalised next belief `next(s') = sum_s belief(s) P(y|s,x) P(s'|s,x,y)` and its sum
@@ -304,33 +312,32 @@ impl Iohmm {
     }
 }
 
-/// [`Iohmm::step_log_likelihoods`] with `K` known at compile time: the arithmetic of
+/// [`Iohmm::for_each_step_log_likelihood`] with `K` known at compile time: the arithmetic of
 /// [`Iohmm::advance`] and [`Iohmm::update_belief`] in the same order (each `next(s')` summed over
 /// `s` from 0, the total summed from the first state), so the same numbers to the bit.
 #[inline(always)]
-fn forward_step_log_likelihoods<W: Width>(
+fn forward_steps<W: Width>(
     w: W,
     initial: &[f64],
     step: &[f64],
     codes: impl Iterator<Item = usize>,
-) -> Vec<f64> {
+    mut f: impl FnMut(usize, f64),
+) {
     let k = w.get();
     let mut belief_buf = w.zeros();
     let belief = belief_buf.as_mut();
     belief[..k].copy_from_slice(&initial[..k]);
-    codes
-        .map(|o| {
-            let mut next_buf = forward_product(w, belief, &step[o * k * k..][..k * k]);
-            let next = next_buf.as_mut();
-            let total: f64 = next[..k].iter().sum();
-            if total > 0.0 {
-                for t in 0..k {
-                    belief[t] = next[t] / total;
-                }
+    for (t, o) in codes.enumerate() {
+        let mut next_buf = forward_product(w, belief, &step[o * k * k..][..k * k]);
+        let next = next_buf.as_mut();
+        let total: f64 = next[..k].iter().sum();
+        if total > 0.0 {
+            for s in 0..k {
+                belief[s] = next[s] / total;
             }
-            total.ln()
-        })
-        .collect()
+        }
+        f(t, total.ln());
+    }
 }
 
 /// The scaled forward algorithm without a logarithm or a division per step: the belief is
