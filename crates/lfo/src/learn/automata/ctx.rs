@@ -897,9 +897,9 @@ struct ContextCode {
     rising: Vec<f64>,
     /// The largest count tabled: the training steps, at most [`MAX_TABLED`].
     most: usize,
-    /// `least[k]`: the least `support[j]` for `j = 1..=k`, the least a part of a context with `k`
-    /// distinct actions can cost (see [`ContextCode::least_refined`]).
-    least: Vec<f64>,
+    /// `split[k]`: the least code of a context with `k` distinct actions split into two parts or
+    /// more (see [`ContextCode::least_refined`]).
+    split: Vec<f64>,
 }
 
 /// The largest count [`ContextCode`] tables; beyond it (a context seen more often) the gamma
@@ -924,24 +924,50 @@ impl ContextCode {
         let support: Vec<f64> = (0..=ny)
             .map(|k| ln_ny + ln_factorial(ny) - ln_factorial(k) - ln_factorial(ny - k))
             .collect();
-        let least = (0..=ny)
-            .map(|k| support[1..=k.max(1)].iter().copied().fold(f64::INFINITY, f64::min))
-            .collect();
-        ContextCode {
+        let mut code = ContextCode {
             support,
             rising,
             most,
-            least,
-        }
+            split: Vec::new(),
+        };
+        code.split = code.least_splits();
+        code
+    }
+
+    /// [`ContextCode::split`] for `k = 0..=|Y|`. A part using `j` actions costs at least a row of
+    /// `j` ones (a part's code is `-ln` of the probability of its actions, which every further step
+    /// multiplies by a predictive probability, at most 1): `least_part[j]`. The parts of a split
+    /// context each use some of its `k` actions and together all of them, so the split costs at
+    /// least the cheapest two or more parts of at most `k` actions each whose sizes add up to `k`
+    /// or more.
+    fn least_splits(&self) -> Vec<f64> {
+        let ny = self.support.len() - 1;
+        let least_part: Vec<f64> = (0..=ny)
+            .map(|j| self.cost(&(0..ny).map(|i| u32::from(i < j)).collect::<Vec<_>>()))
+            .collect();
+        (0..=ny)
+            .map(|k| {
+                let k = k.max(1);
+                // cover[r]: the least cost of one part or more covering at least r actions.
+                let mut cover = vec![f64::INFINITY; k + 1];
+                for r in 0..=k {
+                    cover[r] = (1..=k)
+                        .map(|j| least_part[j] + if j >= r { 0.0 } else { cover[r - j] })
+                        .fold(f64::INFINITY, f64::min);
+                }
+                (1..=k)
+                    .map(|j| least_part[j] + cover[k.saturating_sub(j)])
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .collect()
     }
 
     /// The least code a context with `k >= 1` distinct actions and code `cost` can have in any
     /// shape refining the one it belongs to: a refinement leaves it whole (its code, `cost`) or
-    /// splits its steps into two parts or more, each using `j <= k` of its actions and costing at
-    /// least `support[j]` (the rest of a part's code is `-ln` of a probability, never negative).
-    /// The evidence search prunes with the sum over a shape's contexts.
+    /// splits its steps into two parts or more (at least `split[k]`). The evidence search prunes
+    /// with the sum over a shape's contexts.
     fn least_refined(&self, k: usize, cost: f64) -> f64 {
-        cost.min(2.0 * self.least[k])
+        cost.min(self.split[k])
     }
 
     /// `ln Γ(c + k/2) - ln Γ(k/2)`, `k >= 1`.
@@ -1319,8 +1345,8 @@ impl Search<'_> {
 /// from its parent's in one pass (no hashing below [`DENSE_REFINE`]). It skips a feature that
 /// splits no context (its shapes tie with the ones without it, and lose), the supersets of a shape
 /// with too many contexts, and a shape and its supersets when no refinement of it can code
-/// shorter than the best so far (each context costs at least its own code left whole, or twice the
-/// least support of its actions split: [`ContextCode::least_refined`]); it stops after
+/// shorter than the best so far (each context costs at least its own code left whole, or the least
+/// its actions can cost in two parts or more: [`ContextCode::least_refined`]); it stops after
 /// [`MAX_SUBSETS`] evaluations, pruned shapes counted, so that where the cap binds the pruning
 /// lets the search reach further.
 fn shortest_code(

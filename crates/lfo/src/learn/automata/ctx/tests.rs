@@ -1397,27 +1397,43 @@ fn ln_gamma_and_context_codes_by_hand() {
     assert!((big.ln_rising(60_000, 3) - direct).abs() <= 1e-9 * direct);
 }
 
-/// The least code a refinement can give a context, by hand: with five actions a part using `j` of
-/// them costs at least `ln 5 + ln C(5, j)`, least at `j = 1` and `j = 4` (`ln 25`), and at `j = 5`
-/// (`ln 5`) only for a context that uses all five.
+/// The least code a refinement can give a context, by hand. With five actions a part using one
+/// action costs at least ln 25 (ln 5 for how many, ln 5 for which), two ln 400 (ln 5, ln C(5, 2) =
+/// ln 10, and KT's 1/8 for a then b), three ln 5250 (KT's 1/105), four ln 48000 (ln 5, ln 5, KT's
+/// 1/1920): a split into two parts or more costs at least the cheapest parts covering its actions.
 #[test]
 fn the_least_refined_code_by_hand() {
     let code = ContextCode::new(5, 100);
     let ln = f64::ln;
-    for (k, least) in [(1, ln(25.0)), (2, ln(25.0)), (3, ln(25.0)), (4, ln(25.0)), (5, ln(5.0))] {
-        close(code.least[k], least);
+    let splits = [
+        (1, 25.0 * 25.0),
+        (2, 25.0 * 25.0),
+        (3, 400.0 * 25.0),
+        (4, 5250.0 * 25.0),
+        (5, 48000.0 * 25.0),
+    ];
+    for (k, split) in splits {
+        close(code.split[k], ln(split));
     }
     // A deterministic context: its own code, split or not.
     let one = code.cost(&[0, 7, 0, 0, 0]);
     close(code.least_refined(1, one), ln(25.0));
-    // a, a, b costs ln 800 whole (see above); split, at least twice ln 25 = ln 625.
-    close(code.least_refined(2, code.cost(&[2, 1, 0, 0, 0])), ln(625.0));
+    // a, a, b costs ln 800 whole (see above); split, at least ln 625.
+    close(
+        code.least_refined(2, code.cost(&[2, 1, 0, 0, 0])),
+        ln(625.0),
+    );
+    // A context with many steps of three actions: split, at least ln 10000.
+    close(
+        code.least_refined(3, code.cost(&[40, 30, 20, 0, 0])),
+        ln(10000.0),
+    );
     // A small mixed context can cost less whole than any split: then its own code. Over three
-    // actions, a then b: ln 3 for the size, ln 3 for the pair, KT 1/2 * 1/4 = 1/8; a part costs at
-    // least ln 3 + ln C(3, 1) = ln 9, two parts ln 81.
+    // actions, a then b: ln 3 for the size, ln 3 for the pair, KT 1/2 * 1/4 = 1/8 (ln 72); split,
+    // two parts of one action each, ln 81.
     let three = ContextCode::new(3, 100);
     close(three.cost(&[1, 1, 0]), ln(72.0));
-    close(three.least[2], ln(9.0));
+    close(three.split[2], ln(81.0));
     close(three.least_refined(2, three.cost(&[1, 1, 0])), ln(72.0));
 }
 
@@ -1430,17 +1446,18 @@ proptest! {
     fn no_refinement_codes_below_the_least_refined_code(
         ny in 2usize..6,
         steps in prop::collection::vec((0usize..6, 0usize..4), 1..60),
-        by_action in prop::bool::ANY,
+        grouping in 0u8..3,
     ) {
         let code = ContextCode::new(ny, 100);
-        // Step (y, part): its action and the part of the refinement it falls in, drawn at random
-        // or (the cheapest splits) the action's own part, each part deterministic.
+        // Step (y, part): its action and the part of the refinement it falls in, drawn at random,
+        // or (the cheap splits) the action's own part, each part deterministic, or a part per
+        // two actions.
         let mut whole = vec![0u32; ny];
         let mut parts = vec![vec![0u32; ny]; 6];
         for &(y, p) in &steps {
             let y = y % ny;
             whole[y] += 1;
-            parts[if by_action { y } else { p }][y] += 1;
+            parts[[p, y, y / 2][usize::from(grouping)]][y] += 1;
         }
         let k = whole.iter().filter(|&&c| c > 0).count();
         let bound = code.least_refined(k, code.cost(&whole));
