@@ -15,13 +15,14 @@ use crate::eval::{
     BOUNDARY_TOLERANCE, Segment, SegmentSettings, Switch, boundary_f1, follow_log_probs,
     frame_accuracy, label_runs, segment, segment_emissions, true_segments,
 };
-use crate::learn::{AnyModel, LearnerSettings, SequenceModel};
+use crate::learn::{AnyModel, LearnerKind, LearnerSettings, SequenceModel};
 use crate::seed;
 use crate::trace::{Trace, record, training_traces};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 
 /// What the section runs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -31,8 +32,15 @@ pub struct BeyondSettings {
     /// The strategies of the extended recognition: every registered one by default.
     #[serde(deserialize_with = "super::protocol::strategy_list")]
     pub strategies: Vec<StrategyKind>,
-    /// The one memory model every learner runs with here (Model 3: two perceptions, one action).
+    /// The memory model the learners run with here (Model 3: two perceptions, one action), but
+    /// for those of `memory_of`.
     pub memory: MemoryModel,
+    /// Per learner, another memory than `memory` (`[beyond.memory_of.ctx] perceptions = 4`,
+    /// `actions = 2`, the default). `ctx` chooses its features from its window, so a wider one
+    /// offers it the older perceptions and actions a hidden-state behaviour needs (the spiral's
+    /// leg) without making every context longer; the fixed-window learners count every cell of
+    /// theirs, and lose with a wider one (docs/experiments.md).
+    pub memory_of: BTreeMap<LearnerKind, MemoryModel>,
     /// The behaviours a segmentation schedule draws from: the stationary ones (every registered
     /// strategy but `roomba` and `drift`, whose rules change with time).
     #[serde(deserialize_with = "super::protocol::strategy_list")]
@@ -63,6 +71,11 @@ impl Default for BeyondSettings {
             enabled: true,
             strategies: StrategyKind::all().to_vec(),
             memory: MemoryModel::MODEL3,
+            // Measured on the section's own strategies: docs/experiments.md.
+            memory_of: BTreeMap::from([(
+                LearnerKind::Ctx,
+                MemoryModel::new(4, 2).expect("4 perceptions and 2 actions fit a context"),
+            )]),
             behaviours: StrategyKind::all()
                 .iter()
                 .filter(stationary)
@@ -83,6 +96,11 @@ impl Default for BeyondSettings {
 }
 
 impl BeyondSettings {
+    /// The memory model `kind` runs under here: its own when it has one, else `memory`.
+    pub fn memory_for(&self, kind: LearnerKind) -> MemoryModel {
+        self.memory_of.get(&kind).copied().unwrap_or(self.memory)
+    }
+
     /// The segmentation settings of the two conditions (`mixed`, `long`) and of the Roomba's
     /// modes: `segment`, with each condition's shortest segment when `bounded`.
     pub fn segment_settings(&self) -> ([SegmentSettings; 2], SegmentSettings) {
@@ -112,6 +130,12 @@ impl BeyondSettings {
         let names = |v: &[StrategyKind]| v.iter().map(|k| k.name()).collect::<Vec<_>>();
         check::distinct_non_empty("beyond.strategies", &names(&self.strategies))?;
         check::distinct_non_empty("beyond.behaviours", &names(&self.behaviours))?;
+        if let Some(k) = self.memory_of.keys().find(|k| !k.scores_traces()) {
+            return Err(Error::Invalid(format!(
+                "beyond.memory_of.{k}: {k}'s models do not score traces; expected learners among {}",
+                LearnerKind::sequence_learner_names()
+            )));
+        }
         if self.behaviours.len() < 2 {
             return Err(Error::Invalid(
                 "beyond.behaviours: expected at least 2 behaviours to switch between".into(),
@@ -219,7 +243,11 @@ pub fn run_beyond(
     let rec_settings = RecognitionSettings {
         memories: vec![settings.memory],
         thesis_compatible: false,
-        memories_of: Default::default(),
+        memories_of: recognition
+            .kinds
+            .iter()
+            .filter_map(|&k| Some((k, vec![*settings.memory_of.get(&k)?])))
+            .collect(),
         ..recognition.clone()
     };
     let rec = run_recognition(
@@ -274,7 +302,7 @@ pub fn run_beyond(
         let models = train_recognisers(
             trained,
             kind,
-            settings.memory,
+            settings.memory_for(kind),
             recognition.alphabet,
             learners,
             protocol.seed,
@@ -541,6 +569,34 @@ mod tests {
         };
         let err = scores(&traces, &(&kinds[..], "long"), "test", odd).unwrap_err();
         assert!(err.to_string().contains("'spiral'"), "{err}");
+    }
+
+    #[test]
+    fn ctx_has_its_own_window_unless_the_config_says_otherwise() {
+        let d = BeyondSettings::default();
+        assert_eq!(
+            d.memory_for(LearnerKind::Ctx),
+            MemoryModel::new(4, 2).unwrap()
+        );
+        for k in [LearnerKind::Pfa, LearnerKind::Transducer, LearnerKind::Smm] {
+            assert_eq!(d.memory_for(k), MemoryModel::MODEL3, "{k}");
+        }
+        // A config without the key keeps the default; an empty table puts every learner at
+        // `memory`; a learner of its own gets its own.
+        let parse = |toml: &str| -> BeyondSettings { toml::from_str(toml).unwrap() };
+        assert_eq!(parse("traces = 3").memory_of, d.memory_of);
+        let none = parse("[memory_of]\n");
+        assert_eq!(none.memory_for(LearnerKind::Ctx), MemoryModel::MODEL3);
+        let own = parse("[memory_of.transducer]\nperceptions = 1\nactions = 0\n");
+        assert_eq!(own.memory_for(LearnerKind::Transducer), MemoryModel::MODEL1);
+        assert_eq!(own.memory_for(LearnerKind::Ctx), MemoryModel::MODEL3);
+        own.validate().unwrap();
+        // Only learners that score traces run here.
+        let e = parse("[memory_of.dt]\nperceptions = 1\nactions = 0\n")
+            .validate()
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("beyond.memory_of.dt: "), "{e}");
     }
 
     #[test]

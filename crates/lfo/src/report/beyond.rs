@@ -129,6 +129,22 @@ fn best_run(b: &BeyondResults) -> Option<&crate::experiment::RecognitionRun> {
     b.recognition.runs.iter().find(|r| r.kind == best.learner)
 }
 
+/// The learners of the section's own memories, as the report says it: ` (ctx at k4j2)`, or
+/// nothing when every learner runs at `memory`.
+fn own_memories(s: &crate::experiment::BeyondSettings) -> String {
+    let own: Vec<String> = s
+        .memory_of
+        .iter()
+        .filter(|&(_, &m)| m != s.memory)
+        .map(|(k, m)| format!("{k} at {m}"))
+        .collect();
+    if own.is_empty() {
+        String::new()
+    } else {
+        format!(" ({})", own.join(", "))
+    }
+}
+
 pub fn beyond_section(b: &BeyondResults) -> Section {
     let s = &b.settings;
     let names: Vec<&str> = s.strategies.iter().map(|k| k.name()).collect();
@@ -137,8 +153,9 @@ pub fn beyond_section(b: &BeyondResults) -> Section {
         "The thesis's future work: the Roomba's own behaviours (docs/strategies.md: the spiral, the \
          wall follower, their random twins, the mode-switching `roomba`, and `drift`, whose turns \
          grow random with time) beside the thesis's six, recognised by the thesis's protocol (its \
-         training maps, Testing Group 2), every sequence learner at memory {}: {}.",
+         training maps, Testing Group 2), every sequence learner at memory {}{}: {}.",
         s.memory,
+        own_memories(s),
         names.join(", ")
     ))];
     blocks.push(Block::Table {

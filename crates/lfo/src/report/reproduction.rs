@@ -1018,6 +1018,22 @@ mod tests {
     }
 
     #[test]
+    fn the_beyond_section_runs_ctx_at_its_own_window() {
+        let (r, md) = quick();
+        let b = r.beyond.as_ref().unwrap();
+        for run in &b.recognition.runs {
+            assert_eq!(run.memory, b.settings.memory_for(run.kind), "{}", run.kind);
+        }
+        let ctx = b
+            .recognition
+            .runs
+            .iter()
+            .find(|r| r.kind == LearnerKind::Ctx);
+        assert_eq!(ctx.unwrap().memory.to_string(), "k4j2");
+        assert!(md.contains("every sequence learner at memory model3 (ctx at k4j2):"));
+    }
+
+    #[test]
     fn closest_reading_text_matches_the_study_table() {
         let (r, md) = quick();
         let study = &r.cloning.study;
