@@ -73,7 +73,9 @@
 //! parents (each drops one feature `f` of `A`); a context never seen uses `L_A` unchanged. So a
 //! context unseen on a new map backs off along every axis at once, not along one fixed order, and
 //! is never much worse than its best-weighted sub-context: for Crash an unseen `(y_{t-1}, x_t)`
-//! keeps both the previous move's and the perception's evidence. The weights `w` are learned
+//! keeps both the previous move's and the perception's evidence. The current perception `x_t` is
+//! read by its parts when the schema has them ([`by_parts`]), so that it too drops one part (one
+//! obstacle bit) at a time rather than whole. The weights `w` are learned
 //! ([`Backoff`]: held-out likelihood over the training maps' folds, bottom-up over the lattice),
 //! since which feature is harmless to drop differs per behaviour; the mean of the parents, used
 //! before, paid for the useless ones at every level (Spiral's model scored new maps at 0.43 nats
@@ -1418,6 +1420,40 @@ fn shortest_code(
     Selection { shape, heldout }
 }
 
+/// The chosen shape with its current perception `x0` read part by part (`p0 .. p<n-1>` in its
+/// place), when the schema has 2 to 8 parts and the longer shape still fits [`MAX_FEATURES`] and a
+/// key. The contexts are the same (the parts together are the perception), so are the counts and
+/// the code; what changes is the back-off: a perception never seen in a context (a new map's
+/// clutter) backs off one part at a time, to the contexts that agree with it on every other
+/// part, instead of dropping the whole perception at once. A behaviour acts on its sensor's parts
+/// (is the way up free?), so a new combination of them mostly shares the part that decides.
+fn by_parts(cols: &Columns, features: &[Feature], space: Space, selection: Selection) -> Selection {
+    let Some(at) = selection
+        .shape
+        .iter()
+        .position(|f| *f == Feature::Perception(0))
+    else {
+        return selection;
+    };
+    let mut shape = selection.shape.clone();
+    shape.splice(at..=at, (0..space.parts).map(Feature::PerceptionPart));
+    let subset: Option<Vec<usize>> = shape
+        .iter()
+        .map(|f| features.iter().position(|c| c == f))
+        .collect();
+    match subset {
+        Some(subset)
+            if space.parts >= 2
+                && shape.len() <= usize::from(MAX_FEATURES)
+                && shifts(&shape, space).is_ok() =>
+        {
+            let heldout = heldout_chain(cols, &subset, features, space);
+            Selection { shape, heldout }
+        }
+        _ => selection,
+    }
+}
+
 /// The held-out log-likelihood per observation of the empty shape and of each prefix of the
 /// candidates `subset`, each level backing off to the one before (the selection's criterion).
 fn heldout_chain(cols: &Columns, subset: &[usize], features: &[Feature], space: Space) -> Vec<f64> {
@@ -1470,16 +1506,36 @@ pub struct CtxModel {
     counts: Vec<Row>,
     /// Whether the context was followed by a single action in training.
     single: Vec<bool>,
+    /// What it backs off to ([`CtxModel::back_off`]), kept for a trace that meets it, which adds
+    /// its own steps to the counts and smooths them again over the same back-off.
+    lower: Vec<ActionDist>,
     deterministic: bool,
     /// The back-off of every unseen full context looked up so far, by key ([`CtxModel::lookup`]).
     unseen: SharedMemo<u64, ActionDist>,
 }
 
-/// A shape holds at most `max_features` features (itself at most [`MAX_FEATURES`]).
-fn check_shape_length(len: usize, max_features: u8) -> std::result::Result<(), String> {
-    if len > usize::from(max_features) {
+/// A shape holds at most `max_features` features chosen, the current perception read by its
+/// parts counted as the one feature it replaces ([`by_parts`]), and at most [`MAX_FEATURES`] in
+/// all.
+fn check_shape_length(
+    shape: &[Feature],
+    space: Space,
+    max_features: u8,
+) -> std::result::Result<(), String> {
+    let parts = shape
+        .iter()
+        .filter(|f| matches!(f, Feature::PerceptionPart(_)))
+        .count();
+    let whole = space.parts >= 2 && parts == usize::from(space.parts);
+    let chosen = if whole {
+        shape.len() + 1 - parts
+    } else {
+        shape.len()
+    };
+    if chosen > usize::from(max_features) || shape.len() > usize::from(MAX_FEATURES) {
         return Err(format!(
-            "a shape of {len} features exceeds max_features = {max_features}"
+            "a shape of {} features exceeds max_features = {max_features}",
+            shape.len()
         ));
     }
     Ok(())
@@ -1555,6 +1611,7 @@ impl Learner for CtxParams {
         let cols = Columns::new(traces, &features, memory, space, self.folds, self.seed);
         let greedy = select(&cols, &features, space, self.max_features, self.min_gain);
         let selection = shortest_code(&cols, &features, space, self.max_features, greedy);
+        let selection = by_parts(&cols, &features, space, selection);
         let subset: Option<Vec<usize>> = selection
             .shape
             .iter()
@@ -1772,7 +1829,7 @@ impl CtxModel {
     fn met(&self, key: u64, memo: &mut Memo) -> Met {
         let full = self.masks.len() - 1;
         match self.index.get(&lattice_key(&self.masks, full, key)) {
-            Some(&i) => Met::new(&self.counts[i as usize], self.back_off(full, key)),
+            Some(&i) => Met::new(&self.counts[i as usize], self.lower[i as usize]),
             None => Met::new(&[0; MAX_ACTIONS], self.lookup(key, memo).0),
         }
     }
@@ -1822,7 +1879,7 @@ impl CtxModel {
                 return Err(format!("feature {f} appears twice in the shape"));
             }
         }
-        check_shape_length(shape.len(), params.max_features)?;
+        check_shape_length(shape, space, params.max_features)?;
         if !(selection.heldout.is_empty() || selection.heldout.len() == shape.len() + 1)
             || selection.heldout.iter().any(|v| !v.is_finite() || *v > 0.0)
         {
@@ -1896,6 +1953,7 @@ impl CtxModel {
             log_p: Vec::new(),
             counts: Vec::new(),
             single: Vec::new(),
+            lower: Vec::new(),
             deterministic: false,
             unseen: SharedMemo::new(),
         };
@@ -1929,6 +1987,7 @@ impl CtxModel {
                 model
                     .single
                     .push(counts.iter().filter(|&&n| n > 0).count() == 1);
+                model.lower.push(lower);
             }
         }
         let full = subsets - 1;
@@ -2291,7 +2350,7 @@ impl StoredModel for CtxModel {
             .map(|s| s.parse::<Feature>())
             .collect::<std::result::Result<Vec<_>, _>>()?;
         // Before the weights, whose number grows as `2^m`.
-        check_shape_length(shape.len(), params.max_features)?;
+        check_shape_length(&shape, Space::of(&schema), params.max_features)?;
         let backoff = if p.backoff.is_empty() {
             Backoff::uniform(shape.len())
         } else {

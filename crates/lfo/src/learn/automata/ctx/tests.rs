@@ -38,6 +38,25 @@ fn f(name: &str) -> Feature {
     name.parse().unwrap()
 }
 
+/// The features a model chose: its shape with the current perception's parts, when it reads them
+/// all ([`by_parts`]), folded back into `x0`.
+fn chosen(m: &CtxModel) -> Vec<Feature> {
+    let parts = usize::from(m.space.parts);
+    let shape = m.shape();
+    match shape.iter().position(|f| *f == Feature::PerceptionPart(0)) {
+        Some(at)
+            if parts >= 2
+                && shape[at..].len() >= parts
+                && (0..parts).all(|i| shape[at + i] == Feature::PerceptionPart(i as u8)) =>
+        {
+            let mut v = shape.to_vec();
+            v.splice(at..at + parts, [Feature::Perception(0)]);
+            v
+        }
+        _ => shape.to_vec(),
+    }
+}
+
 #[test]
 fn features_print_and_parse() {
     for s in [
@@ -580,7 +599,7 @@ fn selection_finds_the_feature_the_action_depends_on() {
         .fit(&crash, "crash")
         .unwrap();
     assert!(
-        m.shape()[..2].contains(&f("x0")) && m.shape()[..2].contains(&f("y1")),
+        chosen(&m)[..2].contains(&f("x0")) && chosen(&m)[..2].contains(&f("y1")),
         "{}",
         m.shape_text()
     );
@@ -746,8 +765,12 @@ proptest! {
             prop_assert!(ts.iter().all(Trace::is_empty));
             return Ok(());
         };
-        prop_assert!(m.shape().len() <= usize::from(p.max_features));
-        prop_assert!(m.heldout().windows(2).all(|w| w[1] > w[0]));
+        prop_assert!(chosen(&m).len() <= usize::from(p.max_features));
+        // Each feature the greedy search adds gains; read by its parts, `x0` need not gain at
+        // every part.
+        if chosen(&m) == m.shape() {
+            prop_assert!(m.heldout().windows(2).all(|w| w[1] > w[0]));
+        }
         let fixed = CtxParams { adaptive: false, ..p }.fit(&ts, "p").unwrap();
         prop_assert_eq!(fixed.shape(), m.shape());
         for t in ts.iter().chain(&test) {
@@ -1089,7 +1112,7 @@ fn model_files_round_trip_byte_identically_and_bad_files_are_errors() {
         AnyModel::Ctx(c) => assert_eq!(*c.backoff(), Backoff::uniform(c.shape().len())),
         _ => panic!("not a ctx model"),
     }
-    let first = format!("\"{}\"", model.shape()[0]);
+    let first = format!("\"{}\"", model.shape().last().unwrap());
     let shape_at = text.find("\"shape\": [").unwrap();
     let feature_at = shape_at + text[shape_at..].find(&first).unwrap();
     let with_feature = |name: &str| {
@@ -1551,7 +1574,9 @@ fn the_evidence_finds_the_sweeps_state_with_or_without_a_coin() {
             "{name}: the greedy search alone finds it"
         );
         let model = CtxParams::new(memory).fit(&traces, name).unwrap();
-        assert_eq!(model.shape(), state.map(f), "{name}");
+        assert_eq!(chosen(&model), state.map(f), "{name}");
+        // And reads `x0` by its four parts.
+        assert_eq!(model.shape().len(), 7, "{name}: {}", model.shape_text());
         assert_eq!(
             model.is_deterministic(),
             !name.starts_with("rnd_"),
@@ -1623,4 +1648,45 @@ fn remembered_unseen_contexts_change_no_number() {
             }
         }
     }
+}
+
+/// Read by its parts, the current perception has the same contexts and the same counts, and a
+/// perception never seen backs off to those that share its parts: here the action is `U` when
+/// one bit of the perception is clear and `R` when it is set, and perception 2 (that bit clear)
+/// is new.
+#[test]
+fn a_new_perception_backs_off_part_by_part() {
+    let seen: [(u8, Action); 5] = [(0, U), (3, R), (5, R), (6, U), (9, R)];
+    let steps: Vec<(u8, Action)> = (0..40).map(|i| seen[i % seen.len()]).collect();
+    let traces = vec![trace(&steps)];
+    let fit = |shape: &[&str]| {
+        let selection = Selection {
+            shape: shape.iter().map(|s| f(s)).collect(),
+            heldout: Vec::new(),
+        };
+        CtxParams::new(MemoryModel::MODEL1)
+            .fit_selection(&traces, "bit", selection, Backoff::uniform(shape.len()))
+            .unwrap()
+    };
+    let whole = fit(&["x0"]);
+    let parts = fit(&["p0", "p1", "p2", "p3"]);
+    assert_eq!(whole.parts().1.contexts.len(), 5);
+    assert_eq!(parts.parts().1.contexts.len(), 5);
+    assert_eq!(chosen(&parts), vec![f("x0")]);
+    let p_up = |m: &CtxModel, code: u8| {
+        let mut h = m.history();
+        h.push_perception(Perception::from_code(code).unwrap());
+        m.distribution(&h)[U.index()]
+    };
+    for (code, y) in seen {
+        // Seen: each model is sure, about equally.
+        let want = if y == U { 1.0 } else { 0.0 };
+        assert!((p_up(&whole, code) - want).abs() < 0.3, "{code}");
+        assert!((p_up(&parts, code) - want).abs() < 0.3, "{code}");
+    }
+    // New: the whole perception backs off to the unigram (2 U of 5), its parts to the contexts
+    // that agree with it on all parts but one, which mostly say `U`.
+    let (w, p) = (p_up(&whole, 2), p_up(&parts, 2));
+    assert!((w - 0.4).abs() < 0.1, "{w}");
+    assert!(p > 0.6, "{p} against {w}");
 }
