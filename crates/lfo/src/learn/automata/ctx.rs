@@ -1514,24 +1514,33 @@ pub struct CtxModel {
     unseen: SharedMemo<u64, ActionDist>,
 }
 
-/// A shape holds at most `max_features` features chosen, the current perception read by its
-/// parts counted as the one feature it replaces ([`by_parts`]), and at most [`MAX_FEATURES`] in
-/// all.
+/// The features a shape was chosen as: the current perception's parts, where the shape reads
+/// them all in order ([`by_parts`]), folded back into the `x0` they replace.
+fn chosen_features(shape: &[Feature], space: Space) -> Vec<Feature> {
+    let parts = usize::from(space.parts);
+    let whole = |at: usize| {
+        shape.len() - at >= parts
+            && (0..parts).all(|i| shape[at + i] == Feature::PerceptionPart(i as u8))
+    };
+    match shape.iter().position(|f| *f == Feature::PerceptionPart(0)) {
+        Some(at) if parts >= 2 && whole(at) => {
+            let mut v = shape.to_vec();
+            v.splice(at..at + parts, [Feature::Perception(0)]);
+            v
+        }
+        _ => shape.to_vec(),
+    }
+}
+
+/// A shape holds at most `max_features` features chosen ([`chosen_features`]: the current
+/// perception read by its parts counts as the one feature it replaces), and at most
+/// [`MAX_FEATURES`] in all.
 fn check_shape_length(
     shape: &[Feature],
     space: Space,
     max_features: u8,
 ) -> std::result::Result<(), String> {
-    let parts = shape
-        .iter()
-        .filter(|f| matches!(f, Feature::PerceptionPart(_)))
-        .count();
-    let whole = space.parts >= 2 && parts == usize::from(space.parts);
-    let chosen = if whole {
-        shape.len() + 1 - parts
-    } else {
-        shape.len()
-    };
+    let chosen = chosen_features(shape, space).len();
     if chosen > usize::from(max_features) || shape.len() > usize::from(MAX_FEATURES) {
         return Err(format!(
             "a shape of {} features exceeds max_features = {max_features}",

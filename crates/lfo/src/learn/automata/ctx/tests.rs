@@ -38,23 +38,9 @@ fn f(name: &str) -> Feature {
     name.parse().unwrap()
 }
 
-/// The features a model chose: its shape with the current perception's parts, when it reads them
-/// all ([`by_parts`]), folded back into `x0`.
+/// The features a model chose ([`chosen_features`]).
 fn chosen(m: &CtxModel) -> Vec<Feature> {
-    let parts = usize::from(m.space.parts);
-    let shape = m.shape();
-    match shape.iter().position(|f| *f == Feature::PerceptionPart(0)) {
-        Some(at)
-            if parts >= 2
-                && shape[at..].len() >= parts
-                && (0..parts).all(|i| shape[at + i] == Feature::PerceptionPart(i as u8)) =>
-        {
-            let mut v = shape.to_vec();
-            v.splice(at..at + parts, [Feature::Perception(0)]);
-            v
-        }
-        _ => shape.to_vec(),
-    }
+    chosen_features(m.shape(), m.space)
 }
 
 #[test]
@@ -1670,8 +1656,14 @@ fn a_new_perception_backs_off_part_by_part() {
     };
     let whole = fit(&["x0"]);
     let parts = fit(&["p0", "p1", "p2", "p3"]);
-    assert_eq!(whole.parts().1.contexts.len(), 5);
-    assert_eq!(parts.parts().1.contexts.len(), 5);
+    // The same five contexts with the same counts (in the order of their values, which differ).
+    let counts = |m: &CtxModel| {
+        let mut c: Vec<Vec<u64>> = m.parts().1.contexts.into_iter().map(|(_, c)| c).collect();
+        c.sort();
+        c
+    };
+    assert_eq!(counts(&whole).len(), 5);
+    assert_eq!(counts(&parts), counts(&whole));
     assert_eq!(chosen(&parts), vec![f("x0")]);
     let p_up = |m: &CtxModel, code: u8| {
         let mut h = m.history();
