@@ -720,57 +720,128 @@ pub struct Selection {
     pub heldout: Vec<f64>,
 }
 
-/// Reused buffers of one candidate's counting pass: counts flat, `|Y|` per context (and fold).
-#[derive(Default)]
-struct Scratch {
-    index: FxHashMap<u64, u32>,
-    ids: Vec<u32>,
-    total: Vec<u64>,
-    per_fold: Vec<u64>,
+/// A sub-shape's context of every step, numbered from 0 in order of first appearance.
+pub(super) struct Contexts {
+    pub(super) ids: Vec<u32>,
+    pub(super) count: usize,
 }
 
-/// The held-out log-likelihood of the shape whose step keys are `keys`, each step's
+/// The most `contexts x radix` slots [`Contexts::refine`] indexes directly; past it, a hash map.
+const DENSE_CONTEXTS: u64 = 1 << 22;
+
+impl Contexts {
+    /// The empty shape's: one context.
+    pub(super) fn root(n: usize) -> Contexts {
+        Contexts {
+            ids: vec![0; n],
+            count: 1,
+        }
+    }
+
+    /// The contexts of the sub-shape one position longer, whose value in each step is `column`
+    /// (below `radix`). `table` is reused between calls, and left all [`NO_ID`].
+    pub(super) fn refine(&self, column: &[u32], radix: u64, table: &mut Vec<u32>) -> Contexts {
+        let size = self.count as u64 * radix;
+        let mut next = 0u32;
+        let mut assign = |slot: &mut u32| {
+            if *slot == NO_ID {
+                *slot = next;
+                next += 1;
+            }
+            *slot
+        };
+        let ids: Vec<u32> = if size <= DENSE_CONTEXTS {
+            table.resize(table.len().max(size as usize), NO_ID);
+            let ids = self
+                .ids
+                .iter()
+                .zip(column)
+                .map(|(&c, &v)| assign(&mut table[(u64::from(c) * radix + u64::from(v)) as usize]))
+                .collect();
+            for (&c, &v) in self.ids.iter().zip(column) {
+                table[(u64::from(c) * radix + u64::from(v)) as usize] = NO_ID;
+            }
+            ids
+        } else {
+            let mut sparse: FxHashMap<u64, u32> = FxHashMap::default();
+            self.ids
+                .iter()
+                .zip(column)
+                .map(|(&c, &v)| {
+                    assign(
+                        sparse
+                            .entry(u64::from(c) * radix + u64::from(v))
+                            .or_insert(NO_ID),
+                    )
+                })
+                .collect()
+        };
+        Contexts {
+            ids,
+            count: next as usize,
+        }
+    }
+}
+
+/// Reused buffers of one candidate's counting pass: counts flat, `|Y|` per context (and fold),
+/// and the table of [`Contexts::refine`].
+#[derive(Default)]
+struct Scratch {
+    total: Vec<u64>,
+    per_fold: Vec<u64>,
+    table: Vec<u32>,
+}
+
+/// The held-out log-likelihood of the shape whose step contexts are `contexts`, each step's
 /// distribution backing off to `lower[t * |Y|..]` (the held-out distribution of the shape one
 /// shorter). With `out`, also every step's held-out distribution, `|Y|` entries each.
 fn heldout_pass(
     cols: &Columns,
-    keys: &[u64],
+    contexts: &Contexts,
     lower: &[f64],
     s: &mut Scratch,
     mut out: Option<&mut Vec<f64>>,
 ) -> f64 {
     let (f, ny) = (cols.fold_count, cols.ny);
-    s.index.clear();
-    s.ids.clear();
     s.total.clear();
+    s.total.resize(contexts.count * ny, 0);
     s.per_fold.clear();
-    for (t, &key) in keys.iter().enumerate().take(cols.n) {
-        let next = (s.total.len() / ny) as u32;
-        let id = *s.index.entry(key).or_insert(next);
-        if id == next {
-            s.total.resize(s.total.len() + ny, 0);
-            s.per_fold.resize(s.per_fold.len() + f * ny, 0);
-        }
+    s.per_fold.resize(contexts.count * f * ny, 0);
+    for (t, &id) in contexts.ids.iter().enumerate() {
         let id = id as usize;
         let y = usize::from(cols.actions[t]);
         s.total[id * ny + y] += 1;
         s.per_fold[(id * f + usize::from(cols.folds[t])) * ny + y] += 1;
-        s.ids.push(id as u32);
     }
     let mut ll = 0.0;
     let mut counts = [0u64; MAX_ACTIONS];
     let mut d = [0.0; MAX_ACTIONS];
     for t in 0..cols.n {
-        let id = s.ids[t] as usize;
+        let id = contexts.ids[t] as usize;
         let fold = &s.per_fold[(id * f + usize::from(cols.folds[t])) * ny..][..ny];
         let total = &s.total[id * ny..][..ny];
         for y in 0..ny {
             counts[y] = total[y] - fold[y];
         }
-        witten_bell(&counts[..ny], &lower[t * ny..][..ny], &mut d[..ny]);
-        ll += d[usize::from(cols.actions[t])].ln();
-        if let Some(o) = out.as_deref_mut() {
-            o.extend_from_slice(&d[..ny]);
+        let (lower, y) = (&lower[t * ny..][..ny], usize::from(cols.actions[t]));
+        match out.as_deref_mut() {
+            Some(o) => {
+                witten_bell(&counts[..ny], lower, &mut d[..ny]);
+                ll += d[y].ln();
+                o.extend_from_slice(&d[..ny]);
+            }
+            // The observed action's entry alone, as `witten_bell` computes it: most passes only
+            // score a candidate.
+            None => {
+                let n: u64 = counts[..ny].iter().sum();
+                let p = if n == 0 {
+                    lower[y]
+                } else {
+                    let distinct = counts[..ny].iter().filter(|&&c| c > 0).count() as f64;
+                    (counts[y] as f64 + distinct * lower[y]) / (n as f64 + distinct)
+                };
+                ll += p.ln();
+            }
         }
     }
     ll
@@ -796,10 +867,10 @@ fn select(
         .flat_map(|_| uniform_dist(ny).into_iter().take(ny))
         .collect();
     let mut s = Scratch::default();
-    // Level 0: the unigram, smoothed over the uniform, every step's key the empty context.
-    let mut keys = vec![0u64; n];
+    // Level 0: the unigram, smoothed over the uniform, every step in the empty context.
+    let mut contexts = Contexts::root(n);
     let mut lower = Vec::with_capacity(n * ny);
-    let mut ll = heldout_pass(cols, &keys, &uniform, &mut s, Some(&mut lower));
+    let mut ll = heldout_pass(cols, &contexts, &uniform, &mut s, Some(&mut lower));
     let mut heldout = vec![ll / n as f64];
     let mut shape: Vec<Feature> = Vec::new();
     let mut chosen = vec![false; cols.m];
@@ -809,36 +880,31 @@ fn select(
     let greedy_candidates: Vec<usize> = (0..cols.m)
         .filter(|&c| !matches!(features[c], Feature::PerceptionPart(_)))
         .collect();
-    let mut trial = vec![0u64; n];
     let mut shift = 0;
     while shape.len() < usize::from(max_features) {
-        let mut best: Option<(usize, f64)> = None;
+        let mut best: Option<(usize, f64, Contexts)> = None;
         for &c in greedy_candidates.iter().filter(|&&c| !chosen[c]) {
             if shift + features[c].bits(space) > KEY_BITS {
                 continue;
             }
-            for ((k, &key), &v) in trial.iter_mut().zip(&keys).zip(cols.column(c)) {
-                *k = key | u64::from(v) << shift;
-            }
+            let trial = contexts.refine(cols.column(c), features[c].radix(space), &mut s.table);
             let l = heldout_pass(cols, &trial, &lower, &mut s, None);
-            if best.is_none_or(|(_, b)| l > b) {
-                best = Some((c, l));
+            if best.as_ref().is_none_or(|(_, b, _)| l > *b) {
+                best = Some((c, l, trial));
             }
         }
-        let Some((c, l)) = best else { break };
+        let Some((c, l, trial)) = best else { break };
         // The baseline a feature must beat: the shape with its last level repeated, a feature
         // that splits nothing. Under Witten-Bell every extra level moves a deterministic
         // context's mass further toward its action, so without this baseline any feature,
         // informative or not, would "gain" on a deterministic strategy.
-        let repeated = heldout_pass(cols, &keys, &lower, &mut s, None);
+        let repeated = heldout_pass(cols, &contexts, &lower, &mut s, None);
         if (l - ll.max(repeated)) / n as f64 <= min_gain {
             break;
         }
-        for (key, &v) in keys.iter_mut().zip(cols.column(c)) {
-            *key |= u64::from(v) << shift;
-        }
+        contexts = trial;
         let mut next = Vec::with_capacity(n * ny);
-        ll = heldout_pass(cols, &keys, &lower, &mut s, Some(&mut next));
+        ll = heldout_pass(cols, &contexts, &lower, &mut s, Some(&mut next));
         lower = next;
         chosen[c] = true;
         shape.push(features[c]);
@@ -1459,20 +1525,17 @@ fn by_parts(cols: &Columns, features: &[Feature], space: Space, selection: Selec
 fn heldout_chain(cols: &Columns, subset: &[usize], features: &[Feature], space: Space) -> Vec<f64> {
     let (n, ny) = (cols.n, cols.ny);
     let mut s = Scratch::default();
-    let mut keys = vec![0u64; n];
+    let mut contexts = Contexts::root(n);
     let mut lower = Vec::with_capacity(n * ny);
     let uniform: Vec<f64> = (0..n)
         .flat_map(|_| uniform_dist(ny).into_iter().take(ny))
         .collect();
-    let mut out = vec![heldout_pass(cols, &keys, &uniform, &mut s, Some(&mut lower)) / n as f64];
-    let mut shift = 0;
+    let mut out =
+        vec![heldout_pass(cols, &contexts, &uniform, &mut s, Some(&mut lower)) / n as f64];
     for &c in subset {
-        for (key, &v) in keys.iter_mut().zip(cols.column(c)) {
-            *key |= u64::from(v) << shift;
-        }
-        shift += features[c].bits(space);
+        contexts = contexts.refine(cols.column(c), features[c].radix(space), &mut s.table);
         let mut next = Vec::with_capacity(n * ny);
-        out.push(heldout_pass(cols, &keys, &lower, &mut s, Some(&mut next)) / n as f64);
+        out.push(heldout_pass(cols, &contexts, &lower, &mut s, Some(&mut next)) / n as f64);
         lower = next;
     }
     out
@@ -1502,17 +1565,28 @@ pub struct CtxModel {
     index: FxHashMap<u64, u32>,
     dists: Vec<ActionDist>,
     log_p: Vec<ActionDist>,
-    /// Its training counts (a sub-shape's are the sums over the full contexts it holds).
-    counts: Vec<Row>,
     /// Whether the context was followed by a single action in training.
     single: Vec<bool>,
-    /// What it backs off to ([`CtxModel::back_off`]), kept for a trace that meets it, which adds
-    /// its own steps to the counts and smooths them again over the same back-off.
-    lower: Vec<ActionDist>,
+    /// Every seen full context, by key: its record in `seen`.
+    full: FxHashMap<u64, u32>,
+    /// Each seen full context's [`MetTable`] record: its training counts and what it backs off
+    /// to ([`CtxModel::back_off`]), for a trace that meets it, which adds its own steps to the
+    /// counts and smooths them again over the same back-off.
+    seen: Vec<f64>,
     deterministic: bool,
     /// The back-off of every unseen full context looked up so far, by key ([`CtxModel::lookup`]).
     unseen: SharedMemo<u64, ActionDist>,
+    /// The key bits of the shape's perception parts, by the current perception's code (every
+    /// code past the padding `|X|` reads as `|X| + 1`), empty when the schema has too many
+    /// perceptions to tabulate: a part's value takes two divisions by the schema's radices, and
+    /// a by-parts shape reads four to eight of them at every step of every trace it scores.
+    parts_key: Vec<u64>,
+    /// The shape's other features and their shifts, which the key reads as it goes.
+    rest: (Vec<Feature>, Vec<u32>),
 }
+
+/// The most perception codes [`CtxModel`] tabulates its parts' key bits for.
+const MAX_TABLED_PERCEPTIONS: u32 = 1 << 16;
 
 /// The features a shape was chosen as: the current perception's parts, where the shape reads
 /// them all in order ([`by_parts`]), folded back into the `x0` they replace.
@@ -1680,49 +1754,90 @@ impl StepFactors for CtxModel {
     }
 }
 
-/// A full context met while scoring a trace prequentially: its training counts plus the trace's
-/// counts so far, and the distribution its Witten-Bell backs off to (fixed: the training lattice).
-/// The trace's counts are real numbers, since segmentation counts a step by the probability that
-/// this behaviour produced it ([`CtxSteps`]); recognition adds whole steps, and
-/// whole counts add up exactly in `f64`.
+/// The full contexts met while scoring a trace prequentially, one record each (slot-numbered):
+/// its training counts plus the trace's counts so far, and the distribution its Witten-Bell backs
+/// off to (fixed: the training lattice). The trace's counts are real numbers, since segmentation
+/// counts a step by the probability that this behaviour produced it ([`CtxSteps`]); recognition
+/// adds whole steps, and whole counts add up exactly in `f64`.
+///
+/// A record is `2 + 2|Y|` numbers in a row, `[total, distinct, C(y).., lower(y)..]`: a step reads
+/// four of them, which then share a cache line or two (a record of `MAX_ACTIONS`-wide arrays was
+/// 272 bytes, and a trace meets hundreds of contexts). `total` is the sum of the counts and
+/// `distinct` Witten-Bell's `T`, `sum_y min(1, C(y))`, kept as the trace adds to them: the number
+/// of distinct actions for whole counts, and for a fraction of a step the fraction, so that a step
+/// 1e-9 likely does not count as a new action seen.
 #[derive(Clone)]
-struct Met {
-    counts: [f64; MAX_ACTIONS],
-    /// The sum of `counts` and Witten-Bell's `T`, kept as the trace adds to them. `T` is
-    /// `sum_y min(1, C(y))`: the number of distinct actions for whole counts, and for a fraction of
-    /// a step the fraction, so that a step 1e-9 likely does not count as a new action seen.
-    total: f64,
-    distinct: f64,
-    lower: ActionDist,
+struct MetTable {
+    ny: usize,
+    data: Vec<f64>,
 }
 
-impl Met {
-    fn new(counts: &Row, lower: ActionDist) -> Met {
-        let counts = counts.map(|c| c as f64);
-        Met {
-            counts,
-            total: counts.iter().sum(),
-            distinct: counts.iter().map(|&c| c.min(1.0)).sum(),
-            lower,
+impl MetTable {
+    fn new(ny: usize) -> MetTable {
+        MetTable {
+            ny,
+            data: Vec::new(),
         }
     }
 
-    /// Witten-Bell's `P(y)` over `lower`: the one entry of [`witten_bell`] the step needs.
-    #[inline]
-    fn prob(&self, y: usize) -> f64 {
-        if self.total == 0.0 {
-            return self.lower[y];
-        }
-        (self.counts[y] + self.distinct * self.lower[y]) / (self.total + self.distinct)
+    fn stride(ny: usize) -> usize {
+        2 + 2 * ny
     }
 
-    /// Adds `w` (in [0, 1]) of a step that took action `y`.
+    /// The record of a context with training counts `counts` (`|Y|` of them) backing off to
+    /// `lower`, appended to `out`.
+    fn record(counts: &[u64], lower: &[f64], out: &mut Vec<f64>) {
+        let counts = counts.iter().map(|&c| c as f64);
+        out.push(counts.clone().sum());
+        out.push(counts.clone().map(|c| c.min(1.0)).sum());
+        out.extend(counts);
+        out.extend_from_slice(lower);
+    }
+
+    /// Appends a record (`stride` numbers), the next slot.
+    fn push(&mut self, record: &[f64]) {
+        self.data.extend_from_slice(record);
+    }
+
+    /// Appends the record of an unseen context: no counts, backing off to `lower`.
+    fn push_unseen(&mut self, lower: &[f64]) {
+        self.data.extend(std::iter::repeat_n(0.0, 2 + self.ny));
+        self.data.extend_from_slice(lower);
+    }
+
+    fn at(&self, slot: usize) -> &[f64] {
+        let n = Self::stride(self.ny);
+        &self.data[slot * n..][..n]
+    }
+
+    /// Slot `slot`'s record set back to `from`'s.
+    fn reset(&mut self, slot: usize, from: &MetTable) {
+        let n = Self::stride(self.ny);
+        self.data[slot * n..][..n].copy_from_slice(from.at(slot));
+    }
+
+    /// Witten-Bell's `P(y)` over the slot's `lower`: the one entry of [`witten_bell`] the step
+    /// needs.
     #[inline]
-    fn add(&mut self, y: usize, w: f64) {
-        let before = self.counts[y];
-        self.counts[y] += w;
-        self.distinct += self.counts[y].min(1.0) - before.min(1.0);
-        self.total += w;
+    fn prob(&self, slot: usize, y: usize) -> f64 {
+        let r = self.at(slot);
+        let (total, distinct) = (r[0], r[1]);
+        let lower = r[2 + self.ny + y];
+        if total == 0.0 {
+            return lower;
+        }
+        (r[2 + y] + distinct * lower) / (total + distinct)
+    }
+
+    /// Adds `w` (in [0, 1]) of a step that took action `y` to the slot.
+    #[inline]
+    fn add(&mut self, slot: usize, y: usize, w: f64) {
+        let n = Self::stride(self.ny);
+        let r = &mut self.data[slot * n..][..n];
+        let before = r[2 + y];
+        r[2 + y] += w;
+        r[1] += r[2 + y].min(1.0) - before.min(1.0);
+        r[0] += w;
     }
 }
 
@@ -1733,8 +1848,8 @@ impl Met {
 struct CtxSteps {
     slots: Vec<u32>,
     actions: Vec<u8>,
-    initial: Vec<Met>,
-    scratch: Vec<Met>,
+    initial: MetTable,
+    scratch: MetTable,
     stamp: Vec<u32>,
     now: u32,
 }
@@ -1750,12 +1865,11 @@ impl Reweighable for CtxSteps {
         for ((&slot, &y), (o, &w)) in steps.zip(out.iter_mut().zip(weights)) {
             let s = slot as usize;
             if self.stamp[s] != self.now {
-                self.scratch[s].clone_from(&self.initial[s]);
+                self.scratch.reset(s, &self.initial);
                 self.stamp[s] = self.now;
             }
-            let m = &mut self.scratch[s];
-            *o = m.prob(usize::from(y)).ln();
-            m.add(usize::from(y), w);
+            *o = self.scratch.prob(s, usize::from(y)).ln();
+            self.scratch.add(s, usize::from(y), w);
         }
     }
 }
@@ -1782,27 +1896,29 @@ impl CtxModel {
     /// Every step by its context's training counts plus the trace's own earlier steps in that
     /// context (the module notes).
     fn for_each_adaptive_log_prob(&self, trace: &Trace, mut f: impl FnMut(usize, f64)) {
-        self.walk_prequential(trace, |t, m, y| f(t, m.prob(y).ln()));
+        self.walk_prequential(trace, |t, met, slot, y| f(t, met.prob(slot, y).ln()));
     }
 
     /// Follows `trace`, handing `f` each step's context as met so far (training counts plus the
-    /// trace's earlier steps) and the observed action, then adding the step.
-    fn walk_prequential(&self, trace: &Trace, mut f: impl FnMut(usize, &Met, usize)) {
-        let mut met: Vec<Met> = Vec::new();
-        self.walk_slots(trace, |t, slot, new, y| {
-            if let Some(m) = new {
-                met.push(m);
-            }
-            let m = &mut met[slot as usize];
-            f(t, m, y);
-            m.add(y, 1.0);
+    /// trace's earlier steps: its slot of the table) and the observed action, then adding the step.
+    fn walk_prequential(&self, trace: &Trace, mut f: impl FnMut(usize, &MetTable, usize, usize)) {
+        let mut met = MetTable::new(usize::from(self.space.actions));
+        self.walk_slots(trace, &mut met, |t, met, slot, y| {
+            let slot = slot as usize;
+            f(t, met, slot, y);
+            met.add(slot, y, 1.0);
         });
     }
 
     /// Follows `trace`, handing `f` each step, the slot of its full context (numbered in the
-    /// order first met), the context's [`Met`] when the slot is new (its training counts and
-    /// back-off), and the observed action.
-    fn walk_slots(&self, trace: &Trace, mut f: impl FnMut(usize, u32, Option<Met>, usize)) {
+    /// order first met, its record in `met`: appended when the slot is new, with its training
+    /// counts and back-off) and the observed action.
+    fn walk_slots(
+        &self,
+        trace: &Trace,
+        met: &mut MetTable,
+        mut f: impl FnMut(usize, &mut MetTable, u32, usize),
+    ) {
         let mut memo = self.memo();
         // The contexts met, by key: their slots (small values keep the map's probes in cache).
         let mut index: FxHashMap<u64, u32> = FxHashMap::default();
@@ -1813,8 +1929,10 @@ impl CtxModel {
             let y = o.action.index();
             let next = index.len() as u32;
             let slot = *index.entry(key).or_insert(next);
-            let new = (slot == next).then(|| self.met(key, &mut memo));
-            f(t, slot, new, y);
+            if slot == next {
+                self.met(key, &mut memo, met);
+            }
+            f(t, met, slot, y);
             h.push_action(o.action);
         }
     }
@@ -1825,21 +1943,27 @@ impl CtxModel {
     fn for_each_adaptive_dist(&self, trace: &Trace, mut f: impl FnMut(usize, &[f64], usize)) {
         let ny = usize::from(self.space.actions);
         let mut d = [0.0; MAX_ACTIONS];
-        self.walk_prequential(trace, |t, m, y| {
-            let counts = m.counts.map(|c| c as u64);
-            witten_bell(&counts[..ny], &m.lower[..ny], &mut d[..ny]);
+        self.walk_prequential(trace, |t, met, slot, y| {
+            let r = met.at(slot);
+            let counts: Vec<u64> = r[2..2 + ny].iter().map(|&c| c as u64).collect();
+            witten_bell(&counts, &r[2 + ny..], &mut d[..ny]);
             f(t, &d[..ny], y);
         });
     }
 
-    /// A full context's training counts and back-off: for a seen context the mixture of its
-    /// sub-contexts' distributions (as [`CtxModel::build`] smoothed it), for an unseen one its
-    /// lattice walk with no counts.
-    fn met(&self, key: u64, memo: &mut Memo) -> Met {
-        let full = self.masks.len() - 1;
-        match self.index.get(&lattice_key(&self.masks, full, key)) {
-            Some(&i) => Met::new(&self.counts[i as usize], self.lower[i as usize]),
-            None => Met::new(&[0; MAX_ACTIONS], self.lookup(key, memo).0),
+    /// Appends to `met` a full context's training counts and back-off: for a seen context the
+    /// mixture of its sub-contexts' distributions (as [`CtxModel::build`] smoothed it), for an
+    /// unseen one its lattice walk with no counts.
+    fn met(&self, key: u64, memo: &mut Memo, met: &mut MetTable) {
+        match self.full.get(&key) {
+            Some(&i) => {
+                let n = MetTable::stride(usize::from(self.space.actions));
+                met.push(&self.seen[i as usize * n..][..n]);
+            }
+            None => {
+                let ny = usize::from(self.space.actions);
+                met.push_unseen(&self.unseen.get_or(key, || self.walk(key, memo))[..ny]);
+            }
         }
     }
 
@@ -1960,12 +2084,15 @@ impl CtxModel {
             index: FxHashMap::default(),
             dists: Vec::new(),
             log_p: Vec::new(),
-            counts: Vec::new(),
             single: Vec::new(),
-            lower: Vec::new(),
+            full: FxHashMap::default(),
+            seen: Vec::new(),
             deterministic: false,
             unseen: SharedMemo::new(),
+            parts_key: Vec::new(),
+            rest: (Vec::new(), Vec::new()),
         };
+        model.tabulate_parts();
         // Sub-shapes in ascending order: a parent (one position fewer) is a smaller number, so its
         // contexts are in place before its children need them; every projection of a seen context
         // is seen.
@@ -1992,11 +2119,14 @@ impl CtxModel {
                 model.index.insert(lk, model.dists.len() as u32);
                 model.dists.push(d);
                 model.log_p.push(d.map(f64::ln));
-                model.counts.push(counts);
                 model
                     .single
                     .push(counts.iter().filter(|&&n| n > 0).count() == 1);
-                model.lower.push(lower);
+                if a == subsets - 1 {
+                    let key = lk & !(u64::MAX << SUBSET_SHIFT);
+                    model.full.insert(key, model.full.len() as u32);
+                    MetTable::record(&counts[..ny], &lower[..ny], &mut model.seen);
+                }
             }
         }
         let full = subsets - 1;
@@ -2116,7 +2246,35 @@ impl CtxModel {
 
     #[inline]
     fn key(&self, h: &History) -> u64 {
-        h.key(&self.selection.shape, &self.shifts, self.memory)
+        match self
+            .parts_key
+            .get(h.current.min(self.space.perceptions + 1) as usize)
+        {
+            Some(parts) => parts | h.key(&self.rest.0, &self.rest.1, self.memory),
+            None => h.key(&self.selection.shape, &self.shifts, self.memory),
+        }
+    }
+
+    /// Fills [`CtxModel::parts_key`] and [`CtxModel::rest`] from the shape, when it reads parts.
+    fn tabulate_parts(&mut self) {
+        let shape = &self.selection.shape;
+        let is_part = |f: &Feature| matches!(f, Feature::PerceptionPart(_));
+        if !shape.iter().any(is_part) || self.space.perceptions >= MAX_TABLED_PERCEPTIONS {
+            return;
+        }
+        let placed = shape.iter().copied().zip(self.shifts.iter().copied());
+        let (parts, rest): (Vec<_>, Vec<_>) = placed.partition(|(f, _)| is_part(f));
+        let mut h = self.history();
+        let window = self.memory.context(&h.window);
+        self.parts_key = (0..=self.space.perceptions + 1)
+            .map(|x| {
+                h.current = x;
+                parts.iter().fold(0, |key, &(f, at)| {
+                    key | u64::from(h.value(f, self.memory, window)) << at
+                })
+            })
+            .collect();
+        self.rest = rest.into_iter().unzip();
     }
 
     /// The shape as text, selection order: `y1 x0 d2`, or `unigram` for the empty shape.
@@ -2235,23 +2393,22 @@ impl SequenceModel for CtxModel {
         if !self.params.adaptive {
             return Box::new(FixedSteps(self.step_log_probs(trace)));
         }
-        let mut steps = CtxSteps {
-            slots: Vec::with_capacity(trace.len()),
-            actions: Vec::with_capacity(trace.len()),
-            initial: Vec::new(),
-            scratch: Vec::new(),
-            stamp: Vec::new(),
+        let mut initial = MetTable::new(usize::from(self.space.actions));
+        let (mut slots, mut actions) = (Vec::with_capacity(trace.len()), Vec::new());
+        actions.reserve(trace.len());
+        self.walk_slots(trace, &mut initial, |_, _, slot, y| {
+            slots.push(slot);
+            actions.push(y as u8);
+        });
+        let met = initial.data.len() / MetTable::stride(initial.ny);
+        let steps = CtxSteps {
+            slots,
+            actions,
+            scratch: initial.clone(),
+            initial,
+            stamp: vec![0; met],
             now: 0,
         };
-        self.walk_slots(trace, |_, slot, new, y| {
-            if let Some(m) = new {
-                steps.initial.push(m);
-            }
-            steps.slots.push(slot);
-            steps.actions.push(y as u8);
-        });
-        steps.scratch = steps.initial.clone();
-        steps.stamp = vec![0; steps.initial.len()];
         Box::new(steps)
     }
 

@@ -15,7 +15,7 @@
 //! held-out steps (expectation-maximisation, Dirichlet pseudo-count [`PRIOR`] per parent), the
 //! Witten-Bell mass of the counts fixed.
 
-use super::{Columns, Feature, MAX_FEATURES, Row, Space, shifts, sub_shape_masks, witten_bell};
+use super::{Columns, Contexts, Feature, MAX_FEATURES, NO_ID, Row, Space, shifts, witten_bell};
 use crate::agents::uniform_dist;
 use crate::learn::automata::counts::FxHashMap;
 use crate::world::MAX_ACTIONS;
@@ -33,6 +33,8 @@ pub struct Backoff {
 /// The most steps whose held-out predictions the weights are fitted to, evenly spaced (the counts
 /// that predict them are every step's).
 const MAX_FIT_STEPS: usize = 1 << 13;
+/// The most step contexts (4 bytes each) [`learn`] keeps for the sub-shapes still to refine.
+const MAX_KEPT_IDS: usize = 1 << 24;
 /// Dirichlet pseudo-count per parent: a sub-shape leaves the mean only on the evidence of a few
 /// dozen held-out steps that back off to it. The held-out maps are six training maps, unlike the
 /// random maps of the tests, so the weights should not follow a handful of their steps: measured
@@ -133,26 +135,64 @@ pub(super) fn learn(
     features: &[Feature],
     space: Space,
 ) -> Backoff {
+    learn_keeping(cols, subset, features, space, MAX_KEPT_IDS)
+}
+
+/// [`learn`], keeping at most `max_kept` step contexts between sub-shapes.
+pub(super) fn learn_keeping(
+    cols: &Columns,
+    subset: &[usize],
+    features: &[Feature],
+    space: Space,
+    max_kept: usize,
+) -> Backoff {
     let m = subset.len();
     let shape: Vec<Feature> = subset.iter().map(|&c| features[c]).collect();
-    let (true, Ok(shift)) = (m >= 2 && cols.fold_count >= 2, shifts(&shape, space)) else {
+    let (true, Ok(_)) = (m >= 2 && cols.fold_count >= 2, shifts(&shape, space)) else {
         return Backoff::uniform(m);
     };
     let n = cols.n;
     let fitted = n.min(MAX_FIT_STEPS);
     let steps: Vec<usize> = (0..fitted).map(|j| j * n / fitted).collect();
-    let full: Vec<u64> = (0..n)
-        .map(|t| {
-            (0..m)
-                .map(|i| u64::from(cols.column(subset[i])[t]) << shift[i])
-                .fold(0, |k, v| k | v)
-        })
-        .collect();
-    let masks = sub_shape_masks(&shape, &shift, space);
     let mut backoff = Backoff::uniform(m);
     let mut nodes: Vec<Node> = Vec::with_capacity(1 << m);
+    // Each sub-shape's context of every step (numbered in order of first appearance): its
+    // parent's without its last position, refined by that position's value. A parent's are kept
+    // until its last such child (the one adding position `m - 1`), within a budget past which
+    // they are refined again from the empty shape's (the numbering is the same either way).
+    let mut kept: Vec<Option<Contexts>> = (0..1usize << m).map(|_| None).collect();
+    let mut budget = max_kept / n.max(1);
+    let mut table = Vec::new();
     for a in 0..1usize << m {
-        let mut node = Node::count(cols, &full, masks[a], &steps);
+        let last = (0..m).rev().find(|&i| a >> i & 1 == 1);
+        let here = match last {
+            None => Contexts::root(n),
+            Some(i) => {
+                let refine = |c: &Contexts, j: usize, table: &mut Vec<u32>| {
+                    c.refine(cols.column(subset[j]), shape[j].radix(space), table)
+                };
+                let parent = a & !(1 << i);
+                let rebuilt;
+                let from = match &kept[parent] {
+                    Some(c) => c,
+                    None => {
+                        rebuilt = members(parent, m)
+                            .fold(Contexts::root(n), |c, j| refine(&c, j, &mut table));
+                        &rebuilt
+                    }
+                };
+                let here = refine(from, i, &mut table);
+                if i == m - 1 && kept[parent].take().is_some() {
+                    budget += 1;
+                }
+                here
+            }
+        };
+        let mut node = Node::count(cols, &here, &steps);
+        if last.is_none_or(|i| i < m - 1) && budget > 0 {
+            kept[a] = Some(here);
+            budget -= 1;
+        }
         let parents: Vec<&Node> = members(a, m).map(|i| &nodes[a & !(1 << i)]).collect();
         if parents.len() >= 2 {
             fit_node(&mut backoff, a, &node, &parents, cols, &steps);
@@ -177,35 +217,46 @@ struct Node {
 }
 
 impl Node {
-    fn count(cols: &Columns, full: &[u64], mask: u64, steps: &[usize]) -> Node {
+    /// The node of the sub-shape whose contexts are `contexts`: the fitted steps' pairs, in
+    /// order of first appearance, and each pair's counts.
+    fn count(cols: &Columns, contexts: &Contexts, steps: &[usize]) -> Node {
         let (ny, folds) = (cols.ny, cols.fold_count);
-        let mut contexts: FxHashMap<u64, u32> = FxHashMap::default();
-        let mut pairs: FxHashMap<(u32, u8), u32> = FxHashMap::default();
+        // The contexts of the fitted steps, numbered in order of first appearance among them (the
+        // others are not counted), and their pairs.
+        let mut fitted = vec![NO_ID; contexts.count];
+        let mut pair_at: Vec<u32> = Vec::new();
+        let mut pairs: Vec<(u32, u8)> = Vec::new();
         let mut first_step = Vec::new();
         let pair_of_step: Vec<u32> = steps
             .iter()
             .enumerate()
             .map(|(j, &t)| {
-                let next = contexts.len() as u32;
-                let c = *contexts.entry(full[t] & mask).or_insert(next);
-                let next = pairs.len() as u32;
-                let p = *pairs.entry((c, cols.folds[t])).or_insert(next);
-                if p == next {
+                let c = &mut fitted[contexts.ids[t] as usize];
+                if *c == NO_ID {
+                    *c = (pair_at.len() / folds) as u32;
+                    pair_at.resize(pair_at.len() + folds, NO_ID);
+                }
+                let (c, fold) = (*c, cols.folds[t]);
+                let p = &mut pair_at[c as usize * folds + usize::from(fold)];
+                if *p == NO_ID {
+                    *p = pairs.len() as u32;
+                    pairs.push((c, fold));
                     first_step.push(j as u32);
                 }
-                p
+                *p
             })
             .collect();
-        let mut per_fold = vec![0u64; contexts.len() * folds * ny];
-        for (t, &key) in full.iter().enumerate() {
-            if let Some(&c) = contexts.get(&(key & mask)) {
+        let mut per_fold = vec![0u64; pair_at.len() * ny];
+        for (t, &id) in contexts.ids.iter().enumerate() {
+            let c = fitted[id as usize];
+            if c != NO_ID {
                 let at = (c as usize * folds + usize::from(cols.folds[t])) * ny;
                 per_fold[at + usize::from(cols.actions[t])] += 1;
             }
         }
         let mut rest = vec![[0u64; MAX_ACTIONS]; pairs.len()];
-        for (&(c, own), &p) in &pairs {
-            let row = &mut rest[p as usize];
+        for (p, &(c, own)) in pairs.iter().enumerate() {
+            let row = &mut rest[p];
             for fold in (0..folds).filter(|&f| f != usize::from(own)) {
                 let counts = &per_fold[(c as usize * folds + fold) * ny..][..ny];
                 for (r, &n) in row.iter_mut().zip(counts) {

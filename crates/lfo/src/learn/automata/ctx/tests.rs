@@ -1682,3 +1682,88 @@ fn a_new_perception_backs_off_part_by_part() {
     assert!((w - 0.4).abs() < 0.1, "{w}");
     assert!(p > 0.6, "{p} against {w}");
 }
+
+#[test]
+fn the_tabulated_parts_key_is_the_key_feature_by_feature() {
+    // A by-parts shape among other features, on every perception code and the padding.
+    let steps: Vec<(u8, Action)> = (0..120u32)
+        .map(|i| ((i * 7 % 16) as u8, if i % 3 == 0 { U } else { R }))
+        .collect();
+    let selection = Selection {
+        shape: ["y1", "p0", "p1", "p2", "p3", "x1"].map(f).to_vec(),
+        heldout: Vec::new(),
+    };
+    let model = CtxParams::new(MemoryModel::MODEL3)
+        .fit_selection(&[trace(&steps)], "parts", selection, Backoff::uniform(6))
+        .unwrap();
+    assert_eq!(model.parts_key.len(), model.space.perceptions as usize + 2);
+    let by_feature = |h: &History| h.key(&model.selection.shape, &model.shifts, model.memory);
+    let mut h = model.history();
+    assert_eq!(model.key(&h), by_feature(&h));
+    for (i, &(code, y)) in steps.iter().chain(&[(15, U), (0, R)]).enumerate() {
+        h.push_perception(Perception::from_code(code).unwrap());
+        assert_eq!(model.key(&h), by_feature(&h), "step {i}");
+        h.push_action(y);
+    }
+}
+
+#[test]
+fn the_lattice_weights_are_the_same_with_no_contexts_kept() {
+    // A shape of four features on a random walk's steps: with no room to keep a sub-shape's
+    // contexts, each is refined again from the empty shape's, and numbered the same.
+    let memory = MemoryModel::MODEL3;
+    let space = bits4();
+    let features = candidates(memory, 3, space);
+    let subset: Vec<usize> = ["y1", "x0", "x1", "d2"]
+        .iter()
+        .map(|name| features.iter().position(|c| *c == f(name)).unwrap())
+        .collect();
+    let maps = training_maps();
+    let traces: Vec<Trace> = (0..3)
+        .map(|i| {
+            record(
+                &maps[i],
+                &mut StrategyKind::RND_WALK.build(i as u64),
+                None,
+                400,
+                7,
+            )
+            .unwrap()
+        })
+        .collect();
+    let cols = Columns::new(&traces, &features, memory, space, 3, 0);
+    let kept = backoff::learn(&cols, &subset, &features, space);
+    assert_ne!(kept, Backoff::uniform(4), "the weights were fitted");
+    assert_eq!(
+        backoff::learn_keeping(&cols, &subset, &features, space, 0),
+        kept
+    );
+    assert_eq!(
+        backoff::learn_keeping(&cols, &subset, &features, space, 3 * cols.n),
+        kept
+    );
+}
+
+#[test]
+fn refined_contexts_are_numbered_by_first_appearance() {
+    let parent = Contexts {
+        ids: vec![0, 0, 1, 1, 0, 1],
+        count: 2,
+    };
+    let column = [3, 1, 3, 3, 3, 0];
+    let mut table = Vec::new();
+    // Pairs (0, 3), (0, 1), (1, 3), (1, 3), (0, 3), (1, 0).
+    let dense = parent.refine(&column, 4, &mut table);
+    assert_eq!(
+        (dense.ids.as_slice(), dense.count),
+        (&[0, 1, 2, 2, 0, 3][..], 4)
+    );
+    assert!(
+        table.iter().all(|&slot| slot == NO_ID),
+        "the table is left empty"
+    );
+    // Past the dense table's size the same numbers by a hash map.
+    let sparse = parent.refine(&column, DENSE_CONTEXTS, &mut table);
+    assert_eq!((sparse.ids, sparse.count), (dense.ids, 4));
+    assert!(table.len() <= 8);
+}
