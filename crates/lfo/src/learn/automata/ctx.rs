@@ -1805,6 +1805,11 @@ impl MetTable {
         self.data.extend_from_slice(lower);
     }
 
+    /// The number of slots.
+    fn len(&self) -> usize {
+        self.data.len() / Self::stride(self.ny)
+    }
+
     fn at(&self, slot: usize) -> &[f64] {
         let n = Self::stride(self.ny);
         &self.data[slot * n..][..n]
@@ -1955,15 +1960,13 @@ impl CtxModel {
     /// mixture of its sub-contexts' distributions (as [`CtxModel::build`] smoothed it), for an
     /// unseen one its lattice walk with no counts.
     fn met(&self, key: u64, memo: &mut Memo, met: &mut MetTable) {
+        let ny = usize::from(self.space.actions);
         match self.full.get(&key) {
             Some(&i) => {
-                let n = MetTable::stride(usize::from(self.space.actions));
+                let n = MetTable::stride(ny);
                 met.push(&self.seen[i as usize * n..][..n]);
             }
-            None => {
-                let ny = usize::from(self.space.actions);
-                met.push_unseen(&self.unseen.get_or(key, || self.walk(key, memo))[..ny]);
-            }
+            None => met.push_unseen(&self.unseen.get_or(key, || self.walk(key, memo))[..ny]),
         }
     }
 
@@ -2123,6 +2126,7 @@ impl CtxModel {
                     .single
                     .push(counts.iter().filter(|&&n| n > 0).count() == 1);
                 if a == subsets - 1 {
+                    // The full key: the lattice key without its sub-shape's tag.
                     let key = lk & !(u64::MAX << SUBSET_SHIFT);
                     model.full.insert(key, model.full.len() as u32);
                     MetTable::record(&counts[..ny], &lower[..ny], &mut model.seen);
@@ -2394,19 +2398,18 @@ impl SequenceModel for CtxModel {
             return Box::new(FixedSteps(self.step_log_probs(trace)));
         }
         let mut initial = MetTable::new(usize::from(self.space.actions));
-        let (mut slots, mut actions) = (Vec::with_capacity(trace.len()), Vec::new());
-        actions.reserve(trace.len());
+        let mut slots = Vec::with_capacity(trace.len());
+        let mut actions = Vec::with_capacity(trace.len());
         self.walk_slots(trace, &mut initial, |_, _, slot, y| {
             slots.push(slot);
             actions.push(y as u8);
         });
-        let met = initial.data.len() / MetTable::stride(initial.ny);
         let steps = CtxSteps {
             slots,
             actions,
+            stamp: vec![0; initial.len()],
             scratch: initial.clone(),
             initial,
-            stamp: vec![0; met],
             now: 0,
         };
         Box::new(steps)
