@@ -1,5 +1,7 @@
 //! The context learner (`ctx`): training on a strategy's 9000 observations (the thesis's six
-//! training maps x 1500) and scoring throughput, at Model 3. Before the timings it prints the
+//! training maps x 1500) and scoring throughput, at Model 3, and the beyond section's workload (its
+//! twelve strategies' models at `k4j2`, each scoring every 1500-step trace of ten new maps, as
+//! recognition does). Before the timings it prints the
 //! figures issue 10 asks for, on the default protocol (seed 2015): recognition of the six strategies
 //! on Testing Group 2 (100 fresh random maps) by `ctx` and by the transducer at Model 3, the shape
 //! `ctx` chose per strategy, and cloning predictive accuracy per strategy against the oracle (the
@@ -12,7 +14,7 @@ use lfo::eval::predictive_accuracy;
 use lfo::experiment::{Protocol, TestTrace};
 use lfo::learn::{CtxModel, CtxParams, Learner, SequenceModel, TransducerParams};
 use lfo::trace::{Trace, record};
-use lfo::world::training_maps;
+use lfo::world::{RandomMapParams, training_maps};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::hint::black_box;
@@ -165,6 +167,40 @@ fn throughput(c: &mut Criterion) {
             b.iter(|| model.score(black_box(&test)))
         });
     }
+    let memory = MemoryModel::new(4, 2).expect("k4j2");
+    let models: Vec<CtxModel> = StrategyKind::all()
+        .iter()
+        .map(|&k| {
+            let traces: Vec<Trace> = maps
+                .iter()
+                .enumerate()
+                .map(|(i, m)| record(m, &mut k.build(i as u64), None, 1500, i as u64))
+                .collect::<Result<_, _>>()
+                .expect("record");
+            CtxParams::new(memory).fit(&traces, k.name()).expect("fit")
+        })
+        .collect();
+    let mut tests = Vec::new();
+    for i in 0..10u64 {
+        let map = RandomMapParams::default().generate(1000 + i).expect("map");
+        for k in StrategyKind::all() {
+            tests.push(record(&map, &mut k.build(i), None, 1500, i).expect("record"));
+        }
+    }
+    let steps: usize = tests.iter().map(Trace::len).sum();
+    g.throughput(Throughput::Elements((steps * models.len()) as u64));
+    g.sample_size(10);
+    g.bench_function("score_new_maps_12_models_k4j2", |b| {
+        b.iter(|| {
+            let mut total = 0.0;
+            for t in &tests {
+                for m in &models {
+                    total += m.score_and_steps(black_box(t)).0.log_prob;
+                }
+            }
+            total
+        })
+    });
     g.finish();
 }
 
