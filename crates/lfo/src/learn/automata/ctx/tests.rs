@@ -1721,14 +1721,12 @@ fn the_lattice_weights_are_the_same_with_no_contexts_kept() {
     let maps = training_maps();
     let traces: Vec<Trace> = (0..3)
         .map(|i| {
-            record(
+            run(
                 &maps[i],
                 &mut StrategyKind::RND_WALK.build(i as u64),
-                None,
                 400,
                 7,
             )
-            .unwrap()
         })
         .collect();
     let cols = Columns::new(&traces, &features, memory, space, 3, 0);
