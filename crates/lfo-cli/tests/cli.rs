@@ -951,6 +951,11 @@ fn a_foreign_robot_trains_recognises_and_is_evaluated_in_csv_and_parquet() {
 
 /// `lfo simulate --schedule` and `lfo segment` end to end: a switching trace with its true labels,
 /// through CSV and Parquet, segmented by models trained from the command line.
+///
+/// Not `spiral:300,wall_follow:400,...` on this map: the spiral ends its part in a loop round a
+/// block, a loop a wall follower observing it follows too, and the follower's part goes on round
+/// it until its 100 steps on that wall run out, 64 steps in: no segmenter can place a boundary the
+/// behaviours do not show.
 #[test]
 fn a_scheduled_trace_is_labelled_and_segmented_back() {
     let dir = tempfile::tempdir().unwrap();
@@ -959,7 +964,7 @@ fn a_scheduled_trace_is_labelled_and_segmented_back() {
     lfo()
         .args(["simulate", "--map", "office", "--seed", "3", "--out"])
         .arg(&trace)
-        .args(["--schedule", "spiral:300,wall_follow:400,rnd_crash:500"])
+        .args(["--schedule", "spiral:300,rnd_crash:400,wall_follow:500"])
         .assert()
         .success();
     let text = std::fs::read_to_string(&trace).unwrap();
@@ -967,8 +972,8 @@ fn a_scheduled_trace_is_labelled_and_segmented_back() {
     assert!(lines[0].ends_with(",behaviour"), "{}", lines[0]);
     assert_eq!(lines.len(), 1 + 1200);
     assert!(lines[300].ends_with(",spiral"), "{}", lines[300]);
-    assert!(lines[301].ends_with(",wall_follow"), "{}", lines[301]);
-    assert!(lines[1200].ends_with(",rnd_crash"), "{}", lines[1200]);
+    assert!(lines[301].ends_with(",rnd_crash"), "{}", lines[301]);
+    assert!(lines[1200].ends_with(",wall_follow"), "{}", lines[1200]);
     // The labels survive Parquet and back, byte for byte.
     let pq = d.join("s.parquet");
     lfo().arg("convert").arg(&trace).arg(&pq).assert().success();
@@ -1008,7 +1013,7 @@ fn a_scheduled_trace_is_labelled_and_segmented_back() {
         let out = stdout(lfo().args(&args).arg("--json").arg(input));
         let (v, labels) = found(&out);
         let segments = v["segments"].as_array().unwrap();
-        assert_eq!(labels, ["spiral", "wall_follow", "rnd_crash"], "{out}");
+        assert_eq!(labels, ["spiral", "rnd_crash", "wall_follow"], "{out}");
         let ends: Vec<u64> = segments
             .iter()
             .map(|s| s["end"].as_u64().unwrap())
@@ -1048,7 +1053,7 @@ fn a_scheduled_trace_is_labelled_and_segmented_back() {
             .arg(&trace),
     );
     let (v, labels) = found(&out);
-    assert_eq!(labels, ["spiral", "wall_follow", "rnd_crash"], "{out}");
+    assert_eq!(labels, ["spiral", "rnd_crash", "wall_follow"], "{out}");
     for s in v["segments"].as_array().unwrap() {
         assert!(
             s["end"].as_u64().unwrap() - s["start"].as_u64().unwrap() >= 250,

@@ -61,13 +61,16 @@ pub enum Mode {
 
 /// The wall follower.
 ///
-/// State: the mode, the heading (the last move), the hand and the steps done on this wall.
+/// State: the mode, the heading (the last move), the hand, the steps done on this wall, and whether
+/// the last step had the wall on the hand's side of the cell it left.
 /// - Seek: move along the heading while it is free (the start heads right). Blocked, the wall is
 ///   ahead: turn so that it is on the hand, i.e. follow as if heading away from the hand's side.
 /// - Follow: the hand rule, the first free of: the hand's side, straight on, away from the hand,
 ///   back. It keeps an obstacle on the hand side or diagonally behind it after every step (a test
 ///   checks it on random maps). After [`FOLLOW_STEPS`] steps the follower leaves: it seeks again,
-///   heading away from the wall.
+///   heading away from the wall. With nothing on the hand's side of its cell nor of the one it
+///   left, the wall is lost and it seeks again along its heading: its own steps never lose the
+///   wall, but steps another behaviour made while it observed (a schedule's) can.
 ///
 /// Rnd Wall Follow's coin is the hand: when seeking finds a wall, it turns left or right (each with
 /// probability 1/2 when both are free) and keeps the wall on the hand that turn puts it on. The
@@ -79,6 +82,9 @@ pub struct WallFollow {
     mode: Mode,
     heading: Action,
     steps: u32,
+    /// Whether the last step, taken while following, had an obstacle on the hand's side of the
+    /// cell it left (the wall diagonally behind the hand).
+    touching: bool,
 }
 
 impl WallFollow {
@@ -89,6 +95,7 @@ impl WallFollow {
             mode: Mode::Seek,
             heading: Action::RIGHT,
             steps: 0,
+            touching: false,
         }
     }
 
@@ -105,6 +112,18 @@ impl WallFollow {
         self.mode
     }
 
+    /// The mode the follower acts in at perception `x`: following, it has lost its wall when
+    /// nothing is on the hand's side of the cell it stands on nor of the one it left, and seeks
+    /// again along its heading. Its own steps never lose the wall (a test checks it); the steps of
+    /// a trace it follows but did not make can, and without this it would circle in open floor.
+    #[inline]
+    fn acting(&self, x: Perception) -> Mode {
+        match self.mode {
+            Mode::Follow if !self.touching && !x.blocks(self.hand.side(self.heading)) => Mode::Seek,
+            m => m,
+        }
+    }
+
     /// The hand rule from heading `h`.
     #[inline]
     fn follow(&self, x: Perception, h: Action) -> ActionSet {
@@ -116,7 +135,7 @@ impl WallFollow {
 impl Rule for WallFollow {
     fn options(&self, x: Perception) -> ActionSet {
         let h = self.heading;
-        match self.mode {
+        match self.acting(x) {
             Mode::Follow => self.follow(x, h),
             Mode::Seek if !x.blocks(h) => ActionSet::only(h),
             Mode::Seek => {
@@ -138,8 +157,11 @@ impl Rule for WallFollow {
         if y == Action::STAND {
             return;
         }
-        match self.mode {
-            Mode::Seek if !x.blocks(self.heading) => self.heading = y,
+        match self.acting(x) {
+            Mode::Seek if !x.blocks(self.heading) => {
+                self.mode = Mode::Seek;
+                self.heading = y;
+            }
             Mode::Seek => {
                 if self.random {
                     if y == clockwise(self.heading) {
@@ -151,8 +173,10 @@ impl Rule for WallFollow {
                 self.mode = Mode::Follow;
                 self.heading = y;
                 self.steps = 1;
+                self.touching = x.blocks(self.hand.side(y));
             }
             Mode::Follow => {
+                self.touching = x.blocks(self.hand.side(y));
                 self.heading = y;
                 self.steps += 1;
                 if self.steps >= FOLLOW_STEPS {
@@ -181,14 +205,16 @@ mod tests {
         (p.row as isize + dr, p.col as isize + dc)
     }
 
-    /// After every step in follow mode an obstacle is on the hand's side of the robot or of the
-    /// cell it came from (diagonally behind the hand), for both hands and both twins.
-    #[test]
-    fn the_hand_keeps_touching_an_obstacle_while_following() {
-        let params = RandomMapParams {
-            rects: 3,
-            ..RandomMapParams::default()
-        };
+    /// Runs each follower (both hands, both twins) for `steps` on 12 random maps of `params`,
+    /// steps `t` with `observed(t)` made by a random walk while the follower only observes them,
+    /// and checks that after each of the follower's own steps in follow mode an obstacle is on the
+    /// hand's side of the robot or of the cell it came from (diagonally behind the hand). Returns
+    /// the number of such steps.
+    fn keeps_touching(
+        params: RandomMapParams,
+        steps: usize,
+        observed: impl Fn(usize) -> bool,
+    ) -> usize {
         let mut followed = 0;
         for seed in 0..12u64 {
             let map: Map = params.generate(seed).unwrap();
@@ -200,26 +226,52 @@ mod tests {
                 let mut rule = WallFollow::new(hand, random);
                 let mut rng = ChaCha8Rng::seed_from_u64(seed);
                 let mut pos = map.start().unwrap();
-                for _ in 0..3000 {
+                for t in 0..steps {
                     let x = map.perceive(pos);
-                    let options = rule.options(x);
+                    let own = !observed(t);
+                    let options = if own {
+                        rule.options(x)
+                    } else {
+                        x.free_moves().fold(ActionSet::EMPTY, ActionSet::with)
+                    };
                     let y = options.nth(rng.random_range(0..options.len()));
                     rule.update(x, y);
                     let from = pos;
                     pos = map.step(pos, y);
-                    if rule.mode() == Mode::Follow {
+                    if own && rule.mode() == Mode::Follow {
                         followed += 1;
                         let side = rule.hand.side(y);
                         let (r, c) = offset(pos, side);
                         let (r0, c0) = offset(from, side);
                         assert!(
                             map.is_obstacle_at(r, c) || map.is_obstacle_at(r0, c0),
-                            "map {seed}, {hand:?} hand: lost the wall at {pos:?} heading {y}"
+                            "map {seed}, {hand:?} hand: lost the wall at {pos:?} heading {y}, \
+                             step {t}"
                         );
                     }
                 }
             }
         }
+        followed
+    }
+
+    #[test]
+    fn the_hand_keeps_touching_an_obstacle_while_following() {
+        let params = RandomMapParams {
+            rects: 3,
+            ..RandomMapParams::default()
+        };
+        let followed = keeps_touching(params, 3000, |_| false);
+        assert!(followed > 12 * 3 * 1000, "followed only {followed} steps");
+    }
+
+    /// The same when another behaviour made some of the steps the follower observed (a schedule's
+    /// earlier parts, or a trace it follows): it may have been following when the other behaviour
+    /// walked it away from its wall, and must then seek again instead of circling in open floor.
+    #[test]
+    fn the_hand_keeps_touching_an_obstacle_after_another_behaviour_moved_it() {
+        // Steps 0..40 of every 200 are the random walk's.
+        let followed = keeps_touching(RandomMapParams::default(), 4000, |t| t % 200 < 40);
         assert!(followed > 12 * 3 * 1000, "followed only {followed} steps");
     }
 
