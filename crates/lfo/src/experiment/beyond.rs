@@ -167,6 +167,11 @@ impl BeyondSettings {
 pub struct SegmentationScores {
     pub frame_accuracy: f64,
     pub boundary_f1: f64,
+    /// The standard errors of the two means (each trace's score a sample: its standard deviation
+    /// over the square root of the number of traces), so that a reader can tell a change of a
+    /// setting from the draw of the traces.
+    pub frame_accuracy_se: f64,
+    pub boundary_f1_se: f64,
     /// Which behaviour each step was labelled with: the share of each true behaviour's steps
     /// (columns) given each label (rows), over every trace of the condition. Its diagonal weighted
     /// by the behaviours' steps is the frame accuracy pooled over the traces (the mean above
@@ -463,7 +468,8 @@ fn scores(
             ))
         })
         .collect::<Result<_>>()?;
-    let n = each.len().max(1) as f64;
+    let frames: Vec<f64> = each.iter().map(|e| e.0).collect();
+    let boundaries: Vec<f64> = each.iter().map(|e| e.1).collect();
     let mut counts = vec![0usize; k * k];
     for (_, _, c) in &each {
         counts.iter_mut().zip(c).for_each(|(a, b)| *a += b);
@@ -472,7 +478,7 @@ fn scores(
         .map(|t| (0..k).map(|g| counts[g * k + t]).sum())
         .collect();
     let at = |b: StrategyKind| kinds.iter().position(|&x| x == b).expect("a row or column");
-    let frames = StrategyMatrix::from_fn(
+    let matrix = StrategyMatrix::from_fn(
         format!("segmentation_frames_{learner}_{condition}"),
         "labelled_as",
         kinds.to_vec(),
@@ -484,10 +490,26 @@ fn scores(
         },
     );
     Ok(SegmentationScores {
-        frame_accuracy: each.iter().map(|e| e.0).sum::<f64>() / n,
-        boundary_f1: each.iter().map(|e| e.1).sum::<f64>() / n,
-        frames,
+        frame_accuracy: mean(&frames),
+        boundary_f1: mean(&boundaries),
+        frame_accuracy_se: standard_error(&frames),
+        boundary_f1_se: standard_error(&boundaries),
+        frames: matrix,
     })
+}
+
+/// The mean of `v` (0 when empty).
+fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len().max(1) as f64
+}
+
+/// The standard error of the mean of `v`: the sample standard deviation (`n - 1` in its
+/// denominator) over `sqrt(n)`; NaN with fewer than two values, which have no spread to measure.
+fn standard_error(v: &[f64]) -> f64 {
+    let n = v.len() as f64;
+    let m = mean(v);
+    let var = v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0);
+    (var / n).sqrt()
 }
 
 /// A Roomba trace with its acting mode at every step as the truth, each mode labelled by its
@@ -561,6 +583,12 @@ mod tests {
         assert!(f.get(w, z).unwrap().is_nan(), "no zigzag steps: no share");
         // The mean over the traces weighs each alike: (8/10 + 3/10) / 2.
         assert!((s.frame_accuracy - 0.55).abs() < 1e-12);
+        // Its standard error: deviations of 0.25 each, sample variance 0.125, over two traces.
+        assert!(
+            (s.frame_accuracy_se - 0.25).abs() < 1e-12,
+            "{}",
+            s.frame_accuracy_se
+        );
         // A label none of the behaviours is an error naming it, not a panic.
         let odd = |_: &Trace| {
             let mut s = found(&named("a"));
@@ -569,6 +597,16 @@ mod tests {
         };
         let err = scores(&traces, &(&kinds[..], "long"), "test", odd).unwrap_err();
         assert!(err.to_string().contains("'spiral'"), "{err}");
+    }
+
+    #[test]
+    fn the_standard_error_by_hand() {
+        // Mean 2.5, squared deviations 2.25 + 0.25 + 0.25 + 2.25 = 5, sample variance 5 / 3.
+        let se = standard_error(&[1.0, 2.0, 3.0, 4.0]);
+        assert!((se - (5.0f64 / 3.0 / 4.0).sqrt()).abs() < 1e-12, "{se}");
+        assert_eq!(standard_error(&[0.5, 0.5, 0.5]), 0.0);
+        assert!(standard_error(&[0.7]).is_nan(), "one trace has no spread");
+        assert!(standard_error(&[]).is_nan());
     }
 
     #[test]

@@ -84,11 +84,13 @@ pub fn beyond_goals(b: &super::beyond::BeyondResults) -> Vec<GoalCheck> {
             text,
             r.long.frame_accuracy >= SEGMENT_FRAMES && r.long.boundary_f1 >= SEGMENT_BOUNDARY_F1,
             format!(
-                "best {}: frame accuracy {:.3}, boundary F1 {:.3} (segments of 100 steps or more: \
-                 {:.3}, {:.3}); the oracle {}{}",
+                "best {}: frame accuracy {:.3}, boundary F1 {:.3} (standard errors over the traces \
+                 {:.3}, {:.3}; segments of 100 steps or more: {:.3}, {:.3}); the oracle {}{}",
                 r.learner,
                 r.long.frame_accuracy,
                 r.long.boundary_f1,
+                r.long.frame_accuracy_se,
+                r.long.boundary_f1_se,
                 r.mixed.frame_accuracy,
                 r.mixed.boundary_f1,
                 oracle.map_or("not run".into(), |o| format!(

@@ -96,6 +96,8 @@ fn segmentation_table(b: &BeyondResults) -> Table {
                 r.mixed.boundary_f1,
                 r.long.frame_accuracy,
                 r.long.boundary_f1,
+                r.long.frame_accuracy_se,
+                r.long.boundary_f1_se,
                 r.roomba_frame_accuracy.unwrap_or(f64::NAN),
             ]
         })
@@ -110,6 +112,8 @@ fn segmentation_table(b: &BeyondResults) -> Table {
             format!("boundary F1 {low}-{high}"),
             format!("frames {}-{high}", b.settings.long),
             format!("boundary F1 {}-{high}", b.settings.long),
+            format!("s.e. frames {}-{high}", b.settings.long),
+            format!("s.e. boundary F1 {}-{high}", b.settings.long),
             "Roomba modes, frames".into(),
         ],
         cells,
@@ -220,8 +224,10 @@ pub fn beyond_section(b: &BeyondResults) -> Section {
     blocks.push(Block::Table {
         table: segmentation_table(b),
         digits: 3,
-        caption: "Segmentation: mean frame accuracy and boundary F1 per learner (memory as above)"
-            .into(),
+        caption:
+            "Segmentation: mean frame accuracy and boundary F1 per learner (memory as above); \
+                  s.e.: the standard error of the mean over the condition's traces"
+                .into(),
     });
     let rows = frame_rows(b);
     if !rows.is_empty() {
