@@ -304,5 +304,26 @@ mod tests {
         assert_eq!((r.mode, r.hand), (Mode::Follow, Hand::Left));
         // the left hand's rule turns left first: heading down, left of it is right (the wall)
         assert_eq!(r.options(x(1)), ActionSet::only(Action::DOWN));
+        // Lost: following up with the wall on the right, the wall ends (turn right round it, the
+        // wall now diagonally behind), then nothing on the right nor behind it: seek straight on
+        // instead of turning right again.
+        let mut l = WallFollow::new(Hand::Right, false);
+        l.update(x(0), Action::RIGHT);
+        l.update(x(1), Action::UP);
+        assert_eq!(l.options(x(0)), ActionSet::only(Action::RIGHT));
+        l.update(x(0), Action::RIGHT);
+        assert_eq!((l.mode, l.touching), (Mode::Follow, false));
+        assert_eq!(l.options(x(0)), ActionSet::only(Action::RIGHT));
+        l.update(x(0), Action::RIGHT);
+        assert_eq!((l.mode, l.heading), (Mode::Seek, Action::RIGHT));
+        // A wall on the hand's side keeps it following: down is blocked, so straight on.
+        let mut k = WallFollow::new(Hand::Right, false);
+        k.update(x(0), Action::RIGHT);
+        k.update(x(1), Action::UP);
+        k.update(x(0), Action::RIGHT);
+        assert_eq!(k.options(x(0b0100)), ActionSet::only(Action::RIGHT));
+        k.update(x(0b0100), Action::RIGHT);
+        assert_eq!(k.mode, Mode::Follow);
+        assert_eq!(k.options(x(0)), ActionSet::only(Action::DOWN));
     }
 }
