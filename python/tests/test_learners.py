@@ -194,7 +194,16 @@ def test_agents_act_and_follow(crash):
 
 def test_long_calls_release_the_gil(crash):
     model = lfo.learner("transducer", memory=3).fit(crash)
+    # A call long enough that the main thread gets scheduled beside the pool's threads, which
+    # keep every core busy: 150 copies of the traces took 1 ms on a 2-core machine, too short
+    # for the main thread to run at all, GIL or not.
     traces = crash * 150
+    for _ in range(12):
+        began = time.perf_counter()
+        model.score_many(traces)
+        if time.perf_counter() - began >= 0.05:
+            break
+        traces = traces * 2
     window = {}
 
     def work():
