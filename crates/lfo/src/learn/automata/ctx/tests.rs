@@ -1718,17 +1718,7 @@ fn the_lattice_weights_are_the_same_with_no_contexts_kept() {
         .iter()
         .map(|name| features.iter().position(|c| *c == f(name)).unwrap())
         .collect();
-    let maps = training_maps();
-    let traces: Vec<Trace> = (0..3)
-        .map(|i| {
-            run(
-                &maps[i],
-                &mut StrategyKind::RND_WALK.build(i as u64),
-                400,
-                7,
-            )
-        })
-        .collect();
+    let traces = on_training_maps(&|s| StrategyKind::RND_WALK.build(s), 400);
     let cols = Columns::new(&traces, &features, memory, space, 3, 0);
     let kept = backoff::learn(&cols, &subset, &features, space);
     assert_ne!(kept, Backoff::uniform(4), "the weights were fitted");
